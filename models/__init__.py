@@ -1,0 +1,62 @@
+"""bilatune.models: the physics and analysis of the paper's FP and DFF couplings (SI units).
+
+Bolopion, Cagneau, Haliyo, Régnier, "Analysis of stability and transparency for nanoscale force
+feedback in bilateral coupling", J. Micro-Nano Mech. 4:145-158 (2009). No solver, no HTTP.
+"""
+
+from .dff import dff_characteristic, dff_gamma, dff_poles, dff_r_max
+from .environment import PAPER_CONTACT, Contact, equivalent_stiffness, hertz_stiffness
+from .fp import (
+    FPBounds,
+    admittance,
+    first_failure,
+    first_failure_normalized,
+    fp_bounds,
+    gn_limit,
+    llewellyn,
+    llewellyn_normalized,
+)
+from .plant import PAPER_PLANT, Plant, pi_controller_z, resolve_plant
+from .scaling import ScalingIndicators, scale_factors, scaling_indicators
+from .transparency import (
+    TransparencyApprox,
+    approx_dff,
+    approx_fp,
+    z_env,
+    z_ideal,
+    zop_dff,
+    zop_fp,
+)
+
+__all__ = [
+    "PAPER_CONTACT",
+    "PAPER_PLANT",
+    "Contact",
+    "FPBounds",
+    "Plant",
+    "ScalingIndicators",
+    "TransparencyApprox",
+    "admittance",
+    "approx_dff",
+    "approx_fp",
+    "dff_characteristic",
+    "dff_gamma",
+    "dff_poles",
+    "dff_r_max",
+    "equivalent_stiffness",
+    "first_failure",
+    "first_failure_normalized",
+    "fp_bounds",
+    "gn_limit",
+    "hertz_stiffness",
+    "llewellyn",
+    "llewellyn_normalized",
+    "pi_controller_z",
+    "resolve_plant",
+    "scale_factors",
+    "scaling_indicators",
+    "z_env",
+    "z_ideal",
+    "zop_dff",
+    "zop_fp",
+]

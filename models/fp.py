@@ -1,0 +1,350 @@
+"""Force-Position coupling: necessary bounds and Llewellyn absolute stability (Section 4).
+
+The Llewellyn signs and Gn_lim depend on gn only through g = gn·ad/af (dimensionless·m/(N·s)):
+D = af·(1 + g·C + V·C), so p11 is a function of g, p22 and C3 are gn times functions of g.
+The ``*_normalized`` helpers use that form; the solver builds on it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import as_frequencies, check_positive
+from .plant import Plant, resolve_plant
+
+__all__ = [
+    "FPBounds",
+    "admittance",
+    "first_failure",
+    "first_failure_normalized",
+    "fp_bounds",
+    "gn_limit",
+    "llewellyn",
+    "llewellyn_normalized",
+]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+#: Grid density of ``first_failure`` (points per decade of ω): a failure must last longer
+#: than ~0.7 % of its frequency to be seen, the paper's Fig. 14 curves are smooth on that scale.
+_POINTS_PER_DECADE = 320
+#: Points evaluated per refinement round of ``first_failure`` (each round shrinks the bracket
+#: by this factor; three rounds reach the relative 1e-6 from the grid's spacing).
+_REFINE_POINTS = 48
+
+
+def gn_limit(af: float, ad: float, kfp: float, bfp: float, plant: Plant | None = None) -> float:
+    """Numerical-stability bound on Gn, Gn_lim = Af/(Ad·(Kfp·Te/2 + Bfp)) (m/(N·s)), Eq. 36.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral (stiffness) gain of the PI coupling (N/m).
+    bfp : float
+        Proportional (damping) gain of the PI coupling (N·s/m).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+
+    Returns
+    -------
+    float
+        Gn_lim (m/(N·s)); Gn must stay below it.
+    """
+    p = resolve_plant(plant)
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    k = check_positive("kfp", kfp)
+    b = check_positive("bfp", bfp)
+    return a / (d * (k * p.te / 2.0 + b))
+
+
+@dataclass(frozen=True)
+class FPBounds:
+    """Necessary bounds on the PI gains (Eq. 42-44, Table 2).
+
+    Attributes
+    ----------
+    kfp_max : float
+        Kfp < 4·Mv/Te² (N/m).
+    bfp_min : float
+        Bfp > Kfp·Te/2 − Bv (N·s/m); may be negative, in which case any Bfp > 0 satisfies it.
+    bfp_max : float
+        Bfp < Bv·(1 + δ)/(1 − δ) (N·s/m).
+    """
+
+    kfp_max: float
+    bfp_min: float
+    bfp_max: float
+
+
+def fp_bounds(kfp: float, plant: Plant | None = None) -> FPBounds:
+    """Necessary bounds of Table 2 for a given integral gain.
+
+    Parameters
+    ----------
+    kfp : float
+        Integral (stiffness) gain of the PI coupling (N/m).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+
+    Returns
+    -------
+    FPBounds
+        kfp_max (N/m), bfp_min and bfp_max (N·s/m).
+    """
+    p = resolve_plant(plant)
+    k = check_positive("kfp", kfp)
+    d = p.delta
+    return FPBounds(
+        kfp_max=4.0 * p.mv / p.te**2,
+        bfp_min=k * p.te / 2.0 - p.bv,
+        bfp_max=p.bv * (1.0 + d) / (1.0 - d),
+    )
+
+
+def _c_z(z: ComplexArray, kfp: float, bfp: float, te: float) -> ComplexArray:
+    """PI coupling C(z) = Bfp + Kfp·Te·(z + 1)/(2(z − 1)) (N·s/m)."""
+    return bfp + (0.5 * kfp * te) * (z + 1.0) / (z - 1.0)
+
+
+def admittance(
+    af: float,
+    ad: float,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    w: ArrayLike,
+    plant: Plant | None = None,
+) -> tuple[ComplexArray, ComplexArray, ComplexArray, ComplexArray]:
+    """Admittance matrix [Vm; Vc] = P(z)·[Fop; Fe] of the FP coupling at z = e^{jωTe}, Eq. 20.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    gn : float
+        Proportional velocity gain of the slave (m/(N·s)).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+
+    Returns
+    -------
+    p11, p12, p21, p22 : numpy.ndarray
+        Complex, same shape as ``w``: p11 in m/(N·s), p12 dimensionless·m/(N·s) (Vm per Fe),
+        p21 (Vc per Fop) in m/(N·s), p22 in m/(N·s).
+    """
+    p = resolve_plant(plant)
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    k = check_positive("kfp", kfp)
+    b = check_positive("bfp", bfp)
+    g = check_positive("gn", gn)
+    ww = as_frequencies(w)
+    z = p.z(ww)
+    v = p.v_z(z)
+    c = _c_z(z, k, b, p.te)
+    den = a + d * g * c + a * v * c
+    p11 = v * (a + d * g * c) / den
+    p12 = a * d * g * c * v / den
+    p21 = g * v * c / den
+    p22 = a * g * (1.0 + c * v) / den
+    return p11, p12, p21, p22
+
+
+def _llewellyn_g(
+    z: ComplexArray, v: ComplexArray, kfp: float, bfp: float, g: float, te: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """C1, C2/gn, C3/gn from precomputed z and V(z), with g = gn·ad/af."""
+    c = bfp + (0.5 * kfp * te) * (z + 1.0) / (z - 1.0)
+    cv = c * v
+    inv_q = 1.0 / (1.0 + g * c + cv)
+    c1 = (v * (1.0 + g * c) * inv_q).real
+    c2 = ((1.0 + cv) * inv_q).real
+    x = cv * inv_q
+    prod = g * x * x
+    c3 = 2.0 * c1 * c2 - np.abs(prod) - prod.real
+    return c1, c2, c3
+
+
+def llewellyn_normalized(
+    kfp: float, bfp: float, g: float, w: ArrayLike, plant: Plant | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Llewellyn conditions in the scale-free form: C1, C2/gn and C3/gn as functions of g.
+
+    Parameters
+    ----------
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    g : float
+        Normalized velocity gain g = gn·ad/af (m/(N·s)).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+
+    Returns
+    -------
+    c1, c2n, c3n : numpy.ndarray
+        C1 (m/(N·s)), C2/gn (dimensionless) and C3/gn (m/(N·s)); each has the sign of the
+        corresponding Llewellyn condition.
+    """
+    p = resolve_plant(plant)
+    ww = as_frequencies(w)
+    z = p.z(ww)
+    return _llewellyn_g(
+        z,
+        p.v_z(z),
+        check_positive("kfp", kfp),
+        check_positive("bfp", bfp),
+        check_positive("g", g),
+        p.te,
+    )
+
+
+def llewellyn(
+    af: float,
+    ad: float,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    w: ArrayLike,
+    plant: Plant | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Llewellyn's absolute-stability conditions C1, C2, C3 on a frequency grid, Eq. 21-23.
+
+    The two-port is unconditionally stable at ω iff C1 = Re p11 ≥ 0, C2 = Re p22 ≥ 0 and
+    C3 = 2·Re p11·Re p22 − |p12·p21| − Re(p12·p21) ≥ 0.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    gn : float
+        Proportional velocity gain of the slave (m/(N·s)).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+
+    Returns
+    -------
+    c1, c2, c3 : numpy.ndarray
+        C1 (m/(N·s)), C2 (m/(N·s)), C3 (m²/(N·s)²), same shape as ``w``.
+    """
+    p = resolve_plant(plant)
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    gn_ = check_positive("gn", gn)
+    ww = as_frequencies(w)
+    z = p.z(ww)
+    c1, c2n, c3n = _llewellyn_g(
+        z, p.v_z(z), check_positive("kfp", kfp), check_positive("bfp", bfp), gn_ * d / a, p.te
+    )
+    return c1, gn_ * c2n, gn_ * c3n
+
+
+def _margin(p: Plant, kfp: float, bfp: float, g: float, w: FloatArray) -> FloatArray:
+    """Smallest of the three normalized conditions at each frequency (sign is what matters)."""
+    z = p.z(w)
+    c1, c2, c3 = _llewellyn_g(z, p.v_z(z), kfp, bfp, g, p.te)
+    return np.minimum(np.minimum(c1, c2), c3)
+
+
+def first_failure_normalized(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+) -> float | None:
+    """``first_failure`` with the normalized gain g = gn·ad/af (m/(N·s)); see ``first_failure``."""
+    p = resolve_plant(plant)
+    lo = check_positive("w_min", w_min)
+    hi = p.nyquist if w_max is None else check_positive("w_max", w_max)
+    if lo >= hi:
+        raise ValueError(f"w_min: must be < w_max ({hi!r} rad/s), got {lo!r}")
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    n = max(64, math.ceil(_POINTS_PER_DECADE * math.log10(hi / lo)) + 1)
+    grid = np.geomspace(lo, hi, n)
+    bad = np.flatnonzero(_margin(p, k, b, gg, grid) < 0.0)
+    if bad.size == 0:
+        return None
+    i = int(bad[0])
+    if i == 0:
+        return lo
+    a_, b_ = float(grid[i - 1]), float(grid[i])
+    # Shrink the bracket [last pass, first fail] until its relative width is below 1e-6.
+    while b_ - a_ > 1e-6 * a_:
+        sub = np.geomspace(a_, b_, _REFINE_POINTS)
+        j = int(np.flatnonzero(_margin(p, k, b, gg, sub) < 0.0)[0])
+        a_, b_ = float(sub[j - 1]), float(sub[j])
+    return b_
+
+
+def first_failure(
+    af: float,
+    ad: float,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+) -> float | None:
+    """First angular frequency at which a Llewellyn condition fails (rad/s).
+
+    The conditions are scanned on a logarithmic grid (320 points per decade) from ``w_min``
+    to ``w_max``; the first failure is refined between grid points to a relative 1e-6.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    gn : float
+        Proportional velocity gain of the slave (m/(N·s)).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+    w_min : float
+        Lowest frequency checked, > 0 (rad/s).
+    w_max : float, optional
+        Highest frequency checked (rad/s); None means the Nyquist frequency π/Te.
+
+    Returns
+    -------
+    float or None
+        ω_c (rad/s), the smallest failing frequency found (``w_min`` if the conditions already
+        fail there), or None if all three hold up to ``w_max``.
+
+    Raises
+    ------
+    ValueError
+        On a non-positive or non-finite input, or ``w_min >= w_max``; names the field.
+    """
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    g = check_positive("gn", gn) * d / a
+    return first_failure_normalized(kfp, bfp, g, plant, w_min, w_max)

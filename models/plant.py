@@ -1,0 +1,166 @@
+"""The devices: haptic master V, nanotranslator N, PI coupling C (Eq. 2-3, 17-19).
+
+Closed forms are evaluated with numpy on the unit circle; python-control objects are provided
+for users and for cross-checks only (C(z) has a pole at z = 1, which python-control turns into
+NaN, and composed transfer functions lose precision).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import check_positive
+
+__all__ = ["PAPER_PLANT", "Plant", "pi_controller_z", "resolve_plant"]
+
+#: Relative gap under which tau1 and tau2 are treated as one double pole. Near sqrt(eps) the
+#: cancellation error of the distinct-pole form and the error of the double-pole form balance.
+_TAU_EQUAL_RTOL = 1e-8
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Master and slave devices and the sampling period.
+
+    Parameters
+    ----------
+    mv : float
+        Mass of the haptic master (kg).
+    bv : float
+        Viscous friction of the haptic master (N·s/m).
+    tau1, tau2 : float
+        Time constants of the nanotranslator (s).
+    te : float
+        Sampling period of the coupling (s).
+
+    Raises
+    ------
+    ValueError
+        If a field is not finite or not positive; the message names the field.
+    """
+
+    mv: float = 0.4
+    bv: float = 0.1
+    tau1: float = 1.35e-3
+    tau2: float = 0.57e-3
+    te: float = 0.005
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, check_positive(f.name, getattr(self, f.name)))
+
+    # -- derived constants -------------------------------------------------------------
+    @cached_property
+    def delta(self) -> float:
+        """Pole of the ZOH master, δ = exp(−Bv·Te/Mv) (dimensionless)."""
+        return math.exp(-self.bv * self.te / self.mv)
+
+    @cached_property
+    def nyquist(self) -> float:
+        """Nyquist angular frequency π/Te (rad/s)."""
+        return math.pi / self.te
+
+    @property
+    def tau_equal(self) -> bool:
+        """Whether tau1 and tau2 are one double pole (to a relative 1e-8)."""
+        return abs(self.tau1 - self.tau2) <= _TAU_EQUAL_RTOL * max(self.tau1, self.tau2)
+
+    # -- closed forms (numpy) -----------------------------------------------------------
+    def z(self, w: ArrayLike) -> NDArray[np.complex128]:
+        """Return z = exp(jωTe) for angular frequencies ``w`` (rad/s)."""
+        return np.asarray(np.exp(1j * self.te * np.asarray(w, dtype=np.float64)))
+
+    def v_z(self, z: ArrayLike) -> NDArray[np.complex128]:
+        """Master admittance V(z) = (1/Bv)(1 − δ)/(z − δ) (m/(N·s)), Eq. 18."""
+        d = self.delta
+        return np.asarray((1.0 - d) / self.bv / (np.asarray(z) - d), dtype=np.complex128)
+
+    def n_z(self, z: ArrayLike) -> NDArray[np.complex128]:
+        """Slave transfer N(z), the ZOH discretization of N(s) (dimensionless), Eq. 19."""
+        zz = np.asarray(z, dtype=np.complex128)
+        te, t1, t2 = self.te, self.tau1, self.tau2
+        if self.tau_equal:
+            # Double pole: y(t) = 1 − (1 + t/τ)e^{−t/τ}, so N(z) gains a (z − e)² term.
+            tau = 0.5 * (t1 + t2)
+            e = math.exp(-te / tau)
+            out = 1.0 - (zz - 1.0) / (zz - e) - (te / tau) * e * (zz - 1.0) / (zz - e) ** 2
+            return np.asarray(out, dtype=np.complex128)
+        e1, e2 = math.exp(-te / t1), math.exp(-te / t2)
+        a1 = t1 / (t1 - t2)
+        a2 = t2 / (t2 - t1)
+        return np.asarray(1.0 - a1 * (zz - 1.0) / (zz - e1) - a2 * (zz - 1.0) / (zz - e2))
+
+    def v_s(self, s: ArrayLike) -> NDArray[np.complex128]:
+        """Master admittance V(s) = 1/(Bv + Mv·s) (m/(N·s)), Eq. 2."""
+        return np.asarray(1.0 / (self.bv + self.mv * np.asarray(s)), dtype=np.complex128)
+
+    def n_s(self, s: ArrayLike) -> NDArray[np.complex128]:
+        """Slave transfer N(s) = 1/((1 + τ1 s)(1 + τ2 s)) (dimensionless), Eq. 3."""
+        ss = np.asarray(s)
+        return np.asarray(1.0 / ((1.0 + self.tau1 * ss) * (1.0 + self.tau2 * ss)))
+
+    # -- python-control objects, for users and cross-checks ------------------------------
+    def master_tf(self) -> Any:
+        """Continuous V(s) as a ``control.TransferFunction`` (m/(N·s))."""
+        import control
+
+        return control.tf([1.0], [self.mv, self.bv])
+
+    def slave_tf(self) -> Any:
+        """Continuous N(s) as a ``control.TransferFunction`` (dimensionless)."""
+        import control
+
+        return control.tf([1.0], [self.tau1 * self.tau2, self.tau1 + self.tau2, 1.0])
+
+    def master_tf_z(self) -> Any:
+        """V(z): zero-order-hold discretization of V(s) with period ``te``."""
+        import control
+
+        return control.tf([(1.0 - self.delta) / self.bv], [1.0, -self.delta], self.te)
+
+    def slave_tf_z(self) -> Any:
+        """N(z): zero-order-hold discretization of N(s) with period ``te``."""
+        import control
+
+        return control.c2d(self.slave_tf(), self.te, "zoh")
+
+
+PAPER_PLANT = Plant()
+
+
+def resolve_plant(plant: Plant | None) -> Plant:
+    """Return ``plant``, or the paper's plant when it is None."""
+    if plant is None:
+        return PAPER_PLANT
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant: must be a models.Plant, got {type(plant).__name__}")
+    return plant
+
+
+def pi_controller_z(kfp: float, bfp: float, te: float) -> Any:
+    """PI coupling C(z) = Bfp + Kfp·Te·(z + 1)/(2(z − 1)) as a ``control.TransferFunction``.
+
+    Parameters
+    ----------
+    kfp : float
+        Integral (stiffness) gain (N/m).
+    bfp : float
+        Proportional (damping) gain (N·s/m).
+    te : float
+        Sampling period (s).
+
+    Returns
+    -------
+    control.TransferFunction
+        Discrete C(z), force (N) over velocity (m/s).
+    """
+    import control
+
+    h = kfp * te / 2.0
+    return control.tf([bfp + h, h - bfp], [1.0, -1.0], te)

@@ -1,0 +1,90 @@
+"""Scaling factors from the operator's needs (Sections 3.5, 4.4.1, 4.5; ref. [4])."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ._validate import check_positive
+
+__all__ = ["ScalingIndicators", "scale_factors", "scaling_indicators"]
+
+
+def scale_factors(
+    kc: float,
+    felt_force: float = 5.0,
+    deflection: float = 0.5e-6,
+    master_range: float = 0.25,
+    slave_range: float = 5e-6,
+) -> tuple[float, float]:
+    """Force and motion scaling factors from the force to feel and the workspaces.
+
+    Af = felt_force / (kc·deflection): the deflection ``deflection`` of the cantilever is felt as
+    ``felt_force`` at the handle. Ad = master_range / slave_range: the handle's range maps onto
+    the slave's.
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    felt_force : float
+        Force the operator should feel (N).
+    deflection : float
+        Cantilever deflection that should produce it (m).
+    master_range : float
+        Motion range of the haptic handle (m).
+    slave_range : float
+        Motion range of the nanotranslator (m).
+
+    Returns
+    -------
+    af, ad : float
+        Force amplification (dimensionless) and motion reduction (dimensionless).
+    """
+    k = check_positive("kc", kc)
+    f = check_positive("felt_force", felt_force)
+    d = check_positive("deflection", deflection)
+    m = check_positive("master_range", master_range)
+    s = check_positive("slave_range", slave_range)
+    return f / (k * d), m / s
+
+
+@dataclass(frozen=True)
+class ScalingIndicators:
+    """How far a scaling is from the dimensional-analysis ideals of ref. [4].
+
+    Attributes
+    ----------
+    surface : float
+        log10(Af/Ad): 0 for surface-dominated interactions (Af = Ad) (decades).
+    structural : float
+        log10(Af/Ad²): 0 for structurally dominated interactions (Af = Ad²) (decades).
+    ratio : float
+        R = Af/Ad, the DFF loop gain ratio (dimensionless).
+    """
+
+    surface: float
+    structural: float
+    ratio: float
+
+
+def scaling_indicators(af: float, ad: float) -> ScalingIndicators:
+    """Distances of (Af, Ad) from Af = Ad and Af = Ad², in decades.
+
+    Parameters
+    ----------
+    af : float
+        Force amplification (dimensionless).
+    ad : float
+        Motion reduction (dimensionless).
+
+    Returns
+    -------
+    ScalingIndicators
+        The two distances and the ratio Af/Ad.
+    """
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    return ScalingIndicators(
+        surface=math.log10(a / d), structural=math.log10(a / d**2), ratio=a / d
+    )

@@ -1,0 +1,238 @@
+"""Transparency: the impedance felt by the operator against the ideal (Eq. 8-9, 24-31, Table 1).
+
+Continuous time, s = jω. The environment is a spring, Ze = keq/s; ``contact=False`` means
+free motion, Ze = 0. All impedances are force over velocity (N·s/m), complex.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import as_frequencies, check_positive
+from .plant import Plant, resolve_plant
+
+__all__ = [
+    "TransparencyApprox",
+    "approx_dff",
+    "approx_fp",
+    "z_env",
+    "z_ideal",
+    "zop_dff",
+    "zop_fp",
+]
+
+ComplexArray = NDArray[np.complex128]
+
+
+def z_env(keq: float, w: ArrayLike) -> ComplexArray:
+    """Environment impedance Ze = keq/(jω) (N·s/m).
+
+    Parameters
+    ----------
+    keq : float
+        Environment stiffness (N/m).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    """
+    return np.asarray(check_positive("keq", keq) / (1j * as_frequencies(w)))
+
+
+def z_ideal(af: float, ad: float, keq: float, w: ArrayLike) -> ComplexArray:
+    """Ideal felt impedance (Af/Ad)·Ze (N·s/m), Eq. 8.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    keq : float
+        Environment stiffness (N/m).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    """
+    r = check_positive("af", af) / check_positive("ad", ad)
+    return r * z_env(keq, w)
+
+
+def zop_dff(
+    af: float,
+    ad: float,
+    keq: float,
+    w: ArrayLike,
+    plant: Plant | None = None,
+    contact: bool = True,
+) -> ComplexArray:
+    """Impedance felt through Direct Force Feedback, Zop = (Af/Ad)·Ze·N(s) + 1/V(s), Eq. 9.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    keq : float
+        Environment stiffness (N/m).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices; None means the paper's.
+    contact : bool
+        False for free motion (Ze = 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        Zop (N·s/m), complex, same shape as ``w``.
+    """
+    p = resolve_plant(plant)
+    ww = as_frequencies(w)
+    s = 1j * ww
+    master = p.bv + p.mv * s
+    if not contact:
+        check_positive("af", af), check_positive("ad", ad), check_positive("keq", keq)
+        return np.asarray(master, dtype=np.complex128)
+    return np.asarray(z_ideal(af, ad, keq, ww) * p.n_s(s) + master)
+
+
+def zop_fp(
+    af: float,
+    ad: float,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    keq: float,
+    w: ArrayLike,
+    plant: Plant | None = None,
+    contact: bool = True,
+) -> ComplexArray:
+    """Impedance felt through the Force-Position coupling, Eq. 24-26 (C(s) = Bfp + Kfp/s).
+
+    Zop = [nze·Ze + Af·C·V + Af + Ad·Gn·C] / [dze·Ze + Af·V + Ad·Gn·C·V] with
+    nze = Af·Gn·C·V·N + Af·Gn·N and dze = Af·Gn·V·N.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    gn : float
+        Proportional velocity gain of the slave (m/(N·s)).
+    keq : float
+        Environment stiffness (N/m).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices; None means the paper's.
+    contact : bool
+        False for free motion (Ze = 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        Zop (N·s/m), complex, same shape as ``w``.
+    """
+    p = resolve_plant(plant)
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    k = check_positive("kfp", kfp)
+    b = check_positive("bfp", bfp)
+    g = check_positive("gn", gn)
+    ze = z_env(keq, w)
+    s = 1j * as_frequencies(w)
+    c = b + k / s
+    v = p.v_s(s)
+    n = p.n_s(s)
+    num = a + a * c * v + d * g * c
+    den = a * v + d * g * c * v
+    if contact:
+        num = num + a * g * n * (c * v + 1.0) * ze
+        den = den + a * g * v * n * ze
+    return np.asarray(num / den, dtype=np.complex128)
+
+
+@dataclass(frozen=True)
+class TransparencyApprox:
+    """Table 1's asymptotes of the felt impedance (N·s/m, complex arrays over ω).
+
+    Attributes
+    ----------
+    contact_low : numpy.ndarray
+        Contact, low frequencies.
+    free_low : numpy.ndarray
+        Free motion, low frequencies.
+    high : numpy.ndarray
+        High frequencies, contact or not: the master's inertia Mv·jω.
+    """
+
+    contact_low: ComplexArray
+    free_low: ComplexArray
+    high: ComplexArray
+
+
+def approx_dff(
+    af: float, ad: float, keq: float, w: ArrayLike, plant: Plant | None = None
+) -> TransparencyApprox:
+    """Table 1, DFF: contact (Af/Ad)·Ze + Bv, free motion Bv, high frequency Mv·jω.
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    keq : float
+        Environment stiffness (N/m).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices; None means the paper's.
+    """
+    p = resolve_plant(plant)
+    ww = as_frequencies(w)
+    ideal = z_ideal(af, ad, keq, ww)
+    return TransparencyApprox(
+        contact_low=ideal + p.bv,
+        free_low=np.full(ww.shape, p.bv, dtype=np.complex128),
+        high=np.asarray(1j * p.mv * ww),
+    )
+
+
+def approx_fp(
+    af: float,
+    ad: float,
+    kfp: float,
+    gn: float,
+    keq: float,
+    w: ArrayLike,
+    plant: Plant | None = None,
+) -> TransparencyApprox:
+    """Table 1, FP: contact Af·Kfp/(Ad·Kfp + Af·keq)·Ze (Eq. 27), free Af/(Ad·Gn) + Bv (Eq. 30).
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral gain (N/m).
+    gn : float
+        Proportional velocity gain of the slave (m/(N·s)).
+    keq : float
+        Environment stiffness (N/m).
+    w : array_like
+        Angular frequencies, > 0 (rad/s).
+    plant : Plant, optional
+        Devices; None means the paper's.
+    """
+    p = resolve_plant(plant)
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    k = check_positive("kfp", kfp)
+    g = check_positive("gn", gn)
+    ww = as_frequencies(w)
+    ze = z_env(keq, ww)
+    return TransparencyApprox(
+        contact_low=a * k / (d * k + a * keq) * ze,
+        free_low=np.full(ww.shape, a / (d * g) + p.bv, dtype=np.complex128),
+        high=np.asarray(1j * p.mv * ww),
+    )
