@@ -285,7 +285,9 @@ def first_failure_normalized(
         raise ValueError(f"w_min: must be < w_max ({hi!r} rad/s), got {lo!r}")
     k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
     n = max(64, math.ceil(_POINTS_PER_DECADE * math.log10(hi / lo)) + 1)
-    grid = np.geomspace(lo, hi, n)
+    # exp(linspace(log)) rather than geomspace: same grid, a tenth of the call overhead.
+    grid = np.exp(np.linspace(math.log(lo), math.log(hi), n))
+    grid[0], grid[-1] = lo, hi
     bad = np.flatnonzero(_margin(p, k, b, gg, grid) < 0.0)
     if bad.size == 0:
         return None
@@ -295,7 +297,8 @@ def first_failure_normalized(
     a_, b_ = float(grid[i - 1]), float(grid[i])
     # Shrink the bracket [last pass, first fail] until its relative width is below 1e-6.
     while b_ - a_ > 1e-6 * a_:
-        sub = np.geomspace(a_, b_, _REFINE_POINTS)
+        sub = np.exp(np.linspace(math.log(a_), math.log(b_), _REFINE_POINTS))
+        sub[0], sub[-1] = a_, b_
         j = int(np.flatnonzero(_margin(p, k, b, gg, sub) < 0.0)[0])
         a_, b_ = float(sub[j - 1]), float(sub[j])
     return b_

@@ -1,0 +1,38 @@
+"""bilatune.solver: certified FP gains by optimization, DFF advice, sweeps.
+
+A request in, a result out: ``tune`` for one cantilever, ``sweep`` for many, ``pareto`` for
+the contact/free-motion trade-off, ``analyze`` for given gains. Imports models/, never app/.
+"""
+
+from .analyze import analyze
+from .options import (
+    Band,
+    ContactSpec,
+    Requirements,
+    Scaling,
+    TuneOptions,
+    Weights,
+)
+from .pareto import ParetoResult, pareto
+from .result import TuneResult
+from .sweep import iter_sweep, sweep
+from .tune import tune
+from .warm import defaults, warmup
+
+__all__ = [
+    "Band",
+    "ContactSpec",
+    "ParetoResult",
+    "Requirements",
+    "Scaling",
+    "TuneOptions",
+    "TuneResult",
+    "Weights",
+    "analyze",
+    "defaults",
+    "iter_sweep",
+    "pareto",
+    "sweep",
+    "tune",
+    "warmup",
+]

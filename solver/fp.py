@@ -1,0 +1,491 @@
+"""Tuning of the Force-Position coupling: relaxation, NLP, certification, diagnosis.
+
+Everything here works in the scale-free form of the problem: the Llewellyn conditions and
+Gn_lim depend on (Kfp, Bfp, g) with g = Gn·Ad/Af, and the objective on s = Af·keq/Ad. A
+``Context`` holds what a sweep shares (plant, band, margin, weights, requirements); a case is
+one s.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from models import Plant, first_failure_normalized
+
+from . import nlp
+from .grids import DENSITY, BandGrid, band_grid, margins
+from .options import Band, Requirements, Weights
+from .relaxation import H_MAX, RelaxationResult, relax
+
+__all__ = ["Context", "FPSolution", "solve_case", "solve_cases"]
+
+FloatArray = NDArray[np.float64]
+
+#: The scaled Llewellyn conditions must exceed this at the slots: certified gains sit strictly
+#: inside the stable set, not on its rounding-noise boundary.
+LLEWELLYN_EPS = 1e-8
+#: Cutting-plane rounds (solve, certify, add failing frequencies) before backing off.
+MAX_ROUNDS = 8
+#: A multiplier above this (the objective is scaled to O(1)) marks a constraint as binding.
+ACTIVE_TOL = 1e-7
+#: Lower bounds of the log variables where no requirement sets one.
+KFP_FLOOR = 1e-6
+BFP_FLOOR = 1e-6
+G_FLOOR = 1.0 / H_MAX
+G_CEIL = 1e6
+#: Slots placed across the band before any failure is known.
+N_SPREAD = 5
+
+
+@dataclass(frozen=True)
+class Context:
+    """What the cases of a sweep share.
+
+    Attributes
+    ----------
+    plant : models.Plant
+    band : Band
+    margin : float
+        Gn ≤ margin·Gn_lim (dimensionless).
+    weights : Weights
+    requirements : Requirements
+    """
+
+    plant: Plant
+    band: Band
+    margin: float
+    weights: Weights
+    requirements: Requirements
+
+    @property
+    def kfp_max(self) -> float:
+        """4·Mv/Te² (N/m), Eq. 42-44."""
+        return 4.0 * self.plant.mv / self.plant.te**2
+
+    @property
+    def bfp_max(self) -> float:
+        """Bv·(1 + δ)/(1 − δ) (N·s/m), Eq. 43."""
+        d = self.plant.delta
+        return self.plant.bv * (1.0 + d) / (1.0 - d)
+
+    def grid(self) -> BandGrid:
+        """The certificate grid (it contains the band's grid)."""
+        return band_grid(self.plant, self.band, DENSITY)
+
+    def k_lo(self, s: float) -> float:
+        """Kfp lower bound from the contact requirement: 1/(1 + s/Kfp) ≥ r (N/m)."""
+        r = self.requirements.contact_stiffness_ratio
+        return KFP_FLOOR if r is None else max(KFP_FLOOR, s * r / (1.0 - r))
+
+    def g_lo(self) -> float:
+        """g lower bound from the damping requirement: 1/g + Bv ≤ d (m/(N·s))."""
+        d = self.requirements.free_motion_damping
+        if d is None:
+            return G_FLOOR
+        room = d - self.plant.bv
+        return math.inf if room <= 0 else max(G_FLOOR, 1.0 / room)
+
+    def with_weights(self, weights: Weights, requirements: Requirements) -> Context:
+        """The same context with other weights and requirements (for the diagnosis)."""
+        return Context(self.plant, self.band, self.margin, weights, requirements)
+
+
+@dataclass
+class FPSolution:
+    """One case's outcome in scale-free form.
+
+    Attributes
+    ----------
+    status : str
+        "optimal" or "infeasible".
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m, m/(N·s)); NaN when infeasible.
+    objective, relaxed_bound : float
+        J at the gains and the relaxation's optimum (dimensionless).
+    certified : bool
+        The Llewellyn conditions hold on the whole certificate grid.
+    w_c : float or None
+        First failing frequency up to π/Te (rad/s), None if none.
+    minima : tuple of float
+        C1, C2/gn, C3/gn minima on the certificate grid.
+    active : list of str
+    iterations, rounds : int
+    nlp : str
+        "sqpmethod" or "ipopt".
+    return_status : str
+    reason : str
+        Why a case is infeasible ("relaxation", "nlp", "certification", "requirements").
+    slots : numpy.ndarray
+        Certificate-grid indices the NLP used (warm start of the next case).
+    """
+
+    status: str
+    kfp: float = math.nan
+    bfp: float = math.nan
+    g: float = math.nan
+    objective: float = math.nan
+    relaxed_bound: float = math.nan
+    certified: bool = False
+    w_c: float | None = None
+    minima: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    active: list[str] = field(default_factory=list)
+    iterations: int = 0
+    rounds: int = 0
+    nlp: str = "sqpmethod"
+    return_status: str = ""
+    reason: str = ""
+    slots: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    y: FloatArray | None = None
+
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """(Kfp, Bfp, g)."""
+        return self.kfp, self.bfp, self.g
+
+
+# -- warm starts ---------------------------------------------------------------------------
+class _WarmStarts:
+    """Solutions of earlier cases of the same context, by s, for this thread."""
+
+    def __init__(self) -> None:
+        self._by_ctx: dict[Context, tuple[list[float], list[tuple[FloatArray, Any]]]] = {}
+
+    def nearest(self, ctx: Context, s: float) -> tuple[FloatArray, Any] | None:
+        entry = self._by_ctx.get(ctx)
+        if not entry or not entry[0]:
+            return None
+        keys, vals = entry
+        i = bisect.bisect_left(keys, s)
+        cands = [j for j in (i - 1, i) if 0 <= j < len(keys)]
+        j = min(cands, key=lambda j: abs(math.log(keys[j] / s)))
+        return vals[j]
+
+    def add(self, ctx: Context, s: float, y: FloatArray, slots: Any) -> None:
+        """Remember case ``s``'s solution: ``y`` (log-gains) and ``slots`` (with multipliers)."""
+        if len(self._by_ctx) > 64:
+            self._by_ctx.clear()
+        keys, vals = self._by_ctx.setdefault(ctx, ([], []))
+        i = bisect.bisect_left(keys, s)
+        if i < len(keys) and keys[i] == s:
+            vals[i] = (y, slots)
+            return
+        if len(keys) >= 4096:  # keep memory bounded in long-lived workers
+            del keys[::2], vals[::2]
+            i = bisect.bisect_left(keys, s)
+        keys.insert(i, s)
+        vals.insert(i, (y, slots))
+
+
+_local = threading.local()
+
+
+def _warm() -> _WarmStarts:
+    w: _WarmStarts | None = getattr(_local, "warm", None)
+    if w is None:
+        w = _local.warm = _WarmStarts()
+    return w
+
+
+# -- the NLP rounds ------------------------------------------------------------------------
+def _spread(n_band: int, count: int) -> NDArray[np.intp]:
+    """Certificate-grid indices of ``count`` band points spread in log-frequency."""
+    band_idx = np.unique(np.round(np.linspace(0, n_band - 1, count)).astype(np.intp))
+    return band_idx * DENSITY
+
+
+def _pad(slots: NDArray[np.intp], k: int, n_band: int) -> NDArray[np.intp]:
+    """Fill ``slots`` up to ``k`` with band points spread across the band (valid constraints)."""
+    if slots.size >= k:
+        return slots[:k]
+    extra = [i for i in _spread(n_band, k + slots.size) if i not in set(slots.tolist())]
+    return np.concatenate([slots, np.asarray(extra[: k - slots.size], dtype=np.intp)])
+
+
+def _params(ctx: Context, s: float, j0: float, sub: BandGrid) -> FloatArray:
+    w = ctx.weights
+    p = ctx.plant
+    head = [w.contact * s, w.free_motion / p.bv, w.damping / p.bv, j0, ctx.margin, p.te, p.bv]
+    return np.concatenate([head, sub.vr, sub.vi, sub.t, sub.wt2])
+
+
+def _objective(ctx: Context, s: float, kfp: float, bfp: float, g: float) -> float:
+    w = ctx.weights
+    bv = ctx.plant.bv
+    return w.contact * s / kfp + w.free_motion / (g * bv) + w.damping * bfp / bv
+
+
+def _initial_guess(ctx: Context, s: float, k_lo: float, g_lo: float) -> FloatArray:
+    """A start inside the necessary bounds, with the damping C1 needs at the band's top."""
+    p = ctx.plant
+    grid = ctx.grid()
+    # C1 as g → 0 needs Re(1/V) + Bfp > 0; the ZOH master's Re(1/V) turns negative with ω.
+    re_inv_v = p.bv * (np.cos(grid.w * p.te) - p.delta) / (1.0 - p.delta)
+    b_need = max(1e-3, float(-np.min(re_inv_v)))
+    w = ctx.weights
+    k0 = math.sqrt(max(w.contact * s, 1e-12) * p.bv / max(w.free_motion, 1e-3) / (p.te / 2.0))
+    k0 = min(max(k0, k_lo * 1.01, 1.0), 0.5 * ctx.kfp_max)
+    b0 = min(max(1.5 * b_need, k0 * p.te / 2.0 - p.bv + 0.5 * b_need), 0.9 * ctx.bfp_max)
+    g0 = 0.5 * ctx.margin / (k0 * p.te / 2.0 + b0)
+    g0 = max(g0, min(g_lo * 1.01, G_CEIL))
+    return np.log([k0, b0, g0])
+
+
+def _active(
+    ctx: Context, r: dict[str, Any], y: FloatArray, lbx: FloatArray, ubx: FloatArray
+) -> list[str]:
+    lam_g = np.asarray(r["lam_g"]).ravel()
+    lam_x = np.asarray(r["lam_x"]).ravel()
+    out: list[str] = []
+    if abs(lam_g[0]) > ACTIVE_TOL:
+        out.append("gn_limit")
+    if np.any(np.abs(lam_g[nlp.N_ALGEBRAIC :]) > ACTIVE_TOL):
+        out.append("llewellyn")
+    if abs(lam_g[1]) > ACTIVE_TOL:
+        out.append("bfp_min")
+    near_hi = np.abs(y - ubx) < 1e-6
+    near_lo = np.abs(y - lbx) < 1e-6
+    bound_active = np.abs(lam_x) > ACTIVE_TOL
+    if bound_active[0] and near_hi[0]:
+        out.append("kfp_max")
+    if bound_active[1] and near_hi[1]:
+        out.append("bfp_max")
+    req = ctx.requirements
+    if (bound_active[0] and near_lo[0] and req.contact_stiffness_ratio is not None) or (
+        bound_active[2] and near_lo[2] and req.free_motion_damping is not None
+    ):
+        out.append("requirements")
+    return out
+
+
+def _scaled_violations(
+    grid: BandGrid, a: FloatArray, b: FloatArray, c3n: FloatArray, q2: FloatArray
+) -> list[int]:
+    """Certificate-grid indices of the deepest failure of each condition."""
+    new: list[int] = []
+    for vals in (a / q2, b / q2, c3n / (q2 * q2 * grid.wt2)):
+        j = int(np.argmin(vals))
+        if vals[j] < 0.0:
+            new.append(j)
+    return new
+
+
+def solve_case(
+    ctx: Context,
+    s: float,
+    relaxed: float | None = None,
+    start: FloatArray | None = None,
+    slots: NDArray[np.intp] | None = None,
+) -> FPSolution:
+    """Solve one case: the Llewellyn-constrained NLP with cutting planes, then certify.
+
+    Parameters
+    ----------
+    ctx : Context
+    s : float
+        Af·keq/Ad (N/m).
+    relaxed : float, optional
+        The relaxation's optimum (scales the objective); computed if None.
+    start : numpy.ndarray, optional
+        Initial log-gains; else the nearest earlier case of this context, else a generic start.
+    slots : numpy.ndarray, optional
+        Certificate-grid indices to start the cutting planes from.
+
+    Returns
+    -------
+    FPSolution
+    """
+    p = ctx.plant
+    k_lo, g_lo = ctx.k_lo(s), ctx.g_lo()
+    if not math.isfinite(g_lo) or k_lo >= ctx.kfp_max or g_lo >= G_CEIL:
+        return FPSolution(status="infeasible", reason="requirements")
+    if relaxed is None:
+        rr = relax_cases(ctx, np.array([s]))
+        relaxed = float(rr.value[0])
+    if not math.isfinite(relaxed):
+        return FPSolution(status="infeasible", reason="relaxation")
+    grid = ctx.grid()
+    n_band = ctx.band.points
+    last = (n_band - 1) * DENSITY
+    lam: tuple[FloatArray, FloatArray, float] | None = None
+    if start is None and slots is None:
+        prev = _warm().nearest(ctx, s)
+        if prev is not None:
+            start, (slots, lam_x, lam_g, j_prev) = prev[0], prev[1]
+            lam = (lam_x, lam_g, j_prev)
+    y0 = _initial_guess(ctx, s, k_lo, g_lo) if start is None else np.asarray(start, float)
+    cur = np.asarray([last], dtype=np.intp) if slots is None else np.asarray(slots, np.intp)
+    if last not in cur:
+        cur = np.concatenate([cur, [last]]).astype(np.intp)
+    lbx = np.log([k_lo, BFP_FLOOR, g_lo])
+    ubx = np.log([ctx.kfp_max, ctx.bfp_max, G_CEIL])
+    y0 = np.clip(y0, lbx, ubx)
+    # Scale the objective by its value at the start, so it is O(1) whatever s and the weights
+    # (the relaxed bound can be 100× below the optimum where Llewellyn binds hard).
+    j0 = max(_objective(ctx, s, *np.exp(y0)), 1e-12)
+    iterations = 0
+    engine = "sqpmethod"
+    status_text = ""
+    y = y0
+    r: dict[str, Any] = {}
+    certified = False
+    rounds = 0
+    for rounds in range(1, MAX_ROUNDS + 1):
+        k = nlp.slot_size(cur.size + N_SPREAD)
+        cur = cur[-(k - N_SPREAD) :] if cur.size > k - N_SPREAD else cur
+        idx = _pad(cur, k, n_band)
+        solvers = nlp.solvers(k)
+        args = {
+            "p": _params(ctx, s, j0, grid.take(idx)),
+            "lbx": lbx,
+            "ubx": ubx,
+            "lbg": np.r_[-np.inf, -np.inf, np.full(3 * k, LLEWELLYN_EPS)],
+            "ubg": np.r_[0.0, 0.0, np.full(3 * k, np.inf)],
+        }
+        warm = {}
+        if lam is not None and rounds == 1 and lam[1].size == 3 * k + nlp.N_ALGEBRAIC:
+            # Multipliers scale as 1/J0: carry them over from the neighbouring case.
+            warm = {"lam_x0": lam[0] * (lam[2] / j0), "lam_g0": lam[1] * (lam[2] / j0)}
+        r = solvers.sqp(x0=y, **args, **warm)
+        st = solvers.sqp.stats()
+        iterations += int(st.get("iter_count", 0))
+        engine, status_text = "sqpmethod", str(st.get("return_status", ""))
+        if not st.get("success", False):
+            # SQP can stall from a poor start; IPOPT from the generic start is the fallback.
+            r = solvers.ipopt(x0=_initial_guess(ctx, s, k_lo, g_lo), **args)
+            st = solvers.ipopt.stats()
+            iterations += int(st.get("iter_count", 0))
+            engine, status_text = "ipopt", str(st.get("return_status", ""))
+            if not st.get("success", False):
+                return FPSolution(
+                    status="infeasible",
+                    relaxed_bound=relaxed,
+                    reason="nlp",
+                    iterations=iterations,
+                    rounds=rounds,
+                    nlp=engine,
+                    return_status=status_text,
+                )
+        y = np.asarray(r["x"]).ravel()
+        kfp, bfp, g = (float(v) for v in np.exp(y))
+        a, b, c3n, q2 = margins(grid, kfp, bfp, g, p.te)
+        new = _scaled_violations(grid, a, b, c3n, q2)
+        if not new:
+            certified = True
+            break
+        add = [j for j in new if j not in set(cur.tolist())]
+        if not add:
+            break
+        cur = np.concatenate([cur, np.asarray(add, dtype=np.intp)])
+    kfp, bfp, g = (float(v) for v in np.exp(y))
+    if not certified:
+        # Back off: a slightly smaller g moves the coupling into the stable set when the NLP
+        # stopped on the boundary between two grid points.
+        for eps in (1e-7, 1e-6, 1e-5, 1e-4, 1e-3):
+            gb = g * (1.0 - eps)
+            a, b, c3n, q2 = margins(grid, kfp, bfp, gb, p.te)
+            if not _scaled_violations(grid, a, b, c3n, q2):
+                g, certified = gb, True
+                break
+    if not certified:
+        return FPSolution(
+            status="infeasible",
+            relaxed_bound=relaxed,
+            reason="certification",
+            iterations=iterations,
+            rounds=rounds,
+            nlp=engine,
+            return_status=status_text,
+        )
+    _warm().add(
+        ctx,
+        s,
+        y,
+        (cur, np.asarray(r["lam_x"]).ravel(), np.asarray(r["lam_g"]).ravel(), j0),
+    )
+    minima = (float(np.min(a / q2)), float(np.min(b / q2)), float(2.0 * np.min(c3n / (q2 * q2))))
+    w_c = first_failure_normalized(kfp, bfp, g, p, w_min=ctx.band.w_max)
+    return FPSolution(
+        status="optimal",
+        kfp=kfp,
+        bfp=bfp,
+        g=g,
+        objective=_objective(ctx, s, kfp, bfp, g),
+        relaxed_bound=relaxed,
+        certified=True,
+        w_c=w_c,
+        minima=minima,
+        active=_active(ctx, r, y, lbx, ubx),
+        iterations=iterations,
+        rounds=rounds,
+        nlp=engine,
+        return_status=status_text,
+        slots=cur,
+        y=y,
+    )
+
+
+def relax_cases(ctx: Context, s: FloatArray) -> RelaxationResult:
+    """The convex relaxation for cases ``s`` (N/m) of one context, batched when possible."""
+    p = ctx.plant
+    w = ctx.weights
+    k_lo = np.array([ctx.k_lo(float(v)) for v in s])
+    g_lo = ctx.g_lo()
+    h_hi = np.full(s.size, H_MAX if not math.isfinite(g_lo) else min(H_MAX, 1.0 / g_lo))
+    kw = {
+        "wn": w.free_motion / p.bv,
+        "wb": w.damping / p.bv,
+        "margin": ctx.margin,
+        "te": p.te,
+        "bv": p.bv,
+        "kfp_max": ctx.kfp_max,
+        "bfp_max": ctx.bfp_max,
+    }
+    res = relax(w.contact * s, k_lo=k_lo, h_hi=h_hi, **kw)
+    if s.size > 1 and not math.isfinite(float(np.sum(res.value))):
+        # One infeasible case makes the joint problem infeasible: solve them one by one.
+        parts = [
+            relax(w.contact * s[i : i + 1], k_lo=k_lo[i : i + 1], h_hi=h_hi[i : i + 1], **kw)
+            for i in range(s.size)
+        ]
+        return RelaxationResult(
+            "mixed",
+            np.concatenate([q.value for q in parts]),
+            np.concatenate([q.kfp for q in parts]),
+            np.concatenate([q.bfp for q in parts]),
+            np.concatenate([q.g for q in parts]),
+        )
+    return res
+
+
+def solve_cases(ctx: Context, s: FloatArray) -> list[FPSolution]:
+    """Solve many cases of one context: one batched relaxation, then warm-started NLPs in s order.
+
+    Parameters
+    ----------
+    ctx : Context
+    s : numpy.ndarray
+        Af·keq/Ad per case (N/m).
+
+    Returns
+    -------
+    list of FPSolution
+        In the order of ``s``.
+    """
+    rr = relax_cases(ctx, s)
+    out: list[FPSolution | None] = [None] * s.size
+    for i in np.argsort(s, kind="stable"):
+        out[int(i)] = solve_case(ctx, float(s[i]), relaxed=float(rr.value[i]))
+    return [o for o in out if o is not None]
+
+
+def elapsed_ms(t0: float) -> float:
+    """Milliseconds since ``t0`` (time.perf_counter)."""
+    return (time.perf_counter() - t0) * 1e3

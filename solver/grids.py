@@ -1,0 +1,118 @@
+"""Frequency grids and the fast, exact Llewellyn margins on them (numpy, no solver)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from models import Plant
+
+from .options import Band
+
+__all__ = ["DENSITY", "BandGrid", "band_grid", "margins"]
+
+FloatArray = NDArray[np.float64]
+
+#: The certificate grid refines every interval of the optimizer's grid this many times.
+DENSITY = 20
+
+
+@dataclass(frozen=True, eq=False)
+class BandGrid:
+    """A logarithmic grid with the plant's frequency data precomputed.
+
+    Attributes
+    ----------
+    w : numpy.ndarray
+        Angular frequencies (rad/s).
+    vr, vi : numpy.ndarray
+        Real and imaginary parts of V(z) at z = e^{jωTe} (m/(N·s)).
+    t : numpy.ndarray
+        (z + 1)/(z − 1) = j·t on the unit circle (dimensionless): C(z) = Bfp + j·t·Kfp·Te/2.
+    wt2 : numpy.ndarray
+        (ω·Te)², the natural scale of C3 near ω = 0, where C3 vanishes as ω².
+    """
+
+    w: FloatArray
+    vr: FloatArray
+    vi: FloatArray
+    t: FloatArray
+    wt2: FloatArray
+
+    @classmethod
+    def from_w(cls, plant: Plant, w: FloatArray) -> BandGrid:
+        """Precompute the plant's data on ``w`` (rad/s)."""
+        z = plant.z(w)
+        v = plant.v_z(z)
+        t = -1.0 / np.tan(0.5 * w * plant.te)  # (z+1)/(z-1) = -j·cot(ωTe/2)
+        return cls(w=w, vr=v.real.copy(), vi=v.imag.copy(), t=t, wt2=(w * plant.te) ** 2)
+
+    def take(self, idx: NDArray[np.intp]) -> BandGrid:
+        """The sub-grid at indices ``idx``."""
+        return BandGrid(self.w[idx], self.vr[idx], self.vi[idx], self.t[idx], self.wt2[idx])
+
+    def __len__(self) -> int:
+        return int(self.w.size)
+
+
+@lru_cache(maxsize=64)
+def band_grid(plant: Plant, band: Band, density: int = 1) -> BandGrid:
+    """The band's grid (``density`` 1) or its certificate refinement (``DENSITY``).
+
+    geomspace(a, b, (n − 1)·m + 1) holds every point of geomspace(a, b, n), so the certificate
+    grid contains the optimizer's grid.
+    """
+    n = (band.points - 1) * density + 1
+    w = np.geomspace(band.w_min, band.w_max, n)
+    return BandGrid.from_w(plant, w)
+
+
+def margins(
+    grid: BandGrid, kfp: float, bfp: float, g: float, te: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Exact Llewellyn quantities on a grid, in real arithmetic.
+
+    With X = C·V, Q = 1 + g·C + X, A = V·(1 + g·C), B = 1 + X and a = Re(A·Q̄), b = Re(B·Q̄),
+    x = Re(X·Q̄): C1 = a/|Q|², C2 = gn·b/|Q|², C3 = 2·gn·(a·b − g·x²)/|Q|⁴ (|w|² + Re w² =
+    2(Re w)² turns |p12·p21| + Re(p12·p21) into a square).
+
+    Returns
+    -------
+    a, b, c3n, q2 : numpy.ndarray
+        a and b (signs of C1, C2), a·b − g·x² (sign of C3), and |Q|².
+    """
+    h = 0.5 * kfp * te
+    ci = h * grid.t
+    vr, vi = grid.vr, grid.vi
+    xr = bfp * vr - ci * vi
+    xi = bfp * vi + ci * vr
+    qr = 1.0 + g * bfp + xr
+    qi = g * ci + xi
+    gr = 1.0 + g * bfp
+    gi = g * ci
+    a = (vr * gr - vi * gi) * qr + (vr * gi + vi * gr) * qi
+    b = (1.0 + xr) * qr + xi * qi
+    x = xr * qr + xi * qi
+    c3n = a * b - g * x * x
+    return a, b, c3n, qr * qr + qi * qi
+
+
+def true_minima(
+    grid: BandGrid, kfp: float, bfp: float, g: float, gn: float, te: float
+) -> tuple[float, float, float]:
+    """Minima of C1 (m/(N·s)), C2 (m/(N·s)) and C3 (m²/(N·s)²) on ``grid``."""
+    a, b, c3n, q2 = margins(grid, kfp, bfp, g, te)
+    return (
+        float(np.min(a / q2)),
+        float(gn * np.min(b / q2)),
+        float(2.0 * gn * np.min(c3n / (q2 * q2))),
+    )
+
+
+def log_grid_size(w_min: float, w_max: float, per_decade: int) -> int:
+    """Points of a log grid with ``per_decade`` points per decade (at least 2)."""
+    return max(2, math.ceil(per_decade * math.log10(w_max / w_min)) + 1)

@@ -1,0 +1,280 @@
+"""The convex relaxation of the FP problem (no Llewellyn conditions) in cvxpy + Clarabel.
+
+In (Kfp, Bfp, h = 1/g) with g = Gn·Ad/Af the problem is convex: the objective is
+w_c·s/Kfp + (w_n/Bv)·h + (w_b/Bv)·Bfp and every constraint is linear (Gn ≤ margin·Gn_lim reads
+Kfp·Te/2 + Bfp ≤ margin·h). Its optimum is a lower bound on the full problem's objective.
+The problem is vectorized over n independent cases (a sweep solves a chunk at once; the cases
+are separable, so the joint optimum is every case's optimum) and compiled once per n with
+DPP parameters.
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import clarabel
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
+from numpy.typing import NDArray
+
+__all__ = ["H_MAX", "RelaxationResult", "relax"]
+
+FloatArray = NDArray[np.float64]
+
+#: Upper bound on h = 1/g (N·s/m) when no damping requirement sets one; a felt free-motion
+#: viscosity of 1e6 N·s/m is far beyond anything a haptic device renders.
+H_MAX = 1e6
+
+
+@dataclass
+class _Relaxation:
+    n: int
+    problem: cp.Problem
+    params: dict[str, cp.Parameter]
+    k: cp.Variable
+    b: cp.Variable
+    h: cp.Variable
+    terms: Any
+    fast: _DirectMap | None = None
+
+
+_to_cones: Any = dims_to_solver_cones
+_cp: Any = cp  # cvxpy's atoms are untyped
+
+
+class _DirectMap:
+    """cvxpy's compiled DPP map from parameters to Clarabel's data, applied with numpy.
+
+    cvxpy compiles the problem once into an affine map, parameters → (c, A, b); applying it
+    through scipy.sparse costs ~0.45 ms for this 4-variable problem, ten times the solve. The
+    map is read off the compiled program once (one probe per parameter entry), checked on a
+    random point, and then applied as a dense matrix product. Only for small problems.
+    """
+
+    def __init__(self, problem: cp.Problem, params: dict[str, cp.Parameter]) -> None:
+        data, _, _ = problem.get_problem_data(cp.CLARABEL)
+        pp: Any = problem._cache.param_prog
+        self._pp = pp
+        self._cones = _to_cones(data[ConicSolver.DIMS])
+        self._ids = [params[n].id for n in params]
+        self._names = list(params)
+        sizes = [pp.param_id_to_size[i] for i in self._ids]
+        self._sizes = sizes
+        zero = {i: np.zeros(sz) for i, sz in zip(self._ids, sizes, strict=True)}
+        c, _, a, _ = pp.apply_parameters(id_to_param_value=zero, keep_zeros=True)
+        self._nx = c.size
+        self._shape = a.shape
+        self._base = self._probe(zero)
+        cols = []
+        for i, sz in zip(self._ids, sizes, strict=True):
+            for j in range(sz):
+                e = np.zeros(sz)
+                e[j] = 1.0
+                cols.append(self._probe({**zero, i: e}) - self._base)
+        self._map = np.column_stack(cols)
+        rng = np.random.default_rng(0)
+        trial = {i: rng.uniform(0.5, 2.0, sz) for i, sz in zip(self._ids, sizes, strict=True)}
+        pv = np.concatenate([trial[i] for i in self._ids])
+        if not np.allclose(self._base + self._map @ pv, self._probe(trial), rtol=1e-12, atol=0):
+            raise ValueError("parameter map is not affine")  # caller falls back to solve()
+        self._settings = clarabel.DefaultSettings()
+        self._settings.verbose = False
+        self._p = sp.csc_array((self._nx, self._nx))
+
+    def _probe(self, vals: dict[int, Any]) -> FloatArray:
+        c, d, a, b = self._pp.apply_parameters(id_to_param_value=vals, keep_zeros=True)
+        return np.concatenate([c, [d], a.toarray().ravel(order="F"), np.atleast_1d(b)])
+
+    def solve(self, values: dict[str, FloatArray]) -> tuple[str, dict[int, Any], float]:
+        """Solve for parameter ``values`` (by name); return status, values by id, objective."""
+        pv = np.concatenate([np.atleast_1d(values[n]) for n in self._names])
+        flat = self._base + self._map @ pv
+        nx = self._nx
+        c, d = flat[:nx], float(flat[nx])
+        m = self._shape[0]
+        a = flat[nx + 1 : nx + 1 + m * nx].reshape((m, nx), order="F")
+        b = flat[nx + 1 + m * nx :]
+        sol = clarabel.DefaultSolver(self._p, c, sp.csc_array(-a), b, self._cones, self._settings)
+        res = sol.solve()
+        status = str(res.status)
+        if status != "Solved":
+            return status, {}, float("nan")
+        return "optimal", self._pp.split_solution(np.asarray(res.x)), float(res.obj_val) + d
+
+
+def _build(n: int) -> _Relaxation:
+    cs = cp.Parameter(n, nonneg=True, name="cs")
+    wn = cp.Parameter(nonneg=True, name="wn")
+    wb = cp.Parameter(nonneg=True, name="wb")
+    margin = cp.Parameter(pos=True, name="margin")
+    te2 = cp.Parameter(pos=True, name="te2")
+    bv = cp.Parameter(pos=True, name="bv")
+    kmax = cp.Parameter(pos=True, name="kmax")
+    bmax = cp.Parameter(pos=True, name="bmax")
+    klo = cp.Parameter(n, nonneg=True, name="klo")
+    hhi = cp.Parameter(n, pos=True, name="hhi")
+    k = cp.Variable(n, name="kfp")
+    b = cp.Variable(n, name="bfp")
+    h = cp.Variable(n, name="h")
+    terms = _cp.multiply(cs, _cp.inv_pos(k)) + wn * h + wb * b
+    constraints = [
+        te2 * k + b <= margin * h,
+        b >= te2 * k - bv,
+        b <= bmax,
+        b >= 0,
+        k <= kmax,
+        k >= klo,
+        h <= hhi,
+    ]
+    prob = cp.Problem(cp.Minimize(_cp.sum(terms)), constraints)
+    params = {p.name(): p for p in (cs, wn, wb, margin, te2, bv, kmax, bmax, klo, hhi)}
+    out = _Relaxation(n, prob, params, k, b, h, terms)
+    if n == 1:
+        for name, value in _TRIAL.items():
+            params[name].value = np.full(params[name].shape, value)
+        try:
+            out.fast = _DirectMap(prob, params)
+        except (ValueError, KeyError, AttributeError):  # pragma: no cover - cvxpy internals moved
+            out.fast = None
+    return out
+
+
+#: Parameter values used to compile the problem (any valid point will do).
+_TRIAL = {
+    "cs": 100.0,
+    "wn": 10.0,
+    "wb": 0.0,
+    "margin": 0.9,
+    "te2": 0.0025,
+    "bv": 0.1,
+    "kmax": 6.4e4,
+    "bmax": 160.0,
+    "klo": 1e-6,
+    "hhi": 1e6,
+}
+
+
+_local = threading.local()
+
+
+def _get(n: int) -> _Relaxation:
+    cache: dict[int, _Relaxation] | None = getattr(_local, "cache", None)
+    if cache is None:
+        cache = {}
+        _local.cache = cache
+    r = cache.get(n)
+    if r is None:
+        r = cache[n] = _build(n)
+    return r
+
+
+@dataclass
+class RelaxationResult:
+    """Optimum of the relaxation for each case (NaN where infeasible).
+
+    Attributes
+    ----------
+    status : str
+        cvxpy's status of the joint problem.
+    value : numpy.ndarray
+        Per-case optimal objective (dimensionless).
+    kfp, bfp, g : numpy.ndarray
+        Per-case minimizer (N/m, N·s/m, m/(N·s)).
+    """
+
+    status: str
+    value: FloatArray
+    kfp: FloatArray
+    bfp: FloatArray
+    g: FloatArray
+
+
+def relax(
+    cs: FloatArray,
+    *,
+    wn: float,
+    wb: float,
+    margin: float,
+    te: float,
+    bv: float,
+    kfp_max: float,
+    bfp_max: float,
+    k_lo: FloatArray,
+    h_hi: FloatArray,
+) -> RelaxationResult:
+    """Solve the relaxation for a batch of cases sharing everything but s and requirements.
+
+    Parameters
+    ----------
+    cs : numpy.ndarray
+        w_contact·s per case, s = Af·keq/Ad (N/m).
+    wn, wb : float
+        w_free_motion/Bv and w_damping/Bv (m/(N·s)).
+    margin : float
+        Gn ≤ margin·Gn_lim.
+    te, bv : float
+        Sampling period (s) and master viscosity (N·s/m).
+    kfp_max, bfp_max : float
+        Bounds of Table 2 (N/m, N·s/m).
+    k_lo, h_hi : numpy.ndarray
+        Per-case Kfp lower bound (N/m) and h = 1/g upper bound (N·s/m) from requirements.
+
+    Returns
+    -------
+    RelaxationResult
+    """
+    n = int(cs.size)
+    r = _get(n)
+    if r.fast is not None:
+        values = {
+            "cs": cs,
+            "wn": wn,
+            "wb": wb,
+            "margin": margin,
+            "te2": 0.5 * te,
+            "bv": bv,
+            "kmax": kfp_max,
+            "bmax": bfp_max,
+            "klo": k_lo,
+            "hhi": h_hi,
+        }
+        status, sol, _ = r.fast.solve({k: np.asarray(v, float) for k, v in values.items()})
+        if status == "optimal":
+            k = np.asarray(sol[r.k.id], dtype=np.float64).ravel()
+            b = np.maximum(np.asarray(sol[r.b.id], dtype=np.float64).ravel(), 0.0)
+            h = np.asarray(sol[r.h.id], dtype=np.float64).ravel()
+            return RelaxationResult(status, cs / k + wn * h + wb * b, k, b, 1.0 / h)
+        # Anything but a clean solve goes through cvxpy's own path, which reports the status.
+    p = r.params
+    p["cs"].value = cs
+    p["wn"].value = wn
+    p["wb"].value = wb
+    p["margin"].value = margin
+    p["te2"].value = 0.5 * te
+    p["bv"].value = bv
+    p["kmax"].value = kfp_max
+    p["bmax"].value = bfp_max
+    p["klo"].value = k_lo
+    p["hhi"].value = h_hi
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            problem: Any = r.problem
+            problem.solve(solver=cp.CLARABEL)
+            status = str(r.problem.status)
+        except cp.error.SolverError:
+            status = "solver_error"
+    if status not in ("optimal", "optimal_inaccurate") or r.k.value is None:
+        nan = np.full(n, np.nan)
+        return RelaxationResult(status, nan, nan.copy(), nan.copy(), nan.copy())
+    k = np.asarray(r.k.value, dtype=np.float64)
+    b = np.maximum(np.asarray(r.b.value, dtype=np.float64), 0.0)
+    h = np.asarray(r.h.value, dtype=np.float64)
+    value = cs / k + wn * h + wb * b
+    return RelaxationResult(status, value, k, b, 1.0 / h)

@@ -1,0 +1,151 @@
+"""Sweeps over many cantilever stiffnesses, serial or on any ``concurrent.futures`` executor."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import Executor
+from typing import Any
+
+from .options import TuneOptions
+from .result import TuneResult
+from .tune import context, tune_with
+
+__all__ = ["iter_sweep", "run_chunk", "sweep"]
+
+#: Largest chunk sent to a worker: big enough to amortize the transfer, small enough that
+#: results stream and both cores stay busy to the end.
+MAX_CHUNK = 500
+
+
+def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
+    """Tune every kc of a chunk in one process; a bad item becomes a status "error" result.
+
+    Cases are solved in increasing kc so each warm-starts from its neighbour (s = af·keq/ad
+    moves smoothly with kc); results come back in the chunk's order.
+
+    Parameters
+    ----------
+    kcs : sequence
+        Cantilever stiffnesses (N/m); anything else yields an error item.
+    opts : TuneOptions
+        The options every case shares.
+
+    Returns
+    -------
+    list of TuneResult
+    """
+    ctx = context(opts)
+    out: list[TuneResult | None] = [None] * len(kcs)
+
+    def key(i: int) -> float:
+        v = kcs[i]
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            return math.inf
+        return f if math.isfinite(f) else math.inf
+
+    for i in sorted(range(len(kcs)), key=key):
+        kc = kcs[i]
+        try:
+            out[i] = tune_with(kc, opts, ctx)
+        except ValueError as e:
+            out[i] = TuneResult.error(kc, opts.scheme, str(e))
+    return [r for r in out if r is not None]
+
+
+def _chunks(n: int, chunksize: int | None, workers: int) -> list[tuple[int, int]]:
+    if chunksize is None:
+        chunksize = max(1, min(MAX_CHUNK, math.ceil(n / (4 * workers))))
+    if chunksize < 1:
+        raise ValueError(f"chunksize: must be >= 1, got {chunksize}")
+    return [(i, min(n, i + chunksize)) for i in range(0, n, chunksize)]
+
+
+def iter_sweep(
+    kcs: Iterable[Any],
+    *,
+    executor: Executor | None = None,
+    chunksize: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **options: Any,
+) -> Iterator[TuneResult]:
+    """Yield the results of a sweep in input order, each as soon as it and those before it are done.
+
+    Parameters
+    ----------
+    kcs : iterable
+        Cantilever stiffnesses (N/m).
+    executor : concurrent.futures.Executor, optional
+        Where chunks run (a process pool, a Dask ``client.get_executor()``); None: here.
+    chunksize : int, optional
+        Cases per chunk; default spreads the work over ~4 chunks per worker, at most 500.
+    progress : callable, optional
+        ``progress(done, total)`` after each chunk.
+    **options
+        The options of ``solver.tune`` (shared by every case).
+
+    Yields
+    ------
+    TuneResult
+    """
+    opts = TuneOptions.build(**options)
+    items = list(kcs)
+    n = len(items)
+    workers = max(1, int(getattr(executor, "_max_workers", 2) or 2)) if executor else 1
+    bounds = _chunks(n, chunksize, workers)
+    done = 0
+    if executor is None:
+        for lo, hi in bounds:
+            chunk = run_chunk(items[lo:hi], opts)
+            done += len(chunk)
+            if progress is not None:
+                progress(done, n)
+            yield from chunk
+        return
+    futures = [executor.submit(run_chunk, items[lo:hi], opts) for lo, hi in bounds]
+    try:
+        for fut in futures:
+            chunk = fut.result()
+            done += len(chunk)
+            if progress is not None:
+                progress(done, n)
+            yield from chunk
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def sweep(
+    kcs: Iterable[Any],
+    *,
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    chunksize: int | None = None,
+    **options: Any,
+) -> list[TuneResult]:
+    """Tune many cantilevers with shared options; results in input order.
+
+    Parameters
+    ----------
+    kcs : iterable
+        Cantilever stiffnesses (N/m). A bad item gives that item status "error" and a
+        ``message``; it never aborts the sweep.
+    executor : concurrent.futures.Executor, optional
+        A process pool or a Dask ``client.get_executor()``; work is sent in chunks and each
+        worker builds its solvers once. None: in this process.
+    progress : callable, optional
+        ``progress(done, total)``.
+    chunksize : int, optional
+        Cases per chunk.
+    **options
+        The options of ``solver.tune``.
+
+    Returns
+    -------
+    list of TuneResult
+    """
+    return list(
+        iter_sweep(kcs, executor=executor, chunksize=chunksize, progress=progress, **options)
+    )

@@ -1,0 +1,372 @@
+"""``tune``: a request in, certified gains (FP) or a Routh-Hurwitz verdict (DFF) out."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from .dff import dff_report
+from .fp import Context, FPSolution, solve_case
+from .grids import DENSITY
+from .options import Requirements, TuneOptions, Weights, check_kc
+from .result import TuneResult
+
+__all__ = ["context", "fp_result", "tune", "tune_with"]
+
+
+def context(opts: TuneOptions) -> Context:
+    """The part of the options that cases of a sweep share."""
+    return Context(opts.plant, opts.band, opts.margin, opts.weights, opts.requirements)
+
+
+def tune(
+    kc: float,
+    *,
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+) -> TuneResult:
+    """Tune the bilateral coupling for a cantilever of stiffness ``kc``.
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    scheme : {"fp", "dff", "auto"}
+        Force-Position, Direct Force Feedback, or DFF when the requested scaling is
+        DFF-stable within the margin (it is the more transparent), else FP.
+    plant : dict or models.Plant, optional
+        ``mv`` (kg), ``bv`` (N·s/m), ``tau1``, ``tau2``, ``te`` (s); None: the paper's.
+    contact : dict or ContactSpec, optional
+        Hertz contact (``force`` in N, tip and sample materials); None: keq = kc.
+    scaling : dict or Scaling, optional
+        ``af``, ``ad`` (dimensionless) or the needs they derive from (``felt_force`` N,
+        ``deflection`` m, ``master_range`` m, ``slave_range`` m).
+    band : dict or Band, optional
+        ``w_min``, ``w_max`` (rad/s) and ``points`` of the Llewellyn band.
+    margin : float
+        Gn ≤ margin·Gn_lim (FP) and R ≤ margin·Rmax (DFF); in (0, 1).
+    weights : dict or Weights, optional
+        ``contact``, ``free_motion``, ``damping`` weights of the objective (≥ 0).
+    requirements : dict or Requirements, optional
+        ``contact_stiffness_ratio`` (≥, dimensionless) and ``free_motion_damping``
+        (≤, N·s/m).
+
+    Returns
+    -------
+    TuneResult
+        ``status`` "optimal" (certified gains) or "infeasible" (with a diagnosis).
+
+    Raises
+    ------
+    ValueError
+        For input that makes no sense; the message starts with the field's name.
+    """
+    opts = TuneOptions.build(
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+    )
+    return tune_with(kc, opts)
+
+
+def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneResult:
+    """``tune`` with validated options (the sweep's entry point)."""
+    t0 = time.perf_counter()
+    k = check_kc(kc)
+    keq = opts.keq(k)
+    af, ad = opts.scaling.resolve(k)
+    if opts.scheme in ("dff", "auto"):
+        dff = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+        if opts.scheme == "dff" or dff["stable"]:
+            res = _dff_result(k, keq, af, ad, dff, opts, t0)
+            if opts.scheme == "auto":
+                res.extra["choice"] = {
+                    "scheme": "dff",
+                    "reason": (
+                        f"DFF is stable with the requested scaling: R = {dff['r']:.4g} <= "
+                        f"margin*Rmax = {dff['r_allowed']:.4g}; it is the more transparent"
+                    ),
+                }
+            return res
+        reason = (
+            f"DFF is unstable with the requested scaling: R = {dff['r']:.4g} > "
+            f"margin*Rmax = {dff['r_allowed']:.4g}; FP keeps the scaling and stays stable"
+        )
+        res = _fp(k, keq, af, ad, opts, ctx, t0)
+        res.extra["choice"] = {"scheme": "fp", "reason": reason}
+        res.extra["dff"] = dff
+        return res
+    return _fp(k, keq, af, ad, opts, ctx, t0)
+
+
+def _fp(
+    kc: float,
+    keq: float,
+    af: float,
+    ad: float,
+    opts: TuneOptions,
+    ctx: Context | None,
+    t0: float,
+    sol: FPSolution | None = None,
+) -> TuneResult:
+    c = context(opts) if ctx is None else ctx
+    s = af * keq / ad
+    if sol is None:
+        sol = solve_case(c, s)
+    return fp_result(kc, keq, af, ad, s, c, sol, t0)
+
+
+def fp_result(
+    kc: float,
+    keq: float,
+    af: float,
+    ad: float,
+    s: float,
+    ctx: Context,
+    sol: FPSolution,
+    t0: float,
+) -> TuneResult:
+    """Assemble the contract's FP result from a scale-free solution."""
+    p = ctx.plant
+    band = [ctx.band.w_min, ctx.band.w_max]
+    solver_info: dict[str, Any] = {
+        "iterations": sol.iterations,
+        "rounds": sol.rounds,
+        "nlp": sol.nlp,
+        "return_status": sol.return_status,
+    }
+    scaling = {"af": af, "ad": ad}
+    if sol.status != "optimal":
+        diagnosis = diagnose(ctx, s, sol)
+        solver_info["time_ms"] = (time.perf_counter() - t0) * 1e3
+        return TuneResult(
+            status="infeasible",
+            scheme="fp",
+            kc=kc,
+            keq=keq,
+            scaling=scaling,
+            stability={
+                "certified": False,
+                "band": band,
+                "w_c": None,
+                "c1_min": None,
+                "c2_min": None,
+                "c3_min": None,
+                "certified_points": 0,
+            },
+            transparency={"relaxed_bound": sol.relaxed_bound},
+            diagnosis=diagnosis,
+            solver=solver_info,
+        )
+    kfp, bfp, g = sol.gains
+    gn = g * af / ad
+    e_c = s / kfp
+    e_n = 1.0 / (g * p.bv)
+    e_b = bfp / p.bv
+    solver_info["time_ms"] = (time.perf_counter() - t0) * 1e3
+    return TuneResult(
+        status="optimal",
+        scheme="fp",
+        kc=kc,
+        keq=keq,
+        scaling=scaling,
+        gains={"kfp": kfp, "bfp": bfp, "gn": gn},
+        limits={
+            "gn_lim": af / (ad * (kfp * p.te / 2.0 + bfp)),
+            "kfp_max": ctx.kfp_max,
+            "bfp_min": kfp * p.te / 2.0 - p.bv,
+            "bfp_max": ctx.bfp_max,
+        },
+        stability={
+            "certified": sol.certified,
+            "band": band,
+            "w_c": sol.w_c,
+            "c1_min": sol.minima[0],
+            "c2_min": gn * sol.minima[1],
+            "c3_min": gn * sol.minima[2],
+            "certified_points": (ctx.band.points - 1) * DENSITY + 1,
+        },
+        transparency={
+            "contact_error": e_c,
+            "free_motion_error": e_n,
+            "damping_error": e_b,
+            "objective": sol.objective,
+            "relaxed_bound": sol.relaxed_bound,
+            "contact_stiffness_ratio": 1.0 / (1.0 + e_c),
+            "free_motion_damping": 1.0 / g + p.bv,
+        },
+        active=sol.active,
+        solver=solver_info,
+    )
+
+
+def _dff_result(
+    kc: float,
+    keq: float,
+    af: float,
+    ad: float,
+    dff: dict[str, Any],
+    opts: TuneOptions,
+    t0: float,
+) -> TuneResult:
+    bv = opts.plant.bv
+    stable = bool(dff["stable"])
+    diagnosis = None
+    if not stable:
+        ways = dff["ways_out"]
+        diagnosis = {
+            "reason": "routh_hurwitz",
+            "conflicts": ["scaling", "routh_hurwitz"],
+            "message": (
+                f"DFF oscillates on contact: R = af/ad = {dff['r']:.4g} exceeds "
+                f"margin*Rmax = {dff['r_allowed']:.4g} (Rmax = gamma/keq = {dff['r_max']:.4g})"
+            ),
+            "relax": [ways["raise_ad"]["summary"], ways["lower_af"]["summary"]],
+        }
+    return TuneResult(
+        status="optimal" if stable else "infeasible",
+        scheme="dff",
+        kc=kc,
+        keq=keq,
+        scaling={"af": af, "ad": ad},
+        gains=None,
+        limits={"r_max": dff["r_max"], "r_allowed": dff["r_allowed"]},
+        stability={
+            "certified": stable,
+            "band": None,
+            "w_c": None,
+            "c1_min": None,
+            "c2_min": None,
+            "c3_min": None,
+            "criterion": "routh_hurwitz",
+        },
+        transparency={
+            # DFF renders (af/ad)·Ze + Bv at low frequency: the ideal contact, the device's
+            # own viscosity in free motion (Table 1).
+            "contact_error": 0.0,
+            "free_motion_error": 0.0,
+            "damping_error": 0.0,
+            "objective": 0.0,
+            "relaxed_bound": None,
+            "contact_stiffness_ratio": 1.0,
+            "free_motion_damping": bv,
+        },
+        active=[] if stable else ["routh_hurwitz"],
+        diagnosis=diagnosis,
+        solver={"iterations": 0, "time_ms": (time.perf_counter() - t0) * 1e3},
+        extra={"dff": dff},
+    )
+
+
+# -- infeasibility ------------------------------------------------------------------------
+def _best(ctx: Context, s: float, weights: Weights, req: Requirements) -> FPSolution:
+    return solve_case(ctx.with_weights(weights, req), s)
+
+
+def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
+    """Explain an infeasible FP case: what conflicts, the best reachable values, what to relax.
+
+    Parameters
+    ----------
+    ctx : Context
+    s : float
+        Af·keq/Ad (N/m).
+    sol : FPSolution
+        The infeasible outcome.
+
+    Returns
+    -------
+    dict
+        ``reason``, ``conflicts`` (names), ``best`` (reachable values), ``relax`` (advice),
+        ``message``.
+    """
+    req = ctx.requirements
+    bv = ctx.plant.bv
+    none = Requirements()
+    ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(0.0, 1.0, 0.0)
+    base = _best(ctx, s, ctx.weights, none) if req.any else sol
+    if base.status != "optimal":
+        band = ctx.band
+        return {
+            "reason": sol.reason or "llewellyn",
+            "conflicts": ["llewellyn", "gn_limit", "bfp_min", "bfp_max"],
+            "best": {},
+            "relax": [
+                f"lower band.w_max (now {band.w_max:g} rad/s): no gains meet Llewellyn's "
+                f"conditions on [{band.w_min:g}, {band.w_max:g}] rad/s with this plant",
+                "raise the sampling rate (smaller plant.te) or the master's damping plant.bv",
+            ],
+            "message": "no FP gains are absolutely stable on the band, whatever the objective",
+        }
+    best: dict[str, Any] = {}
+    conflicts: list[str] = []
+    advice: list[str] = []
+    r, d = req.contact_stiffness_ratio, req.free_motion_damping
+    ratio_alone = damp_alone = None
+    if r is not None:
+        b1 = _best(ctx, s, ratio_w, none)
+        ratio_alone = 1.0 / (1.0 + s / b1.kfp) if b1.status == "optimal" else None
+        best["contact_stiffness_ratio"] = {"required": r, "best_alone": ratio_alone}
+        if ratio_alone is not None and r > ratio_alone:
+            conflicts += ["contact_stiffness_ratio", "llewellyn"]
+            s_max = b1.kfp * (1.0 - r) / r
+            advice.append(
+                f"lower contact_stiffness_ratio to <= {ratio_alone:.4g}, or reduce "
+                f"s = af*keq/ad from {s:.4g} to <= {s_max:.4g} N/m (smaller af or larger ad)"
+            )
+    if d is not None:
+        b2 = _best(ctx, s, damp_w, none)
+        damp_alone = 1.0 / b2.g + bv if b2.status == "optimal" else None
+        best["free_motion_damping"] = {"required": d, "best_alone": damp_alone}
+        if damp_alone is not None and d < damp_alone:
+            conflicts += ["free_motion_damping", "gn_limit", "llewellyn"]
+            advice.append(
+                f"raise free_motion_damping to >= {damp_alone:.4g} N*s/m (the scaling does "
+                "not help: the felt viscosity af/(ad*gn) + bv depends on g = gn*ad/af only)"
+            )
+    if r is not None and d is not None and not conflicts:
+        # Each requirement alone is reachable: they conflict with each other.
+        b3 = _best(ctx, s, ratio_w, Requirements(free_motion_damping=d))
+        b4 = _best(ctx, s, damp_w, Requirements(contact_stiffness_ratio=r))
+        ratio_with = 1.0 / (1.0 + s / b3.kfp) if b3.status == "optimal" else None
+        damp_with = 1.0 / b4.g + bv if b4.status == "optimal" else None
+        best["contact_stiffness_ratio"]["best_with_other_requirements"] = ratio_with
+        best["free_motion_damping"]["best_with_other_requirements"] = damp_with
+        conflicts += ["contact_stiffness_ratio", "free_motion_damping", "gn_limit"]
+        if ratio_with is not None:
+            advice.append(
+                f"keep free_motion_damping <= {d:g} and lower contact_stiffness_ratio to "
+                f"<= {ratio_with:.4g}"
+            )
+        if damp_with is not None:
+            advice.append(
+                f"keep contact_stiffness_ratio >= {r:g} and raise free_motion_damping to "
+                f">= {damp_with:.4g} N*s/m"
+            )
+    if not conflicts:
+        conflicts = ["requirements", "llewellyn"]
+        advice.append("relax the requirements")
+    names = [c for c in dict.fromkeys(conflicts)]
+    return {
+        "reason": "requirements",
+        "conflicts": names,
+        "best": best,
+        "relax": advice,
+        "message": "the requirements cannot all hold with certified gains: " + "; ".join(advice),
+    }
+
+
+def _finite(x: float | None) -> bool:
+    return x is not None and math.isfinite(x)

@@ -1,0 +1,36 @@
+"""Defaults of the contract and the warm-up of a worker process's solvers."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from typing import Any
+
+from .options import Band, Requirements, Scaling, TuneOptions, Weights
+
+__all__ = ["defaults", "warmup"]
+
+
+def defaults() -> dict[str, Any]:
+    """The default tuning request of the v1 contract (the paper's values, SI units)."""
+    o = TuneOptions()
+    return {
+        "kc": 2.4,
+        "scheme": o.scheme,
+        "plant": asdict(o.plant),
+        "contact": None,
+        "scaling": asdict(Scaling()),
+        "band": asdict(Band()),
+        "margin": o.margin,
+        "weights": asdict(Weights()),
+        "requirements": asdict(Requirements()),
+    }
+
+
+def warmup() -> None:
+    """Build this process's solvers and run one solve of each kind (a worker's initializer)."""
+    from .tune import tune
+
+    tune(2.4)
+    tune(0.05)
+    tune(48.0, scaling={"af": 6e6})
+    tune(2.4, scheme="dff", scaling={"af": 6e6, "ad": 5e4})
