@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 from ._validate import check_fraction, check_positive
@@ -81,6 +80,8 @@ def hertz_stiffness(force: float, contact: Contact | None = None) -> float:
         ks (N/m).
     """
     f = check_positive("force", force)
+    if contact is not None and not isinstance(contact, Contact):
+        raise ValueError(f"contact: must be a models.Contact, got {type(contact).__name__}")
     c = PAPER_CONTACT if contact is None else contact
     k = c.reduced_modulus
     a: float = (c.tip_radius * f / k) ** (1.0 / 3.0)
@@ -107,4 +108,5 @@ def equivalent_stiffness(kc: float, ks: float | None = None) -> float:
     if ks is None:
         return k
     s = check_positive("ks", ks)
-    return k * s / (k + s) if math.isfinite(k * s) else min(k, s)
+    # 1/(1/k + 1/s): no overflow of k·s nor underflow to 0 at extreme magnitudes.
+    return 1.0 / (1.0 / k + 1.0 / s)

@@ -19,9 +19,10 @@ from ._validate import check_positive
 
 __all__ = ["PAPER_PLANT", "Plant", "pi_controller_z", "resolve_plant"]
 
-#: Relative gap under which tau1 and tau2 are treated as one double pole. Near sqrt(eps) the
-#: cancellation error of the distinct-pole form and the error of the double-pole form balance.
-_TAU_EQUAL_RTOL = 1e-8
+#: Relative gap under which tau1 and tau2 are treated as one double pole. The distinct-pole
+#: form loses ~eps/gap to cancellation, the double-pole form (at the mean τ) errs by ~gap²;
+#: they balance near eps^(1/3) ≈ 6e-6, where both stay below ~1e-11.
+_TAU_EQUAL_RTOL = 1e-5
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class Plant:
 
     @property
     def tau_equal(self) -> bool:
-        """Whether tau1 and tau2 are one double pole (to a relative 1e-8)."""
+        """Whether tau1 and tau2 are one double pole (to a relative 1e-5)."""
         return abs(self.tau1 - self.tau2) <= _TAU_EQUAL_RTOL * max(self.tau1, self.tau2)
 
     # -- closed forms (numpy) -----------------------------------------------------------
@@ -162,5 +163,8 @@ def pi_controller_z(kfp: float, bfp: float, te: float) -> Any:
     """
     import control
 
+    kfp = check_positive("kfp", kfp)
+    bfp = check_positive("bfp", bfp)
+    te = check_positive("te", te)
     h = kfp * te / 2.0
     return control.tf([bfp + h, h - bfp], [1.0, -1.0], te)

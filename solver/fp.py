@@ -13,15 +13,16 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from models import Plant, first_failure_normalized
+from models import Plant
 
 from . import nlp
-from .grids import DENSITY, BandGrid, band_grid, margins
+from .grids import DENSITY, BandGrid, band_grid, first_failure_above, margins
 from .options import Band, Requirements, Weights
 from .relaxation import H_MAX, RelaxationResult, relax
 
@@ -45,7 +46,7 @@ G_CEIL = 1e6
 N_SPREAD = 5
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=True)
 class Context:
     """What the cases of a sweep share.
 
@@ -92,6 +93,14 @@ class Context:
             return G_FLOOR
         room = d - self.plant.bv
         return math.inf if room <= 0 else max(G_FLOOR, 1.0 / room)
+
+    def __hash__(self) -> int:
+        # Hashing five nested dataclasses on every warm-start lookup showed in the profile.
+        h: int | None = self.__dict__.get("_hash")
+        if h is None:
+            h = hash((self.plant, self.band, self.margin, self.weights, self.requirements))
+            object.__setattr__(self, "_hash", h)
+        return h
 
     def with_weights(self, weights: Weights, requirements: Requirements) -> Context:
         """The same context with other weights and requirements (for the diagnosis)."""
@@ -195,6 +204,7 @@ def _warm() -> _WarmStarts:
 
 
 # -- the NLP rounds ------------------------------------------------------------------------
+@lru_cache(maxsize=256)
 def _spread(n_band: int, count: int) -> NDArray[np.intp]:
     """Certificate-grid indices of ``count`` band points spread in log-frequency."""
     band_idx = np.unique(np.round(np.linspace(0, n_band - 1, count)).astype(np.intp))
@@ -205,8 +215,19 @@ def _pad(slots: NDArray[np.intp], k: int, n_band: int) -> NDArray[np.intp]:
     """Fill ``slots`` up to ``k`` with band points spread across the band (valid constraints)."""
     if slots.size >= k:
         return slots[:k]
-    extra = [i for i in _spread(n_band, k + slots.size) if i not in set(slots.tolist())]
+    taken = set(slots.tolist())
+    extra = [i for i in _spread(n_band, k + slots.size).tolist() if i not in taken]
     return np.concatenate([slots, np.asarray(extra[: k - slots.size], dtype=np.intp)])
+
+
+@lru_cache(maxsize=16)
+def _lbg(k: int) -> FloatArray:
+    return np.r_[-np.inf, -np.inf, np.full(3 * k, LLEWELLYN_EPS)]
+
+
+@lru_cache(maxsize=16)
+def _ubg(k: int) -> FloatArray:
+    return np.r_[0.0, 0.0, np.full(3 * k, np.inf)]
 
 
 def _params(ctx: Context, s: float, j0: float, sub: BandGrid) -> FloatArray:
@@ -269,6 +290,8 @@ def _scaled_violations(
     grid: BandGrid, a: FloatArray, b: FloatArray, c3n: FloatArray, q2: FloatArray
 ) -> list[int]:
     """Certificate-grid indices of the deepest failure of each condition."""
+    if a.min() >= 0.0 and b.min() >= 0.0 and c3n.min() >= 0.0:
+        return []
     new: list[int] = []
     for vals in (a / q2, b / q2, c3n / (q2 * q2 * grid.wt2)):
         j = int(np.argmin(vals))
@@ -346,8 +369,8 @@ def solve_case(
             "p": _params(ctx, s, j0, grid.take(idx)),
             "lbx": lbx,
             "ubx": ubx,
-            "lbg": np.r_[-np.inf, -np.inf, np.full(3 * k, LLEWELLYN_EPS)],
-            "ubg": np.r_[0.0, 0.0, np.full(3 * k, np.inf)],
+            "lbg": _lbg(k),
+            "ubg": _ubg(k),
         }
         warm = {}
         if lam is not None and rounds == 1 and lam[1].size == 3 * k + nlp.N_ALGEBRAIC:
@@ -411,7 +434,7 @@ def solve_case(
         (cur, np.asarray(r["lam_x"]).ravel(), np.asarray(r["lam_g"]).ravel(), j0),
     )
     minima = (float(np.min(a / q2)), float(np.min(b / q2)), float(2.0 * np.min(c3n / (q2 * q2))))
-    w_c = first_failure_normalized(kfp, bfp, g, p, w_min=ctx.band.w_max)
+    w_c = first_failure_above(ctx, kfp, bfp, g)
     return FPSolution(
         status="optimal",
         kfp=kfp,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,7 +14,7 @@ from models import Plant
 
 from .options import Band
 
-__all__ = ["DENSITY", "BandGrid", "band_grid", "margins"]
+__all__ = ["DENSITY", "BandGrid", "band_grid", "first_failure_above", "margins"]
 
 FloatArray = NDArray[np.float64]
 
@@ -116,3 +117,42 @@ def true_minima(
 def log_grid_size(w_min: float, w_max: float, per_decade: int) -> int:
     """Points of a log grid with ``per_decade`` points per decade (at least 2)."""
     return max(2, math.ceil(per_decade * math.log10(w_max / w_min)) + 1)
+
+
+#: Scan density above the band for w_c, as in ``models.first_failure``.
+_SCAN_PER_DECADE = 320
+
+
+@lru_cache(maxsize=64)
+def _scan_grid(plant: Plant, w_lo: float) -> BandGrid:
+    """Log grid from ``w_lo`` to just below π/Te, with the plant's data precomputed."""
+    hi = plant.nyquist * (1.0 - 1e-9)
+    n = log_grid_size(w_lo, hi, _SCAN_PER_DECADE)
+    return BandGrid.from_w(plant, np.exp(np.linspace(math.log(w_lo), math.log(hi), n)))
+
+
+def _fails(grid: BandGrid, kfp: float, bfp: float, g: float, te: float) -> NDArray[np.bool_]:
+    a, b, c3n, _ = margins(grid, kfp, bfp, g, te)
+    return np.asarray((a < 0.0) | (b < 0.0) | (c3n < 0.0))
+
+
+def first_failure_above(ctx: Any, kfp: float, bfp: float, g: float) -> float | None:
+    """w_c above a certified band: the first failing frequency in [w_max, π/Te) (rad/s).
+
+    Same grid density and refinement (relative 1e-6) as ``models.first_failure``, on grids
+    whose plant data are cached; below w_max the certificate already holds.
+    """
+    plant: Plant = ctx.plant
+    grid = _scan_grid(plant, ctx.band.w_max)
+    bad = np.flatnonzero(_fails(grid, kfp, bfp, g, plant.te))
+    if bad.size == 0:
+        return None
+    i = int(bad[0])
+    if i == 0:
+        return float(grid.w[0])
+    lo, hi = float(grid.w[i - 1]), float(grid.w[i])
+    while hi - lo > 1e-6 * lo:
+        sub = BandGrid.from_w(plant, np.exp(np.linspace(math.log(lo), math.log(hi), 48)))
+        j = int(np.flatnonzero(_fails(sub, kfp, bfp, g, plant.te))[0])
+        lo, hi = float(sub.w[j - 1]), float(sub.w[j])
+    return hi

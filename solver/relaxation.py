@@ -86,6 +86,15 @@ class _DirectMap:
         self._settings = clarabel.DefaultSettings()
         self._settings.verbose = False
         self._p = sp.csc_array((self._nx, self._nx))
+        m = self._shape[0]
+        self._a = sp.csc_array(
+            (
+                np.ones(m * self._nx),
+                np.tile(np.arange(m, dtype=np.int64), self._nx),
+                np.arange(0, m * self._nx + 1, m, dtype=np.int64),
+            ),
+            shape=(m, self._nx),
+        )
 
     def _probe(self, vals: dict[int, Any]) -> FloatArray:
         c, d, a, b = self._pp.apply_parameters(id_to_param_value=vals, keep_zeros=True)
@@ -100,7 +109,10 @@ class _DirectMap:
         m = self._shape[0]
         a = flat[nx + 1 : nx + 1 + m * nx].reshape((m, nx), order="F")
         b = flat[nx + 1 + m * nx :]
-        sol = clarabel.DefaultSolver(self._p, c, sp.csc_array(-a), b, self._cones, self._settings)
+        # One CSC matrix with every entry stored, refilled in place: building a new one costs
+        # more than the solve.
+        self._a.data[:] = -a.ravel(order="F")
+        sol = clarabel.DefaultSolver(self._p, c, self._a, b, self._cones, self._settings)
         res = sol.solve()
         status = str(res.status)
         if status != "Solved":
