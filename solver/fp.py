@@ -16,13 +16,14 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
 from models import Plant
 
 from . import nlp
-from .grids import DENSITY, BandGrid, band_grid, first_failure_above, margins
+from .grids import DENSITY, BandGrid, band_grid, first_failure_above, signs
 from .options import Band, Requirements, Weights
 from .relaxation import H_MAX, RelaxationResult, relax
 
@@ -220,14 +221,20 @@ def _pad(slots: NDArray[np.intp], k: int, n_band: int) -> NDArray[np.intp]:
     return np.concatenate([slots, np.asarray(extra[: k - slots.size], dtype=np.intp)])
 
 
+# CasADi converts every numpy input to a DM (~20 µs each); constant inputs are converted once.
 @lru_cache(maxsize=16)
-def _lbg(k: int) -> FloatArray:
-    return np.r_[-np.inf, -np.inf, np.full(3 * k, LLEWELLYN_EPS)]
+def _lbg(k: int) -> ca.DM:
+    return ca.DM(np.r_[-np.inf, -np.inf, np.full(3 * k, LLEWELLYN_EPS)])
 
 
 @lru_cache(maxsize=16)
-def _ubg(k: int) -> FloatArray:
-    return np.r_[0.0, 0.0, np.full(3 * k, np.inf)]
+def _ubg(k: int) -> ca.DM:
+    return ca.DM(np.r_[0.0, 0.0, np.full(3 * k, np.inf)])
+
+
+@lru_cache(maxsize=256)
+def _dm(values: tuple[float, ...]) -> ca.DM:
+    return ca.DM(np.asarray(values))
 
 
 def _params(ctx: Context, s: float, j0: float, sub: BandGrid) -> FloatArray:
@@ -287,11 +294,12 @@ def _active(
 
 
 def _scaled_violations(
-    grid: BandGrid, a: FloatArray, b: FloatArray, c3n: FloatArray, q2: FloatArray
+    grid: BandGrid, a: FloatArray, b: FloatArray, c3n: FloatArray, qr: FloatArray, qi: FloatArray
 ) -> list[int]:
     """Certificate-grid indices of the deepest failure of each condition."""
     if a.min() >= 0.0 and b.min() >= 0.0 and c3n.min() >= 0.0:
         return []
+    q2 = qr * qr + qi * qi
     new: list[int] = []
     for vals in (a / q2, b / q2, c3n / (q2 * q2 * grid.wt2)):
         j = int(np.argmin(vals))
@@ -367,8 +375,8 @@ def solve_case(
         solvers = nlp.solvers(k)
         args = {
             "p": _params(ctx, s, j0, grid.take(idx)),
-            "lbx": lbx,
-            "ubx": ubx,
+            "lbx": _dm(tuple(lbx.tolist())),
+            "ubx": _dm(tuple(ubx.tolist())),
             "lbg": _lbg(k),
             "ubg": _ubg(k),
         }
@@ -398,8 +406,8 @@ def solve_case(
                 )
         y = np.asarray(r["x"]).ravel()
         kfp, bfp, g = (float(v) for v in np.exp(y))
-        a, b, c3n, q2 = margins(grid, kfp, bfp, g, p.te)
-        new = _scaled_violations(grid, a, b, c3n, q2)
+        a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, p.te)
+        new = _scaled_violations(grid, a, b, c3n, qr, qi)
         if not new:
             certified = True
             break
@@ -413,8 +421,8 @@ def solve_case(
         # stopped on the boundary between two grid points.
         for eps in (1e-7, 1e-6, 1e-5, 1e-4, 1e-3):
             gb = g * (1.0 - eps)
-            a, b, c3n, q2 = margins(grid, kfp, bfp, gb, p.te)
-            if not _scaled_violations(grid, a, b, c3n, q2):
+            a, b, c3n, qr, qi = signs(grid, kfp, bfp, gb, p.te)
+            if not _scaled_violations(grid, a, b, c3n, qr, qi):
                 g, certified = gb, True
                 break
     if not certified:
@@ -433,6 +441,7 @@ def solve_case(
         y,
         (cur, np.asarray(r["lam_x"]).ravel(), np.asarray(r["lam_g"]).ravel(), j0),
     )
+    q2 = qr * qr + qi * qi
     minima = (float(np.min(a / q2)), float(np.min(b / q2)), float(2.0 * np.min(c3n / (q2 * q2))))
     w_c = first_failure_above(ctx, kfp, bfp, g)
     return FPSolution(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -14,7 +15,7 @@ from models import Plant
 
 from .options import Band
 
-__all__ = ["DENSITY", "BandGrid", "band_grid", "first_failure_above", "margins"]
+__all__ = ["DENSITY", "BandGrid", "band_grid", "first_failure_above", "margins", "signs"]
 
 FloatArray = NDArray[np.float64]
 
@@ -36,6 +37,8 @@ class BandGrid:
         (z + 1)/(z − 1) = j·t on the unit circle (dimensionless): C(z) = Bfp + j·t·Kfp·Te/2.
     wt2 : numpy.ndarray
         (ω·Te)², the natural scale of C3 near ω = 0, where C3 vanishes as ω².
+    tvr, tvi : numpy.ndarray
+        t·Re V and t·Im V (m/(N·s)), precomputed products.
     """
 
     w: FloatArray
@@ -43,6 +46,8 @@ class BandGrid:
     vi: FloatArray
     t: FloatArray
     wt2: FloatArray
+    tvr: FloatArray
+    tvi: FloatArray
 
     @classmethod
     def from_w(cls, plant: Plant, w: FloatArray) -> BandGrid:
@@ -50,11 +55,20 @@ class BandGrid:
         z = plant.z(w)
         v = plant.v_z(z)
         t = -1.0 / np.tan(0.5 * w * plant.te)  # (z+1)/(z-1) = -j·cot(ωTe/2)
-        return cls(w=w, vr=v.real.copy(), vi=v.imag.copy(), t=t, wt2=(w * plant.te) ** 2)
+        vr, vi = v.real.copy(), v.imag.copy()
+        return cls(w=w, vr=vr, vi=vi, t=t, wt2=(w * plant.te) ** 2, tvr=t * vr, tvi=t * vi)
 
     def take(self, idx: NDArray[np.intp]) -> BandGrid:
         """The sub-grid at indices ``idx``."""
-        return BandGrid(self.w[idx], self.vr[idx], self.vi[idx], self.t[idx], self.wt2[idx])
+        return BandGrid(
+            self.w[idx],
+            self.vr[idx],
+            self.vi[idx],
+            self.t[idx],
+            self.wt2[idx],
+            self.tvr[idx],
+            self.tvi[idx],
+        )
 
     def __len__(self) -> int:
         return int(self.w.size)
@@ -72,6 +86,26 @@ def band_grid(plant: Plant, band: Band, density: int = 1) -> BandGrid:
     return BandGrid.from_w(plant, w)
 
 
+def signs(
+    grid: BandGrid, kfp: float, bfp: float, g: float, te: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """a, b, a·b − g·x² (the signs of C1, C2, C3) and Re Q, Im Q on a grid; see ``margins``.
+
+    Written for few array passes (the certificate runs it on ~8000 points per tuning): with
+    X = C·V, A = V + g·X and B = 1 + X, so b = Re Q + x and a = Re(V·Q̄) + g·x.
+    """
+    h = 0.5 * kfp * te
+    xr = bfp * grid.vr - h * grid.tvi
+    xi = bfp * grid.vi + h * grid.tvr
+    qr = xr + (1.0 + g * bfp)
+    qi = (g * h) * grid.t + xi
+    x = xr * qr + xi * qi
+    b = qr + x
+    a = grid.vr * qr + grid.vi * qi + g * x
+    c3n = a * b - g * (x * x)
+    return a, b, c3n, qr, qi
+
+
 def margins(
     grid: BandGrid, kfp: float, bfp: float, g: float, te: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -86,19 +120,7 @@ def margins(
     a, b, c3n, q2 : numpy.ndarray
         a and b (signs of C1, C2), a·b − g·x² (sign of C3), and |Q|².
     """
-    h = 0.5 * kfp * te
-    ci = h * grid.t
-    vr, vi = grid.vr, grid.vi
-    xr = bfp * vr - ci * vi
-    xi = bfp * vi + ci * vr
-    qr = 1.0 + g * bfp + xr
-    qi = g * ci + xi
-    gr = 1.0 + g * bfp
-    gi = g * ci
-    a = (vr * gr - vi * gi) * qr + (vr * gi + vi * gr) * qi
-    b = (1.0 + xr) * qr + xi * qi
-    x = xr * qr + xi * qi
-    c3n = a * b - g * x * x
+    a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, te)
     return a, b, c3n, qr * qr + qi * qi
 
 
@@ -132,15 +154,30 @@ def _scan_grid(plant: Plant, w_lo: float) -> BandGrid:
 
 
 def _fails(grid: BandGrid, kfp: float, bfp: float, g: float, te: float) -> NDArray[np.bool_]:
-    a, b, c3n, _ = margins(grid, kfp, bfp, g, te)
+    a, b, c3n, _, _ = signs(grid, kfp, bfp, g, te)
     return np.asarray((a < 0.0) | (b < 0.0) | (c3n < 0.0))
+
+
+def _fails_at(plant: Plant, w: float, kfp: float, bfp: float, g: float) -> bool:
+    """Whether a Llewellyn condition fails at one frequency (scalar complex arithmetic)."""
+    z = cmath.exp(1j * w * plant.te)
+    d = plant.delta
+    v = (1.0 - d) / plant.bv / (z - d)
+    c = bfp + 0.5 * kfp * plant.te * (z + 1.0) / (z - 1.0)
+    x = c * v
+    q = (1.0 + g * c + x).conjugate()
+    a = (v * (1.0 + g * c) * q).real
+    b = ((1.0 + x) * q).real
+    xr = (x * q).real
+    return a < 0.0 or b < 0.0 or a * b - g * xr * xr < 0.0
 
 
 def first_failure_above(ctx: Any, kfp: float, bfp: float, g: float) -> float | None:
     """w_c above a certified band: the first failing frequency in [w_max, π/Te) (rad/s).
 
-    Same grid density and refinement (relative 1e-6) as ``models.first_failure``, on grids
-    whose plant data are cached; below w_max the certificate already holds.
+    Same scan density as ``models.first_failure`` on a grid whose plant data are cached, then
+    bisection between the last passing and the first failing point to a relative 1e-6;
+    below w_max the certificate already holds.
     """
     plant: Plant = ctx.plant
     grid = _scan_grid(plant, ctx.band.w_max)
@@ -152,7 +189,9 @@ def first_failure_above(ctx: Any, kfp: float, bfp: float, g: float) -> float | N
         return float(grid.w[0])
     lo, hi = float(grid.w[i - 1]), float(grid.w[i])
     while hi - lo > 1e-6 * lo:
-        sub = BandGrid.from_w(plant, np.exp(np.linspace(math.log(lo), math.log(hi), 48)))
-        j = int(np.flatnonzero(_fails(sub, kfp, bfp, g, plant.te))[0])
-        lo, hi = float(sub.w[j - 1]), float(sub.w[j])
+        mid = math.sqrt(lo * hi)
+        if _fails_at(plant, mid, kfp, bfp, g):
+            hi = mid
+        else:
+            lo = mid
     return hi

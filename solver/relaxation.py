@@ -42,6 +42,7 @@ class _Relaxation:
     h: cp.Variable
     terms: Any
     fast: _DirectMap | None = None
+    cols: tuple[int, int, int] = (0, 0, 0)
 
 
 _to_cones: Any = dims_to_solver_cones
@@ -100,24 +101,25 @@ class _DirectMap:
         c, d, a, b = self._pp.apply_parameters(id_to_param_value=vals, keep_zeros=True)
         return np.concatenate([c, [d], a.toarray().ravel(order="F"), np.atleast_1d(b)])
 
-    def solve(self, values: dict[str, FloatArray]) -> tuple[str, dict[int, Any], float]:
-        """Solve for parameter ``values`` (by name); return status, values by id, objective."""
-        pv = np.concatenate([np.atleast_1d(values[n]) for n in self._names])
+    def columns(self, *variables: cp.Variable) -> list[int]:
+        """Offsets of scalar ``variables`` in the solver's solution vector."""
+        return [int(self._pp.var_id_to_col[v.id]) for v in variables]
+
+    def solve(self, pv: FloatArray) -> tuple[str, FloatArray]:
+        """Solve for the parameter vector ``pv`` (the parameters' order); return x."""
         flat = self._base + self._map @ pv
         nx = self._nx
-        c, d = flat[:nx], float(flat[nx])
+        c = flat[:nx]
         m = self._shape[0]
-        a = flat[nx + 1 : nx + 1 + m * nx].reshape((m, nx), order="F")
-        b = flat[nx + 1 + m * nx :]
         # One CSC matrix with every entry stored, refilled in place: building a new one costs
         # more than the solve.
-        self._a.data[:] = -a.ravel(order="F")
+        self._a.data[:] = -flat[nx + 1 : nx + 1 + m * nx]
+        b = flat[nx + 1 + m * nx :]
         sol = clarabel.DefaultSolver(self._p, c, self._a, b, self._cones, self._settings)
         res = sol.solve()
-        status = str(res.status)
-        if status != "Solved":
-            return status, {}, float("nan")
-        return "optimal", self._pp.split_solution(np.asarray(res.x)), float(res.obj_val) + d
+        if str(res.status) != "Solved":
+            return str(res.status), np.zeros(0)
+        return "optimal", np.asarray(res.x)
 
 
 def _build(n: int) -> _Relaxation:
@@ -152,6 +154,8 @@ def _build(n: int) -> _Relaxation:
             params[name].value = np.full(params[name].shape, value)
         try:
             out.fast = _DirectMap(prob, params)
+            ik, ib, ih = out.fast.columns(k, b, h)
+            out.cols = (ik, ib, ih)
         except (ValueError, KeyError, AttributeError):  # pragma: no cover - cvxpy internals moved
             out.fast = None
     return out
@@ -244,24 +248,19 @@ def relax(
     n = int(cs.size)
     r = _get(n)
     if r.fast is not None:
-        values = {
-            "cs": cs,
-            "wn": wn,
-            "wb": wb,
-            "margin": margin,
-            "te2": 0.5 * te,
-            "bv": bv,
-            "kmax": kfp_max,
-            "bmax": bfp_max,
-            "klo": k_lo,
-            "hhi": h_hi,
-        }
-        status, sol, _ = r.fast.solve({k: np.asarray(v, float) for k, v in values.items()})
+        # Order of _build's parameters: cs, wn, wb, margin, te2, bv, kmax, bmax, klo, hhi.
+        pv = np.array([cs[0], wn, wb, margin, 0.5 * te, bv, kfp_max, bfp_max, k_lo[0], h_hi[0]])
+        status, x = r.fast.solve(pv)
         if status == "optimal":
-            k = np.asarray(sol[r.k.id], dtype=np.float64).ravel()
-            b = np.maximum(np.asarray(sol[r.b.id], dtype=np.float64).ravel(), 0.0)
-            h = np.asarray(sol[r.h.id], dtype=np.float64).ravel()
-            return RelaxationResult(status, cs / k + wn * h + wb * b, k, b, 1.0 / h)
+            ik, ib, ih = r.cols
+            k, b, h = x[ik], max(x[ib], 0.0), x[ih]
+            return RelaxationResult(
+                status,
+                np.array([cs[0] / k + wn * h + wb * b]),
+                np.array([k]),
+                np.array([b]),
+                np.array([1.0 / h]),
+            )
         # Anything but a clean solve goes through cvxpy's own path, which reports the status.
     p = r.params
     p["cs"].value = cs
