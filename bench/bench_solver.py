@@ -36,7 +36,7 @@ def slsqp_tune(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
         return float(k), float(b), float(g)
 
     def f(y: np.ndarray) -> float:
-        k, b, g = unpack(y)
+        k, _, g = unpack(y)
         return s / k + 1.0 / (g * p.bv)
 
     def cons(y: np.ndarray) -> np.ndarray:

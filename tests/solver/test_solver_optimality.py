@@ -148,7 +148,7 @@ def test_relaxation_fast_path_equals_cvxpy_solve() -> None:
 
 def test_ipopt_on_the_same_nlp_agrees_with_sqp() -> None:
     from solver import nlp
-    from solver.fp import _dm, _lbg, _params, _pad, _ubg
+    from solver.fp import _dm, _lbg, _pad, _params, _ubg
 
     s = 200.0
     sol = solve_case(CTX, s)
