@@ -27,6 +27,9 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
     float
         The value as a Python float.
     """
+    if isinstance(value, str | bytes | bool):
+        # float("2.4") would pass: a quantity must be a number, not text or a flag.
+        raise ValueError(f"{name}: must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

@@ -1,0 +1,84 @@
+"""Sweeps: equal to single tunes, in input order, per-item errors, any executor, progress."""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+
+import numpy as np
+from numpy.testing import assert_allclose
+
+import solver
+
+
+def _gains(d: dict) -> list[float]:
+    return [d["gains"]["kfp"], d["gains"]["bfp"], d["gains"]["gn"]]
+
+
+KCS = [5.0, 0.05, 48.0, 2.4, 0.3, 12.0, 0.01, 50.0]
+
+
+def test_sweep_equals_single_tunes_in_input_order() -> None:
+    res = solver.sweep(KCS, scaling={"af": 6e6})
+    assert [r.kc for r in res] == KCS
+    for kc, r in zip(KCS, res, strict=True):
+        one = solver.tune(kc, scaling={"af": 6e6}).to_dict()
+        d = r.to_dict()
+        assert d["status"] == one["status"] == "optimal"
+        # Warm starts differ between the two, so equal to the solver's tolerance.
+        assert_allclose(_gains(d), _gains(one), rtol=1e-5)
+        assert_allclose(d["transparency"]["objective"], one["transparency"]["objective"], rtol=1e-8)
+
+
+def test_a_bad_item_is_an_error_item_and_the_rest_go_on() -> None:
+    items = [2.4, -1.0, "abc", math.nan, 0.05]
+    res = solver.sweep(items)
+    assert [r.status for r in res] == ["optimal", "error", "error", "error", "optimal"]
+    assert "kc" in res[1].to_dict()["message"]
+    assert res[1].kc == -1.0
+
+
+def test_bad_shared_options_raise_for_the_whole_sweep() -> None:
+    try:
+        solver.sweep([1.0, 2.0], margin=1.5)
+    except ValueError as e:
+        assert str(e).startswith("margin")
+    else:  # pragma: no cover - the test fails here
+        raise AssertionError("a bad shared option must raise")
+
+
+def test_process_pool_equals_serial_and_progress_reaches_total() -> None:
+    kcs = list(np.geomspace(0.01, 50.0, 40))
+    serial = solver.sweep(kcs, scaling={"af": 6e6})
+    seen: list[tuple[int, int]] = []
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        par = solver.sweep(
+            kcs,
+            executor=ex,
+            chunksize=7,
+            scaling={"af": 6e6},
+            progress=lambda d, t: seen.append((d, t)),
+        )
+    assert [r.kc for r in par] == kcs
+    for a, b in zip(serial, par, strict=True):
+        assert_allclose(_gains(a.to_dict()), _gains(b.to_dict()), rtol=1e-5)
+    assert seen[-1] == (40, 40)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_thread_pool_works_too_solvers_are_per_thread() -> None:
+    kcs = [0.1, 1.0, 10.0, 20.0]
+    with ThreadPoolExecutor(max_workers=2) as ex:
+        par = solver.sweep(kcs, executor=ex, chunksize=1)
+    assert all(r.ok for r in par)
+
+
+def test_iter_sweep_streams_in_order() -> None:
+    it = solver.iter_sweep([1.0, 2.0, 3.0], chunksize=1)
+    assert [r.kc for r in it] == [1.0, 2.0, 3.0]
+
+
+def test_dff_sweep() -> None:
+    res = solver.sweep([0.05, 2.4], scheme="dff", scaling={"af": 6e6, "ad": 5e4})
+    assert [r.scheme for r in res] == ["dff", "dff"]
+    assert [r.to_dict()["dff"]["stable"] for r in res] == [True, False]
