@@ -43,6 +43,7 @@ def test_curves_equal_models() -> None:
     c1, c2, c3 = models.llewellyn(AF_PAPER, AD_PAPER, KFP_PAPER, BFP_PAPER, GN_PAPER, w)
     assert_allclose(d["curves"]["c1"], c1, rtol=1e-12)
     assert_allclose(d["curves"]["c3"], c3, rtol=1e-12)
+    assert_allclose(d["curves"]["c2"], c2, rtol=1e-12)
     z = models.zop_fp(AF_PAPER, AD_PAPER, KFP_PAPER, BFP_PAPER, GN_PAPER, KC_PAPER, w)
     assert_allclose(d["curves"]["zop_contact"]["mag"], np.abs(z), rtol=1e-12)
     ideal = models.z_ideal(AF_PAPER, AD_PAPER, KC_PAPER, w)

@@ -34,5 +34,5 @@ def test_front_is_monotone_certified_and_spans_the_extremes() -> None:
 
 
 def test_points_are_validated() -> None:
-    with pytest.raises(ValueError, match="^points"):
+    with pytest.raises(ValueError, match=r"^points"):
         solver.pareto(2.4, points=1)
