@@ -267,10 +267,13 @@ def _initial_guess(ctx: Context, s: float, k_lo: float, g_lo: float) -> FloatArr
 
 
 def _active(
-    ctx: Context, r: dict[str, Any], y: FloatArray, lbx: FloatArray, ubx: FloatArray
+    ctx: Context,
+    lam_x: FloatArray,
+    lam_g: FloatArray,
+    y: FloatArray,
+    lbx: FloatArray,
+    ubx: FloatArray,
 ) -> list[str]:
-    lam_g = np.asarray(r["lam_g"]).ravel()
-    lam_x = np.asarray(r["lam_x"]).ravel()
     out: list[str] = []
     if abs(lam_g[0]) > ACTIVE_TOL:
         out.append("gn_limit")
@@ -355,9 +358,10 @@ def solve_case(
     cur = np.asarray([last], dtype=np.intp) if slots is None else np.asarray(slots, np.intp)
     if last not in cur:
         cur = np.concatenate([cur, [last]]).astype(np.intp)
-    lbx = np.log([k_lo, BFP_FLOOR, g_lo])
-    ubx = np.log([ctx.kfp_max, ctx.bfp_max, G_CEIL])
-    y0 = np.clip(y0, lbx, ubx)
+    lbt = (math.log(k_lo), math.log(BFP_FLOOR), math.log(g_lo))
+    ubt = (math.log(ctx.kfp_max), math.log(ctx.bfp_max), math.log(G_CEIL))
+    lbx, ubx = np.array(lbt), np.array(ubt)
+    y0 = np.minimum(np.maximum(y0, lbx), ubx)
     # Scale the objective by its value at the start, so it is O(1) whatever s and the weights
     # (the relaxed bound can be 100× below the optimum where Llewellyn binds hard).
     j0 = max(_objective(ctx, s, *np.exp(y0)), 1e-12)
@@ -365,6 +369,7 @@ def solve_case(
     engine = "sqpmethod"
     status_text = ""
     y = y0
+    kfp = bfp = g = math.nan
     r: dict[str, Any] = {}
     certified = False
     rounds = 0
@@ -375,8 +380,8 @@ def solve_case(
         solvers = nlp.solvers(k)
         args = {
             "p": _params(ctx, s, j0, grid.take(idx)),
-            "lbx": _dm(tuple(lbx.tolist())),
-            "ubx": _dm(tuple(ubx.tolist())),
+            "lbx": _dm(lbt),
+            "ubx": _dm(ubt),
             "lbg": _lbg(k),
             "ubg": _ubg(k),
         }
@@ -404,8 +409,9 @@ def solve_case(
                     nlp=engine,
                     return_status=status_text,
                 )
-        y = np.asarray(r["x"]).ravel()
-        kfp, bfp, g = (float(v) for v in np.exp(y))
+        yl = r["x"].nonzeros()  # DM → list is 4× cheaper than DM → ndarray
+        y = np.array(yl)
+        kfp, bfp, g = math.exp(yl[0]), math.exp(yl[1]), math.exp(yl[2])
         a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, p.te)
         new = _scaled_violations(grid, a, b, c3n, qr, qi)
         if not new:
@@ -415,7 +421,6 @@ def solve_case(
         if not add:
             break
         cur = np.concatenate([cur, np.asarray(add, dtype=np.intp)])
-    kfp, bfp, g = (float(v) for v in np.exp(y))
     if not certified:
         # Back off: a slightly smaller g moves the coupling into the stable set when the NLP
         # stopped on the boundary between two grid points.
@@ -435,12 +440,9 @@ def solve_case(
             nlp=engine,
             return_status=status_text,
         )
-    _warm().add(
-        ctx,
-        s,
-        y,
-        (cur, np.asarray(r["lam_x"]).ravel(), np.asarray(r["lam_g"]).ravel(), j0),
-    )
+    lam_x = np.array(r["lam_x"].nonzeros())
+    lam_g = np.array(r["lam_g"].nonzeros())
+    _warm().add(ctx, s, y, (cur, lam_x, lam_g, j0))
     q2 = qr * qr + qi * qi
     minima = (float(np.min(a / q2)), float(np.min(b / q2)), float(2.0 * np.min(c3n / (q2 * q2))))
     w_c = first_failure_above(ctx, kfp, bfp, g)
@@ -454,7 +456,7 @@ def solve_case(
         certified=True,
         w_c=w_c,
         minima=minima,
-        active=_active(ctx, r, y, lbx, ubx),
+        active=_active(ctx, lam_x, lam_g, y, lbx, ubx),
         iterations=iterations,
         rounds=rounds,
         nlp=engine,
