@@ -57,6 +57,8 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "ipopt.max_iter": 200,
+    # Adaptive barrier updates: 8-10 iterations from the generic start (40 with monotone).
+    "ipopt.mu_strategy": "adaptive",
     "ipopt.max_wall_time": 2.0,
     "ipopt.tol": 1e-10,
     "ipopt.constr_viol_tol": 1e-12,
