@@ -14,14 +14,17 @@ from .options import (
     Weights,
 )
 from .pareto import ParetoResult, pareto
+from .plotdata import PLOT_KINDS, InfeasiblePlotError, plot_data
 from .result import TuneResult
 from .sweep import iter_sweep, sweep
 from .tune import tune
 from .warm import defaults, warmup
 
 __all__ = [
+    "PLOT_KINDS",
     "Band",
     "ContactSpec",
+    "InfeasiblePlotError",
     "ParetoResult",
     "Requirements",
     "Scaling",
@@ -32,6 +35,7 @@ __all__ = [
     "defaults",
     "iter_sweep",
     "pareto",
+    "plot_data",
     "sweep",
     "tune",
     "warmup",

@@ -311,6 +311,16 @@ def _scaled_violations(
     return new
 
 
+def _call(fn: Any, **kwargs: Any) -> Any:
+    """Call a CasADi solver; CasADi turns Ctrl-C into a RuntimeError, turn it back."""
+    try:
+        return fn(**kwargs)
+    except RuntimeError as e:
+        if "KeyboardInterrupt" in str(e):
+            raise KeyboardInterrupt from None
+        raise
+
+
 def solve_case(
     ctx: Context,
     s: float,
@@ -387,15 +397,19 @@ def solve_case(
         }
         warm = {}
         if lam is not None and rounds == 1 and lam[1].size == 3 * k + nlp.N_ALGEBRAIC:
-            # Multipliers scale as 1/J0: carry them over from the neighbouring case.
-            warm = {"lam_x0": lam[0] * (lam[2] / j0), "lam_g0": lam[1] * (lam[2] / j0)}
-        r = solvers.sqp(x0=y, **args, **warm)
+            # Multipliers scale as 1/J0: carry over the binding ones of the neighbouring case.
+            # Only those: qrqp takes any non-zero multiplier as an active constraint, and a
+            # stray bound multiplier once froze Kfp at the neighbour's value (a zero step
+            # reported as converged). Bounds are not carried over at all for the same reason.
+            lg = np.where(np.abs(lam[1]) > ACTIVE_TOL, lam[1], 0.0) * (lam[2] / j0)
+            warm = {"lam_g0": lg}
+        r = _call(solvers.sqp, x0=y, **args, **warm)
         st = solvers.sqp.stats()
         iterations += int(st.get("iter_count", 0))
         engine, status_text = "sqpmethod", str(st.get("return_status", ""))
         if not st.get("success", False):
             # SQP can stall from a poor start; IPOPT from the generic start is the fallback.
-            r = solvers.ipopt(x0=_initial_guess(ctx, s, k_lo, g_lo), **args)
+            r = _call(solvers.ipopt, x0=_initial_guess(ctx, s, k_lo, g_lo), **args)
             st = solvers.ipopt.stats()
             iterations += int(st.get("iter_count", 0))
             engine, status_text = "ipopt", str(st.get("return_status", ""))

@@ -320,6 +320,15 @@ class TuneOptions:
         m = check_positive("margin", margin)
         if m >= 1.0:
             raise ValueError(f"margin: must be in (0, 1), got {m!r}")
+        w = coerce(Weights, weights, "weights")
+        req = coerce(Requirements, requirements, "requirements")
+        if w.contact == 0.0 and req.contact_stiffness_ratio is None:
+            # Nothing would then keep Kfp from 0: no contact stiffness felt at all, and the
+            # optimum is not attained. A floor on the felt stiffness makes it well posed.
+            raise ValueError(
+                "weights.contact: must be > 0 unless requirements.contact_stiffness_ratio is "
+                "set (with no weight on contact the optimum drives Kfp to 0)"
+            )
         return cls(
             scheme=scheme,
             plant=p,
@@ -327,8 +336,8 @@ class TuneOptions:
             scaling=coerce(Scaling, scaling, "scaling"),
             band=b,
             margin=m,
-            weights=coerce(Weights, weights, "weights"),
-            requirements=coerce(Requirements, requirements, "requirements"),
+            weights=w,
+            requirements=req,
         )
 
     def keq(self, kc: float) -> float:

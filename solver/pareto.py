@@ -16,6 +16,9 @@ from .tune import context
 __all__ = ["ParetoResult", "pareto"]
 
 MAX_POINTS = 200
+#: Contact weight at the light end of the front (relative to free motion): with none, Kfp
+#: would go to 0 and the front would stretch to an infinite contact error.
+LIGHT_END = 1e-3
 
 
 @dataclass
@@ -63,7 +66,9 @@ def pareto(kc: float, *, points: int = 20, **options: Any) -> ParetoResult:
 
     Each point minimizes the free-motion error under a bound on the contact error (the
     epsilon-constraint method, which also finds non-convex parts of the front); bounds are
-    log-spaced between the two extremes. Every point is certified like a tuning.
+    log-spaced between the two extremes: the stiffest contact Llewellyn allows, and the
+    lightest free motion with a token weight of 1e-3 on contact (none would drive Kfp to 0).
+    Every point is certified like a tuning.
 
     Parameters
     ----------
@@ -89,7 +94,7 @@ def pareto(kc: float, *, points: int = 20, **options: Any) -> ParetoResult:
     base = context(opts)
     bv = opts.plant.bv
     stiff = solve_case(base.with_weights(Weights(1.0, 0.0, 0.0), Requirements()), s)
-    light = solve_case(base.with_weights(Weights(0.0, 1.0, 0.0), Requirements()), s)
+    light = solve_case(base.with_weights(Weights(LIGHT_END, 1.0, 0.0), Requirements()), s)
     res = ParetoResult(kc=k, keq=keq, scaling={"af": af, "ad": ad})
     if stiff.status != "optimal" or light.status != "optimal":
         res.status = "infeasible"

@@ -273,6 +273,7 @@ def llewellyn_data(
     """
     if tune_options.get("scheme") == "dff":
         raise ValueError("scheme: Llewellyn's conditions are the FP scheme's; use fp or auto")
+    tune_options = {**tune_options, "scheme": "fp"}  # "auto" could choose DFF, which has none
     case = _case(kc, gains, tune_options, need_gains=True)
     assert case.gains is not None  # need_gains
     plant, band = case.options.plant, case.options.band

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any
@@ -80,7 +81,7 @@ def iter_sweep(
     progress: Callable[[int, int], None] | None = None,
     **options: Any,
 ) -> Iterator[TuneResult]:
-    """Yield the results of a sweep in input order, each as soon as it and those before it are done.
+    """The results of a sweep in input order, each as soon as it and those before it are done.
 
     Parameters
     ----------
@@ -95,15 +96,32 @@ def iter_sweep(
     **options
         The options of ``solver.tune`` (shared by every case).
 
-    Yields
-    ------
-    TuneResult
+    Returns
+    -------
+    Iterator[TuneResult]
+        In input order. Options are validated before the first result (``ValueError``).
     """
+    # Validate now, not at the first next(): a bad option fails before any file is opened.
     opts = TuneOptions.build(**options)
     items = list(kcs)
     n = len(items)
-    workers = max(1, int(getattr(executor, "_max_workers", 2) or 2)) if executor else 1
-    bounds = _chunks(n, chunksize, workers)
+    if executor is None:
+        # Serially, chunks of one stream each result as soon as it is done.
+        bounds = _chunks(n, 1 if chunksize is None else chunksize, 1)
+    else:
+        workers = getattr(executor, "_max_workers", None) or os.cpu_count() or 2
+        bounds = _chunks(n, chunksize, int(workers))
+    return _stream(items, opts, bounds, executor, progress)
+
+
+def _stream(
+    items: list[Any],
+    opts: TuneOptions,
+    bounds: list[tuple[int, int]],
+    executor: Executor | None,
+    progress: Callable[[int, int], None] | None,
+) -> Iterator[TuneResult]:
+    n = len(items)
     done = 0
     if executor is None:
         for lo, hi in bounds:

@@ -12,7 +12,10 @@ from .grids import DENSITY
 from .options import Requirements, TuneOptions, Weights, check_kc
 from .result import TuneResult
 
-__all__ = ["context", "fp_result", "tune", "tune_with"]
+__all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
+
+#: Contact weight of the "lightest free motion" problems (diagnosis, Pareto's light end).
+LIGHT_CONTACT_WEIGHT = 1e-6
 
 
 def context(opts: TuneOptions) -> Context:
@@ -295,7 +298,9 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     req = ctx.requirements
     bv = ctx.plant.bv
     none = Requirements()
-    ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(0.0, 1.0, 0.0)
+    # The lightest free motion alone drives Kfp to 0; a token weight on contact keeps the
+    # problem well posed and changes the reachable damping by ~1e-6 of the objective.
+    ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
     base = _best(ctx, s, ctx.weights, none) if req.any else sol
     if base.status != "optimal":
         band = ctx.band

@@ -39,7 +39,7 @@ def test_the_issue_example_is_infeasible_with_a_diagnosis() -> None:
 def test_each_reachable_alone_but_not_together() -> None:
     kc = 2.4
     stiff = solver.tune(kc, weights={"contact": 1.0, "free_motion": 0.0}).to_dict()
-    light = solver.tune(kc, weights={"contact": 0.0, "free_motion": 1.0}).to_dict()
+    light = solver.tune(kc, weights={"contact": 1e-6, "free_motion": 1.0}).to_dict()
     r = 0.98 * stiff["transparency"]["contact_stiffness_ratio"]
     dmp = 1.02 * light["transparency"]["free_motion_damping"]
     assert solver.tune(kc, requirements={"contact_stiffness_ratio": r}).ok

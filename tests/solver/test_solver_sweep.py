@@ -82,3 +82,23 @@ def test_dff_sweep() -> None:
     res = solver.sweep([0.05, 2.4], scheme="dff", scaling={"af": 6e6, "ad": 5e4})
     assert [r.scheme for r in res] == ["dff", "dff"]
     assert [r.to_dict()["dff"]["stable"] for r in res] == [True, False]
+
+
+def _cold_objective(kc: float) -> float:
+    from solver import fp
+
+    fp._local.__dict__.clear()  # forget this thread's warm starts
+    return solver.tune(kc, scaling={"af": 6e6}).transparency["objective"]  # type: ignore[index]
+
+
+def test_results_do_not_depend_on_earlier_calls() -> None:
+    # Regression: a stray warm-start multiplier once froze Kfp at the previous case's value.
+    solver.tune(2.4)
+    solver.tune(0.01, scaling={"af": 6e6})
+    warm = solver.tune(0.015656, scaling={"af": 6e6}).transparency["objective"]  # type: ignore[index]
+    assert_allclose(warm, _cold_objective(0.015656), rtol=1e-8)
+    rng = np.random.default_rng(11)
+    kcs = np.exp(rng.uniform(np.log(0.01), np.log(50.0), 40))
+    warm_all = [solver.tune(kc, scaling={"af": 6e6}).transparency["objective"] for kc in kcs]  # type: ignore[index]
+    cold_all = [_cold_objective(kc) for kc in kcs]
+    assert_allclose(warm_all, cold_all, rtol=1e-8)

@@ -35,6 +35,7 @@ import solver
         ({"scaling": {"kfp_max": 1.0}}, "scaling.kfp_max"),
         ({"weights": {"contact": -1.0}}, "weights.contact"),
         ({"weights": {"contact": 0.0, "free_motion": 0.0}}, "weights.contact"),
+        ({"weights": {"contact": 0.0}}, "weights.contact"),
         (
             {"requirements": {"contact_stiffness_ratio": 1.0}},
             "requirements.contact_stiffness_ratio",
