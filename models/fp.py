@@ -110,8 +110,11 @@ def fp_bounds(kfp: float, plant: Plant | None = None) -> FPBounds:
 
 
 def _c_z(z: ComplexArray, kfp: float, bfp: float, te: float) -> ComplexArray:
-    """PI coupling C(z) = Bfp + Kfp·Te·(z + 1)/(2(z − 1)) (N·s/m)."""
-    return bfp + (0.5 * kfp * te) * (z + 1.0) / (z - 1.0)
+    """PI coupling C(z) = Bfp + Kfp·Te·(z + 1)/(2(z − 1)) (N·s/m), on the unit circle.
+
+    (z + 1)/(z − 1) = −j·cot(ωTe/2), evaluated from the angle: z − 1 loses digits as ωTe → 0.
+    """
+    return np.asarray(bfp - 1j * (0.5 * kfp * te) / np.tan(0.5 * np.angle(z)))
 
 
 def admittance(
@@ -167,15 +170,25 @@ def admittance(
 def _llewellyn_g(
     z: ComplexArray, v: ComplexArray, kfp: float, bfp: float, g: float, te: float
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """C1, C2/gn, C3/gn from precomputed z and V(z), with g = gn·ad/af."""
-    c = bfp + (0.5 * kfp * te) * (z + 1.0) / (z - 1.0)
+    """C1, C2/gn, C3/gn from precomputed z and V(z), with g = gn·ad/af.
+
+    With X = C·V and Q = 1 + g·C + X: p11 = (V + g·X)/Q, p22/gn = (1 + X)/Q and
+    p12·p21/gn = g·(X/Q)². For w = g·y², |w| + Re w = 2g·(Re y)², so C3/gn =
+    2·(Re p11·Re p22/gn − g·x²) = 2·[u·r + x·(u + g·r)] with u = Re(V/Q), r = Re(1/Q),
+    x = Re(X/Q): the last form has no g·x² terms, which cancel to ~ω² at low frequency and
+    lose every digit below ~1e-5 rad/s when subtracted numerically.
+    """
+    # (z + 1)/(z − 1) = −j·cot(ωTe/2): from ω, since z − 1 loses digits as ωTe → 0.
+    wte = np.angle(z)
+    c = bfp - 1j * (0.5 * kfp * te) / np.tan(0.5 * wte)
     cv = c * v
     inv_q = 1.0 / (1.0 + g * c + cv)
-    c1 = (v * (1.0 + g * c) * inv_q).real
-    c2 = ((1.0 + cv) * inv_q).real
-    x = cv * inv_q
-    prod = g * x * x
-    c3 = 2.0 * c1 * c2 - np.abs(prod) - prod.real
+    u = (v * inv_q).real
+    r = inv_q.real
+    x = (cv * inv_q).real
+    c1 = u + g * x
+    c2 = r + x
+    c3 = 2.0 * (u * r + x * (u + g * r))
     return c1, c2, c3
 
 
@@ -299,7 +312,11 @@ def first_failure_normalized(
     while b_ - a_ > 1e-6 * a_:
         sub = np.exp(np.linspace(math.log(a_), math.log(b_), _REFINE_POINTS))
         sub[0], sub[-1] = a_, b_
-        j = int(np.flatnonzero(_margin(p, k, b, gg, sub) < 0.0)[0])
+        fails = np.flatnonzero(_margin(p, k, b, gg, sub) < 0.0)
+        # The ends were classified on another array; guard against a rounding flip.
+        j = int(fails[0]) if fails.size else sub.size - 1
+        if j == 0:
+            return a_
         a_, b_ = float(sub[j - 1]), float(sub[j])
     return b_
 

@@ -10,7 +10,7 @@ import models
 from models._validate import check_positive
 
 from .dff import dff_report
-from .grids import DENSITY, band_grid, margins
+from .grids import certificate_grid, margins
 from .options import TuneOptions, check_kc
 from .result import clean
 
@@ -139,7 +139,7 @@ def analyze(
     s = af * keq / ad
     bounds = models.fp_bounds(kfp, p)
     gn_lim = models.gn_limit(af, ad, kfp, bfp, p)
-    grid = band_grid(p, opts.band, DENSITY)
+    grid = certificate_grid(p, opts.band)
     a, b, c3n, q2 = margins(grid, kfp, bfp, g, p.te)
     certified = bool(np.all(a >= 0) and np.all(b >= 0) and np.all(c3n >= 0))
     w_c = models.first_failure(af, ad, kfp, bfp, gn, p, w_min=opts.band.w_min)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import bisect
 import math
 import threading
-import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -23,11 +22,11 @@ from numpy.typing import NDArray
 from models import Plant
 
 from . import nlp
-from .grids import DENSITY, BandGrid, band_grid, first_failure_above, signs
+from .grids import BandGrid, certificate_grid, first_failure_above, signs
 from .options import Band, Requirements, Weights
 from .relaxation import H_MAX, RelaxationResult, relax
 
-__all__ = ["Context", "FPSolution", "solve_case", "solve_cases"]
+__all__ = ["Context", "FPSolution", "relax_cases", "solve_case"]
 
 FloatArray = NDArray[np.float64]
 
@@ -80,7 +79,7 @@ class Context:
 
     def grid(self) -> BandGrid:
         """The certificate grid (it contains the band's grid)."""
-        return band_grid(self.plant, self.band, DENSITY)
+        return certificate_grid(self.plant, self.band)
 
     def k_lo(self, s: float) -> float:
         """Kfp lower bound from the contact requirement: 1/(1 + s/Kfp) ≥ r (N/m)."""
@@ -153,7 +152,6 @@ class FPSolution:
     return_status: str = ""
     reason: str = ""
     slots: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
-    y: FloatArray | None = None
 
     @property
     def gains(self) -> tuple[float, float, float]:
@@ -206,18 +204,19 @@ def _warm() -> _WarmStarts:
 
 # -- the NLP rounds ------------------------------------------------------------------------
 @lru_cache(maxsize=256)
-def _spread(n_band: int, count: int) -> NDArray[np.intp]:
-    """Certificate-grid indices of ``count`` band points spread in log-frequency."""
-    band_idx = np.unique(np.round(np.linspace(0, n_band - 1, count)).astype(np.intp))
-    return band_idx * DENSITY
+def _spread(n_cert: int, count: int) -> NDArray[np.intp]:
+    """``count`` certificate-grid indices spread in log-frequency (repeats on tiny grids)."""
+    idx = np.unique(np.round(np.linspace(0, n_cert - 1, count)).astype(np.intp))
+    return np.resize(idx, count)
 
 
-def _pad(slots: NDArray[np.intp], k: int, n_band: int) -> NDArray[np.intp]:
-    """Fill ``slots`` up to ``k`` with band points spread across the band (valid constraints)."""
+def _pad(slots: NDArray[np.intp], k: int, n_cert: int) -> NDArray[np.intp]:
+    """Fill ``slots`` up to ``k`` with frequencies spread over the band (valid constraints)."""
     if slots.size >= k:
         return slots[:k]
     taken = set(slots.tolist())
-    extra = [i for i in _spread(n_band, k + slots.size).tolist() if i not in taken]
+    extra = [i for i in _spread(n_cert, k + slots.size).tolist() if i not in taken]
+    extra += [int(slots[-1])] * (k - slots.size - len(extra))  # only on tiny grids
     return np.concatenate([slots, np.asarray(extra[: k - slots.size], dtype=np.intp)])
 
 
@@ -311,6 +310,50 @@ def _scaled_violations(
     return new
 
 
+#: Relative step by which the NLP's gains are moved inside the algebraic constraints: the
+#: SQP meets them to ~1e-10 in logs, and a bound "met" at 64000.00000000002 is not met.
+_INSIDE = 1e-9
+
+
+def _inside(x: float, lo: float, hi: float, pad_lo: float, pad_hi: float) -> float:
+    """Clamp ``x`` to [lo + pad_lo, hi − pad_hi] if that is not empty, else to [lo, hi]."""
+    a, b = lo + pad_lo, hi - pad_hi
+    if a > b:  # both bounds bind (a requirement met exactly at a limit): stay closed
+        a, b = lo, hi
+    return min(max(x, a), b)
+
+
+def _project(
+    ctx: Context, k_lo: float, g_lo: float, kfp: float, bfp: float, g: float
+) -> tuple[float, float, float]:
+    """Move (Kfp, Bfp, g) inside the bounds, Gn_lim and the requirements, by ~1e-9 relative."""
+    p = ctx.plant
+    kfp = _inside(kfp, k_lo, ctx.kfp_max, _INSIDE * k_lo, _INSIDE * ctx.kfp_max)
+    for _ in range(4):
+        h = kfp * p.te / 2.0
+        b_min = h - p.bv
+        bfp = _inside(bfp, b_min, ctx.bfp_max, _INSIDE * (abs(b_min) + p.bv), _INSIDE * ctx.bfp_max)
+        g_max = ctx.margin / (h + bfp)
+        if g_lo <= g_max or kfp <= k_lo:
+            break
+        # Gn_lim and the damping requirement both bind and rounding crossed them: a slightly
+        # smaller Kfp raises Gn_lim and opens the gap.
+        kfp = max(k_lo, kfp * (1.0 - 100.0 * _INSIDE))
+    g = _inside(g, g_lo, g_max, _INSIDE * g_lo, _INSIDE * g_max)
+    return kfp, bfp, g
+
+
+def _algebraic_ok(ctx: Context, k_lo: float, g_lo: float, kfp: float, bfp: float, g: float) -> bool:
+    """Every constraint but Llewellyn's, checked on the returned gains (no tolerance)."""
+    p = ctx.plant
+    h = kfp * p.te / 2.0
+    return (
+        k_lo <= kfp <= ctx.kfp_max
+        and h - p.bv <= bfp <= ctx.bfp_max
+        and g_lo <= g <= ctx.margin / (h + bfp)
+    )
+
+
 def _call(fn: Any, **kwargs: Any) -> Any:
     """Call a CasADi solver; CasADi turns Ctrl-C into a RuntimeError, turn it back."""
     try:
@@ -336,7 +379,7 @@ def solve_case(
     s : float
         Af·keq/Ad (N/m).
     relaxed : float, optional
-        The relaxation's optimum (scales the objective); computed if None.
+        The relaxation's optimum (reported as ``relaxed_bound``); computed if None.
     start : numpy.ndarray, optional
         Initial log-gains; else the nearest earlier case of this context, else a generic start.
     slots : numpy.ndarray, optional
@@ -353,11 +396,14 @@ def solve_case(
     if relaxed is None:
         rr = relax_cases(ctx, np.array([s]))
         relaxed = float(rr.value[0])
-    if not math.isfinite(relaxed):
-        return FPSolution(status="infeasible", reason="relaxation")
+        if not math.isfinite(relaxed) and rr.status == "infeasible":
+            # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
+            return FPSolution(status="infeasible", reason="relaxation")
+    # A relaxation that merely failed numerically costs the bound only (reported as None),
+    # never the tuning: the NLP is scaled on its own.
     grid = ctx.grid()
-    n_band = ctx.band.points
-    last = (n_band - 1) * DENSITY
+    n_cert = len(grid)
+    last = n_cert - 1
     lam: tuple[FloatArray, FloatArray, float] | None = None
     if start is None and slots is None:
         prev = _warm().nearest(ctx, s)
@@ -386,7 +432,7 @@ def solve_case(
     for rounds in range(1, MAX_ROUNDS + 1):
         k = nlp.slot_size(cur.size + N_SPREAD)
         cur = cur[-(k - N_SPREAD) :] if cur.size > k - N_SPREAD else cur
-        idx = _pad(cur, k, n_band)
+        idx = _pad(cur, k, n_cert)
         solvers = nlp.solvers(k)
         args = {
             "p": _params(ctx, s, j0, grid.take(idx)),
@@ -425,7 +471,7 @@ def solve_case(
                 )
         yl = r["x"].nonzeros()  # DM → list is 4× cheaper than DM → ndarray
         y = np.array(yl)
-        kfp, bfp, g = math.exp(yl[0]), math.exp(yl[1]), math.exp(yl[2])
+        kfp, bfp, g = _project(ctx, k_lo, g_lo, math.exp(yl[0]), math.exp(yl[1]), math.exp(yl[2]))
         a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, p.te)
         new = _scaled_violations(grid, a, b, c3n, qr, qi)
         if not new:
@@ -440,10 +486,14 @@ def solve_case(
         # stopped on the boundary between two grid points.
         for eps in (1e-7, 1e-6, 1e-5, 1e-4, 1e-3):
             gb = g * (1.0 - eps)
+            if gb < g_lo:  # the damping requirement forbids backing off further
+                break
             a, b, c3n, qr, qi = signs(grid, kfp, bfp, gb, p.te)
             if not _scaled_violations(grid, a, b, c3n, qr, qi):
                 g, certified = gb, True
                 break
+    if certified and not _algebraic_ok(ctx, k_lo, g_lo, kfp, bfp, g):
+        certified = False  # pragma: no cover - _project makes this unreachable
     if not certified:
         return FPSolution(
             status="infeasible",
@@ -460,13 +510,15 @@ def solve_case(
     q2 = qr * qr + qi * qi
     minima = (float(np.min(a / q2)), float(np.min(b / q2)), float(2.0 * np.min(c3n / (q2 * q2))))
     w_c = first_failure_above(ctx, kfp, bfp, g)
+    objective = _objective(ctx, s, kfp, bfp, g)
     return FPSolution(
         status="optimal",
         kfp=kfp,
         bfp=bfp,
         g=g,
-        objective=_objective(ctx, s, kfp, bfp, g),
-        relaxed_bound=relaxed,
+        objective=objective,
+        # A lower bound; Clarabel's tolerance can put it ~1e-10 above a tight optimum.
+        relaxed_bound=min(relaxed, objective) if math.isfinite(relaxed) else math.nan,
         certified=True,
         w_c=w_c,
         minima=minima,
@@ -476,7 +528,6 @@ def solve_case(
         nlp=engine,
         return_status=status_text,
         slots=cur,
-        y=y,
     )
 
 
@@ -511,29 +562,3 @@ def relax_cases(ctx: Context, s: FloatArray) -> RelaxationResult:
             np.concatenate([q.g for q in parts]),
         )
     return res
-
-
-def solve_cases(ctx: Context, s: FloatArray) -> list[FPSolution]:
-    """Solve many cases of one context: one batched relaxation, then warm-started NLPs in s order.
-
-    Parameters
-    ----------
-    ctx : Context
-    s : numpy.ndarray
-        Af·keq/Ad per case (N/m).
-
-    Returns
-    -------
-    list of FPSolution
-        In the order of ``s``.
-    """
-    rr = relax_cases(ctx, s)
-    out: list[FPSolution | None] = [None] * s.size
-    for i in np.argsort(s, kind="stable"):
-        out[int(i)] = solve_case(ctx, float(s[i]), relaxed=float(rr.value[i]))
-    return [o for o in out if o is not None]
-
-
-def elapsed_ms(t0: float) -> float:
-    """Milliseconds since ``t0`` (time.perf_counter)."""
-    return (time.perf_counter() - t0) * 1e3

@@ -15,12 +15,34 @@ from models import Plant
 
 from .options import Band
 
-__all__ = ["DENSITY", "BandGrid", "band_grid", "first_failure_above", "margins", "signs"]
+__all__ = [
+    "DENSITY",
+    "BandGrid",
+    "band_grid",
+    "certificate_grid",
+    "density",
+    "first_failure_above",
+    "margins",
+    "signs",
+]
 
 FloatArray = NDArray[np.float64]
 
-#: The certificate grid refines every interval of the optimizer's grid this many times.
+#: The certificate grid refines every interval of the optimizer's grid at least this many
+#: times, and has at least CERT_PER_DECADE points per decade whatever the band's size.
 DENSITY = 20
+CERT_PER_DECADE = 320
+
+
+def density(band: Band) -> int:
+    """Refinement factor of the certificate grid for ``band`` (an integer ≥ DENSITY)."""
+    decades = math.log10(band.w_max / band.w_min)
+    return max(DENSITY, math.ceil(CERT_PER_DECADE * decades / (band.points - 1)))
+
+
+def certificate_grid(plant: Plant, band: Band) -> BandGrid:
+    """The grid gains are certified on; it contains the band's grid (every density-th point)."""
+    return band_grid(plant, band, density(band))
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,7 +78,10 @@ class BandGrid:
         v = plant.v_z(z)
         t = -1.0 / np.tan(0.5 * w * plant.te)  # (z+1)/(z-1) = -j·cot(ωTe/2)
         vr, vi = v.real.copy(), v.imag.copy()
-        return cls(w=w, vr=vr, vi=vi, t=t, wt2=(w * plant.te) ** 2, tvr=t * vr, tvi=t * vi)
+        arrays = [w, vr, vi, t, (w * plant.te) ** 2, t * vr, t * vi]
+        for a in arrays:  # cached and shared by every caller: nobody may write into them
+            a.flags.writeable = False
+        return cls(*arrays)
 
     def take(self, idx: NDArray[np.intp]) -> BandGrid:
         """The sub-grid at indices ``idx``."""
@@ -76,7 +101,7 @@ class BandGrid:
 
 @lru_cache(maxsize=64)
 def band_grid(plant: Plant, band: Band, density: int = 1) -> BandGrid:
-    """The band's grid (``density`` 1) or its certificate refinement (``DENSITY``).
+    """The band's grid (``density`` 1) or its refinement (see ``certificate_grid``).
 
     geomspace(a, b, (n − 1)·m + 1) holds every point of geomspace(a, b, n), so the certificate
     grid contains the optimizer's grid.
@@ -92,7 +117,7 @@ def signs(
     """a, b, a·b − g·x² (the signs of C1, C2, C3) and Re Q, Im Q on a grid; see ``margins``.
 
     Written for few array passes (the certificate runs it on ~8000 points per tuning): with
-    X = C·V, A = V + g·X and B = 1 + X, so b = Re Q + x and a = Re(V·Q̄) + g·x.
+    X = C·V, A = V + g·X and B = 1 + X, so b = Re Q + x and a = u + g·x, u = Re(V·Q̄).
     """
     h = 0.5 * kfp * te
     xr = bfp * grid.vr - h * grid.tvi
@@ -100,10 +125,11 @@ def signs(
     qr = xr + (1.0 + g * bfp)
     qi = (g * h) * grid.t + xi
     x = xr * qr + xi * qi
-    b = qr + x
-    a = grid.vr * qr + grid.vi * qi + g * x
-    c3n = a * b - g * (x * x)
-    return a, b, c3n, qr, qi
+    u = grid.vr * qr + grid.vi * qi
+    # a·b − g·x² = u·Re Q + x·(u + g·Re Q): the g·x² terms cancel algebraically; subtracted
+    # numerically they lose every digit below ω ≈ 1e-5 rad/s, where C3 ~ ω².
+    c3n = u * qr + x * (u + g * qr)
+    return u + g * x, qr + x, c3n, qr, qi
 
 
 def margins(
@@ -122,18 +148,6 @@ def margins(
     """
     a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, te)
     return a, b, c3n, qr * qr + qi * qi
-
-
-def true_minima(
-    grid: BandGrid, kfp: float, bfp: float, g: float, gn: float, te: float
-) -> tuple[float, float, float]:
-    """Minima of C1 (m/(N·s)), C2 (m/(N·s)) and C3 (m²/(N·s)²) on ``grid``."""
-    a, b, c3n, q2 = margins(grid, kfp, bfp, g, te)
-    return (
-        float(np.min(a / q2)),
-        float(gn * np.min(b / q2)),
-        float(2.0 * gn * np.min(c3n / (q2 * q2))),
-    )
 
 
 def log_grid_size(w_min: float, w_max: float, per_decade: int) -> int:
@@ -166,10 +180,10 @@ def _fails_at(plant: Plant, w: float, kfp: float, bfp: float, g: float) -> bool:
     c = bfp + 0.5 * kfp * plant.te * (z + 1.0) / (z - 1.0)
     x = c * v
     q = (1.0 + g * c + x).conjugate()
-    a = (v * (1.0 + g * c) * q).real
-    b = ((1.0 + x) * q).real
+    u = (v * q).real
+    r = q.real
     xr = (x * q).real
-    return a < 0.0 or b < 0.0 or a * b - g * xr * xr < 0.0
+    return u + g * xr < 0.0 or r + xr < 0.0 or u * r + xr * (u + g * r) < 0.0
 
 
 def first_failure_above(ctx: Any, kfp: float, bfp: float, g: float) -> float | None:

@@ -1,15 +1,15 @@
 """The Llewellyn-constrained FP problem in CasADi, built once per process and slot count.
 
 Variables are logarithms, y = (ln Kfp, ln Bfp, ln g) with g = Gn·Ad/Af: the gains span five
-decades over the stiffnesses a lab uses, and in logs the objective and the two algebraic
-constraints are convex. Everything that changes between tunings is a parameter, so one
-``nlpsol`` serves every plant, stiffness and weighting.
+decades over the stiffnesses a lab uses. Everything that changes between tunings is a
+parameter, so one ``nlpsol`` serves every plant, stiffness and weighting.
 
 Llewellyn's conditions are imposed at K "slot" frequencies, chosen by the caller from the band's
 grid (a cutting-plane loop: the certificate adds the frequencies that fail). Real and imaginary
 parts are written by hand, CasADi has no complex type. Each condition is scaled to O(1):
 a/(|A||Q|) and b/(|B||Q|) are cosines, and (a·b − g·x²)/(|A||B||Q|²) vanishes as (ωTe)² at low
-frequency, so it is divided by (ωTe)².
+frequency, so it is divided by (ωTe)². In logs the objective and Gn ≤ margin·Gn_lim are convex;
+Bfp ≥ Kfp·Te/2 − Bv and Llewellyn's conditions are not.
 """
 
 from __future__ import annotations
@@ -94,7 +94,9 @@ def _problem(k: int) -> dict[str, Any]:
     nq = ca.sqrt(nq2)
     c1 = a / (na * nq)
     c2 = b / (nb * nq)
-    c3 = (a * b - g * x * x) / (na * nb * nq2 * wt2)
+    u = vr * qr + vi * qi
+    # a·b − g·x² without the cancelling g·x² terms (see grids.signs).
+    c3 = (u * qr + x * (u + g * qr)) / (na * nb * nq2 * wt2)
     f = (cs * ca.exp(-y[0]) + wn * ca.exp(-y[2]) + wb * ca.exp(y[1])) / j0
     gl = y[2] + ca.log(h + bfp) - ca.log(margin)  # ≤ 0: Gn ≤ margin·Gn_lim (Eq. 36)
     bm = ca.log(h) - ca.log(bfp + bv)  # ≤ 0: Bfp ≥ Kfp·Te/2 − Bv (Eq. 42)

@@ -8,6 +8,7 @@ starts with the field's path, e.g. ``"scaling.af: must be > 0, got -1.0"``.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from typing import Any, TypeVar
@@ -110,7 +111,15 @@ class Scaling:
         af0, ad0 = scale_factors(
             kc, self.felt_force, self.deflection, self.master_range, self.slave_range
         )
-        return (af0 if self.af is None else self.af), (ad0 if self.ad is None else self.ad)
+        af = af0 if self.af is None else self.af
+        ad = ad0 if self.ad is None else self.ad
+        if not math.isfinite(af) or not math.isfinite(ad) or af <= 0 or ad <= 0:
+            name, value = ("af", af) if not (math.isfinite(af) and af > 0) else ("ad", ad)
+            raise ValueError(
+                f"scaling.{name}: derived from the operator's needs it is {value!r}; "
+                "give it, or other felt_force/deflection/ranges"
+            )
+        return af, ad
 
 
 @dataclass(frozen=True)
@@ -136,7 +145,7 @@ class Band:
         hi = check_positive("w_max", self.w_max)
         if lo >= hi:
             raise ValueError(f"w_min: must be < w_max = {hi!r} rad/s, got {lo!r}")
-        if isinstance(self.points, bool) or not isinstance(self.points, int | float):
+        if isinstance(self.points, bool) or not isinstance(self.points, numbers.Real):
             raise ValueError(f"points: must be an integer, got {self.points!r}")
         if float(self.points) != int(self.points):
             raise ValueError(f"points: must be an integer, got {self.points!r}")
@@ -315,6 +324,12 @@ class TuneOptions:
         if scheme not in SCHEMES:
             raise ValueError(f"scheme: must be one of {', '.join(SCHEMES)}, got {scheme!r}")
         p = coerce_plant(plant)
+        if not 0.0 < p.delta < 1.0 or not math.isfinite(4.0 * p.mv / p.te**2):
+            # exp(−Bv·Te/Mv) rounds to 1 or 0: the bounds of Table 2 are 0/0 or infinite.
+            raise ValueError(
+                f"plant.te: Bv·Te/Mv = {p.bv * p.te / p.mv:.3g} is out of the range a sampled "
+                "coupling can have"
+            )
         b = coerce(Band, band, "band")
         b.check_plant(p)
         m = check_positive("margin", margin)

@@ -10,6 +10,7 @@ DPP parameters.
 
 from __future__ import annotations
 
+import math
 import threading
 import warnings
 from dataclasses import dataclass
@@ -27,9 +28,11 @@ __all__ = ["H_MAX", "RelaxationResult", "relax"]
 
 FloatArray = NDArray[np.float64]
 
-#: Upper bound on h = 1/g (N·s/m) when no damping requirement sets one; a felt free-motion
-#: viscosity of 1e6 N·s/m is far beyond anything a haptic device renders.
-H_MAX = 1e6
+#: Upper bound on h = 1/g (N·s/m) when no damping requirement sets one: only there to keep the
+#: variables bounded (the problem is scaled, so the size of the box costs nothing).
+H_MAX = 1e12
+#: Largest bound of the scaled problem, in natural scales of its variables.
+BOX = 1e6
 
 
 @dataclass
@@ -40,7 +43,6 @@ class _Relaxation:
     k: cp.Variable
     b: cp.Variable
     h: cp.Variable
-    terms: Any
     fast: _DirectMap | None = None
     cols: tuple[int, int, int] = (0, 0, 0)
 
@@ -148,7 +150,8 @@ def _build(n: int) -> _Relaxation:
     ]
     prob = cp.Problem(cp.Minimize(_cp.sum(terms)), constraints)
     params = {p.name(): p for p in (cs, wn, wb, margin, te2, bv, kmax, bmax, klo, hhi)}
-    out = _Relaxation(n, prob, params, k, b, h, terms)
+    assert tuple(params) == _ORDER
+    out = _Relaxation(n, prob, params, k, b, h)
     if n == 1:
         for name, value in _TRIAL.items():
             params[name].value = np.full(params[name].shape, value)
@@ -160,6 +163,9 @@ def _build(n: int) -> _Relaxation:
             out.fast = None
     return out
 
+
+#: Order of the parameters in _build (and in the direct map's parameter vector).
+_ORDER = ("cs", "wn", "wb", "margin", "te2", "bv", "kmax", "bmax", "klo", "hhi")
 
 #: Parameter values used to compile the problem (any valid point will do).
 _TRIAL = {
@@ -247,13 +253,35 @@ def relax(
     """
     n = int(cs.size)
     r = _get(n)
+    te2 = 0.5 * te
+    # Solve in scaled variables k = kr·k', h = hr·h' and objective J/jr, all O(1): unscaled,
+    # Clarabel fails once s passes ~5e7 N/m (Af = 1e10, Ad = 1e4, kc = 50). kr balances the
+    # contact and free-motion terms; the problem's form is unchanged, only parameter values.
+    c_mid = float(np.median(cs))
+    kr = math.sqrt(c_mid * margin / (wn * te2)) if wn > 0 and c_mid > 0 else kfp_max
+    kr = min(max(kr, float(np.max(k_lo)), 1e-9), kfp_max)
+    hr = max(te2 * kr / margin, 1e-12)
+    jr = max(c_mid / kr + wn * hr + wb, 1e-300)
+    scaled = {
+        "cs": cs / (kr * jr),
+        "wn": wn * hr / jr,
+        "wb": wb / jr,
+        "margin": margin * hr,
+        "te2": te2 * kr,
+        "bv": bv,
+        # Bounds more than 1e6 natural scales away cannot bind; capping them keeps the
+        # interior point well conditioned ("optimal_inaccurate" with h <= 1e12 otherwise).
+        "kmax": min(kfp_max / kr, BOX),
+        "bmax": bfp_max,
+        "klo": k_lo / kr,
+        "hhi": np.minimum(h_hi / hr, BOX),
+    }
     if r.fast is not None:
-        # Order of _build's parameters: cs, wn, wb, margin, te2, bv, kmax, bmax, klo, hhi.
-        pv = np.array([cs[0], wn, wb, margin, 0.5 * te, bv, kfp_max, bfp_max, k_lo[0], h_hi[0]])
+        pv = np.array([float(np.asarray(scaled[name]).ravel()[0]) for name in _ORDER])
         status, x = r.fast.solve(pv)
         if status == "optimal":
             ik, ib, ih = r.cols
-            k, b, h = x[ik], max(x[ib], 0.0), x[ih]
+            k, b, h = kr * x[ik], max(x[ib], 0.0), hr * x[ih]
             return RelaxationResult(
                 status,
                 np.array([cs[0] / k + wn * h + wb * b]),
@@ -262,17 +290,8 @@ def relax(
                 np.array([1.0 / h]),
             )
         # Anything but a clean solve goes through cvxpy's own path, which reports the status.
-    p = r.params
-    p["cs"].value = cs
-    p["wn"].value = wn
-    p["wb"].value = wb
-    p["margin"].value = margin
-    p["te2"].value = 0.5 * te
-    p["bv"].value = bv
-    p["kmax"].value = kfp_max
-    p["bmax"].value = bfp_max
-    p["klo"].value = k_lo
-    p["hhi"].value = h_hi
+    for name, value in scaled.items():
+        r.params[name].value = value
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -284,8 +303,8 @@ def relax(
     if status not in ("optimal", "optimal_inaccurate") or r.k.value is None:
         nan = np.full(n, np.nan)
         return RelaxationResult(status, nan, nan.copy(), nan.copy(), nan.copy())
-    k = np.asarray(r.k.value, dtype=np.float64)
+    k = kr * np.asarray(r.k.value, dtype=np.float64)
     b = np.maximum(np.asarray(r.b.value, dtype=np.float64), 0.0)
-    h = np.asarray(r.h.value, dtype=np.float64)
+    h = hr * np.asarray(r.h.value, dtype=np.float64)
     value = cs / k + wn * h + wb * b
     return RelaxationResult(status, value, k, b, 1.0 / h)

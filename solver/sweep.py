@@ -59,6 +59,10 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
                 out[i] = tune_with(kc, opts, ctx)
             except ValueError as e:
                 out[i] = TuneResult.error(kc, opts.scheme, str(e))
+            except (KeyboardInterrupt, MemoryError):
+                raise
+            except Exception as e:  # a solver crash on one case must not end the sweep
+                out[i] = TuneResult.error(kc, opts.scheme, f"internal error: {type(e).__name__}")
     finally:
         if was_enabled:
             gc.enable()

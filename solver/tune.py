@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
 from .dff import dff_report
 from .fp import Context, FPSolution, solve_case
-from .grids import DENSITY
 from .options import Requirements, TuneOptions, Weights, check_kc
 from .result import TuneResult
 
@@ -169,7 +167,22 @@ def fp_result(
                 "c3_min": None,
                 "certified_points": 0,
             },
-            transparency={"relaxed_bound": sol.relaxed_bound},
+            gains=None,
+            limits={
+                "gn_lim": None,
+                "kfp_max": ctx.kfp_max,
+                "bfp_min": None,
+                "bfp_max": ctx.bfp_max,
+            },
+            transparency={
+                "contact_error": None,
+                "free_motion_error": None,
+                "damping_error": None,
+                "objective": None,
+                "relaxed_bound": sol.relaxed_bound,
+                "contact_stiffness_ratio": None,
+                "free_motion_damping": None,
+            },
             diagnosis=diagnosis,
             solver=solver_info,
         )
@@ -199,7 +212,7 @@ def fp_result(
             "c1_min": sol.minima[0],
             "c2_min": gn * sol.minima[1],
             "c3_min": gn * sol.minima[2],
-            "certified_points": (ctx.band.points - 1) * DENSITY + 1,
+            "certified_points": len(ctx.grid()),
         },
         transparency={
             "contact_error": e_c,
@@ -245,7 +258,15 @@ def _dff_result(
         keq=keq,
         scaling={"af": af, "ad": ad},
         gains=None,
-        limits={"r_max": dff["r_max"], "r_allowed": dff["r_allowed"]},
+        # The contract's keys, null where they belong to FP, plus DFF's own bound.
+        limits={
+            "gn_lim": None,
+            "kfp_max": None,
+            "bfp_min": None,
+            "bfp_max": None,
+            "r_max": dff["r_max"],
+            "r_allowed": dff["r_allowed"],
+        },
         stability={
             "certified": stable,
             "band": None,
@@ -253,6 +274,7 @@ def _dff_result(
             "c1_min": None,
             "c2_min": None,
             "c3_min": None,
+            "certified_points": None,
             "criterion": "routh_hurwitz",
         },
         transparency={
@@ -371,7 +393,3 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         "relax": advice,
         "message": "the requirements cannot all hold with certified gains: " + "; ".join(advice),
     }
-
-
-def _finite(x: float | None) -> bool:
-    return x is not None and math.isfinite(x)

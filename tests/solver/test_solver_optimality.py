@@ -84,14 +84,26 @@ def _slsqp(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
     return np.exp(r.x), float(r.fun)
 
 
+def _nearly_feasible(kfp: float, bfp: float, g: float) -> bool:
+    """SLSQP stops on the boundary, infeasible by rounding: accept scaled violations <= 1e-7."""
+    grid = CTX.grid()
+    a, b, c3n, q2 = margins(grid, kfp, bfp, g, TE)
+    worst = min(np.min(a / q2), np.min(b / q2), np.min(c3n / (q2 * q2 * grid.wt2)))
+    alg = g * (kfp * TE / 2 + bfp) / 0.9 - 1.0
+    return bool(worst >= -1e-7 and alg <= 1e-7 and bfp >= kfp * TE / 2 - BV - 1e-7)
+
+
 @pytest.mark.parametrize("s", [1.2, 120.0, 6000.0])
 def test_scipy_slsqp_from_several_starts_does_not_beat_it(s: float) -> None:
     sol = solve_case(CTX, s)
-    w = np.geomspace(0.01, 35.0, 8000)
+    compared = 0
     for x0 in (np.log([100.0, 2.0, 0.3]), np.log([10.0, 5.0, 0.1]), np.log([1000.0, 3.0, 0.2])):
         x, f = _slsqp(s, x0)
-        if _feasible(*x, w):
-            assert sol.objective <= f * (1 + 1e-7)
+        if _nearly_feasible(*x):
+            compared += 1
+            # SLSQP's point may sit ~1e-7 outside the set: allow the matching slack.
+            assert sol.objective <= f * (1 + 1e-6)
+    assert compared >= 1, "no SLSQP run ended (nearly) feasible: the comparison did not run"
 
 
 def test_relaxed_bound_is_a_lower_bound_and_tight_without_llewellyn() -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from typing import Any
 
 import numpy as np
 from numpy.testing import assert_allclose
@@ -69,13 +70,34 @@ def test_process_pool_equals_serial_and_progress_reaches_total() -> None:
 def test_thread_pool_works_too_solvers_are_per_thread() -> None:
     kcs = [0.1, 1.0, 10.0, 20.0]
     with ThreadPoolExecutor(max_workers=2) as ex:
-        par = solver.sweep(kcs, executor=ex, chunksize=1)
-    assert all(r.ok for r in par)
+        par = solver.sweep(kcs, executor=ex, chunksize=1, scaling={"af": 6e6})
+    serial = solver.sweep(kcs, scaling={"af": 6e6})
+    for a, b in zip(serial, par, strict=True):
+        assert b.ok
+        assert_allclose(a.transparency["objective"], b.transparency["objective"], rtol=1e-8)  # type: ignore[index]
 
 
 def test_iter_sweep_streams_in_order() -> None:
     it = solver.iter_sweep([1.0, 2.0, 3.0], chunksize=1)
     assert [r.kc for r in it] == [1.0, 2.0, 3.0]
+
+
+def test_a_solver_crash_on_one_item_is_an_error_item(monkeypatch: Any) -> None:
+    import importlib
+
+    sw = importlib.import_module("solver.sweep")  # the module, not the re-exported function
+
+    real = sw.tune_with
+
+    def flaky(kc: Any, opts: Any, ctx: Any = None) -> Any:
+        if kc == 2.0:
+            raise RuntimeError("boom")
+        return real(kc, opts, ctx)
+
+    monkeypatch.setattr(sw, "tune_with", flaky)
+    res = solver.sweep([1.0, 2.0, 3.0])
+    assert [r.status for r in res] == ["optimal", "error", "optimal"]
+    assert "RuntimeError" in res[1].to_dict()["message"]
 
 
 def test_dff_sweep() -> None:

@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 
 import solver
+from tests.solver.reference import certified_by_models
 
 
 @pytest.mark.parametrize(
@@ -56,9 +58,60 @@ def test_bad_input_names_the_field(kwargs: dict[str, Any], field: str) -> None:
     )
 
 
-def test_band_just_below_nyquist_is_accepted() -> None:
-    # pi/te = 628.3 rad/s; the band may go close to it (the result may be infeasible).
-    r = solver.tune(2.4, band={"w_max": 600.0})
-    assert r.status in ("optimal", "infeasible")
-    if r.status == "infeasible":
-        assert r.diagnosis and r.diagnosis["relax"]
+def test_band_just_below_nyquist_is_certified_or_diagnosed() -> None:
+    # pi/te = 628.3 rad/s; the band may go close to it.
+    d = solver.tune(2.4, band={"w_max": 600.0}).to_dict()
+    if d["status"] == "optimal":
+        g, sc = d["gains"], d["scaling"]
+        assert certified_by_models(sc["af"], sc["ad"], g["kfp"], g["bfp"], g["gn"], 0.01, 600.0)
+    else:
+        assert d["status"] == "infeasible" and d["diagnosis"]["relax"]
+
+
+@pytest.mark.parametrize("points", [2, 3, 5, 6, 12, 5000])
+def test_any_band_size_is_solved_and_certified_on_a_dense_grid(points: int) -> None:
+    d = solver.tune(2.4, band={"points": points}).to_dict()
+    assert d["status"] == "optimal"
+    assert d["stability"]["certified_points"] >= 320 * math.log10(35.0 / 0.01)
+    g, sc = d["gains"], d["scaling"]
+    assert certified_by_models(sc["af"], sc["ad"], g["kfp"], g["bfp"], g["gn"], 0.01, 35.0)
+
+
+def test_numpy_integers_are_integers() -> None:
+    assert solver.tune(2.4, band={"points": np.int64(400)}).ok
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"scaling": {"af": 1e10, "ad": 1e4}},  # s = 5e7 N/m at kc = 50: the relaxation scaled
+        {"margin": 1e-6},
+        {"margin": 0.999},
+        {"band": {"w_min": 1e-7}},  # C3 ~ w^2 there: no cancellation
+        {"weights": {"contact": 1e3, "free_motion": 1e-3}},
+    ],
+)
+def test_extreme_but_valid_requests_are_solved(kwargs: dict[str, Any]) -> None:
+    d = solver.tune(50.0, **kwargs).to_dict()
+    assert d["status"] == "optimal"
+    t = d["transparency"]
+    assert t["relaxed_bound"] is None or t["relaxed_bound"] <= t["objective"]
+    g, sc = d["gains"], d["scaling"]
+    lim = d["limits"]
+    assert g["kfp"] <= lim["kfp_max"] and lim["bfp_min"] <= g["bfp"] <= lim["bfp_max"]
+    margin = kwargs.get("margin", 0.9)
+    assert g["gn"] <= margin * lim["gn_lim"]
+    w_min = kwargs.get("band", {}).get("w_min", 0.01)
+    assert certified_by_models(sc["af"], sc["ad"], g["kfp"], g["bfp"], g["gn"], w_min, 35.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"plant": {"te": 1e-300}}, "plant.te"),
+        ({"scaling": {"felt_force": 1e300, "deflection": 1e-300}}, "scaling.af"),
+    ],
+)
+def test_degenerate_numbers_name_the_field(kwargs: dict[str, Any], field: str) -> None:
+    with pytest.raises(ValueError, match=rf"^{field}"):
+        solver.tune(2.4, **kwargs)
