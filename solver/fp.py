@@ -102,6 +102,10 @@ class Context:
             object.__setattr__(self, "_hash", h)
         return h
 
+    def __getstate__(self) -> dict[str, Any]:
+        # The cached hash is per process (hash(None) is by address): never pickle it.
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
     def with_weights(self, weights: Weights, requirements: Requirements) -> Context:
         """The same context with other weights and requirements (for the diagnosis)."""
         return Context(self.plant, self.band, self.margin, weights, requirements)
