@@ -1,0 +1,34 @@
+# bilatune REST service: `docker build -t bilatune . && docker run -p 8000:8000 bilatune`
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    MPLBACKEND=Agg \
+    BILATUNE_HOST=0.0.0.0 \
+    BILATUNE_PORT=8000
+
+WORKDIR /srv/bilatune
+
+# Dependencies first (a layer that changes only with pyproject.toml), then the sources.
+COPY pyproject.toml README.md ./
+RUN python -c "import tomllib; d = tomllib.load(open('pyproject.toml', 'rb')); \
+print('\n'.join(d['project']['dependencies']))" > /tmp/requirements.txt \
+ && pip install --no-cache-dir -r /tmp/requirements.txt \
+ && rm /tmp/requirements.txt
+
+COPY models ./models
+COPY solver ./solver
+COPY app ./app
+RUN pip install --no-cache-dir --no-deps . \
+ && groupadd --gid 10001 bilatune \
+ && useradd --create-home --uid 10001 --gid 10001 --shell /usr/sbin/nologin bilatune
+
+USER 10001:10001
+EXPOSE 8000
+
+HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
+  CMD ["python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4).status != 200)"]
+
+CMD ["uvicorn", "app.main:app", "--host", "0.0.0.0", "--port", "8000", "--timeout-graceful-shutdown", "30"]

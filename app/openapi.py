@@ -1,0 +1,72 @@
+"""The OpenAPI schema: problem+json error bodies; ``python -m app.openapi openapi.json``.
+
+The schema does not depend on the settings: ``create_app().openapi()`` is what the committed
+``openapi.json`` holds (a test keeps them equal; ``make openapi`` rewrites it).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+
+from .errors import PROBLEM_JSON
+
+__all__ = ["install", "main", "render"]
+
+
+def _problem_media(schema: dict[str, Any]) -> None:
+    """Error responses are ``application/problem+json``, not ``application/json``."""
+    for path in schema.get("paths", {}).values():
+        for op in path.values():
+            for code, response in op.get("responses", {}).items():
+                content = response.get("content")
+                if code[:1] in "45" and content and "application/json" in content:
+                    content[PROBLEM_JSON] = content.pop("application/json")
+
+
+def install(app: FastAPI) -> None:
+    """Make ``app.openapi()`` return the service's schema (built once)."""
+
+    def schema() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            s = get_openapi(
+                title=app.title,
+                version=app.version,
+                summary=app.summary,
+                description=app.description,
+                routes=app.routes,
+                tags=app.openapi_tags,
+            )
+            _problem_media(s)
+            app.openapi_schema = s
+        return app.openapi_schema
+
+    app.openapi = schema  # type: ignore[method-assign]
+
+
+def render(app: FastAPI) -> str:
+    """The schema as text: sorted keys, indent 2, trailing newline."""
+    return json.dumps(app.openapi(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the schema to the file named in ``argv`` (stdout without one)."""
+    from .main import create_app
+    from .settings import Settings
+
+    args = sys.argv[1:] if argv is None else argv
+    text = render(create_app(Settings(workers=0)))
+    if args:
+        Path(args[0]).write_text(text, encoding="utf-8")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

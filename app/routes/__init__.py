@@ -1,0 +1,5 @@
+"""The service's routers, one per resource."""
+
+from . import analyze, meta, pareto, plots, sweep, tune
+
+__all__ = ["analyze", "meta", "pareto", "plots", "sweep", "tune"]

@@ -1,0 +1,59 @@
+"""GET /v1/defaults, /healthz (alive) and /readyz (solvers built and warm)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+from ..errors import ApiError
+from ..schemas import DefaultsResult, Health
+from .common import JsonBytes, PoolDep, SettingsDep, errors
+
+router = APIRouter(tags=["meta"])
+probes = APIRouter(tags=["meta"])
+
+
+@router.get(
+    "/defaults",
+    operation_id="getDefaults",
+    summary="The default request: the paper's plant, scaling, band, margin and weights",
+    response_model=DefaultsResult,
+    response_class=JsonBytes,
+    responses=errors(401, 500, 503, 504),
+)
+async def defaults(request: Request, pool: PoolDep, settings: SettingsDep) -> JsonBytes:
+    """Every option of /v1/tune with the value used when it is left out (SI units)."""
+    cached: bytes | None = getattr(request.app.state, "defaults", None)
+    if cached is None:
+        cached = await pool.run("defaults", {}, timeout=settings.time_limit)
+        request.app.state.defaults = cached
+    return JsonBytes(cached)
+
+
+@probes.get(
+    "/healthz",
+    operation_id="healthz",
+    summary="Liveness: the server answers",
+    response_model=Health,
+)
+async def healthz() -> Health:
+    """Always 200 while the process serves requests."""
+    return Health(status="ok")
+
+
+@probes.get(
+    "/readyz",
+    operation_id="readyz",
+    summary="Readiness: every solver worker has built and warmed its solvers",
+    response_model=Health,
+    responses=errors(503),
+)
+async def readyz(pool: PoolDep) -> Health:
+    """200 once the workers are warm; 503 (with Retry-After) while they start or restart."""
+    if not pool.ready:
+        raise ApiError(
+            503,
+            "not-ready",
+            "The solver workers are starting.",
+            headers={"Retry-After": str(pool.retry_after)},
+        )
+    return Health(status="ready", workers=pool.workers)

@@ -1,0 +1,137 @@
+"""POST /v1/plots/{kind}: a plot as PNG or SVG, or its data as JSON, by the Accept header.
+
+The data come from ``solver.plot_data`` and the drawing from ``app.plots.render``; both run in
+a solver worker, off the event loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Awaitable, Callable
+from typing import Any, TypeVar
+
+from fastapi import APIRouter, Request, Response
+
+from ..errors import ApiError
+from ..schemas import (
+    PlotBodeRequest,
+    PlotLlewellynRequest,
+    PlotParetoRequest,
+    PlotRegionRequest,
+    PlotSweepRequest,
+)
+from .common import PoolDep, SettingsDep, errors
+from .sweep import kc_values
+
+router = APIRouter(prefix="/plots", tags=["plots"])
+Endpoint = TypeVar("Endpoint", bound=Callable[..., Awaitable[Response]])
+
+#: Media types served, in order of preference when the client accepts several equally.
+MEDIA = {"image/png": "png", "image/svg+xml": "svg", "application/json": "json"}
+
+
+def negotiate(accept: str | None) -> str:
+    """The format ("png", "svg", "json") for an Accept header, or a 406 problem."""
+    if not accept or not accept.strip():
+        return "png"
+    best: tuple[float, int, str] | None = None
+    for item in accept.split(","):
+        parts = [p.strip() for p in item.split(";")]
+        media = parts[0].lower()
+        q = 1.0
+        for p in parts[1:]:
+            if p.lower().startswith("q="):
+                try:
+                    q = float(p[2:])
+                except ValueError:
+                    q = 0.0
+        if not 0 < q <= 1:
+            continue
+        for rank, (m, fmt) in enumerate(MEDIA.items()):
+            kind = m.partition("/")[0]
+            if media in (m, "*/*", f"{kind}/*"):
+                cand = (q, -rank, fmt)
+                if best is None or cand > best:
+                    best = cand
+    if best is None:
+        raise ApiError(
+            406,
+            "not-acceptable",
+            f"Accept {accept!r} matches none of: {', '.join(MEDIA)}.",
+        )
+    return best[2]
+
+
+_PLOT_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "The plot (PNG or SVG) or its data (JSON), by the Accept header.",
+        "content": {
+            "image/png": {"schema": {"type": "string", "format": "binary"}},
+            "image/svg+xml": {"schema": {"type": "string"}},
+            "application/json": {"schema": {"type": "object", "additionalProperties": True}},
+        },
+    },
+    **errors(401, 406, 413, 422, 500, 501, 503, 504),
+}
+
+
+async def _plot(
+    request: Request, pool: Any, settings: Any, kind: str, options: dict[str, Any]
+) -> Response:
+    fmt = negotiate(request.headers.get("accept"))
+    data = await pool.run(
+        "plot", {"kind": kind, "fmt": fmt, "options": options}, timeout=settings.time_limit
+    )
+    media = next(m for m, f in MEDIA.items() if f == fmt)
+    return Response(content=data, media_type=media)
+
+
+def _route(kind: str, summary: str) -> Callable[[Endpoint], Endpoint]:
+    return router.post(
+        f"/{kind}",
+        operation_id=f"plot{kind.capitalize()}",
+        summary=summary,
+        response_class=Response,
+        responses=_PLOT_RESPONSES,
+    )
+
+
+@_route("bode", "Bode diagrams of the felt impedance against the ideal (Figs. 5, 6, 12, 13)")
+async def plot_bode(
+    body: PlotBodeRequest, request: Request, pool: PoolDep, settings: SettingsDep
+) -> Response:
+    """|Zop| (N·s/m) and phase (°) in contact and free motion, with Table 1's asymptotes."""
+    return await _plot(request, pool, settings, "bode", body.options())
+
+
+@_route("llewellyn", "Llewellyn's conditions C1, C2, C3 against frequency (Fig. 14)")
+async def plot_llewellyn(
+    body: PlotLlewellynRequest, request: Request, pool: PoolDep, settings: SettingsDep
+) -> Response:
+    """C1, C2 (m/(N·s)), C3 (m²/(N·s)²) against ω (rad/s), with the band and w_c."""
+    return await _plot(request, pool, settings, "llewellyn", body.options())
+
+
+@_route("region", "The DFF stable region in the (Ad, Af) plane (Fig. 7)")
+async def plot_region(
+    body: PlotRegionRequest, request: Request, pool: PoolDep, settings: SettingsDep
+) -> Response:
+    """R = Af/Ad < Rmax = γ/keq for several keq (N/m); the request's (Ad, Af) marked."""
+    return await _plot(request, pool, settings, "region", body.options())
+
+
+@_route("sweep", "Tuned gains and transparency against kc")
+async def plot_sweep(
+    body: PlotSweepRequest, request: Request, pool: PoolDep, settings: SettingsDep
+) -> Response:
+    """Kfp (N/m), Bfp (N·s/m), Gn (m/(N·s)) and the transparency figures against kc (N/m)."""
+    kcs = kc_values(body.kc)
+    options = {**body.options(exclude={"kc"}), "kc": kcs}
+    return await _plot(request, pool, settings, "sweep", options)
+
+
+@_route("pareto", "The contact/free-motion Pareto front (FP)")
+async def plot_pareto(
+    body: PlotParetoRequest, request: Request, pool: PoolDep, settings: SettingsDep
+) -> Response:
+    """Contact error against free-motion error along the front, with the gains."""
+    return await _plot(request, pool, settings, "pareto", body.options())

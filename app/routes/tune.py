@@ -1,0 +1,41 @@
+"""POST /v1/tune: certified gains for one cantilever."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body
+
+from ..schemas import PAPER_EXAMPLE, TuneRequest, TuneResult
+from .common import V1_ERRORS, JsonBytes, PoolDep, SettingsDep
+
+router = APIRouter(tags=["tuning"])
+
+_EXAMPLES = {
+    "worst case": {"summary": "The paper's defaults at kc = 2.4 N/m", "value": {"kc": 2.4}},
+    "paper": {"summary": "The paper's FP case (Af = 6e6, Ad = 5e4)", "value": PAPER_EXAMPLE},
+    "dff": {
+        "summary": "DFF at a stable scaling",
+        "value": {"kc": 2.4, "scheme": "dff", "scaling": {"af": 1.2e5, "ad": 5e4}},
+    },
+}
+
+
+@router.post(
+    "/tune",
+    operation_id="tune",
+    summary="Tune and certify the coupling gains for one cantilever",
+    response_model=TuneResult,
+    response_class=JsonBytes,
+    responses=V1_ERRORS,
+)
+async def tune(
+    body: Annotated[TuneRequest, Body(openapi_examples=_EXAMPLES)],
+    pool: PoolDep,
+    settings: SettingsDep,
+) -> JsonBytes:
+    """Recommend gains (FP: Kfp, Bfp, Gn) certified by Llewellyn's conditions on the band,
+    or the Routh-Hurwitz verdict (DFF). An infeasible tuning is a 200 with
+    `status: "infeasible"` and a `diagnosis`."""
+    data = await pool.run("tune", body.options(), timeout=settings.time_limit)
+    return JsonBytes(data)

@@ -1,0 +1,60 @@
+"""Fixtures of the service tests: the app in-process with a real pool of solver workers."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import httpx
+import pytest
+from fastapi.testclient import TestClient
+
+from app.main import create_app
+from app.settings import Settings
+
+#: Time a fresh pool may take to import and warm its solvers (s).
+READY_TIMEOUT = 120.0
+
+
+def wait_ready(client: TestClient, timeout: float = READY_TIMEOUT) -> None:
+    """Poll /readyz until 200; fail the test after ``timeout`` seconds."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if client.get("/readyz").status_code == 200:
+            return
+        time.sleep(0.05)
+    pytest.fail(f"the service was not ready within {timeout:g} s")
+
+
+def make_client(**settings: Any) -> TestClient:
+    """A TestClient (not started) of an app with these settings."""
+    return TestClient(create_app(Settings(**settings)), raise_server_exceptions=False)
+
+
+@pytest.fixture(scope="session")
+def client() -> Iterator[TestClient]:
+    """The service with one solver worker process, started and warm (shared by the tests)."""
+    with make_client(workers=1) as c:
+        wait_ready(c)
+        yield c
+
+
+ProblemCheck = Callable[..., dict[str, Any]]
+
+
+@pytest.fixture
+def problem() -> ProblemCheck:
+    """Check an RFC 9457 problem response; returns its body."""
+
+    def check(response: httpx.Response, status: int) -> dict[str, Any]:
+        assert response.status_code == status, response.text[:500]
+        assert response.headers["content-type"].startswith("application/problem+json")
+        body: dict[str, Any] = response.json()
+        for key in ("type", "title", "status", "detail"):
+            assert key in body, body
+        assert body["status"] == status
+        assert "Traceback" not in response.text
+        return body
+
+    return check

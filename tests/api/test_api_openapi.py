@@ -1,0 +1,117 @@
+"""The OpenAPI schema: committed, typed, with units, ids, tags, examples and problem+json."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.main import create_app
+from app.openapi import render
+
+ROOT = Path(__file__).resolve().parents[2]
+ROUTES = {
+    ("post", "/v1/tune"): "tune",
+    ("post", "/v1/analyze"): "analyze",
+    ("post", "/v1/sweep"): "sweep",
+    ("post", "/v1/pareto"): "pareto",
+    ("get", "/v1/defaults"): "getDefaults",
+    ("get", "/healthz"): "healthz",
+    ("get", "/readyz"): "readyz",
+    ("post", "/v1/plots/bode"): "plotBode",
+    ("post", "/v1/plots/llewellyn"): "plotLlewellyn",
+    ("post", "/v1/plots/region"): "plotRegion",
+    ("post", "/v1/plots/sweep"): "plotSweep",
+    ("post", "/v1/plots/pareto"): "plotPareto",
+}
+#: A unit in parentheses, or "(count)"/"(dimensionless)"; e.g. "(N/m)", "(m/(N·s))".
+UNIT = re.compile(r"\((?:[^()]|\([^()]*\))+\)")
+
+
+@pytest.fixture(scope="module")
+def schema() -> dict[str, Any]:
+    return create_app().openapi()
+
+
+def test_committed_schema_is_current(schema: dict[str, Any]) -> None:
+    committed = json.loads((ROOT / "openapi.json").read_text())
+    assert committed == json.loads(json.dumps(schema)), "run `make openapi` and commit it"
+    assert (ROOT / "openapi.json").read_text() == render(create_app())
+
+
+def test_routes_ids_and_tags(schema: dict[str, Any]) -> None:
+    found = {
+        (m, p): op["operationId"] for p, ops in schema["paths"].items() for m, op in ops.items()
+    }
+    assert found == ROUTES
+    for ops in schema["paths"].values():
+        for op in ops.values():
+            assert op.get("tags") and op.get("summary")
+
+
+def test_errors_are_problem_json(schema: dict[str, Any]) -> None:
+    for path, ops in schema["paths"].items():
+        for op in ops.values():
+            for code, resp in op["responses"].items():
+                if code.startswith(("4", "5")):
+                    assert list(resp["content"]) == ["application/problem+json"], (path, code)
+            if path.startswith("/v1/"):
+                assert {"401", "503", "504"} <= set(op["responses"]), path
+                assert op["security"] == [{"HTTPBearer": []}]
+            if "requestBody" in op:
+                assert {"413", "422"} <= set(op["responses"]), path
+
+
+def _leaves(schema: dict[str, Any], name: str) -> list[tuple[str, dict[str, Any]]]:
+    out = []
+    for field, prop in schema["components"]["schemas"][name].get("properties", {}).items():
+        kinds = {prop.get("type")} | {a.get("type") for a in prop.get("anyOf", [])}
+        if kinds & {"number", "integer"}:
+            out.append((f"{name}.{field}", prop))
+    return out
+
+
+def test_every_numeric_request_field_has_a_unit_and_an_example(schema: dict[str, Any]) -> None:
+    names = [n for n in schema["components"]["schemas"] if n.endswith(("In", "Request", "Range"))]
+    names += ["Gains", "KcRangePlot"]
+    checked = 0
+    for name in names:
+        for path, prop in _leaves(schema, name):
+            desc = prop.get("description", "")
+            assert UNIT.search(desc), f"{path}: no unit in {desc!r}"
+            assert prop.get("examples"), f"{path}: no example"
+            checked += 1
+    assert checked > 40
+
+
+def test_request_examples_are_in_the_schema(schema: dict[str, Any]) -> None:
+    for path in ("/v1/tune", "/v1/analyze"):
+        body = schema["paths"][path]["post"]["requestBody"]["content"]["application/json"]
+        assert body.get("examples"), path
+    for name in ("TuneRequest", "SweepRequest", "ParetoRequest", "AnalyzeRequest"):
+        assert schema["components"]["schemas"][name].get("examples"), name
+
+
+def test_request_models_forbid_unknown_fields(schema: dict[str, Any]) -> None:
+    for name, s in schema["components"]["schemas"].items():
+        if name.endswith(("In", "Request")) or name in ("Gains", "KcRange"):
+            assert s.get("additionalProperties") is False, name
+
+
+def test_size_bounds_match_the_solvers() -> None:
+    """The schema's bounds are the solver's own (they are copied to keep app/ import-light)."""
+    from importlib import import_module
+
+    from app import schemas
+
+    def const(module: str, name: str) -> int:  # solver.analyze etc. are also functions
+        value: int = getattr(import_module(f"solver.{module}"), name)
+        return value
+
+    assert const("options", "MAX_BAND_POINTS") == schemas.MAX_BAND_POINTS
+    assert const("analyze", "MAX_CURVE_POINTS") == schemas.MAX_CURVE_POINTS
+    assert const("plotdata", "MAX_PLOT_POINTS") >= schemas.MAX_CURVE_POINTS
+    assert const("pareto", "MAX_POINTS") == schemas.MAX_PARETO_POINTS

@@ -1,0 +1,147 @@
+"""Property-based tests of the whole API against its own schema (schemathesis, in-process).
+
+Every operation of the OpenAPI schema is exercised with generated valid and invalid requests,
+and every response goes through schemathesis's default checks: no server error, documented
+status codes, content types, headers and bodies, valid data accepted, invalid data rejected,
+authentication enforced.
+
+Two hooks teach the generator what JSON Schema cannot say. Valid requests are kept valid
+across fields (a band below the Nyquist frequency π/Te with w_min < w_max, ranges with
+low < high, a plant whose Bv·Te/Mv a sampled coupling can have): the service rejects the
+others with a 422 naming the field, which test_api_errors.py checks. And a plot of a tuning
+that is infeasible is a 422 by design (there are no gains to draw); that failure alone is not
+held against a valid request.
+
+Valid requests are also kept small (sweeps of at most 20 kc, fronts of at most 5 points) so
+the run stays within its time budget; the large sizes have tests of their own.
+
+schemathesis ends the app's lifespan after each operation's test, so each test first waits
+for a fresh pool to be warm (/readyz is a 503 until then, by design).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import schemathesis
+from hypothesis import HealthCheck, settings
+from schemathesis.python import asgi
+
+from app.main import create_app
+from app.settings import Settings
+
+API_KEY = "schemathesis-key"
+AUTH = {"Authorization": f"Bearer {API_KEY}"}
+EXAMPLES_PER_OPERATION = 20
+EXAMPLES_PER_PLOT = 8  # plots answer with their data here (Accept: application/json)
+SMALL_SWEEP = 20
+SMALL_FRONT = 5
+RANGE_MAX = 1e13  # the schema's bound on w_range, ad_range, af_range
+MAX_POLE_TE = 100.0  # Bv·Te/Mv: exp(−Bv·Te/Mv) underflows near 745
+
+app = create_app(Settings(workers=2, api_key=API_KEY, time_limit=60, sweep_time_limit=300))
+schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+
+
+def _repair_plant(body: dict[str, Any]) -> None:
+    """Bv·Te/Mv well inside the range of a sampled coupling (exp(−Bv·Te/Mv) in (0, 1))."""
+    plant = body.get("plant")
+    if not isinstance(plant, dict):
+        return
+    mv, bv, te = plant.get("mv", 0.4), plant.get("bv", 0.1), plant.get("te", 0.005)
+    if bv * te / mv > MAX_POLE_TE:
+        plant["bv"] = max(MAX_POLE_TE * mv / te, 1e-6)
+        plant["te"] = min(te, MAX_POLE_TE * mv / plant["bv"])
+
+
+def _repair_band(body: dict[str, Any]) -> None:
+    """w_min < w_max < π/Te, within the schema's bounds."""
+    plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
+    te = plant.get("te", 0.005)
+    band = body.get("band")
+    if not isinstance(band, dict):
+        if "te" not in plant:
+            return
+        band = body["band"] = {}
+    nyquist = math.pi / te
+    hi = min(band.get("w_max", 35.0), 0.9 * nyquist)
+    hi = max(hi, 1e-3)
+    lo = band.get("w_min", 0.01)
+    if lo >= hi:
+        lo = hi / 10
+    band["w_min"], band["w_max"] = lo, hi
+
+
+def _repair_range(pair: Any) -> None:
+    if isinstance(pair, list) and len(pair) == 2 and all(isinstance(v, float | int) for v in pair):
+        lo, hi = sorted(pair)
+        if lo == hi:
+            lo, hi = (lo, 2 * lo) if 2 * lo <= RANGE_MAX else (hi / 2, hi)
+        pair[:] = [lo, hi]
+
+
+def _bound_sizes(body: dict[str, Any]) -> None:
+    kc = body.get("kc")
+    if isinstance(kc, list):
+        del kc[SMALL_SWEEP:]
+    elif isinstance(kc, dict) and isinstance(kc.get("num"), int | float):
+        kc["num"] = min(int(kc["num"]), SMALL_SWEEP)
+    if isinstance(body.get("points"), int | float):  # a Pareto front's points
+        body["points"] = min(int(body["points"]), SMALL_FRONT)
+
+
+@schema.hook
+def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> schemathesis.Case:
+    meta = case.meta
+    if meta is None or not meta.generation.mode.is_positive or not isinstance(case.body, dict):
+        return case
+    _repair_plant(case.body)
+    _repair_band(case.body)
+    for key in ("w_range", "ad_range", "af_range"):
+        _repair_range(case.body.get(key))
+    if case.path in ("/v1/sweep", "/v1/plots/sweep", "/v1/pareto", "/v1/plots/pareto"):
+        _bound_sizes(case.body)
+    return case
+
+
+@schema.hook
+def filter_failure(
+    context: schemathesis.HookContext, failure: Any, case: schemathesis.Case, response: Any
+) -> bool:
+    """Keep every failure but a 422 'nothing to plot' (the tuning is infeasible)."""
+    return not (response.status_code == 422 and b"urn:bilatune:infeasible-plot" in response.content)
+
+
+def _wait_ready() -> None:
+    pool = getattr(app.state, "pool", None)
+    if pool is not None and pool.ready:
+        return
+    with asgi.get_client(app) as client:  # starts the lifespan if it is not running
+        t0 = time.monotonic()
+        while client.get("http://testserver/readyz").status_code != 200:
+            assert time.monotonic() - t0 < 120, "the service did not get ready"
+            time.sleep(0.02)
+
+
+def _settings(examples: int) -> Any:
+    return settings(
+        max_examples=examples,
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+    )
+
+
+@schema.exclude(path_regex="^/v1/plots/").parametrize()
+@_settings(EXAMPLES_PER_OPERATION)
+def test_api(case: schemathesis.Case) -> None:
+    _wait_ready()
+    case.call_and_validate(headers=AUTH)
+
+
+@schema.include(path_regex="^/v1/plots/").parametrize()
+@_settings(EXAMPLES_PER_PLOT)
+def test_plots(case: schemathesis.Case) -> None:
+    _wait_ready()
+    case.call_and_validate(headers={**AUTH, "Accept": "application/json"})
