@@ -26,7 +26,7 @@ from .grids import BandGrid, certificate_grid, first_failure_above, signs
 from .options import Band, Requirements, Weights
 from .relaxation import H_MAX, RelaxationResult, relax
 
-__all__ = ["Context", "FPSolution", "relax_cases", "solve_case"]
+__all__ = ["Context", "FPSolution", "relax_case", "solve_case"]
 
 FloatArray = NDArray[np.float64]
 
@@ -44,6 +44,8 @@ G_FLOOR = 1.0 / H_MAX
 G_CEIL = 1e6
 #: Slots placed across the band before any failure is known.
 N_SPREAD = 5
+#: Warm starts are moved along the solution path only between cases this close in ln s.
+_PREDICT_SPAN = math.log(1.5)
 
 
 @dataclass(frozen=True, eq=True)
@@ -171,14 +173,30 @@ class _WarmStarts:
         self._by_ctx: dict[Context, tuple[list[float], list[tuple[FloatArray, Any]]]] = {}
 
     def nearest(self, ctx: Context, s: float) -> tuple[FloatArray, Any] | None:
+        """The nearest earlier case's (y, extra), y moved along the path to ``s``.
+
+        The solution is a smooth function of ln s: with two neighbours within a factor 1.5,
+        y is interpolated (or extrapolated) linearly in ln s, which lands the SQP within one
+        iteration of the answer along a sorted sweep.
+        """
         entry = self._by_ctx.get(ctx)
         if not entry or not entry[0]:
             return None
         keys, vals = entry
         i = bisect.bisect_left(keys, s)
-        cands = [j for j in (i - 1, i) if 0 <= j < len(keys)]
-        j = min(cands, key=lambda j: abs(math.log(keys[j] / s)))
-        return vals[j]
+        ls = math.log(s)
+        cands = [j for j in (i - 2, i - 1, i, i + 1) if 0 <= j < len(keys)]
+        cands.sort(key=lambda j: abs(math.log(keys[j]) - ls))
+        j = cands[0]
+        y, extra = vals[j]
+        if len(cands) > 1:
+            m = cands[1]
+            lj, lm = math.log(keys[j]), math.log(keys[m])
+            if abs(lj - lm) > 1e-12 and abs(ls - lj) < _PREDICT_SPAN:
+                f = (ls - lj) / (lj - lm)
+                if abs(f) <= 2.0:
+                    y = y + f * (y - vals[m][0])
+        return y, extra
 
     def add(self, ctx: Context, s: float, y: FloatArray, slots: Any) -> None:
         """Remember case ``s``'s solution: ``y`` (log-gains) and ``slots`` (with multipliers)."""
@@ -398,7 +416,7 @@ def solve_case(
     if not math.isfinite(g_lo) or k_lo >= ctx.kfp_max or g_lo >= G_CEIL:
         return FPSolution(status="infeasible", reason="requirements")
     if relaxed is None:
-        rr = relax_cases(ctx, np.array([s]))
+        rr = relax_case(ctx, s)
         relaxed = float(rr.value[0])
         if not math.isfinite(relaxed) and rr.status == "infeasible":
             # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
@@ -535,34 +553,21 @@ def solve_case(
     )
 
 
-def relax_cases(ctx: Context, s: FloatArray) -> RelaxationResult:
-    """The convex relaxation for cases ``s`` (N/m) of one context, batched when possible."""
+def relax_case(ctx: Context, s: float) -> RelaxationResult:
+    """The convex relaxation of case ``s`` = Af·keq/Ad (N/m) of a context (cvxpy + Clarabel)."""
     p = ctx.plant
     w = ctx.weights
-    k_lo = np.array([ctx.k_lo(float(v)) for v in s])
     g_lo = ctx.g_lo()
-    h_hi = np.full(s.size, H_MAX if not math.isfinite(g_lo) else min(H_MAX, 1.0 / g_lo))
-    kw = {
-        "wn": w.free_motion / p.bv,
-        "wb": w.damping / p.bv,
-        "margin": ctx.margin,
-        "te": p.te,
-        "bv": p.bv,
-        "kfp_max": ctx.kfp_max,
-        "bfp_max": ctx.bfp_max,
-    }
-    res = relax(w.contact * s, k_lo=k_lo, h_hi=h_hi, **kw)
-    if s.size > 1 and not math.isfinite(float(np.sum(res.value))):
-        # One infeasible case makes the joint problem infeasible: solve them one by one.
-        parts = [
-            relax(w.contact * s[i : i + 1], k_lo=k_lo[i : i + 1], h_hi=h_hi[i : i + 1], **kw)
-            for i in range(s.size)
-        ]
-        return RelaxationResult(
-            "mixed",
-            np.concatenate([q.value for q in parts]),
-            np.concatenate([q.kfp for q in parts]),
-            np.concatenate([q.bfp for q in parts]),
-            np.concatenate([q.g for q in parts]),
-        )
-    return res
+    h_hi = H_MAX if not math.isfinite(g_lo) else min(H_MAX, 1.0 / g_lo)
+    return relax(
+        np.array([w.contact * s]),
+        wn=w.free_motion / p.bv,
+        wb=w.damping / p.bv,
+        margin=ctx.margin,
+        te=p.te,
+        bv=p.bv,
+        kfp_max=ctx.kfp_max,
+        bfp_max=ctx.bfp_max,
+        k_lo=np.array([ctx.k_lo(s)]),
+        h_hi=np.array([h_hi]),
+    )

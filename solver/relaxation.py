@@ -217,6 +217,62 @@ class RelaxationResult:
     g: FloatArray
 
 
+def _scales(
+    c: float, wn: float, wb: float, margin: float, te2: float, kfp_max: float, k_lo: float
+) -> tuple[float, float, float]:
+    """Natural scales (kr, hr, jr) of Kfp, h and the objective (see ``relax``)."""
+    den = wn * te2
+    kr = math.sqrt(c * margin / den) if den > 0 and c > 0 else kfp_max
+    kr = min(max(kr, k_lo, 1e-9), kfp_max)
+    hr = max(te2 * kr / margin, 1e-12)
+    return kr, hr, max(c / kr + wn * hr + wb, 1e-300)
+
+
+def _relax_one(
+    r: _Relaxation,
+    c: float,
+    wn: float,
+    wb: float,
+    margin: float,
+    te: float,
+    bv: float,
+    kfp_max: float,
+    bfp_max: float,
+    k_lo: float,
+    h_hi: float,
+) -> RelaxationResult | None:
+    """One case through the direct map, in scalars (None: let cvxpy's path report why)."""
+    assert r.fast is not None
+    te2 = 0.5 * te
+    kr, hr, jr = _scales(c, wn, wb, margin, te2, kfp_max, k_lo)
+    pv = np.array(
+        [
+            c / (kr * jr),
+            wn * hr / jr,
+            wb / jr,
+            margin * hr,
+            te2 * kr,
+            bv,
+            min(kfp_max / kr, BOX),
+            bfp_max,
+            k_lo / kr,
+            min(h_hi / hr, BOX),
+        ]
+    )
+    status, x = r.fast.solve(pv)
+    if status != "optimal":
+        return None
+    ik, ib, ih = r.cols
+    k, b, h = kr * x[ik], max(x[ib], 0.0), hr * x[ih]
+    return RelaxationResult(
+        status,
+        np.array([c / k + wn * h + wb * b]),
+        np.array([k]),
+        np.array([b]),
+        np.array([1.0 / h]),
+    )
+
+
 def relax(
     cs: FloatArray,
     *,
@@ -253,15 +309,27 @@ def relax(
     """
     n = int(cs.size)
     r = _get(n)
+    if n == 1 and r.fast is not None:
+        res = _relax_one(
+            r,
+            float(cs[0]),
+            wn,
+            wb,
+            margin,
+            te,
+            bv,
+            kfp_max,
+            bfp_max,
+            float(k_lo[0]),
+            float(h_hi[0]),
+        )
+        if res is not None:
+            return res
     te2 = 0.5 * te
     # Solve in scaled variables k = kr·k', h = hr·h' and objective J/jr, all O(1): unscaled,
     # Clarabel fails once s passes ~5e7 N/m (Af = 1e10, Ad = 1e4, kc = 50). kr balances the
     # contact and free-motion terms; the problem's form is unchanged, only parameter values.
-    c_mid = float(np.median(cs))
-    kr = math.sqrt(c_mid * margin / (wn * te2)) if wn > 0 and c_mid > 0 else kfp_max
-    kr = min(max(kr, float(np.max(k_lo)), 1e-9), kfp_max)
-    hr = max(te2 * kr / margin, 1e-12)
-    jr = max(c_mid / kr + wn * hr + wb, 1e-300)
+    kr, hr, jr = _scales(float(np.median(cs)), wn, wb, margin, te2, kfp_max, float(np.max(k_lo)))
     scaled = {
         "cs": cs / (kr * jr),
         "wn": wn * hr / jr,
@@ -276,20 +344,6 @@ def relax(
         "klo": k_lo / kr,
         "hhi": np.minimum(h_hi / hr, BOX),
     }
-    if r.fast is not None:
-        pv = np.array([float(np.asarray(scaled[name]).ravel()[0]) for name in _ORDER])
-        status, x = r.fast.solve(pv)
-        if status == "optimal":
-            ik, ib, ih = r.cols
-            k, b, h = kr * x[ik], max(x[ib], 0.0), hr * x[ih]
-            return RelaxationResult(
-                status,
-                np.array([cs[0] / k + wn * h + wb * b]),
-                np.array([k]),
-                np.array([b]),
-                np.array([1.0 / h]),
-            )
-        # Anything but a clean solve goes through cvxpy's own path, which reports the status.
     for name, value in scaled.items():
         r.params[name].value = value
     with warnings.catch_warnings():
