@@ -46,7 +46,14 @@ def scale_factors(
     d = check_positive("deflection", deflection)
     m = check_positive("master_range", master_range)
     s = check_positive("slave_range", slave_range)
-    return f / (k * d), m / s
+    kd = k * d
+    if not 0.0 < kd < math.inf:
+        raise ValueError(f"kc: kc·deflection = {kd!r} N is out of the floating-point range")
+    af, ad = f / kd, m / s
+    if not (math.isfinite(af) and math.isfinite(ad) and af > 0 and ad > 0):
+        name = "felt_force" if not (math.isfinite(af) and af > 0) else "slave_range"
+        raise ValueError(f"{name}: gives a scaling factor out of the floating-point range")
+    return af, ad
 
 
 @dataclass(frozen=True)

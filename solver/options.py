@@ -108,9 +108,13 @@ class Scaling:
 
     def resolve(self, kc: float) -> tuple[float, float]:
         """Return (af, ad) for the cantilever stiffness ``kc`` (N/m)."""
-        af0, ad0 = scale_factors(
-            kc, self.felt_force, self.deflection, self.master_range, self.slave_range
-        )
+        try:
+            af0, ad0 = scale_factors(
+                kc, self.felt_force, self.deflection, self.master_range, self.slave_range
+            )
+        except ValueError as e:
+            msg = str(e)
+            raise ValueError(msg if msg.startswith("kc") else f"scaling.{msg}") from None
         af = af0 if self.af is None else self.af
         ad = ad0 if self.ad is None else self.ad
         if not math.isfinite(af) or not math.isfinite(ad) or af <= 0 or ad <= 0:

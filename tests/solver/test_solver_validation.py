@@ -109,9 +109,12 @@ def test_extreme_but_valid_requests_are_solved(kwargs: dict[str, Any]) -> None:
     ("kwargs", "field"),
     [
         ({"plant": {"te": 1e-300}}, "plant.te"),
-        ({"scaling": {"felt_force": 1e300, "deflection": 1e-300}}, "scaling.af"),
+        ({"scaling": {"felt_force": 1e300, "deflection": 1e-300}}, "scaling.felt_force"),
+        ({"kc": 5e-324}, "kc"),
     ],
 )
 def test_degenerate_numbers_name_the_field(kwargs: dict[str, Any], field: str) -> None:
+    args = {"kc": 2.4, **kwargs}
+    kc = args.pop("kc")
     with pytest.raises(ValueError, match=rf"^{field}"):
-        solver.tune(2.4, **kwargs)
+        solver.tune(kc, **args)
