@@ -3,7 +3,8 @@
 usage: python bench/load.py [--requests 2000] [--clients 16] [--workers 2] [--json FILE]
 
 Starts ``uvicorn app.main:app`` on 127.0.0.1 with a free port, waits for /readyz, then runs
-``--clients`` concurrent clients (httpx.AsyncClient, one connection each) that send
+``--clients`` concurrent clients (lean keep-alive HTTP/1.1 on asyncio streams, one
+connection each, so the load generator's own CPU stays small) that send
 ``--requests`` POST /v1/tune in total, kc varied log-uniformly in 0.01..50 N/m. Prints the
 median and p95 latency, the throughput and the error count against their targets (zero
 errors, median latency <= 10 ms, >= 200 requests/s: ok or MISS); stops the server. Only
@@ -63,7 +64,7 @@ async def wait_ready(base: str, timeout: float) -> float:
 
 
 async def run_load(
-    base: str, n_requests: int, n_clients: int, seed: int, limit: float
+    base: str, n_requests: int, n_clients: int, seed: int, limit: float, af: float | None = None
 ) -> tuple[list[float], list[str], float]:
     rng = random.Random(seed)
     kcs = [10 ** rng.uniform(-2, 1.69897) for _ in range(n_requests)]  # 0.01..50 N/m
@@ -72,24 +73,46 @@ async def run_load(
         queue.put_nowait(kc)
     latencies: list[float] = []
     errors: list[str] = []
-    limits = httpx.Limits(max_connections=1, max_keepalive_connections=1)
+    host, port = base.removeprefix("http://").split(":")
 
     async def client() -> None:
-        async with httpx.AsyncClient(base_url=base, timeout=30.0, limits=limits) as c:
+        # A lean HTTP/1.1 keep-alive client on asyncio streams, as wrk would be: httpx costs
+        # ~1.3 ms of CPU per request, which on 2 shared cores would measure the client.
+        reader, writer = await asyncio.open_connection(host, int(port))
+        try:
             while True:
                 try:
                     kc = queue.get_nowait()
                 except asyncio.QueueEmpty:
                     return
+                req: dict[str, object] = {"kc": kc}
+                if af is not None:
+                    req["scaling"] = {"af": af}
+                body = json.dumps(req).encode()
+                head = (
+                    f"POST /v1/tune HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json"
+                    f"\r\nContent-Length: {len(body)}\r\n\r\n"
+                ).encode()
                 t = time.perf_counter()
                 try:
-                    r = await c.post("/v1/tune", json={"kc": kc})
-                except httpx.HTTPError as e:
+                    writer.write(head + body)
+                    status_line = await reader.readline()
+                    length = 0
+                    while (line := await reader.readline()) not in (b"\r\n", b""):
+                        name, _, value = line.partition(b":")
+                        if name.strip().lower() == b"content-length":
+                            length = int(value)
+                    payload = await reader.readexactly(length)
+                except (OSError, asyncio.IncompleteReadError, ValueError) as e:
                     errors.append(f"kc={kc:.4g}: {type(e).__name__}")
-                    continue
+                    return
                 latencies.append(time.perf_counter() - t)
-                if r.status_code != 200 or r.json().get("status") not in ("optimal", "infeasible"):
-                    errors.append(f"kc={kc:.4g}: HTTP {r.status_code} {r.text[:200]}")
+                code = int(status_line.split()[1]) if status_line else 0
+                ok = code == 200 and json.loads(payload).get("status") in ("optimal", "infeasible")
+                if not ok:
+                    errors.append(f"kc={kc:.4g}: HTTP {code} {payload[:200]!r}")
+        finally:
+            writer.close()
 
     # warm the connections' code paths, not measured
     async with httpx.AsyncClient(base_url=base, timeout=30.0) as c:
@@ -108,6 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--time-limit", type=float, default=300.0, help="bound on the run (s)")
     p.add_argument("--json", type=Path, help="also write the figures to this file")
+    p.add_argument(
+        "--af",
+        type=float,
+        help="fix af (every kc is then a different case; default: af from the operator's "
+        "needs, where s = af*kc/ad is the same for every kc and the workers reuse the solve)",
+    )
     p.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
     args = p.parse_args(argv)
     if not 1 <= args.requests <= 100_000 or not 1 <= args.clients <= 256:
@@ -119,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         startup = asyncio.run(wait_ready(base, 300.0))
         lat, errors, elapsed = asyncio.run(
-            run_load(base, args.requests, args.clients, args.seed, args.time_limit)
+            run_load(base, args.requests, args.clients, args.seed, args.time_limit, args.af)
         )
     finally:
         server.send_signal(signal.SIGINT)

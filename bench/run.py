@@ -7,18 +7,26 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-BENCHES = ["bench_models.py", "bench_solver.py", "load.py", "cli_sweep.py"]
+#: Scripts and their arguments; load.py runs twice: with the paper's scaling (s the same for
+#: every kc, so solves are reused) and with af fixed (every request a new case).
+BENCHES = [
+    ("bench_models.py",),
+    ("bench_solver.py",),
+    ("load.py",),
+    ("load.py", "--af", "6e6"),
+    ("cli_sweep.py",),
+]
 
 
 def main() -> int:
     """Run the benchmarks in order; return non-zero if one crashed (a MISS is only printed)."""
     rc = 0
-    for name in BENCHES:
+    for name, *args in BENCHES:
         path = HERE / name
         if not path.exists():
             continue
-        print(f"== {name}", flush=True)
-        r = subprocess.run([sys.executable, str(path)], cwd=HERE.parent, check=False)
+        print(f"== {' '.join([name, *args])}", flush=True)
+        r = subprocess.run([sys.executable, str(path), *args], cwd=HERE.parent, check=False)
         rc = rc or r.returncode
     return rc
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 import bisect
 import math
 import threading
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
@@ -140,6 +141,8 @@ class FPSolution:
         Why a case is infeasible ("relaxation", "nlp", "certification", "requirements").
     slots : numpy.ndarray
         Certificate-grid indices the NLP used (warm start of the next case).
+    cached : bool
+        The case was solved before in this thread and its solution reused.
     """
 
     status: str
@@ -158,6 +161,7 @@ class FPSolution:
     return_status: str = ""
     reason: str = ""
     slots: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    cached: bool = False
 
     @property
     def gains(self) -> tuple[float, float, float]:
@@ -215,6 +219,17 @@ class _WarmStarts:
 
 
 _local = threading.local()
+
+
+#: Solved cases remembered per thread (a pure function of the context and s).
+MEMO_SIZE = 2048
+
+
+def _memo() -> OrderedDict[tuple[Context, float], FPSolution]:
+    m: OrderedDict[tuple[Context, float], FPSolution] | None = getattr(_local, "memo", None)
+    if m is None:
+        m = _local.memo = OrderedDict()
+    return m
 
 
 def _warm() -> _WarmStarts:
@@ -411,6 +426,30 @@ def solve_case(
     -------
     FPSolution
     """
+    memo_key = (ctx, s) if start is None and slots is None else None
+    if memo_key is not None:
+        # With the scaling derived from the operator's needs, s = F/(d·Ad) is the same for
+        # every kc: a service answering many kc solves one case once.
+        hit = _memo().get(memo_key)
+        if hit is not None:
+            _memo().move_to_end(memo_key)
+            return replace(hit, iterations=0, cached=True)
+    sol = _solve_case(ctx, s, relaxed, start, slots)
+    if memo_key is not None and sol.status == "optimal":
+        m = _memo()
+        m[memo_key] = sol
+        if len(m) > MEMO_SIZE:
+            m.popitem(last=False)
+    return sol
+
+
+def _solve_case(
+    ctx: Context,
+    s: float,
+    relaxed: float | None,
+    start: FloatArray | None,
+    slots: NDArray[np.intp] | None,
+) -> FPSolution:
     p = ctx.plant
     k_lo, g_lo = ctx.k_lo(s), ctx.g_lo()
     if not math.isfinite(g_lo) or k_lo >= ctx.kfp_max or g_lo >= G_CEIL:

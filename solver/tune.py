@@ -147,6 +147,7 @@ def fp_result(
         "rounds": sol.rounds,
         "nlp": sol.nlp,
         "return_status": sol.return_status,
+        "cached": sol.cached,
     }
     scaling = {"af": af, "ad": ad}
     if sol.status != "optimal":

@@ -20,9 +20,12 @@ KCS = [5.0, 0.05, 48.0, 2.4, 0.3, 12.0, 0.01, 50.0]
 
 
 def test_sweep_equals_single_tunes_in_input_order() -> None:
+    from solver import fp
+
     res = solver.sweep(KCS, scaling={"af": 6e6})
     assert [r.kc for r in res] == KCS
     for kc, r in zip(KCS, res, strict=True):
+        fp._local.__dict__.clear()  # a fresh thread: no memo, no warm start from the sweep
         one = solver.tune(kc, scaling={"af": 6e6}).to_dict()
         d = r.to_dict()
         assert d["status"] == one["status"] == "optimal"
@@ -124,3 +127,15 @@ def test_results_do_not_depend_on_earlier_calls() -> None:
     warm_all = [solver.tune(kc, scaling={"af": 6e6}).transparency["objective"] for kc in kcs]  # type: ignore[index]
     cold_all = [_cold_objective(kc) for kc in kcs]
     assert_allclose(warm_all, cold_all, rtol=1e-8)
+
+
+def test_a_repeated_case_is_reused_and_equal() -> None:
+    a = solver.tune(3.3, scaling={"af": 6e6})
+    b = solver.tune(3.3, scaling={"af": 6e6})
+    assert b.solver["cached"] is True and b.solver["iterations"] == 0
+    assert a.gains == b.gains
+    # With the scaling derived from the needs, s = F/(d*Ad) does not depend on kc at all.
+    c, d = solver.tune(0.7).to_dict(), solver.tune(7.0).to_dict()
+    assert d["solver"]["cached"] is True
+    assert_allclose(c["gains"]["kfp"], d["gains"]["kfp"], rtol=1e-12)
+    assert_allclose(c["gains"]["gn"] * 0.7, d["gains"]["gn"] * 7.0, rtol=1e-12)  # gn ~ af ~ 1/kc
