@@ -19,7 +19,9 @@ from fastapi.testclient import TestClient
 from app.main import create_app
 from app.settings import Settings
 
-BIG_SWEEP = {"kc": {"min": 0.01, "max": 50, "num": 3000}}
+# A sweep that keeps a worker busy for seconds: with af fixed every kc is a new case (with the
+# paper's scaling s = af·kc/ad is the same for every kc and the worker reuses one solve).
+BIG_SWEEP = {"kc": {"min": 0.01, "max": 50, "num": 5000}, "scaling": {"af": 6e6}}
 
 
 def _started(**settings: Any) -> TestClient:
@@ -72,7 +74,7 @@ def test_a_worker_killed_mid_request(one_worker: TestClient, problem) -> None:
     old = pool.pids()
     thread, out = _in_background(lambda: one_worker.post("/v1/sweep", json=BIG_SWEEP))
     _wait_busy(pool)
-    time.sleep(0.2)  # well inside the sweep (about 3 s of solving)
+    time.sleep(0.2)  # well inside the sweep (about 4 s of solving)
     os.kill(old[0], signal.SIGKILL)
     thread.join(120)
     r: httpx.Response = out["response"]
@@ -81,7 +83,7 @@ def test_a_worker_killed_mid_request(one_worker: TestClient, problem) -> None:
         body = problem(r, 503)
         assert body["type"] == "urn:bilatune:worker-lost"
     else:
-        assert r.json()["count"] == 3000
+        assert r.json()["count"] == BIG_SWEEP["kc"]["num"]  # type: ignore[index]
     new = _new_pids(pool, old)
     assert new and new[0] != old[0] and pool.restarts >= 1
     for kc in (0.05, 2.4, 48.0):  # the next requests succeed

@@ -56,7 +56,8 @@ def test_sigterm_finishes_the_request_in_flight_then_stops() -> None:
         out: dict[str, Any] = {}
 
         def sweep() -> None:
-            body = {"kc": {"min": 0.01, "max": 50, "num": 3000}}
+            # af fixed: every kc a new case (with the paper's scaling one solve is reused)
+            body = {"kc": {"min": 0.01, "max": 50, "num": 3000}, "scaling": {"af": 6e6}}
             out["r"] = httpx.post(f"{base}/v1/sweep", json=body, timeout=120)
 
         t = threading.Thread(target=sweep)
