@@ -10,6 +10,7 @@ import models
 from models._validate import check_positive
 
 from .dff import dff_report
+from .fp import figures
 from .grids import certificate_grid, margins
 from .options import TuneOptions, check_kc
 from .result import clean
@@ -145,7 +146,6 @@ def analyze(
     w_c = models.first_failure(af, ad, kfp, bfp, gn, p, w_min=opts.band.w_min)
     c1, c2, c3 = models.llewellyn(af, ad, kfp, bfp, gn, w, p)
     ap = models.approx_fp(af, ad, kfp, gn, keq, w, p)
-    e_c, e_n, e_b = s / kfp, 1.0 / (g * p.bv), bfp / p.bv
     checks: dict[str, dict[str, Any]] = {
         "gn_limit": {"value": gn, "bound": gn_lim, "ok": gn < gn_lim},
         "gn_margin": {"value": gn, "bound": opts.margin * gn_lim, "ok": gn <= opts.margin * gn_lim},
@@ -177,13 +177,7 @@ def analyze(
             "c3_min": float(2.0 * gn * np.min(c3n / (q2 * q2))),
             "certified_points": len(grid),
         },
-        transparency={
-            "contact_error": e_c,
-            "free_motion_error": e_n,
-            "damping_error": e_b,
-            "contact_stiffness_ratio": 1.0 / (1.0 + e_c),
-            "free_motion_damping": 1.0 / g + p.bv,
-        },
+        transparency=figures(s, kfp, bfp, g, p.bv),
         curves={
             "w": w.tolist(),
             "c1": c1.tolist(),

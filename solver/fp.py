@@ -27,7 +27,7 @@ from .grids import BandGrid, certificate_grid, first_failure_above, signs
 from .options import Band, Requirements, Weights
 from .relaxation import H_MAX, RelaxationResult, relax
 
-__all__ = ["Context", "FPSolution", "relax_case", "solve_case"]
+__all__ = ["Context", "FPSolution", "figures", "relax_case", "solve_case"]
 
 FloatArray = NDArray[np.float64]
 
@@ -278,6 +278,34 @@ def _params(ctx: Context, s: float, j0: float, sub: BandGrid) -> FloatArray:
     p = ctx.plant
     head = [w.contact * s, w.free_motion / p.bv, w.damping / p.bv, j0, ctx.margin, p.te, p.bv]
     return np.concatenate([head, sub.vr, sub.vi, sub.t, sub.wt2])
+
+
+def figures(s: float, kfp: float, bfp: float, g: float, bv: float) -> dict[str, float]:
+    """The contract's transparency figures of FP gains (Eq. 27, 30), objective aside.
+
+    Parameters
+    ----------
+    s : float
+        Af·keq/Ad (N/m).
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    bv : float
+        Master viscosity (N·s/m).
+
+    Returns
+    -------
+    dict
+        contact_error, free_motion_error, damping_error (dimensionless),
+        contact_stiffness_ratio (dimensionless), free_motion_damping (N·s/m).
+    """
+    e_c = s / kfp
+    return {
+        "contact_error": e_c,
+        "free_motion_error": 1.0 / (g * bv),
+        "damping_error": bfp / bv,
+        "contact_stiffness_ratio": 1.0 / (1.0 + e_c),
+        "free_motion_damping": 1.0 / g + bv,
+    }
 
 
 def _objective(ctx: Context, s: float, kfp: float, bfp: float, g: float) -> float:

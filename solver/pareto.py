@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .fp import FPSolution, solve_case
+from .fp import FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights, check_kc
 from .result import clean
 from .tune import context
@@ -112,10 +112,11 @@ def pareto(kc: float, *, points: int = 20, **options: Any) -> ParetoResult:
             continue
         pts.append(
             {
-                "contact_error": s / sol.kfp,
-                "free_motion_error": 1.0 / (sol.g * bv),
-                "contact_stiffness_ratio": 1.0 / (1.0 + s / sol.kfp),
-                "free_motion_damping": 1.0 / sol.g + bv,
+                **{
+                    k: v
+                    for k, v in figures(s, sol.kfp, sol.bfp, sol.g, bv).items()
+                    if k != "damping_error"
+                },
                 "gains": {"kfp": sol.kfp, "bfp": sol.bfp, "gn": sol.g * af / ad},
                 "certified": sol.certified,
                 "w_c": sol.w_c,

@@ -6,7 +6,7 @@ import time
 from typing import Any
 
 from .dff import dff_report
-from .fp import Context, FPSolution, solve_case
+from .fp import Context, FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights, check_kc
 from .result import TuneResult
 
@@ -189,9 +189,6 @@ def fp_result(
         )
     kfp, bfp, g = sol.gains
     gn = g * af / ad
-    e_c = s / kfp
-    e_n = 1.0 / (g * p.bv)
-    e_b = bfp / p.bv
     solver_info["time_ms"] = (time.perf_counter() - t0) * 1e3
     return TuneResult(
         status="optimal",
@@ -216,13 +213,9 @@ def fp_result(
             "certified_points": len(ctx.grid()),
         },
         transparency={
-            "contact_error": e_c,
-            "free_motion_error": e_n,
-            "damping_error": e_b,
+            **figures(s, kfp, bfp, g, p.bv),
             "objective": sol.objective,
             "relaxed_bound": sol.relaxed_bound,
-            "contact_stiffness_ratio": 1.0 / (1.0 + e_c),
-            "free_motion_damping": 1.0 / g + p.bv,
         },
         active=sol.active,
         solver=solver_info,
@@ -386,7 +379,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     if not conflicts:
         conflicts = ["requirements", "llewellyn"]
         advice.append("relax the requirements")
-    names = [c for c in dict.fromkeys(conflicts)]
+    names = list(dict.fromkeys(conflicts))
     return {
         "reason": "requirements",
         "conflicts": names,
