@@ -5,6 +5,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
+# mypy does not follow setuptools' editable finder: it reads the package through a link
+# named `bilatune` to the repository root (the root is the package, see pyproject.toml).
+MYPY_PATH := $(VENV)/mypy-path
+PACKAGES := models solver app
 
 .PHONY: run test lint typecheck pytest bench openapi clean
 
@@ -15,16 +19,17 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/python -m app serve --host $(HOST) --port $(PORT)
+	$(BIN)/python -m bilatune serve --host $(HOST) --port $(PORT)
 
 test: $(STAMP) lint typecheck pytest
 
 lint: $(STAMP)
-	$(BIN)/ruff check models solver app tests bench
-	$(BIN)/ruff format --check models solver app tests bench
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 typecheck: $(STAMP)
-	$(BIN)/mypy models solver app
+	mkdir -p $(MYPY_PATH) && ln -sfn "$(CURDIR)" $(MYPY_PATH)/bilatune
+	MYPYPATH=$(MYPY_PATH) $(BIN)/mypy -m bilatune -m bilatune.__main__ $(addprefix -p bilatune.,$(PACKAGES))
 
 pytest: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -33,7 +38,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/run.py
 
 openapi: $(STAMP)
-	$(BIN)/python -m app.openapi openapi.json
+	$(BIN)/python -m bilatune.app.openapi openapi.json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache build *.egg-info

@@ -1,5 +1,5 @@
-"""``python -m app``: the ``bilatune`` command line."""
+"""``python -m bilatune.app``: the ``bilatune`` command line (as ``python -m bilatune``)."""
 
-from app.cli import main
+from .cli import main
 
 raise SystemExit(main())

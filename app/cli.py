@@ -613,7 +613,7 @@ def _print_json(value: Any, stream: IO[str] | None = None) -> None:
 
 # -- commands --------------------------------------------------------------------------------------
 def _cmd_tune(args: argparse.Namespace) -> int:
-    import solver
+    from .. import solver
 
     d = solver.tune(args.kc, **_problem(args)).to_dict()
     if args.json:
@@ -624,7 +624,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    import solver
+    from .. import solver
 
     opts = _problem(args, _PROBLEM)
     if args.curve_points is not None:
@@ -659,7 +659,7 @@ _PARETO_COLUMNS = (
 
 
 def _cmd_pareto(args: argparse.Namespace) -> int:
-    import solver
+    from .. import solver
 
     opts = _problem(args, (*_PROBLEM, *_WEIGHTS[2:], *_REQUIREMENTS))
     if args.front_points is not None:
@@ -819,7 +819,7 @@ def read_sweep(path: Path) -> list[dict[str, Any]]:
 @contextlib.contextmanager
 def _executor(args: argparse.Namespace) -> Iterator[Executor | None]:
     """None (serial), a local process pool (--workers) or a Dask executor (--dask)."""
-    import solver
+    from .. import solver
 
     if args.dask:
         import importlib
@@ -871,7 +871,7 @@ def _executor(args: argparse.Namespace) -> Iterator[Executor | None]:
 def _worker_init() -> None:
     """Initializer of local sweep workers: Ctrl-C is the parent's to handle; warm the solvers."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import solver
+    from .. import solver
 
     solver.warmup()
 
@@ -921,7 +921,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError("--workers: a remote --dask cluster brings its own workers")
     opts = _problem(args)
     columns = CSV_COLUMNS + (CSV_DFF_COLUMNS if opts.get("scheme") in ("dff", "auto") else ())
-    import solver
+    from .. import solver
 
     counts: dict[str, int] = {}
     start = time.perf_counter()
@@ -1015,7 +1015,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     elif not args.json:
         raise UsageError("--out: required (a .png or .svg file) unless --json")
     opts = _plot_options(args)
-    from solver.plotdata import InfeasiblePlotError, plot_data
+    from ..solver.plotdata import InfeasiblePlotError, plot_data
 
     try:
         data = plot_data(args.kind, **opts)
@@ -1057,7 +1057,10 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     uvicorn.run(
-        "app.main:app", host=settings.host, port=settings.port, log_level=settings.log_level
+        "bilatune.app.main:app",
+        host=settings.host,
+        port=settings.port,
+        log_level=settings.log_level,
     )
     return EXIT_OK
 

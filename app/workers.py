@@ -29,6 +29,7 @@ from __future__ import annotations
 import asyncio
 import atexit
 import contextlib
+import gc
 import json
 import logging
 import math
@@ -79,26 +80,26 @@ def _encode(value: Any) -> bytes:
 
 
 def _tune(kc: float, **options: Any) -> bytes:
-    import solver
+    from .. import solver
 
     return _encode(solver.tune(kc, **options).to_dict())
 
 
 def _analyze(**options: Any) -> bytes:
-    import solver
+    from .. import solver
 
     return _encode(solver.analyze(**options))
 
 
 def _pareto(**options: Any) -> bytes:
-    import solver
+    from .. import solver
 
     return _encode(solver.pareto(**options).to_dict())
 
 
 def _sweep(kcs: list[float], **options: Any) -> tuple[dict[str, int], bytes]:
     """A chunk of a sweep: its status counts and its results as a JSON array's inside."""
-    import solver
+    from .. import solver
 
     rows = [r.to_dict() for r in solver.sweep(kcs, **options)]
     counts = {"optimal": 0, "infeasible": 0, "error": 0}
@@ -113,17 +114,17 @@ class UnavailableError(Exception):
 
 def _plot_data() -> Callable[..., dict[str, Any]]:
     try:
-        from solver import plot_data
+        from ..solver import plot_data
     except ImportError:
         try:
-            from solver.plotdata import plot_data
+            from ..solver.plotdata import plot_data
         except ImportError:
             raise UnavailableError("solver.plot_data is not available in this build") from None
     return plot_data
 
 
 def _plot(kind: str, fmt: str, options: dict[str, Any]) -> bytes:
-    import solver
+    from .. import solver
 
     plot_data = _plot_data()
     if kind == "sweep":
@@ -141,7 +142,7 @@ def _plot(kind: str, fmt: str, options: dict[str, Any]) -> bytes:
 
 
 def _defaults() -> bytes:
-    import solver
+    from .. import solver
 
     return _encode(solver.defaults())
 
@@ -200,9 +201,12 @@ def _send(sock: socket.socket, message: Any) -> None:
 def _worker_main(sock: socket.socket) -> None:
     """A worker: build the solvers, say ready, then serve jobs until the socket closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
-    import solver
+    from .. import solver
 
     solver.warmup()
+    # What start-up built lives as long as the worker: keep the collector from rescanning it
+    # (the worker's own choice; the library never freezes a user's process).
+    gc.freeze()
     _send(sock, ("ready", os.getpid()))
     while True:
         data = _recv(sock)
@@ -323,7 +327,7 @@ class SolverPool:
         if self._closed:
             return
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["solver", "app.workers"])
+        ctx.set_forkserver_preload(["bilatune.solver", "bilatune.app.workers"])
         parent, child = socket.socketpair()
         proc = ctx.Process(
             target=_worker_main, args=(child,), name=f"bilatune-solver-{slot}", daemon=True
@@ -496,7 +500,7 @@ class SolverPool:
 
 
 def _warm_here() -> None:
-    import solver
+    from .. import solver
 
     solver.warmup()
 

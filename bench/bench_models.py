@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-import models
 from bench._timing import median_s, verdict
+from bilatune import models
 
 
 def main() -> None:

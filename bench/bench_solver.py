@@ -17,12 +17,12 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 from scipy.optimize import minimize
 
-import solver
 from bench._timing import verdict
-from models import PAPER_PLANT
-from solver.fp import Context
-from solver.grids import band_grid, margins
-from solver.options import Band, Requirements, Weights
+from bilatune import solver
+from bilatune.models import PAPER_PLANT
+from bilatune.solver.fp import Context
+from bilatune.solver.grids import band_grid, margins
+from bilatune.solver.options import Band, Requirements, Weights
 
 
 def slsqp_tune(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:

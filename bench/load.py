@@ -2,7 +2,7 @@
 
 usage: python bench/load.py [--requests 2000] [--clients 16] [--workers 2] [--json FILE]
 
-Starts ``uvicorn app.main:app`` on 127.0.0.1 with a free port, waits for /readyz, then runs
+Starts ``uvicorn bilatune.app.main:app`` on 127.0.0.1 with a free port, waits for /readyz, then runs
 ``--clients`` concurrent clients (lean keep-alive HTTP/1.1 on asyncio streams, one
 connection each, so the load generator's own CPU stays small) that send
 ``--requests`` POST /v1/tune in total, kc varied log-uniformly in 0.01..50 N/m. Prints the
@@ -45,7 +45,7 @@ def free_port() -> int:
 def start_server(port: int, workers: int) -> subprocess.Popen[bytes]:
     env = {**os.environ, "BILATUNE_WORKERS": str(workers), "BILATUNE_QUEUE_SIZE": "256"}
     cmd = [
-        sys.executable, "-m", "uvicorn", "app.main:app",
+        sys.executable, "-m", "uvicorn", "bilatune.app.main:app",
         "--host", "127.0.0.1", "--port", str(port),
         "--log-level", "warning", "--no-access-log",
     ]  # fmt: skip

@@ -28,7 +28,7 @@ SWEEP = "sweep --kc 0.01:50:200 --log --af 6e6 --out {sweep}"
 
 def main() -> int:
     sys.path.insert(0, str(ROOT))
-    from app.cli import main as bilatune
+    from bilatune.app.cli import main as bilatune
 
     IMG.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:

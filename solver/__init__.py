@@ -5,6 +5,7 @@ the contact/free-motion trade-off, ``analyze`` for given gains. Imports models/,
 """
 
 from .analyze import analyze
+from .fp import clear_cache
 from .options import (
     Band,
     ContactSpec,
@@ -32,6 +33,7 @@ __all__ = [
     "TuneResult",
     "Weights",
     "analyze",
+    "clear_cache",
     "defaults",
     "iter_sweep",
     "pareto",

@@ -6,9 +6,8 @@ from typing import Any
 
 import numpy as np
 
-import models
-from models._validate import check_positive
-
+from .. import models
+from ..models._validate import check_positive
 from .dff import dff_report
 from .fp import figures
 from .grids import certificate_grid, margins

@@ -6,8 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from models import dff_gamma, dff_poles
-
+from ..models import dff_gamma, dff_poles
 from .options import Scaling
 
 __all__ = ["HAND_SPEED", "dff_report"]

@@ -20,14 +20,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from models import Plant
-
+from ..models import Plant
 from . import nlp
 from .grids import BandGrid, certificate_grid, first_failure_above, signs
 from .options import Band, Requirements, Weights
 from .relaxation import H_MAX, RelaxationResult, relax
 
-__all__ = ["Context", "FPSolution", "figures", "relax_case", "solve_case"]
+__all__ = ["Context", "FPSolution", "clear_cache", "figures", "relax_case", "solve_case"]
 
 FloatArray = NDArray[np.float64]
 
@@ -230,6 +229,15 @@ def _memo() -> OrderedDict[tuple[Context, float], FPSolution]:
     if m is None:
         m = _local.memo = OrderedDict()
     return m
+
+
+def clear_cache() -> None:
+    """Forget this thread's solved cases and warm starts (the built solvers stay).
+
+    Results never depend on them; only the time a solve takes does.
+    """
+    _local.__dict__.pop("memo", None)
+    _local.__dict__.pop("warm", None)
 
 
 def _warm() -> _WarmStarts:

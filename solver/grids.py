@@ -11,8 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from models import Plant
-
+from ..models import Plant
 from .options import Band
 
 __all__ = [

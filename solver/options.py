@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from typing import Any, TypeVar
 
-from models import Contact, Plant, equivalent_stiffness, hertz_stiffness, scale_factors
-from models._validate import check_positive
+from ..models import Contact, Plant, equivalent_stiffness, hertz_stiffness, scale_factors
+from ..models._validate import check_positive
 
 __all__ = [
     "SCHEMES",

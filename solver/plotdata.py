@@ -27,9 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-import models
-from models._validate import check_positive
-
+from .. import models
+from ..models._validate import check_positive
 from .options import TuneOptions, check_kc
 from .result import TuneResult, clean
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 from dataclasses import asdict
 from typing import Any
 
@@ -35,5 +34,3 @@ def warmup() -> None:
     tune(0.05)
     tune(48.0, scaling={"af": 6e6})
     tune(2.4, scheme="dff", scaling={"af": 6e6, "ad": 5e4})
-    # What start-up built lives as long as the process: keep the collector from rescanning it.
-    gc.freeze()

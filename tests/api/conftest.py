@@ -10,8 +10,8 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import create_app
-from app.settings import Settings
+from bilatune.app.main import create_app
+from bilatune.app.settings import Settings
 
 #: Time a fresh pool may take to import and warm its solvers (s).
 READY_TIMEOUT = 120.0

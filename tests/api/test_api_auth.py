@@ -9,8 +9,8 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import create_app
-from app.settings import Settings
+from bilatune.app.main import create_app
+from bilatune.app.settings import Settings
 
 API_KEY = "test-key-0123456789"
 

@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-import solver
-from app.schemas import TuneRequest
+from bilatune import solver
+from bilatune.app.schemas import TuneRequest
 
 PAPER = {"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}}
 GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
@@ -133,7 +133,7 @@ def test_defaults_are_the_solvers_and_the_schemas(client: TestClient) -> None:
     assert body["scheme"] == fields["scheme"].default
     assert body["margin"] == fields["margin"].default
     for section, model in (("plant", "PlantIn"), ("band", "BandIn"), ("weights", "WeightsIn")):
-        from app import schemas
+        from bilatune.app import schemas
 
         cls = getattr(schemas, model)
         assert body[section] == {n: f.default for n, f in cls.model_fields.items()}, section
@@ -180,8 +180,8 @@ def test_plot_of_an_infeasible_tuning(client: TestClient, problem) -> None:
 
 
 def test_accept_negotiation() -> None:
-    from app.errors import ApiError
-    from app.routes.plots import negotiate
+    from bilatune.app.errors import ApiError
+    from bilatune.app.routes.plots import negotiate
 
     assert negotiate(None) == "png"
     assert negotiate("*/*") == "png"

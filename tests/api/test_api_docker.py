@@ -45,7 +45,7 @@ def test_shape() -> None:
     # health check on /healthz, exec-form CMD running uvicorn on 0.0.0.0
     assert any(ln.startswith("HEALTHCHECK") for ln in lines) and "/healthz" in text
     cmd = [ln for ln in lines if ln.startswith("CMD ")][-1]
-    assert cmd.startswith('CMD ["uvicorn", "app.main:app"') and '"0.0.0.0"' in cmd
+    assert cmd.startswith('CMD ["uvicorn", "bilatune.app.main:app"') and '"0.0.0.0"' in cmd
 
 
 def test_dockerignore_keeps_the_context_small() -> None:

@@ -6,9 +6,9 @@ import json
 
 from fastapi.testclient import TestClient
 
-from app.errors import ApiError, field_errors
-from app.main import create_app
-from app.settings import Settings
+from bilatune.app.errors import ApiError, field_errors
+from bilatune.app.main import create_app
+from bilatune.app.settings import Settings
 
 
 def _fields(body: dict) -> set[str]:

@@ -16,8 +16,8 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import create_app
-from app.settings import Settings
+from bilatune.app.main import create_app
+from bilatune.app.settings import Settings
 
 # A sweep that keeps a worker busy for seconds: with af fixed every kc is a new case (with the
 # paper's scaling s = af·kc/ad is the same for every kc and the worker reuses one solve).

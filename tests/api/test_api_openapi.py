@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from app.main import create_app
-from app.openapi import render
+from bilatune.app.main import create_app
+from bilatune.app.openapi import render
 
 ROOT = Path(__file__).resolve().parents[2]
 ROUTES = {
@@ -105,10 +105,10 @@ def test_size_bounds_match_the_solvers() -> None:
     """The schema's bounds are the solver's own (they are copied to keep app/ import-light)."""
     from importlib import import_module
 
-    from app import schemas
+    from bilatune.app import schemas
 
     def const(module: str, name: str) -> int:  # solver.analyze etc. are also functions
-        value: int = getattr(import_module(f"solver.{module}"), name)
+        value: int = getattr(import_module(f"bilatune.solver.{module}"), name)
         return value
 
     assert const("options", "MAX_BAND_POINTS") == schemas.MAX_BAND_POINTS

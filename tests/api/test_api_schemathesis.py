@@ -29,8 +29,8 @@ import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.python import asgi
 
-from app.main import create_app
-from app.settings import Settings
+from bilatune.app.main import create_app
+from bilatune.app.settings import Settings
 
 API_KEY = "schemathesis-key"
 AUTH = {"Authorization": f"Bearer {API_KEY}"}

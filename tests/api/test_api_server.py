@@ -1,4 +1,4 @@
-"""The real server: ``uvicorn app.main:app`` on loopback, and its graceful shutdown."""
+"""The real server: ``uvicorn bilatune.app.main:app`` on loopback, and its graceful shutdown."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def _children(pid: int) -> list[int]:
 def test_sigterm_finishes_the_request_in_flight_then_stops() -> None:
     port = _free_port()
     env = {**os.environ, "BILATUNE_WORKERS": "1"}
-    cmd = [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1",
+    cmd = [sys.executable, "-m", "uvicorn", "bilatune.app.main:app", "--host", "127.0.0.1",
            "--port", str(port), "--log-level", "warning"]  # fmt: skip
     server = subprocess.Popen(cmd, cwd=ROOT, env=env)
     base = f"http://127.0.0.1:{port}"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.settings import Settings
+from bilatune.app.settings import Settings
 
 
 def test_defaults_are_safe() -> None:
@@ -52,7 +52,7 @@ def test_bad_values_fail(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_cors(problem) -> None:
     from fastapi.testclient import TestClient
 
-    from app.main import create_app
+    from bilatune.app.main import create_app
 
     with TestClient(create_app(Settings(workers=0))) as c:
         r = c.options(

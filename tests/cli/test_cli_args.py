@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from app import cli
+from bilatune.app import cli
 
 #: A few bad invocations through the real console script: (argv, option named).
 SCRIPT_CASES = [
@@ -39,7 +39,7 @@ def test_kc_must_be_positive_message(run, one_line_error) -> None:
 
 def test_python_dash_m_app(tmp_path: Path) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "app", "tune", "--kc", "0"],
+        [sys.executable, "-m", "bilatune", "tune", "--kc", "0"],
         capture_output=True,
         text=True,
         timeout=60,

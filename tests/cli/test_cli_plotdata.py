@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
-from solver.plotdata import PLOT_KINDS, InfeasiblePlotError, plot_data
+from bilatune import models
+from bilatune.solver.plotdata import PLOT_KINDS, InfeasiblePlotError, plot_data
 
 KC = 2.4  # N/m
 AF, AD = 6e6, 0.05e6
@@ -196,6 +196,6 @@ def test_data_is_strict_json(kind: str) -> None:
 
 
 def test_kinds() -> None:
-    from app import cli
+    from bilatune.app import cli
 
     assert PLOT_KINDS == ("bode", "llewellyn", "region", "sweep", "pareto") == cli.PLOT_KINDS

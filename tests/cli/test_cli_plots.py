@@ -8,8 +8,8 @@ import sys
 import pytest
 from matplotlib.figure import Figure
 
-from app.plots import MEDIA_TYPES, figure, render
-from solver.plotdata import plot_data
+from bilatune.app.plots import MEDIA_TYPES, figure, render
+from bilatune.solver.plotdata import plot_data
 
 KC = 2.4  # N/m
 SCALING = {"af": 6e6, "ad": 0.05e6}
@@ -86,7 +86,8 @@ def test_bad_kind_or_format() -> None:
 def test_never_pyplot() -> None:
     """Rendering must not import pyplot (it would pick a GUI backend and keep global state)."""
     code = (
-        "import sys; from app.plots import render; from solver.plotdata import plot_data; "
+        "import sys; from bilatune.app.plots import render; "
+        "from bilatune.solver.plotdata import plot_data; "
         "render('region', plot_data('region'), 'png'); "
         "render('region', plot_data('region'), 'svg'); "
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'"

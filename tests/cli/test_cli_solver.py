@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
-from app import cli
+from bilatune import models
+from bilatune.app import cli
 
 KC = 2.4  # N/m, the paper's cantilever
 AF, AD = 6e6, 0.05e6  # the paper's scaling (Remark 1)
@@ -58,7 +58,7 @@ def _same(a, b, path: str = "") -> None:
 
 def _library(expr: str):
     """``expr`` (Python, with ``solver`` imported) evaluated in a fresh process, as JSON."""
-    code = f"import json, solver; print(json.dumps({expr}))"
+    code = f"import json; from bilatune import solver; print(json.dumps({expr}))"
     proc = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
     )
@@ -311,7 +311,7 @@ def _free_port() -> int:
 
 
 def test_serve_answers_healthz(tmp_path: Path) -> None:
-    pytest.importorskip("app.main")
+    pytest.importorskip("bilatune.app.main")
     port = _free_port()
     exe = Path(sys.executable).with_name("bilatune")
     proc = subprocess.Popen(

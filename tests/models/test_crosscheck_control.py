@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
+from bilatune import models
 
 SEED = 20090401
 N_POINTS = 64

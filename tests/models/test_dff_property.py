@@ -8,7 +8,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-import models
+from bilatune import models
 
 MAX_EXAMPLES = 200
 #: Examples with R within this relative distance of Rmax are skipped: the verdict there is

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-import models
+from bilatune import models
 
 MAX_EXAMPLES = 100
 #: Agreement of two evaluations of the same quantity, relative to the size of the terms it is

@@ -7,7 +7,7 @@ from decimal import Decimal, getcontext
 import numpy as np
 import pytest
 
-import models
+from bilatune import models
 
 KFP, BFP, G = 110.49554289429618, 2.010989650089714, 0.39348930476652005
 

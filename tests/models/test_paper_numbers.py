@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
+from bilatune import models
 
 # -- devices (Eq. 2-3) and the sampling period the paper's numbers imply ----------------------
 MV = 0.4  # kg

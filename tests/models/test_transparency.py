@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
+from bilatune import models
 
 MV, BV, TAU1, TAU2 = 0.4, 0.1, 1.35e-3, 0.57e-3  # kg, N·s/m, s, s
 

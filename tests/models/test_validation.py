@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
+from bilatune import models
 
 BAD_POSITIVE = [
     pytest.param(-1.0, id="negative"),

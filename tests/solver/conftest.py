@@ -9,6 +9,6 @@ from tests.solver.reference import AD_PAPER, AF_PAPER, KC_PAPER
 
 @pytest.fixture(scope="session")
 def paper_tune() -> dict:
-    import solver
+    from bilatune import solver
 
     return solver.tune(KC_PAPER, scaling={"af": AF_PAPER, "ad": AD_PAPER}).to_dict()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-import models
+from bilatune import models
 
 #: The paper's FP case (Section 4.5): kc = 2.4 N/m, Ad = 0.05e6, Af = 6e6.
 KC_PAPER = 2.4

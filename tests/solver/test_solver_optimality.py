@@ -9,12 +9,11 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.optimize import minimize
 
-import models
-import solver
-from solver.fp import Context, solve_case
-from solver.grids import band_grid, margins
-from solver.options import Band, Requirements, Weights
-from solver.relaxation import _get, relax
+from bilatune import models, solver
+from bilatune.solver.fp import Context, solve_case
+from bilatune.solver.grids import band_grid, margins
+from bilatune.solver.options import Band, Requirements, Weights
+from bilatune.solver.relaxation import _get, relax
 
 PLANT = models.PAPER_PLANT
 TE, BV = PLANT.te, PLANT.bv
@@ -159,8 +158,8 @@ def test_relaxation_fast_path_equals_cvxpy_solve() -> None:
 
 
 def test_ipopt_on_the_same_nlp_agrees_with_sqp() -> None:
-    from solver import nlp
-    from solver.fp import _dm, _lbg, _pad, _params, _ubg
+    from bilatune.solver import nlp
+    from bilatune.solver.fp import _dm, _lbg, _pad, _params, _ubg
 
     s = 200.0
     sol = solve_case(CTX, s)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import solver
+from bilatune import solver
 from tests.solver.reference import certified_by_models
 
 

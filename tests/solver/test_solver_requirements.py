@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import solver
+from bilatune import solver
 
 
 def test_feasible_requirements_are_honoured() -> None:

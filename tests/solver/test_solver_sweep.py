@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.testing import assert_allclose
 
-import solver
+from bilatune import solver
 
 
 def _gains(d: dict) -> list[float]:
@@ -20,12 +20,12 @@ KCS = [5.0, 0.05, 48.0, 2.4, 0.3, 12.0, 0.01, 50.0]
 
 
 def test_sweep_equals_single_tunes_in_input_order() -> None:
-    from solver import fp
+    from bilatune.solver import fp
 
     res = solver.sweep(KCS, scaling={"af": 6e6})
     assert [r.kc for r in res] == KCS
     for kc, r in zip(KCS, res, strict=True):
-        fp._local.__dict__.clear()  # a fresh thread: no memo, no warm start from the sweep
+        fp.clear_cache()  # a fresh thread: no memo, no warm start from the sweep
         one = solver.tune(kc, scaling={"af": 6e6}).to_dict()
         d = r.to_dict()
         assert d["status"] == one["status"] == "optimal"
@@ -88,7 +88,7 @@ def test_iter_sweep_streams_in_order() -> None:
 def test_a_solver_crash_on_one_item_is_an_error_item(monkeypatch: Any) -> None:
     import importlib
 
-    sw = importlib.import_module("solver.sweep")  # the module, not the re-exported function
+    sw = importlib.import_module("bilatune.solver.sweep")  # the module, not the function
 
     real = sw.tune_with
 
@@ -110,9 +110,9 @@ def test_dff_sweep() -> None:
 
 
 def _cold_objective(kc: float) -> float:
-    from solver import fp
+    from bilatune.solver import fp
 
-    fp._local.__dict__.clear()  # forget this thread's warm starts
+    fp.clear_cache()  # forget this thread's warm starts
     return solver.tune(kc, scaling={"af": 6e6}).transparency["objective"]  # type: ignore[index]
 
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import models
-import solver
+from bilatune import models, solver
 from tests.solver.reference import (
     AD_PAPER,
     AF_PAPER,

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import solver
+from bilatune import solver
 from tests.solver.reference import certified_by_models
 
 

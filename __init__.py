@@ -1,0 +1,83 @@
+"""bilatune: certified gains for bilateral haptic coupling in AFM nanomanipulation.
+
+Force-Position gains (Kfp, Bfp, Gn) and scaling factors (Af, Ad) that maximize transparency
+under Llewellyn absolute stability, and the Routh-Hurwitz verdict of Direct Force Feedback,
+after Bolopion, Cagneau, Haliyo, Régnier, J. Micro-Nano Mech. 4:145-158 (2009). All
+quantities are SI (N, m, s, kg, rad/s).
+
+>>> import bilatune
+>>> r = bilatune.tune(2.4)            # kc in N/m; everything else: the paper's defaults
+>>> r.gains.kfp                       # doctest: +SKIP
+110.49...
+
+Subpackages: ``bilatune.models`` (the physics, numpy), ``bilatune.solver`` (the tuning
+engine) and ``bilatune.app`` (the REST service and the command line). The names below are
+imported on first use, so ``import bilatune`` stays cheap for the command line.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+__version__ = "0.2.0"
+
+#: Public name -> the module that defines it (imported on first access).
+_LAZY: dict[str, str] = {
+    "analyze": "bilatune.solver",
+    "clear_cache": "bilatune.solver",
+    "defaults": "bilatune.solver",
+    "iter_sweep": "bilatune.solver",
+    "pareto": "bilatune.solver",
+    "plot_data": "bilatune.solver",
+    "sweep": "bilatune.solver",
+    "tune": "bilatune.solver",
+    "warmup": "bilatune.solver",
+    "TuneResult": "bilatune.solver",
+    "ParetoResult": "bilatune.solver",
+}
+_SUBPACKAGES = ("app", "models", "solver")
+
+__all__ = [
+    "ParetoResult",
+    "TuneResult",
+    "__version__",
+    "analyze",
+    "app",
+    "clear_cache",
+    "defaults",
+    "iter_sweep",
+    "models",
+    "pareto",
+    "plot_data",
+    "solver",
+    "sweep",
+    "tune",
+    "warmup",
+]
+
+if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
+    from . import app, models, solver
+    from .solver.analyze import analyze
+    from .solver.fp import clear_cache
+    from .solver.pareto import ParetoResult, pareto
+    from .solver.plotdata import plot_data
+    from .solver.result import TuneResult
+    from .solver.sweep import iter_sweep, sweep
+    from .solver.tune import tune
+    from .solver.warm import defaults, warmup
+
+
+def __getattr__(name: str) -> Any:
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"{__name__}.{name}")
+    target = _LAZY.get(name)
+    if target is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(target), name)
+    globals()[name] = value  # later accesses skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -1,0 +1,122 @@
+"""Packaging: one import namespace, ``bilatune``, and nothing else in a user's site-packages.
+
+The wheel is built from the checkout and installed into a fresh virtual environment outside
+it, as a user would; the dependencies come from this test run's environment (a path on
+``sys.path``, not a site directory, so the checkout's editable install is not active there).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import sysconfig
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+import bilatune
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("wheel")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(out), str(ROOT)],
+        check=True,
+        capture_output=True,
+        timeout=600,
+    )
+    (found,) = out.glob("bilatune-*.whl")
+    return found
+
+
+@pytest.fixture(scope="module")
+def clean_env(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A new venv, outside the checkout, with only the wheel installed (deps by path)."""
+    env = tmp_path_factory.mktemp("venv")
+    venv.EnvBuilder(with_pip=False).create(env)
+    py = env / "bin" / "python"
+    site = subprocess.run(
+        [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    with zipfile.ZipFile(wheel) as zf:
+        zf.extractall(site)  # a wheel of pure Python is its own installation
+    # The console script, as an installer writes it from entry_points.txt.
+    script = env / "bin" / "bilatune"
+    script.write_text(f"#!{py}\nimport sys\nfrom bilatune.app.cli import main\nsys.exit(main())\n")
+    script.chmod(0o755)
+    deps = sysconfig.get_paths()["purelib"]
+    (Path(site) / "deps.pth").write_text(deps + "\n")
+    return env
+
+
+def _run(env: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        list(args),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=env,  # outside the checkout: its folders are not on sys.path
+        env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"MPLBACKEND": "Agg"},
+        check=False,
+    )
+
+
+def test_wheel_holds_one_package(wheel: Path) -> None:
+    with zipfile.ZipFile(wheel) as zf:
+        names = zf.namelist()
+    tops = {n.split("/")[0] for n in names}
+    assert {t for t in tops if not t.endswith(".dist-info")} == {"bilatune"}
+    assert "bilatune/py.typed" in names
+    assert "bilatune/__main__.py" in names
+    for sub in ("models", "solver", "app", "app/routes"):
+        assert f"bilatune/{sub}/__init__.py" in names
+    assert not any(
+        n.startswith(("bilatune/tests", "bilatune/bench", "bilatune/docs")) for n in names
+    )
+    entry = next(n for n in names if n.endswith("entry_points.txt"))
+    with zipfile.ZipFile(wheel) as zf:
+        assert "bilatune = bilatune.app.cli:main" in zf.read(entry).decode()
+
+
+def test_clean_install_tunes_and_hides_generic_names(clean_env: Path) -> None:
+    py = str(clean_env / "bin" / "python")
+    code = (
+        "import bilatune, importlib\n"
+        "print(bilatune.__version__)\n"
+        "print(bilatune.tune(2.4).gains['kfp'])\n"
+        "for name in ('models', 'solver', 'app'):\n"
+        "    try:\n"
+        "        importlib.import_module(name)\n"
+        "    except ModuleNotFoundError:\n"
+        "        print('absent', name)\n"
+        "print(bilatune.__file__)\n"
+    )
+    proc = _run(clean_env, py, "-c", code)
+    assert proc.returncode == 0, proc.stderr
+    version, kfp, *absent, where = proc.stdout.split("\n")[:-1]
+    assert version == bilatune.__version__
+    assert kfp.startswith("110.49"), kfp
+    assert absent == ["absent models", "absent solver", "absent app"]
+    assert str(clean_env) in where and str(ROOT) not in where
+
+
+def test_clean_install_command_line(clean_env: Path) -> None:
+    proc = _run(clean_env, str(clean_env / "bin" / "bilatune"), "--help")
+    assert proc.returncode == 0, proc.stderr
+    assert "tune" in proc.stdout and "serve" in proc.stdout
+    proc = _run(clean_env, str(clean_env / "bin" / "python"), "-m", "bilatune", "tune", "--kc", "0")
+    assert proc.returncode == 2 and proc.stderr.startswith("bilatune: error: --kc"), proc.stderr
+
+
+def test_editable_install_is_the_checkout() -> None:
+    assert Path(bilatune.__file__).resolve() == ROOT / "__init__.py"
+    assert (ROOT / "py.typed").exists()
