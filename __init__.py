@@ -34,6 +34,7 @@ _LAZY: dict[str, str] = {
     "tune": "bilatune.solver",
     "warmup": "bilatune.solver",
     "TuneResult": "bilatune.solver",
+    "ValidationError": "bilatune.models",
     "ParetoResult": "bilatune.solver",
 }
 _SUBPACKAGES = ("app", "models", "solver")
@@ -41,6 +42,7 @@ _SUBPACKAGES = ("app", "models", "solver")
 __all__ = [
     "ParetoResult",
     "TuneResult",
+    "ValidationError",
     "__version__",
     "analyze",
     "app",
@@ -58,6 +60,7 @@ __all__ = [
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
     from . import app, models, solver
+    from .models._validate import ValidationError
     from .solver.analyze import analyze
     from .solver.fp import clear_cache
     from .solver.pareto import ParetoResult, pareto

@@ -4,6 +4,7 @@ Bolopion, Cagneau, Haliyo, Régnier, "Analysis of stability and transparency for
 feedback in bilateral coupling", J. Micro-Nano Mech. 4:145-158 (2009). No solver, no HTTP.
 """
 
+from ._validate import ValidationError
 from .dff import dff_characteristic, dff_gamma, dff_poles, dff_r_max
 from .environment import PAPER_CONTACT, Contact, equivalent_stiffness, hertz_stiffness
 from .fp import (
@@ -36,6 +37,7 @@ __all__ = [
     "Plant",
     "ScalingIndicators",
     "TransparencyApprox",
+    "ValidationError",
     "admittance",
     "approx_dff",
     "approx_fp",

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from ._validate import check_fraction, check_positive
+from ._validate import ValidationError, check_positive, quantity, validate
 
 __all__ = ["PAPER_CONTACT", "Contact", "equivalent_stiffness", "hertz_stiffness"]
 
@@ -32,23 +32,26 @@ class Contact:
         If a field is out of range; the message names the field.
     """
 
-    tip_radius: float = 10e-9
-    tip_young: float = 150e9
-    tip_poisson: float = 0.17
-    sample_young: float = 69e9
-    sample_poisson: float = 0.25
+    tip_radius: float = quantity(10e-9, unit="m", help="Tip radius Rt", gt=0)
+    tip_young: float = quantity(150e9, unit="Pa", help="Young's modulus of the tip E1", gt=0)
+    tip_poisson: float = quantity(
+        0.17,
+        unit="",
+        help="Poisson ratio of the tip ν1, in [0, 0.5) for an elastic solid",
+        ge=0,
+        lt=0.5,
+    )
+    sample_young: float = quantity(69e9, unit="Pa", help="Young's modulus of the sample E2", gt=0)
+    sample_poisson: float = quantity(
+        0.25,
+        unit="",
+        help="Poisson ratio of the sample ν2, in [0, 0.5) for an elastic solid",
+        ge=0,
+        lt=0.5,
+    )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            name = f.name
-            value = getattr(self, name)
-            if name.endswith("poisson"):
-                v = check_fraction(name, value, closed_low=True)
-                if v >= 0.5:
-                    raise ValueError(f"{name}: must be < 0.5 for an elastic solid, got {v!r}")
-            else:
-                v = check_positive(name, value)
-            object.__setattr__(self, name, v)
+        validate(self)
 
     @property
     def reduced_modulus(self) -> float:
@@ -81,7 +84,7 @@ def hertz_stiffness(force: float, contact: Contact | None = None) -> float:
     """
     f = check_positive("force", force)
     if contact is not None and not isinstance(contact, Contact):
-        raise ValueError(f"contact: must be a models.Contact, got {type(contact).__name__}")
+        raise ValidationError("contact", f"must be a models.Contact, got {type(contact).__name__}")
     c = PAPER_CONTACT if contact is None else contact
     k = c.reduced_modulus
     a: float = (c.tip_radius * f / k) ** (1.0 / 3.0)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_frequencies, check_positive
+from ._validate import ValidationError, as_frequencies, check_positive
 from .plant import Plant, resolve_plant
 
 __all__ = [
@@ -295,7 +295,7 @@ def first_failure_normalized(
     lo = check_positive("w_min", w_min)
     hi = p.nyquist if w_max is None else check_positive("w_max", w_max)
     if lo >= hi:
-        raise ValueError(f"w_min: must be < w_max ({hi!r} rad/s), got {lo!r}")
+        raise ValidationError("w_min", f"must be < w_max ({hi!r} rad/s), got {lo!r}")
     k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
     n = max(64, math.ceil(_POINTS_PER_DECADE * math.log10(hi / lo)) + 1)
     # exp(linspace(log)) rather than geomspace: same grid, a tenth of the call overhead.

@@ -8,14 +8,14 @@ NaN, and composed transfer functions lose precision).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import check_positive
+from ._validate import ValidationError, check_positive, quantity, validate
 
 __all__ = ["PAPER_PLANT", "Plant", "pi_controller_z", "resolve_plant"]
 
@@ -46,15 +46,23 @@ class Plant:
         If a field is not finite or not positive; the message names the field.
     """
 
-    mv: float = 0.4
-    bv: float = 0.1
-    tau1: float = 1.35e-3
-    tau2: float = 0.57e-3
-    te: float = 0.005
+    mv: float = quantity(0.4, unit="kg", help="Mass of the haptic master Mv", gt=0)
+    bv: float = quantity(0.1, unit="N·s/m", help="Viscous friction of the haptic master Bv", gt=0)
+    tau1: float = quantity(
+        1.35e-3, unit="s", help="First time constant of the nanotranslator τ1", gt=0
+    )
+    tau2: float = quantity(
+        0.57e-3, unit="s", help="Second time constant of the nanotranslator τ2", gt=0
+    )
+    te: float = quantity(
+        0.005,
+        unit="s",
+        help="Sampling period of the coupling Te; the band must stay below π/Te",
+        gt=0,
+    )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, check_positive(f.name, getattr(self, f.name)))
+        validate(self)
 
     # -- derived constants -------------------------------------------------------------
     @cached_property
@@ -140,7 +148,7 @@ def resolve_plant(plant: Plant | None) -> Plant:
     if plant is None:
         return PAPER_PLANT
     if not isinstance(plant, Plant):
-        raise ValueError(f"plant: must be a models.Plant, got {type(plant).__name__}")
+        raise ValidationError("plant", f"must be a models.Plant, got {type(plant).__name__}")
     return plant
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._validate import check_positive
+from ._validate import ValidationError, check_positive
 
 __all__ = ["ScalingIndicators", "scale_factors", "scaling_indicators"]
 
@@ -48,11 +48,11 @@ def scale_factors(
     s = check_positive("slave_range", slave_range)
     kd = k * d
     if not 0.0 < kd < math.inf:
-        raise ValueError(f"kc: kc·deflection = {kd!r} N is out of the floating-point range")
+        raise ValidationError("kc", f"kc·deflection = {kd!r} N is out of the floating-point range")
     af, ad = f / kd, m / s
     if not (math.isfinite(af) and math.isfinite(ad) and af > 0 and ad > 0):
         name = "felt_force" if not (math.isfinite(af) and af > 0) else "slave_range"
-        raise ValueError(f"{name}: gives a scaling factor out of the floating-point range")
+        raise ValidationError(name, "gives a scaling factor out of the floating-point range")
     return af, ad
 
 

@@ -8,23 +8,34 @@ starts with the field's path, e.g. ``"scaling.af: must be > 0, got -1.0"``.
 from __future__ import annotations
 
 import math
-import numbers
-from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
 from ..models import Contact, Plant, equivalent_stiffness, hertz_stiffness, scale_factors
-from ..models._validate import check_positive
+from ..models._validate import (
+    Spec,
+    ValidationError,
+    from_mapping,
+    group,
+    quantity,
+    same_as,
+    specs,
+    validate,
+)
 
 __all__ = [
+    "KC",
     "SCHEMES",
     "Band",
     "ContactSpec",
+    "Gains",
     "Requirements",
     "Scaling",
     "TuneOptions",
     "Weights",
+    "check_kc",
     "coerce",
+    "coerce_gains",
     "coerce_plant",
 ]
 
@@ -51,16 +62,17 @@ class ContactSpec:
         Poisson ratios of tip and sample (dimensionless).
     """
 
-    force: float = 10e-9
-    tip_radius: float = 10e-9
-    tip_young: float = 150e9
-    tip_poisson: float = 0.17
-    sample_young: float = 69e9
-    sample_poisson: float = 0.25
+    force: float = quantity(
+        10e-9, unit="N", help="Normal load on the contact Fe", gt=0, flag="--contact-force"
+    )
+    tip_radius: float = same_as(Contact, "tip_radius")
+    tip_young: float = same_as(Contact, "tip_young")
+    tip_poisson: float = same_as(Contact, "tip_poisson")
+    sample_young: float = same_as(Contact, "sample_young")
+    sample_poisson: float = same_as(Contact, "sample_poisson")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "force", check_positive("force", self.force))
-        self.contact()  # validates the material fields, naming the one that is wrong
+        validate(self)
 
     def contact(self) -> Contact:
         """The material description as a ``models.Contact``."""
@@ -93,18 +105,29 @@ class Scaling:
         Motion range of the nanotranslator (m).
     """
 
-    af: float | None = None
-    ad: float | None = None
-    felt_force: float = 5.0
-    deflection: float = 5e-7
-    master_range: float = 0.25
-    slave_range: float = 5e-6
+    af: float | None = quantity(
+        None,
+        unit="",
+        help="Force amplification Af; null derives felt_force/(kc·deflection)",
+        gt=0,
+        nullable=True,
+    )
+    ad: float | None = quantity(
+        None,
+        unit="",
+        help="Motion reduction Ad; null derives master_range/slave_range",
+        gt=0,
+        nullable=True,
+    )
+    felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
+    deflection: float = quantity(
+        5e-7, unit="m", help="Cantilever deflection that should produce felt_force", gt=0
+    )
+    master_range: float = quantity(0.25, unit="m", help="Motion range of the haptic handle", gt=0)
+    slave_range: float = quantity(5e-6, unit="m", help="Motion range of the nanotranslator", gt=0)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if v is not None or f.name not in ("af", "ad"):
-                object.__setattr__(self, f.name, check_positive(f.name, v))
+        validate(self)
 
     def resolve(self, kc: float) -> tuple[float, float]:
         """Return (af, ad) for the cantilever stiffness ``kc`` (N/m)."""
@@ -112,16 +135,16 @@ class Scaling:
             af0, ad0 = scale_factors(
                 kc, self.felt_force, self.deflection, self.master_range, self.slave_range
             )
-        except ValueError as e:
-            msg = str(e)
-            raise ValueError(msg if msg.startswith("kc") else f"scaling.{msg}") from None
+        except ValidationError as e:
+            raise (e if e.field == "kc" else e.within("scaling")) from None
         af = af0 if self.af is None else self.af
         ad = ad0 if self.ad is None else self.ad
         if not math.isfinite(af) or not math.isfinite(ad) or af <= 0 or ad <= 0:
             name, value = ("af", af) if not (math.isfinite(af) and af > 0) else ("ad", ad)
-            raise ValueError(
-                f"scaling.{name}: derived from the operator's needs it is {value!r}; "
-                "give it, or other felt_force/deflection/ranges"
+            raise ValidationError(
+                f"scaling.{name}",
+                f"derived from the operator's needs it is {value!r}; "
+                "give it, or other felt_force/deflection/ranges",
             )
         return af, ad
 
@@ -140,32 +163,41 @@ class Band:
         Logarithmic grid size of the optimizer (the certificate uses 20× more).
     """
 
-    w_min: float = 0.01
-    w_max: float = 35.0
-    points: int = 400
+    w_min: float = quantity(
+        0.01,
+        unit="rad/s",
+        help="Lowest frequency of the band, > 0 (C(z) has a pole at 0) and < w_max",
+        gt=0,
+    )
+    w_max: float = quantity(
+        35.0,
+        unit="rad/s",
+        help="Highest frequency of the band, below the Nyquist frequency π/Te",
+        gt=0,
+    )
+    points: int = quantity(
+        400,
+        unit="",
+        kind="int",
+        help="Points of the optimizer's logarithmic grid on the band (count)",
+        ge=2,
+        le=MAX_BAND_POINTS,
+    )
 
     def __post_init__(self) -> None:
-        lo = check_positive("w_min", self.w_min)
-        hi = check_positive("w_max", self.w_max)
-        if lo >= hi:
-            raise ValueError(f"w_min: must be < w_max = {hi!r} rad/s, got {lo!r}")
-        if isinstance(self.points, bool) or not isinstance(self.points, numbers.Real):
-            raise ValueError(f"points: must be an integer, got {self.points!r}")
-        if float(self.points) != int(self.points):
-            raise ValueError(f"points: must be an integer, got {self.points!r}")
-        n = int(self.points)
-        if not 2 <= n <= MAX_BAND_POINTS:
-            raise ValueError(f"points: must be in [2, {MAX_BAND_POINTS}], got {n}")
-        object.__setattr__(self, "w_min", lo)
-        object.__setattr__(self, "w_max", hi)
-        object.__setattr__(self, "points", n)
+        validate(self)
+        if self.w_min >= self.w_max:
+            raise ValidationError(
+                "w_min", f"must be < w_max = {self.w_max!r} rad/s, got {self.w_min!r}"
+            )
 
     def check_plant(self, plant: Plant) -> None:
-        """Raise ``ValueError`` if the band reaches the Nyquist frequency of ``plant``."""
+        """Raise ``ValidationError`` if the band reaches the Nyquist frequency of ``plant``."""
         if self.w_max >= plant.nyquist:
-            raise ValueError(
-                f"band.w_max: must be below the Nyquist frequency pi/te = "
-                f"{plant.nyquist:.6g} rad/s, got {self.w_max!r}"
+            raise ValidationError(
+                "band.w_max",
+                f"must be below the Nyquist frequency pi/te = {plant.nyquist:.6g} rad/s, "
+                f"got {self.w_max!r}",
             )
 
 
@@ -183,18 +215,30 @@ class Weights:
         Weight of the damping error e_b = Bfp/Bv.
     """
 
-    contact: float = 1.0
-    free_motion: float = 1.0
-    damping: float = 0.0
+    contact: float = quantity(
+        1.0,
+        unit="",
+        help="Weight of the contact error e_c = s/Kfp; 0 only with "
+        "requirements.contact_stiffness_ratio set",
+        ge=0,
+        flag="--weight-contact",
+    )
+    free_motion: float = quantity(
+        1.0,
+        unit="",
+        help="Weight of the free-motion error e_n = Af/(Ad·Gn·Bv)",
+        ge=0,
+        flag="--weight-free-motion",
+    )
+    damping: float = quantity(
+        0.0, unit="", help="Weight of the damping error e_b = Bfp/Bv", ge=0, flag="--weight-damping"
+    )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(
-                self, f.name, check_positive(f.name, getattr(self, f.name), allow_zero=True)
-            )
+        validate(self)
         if self.contact == 0.0 and self.free_motion == 0.0:
             # Without either the objective has no reason to keep any gain finite.
-            raise ValueError("contact: contact and free_motion weights cannot both be 0")
+            raise ValidationError("contact", "contact and free_motion weights cannot both be 0")
 
 
 @dataclass(frozen=True)
@@ -209,23 +253,25 @@ class Requirements:
         Viscosity felt in free motion, Af/(Ad·Gn) + Bv, must be at most this (N·s/m).
     """
 
-    contact_stiffness_ratio: float | None = None
-    free_motion_damping: float | None = None
+    contact_stiffness_ratio: float | None = quantity(
+        None,
+        unit="",
+        help="Felt/ideal contact stiffness at low frequency must be at least this, in (0, 1) "
+        "(1 needs an infinite Kfp)",
+        gt=0,
+        lt=1,
+        nullable=True,
+    )
+    free_motion_damping: float | None = quantity(
+        None,
+        unit="N·s/m",
+        help="Viscosity felt in free motion Af/(Ad·Gn) + Bv must be at most this",
+        gt=0,
+        nullable=True,
+    )
 
     def __post_init__(self) -> None:
-        r = self.contact_stiffness_ratio
-        if r is not None:
-            r = check_positive("contact_stiffness_ratio", r)
-            if r >= 1.0:
-                raise ValueError(
-                    f"contact_stiffness_ratio: must be < 1 (1 needs an infinite Kfp), got {r!r}"
-                )
-            object.__setattr__(self, "contact_stiffness_ratio", r)
-        d = self.free_motion_damping
-        if d is not None:
-            object.__setattr__(
-                self, "free_motion_damping", check_positive("free_motion_damping", d)
-            )
+        validate(self)
 
     @property
     def any(self) -> bool:
@@ -233,59 +279,58 @@ class Requirements:
         return self.contact_stiffness_ratio is not None or self.free_motion_damping is not None
 
 
-def _prefixed(name: str, err: ValueError) -> ValueError:
-    msg = str(err)
-    return ValueError(msg if msg.startswith(name + ".") else f"{name}.{msg}")
-
-
 def coerce(cls: type[T], value: Any, name: str) -> T:
-    """Build option ``cls`` from None, an instance, or a mapping; errors name ``name.field``.
-
-    Parameters
-    ----------
-    cls : type
-        One of the option dataclasses.
-    value : None, cls or Mapping
-        The option as given by the caller.
-    name : str
-        The option's name in the contract ("scaling", "band", ...).
-
-    Returns
-    -------
-    cls
-        The validated option.
-    """
-    if value is None:
-        return cls()
-    if isinstance(value, cls):
-        return value
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{name}: must be an object, got {type(value).__name__}")
-    assert is_dataclass(cls)
-    known = {f.name for f in fields(cls)}
-    for key in value:
-        if key not in known:
-            raise ValueError(f"{name}.{key}: unknown field (allowed: {', '.join(sorted(known))})")
-    try:
-        return cls(**dict(value))
-    except ValueError as e:
-        raise _prefixed(name, e) from None
-    except TypeError as e:
-        raise ValueError(f"{name}: {e}") from None
+    """Build option ``cls`` from None, an instance, or a mapping; errors name ``name.field``."""
+    return from_mapping(cls, value, name)
 
 
 def coerce_plant(value: Any) -> Plant:
     """Build a ``models.Plant`` from None, a Plant or the contract's dict."""
-    return coerce(Plant, value, "plant")
+    return from_mapping(Plant, value, "plant")
 
 
-def _coerce_contact(value: Any) -> ContactSpec | None:
-    return None if value is None else coerce(ContactSpec, value, "contact")
+#: The cantilever stiffness of every request (N/m).
+KC = Spec("float", "N/m", "Cantilever stiffness kc; the paper's range is 0.01-50 N/m", gt=0)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of the Force-Position PI coupling (given to analyze, plots and simulate).
+
+    Parameters
+    ----------
+    kfp : float
+        Integral (stiffness) gain Kfp (N/m).
+    bfp : float
+        Proportional (damping) gain Bfp (N·s/m).
+    gn : float
+        Slave velocity gain Gn (m/(N·s)).
+    """
+
+    kfp: float = quantity(None, unit="N/m", help="Integral (stiffness) gain Kfp", gt=0)
+    bfp: float = quantity(None, unit="N·s/m", help="Proportional (damping) gain Bfp", gt=0)
+    gn: float = quantity(None, unit="m/(N·s)", help="Slave velocity gain Gn", gt=0)
+
+    def __post_init__(self) -> None:
+        for name in ("kfp", "bfp", "gn"):
+            if getattr(self, name) is None:
+                raise ValidationError(name, "required with the other gains")
+        validate(self)
+
+
+def coerce_gains(value: Any, name: str = "gains") -> Gains:
+    """``Gains`` from an instance or a dict {kfp, bfp, gn} (all three required)."""
+    if value is None:
+        raise ValidationError(name, "required for scheme fp, an object {kfp, bfp, gn}")
+    return from_mapping(Gains, value, name)
 
 
 @dataclass(frozen=True)
 class TuneOptions:
     """Every option of a tuning, validated; ``kc`` separate so a sweep shares one of these.
+
+    Each field takes the contract's dict (missing keys: defaults; unknown keys: errors), the
+    option object itself, or None (the default). Cross-field rules are checked here too.
 
     Attributes
     ----------
@@ -302,62 +347,66 @@ class TuneOptions:
     requirements : Requirements
     """
 
-    scheme: str = "fp"
-    plant: Plant = field(default_factory=Plant)
-    contact: ContactSpec | None = None
-    scaling: Scaling = field(default_factory=Scaling)
-    band: Band = field(default_factory=Band)
-    margin: float = 0.9
-    weights: Weights = field(default_factory=Weights)
-    requirements: Requirements = field(default_factory=Requirements)
+    scheme: str = quantity(
+        "fp",
+        unit="",
+        kind="str",
+        help="Coupling scheme: fp (Force-Position), dff (Direct Force Feedback) or auto "
+        "(DFF when it is stable at the requested scaling, else FP)",
+        choices=SCHEMES,
+    )
+    plant: Plant = group(Plant, help="Haptic master, nanotranslator and sampling period")
+    contact: ContactSpec | None = group(
+        ContactSpec,
+        help="Hertz tip-sample contact in series with the cantilever; null: keq = kc "
+        "(the worst case)",
+        nullable=True,
+    )
+    scaling: Scaling = group(
+        Scaling, help="Force and motion scaling, given or derived from the operator's needs"
+    )
+    band: Band = group(Band, help="Frequency band on which Llewellyn's conditions must hold")
+    margin: float = quantity(
+        0.9,
+        unit="",
+        help="Safety factor in (0, 1): Gn <= margin·Gn_lim, R <= margin·Rmax",
+        gt=0,
+        lt=1,
+    )
+    weights: Weights = group(Weights, help="Weights of the FP objective")
+    requirements: Requirements = group(
+        Requirements, help="Hard limits on the transparency of the tuned coupling"
+    )
 
-    @classmethod
-    def build(
-        cls,
-        *,
-        scheme: str = "fp",
-        plant: Any = None,
-        contact: Any = None,
-        scaling: Any = None,
-        band: Any = None,
-        margin: float = 0.9,
-        weights: Any = None,
-        requirements: Any = None,
-    ) -> TuneOptions:
-        """Validate the options of ``solver.tune`` (dicts or dataclasses)."""
-        if scheme not in SCHEMES:
-            raise ValueError(f"scheme: must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-        p = coerce_plant(plant)
+    def __post_init__(self) -> None:
+        validate(self)
+        p = self.plant
         if not 0.0 < p.delta < 1.0 or not math.isfinite(4.0 * p.mv / p.te**2):
             # exp(−Bv·Te/Mv) rounds to 1 or 0: the bounds of Table 2 are 0/0 or infinite.
-            raise ValueError(
-                f"plant.te: Bv·Te/Mv = {p.bv * p.te / p.mv:.3g} is out of the range a sampled "
-                "coupling can have"
+            raise ValidationError(
+                "plant.te",
+                f"Bv·Te/Mv = {p.bv * p.te / p.mv:.3g} is out of the range a sampled "
+                "coupling can have",
             )
-        b = coerce(Band, band, "band")
-        b.check_plant(p)
-        m = check_positive("margin", margin)
-        if m >= 1.0:
-            raise ValueError(f"margin: must be in (0, 1), got {m!r}")
-        w = coerce(Weights, weights, "weights")
-        req = coerce(Requirements, requirements, "requirements")
-        if w.contact == 0.0 and req.contact_stiffness_ratio is None:
+        self.band.check_plant(p)
+        if self.weights.contact == 0.0 and self.requirements.contact_stiffness_ratio is None:
             # Nothing would then keep Kfp from 0: no contact stiffness felt at all, and the
             # optimum is not attained. A floor on the felt stiffness makes it well posed.
-            raise ValueError(
-                "weights.contact: must be > 0 unless requirements.contact_stiffness_ratio is "
-                "set (with no weight on contact the optimum drives Kfp to 0)"
+            raise ValidationError(
+                "weights.contact",
+                "must be > 0 unless requirements.contact_stiffness_ratio is set (with no "
+                "weight on contact the optimum drives Kfp to 0)",
             )
-        return cls(
-            scheme=scheme,
-            plant=p,
-            contact=_coerce_contact(contact),
-            scaling=coerce(Scaling, scaling, "scaling"),
-            band=b,
-            margin=m,
-            weights=w,
-            requirements=req,
-        )
+
+    @classmethod
+    def build(cls, **options: Any) -> TuneOptions:
+        """Validate the options of ``solver.tune`` (dicts or option objects, None: default)."""
+        known = specs(cls)
+        for key in options:
+            if key not in known:
+                raise ValidationError(key, f"unknown option (allowed: {', '.join(known)})")
+        given = {k: v for k, v in options.items() if v is not None or known[k].nullable}
+        return cls(**given)
 
     def keq(self, kc: float) -> float:
         """Environment stiffness for cantilever ``kc`` (N/m): kc, or kc in series with Hertz ks."""
@@ -367,9 +416,5 @@ class TuneOptions:
 
 def check_kc(kc: Any) -> float:
     """Validate a cantilever stiffness (N/m)."""
-    if isinstance(kc, bool):
-        raise ValueError(f"kc: must be a real number, got {kc!r}")
-    v = check_positive("kc", kc)
-    if not math.isfinite(v):  # pragma: no cover - check_positive already rejects inf
-        raise ValueError("kc: must be finite")
+    v: float = KC.check("kc", kc)
     return v

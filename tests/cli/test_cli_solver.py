@@ -107,7 +107,7 @@ def test_tune_solver_errors_name_the_option(capsys) -> None:
         (["--af", "-1"], "--af: must be > 0, got -1.0"),
         (["--margin", "1.5"], "--margin: must be in (0, 1), got 1.5"),
         (["--te", "0.01", "--w-max", "400"], "--w-max: must be below the Nyquist frequency"),
-        (["--tip-poisson", "0.7"], "--tip-poisson: must be < 0.5"),
+        (["--tip-poisson", "0.7"], "--tip-poisson: must be in [0, 0.5)"),
         (["--weight-contact", "0", "--weight-free-motion", "0"], "--weight-contact: "),
     ]:
         assert cli.main(["tune", "--kc", "2.4", *argv]) == 2
