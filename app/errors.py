@@ -2,9 +2,9 @@
 
 Bodies carry ``type``, ``title``, ``status``, ``detail``, ``instance`` and, for invalid input,
 ``errors``: one ``{field, location, reason, type}`` per invalid field. The handlers cover
-request validation (malformed JSON too), the solver's ``ValueError`` (its message starts with
-the field's path), HTTP errors, and, as a last resort, any exception (500 without details;
-the traceback goes to the server's log only).
+request validation (malformed JSON too), the engine's ``ValidationError`` (its ``field``
+attribute is the field's path), HTTP errors, and, as a last resort, any exception (500
+without details; the traceback goes to the server's log only).
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 __all__ = [
     "PROBLEM_JSON",
     "ApiError",
+    "engine_errors",
     "install",
     "invalid_input",
     "problem_response",
-    "solver_value_error",
 ]
 
 PROBLEM_JSON = "application/problem+json"
@@ -176,12 +176,6 @@ def field_errors(errors: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
         if reason.startswith("Value error, "):
             reason = reason[len("Value error, ") :]
         field = _dotted(loc)
-        if kind == "value_error":
-            # A model validator's message may name the field itself: "gains: required ...".
-            named, sep, rest = reason.partition(": ")
-            if sep and re.match(r"^[a-z_][a-z0-9_.\[\]]*$", named):
-                field = f"{field}.{named}" if field else named
-                reason = rest
         key = (field, location, reason)
         if key in seen:
             continue
@@ -200,12 +194,9 @@ def invalid_input(errors: list[dict[str, Any]], *, instance: str | None = None) 
     return problem_response(422, "invalid-input", detail, instance=instance, errors=errors)
 
 
-def solver_value_error(message: str) -> list[dict[str, Any]]:
-    """The solver's ``ValueError`` message ("scaling.af: must be > 0, ...") as field errors."""
-    named, sep, rest = message.partition(": ")
-    if sep and re.match(r"^[A-Za-z_][\w.\[\]]*$", named):
-        return [{"field": named, "location": "body", "reason": rest, "type": "value_error"}]
-    return [{"field": "body", "location": "body", "reason": message, "type": "value_error"}]
+def engine_errors(field: str | None, reason: str) -> list[dict[str, Any]]:
+    """The engine's ``ValidationError`` (its ``field`` and ``reason``) as field errors."""
+    return [{"field": field or "body", "location": "body", "reason": reason, "type": "value_error"}]
 
 
 # -- handlers -----------------------------------------------------------------------------------
@@ -240,7 +231,9 @@ async def _on_http(request: Request, exc: Exception) -> JSONResponse:
 
 
 async def _on_value_error(request: Request, exc: Exception) -> JSONResponse:
-    return invalid_input(solver_value_error(str(exc)), instance=request.url.path)
+    field = getattr(exc, "field", None)
+    reason = getattr(exc, "reason", None) or str(exc)
+    return invalid_input(engine_errors(field, reason), instance=request.url.path)
 
 
 async def _on_exception(request: Request, exc: Exception) -> JSONResponse:

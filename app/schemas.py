@@ -1,18 +1,22 @@
-"""Pydantic models of the v1 contract (design.md): requests, results and problem details.
+"""The service's request and response models, generated from the engine's definitions.
 
-Every quantity is SI (N, m, s, kg, rad/s) and every field documents its unit. Request models
-forbid unknown fields, reject NaN and infinities, accept JSON numbers only (no numeric
-strings) and bound every size. Response models document the result JSON of ``solver``; they
-allow extra keys, so nothing the solver adds is hidden from the schema's readers, and the
-routes return the solver's dicts as they are.
+Nothing about a field is written here twice: each request model is built from its
+``solver.requests.RequestDef`` (types, units, defaults, the library's bounds, one-line help)
+and each response model from its ``solver.result`` class. What this module adds is the
+service's own: tighter bounds that keep one request's work bounded on a shared machine
+(``SERVICE_BOUNDS``), strict JSON (unknown fields, NaN, infinities and numeric strings are
+errors), examples, and the service-only models (problem details, health, sweep summary).
 
-The bounds below are the service's: physically plausible ranges that keep one request's work
-bounded. The library (``solver.tune``) accepts any positive value.
+Cross-field rules (weights.contact = 0 needs a contact requirement, the band below π/Te, no
+gains for DFF, ...) are checked by the engine and stated in each request's description; the
+schemas carry no request-level ``anyOf``, so client generators see plain objects.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Self
+import dataclasses
+import typing
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import (
     AfterValidator,
@@ -21,55 +25,119 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
-    GetJsonSchemaHandler,
     Tag,
-    model_validator,
+    create_model,
 )
-from pydantic.json_schema import JsonSchemaValue
-from pydantic_core import CoreSchema
+
+from ..models._validate import Spec, specs
+from ..solver import requests as rq
+from ..solver import result as res
+from ..solver.options import MAX_SWEEP as MAX_SWEEP_KC
+from ..solver.options import KcRange
 
 __all__ = [
     "MAX_SWEEP",
+    "PAPER_EXAMPLE",
+    "REQUEST_MODELS",
+    "SERVICE_BOUNDS",
     "AnalyzeRequest",
     "AnalyzeResult",
-    "BandIn",
-    "ContactIn",
-    "DefaultsResult",
     "FieldError",
-    "Gains",
     "Health",
-    "KcRange",
     "ParetoRequest",
     "ParetoResult",
-    "PlantIn",
     "PlotBodeRequest",
     "PlotLlewellynRequest",
     "PlotParetoRequest",
     "PlotRegionRequest",
     "PlotSweepRequest",
     "Problem",
-    "RequirementsIn",
-    "ScalingIn",
     "SweepRequest",
     "SweepResult",
     "TuneRequest",
     "TuneResult",
-    "WeightsIn",
 ]
 
-#: Most kc values one sweep request may carry.
-MAX_SWEEP = 10_000
-#: Largest optimizer grid a request may ask for (solver.options.MAX_BAND_POINTS; a test
-#: keeps these copies equal to the solver's, app/ does not import solver at start-up).
-MAX_BAND_POINTS = 5000
-#: Largest curve grid of /v1/analyze and of the plots.
-MAX_CURVE_POINTS = 5000
-#: Most kc values of one sweep plot.
-MAX_SWEEP_PLOT = 2000
-#: Most points of a Pareto front.
-MAX_PARETO_POINTS = 200
+#: Most kc values of one sweep request (the engine's definition).
+MAX_SWEEP = MAX_SWEEP_KC
+#: Smallest positive objective weight (dimensionless): a weight is 0 (off) or at least this.
+MIN_WEIGHT = 1e-9
 
-Scheme = Literal["fp", "dff", "auto"]
+#: The service's bounds, tighter than the library's (which accepts any positive value):
+#: physically plausible ranges that keep one request's work bounded. Keyed by the option
+#: class's name and field; top-level fields by the request's name, "" for every request.
+SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
+    ("", "kc"): {"ge": 1e-4, "le": 1000},
+    ("", "margin"): {"ge": 0.01, "lt": 1},
+    ("", "keqs"): {"ge": 1e-6, "le": 1e6},
+    ("", "w_range"): {"ge": 1e-9, "le": 1e13},
+    ("", "ad_range"): {"ge": 1e-9, "le": 1e13},
+    ("", "af_range"): {"ge": 1e-9, "le": 1e13},
+    ("PlotRegionRequest", "points"): {"le": 100},
+    ("Plant", "mv"): {"ge": 1e-4, "le": 1000},
+    ("Plant", "bv"): {"ge": 1e-6, "le": 1e4},
+    ("Plant", "tau1"): {"ge": 1e-7, "le": 10},
+    ("Plant", "tau2"): {"ge": 1e-7, "le": 10},
+    ("Plant", "te"): {"ge": 1e-6, "le": 1},
+    ("ContactSpec", "force"): {"ge": 1e-15, "le": 1e-3},
+    ("ContactSpec", "tip_radius"): {"ge": 1e-10, "le": 1e-3},
+    ("ContactSpec", "tip_young"): {"ge": 1e6, "le": 1e13},
+    ("ContactSpec", "sample_young"): {"ge": 1e6, "le": 1e13},
+    ("Scaling", "af"): {"ge": 1, "le": 1e13},
+    ("Scaling", "ad"): {"ge": 1, "le": 1e10},
+    ("Scaling", "felt_force"): {"ge": 1e-3, "le": 100},
+    ("Scaling", "deflection"): {"ge": 1e-12, "le": 1e-3},
+    ("Scaling", "master_range"): {"ge": 1e-3, "le": 10},
+    ("Scaling", "slave_range"): {"ge": 1e-9, "le": 0.1},
+    ("Band", "w_min"): {"ge": 1e-6, "le": 1e4},
+    ("Band", "w_max"): {"ge": 1e-6, "le": 1e5},
+    ("Weights", "contact"): {"le": 1e6},
+    ("Weights", "free_motion"): {"le": 1e6},
+    ("Weights", "damping"): {"le": 1e6},
+    ("Requirements", "contact_stiffness_ratio"): {"ge": 1e-6},
+    ("Requirements", "free_motion_damping"): {"ge": 1e-6, "le": 1e6},
+    ("Gains", "kfp"): {"ge": 1e-9, "le": 1e9},
+    ("Gains", "bfp"): {"ge": 1e-9, "le": 1e9},
+    ("Gains", "gn"): {"ge": 1e-9, "le": 1e12},
+    ("KcRange", "min"): {"ge": 1e-4, "le": 1000},
+    ("KcRange", "max"): {"ge": 1e-4, "le": 1000},
+}
+#: Examples of the fields that have no default (the paper's values).
+_FIELD_EXAMPLES: dict[tuple[str, str], Any] = {
+    ("", "kc"): 2.4,
+    ("Gains", "kfp"): 100.0,
+    ("Gains", "bfp"): 2.0,
+    ("Gains", "gn"): 48.0,
+    ("KcRange", "min"): 0.01,
+    ("KcRange", "max"): 50.0,
+    ("Scaling", "af"): 6e6,
+    ("Scaling", "ad"): 5e4,
+    ("Requirements", "contact_stiffness_ratio"): 0.3,
+    ("Requirements", "free_motion_damping"): 3.0,
+}
+#: Component names of option classes whose Python name is not the contract's.
+_NAMES = {"ContactSpec": "Contact"}
+#: The contract's examples of the request models.
+PAPER_EXAMPLE: dict[str, Any] = {
+    "kc": 2.4,
+    "scheme": "fp",
+    "scaling": {"af": 6e6, "ad": 5e4},
+    "band": {"w_min": 0.01, "w_max": 35.0, "points": 400},
+    "margin": 0.9,
+}
+_PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
+_EXAMPLES: dict[str, list[dict[str, Any]]] = {
+    "TuneRequest": [{"kc": 2.4}, PAPER_EXAMPLE],
+    "SweepRequest": [
+        {"kc": [0.05, 2.4, 48.0]},
+        {"kc": {"min": 0.01, "max": 50.0, "num": 50, "spacing": "log"}},
+    ],
+    "AnalyzeRequest": [
+        {**PAPER_EXAMPLE, "gains": _PAPER_GAINS},
+        {"kc": 2.4, "scheme": "dff", "scaling": {"af": 1.2e5, "ad": 5e4}},
+    ],
+    "ParetoRequest": [{"kc": 2.4, "points": 20}],
+}
 
 
 def _integral(value: Any) -> Any:
@@ -79,8 +147,10 @@ def _integral(value: Any) -> Any:
     return value
 
 
-#: A count: a JSON integer (2 or 2.0), never a bool or a string.
-Count = Annotated[int, BeforeValidator(_integral)]
+def _weight(value: float) -> float:
+    if 0 < value < MIN_WEIGHT:
+        raise ValueError(f"must be 0 (off) or at least {MIN_WEIGHT:g}")
+    return value
 
 
 class Strict(BaseModel):
@@ -89,700 +159,353 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
     def options(self, *, exclude: set[str] | None = None) -> dict[str, Any]:
-        """The fields the client sent, as keyword arguments of ``solver``.
-
-        A top-level null means "the default" in the contract, so it is left out.
-        """
-        data = self.model_dump(exclude_unset=True, exclude=exclude)
-        return {k: v for k, v in data.items() if v is not None}
+        """The fields the client sent, as keyword arguments of the engine's function."""
+        out: dict[str, Any] = self.model_dump(exclude_unset=True, exclude=exclude)
+        return out
 
 
 class Out(BaseModel):
-    """Base of the response models: documents the keys, keeps any the solver adds."""
+    """Base of the response models: every key documented, none undeclared (drift fails)."""
 
-    model_config = ConfigDict(extra="allow")
-
-
-def _f(desc: str, example: Any, default: Any = ..., **bounds: Any) -> Any:
-    return Field(default, description=desc, examples=[example], **bounds)
+    model_config = ConfigDict(extra="forbid")
 
 
-# -- the problem ------------------------------------------------------------------------------
-KC_DESC = "Cantilever stiffness kc (N/m); the paper's range is 0.01-50 N/m."
-Kc = Annotated[float, Field(ge=1e-4, le=1000, description=KC_DESC, examples=[2.4])]
+# -- request models from the engine's definitions ------------------------------------------------
+def _bounds(spec: Spec, owner: str, name: str, request: str = "") -> dict[str, Any]:
+    """The library's bounds, tightened by the service's."""
+    lib = {k: getattr(spec, k) for k in ("gt", "ge", "lt", "le") if getattr(spec, k) is not None}
+    svc = {**SERVICE_BOUNDS.get((owner, name), {}), **SERVICE_BOUNDS.get((request, name), {})}
+    out = dict(lib)
+    for k, v in svc.items():
+        if k in ("ge", "gt"):
+            lo = out.get("gt", out.get("ge"))
+            if lo is None or v > lo or (v == lo and k == "gt"):
+                out.pop("gt", None)
+                out.pop("ge", None)
+                out[k] = v
+        else:
+            hi = out.get("lt", out.get("le"))
+            if hi is None or v < hi or (v == hi and k == "lt"):
+                out.pop("lt", None)
+                out.pop("le", None)
+                out[k] = v
+    return out
 
 
-class PlantIn(Strict):
-    """Haptic master, nanotranslator and sampling period (missing fields: the paper's)."""
+_MODELS: dict[str, type[BaseModel]] = {}
 
-    mv: float = _f("Mass of the haptic master Mv (kg).", 0.4, 0.4, ge=1e-4, le=1000)
-    bv: float = _f("Viscous friction of the haptic master Bv (N·s/m).", 0.1, 0.1, ge=1e-6, le=1e4)
-    tau1: float = _f(
-        "First time constant of the nanotranslator τ1 (s).", 1.35e-3, 1.35e-3, ge=1e-7, le=10
+
+def _no_default(schema: dict[str, Any]) -> None:
+    """An optional key without a meaningful null has no default: it is absent, not null."""
+    schema.pop("default", None)
+
+
+def _option_model(cls: type, suffix: str = "") -> type[BaseModel]:
+    """The request model of an option class (one component per class)."""
+    name = _NAMES.get(cls.__name__, cls.__name__) + suffix
+    model = _MODELS.get(name)
+    if model is not None:
+        return model
+    fields: dict[str, Any] = {}
+    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+    for fname, spec in specs(cls).items():
+        default = defaults.get(fname, dataclasses.MISSING)
+        required = default is None and not spec.nullable
+        fields[fname] = _field(spec, cls.__name__, fname, default, required=required)
+    doc = (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+    model = create_model(name, __base__=Strict, __doc__=doc, **fields)
+    _MODELS[name] = model
+    return model
+
+
+def _kc_model(limit: int) -> type[BaseModel]:
+    """The kc grid {min, max, num, spacing}, with the request's limit on ``num``."""
+    suffix = "" if limit == MAX_SWEEP_KC else "Plot"
+    name = f"KcRange{suffix}"
+    if name in _MODELS:
+        return _MODELS[name]
+    base = _option_model(KcRange)
+    num_spec = specs(KcRange)["num"]
+    fields: dict[str, Any] = {
+        n: (f.annotation, f) for n, f in base.model_fields.items() if n != "num"
+    }
+    fields["num"] = (
+        Annotated[int, BeforeValidator(_integral)],
+        Field(description=num_spec.describe(), ge=1, le=limit, examples=[100]),
     )
-    tau2: float = _f(
-        "Second time constant of the nanotranslator τ2 (s).", 0.57e-3, 0.57e-3, ge=1e-7, le=10
-    )
-    te: float = _f(
-        "Sampling period of the coupling Te (s); the band must stay below π/Te (rad/s) and "
-        "Bv·Te/Mv in the range of a sampled coupling (exp(−Bv·Te/Mv) in (0, 1)).",
-        0.005,
-        0.005,
-        ge=1e-6,
-        le=1,
-    )
-
-
-class ContactIn(Strict):
-    """Hertz sphere-plane tip-sample contact in series with the cantilever."""
-
-    force: float = _f("Normal load on the contact Fe (N).", 10e-9, 10e-9, ge=1e-15, le=1e-3)
-    tip_radius: float = _f("Tip radius Rt (m).", 10e-9, 10e-9, ge=1e-10, le=1e-3)
-    tip_young: float = _f("Young's modulus of the tip E1 (Pa).", 150e9, 150e9, ge=1e6, le=1e13)
-    tip_poisson: float = _f(
-        "Poisson ratio of the tip ν1 (dimensionless).", 0.17, 0.17, ge=0, lt=0.5
-    )
-    sample_young: float = _f("Young's modulus of the sample E2 (Pa).", 69e9, 69e9, ge=1e6, le=1e13)
-    sample_poisson: float = _f(
-        "Poisson ratio of the sample ν2 (dimensionless).", 0.25, 0.25, ge=0, lt=0.5
-    )
-
-
-class ScalingIn(Strict):
-    """Force and motion scaling factors, given or derived from the operator's needs."""
-
-    af: float | None = _f(
-        "Force amplification Af (dimensionless); null derives felt_force/(kc·deflection).",
-        6e6,
-        None,
-        ge=1,
-        le=1e13,
-    )
-    ad: float | None = _f(
-        "Motion reduction Ad (dimensionless); null derives master_range/slave_range.",
-        5e4,
-        None,
-        ge=1,
-        le=1e10,
-    )
-    felt_force: float = _f("Force the operator should feel (N).", 5.0, 5.0, ge=1e-3, le=100)
-    deflection: float = _f(
-        "Cantilever deflection that should produce felt_force (m).",
-        5e-7,
-        5e-7,
-        ge=1e-12,
-        le=1e-3,
-    )
-    master_range: float = _f("Motion range of the haptic handle (m).", 0.25, 0.25, ge=1e-3, le=10)
-    slave_range: float = _f("Motion range of the nanotranslator (m).", 5e-6, 5e-6, ge=1e-9, le=0.1)
-
-
-class BandIn(Strict):
-    """Frequency band on which Llewellyn's conditions must hold."""
-
-    w_min: float = _f(
-        "Lowest frequency of the band (rad/s), > 0 (C(z) has a pole at 0) and < w_max.",
-        0.01,
-        0.01,
-        ge=1e-6,
-        le=1e4,
-    )
-    w_max: float = _f(
-        "Highest frequency of the band (rad/s), below the Nyquist frequency π/Te.",
-        35.0,
-        35.0,
-        ge=1e-6,
-        le=1e5,
-    )
-    points: Count = _f(
-        "Points of the optimizer's logarithmic grid (count); the certificate uses 20x more.",
-        400,
-        400,
-        ge=2,
-        le=MAX_BAND_POINTS,
-    )
-
-
-#: Smallest positive objective weight (dimensionless): a weight is 0 (off) or at least this.
-MIN_WEIGHT = 1e-9
-
-
-def _weight(value: float) -> float:
-    if 0 < value < MIN_WEIGHT:
-        raise ValueError(f"must be 0 (off) or at least {MIN_WEIGHT:g}")
-    return value
-
-
-Weight = Annotated[
-    float,
-    Field(
-        ge=0,
-        le=1e6,
-        json_schema_extra={"anyOf": [{"const": 0}, {"minimum": MIN_WEIGHT}]},
-    ),
-    AfterValidator(_weight),
-]
-_WEIGHT_RANGE = f"0 or {MIN_WEIGHT:g} to 1e6"
-
-
-class WeightsIn(Strict):
-    """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless)."""
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "anyOf": [
-                {"properties": {"contact": {"exclusiveMinimum": 0}}},
-                {"properties": {"free_motion": {"exclusiveMinimum": 0}}},
-            ]
-        }
-    )
-
-    contact: Weight = _f(
-        f"Weight of the contact error e_c = s/Kfp (dimensionless, {_WEIGHT_RANGE}); 0 only "
-        "with requirements.contact_stiffness_ratio set; contact and free_motion not both 0.",
-        1.0,
-        1.0,
-    )
-    free_motion: Weight = _f(
-        f"Weight of the free-motion error e_n = Af/(Ad·Gn·Bv) (dimensionless, {_WEIGHT_RANGE}).",
-        1.0,
-        1.0,
-    )
-    damping: Weight = _f(
-        f"Weight of the damping error e_b = Bfp/Bv (dimensionless, {_WEIGHT_RANGE}).", 0.0, 0.0
-    )
-
-    @model_validator(mode="after")
-    def _not_both_zero(self) -> WeightsIn:
-        if self.contact == 0 and self.free_motion == 0:
-            raise ValueError("contact and free_motion weights cannot both be 0")
-        return self
-
-
-class RequirementsIn(Strict):
-    """Optional hard limits on the transparency of the tuned coupling (null: no limit)."""
-
-    contact_stiffness_ratio: float | None = _f(
-        "Felt/ideal contact stiffness at low frequency must be at least this "
-        "(dimensionless, in (0, 1)); the service takes it from 1e-6.",
-        0.3,
-        None,
-        ge=1e-6,
-        lt=1,
-    )
-    free_motion_damping: float | None = _f(
-        "Viscosity felt in free motion Af/(Ad·Gn) + Bv must be at most this (N·s/m).",
-        3.0,
-        None,
-        ge=1e-6,
-        le=1e6,
-    )
-
-
-class Gains(Strict):
-    """Gains of the Force-Position PI coupling."""
-
-    kfp: float = _f("Integral (stiffness) gain Kfp (N/m).", 100.0, ge=1e-9, le=1e9)
-    bfp: float = _f("Proportional (damping) gain Bfp (N·s/m).", 2.0, ge=1e-9, le=1e9)
-    gn: float = _f("Slave velocity gain Gn (m/(N·s)).", 48.0, ge=1e-9, le=1e12)
-
-
-_SCHEME_DESC = (
-    "Coupling scheme: 'fp' (Force-Position), 'dff' (Direct Force Feedback) or 'auto' "
-    "(FP unless DFF is stable at the requested scaling)."
-)
-_MARGIN_DESC = "Safety factor (dimensionless, in [0.01, 1)): Gn ≤ margin·Gn_lim, R ≤ margin·Rmax."
-
-
-#: weights.contact may be 0 only with a floor on the felt contact stiffness.
-_CONTACT_WEIGHT_RULE = [
-    {
-        "properties": {
-            "weights": {
-                "anyOf": [{"type": "null"}, {"properties": {"contact": {"exclusiveMinimum": 0}}}]
-            }
-        }
-    },
-    {
-        "required": ["requirements"],
-        "properties": {
-            "requirements": {
-                "type": "object",
-                "required": ["contact_stiffness_ratio"],
-                "properties": {"contact_stiffness_ratio": {"type": "number"}},
-            }
-        },
-    },
-]
-
-
-class ProblemIn(Strict):
-    """The tuning problem: the options of ``solver.tune``, shared by several routes."""
-
-    scheme: Scheme = _f(_SCHEME_DESC, "fp", "fp")
-    plant: PlantIn | None = Field(
-        None, description="Devices and sampling period; null: the paper's."
-    )
-    contact: ContactIn | None = Field(
-        None, description="Hertz tip-sample contact; null: keq = kc (the worst case)."
-    )
-    scaling: ScalingIn | None = Field(None, description="Scaling factors; null: derived.")
-    band: BandIn | None = Field(
-        None, description="Stability band; null: 0.01-35 rad/s, 400 points."
-    )
-    margin: float = _f(_MARGIN_DESC, 0.9, 0.9, ge=0.01, lt=1)
-    weights: WeightsIn | None = Field(None, description="Objective weights; null: 1, 1, 0.")
-    requirements: RequirementsIn | None = Field(
-        None, description="Hard transparency limits; null: none."
-    )
-
-    @model_validator(mode="after")
-    def _contact_weight(self) -> Self:
-        if self.weights is not None and self.weights.contact == 0:
-            req = self.requirements
-            if req is None or req.contact_stiffness_ratio is None:
-                raise ValueError(
-                    "weights.contact: must be > 0 unless requirements.contact_stiffness_ratio "
-                    "is set (nothing else keeps Kfp from 0)"
-                )
-        return self
-
-    @classmethod
-    def __get_pydantic_json_schema__(
-        cls, core_schema: CoreSchema, handler: GetJsonSchemaHandler
-    ) -> JsonSchemaValue:
-        schema = handler.resolve_ref_schema(handler(core_schema))
-        schema["anyOf"] = _CONTACT_WEIGHT_RULE
-        return schema
-
-
-PAPER_EXAMPLE: dict[str, Any] = {
-    "kc": 2.4,
-    "scheme": "fp",
-    "scaling": {"af": 6e6, "ad": 5e4},
-    "band": {"w_min": 0.01, "w_max": 35.0, "points": 400},
-    "margin": 0.9,
-}
-
-
-class TuneRequest(ProblemIn):
-    """Request of a tuning: the cantilever and the problem (missing fields: the paper's)."""
-
-    model_config = ConfigDict(
-        json_schema_extra={"examples": [{"kc": 2.4}, PAPER_EXAMPLE]},
-    )
-
-    kc: Kc
-
-
-class KcRange(Strict):
-    """A grid of cantilever stiffnesses."""
-
-    min: float = _f("Smallest kc (N/m).", 0.01, ge=1e-4, le=1000)
-    max: float = _f("Largest kc (N/m).", 50.0, ge=1e-4, le=1000)
-    num: Count = _f("Number of kc values (count).", 100, ge=1, le=MAX_SWEEP)
-    spacing: Literal["log", "linear"] = _f("Spacing of the grid.", "log", "log")
-
-
-class KcRangePlot(KcRange):
-    """A grid of cantilever stiffnesses, small enough for one plot."""
-
-    num: Count = _f("Number of kc values (count).", 100, ge=1, le=MAX_SWEEP_PLOT)
+    model = create_model(name, __base__=Strict, __doc__=base.__doc__, **fields)
+    _MODELS[name] = model
+    return model
 
 
 def _kc_kind(value: Any) -> str | None:
     if isinstance(value, list):
         return "kc-list"
-    if isinstance(value, dict):
+    if isinstance(value, dict | BaseModel):  # a dict when parsing, the model when dumping
         return "kc-range"
     return None
 
 
-_KC_DISCRIMINATOR = Discriminator(
-    _kc_kind,
-    custom_error_type="kc_spec",
-    custom_error_message="Input should be a list of kc (N/m) or {min, max, num, spacing}",
-)
-KcSpec = Annotated[
-    Annotated[list[Kc], Field(min_length=1, max_length=MAX_SWEEP), Tag("kc-list")]
-    | Annotated[KcRange, Tag("kc-range")],
-    _KC_DISCRIMINATOR,
-]
-KcSpecPlot = Annotated[
-    Annotated[list[Kc], Field(min_length=1, max_length=MAX_SWEEP_PLOT), Tag("kc-list")]
-    | Annotated[KcRangePlot, Tag("kc-range")],
-    _KC_DISCRIMINATOR,
-]
-
-
-class SweepRequest(ProblemIn):
-    """Many cantilevers, one problem: a list of kc or a grid {min, max, num, spacing}."""
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "examples": [
-                {"kc": [0.05, 2.4, 48.0]},
-                {"kc": {"min": 0.01, "max": 50.0, "num": 50, "spacing": "log"}},
-            ]
-        }
+def _field(
+    spec: Spec,
+    owner: str,
+    name: str,
+    default: Any,
+    *,
+    required: bool = False,
+    request: str = "",
+) -> tuple[Any, Any]:
+    """(annotation, FieldInfo) of one option for pydantic's ``create_model``."""
+    desc = spec.describe()
+    bounds = _bounds(spec, owner, name, request)
+    kind = spec.kind
+    extra: dict[str, Any] = {}
+    if kind == "float":
+        ann: Any = float
+        if owner == "Weights":
+            ann = Annotated[float, AfterValidator(_weight)]
+            desc = desc.rstrip(".") + f"; 0 (off) or at least {MIN_WEIGHT:g}."
+            extra["json_schema_extra"] = {"anyOf": [{"const": 0}, {"minimum": MIN_WEIGHT}]}
+    elif kind == "int":
+        ann = Annotated[int, BeforeValidator(_integral)]
+    elif kind == "str":
+        ann = Literal[tuple(spec.choices)] if spec.choices else str
+    elif kind == "bool":
+        ann = bool
+    elif kind == "group":
+        assert spec.group is not None
+        ann = _option_model(spec.group)
+        if not spec.nullable and not required:
+            try:
+                spec.group()
+            except ValueError:  # no defaults (the gains): optional, absent when not given
+                return (ann, Field(None, description=desc, json_schema_extra=_no_default))
+            return (ann, Field(default_factory=ann, description=desc))
+    elif kind == "list":
+        item = float if spec.item == "float" else str
+        item_ann = Annotated[item, Field(**bounds)] if item is float else item
+        ann = Annotated[
+            list[item_ann],  # type: ignore[valid-type]
+            Field(min_length=spec.min_items, max_length=spec.max_items),
+        ]
+        bounds = {}
+    elif kind == "kcs":
+        limit = spec.max_items or MAX_SWEEP_KC
+        kc_item = Annotated[float, Field(**_bounds(rq.TUNE.fields["kc"], "", "kc"))]
+        ann = Annotated[
+            Annotated[list[kc_item], Field(min_length=1, max_length=limit), Tag("kc-list")]
+            | Annotated[_kc_model(limit), Tag("kc-range")],
+            Discriminator(
+                _kc_kind,
+                custom_error_type="kc_spec",
+                custom_error_message="Input should be a list of kc (N/m) or "
+                "{min, max, num, spacing}",
+            ),
+        ]
+        bounds = {}
+        extra["examples"] = [[0.05, 2.4, 48.0]]
+    else:  # pragma: no cover - every kind of the requests is above
+        raise TypeError(f"{owner}.{name}: no schema for kind {kind!r}")
+    if spec.nullable:
+        ann = Union[ann, None]  # noqa: UP007 - ann is a runtime object
+    example = (
+        spec.example if spec.example is not None else _FIELD_EXAMPLES.get((owner, name), default)
     )
+    if example is not None and "examples" not in extra:
+        extra["examples"] = [example]
+    if required:
+        return (ann, Field(description=desc, **bounds, **extra))
+    if default is None and not spec.nullable:  # optional, absent when not given (not null)
+        return (
+            ann,
+            Field(None, description=desc, json_schema_extra=_no_default, **bounds, **extra),
+        )
+    if isinstance(default, list):
+        value = list(default)
+        return (
+            ann,
+            Field(default_factory=lambda: list(value), description=desc, **bounds, **extra),
+        )
+    return (ann, Field(default, description=desc, **bounds, **extra))
 
-    kc: KcSpec = Field(
-        description=f"kc values (N/m): a list, or a grid; at most {MAX_SWEEP} per request.",
-        examples=[[0.05, 2.4, 48.0]],
+
+def request_model(req: rq.RequestDef) -> type[BaseModel]:
+    """The request model of an engine request (the service's bounds added)."""
+    fields: dict[str, Any] = {}
+    for name, spec in req.fields.items():
+        required = name in req.required
+        fields[name] = _field(spec, "", name, spec.default, required=required, request=req.name)
+    rules = "".join(f"\n- {r}" for r in req.rules)
+    doc = f"{req.summary}." + (f"\n\nRules checked by the engine:{rules}" if rules else "")
+    examples = _EXAMPLES.get(req.name)
+    config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        strict=True,
+        json_schema_extra={"examples": examples} if examples else None,  # type: ignore[dict-item]
     )
+    model = create_model(req.name, __base__=Strict, __doc__=doc, **fields)
+    model.model_config.update(config)
+    model.model_rebuild(force=True)
+    return model
 
 
-class ParetoRequest(Strict):
-    """The contact/free-motion trade-off of the FP scheme at one kc."""
+if TYPE_CHECKING:  # generated at run time; for the type checker they are Strict models
+    TuneRequest = Strict
+    SweepRequest = Strict
+    AnalyzeRequest = Strict
+    ParetoRequest = Strict
+    PlotBodeRequest = Strict
+    PlotLlewellynRequest = Strict
+    PlotRegionRequest = Strict
+    PlotSweepRequest = Strict
+    PlotParetoRequest = Strict
+else:
+    TuneRequest = request_model(rq.TUNE)
+    SweepRequest = request_model(rq.SWEEP)
+    AnalyzeRequest = request_model(rq.ANALYZE)
+    ParetoRequest = request_model(rq.PARETO)
+    PlotBodeRequest = request_model(rq.PLOT_BODE)
+    PlotLlewellynRequest = request_model(rq.PLOT_LLEWELLYN)
+    PlotRegionRequest = request_model(rq.PLOT_REGION)
+    PlotSweepRequest = request_model(rq.PLOT_SWEEP)
+    PlotParetoRequest = request_model(rq.PLOT_PARETO)
 
-    model_config = ConfigDict(json_schema_extra={"examples": [{"kc": 2.4, "points": 20}]})
-
-    kc: Kc
-    points: Count = _f("Points of the front (count).", 20, 20, ge=2, le=MAX_PARETO_POINTS)
-    plant: PlantIn | None = Field(
-        None, description="Devices and sampling period; null: the paper's."
-    )
-    contact: ContactIn | None = Field(None, description="Hertz contact; null: keq = kc.")
-    scaling: ScalingIn | None = Field(None, description="Scaling factors; null: derived.")
-    band: BandIn | None = Field(None, description="Stability band; null: the paper's.")
-    margin: float = _f(_MARGIN_DESC, 0.9, 0.9, ge=0.01, lt=1)
-    requirements: RequirementsIn | None = Field(None, description="Hard limits; null: none.")
-
-
-class AnalyzeRequest(Strict):
-    """Given gains: their limits and checks, Llewellyn curves and w_c, impedances, transparency.
-
-    ``gains`` is required for the FP scheme; DFF has no gains.
-    """
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "anyOf": [
-                {"required": ["gains"], "properties": {"gains": {"type": "object"}}},
-                {"required": ["scheme"], "properties": {"scheme": {"const": "dff"}}},
-            ],
-            "examples": [
-                {**PAPER_EXAMPLE, "gains": {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}},
-                {"kc": 2.4, "scheme": "dff", "scaling": {"af": 1.2e5, "ad": 5e4}},
-            ],
-        }
-    )
-
-    kc: Kc
-    scheme: Literal["fp", "dff"] = _f("Coupling scheme: 'fp' or 'dff'.", "fp", "fp")
-    gains: Gains | None = Field(None, description="FP gains; required for 'fp', ignored for 'dff'.")
-    plant: PlantIn | None = Field(
-        None, description="Devices and sampling period; null: the paper's."
-    )
-    contact: ContactIn | None = Field(None, description="Hertz contact; null: keq = kc.")
-    scaling: ScalingIn | None = Field(None, description="Scaling factors; null: derived.")
-    band: BandIn | None = Field(None, description="Stability band; null: the paper's.")
-    margin: float = _f(_MARGIN_DESC, 0.9, 0.9, ge=0.01, lt=1)
-    points: Count = _f(
-        "Points of the frequency grid of the curves (count).",
-        200,
-        200,
-        ge=2,
-        le=MAX_CURVE_POINTS,
-    )
-
-    @model_validator(mode="after")
-    def _gains_for_fp(self) -> AnalyzeRequest:
-        if self.scheme == "fp" and self.gains is None:
-            raise ValueError("gains: required for the fp scheme")
-        return self
+#: Request model by engine request name ("tune", "plot.bode", ...).
+REQUEST_MODELS: dict[str, type[BaseModel]] = {
+    "tune": TuneRequest,
+    "sweep": SweepRequest,
+    "analyze": AnalyzeRequest,
+    "pareto": ParetoRequest,
+    "plot.bode": PlotBodeRequest,
+    "plot.llewellyn": PlotLlewellynRequest,
+    "plot.region": PlotRegionRequest,
+    "plot.sweep": PlotSweepRequest,
+    "plot.pareto": PlotParetoRequest,
+}
 
 
-# -- plots ------------------------------------------------------------------------------------
-Range = Annotated[
-    list[Annotated[float, Field(ge=1e-9, le=1e13)]], Field(min_length=2, max_length=2)
-]
+# -- response models from the engine's result classes --------------------------------------------
+_OUT: dict[str, type[BaseModel]] = {}
 
 
-class PlotBodeRequest(ProblemIn):
-    """|Zop| and phase in contact and free motion against the ideal (Figs. 5, 6, 12, 13)."""
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "examples": [{"kc": 2.4}],
-            "not": {
-                "required": ["scheme", "gains"],
-                "properties": {"scheme": {"const": "dff"}, "gains": {"type": "object"}},
-            },
-        }
-    )
-
-    kc: Kc
-    gains: Gains | None = Field(None, description="FP gains; null tunes them (DFF takes none).")
-    w_range: Range | None = Field(
-        None, description="Frequency axis [low, high] (rad/s), low < high; null: 0.01-1000."
-    )
-    points: Count = _f("Frequencies on the axis (count).", 400, 400, ge=2, le=MAX_CURVE_POINTS)
-
-    @model_validator(mode="after")
-    def _no_dff_gains(self) -> Self:
-        if self.scheme == "dff" and self.gains is not None:
-            raise ValueError("gains: DFF has no gains; leave them out or use scheme fp")
-        return self
+def _nullable(hint: Any) -> bool:
+    return type(None) in typing.get_args(hint) or hint is type(None)
 
 
-class PlotLlewellynRequest(ProblemIn):
-    """Llewellyn's C1, C2, C3 against ω, with the band and w_c (Fig. 14; FP scheme)."""
-
-    model_config = ConfigDict(json_schema_extra={"examples": [{"kc": 2.4}]})
-
-    scheme: Literal["fp", "auto"] = _f("Coupling scheme: 'fp' or 'auto'.", "fp", "fp")
-    kc: Kc
-    gains: Gains | None = Field(None, description="FP gains; null tunes them.")
-    w_range: Range | None = Field(
-        None, description="Frequency axis [low, high] (rad/s), below π/Te; null: the band."
-    )
-    points: Count = _f("Frequencies on the axis (count).", 800, 800, ge=2, le=MAX_CURVE_POINTS)
-
-
-class PlotRegionRequest(ProblemIn):
-    """The DFF stable region R = Af/Ad < Rmax = γ/keq in the (Ad, Af) plane (Fig. 7)."""
-
-    model_config = ConfigDict(json_schema_extra={"examples": [{"kc": 2.4}]})
-
-    kc: Kc | None = Field(
-        None, description=KC_DESC + " Its (Ad, Af) is marked; optional.", examples=[2.4]
-    )
-    keqs: list[Annotated[float, Field(ge=1e-6, le=1e6)]] = Field(
-        [0.05, 2.4, 48.0],
-        min_length=1,
-        max_length=10,
-        description="Environment stiffnesses keq (N/m), one boundary each.",
-        examples=[[0.05, 2.4, 48.0]],
-    )
-    ad_range: Range = Field(
-        [1e4, 1e8], description="Ad axis [low, high] (dimensionless).", examples=[[1e4, 1e8]]
-    )
-    af_range: Range = Field(
-        [1e5, 1e10], description="Af axis [low, high] (dimensionless).", examples=[[1e5, 1e10]]
-    )
-    points: Count = _f("Grid points per axis (count).", 60, 60, ge=2, le=100)
+def _out_type(spec: Spec, hint: Any) -> Any:
+    kind = spec.kind
+    if kind == "float":
+        ann: Any = float
+    elif kind == "int":
+        ann = int
+    elif kind == "str":
+        ann = str
+    elif kind == "bool":
+        ann = bool
+    elif kind == "group":
+        assert spec.group is not None
+        ann = response_model(spec.group)
+    elif kind == "list":
+        if spec.group is not None:
+            ann = list[response_model(spec.group)]  # type: ignore[misc]
+        elif spec.item == "str":
+            ann = list[str]
+        elif spec.item == "pair":
+            ann = list[Annotated[list[float], Field(min_length=2, max_length=2)]]
+        else:
+            ann = list[float | None]
+    elif kind == "object":
+        ann = dict[str, Any]
+    else:  # pragma: no cover
+        raise TypeError(f"no response schema for kind {kind!r}")
+    return Union[ann, None] if _nullable(hint) else ann  # noqa: UP007
 
 
-class PlotSweepRequest(SweepRequest):
-    """Tuned gains and transparency against kc (a sweep, plotted)."""
-
-    kc: KcSpecPlot = Field(
-        description=f"kc values (N/m): a list, or a grid; at most {MAX_SWEEP_PLOT} per plot.",
-        examples=[[0.05, 2.4, 48.0]],
-    )
+#: Response components named apart from the request's of the same class.
+_OUT_NAMES = {"Gains": "GainsResult"}
 
 
-class PlotParetoRequest(ParetoRequest):
-    """The contact/free-motion front of the FP scheme at one kc."""
+def response_model(cls: type) -> type[BaseModel]:
+    """The response model of a result class (or of the gains): one component per class."""
+    name = _OUT_NAMES.get(cls.__name__, cls.__name__)
+    if name in _OUT:
+        return _OUT[name]
+    hints = typing.get_type_hints(cls)
+    omit: frozenset[str] = getattr(cls, "_OMIT_NONE", frozenset())
+    fields: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        spec: Spec | None = f.metadata.get("spec")
+        if spec is None:
+            continue
+        desc = spec.describe()
+        if f.name in omit:  # left out when it does not apply, never null
+            hint = hints[f.name]
+            args = [a for a in typing.get_args(hint) if a is not type(None)]
+            ann = _out_type(spec, args[0] if len(args) == 1 else hint)
+            fields[f.name] = (
+                ann,
+                Field(
+                    None,
+                    description=desc[:-1] + "; absent when it does not apply.",
+                    json_schema_extra=_no_default,
+                ),
+            )
+        else:
+            fields[f.name] = (_out_type(spec, hints[f.name]), Field(description=desc))
+    doc = (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+    model = create_model(name, __base__=Out, __doc__=doc, **fields)
+    _OUT[name] = model
+    return model
 
 
-# -- results ----------------------------------------------------------------------------------
-Num = float | None
-
-
-class ScalingOut(Out):
-    af: Num = Field(description="Force amplification Af (dimensionless).", examples=[4166666.7])
-    ad: Num = Field(description="Motion reduction Ad (dimensionless).", examples=[50000.0])
-
-
-class GainsOut(Out):
-    kfp: Num = Field(description="Integral (stiffness) gain Kfp (N/m).", examples=[110.5])
-    bfp: Num = Field(description="Proportional (damping) gain Bfp (N·s/m).", examples=[2.01])
-    gn: Num = Field(description="Slave velocity gain Gn (m/(N·s)).", examples=[32.8])
-
-
-class LimitsOut(Out):
-    gn_lim: Num = Field(
-        None,
-        description="Numerical-stability bound Gn_lim = Af/(Ad·(Kfp·Te/2 + Bfp)) (m/(N·s)).",
-        examples=[36.4],
-    )
-    kfp_max: Num = Field(None, description="Kfp < 4·Mv/Te² (N/m).", examples=[64000.0])
-    bfp_min: Num = Field(None, description="Bfp > Kfp·Te/2 − Bv (N·s/m).", examples=[0.176])
-    bfp_max: Num = Field(None, description="Bfp < Bv·(1+δ)/(1−δ) (N·s/m).", examples=[160.0])
-    r_max: Num = Field(None, description="DFF: Rmax = γ/keq (dimensionless).", examples=[21.7])
-    r_allowed: Num = Field(None, description="DFF: margin·Rmax (dimensionless).", examples=[19.5])
-
-
-class StabilityOut(Out):
-    certified: bool | None = Field(
-        None,
-        description="Llewellyn's C1, C2, C3 ≥ 0 on the whole band (dense certificate grid).",
-        examples=[True],
-    )
-    band: list[Num] | None = Field(
-        None, description="[w_min, w_max] (rad/s).", examples=[[0.01, 35.0]]
-    )
-    w_c: Num = Field(
-        None,
-        description="First frequency where a Llewellyn condition fails (rad/s); null if none "
-        "below π/Te.",
-        examples=[35.0],
-    )
-    c1_min: Num = Field(None, description="Minimum of C1 = Re p11 on the band (m/(N·s)).")
-    c2_min: Num = Field(None, description="Minimum of C2 = Re p22 on the band (m/(N·s)).")
-    c3_min: Num = Field(None, description="Minimum of C3 on the band (m²/(N·s)²).")
-    certified_points: int | None = Field(
-        None, description="Frequencies of the certificate grid (count).", examples=[8000]
-    )
-
-
-class TransparencyOut(Out):
-    contact_error: Num = Field(
-        None, description="e_c = s/Kfp, s = Af·keq/Ad (dimensionless).", examples=[1.81]
-    )
-    free_motion_error: Num = Field(
-        None, description="e_n = Af/(Ad·Gn·Bv) (dimensionless).", examples=[25.4]
-    )
-    damping_error: Num = Field(None, description="e_b = Bfp/Bv (dimensionless).", examples=[20.1])
-    objective: Num = Field(None, description="J, the weighted sum (dimensionless).")
-    relaxed_bound: Num = Field(
-        None, description="Lower bound on J from the convex relaxation (dimensionless)."
-    )
-    contact_stiffness_ratio: Num = Field(
-        None,
-        description="Felt/ideal contact stiffness at low frequency, 1/(1+e_c) (dimensionless).",
-    )
-    free_motion_damping: Num = Field(
-        None, description="Viscosity felt in free motion Af/(Ad·Gn) + Bv (N·s/m)."
-    )
-
-
-class DffOut(Out):
-    gamma: Num = Field(None, description="γ of Routh-Hurwitz, Rmax = γ/keq (N/m).")
-    r: Num = Field(None, description="R = Af/Ad (dimensionless).")
-    r_max: Num = Field(None, description="Rmax = γ/keq (dimensionless).")
-    stable: bool | None = Field(None, description="R < Rmax: the DFF contact loop is stable.")
-
-
-class TuneResult(Out):
-    """Result of a tuning: ``solver.TuneResult.to_dict()``."""
-
-    status: Literal["optimal", "infeasible", "error"] = Field(
-        description="'optimal', or 'infeasible' with a diagnosis ('error': a sweep item whose "
-        "input was rejected, with a message).",
-        examples=["optimal"],
-    )
-    scheme: str = Field(description="Scheme of the result: 'fp' or 'dff'.", examples=["fp"])
-    kc: Num = Field(description="Cantilever stiffness kc (N/m).", examples=[2.4])
-    keq: Num = Field(description="Environment stiffness keq (N/m).", examples=[2.4])
-    scaling: ScalingOut | None = Field(None, description="Scaling factors used.")
-    gains: GainsOut | None = Field(None, description="Certified gains; null for DFF/infeasible.")
-    limits: LimitsOut | None = Field(None, description="Necessary bounds at these gains.")
-    stability: StabilityOut | None = Field(None, description="Llewellyn certificate.")
-    transparency: TransparencyOut | None = Field(None, description="Transparency figures.")
-    active: list[str] = Field(
-        default_factory=list,
-        description="Constraints binding at the optimum.",
-        examples=[["gn_limit", "llewellyn"]],
-    )
-    diagnosis: dict[str, Any] | None = Field(
-        None, description="For 'infeasible': what conflicts and what to relax."
-    )
-    solver: dict[str, Any] = Field(
-        default_factory=dict,
-        description="Solve details: iterations (count), time_ms (ms), ...",
-        examples=[{"iterations": 12, "time_ms": 3.1}],
-    )
-    dff: DffOut | None = Field(None, description="DFF results: Routh-Hurwitz and the ways out.")
-    message: str | None = Field(None, description="Why a sweep item was rejected ('error').")
+if TYPE_CHECKING:
+    TuneResult = Out
+    AnalyzeResult = Out
+    ParetoResult = Out
+else:
+    TuneResult = response_model(res.TuneResult)
+    AnalyzeResult = response_model(res.AnalyzeResult)
+    ParetoResult = response_model(res.ParetoResult)
 
 
 class SweepSummary(Out):
-    optimal: int = Field(description="Results with status 'optimal' (count).", examples=[3])
-    infeasible: int = Field(description="Results with status 'infeasible' (count).", examples=[0])
-    error: int = Field(description="Results with status 'error' (count).", examples=[0])
+    """How many results of a sweep have each status."""
+
+    optimal: int = Field(description="Results with status optimal (count).", examples=[3])
+    infeasible: int = Field(description="Results with status infeasible (count).", examples=[0])
+    error: int = Field(description="Results with status error (count).", examples=[0])
 
 
 class SweepResult(Out):
     """Results of a sweep, in input order."""
 
     count: int = Field(description="Number of results (count).", examples=[3])
-    summary: SweepSummary
-    results: list[TuneResult]
-
-
-class ParetoPoint(Out):
-    weight_contact: Num = Field(None, description="Weight of e_c (dimensionless).")
-    weight_free_motion: Num = Field(None, description="Weight of e_n (dimensionless).")
-    contact_error: Num = Field(None, description="e_c (dimensionless).")
-    free_motion_error: Num = Field(None, description="e_n (dimensionless).")
-    objective: Num = Field(None, description="J (dimensionless).")
-    gains: GainsOut | None = None
-    certified: bool | None = Field(None, description="Llewellyn certificate on the band.")
-    w_c: Num = Field(None, description="First Llewellyn failure (rad/s).")
-    slope: Num = Field(None, description="d e_c / d e_n along the front (dimensionless).")
-
-
-class ParetoResult(Out):
-    """The contact/free-motion front: ``solver.ParetoResult.to_dict()``."""
-
-    kc: Num = Field(description="Cantilever stiffness kc (N/m).", examples=[2.4])
-    keq: Num = Field(description="Environment stiffness keq (N/m).", examples=[2.4])
-    scaling: ScalingOut | None = None
-    points: list[ParetoPoint]
-
-
-class CheckOut(Out):
-    value: Num = Field(None, description="The quantity checked (its unit).")
-    bound: Num = Field(None, description="Its bound (same unit).")
-    ok: bool | None = Field(None, description="Whether the check holds.")
-
-
-class AnalyzeResult(Out):
-    """Analysis of given gains: ``solver.analyze(...)``."""
-
-    scheme: str = Field(description="'fp' or 'dff'.", examples=["fp"])
-    kc: Num = Field(description="Cantilever stiffness kc (N/m).", examples=[2.4])
-    keq: Num = Field(description="Environment stiffness keq (N/m).", examples=[2.4])
-    scaling: ScalingOut | None = None
-    gains: GainsOut | None = None
-    limits: dict[str, Any] | None = Field(None, description="Bounds (units as in TuneResult).")
-    checks: dict[str, CheckOut] | None = Field(
-        None, description="Each necessary condition: value, bound, ok."
-    )
-    stability: StabilityOut | None = None
-    transparency: dict[str, Any] | None = Field(None, description="Transparency figures.")
-    curves: dict[str, Any] | None = Field(
-        None,
-        description="On the grid w (rad/s): c1, c2 (m/(N·s)), c3 (m²/(N·s)²); zop_contact, "
-        "zop_free, ideal, approx as {re, im, mag (N·s/m), phase_deg (°)}.",
-    )
-
-
-class DefaultsResult(Out):
-    """The default request: the contract's request JSON with the paper's values."""
-
-    kc: Num = Field(None, description=KC_DESC, examples=[2.4])
-    scheme: str = Field("fp", description=_SCHEME_DESC)
-    plant: dict[str, Any] | None = Field(
-        None, description="mv (kg), bv (N·s/m), tau1, tau2, te (s)."
-    )
-    contact: dict[str, Any] | None = Field(None, description="Hertz contact (N, m, Pa).")
-    scaling: dict[str, Any] | None = Field(None, description="af, ad, felt_force (N), ... (m).")
-    band: dict[str, Any] | None = Field(None, description="w_min, w_max (rad/s), points.")
-    margin: Num = Field(0.9, description=_MARGIN_DESC)
-    weights: dict[str, Any] | None = Field(None, description="Objective weights (dimensionless).")
-    requirements: dict[str, Any] | None = Field(None, description="Hard limits.")
+    summary: SweepSummary = Field(description="Results by status.")
+    results: list[TuneResult] = Field(description="One result per kc, in input order.")
 
 
 class Health(Out):
-    status: str = Field(description="'ok' or 'ready'.", examples=["ok"])
+    """Liveness or readiness of the service."""
+
+    status: str = Field(description="ok (alive) or ready (workers warm).", examples=["ok"])
     workers: int | None = Field(None, description="Warm solver workers (count).", examples=[2])
 
 
 # -- errors -----------------------------------------------------------------------------------
 class FieldError(Out):
+    """One invalid field of a request."""
+
     field: str = Field(description="Dotted path of the field.", examples=["gains.kfp_max"])
     location: str = Field(description="body, query, path or header.", examples=["body"])
     reason: str = Field(description="What is wrong.", examples=["Extra inputs are not permitted"])
     type: str = Field(description="Machine-readable error code.", examples=["extra_forbidden"])
 
 
-class Problem(Out):
-    """RFC 9457 problem details (application/problem+json)."""
+class Problem(BaseModel):
+    """RFC 9457 problem details (application/problem+json); extension members may follow."""
+
+    model_config = ConfigDict(extra="allow")
 
     type: str = Field(
         description="URI of the problem type.", examples=["urn:bilatune:invalid-input"]

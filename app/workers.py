@@ -45,7 +45,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from .errors import ApiError, solver_value_error
+from .errors import ApiError, engine_errors
 
 __all__ = ["SolverPool", "run_job"]
 
@@ -85,10 +85,10 @@ def _tune(kc: float, **options: Any) -> bytes:
     return _encode(solver.tune(kc, **options).to_dict())
 
 
-def _analyze(**options: Any) -> bytes:
+def _analyze(kc: float, **options: Any) -> bytes:
     from .. import solver
 
-    return _encode(solver.analyze(**options))
+    return _encode(solver.analyze(kc, **options).to_dict())
 
 
 def _pareto(**options: Any) -> bytes:
@@ -158,10 +158,11 @@ _JOBS: dict[str, Callable[..., Any]] = {
 
 
 def run_job(job: str, payload: dict[str, Any]) -> tuple[str, Any]:
-    """Run ``job`` in this process: ``("ok", output)``, or ``("invalid", message[, result])``.
+    """Run ``job`` in this process: ``("ok", output)``, or ``("invalid", (field, reason,
+    result))``.
 
-    A ``ValueError`` is the solver's verdict on the input (its message names the field);
-    anything else is a fault and propagates.
+    A ``ValueError`` is the engine's verdict on the input (a ``ValidationError`` carries the
+    field's path); anything else is a fault and propagates.
     """
     try:
         return "ok", _JOBS[job](**payload)
@@ -169,7 +170,9 @@ def run_job(job: str, payload: dict[str, Any]) -> tuple[str, Any]:
         return "unavailable", (str(e), None)
     except ValueError as e:
         result = getattr(e, "result", None)  # solver.plotdata.InfeasiblePlotError
-        return "invalid", (str(e), result if isinstance(result, dict) else None)
+        field = getattr(e, "field", None)
+        reason = getattr(e, "reason", None) or str(e)
+        return "invalid", (field, reason, result if isinstance(result, dict) else None)
 
 
 # -- a worker process ---------------------------------------------------------------------------
@@ -515,15 +518,16 @@ def _reply(job: str, reply: tuple[str, Any]) -> Any:
     status, out = reply
     if status == "ok":
         return out
-    message, result = out
     if status == "unavailable":
-        raise ApiError(501, "not-implemented", message)
+        raise ApiError(501, "not-implemented", out[0])
     if status == "fault":
-        logger.error("solver fault: %s", message)
+        logger.error("solver fault: %s", out[0])
         raise ApiError(500, "internal", "The solver failed on this request; it keeps serving.")
+    field, reason, result = out
     slug = "infeasible-plot" if result is not None else "invalid-input"
     extra = {"result": result} if result is not None else None
-    raise ApiError(422, slug, message, errors=solver_value_error(message), extra=extra)
+    detail = f"{field}: {reason}" if field else reason
+    raise ApiError(422, slug, detail, errors=engine_errors(field, reason), extra=extra)
 
 
 class _Admission:

@@ -165,9 +165,10 @@ class Spec:
 
     Attributes
     ----------
-    kind : {"float", "int", "str", "bool", "group", "any"}
-        The value's type; "group" is a nested option object (``group``), "any" a value
-        validated by its owner.
+    kind : {"float", "int", "str", "bool", "group", "list", "object", "any"}
+        The value's type; "group" is a nested option object (``group``); "list" a list of
+        ``item`` (a kind, or of ``group`` objects); "object" a free-form JSON object; "any"
+        a value validated by its owner.
     unit : str
         SI unit ("N/m", "rad/s"); "" for dimensionless.
     help : str
@@ -181,7 +182,15 @@ class Spec:
     flag : str, optional
         The command-line option ("--af"); None derives "--" + the name with dashes.
     group : type, optional
-        For kind "group": the option class.
+        For kind "group" (and "list" of objects): the option class.
+    item : str, optional
+        For kind "list": the kind of its items ("float", "str", "group").
+    min_items, max_items : int, optional
+        For kind "list": bounds on its length.
+    default : object
+        The value when the field is left out (for a group: None, its class's defaults).
+    example : object
+        A typical value for documentation, where the default is none or not typical.
     """
 
     kind: str
@@ -195,6 +204,11 @@ class Spec:
     choices: tuple[str, ...] | None = None
     flag: str | None = None
     group: type | None = None
+    item: str | None = None
+    min_items: int | None = None
+    max_items: int | None = None
+    default: Any = None
+    example: Any = None
 
     def describe(self) -> str:
         """The help with its unit, as shown in schemas and ``--help``: "Mass (kg)."."""
@@ -235,7 +249,34 @@ class Spec:
             if not isinstance(value, bool):
                 raise ValidationError(name, f"must be true or false, got {value!r}")
             return value
+        if self.kind == "list":
+            return self._items(name, value)
         return value
+
+    def _items(self, name: str, value: Any) -> list[Any]:
+        if isinstance(value, str | bytes | Mapping) or not isinstance(value, list | tuple):
+            raise ValidationError(name, f"must be a list, got {type(value).__name__}")
+        n = len(value)
+        if self.min_items is not None and n < self.min_items:
+            raise ValidationError(name, f"must have at least {self.min_items} items, got {n}")
+        if self.max_items is not None and n > self.max_items:
+            raise ValidationError(name, f"must have at most {self.max_items} items, got {n}")
+        out: list[Any] = []
+        for i, x in enumerate(value):
+            where = f"{name}[{i}]"
+            if self.item == "group" and self.group is not None:
+                out.append(from_mapping(self.group, x, where))
+            elif self.item == "float":
+                v = _real(where, x)
+                self._bounds(where, v)
+                out.append(v)
+            elif self.item == "str":
+                if not isinstance(x, str):
+                    raise ValidationError(where, f"must be a string, got {x!r}")
+                out.append(x)
+            else:
+                out.append(x)
+        return out
 
     def _bounds(self, name: str, v: float) -> None:
         lo, lo_open = (self.gt, True) if self.gt is not None else (self.ge, False)
@@ -272,7 +313,7 @@ def quantity(
     flag: str | None = None,
 ) -> Any:
     """A dataclass field declaring a request option (see ``Spec``); ``default`` is its value."""
-    spec = Spec(kind, unit, help, gt, ge, lt, le, nullable, choices, flag)
+    spec = Spec(kind, unit, help, gt, ge, lt, le, nullable, choices, flag, default=default)
     return dataclasses.field(default=default, metadata={"spec": spec})
 
 

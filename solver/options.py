@@ -22,13 +22,16 @@ from ..models._validate import (
     specs,
     validate,
 )
+from ._section import Section
 
 __all__ = [
     "KC",
+    "MAX_SWEEP",
     "SCHEMES",
     "Band",
     "ContactSpec",
     "Gains",
+    "KcRange",
     "Requirements",
     "Scaling",
     "TuneOptions",
@@ -37,6 +40,7 @@ __all__ = [
     "coerce",
     "coerce_gains",
     "coerce_plant",
+    "kc_values",
 ]
 
 SCHEMES = ("fp", "dff", "auto")
@@ -108,14 +112,14 @@ class Scaling:
     af: float | None = quantity(
         None,
         unit="",
-        help="Force amplification Af; null derives felt_force/(kc·deflection)",
+        help="Force amplification Af; when not given (null): felt_force/(kc·deflection)",
         gt=0,
         nullable=True,
     )
     ad: float | None = quantity(
         None,
         unit="",
-        help="Motion reduction Ad; null derives master_range/slave_range",
+        help="Motion reduction Ad; when not given (null): master_range/slave_range",
         gt=0,
         nullable=True,
     )
@@ -290,11 +294,11 @@ def coerce_plant(value: Any) -> Plant:
 
 
 #: The cantilever stiffness of every request (N/m).
-KC = Spec("float", "N/m", "Cantilever stiffness kc; the paper's range is 0.01-50 N/m", gt=0)
+KC = Spec("float", "N/m", "Cantilever stiffness kc (the paper's range: 0.01 to 50)", gt=0)
 
 
 @dataclass(frozen=True)
-class Gains:
+class Gains(Section):
     """Gains of the Force-Position PI coupling (given to analyze, plots and simulate).
 
     Parameters
@@ -321,7 +325,7 @@ class Gains:
 def coerce_gains(value: Any, name: str = "gains") -> Gains:
     """``Gains`` from an instance or a dict {kfp, bfp, gn} (all three required)."""
     if value is None:
-        raise ValidationError(name, "required for scheme fp, an object {kfp, bfp, gn}")
+        raise ValidationError(name, "required for scheme fp (kfp, bfp and gn)")
     return from_mapping(Gains, value, name)
 
 
@@ -418,3 +422,64 @@ def check_kc(kc: Any) -> float:
     """Validate a cantilever stiffness (N/m)."""
     v: float = KC.check("kc", kc)
     return v
+
+
+#: Most kc values one sweep request may carry through the service (the library takes any).
+MAX_SWEEP = 10_000
+
+
+@dataclass(frozen=True)
+class KcRange:
+    """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``.
+
+    Parameters
+    ----------
+    min, max : float
+        First and last stiffness (N/m).
+    num : int
+        Number of values (count).
+    spacing : {"log", "linear"}
+        Logarithmic or linear spacing.
+    """
+
+    min: float = quantity(None, unit="N/m", help="Smallest kc", gt=0)
+    max: float = quantity(None, unit="N/m", help="Largest kc", gt=0)
+    num: int = quantity(None, unit="", kind="int", help="Number of kc values (count)", ge=1)
+    spacing: str = quantity(
+        "log", unit="", kind="str", help="Spacing of the grid", choices=("log", "linear")
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("min", "max", "num"):
+            if getattr(self, name) is None:
+                raise ValidationError(name, "required")
+        validate(self)
+        if self.min > self.max:
+            raise ValidationError("max", f"must be >= min = {self.min!r} N/m, got {self.max!r}")
+
+    def values(self) -> list[float]:
+        """The grid's stiffnesses (N/m), its ends exactly ``min`` and ``max``."""
+        n, lo, hi = self.num, self.min, self.max
+        if n == 1:
+            return [lo]
+        if self.spacing == "log":
+            a, b = math.log(lo), math.log(hi)
+            out = [math.exp(a + (b - a) * i / (n - 1)) for i in range(n)]
+        else:
+            out = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+        out[0], out[-1] = lo, hi
+        return out
+
+
+def kc_values(spec: Any) -> list[Any]:
+    """The stiffnesses of a sweep: a ``KcRange`` (or its dict) as its grid, else the items.
+
+    Items are not validated here: a bad one becomes that item's status "error".
+    """
+    if isinstance(spec, KcRange):
+        return spec.values()
+    if isinstance(spec, dict):
+        return from_mapping(KcRange, spec, "kc").values()
+    if isinstance(spec, str | bytes) or not hasattr(spec, "__iter__"):
+        raise ValidationError("kc", "must be a list of stiffnesses (N/m) or {min, max, num}")
+    return list(spec)

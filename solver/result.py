@@ -1,32 +1,217 @@
-"""The tuning result: the contract's result JSON as a dataclass."""
+"""The results of the engine, typed once: tune (and a sweep item), analyze, Pareto.
+
+Every result and every section of one is a dataclass whose fields are declared with a
+``Spec`` (unit, help), like the request's options: the service's response schemas are
+generated from these declarations, so the JSON, the Python objects and the published schema
+cannot drift apart. Sections are read with attributes (``r.gains.kfp``,
+``r.stability.w_c``) and, for scripts written against plain dicts, as read-only mappings
+(``r.gains["kfp"]``). ``to_dict()`` is the contract's JSON (floats, lists, None for values
+that do not apply or are not finite); ``from_dict()`` reads it back (the remote client).
+"""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["TuneResult", "clean"]
+from ._section import Section, clean, out
+from .options import Gains
+
+__all__ = [
+    "AnalyzeResult",
+    "AppliedScaling",
+    "Check",
+    "Checks",
+    "Choice",
+    "ComplexCurve",
+    "CurveApprox",
+    "Curves",
+    "DffReport",
+    "Diagnosis",
+    "Limits",
+    "LowerAf",
+    "ParetoPoint",
+    "ParetoResult",
+    "RaiseAd",
+    "SolverStats",
+    "Stability",
+    "Transparency",
+    "TuneResult",
+    "WaysOut",
+    "clean",
+]
 
 
-def clean(value: Any) -> Any:
-    """Make ``value`` JSON-ready: numpy scalars to floats, non-finite floats to None."""
-    if isinstance(value, dict):
-        return {k: clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [clean(v) for v in value]
-    if isinstance(value, bool) or value is None or isinstance(value, str | int):
-        return value
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        return value
-    return f if math.isfinite(f) else None
+# -- the sections -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class AppliedScaling(Section):
+    """The scaling factors a result was computed with."""
+
+    af: float = out(unit="", help="Force amplification Af", required=True)
+    ad: float = out(unit="", help="Motion reduction Ad", required=True)
 
 
+@dataclass(frozen=True)
+class Limits(Section):
+    """Necessary bounds at the result's gains (FP, Table 2) or the DFF bound."""
+
+    gn_lim: float | None = out(
+        unit="m/(N·s)", help="Numerical-stability bound Gn_lim = Af/(Ad·(Kfp·Te/2 + Bfp))"
+    )
+    kfp_max: float | None = out(unit="N/m", help="Kfp < 4·Mv/Te²")
+    bfp_min: float | None = out(unit="N·s/m", help="Bfp > Kfp·Te/2 − Bv")
+    bfp_max: float | None = out(unit="N·s/m", help="Bfp < Bv·(1+δ)/(1−δ)")
+    r_max: float | None = out(unit="", help="DFF: the paper's Rmax = γ/keq (continuous loop)")
+    r_allowed: float | None = out(unit="", help="DFF: margin times the bound the verdict uses")
+
+    _OMIT_NONE = frozenset({"r_max", "r_allowed"})
+
+
+@dataclass(frozen=True)
+class Stability(Section):
+    """The stability certificate: Llewellyn on the band (FP) or Routh-Hurwitz (DFF)."""
+
+    certified: bool | None = out(
+        "bool", help="Llewellyn's C1, C2, C3 >= 0 on the whole band (FP); DFF stable (DFF)"
+    )
+    band: list[float] | None = out("list", item="float", unit="rad/s", help="[w_min, w_max]")
+    w_c: float | None = out(
+        unit="rad/s",
+        help="First frequency where a Llewellyn condition fails; null if none below π/Te",
+    )
+    c1_min: float | None = out(unit="m/(N·s)", help="Minimum of C1 = Re p11 on the band")
+    c2_min: float | None = out(unit="m/(N·s)", help="Minimum of C2 = Re p22 on the band")
+    c3_min: float | None = out(unit="m²/(N·s)²", help="Minimum of C3 on the band")
+    certified_points: int | None = out("int", help="Frequencies of the certificate grid (count)")
+    method: str | None = out("str", help="How the certificate was obtained")
+    criterion: str | None = out("str", help="DFF: the stability criterion")
+    llewellyn_on_band: bool | None = out(
+        "bool", help="Analyze: Llewellyn's conditions alone hold on the band"
+    )
+
+    _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band"})
+
+
+@dataclass(frozen=True)
+class Transparency(Section):
+    """How close the felt impedance is to the ideal (Eq. 27, 30) and the objective."""
+
+    contact_error: float | None = out(help="e_c = s/Kfp, s = Af·keq/Ad (dimensionless)")
+    free_motion_error: float | None = out(help="e_n = Af/(Ad·Gn·Bv) (dimensionless)")
+    damping_error: float | None = out(help="e_b = Bfp/Bv (dimensionless)")
+    objective: float | None = out(help="J, the weighted sum of the errors (dimensionless)")
+    relaxed_bound: float | None = out(
+        help="Lower bound on J from the convex relaxation (dimensionless)"
+    )
+    contact_stiffness_ratio: float | None = out(
+        help="Felt/ideal contact stiffness at low frequency, 1/(1+e_c) (dimensionless)"
+    )
+    free_motion_damping: float | None = out(
+        unit="N·s/m", help="Viscosity felt in free motion Af/(Ad·Gn) + Bv"
+    )
+
+
+@dataclass(frozen=True)
+class Diagnosis(Section):
+    """Why a request is infeasible and what to relax."""
+
+    reason: str | None = out("str", help="Kind of conflict", required=True)
+    conflicts: list[str] = out(
+        "list", item="str", help="The conflicting requirements and constraints", required=True
+    )
+    best: dict[str, Any] | None = out(
+        "object", help="The best values reachable for each requirement, alone and together"
+    )
+    relax: list[str] = out(
+        "list", item="str", help="What to relax, each a sentence with its value", required=True
+    )
+    message: str | None = out("str", help="The diagnosis in one sentence", required=True)
+
+
+@dataclass(frozen=True)
+class SolverStats(Section):
+    """How the result was computed (informative: not part of the answer)."""
+
+    iterations: int | None = out("int", help="Solver iterations (count)")
+    time_ms: float | None = out(unit="ms", help="Wall time of the request in the engine")
+    rounds: int | None = out("int", help="Cutting-plane rounds (count)")
+    nlp: str | None = out("str", help="NLP method that produced the gains")
+    return_status: str | None = out("str", help="The NLP's return status")
+    cached: bool | None = out("bool", help="The case was solved before and reused")
+
+    _OMIT_NONE = frozenset({"rounds", "nlp", "return_status", "cached"})
+
+
+@dataclass(frozen=True)
+class RaiseAd(Section):
+    """DFF made stable by a larger Ad: slower manipulation."""
+
+    ad: float = out(unit="", help="The Ad that makes DFF stable", required=True)
+    factor: float = out(unit="", help="Its ratio to the requested Ad", required=True)
+    handle_travel: float = out(
+        unit="m", help="Handle travel to cross the slave's range", required=True
+    )
+    exceeds_master_range: bool = out(
+        "bool", help="That travel is beyond the handle's range", required=True
+    )
+    time_to_cross_slave_range: float = out(
+        unit="s", help="Time to cross the slave's range at 1 cm/s at the handle", required=True
+    )
+    summary: str = out("str", help="The way out in one sentence", required=True)
+
+
+@dataclass(frozen=True)
+class LowerAf(Section):
+    """DFF made stable by a smaller Af: less force felt."""
+
+    af: float = out(unit="", help="The Af that makes DFF stable", required=True)
+    factor: float = out(unit="", help="Its ratio to the requested Af", required=True)
+    felt_force_at_deflection: float = out(
+        unit="N", help="Force felt at the reference deflection with it", required=True
+    )
+    summary: str = out("str", help="The way out in one sentence", required=True)
+
+
+@dataclass(frozen=True)
+class WaysOut(Section):
+    """The two ways to make an unstable DFF scaling stable."""
+
+    raise_ad: RaiseAd = out("group", group=RaiseAd, help="Raise Ad", required=True)
+    lower_af: LowerAf = out("group", group=LowerAf, help="Lower Af", required=True)
+
+
+@dataclass(frozen=True)
+class DffReport(Section):
+    """The DFF verdict (Routh-Hurwitz, Eq. 6) and, when unstable, its two ways out."""
+
+    gamma: float = out(unit="N/m", help="γ of Routh-Hurwitz, Rmax = γ/keq", required=True)
+    r: float = out(unit="", help="R = Af/Ad", required=True)
+    r_max: float = out(unit="", help="Rmax = γ/keq", required=True)
+    r_allowed: float = out(unit="", help="margin·Rmax: the largest R accepted", required=True)
+    margin: float = out(unit="", help="The safety factor", required=True)
+    stable: bool = out("bool", help="R <= margin·Rmax: stable with the margin", required=True)
+    stable_nominal: bool = out("bool", help="R < Rmax: stable without margin", required=True)
+    poles: list[list[float]] = out(
+        "list", item="pair", unit="rad/s", help="Closed-loop poles as [re, im]", required=True
+    )
+    max_real_pole: float = out(unit="rad/s", help="Largest real part of the poles", required=True)
+    ways_out: WaysOut | None = out(
+        "group", group=WaysOut, help="When unstable: raise Ad or lower Af", required=True
+    )
+
+
+@dataclass(frozen=True)
+class Choice(Section):
+    """Which scheme ``auto`` chose, and why."""
+
+    scheme: str = out("str", help="fp or dff", required=True)
+    reason: str = out("str", help="Why, in one sentence", required=True)
+
+
+# -- tune ---------------------------------------------------------------------------------------
 @dataclass
-class TuneResult:
-    """Outcome of one tuning; ``to_dict()`` is the contract's result JSON.
+class TuneResult(Section):
+    """Outcome of one tuning (and of a sweep item); ``to_dict()`` is the contract's JSON.
 
     Attributes
     ----------
@@ -36,70 +221,250 @@ class TuneResult:
         "fp" or "dff" (the scheme chosen, also under ``scheme="auto"``).
     kc, keq : float
         Cantilever and environment stiffness (N/m).
-    scaling : dict
+    scaling : AppliedScaling
         ``af``, ``ad`` (dimensionless).
-    gains : dict or None
+    gains : Gains or None
         ``kfp`` (N/m), ``bfp`` (N·s/m), ``gn`` (m/(N·s)); None for DFF or infeasible.
-    limits : dict or None
-        ``gn_lim`` (m/(N·s)), ``kfp_max`` (N/m), ``bfp_min``, ``bfp_max`` (N·s/m).
-    stability : dict or None
-        ``certified``, ``band`` [w_min, w_max] (rad/s), ``w_c`` (rad/s, None if no failure
-        below π/Te), ``c1_min``, ``c2_min``, ``c3_min`` (the conditions' minima on the
-        certificate grid), ``certified_points``.
-    transparency : dict or None
-        Errors, objective, relaxed_bound (dimensionless), contact_stiffness_ratio
-        (dimensionless), free_motion_damping (N·s/m).
+    limits : Limits or None
+    stability : Stability or None
+    transparency : Transparency or None
     active : list of str
         Constraints binding at the optimum.
-    diagnosis : dict or None
+    diagnosis : Diagnosis or None
         For "infeasible": what conflicts, the best reachable values, what to relax.
-    solver : dict
-        ``iterations``, ``time_ms`` and details of the solve.
-    extra : dict
-        Scheme-specific sections (``dff``, ``choice``) and ``message`` for errors.
+    solver : SolverStats
+    dff : DffReport or None
+        DFF's verdict (scheme dff, or auto when it looked at DFF).
+    choice : Choice or None
+        What ``auto`` chose and why.
+    message : str or None
+        Why a sweep item was rejected (status "error").
+    field : str or None
+        The path of the rejected field of a sweep item ("kc").
     """
 
-    status: str
-    scheme: str
-    kc: float | None
-    keq: float | None
-    scaling: dict[str, Any] | None = None
-    gains: dict[str, Any] | None = None
-    limits: dict[str, Any] | None = None
-    stability: dict[str, Any] | None = None
-    transparency: dict[str, Any] | None = None
-    active: list[str] = field(default_factory=list)
-    diagnosis: dict[str, Any] | None = None
-    solver: dict[str, Any] = field(default_factory=dict)
-    extra: dict[str, Any] = field(default_factory=dict)
+    status: str = out(
+        "str",
+        help="optimal, infeasible (with a diagnosis), or error (a sweep item whose input was "
+        "rejected, with a message)",
+        required=True,
+    )
+    scheme: str = out("str", help="Scheme of the result: fp or dff", required=True)
+    kc: float | None = out(unit="N/m", help="Cantilever stiffness kc", required=True)
+    keq: float | None = out(unit="N/m", help="Environment stiffness keq", required=True)
+    scaling: AppliedScaling | None = out(
+        "group", group=AppliedScaling, help="Scaling factors used", required=True
+    )
+    gains: Gains | None = out(
+        "group", group=Gains, help="Certified gains; null for DFF or infeasible", required=True
+    )
+    limits: Limits | None = out(
+        "group", group=Limits, help="Necessary bounds at these gains", required=True
+    )
+    stability: Stability | None = out(
+        "group", group=Stability, help="The stability certificate", required=True
+    )
+    transparency: Transparency | None = out(
+        "group", group=Transparency, help="Transparency figures", required=True
+    )
+    active: list[str] = out(
+        "list", item="str", help="Constraints binding at the optimum", required=True
+    )
+    diagnosis: Diagnosis | None = out(
+        "group",
+        group=Diagnosis,
+        help="For infeasible: what conflicts, what to relax",
+        required=True,
+    )
+    solver: SolverStats | None = out(
+        "group", group=SolverStats, help="How it was computed", required=True
+    )
+    dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict and ways out")
+    choice: Choice | None = out("group", group=Choice, help="What auto chose and why")
+    message: str | None = out("str", help="Why a sweep item was rejected (status error)")
+    field: str | None = out("str", help="The rejected field of a sweep item (status error)")
+
+    _OMIT_NONE = frozenset({"dff", "choice", "message", "field"})
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.solver is None:
+            self.solver = SolverStats()
 
     @property
     def ok(self) -> bool:
         """Whether the status is "optimal"."""
         return self.status == "optimal"
 
-    def to_dict(self) -> dict[str, Any]:
-        """The contract's result JSON (plain floats, lists and None)."""
-        d: dict[str, Any] = {
-            "status": self.status,
-            "scheme": self.scheme,
-            "kc": self.kc,
-            "keq": self.keq,
-            "scaling": self.scaling,
-            "gains": self.gains,
-            "limits": self.limits,
-            "stability": self.stability,
-            "transparency": self.transparency,
-            "active": list(self.active),
-            "diagnosis": self.diagnosis,
-            "solver": self.solver,
-        }
-        d.update(self.extra)
-        out: dict[str, Any] = clean(d)
-        return out
-
     @classmethod
-    def error(cls, kc: Any, scheme: str, message: str) -> TuneResult:
+    def error(cls, kc: Any, scheme: str, message: str, field: str | None = None) -> TuneResult:
         """An item of a sweep whose input was rejected (status "error")."""
         k = kc if isinstance(kc, int | float) and not isinstance(kc, bool) else None
-        return cls(status="error", scheme=scheme, kc=k, keq=None, extra={"message": message})
+        return cls(status="error", scheme=scheme, kc=k, keq=None, message=message, field=field)
+
+
+# -- analyze ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Check(Section):
+    """One necessary condition at given gains."""
+
+    value: float | None = out(help="The quantity checked (in its own unit)", required=True)
+    bound: float | None = out(help="Its bound (same unit)", required=True)
+    ok: bool = out("bool", help="Whether the condition holds", required=True)
+
+
+@dataclass(frozen=True)
+class Checks(Section):
+    """The necessary conditions at given gains (FP) or scaling (DFF)."""
+
+    gn_limit: Check | None = out("group", group=Check, help="Gn < Gn_lim (m/(N·s))")
+    gn_margin: Check | None = out("group", group=Check, help="Gn <= margin·Gn_lim (m/(N·s))")
+    bfp_min: Check | None = out("group", group=Check, help="Bfp > Kfp·Te/2 − Bv (N·s/m)")
+    bfp_max: Check | None = out("group", group=Check, help="Bfp < Bv(1+δ)/(1−δ) (N·s/m)")
+    kfp_max: Check | None = out("group", group=Check, help="Kfp < 4Mv/Te² (N/m)")
+    llewellyn: Check | None = out(
+        "group", group=Check, help="Llewellyn on the band: value w_c, bound w_max (rad/s)"
+    )
+    routh_hurwitz: Check | None = out("group", group=Check, help="DFF: R < Rmax (dimensionless)")
+    routh_hurwitz_margin: Check | None = out(
+        "group", group=Check, help="DFF: R <= margin·Rmax (dimensionless)"
+    )
+
+    _OMIT_NONE = frozenset(
+        {
+            "gn_limit",
+            "gn_margin",
+            "bfp_min",
+            "bfp_max",
+            "kfp_max",
+            "llewellyn",
+            "routh_hurwitz",
+            "routh_hurwitz_margin",
+        }
+    )
+
+
+@dataclass(frozen=True)
+class ComplexCurve(Section):
+    """A complex curve on a frequency grid (an impedance, N·s/m)."""
+
+    re: list[float | None] = out("list", item="float", help="Real part", required=True)
+    im: list[float | None] = out("list", item="float", help="Imaginary part", required=True)
+    mag: list[float | None] = out("list", item="float", help="Magnitude", required=True)
+    phase_deg: list[float | None] = out(
+        "list", item="float", unit="°", help="Phase, unwrapped along the grid", required=True
+    )
+
+
+@dataclass(frozen=True)
+class CurveApprox(Section):
+    """Table 1's asymptotes of the felt impedance."""
+
+    contact_low: ComplexCurve = out(
+        "group", group=ComplexCurve, help="In contact, low frequency", required=True
+    )
+    free_low: ComplexCurve = out(
+        "group", group=ComplexCurve, help="Free motion, low frequency", required=True
+    )
+    high: ComplexCurve = out(
+        "group", group=ComplexCurve, help="High frequency, Mv·jω", required=True
+    )
+
+
+@dataclass(frozen=True)
+class Curves(Section):
+    """The curves of an analysis on its frequency grid."""
+
+    w: list[float] = out("list", item="float", unit="rad/s", help="Frequencies", required=True)
+    c1: list[float | None] | None = out(
+        "list", item="float", unit="m/(N·s)", help="Llewellyn's C1 (FP)"
+    )
+    c2: list[float | None] | None = out(
+        "list", item="float", unit="m/(N·s)", help="Llewellyn's C2 (FP)"
+    )
+    c3: list[float | None] | None = out(
+        "list", item="float", unit="m²/(N·s)²", help="Llewellyn's C3 (FP)"
+    )
+    zop_contact: ComplexCurve = out(
+        "group", group=ComplexCurve, help="Felt impedance in contact", required=True
+    )
+    zop_free: ComplexCurve = out(
+        "group", group=ComplexCurve, help="Felt impedance in free motion", required=True
+    )
+    ideal: ComplexCurve = out(
+        "group", group=ComplexCurve, help="The ideal (Af/Ad)·Ze", required=True
+    )
+    approx: CurveApprox = out(
+        "group", group=CurveApprox, help="Table 1's asymptotes", required=True
+    )
+
+    _OMIT_NONE = frozenset({"c1", "c2", "c3"})
+
+
+@dataclass
+class AnalyzeResult(Section):
+    """The report on given gains (FP) or scaling (DFF); ``to_dict()`` is /v1/analyze's JSON."""
+
+    scheme: str = out("str", help="fp or dff", required=True)
+    kc: float = out(unit="N/m", help="Cantilever stiffness kc", required=True)
+    keq: float = out(unit="N/m", help="Environment stiffness keq", required=True)
+    scaling: AppliedScaling = out(
+        "group", group=AppliedScaling, help="Scaling factors used", required=True
+    )
+    band: list[float] = out(
+        "list", item="float", unit="rad/s", help="[w_min, w_max]", required=True
+    )
+    gains: Gains | None = out(
+        "group", group=Gains, help="The gains analyzed (null for DFF)", required=True
+    )
+    limits: Limits = out("group", group=Limits, help="Necessary bounds", required=True)
+    checks: Checks = out("group", group=Checks, help="Each condition checked", required=True)
+    stability: Stability = out(
+        "group", group=Stability, help="The stability certificate", required=True
+    )
+    transparency: Transparency = out(
+        "group", group=Transparency, help="Transparency figures", required=True
+    )
+    curves: Curves = out("group", group=Curves, help="Curves on a frequency grid", required=True)
+    dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict (scheme dff)")
+
+    _OMIT_NONE = frozenset({"dff"})
+
+
+# -- pareto -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ParetoPoint(Section):
+    """One certified tuning on the contact/free-motion front."""
+
+    contact_error: float = out(help="e_c (dimensionless)", required=True)
+    free_motion_error: float = out(help="e_n (dimensionless)", required=True)
+    contact_stiffness_ratio: float = out(
+        help="Felt/ideal contact stiffness, 1/(1+e_c) (dimensionless)", required=True
+    )
+    free_motion_damping: float = out(
+        unit="N·s/m", help="Viscosity felt in free motion", required=True
+    )
+    gains: Gains = out("group", group=Gains, help="The gains of the point", required=True)
+    certified: bool = out("bool", help="Llewellyn certificate on the band", required=True)
+    w_c: float | None = out(unit="rad/s", help="First Llewellyn failure", required=True)
+    slope: float | None = out(
+        help="d e_c / d e_n along the front (dimensionless, <= 0)", required=True
+    )
+
+
+@dataclass
+class ParetoResult(Section):
+    """The front from the stiffest contact to the lightest free motion; ``to_dict()`` is JSON."""
+
+    status: str = out(
+        "str", help="optimal, or infeasible when no certified gains exist", required=True
+    )
+    kc: float = out(unit="N/m", help="Cantilever stiffness kc", required=True)
+    keq: float = out(unit="N/m", help="Environment stiffness keq", required=True)
+    scaling: AppliedScaling = out(
+        "group", group=AppliedScaling, help="Scaling factors used", required=True
+    )
+    points: list[ParetoPoint] = out(
+        "list", group=ParetoPoint, item="group", help="The front's points", required=True
+    )
+    message: str | None = out("str", help="Why there is no front (infeasible)", required=True)

@@ -58,7 +58,7 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
             try:
                 out[i] = tune_with(kc, opts, ctx)
             except ValueError as e:
-                out[i] = TuneResult.error(kc, opts.scheme, str(e))
+                out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
             except (KeyboardInterrupt, MemoryError):
                 raise
             except Exception as e:  # a solver crash on one case must not end the sweep

@@ -5,10 +5,22 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from .. import models
+from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
-from .options import Requirements, TuneOptions, Weights, check_kc
-from .result import TuneResult
+from .options import Gains, Requirements, TuneOptions, Weights
+from .result import (
+    AppliedScaling,
+    Choice,
+    DffReport,
+    Diagnosis,
+    Limits,
+    SolverStats,
+    Stability,
+    Transparency,
+    TuneResult,
+)
 
 __all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
 
@@ -66,8 +78,8 @@ def tune(
 
     Raises
     ------
-    ValueError
-        For input that makes no sense; the message starts with the field's name.
+    ValidationError
+        (a ValueError) For input that makes no sense; ``err.field`` names the field.
     """
     opts = TuneOptions.build(
         scheme=scheme,
@@ -85,207 +97,139 @@ def tune(
 def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneResult:
     """``tune`` with validated options (the sweep's entry point)."""
     t0 = time.perf_counter()
-    k = check_kc(kc)
-    keq = opts.keq(k)
-    af, ad = opts.scaling.resolve(k)
+    case = resolve(kc, opts)
     if opts.scheme in ("dff", "auto"):
-        dff = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+        dff = dff_report(case.af, case.ad, case.keq, opts.margin, opts.plant, opts.scaling, case.kc)
         if opts.scheme == "dff" or dff["stable"]:
-            res = _dff_result(k, keq, af, ad, dff, opts, t0)
+            res = _dff_result(case, dff, t0)
             if opts.scheme == "auto":
-                res.extra["choice"] = {
-                    "scheme": "dff",
-                    "reason": (
+                res.choice = Choice(
+                    scheme="dff",
+                    reason=(
                         f"DFF is stable with the requested scaling: R = {dff['r']:.4g} <= "
                         f"margin*Rmax = {dff['r_allowed']:.4g}; it is the more transparent"
                     ),
-                }
+                )
             return res
         reason = (
             f"DFF is unstable with the requested scaling: R = {dff['r']:.4g} > "
             f"margin*Rmax = {dff['r_allowed']:.4g}; FP keeps the scaling and stays stable"
         )
-        res = _fp(k, keq, af, ad, opts, ctx, t0)
-        res.extra["choice"] = {"scheme": "fp", "reason": reason}
-        res.extra["dff"] = dff
+        res = _fp(case, ctx, t0)
+        res.choice = Choice(scheme="fp", reason=reason)
+        res.dff = DffReport.from_dict(dff)
         return res
-    return _fp(k, keq, af, ad, opts, ctx, t0)
+    return _fp(case, ctx, t0)
 
 
-def _fp(
-    kc: float,
-    keq: float,
-    af: float,
-    ad: float,
-    opts: TuneOptions,
-    ctx: Context | None,
-    t0: float,
-    sol: FPSolution | None = None,
-) -> TuneResult:
-    c = context(opts) if ctx is None else ctx
-    s = af * keq / ad
-    if sol is None:
-        sol = solve_case(c, s)
-    return fp_result(kc, keq, af, ad, s, c, sol, t0)
+def _fp(case: Case, ctx: Context | None, t0: float) -> TuneResult:
+    c = context(case.opts) if ctx is None else ctx
+    return fp_result(case, c, solve_case(c, case.s), t0)
 
 
-def fp_result(
-    kc: float,
-    keq: float,
-    af: float,
-    ad: float,
-    s: float,
-    ctx: Context,
-    sol: FPSolution,
-    t0: float,
-) -> TuneResult:
-    """Assemble the contract's FP result from a scale-free solution."""
+def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResult:
+    """Assemble the contract's FP result of a case from its scale-free solution."""
     p = ctx.plant
     band = [ctx.band.w_min, ctx.band.w_max]
-    solver_info: dict[str, Any] = {
-        "iterations": sol.iterations,
-        "rounds": sol.rounds,
-        "nlp": sol.nlp,
-        "return_status": sol.return_status,
-        "cached": sol.cached,
-    }
-    scaling = {"af": af, "ad": ad}
+
+    def stats() -> SolverStats:
+        return SolverStats(
+            iterations=sol.iterations,
+            rounds=sol.rounds,
+            nlp=sol.nlp,
+            return_status=sol.return_status,
+            cached=sol.cached,
+            time_ms=(time.perf_counter() - t0) * 1e3,
+        )
+
     if sol.status != "optimal":
-        diagnosis = diagnose(ctx, s, sol)
-        solver_info["time_ms"] = (time.perf_counter() - t0) * 1e3
         return TuneResult(
             status="infeasible",
             scheme="fp",
-            kc=kc,
-            keq=keq,
-            scaling=scaling,
-            stability={
-                "certified": False,
-                "band": band,
-                "w_c": None,
-                "c1_min": None,
-                "c2_min": None,
-                "c3_min": None,
-                "certified_points": 0,
-            },
+            kc=case.kc,
+            keq=case.keq,
+            scaling=AppliedScaling(af=case.af, ad=case.ad),
             gains=None,
-            limits={
-                "gn_lim": None,
-                "kfp_max": ctx.kfp_max,
-                "bfp_min": None,
-                "bfp_max": ctx.bfp_max,
-            },
-            transparency={
-                "contact_error": None,
-                "free_motion_error": None,
-                "damping_error": None,
-                "objective": None,
-                "relaxed_bound": sol.relaxed_bound,
-                "contact_stiffness_ratio": None,
-                "free_motion_damping": None,
-            },
-            diagnosis=diagnosis,
-            solver=solver_info,
+            limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
+            stability=Stability(certified=False, band=band, certified_points=0),
+            transparency=Transparency(relaxed_bound=sol.relaxed_bound),
+            diagnosis=Diagnosis.from_dict(diagnose(ctx, case.s, sol)),
+            solver=stats(),
         )
     kfp, bfp, g = sol.gains
-    gn = g * af / ad
-    solver_info["time_ms"] = (time.perf_counter() - t0) * 1e3
+    gn = g * case.af / case.ad
+    at = models.fp_bounds(kfp, p)
     return TuneResult(
         status="optimal",
         scheme="fp",
-        kc=kc,
-        keq=keq,
-        scaling=scaling,
-        gains={"kfp": kfp, "bfp": bfp, "gn": gn},
-        limits={
-            "gn_lim": af / (ad * (kfp * p.te / 2.0 + bfp)),
-            "kfp_max": ctx.kfp_max,
-            "bfp_min": kfp * p.te / 2.0 - p.bv,
-            "bfp_max": ctx.bfp_max,
-        },
-        stability={
-            "certified": sol.certified,
-            "band": band,
-            "w_c": sol.w_c,
-            "c1_min": sol.minima[0],
-            "c2_min": gn * sol.minima[1],
-            "c3_min": gn * sol.minima[2],
-            "certified_points": len(ctx.grid()),
-        },
-        transparency={
-            **figures(s, kfp, bfp, g, p.bv),
-            "objective": sol.objective,
-            "relaxed_bound": sol.relaxed_bound,
-        },
-        active=sol.active,
-        solver=solver_info,
+        kc=case.kc,
+        keq=case.keq,
+        scaling=AppliedScaling(af=case.af, ad=case.ad),
+        gains=Gains(kfp=kfp, bfp=bfp, gn=gn),
+        limits=Limits(
+            gn_lim=models.gn_limit(case.af, case.ad, kfp, bfp, p),
+            kfp_max=at.kfp_max,
+            bfp_min=at.bfp_min,
+            bfp_max=at.bfp_max,
+        ),
+        stability=Stability(
+            certified=sol.certified,
+            band=band,
+            w_c=sol.w_c,
+            c1_min=sol.minima[0],
+            c2_min=gn * sol.minima[1],
+            c3_min=gn * sol.minima[2],
+            certified_points=len(ctx.grid()),
+        ),
+        transparency=Transparency(
+            **figures(case.s, kfp, bfp, g, p.bv),
+            objective=sol.objective,
+            relaxed_bound=sol.relaxed_bound,
+        ),
+        active=list(sol.active),
+        solver=stats(),
     )
 
 
-def _dff_result(
-    kc: float,
-    keq: float,
-    af: float,
-    ad: float,
-    dff: dict[str, Any],
-    opts: TuneOptions,
-    t0: float,
-) -> TuneResult:
-    bv = opts.plant.bv
+def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
+    bv = case.opts.plant.bv
     stable = bool(dff["stable"])
     diagnosis = None
     if not stable:
         ways = dff["ways_out"]
-        diagnosis = {
-            "reason": "routh_hurwitz",
-            "conflicts": ["scaling", "routh_hurwitz"],
-            "message": (
+        diagnosis = Diagnosis(
+            reason="routh_hurwitz",
+            conflicts=["scaling", "routh_hurwitz"],
+            message=(
                 f"DFF oscillates on contact: R = af/ad = {dff['r']:.4g} exceeds "
                 f"margin*Rmax = {dff['r_allowed']:.4g} (Rmax = gamma/keq = {dff['r_max']:.4g})"
             ),
-            "relax": [ways["raise_ad"]["summary"], ways["lower_af"]["summary"]],
-        }
+            relax=[ways["raise_ad"]["summary"], ways["lower_af"]["summary"]],
+        )
     return TuneResult(
         status="optimal" if stable else "infeasible",
         scheme="dff",
-        kc=kc,
-        keq=keq,
-        scaling={"af": af, "ad": ad},
+        kc=case.kc,
+        keq=case.keq,
+        scaling=AppliedScaling(af=case.af, ad=case.ad),
         gains=None,
         # The contract's keys, null where they belong to FP, plus DFF's own bound.
-        limits={
-            "gn_lim": None,
-            "kfp_max": None,
-            "bfp_min": None,
-            "bfp_max": None,
-            "r_max": dff["r_max"],
-            "r_allowed": dff["r_allowed"],
-        },
-        stability={
-            "certified": stable,
-            "band": None,
-            "w_c": None,
-            "c1_min": None,
-            "c2_min": None,
-            "c3_min": None,
-            "certified_points": None,
-            "criterion": "routh_hurwitz",
-        },
-        transparency={
-            # DFF renders (af/ad)·Ze + Bv at low frequency: the ideal contact, the device's
-            # own viscosity in free motion (Table 1).
-            "contact_error": 0.0,
-            "free_motion_error": 0.0,
-            "damping_error": 0.0,
-            "objective": 0.0,
-            "relaxed_bound": None,
-            "contact_stiffness_ratio": 1.0,
-            "free_motion_damping": bv,
-        },
+        limits=Limits(r_max=dff["r_max"], r_allowed=dff["r_allowed"]),
+        stability=Stability(certified=stable, criterion="routh_hurwitz"),
+        # DFF renders (af/ad)·Ze + Bv at low frequency: the ideal contact, the device's own
+        # viscosity in free motion (Table 1).
+        transparency=Transparency(
+            contact_error=0.0,
+            free_motion_error=0.0,
+            damping_error=0.0,
+            objective=0.0,
+            contact_stiffness_ratio=1.0,
+            free_motion_damping=bv,
+        ),
         active=[] if stable else ["routh_hurwitz"],
         diagnosis=diagnosis,
-        solver={"iterations": 0, "time_ms": (time.perf_counter() - t0) * 1e3},
-        extra={"dff": dff},
+        solver=SolverStats(iterations=0, time_ms=(time.perf_counter() - t0) * 1e3),
+        dff=DffReport.from_dict(dff),
     )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from ..errors import ApiError
-from ..schemas import DefaultsResult, Health
+from ..schemas import Health, TuneRequest
 from .common import JsonBytes, PoolDep, SettingsDep, errors
 
 router = APIRouter(tags=["meta"])
@@ -16,7 +16,7 @@ probes = APIRouter(tags=["meta"])
     "/defaults",
     operation_id="getDefaults",
     summary="The default request: the paper's plant, scaling, band, margin and weights",
-    response_model=DefaultsResult,
+    response_model=TuneRequest,
     response_class=JsonBytes,
     responses=errors(401, 500, 503, 504),
 )

@@ -11,6 +11,7 @@ from typing import Any, TypeVar
 
 from fastapi import APIRouter, Request, Response
 
+from ...solver.options import kc_values
 from ..errors import ApiError
 from ..schemas import (
     PlotBodeRequest,
@@ -20,7 +21,6 @@ from ..schemas import (
     PlotSweepRequest,
 )
 from .common import PoolDep, SettingsDep, errors
-from .sweep import kc_values
 
 router = APIRouter(prefix="/plots", tags=["plots"])
 Endpoint = TypeVar("Endpoint", bound=Callable[..., Awaitable[Response]])
@@ -124,8 +124,8 @@ async def plot_sweep(
     body: PlotSweepRequest, request: Request, pool: PoolDep, settings: SettingsDep
 ) -> Response:
     """Kfp (N/m), Bfp (N·s/m), Gn (m/(N·s)) and the transparency figures against kc (N/m)."""
-    kcs = kc_values(body.kc)
-    options = {**body.options(exclude={"kc"}), "kc": kcs}
+    options = body.options()
+    options["kc"] = kc_values(options["kc"])
     return await _plot(request, pool, settings, "sweep", options)
 
 

@@ -8,7 +8,8 @@ from typing import Any
 
 from fastapi import APIRouter
 
-from ..schemas import KcRange, SweepRequest, SweepResult
+from ...solver.options import kc_values
+from ..schemas import SweepRequest, SweepResult
 from .common import V1_ERRORS, JsonBytes, PoolDep, SettingsDep
 
 router = APIRouter(tags=["tuning"])
@@ -17,22 +18,6 @@ router = APIRouter(tags=["tuning"])
 CHUNKS_PER_WORKER = 4
 #: Smallest chunk worth a round trip to a worker.
 MIN_CHUNK = 16
-
-
-def kc_values(spec: list[float] | KcRange) -> list[float]:
-    """The kc values of a sweep request (N/m): the list, or the grid's points."""
-    if isinstance(spec, list):
-        return list(spec)
-    n, lo, hi = spec.num, spec.min, spec.max
-    if n == 1:
-        return [lo]
-    if spec.spacing == "log":
-        a, b = math.log(lo), math.log(hi)
-        values = [math.exp(a + (b - a) * i / (n - 1)) for i in range(n)]
-    else:
-        values = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
-    values[0], values[-1] = lo, hi
-    return values
 
 
 def chunks(values: list[float], workers: int) -> list[list[float]]:
@@ -66,7 +51,7 @@ async def sweep(body: SweepRequest, pool: PoolDep, settings: SettingsDep) -> Jso
     """One result per kc, in input order; a rejected item has status "error" and a
     message, the others are as from /v1/tune."""
     options = body.options(exclude={"kc"})
-    kcs = kc_values(body.kc)
+    kcs = kc_values(body.options()["kc"])
     summary, fragments = await run_sweep(pool, kcs, options, settings.sweep_time_limit)
     head = f'{{"count":{len(kcs)},"summary":{json.dumps(summary, separators=(",", ":"))},'
     return JsonBytes(head.encode() + b'"results":[' + b",".join(fragments) + b"]}")

@@ -132,13 +132,11 @@ def test_defaults_are_the_solvers_and_the_schemas(client: TestClient) -> None:
     fields = TuneRequest.model_fields
     assert body["scheme"] == fields["scheme"].default
     assert body["margin"] == fields["margin"].default
-    for section, model in (("plant", "PlantIn"), ("band", "BandIn"), ("weights", "WeightsIn")):
-        from bilatune.app import schemas
-
-        cls = getattr(schemas, model)
-        assert body[section] == {n: f.default for n, f in cls.model_fields.items()}, section
-    scaling = {n: f.default for n, f in schemas.ScalingIn.model_fields.items()}
-    assert body["scaling"] == scaling
+    for section in ("plant", "band", "weights", "scaling", "requirements"):
+        factory = fields[section].default_factory
+        assert factory is not None, section
+        assert body[section] == factory().model_dump(), section
+    assert fields["contact"].default is None and body["contact"] is None
 
 
 def test_probes(client: TestClient) -> None:

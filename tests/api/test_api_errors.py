@@ -169,10 +169,19 @@ def test_field_errors_drop_union_tags_and_input() -> None:
                 "msg": "bad",
                 "input": -1,
             },
-            {"type": "value_error", "loc": ("body",), "msg": "Value error, gains: required"},
+            {
+                "type": "value_error",
+                "loc": ("body", "weights", "contact"),
+                "msg": "Value error, must be 0 (off) or at least 1e-09",
+            },
         ]
     )
     assert errs == [
         {"field": "kc[3]", "location": "body", "reason": "bad", "type": "greater_than"},
-        {"field": "gains", "location": "body", "reason": "required", "type": "value_error"},
+        {
+            "field": "weights.contact",
+            "location": "body",
+            "reason": "must be 0 (off) or at least 1e-09",
+            "type": "value_error",
+        },
     ]

@@ -75,8 +75,9 @@ def _leaves(schema: dict[str, Any], name: str) -> list[tuple[str, dict[str, Any]
 
 
 def test_every_numeric_request_field_has_a_unit_and_an_example(schema: dict[str, Any]) -> None:
-    names = [n for n in schema["components"]["schemas"] if n.endswith(("In", "Request", "Range"))]
-    names += ["Gains", "KcRangePlot"]
+    names = [n for n in schema["components"]["schemas"] if n.endswith(("Request", "Range"))]
+    names += ["Plant", "Contact", "Scaling", "Band", "Weights", "Requirements", "Gains"]
+    names += ["KcRangePlot"]
     checked = 0
     for name in names:
         for path, prop in _leaves(schema, name):
@@ -97,21 +98,28 @@ def test_request_examples_are_in_the_schema(schema: dict[str, Any]) -> None:
 
 def test_request_models_forbid_unknown_fields(schema: dict[str, Any]) -> None:
     for name, s in schema["components"]["schemas"].items():
-        if name.endswith(("In", "Request")) or name in ("Gains", "KcRange"):
+        if name.endswith("Request") or name in ("Gains", "KcRange", "Plant", "Band"):
             assert s.get("additionalProperties") is False, name
 
 
-def test_size_bounds_match_the_solvers() -> None:
-    """The schema's bounds are the solver's own (they are copied to keep app/ import-light)."""
-    from importlib import import_module
+def test_bounds_are_the_engines_tightened_by_the_services(schema: dict[str, Any]) -> None:
+    """Each request field's schema is generated from the engine's spec: never looser."""
+    from bilatune.solver.requests import REQUESTS
 
-    from bilatune.app import schemas
-
-    def const(module: str, name: str) -> int:  # solver.analyze etc. are also functions
-        value: int = getattr(import_module(f"bilatune.solver.{module}"), name)
-        return value
-
-    assert const("options", "MAX_BAND_POINTS") == schemas.MAX_BAND_POINTS
-    assert const("analyze", "MAX_CURVE_POINTS") == schemas.MAX_CURVE_POINTS
-    assert const("plotdata", "MAX_PLOT_POINTS") >= schemas.MAX_CURVE_POINTS
-    assert const("pareto", "MAX_POINTS") == schemas.MAX_PARETO_POINTS
+    comps = schema["components"]["schemas"]
+    checked = 0
+    for req in REQUESTS.values():
+        props = comps[req.name]["properties"]
+        for name, spec in req.fields.items():
+            prop = props[name]
+            if spec.kind in ("float", "int"):
+                lo = prop.get("minimum", prop.get("exclusiveMinimum"))
+                for a in prop.get("anyOf", []):
+                    lo = a.get("minimum", a.get("exclusiveMinimum", lo))
+                if spec.gt is not None or spec.ge is not None:
+                    bound = spec.gt if spec.gt is not None else spec.ge
+                    assert lo is not None and lo >= bound, (req.name, name)
+                    checked += 1
+            if spec.kind == "int" and spec.le is not None:
+                assert prop["maximum"] <= spec.le, (req.name, name)
+    assert checked >= 12

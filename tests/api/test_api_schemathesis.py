@@ -7,10 +7,12 @@ authentication enforced.
 
 Two hooks teach the generator what JSON Schema cannot say. Valid requests are kept valid
 across fields (a band below the Nyquist frequency π/Te with w_min < w_max, ranges with
-low < high, a plant whose Bv·Te/Mv a sampled coupling can have): the service rejects the
-others with a 422 naming the field, which test_api_errors.py checks. And a plot of a tuning
-that is infeasible is a 422 by design (there are no gains to draw); that failure alone is not
-held against a valid request.
+low < high, a plant whose Bv·Te/Mv a sampled coupling can have, gains for FP and none for
+DFF, a contact weight of 0 only with a contact requirement, a kc grid with min <= max): the
+schemas state these rules in words (no request-level anyOf, for client generators), the
+engine enforces them with a 422 naming the field, which test_api_errors.py checks. And a plot
+of a tuning that is infeasible is a 422 by design (there are no gains to draw); that failure
+alone is not held against a valid request.
 
 Valid requests are also kept small (sweeps of at most 20 kc, fronts of at most 5 points) so
 the run stays within its time budget; the large sizes have tests of their own.
@@ -82,6 +84,48 @@ def _repair_range(pair: Any) -> None:
         pair[:] = [lo, hi]
 
 
+PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
+
+
+def _repair_rules(path: str, body: dict[str, Any]) -> None:
+    """The rules between fields that the request descriptions state."""
+    scheme = body.get("scheme", "fp")
+    if path == "/v1/analyze" and scheme == "fp" and "gains" not in body:
+        body["gains"] = dict(PAPER_GAINS)
+    if scheme == "dff":
+        body.pop("gains", None)
+    weights = body.get("weights")
+    if isinstance(weights, dict):
+        req = body.get("requirements")
+        has_ratio = isinstance(req, dict) and req.get("contact_stiffness_ratio") is not None
+        if weights.get("contact", 1.0) == 0 and not has_ratio:
+            weights["contact"] = 1.0
+        if weights.get("contact", 1.0) == 0 and weights.get("free_motion", 1.0) == 0:
+            weights["free_motion"] = 1.0
+    kc = body.get("kc")
+    if (
+        isinstance(kc, dict)
+        and isinstance(kc.get("min"), float | int)
+        and isinstance(kc.get("max"), float | int)
+        and kc["min"] > kc["max"]
+    ):
+        kc["min"], kc["max"] = kc["max"], kc["min"]
+
+
+def _below_nyquist(body: dict[str, Any]) -> None:
+    """The Llewellyn plot's axis below π/Te (the conditions repeat beyond it)."""
+    pair = body.get("w_range")
+    if not (isinstance(pair, list) and len(pair) == 2):
+        return
+    plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
+    nyquist = math.pi / plant.get("te", 0.005)
+    lo, hi = pair
+    if hi >= nyquist:
+        hi = 0.99 * nyquist
+        lo = min(lo, hi / 2)
+        pair[:] = [lo, hi]
+
+
 def _bound_sizes(body: dict[str, Any]) -> None:
     kc = body.get("kc")
     if isinstance(kc, list):
@@ -99,8 +143,11 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
         return case
     _repair_plant(case.body)
     _repair_band(case.body)
+    _repair_rules(case.path, case.body)
     for key in ("w_range", "ad_range", "af_range"):
         _repair_range(case.body.get(key))
+    if case.path == "/v1/plots/llewellyn":
+        _below_nyquist(case.body)
     if case.path in ("/v1/sweep", "/v1/plots/sweep", "/v1/pareto", "/v1/plots/pareto"):
         _bound_sizes(case.body)
     return case

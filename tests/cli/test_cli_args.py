@@ -5,6 +5,7 @@ in-process through ``app.cli.main`` for the many cases that differ only in the m
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -143,7 +144,7 @@ MAIN_CASES = [
     # a solver's "points" is the command's own option, not the band's --points
     (
         ["plot", "region", "--plot-points", "6000", "--json"],
-        "--plot-points: must be in [2, 5000], got 6000",
+        "--plot-points: must be in [2, 1000], got 6000",
     ),
     (
         ["plot", "pareto", "--kc", "2.4", "--plot-points", "9", "--json"],
@@ -151,7 +152,7 @@ MAIN_CASES = [
     ),
     (
         ["pareto", "--kc", "2.4", "--front-points", "100000"],
-        "--front-points: must be an integer in [2, 200], got 100000",
+        "--front-points: must be in [2, 200], got 100000",
     ),
     (
         [
@@ -189,25 +190,36 @@ def test_plot_from_missing_file(capsys, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    ("message", "expected"),
+    ("command", "field", "expected"),
     [
-        ("scaling.af: must be > 0, got -1.0", "--af: must be > 0, got -1.0"),
-        ("band.w_max: must be below the Nyquist", "--w-max: must be below the Nyquist"),
-        ("plant.te: must be > 0, got 0.0", "--te: must be > 0, got 0.0"),
-        ("contact.tip_poisson: must be < 0.5", "--tip-poisson: must be < 0.5"),
-        ("requirements.free_motion_damping: x", "--free-motion-damping: x"),
-        ("weights.contact: contact and free_motion", "--weight-contact: contact and free_motion"),
-        ("gains.kfp: must be > 0", "--kfp: must be > 0"),
-        ("kc: must be > 0, got -1.0", "--kc: must be > 0, got -1.0"),
-        ("kcs[3]: must be > 0", "--kc: must be > 0"),
-        ("margin: must be in (0, 1), got 1.5", "--margin: must be in (0, 1), got 1.5"),
-        ("w_min: must be < w_max", "--w-min: must be < w_max"),
-        ("something odd happened", "something odd happened"),
-        ("zeta.eta: unknown", "zeta.eta: unknown"),
+        ("tune", "scaling.af", "--af"),
+        ("tune", "band.w_max", "--w-max"),
+        ("tune", "plant.te", "--te"),
+        ("tune", "contact.tip_poisson", "--tip-poisson"),
+        ("tune", "contact.force", "--contact-force"),
+        ("tune", "requirements.free_motion_damping", "--free-motion-damping"),
+        ("tune", "weights.contact", "--weight-contact"),
+        ("tune", "kc", "--kc"),
+        ("tune", "margin", "--margin"),
+        ("tune", "band.points", "--points"),
+        ("analyze", "gains.kfp", "--kfp"),
+        ("analyze", "gains", "--kfp"),
+        ("analyze", "points", "--curve-points"),
+        ("pareto", "points", "--front-points"),
+        ("sweep", "kc[3]", "--kc"),
+        ("tune", "zeta.eta", "zeta.eta"),
     ],
 )
-def test_solver_messages_name_the_option(message: str, expected: str) -> None:
-    assert cli._option_message(ValueError(message)) == expected
+def test_engine_errors_name_the_option(command: str, field: str, expected: str) -> None:
+    """The option comes from the error's field (data), never from parsing its message."""
+    from bilatune.app.cli.parser import OPTIONS
+    from bilatune.models import ValidationError
+
+    args = argparse.Namespace(cli_options=OPTIONS[command], cli_extra={})
+    err = ValidationError(field, "must be > 0, got -1.0")
+    assert cli.option_message(err, args) == f"{expected}: must be > 0, got -1.0"
+    # A message that merely looks like "field: reason" is not parsed.
+    assert cli.option_message(ValueError("scaling.af: odd"), args) == "scaling.af: odd"
 
 
 @pytest.mark.parametrize(
@@ -234,17 +246,38 @@ def test_kc_values_from_file(tmp_path: Path) -> None:
         cli.kc_values(f"@{tmp_path / 'missing.txt'}")
 
 
-def test_problem_nests_only_the_given_fields() -> None:
-    args = cli.build_parser().parse_args(
-        ["tune", "--kc", "2.4", "--af", "6e6", "--te", "0.004", "--w-max", "30", "--margin", "0.8"]
-    )
-    assert cli._problem(args) == {
+def test_options_nest_only_the_given_fields() -> None:
+    from bilatune.app.cli.options import collect
+    from bilatune.app.cli.parser import OPTIONS
+
+    def problem(*argv: str) -> dict:
+        return collect(cli.build_parser().parse_args(["tune", *argv]), OPTIONS["tune"])
+
+    got = problem("--kc", "2.4", "--af", "6e6", "--te", "0.004", "--w-max", "30", "--margin", "0.8")
+    assert got == {
+        "kc": 2.4,
         "plant": {"te": 0.004},
         "scaling": {"af": 6e6},
         "band": {"w_max": 30.0},
         "margin": 0.8,
     }
-    args = cli.build_parser().parse_args(["tune", "--kc", "2.4", "--hertz"])
-    assert cli._problem(args) == {"contact": {}}
-    args = cli.build_parser().parse_args(["tune", "--kc", "2.4", "--contact-force", "1e-8"])
-    assert cli._problem(args) == {"contact": {"force": 1e-8}}
+    assert problem("--kc", "2.4", "--hertz") == {"kc": 2.4, "contact": {}}
+    assert problem("--kc", "2.4", "--contact-force", "1e-8") == {
+        "kc": 2.4,
+        "contact": {"force": 1e-8},
+    }
+
+
+def test_every_option_of_the_requests_is_an_option_of_its_command() -> None:
+    """The command line is generated from the engine's definitions: nothing is left out."""
+    from bilatune.app.cli.parser import OPTIONS
+    from bilatune.models._validate import specs
+    from bilatune.solver import requests
+
+    for command, req in (("tune", requests.TUNE), ("analyze", requests.ANALYZE)):
+        paths = {o.path for o in OPTIONS[command]}
+        for name, spec in req.fields.items():
+            if spec.kind == "group":
+                assert {f"{name}.{f}" for f in specs(spec.group)} <= paths, (command, name)
+            else:
+                assert name in paths, (command, name)

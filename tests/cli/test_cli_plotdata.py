@@ -175,7 +175,7 @@ def test_sweep_data_reads_results() -> None:
         ("bode", {"kc": -1.0, "gains": GAINS}, "kc"),
         ("bode", {"kc": KC, "scheme": "dff", "gains": GAINS}, "gains"),
         ("region", {"keqs": []}, "keqs"),
-        ("region", {"keqs": [-1.0]}, "keqs"),
+        ("region", {"keqs": [-1.0]}, "keqs[0]"),
         ("sweep", {}, "results"),
         ("sweep", {"results": [1.0]}, "results[0]"),
     ],
@@ -184,6 +184,7 @@ def test_bad_options_name_the_field(kind: str, options: dict, field: str) -> Non
     with pytest.raises(ValueError) as info:
         plot_data(kind, **options)
     assert str(info.value).startswith(f"{field}: "), str(info.value)
+    assert info.value.field == field  # the path as data, not only in the message
     assert not isinstance(info.value, InfeasiblePlotError)
 
 

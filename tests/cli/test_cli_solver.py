@@ -169,7 +169,9 @@ def serial() -> list[dict]:
 
 
 def _read(path: Path) -> list[dict]:
-    return cli.read_sweep(path)
+    from bilatune.solver.io import read_sweep
+
+    return read_sweep(path)
 
 
 @pytest.mark.parametrize("ext", [".csv", ".json", ".jsonl"])

@@ -1,0 +1,246 @@
+"""The subcommands: parse, call the engine, format. Thin, like the rest of app/."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import itertools
+import os
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+from ...solver import result as res
+from ...solver.io import CSV_COLUMNS, CSV_DFF_COLUMNS, SWEEP_FORMATS, SweepWriter, read_sweep
+from .executors import deferred_interrupt, executor, progress
+from .options import CliOption, UsageError, collect, kc_values
+from .output import format_pareto, format_result, print_json
+from .parser import OPTIONS, PLOT_OPTIONS, PROG
+
+__all__ = [
+    "EXIT_INFEASIBLE",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "analyze",
+    "pareto",
+    "plot",
+    "serve",
+    "sweep",
+    "tune",
+]
+
+EXIT_OK = 0
+EXIT_INFEASIBLE = 1
+EXIT_INTERRUPTED = 130
+#: Plot image formats, by the file's extension.
+PLOT_FORMATS = {".png": "png", ".svg": "svg"}
+
+
+def _use(args: argparse.Namespace, options: list[CliOption], extra: dict[str, str]) -> None:
+    """Remember the options behind this command's fields, for its error messages."""
+    args.cli_options = options
+    args.cli_extra = extra
+
+
+def tune(args: argparse.Namespace) -> int:
+    """``bilatune tune``: certified gains for one cantilever."""
+    from ... import solver
+
+    opts = collect(args, OPTIONS["tune"])
+    _use(args, OPTIONS["tune"], {})
+    d = solver.tune(**opts).to_dict()
+    if args.json:
+        print_json(d)
+    else:
+        print(format_result(d))
+    return EXIT_OK if d.get("status") == "optimal" else EXIT_INFEASIBLE
+
+
+def analyze(args: argparse.Namespace) -> int:
+    """``bilatune analyze``: the report on given gains (exit 1 if a check fails)."""
+    from ... import solver
+
+    opts = collect(args, OPTIONS["analyze"])
+    _use(args, OPTIONS["analyze"], {})
+    d = solver.analyze(**opts).to_dict()
+    if args.json:
+        print_json(d)
+    else:
+        print(format_result(d, res.AnalyzeResult))
+    ok = all(c.get("ok") for c in (d.get("checks") or {}).values())
+    ok = ok and (d.get("stability") or {}).get("certified", True) is not False
+    return EXIT_OK if ok else EXIT_INFEASIBLE
+
+
+def pareto(args: argparse.Namespace) -> int:
+    """``bilatune pareto``: the contact/free-motion front."""
+    from ... import solver
+
+    opts = collect(args, OPTIONS["pareto"])
+    _use(args, OPTIONS["pareto"], {})
+    d = solver.pareto(**opts).to_dict()
+    code = EXIT_OK if d.get("status") == "optimal" else EXIT_INFEASIBLE
+    if args.json:
+        print_json(d)
+    else:
+        print(format_pareto(d))
+    return code
+
+
+def sweep(args: argparse.Namespace) -> int:
+    """``bilatune sweep``: many stiffnesses, each result streamed to the file when done."""
+    kcs = kc_values(args.kc, args.log)
+    fmt = ".jsonl" if args.out is None else Path(args.out).suffix.lower()
+    if fmt not in SWEEP_FORMATS:
+        raise UsageError(f"--out: must end in .csv, .json or .jsonl, got {args.out!r}")
+    if args.dask and args.workers and args.dask != "local":
+        raise UsageError("--workers: a remote --dask cluster brings its own workers")
+    opts = collect(args, OPTIONS["sweep"])
+    _use(args, OPTIONS["sweep"], {"kc": "--kc"})
+    columns = CSV_COLUMNS + (CSV_DFF_COLUMNS if opts.get("scheme") in ("dff", "auto") else ())
+    from ... import solver
+
+    counts: dict[str, int] = {}
+    start = time.perf_counter()
+    writer: SweepWriter | None = None
+    where = "stdout" if args.out is None else args.out
+    try:
+        with contextlib.ExitStack() as stack:  # unwinds progress, file, then the workers
+            interrupted = stack.enter_context(deferred_interrupt())
+            ex = stack.enter_context(executor(args.workers, args.dask))
+            # Serially, one case per chunk: each result reaches the file as soon as it is done.
+            chunksize = args.chunksize or (1 if ex is None else None)
+            results = solver.iter_sweep(kcs, executor=ex, chunksize=chunksize, **opts)
+            # The first result comes before the file: a bad shared option raises (exit 2)
+            # without leaving an empty file behind.
+            first = next(results, None)
+            stream = sys.stdout if args.out is None else stack.enter_context(_open_out(args.out))
+            writer = SweepWriter(stream, fmt, columns)
+            stack.callback(writer.close)
+            step = stack.enter_context(progress(len(kcs)))
+            for r in itertools.chain([] if first is None else [first], results):
+                writer.write(r)
+                counts[r.status] = counts.get(r.status, 0) + 1
+                step()
+                if interrupted():
+                    raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        kept = 0 if writer is None else writer.count
+        print(f"{PROG}: interrupted: kept {kept} of {len(kcs)} results in {where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    summary = ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) or "no results"
+    elapsed = time.perf_counter() - start
+    print(
+        f"{PROG}: {len(kcs)} stiffnesses in {elapsed:.1f} s -> {where}: {summary}", file=sys.stderr
+    )
+    return EXIT_OK
+
+
+@contextlib.contextmanager
+def _open_out(path: str) -> Iterator[IO[str]]:
+    try:
+        f = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
+    except OSError as e:
+        raise UsageError(f"--out: cannot write {path!r}: {e.strerror}") from None
+    with f:
+        yield f
+
+
+def _plot_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The plot kind's options; options of other kinds are named as errors."""
+    kind = args.kind
+    mine = PLOT_OPTIONS[kind]
+    own = {o.flag for o in mine}
+    if kind == "sweep":
+        if args.source is None:
+            raise UsageError("--from: required for the sweep plot (a sweep's .csv/.json/.jsonl)")
+        given = [
+            o.flag
+            for opts in PLOT_OPTIONS.values()
+            for o in opts
+            if getattr(args, o.dest, None) is not None
+        ]
+        if given:
+            raise UsageError(f"{given[0]}: not used by the sweep plot (it reads --from)")
+        try:
+            rows = read_sweep(args.source)
+        except OSError as e:
+            raise UsageError(f"--from: cannot read {args.source!r}: {e.strerror}") from None
+        except ValueError as e:
+            raise UsageError(f"--from: {getattr(e, 'reason', e)}") from None
+        _use(args, [], {"results": "--from"})
+        return {"results": rows}
+    if args.source is not None:
+        raise UsageError(f"--from: only for the sweep plot, not {kind}")
+    if kind == "pareto" and getattr(args, "plot_points", None) is not None:
+        raise UsageError("--plot-points: not for the pareto plot (use --front-points)")
+    if kind != "pareto" and getattr(args, "front_points", None) is not None:
+        raise UsageError(f"--front-points: only for the pareto plot, not {kind}")
+    others = {o.flag: o for opts in PLOT_OPTIONS.values() for o in opts if o.flag not in own}
+    for flag, o in others.items():
+        if getattr(args, o.dest, None) is not None:
+            raise UsageError(f"{flag}: unknown option of the {kind} plot")
+    _use(args, mine, {})
+    return collect(args, mine)
+
+
+def plot(args: argparse.Namespace) -> int:
+    """``bilatune plot KIND``: draw a plot, or print its data with --json."""
+    fmt = None
+    if args.out is not None:
+        fmt = PLOT_FORMATS.get(Path(args.out).suffix.lower())
+        if fmt is None:
+            raise UsageError(f"--out: must end in .png or .svg, got {args.out!r}")
+    elif not args.json:
+        raise UsageError("--out: required (a .png or .svg file) unless --json")
+    opts = _plot_options(args)
+    from ...solver.plotdata import InfeasiblePlotError, plot_data
+
+    try:
+        data = plot_data(args.kind, **opts)
+    except InfeasiblePlotError as e:
+        print(format_result(e.result))
+        print(f"{PROG}: nothing to plot: {e.reason}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    if args.out is not None and fmt is not None:
+        from ..plots import render
+
+        image = render(args.kind, data, fmt)
+        try:
+            Path(args.out).write_bytes(image)
+        except OSError as e:
+            raise UsageError(f"--out: cannot write {args.out!r}: {e.strerror}") from None
+    if args.json:
+        print_json(data)
+    return EXIT_OK
+
+
+def serve(args: argparse.Namespace) -> int:
+    """``bilatune serve``: the REST API with uvicorn."""
+    from pydantic import ValidationError
+
+    from ..settings import Settings
+
+    given = {"host": args.host, "port": args.port, "workers": args.workers}
+    given = {k: v for k, v in given.items() if v is not None}
+    try:
+        settings = Settings(**given)  # options over BILATUNE_* variables over defaults
+    except ValidationError as e:
+        err = e.errors()[0]
+        name = str(err["loc"][0]) if err.get("loc") else ""
+        where = f"--{name}" if name in given else f"BILATUNE_{name.upper()}"
+        raise UsageError(f"{where}: {err['msg']}") from None
+    # The app builds its own Settings from the environment: hand it the same values.
+    for name, value in given.items():
+        os.environ[f"BILATUNE_{name.upper()}"] = str(value)
+    import uvicorn
+
+    uvicorn.run(
+        "bilatune.app.main:app",
+        host=settings.host,
+        port=settings.port,
+        log_level=settings.log_level,
+    )
+    return EXIT_OK

@@ -1,0 +1,151 @@
+"""The ``bilatune`` argument parser: six subcommands whose options are the engine's fields.
+
+Each command's options come from its ``solver.requests.RequestDef`` (``options_for``); the
+tables below are the command line's own: which request a command takes, the flag of each
+command's ``points``, and the options that are not request fields (output, workers, ...).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from typing import Any, NoReturn
+
+from ...solver.plotdata import PLOT_KINDS
+from ...solver.requests import (
+    ANALYZE,
+    PARETO,
+    PLOT_BODE,
+    PLOT_LLEWELLYN,
+    PLOT_PARETO,
+    PLOT_REGION,
+    PLOT_SWEEP,
+    SWEEP,
+    TUNE,
+)
+from .options import CliOption, add_options, count, integer, options_for
+
+__all__ = ["EXIT_BAD_ARGS", "OPTIONS", "PLOT_OPTIONS", "PROG", "build_parser"]
+
+PROG = "bilatune"
+EXIT_BAD_ARGS = 2
+
+#: Each command's request options.
+OPTIONS: dict[str, list[CliOption]] = {
+    "tune": options_for(TUNE),
+    "analyze": options_for(ANALYZE, flags={"points": "--curve-points"}),
+    "sweep": options_for(SWEEP, skip={"kc"}),
+    "pareto": options_for(PARETO, flags={"points": "--front-points"}),
+}
+#: Each plot kind's request options; ``points`` is --plot-points, a front's --front-points.
+PLOT_OPTIONS: dict[str, list[CliOption]] = {
+    "bode": options_for(PLOT_BODE, flags={"points": "--plot-points"}),
+    "llewellyn": options_for(PLOT_LLEWELLYN, flags={"points": "--plot-points"}),
+    "region": options_for(PLOT_REGION, flags={"points": "--plot-points"}),
+    "sweep": options_for(PLOT_SWEEP, skip={"kc"}),
+    "pareto": options_for(PLOT_PARETO, flags={"points": "--front-points"}),
+}
+
+
+def _plot_union() -> list[CliOption]:
+    """Every plot option once, by flag (a field shared by kinds is one option)."""
+    seen: dict[str, CliOption] = {}
+    for opts in PLOT_OPTIONS.values():
+        for o in opts:
+            seen.setdefault(o.flag, o)
+    return list(seen.values())
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: "bilatune: error: --kc: must be > 0, got -1", exit 2.
+
+    Negative numbers in any notation ("-6e6", "-1:5:10") are values, not options, so a
+    negative ``--af`` is reported as out of range rather than as a missing argument.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d|\.\d)[\w.:+-]*$")
+
+    def error(self, message: str) -> NoReturn:
+        message = re.sub(r"^argument ([^:]+): ", r"\1: ", message)
+        m = re.match(r"^the following arguments are required: (.*)$", message)
+        if m:
+            message = f"{m.group(1)}: required"
+            if m.group(1) == "command":
+                message += " (one of tune, analyze, sweep, pareto, plot, serve; see --help)"
+        self.exit(EXIT_BAD_ARGS, f"{PROG}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``bilatune`` argument parser with its six subcommands."""
+    from . import commands
+
+    parser = _Parser(
+        prog=PROG,
+        description="Certified gains for bilateral haptic coupling in AFM nanomanipulation. "
+        "All quantities SI (N, m, s, rad/s).",
+        epilog="exit codes: 0 done, 1 infeasible or failed checks, 2 bad arguments",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="command", required=True)
+
+    p = sub.add_parser("tune", help="tune certified gains for one cantilever")
+    p.add_argument("--json", action="store_true", help="print the contract's result JSON")
+    add_options(p, OPTIONS["tune"], required={"kc"}, hertz=True)
+    p.set_defaults(run=commands.tune)
+
+    p = sub.add_parser("analyze", help="stability and transparency report of given gains")
+    p.add_argument(
+        "--json", action="store_true", help="print the full report as JSON (with curves)"
+    )
+    add_options(p, OPTIONS["analyze"], required={"kc"}, hertz=True)
+    p.set_defaults(run=commands.analyze)
+
+    p = sub.add_parser("sweep", help="tune many stiffnesses, streaming results to a file")
+    p.add_argument(
+        "--kc",
+        required=True,
+        metavar="SPEC",
+        help="cantilever stiffnesses (N/m): START:STOP:COUNT (with --log: log-spaced), a "
+        "comma list, or @FILE (one per line)",
+    )
+    p.add_argument("--log", action="store_true", help="logarithmic spacing of START:STOP:COUNT")
+    p.add_argument(
+        "--out", metavar="FILE", help="output .csv, .json or .jsonl (default: JSON lines on stdout)"
+    )
+    p.add_argument("--workers", type=count, metavar="N", help="local worker processes")
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run on a Dask cluster at ADDRESS ('local': a LocalCluster)",
+    )
+    p.add_argument("--chunksize", type=count, metavar="N", help="stiffnesses per task")
+    add_options(p, OPTIONS["sweep"], hertz=True)
+    p.set_defaults(run=commands.sweep)
+
+    p = sub.add_parser("pareto", help="the contact/free-motion front for one cantilever")
+    p.add_argument("--json", action="store_true", help="print the front as JSON")
+    add_options(p, OPTIONS["pareto"], required={"kc"}, hertz=True)
+    p.set_defaults(run=commands.pareto)
+
+    p = sub.add_parser("plot", help="draw a plot (PNG or SVG by the file's extension)")
+    p.add_argument("kind", choices=PLOT_KINDS, help="what to draw")
+    p.add_argument("--out", metavar="FILE", help="image file, .png or .svg")
+    p.add_argument("--json", action="store_true", help="print the plot's data as JSON")
+    p.add_argument(
+        "--from", dest="source", metavar="FILE", help="sweep plot: a sweep's .csv/.json/.jsonl"
+    )
+    add_options(p, _plot_union(), hertz=True)
+    p.set_defaults(run=commands.plot)
+
+    p = sub.add_parser("serve", help="serve the REST API (uvicorn)")
+    p.add_argument("--host", help="interface to bind (default: BILATUNE_HOST or 127.0.0.1)")
+    p.add_argument("--port", type=integer, help="TCP port (default: BILATUNE_PORT or 8000)")
+    p.add_argument(
+        "--workers",
+        type=integer,
+        metavar="N",
+        help="solver processes (default: BILATUNE_WORKERS or 2)",
+    )
+    p.set_defaults(run=commands.serve)
+    return parser

@@ -1,0 +1,158 @@
+"""Result sections: dataclasses with attribute access, read-only mapping access, to/from JSON.
+
+The base of every typed result of the engine (``solver.result``) and of the gains, which are
+both an input and a result section. Fields are declared with ``out(...)``: a ``Spec`` (kind,
+unit, help) from which the service's response schemas are generated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Mapping
+from typing import Any, ClassVar, TypeVar
+
+from ..models._validate import Spec
+
+__all__ = ["Section", "clean", "out"]
+
+S = TypeVar("S", bound="Section")
+
+
+def clean(value: Any) -> Any:
+    """Make ``value`` JSON-ready: sections to dicts, numpy scalars to floats, NaN/inf to None."""
+    if isinstance(value, Section):
+        return value.to_dict()
+    if isinstance(value, dict):
+        return {k: clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [clean(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, str | int):
+        return value
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return value
+    return f if math.isfinite(f) else None
+
+
+def out(
+    kind: str = "float",
+    *,
+    unit: str = "",
+    help: str,
+    group: type | None = None,
+    item: str | None = None,
+    default: Any = None,
+    required: bool = False,
+) -> Any:
+    """A result field: its kind, unit and one-line help (``Spec``); None unless ``default``.
+
+    ``required`` marks a field every result of the class carries (never absent, maybe null).
+    """
+    spec = Spec(kind, unit, help, nullable=not required, group=group, item=item)
+    meta = {"spec": spec, "required": required}
+    if kind == "list" and default is None and required:
+        return dataclasses.field(default_factory=list, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+class Section(Mapping[str, Any]):
+    """Base of every result class: attributes, read-only mapping access, to/from JSON.
+
+    Subclasses are dataclasses. Fields whose value is None and that are not ``required`` are
+    left out of ``to_dict()`` when the class lists them in ``_OMIT_NONE`` (scheme-specific
+    sections such as ``dff``); every other field is always present, null where it does not
+    apply.
+    """
+
+    _OMIT_NONE: ClassVar[frozenset[str]] = frozenset()
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            spec: Spec | None = f.metadata.get("spec")
+            if spec is None:
+                continue
+            v = getattr(self, f.name)
+            if spec.kind == "group" and spec.group is not None and isinstance(v, Mapping):
+                object.__setattr__(self, f.name, _coerce(spec.group, v))
+            elif spec.kind == "list" and spec.group is not None and isinstance(v, list):
+                object.__setattr__(self, f.name, [_coerce(spec.group, x) for x in v])
+            elif spec.kind == "object" and spec.group is not None and isinstance(v, Mapping):
+                object.__setattr__(self, f.name, {k: _coerce(spec.group, x) for k, x in v.items()})
+
+    # -- mapping access (read-only) ------------------------------------------------------------
+    @classmethod
+    def _names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+
+    def __getitem__(self, key: str) -> Any:
+        if key in self._names():
+            return getattr(self, key)
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    # -- JSON ------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's JSON of this result (plain floats, lists, dicts and None)."""
+        out: dict[str, Any] = {}
+        for name in self._names():
+            v = getattr(self, name)
+            if v is None and name in self._OMIT_NONE:
+                continue
+            out[name] = clean(v)
+        return out
+
+    @classmethod
+    def from_dict(cls: type[S], data: Mapping[str, Any], *, strict: bool = True) -> S:
+        """Rebuild a result from its JSON (``to_dict()`` or a service's response).
+
+        Parameters
+        ----------
+        data : Mapping
+            The JSON object.
+        strict : bool
+            Unknown keys are a ``TypeError`` (a drift between two definitions); with False
+            they are ignored (a newer service may send more).
+        """
+        names = cls._names()
+        unknown = [k for k in data if k not in names]
+        if unknown and strict:
+            raise TypeError(f"{cls.__name__}: unknown field {unknown[0]!r}")
+        kwargs: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+            if f.name not in data:
+                continue
+            v = data[f.name]
+            spec: Spec | None = f.metadata.get("spec")
+            if spec is not None and spec.group is not None and v is not None:
+                if spec.kind == "group":
+                    v = _from(spec.group, v, strict)
+                elif spec.kind == "list":
+                    v = [_from(spec.group, x, strict) for x in v]
+                elif spec.kind == "object":
+                    v = {k: _from(spec.group, x, strict) for k, x in v.items()}
+            kwargs[f.name] = v
+        return cls(**kwargs)
+
+
+def _coerce(cls: type, v: Any) -> Any:
+    if isinstance(v, cls) or not isinstance(v, Mapping):
+        return v
+    if issubclass(cls, Section):
+        return cls.from_dict(v)
+    return cls(**v)
+
+
+def _from(cls: type, v: Any, strict: bool) -> Any:
+    if isinstance(v, cls) or not isinstance(v, Mapping):
+        return v
+    if issubclass(cls, Section):
+        return cls.from_dict(v, strict=strict)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    return cls(**{k: x for k, x in v.items() if k in names or strict})

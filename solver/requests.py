@@ -1,0 +1,272 @@
+"""Each request of the engine defined once: its fields (``Spec``), what is required, its rules.
+
+``tune``, ``sweep``, ``analyze``, ``pareto``, the plots and ``simulate`` take these fields as
+keyword arguments; the service's request schemas and the command line's options are generated
+from these definitions (``bilatune.app.schemas``, ``bilatune.app.cli``), which add only what
+is theirs (tighter bounds and examples for a shared service, flag spellings).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..models._validate import Spec, specs
+from .options import KC, MAX_SWEEP, Gains, KcRange, TuneOptions
+
+__all__ = [
+    "ANALYZE",
+    "PARETO",
+    "PLOT_BODE",
+    "PLOT_LLEWELLYN",
+    "PLOT_PARETO",
+    "PLOT_REGION",
+    "PLOT_SWEEP",
+    "REQUESTS",
+    "SWEEP",
+    "TUNE",
+    "RequestDef",
+]
+
+#: Most points of a Pareto front, of analyze's curves and of a plot's axis.
+MAX_PARETO_POINTS = 200
+MAX_CURVE_POINTS = 5000
+#: Most kc values of one sweep plot.
+MAX_SWEEP_PLOT = 2000
+
+
+@dataclass(frozen=True)
+class RequestDef:
+    """One request: its fields in order, those required, and its cross-field rules in words.
+
+    Attributes
+    ----------
+    name : str
+        Its name in the published schema ("TuneRequest").
+    summary : str
+        One line.
+    fields : dict of str to Spec
+        The top-level fields, in order; groups nest their option classes.
+    required : tuple of str
+        Fields without a default.
+    rules : tuple of str
+        Rules between fields, checked by the engine (not expressible per field).
+    """
+
+    name: str
+    summary: str
+    fields: dict[str, Spec]
+    required: tuple[str, ...]
+    rules: tuple[str, ...] = ()
+
+    def check(self, name: str, value: object) -> object:
+        """``value`` of field ``name`` validated by its spec, or ``ValidationError``."""
+        return self.fields[name].check(name, value)
+
+
+_TUNE_OPTIONS = specs(TuneOptions)
+
+_RULE_WEIGHTS = (
+    "weights.contact may be 0 only with requirements.contact_stiffness_ratio set, and "
+    "weights.contact and weights.free_motion are not both 0"
+)
+_RULE_BAND = "band.w_min < band.w_max < π/plant.te (the Nyquist frequency)"
+_RULE_TE = "plant.bv·plant.te/plant.mv must give exp(−Bv·Te/Mv) strictly between 0 and 1"
+
+
+def _options(*names: str) -> dict[str, Spec]:
+    return {n: _TUNE_OPTIONS[n] for n in names}
+
+
+_PROBLEM = ("plant", "contact", "scaling", "band", "margin")
+# Optional fields without a meaningful null: absent means "tune them" / "the default".
+_GAINS_GIVEN = Spec(
+    "group", "", "FP gains to analyze; required for scheme fp, none for dff", group=Gains
+)
+_GAINS_OR_TUNED = Spec("group", "", "FP gains; absent: tuned (scheme dff takes none)", group=Gains)
+_W_RANGE = Spec(
+    "list",
+    "rad/s",
+    "Frequency axis [low, high], low < high; absent: 0.01 to 1000 rad/s",
+    item="float",
+    gt=0,
+    min_items=2,
+    max_items=2,
+    example=[0.01, 1000.0],
+)
+
+
+def _kcs(limit: int) -> Spec:
+    return Spec(
+        "kcs",
+        "N/m",
+        f"Cantilever stiffnesses: a list, or a grid {{min, max, num, spacing}}; at most {limit}",
+        group=KcRange,
+        max_items=limit,
+    )
+
+
+TUNE = RequestDef(
+    "TuneRequest",
+    "A tuning: the cantilever and the problem (missing fields: the paper's)",
+    {"kc": KC, **_TUNE_OPTIONS},
+    ("kc",),
+    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+)
+
+SWEEP = RequestDef(
+    "SweepRequest",
+    "Many cantilevers, one problem: a list of kc or a grid {min, max, num, spacing}",
+    {"kc": _kcs(MAX_SWEEP), **_TUNE_OPTIONS},
+    ("kc",),
+    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+)
+
+ANALYZE = RequestDef(
+    "AnalyzeRequest",
+    "Given gains (FP) or a scaling (DFF): limits and checks, Llewellyn curves and w_c, "
+    "impedances, transparency",
+    {
+        "kc": KC,
+        "scheme": Spec(
+            "str",
+            "",
+            "Coupling scheme: fp (Force-Position) or dff",
+            choices=("fp", "dff"),
+            default="fp",
+        ),
+        "gains": _GAINS_GIVEN,
+        **_options(*_PROBLEM),
+        "points": Spec(
+            "int",
+            "",
+            "Points of the curves' frequency grid, log-spaced from band.w_min to 0.99·π/Te (count)",
+            ge=2,
+            le=MAX_CURVE_POINTS,
+            default=200,
+        ),
+    },
+    ("kc",),
+    ("gains is required for scheme fp and not taken by dff", _RULE_BAND, _RULE_TE),
+)
+
+PARETO = RequestDef(
+    "ParetoRequest",
+    "The contact/free-motion trade-off of the FP scheme at one kc",
+    {
+        "kc": KC,
+        "points": Spec(
+            "int", "", "Points of the front (count)", ge=2, le=MAX_PARETO_POINTS, default=20
+        ),
+        **_options(*_PROBLEM),
+    },
+    ("kc",),
+    (_RULE_BAND, _RULE_TE),
+)
+
+PLOT_BODE = RequestDef(
+    "PlotBodeRequest",
+    "|Zop| and phase in contact and free motion against the ideal (Figs. 5, 6, 12, 13)",
+    {
+        "kc": KC,
+        **_TUNE_OPTIONS,
+        "gains": _GAINS_OR_TUNED,
+        "w_range": _W_RANGE,
+        "points": Spec(
+            "int", "", "Frequencies on the axis (count)", ge=2, le=MAX_CURVE_POINTS, default=400
+        ),
+    },
+    ("kc",),
+    ("scheme dff takes no gains", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+)
+
+PLOT_LLEWELLYN = RequestDef(
+    "PlotLlewellynRequest",
+    "Llewellyn's C1, C2, C3 against ω, with the band and w_c (Fig. 14; FP scheme)",
+    {
+        "kc": KC,
+        **_TUNE_OPTIONS,
+        "scheme": Spec(
+            "str",
+            "",
+            "Coupling scheme: fp, or auto (FP here)",
+            choices=("fp", "auto"),
+            default="fp",
+        ),
+        "gains": _GAINS_OR_TUNED,
+        "w_range": Spec(
+            "list",
+            "rad/s",
+            "Frequency axis [low, high], low < high < π/Te; absent: the band to twice its w_max",
+            item="float",
+            gt=0,
+            min_items=2,
+            max_items=2,
+            example=[0.01, 70.0],
+        ),
+        "points": Spec(
+            "int", "", "Frequencies on the axis (count)", ge=2, le=MAX_CURVE_POINTS, default=800
+        ),
+    },
+    ("kc",),
+    ("w_range stays below π/plant.te", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+)
+
+
+def _pair(help: str, default: list[float]) -> Spec:
+    return Spec("list", "", help, item="float", gt=0, min_items=2, max_items=2, default=default)
+
+
+PLOT_REGION = RequestDef(
+    "PlotRegionRequest",
+    "The DFF stable region R = Af/Ad < Rmax = γ/keq in the (Ad, Af) plane (Fig. 7)",
+    {
+        "kc": Spec("float", "N/m", "Cantilever stiffness kc; its (Ad, Af) is marked", gt=0),
+        **_TUNE_OPTIONS,
+        "keqs": Spec(
+            "list",
+            "N/m",
+            "Environment stiffnesses keq, one boundary each",
+            item="float",
+            gt=0,
+            min_items=1,
+            max_items=10,
+            flag="--keq",
+            default=[0.05, 2.4, 48.0],
+        ),
+        "ad_range": _pair("Ad axis [low, high]", [1e4, 1e8]),
+        "af_range": _pair("Af axis [low, high]", [1e5, 1e10]),
+        # points² cells per boundary: 1000 keeps a region plot's data within ~10 MB.
+        "points": Spec("int", "", "Grid points per axis (count)", ge=2, le=1000, default=60),
+    },
+    (),
+    ("ad_range and af_range: low < high", _RULE_TE),
+)
+
+PLOT_SWEEP = RequestDef(
+    "PlotSweepRequest",
+    "Tuned gains and transparency against kc (a sweep, plotted)",
+    {"kc": _kcs(MAX_SWEEP_PLOT), **_TUNE_OPTIONS},
+    ("kc",),
+    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+)
+
+PLOT_PARETO = RequestDef(
+    "PlotParetoRequest",
+    "The contact/free-motion front of the FP scheme at one kc",
+    dict(PARETO.fields),
+    ("kc",),
+    PARETO.rules,
+)
+
+#: Every request, by the engine function (or plot kind) it is for.
+REQUESTS: dict[str, RequestDef] = {
+    "tune": TUNE,
+    "sweep": SWEEP,
+    "analyze": ANALYZE,
+    "pareto": PARETO,
+    "plot.bode": PLOT_BODE,
+    "plot.llewellyn": PLOT_LLEWELLYN,
+    "plot.region": PLOT_REGION,
+    "plot.sweep": PLOT_SWEEP,
+    "plot.pareto": PLOT_PARETO,
+}

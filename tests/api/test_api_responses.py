@@ -1,0 +1,154 @@
+"""Real responses validate against the schemas that the committed openapi.json publishes.
+
+Every route is called with valid and edge-case bodies; each response body is validated with
+jsonschema against the schema openapi.json publishes for that operation and status. The
+response schemas forbid undeclared keys, so anything the engine adds, drops or renames
+without its definition fails here (the drift this test exists for).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import pytest
+from fastapi.testclient import TestClient
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEC: dict[str, Any] = json.loads((ROOT / "openapi.json").read_text(encoding="utf-8"))
+PAPER = {"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}}
+GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
+
+
+def _validate(method: str, path: str, status: int, body: Any, media: str) -> None:
+    op = SPEC["paths"][path][method]
+    response = op["responses"][str(status)]
+    schema = response["content"][media]["schema"]
+    root = {**schema, "components": SPEC["components"]}
+    jsonschema.validate(body, root, cls=jsonschema.Draft202012Validator)
+
+
+def _call(client: TestClient, method: str, path: str, body: Any = None) -> Any:
+    r = client.request(method.upper(), path, json=body)
+    media = r.headers["content-type"].split(";")[0]
+    data = r.json()
+    _validate(method, path, r.status_code, data, media)
+    return r.status_code, data
+
+
+TUNE_BODIES = [
+    {"kc": 2.4},
+    PAPER,
+    {"kc": 0.05},
+    {"kc": 48.0, "scaling": {"af": 6e6}},
+    {"kc": 2.4, "contact": {}},
+    {"kc": 2.4, "scheme": "dff", "scaling": {"af": 1.2e5, "ad": 5e4}},
+    {"kc": 2.4, "scheme": "dff", "scaling": {"af": 6e6, "ad": 5e4}},
+    {"kc": 2.4, "scheme": "auto", "scaling": {"af": 1.2e5, "ad": 5e4}},
+    {"kc": 2.4, "scheme": "auto", "scaling": {"af": 6e6, "ad": 5e4}},
+    {"kc": 2.4, "requirements": {"free_motion_damping": 0.1}},
+    {"kc": 2.4, "requirements": {"contact_stiffness_ratio": 0.999, "free_motion_damping": 0.1001}},
+    {
+        "kc": 2.4,
+        "weights": {"contact": 0, "free_motion": 1},
+        "requirements": {"contact_stiffness_ratio": 0.3},
+    },
+    {"kc": 2.4, "band": {"w_max": 600.0}},
+    {"kc": 1e-4, "scaling": {"af": 1e13, "ad": 1.0}},
+]
+
+
+@pytest.mark.parametrize("body", TUNE_BODIES, ids=[json.dumps(b)[:60] for b in TUNE_BODIES])
+def test_tune(client: TestClient, body: dict[str, Any]) -> None:
+    status, data = _call(client, "post", "/v1/tune", body)
+    assert status == 200, data
+    assert data["status"] in ("optimal", "infeasible")
+
+
+ANALYZE_BODIES = [
+    {**PAPER, "gains": GAINS},
+    {**PAPER, "gains": GAINS, "band": {"w_max": 30.0}, "points": 2},
+    {"kc": 2.4, "scheme": "dff", "scaling": {"af": 6e6, "ad": 5e4}},
+    {"kc": 2.4, "scheme": "dff", "scaling": {"af": 1.2e5, "ad": 5e4}, "contact": {}},
+]
+
+
+@pytest.mark.parametrize("body", ANALYZE_BODIES, ids=[json.dumps(b)[:60] for b in ANALYZE_BODIES])
+def test_analyze(client: TestClient, body: dict[str, Any]) -> None:
+    status, data = _call(client, "post", "/v1/analyze", body)
+    assert status == 200, data
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        {"kc": [0.05, 2.4, 48.0]},
+        {"kc": {"min": 0.01, "max": 50.0, "num": 7, "spacing": "log"}, "scaling": {"af": 6e6}},
+        {"kc": [2.4], "scheme": "auto", "scaling": {"af": 6e6, "ad": 5e4}},
+        {"kc": [2.4, 3.0], "requirements": {"free_motion_damping": 0.1}},
+    ],
+)
+def test_sweep(client: TestClient, body: dict[str, Any]) -> None:
+    status, data = _call(client, "post", "/v1/sweep", body)
+    assert status == 200, data
+    assert data["count"] == len(data["results"])
+
+
+@pytest.mark.parametrize(
+    "body",
+    [{"kc": 2.4, "points": 3}, {"kc": 2.4, "points": 2, "scaling": {"af": 6e6}}],
+)
+def test_pareto(client: TestClient, body: dict[str, Any]) -> None:
+    status, data = _call(client, "post", "/v1/pareto", body)
+    assert status == 200, data
+    assert data["status"] == "optimal" and len(data["points"]) == body["points"]
+
+
+def test_pareto_infeasible(client: TestClient) -> None:
+    # Llewellyn up to the Nyquist frequency (628.3 rad/s at Te = 5 ms) is out of reach.
+    status, data = _call(
+        client, "post", "/v1/pareto", {"kc": 2.4, "points": 2, "band": {"w_max": 628.3}}
+    )
+    assert status == 200 and data["status"] == "infeasible" and data["message"]
+
+
+def test_meta(client: TestClient) -> None:
+    assert _call(client, "get", "/v1/defaults")[0] == 200
+    assert _call(client, "get", "/healthz")[0] == 200
+    assert _call(client, "get", "/readyz")[0] == 200
+
+
+@pytest.mark.parametrize(
+    ("path", "body"),
+    [
+        ("/v1/tune", {"kc": -1}),
+        ("/v1/tune", {"kc": 2.4, "gains": {}}),
+        ("/v1/tune", {"kc": 2.4, "band": {"w_max": 700.0}}),
+        ("/v1/analyze", {"kc": 2.4}),
+        ("/v1/sweep", {"kc": []}),
+        ("/v1/pareto", {"kc": 2.4, "points": 1}),
+    ],
+)
+def test_errors(client: TestClient, path: str, body: dict[str, Any]) -> None:
+    status, data = _call(client, "post", path, body)
+    assert status == 422 and data["errors"][0]["field"] != "body", data
+
+
+def test_the_published_schemas_catch_drift(client: TestClient) -> None:
+    """A key the definitions do not declare, or a declared key left out, fails validation."""
+    r = client.post("/v1/tune", json={"kc": 2.4})
+    body = r.json()
+    _validate("post", "/v1/tune", 200, body, "application/json")
+    for broken in (
+        {**body, "weight_contact": 1.0},
+        {**body, "gains": {**body["gains"], "objective": 1.0}},
+        {k: v for k, v in body.items() if k != "stability"},
+    ):
+        with pytest.raises(jsonschema.ValidationError):
+            _validate("post", "/v1/tune", 200, broken, "application/json")
+    front = client.post("/v1/pareto", json={"kc": 2.4, "points": 2}).json()
+    point = {**front["points"][0], "weight_free_motion": 1.0}
+    with pytest.raises(jsonschema.ValidationError):
+        _validate("post", "/v1/pareto", 200, {**front, "points": [point]}, "application/json")
