@@ -231,24 +231,33 @@ def test_sweep_dask_local_cluster_equals_serial(run, serial, tmp_path: Path) -> 
 
 
 def test_sweep_interrupted_keeps_what_it_did(tmp_path: Path) -> None:
-    """Ctrl-C mid-sweep: exit 130, and the file holds the first results, in order, valid."""
+    """Ctrl-C mid-sweep: exit 130, and the file holds the first results, in order, valid.
+
+    With af fixed every kc is a new case (with the paper's scaling they are one case, solved
+    once), and a million of them take minutes: the interruption lands mid-sweep whatever the
+    engine's speed. The test waits for results in the file, then interrupts.
+    """
+    n = 1_000_000
     out = tmp_path / "big.json"
     exe = Path(sys.executable).with_name("bilatune")
     proc = subprocess.Popen(
-        [str(exe), "sweep", "--kc", "0.01:50:5000", "--log", "--out", str(out)],
+        [str(exe), "sweep", "--kc", f"0.01:50:{n}", "--log", "--af", "6e6", "--out", str(out)],
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not out.exists() or out.read_text().count("\n") < 4):
+    deadline = time.monotonic() + 120
+    while out.read_text().count("\n") < 4 if out.exists() else True:
+        assert time.monotonic() < deadline and proc.poll() is None, "no results were written"
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == cli.EXIT_INTERRUPTED, err
     assert "interrupted: kept" in err and "Traceback" not in err
     rows = json.loads(out.read_text())  # the JSON list was closed
-    assert 3 <= len(rows) < 5000
-    assert [r["kc"] for r in rows] == pytest.approx(list(np.geomspace(0.01, 50, 5000)[: len(rows)]))
+    assert 3 <= len(rows) < n
+    expected = np.exp(np.linspace(np.log(0.01), np.log(50), n))[: len(rows)]
+    assert [r["kc"] for r in rows] == pytest.approx(list(expected), rel=1e-12)
+    assert all(r["status"] == "optimal" for r in rows)
 
 
 # -- plot ------------------------------------------------------------------------------------------
