@@ -1,8 +1,11 @@
-"""The REST service: ``create_app(settings)`` builds it; ``uvicorn app.main:app`` serves it.
+"""The REST service: ``create_app(settings)`` builds it; ``bilatune serve`` serves it.
 
 Routes (v1 contract, design.md): POST /v1/tune, /v1/analyze, /v1/sweep, /v1/pareto,
-/v1/plots/{kind}; GET /v1/defaults, /healthz, /readyz. Every error is problem+json
-(app/errors.py); solves run in a pool of worker processes (app/workers.py).
+/v1/plots/{kind}; sweep jobs at /v1/sweeps; GET /v1/defaults, /healthz, /readyz, /metrics.
+Every error is problem+json (app/errors.py); solves run in a pool of worker processes
+(app/workers.py), sweep jobs in chunks (app/jobs.py) stored in SQLite (app/store.py).
+``bilatune serve`` (app/server.py) adds the connection limits and timeouts; plain
+``uvicorn bilatune.app.main:app`` serves the same routes without them.
 """
 
 from __future__ import annotations
@@ -13,12 +16,15 @@ from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from . import errors, openapi
-from .routes import analyze, meta, pareto, plots, sweep, tune
+from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
+from .metrics import Metrics
+from .middleware import Auth, BodyLimit, Observe
+from .routes import analyze, meta, pareto, plots, sweep, sweeps, tune
 from .routes.common import require_api_key
 from .settings import Settings
+from .store import JobStore
 from .workers import SolverPool
 
 __all__ = ["app", "create_app"]
@@ -35,65 +41,6 @@ All quantities are SI (N, m, s, kg, rad/s); every field states its unit. Default
 Bolopion et al., J. Micro-Nano Mech. 4:145-158 (2009). Errors are RFC 9457 problem details
 (`application/problem+json`).
 """
-
-
-class BodyLimit:
-    """Answer 413 (problem+json) to a request body over ``limit`` bytes, before reading it.
-
-    A declared Content-Length is checked up front; a body without one (chunked) is counted as
-    it arrives and buffered (it is small by construction).
-    """
-
-    def __init__(self, app: ASGIApp, limit: int) -> None:
-        self.app = app
-        self.limit = limit
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        length = None
-        for name, value in scope["headers"]:
-            if name == b"content-length":
-                length = value
-                break
-        if length is not None:
-            if length.isdigit() and int(length) > self.limit:
-                await self._reject(scope, receive, send)
-                return
-            await self.app(scope, receive, send)
-            return
-        if scope.get("method") in ("GET", "HEAD", "OPTIONS"):
-            await self.app(scope, receive, send)
-            return
-        messages: list[Message] = []
-        size = 0
-        while True:
-            message = await receive()
-            messages.append(message)
-            if message["type"] != "http.request":
-                break
-            size += len(message.get("body", b""))
-            if size > self.limit:
-                await self._reject(scope, receive, send)
-                return
-            if not message.get("more_body", False):
-                break
-
-        async def replay() -> Message:
-            return messages.pop(0) if messages else await receive()
-
-        await self.app(scope, replay, send)
-
-    async def _reject(self, scope: Scope, receive: Receive, send: Send) -> None:
-        response = errors.problem_response(
-            413,
-            "body-too-large",
-            f"The request body is over the limit of {self.limit} bytes.",
-            instance=scope.get("path"),
-            headers={"Connection": "close"},
-        )
-        await response(scope, receive, send)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -118,19 +65,47 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             cfg.queue_size,
             retry_after=cfg.retry_after,
             startup_timeout=cfg.startup_timeout,
+            sweep_share=cfg.sweep_share,
+            heartbeat_interval=cfg.heartbeat_interval,
+            heartbeat_timeout=cfg.heartbeat_timeout,
         )
         pool.start()
         app.state.pool = pool
+        dask: DaskChunks | None = None
+        chunks: Chunks = LocalChunks(pool, cfg.chunk_time_limit)
+        if cfg.dask_scheduler:
+            dask = DaskChunks(cfg.dask_scheduler)
+            await dask.start()
+            chunks = dask
+        store = JobStore(cfg.data_dir)
+        jobs = JobManager(
+            store,
+            chunks,
+            chunk_size=cfg.chunk_size,
+            max_jobs=cfg.max_jobs,
+            retention=cfg.job_retention,
+            resume=cfg.resume_jobs,
+        )
+        jobs.start()
+        app.state.jobs = jobs
         logger.info(
-            "bilatune: %d solver worker(s), queue %d, time limit %g s, auth %s",
+            "bilatune: %d solver worker(s) (sweeps on at most %d), queue %d, time limit %g s, "
+            "jobs in %s on %s, auth %s",
             cfg.workers,
+            pool.bulk_slots,
             cfg.queue_size,
             cfg.time_limit,
+            store.path,
+            chunks.name,
             "on" if cfg.api_key is not None else "off",
         )
         try:
             yield
         finally:
+            await jobs.stop()
+            store.close()
+            if dask is not None:
+                await dask.close()
             await pool.close()
 
     app = FastAPI(
@@ -141,28 +116,36 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
         openapi_tags=[
             {"name": "tuning", "description": "Gains from the solver: tune, sweep, Pareto."},
+            {"name": "jobs", "description": "Large sweeps as jobs: status, results, cancel."},
             {"name": "analysis", "description": "Reports on given gains."},
             {"name": "plots", "description": "Plots (PNG, SVG) and their data (JSON)."},
-            {"name": "meta", "description": "Defaults, liveness and readiness."},
+            {"name": "meta", "description": "Defaults, liveness, readiness and metrics."},
         ],
     )
     app.state.settings = cfg
+    metrics = Metrics(lambda: app.state)
+    app.state.metrics = metrics
     errors.install(app)
 
     v1 = [Depends(require_api_key)]
-    for module in (tune, analyze, sweep, pareto, plots):
+    for module in (tune, analyze, sweep, pareto, plots, sweeps):
         app.include_router(module.router, prefix="/v1", dependencies=v1)
+    app.include_router(sweeps.reads, prefix="/v1", dependencies=v1)
     app.include_router(meta.router, prefix="/v1", dependencies=v1)
     app.include_router(meta.probes)
+    app.include_router(meta.ops, dependencies=v1)
 
     if cfg.cors_origins:
         app.add_middleware(
             CORSMiddleware,
             allow_origins=cfg.cors_origins,
-            allow_methods=["GET", "POST"],
+            allow_methods=["GET", "POST", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
     app.add_middleware(BodyLimit, limit=cfg.max_body_size)
+    key = cfg.api_key.get_secret_value() if cfg.api_key is not None else None
+    app.add_middleware(Auth, key=key)
+    app.add_middleware(Observe, metrics=metrics, access_log=cfg.access_log)
     openapi.install(app)
     return app
 

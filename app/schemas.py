@@ -44,6 +44,9 @@ __all__ = [
     "AnalyzeResult",
     "FieldError",
     "Health",
+    "Job",
+    "JobLinks",
+    "JobProgress",
     "ParetoRequest",
     "ParetoResult",
     "PlotBodeRequest",
@@ -483,6 +486,47 @@ class SweepResult(Out):
     count: int = Field(description="Number of results (count).", examples=[3])
     summary: SweepSummary = Field(description="Results by status.")
     results: list[TuneResult] = Field(description="One result per kc, in input order.")
+
+
+class JobProgress(Out):
+    """How far a sweep job is."""
+
+    done: int = Field(description="Stiffnesses solved and stored (count).", examples=[2500])
+    total: int = Field(description="Stiffnesses of the job (count).", examples=[10000])
+    elapsed: float = Field(description="Time spent running so far (s).", examples=[3.2])
+    estimate: float | None = Field(
+        description="Expected time left (s), from the rate so far; null before the first "
+        "chunk is done or once the job has stopped short of done.",
+        examples=[9.6],
+    )
+
+
+class JobLinks(Out):
+    """Where to find the job and its results."""
+
+    self: str = Field(description="The job's status.", examples=["/v1/sweeps/3kT0yQ"])
+    results: str = Field(
+        description="Its results (NDJSON or CSV).", examples=["/v1/sweeps/3kT0yQ/results"]
+    )
+
+
+class Job(Out):
+    """A sweep job: its status, progress and counts of results by status."""
+
+    id: str = Field(description="The job's id.", examples=["3kT0yQ"])
+    status: Literal["queued", "running", "done", "cancelled", "failed", "interrupted"] = Field(
+        description="queued (waiting), running, done, cancelled (by DELETE), failed (see "
+        "message) or interrupted (the service stopped while it ran; resumed at its next "
+        "start when BILATUNE_RESUME_JOBS is on).",
+        examples=["running"],
+    )
+    created: str = Field(description="When it was submitted (UTC, RFC 3339).")
+    started: str | None = Field(description="When it first ran (UTC, RFC 3339).")
+    finished: str | None = Field(description="When it stopped (UTC, RFC 3339).")
+    progress: JobProgress = Field(description="Stiffnesses done out of total, and times.")
+    summary: SweepSummary = Field(description="Results stored so far, by status.")
+    message: str | None = Field(description="Why it failed, was cancelled or interrupted.")
+    links: JobLinks = Field(description="Related resources.")
 
 
 class Health(Out):

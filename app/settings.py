@@ -7,6 +7,7 @@ is never logged nor shown in ``repr``.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator
@@ -16,6 +17,13 @@ __all__ = ["Settings"]
 
 #: 1 MiB, the default bound on a request body (bytes).
 MIB = 1024 * 1024
+
+
+def default_data_dir() -> Path:
+    """Where jobs are stored unless ``BILATUNE_DATA_DIR`` says otherwise: the user's data dir."""
+    from platformdirs import user_data_path
+
+    return user_data_path("bilatune", appauthor=False)
 
 
 class Settings(BaseSettings):
@@ -68,8 +76,98 @@ class Settings(BaseSettings):
         "default.",
     )
     retry_after: int = Field(
-        1, ge=1, description="Seconds suggested in Retry-After when the service is busy."
+        1,
+        ge=1,
+        description="Least Retry-After (s); a busy service suggests the queue's expected wait.",
     )
+    # -- fair scheduling of sweeps --------------------------------------------------------------
+    sweep_share: float = Field(
+        0.5,
+        gt=0,
+        le=1,
+        description="Largest share of the workers that sweep chunks may hold at once (at least "
+        "one worker); the rest always serve short requests (tune, analyze, pareto, plots).",
+    )
+    chunk_size: int = Field(
+        50, ge=1, le=1000, description="Stiffnesses per sweep chunk sent to a worker (count)."
+    )
+    chunk_time_limit: float = Field(
+        120.0, gt=0, le=3600, description="Time limit of one sweep chunk on a worker (s)."
+    )
+    sync_sweep_max: int = Field(
+        2000,
+        ge=1,
+        le=10_000,
+        description="Most kc of a synchronous POST /v1/sweep; larger sweeps are jobs "
+        "(POST /v1/sweeps).",
+    )
+    # -- jobs -------------------------------------------------------------------------------------
+    data_dir: Path = Field(
+        default_factory=default_data_dir,
+        description="Directory of the job store (SQLite); default: the user's data directory.",
+    )
+    job_retention: float = Field(
+        7 * 86400.0,
+        gt=0,
+        description="Time finished jobs and their results are kept (s); then they are removed.",
+    )
+    max_jobs: int = Field(
+        100, ge=1, le=100_000, description="Jobs queued or running at once; beyond, 503."
+    )
+    resume_jobs: bool = Field(
+        True,
+        description="Resume, at start-up, the jobs a shutdown or a crash interrupted (their "
+        "finished items are kept); false marks them interrupted.",
+    )
+    dask_scheduler: str | None = Field(
+        None,
+        description="Address of a Dask scheduler: job chunks then run on that cluster instead "
+        "of the local workers (needs bilatune[dask]).",
+    )
+    # -- connections ------------------------------------------------------------------------------
+    header_timeout: float = Field(
+        10.0, gt=0, le=3600, description="Time a request's headers may take to arrive (s); 408."
+    )
+    body_timeout: float = Field(
+        30.0, gt=0, le=3600, description="Time a request's body may take to arrive (s); 408."
+    )
+    write_timeout: float = Field(
+        30.0,
+        gt=0,
+        le=3600,
+        description="Time a client may leave a response unread (a full send buffer) before the "
+        "connection is cut (s).",
+    )
+    write_buffer: int = Field(
+        64 * 1024,
+        ge=4096,
+        le=64 * MIB,
+        description="Bytes of response buffered per connection before the server waits for "
+        "the client to read.",
+    )
+    max_connections: int = Field(
+        1000, ge=1, le=1_000_000, description="Open connections at most; beyond, 503."
+    )
+    keep_alive: float = Field(
+        5.0, gt=0, le=3600, description="Idle time before a keep-alive connection is closed (s)."
+    )
+    shutdown_grace: float = Field(
+        30.0,
+        ge=0,
+        le=3600,
+        description="Time requests in flight may take to finish after SIGTERM (s); jobs are "
+        "stopped at once.",
+    )
+    heartbeat_interval: float = Field(
+        1.0, gt=0, le=60, description="Period of each worker's heartbeat (s)."
+    )
+    heartbeat_timeout: float = Field(
+        5.0,
+        gt=0,
+        le=3600,
+        description="A worker silent this long (s) is not ready: /readyz answers 503.",
+    )
+    access_log: bool = Field(True, description="One JSON line per request on stderr.")
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
 
     @field_validator("cors_origins", mode="before")

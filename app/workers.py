@@ -4,50 +4,60 @@ CasADi and cvxpy objects are not thread-safe and solves are CPU-bound, so they n
 the event loop nor in shared threads: each worker process builds its solvers once at start-up
 (``solver.warmup``) and then serves one job at a time over a socket pair.
 
-- Dispatch: a request takes an idle worker (FIFO), sends ``(job, payload)`` and awaits the
-  reply on the event loop; no helper threads, so no GIL hand-offs on the hot path.
-- Admission: at most ``queue_size`` requests in the pool at once (running or waiting for a
-  worker); beyond, 503 with Retry-After. A request that waits past its time limit for a free
-  worker is a 503 too (busy), never a 504.
+- Two kinds of work. *Short* jobs (tune, analyze, pareto, plots) come first: a free worker
+  always takes a waiting short job before a sweep chunk. *Bulk* jobs (sweep chunks) never
+  hold more than ``sweep_share`` of the workers (at least one), so the others stay free for
+  short requests; waiting chunks are served round-robin by client (``FairQueue``).
+- Admission: at most ``queue_size`` short requests in the pool at once (running or waiting);
+  beyond, 503 with a Retry-After that is the queue's expected wait. A request that waits past
+  its time limit for a free worker is a 503 too (busy), never a 504.
 - Time limit: a job past its limit is a 504, and its worker, hung or merely slow, is killed
   and replaced; the other workers and their requests are not touched.
+- Cancellation: a chunk whose caller gives up (a cancelled job, a client that disconnected)
+  is told to stop; the worker checks between small steps and is free again within one step.
 - Faults: a worker that dies fails only its own job, which is resubmitted once to another
   worker (every job is a pure function of its input); a second loss is a 503 problem. A dead
   worker is replaced at once; the service keeps serving.
-- Readiness: ``ready`` is true while every worker has built and warmed its solvers.
+- Readiness: ``ready`` is true while every worker is warm and its heartbeat (a thread of the
+  worker, every ``heartbeat_interval``) is less than ``heartbeat_timeout`` old: a hung
+  worker (stopped, or stuck in C code holding the GIL) turns it false.
 - Shutdown: ``close`` lets the workers finish their jobs, then stops them.
 
 Jobs return JSON bytes encoded in the worker: the server process only moves bytes (no
 pickling of large dicts, no JSON encoding on the event loop).
 
 ``workers=0`` runs the jobs in one thread of the server process instead (tests only: there a
-job past its limit still gets its 504, but the thread cannot be killed).
+job past its limit still gets its 504, but the thread cannot be killed nor a chunk stopped).
 """
 
 from __future__ import annotations
 
 import asyncio
 import atexit
+import collections
 import contextlib
 import gc
+import io
 import json
 import logging
 import math
 import multiprocessing as mp
 import os
 import pickle
+import select
 import signal
 import socket
 import struct
+import threading
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from .errors import ApiError, engine_errors
 
-__all__ = ["SolverPool", "run_job"]
+__all__ = ["ClientGone", "FairQueue", "SolverPool", "run_job"]
 
 logger = logging.getLogger("bilatune.workers")
 
@@ -57,6 +67,10 @@ _THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _HEADER = struct.Struct("!Q")
 #: A worker that dies before it is warm is replaced after this pause (s), not in a tight loop.
 _RESPAWN_BACKOFF = 1.0
+#: Stiffnesses a worker solves between two looks for a cancel (count): the latency of a stop.
+CANCEL_STEP = 8
+#: Starting guess of a short job's service time, before any was measured (s).
+_SHORT_GUESS = 0.005
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
@@ -97,15 +111,49 @@ def _pareto(**options: Any) -> bytes:
     return _encode(solver.pareto(**options).to_dict())
 
 
-def _sweep(kcs: list[float], **options: Any) -> tuple[dict[str, int], bytes]:
-    """A chunk of a sweep: its status counts and its results as a JSON array's inside."""
-    from .. import solver
+class Cancelled(Exception):
+    """The server asked the worker to stop the chunk it is solving."""
 
-    rows = [r.to_dict() for r in solver.sweep(kcs, **options)]
+
+def _never() -> bool:
+    return False
+
+
+def _chunk(
+    kcs: list[float],
+    options: dict[str, Any],
+    columns: list[str] | None = None,
+    cancelled: Callable[[], bool] = _never,
+) -> tuple[dict[str, int], list[bytes], list[str] | None]:
+    """A chunk of a sweep: its status counts, each result's JSON and, with ``columns``, its
+    CSV line (those columns, solver.io's flattening)."""
+    from ..solver.io import SweepWriter
+    from ..solver.options import TuneOptions
+    from ..solver.sweep import run_chunk
+
+    opts = TuneOptions.build(**options)  # a bad option fails the chunk (a 422), not each item
     counts = {"optimal": 0, "infeasible": 0, "error": 0}
-    for r in rows:
-        counts[r.get("status", "error")] = counts.get(r.get("status", "error"), 0) + 1
-    return counts, _encode(rows)[1:-1]
+    items: list[bytes] = []
+    lines: list[str] | None = None
+    buf = writer = None
+    if columns is not None:
+        lines = []
+        buf = io.StringIO()
+        writer = SweepWriter(buf, ".csv", columns)
+    for lo in range(0, len(kcs), CANCEL_STEP):
+        if cancelled():
+            raise Cancelled
+        for r in run_chunk(kcs[lo : lo + CANCEL_STEP], opts):
+            d = r.to_dict()
+            status = d.get("status", "error")
+            counts[status] = counts.get(status, 0) + 1
+            items.append(_encode(d))
+            if writer is not None and buf is not None and lines is not None:
+                buf.seek(0)
+                buf.truncate()
+                writer.write(_clean(d))
+                lines.append(buf.getvalue())
+    return counts, items, lines
 
 
 class UnavailableError(Exception):
@@ -147,25 +195,36 @@ def _defaults() -> bytes:
     return _encode(solver.defaults())
 
 
+def _ping() -> bytes:
+    return b"{}"
+
+
 _JOBS: dict[str, Callable[..., Any]] = {
     "tune": _tune,
     "analyze": _analyze,
     "pareto": _pareto,
-    "sweep": _sweep,
+    "chunk": _chunk,
     "plot": _plot,
     "defaults": _defaults,
+    "ping": _ping,
 }
 
 
-def run_job(job: str, payload: dict[str, Any]) -> tuple[str, Any]:
-    """Run ``job`` in this process: ``("ok", output)``, or ``("invalid", (field, reason,
-    result))``.
+def run_job(
+    job: str, payload: dict[str, Any], cancelled: Callable[[], bool] | None = None
+) -> tuple[str, Any]:
+    """Run ``job`` in this process: ``("ok", output)``, ``("invalid", (field, reason,
+    result))``, ``("unavailable", (reason, None))`` or ``("cancelled", None)``.
 
     A ``ValueError`` is the engine's verdict on the input (a ``ValidationError`` carries the
     field's path); anything else is a fault and propagates.
     """
     try:
+        if job == "chunk" and cancelled is not None:
+            return "ok", _chunk(**payload, cancelled=cancelled)
         return "ok", _JOBS[job](**payload)
+    except Cancelled:
+        return "cancelled", None
     except UnavailableError as e:
         return "unavailable", (str(e), None)
     except ValueError as e:
@@ -176,12 +235,13 @@ def run_job(job: str, payload: dict[str, Any]) -> tuple[str, Any]:
 
 
 # -- a worker process ---------------------------------------------------------------------------
-def _recv(sock: socket.socket) -> bytes | None:
-    """One frame from ``sock``; None at end of stream."""
+def _recv(sock: socket.socket) -> Any:
+    """One message from ``sock``; None at end of stream."""
     head = _recv_exact(sock, _HEADER.size)
     if head is None:
         return None
-    return _recv_exact(sock, _HEADER.unpack(head)[0])
+    data = _recv_exact(sock, _HEADER.unpack(head)[0])
+    return None if data is None else pickle.loads(data)
 
 
 def _recv_exact(sock: socket.socket, n: int) -> bytes | None:
@@ -196,58 +256,181 @@ def _recv_exact(sock: socket.socket, n: int) -> bytes | None:
     return bytes(buf)
 
 
-def _send(sock: socket.socket, message: Any) -> None:
+def _frame(message: Any) -> bytes:
     data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
-    sock.sendall(_HEADER.pack(len(data)) + data)
+    return _HEADER.pack(len(data)) + data
 
 
-def _worker_main(sock: socket.socket) -> None:
+class _Link:
+    """The worker's end of its socket: sends under a lock (the heartbeat thread sends too),
+    and, while a chunk runs, looks for a cancel of it without blocking."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.lock = threading.Lock()
+        self.seq = -1
+        self.stop = False
+
+    def send(self, message: Any) -> None:
+        frame = _frame(message)
+        with self.lock:
+            self.sock.sendall(frame)
+
+    def cancelled(self) -> bool:
+        """Whether the server asked to stop the current job (reads pending cancels)."""
+        while not self.stop and select.select([self.sock], [], [], 0)[0]:
+            msg = _recv(self.sock)
+            if msg is None:
+                self.stop = True  # the server is gone: stop, the reply will fail
+            elif msg[0] == "cancel" and msg[1] == self.seq:
+                self.stop = True
+        return self.stop
+
+    def beat(self, interval: float) -> None:
+        while True:
+            time.sleep(interval)
+            try:
+                self.send(("beat",))
+            except OSError:
+                return
+
+
+def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     """A worker: build the solvers, say ready, then serve jobs until the socket closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from .. import solver
 
+    link = _Link(sock)
+    threading.Thread(target=link.beat, args=(heartbeat,), daemon=True).start()
     solver.warmup()
     # What start-up built lives as long as the worker: keep the collector from rescanning it
     # (the worker's own choice; the library never freezes a user's process).
     gc.freeze()
-    _send(sock, ("ready", os.getpid()))
+    link.send(("ready", os.getpid()))
     while True:
-        data = _recv(sock)
-        if data is None:
+        msg = _recv(sock)
+        if msg is None:
             return
-        job, payload = pickle.loads(data)
+        if msg[0] != "job":  # a cancel that came after its job was done
+            continue
+        _, seq, job, payload = msg
+        link.seq, link.stop = seq, False
         try:
-            reply = run_job(job, payload)
+            reply = run_job(job, payload, link.cancelled)
         except Exception as e:  # a fault of the solver: logged here, a 500 problem there
             traceback.print_exc()
             reply = ("fault", (f"{type(e).__name__} in {job}", None))
         try:
-            _send(sock, reply)
+            link.send(("reply", seq, reply))
         except OSError:  # the server is gone: so are we
             return
 
 
 # -- in the server ------------------------------------------------------------------------------
+class ClientGone(Exception):
+    """The client that was waiting for this work disconnected; the work was dropped."""
+
+
 def _busy(retry_after: int, detail: str, slug: str = "busy") -> ApiError:
     return ApiError(503, slug, detail, headers={"Retry-After": str(retry_after)})
+
+
+class FairQueue:
+    """Waiters grouped by client, served round-robin across clients (FIFO within one)."""
+
+    def __init__(self) -> None:
+        self._by: collections.OrderedDict[Hashable, collections.deque[Any]] = (
+            collections.OrderedDict()
+        )
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def push(self, client: Hashable, item: Any) -> None:
+        q = self._by.get(client)
+        if q is None:
+            q = self._by[client] = collections.deque()
+        q.append(item)
+        self._n += 1
+
+    def pop(self) -> Any:
+        """The next client's oldest item; that client moves to the back of the line."""
+        client, q = next(iter(self._by.items()))
+        item = q.popleft()
+        self._n -= 1
+        del self._by[client]
+        if q:
+            self._by[client] = q
+        return item
+
+    def remove(self, client: Hashable, item: Any) -> None:
+        q = self._by.get(client)
+        if q is not None and item in q:
+            q.remove(item)
+            self._n -= 1
+            if not q:
+                del self._by[client]
+
+
+class _Conn(asyncio.Protocol):
+    """The server's end of a worker's socket: frames in, decoded as they complete."""
+
+    def __init__(self, on_message: Callable[[Any], None], on_lost: Callable[[], None]) -> None:
+        self.on_message = on_message
+        self.on_lost = on_lost
+        self.buf = bytearray()
+        self.transport: asyncio.Transport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]  # uvloop's is no subclass
+
+    def data_received(self, data: bytes) -> None:
+        buf = self.buf
+        buf += data
+        while len(buf) >= _HEADER.size:
+            (n,) = _HEADER.unpack_from(buf)
+            end = _HEADER.size + n
+            if len(buf) < end:
+                break
+            try:
+                msg = pickle.loads(memoryview(buf)[_HEADER.size : end])
+            except Exception:
+                logger.exception("unreadable frame from a worker")
+                if self.transport is not None:
+                    self.transport.close()
+                return
+            del buf[:end]
+            self.on_message(msg)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.on_lost()
 
 
 class _Worker:
     """One worker process and its end of the socket pair."""
 
-    def __init__(self, slot: int, proc: Any, reader: asyncio.StreamReader, writer: Any) -> None:
+    def __init__(self, slot: int, proc: Any) -> None:
         self.slot = slot
         self.proc = proc
-        self.reader = reader
-        self.writer: asyncio.StreamWriter = writer
+        self.transport: asyncio.Transport | None = None
         self.warm = False
         self.alive = True
+        self.last_beat = time.monotonic()
+        self.seq = 0
         self.job: asyncio.Future[Any] | None = None  # the reply being awaited
-        self.task: asyncio.Task[None] | None = None
+        self.kind: str | None = None  # "short" or "bulk" while it holds a job
+        self.started = 0.0
+        self.jobs = 0
 
     def kill(self) -> None:
         with contextlib.suppress(Exception):  # already gone
             self.proc.kill()
+
+    def send(self, message: Any) -> None:
+        if self.transport is not None and not self.transport.is_closing():
+            self.transport.write(_frame(message))
 
 
 class SolverPool:
@@ -258,11 +441,16 @@ class SolverPool:
     workers : int
         Worker processes; 0 runs the jobs in one thread of this process (tests only).
     queue_size : int
-        Requests admitted at once (running or waiting); beyond, 503 with Retry-After.
+        Short requests admitted at once (running or waiting); beyond, 503 with Retry-After.
     retry_after : int
-        Seconds suggested in Retry-After (s).
+        Least Retry-After suggested when busy (s).
     startup_timeout : float
         Time a worker may take to build and warm its solvers before it is replaced (s).
+    sweep_share : float
+        Largest share of the workers that bulk jobs (sweep chunks) may hold (at least one).
+    heartbeat_interval, heartbeat_timeout : float
+        Period of the workers' heartbeats, and the silence after which a worker is not
+        ready (s).
     """
 
     def __init__(
@@ -272,16 +460,26 @@ class SolverPool:
         *,
         retry_after: int = 1,
         startup_timeout: float = 300.0,
+        sweep_share: float = 0.5,
+        heartbeat_interval: float = 1.0,
+        heartbeat_timeout: float = 5.0,
     ) -> None:
         self.workers = workers
         self.queue_size = queue_size
         self.retry_after = retry_after
         self.startup_timeout = startup_timeout
+        self.heartbeat_interval = heartbeat_interval
+        self.heartbeat_timeout = heartbeat_timeout
+        self.bulk_slots = max(1, math.floor(max(workers, 1) * sweep_share))
         self.restarts = 0
+        self.bulk_busy = 0
         self._pending = 0
         self._closed = False
         self._slots: dict[int, _Worker] = {}
-        self._idle: asyncio.Queue[_Worker] = asyncio.Queue()
+        self._idle: collections.deque[_Worker] = collections.deque()
+        self._short: collections.deque[asyncio.Future[_Worker]] = collections.deque()
+        self._bulk = FairQueue()
+        self._short_time = _SHORT_GUESS  # running mean of a short job's service time (s)
         self._tasks: set[asyncio.Task[Any]] = set()
         self._thread: ThreadPoolExecutor | None = None
         self._thread_warm: asyncio.Future[Any] | None = None
@@ -289,18 +487,38 @@ class SolverPool:
     # -- life cycle ---------------------------------------------------------------------------
     @property
     def ready(self) -> bool:
-        """Whether every worker has built and warmed its solvers (and the pool is open)."""
+        """Whether every worker is warm and its heartbeat is recent (and the pool is open)."""
         if self._closed:
             return False
         if self.workers == 0:
             f = self._thread_warm
             return f is not None and f.done() and not f.cancelled() and f.exception() is None
-        return sum(w.alive and w.warm for w in self._slots.values()) == self.workers
+        now = time.monotonic()
+        fresh = [
+            w
+            for w in self._slots.values()
+            if w.alive and w.warm and now - w.last_beat < self.heartbeat_timeout
+        ]
+        return len(fresh) == self.workers
 
     @property
     def pending(self) -> int:
-        """Requests in the pool now (running or waiting for a worker)."""
+        """Short requests in the pool now (running or waiting for a worker)."""
         return self._pending
+
+    @property
+    def queued(self) -> dict[str, int]:
+        """Jobs waiting for a worker, by kind."""
+        return {"short": len(self._short), "bulk": len(self._bulk)}
+
+    @property
+    def busy(self) -> dict[str, int]:
+        """Workers holding a job, by kind."""
+        out = {"short": 0, "bulk": 0}
+        for w in self._slots.values():
+            if w.alive and w.kind is not None:
+                out[w.kind] += 1
+        return out
 
     def pids(self) -> list[int]:
         """Process ids of the live workers (empty in thread mode)."""
@@ -333,7 +551,10 @@ class SolverPool:
         ctx.set_forkserver_preload(["bilatune.solver", "bilatune.app.workers"])
         parent, child = socket.socketpair()
         proc = ctx.Process(
-            target=_worker_main, args=(child,), name=f"bilatune-solver-{slot}", daemon=True
+            target=_worker_main,
+            args=(child, self.heartbeat_interval),
+            name=f"bilatune-solver-{slot}",
+            daemon=True,
         )
         try:
             await asyncio.to_thread(proc.start)  # the fork server starts once, then forks fast
@@ -345,36 +566,73 @@ class SolverPool:
             return
         finally:
             child.close()  # the worker has its own copy
-        reader, writer = await asyncio.open_unix_connection(sock=parent)
-        worker = _Worker(slot, proc, reader, writer)
-        self._slots[slot] = worker
+        w = _Worker(slot, proc)
+        self._slots[slot] = w
+        loop = asyncio.get_running_loop()
+        transport, _ = await loop.create_unix_connection(
+            lambda: _Conn(lambda m: self._on_message(w, m), lambda: self._lost(w, respawn=True)),
+            sock=parent,
+        )
+        w.transport = transport
         if self._closed:
-            worker.kill()
-        worker.task = asyncio.get_running_loop().create_task(self._serve(worker))
+            w.kill()
+            return
+        watchdog = loop.create_task(self._watch_startup(w))
+        self._tasks.add(watchdog)
+        watchdog.add_done_callback(self._tasks.discard)
 
-    async def _serve(self, w: _Worker) -> None:
-        """Read the worker's replies until it dies; then replace it."""
-        try:
-            hello = await asyncio.wait_for(_read_frame(w.reader), self.startup_timeout)
-            if hello[0] != "ready":
-                raise ConnectionError(f"unexpected hello {hello[0]!r}")
+    async def _watch_startup(self, w: _Worker) -> None:
+        await asyncio.sleep(self.startup_timeout)
+        if w.alive and not w.warm:
+            logger.error("solver worker %d did not warm up in %g s", w.slot, self.startup_timeout)
+            self._lost(w, respawn=True)
+
+    def _on_message(self, w: _Worker, msg: Any) -> None:
+        w.last_beat = time.monotonic()
+        kind = msg[0]
+        if kind == "reply":
+            if msg[1] != w.seq:
+                return
+            fut, w.job = w.job, None
+            if fut is not None and not fut.done():
+                fut.set_result(msg[2])
+            self._release(w)
+        elif kind == "ready":
             w.warm = True
             logger.info("solver worker %d ready (pid %s)", w.slot, w.proc.pid)
-            self._idle.put_nowait(w)
-            while True:
-                reply = await _read_frame(w.reader)
-                job, w.job = w.job, None
-                if job is not None and not job.done():
-                    job.set_result(reply)
-                self._idle.put_nowait(w)
-        except TimeoutError:
-            logger.error("solver worker %d did not warm up in %g s", w.slot, self.startup_timeout)
-        except (asyncio.IncompleteReadError, ConnectionError, OSError, pickle.PickleError):
-            pass
-        except asyncio.CancelledError:
-            self._lost(w, respawn=False)
-            raise
-        self._lost(w, respawn=True)
+            self._idle.append(w)
+            self._dispatch()
+
+    def _release(self, w: _Worker) -> None:
+        if w.kind == "bulk":
+            self.bulk_busy -= 1
+        elif w.kind == "short" and w.started:
+            # a running mean of service times: the busy 503's Retry-After
+            self._short_time += 0.1 * (time.monotonic() - w.started - self._short_time)
+        w.kind = None
+        if w.alive:
+            self._idle.append(w)
+            self._dispatch()
+
+    def _dispatch(self) -> None:
+        """Give idle workers to waiters: short jobs first, then bulk within its share."""
+        while self._idle:
+            if self._short:
+                fut = self._short.popleft()
+                if fut.done():
+                    continue
+                kind = "short"
+            elif self._bulk and self.bulk_busy < self.bulk_slots:
+                fut = self._bulk.pop()
+                if fut.done():
+                    continue
+                kind = "bulk"
+                self.bulk_busy += 1
+            else:
+                return
+            w = self._idle.popleft()
+            w.kind = kind
+            fut.set_result(w)
 
     def _lost(self, w: _Worker, *, respawn: bool) -> None:
         if not w.alive:
@@ -382,7 +640,13 @@ class SolverPool:
         was_warm = w.warm
         w.alive = False
         w.kill()
-        w.writer.close()
+        if w.transport is not None:
+            w.transport.close()
+        with contextlib.suppress(ValueError):
+            self._idle.remove(w)
+        if w.kind == "bulk":
+            self.bulk_busy -= 1
+        w.kind = None
         job, w.job = w.job, None
         if job is not None and not job.done():
             job.set_result(None)  # None: the worker was lost
@@ -402,68 +666,96 @@ class SolverPool:
             task.cancel()
         if self._thread is not None:
             self._thread.shutdown(wait=False, cancel_futures=True)
+        for fut in [*self._short]:
+            if not fut.done():
+                fut.cancel()
         workers = list(self._slots.values())
         for w in workers:
-            w.writer.close()  # end of stream: the worker exits after its current job
+            if w.transport is not None:
+                w.transport.close()  # end of stream: the worker exits after its current job
         deadline = time.monotonic() + timeout
         for w in workers:
             left = max(deadline - time.monotonic(), 0.0)
             await asyncio.to_thread(w.proc.join, left)
             if w.proc.is_alive():
                 w.kill()
-            if w.task is not None:
-                w.task.cancel()
+            w.alive = False
 
     # -- jobs ---------------------------------------------------------------------------------
-    async def run(self, job: str, payload: dict[str, Any], *, timeout: float) -> Any:
-        """Run one job; its output, or an ``ApiError`` (422, 501, 503, 504)."""
-        with self._admit():
-            return await self._run(job, payload, time.monotonic() + timeout, timeout)
+    def retry_in(self) -> int:
+        """Expected wait of a short request joining the queue now (s, at least retry_after)."""
+        free = max(1, self.workers - min(self.bulk_busy, self.bulk_slots))
+        ahead = len(self._short) + self.busy["short"] + 1
+        return max(self.retry_after, math.ceil(ahead * self._short_time / free))
 
-    async def map(
-        self, job: str, payloads: Sequence[dict[str, Any]], *, timeout: float
-    ) -> list[Any]:
-        """Run jobs in parallel as one request (admitted once); outputs in order."""
-        with self._admit():
-            deadline = time.monotonic() + timeout
-            try:
-                async with asyncio.TaskGroup() as tg:
-                    tasks = [tg.create_task(self._run(job, p, deadline, timeout)) for p in payloads]
-            except BaseExceptionGroup as eg:
-                raise _first_api_error(eg) from None
-            return [t.result() for t in tasks]
+    async def run(
+        self,
+        job: str,
+        payload: dict[str, Any],
+        *,
+        timeout: float,
+        bulk: bool = False,
+        client: Hashable = None,
+        gone: list[Callable[[], None]] | None = None,
+    ) -> Any:
+        """Run one job; its output, or an ``ApiError`` (422, 501, 503, 504).
 
-    def _admit(self) -> _Admission:
+        Parameters
+        ----------
+        job, payload
+            The job's name (``_JOBS``) and its keyword arguments.
+        timeout : float
+            Time limit (s): waiting for a short job's worker counts (past it, 503), a bulk
+            job's wait does not; running past it is a 504 and the worker is replaced.
+        bulk : bool
+            A sweep chunk: served after short jobs, within the bulk share, round-robin by
+            ``client``.
+        gone : list, optional
+            Where to register a callback for the client's disconnect (the server's protocol
+            calls it): the job is then dropped (``ClientGone``).
+        """
         if self._closed:
             raise _busy(self.retry_after, "The service is shutting down.", "not-ready")
+        if bulk:
+            return await self._run(job, payload, timeout, bulk, client, gone)
         if self._pending >= self.queue_size:
             raise _busy(
-                self.retry_after,
-                f"All {self.queue_size} places of the solver queue are taken; retry shortly.",
+                self.retry_in(),
+                f"All {self.queue_size} places of the solver queue are taken; retry after the "
+                "suggested wait.",
             )
-        return _Admission(self)
+        self._pending += 1
+        try:
+            return await self._run(job, payload, timeout, bulk, client, gone)
+        finally:
+            self._pending -= 1
 
-    async def _run(self, job: str, payload: dict[str, Any], deadline: float, limit: float) -> Any:
+    async def _run(
+        self,
+        job: str,
+        payload: dict[str, Any],
+        limit: float,
+        bulk: bool,
+        client: Hashable,
+        gone: list[Callable[[], None]] | None,
+    ) -> Any:
         if self.workers == 0:
-            return _reply(job, await self._run_here(job, payload, deadline, limit))
-        data = pickle.dumps((job, payload), protocol=pickle.HIGHEST_PROTOCOL)
-        frame = _HEADER.pack(len(data)) + data
+            return _reply(job, await self._run_here(job, payload, limit))
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + limit
         lost = 0
         while lost < 2:
-            w = await self._take(deadline)
+            w = await self._take(bulk, client, deadline, gone)
             if not w.alive:
-                continue  # died while idle
-            reply_fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
-            w.job = reply_fut
-            w.writer.write(frame)
-            done, _ = await asyncio.wait({reply_fut}, timeout=max(deadline - time.monotonic(), 0))
-            if not done:
-                logger.warning(
-                    "%s passed its %g s limit on worker %d; killing it", job, limit, w.slot
-                )
-                w.kill()  # hung or slow: its reader sees the end and replaces it
-                raise ApiError(504, "time-limit", f"The {job} did not finish within {limit:g} s.")
-            reply = reply_fut.result()
+                continue
+            w.seq += 1
+            fut: asyncio.Future[Any] = loop.create_future()
+            w.job, w.started = fut, time.monotonic()
+            w.jobs += 1
+            w.send(("job", w.seq, job, payload))
+            # a short job's wait counts in its limit; a chunk's wait (its turn) does not
+            end = loop.time() + limit if bulk else deadline
+            reply = await self._await_reply(w, fut, job, limit, end, gone)
             if reply is None:
                 lost += 1
                 continue
@@ -474,32 +766,108 @@ class SolverPool:
             "worker-lost",
         )
 
-    async def _take(self, deadline: float) -> _Worker:
+    async def _take(
+        self,
+        bulk: bool,
+        client: Hashable,
+        deadline: float,
+        gone: list[Callable[[], None]] | None,
+    ) -> _Worker:
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[_Worker] = loop.create_future()
+        if bulk:
+            self._bulk.push(client, fut)
+        else:
+            self._short.append(fut)
+        self._dispatch()
+        if fut.done():
+            return fut.result()
+        if gone is not None:
+            gone.append(fut.cancel)
         try:
-            return await asyncio.wait_for(self._idle.get(), max(deadline - time.monotonic(), 0))
+            if bulk:
+                return await fut
+            async with asyncio.timeout_at(deadline):
+                return await fut
         except TimeoutError:
-            if not any(w.warm and w.alive for w in self._slots.values()):
-                raise _busy(
-                    self.retry_after, "The solver workers are starting; retry shortly.", "not-ready"
-                ) from None
-            raise _busy(self.retry_after, "No solver worker became free in time; retry.") from None
+            raise self._busy_error() from None
+        except asyncio.CancelledError:
+            if fut.done() and not fut.cancelled():  # got a worker as we were cancelled
+                self._release(fut.result())
+            elif bulk:
+                self._bulk.remove(client, fut)
+            else:
+                with contextlib.suppress(ValueError):
+                    self._short.remove(fut)
+            self._raise_gone()
+            raise
+        finally:
+            if gone is not None:
+                with contextlib.suppress(ValueError):
+                    gone.remove(fut.cancel)
 
-    async def _run_here(
-        self, job: str, payload: dict[str, Any], deadline: float, limit: float
+    def _busy_error(self) -> ApiError:
+        if not any(w.warm and w.alive for w in self._slots.values()):
+            return _busy(self.retry_after, "The solver workers are starting; retry.", "not-ready")
+        return _busy(
+            self.retry_in(),
+            f"The service is busy: {len(self._short)} request(s) waiting for "
+            f"{self.workers} worker(s); retry after the suggested wait.",
+        )
+
+    @staticmethod
+    def _raise_gone() -> None:
+        """A future cancelled by the disconnect callback, not the task: ``ClientGone``."""
+        task = asyncio.current_task()
+        if task is not None and not task.cancelling():
+            raise ClientGone
+
+    async def _await_reply(
+        self,
+        w: _Worker,
+        fut: asyncio.Future[Any],
+        job: str,
+        limit: float,
+        deadline: float,
+        gone: list[Callable[[], None]] | None,
     ) -> Any:
+        if gone is not None:
+            gone.append(fut.cancel)
+        try:
+            async with asyncio.timeout_at(deadline):
+                return await fut
+        except TimeoutError:
+            logger.warning("%s passed its %g s limit on worker %d; killing it", job, limit, w.slot)
+            w.kill()  # hung or slow: its socket closes and it is replaced
+            raise ApiError(504, "time-limit", f"The {job} did not finish within {limit:g} s.")
+        except asyncio.CancelledError:
+            # Given up (a cancelled job, a client gone): the worker stops the chunk at its
+            # next step and is free when it replies.
+            if w.alive and w.job is fut:
+                w.send(("cancel", w.seq))
+            self._raise_gone()
+            raise
+        finally:
+            if gone is not None:
+                with contextlib.suppress(ValueError):
+                    gone.remove(fut.cancel)
+
+    async def _run_here(self, job: str, payload: dict[str, Any], limit: float) -> Any:
         assert self._thread is not None and self._thread_warm is not None
         loop = asyncio.get_running_loop()
         try:
-            await asyncio.wait_for(
-                asyncio.shield(self._thread_warm), max(deadline - time.monotonic(), 0)
-            )
+            async with asyncio.timeout(limit):
+                await asyncio.shield(self._thread_warm)
         except TimeoutError:
             raise _busy(self.retry_after, "The solver is starting; retry.", "not-ready") from None
         fut = loop.run_in_executor(self._thread, run_job, job, payload)
-        done, _ = await asyncio.wait({fut}, timeout=max(deadline - time.monotonic(), 0))
-        if not done:
-            raise ApiError(504, "time-limit", f"The {job} did not finish within {limit:g} s.")
-        return fut.result()
+        try:
+            async with asyncio.timeout(limit):
+                return await asyncio.shield(fut)
+        except TimeoutError:
+            raise ApiError(
+                504, "time-limit", f"The {job} did not finish within {limit:g} s."
+            ) from None
 
 
 def _warm_here() -> None:
@@ -508,16 +876,13 @@ def _warm_here() -> None:
     solver.warmup()
 
 
-async def _read_frame(reader: asyncio.StreamReader) -> Any:
-    head = await reader.readexactly(_HEADER.size)
-    return pickle.loads(await reader.readexactly(_HEADER.unpack(head)[0]))
-
-
 def _reply(job: str, reply: tuple[str, Any]) -> Any:
     """A worker's reply: the output, or the ``ApiError`` it stands for."""
     status, out = reply
     if status == "ok":
         return out
+    if status == "cancelled":
+        raise ClientGone
     if status == "unavailable":
         raise ApiError(501, "not-implemented", out[0])
     if status == "fault":
@@ -528,23 +893,3 @@ def _reply(job: str, reply: tuple[str, Any]) -> Any:
     extra = {"result": result} if result is not None else None
     detail = f"{field}: {reason}" if field else reason
     raise ApiError(422, slug, detail, errors=engine_errors(field, reason), extra=extra)
-
-
-class _Admission:
-    def __init__(self, pool: SolverPool) -> None:
-        self.pool = pool
-
-    def __enter__(self) -> None:
-        self.pool._pending += 1
-
-    def __exit__(self, *exc: object) -> None:
-        self.pool._pending -= 1
-
-
-def _first_api_error(eg: BaseExceptionGroup) -> BaseException:
-    for e in eg.exceptions:
-        if isinstance(e, BaseExceptionGroup):
-            return _first_api_error(e)
-        if isinstance(e, ApiError):
-            return e
-    return eg.exceptions[0]

@@ -34,6 +34,8 @@ N_FIXED = 7
 N_ALGEBRAIC = 2
 
 SQP_OPTIONS: dict[str, Any] = {
+    # A NaN/Inf met along a line search is handled by the solver; CasADi would log each one.
+    "show_eval_warnings": False,
     "qpsol": "qrqp",
     "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
     "print_time": False,
@@ -52,6 +54,7 @@ SQP_OPTIONS: dict[str, Any] = {
 }
 
 IPOPT_OPTIONS: dict[str, Any] = {
+    "show_eval_warnings": False,
     "print_time": False,
     "error_on_fail": False,
     "ipopt.print_level": 0,

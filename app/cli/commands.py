@@ -218,7 +218,8 @@ def plot(args: argparse.Namespace) -> int:
 
 
 def serve(args: argparse.Namespace) -> int:
-    """``bilatune serve``: the REST API with uvicorn."""
+    """``bilatune serve``: the REST API with uvicorn, with the service's connection limits and
+    timeouts (``app.server``)."""
     from pydantic import ValidationError
 
     from ..settings import Settings
@@ -232,15 +233,7 @@ def serve(args: argparse.Namespace) -> int:
         name = str(err["loc"][0]) if err.get("loc") else ""
         where = f"--{name}" if name in given else f"BILATUNE_{name.upper()}"
         raise UsageError(f"{where}: {err['msg']}") from None
-    # The app builds its own Settings from the environment: hand it the same values.
-    for name, value in given.items():
-        os.environ[f"BILATUNE_{name.upper()}"] = str(value)
-    import uvicorn
+    from ..server import serve as run_server
 
-    uvicorn.run(
-        "bilatune.app.main:app",
-        host=settings.host,
-        port=settings.port,
-        log_level=settings.log_level,
-    )
+    run_server(settings)
     return EXIT_OK

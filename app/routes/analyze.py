@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body
+from fastapi import APIRouter, Body, Request
 
 from ..schemas import PAPER_EXAMPLE, AnalyzeRequest, AnalyzeResult
-from .common import V1_ERRORS, JsonBytes, PoolDep, SettingsDep
+from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
 
-router = APIRouter(tags=["analysis"])
+router = APIRouter(tags=["analysis"], route_class=LeanRoute)
 
 _EXAMPLES = {
     "paper": {
@@ -32,13 +32,13 @@ _EXAMPLES = {
     responses=V1_ERRORS,
 )
 async def analyze(
-    body: Annotated[AnalyzeRequest, Body(openapi_examples=_EXAMPLES)],
-    pool: PoolDep,
-    settings: SettingsDep,
+    body: Annotated[AnalyzeRequest, Body(openapi_examples=_EXAMPLES)], request: Request
 ) -> JsonBytes:
     """The necessary limits (Gn_lim, Kfp_max, Bfp_min, Bfp_max) and their checks, Llewellyn's
     C1, C2, C3 on a frequency grid with w_c, the felt and ideal impedances Zop, and the
     transparency figures of the given gains (FP) or scaling (DFF)."""
-    payload = body.options()
-    data = await pool.run("analyze", payload, timeout=settings.time_limit)
+    state = request.app.state
+    data = await state.pool.run(
+        "analyze", body.options(), timeout=state.settings.time_limit, gone=gone_hooks(request)
+    )
     return JsonBytes(data)

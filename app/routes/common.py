@@ -1,25 +1,44 @@
-"""What every route shares: the pool and settings as dependencies, auth, error responses."""
+"""What every route shares: the pool and settings, strict JSON bodies, auth, error responses.
+
+Solve routes use ``LeanRoute``: FastAPI reads their signature for the OpenAPI schema, but a
+request is served by a short path of its own: the Content-Type is checked (415), the body is
+parsed as strict JSON (a duplicate key or an integer too long for any field is a 422 naming
+it), validated by the route's generated request model, and handed to the endpoint with the
+``Request``. Dependency injection, FastAPI's body handling and response serialisation are
+skipped: they cost more than the rest of the server's share of a tune.
+"""
 
 from __future__ import annotations
 
+import json
 import secrets
+import typing
+from collections.abc import Awaitable, Callable, Hashable
 from typing import Annotated, Any
 
-from fastapi import Depends, Request
+import pydantic
+from fastapi import Depends, Request, Response
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.requests import ClientDisconnect
 
-from ..errors import ApiError
+from ..errors import ApiError, field_errors, invalid_input
 from ..schemas import Problem
 from ..settings import Settings
-from ..workers import SolverPool
+from ..workers import ClientGone, SolverPool
 
 __all__ = [
     "V1_ERRORS",
     "JsonBytes",
+    "LeanRoute",
     "PoolDep",
     "SettingsDep",
+    "bearer_ok",
+    "client_of",
     "errors",
+    "gone_hooks",
+    "parse_json",
     "require_api_key",
 ]
 
@@ -43,16 +62,28 @@ _bearer = HTTPBearer(
 )
 
 
+def bearer_ok(header: bytes | None, key: bytes) -> bool:
+    """Whether ``header`` is exactly ``Bearer <key>`` (the scheme in any case, one space)."""
+    if header is None or len(header) < 8 or header[6:7] != b" ":
+        return False
+    if header[:6].lower() != b"bearer":
+        return False
+    return secrets.compare_digest(header[7:], key)
+
+
 async def require_api_key(
     settings: SettingsDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> None:
-    """With an API key configured, ``Authorization: Bearer <key>`` or a 401 problem."""
+    """Publishes the bearer scheme in the OpenAPI schema.
+
+    The key itself is checked by ``middleware.Auth`` before any body is read; this
+    dependency runs only on routes that FastAPI serves itself, where it repeats the check.
+    """
     if settings.api_key is None:
         return
-    expected = settings.api_key.get_secret_value().encode()
-    given = b"" if credentials is None else credentials.credentials.encode()
-    if credentials is None or not secrets.compare_digest(given, expected):
+    given = None if credentials is None else f"Bearer {credentials.credentials}".encode()
+    if not bearer_ok(given, settings.api_key.get_secret_value().encode()):
         raise ApiError(
             401,
             "unauthorized",
@@ -61,15 +92,176 @@ async def require_api_key(
         )
 
 
+def client_of(request: Request) -> Hashable:
+    """Who a request is from, for round-robin among clients: ``X-Client-ID`` or the address."""
+    given = request.headers.get("x-client-id")
+    if given:
+        return given[:64]
+    return request.client.host if request.client else None
+
+
+def gone_hooks(request: Request) -> list[Callable[[], None]] | None:
+    """The list where work registers its cancel for this client's disconnect (the server's
+    protocol, ``app.server``, runs them); None when the server does not provide one."""
+    hooks: list[Callable[[], None]] | None = request.scope.get("extensions", {}).get(
+        "bilatune.gone"
+    )
+    return hooks
+
+
+# -- strict JSON ------------------------------------------------------------------------------
+#: Integers longer than this (digits) fit no field of the contract (counts are small, the
+#: largest bound is 1e13): they are rejected by the field, not converted.
+MAX_INT_DIGITS = 25
+
+
+class HugeInt(str):
+    """An integer literal too long to convert (it reaches the field, which rejects it)."""
+
+
+class DuplicateKey(ValueError):
+    """A JSON object repeats a key; ``path`` is the dotted path of the key."""
+
+    def __init__(self, path: str) -> None:
+        super().__init__(path)
+        self.path = path
+
+
+def _pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    d = dict(pairs)
+    if len(d) != len(pairs):
+        raise DuplicateKey("")
+    return d
+
+
+def _int(text: str) -> int | HugeInt:
+    if len(text) > MAX_INT_DIGITS:
+        return HugeInt(text)
+    return int(text)
+
+
+def _duplicate_path(text: str | bytes) -> str:
+    """The dotted path of the first duplicate key (parsed again, as lists of pairs)."""
+    tree = json.loads(text, object_pairs_hook=lambda p: p, parse_int=_int)
+
+    def walk(node: Any, path: str) -> str | None:
+        if isinstance(node, list) and node and all(
+            isinstance(p, tuple) and len(p) == 2 for p in node
+        ):
+            seen: set[str] = set()
+            for k, v in node:
+                sub = f"{path}.{k}" if path else k
+                if k in seen:
+                    return sub
+                seen.add(k)
+                found = walk(v, sub)
+                if found:
+                    return found
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                found = walk(v, f"{path}[{i}]")
+                if found:
+                    return found
+        return None
+
+    return walk(tree, "") or "body"
+
+
+def parse_json(body: bytes) -> Any:
+    """Strict JSON: a duplicate key is an error (``DuplicateKey``), NaN and infinities are
+    left to the models (they reject them), long integers stay text (``HugeInt``)."""
+    try:
+        return json.loads(body, object_pairs_hook=_pairs, parse_int=_int)
+    except DuplicateKey:
+        raise DuplicateKey(_duplicate_path(body)) from None
+
+
+def _json_error(reason: str, field: str = "body", kind: str = "json_invalid") -> list[dict[str, Any]]:
+    return [{"field": field, "location": "body", "reason": reason, "type": kind}]
+
+
+def _validation_errors(e: pydantic.ValidationError) -> list[dict[str, Any]]:
+    raw = e.errors(include_url=False)
+    for err in raw:
+        if isinstance(err.get("input"), HugeInt):
+            err["msg"] = f"Integer too large ({len(err['input'])} digits)"
+            err["type"] = "int_too_large"
+    return field_errors(raw)
+
+
+def _is_json(content_type: str) -> bool:
+    media = content_type.split(";", 1)[0].strip().lower()
+    return media == "application/json" or (
+        media.startswith("application/") and media.endswith("+json")
+    )
+
+
+Endpoint = Callable[[Any, Request], Awaitable[Response]]
+
+
+class LeanRoute(APIRoute):
+    """A POST route whose body model is read from the endpoint's ``body`` parameter and
+    whose endpoint is called as ``endpoint(body, request)`` (see the module's docstring)."""
+
+    def get_route_handler(self) -> Callable[[Request], Awaitable[Response]]:
+        hints = typing.get_type_hints(self.endpoint, include_extras=True)
+        model = hints["body"]
+        while typing.get_origin(model) is Annotated:
+            model = typing.get_args(model)[0]
+        validate = model.model_validate
+        endpoint: Endpoint = self.endpoint
+
+        async def handler(request: Request) -> Response:
+            path = request.scope["path"]
+            ctype = request.headers.get("content-type")
+            if ctype is not None and not _is_json(ctype):
+                raise ApiError(
+                    415,
+                    "unsupported-media-type",
+                    f"The body must be JSON (Content-Type: application/json), not {ctype!r}.",
+                    headers={"Accept-Post": "application/json"},
+                )
+            try:
+                raw = await request.body()
+            except ClientDisconnect:
+                return Response(status_code=499)
+            try:
+                data = parse_json(raw)
+            except DuplicateKey as e:
+                return invalid_input(
+                    _json_error("Duplicate key (each key once per object)", e.path, "json_duplicate_key"),
+                    instance=path,
+                )
+            except ValueError as e:  # JSONDecodeError, UnicodeDecodeError
+                reason = getattr(e, "msg", None) or "not JSON in UTF-8"
+                pos = getattr(e, "pos", None)
+                where = f" (at character {pos})" if pos is not None else ""
+                return invalid_input(_json_error(f"Malformed JSON: {reason}{where}"), instance=path)
+            try:
+                body = validate(data)
+            except pydantic.ValidationError as e:
+                return invalid_input(_validation_errors(e), instance=path)
+            try:
+                return await endpoint(body, request)
+            except ClientGone:
+                return Response(status_code=499)
+
+        return handler
+
+
 _DESCRIPTIONS = {
     401: "Missing or wrong API key (only when the service has one).",
+    404: "No such job (never created, or removed after its retention time).",
     406: "None of the media types in Accept can be produced.",
+    408: "The request's headers or body did not arrive in time.",
     413: "Request body over the limit (1 MiB by default).",
-    422: "Invalid input: unknown field, wrong type, out of range, malformed JSON, or a "
-    "combination the solver rejects; `errors` names each field.",
+    415: "The body is not JSON (Content-Type must be application/json).",
+    422: "Invalid input: unknown or duplicate field, wrong type, out of range, malformed JSON, "
+    "or a combination the solver rejects; `errors` names each field.",
     501: "This build lacks the part that serves the route (plots).",
     500: "Internal error (a fault, never a traceback); the service keeps serving.",
-    503: "Busy (queue full), starting, or a worker was lost; retry after Retry-After seconds.",
+    503: "Busy (queue full: Retry-After is the expected wait), starting, shutting down, too "
+    "many connections, or a worker was lost; retry after Retry-After seconds.",
     504: "The solve passed the time limit.",
 }
 _RETRY_AFTER = {
@@ -92,7 +284,7 @@ def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
 
 
 #: Errors any /v1 solve can answer.
-V1_ERRORS = errors(401, 413, 422, 500, 503, 504)
+V1_ERRORS = errors(401, 408, 413, 415, 422, 500, 503, 504)
 
 
 class JsonBytes(JSONResponse):
@@ -102,3 +294,4 @@ class JsonBytes(JSONResponse):
         if isinstance(content, bytes):
             return content
         return super().render(content)
+

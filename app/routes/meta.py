@@ -1,10 +1,11 @@
-"""GET /v1/defaults, /healthz (alive) and /readyz (solvers built and warm)."""
+"""GET /v1/defaults, /healthz (alive), /readyz (workers warm, heartbeats fresh), /metrics."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Request, Response
 
 from ..errors import ApiError
+from ..metrics import CONTENT_TYPE
 from ..schemas import Health, TuneRequest
 from .common import JsonBytes, PoolDep, SettingsDep, errors
 
@@ -43,17 +44,40 @@ async def healthz() -> Health:
 @probes.get(
     "/readyz",
     operation_id="readyz",
-    summary="Readiness: every solver worker has built and warmed its solvers",
+    summary="Readiness: every solver worker is warm and its heartbeat is fresh",
     response_model=Health,
     responses=errors(503),
 )
 async def readyz(pool: PoolDep) -> Health:
-    """200 once the workers are warm; 503 (with Retry-After) while they start or restart."""
+    """200 once the workers are warm; 503 (with Retry-After) while they start or restart, or
+    while a worker misses its heartbeat (hung)."""
     if not pool.ready:
         raise ApiError(
             503,
             "not-ready",
-            "The solver workers are starting.",
+            "A solver worker is starting, restarting or not answering its heartbeat.",
             headers={"Retry-After": str(pool.retry_after)},
         )
     return Health(status="ready", workers=pool.workers)
+
+
+ops = APIRouter(tags=["meta"])
+
+
+@ops.get(
+    "/metrics",
+    operation_id="metrics",
+    summary="Metrics in the Prometheus text format",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "Requests and latency by route and status, queue depth, workers "
+            "busy and restarted, jobs by state.",
+            "content": {CONTENT_TYPE: {"schema": {"type": "string"}}},
+        },
+        **errors(401),
+    },
+)
+async def metrics(request: Request) -> Response:
+    """The Prometheus exposition format (text 0.0.4); behind the API key when one is set."""
+    return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE)

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from ..schemas import ParetoRequest, ParetoResult
-from .common import V1_ERRORS, JsonBytes, PoolDep, SettingsDep
+from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
 
-router = APIRouter(tags=["tuning"])
+router = APIRouter(tags=["tuning"], route_class=LeanRoute)
 
 
 @router.post(
@@ -18,9 +18,11 @@ router = APIRouter(tags=["tuning"])
     response_class=JsonBytes,
     responses=V1_ERRORS,
 )
-async def pareto(body: ParetoRequest, pool: PoolDep, settings: SettingsDep) -> JsonBytes:
+async def pareto(body: ParetoRequest, request: Request) -> JsonBytes:
     """Certified FP tunings for weights running from contact to free motion, with the
     slope d e_c / d e_n along the front."""
-    payload = body.options()
-    data = await pool.run("pareto", payload, timeout=settings.time_limit)
+    state = request.app.state
+    data = await state.pool.run(
+        "pareto", body.options(), timeout=state.settings.time_limit, gone=gone_hooks(request)
+    )
     return JsonBytes(data)

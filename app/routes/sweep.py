@@ -1,57 +1,114 @@
-"""POST /v1/sweep: many cantilevers, one problem, results in input order."""
+"""POST /v1/sweep: a small sweep answered at once, streamed in input order.
+
+Up to ``sync_sweep_max`` stiffnesses (larger sweeps are jobs: POST /v1/sweeps). The sweep
+runs in chunks on the workers' bulk share, at most a few chunks ahead of what the client has
+read: a client that stops reading stops the work (and is cut after the write timeout), one
+that disconnects cancels it. The body is ``{"count", "results": [...], "summary"}``.
+"""
 
 from __future__ import annotations
 
 import json
-import math
-from typing import Any
+import time
+from collections.abc import AsyncIterator
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
+from fastapi.responses import StreamingResponse
 
-from ...solver.options import kc_values
+from ...solver.options import TuneOptions, kc_values
+from ..errors import ApiError, invalid_input
+from ..jobs import Chunk, LocalChunks, ordered_chunks, split
 from ..schemas import SweepRequest, SweepResult
-from .common import V1_ERRORS, JsonBytes, PoolDep, SettingsDep
+from .common import V1_ERRORS, LeanRoute, client_of, gone_hooks
 
-router = APIRouter(tags=["tuning"])
-
-#: Chunks per worker: enough to balance uneven solves, few enough to keep IPC small.
-CHUNKS_PER_WORKER = 4
-#: Smallest chunk worth a round trip to a worker.
-MIN_CHUNK = 16
-
-
-def chunks(values: list[float], workers: int) -> list[list[float]]:
-    """Split ``values`` into contiguous chunks for ``workers`` workers."""
-    size = max(MIN_CHUNK, math.ceil(len(values) / (max(workers, 1) * CHUNKS_PER_WORKER)))
-    return [values[i : i + size] for i in range(0, len(values), size)]
-
-
-async def run_sweep(
-    pool: Any, kcs: list[float], options: dict[str, Any], timeout: float
-) -> tuple[dict[str, int], list[bytes]]:
-    """Run a sweep over the pool: status counts and the results' JSON fragments, in order."""
-    payloads = [{"kcs": c, **options} for c in chunks(kcs, pool.workers)]
-    outs = await pool.map("sweep", payloads, timeout=timeout)
-    summary = {"optimal": 0, "infeasible": 0, "error": 0}
-    for counts, _ in outs:
-        for k, v in counts.items():
-            summary[k] = summary.get(k, 0) + v
-    return summary, [frag for _, frag in outs if frag]
+router = APIRouter(tags=["tuning"], route_class=LeanRoute)
 
 
 @router.post(
     "/sweep",
     operation_id="sweep",
-    summary="Tune many cantilevers (a list of kc or a grid), at most 10,000 per request",
+    summary="Tune many cantilevers at once (a list of kc or a grid), streamed",
     response_model=SweepResult,
-    response_class=JsonBytes,
+    response_class=StreamingResponse,
     responses=V1_ERRORS,
 )
-async def sweep(body: SweepRequest, pool: PoolDep, settings: SettingsDep) -> JsonBytes:
+async def sweep(body: SweepRequest, request: Request) -> StreamingResponse:
     """One result per kc, in input order; a rejected item has status "error" and a
-    message, the others are as from /v1/tune."""
+    message, the others are as from /v1/tune. At most `BILATUNE_SYNC_SWEEP_MAX` kc (2,000 by
+    default); POST /v1/sweeps runs larger sweeps as jobs."""
+    state = request.app.state
+    settings = state.settings
     options = body.options(exclude={"kc"})
     kcs = kc_values(body.options()["kc"])
-    summary, fragments = await run_sweep(pool, kcs, options, settings.sweep_time_limit)
-    head = f'{{"count":{len(kcs)},"summary":{json.dumps(summary, separators=(",", ":"))},'
-    return JsonBytes(head.encode() + b'"results":[' + b",".join(fragments) + b"]}")
+    if len(kcs) > settings.sync_sweep_max:
+        reason = (
+            f"at most {settings.sync_sweep_max} kc in a synchronous sweep, got {len(kcs)}; "
+            "POST /v1/sweeps runs it as a job"
+        )
+        return invalid_input(
+            [{"field": "kc", "location": "body", "reason": reason, "type": "too_long"}],
+            instance=request.scope["path"],
+        )
+    TuneOptions.build(**options)  # a bad option is a 422 before the stream starts
+    chunks = LocalChunks(state.pool, settings.chunk_time_limit)
+    gone = gone_hooks(request)
+    deadline = time.monotonic() + settings.sweep_time_limit
+    stream = ordered_chunks(
+        chunks,
+        split(kcs, settings.chunk_size),
+        options,
+        client_of(request),
+        gone,
+        window=chunks.slots + 1,
+    )
+    # The first chunk is solved before the response starts: its errors are still a status.
+    first = await _next(stream, deadline, settings.sweep_time_limit)
+    return StreamingResponse(
+        _body(len(kcs), first, stream, deadline, settings.sweep_time_limit),
+        media_type="application/json",
+    )
+
+
+async def _next(stream: AsyncIterator[Chunk], deadline: float, limit: float) -> Chunk | None:
+    left = deadline - time.monotonic()
+    try:
+        if left <= 0:
+            raise TimeoutError
+        async with _timeout(left):
+            return await anext(stream)
+    except StopAsyncIteration:
+        return None
+    except TimeoutError:
+        await stream.aclose()  # type: ignore[attr-defined]
+        raise ApiError(504, "time-limit", f"The sweep did not finish within {limit:g} s.") from None
+
+
+def _timeout(seconds: float):  # type: ignore[no-untyped-def]
+    import asyncio
+
+    return asyncio.timeout(seconds)
+
+
+async def _body(
+    count: int,
+    first: Chunk | None,
+    stream: AsyncIterator[Chunk],
+    deadline: float,
+    limit: float,
+) -> AsyncIterator[bytes]:
+    summary = {"optimal": 0, "infeasible": 0, "error": 0}
+    sep = b""
+    chunk = first
+    try:
+        yield b'{"count":%d,"results":[' % count
+        while chunk is not None:
+            counts, items, _ = chunk
+            for k, v in counts.items():
+                summary[k] = summary.get(k, 0) + v
+            yield sep + b",".join(items)
+            sep = b","
+            # past the limit mid-stream the status is sent: the connection is cut (ApiError)
+            chunk = await _next(stream, deadline, limit)
+        yield b'],"summary":' + json.dumps(summary, separators=(",", ":")).encode() + b"}"
+    finally:
+        await stream.aclose()  # type: ignore[attr-defined]

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body
+from fastapi import APIRouter, Body, Request
 
 from ..schemas import PAPER_EXAMPLE, TuneRequest, TuneResult
-from .common import V1_ERRORS, JsonBytes, PoolDep, SettingsDep
+from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
 
-router = APIRouter(tags=["tuning"])
+router = APIRouter(tags=["tuning"], route_class=LeanRoute)
 
 _EXAMPLES = {
     "worst case": {"summary": "The paper's defaults at kc = 2.4 N/m", "value": {"kc": 2.4}},
@@ -30,12 +30,13 @@ _EXAMPLES = {
     responses=V1_ERRORS,
 )
 async def tune(
-    body: Annotated[TuneRequest, Body(openapi_examples=_EXAMPLES)],
-    pool: PoolDep,
-    settings: SettingsDep,
+    body: Annotated[TuneRequest, Body(openapi_examples=_EXAMPLES)], request: Request
 ) -> JsonBytes:
     """Recommend gains (FP: Kfp, Bfp, Gn) certified by Llewellyn's conditions on the band,
     or the Routh-Hurwitz verdict (DFF). An infeasible tuning is a 200 with
     `status: "infeasible"` and a `diagnosis`."""
-    data = await pool.run("tune", body.options(), timeout=settings.time_limit)
+    state = request.app.state
+    data = await state.pool.run(
+        "tune", body.options(), timeout=state.settings.time_limit, gone=gone_hooks(request)
+    )
     return JsonBytes(data)

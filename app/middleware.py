@@ -1,0 +1,191 @@
+"""The service's ASGI middleware: request ids, access log and metrics; auth; body limit.
+
+- ``Observe`` (outermost): gives each request an id (``X-Request-ID``: the client's, if it
+  is a short token, else a new one), echoes it on the response, writes one JSON line per
+  request to the ``bilatune.access`` logger and counts the request in ``metrics``.
+- ``Auth``: with an API key configured, /v1 routes and /metrics need exactly
+  ``Authorization: Bearer <key>``; checked before any body is read (a malformed body
+  without the key is a 401, never a 422).
+- ``BodyLimit``: a body over the limit is a 413 before it is read.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+import os
+import re
+import time
+from typing import TYPE_CHECKING, Any
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from . import errors
+from .routes.common import bearer_ok
+
+if TYPE_CHECKING:
+    from .metrics import Metrics
+
+__all__ = ["Auth", "BodyLimit", "Observe"]
+
+access_logger = logging.getLogger("bilatune.access")
+_TOKEN = re.compile(rb"^[A-Za-z0-9._:-]{1,64}$")
+
+
+class Observe:
+    """Request id, one JSON access-log line and the request metrics, per request."""
+
+    def __init__(self, app: ASGIApp, metrics: Metrics | None, access_log: bool = True) -> None:
+        self.app = app
+        self.metrics = metrics
+        self.access_log = access_log
+        self._prefix = os.urandom(4).hex()
+        self._count = itertools.count(1)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        t0 = time.perf_counter()
+        rid: bytes | None = None
+        for name, value in scope["headers"]:
+            if name == b"x-request-id":
+                rid = value if _TOKEN.match(value) else None
+                break
+        if rid is None:
+            rid = f"{self._prefix}-{next(self._count)}".encode()
+        out = {"status": 500, "bytes": 0}
+
+        async def send_with_id(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                out["status"] = message["status"]
+                message["headers"] = [*message.get("headers", ()), (b"x-request-id", rid)]
+            elif message["type"] == "http.response.body":
+                out["bytes"] += len(message.get("body", b""))
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_with_id)
+        finally:
+            seconds = time.perf_counter() - t0
+            template = _template(scope)
+            status = out["status"]
+            if self.metrics is not None:
+                self.metrics.observe(template, scope["method"], status, seconds)
+            if self.access_log and access_logger.isEnabledFor(logging.INFO):
+                client = scope.get("client")
+                line: dict[str, Any] = {
+                    "ts": round(time.time(), 3),
+                    "id": rid.decode(),
+                    "method": scope["method"],
+                    "path": scope["path"],
+                    "route": template,
+                    "status": status,
+                    "ms": round(seconds * 1e3, 3),
+                    "bytes": out["bytes"],
+                    "client": client[0] if client else None,
+                }
+                access_logger.info(json.dumps(line, separators=(",", ":")))
+
+
+def _template(scope: Scope) -> str:
+    """The matched route's path template (path parameters as {name}), for bounded labels."""
+    if "endpoint" not in scope:
+        return "unmatched"
+    path: str = scope["path"]
+    for name, value in (scope.get("path_params") or {}).items():
+        path = path.replace(f"/{value}", "/{" + name + "}", 1)
+    return path
+
+
+class Auth:
+    """With a key, ``Authorization: Bearer <key>`` on /v1 and /metrics, before the body."""
+
+    def __init__(self, app: ASGIApp, key: str | None) -> None:
+        self.app = app
+        self.key = None if key is None else key.encode()
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self.key is None or scope["type"] != "http" or scope.get("method") == "OPTIONS":
+            await self.app(scope, receive, send)
+            return
+        path: str = scope["path"]
+        if not (path.startswith("/v1/") or path == "/metrics"):
+            await self.app(scope, receive, send)
+            return
+        given = None
+        for name, value in scope["headers"]:
+            if name == b"authorization":
+                given = value
+                break
+        if bearer_ok(given, self.key):
+            await self.app(scope, receive, send)
+            return
+        response = errors.problem_response(
+            401,
+            "unauthorized",
+            "This service requires 'Authorization: Bearer <key>'.",
+            instance=path,
+            headers={"WWW-Authenticate": 'Bearer realm="bilatune"'},
+        )
+        await response(scope, receive, send)
+
+
+class BodyLimit:
+    """Answer 413 (problem+json) to a request body over ``limit`` bytes, before reading it.
+
+    A declared Content-Length is checked up front; a body without one (chunked) is counted as
+    it arrives and buffered (it is small by construction).
+    """
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        length = None
+        for name, value in scope["headers"]:
+            if name == b"content-length":
+                length = value
+                break
+        if length is not None:
+            if length.isdigit() and int(length) > self.limit:
+                await self._reject(scope, receive, send)
+                return
+            await self.app(scope, receive, send)
+            return
+        if scope.get("method") in ("GET", "HEAD", "OPTIONS", "DELETE"):
+            await self.app(scope, receive, send)
+            return
+        messages: list[Message] = []
+        size = 0
+        while True:
+            message = await receive()
+            messages.append(message)
+            if message["type"] != "http.request":
+                break
+            size += len(message.get("body", b""))
+            if size > self.limit:
+                await self._reject(scope, receive, send)
+                return
+            if not message.get("more_body", False):
+                break
+
+        async def replay() -> Message:
+            return messages.pop(0) if messages else await receive()
+
+        await self.app(scope, replay, send)
+
+    async def _reject(self, scope: Scope, receive: Receive, send: Send) -> None:
+        response = errors.problem_response(
+            413,
+            "body-too-large",
+            f"The request body is over the limit of {self.limit} bytes.",
+            instance=scope.get("path"),
+            headers={"Connection": "close"},
+        )
+        await response(scope, receive, send)

@@ -1,0 +1,147 @@
+"""Sweeps as jobs: POST /v1/sweeps (202 + Location), GET its status and its results,
+DELETE to cancel it (or to remove a finished one).
+
+Jobs live in the store of ``BILATUNE_DATA_DIR`` and survive a restart of the service;
+finished ones are kept for ``BILATUNE_JOB_RETENTION`` seconds. Results stream in input order
+as NDJSON (one /v1/tune result per line) or CSV (solver.io's columns), by ``Accept``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from typing import Any
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import StreamingResponse
+
+from ..errors import ApiError
+from ..jobs import JobManager
+from ..schemas import Job, SweepRequest
+from ..store import JobRow
+from .common import JsonBytes, LeanRoute, client_of, errors
+from .plots import negotiate
+
+router = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=LeanRoute)
+reads = APIRouter(prefix="/sweeps", tags=["jobs"])
+
+#: Media types of the results, the first the default.
+RESULT_MEDIA = {"application/x-ndjson": "ndjson", "text/csv": "csv"}
+
+
+def _jobs(request: Request) -> JobManager:
+    jobs: JobManager = request.app.state.jobs
+    return jobs
+
+
+def _row(request: Request, job_id: str) -> JobRow:
+    row = _jobs(request).store.get(job_id)
+    if row is None:
+        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
+    return row
+
+
+def _json(body: Any, status: int = 200, headers: dict[str, str] | None = None) -> JsonBytes:
+    return JsonBytes(body, status_code=status, headers=headers)
+
+
+@router.post(
+    "",
+    operation_id="createSweepJob",
+    summary="Start a sweep as a job (up to 10,000 kc); its status is at Location",
+    status_code=202,
+    response_model=Job,
+    response_class=JsonBytes,
+    responses={
+        202: {
+            "description": "Accepted: the job is queued.",
+            "headers": {
+                "Location": {
+                    "description": "The job's status URL.",
+                    "schema": {"type": "string"},
+                }
+            },
+        },
+        **errors(401, 408, 413, 415, 422, 500, 503),
+    },
+)
+async def create(body: SweepRequest, request: Request) -> JsonBytes:
+    """The same request as POST /v1/sweep. The job runs in chunks beside the other work
+    (never more than the sweep share of the workers, round-robin among clients)."""
+    jobs = _jobs(request)
+    row = jobs.submit(body.options(), client_of(request))
+    location = f"/v1/sweeps/{row.id}"
+    return _json(jobs.describe(row), 202, {"Location": location})
+
+
+@reads.get(
+    "/{job_id}",
+    operation_id="getSweepJob",
+    summary="A sweep job's status and progress",
+    response_model=Job,
+    response_class=JsonBytes,
+    responses=errors(401, 404, 500),
+)
+async def status(job_id: str, request: Request) -> JsonBytes:
+    """queued, running, done, cancelled, failed or interrupted; done/total, elapsed and the
+    estimate of the time left (s)."""
+    return _json(_jobs(request).describe(_row(request, job_id)))
+
+
+@reads.get(
+    "/{job_id}/results",
+    operation_id="getSweepJobResults",
+    summary="The job's finished results, streamed in input order (NDJSON or CSV)",
+    response_class=StreamingResponse,
+    responses={
+        200: {
+            "description": "One line per finished item, in input order: as /v1/tune's "
+            "result (NDJSON) or solver.io's flattened columns (CSV, with a header).",
+            "content": {
+                "application/x-ndjson": {"schema": {"type": "string"}},
+                "text/csv": {"schema": {"type": "string"}},
+            },
+        },
+        **errors(401, 404, 406, 500),
+    },
+)
+async def results(job_id: str, request: Request) -> StreamingResponse:
+    """What is done so far (all of it once the job is done); a job still running gives
+    its finished items and can be read again later."""
+    row = _row(request, job_id)
+    fmt = negotiate(request.headers.get("accept"), RESULT_MEDIA)
+    store = _jobs(request).store
+    media = next(m for m, f in RESULT_MEDIA.items() if f == fmt)
+
+    async def body() -> AsyncIterator[bytes]:
+        if fmt == "csv":
+            import json
+
+            yield (",".join(json.loads(row.columns)) + "\r\n").encode()
+            for page in store.pages(job_id, "csv"):
+                yield "".join(page).encode()
+        else:
+            for page in store.pages(job_id, "json"):
+                yield b"\n".join(page) + b"\n"
+
+    return StreamingResponse(body(), media_type=media, headers={"X-Job-Status": row.status})
+
+
+@reads.delete(
+    "/{job_id}",
+    operation_id="deleteSweepJob",
+    summary="Cancel a queued or running job (200), or remove a finished one (204)",
+    response_model=Job,
+    response_class=JsonBytes,
+    responses={204: {"description": "The finished job and its results were removed."}}
+    | errors(401, 404, 500),
+)
+async def delete(job_id: str, request: Request) -> Response:
+    """An active job is cancelled at once: its chunks stop on the workers, its finished
+    results stay readable. A finished job is removed with its results."""
+    jobs = _jobs(request)
+    row = _row(request, job_id)
+    if await jobs.cancel(job_id):
+        row = _row(request, job_id)
+        return _json(jobs.describe(row))
+    jobs.store.delete(job_id)
+    return Response(status_code=204)
