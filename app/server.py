@@ -53,6 +53,41 @@ def _raw(status: int, slug: str, detail: str, extra_headers: bytes = b"") -> byt
     ) + body
 
 
+class _Corked:
+    """A transport whose writes of one loop iteration leave in one ``send``: uvicorn writes a
+    response's head and body apart, which would cost the client two wake-ups."""
+
+    __slots__ = ("_buf", "_loop", "_t")
+
+    def __init__(self, transport: Any, loop: Any) -> None:
+        self._t = transport
+        self._loop = loop
+        self._buf: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        if not self._buf:
+            self._loop.call_soon(self._flush)
+        self._buf.append(data)
+
+    def _flush(self) -> None:
+        if self._buf:
+            data = b"".join(self._buf)
+            self._buf.clear()
+            if not self._t.is_closing():
+                self._t.write(data)
+
+    def close(self) -> None:
+        self._flush()
+        self._t.close()
+
+    def abort(self) -> None:
+        self._buf.clear()
+        self._t.abort()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._t, name)
+
+
 class Protocol(HttpToolsProtocol):
     """uvicorn's httptools protocol with timeouts, a write bound and a connection limit
     (see the module's docstring). ``settings`` is set by ``protocol_for``."""
@@ -70,6 +105,7 @@ class Protocol(HttpToolsProtocol):
         super().connection_made(transport)
         cfg = self.settings
         transport.set_write_buffer_limits(high=cfg.write_buffer)
+        self.transport = _Corked(transport, self.loop)  # type: ignore[assignment]
         self._over_limit = len(self.connections) > cfg.max_connections
         self._arm(cfg.header_timeout, self._headers_late)
 
@@ -241,6 +277,7 @@ def serve(settings: Settings) -> None:
         log_level=settings.log_level,
         log_config=log_config(settings.log_level),
         access_log=False,
+        proxy_headers=False,  # loopback by default: no proxy's headers to trust
         timeout_keep_alive=int(max(1, settings.keep_alive)),
         timeout_graceful_shutdown=int(settings.shutdown_grace),
     )

@@ -1,15 +1,19 @@
-"""Load test of the REST service: a real uvicorn on loopback, concurrent clients, /v1/tune.
+"""Load test of the REST service: ``bilatune serve`` on loopback, concurrent clients, /v1/tune.
 
-usage: python bench/load.py [--requests 2000] [--clients 16] [--workers 2] [--json FILE]
+usage: python bench/load.py [--requests 2000] [--clients 16] [--workers 2] [--af 6e6]
+                            [--json FILE]
 
-Starts ``uvicorn bilatune.app.main:app`` on 127.0.0.1 with a free port, waits for /readyz, then runs
-``--clients`` concurrent clients (lean keep-alive HTTP/1.1 on asyncio streams, one
-connection each, so the load generator's own CPU stays small) that send
-``--requests`` POST /v1/tune in total, kc varied log-uniformly in 0.01..50 N/m. Prints the
-median and p95 latency, the throughput and the error count against their targets (zero
-errors, median latency <= 10 ms, >= 200 requests/s: ok or MISS); stops the server. Only
-loopback, bounded in count and time. Exit status 1 on an error (a request that failed), or
-with --strict on a MISS too.
+Starts ``python -m bilatune serve`` on 127.0.0.1 with a free port (access log on, to a
+file), waits for /readyz, then runs ``--clients`` concurrent clients (lean keep-alive
+HTTP/1.1 on asyncio streams, one connection each, so the load generator's own CPU stays
+small) that send ``--requests`` POST /v1/tune in total, kc varied log-uniformly in 0.01..50
+N/m (with ``--af`` every request is a new case), then one client alone. In the same run, as
+baselines: the same clients on GET /healthz (the HTTP ceiling: no solver), and the engine
+alone in this process on the same cases (``solver.tune``, no HTTP). The server's share is
+the server process's CPU time per request (psutil), beside the workers'. Prints medians,
+p95, throughput, errors and the targets (zero errors, >= 1,500 requests/s with 16 clients,
+1-client median <= 1.5 ms: ok or MISS). Only loopback, bounded in count and time. Exit
+status 1 on an error (a request that failed), or with --strict on a MISS too.
 """
 
 from __future__ import annotations
@@ -28,11 +32,15 @@ import sys
 import time
 from pathlib import Path
 
+import tempfile
+
 import httpx
+import psutil
 
 ROOT = Path(__file__).resolve().parent.parent
-TARGET_MEDIAN_MS = 10.0
-TARGET_RPS = 200.0
+#: The issue's targets: 16 clients, every request a new case, on 2 cores.
+TARGET_RPS = 1500.0
+TARGET_MEDIAN_1_MS = 1.5
 
 
 def free_port() -> int:
@@ -42,14 +50,17 @@ def free_port() -> int:
         return port
 
 
-def start_server(port: int, workers: int) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "BILATUNE_WORKERS": str(workers), "BILATUNE_QUEUE_SIZE": "256"}
-    cmd = [
-        sys.executable, "-m", "uvicorn", "bilatune.app.main:app",
-        "--host", "127.0.0.1", "--port", str(port),
-        "--log-level", "warning", "--no-access-log",
-    ]  # fmt: skip
-    return subprocess.Popen(cmd, cwd=ROOT, env=env)
+def start_server(port: int, workers: int, data: Path, log: Path) -> subprocess.Popen[bytes]:
+    env = {
+        **os.environ,
+        "BILATUNE_WORKERS": str(workers),
+        "BILATUNE_QUEUE_SIZE": "256",
+        "BILATUNE_DATA_DIR": str(data),
+        "BILATUNE_LOG_LEVEL": "warning",
+    }
+    cmd = [sys.executable, "-m", "bilatune", "serve", "--host", "127.0.0.1", "--port", str(port)]
+    with open(log, "wb") as err:
+        return subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=err)
 
 
 async def wait_ready(base: str, timeout: float) -> float:
@@ -63,11 +74,21 @@ async def wait_ready(base: str, timeout: float) -> float:
     raise TimeoutError(f"the service was not ready within {timeout:g} s")
 
 
-async def run_load(
-    base: str, n_requests: int, n_clients: int, seed: int, limit: float, af: float | None = None
-) -> tuple[list[float], list[str], float]:
+def cases(n: int, seed: int) -> list[float]:
     rng = random.Random(seed)
-    kcs = [10 ** rng.uniform(-2, 1.69897) for _ in range(n_requests)]  # 0.01..50 N/m
+    return [10 ** rng.uniform(-2, 1.69897) for _ in range(n)]  # 0.01..50 N/m
+
+
+async def run_load(
+    base: str,
+    n_requests: int,
+    n_clients: int,
+    seed: int,
+    limit: float,
+    af: float | None = None,
+    path: str = "/v1/tune",
+) -> tuple[list[float], list[str], float]:
+    kcs = cases(n_requests, seed)
     queue: asyncio.Queue[float] = asyncio.Queue()
     for kc in kcs:
         queue.put_nowait(kc)
@@ -85,14 +106,17 @@ async def run_load(
                     kc = queue.get_nowait()
                 except asyncio.QueueEmpty:
                     return
-                req: dict[str, object] = {"kc": kc}
-                if af is not None:
-                    req["scaling"] = {"af": af}
-                body = json.dumps(req).encode()
-                head = (
-                    f"POST /v1/tune HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json"
-                    f"\r\nContent-Length: {len(body)}\r\n\r\n"
-                ).encode()
+                if path == "/v1/tune":
+                    req: dict[str, object] = {"kc": kc}
+                    if af is not None:
+                        req["scaling"] = {"af": af}
+                    body = json.dumps(req).encode()
+                    head = (
+                        f"POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Type: "
+                        f"application/json\r\nContent-Length: {len(body)}\r\n\r\n"
+                    ).encode()
+                else:
+                    body, head = b"", f"GET {path} HTTP/1.1\r\nHost: {host}\r\n\r\n".encode()
                 t = time.perf_counter()
                 try:
                     writer.write(head + body)
@@ -108,7 +132,11 @@ async def run_load(
                     return
                 latencies.append(time.perf_counter() - t)
                 code = int(status_line.split()[1]) if status_line else 0
-                ok = code == 200 and json.loads(payload).get("status") in ("optimal", "infeasible")
+                ok = code == 200 and json.loads(payload).get("status") in (
+                    "optimal",
+                    "infeasible",
+                    "ok",
+                )
                 if not ok:
                     errors.append(f"kc={kc:.4g}: HTTP {code} {payload[:200]!r}")
         finally:
@@ -121,6 +149,41 @@ async def run_load(
     t0 = time.perf_counter()
     await asyncio.wait_for(asyncio.gather(*(client() for _ in range(n_clients))), limit)
     return latencies, errors, time.perf_counter() - t0
+
+
+def _ms(lat: list[float]) -> dict[str, float | None]:
+    ms = sorted(x * 1e3 for x in lat)
+    if not ms:
+        return {"median_ms": None, "p95_ms": None}
+    return {
+        "median_ms": round(statistics.median(ms), 3),
+        "p95_ms": round(ms[int(0.95 * (len(ms) - 1))], 3),
+    }
+
+
+def _cpu(proc: psutil.Process) -> tuple[float, float]:
+    """CPU seconds (user + system) of the server process and of its children (workers)."""
+    t = proc.cpu_times()
+    kids = 0.0
+    for c in proc.children(recursive=True):
+        with contextlib.suppress(psutil.Error):
+            ct = c.cpu_times()
+            kids += ct.user + ct.system
+    return t.user + t.system, kids
+
+
+def engine_baseline(n: int, seed: int, af: float | None) -> float:
+    """Median time of ``solver.tune`` on the same cases in this process, no HTTP (s)."""
+    from bilatune import solver
+
+    solver.warmup()
+    options = {} if af is None else {"scaling": {"af": af}}
+    times = []
+    for kc in cases(n, seed + 1):
+        t = time.perf_counter()
+        solver.tune(kc, **options).to_dict()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -144,11 +207,23 @@ def main(argv: list[str] | None = None) -> int:
 
     port = free_port()
     base = f"http://127.0.0.1:{port}"
-    server = start_server(port, args.workers)
+    tmp = Path(tempfile.mkdtemp(prefix="bilatune-load-"))
+    server = start_server(port, args.workers, tmp / "data", tmp / "server.log")
+    proc = psutil.Process(server.pid)
+    n1 = max(100, args.requests // 4)
     try:
         startup = asyncio.run(wait_ready(base, 300.0))
+        cpu_h = _cpu(proc)
+        hz, hz_err, hz_s = asyncio.run(
+            run_load(base, args.requests, args.clients, args.seed, args.time_limit, path="/healthz")
+        )
+        cpu0 = _cpu(proc)
         lat, errors, elapsed = asyncio.run(
             run_load(base, args.requests, args.clients, args.seed, args.time_limit, args.af)
+        )
+        cpu1 = _cpu(proc)
+        lat1, errors1, _ = asyncio.run(
+            run_load(base, n1, 1, args.seed + 7, args.time_limit, args.af)
         )
     finally:
         server.send_signal(signal.SIGINT)
@@ -157,36 +232,58 @@ def main(argv: list[str] | None = None) -> int:
         except subprocess.TimeoutExpired:
             server.kill()
             server.wait()
+    log_lines = sum(1 for _ in (tmp / "server.log").open("rb"))
+    engine = engine_baseline(min(n1, 500), args.seed, args.af)
+    errors = errors + errors1 + hz_err
 
-    ms = sorted(x * 1e3 for x in lat)
+    n = args.requests
     figures = {
-        "requests": args.requests,
+        "requests": n,
         "clients": args.clients,
         "workers": args.workers,
+        "af": args.af,
         "startup_s": round(startup, 2),
-        "elapsed_s": round(elapsed, 3),
-        "requests_per_s": round(args.requests / elapsed, 1),
-        "median_ms": round(statistics.median(ms), 2) if ms else None,
-        "p95_ms": round(ms[int(0.95 * (len(ms) - 1))], 2) if ms else None,
-        "max_ms": round(ms[-1], 2) if ms else None,
+        "requests_per_s": round(n / elapsed, 1),
+        **_ms(lat),
+        "one_client": _ms(lat1),
         "errors": len(errors),
+        "server_cpu_ms_per_request": round((cpu1[0] - cpu0[0]) / n * 1e3, 3),
+        "workers_cpu_ms_per_request": round((cpu1[1] - cpu0[1]) / n * 1e3, 3),
+        "baseline_healthz_requests_per_s": round(n / hz_s, 1),
+        "baseline_healthz_server_cpu_ms_per_request": round((cpu0[0] - cpu_h[0]) / n * 1e3, 3),
+        "baseline_healthz": _ms(hz),
+        "baseline_engine_median_ms": round(engine * 1e3, 3),
+        "access_log_lines": log_lines,
     }
+    one = figures["one_client"]
     print(
-        f"{figures['requests']} POST /v1/tune, {figures['clients']} clients, "
-        f"{figures['workers']} workers: median {figures['median_ms']} ms, "
-        f"p95 {figures['p95_ms']} ms, {figures['requests_per_s']} req/s, "
-        f"{figures['errors']} errors (startup {figures['startup_s']} s)"
+        f"{n} POST /v1/tune, {args.clients} clients, {args.workers} workers"
+        f"{'' if args.af is None else f', af = {args.af:g} (every request a new case)'}: "
+        f"{figures['requests_per_s']} req/s, median {figures['median_ms']} ms, "
+        f"p95 {figures['p95_ms']} ms, {figures['errors']} errors (startup {startup:.1f} s)"
+    )
+    print(f"  1 client: median {one['median_ms']} ms, p95 {one['p95_ms']} ms ({n1} requests)")
+    print(
+        f"  server process CPU {figures['server_cpu_ms_per_request']} ms/request, workers "
+        f"{figures['workers_cpu_ms_per_request']} ms/request; access log: {log_lines} lines"
+    )
+    print(
+        f"  baselines in this run: GET /healthz {figures['baseline_healthz_requests_per_s']} "
+        f"req/s ({args.clients} clients, median {figures['baseline_healthz']['median_ms']} ms, "
+        f"server CPU {figures['baseline_healthz_server_cpu_ms_per_request']} ms/request); "
+        f"the engine alone (solver.tune, same kind of cases): median "
+        f"{figures['baseline_engine_median_ms']} ms"
     )
     for e in errors[:10]:
         print("  error:", e)
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
-    median, rps = figures["median_ms"], figures["requests_per_s"]
+    rps, med1 = figures["requests_per_s"], one["median_ms"]
     checks = [
         ("errors", len(errors), "", "=", 0, not errors),
-        ("median latency", median, " ms", "≤", TARGET_MEDIAN_MS,
-         median is not None and median <= TARGET_MEDIAN_MS),
         ("throughput", rps, " req/s", "≥", TARGET_RPS, rps >= TARGET_RPS),
+        ("1-client median", med1, " ms", "≤", TARGET_MEDIAN_1_MS,
+         med1 is not None and med1 <= TARGET_MEDIAN_1_MS),
     ]  # fmt: skip
     for name, value, unit, rel, target, ok in checks:
         print(f"  {name}: {value}{unit} (target {rel} {target:g}) {'ok' if ok else 'MISS'}")

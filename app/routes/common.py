@@ -22,8 +22,9 @@ from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import ClientDisconnect
+from starlette.types import Receive, Scope, Send
 
-from ..errors import ApiError, field_errors, invalid_input
+from ..errors import ApiError, engine_errors, field_errors, invalid_input, problem_response
 from ..schemas import Problem
 from ..settings import Settings
 from ..workers import ClientGone, SolverPool
@@ -201,52 +202,79 @@ Endpoint = Callable[[Any, Request], Awaitable[Response]]
 
 class LeanRoute(APIRoute):
     """A POST route whose body model is read from the endpoint's ``body`` parameter and
-    whose endpoint is called as ``endpoint(body, request)`` (see the module's docstring)."""
+    whose endpoint is called as ``endpoint(body, request)`` (see the module's docstring).
 
-    def get_route_handler(self) -> Callable[[Request], Awaitable[Response]]:
+    The route is served by ``serve``: FastAPI's request/response wrapping is not used, so
+    the errors it raises are rendered here (``ApiError``, the engine's ``ValueError``);
+    anything else reaches the app's last-resort handler (a 500 problem).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
         hints = typing.get_type_hints(self.endpoint, include_extras=True)
         model = hints["body"]
         while typing.get_origin(model) is Annotated:
             model = typing.get_args(model)[0]
-        validate = model.model_validate
-        endpoint: Endpoint = self.endpoint
+        self._validate = model.model_validate
 
-        async def handler(request: Request) -> Response:
-            path = request.scope["path"]
-            ctype = request.headers.get("content-type")
-            if ctype is not None and not _is_json(ctype):
-                raise ApiError(
-                    415,
-                    "unsupported-media-type",
-                    f"The body must be JSON (Content-Type: application/json), not {ctype!r}.",
-                    headers={"Accept-Post": "application/json"},
-                )
-            try:
-                raw = await request.body()
-            except ClientDisconnect:
-                return Response(status_code=499)
-            try:
-                data = parse_json(raw)
-            except DuplicateKey as e:
-                return invalid_input(
-                    _json_error("Duplicate key (each key once per object)", e.path, "json_duplicate_key"),
-                    instance=path,
-                )
-            except ValueError as e:  # JSONDecodeError, UnicodeDecodeError
-                reason = getattr(e, "msg", None) or "not JSON in UTF-8"
-                pos = getattr(e, "pos", None)
-                where = f" (at character {pos})" if pos is not None else ""
-                return invalid_input(_json_error(f"Malformed JSON: {reason}{where}"), instance=path)
-            try:
-                body = validate(data)
-            except pydantic.ValidationError as e:
-                return invalid_input(_validation_errors(e), instance=path)
-            try:
-                return await endpoint(body, request)
-            except ClientGone:
-                return Response(status_code=499)
+    async def handle(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["method"] not in self.methods:
+            await super().handle(scope, receive, send)  # 405
+            return
+        await self.serve(scope, receive, send)
 
-        return handler
+    async def serve(self, scope: Scope, receive: Receive, send: Send) -> None:
+        request = Request(scope, receive, send)
+        try:
+            response = await self._respond(request)
+        except ApiError as e:
+            response = problem_response(
+                e.status,
+                e.slug,
+                e.detail,
+                instance=scope["path"],
+                headers=e.headers,
+                errors=e.errors,
+                extra=e.extra,
+            )
+        except ValueError as e:  # the engine's verdict on options checked in this process
+            field = getattr(e, "field", None)
+            reason = getattr(e, "reason", None) or str(e)
+            response = invalid_input(engine_errors(field, reason), instance=scope["path"])
+        await response(scope, receive, send)
+
+    async def _respond(self, request: Request) -> Response:
+        path = request.scope["path"]
+        ctype = request.headers.get("content-type")
+        if ctype is not None and not _is_json(ctype):
+            raise ApiError(
+                415,
+                "unsupported-media-type",
+                f"The body must be JSON (Content-Type: application/json), not {ctype!r}.",
+                headers={"Accept-Post": "application/json"},
+            )
+        try:
+            raw = await request.body()
+        except ClientDisconnect:
+            return Response(status_code=499)
+        try:
+            data = parse_json(raw)
+        except DuplicateKey as e:
+            reason = "Duplicate key (each key once per object)"
+            return invalid_input(_json_error(reason, e.path, "json_duplicate_key"), instance=path)
+        except ValueError as e:  # JSONDecodeError, UnicodeDecodeError
+            reason = getattr(e, "msg", None) or "not JSON in UTF-8"
+            pos = getattr(e, "pos", None)
+            where = f" (at character {pos})" if pos is not None else ""
+            return invalid_input(_json_error(f"Malformed JSON: {reason}{where}"), instance=path)
+        try:
+            body = self._validate(data)
+        except pydantic.ValidationError as e:
+            return invalid_input(_validation_errors(e), instance=path)
+        try:
+            return await self.endpoint(body, request)
+        except ClientGone:
+            return Response(status_code=499)
 
 
 _DESCRIPTIONS = {
