@@ -520,6 +520,14 @@ class SolverPool:
                 out[w.kind] += 1
         return out
 
+    def in_flight(self) -> dict[int, str]:
+        """Live workers holding a job: pid -> "short" or "bulk"."""
+        return {
+            int(w.proc.pid): w.kind
+            for w in self._slots.values()
+            if w.alive and w.kind is not None and w.job is not None
+        }
+
     def pids(self) -> list[int]:
         """Process ids of the live workers (empty in thread mode)."""
         return [w.proc.pid for w in self._slots.values() if w.alive and w.proc.pid]

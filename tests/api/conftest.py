@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tempfile
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -17,19 +18,36 @@ from bilatune.app.settings import Settings
 READY_TIMEOUT = 120.0
 
 
+def wait_for(condition: Callable[[], Any], timeout: float = 60.0, what: str = "it") -> Any:
+    """Poll ``condition`` until it returns a true value (returned); fail after ``timeout``."""
+    t0 = time.monotonic()
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() - t0 > timeout:
+            pytest.fail(f"{what} did not happen within {timeout:g} s")
+        time.sleep(0.01)
+
+
 def wait_ready(client: TestClient, timeout: float = READY_TIMEOUT) -> None:
     """Poll /readyz until 200; fail the test after ``timeout`` seconds."""
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if client.get("/readyz").status_code == 200:
-            return
-        time.sleep(0.05)
-    pytest.fail(f"the service was not ready within {timeout:g} s")
+    wait_for(lambda: client.get("/readyz").status_code == 200, timeout, "readiness")
 
 
 def make_client(**settings: Any) -> TestClient:
-    """A TestClient (not started) of an app with these settings."""
+    """A TestClient (not started) of an app with these settings (jobs in a fresh directory
+    unless ``data_dir`` is given)."""
+    settings.setdefault("data_dir", tempfile.mkdtemp(prefix="bilatune-test-"))
     return TestClient(create_app(Settings(**settings)), raise_server_exceptions=False)
+
+
+def started(**settings: Any) -> TestClient:
+    """A started, ready TestClient; the caller exits it (``c.__exit__(None, None, None)``)."""
+    c = make_client(**settings)
+    c.__enter__()
+    wait_ready(c)
+    return c
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,9 @@
-"""Faults: a worker killed mid-request, a solve past its time limit, a full queue, shutdown.
+"""Faults: a worker killed mid-request, killed twice, a solve past its time limit, a full
+queue, a hung worker, shutdown.
 
-Each test has its own service (the faults replace workers) with one or two worker processes.
+Each test has its own service (the faults replace workers). The setups force their outcome
+instead of racing the solver: a worker is stopped (SIGSTOP) before the request is sent, so
+the request is in flight on it, deterministically, until the test kills or resumes it.
 """
 
 from __future__ import annotations
@@ -8,7 +11,6 @@ from __future__ import annotations
 import os
 import signal
 import threading
-import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -16,27 +18,16 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from bilatune.app.main import create_app
-from bilatune.app.settings import Settings
+from .conftest import started, wait_for
 
 # A sweep that keeps a worker busy for seconds: with af fixed every kc is a new case (with the
 # paper's scaling s = af·kc/ad is the same for every kc and the worker reuses one solve).
-BIG_SWEEP = {"kc": {"min": 0.01, "max": 50, "num": 5000}, "scaling": {"af": 6e6}}
-
-
-def _started(**settings: Any) -> TestClient:
-    c = TestClient(create_app(Settings(**settings)), raise_server_exceptions=False)
-    c.__enter__()
-    t0 = time.monotonic()
-    while c.get("/readyz").status_code != 200:
-        assert time.monotonic() - t0 < 120, "the service did not get ready"
-        time.sleep(0.02)
-    return c
+BIG_SWEEP = {"kc": {"min": 0.01, "max": 50, "num": 2000}, "scaling": {"af": 6e6}}
 
 
 @pytest.fixture
 def one_worker() -> Iterator[TestClient]:
-    c = _started(workers=1)
+    c = started(workers=1)
     try:
         yield c
     finally:
@@ -54,102 +45,107 @@ def _in_background(fn: Any) -> tuple[threading.Thread, dict[str, Any]]:
     return t, out
 
 
-def _wait_busy(pool: Any, timeout: float = 10.0) -> None:
-    t0 = time.monotonic()
-    while pool.pending == 0 or pool._idle.qsize() > 0:
-        assert time.monotonic() - t0 < timeout, "the request never reached a worker"
-        time.sleep(0.005)
+def _stopped(pids: list[int]) -> None:
+    for pid in pids:
+        os.kill(pid, signal.SIGSTOP)
 
 
-def _new_pids(pool: Any, old: list[int], timeout: float = 60.0) -> list[int]:
-    t0 = time.monotonic()
-    while not pool.ready or set(pool.pids()) & set(old) or not pool.pids():
-        assert time.monotonic() - t0 < timeout, "the worker was not replaced"
-        time.sleep(0.02)
-    return pool.pids()
+def _replaced(pool: Any, old: list[int], timeout: float = 120.0) -> list[int]:
+    def fresh() -> list[int] | None:
+        pids = pool.pids()
+        ok = pool.ready and pids and not set(pids) & set(old)
+        return pids if ok else None
+
+    out: list[int] = wait_for(fresh, timeout, "the worker's replacement")
+    return out
 
 
-def test_a_worker_killed_mid_request(one_worker: TestClient, problem) -> None:
+def test_a_worker_killed_mid_request_is_resubmitted(one_worker: TestClient) -> None:
     pool = one_worker.app.state.pool  # type: ignore[attr-defined]
     old = pool.pids()
-    thread, out = _in_background(lambda: one_worker.post("/v1/sweep", json=BIG_SWEEP))
-    _wait_busy(pool)
-    time.sleep(0.2)  # well inside the sweep (about 4 s of solving)
+    _stopped(old)  # the tune below is in flight on this worker until it is killed
+    thread, out = _in_background(lambda: one_worker.post("/v1/tune", json={"kc": 2.4}))
+    wait_for(lambda: old[0] in pool.in_flight(), what="the tune reaching the worker")
     os.kill(old[0], signal.SIGKILL)
     thread.join(120)
     r: httpx.Response = out["response"]
-    # the job was resubmitted to the replacement worker, or the request got a problem
-    if r.status_code != 200:
-        body = problem(r, 503)
-        assert body["type"] == "urn:bilatune:worker-lost"
-    else:
-        assert r.json()["count"] == BIG_SWEEP["kc"]["num"]  # type: ignore[index]
-    new = _new_pids(pool, old)
-    assert new and new[0] != old[0] and pool.restarts >= 1
+    # lost once: resubmitted to the replacement, which answers
+    assert r.status_code == 200, r.text[:300]
+    assert r.json()["status"] == "optimal"
+    new = _replaced(pool, old)
+    assert new[0] != old[0] and pool.restarts == 1
     for kc in (0.05, 2.4, 48.0):  # the next requests succeed
         assert one_worker.post("/v1/tune", json={"kc": kc}).json()["status"] == "optimal"
     assert one_worker.get("/readyz").status_code == 200
 
 
-def _busy_pid(pool: Any, skip: list[int], timeout: float = 60.0) -> int | None:
-    """The pid of a worker with a job in flight (not in ``skip``); None if the pool went idle."""
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        for w in list(pool._slots.values()):
-            if w.alive and w.job is not None and w.proc.pid not in skip:
-                return int(w.proc.pid)
-        if pool.pending == 0:
-            return None
-        time.sleep(0.005)
-    return None
-
-
-def test_a_job_lost_twice_gives_a_problem(one_worker: TestClient, problem) -> None:
-    pool = one_worker.app.state.pool  # type: ignore[attr-defined]
-    thread, out = _in_background(lambda: one_worker.post("/v1/sweep", json=BIG_SWEEP))
-    killed: list[int] = []
-    _wait_busy(pool)
-    # 4 chunks on one worker: by the 5th kill some chunk has been lost twice
-    while thread.is_alive() and len(killed) < 10:
-        pid = _busy_pid(pool, killed)
-        if pid is None:
-            break
-        time.sleep(0.05)
-        os.kill(pid, signal.SIGKILL)
-        killed.append(pid)
-    thread.join(120)
-    body = problem(out["response"], 503)
-    assert body["type"] == "urn:bilatune:worker-lost"
-    assert int(out["response"].headers["retry-after"]) >= 1
-    _new_pids(pool, killed)
-    assert one_worker.post("/v1/tune", json={"kc": 2.4}).status_code == 200
+def test_a_job_lost_twice_gives_a_problem(problem) -> None:
+    c = started(workers=2)
+    try:
+        pool = c.app.state.pool  # type: ignore[attr-defined]
+        first, second = pool.pids()
+        _stopped([first, second])
+        thread, out = _in_background(lambda: c.post("/v1/tune", json={"kc": 2.4}))
+        holder = wait_for(lambda: next(iter(pool.in_flight()), None), what="the tune in flight")
+        os.kill(holder, signal.SIGKILL)
+        other = second if holder == first else first
+        wait_for(lambda: other in pool.in_flight(), what="the resubmission")
+        os.kill(other, signal.SIGKILL)
+        thread.join(120)
+        body = problem(out["response"], 503)
+        assert body["type"] == "urn:bilatune:worker-lost"
+        assert int(out["response"].headers["retry-after"]) >= 1
+        _replaced(pool, [first, second])
+        assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
+    finally:
+        c.__exit__(None, None, None)
 
 
 def test_a_solve_past_its_time_limit_is_a_504_and_its_worker_is_replaced(problem) -> None:
-    c = _started(workers=1, sweep_time_limit=0.3)
+    c = started(workers=1, time_limit=0.5)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
-        t0 = time.monotonic()
-        body = problem(c.post("/v1/sweep", json=BIG_SWEEP), 504)
-        assert time.monotonic() - t0 < 5, "the limit was not enforced"
+        _stopped(old)  # it cannot answer: the limit is passed whatever the machine's speed
+        body = problem(c.post("/v1/tune", json={"kc": 2.4}), 504)
         assert body["type"] == "urn:bilatune:time-limit"
-        new = _new_pids(pool, old)
-        assert new != old  # the busy worker was killed, a fresh one took its place
+        new = _replaced(pool, old)
+        assert new != old  # the stuck worker was killed, a fresh one took its place
         assert c.post("/v1/tune", json={"kc": 2.4}).json()["status"] == "optimal"
     finally:
         c.__exit__(None, None, None)
 
 
-def test_a_full_queue_is_a_503_and_the_others_are_served(problem) -> None:
-    c = _started(workers=1, queue_size=1)
+def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
+    """The synchronous sweep's overall limit: a 504, and its chunk is stopped (the worker
+    is told, and freed), not killed."""
+    c = started(workers=1, sweep_time_limit=0.2, chunk_size=1000)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
-        thread, out = _in_background(lambda: c.post("/v1/sweep", json=BIG_SWEEP))
-        _wait_busy(pool)
-        r = c.post("/v1/tune", json={"kc": 2.4})
+        old = pool.pids()
+        body = problem(c.post("/v1/sweep", json=BIG_SWEEP), 504)
+        assert body["type"] == "urn:bilatune:time-limit"
+        wait_for(lambda: not pool.in_flight(), what="the chunk's stop")
+        assert pool.pids() == old and pool.restarts == 0
+        assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
+    finally:
+        c.__exit__(None, None, None)
+
+
+def test_a_full_queue_is_a_503_whose_retry_after_is_the_wait(problem) -> None:
+    c = started(workers=1, queue_size=1)
+    try:
+        pool = c.app.state.pool  # type: ignore[attr-defined]
+        pids = pool.pids()
+        _stopped(pids)
+        thread, out = _in_background(lambda: c.post("/v1/tune", json={"kc": 2.4}))
+        wait_for(lambda: pool.pending == 1, what="the first tune's admission")
+        r = c.post("/v1/tune", json={"kc": 3.0})
         body = problem(r, 503)
-        assert body["type"] == "urn:bilatune:busy" and int(r.headers["retry-after"]) >= 1
+        assert body["type"] == "urn:bilatune:busy"
+        assert int(r.headers["retry-after"]) == pool.retry_in() >= 1
+        assert "starting" not in body["detail"]
+        os.kill(pids[0], signal.SIGCONT)
         thread.join(120)
         assert out["response"].status_code == 200
         assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
@@ -157,16 +153,26 @@ def test_a_full_queue_is_a_503_and_the_others_are_served(problem) -> None:
         c.__exit__(None, None, None)
 
 
+def test_readyz_is_503_while_a_worker_misses_its_heartbeat(problem) -> None:
+    c = started(workers=1, heartbeat_interval=0.1, heartbeat_timeout=0.5)
+    try:
+        pid = c.app.state.pool.pids()[0]  # type: ignore[attr-defined]
+        os.kill(pid, signal.SIGSTOP)  # hung: no heartbeat, no answer
+        wait_for(lambda: c.get("/readyz").status_code == 503, what="readyz turning 503")
+        problem(c.get("/readyz"), 503)
+        os.kill(pid, signal.SIGCONT)
+        wait_for(lambda: c.get("/readyz").status_code == 200, what="readyz turning 200")
+    finally:
+        c.__exit__(None, None, None)
+
+
 def test_shutdown_finishes_in_flight_requests_and_stops_the_workers() -> None:
-    c = _started(workers=2)
+    c = started(workers=2)
     pool = c.app.state.pool  # type: ignore[attr-defined]
     pids = pool.pids()
     assert len(pids) == 2
     c.__exit__(None, None, None)  # lifespan shutdown: close the pool
-    t0 = time.monotonic()
-    while any(_alive(p) for p in pids):
-        assert time.monotonic() - t0 < 15, "workers outlived the service"
-        time.sleep(0.05)
+    wait_for(lambda: not any(_alive(p) for p in pids), 15, "the workers' exit")
     assert not pool.ready
 
 
