@@ -1,20 +1,36 @@
-"""The real server: ``uvicorn bilatune.app.main:app`` on loopback, and its graceful shutdown."""
+"""The real server, ``python -m bilatune serve`` on loopback: header, body and write
+timeouts, the connection limit, client disconnects, and SIGTERM.
+
+Each wait is on a condition (a response, a metric, a closed socket), never on a guessed time;
+the timeouts under test are set short so that the conditions come quickly.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
+import tempfile
 import threading
-import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
+import pytest
+
+from .conftest import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
+HEADER_TIMEOUT = 1.5
+BODY_TIMEOUT = 0.5
+WRITE_TIMEOUT = 1.0
+MAX_CONNECTIONS = 40
 
 
 def _free_port() -> int:
@@ -24,64 +40,252 @@ def _free_port() -> int:
         return port
 
 
-def _children(pid: int) -> list[int]:
-    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True)
-    kids = [int(p) for p in out.stdout.split()]
-    return kids + [g for k in kids for g in _children(k)]
+def _workers(pid: int) -> list[int]:
+    """The solver workers: the children of the server's fork server."""
+    import psutil
+
+    return [g.pid for c in psutil.Process(pid).children() for g in c.children()]
 
 
-def test_sigterm_finishes_the_request_in_flight_then_stops() -> None:
-    port = _free_port()
-    env = {**os.environ, "BILATUNE_WORKERS": "1"}
-    cmd = [sys.executable, "-m", "uvicorn", "bilatune.app.main:app", "--host", "127.0.0.1",
-           "--port", str(port), "--log-level", "warning"]  # fmt: skip
-    server = subprocess.Popen(cmd, cwd=ROOT, env=env)
-    base = f"http://127.0.0.1:{port}"
+class Server:
+    def __init__(self, **env: str) -> None:
+        self.port = _free_port()
+        self.base = f"http://127.0.0.1:{self.port}"
+        self.data = Path(tempfile.mkdtemp(prefix="bilatune-server-"))
+        full = {
+            **os.environ,
+            "BILATUNE_WORKERS": "1",
+            "BILATUNE_DATA_DIR": str(self.data),
+            "BILATUNE_LOG_LEVEL": "warning",
+            **env,
+        }
+        cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=full)
+
+        def ready() -> bool:
+            assert self.proc.poll() is None, "the server exited"
+            with contextlib.suppress(httpx.TransportError):
+                return httpx.get(f"{self.base}/readyz", timeout=2).status_code == 200
+            return False
+
+        wait_for(ready, 120, "the server's readiness")
+
+    def connect(self) -> socket.socket:
+        return socket.create_connection(("127.0.0.1", self.port), timeout=30)
+
+    def metric(self, name: str, **labels: str) -> float:
+        from prometheus_client.parser import text_string_to_metric_families
+
+        text = httpx.get(f"{self.base}/metrics", timeout=10).text
+        for family in text_string_to_metric_families(text):
+            for s in family.samples:
+                if s.name == name and all(s.labels.get(k) == v for k, v in labels.items()):
+                    return float(s.value)
+        return 0.0
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[Server]:
+    s = Server(
+        BILATUNE_HEADER_TIMEOUT=str(HEADER_TIMEOUT),
+        BILATUNE_BODY_TIMEOUT=str(BODY_TIMEOUT),
+        BILATUNE_WRITE_TIMEOUT=str(WRITE_TIMEOUT),
+        BILATUNE_WRITE_BUFFER="16384",
+        BILATUNE_MAX_CONNECTIONS=str(MAX_CONNECTIONS),
+        BILATUNE_SYNC_SWEEP_MAX="10000",
+    )
     try:
-        t0 = time.monotonic()
-        while True:
-            assert server.poll() is None, "the server exited"
-            try:
-                if httpx.get(f"{base}/readyz", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert time.monotonic() - t0 < 120, "the server did not get ready"
-            time.sleep(0.1)
-        r = httpx.post(f"{base}/v1/tune", json={"kc": 2.4}, timeout=30)
-        assert r.status_code == 200 and r.json()["status"] == "optimal"
-        workers = _children(server.pid)
-        assert workers
+        yield s
+    finally:
+        s.stop()
 
+
+def _response(sock: socket.socket) -> tuple[int, dict[str, str], bytes]:
+    """Read one response (Content-Length bodies), up to the end of the connection."""
+    data = b""
+    while b"\r\n\r\n" not in data:
+        got = sock.recv(65536)
+        if not got:
+            break
+        data += got
+    head, _, body = data.partition(b"\r\n\r\n")
+    lines = head.decode("latin-1").split("\r\n")
+    status = int(lines[0].split()[1]) if lines and lines[0] else 0
+    headers = dict(line.split(": ", 1) for line in lines[1:] if ": " in line)
+    headers = {k.lower(): v for k, v in headers.items()}
+    n = int(headers.get("content-length", "0"))
+    while len(body) < n:
+        got = sock.recv(65536)
+        if not got:
+            break
+        body += got
+    return status, headers, body
+
+
+def test_a_truncated_body_gets_a_408(server: Server) -> None:
+    with server.connect() as sock:
+        sock.sendall(
+            b"POST /v1/tune HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+            b"Content-Length: 100\r\n\r\n" + b'{"kc": 2.4,'
+        )
+        status, headers, body = _response(sock)
+    assert status == 408
+    assert headers["content-type"] == "application/problem+json"
+    assert json.loads(body)["type"] == "urn:bilatune:request-timeout"
+
+
+def test_slow_headers_get_a_408_and_do_not_hold_the_others(server: Server) -> None:
+    slow = [server.connect() for _ in range(MAX_CONNECTIONS // 2)]
+    try:
+        for s in slow:
+            s.sendall(b"POST /v1/tune HTTP/1.1\r\nHost: x\r\n")  # and never the rest
+        r = httpx.post(f"{server.base}/v1/tune", json={"kc": 2.4}, timeout=30)
+        assert r.status_code == 200  # served beside them
+        status, headers, body = _response(slow[0])
+        assert status == 408 and json.loads(body)["status"] == 408
+        for s in slow[1:]:  # each is answered and closed
+            assert _response(s)[0] == 408
+            assert s.recv(1) == b""
+    finally:
+        for s in slow:
+            s.close()
+
+
+def test_connections_beyond_the_limit_get_a_503(server: Server) -> None:
+    held = []
+    try:
+        for _ in range(MAX_CONNECTIONS):
+            held.append(server.connect())
+        # the server sees them all before it sees the next one
+        wait_for(lambda: _open_connections(server) >= MAX_CONNECTIONS, 30, "the connections")
+        with server.connect() as sock:
+            sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+            status, headers, body = _response(sock)
+        assert status == 503 and headers["content-type"] == "application/problem+json"
+        assert json.loads(body)["type"] == "urn:bilatune:too-many-connections"
+        assert int(headers["retry-after"]) >= 1
+    finally:
+        for s in held:
+            s.close()
+    wait_for(
+        lambda: httpx.get(f"{server.base}/healthz", timeout=5).status_code == 200,
+        30,
+        "service after the connections closed",
+    )
+
+
+def _open_connections(server: Server) -> int:
+    out = subprocess.run(
+        ["ss", "-Htn", "state", "established", f"sport = :{server.port}"],
+        capture_output=True,
+        text=True,
+    )
+    return len(out.stdout.splitlines())
+
+
+def test_a_reader_that_stalls_is_cut_after_the_write_timeout(server: Server) -> None:
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # before connecting: the window
+    sock.settimeout(30)
+    sock.connect(("127.0.0.1", server.port))
+    # the paper's scaling: one case for every kc, so the answer (~10 MB) comes fast
+    body = json.dumps({"kc": {"min": 0.01, "max": 50, "num": 10000}}).encode()
+    sock.sendall(
+        b"POST /v1/sweep HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b"Content-Length: %d\r\n\r\n%s" % (len(body), body)
+    )
+
+    local = sock.getsockname()[1]
+
+    def cut() -> bool:  # the server's end is no longer established (it aborted it)
+        out = subprocess.run(
+            ["ss", "-Htn", "state", "established", f"( sport = :{server.port} and dport = :{local} )"],
+            capture_output=True,
+            text=True,
+        )
+        return not out.stdout.strip()
+
+    try:
+        wait_for(cut, 60, "the server cutting the stalled reader")
+    finally:
+        sock.close()
+    # the sweep's chunks stopped with it
+    wait_for(lambda: server.metric("bilatune_workers", state="busy_bulk") == 0, 30, "freed")
+    assert httpx.post(f"{server.base}/v1/tune", json={"kc": 2.4}, timeout=30).status_code == 200
+
+
+def test_a_client_that_disconnects_cancels_its_sweep(server: Server) -> None:
+    body = json.dumps({"kc": {"min": 0.01, "max": 50, "num": 2000}, "scaling": {"af": 7e6}})
+    sock = server.connect()
+    sock.sendall(
+        b"POST /v1/sweep HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b"Content-Length: %d\r\n\r\n%s" % (len(body), body.encode())
+    )
+    wait_for(lambda: server.metric("bilatune_workers", state="busy_bulk") == 1, 30, "the sweep")
+    sock.close()  # gone before the first chunk is back
+    wait_for(lambda: server.metric("bilatune_workers", state="busy_bulk") == 0, 30, "the stop")
+    assert server.metric("bilatune_workers_restarted_total") == 0  # told to stop, not killed
+
+
+def test_sigterm_finishes_the_request_in_flight_stops_the_job_then_exits() -> None:
+    s = Server(BILATUNE_WORKERS="2")
+    try:
+        workers = _workers(s.proc.pid)
+        assert len(workers) == 2
+        job = httpx.post(
+            f"{s.base}/v1/sweeps",
+            json={"kc": {"min": 0.01, "max": 50, "num": 10000}, "scaling": {"af": 6e6}},
+            timeout=30,
+        ).json()
+        wait_for(
+            lambda: httpx.get(f"{s.base}/v1/sweeps/{job['id']}").json()["progress"]["done"] > 0,
+            60,
+            "the job's progress",
+        )
         out: dict[str, Any] = {}
 
-        def sweep() -> None:
-            # af fixed: every kc a new case (with the paper's scaling one solve is reused)
-            body = {"kc": {"min": 0.01, "max": 50, "num": 3000}, "scaling": {"af": 6e6}}
-            out["r"] = httpx.post(f"{base}/v1/sweep", json=body, timeout=120)
+        def tune() -> None:
+            out["r"] = httpx.post(f"{s.base}/v1/tune", json={"kc": 2.4}, timeout=60)
 
-        t = threading.Thread(target=sweep)
+        for pid in workers:  # the tune below is in flight when SIGTERM comes, and the chunk
+            os.kill(pid, signal.SIGSTOP)
+        t = threading.Thread(target=tune)
         t.start()
-        time.sleep(0.5)  # the sweep is being solved (about 2 s)
-        server.send_signal(signal.SIGTERM)
-        t.join(120)
-        assert out["r"].status_code == 200, out["r"].text[:300]
-        assert out["r"].json()["count"] == 3000
+        wait_for(lambda: s.metric("bilatune_workers", state="busy_short") == 1, 30, "the tune")
+        s.proc.send_signal(signal.SIGTERM)
+        # the job stops at once: marked interrupted in the store
+        db = s.data / "jobs.sqlite3"
+
+        def interrupted() -> bool:
+            with contextlib.closing(sqlite3.connect(db)) as con:
+                row = con.execute("SELECT status FROM jobs WHERE id = ?", (job["id"],)).fetchone()
+            return bool(row) and row[0] == "interrupted"
+
+        wait_for(interrupted, 30, "the job's interruption")
+        for pid in workers:
+            os.kill(pid, signal.SIGCONT)
+        t.join(60)
+        assert out["r"].status_code == 200 and out["r"].json()["status"] == "optimal"
         # uvicorn re-raises the signal once it has shut down gracefully
-        assert server.wait(60) in (0, -signal.SIGTERM)
+        assert s.proc.wait(60) in (0, -signal.SIGTERM)
+        with contextlib.closing(sqlite3.connect(db)) as con:
+            done, stored = con.execute(
+                "SELECT done, (SELECT COUNT(*) FROM items WHERE job = jobs.id) FROM jobs"
+            ).fetchone()
+        assert 0 < done == stored  # whole chunks only
         for pid in workers:  # the pool went down with it
-            t1 = time.monotonic()
-            while Path(f"/proc/{pid}").exists() and "Z" not in _state(pid):
-                assert time.monotonic() - t1 < 15, f"worker {pid} outlived the server"
-                time.sleep(0.05)
+            wait_for(lambda p=pid: _gone(p), 15, f"worker {pid}'s exit")
     finally:
-        if server.poll() is None:
-            server.kill()
-            server.wait()
+        s.stop()
 
 
-def _state(pid: int) -> str:
+def _gone(pid: int) -> bool:
     try:
-        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1].split()[0]
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1].split()[0] == "Z"
     except (FileNotFoundError, IndexError):
-        return "Z"
+        return True
