@@ -134,6 +134,8 @@ class DaskChunks:
                 "BILATUNE_DASK_SCHEDULER needs the dask extra: pip install 'bilatune[dask]'"
             ) from None
         self.client = await Client(self.address, asynchronous=True, timeout="10s")
+        # each Dask worker builds and warms its solvers as a local worker does
+        await self.client.run(_warm)
         info = self.client.scheduler_info()
         self._slots = max(1, sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()))
         logger.info("job chunks on the Dask cluster %s (%d threads)", self.address, self._slots)
@@ -191,6 +193,12 @@ class DaskChunks:
                 turn.set_result(None)
                 return
         self._busy -= 1
+
+
+def _warm() -> None:
+    from .. import solver
+
+    solver.warmup()
 
 
 async def ordered_chunks(

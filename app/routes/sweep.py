@@ -19,7 +19,7 @@ from ...solver.options import TuneOptions, kc_values
 from ..errors import ApiError, invalid_input
 from ..jobs import Chunk, LocalChunks, ordered_chunks, split
 from ..schemas import SweepRequest, SweepResult
-from .common import V1_ERRORS, LeanRoute, client_of, gone_hooks
+from .common import V1_ERRORS, JsonBytes, LeanRoute, client_of, gone_hooks
 
 router = APIRouter(tags=["tuning"], route_class=LeanRoute)
 
@@ -29,7 +29,7 @@ router = APIRouter(tags=["tuning"], route_class=LeanRoute)
     operation_id="sweep",
     summary="Tune many cantilevers at once (a list of kc or a grid), streamed",
     response_model=SweepResult,
-    response_class=StreamingResponse,
+    response_class=JsonBytes,  # the schema's media type; the body is streamed
     responses=V1_ERRORS,
 )
 async def sweep(body: SweepRequest, request: Request) -> StreamingResponse:

@@ -9,6 +9,7 @@ without its definition fails here (the drift this test exists for).
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -152,3 +153,42 @@ def test_the_published_schemas_catch_drift(client: TestClient) -> None:
     point = {**front["points"][0], "weight_free_motion": 1.0}
     with pytest.raises(jsonschema.ValidationError):
         _validate("post", "/v1/pareto", 200, {**front, "points": [point]}, "application/json")
+
+
+def test_jobs(client: TestClient) -> None:
+    """The job routes' bodies (202, status, cancel, errors) against the published schemas."""
+    r = client.post("/v1/sweeps", json={"kc": [0.05, 2.4, 48.0]})
+    _validate("post", "/v1/sweeps", 202, r.json(), "application/json")
+    job_id = r.json()["id"]
+    path = "/v1/sweeps/{job_id}"
+    t0 = time.monotonic()
+    while (status := client.get(f"/v1/sweeps/{job_id}").json())["status"] != "done":
+        _validate("get", path, 200, status, "application/json")
+        assert time.monotonic() - t0 < 60, "the job did not finish"
+        time.sleep(0.01)
+    _validate("get", path, 200, status, "application/json")
+    items = client.get(f"/v1/sweeps/{job_id}/results").text.splitlines()
+    for line in items:  # each NDJSON line is a /v1/tune result
+        _validate("post", "/v1/tune", 200, json.loads(line), "application/json")
+    long = {"kc": {"min": 0.01, "max": 50, "num": 10000}, "scaling": {"af": 6e6}}
+    running = client.post("/v1/sweeps", json=long).json()
+    r = client.delete(f"/v1/sweeps/{running['id']}")
+    assert r.status_code == 200
+    _validate("delete", path, 200, r.json(), "application/json")
+    for method, url in (("get", path), ("delete", path), ("get", path + "/results")):
+        r = client.request(method.upper(), url.replace("{job_id}", "nope"))
+        assert r.status_code == 404
+        _validate(method, url, 404, r.json(), "application/problem+json")
+    r = client.post("/v1/sweeps", json={"kc": [2.4], "sheme": "fp"})
+    _validate("post", "/v1/sweeps", 422, r.json(), "application/problem+json")
+
+
+def test_point5_problems(client: TestClient) -> None:
+    for content, ctype, status in (
+        (b'{"kc": 1, "kc": 2}', "application/json", 422),
+        (b"kc=2.4", "application/x-www-form-urlencoded", 415),
+        (b'{"kc": 1' + b"0" * 5000 + b"}", "application/json", 422),
+    ):
+        r = client.post("/v1/tune", content=content, headers={"content-type": ctype})
+        assert r.status_code == status
+        _validate("post", "/v1/tune", status, r.json(), "application/problem+json")
