@@ -133,7 +133,9 @@ class DaskChunks:
             raise RuntimeError(
                 "BILATUNE_DASK_SCHEDULER needs the dask extra: pip install 'bilatune[dask]'"
             ) from None
-        self.client = await Client(self.address, asynchronous=True, timeout="10s")
+        self.client = await Client(  # type: ignore[no-untyped-call]
+            self.address, asynchronous=True, timeout="10s"
+        )
         # each Dask worker builds and warms its solvers as a local worker does
         await self.client.run(_warm)
         info = self.client.scheduler_info()
@@ -218,9 +220,7 @@ async def ordered_chunks(
     def more() -> None:
         batch = next(todo, None)
         if batch is not None:
-            pending.append(
-                asyncio.ensure_future(chunks.run(batch, options, None, client, gone))
-            )
+            pending.append(asyncio.ensure_future(chunks.run(batch, options, None, client, gone)))
 
     try:
         for _ in range(max(1, window)):

@@ -101,11 +101,12 @@ class Protocol(HttpToolsProtocol):
         self._over_limit = False
 
     # -- connection ---------------------------------------------------------------------------
-    def connection_made(self, transport: Any) -> None:  # type: ignore[override]
+    def connection_made(self, transport: Any) -> None:
         super().connection_made(transport)
         cfg = self.settings
         transport.set_write_buffer_limits(high=cfg.write_buffer)
-        self.transport = _Corked(transport, self.loop)  # type: ignore[assignment]
+        corked: Any = _Corked(transport, self.loop)
+        self.transport = corked
         self._over_limit = len(self.connections) > cfg.max_connections
         self._arm(cfg.header_timeout, self._headers_late)
 
@@ -117,9 +118,8 @@ class Protocol(HttpToolsProtocol):
         cycle = self.cycle
         super().connection_lost(exc)
         if cycle is not None and not cycle.response_complete:
-            hooks: list[Callable[[], None]] = cycle.scope.get("extensions", {}).get(
-                "bilatune.gone", []
-            )
+            extensions: Any = cycle.scope.get("extensions") or {}
+            hooks: list[Callable[[], None]] = extensions.get("bilatune.gone", [])
             for hook in list(hooks):
                 hook()
 
@@ -135,7 +135,8 @@ class Protocol(HttpToolsProtocol):
     # -- parser callbacks -----------------------------------------------------------------------
     def on_message_begin(self) -> None:
         super().on_message_begin()
-        self.scope["extensions"] = {"bilatune.gone": []}  # type: ignore[typeddict-unknown-key]
+        extensions: Any = {"bilatune.gone": []}
+        self.scope["extensions"] = extensions
         if self._timer is None:  # a kept-alive connection's next request
             self._arm(self.settings.header_timeout, self._headers_late)
 
@@ -169,7 +170,9 @@ class Protocol(HttpToolsProtocol):
             return
         cfg = self.settings
         self.transport.write(
-            _raw(408, "request-timeout", f"The request's headers took over {cfg.header_timeout:g} s.")
+            _raw(
+                408, "request-timeout", f"The request's headers took over {cfg.header_timeout:g} s."
+            )
         )
         self.transport.close()
 
@@ -181,7 +184,9 @@ class Protocol(HttpToolsProtocol):
         if cycle is not None and not cycle.response_started:
             cfg = self.settings
             self.transport.write(
-                _raw(408, "request-timeout", f"The request's body took over {cfg.body_timeout:g} s.")
+                _raw(
+                    408, "request-timeout", f"The request's body took over {cfg.body_timeout:g} s."
+                )
             )
             cycle.response_started = cycle.response_complete = True
             cycle.disconnected = True  # the app's receive() and send() see a disconnect
@@ -251,8 +256,16 @@ def log_config(level: str) -> dict[str, Any]:
             "raw": {"format": "%(message)s"},
         },
         "handlers": {
-            "plain": {"class": "logging.StreamHandler", "formatter": "plain", "stream": "ext://sys.stderr"},
-            "raw": {"class": "logging.StreamHandler", "formatter": "raw", "stream": "ext://sys.stderr"},
+            "plain": {
+                "class": "logging.StreamHandler",
+                "formatter": "plain",
+                "stream": "ext://sys.stderr",
+            },
+            "raw": {
+                "class": "logging.StreamHandler",
+                "formatter": "raw",
+                "stream": "ext://sys.stderr",
+            },
         },
         "loggers": {
             "uvicorn": {"handlers": ["plain"], "level": lvl, "propagate": False},

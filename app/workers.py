@@ -57,7 +57,7 @@ from typing import Any
 
 from .errors import ApiError, engine_errors
 
-__all__ = ["ClientGone", "FairQueue", "SolverPool", "run_job"]
+__all__ = ["ClientGoneError", "FairQueue", "SolverPool", "run_job"]
 
 logger = logging.getLogger("bilatune.workers")
 
@@ -111,7 +111,7 @@ def _pareto(**options: Any) -> bytes:
     return _encode(solver.pareto(**options).to_dict())
 
 
-class Cancelled(Exception):
+class CancelledChunkError(Exception):
     """The server asked the worker to stop the chunk it is solving."""
 
 
@@ -142,7 +142,7 @@ def _chunk(
         writer = SweepWriter(buf, ".csv", columns)
     for lo in range(0, len(kcs), CANCEL_STEP):
         if cancelled():
-            raise Cancelled
+            raise CancelledChunkError
         for r in run_chunk(kcs[lo : lo + CANCEL_STEP], opts):
             d = r.to_dict()
             status = d.get("status", "error")
@@ -223,7 +223,7 @@ def run_job(
         if job == "chunk" and cancelled is not None:
             return "ok", _chunk(**payload, cancelled=cancelled)
         return "ok", _JOBS[job](**payload)
-    except Cancelled:
+    except CancelledChunkError:
         return "cancelled", None
     except UnavailableError as e:
         return "unavailable", (str(e), None)
@@ -328,7 +328,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
 
 
 # -- in the server ------------------------------------------------------------------------------
-class ClientGone(Exception):
+class ClientGoneError(Exception):
     """The client that was waiting for this work disconnected; the work was dropped."""
 
 
@@ -720,7 +720,7 @@ class SolverPool:
             ``client``.
         gone : list, optional
             Where to register a callback for the client's disconnect (the server's protocol
-            calls it): the job is then dropped (``ClientGone``).
+            calls it): the job is then dropped (``ClientGoneError``).
         """
         if self._closed:
             raise _busy(self.retry_after, "The service is shutting down.", "not-ready")
@@ -790,8 +790,9 @@ class SolverPool:
         self._dispatch()
         if fut.done():
             return fut.result()
+        drop = _canceller(fut)
         if gone is not None:
-            gone.append(fut.cancel)
+            gone.append(drop)
         try:
             if bulk:
                 return await fut
@@ -812,7 +813,7 @@ class SolverPool:
         finally:
             if gone is not None:
                 with contextlib.suppress(ValueError):
-                    gone.remove(fut.cancel)
+                    gone.remove(drop)
 
     def _busy_error(self) -> ApiError:
         if not any(w.warm and w.alive for w in self._slots.values()):
@@ -825,10 +826,10 @@ class SolverPool:
 
     @staticmethod
     def _raise_gone() -> None:
-        """A future cancelled by the disconnect callback, not the task: ``ClientGone``."""
+        """A future cancelled by the disconnect callback, not the task: ``ClientGoneError``."""
         task = asyncio.current_task()
         if task is not None and not task.cancelling():
-            raise ClientGone
+            raise ClientGoneError
 
     async def _await_reply(
         self,
@@ -839,15 +840,17 @@ class SolverPool:
         deadline: float,
         gone: list[Callable[[], None]] | None,
     ) -> Any:
+        drop = _canceller(fut)
         if gone is not None:
-            gone.append(fut.cancel)
+            gone.append(drop)
         try:
             async with asyncio.timeout_at(deadline):
                 return await fut
         except TimeoutError:
             logger.warning("%s passed its %g s limit on worker %d; killing it", job, limit, w.slot)
             w.kill()  # hung or slow: its socket closes and it is replaced
-            raise ApiError(504, "time-limit", f"The {job} did not finish within {limit:g} s.")
+            detail = f"The {job} did not finish within {limit:g} s."
+            raise ApiError(504, "time-limit", detail) from None
         except asyncio.CancelledError:
             # Given up (a cancelled job, a client gone): the worker stops the chunk at its
             # next step and is free when it replies.
@@ -858,7 +861,7 @@ class SolverPool:
         finally:
             if gone is not None:
                 with contextlib.suppress(ValueError):
-                    gone.remove(fut.cancel)
+                    gone.remove(drop)
 
     async def _run_here(self, job: str, payload: dict[str, Any], limit: float) -> Any:
         assert self._thread is not None and self._thread_warm is not None
@@ -873,9 +876,15 @@ class SolverPool:
             async with asyncio.timeout(limit):
                 return await asyncio.shield(fut)
         except TimeoutError:
-            raise ApiError(
-                504, "time-limit", f"The {job} did not finish within {limit:g} s."
-            ) from None
+            detail = f"The {job} did not finish within {limit:g} s."
+            raise ApiError(504, "time-limit", detail) from None
+
+
+def _canceller(fut: asyncio.Future[Any]) -> Callable[[], None]:
+    def drop() -> None:
+        fut.cancel()
+
+    return drop
 
 
 def _warm_here() -> None:
@@ -890,7 +899,7 @@ def _reply(job: str, reply: tuple[str, Any]) -> Any:
     if status == "ok":
         return out
     if status == "cancelled":
-        raise ClientGone
+        raise ClientGoneError
     if status == "unavailable":
         raise ApiError(501, "not-implemented", out[0])
     if status == "fault":

@@ -152,16 +152,20 @@ def main() -> int:
     ipc_cpu, ipc_wall = asyncio.run(_ipc(2000))
 
     rng = random.Random(3)
-    engine = statistics.median(
-        _time(lambda kc=10 ** rng.uniform(-2, 1.7): solver.tune(kc, scaling={"af": 6e6}))
-        for _ in range(300)
-    )
+    kcs = [10 ** rng.uniform(-2, 1.7) for _ in range(300)]
+    engine = statistics.median(_time(lambda k=k: solver.tune(k, scaling={"af": 6e6})) for k in kcs)
     us = 1e6
     print("server CPU per POST /v1/tune, by piece (this process, medians):")
     print(f"  strict JSON parse            {parse * us:8.1f} µs")
     print(f"  validation and options       {validate * us:8.1f} µs")
-    print(f"  ASGI app end to end (stub)   {asgi_tune * us:8.1f} µs  (GET /healthz: {asgi_health * us:.1f} µs)")
-    print(f"  dispatch + IPC (ping)        {ipc_cpu * us:8.1f} µs  CPU here, {ipc_wall * us:.1f} µs round trip")
+    print(
+        f"  ASGI app end to end (stub)   {asgi_tune * us:8.1f} µs"
+        f"  (GET /healthz: {asgi_health * us:.1f} µs)"
+    )
+    print(
+        f"  dispatch + IPC (ping)        {ipc_cpu * us:8.1f} µs  CPU here,"
+        f" {ipc_wall * us:.1f} µs round trip"
+    )
     print(f"  engine alone (solver.tune)   {engine * us:8.1f} µs  (new case, af = 6e6)")
     return 0
 

@@ -27,7 +27,7 @@ from starlette.types import Receive, Scope, Send
 from ..errors import ApiError, engine_errors, field_errors, invalid_input, problem_response
 from ..schemas import Problem
 from ..settings import Settings
-from ..workers import ClientGone, SolverPool
+from ..workers import ClientGoneError, SolverPool
 
 __all__ = [
     "V1_ERRORS",
@@ -120,7 +120,7 @@ class HugeInt(str):
     """An integer literal too long to convert (it reaches the field, which rejects it)."""
 
 
-class DuplicateKey(ValueError):
+class DuplicateKeyError(ValueError):
     """A JSON object repeats a key; ``path`` is the dotted path of the key."""
 
     def __init__(self, path: str) -> None:
@@ -131,7 +131,7 @@ class DuplicateKey(ValueError):
 def _pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     d = dict(pairs)
     if len(d) != len(pairs):
-        raise DuplicateKey("")
+        raise DuplicateKeyError("")
     return d
 
 
@@ -146,8 +146,10 @@ def _duplicate_path(text: str | bytes) -> str:
     tree = json.loads(text, object_pairs_hook=lambda p: p, parse_int=_int)
 
     def walk(node: Any, path: str) -> str | None:
-        if isinstance(node, list) and node and all(
-            isinstance(p, tuple) and len(p) == 2 for p in node
+        if (
+            isinstance(node, list)
+            and node
+            and all(isinstance(p, tuple) and len(p) == 2 for p in node)
         ):
             seen: set[str] = set()
             for k, v in node:
@@ -169,15 +171,17 @@ def _duplicate_path(text: str | bytes) -> str:
 
 
 def parse_json(body: bytes) -> Any:
-    """Strict JSON: a duplicate key is an error (``DuplicateKey``), NaN and infinities are
+    """Strict JSON: a duplicate key is an error (``DuplicateKeyError``), NaN and infinities are
     left to the models (they reject them), long integers stay text (``HugeInt``)."""
     try:
         return json.loads(body, object_pairs_hook=_pairs, parse_int=_int)
-    except DuplicateKey:
-        raise DuplicateKey(_duplicate_path(body)) from None
+    except DuplicateKeyError:
+        raise DuplicateKeyError(_duplicate_path(body)) from None
 
 
-def _json_error(reason: str, field: str = "body", kind: str = "json_invalid") -> list[dict[str, Any]]:
+def _json_error(
+    reason: str, field: str = "body", kind: str = "json_invalid"
+) -> list[dict[str, Any]]:
     return [{"field": field, "location": "body", "reason": reason, "type": kind}]
 
 
@@ -218,7 +222,7 @@ class LeanRoute(APIRoute):
         self._validate = model.model_validate
 
     async def handle(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["method"] not in self.methods:
+        if scope["method"] not in (self.methods or ()):
             await super().handle(scope, receive, send)  # 405
             return
         await self.serve(scope, receive, send)
@@ -259,7 +263,7 @@ class LeanRoute(APIRoute):
             return Response(status_code=499)
         try:
             data = parse_json(raw)
-        except DuplicateKey as e:
+        except DuplicateKeyError as e:
             reason = "Duplicate key (each key once per object)"
             return invalid_input(_json_error(reason, e.path, "json_duplicate_key"), instance=path)
         except ValueError as e:  # JSONDecodeError, UnicodeDecodeError
@@ -272,8 +276,9 @@ class LeanRoute(APIRoute):
         except pydantic.ValidationError as e:
             return invalid_input(_validation_errors(e), instance=path)
         try:
-            return await self.endpoint(body, request)
-        except ClientGone:
+            response: Response = await self.endpoint(body, request)
+            return response
+        except ClientGoneError:
             return Response(status_code=499)
 
 
@@ -322,4 +327,3 @@ class JsonBytes(JSONResponse):
         if isinstance(content, bytes):
             return content
         return super().render(content)
-

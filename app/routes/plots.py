@@ -113,33 +113,25 @@ def _route(kind: str, summary: str) -> Callable[[Endpoint], Endpoint]:
 
 
 @_route("bode", "Bode diagrams of the felt impedance against the ideal (Figs. 5, 6, 12, 13)")
-async def plot_bode(
-    body: PlotBodeRequest, request: Request
-) -> Response:
+async def plot_bode(body: PlotBodeRequest, request: Request) -> Response:
     """|Zop| (N·s/m) and phase (°) in contact and free motion, with Table 1's asymptotes."""
     return await _plot(request, "bode", body.options())
 
 
 @_route("llewellyn", "Llewellyn's conditions C1, C2, C3 against frequency (Fig. 14)")
-async def plot_llewellyn(
-    body: PlotLlewellynRequest, request: Request
-) -> Response:
+async def plot_llewellyn(body: PlotLlewellynRequest, request: Request) -> Response:
     """C1, C2 (m/(N·s)), C3 (m²/(N·s)²) against ω (rad/s), with the band and w_c."""
     return await _plot(request, "llewellyn", body.options())
 
 
 @_route("region", "The DFF stable region in the (Ad, Af) plane (Fig. 7)")
-async def plot_region(
-    body: PlotRegionRequest, request: Request
-) -> Response:
+async def plot_region(body: PlotRegionRequest, request: Request) -> Response:
     """R = Af/Ad < Rmax = γ/keq for several keq (N/m); the request's (Ad, Af) marked."""
     return await _plot(request, "region", body.options())
 
 
 @_route("sweep", "Tuned gains and transparency against kc")
-async def plot_sweep(
-    body: PlotSweepRequest, request: Request
-) -> Response:
+async def plot_sweep(body: PlotSweepRequest, request: Request) -> Response:
     """Kfp (N/m), Bfp (N·s/m), Gn (m/(N·s)) and the transparency figures against kc (N/m)."""
     options = body.options()
     options["kc"] = kc_values(options["kc"])
@@ -147,8 +139,6 @@ async def plot_sweep(
 
 
 @_route("pareto", "The contact/free-motion Pareto front (FP)")
-async def plot_pareto(
-    body: PlotParetoRequest, request: Request
-) -> Response:
+async def plot_pareto(body: PlotParetoRequest, request: Request) -> Response:
     """Contact error against free-motion error along the front, with the gains."""
     return await _plot(request, "pareto", body.options())

@@ -12,7 +12,7 @@ import json
 import time
 from collections.abc import AsyncIterator
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Request, Response
 from fastapi.responses import StreamingResponse
 
 from ...solver.options import TuneOptions, kc_values
@@ -32,7 +32,7 @@ router = APIRouter(tags=["tuning"], route_class=LeanRoute)
     response_class=JsonBytes,  # the schema's media type; the body is streamed
     responses=V1_ERRORS,
 )
-async def sweep(body: SweepRequest, request: Request) -> StreamingResponse:
+async def sweep(body: SweepRequest, request: Request) -> Response:
     """One result per kc, in input order; a rejected item has status "error" and a
     message, the others are as from /v1/tune. At most `BILATUNE_SYNC_SWEEP_MAX` kc (2,000 by
     default); POST /v1/sweeps runs larger sweeps as jobs."""

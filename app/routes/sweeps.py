@@ -132,8 +132,10 @@ async def results(job_id: str, request: Request) -> StreamingResponse:
     summary="Cancel a queued or running job (200), or remove a finished one (204)",
     response_model=Job,
     response_class=JsonBytes,
-    responses={204: {"description": "The finished job and its results were removed."}}
-    | errors(401, 404, 500),
+    responses={
+        204: {"description": "The finished job and its results were removed."},
+        **errors(401, 404, 500),
+    },
 )
 async def delete(job_id: str, request: Request) -> Response:
     """An active job is cancelled at once: its chunks stop on the workers, its finished

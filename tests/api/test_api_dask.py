@@ -54,9 +54,7 @@ def test_job_chunks_run_on_the_dask_cluster(cluster: Any) -> None:
     local = started(workers=1, chunk_size=50)
     try:
         job_id = local.post("/v1/sweeps", json=SWEEP).json()["id"]
-        wait_for(
-            lambda: local.get(f"/v1/sweeps/{job_id}").json()["status"] == "done", 240, "local"
-        )
+        wait_for(lambda: local.get(f"/v1/sweeps/{job_id}").json()["status"] == "done", 240, "local")
         here = local.get(f"/v1/sweeps/{job_id}/results").text.splitlines()
     finally:
         local.__exit__(None, None, None)

@@ -50,7 +50,9 @@ def test_a_huge_integer_is_a_422_naming_the_field(client: TestClient, problem) -
     body = problem(client.post("/v1/tune", content=doc, headers=JSON), 422)
     assert _fields(body) == ["band.points"]
     assert body["errors"][0]["type"] == "int_too_large"
-    body = problem(client.post("/v1/tune", content=b'{"kc": 9' + b"9" * 40 + b"}", headers=JSON), 422)
+    body = problem(
+        client.post("/v1/tune", content=b'{"kc": 9' + b"9" * 40 + b"}", headers=JSON), 422
+    )
     assert _fields(body) == ["kc"]
 
 
@@ -108,7 +110,9 @@ def test_one_json_access_line_per_request(caplog: pytest.LogCaptureFixture) -> N
     with make_client(workers=0) as c, caplog.at_level(logging.INFO, "bilatune.access"):
         r = c.get("/healthz", headers={"X-Request-ID": "probe-1"})
         c.post("/v1/tune", content=b"{", headers=JSON)
-    lines = [json.loads(rec.getMessage()) for rec in caplog.records if rec.name == "bilatune.access"]
+    lines = [
+        json.loads(rec.getMessage()) for rec in caplog.records if rec.name == "bilatune.access"
+    ]
     assert len(lines) == 2
     assert lines[0]["id"] == r.headers["x-request-id"] == "probe-1"
     assert (lines[0]["route"], lines[0]["status"]) == ("/healthz", 200)

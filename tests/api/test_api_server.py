@@ -146,7 +146,7 @@ def test_slow_headers_get_a_408_and_do_not_hold_the_others(server: Server) -> No
             s.sendall(b"POST /v1/tune HTTP/1.1\r\nHost: x\r\n")  # and never the rest
         r = httpx.post(f"{server.base}/v1/tune", json={"kc": 2.4}, timeout=30)
         assert r.status_code == 200  # served beside them
-        status, headers, body = _response(slow[0])
+        status, _, body = _response(slow[0])
         assert status == 408 and json.loads(body)["status"] == 408
         for s in slow[1:]:  # each is answered and closed
             assert _response(s)[0] == 408
@@ -204,7 +204,13 @@ def test_a_reader_that_stalls_is_cut_after_the_write_timeout(server: Server) -> 
 
     def cut() -> bool:  # the server's end is no longer established (it aborted it)
         out = subprocess.run(
-            ["ss", "-Htn", "state", "established", f"( sport = :{server.port} and dport = :{local} )"],
+            [
+                "ss",
+                "-Htn",
+                "state",
+                "established",
+                f"( sport = :{server.port} and dport = :{local} )",
+            ],
             capture_output=True,
             text=True,
         )
