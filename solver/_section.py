@@ -52,8 +52,9 @@ def out(
     """
     spec = Spec(kind, unit, help, nullable=not required, group=group, item=item)
     meta = {"spec": spec, "required": required}
-    if kind == "list" and default is None and required:
-        return dataclasses.field(default_factory=list, metadata=meta)
+    if kind in ("list", "object") and default is None and required:
+        factory = list if kind == "list" else dict
+        return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
 
 

@@ -119,8 +119,10 @@ class Diagnosis(Section):
     conflicts: list[str] = out(
         "list", item="str", help="The conflicting requirements and constraints", required=True
     )
-    best: dict[str, Any] | None = out(
-        "object", help="The best values reachable for each requirement, alone and together"
+    best: dict[str, Any] = out(
+        "object",
+        help="The best values reachable for each requirement, alone and together",
+        required=True,
     )
     relax: list[str] = out(
         "list", item="str", help="What to relax, each a sentence with its value", required=True
