@@ -35,18 +35,30 @@ _LAZY: dict[str, str] = {
     "warmup": "bilatune.solver",
     "TuneResult": "bilatune.solver",
     "ValidationError": "bilatune.models",
+    "AsyncClient": "bilatune.app.client",
+    "AuthenticationError": "bilatune.app.client",
+    "BusyError": "bilatune.app.client",
+    "Client": "bilatune.app.client",
+    "ServiceError": "bilatune.app.client",
+    "connect": "bilatune.app.client",
     "ParetoResult": "bilatune.solver",
 }
 _SUBPACKAGES = ("app", "models", "solver")
 
 __all__ = [
+    "AsyncClient",
+    "AuthenticationError",
+    "BusyError",
+    "Client",
     "ParetoResult",
+    "ServiceError",
     "TuneResult",
     "ValidationError",
     "__version__",
     "analyze",
     "app",
     "clear_cache",
+    "connect",
     "defaults",
     "iter_sweep",
     "models",
@@ -60,6 +72,14 @@ __all__ = [
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
     from . import app, models, solver
+    from .app.client import (
+        AsyncClient,
+        AuthenticationError,
+        BusyError,
+        Client,
+        ServiceError,
+        connect,
+    )
     from .models._validate import ValidationError
     from .solver.analyze import analyze
     from .solver.fp import clear_cache
