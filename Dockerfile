@@ -34,4 +34,7 @@ EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
   CMD ["python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4).status != 200)"]
 
-CMD ["uvicorn", "bilatune.app.main:app", "--host", "0.0.0.0", "--port", "8000", "--timeout-graceful-shutdown", "30"]
+# bilatune serve: uvicorn with the service's header/body/write timeouts and connection limit;
+# jobs are stored in BILATUNE_DATA_DIR (mount a volume there to keep them across containers).
+ENV BILATUNE_DATA_DIR=/home/bilatune/data
+CMD ["python", "-m", "bilatune", "serve", "--host", "0.0.0.0", "--port", "8000"]

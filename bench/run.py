@@ -14,6 +14,8 @@ BENCHES = [
     ("bench_solver.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
+    ("server_share.py",),
+    ("service.py",),
     ("cli_sweep.py",),
 ]
 

@@ -13,6 +13,9 @@ from typing import Any
 
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import StreamingResponse
+from fastapi.routing import APIRoute
+from starlette.exceptions import HTTPException
+from starlette.types import Receive, Scope, Send
 
 from ..errors import ApiError
 from ..jobs import JobManager
@@ -21,8 +24,20 @@ from ..store import JobRow
 from .common import JsonBytes, LeanRoute, client_of, errors
 from .plots import negotiate
 
+
+class _JobRoute(APIRoute):
+    """A job route whose 405 names every method of its path (GET and DELETE share one)."""
+
+    allow = "GET"
+
+    async def handle(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["method"] not in (self.methods or ()):
+            raise HTTPException(405, headers={"Allow": self.allow})
+        await super().handle(scope, receive, send)
+
+
 router = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=LeanRoute)
-reads = APIRouter(prefix="/sweeps", tags=["jobs"])
+reads = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=_JobRoute)
 
 #: Media types of the results, the first the default.
 RESULT_MEDIA = {"application/x-ndjson": "ndjson", "text/csv": "csv"}
@@ -147,3 +162,16 @@ async def delete(job_id: str, request: Request) -> Response:
         return _json(jobs.describe(row))
     jobs.store.delete(job_id)
     return Response(status_code=204)
+
+
+def _allow() -> None:
+    methods: dict[str, set[str]] = {}
+    for r in reads.routes:
+        if isinstance(r, APIRoute):
+            methods.setdefault(r.path, set()).update(r.methods or ())
+    for r in reads.routes:
+        if isinstance(r, _JobRoute):
+            r.allow = ", ".join(sorted(methods[r.path]))
+
+
+_allow()

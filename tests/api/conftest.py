@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from collections.abc import Callable, Iterator
@@ -13,6 +14,9 @@ from fastapi.testclient import TestClient
 
 from bilatune.app.main import create_app
 from bilatune.app.settings import Settings
+
+# Every app of the tests keeps its jobs in a fresh directory, never in the user's data dir.
+os.environ["BILATUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="bilatune-tests-")
 
 #: Time a fresh pool may take to import and warm its solvers (s).
 READY_TIMEOUT = 120.0

@@ -42,10 +42,10 @@ def test_shape() -> None:
     # a non-root user
     user = [ln for ln in lines if ln.startswith("USER ")]
     assert user and user[-1].split()[1].split(":")[0] not in ("root", "0")
-    # health check on /healthz, exec-form CMD running uvicorn on 0.0.0.0
+    # health check on /healthz, exec-form CMD running `bilatune serve` on 0.0.0.0
     assert any(ln.startswith("HEALTHCHECK") for ln in lines) and "/healthz" in text
     cmd = [ln for ln in lines if ln.startswith("CMD ")][-1]
-    assert cmd.startswith('CMD ["uvicorn", "bilatune.app.main:app"') and '"0.0.0.0"' in cmd
+    assert cmd.startswith('CMD ["python", "-m", "bilatune", "serve"') and '"0.0.0.0"' in cmd
 
 
 def test_dockerignore_keeps_the_context_small() -> None:

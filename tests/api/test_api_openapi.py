@@ -26,6 +26,11 @@ ROUTES = {
     ("post", "/v1/plots/region"): "plotRegion",
     ("post", "/v1/plots/sweep"): "plotSweep",
     ("post", "/v1/plots/pareto"): "plotPareto",
+    ("post", "/v1/sweeps"): "createSweepJob",
+    ("get", "/v1/sweeps/{job_id}"): "getSweepJob",
+    ("get", "/v1/sweeps/{job_id}/results"): "getSweepJobResults",
+    ("delete", "/v1/sweeps/{job_id}"): "deleteSweepJob",
+    ("get", "/metrics"): "metrics",
 }
 #: A unit in parentheses, or "(count)"/"(dimensionless)"; e.g. "(N/m)", "(m/(N·s))".
 UNIT = re.compile(r"\((?:[^()]|\([^()]*\))+\)")
@@ -58,7 +63,10 @@ def test_errors_are_problem_json(schema: dict[str, Any]) -> None:
             for code, resp in op["responses"].items():
                 if code.startswith(("4", "5")):
                     assert list(resp["content"]) == ["application/problem+json"], (path, code)
-            if path.startswith("/v1/"):
+            if path.startswith("/v1/sweeps"):  # jobs: queued, never solved in the request
+                assert "401" in op["responses"], path
+                assert op["security"] == [{"HTTPBearer": []}]
+            elif path.startswith("/v1/"):
                 assert {"401", "503", "504"} <= set(op["responses"]), path
                 assert op["security"] == [{"HTTPBearer": []}]
             if "requestBody" in op:

@@ -43,7 +43,16 @@ SMALL_FRONT = 5
 RANGE_MAX = 1e13  # the schema's bound on w_range, ad_range, af_range
 MAX_POLE_TE = 100.0  # Bv·Te/Mv: exp(−Bv·Te/Mv) underflows near 745
 
-app = create_app(Settings(workers=2, api_key=API_KEY, time_limit=60, sweep_time_limit=300))
+app = create_app(
+    Settings(
+        workers=2,
+        api_key=API_KEY,
+        time_limit=60,
+        sweep_time_limit=300,
+        max_jobs=100_000,  # the generator submits many jobs; a 503 would be held against it
+        resume_jobs=False,
+    )
+)
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 
 
@@ -148,7 +157,13 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
         _repair_range(case.body.get(key))
     if case.path == "/v1/plots/llewellyn":
         _below_nyquist(case.body)
-    if case.path in ("/v1/sweep", "/v1/plots/sweep", "/v1/pareto", "/v1/plots/pareto"):
+    if case.path in (
+        "/v1/sweep",
+        "/v1/sweeps",
+        "/v1/plots/sweep",
+        "/v1/pareto",
+        "/v1/plots/pareto",
+    ):
         _bound_sizes(case.body)
     return case
 
