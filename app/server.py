@@ -25,6 +25,8 @@ interrupted, resumed at the next start), requests in flight get ``shutdown_grace
 
 from __future__ import annotations
 
+import asyncio
+import gc
 import json
 import logging
 from collections.abc import Callable
@@ -234,8 +236,47 @@ def protocol_for(settings: Settings) -> type[Protocol]:
     return type("BoundProtocol", (Protocol,), {"settings": settings})
 
 
+def _malloc_trim() -> Callable[[], Any] | None:
+    """glibc's ``malloc_trim(0)``, or None where there is none."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        trim: Callable[[], Any] = lambda: libc.malloc_trim(0)  # noqa: E731
+        return trim
+    except (OSError, AttributeError):
+        return None
+
+
 class Server(uvicorn.Server):
-    """uvicorn's server; at shutdown, stops the jobs first, then drains the requests."""
+    """uvicorn's server; at shutdown, stops the jobs first, then drains the requests.
+
+    When many connections have closed since it last looked (slow readers cut, a burst
+    over), it hands the memory they used back to the system (``malloc_trim``): the
+    allocator keeps freed pages otherwise, and the process would stay at its peak.
+    """
+
+    #: Connections closed since the last trim that make the next one worthwhile (count).
+    TRIM_AFTER = 16
+    #: How often it looks (s).
+    TRIM_PERIOD = 2.0
+
+    async def startup(self, sockets: Any = None) -> None:
+        await super().startup(sockets)
+        trim = _malloc_trim()
+        if trim is not None:
+            self._trim_task = asyncio.get_running_loop().create_task(self._trim(trim))
+
+    async def _trim(self, trim: Callable[[], Any]) -> None:
+        peak = 0
+        while True:
+            await asyncio.sleep(self.TRIM_PERIOD)
+            now = len(self.server_state.connections)
+            peak = max(peak, now)
+            if peak - now >= self.TRIM_AFTER:
+                gc.collect()
+                trim()
+                peak = now
 
     async def shutdown(self, sockets: Any = None) -> None:
         app = self.config.app

@@ -225,12 +225,16 @@ def phase_memory(svc: Service, quick: bool) -> None:
     for s in socks:
         s.close()
     _until(lambda: svc.busy_bulk() == 0, 60, "the stalled sweeps' end")
-    svc.http.get("/healthz")
+    t_closed = time.monotonic()
     end = svc.rss_mb()
+    while end - start > 50 and time.monotonic() - t_closed < 15:  # the server trims every 2 s
+        time.sleep(0.2)
+        end = svc.rss_mb()
     print(
         f"3. {n} connections that send a 10,000-kc sweep and never read: server RSS "
         f"{start:.0f} MB at start, {peak:.0f} MB at peak (+{peak - start:.0f}), {end:.0f} MB "
-        f"once closed (+{end - start:.0f}) (targets +150, +50: "
+        f"{time.monotonic() - t_closed:.1f} s after they closed (+{end - start:.0f}) "
+        f"(targets +150, +50: "
         f"{'ok' if peak - start <= 150 and end - start <= 50 else 'MISS'})"
     )
 
@@ -275,14 +279,19 @@ def phase_timeouts(svc: Service) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="smaller job and fewer connections")
+    p.add_argument("--phases", default="1234", help="which phases to run (default: all)")
     args = p.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="bilatune-service-"))
     svc = Service(tmp)
     try:
-        phase_job(svc, args.quick)
-        phase_cancel(svc)
-        phase_memory(svc, args.quick)
-        phase_timeouts(svc)
+        if "1" in args.phases:
+            phase_job(svc, args.quick)
+        if "2" in args.phases:
+            phase_cancel(svc)
+        if "3" in args.phases:
+            phase_memory(svc, args.quick)
+        if "4" in args.phases:
+            phase_timeouts(svc)
     finally:
         svc.stop()
     casadi = sum(b"CasADi" in line for line in (tmp / "server.log").open("rb"))
