@@ -8,6 +8,7 @@ that disconnects cancels it. The body is ``{"count", "results": [...], "summary"
 
 from __future__ import annotations
 
+import asyncio
 import json
 import time
 from collections.abc import AsyncIterator
@@ -74,19 +75,13 @@ async def _next(stream: AsyncIterator[Chunk], deadline: float, limit: float) -> 
     try:
         if left <= 0:
             raise TimeoutError
-        async with _timeout(left):
+        async with asyncio.timeout(left):
             return await anext(stream)
     except StopAsyncIteration:
         return None
     except TimeoutError:
         await stream.aclose()  # type: ignore[attr-defined]
         raise ApiError(504, "time-limit", f"The sweep did not finish within {limit:g} s.") from None
-
-
-def _timeout(seconds: float):  # type: ignore[no-untyped-def]
-    import asyncio
-
-    return asyncio.timeout(seconds)
 
 
 async def _body(
