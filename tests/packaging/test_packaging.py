@@ -8,6 +8,7 @@ it, as a user would; the dependencies come from this test run's environment (a p
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -22,11 +23,33 @@ import bilatune
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _source_tree(dest: Path) -> Path:
+    """The checkout's files (tracked, and new ones git does not ignore), copied to ``dest``.
+
+    Built from a copy: setuptools reuses a ``build/`` folder left in the checkout, which once
+    put a stale module in the wheel while the test passed.
+    """
+    listed = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    ).stdout.split(b"\0")
+    for name in (n.decode() for n in listed if n):
+        src = ROOT / name
+        if src.is_file():
+            target = dest / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, target)
+    return dest
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
+    src = _source_tree(tmp_path_factory.mktemp("src"))
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(out), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(out), str(src)],
         check=True,
         capture_output=True,
         timeout=600,
@@ -77,8 +100,12 @@ def test_wheel_holds_one_package(wheel: Path) -> None:
     assert {t for t in tops if not t.endswith(".dist-info")} == {"bilatune"}
     assert "bilatune/py.typed" in names
     assert "bilatune/__main__.py" in names
-    for sub in ("models", "solver", "app", "app/routes"):
+    for sub in ("models", "solver", "app", "app/routes", "app/cli"):
         assert f"bilatune/{sub}/__init__.py" in names
+    # Every module of the checkout's packages is in the wheel (none forgotten in the list).
+    for pkg in ("models", "solver", "app"):
+        for py in (ROOT / pkg).rglob("*.py"):
+            assert f"bilatune/{py.relative_to(ROOT).as_posix()}" in names, py
     assert not any(
         n.startswith(("bilatune/tests", "bilatune/bench", "bilatune/docs")) for n in names
     )
