@@ -10,8 +10,9 @@ quantities are SI (N, m, s, kg, rad/s).
 >>> r.gains.kfp                       # doctest: +SKIP
 110.49...
 
-Subpackages: ``bilatune.models`` (the physics, numpy), ``bilatune.solver`` (the tuning
-engine) and ``bilatune.app`` (the REST service and the command line). The names below are
+Subpackages: ``bilatune.models`` (the physics, numpy), ``bilatune.sim`` (the loops in
+time, and the controllers a lab embeds), ``bilatune.solver`` (the tuning engine) and
+``bilatune.app`` (the REST service and the command line). The names below are
 imported on first use, so ``import bilatune`` stays cheap for the command line.
 """
 
@@ -29,6 +30,7 @@ _LAZY: dict[str, str] = {
     "defaults": "bilatune.solver",
     "iter_sweep": "bilatune.solver",
     "pareto": "bilatune.solver",
+    "simulate": "bilatune.solver",
     "plot_data": "bilatune.solver",
     "sweep": "bilatune.solver",
     "tune": "bilatune.solver",
@@ -36,11 +38,13 @@ _LAZY: dict[str, str] = {
     "TuneResult": "bilatune.solver",
     "ValidationError": "bilatune.models",
     "ParetoResult": "bilatune.solver",
+    "SimulationResult": "bilatune.sim",
 }
-_SUBPACKAGES = ("app", "models", "solver")
+_SUBPACKAGES = ("app", "models", "sim", "solver")
 
 __all__ = [
     "ParetoResult",
+    "SimulationResult",
     "TuneResult",
     "ValidationError",
     "__version__",
@@ -52,6 +56,8 @@ __all__ = [
     "models",
     "pareto",
     "plot_data",
+    "sim",
+    "simulate",
     "solver",
     "sweep",
     "tune",
@@ -59,13 +65,15 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
-    from . import app, models, solver
+    from . import app, models, sim, solver
     from .models._validate import ValidationError
     from .solver.analyze import analyze
     from .solver.fp import clear_cache
     from .solver.pareto import ParetoResult, pareto
     from .solver.plotdata import plot_data
+    from .sim.result import SimulationResult
     from .solver.result import TuneResult
+    from .solver.simulate import simulate
     from .solver.sweep import iter_sweep, sweep
     from .solver.tune import tune
     from .solver.warm import defaults, warmup

@@ -5,7 +5,17 @@ feedback in bilateral coupling", J. Micro-Nano Mech. 4:145-158 (2009). No solver
 """
 
 from ._validate import ValidationError
-from .dff import dff_characteristic, dff_gamma, dff_poles, dff_r_max
+from .dff import (
+    SAMPLED_LOOP,
+    dff_characteristic,
+    dff_characteristic_sampled,
+    dff_gamma,
+    dff_gamma_sampled,
+    dff_poles,
+    dff_poles_sampled,
+    dff_r_max,
+    dff_r_max_sampled,
+)
 from .environment import PAPER_CONTACT, Contact, equivalent_stiffness, hertz_stiffness
 from .fp import (
     FPBounds,
@@ -32,6 +42,7 @@ from .transparency import (
 __all__ = [
     "PAPER_CONTACT",
     "PAPER_PLANT",
+    "SAMPLED_LOOP",
     "Contact",
     "FPBounds",
     "Plant",
@@ -42,9 +53,13 @@ __all__ = [
     "approx_dff",
     "approx_fp",
     "dff_characteristic",
+    "dff_characteristic_sampled",
     "dff_gamma",
+    "dff_gamma_sampled",
     "dff_poles",
+    "dff_poles_sampled",
     "dff_r_max",
+    "dff_r_max_sampled",
     "equivalent_stiffness",
     "first_failure",
     "first_failure_normalized",

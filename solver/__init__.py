@@ -1,7 +1,9 @@
 """bilatune.solver: certified FP gains by optimization, DFF advice, sweeps.
 
 A request in, a result out: ``tune`` for one cantilever, ``sweep`` for many, ``pareto`` for
-the contact/free-motion trade-off, ``analyze`` for given gains. Imports models/, never app/.
+the contact/free-motion trade-off, ``analyze`` for given gains, ``simulate`` for the
+approach-retract in time (``export_controller`` for what a lab embeds). Imports models/ and
+sim/, never app/.
 """
 
 from .analyze import analyze
@@ -17,6 +19,7 @@ from .options import (
 from .pareto import ParetoResult, pareto
 from .plotdata import PLOT_KINDS, InfeasiblePlotError, plot_data
 from .result import TuneResult
+from .simulate import export_controller, simulate
 from .sweep import iter_sweep, sweep
 from .tune import tune
 from .warm import defaults, warmup
@@ -35,9 +38,11 @@ __all__ = [
     "analyze",
     "clear_cache",
     "defaults",
+    "export_controller",
     "iter_sweep",
     "pareto",
     "plot_data",
+    "simulate",
     "sweep",
     "tune",
     "warmup",

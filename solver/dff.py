@@ -1,4 +1,9 @@
-"""Direct Force Feedback advice: the Routh-Hurwitz verdict and the price of stability."""
+"""DFF advice: the sampled loop's verdict, the paper's bound beside it, the price of stability.
+
+The verdict is the sampled loop's (``models.dff_r_max_sampled``: the loop the rig and
+``bilatune.sim`` run, at Te with zero-order holds); the paper's continuous Routh-Hurwitz bound
+(Eq. 6) stays in the report as ``r_max``, beside ``r_max_sampled``.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from ..models import dff_gamma, dff_poles
+from ..models import (
+    SAMPLED_LOOP,
+    dff_gamma,
+    dff_gamma_sampled,
+    dff_poles,
+    dff_poles_sampled,
+    resolve_plant,
+)
 from .options import Scaling
 
 __all__ = ["HAND_SPEED", "dff_report"]
@@ -18,7 +30,13 @@ HAND_SPEED = 0.01
 def dff_report(
     af: float, ad: float, keq: float, margin: float, plant: Any, scaling: Scaling, kc: float
 ) -> dict[str, Any]:
-    """The DFF section of a result: verdict, poles and, when unstable, the two ways out.
+    """The DFF section of a result: verdict, bounds, poles and, when unstable, the two ways out.
+
+    The verdict is the sampled loop's: R ≤ margin·r_max_sampled, where r_max_sampled =
+    γ_s/keq bounds the loop described by ``loop`` (``models.SAMPLED_LOOP``). The paper's
+    continuous bound r_max = γ/keq (Eq. 6) is reported beside it, with its own verdict
+    ``stable_continuous``; it is several times larger (52.1 against 12.96 N/m for γ with the
+    paper's plant at Te = 5 ms), so a scaling can pass it and still oscillate on the rig.
 
     Parameters
     ----------
@@ -37,25 +55,38 @@ def dff_report(
     Returns
     -------
     dict
-        ``gamma`` (N/m), ``r`` and ``r_max`` (dimensionless), ``r_allowed`` = margin·r_max,
-        ``stable`` (with the margin), ``stable_nominal`` (without), ``poles`` and
-        ``max_real_pole`` (rad/s), and ``ways_out`` (None when stable).
+        ``gamma`` and ``gamma_sampled`` (N/m); ``r``, ``r_max`` (the paper's, continuous) and
+        ``r_max_sampled`` (dimensionless); ``r_allowed`` = margin·r_max_sampled; ``stable``
+        (sampled, with the margin), ``stable_nominal`` (sampled, without), and
+        ``stable_continuous`` (the paper's Routh-Hurwitz verdict, R < r_max); ``loop``
+        (the sampled loop's structure, and its ``delay`` in samples); ``poles`` and
+        ``max_real_pole`` (continuous, rad/s); ``poles_z`` and ``max_pole_modulus``
+        (sampled, dimensionless); and ``ways_out`` (None when stable).
     """
     gamma = dff_gamma(plant)
+    gamma_s = dff_gamma_sampled(plant)
     r = af / ad
     r_max = gamma / keq
-    allowed = margin * r_max
+    r_max_s = gamma_s / keq
+    allowed = margin * r_max_s
     poles = dff_poles(af, ad, keq, plant)
+    poles_z = dff_poles_sampled(af, ad, keq, plant)
     out: dict[str, Any] = {
         "gamma": gamma,
+        "gamma_sampled": gamma_s,
         "r": r,
         "r_max": r_max,
+        "r_max_sampled": r_max_s,
         "r_allowed": allowed,
         "margin": margin,
         "stable": bool(r <= allowed),
-        "stable_nominal": bool(r < r_max),
+        "stable_nominal": bool(r < r_max_s),
+        "stable_continuous": bool(r < r_max),
+        "loop": {"structure": SAMPLED_LOOP, "te": resolve_plant(plant).te, "delay": 0},
         "poles": [[float(p.real), float(p.imag)] for p in poles],
         "max_real_pole": float(np.max(poles.real)),
+        "poles_z": [[float(p.real), float(p.imag)] for p in poles_z],
+        "max_pole_modulus": float(np.max(np.abs(poles_z))),
         "ways_out": None,
     }
     if out["stable"]:

@@ -1,0 +1,324 @@
+"""The couplings as discrete-time state machines: the very objects the simulator runs.
+
+Each controller is read and written at the samples k·Te: it takes the master handle's
+velocity vm(k) (m/s) and the force on the tip fe(k) (N, the photodiode's kc·d), and returns
+the force to send to the master fm(k) (N) and the nanotranslator's position reference
+xs(k) (m). Positions are measured from where the controller was reset (the handle's and
+the stage's start), forces and positions positive away from the sample.
+
+- ``DFFController``, Direct Force Feedback (Fig. 4): fm(k) = Af·fe(k − delay), and
+  Vs = Vm/Ad integrated by Tustin into the position reference,
+  xs(k) = xs(k−1) + (Te/2)·(vm(k) + vm(k−1))/Ad.
+- ``FPController``, Force-Position (Fig. 11), the paper's update laws (Eq. 32-34):
+  Fm(k+1) = Bfp·ΔV(k) + Kfp·ΔX(k), ΔV(k) = Ad·Vs(k) − Vm(k), ΔX the Tustin integral of ΔV
+  (ΔX(k) = ΔX(k−1) + (Te/2)(ΔV(k) + ΔV(k−1)), i.e. Ad·Xs − Xm with both positions
+  integrated by Tustin, Eq. 35's λ3, λ4), Vs(k+1) = Gn·[Fe(k) − Fm(k)/Af], and
+  Xs(k+1) = Xs(k) + (Te/2)(Vs(k+1) + Vs(k)), the reference sent to the stage. The outputs
+  at k were computed from the inputs up to k − 1: one sample of computation, as written.
+
+``step`` is the difference equations; ``state_space`` the same controller as matrices
+(x(k+1) = A·x(k) + B·u(k), y(k) = C·x(k) + D·u(k), u = (vm, fe), y = (fm, xs)), for
+cross-checks and for export (``sim.export``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..models import Plant, resolve_plant
+from ..models._validate import ValidationError, check_positive
+
+__all__ = [
+    "Controller",
+    "DFFController",
+    "FPController",
+    "StateSpace",
+    "controller_from",
+]
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """A controller as matrices: x(k+1) = A·x(k) + B·u(k), y(k) = C·x(k) + D·u(k).
+
+    Attributes
+    ----------
+    a, b, c, d : numpy.ndarray
+        The matrices (n×n, n×2, 2×n, 2×2).
+    states : tuple of str
+        State names, in order (units in the controller's ``STATE_UNITS``).
+    inputs : tuple of str
+        ("vm", "fe"): m/s, N.
+    outputs : tuple of str
+        ("fm", "xs"): N, m.
+    te : float
+        Sampling period (s).
+    """
+
+    a: NDArray[np.float64]
+    b: NDArray[np.float64]
+    c: NDArray[np.float64]
+    d: NDArray[np.float64]
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    te: float
+
+
+class Controller(Protocol):
+    """What the simulator needs of a coupling (``DFFController``, ``FPController``)."""
+
+    scheme: str
+    te: float
+    af: float
+    ad: float
+
+    def reset(self) -> None:
+        """Back to the initial state (all zero)."""
+
+    def step(self, vm: float, fe: float) -> tuple[float, float]:
+        """One sample: inputs vm (m/s), fe (N); outputs fm (N), xs (m)."""
+
+    @property
+    def state(self) -> dict[str, float]:
+        """The state, by name."""
+
+    def parameters(self) -> dict[str, float]:
+        """The coefficients, by name (SI)."""
+
+    def state_space(self) -> StateSpace:
+        """The same controller as matrices."""
+
+
+def _te(te: float) -> float:
+    return check_positive("te", te)
+
+
+class DFFController:
+    """Direct Force Feedback at Te: fm = Af·fe, Vs = Vm/Ad (Fig. 4).
+
+    Parameters
+    ----------
+    af : float
+        Force amplification Af (dimensionless).
+    ad : float
+        Motion reduction Ad (dimensionless).
+    te : float
+        Sampling period (s).
+    delay : int
+        Samples between reading fe and sending Af·fe (0: the same sample, the loop of
+        ``models.dff_gamma_sampled(plant, 0)``).
+    """
+
+    scheme = "dff"
+    STATE_UNITS: ClassVar[dict[str, str]] = {"xs": "m", "vm": "m/s", "fe": "N"}
+
+    def __init__(self, af: float, ad: float, te: float, delay: int = 0) -> None:
+        self.af = check_positive("af", af)
+        self.ad = check_positive("ad", ad)
+        self.te = _te(te)
+        if isinstance(delay, bool) or not isinstance(delay, int) or not 0 <= delay <= 100:
+            raise ValidationError("delay", f"must be an integer in [0, 100], got {delay!r}")
+        self.delay = delay
+        self._h = 0.5 * self.te / self.ad
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero state: the reference at the stage's start, no force in the delay line."""
+        self.xs = 0.0  # reference sent at the previous sample (m)
+        self.vm = 0.0  # handle velocity read at the previous sample (m/s)
+        self.line = [0.0] * self.delay  # forces read, oldest first (N)
+
+    def step(self, vm: float, fe: float) -> tuple[float, float]:
+        """One sample: read vm (m/s) and fe (N); return fm (N) and xs (m)."""
+        xs = self.xs + self._h * (vm + self.vm)
+        if self.delay:
+            line = self.line
+            fm = self.af * line[0]
+            del line[0]
+            line.append(fe)
+        else:
+            fm = self.af * fe
+        self.xs = xs
+        self.vm = vm
+        return fm, xs
+
+    @property
+    def state(self) -> dict[str, float]:
+        """xs (m), vm (m/s) and the delay line fe1..feN (N, oldest first)."""
+        out = {"xs": self.xs, "vm": self.vm}
+        out.update({f"fe{i + 1}": v for i, v in enumerate(self.line)})
+        return out
+
+    def parameters(self) -> dict[str, float]:
+        """af, ad (dimensionless), te (s), delay (samples)."""
+        return {"af": self.af, "ad": self.ad, "te": self.te, "delay": float(self.delay)}
+
+    def state_space(self) -> StateSpace:
+        """x = (xs(k−1), vm(k−1), fe(k−delay), ..., fe(k−1)), u = (vm, fe), y = (fm, xs)."""
+        n = 2 + self.delay
+        a = np.zeros((n, n))
+        b = np.zeros((n, 2))
+        c = np.zeros((2, n))
+        d = np.zeros((2, 2))
+        h = self._h
+        a[0, 0], a[0, 1], b[0, 0] = 1.0, h, h  # xs(k) = xs(k−1) + h(vm(k) + vm(k−1))
+        b[1, 0] = 1.0
+        c[1, 0], c[1, 1], d[1, 0] = 1.0, h, h
+        if self.delay:
+            for i in range(self.delay - 1):
+                a[2 + i, 3 + i] = 1.0
+            b[n - 1, 1] = 1.0
+            c[0, 2] = self.af
+        else:
+            d[0, 1] = self.af
+        names = ("xs", "vm", *(f"fe{i + 1}" for i in range(self.delay)))
+        return StateSpace(a, b, c, d, names, ("vm", "fe"), ("fm", "xs"), self.te)
+
+
+class FPController:
+    """Force-Position at Te, the paper's update laws (Eq. 32-34).
+
+    Parameters
+    ----------
+    kfp : float
+        Integral (stiffness) gain Kfp (N/m).
+    bfp : float
+        Proportional (damping) gain Bfp (N·s/m).
+    gn : float
+        Slave velocity gain Gn (m/(N·s)).
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    te : float
+        Sampling period (s).
+    """
+
+    scheme = "fp"
+    STATE_UNITS: ClassVar[dict[str, str]] = {
+        "fm": "N",
+        "vs": "m/s",
+        "xs": "m",
+        "dx": "m",
+        "dv": "m/s",
+    }
+
+    def __init__(self, kfp: float, bfp: float, gn: float, af: float, ad: float, te: float) -> None:
+        self.kfp = check_positive("kfp", kfp)
+        self.bfp = check_positive("bfp", bfp)
+        self.gn = check_positive("gn", gn)
+        self.af = check_positive("af", af)
+        self.ad = check_positive("ad", ad)
+        self.te = _te(te)
+        self._h = 0.5 * self.te
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero state: no force, the slave at rest at its start, the coupling unstretched."""
+        self.fm = 0.0  # Fm(k), computed at k − 1 (N)
+        self.vs = 0.0  # Vs(k), computed at k − 1 (m/s)
+        self.xs = 0.0  # Xs(k), the stage's reference (m)
+        self.dx = 0.0  # ΔX(k − 1) (m)
+        self.dv = 0.0  # ΔV(k − 1) (m/s)
+
+    def step(self, vm: float, fe: float) -> tuple[float, float]:
+        """One sample: read vm (m/s) and fe (N); return Fm(k) (N) and Xs(k) (m)."""
+        h = self._h
+        fm = self.fm
+        vs = self.vs
+        xs = self.xs
+        dv = self.ad * vs - vm
+        dx = self.dx + h * (dv + self.dv)
+        self.fm = self.bfp * dv + self.kfp * dx
+        vs1 = self.gn * (fe - fm / self.af)
+        self.xs = xs + h * (vs1 + vs)
+        self.vs = vs1
+        self.dx = dx
+        self.dv = dv
+        return fm, xs
+
+    @property
+    def state(self) -> dict[str, float]:
+        """fm (N), vs (m/s), xs (m), dx (m), dv (m/s)."""
+        return {"fm": self.fm, "vs": self.vs, "xs": self.xs, "dx": self.dx, "dv": self.dv}
+
+    def parameters(self) -> dict[str, float]:
+        """kfp (N/m), bfp (N·s/m), gn (m/(N·s)), af, ad (dimensionless), te (s)."""
+        return {
+            "kfp": self.kfp,
+            "bfp": self.bfp,
+            "gn": self.gn,
+            "af": self.af,
+            "ad": self.ad,
+            "te": self.te,
+        }
+
+    def state_space(self) -> StateSpace:
+        """x = (Fm(k), Vs(k), Xs(k), ΔX(k−1), ΔV(k−1)), u = (vm, fe), y = (fm, xs), D = 0."""
+        h, ad, af, kfp, bfp, gn = self._h, self.ad, self.af, self.kfp, self.bfp, self.gn
+        # Each new state as a row over (fm, vs, xs, dx, dv | vm, fe).
+        dv = np.array([0.0, ad, 0.0, 0.0, 0.0, -1.0, 0.0])
+        dx = np.array([0.0, 0.0, 0.0, 1.0, h, 0.0, 0.0]) + h * dv
+        fm1 = bfp * dv + kfp * dx
+        vs1 = np.array([-gn / af, 0.0, 0.0, 0.0, 0.0, 0.0, gn])
+        xs1 = np.array([0.0, h, 1.0, 0.0, 0.0, 0.0, 0.0]) + h * vs1
+        rows = np.vstack([fm1, vs1, xs1, dx, dv])
+        c = np.zeros((2, 5))
+        c[0, 0] = 1.0
+        c[1, 2] = 1.0
+        return StateSpace(
+            rows[:, :5],
+            rows[:, 5:],
+            c,
+            np.zeros((2, 2)),
+            ("fm", "vs", "xs", "dx", "dv"),
+            ("vm", "fe"),
+            ("fm", "xs"),
+            self.te,
+        )
+
+
+def controller_from(
+    result: Any, plant: Plant | None = None, *, gains: Mapping[str, float] | None = None
+) -> DFFController | FPController:
+    """The controller a tuning result describes (or its scaling with given FP gains).
+
+    Parameters
+    ----------
+    result : Mapping or object with ``to_dict()``
+        A ``solver.TuneResult`` or its dict: ``scheme``, ``scaling`` {af, ad} and, for FP,
+        ``gains`` {kfp, bfp, gn}.
+    plant : models.Plant, optional
+        For the sampling period Te; None: the paper's (5 ms).
+    gains : Mapping, optional
+        FP gains {kfp (N/m), bfp (N·s/m), gn (m/(N·s))} to use instead of the result's.
+
+    Returns
+    -------
+    DFFController or FPController
+    """
+    d = result.to_dict() if hasattr(result, "to_dict") else result
+    if not isinstance(d, Mapping):
+        raise ValidationError("result", f"must be a tuning result, got {type(result).__name__}")
+    te = resolve_plant(plant).te
+    scaling = d.get("scaling") or {}
+    af, ad = scaling.get("af"), scaling.get("ad")
+    if af is None or ad is None:
+        raise ValidationError("scaling", "the result has no scaling {af, ad}")
+    scheme = d.get("scheme")
+    if scheme == "dff":
+        if gains is not None:
+            raise ValidationError("gains", "DFF has no gains: Fm = Af*Fe, Vs = Vm/Ad")
+        return DFFController(af, ad, te)
+    if scheme != "fp":
+        raise ValidationError("scheme", f"must be fp or dff, got {scheme!r}")
+    g = gains if gains is not None else d.get("gains")
+    if not g:
+        raise ValidationError(
+            "gains", "the result has no gains (status infeasible?): give {kfp, bfp, gn}"
+        )
+    return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te)

@@ -1,0 +1,91 @@
+"""The experiment's options: an approach-retract, defaulted to the paper's (Section 3.5)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from ..models._validate import Spec, ValidationError, from_mapping, group, quantity, validate
+from .interaction import Interaction
+from .operator import Hand, Operator
+
+__all__ = ["MAX_SAMPLES", "Experiment", "coerce_experiment"]
+
+#: Longest simulation, in samples (duration/Te): 1e6 samples are 80 MB of series.
+MAX_SAMPLES = 1_000_000
+
+
+def _hand_field() -> Any:
+    # A nullable group whose default is a hand (null turns it off), unlike group(nullable=True)
+    # whose default is None.
+    spec = Spec(
+        "group",
+        "",
+        "The operator's hand holding the handle (a light grip by default); null: none (in "
+        "motion mode the handle then follows the intended motion exactly)",
+        nullable=True,
+        group=Hand,
+    )
+    return dataclasses.field(default_factory=Hand, metadata={"spec": spec})
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An approach-retract experiment (every field defaulted to the paper's protocol).
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time (s).
+    gap : float
+        Initial distance between the tip and the sample, the cantilever undeflected (m).
+    saturation : float or None
+        Largest force sent to the operator, |Fm| (N); the paper's 5 N (Fig. 10); None: none.
+    operator : Operator
+        The operator's motion or force profile.
+    hand : Hand or None
+        The operator's hand impedance; None: no hand.
+    interaction : Interaction
+        The tip-sample interaction.
+    """
+
+    duration: float = quantity(20.0, unit="s", help="Simulated time", gt=0)
+    gap: float = quantity(
+        0.2e-6,
+        unit="m",
+        help="Initial distance between the tip and the sample, the cantilever undeflected",
+        ge=0,
+    )
+    saturation: float | None = quantity(
+        5.0,
+        unit="N",
+        help="Largest force sent to the operator |Fm| (5 N in Fig. 10); null: none",
+        gt=0,
+        nullable=True,
+    )
+    operator: Operator = group(Operator, help="The operator's motion or force profile")
+    hand: Hand | None = _hand_field()
+    interaction: Interaction = group(Interaction, help="The tip-sample interaction")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def samples(self, te: float) -> int:
+        """Number of samples for period ``te`` (s), at most ``MAX_SAMPLES``."""
+        n = round(self.duration / te) + 1
+        if n > MAX_SAMPLES:
+            raise ValidationError(
+                "duration",
+                f"duration/te = {n - 1} samples exceeds {MAX_SAMPLES}: shorten the experiment",
+            )
+        return n
+
+    def to_dict(self) -> dict[str, Any]:
+        """The options as the contract's dict."""
+        return dataclasses.asdict(self)
+
+
+def coerce_experiment(value: Any) -> Experiment:
+    """``Experiment`` from None, an instance or the contract's dict (errors: experiment.…)."""
+    return from_mapping(Experiment, value, "experiment")

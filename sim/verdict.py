@@ -1,0 +1,249 @@
+"""Verdicts on a run: bounded or not, and the oscillation after contact.
+
+The oscillation is read from the force command fm (the controller's output before the
+saturation, Af·Fe for DFF) over the contact: from the first pull-in (or contact) to the
+next pull-off, or to the first sample where the force sent saturates (the loop stops being
+the linear one whose modes are sought), or the end. Its second difference
+y(k+1) − 2y(k) + y(k−1) removes the quasi-static part (constant and ramps: the approach,
+the press) and keeps every mode A·z^k of the loop as A·z^{k−1}(z − 1)². A linear predictor
+of order ``AR_ORDER`` fitted to it by least squares gives the modes z (Prony's method),
+a second least-squares fit their amplitudes. The oscillation reported is the oscillatory
+mode with the largest envelope at the end of the window among those above
+``SIGNIFICANT`` of the largest (a growing mode if any grows; else the one that lasts):
+its amplitude (N, the largest of its envelope in the window), frequency (Hz) and growth
+rate σ = ln|z|/Te (1/s, negative: it decays). In the linear regime these are the closed
+loop's dominant poles (a test checks them against ``models.dff_poles_sampled``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .loop import Trace
+
+__all__ = ["AR_ORDER", "Oscillation", "Verdict", "judge", "oscillation"]
+
+#: Order of the linear predictor (up to AR_ORDER/2 oscillatory modes).
+AR_ORDER = 8
+#: Longest stretch analysed after contact (s): long enough for slow modes, short enough
+#: for the fit to stay cheap.
+WINDOW = 6.0
+#: Samples skipped after the window's start (the jump into contact).
+SKIP = 2
+#: A mode counts if its envelope reaches this fraction of the largest mode's.
+SIGNIFICANT = 1e-3
+#: Oscillations below this fraction of the force scale are rounding, not motion.
+FLOOR = 1e-9
+#: Slowest oscillation reported (Hz): slower "modes" are the quasi-static trend.
+MIN_FREQUENCY = 0.05
+
+
+@dataclass(frozen=True)
+class Oscillation:
+    """The dominant oscillation of the force after contact.
+
+    Attributes
+    ----------
+    amplitude : float
+        Largest amplitude of its envelope in the window (N).
+    frequency : float
+        Frequency (Hz).
+    growth_rate : float
+        σ of the envelope A·e^{σt} (1/s): negative decays, positive grows.
+    t_start, t_end : float
+        The window analysed (s).
+    """
+
+    amplitude: float
+    frequency: float
+    growth_rate: float
+    t_start: float
+    t_end: float
+
+    def to_dict(self) -> dict[str, float]:
+        """The contract's {amplitude, frequency, growth_rate} and the window."""
+        return {
+            "amplitude": self.amplitude,
+            "frequency": self.frequency,
+            "growth_rate": self.growth_rate,
+            "t_start": self.t_start,
+            "t_end": self.t_end,
+        }
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Bounded or not, and why.
+
+    Attributes
+    ----------
+    bounded : bool
+        Nothing diverged, the oscillation after contact (if any) decays, and the force
+        command did not oscillate beyond the saturation (a limit cycle the saturation holds).
+    oscillation : Oscillation or None
+        The dominant oscillation after contact; None without contact or without one.
+    diverged_at : float or None
+        When the run stopped as diverged (s).
+    saturated : bool
+        The force sent to the operator reached the saturation.
+    reason : str
+        One sentence.
+    """
+
+    bounded: bool
+    oscillation: Oscillation | None
+    diverged_at: float | None
+    saturated: bool
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's verdict: bounded, oscillation (or None), diverged_at, reason..."""
+        return {
+            "bounded": self.bounded,
+            "oscillation": None if self.oscillation is None else self.oscillation.to_dict(),
+            "diverged_at": self.diverged_at,
+            "saturated": self.saturated,
+            "reason": self.reason,
+        }
+
+
+def oscillation(y: NDArray[np.float64], te: float, start: int, stop: int) -> Oscillation | None:
+    """The dominant oscillation of ``y`` over samples [start, stop) (see the module).
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The signal (N).
+    te : float
+        Sampling period (s).
+    start, stop : int
+        The window, in samples.
+
+    Returns
+    -------
+    Oscillation or None
+        None when the window is too short or nothing oscillates above rounding.
+    """
+    p = AR_ORDER
+    start += SKIP
+    stop = min(stop, start + int(WINDOW / te))
+    seg = y[start:stop]
+    if seg.size < 4 * p + 3:
+        return None
+    d2 = seg[2:] - 2.0 * seg[1:-1] + seg[:-2]  # d2[i] belongs to sample start + 1 + i
+    scale = float(np.max(np.abs(seg)))
+    if not math.isfinite(scale) or float(np.max(np.abs(d2))) <= FLOOR * max(scale, 1e-300):
+        return None
+    m = d2.size
+    # Linear prediction d2[i] = Σ a_j d2[i − j], least squares over the window.
+    rows = np.column_stack([d2[p - j : m - j] for j in range(1, p + 1)])
+    norm = float(np.max(np.abs(d2)))
+    a, *_ = np.linalg.lstsq(rows / norm, d2[p:] / norm, rcond=1e-12)
+    z = np.roots(np.concatenate([[1.0], -a]))
+    z = z[np.abs(z) > 1e-12]
+    if z.size == 0:
+        return None
+    # Amplitudes: d2[i] = Σ c_j z_j^i (Vandermonde least squares, in powers scaled to the
+    # window so growing modes do not overflow the fit).
+    i = np.arange(m)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        vander = z[None, :] ** i[:, None]
+    ok = np.all(np.isfinite(vander), axis=0)
+    z, vander = z[ok], vander[:, ok]
+    if z.size == 0:
+        return None
+    c, *_ = np.linalg.lstsq(vander, d2.astype(np.complex128), rcond=1e-12)
+    # Back to y: a mode A·z^k of y is A·z^{k−1}(z − 1)² in d2; a real oscillation is a
+    # conjugate pair, 2|A| peak to zero.
+    amp0 = 2.0 * np.abs(c) * np.abs(z) / np.abs(z - 1.0) ** 2
+    freq = np.abs(np.angle(z)) / (2.0 * math.pi * te)
+    env_end = amp0 * np.abs(z) ** (m - 1)
+    peak = np.maximum(amp0, env_end)
+    osc = (freq >= MIN_FREQUENCY) & (np.imag(z) > 0.0)
+    if not np.any(osc) or float(np.max(peak)) <= FLOOR * scale:
+        return None
+    keep = osc & (peak >= SIGNIFICANT * float(np.max(peak)))
+    if not np.any(keep):
+        return None
+    j = int(np.argmax(np.where(keep, env_end, -np.inf)))
+    return Oscillation(
+        amplitude=float(peak[j]),
+        frequency=float(freq[j]),
+        growth_rate=float(math.log(abs(z[j])) / te),
+        t_start=float((start + 1) * te),
+        t_end=float((start + m) * te),
+    )
+
+
+def judge(trace: Trace, te: float, saturation: float | None) -> Verdict:
+    """The verdict on a run (see ``Verdict``).
+
+    Parameters
+    ----------
+    trace : Trace
+        The run.
+    te : float
+        Sampling period (s).
+    saturation : float or None
+        The force saturation of the experiment (N).
+
+    Returns
+    -------
+    Verdict
+    """
+    s = trace.series
+    fm = s["fm"]
+    saturated = bool(saturation is not None and fm.size and np.max(np.abs(fm)) >= saturation)
+    if trace.diverged_at is not None:
+        return Verdict(
+            False, None, trace.diverged_at, saturated, f"diverged at t = {trace.diverged_at:.4g} s"
+        )
+    start = None
+    stop = fm.size
+    for e in trace.events:
+        idx = round(e["t"] / te)
+        if start is None and e["kind"] in ("pull_in", "contact"):
+            start = idx
+        elif start is not None and e["kind"] == "pull_off":
+            stop = idx
+            break
+    if start is None:
+        return Verdict(True, None, None, saturated, "no contact: nothing to oscillate")
+    if saturation is not None:
+        hit = np.flatnonzero(np.abs(fm[start:stop]) >= saturation)
+        if hit.size:
+            stop = start + int(hit[0])
+    osc = oscillation(s["fm_command"], te, start, stop)
+    if osc is None:
+        return Verdict(True, None, None, saturated, "no oscillation after contact")
+    if osc.growth_rate >= 0.0:
+        return Verdict(
+            False,
+            osc,
+            None,
+            saturated,
+            f"the oscillation after contact grows ({osc.frequency:.3g} Hz, "
+            f"sigma = {osc.growth_rate:.3g} 1/s)",
+        )
+    if saturation is not None and osc.amplitude >= saturation:
+        return Verdict(
+            False,
+            osc,
+            None,
+            saturated,
+            f"the force command oscillates with {osc.amplitude:.3g} N, beyond the "
+            f"{saturation:g} N saturation: a limit cycle the saturation holds",
+        )
+    return Verdict(
+        True,
+        osc,
+        None,
+        saturated,
+        f"the oscillation after contact decays ({osc.frequency:.3g} Hz, "
+        f"sigma = {osc.growth_rate:.3g} 1/s)",
+    )

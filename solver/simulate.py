@@ -1,0 +1,230 @@
+"""``simulate``: a tuning request run in time (the approach-retract bench), and the export.
+
+The request is resolved as ``tune`` resolves it (the same options, keq, scaling); the gains
+are those given or those ``tune`` returns; ``bilatune.sim.approach_retract`` runs them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from ..models._validate import ValidationError
+from ..sim import (
+    DFFController,
+    FPController,
+    SimulationResult,
+    approach_retract,
+    coerce_experiment,
+    to_c_header,
+    to_json,
+)
+from .dff import dff_report
+from .options import TuneOptions, check_kc, coerce_gains
+from .tune import tune_with
+
+__all__ = ["EXPORT_FORMATS", "export_controller", "resolve_controller", "simulate"]
+
+EXPORT_FORMATS = ("json", "c")
+
+
+def resolve_controller(
+    kc: float,
+    *,
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+    gains: Any = None,
+) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
+    """The controller a request describes, its options, and where its gains came from.
+
+    Parameters are ``tune``'s, plus ``gains`` ({kfp, bfp, gn}; None: those ``tune`` returns).
+
+    Returns
+    -------
+    controller : DFFController or FPController
+    options : TuneOptions
+    info : dict
+        ``kc``, ``keq`` (N/m), ``gains_source`` ("given", "tune" or None for DFF), ``tune``
+        (status, certified, w_c of the tuning, when one ran), ``dff`` (the DFF report).
+    """
+    opts = TuneOptions.build(
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+    )
+    k = check_kc(kc)
+    keq = opts.keq(k)
+    af, ad = opts.scaling.resolve(k)
+    te = opts.plant.te
+    info: dict[str, Any] = {"kc": k, "keq": keq, "gains_source": None, "tune": None}
+    chosen = opts.scheme
+    if gains is not None:
+        if chosen == "dff":
+            raise ValidationError("gains", "DFF has no gains (Fm = Af*Fe, Vs = Vm/Ad): drop them")
+        if chosen == "auto":
+            raise ValidationError("gains", "given gains are FP's: use scheme fp with them")
+        g = coerce_gains(gains)
+        info["gains_source"] = "given"
+        return FPController(g.kfp, g.bfp, g.gn, af, ad, te), opts, info
+    if chosen in ("fp", "auto"):
+        res = tune_with(k, opts)
+        d = res.to_dict()
+        info["tune"] = {
+            "status": d["status"],
+            "scheme": d["scheme"],
+            "certified": (d.get("stability") or {}).get("certified"),
+            "w_c": (d.get("stability") or {}).get("w_c"),
+        }
+        if d["scheme"] == "fp":
+            if d["status"] != "optimal" or not d.get("gains"):
+                raise ValidationError(
+                    "gains",
+                    f"tune found no certified FP gains for this request ({d['status']}): "
+                    "give gains {kfp, bfp, gn} to simulate",
+                )
+            g = d["gains"]
+            info["gains_source"] = "tune"
+            return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
+    info["dff"] = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+    return DFFController(af, ad, te), opts, info
+
+
+def simulate(
+    kc: float,
+    *,
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+    gains: Any = None,
+    experiment: Any = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Simulate the approach-retract of a tuning request in time.
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    scheme : {"fp", "dff", "auto"}
+        The coupling; "auto" simulates the one ``tune`` chooses.
+    plant, contact, scaling, band, margin, weights, requirements
+        As ``solver.tune`` (dicts or option objects).
+    gains : dict or Gains, optional
+        FP gains {kfp (N/m), bfp (N·s/m), gn (m/(N·s))}; None: those ``tune`` returns.
+    experiment : dict or sim.Experiment, optional
+        Operator (motion or force), hand, interaction, gap, duration, saturation; None:
+        the paper's approach-retract.
+    progress : callable, optional
+        Called with the fraction done (0-1) about a hundred times.
+
+    Returns
+    -------
+    sim.SimulationResult
+        ``to_dict()``: ``series`` {t, xm, vm, fm, fm_command, fop, xs, xs_ref, deflection,
+        fe, af_fe} (equal-length arrays, SI), ``events`` [{kind, t, force_tip,
+        force_felt}], ``verdict`` {bounded, oscillation {amplitude, frequency, growth_rate}
+        or null, ...}, the ``gains`` and ``scaling`` that ran, ``keq`` and where the gains
+        came from (``gains_source``, ``tune``).
+
+    Raises
+    ------
+    ValidationError
+        For input that makes no sense (the field is named), or FP without gains when
+        ``tune`` finds none.
+    """
+    exp = coerce_experiment(experiment)
+    ctrl, opts, info = resolve_controller(
+        kc,
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+        gains=gains,
+    )
+    result = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
+    result.extra.update(
+        {
+            "keq": info["keq"],
+            "gains_source": info["gains_source"],
+            "tune": info["tune"],
+        }
+    )
+    if "dff" in info:
+        result.extra["dff"] = info["dff"]
+    return result
+
+
+def export_controller(
+    kc: float,
+    *,
+    fmt: str = "json",
+    saturation: float | None = 5.0,
+    prefix: str = "bilatune",
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+    gains: Any = None,
+) -> dict[str, Any] | str:
+    """The controller of a request, as JSON coefficients or a C header (what a lab embeds).
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    fmt : {"json", "c"}
+        JSON dict (``sim.to_json``) or C99 header text (``sim.to_c_header``).
+    saturation : float or None
+        Largest |fm| sent (N): recorded in the JSON, applied in the header; None: none.
+    prefix : str
+        C identifier prefix of the header.
+    scheme, plant, contact, scaling, band, margin, weights, requirements, gains
+        As ``simulate``.
+
+    Returns
+    -------
+    dict or str
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
+    ctrl, _, info = resolve_controller(
+        kc,
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+        gains=gains,
+    )
+    if fmt == "c":
+        return to_c_header(ctrl, saturation=saturation, prefix=prefix)
+    out = to_json(ctrl, saturation=saturation)
+    out["request"] = {"kc": info["kc"], "keq": info["keq"], "gains_source": info["gains_source"]}
+    return out
