@@ -8,6 +8,7 @@ it is several times smaller: 12.96 N/m against 52.1 N/m for the paper's plant at
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
@@ -128,10 +129,34 @@ def dff_poles(
 
 
 # -- the sampled loop --------------------------------------------------------------------------
+#: Grid of the crossing search: points per decade of tan(θ/2) on the unit circle, and the
+#: decades covered on either side of the loop's own scale (1/Te, the devices' 1/τ, Bv/Mv).
+_CROSSING_POINTS_PER_DECADE = 200
+_CROSSING_DECADES = 6.0
+
+
 def _check_delay(delay: int) -> int:
     if isinstance(delay, bool) or not isinstance(delay, int | np.integer) or delay < 0:
         raise ValidationError("delay", f"must be an integer >= 0 (samples), got {delay!r}")
     return int(delay)
+
+
+def _zoh_slave(plant: Plant) -> tuple[float, float, float, float, float]:
+    """e1, e2, 1 − e1, 1 − e2 and n1 of N_zoh(z) = (n1·z + n0)/((z − e1)(z − e2)).
+
+    n1 is the step response of N(s) at t = Te, written with expm1 so that it keeps its
+    digits when Te ≪ τ; n1 + n0 = (1 − e1)(1 − e2) (unit static gain).
+    """
+    te, t1, t2 = plant.te, plant.tau1, plant.tau2
+    if plant.tau_equal:
+        tau = 0.5 * (t1 + t2)
+        x = te / tau
+        m = math.expm1(-x)
+        n1 = math.exp(-x) * (math.expm1(x) - x)  # 1 − (1 + x)e^{−x}
+        return 1.0 + m, 1.0 + m, -m, -m, n1
+    m1, m2 = math.expm1(-te / t1), math.expm1(-te / t2)
+    n1 = -(t1 * m1 - t2 * m2) / (t1 - t2)  # 1 − (τ1·e1 − τ2·e2)/(τ1 − τ2)
+    return 1.0 + m1, 1.0 + m2, -m1, -m2, n1
 
 
 def _sampled_parts(plant: Plant, delay: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -141,22 +166,46 @@ def _sampled_parts(plant: Plant, delay: int) -> tuple[NDArray[np.float64], NDArr
     with V_zoh(z) = b/(z − δ), b = (1 − δ)/Bv (Eq. 18), the Tustin integrator
     (te/2)(z + 1)/(z − 1), and N_zoh(z) = (n1·z + n0)/((z − e1)(z − e2)) (Eq. 19).
     """
-    te, t1, t2 = plant.te, plant.tau1, plant.tau2
-    d = plant.delta
-    b = (1.0 - d) / plant.bv
-    if plant.tau_equal:
-        tau = 0.5 * (t1 + t2)
-        e1 = e2 = math.exp(-te / tau)
-        n1 = 1.0 - (1.0 + te / tau) * e1  # step response of N(s) at t = te
-    else:
-        e1, e2 = math.exp(-te / t1), math.exp(-te / t2)
-        a1, a2 = t1 / (t1 - t2), t2 / (t2 - t1)
-        n1 = 1.0 - a1 * e1 - a2 * e2
-    n0 = (1.0 - e1) * (1.0 - e2) - n1  # N_zoh(1) = 1: unit static gain
-    den = npoly.polyfromroots([d, 1.0, e1, e2])
+    e1, e2, c1, c2, n1 = _zoh_slave(plant)
+    n0 = c1 * c2 - n1
+    b = -math.expm1(-plant.bv * plant.te / plant.mv) / plant.bv
+    den = npoly.polyfromroots([plant.delta, 1.0, e1, e2])
     den = np.concatenate([np.zeros(delay), den])
-    num = b * (te / 2.0) * npoly.polymul([1.0, 1.0], [n0, n1])
+    num = b * (plant.te / 2.0) * npoly.polymul([1.0, 1.0], [n0, n1])
     return np.asarray(den, dtype=np.float64), np.asarray(num, dtype=np.float64)
+
+
+def _w_factors(
+    plant: Plant, delay: int
+) -> tuple[list[tuple[float, float]], list[tuple[float, float]], float]:
+    """The loop in the scaled w-plane: z = (1 + w)/(1 − w), w = Te·ω′ (ω′ in rad/s).
+
+    On the unit circle w = j·tan(θ/2); (1 − w)^n·D and (1 − w)^n·M become products of
+    linear factors a·ω′ + c, each computed from 1 − r = −expm1(·) without cancellation
+    (z − r → ((1 + r)w + (1 − r))/(1 − w)), all divided by Te^n. Returns the factors of D,
+    those of M, and M's constant b.
+    """
+    te = plant.te
+    e1, e2, c1, c2, n1 = _zoh_slave(plant)
+    n0 = c1 * c2 - n1
+    one_minus_delta = -math.expm1(-plant.bv * te / plant.mv)
+    d_f = [
+        (2.0 - one_minus_delta, one_minus_delta / te),  # z − δ
+        (2.0, 0.0),  # z − 1
+        (1.0 + e1, c1 / te),
+        (1.0 + e2, c2 / te),
+    ] + [(1.0, 1.0 / te)] * delay  # z
+    n = 4 + delay
+    # (1 − w)^n·b(te/2)(z + 1)(n1 z + n0) = b·te·((n1 − n0)w + (n1 + n0))(1 − w)^(n−2)
+    m_f = [(n1 - n0, (n1 + n0) / te)] + [(-1.0, 1.0 / te)] * (n - 2)
+    return d_f, m_f, one_minus_delta / plant.bv
+
+
+def _eval(factors: list[tuple[float, float]], w: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    out = np.ones_like(w)
+    for a, c in factors:
+        out = out * (a * w + c)
+    return out
 
 
 def dff_characteristic_sampled(
@@ -182,7 +231,7 @@ def dff_characteristic_sampled(
     Returns
     -------
     numpy.ndarray
-        ``5 + delay`` coefficients, z^(4+delay) first (dimensionless ratios of m/N·N/m).
+        ``5 + delay`` coefficients, z^(4+delay) first (dimensionless).
     """
     p = resolve_plant(plant)
     g = check_positive("af", af) / check_positive("ad", ad) * check_positive("keq", keq)
@@ -224,16 +273,17 @@ def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
     integral of Vm/Ad), Fe read at the samples, and ``delay`` extra samples of delay. Its
     characteristic polynomial is D(z) + g·M(z) with g = R·keq (``dff_characteristic_sampled``).
 
-    γ_s is where the root locus first leaves the unit circle. On z = e^{jθ} the loop
-    closes for the real g = −D/M, so the crossings are the zeros of Im(D·conj(M)), a sine
-    polynomial Σ s_k sin(kθ) = sin θ·Σ s_k U_{k−1}(cos θ): the real roots in (−1, 1) of a
-    polynomial in cos θ (U: Chebyshev polynomials of the second kind). γ_s is the smallest
-    positive g at those crossings. At g → 0⁺ the loop is stable (the integrator's root
-    z = 1 moves inside, the other open-loop poles δ, e1, e2 and 0 are inside); z = −1 is
-    never a crossing (M(−1) = 0, D(−1) ≠ 0).
+    γ_s is where the root locus first leaves the unit circle. On z = e^{jθ} the loop closes
+    for the real g = −D/M, so the crossings are the zeros of Im(D·conj(M)). They are found in
+    the bilinear plane w = j·tan(θ/2), where the loop is a product of well-conditioned linear
+    factors even for Te ≪ τ (``_w_factors``): sign changes on a logarithmic grid around the
+    loop's scales, refined by bisection to the last bit. γ_s is the smallest positive g at
+    a crossing. At g → 0⁺ the loop is stable (the integrator's root z = 1 moves inside, the
+    other open-loop poles δ, e1, e2 and 0 are inside); z = −1 is never a crossing
+    (M(−1) = 0 by the Tustin zero, D(−1) ≠ 0).
 
     For the paper's plant at Te = 5 ms, γ_s = 12.96 N/m (7.87 with one more sample of
-    delay), against γ = 52.1 N/m for the continuous loop (``dff_gamma``).
+    delay), against γ = 52.1 N/m for the continuous loop (``dff_gamma``); γ_s → γ as Te → 0.
 
     Parameters
     ----------
@@ -247,35 +297,42 @@ def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
     float
         γ_s (N/m); ``inf`` if no positive gain destabilizes the loop.
     """
-    p = resolve_plant(plant)
-    den, num = _sampled_parts(p, _check_delay(delay))
-    # D(z)·M(1/z) = Σ c_k z^k, k from −deg M to deg D; its imaginary part on the circle
-    # is Σ_{k>0} (c_k − c_{−k}) sin(kθ).
-    c = np.convolve(den, num[::-1])  # index i is the power i − deg M
-    off = len(num) - 1
-    kmax = max(len(den) - 1, off)
-    s = [
-        (c[off + k] if off + k < len(c) else 0.0) - (c[off - k] if off - k >= 0 else 0.0)
-        for k in range(1, kmax + 1)
-    ]
-    # Σ s_k U_{k−1}(x) as a power series in x = cos θ.
-    q = np.zeros(kmax)
-    u_prev, u = np.array([0.0]), np.array([1.0])  # U_{-1} = 0, U_0 = 1
-    for k in range(1, kmax + 1):
-        q[: len(u)] += s[k - 1] * u
-        u_prev, u = u, npoly.polysub(npoly.polymulx(2.0 * u), u_prev)
-    q = np.trim_zeros(q, "b")
-    best = math.inf
-    if len(q) > 1:
-        scale = float(np.max(np.abs(q)))
-        for x in npoly.polyroots(q / scale):
-            if abs(x.imag) > 1e-9 or not -1.0 < x.real < 1.0:
-                continue
-            z = complex(math.cos(math.acos(x.real)), math.sin(math.acos(x.real)))
-            g = -npoly.polyval(z, den) / npoly.polyval(z, num)
-            if g.real > 0.0 and abs(g.imag) <= 1e-6 * abs(g.real):
-                best = min(best, float(g.real))
-    return best
+    return _gamma_sampled(resolve_plant(plant), _check_delay(delay))
+
+
+@lru_cache(maxsize=256)
+def _gamma_sampled(p: Plant, d: int) -> float:
+    # A plant's bound never changes: cached (a DFF sweep asks for it at every kc).
+    d_f, m_f, b = _w_factors(p, d)
+    # ω′ = tan(θ/2)/Te spans the loop's scales: Bv/Mv, 1/τ and 1/Te, with margins.
+    scales = [p.bv / p.mv, 1.0 / p.tau1, 1.0 / p.tau2, 1.0 / p.te]
+    lo = math.log10(min(scales)) - _CROSSING_DECADES
+    hi = math.log10(max(scales)) + _CROSSING_DECADES
+    w = np.logspace(lo, hi, int((hi - lo) * _CROSSING_POINTS_PER_DECADE) + 1)
+
+    def h(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        jw = np.asarray(1j * x, dtype=np.complex128)
+        return np.asarray(np.imag(_eval(d_f, jw) * np.conj(_eval(m_f, jw))))
+
+    hv = h(w)
+    idx = np.flatnonzero(np.sign(hv[:-1]) * np.sign(hv[1:]) < 0)
+    if idx.size == 0:
+        return math.inf
+    a, c = w[idx], w[idx + 1]
+    ha = hv[idx]
+    for _ in range(200):  # bisection in log ω′, all brackets at once
+        mid = np.sqrt(a * c)
+        hm = h(mid)
+        left = np.sign(hm) == np.sign(ha)
+        a = np.where(left, mid, a)
+        ha = np.where(left, hm, ha)
+        c = np.where(left, c, mid)
+        if np.all(c - a <= 4e-16 * c):
+            break
+    jx = np.asarray(1j * np.sqrt(a * c), dtype=np.complex128)
+    g = -_eval(d_f, jx) / (b * _eval(m_f, jx))
+    ok = (g.real > 0.0) & (np.abs(g.imag) <= 1e-6 * np.abs(g.real))
+    return float(np.min(g.real[ok])) if np.any(ok) else math.inf
 
 
 def dff_r_max_sampled(keq: float, plant: Plant | None = None, delay: int = 0) -> float:

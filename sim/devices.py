@@ -8,7 +8,10 @@ coupling only through the force sensor, at the samples, so it never acts between
 (the cantilever's force does not back-drive the piezo stage). Each block is therefore
 advanced by x(k+1) = Φ·x(k) + Γ·u(k) with Φ = exp(A·Te) and Γ = ∫₀^Te exp(A·τ)dτ·B,
 computed once from the matrix exponential of the augmented matrix [[A, B], [0, 0]]
-(Van Loan): exact up to rounding, with no step-size error.
+(Van Loan): exact up to rounding, with no step-size error. The exponential is Higham's
+scaling and squaring with a degree-13 Padé approximant (the algorithm of
+``scipy.linalg.expm``), written with numpy's products and solves: on small matrices these
+stay single-threaded, where a shared machine makes a threaded LAPACK call cost milliseconds.
 """
 
 from __future__ import annotations
@@ -17,16 +20,79 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from ..models import Plant
 
-__all__ = ["Block", "master_block", "sample_block", "stage_block", "zoh"]
+__all__ = ["Block", "expm", "master_block", "sample_block", "stage_block", "zoh"]
 
 #: A sample whose relaxation time bs/(kc + ks) is below this fraction of Te is treated as
 #: purely elastic: its state would follow the stage within 1e-9 of a sample.
 STATIC_SAMPLE_RATIO = 1e-9
+
+
+#: Padé-13 coefficients b_0..b_13 and the 1-norm below which it is exact to rounding
+#: (Higham, "The scaling and squaring method for the matrix exponential revisited", 2005).
+_PADE13 = (
+    64764752532480000.0,
+    32382376266240000.0,
+    7771770303897600.0,
+    1187353796428800.0,
+    129060195264000.0,
+    10559470521600.0,
+    670442572800.0,
+    33522128640.0,
+    1323241920.0,
+    40840800.0,
+    960960.0,
+    16380.0,
+    182.0,
+    1.0,
+)
+_THETA13 = 5.371920351148152
+
+
+def expm(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Matrix exponential exp(M) by scaling and squaring with a Padé-13 approximant.
+
+    Parameters
+    ----------
+    m : numpy.ndarray
+        A square real matrix (dimensionless: A·Te).
+
+    Returns
+    -------
+    numpy.ndarray
+        exp(M), to rounding (relative to its norm).
+    """
+    a = np.asarray(m, dtype=np.float64)
+    n = a.shape[0]
+    norm = float(np.max(np.sum(np.abs(a), axis=0))) if n else 0.0
+    s = max(0, math.ceil(math.log2(norm / _THETA13))) if norm > _THETA13 else 0
+    a = a / 2.0**s
+    b = _PADE13
+    ident = np.eye(n)
+    a2 = a @ a
+    a4 = a2 @ a2
+    a6 = a4 @ a2
+    u = a @ (
+        a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2)
+        + b[7] * a6
+        + b[5] * a4
+        + b[3] * a2
+        + b[1] * ident
+    )
+    v = (
+        a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2)
+        + b[6] * a6
+        + b[4] * a4
+        + b[2] * a2
+        + b[0] * ident
+    )
+    r = np.linalg.solve(v - u, v + u)
+    for _ in range(s):
+        r = r @ r
+    return np.asarray(r, dtype=np.float64)
 
 
 def zoh(
@@ -52,7 +118,7 @@ def zoh(
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = a
     aug[:n, n:] = b
-    e = scipy.linalg.expm(aug * te)
+    e = expm(aug * te)
     return np.asarray(e[:n, :n]), np.asarray(e[:n, n:])
 
 

@@ -115,16 +115,18 @@ def run(
     rigid = op.motion and hand is None
     mh, bh, kh = (0.0, 0.0, 0.0) if hand is None else (hand.mass, hand.damping, hand.stiffness)
     bv = plant.bv
-    (p00, p01, p02), (p10, p11, p12), _ = master_block(plant, mh, bh, kh).phi
-    (g00, g01), (g10, g11), _ = master_block(plant, mh, bh, kh).gamma
+    master = master_block(plant, mh, bh, kh)
+    (p00, p01, p02), (p10, p11, p12), _ = master.phi
+    (g00, g01), (g10, g11), _ = master.gamma
     inter = experiment.interaction
     dmt = inter.law == "dmt"
     tip = TipSample(inter, kc, gap) if dmt else None
     ks = inter.sample_stiffness
     dyn = None if dmt or ks is None else sample_block(plant, kc, ks, inter.sample_damping, gap)
     if dyn is None:
-        (s00, s01), (s10, s11) = stage_block(plant).phi
-        (h0,), (h1,) = stage_block(plant).gamma
+        stage = stage_block(plant)
+        (s00, s01), (s10, s11) = stage.phi
+        (h0,), (h1,) = stage.gamma
         s02 = s12 = s20 = s21 = s22 = h2 = c0 = c1 = c2 = 0.0
     else:
         (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = dyn.phi

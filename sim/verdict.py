@@ -112,6 +112,43 @@ class Verdict:
         }
 
 
+def _lstsq(a: NDArray[Any], y: NDArray[Any], rcond: float = 1e-12) -> NDArray[Any]:
+    """Least squares min |a·x − y| by classical Gram-Schmidt with reorthogonalization.
+
+    Numerically a QR factorization (CGS2 keeps Q orthogonal to rounding), written with
+    vector products: LAPACK's blocked least squares goes multi-threaded and, on a shared
+    machine, costs milliseconds for these tall and thin systems. Columns whose remainder
+    falls below ``rcond`` of their norm are dropped (their coefficient is 0).
+    """
+    m, n = a.shape
+    q = np.zeros((m, n), dtype=a.dtype)
+    r = np.zeros((n, n), dtype=a.dtype)
+    kept: list[int] = []
+    for j in range(n):
+        v = a[:, j].copy()
+        norm0 = float(np.linalg.norm(v))
+        for _ in range(2):
+            if kept:
+                qk = q[:, kept]
+                c = qk.conj().T @ v
+                v = v - qk @ c
+                r[kept, j] += c
+        nv = float(np.linalg.norm(v))
+        if norm0 == 0.0 or nv <= rcond * norm0:
+            continue
+        q[:, j] = v / nv
+        r[j, j] = nv
+        kept.append(j)
+    x = np.zeros(n, dtype=np.result_type(a.dtype, y.dtype))
+    if not kept:
+        return x
+    qk = q[:, kept]
+    rhs = qk.conj().T @ y
+    rk = r[np.ix_(kept, kept)]
+    x[kept] = np.linalg.solve(rk, rhs)
+    return x
+
+
 def oscillation(y: NDArray[np.float64], te: float, start: int, stop: int) -> Oscillation | None:
     """The dominant oscillation of ``y`` over samples [start, stop) (see the module).
 
@@ -143,7 +180,7 @@ def oscillation(y: NDArray[np.float64], te: float, start: int, stop: int) -> Osc
     # Linear prediction d2[i] = Σ a_j d2[i − j], least squares over the window.
     rows = np.column_stack([d2[p - j : m - j] for j in range(1, p + 1)])
     norm = float(np.max(np.abs(d2)))
-    a, *_ = np.linalg.lstsq(rows / norm, d2[p:] / norm, rcond=1e-12)
+    a = _lstsq(rows / norm, d2[p:] / norm)
     z = np.roots(np.concatenate([[1.0], -a]))
     z = z[np.abs(z) > 1e-12]
     if z.size == 0:
@@ -157,7 +194,7 @@ def oscillation(y: NDArray[np.float64], te: float, start: int, stop: int) -> Osc
     z, vander = z[ok], vander[:, ok]
     if z.size == 0:
         return None
-    c, *_ = np.linalg.lstsq(vander, d2.astype(np.complex128), rcond=1e-12)
+    c = _lstsq(vander, d2.astype(np.complex128))
     # Back to y: a mode A·z^k of y is A·z^{k−1}(z − 1)² in d2; a real oscillation is a
     # conjugate pair, 2|A| peak to zero.
     amp0 = 2.0 * np.abs(c) * np.abs(z) / np.abs(z - 1.0) ** 2

@@ -52,7 +52,7 @@ def tune(
     band : dict or Band, optional
         ``w_min``, ``w_max`` (rad/s) and ``points`` of the Llewellyn band.
     margin : float
-        Gn ≤ margin·Gn_lim (FP) and R ≤ margin·Rmax (DFF); in (0, 1).
+        Gn ≤ margin·Gn_lim (FP) and R ≤ margin·Rmax_sampled (DFF); in (0, 1).
     weights : dict or Weights, optional
         ``contact``, ``free_motion``, ``damping`` weights of the objective (≥ 0).
     requirements : dict or Requirements, optional
@@ -97,13 +97,13 @@ def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneR
                     "scheme": "dff",
                     "reason": (
                         f"DFF is stable with the requested scaling: R = {dff['r']:.4g} <= "
-                        f"margin*Rmax = {dff['r_allowed']:.4g}; it is the more transparent"
+                        f"margin*Rmax_sampled = {dff['r_allowed']:.4g}; it is the more transparent"
                     ),
                 }
             return res
         reason = (
             f"DFF is unstable with the requested scaling: R = {dff['r']:.4g} > "
-            f"margin*Rmax = {dff['r_allowed']:.4g}; FP keeps the scaling and stays stable"
+            f"margin*Rmax_sampled = {dff['r_allowed']:.4g}; FP keeps the scaling and stays stable"
         )
         res = _fp(k, keq, af, ad, opts, ctx, t0)
         res.extra["choice"] = {"scheme": "fp", "reason": reason}
@@ -241,7 +241,9 @@ def _dff_result(
             "conflicts": ["scaling", "routh_hurwitz"],
             "message": (
                 f"DFF oscillates on contact: R = af/ad = {dff['r']:.4g} exceeds "
-                f"margin*Rmax = {dff['r_allowed']:.4g} (Rmax = gamma/keq = {dff['r_max']:.4g})"
+                f"margin*Rmax_sampled = {dff['r_allowed']:.4g} (the sampled loop's bound "
+                f"gamma_s/keq = {dff['r_max_sampled']:.4g}; the paper's continuous Rmax = "
+                f"gamma/keq = {dff['r_max']:.4g})"
             ),
             "relax": [ways["raise_ad"]["summary"], ways["lower_af"]["summary"]],
         }
@@ -259,6 +261,7 @@ def _dff_result(
             "bfp_min": None,
             "bfp_max": None,
             "r_max": dff["r_max"],
+            "r_max_sampled": dff["r_max_sampled"],
             "r_allowed": dff["r_allowed"],
         },
         stability={
