@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ HERE = Path(__file__).resolve().parent
 BENCHES = [
     ("bench_models.py",),
     ("bench_solver.py",),
+    ("bench_sim.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
     ("cli_sweep.py",),
@@ -21,12 +23,18 @@ BENCHES = [
 def main() -> int:
     """Run the benchmarks in order; return non-zero if one crashed (a MISS is only printed)."""
     rc = 0
+    # The scripts import bench._timing: the repository root must be on their path (the
+    # editable install maps the package bilatune, not bench/).
+    path = os.environ.get("PYTHONPATH")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(HERE.parent), path]))}
     for name, *args in BENCHES:
-        path = HERE / name
-        if not path.exists():
+        script = HERE / name
+        if not script.exists():
             continue
         print(f"== {' '.join([name, *args])}", flush=True)
-        r = subprocess.run([sys.executable, str(path), *args], cwd=HERE.parent, check=False)
+        r = subprocess.run(
+            [sys.executable, str(script), *args], cwd=HERE.parent, env=env, check=False
+        )
         rc = rc or r.returncode
     return rc
 

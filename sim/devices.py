@@ -55,6 +55,11 @@ _THETA13 = 5.371920351148152
 def expm(m: NDArray[np.float64]) -> NDArray[np.float64]:
     """Matrix exponential exp(M) by scaling and squaring with a Padé-13 approximant.
 
+    The number of squarings s follows Al-Mohy and Higham (SIAM J. Matrix Anal. Appl. 31,
+    2009): from α = max(‖M⁵‖^(1/5), ‖M⁶‖^(1/6)) rather than ‖M‖, which for the strongly
+    non-normal matrices of a stage (entries of 1/(τ1τ2)·Te ~ 10⁴) avoids the overscaling
+    that costs digits.
+
     Parameters
     ----------
     m : numpy.ndarray
@@ -67,14 +72,20 @@ def expm(m: NDArray[np.float64]) -> NDArray[np.float64]:
     """
     a = np.asarray(m, dtype=np.float64)
     n = a.shape[0]
-    norm = float(np.max(np.sum(np.abs(a), axis=0))) if n else 0.0
-    s = max(0, math.ceil(math.log2(norm / _THETA13))) if norm > _THETA13 else 0
-    a = a / 2.0**s
-    b = _PADE13
     ident = np.eye(n)
     a2 = a @ a
     a4 = a2 @ a2
     a6 = a4 @ a2
+
+    def norm1(x: NDArray[np.float64]) -> float:
+        return float(np.max(np.sum(np.abs(x), axis=0))) if n else 0.0
+
+    alpha = max(norm1(a4 @ a) ** 0.2, norm1(a6) ** (1.0 / 6.0))
+    s = max(0, math.ceil(math.log2(alpha / _THETA13))) if alpha > _THETA13 else 0
+    if s:
+        f = 2.0**-s
+        a, a2, a4, a6 = a * f, a2 * f**2, a4 * f**4, a6 * f**6
+    b = _PADE13
     u = a @ (
         a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2)
         + b[7] * a6
