@@ -67,11 +67,11 @@ __all__ = [
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
     from . import app, models, sim, solver
     from .models._validate import ValidationError
+    from .sim.result import SimulationResult
     from .solver.analyze import analyze
     from .solver.fp import clear_cache
     from .solver.pareto import ParetoResult, pareto
     from .solver.plotdata import plot_data
-    from .sim.result import SimulationResult
     from .solver.result import TuneResult
     from .solver.simulate import simulate
     from .solver.sweep import iter_sweep, sweep

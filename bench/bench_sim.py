@@ -39,7 +39,7 @@ def main() -> None:
         f"sim.approach_retract, FP, {DURATION:g} s at te = {te * 1e3:g} ms ({n} samples):",
         verdict(t_fp * 1e3, TARGET_MS, "ms"),
     )
-    print(f"sim.approach_retract, DFF, same:", verdict(t_dff * 1e3, TARGET_MS, "ms"))
+    print("sim.approach_retract, DFF, same:", verdict(t_dff * 1e3, TARGET_MS, "ms"))
     print(
         f"  (python-control forced_response of the linear loop, same samples: "
         f"{t_pc * 1e3:.1f} ms; approach_retract FP = {t_fp / t_pc:.2f}x that, "

@@ -52,7 +52,7 @@ def test_blocks_are_python_controls_c2d(plant: models.Plant) -> None:
     assert_allclose(ys, ref, rtol=1e-13, atol=1e-15)
     master = sim.master_block(plant, 0.0, 0.0, 0.0)
     vz = plant.master_tf_z()
-    num, den = control.tfdata(vz)
+    num, _ = control.tfdata(vz)
     # V_zoh(z) = b/(z − δ): the velocity row of the master block.
     assert_allclose(np.array(master.phi)[1, 1], plant.delta, rtol=1e-14)
     assert_allclose(np.array(master.gamma)[1, 0], num[0][0][-1], rtol=1e-12)

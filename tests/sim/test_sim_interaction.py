@@ -29,7 +29,7 @@ def test_vdw_force_and_gradient() -> None:
     fd = np.array(
         [
             (sim.vdw_force(x + e, H, R) - sim.vdw_force(x - e, H, R)) / (2 * e)
-            for x, e in zip(h, eps)
+            for x, e in zip(h, eps, strict=True)
         ]
     )
     assert_allclose(g, fd, rtol=1e-6)

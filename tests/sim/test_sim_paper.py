@@ -91,7 +91,7 @@ def test_fig9_dff_unstable_oscillates_on_contact() -> None:
 def test_fig10_dff_pull_in_felt_and_saturated() -> None:
     assert_allclose(AF_10 / AD_10, R_10, rtol=1e-12)
     assert_allclose(models.dff_r_max(KC_10), RMAX_10, rtol=2e-3)
-    assert AF_10 / AD_10 < models.dff_r_max_sampled(KC_10)
+    assert models.dff_r_max_sampled(KC_10) > AF_10 / AD_10
     c = sim.DFFController(AF_10, AD_10, TE)
     # Close to the sample, faster hand motion (the paper: 1.5 min, "initially set very close
     # to the contact point"), pressing to 2 N felt, pull-off 10 nN.

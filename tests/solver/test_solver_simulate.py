@@ -21,7 +21,7 @@ def default() -> dict:
 
 def test_contract(default: dict) -> None:
     d = default
-    assert SERIES <= set(d["series"])
+    assert set(d["series"]) >= SERIES
     n = len(d["series"]["t"])
     assert n == round(sim.Experiment().duration / models.PAPER_PLANT.te) + 1
     assert all(len(v) == n for v in d["series"].values())
