@@ -167,3 +167,39 @@ def test_fp_certified_gains_bounded_against_random_passive_environments(
         r = sim.approach_retract(c, kc, experiment=exp)
         assert r.verdict.bounded, (kc, env, hand, r.verdict.reason)
         assert r.event("contact") is not None
+
+
+def test_the_random_environments_catch_a_gain_above_the_limit(
+    certified: dict[float, dict[str, Any]],
+) -> None:
+    # The same test with Gn 1.2x the tuned one (1.08 Gn_lim) fails: it can fail.
+    rng = np.random.default_rng(1)
+    d = certified[2.4]
+    g, s = d["gains"], d["scaling"]
+    c = sim.FPController(g["kfp"], g["bfp"], 1.2 * g["gn"], s["af"], s["ad"], 0.005)
+    unbounded = 0
+    for _ in range(10):
+        env = {
+            "law": "linear",
+            "sample_stiffness": 2.4 * 10 ** rng.uniform(-2, 3),
+            "sample_damping": 10 ** rng.uniform(-9, -1),
+        }
+        exp = {
+            "duration": 8.0,
+            "gap": 0.05e-6,
+            "interaction": env,
+            "operator": {"press_force": 0.5},
+        }
+        unbounded += not sim.approach_retract(c, 2.4, experiment=exp).verdict.bounded
+    assert unbounded >= 5
+
+
+def test_fp_stiffness_margin_beyond_the_cantilever(certified: dict[float, dict[str, Any]]) -> None:
+    # Llewellyn's certificate takes the slave as ideal; with N(s) and the update laws' delay
+    # the tuned loop tolerates a little more than kc acting on the stage, not much more.
+    d = certified[2.4]
+    g, s = d["gains"], d["scaling"]
+    c = sim.FPController(g["kfp"], g["bfp"], g["gn"], s["af"], s["ad"], 0.005)
+    exp = _linear_experiment(duration=10.0, operator={"mode": "force", "push_force": 0.1})
+    assert sim.approach_retract(c, 1.1 * 2.4, experiment=exp).verdict.bounded
+    assert not sim.approach_retract(c, 2.0 * 2.4, experiment=exp).verdict.bounded

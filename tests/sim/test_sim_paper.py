@@ -168,3 +168,15 @@ def test_fig16_soft_cantilever_feels_10_nn() -> None:
     off = r.event("pull_off")
     assert off is not None
     assert_allclose(off["force_felt"], -af * PULL_OFF_10, rtol=0.05)  # 2 N for 10 nN
+
+
+def test_fp_free_motion_feels_the_coupling_viscosity(tuned_15: dict) -> None:
+    # Eq. 30: in free motion FP adds the viscosity Af/(Ad·Gn) to the device's own; at the
+    # paper's 1 cm/s the coupling's force on the handle is that times the speed.
+    g = tuned_15
+    c = sim.FPController(g["kfp"], g["bfp"], g["gn"], AF_15, AD, TE)
+    r = sim.approach_retract(c, KC_8, experiment={"gap": 2e-6, "duration": 9.0})
+    s = r.series
+    late = s["t"] > 6.0  # the hand's transient has died out
+    speed = -float(np.mean(s["vm"][late]))
+    assert_allclose(np.mean(s["fm"][late]), AF_15 / (AD * g["gn"]) * speed, rtol=1e-3)
