@@ -39,11 +39,13 @@ _LAZY: dict[str, str] = {
     "ValidationError": "bilatune.models",
     "ParetoResult": "bilatune.solver",
     "SimulationResult": "bilatune.sim",
+    "SimulateResult": "bilatune.solver",
 }
 _SUBPACKAGES = ("app", "models", "sim", "solver")
 
 __all__ = [
     "ParetoResult",
+    "SimulateResult",
     "SimulationResult",
     "TuneResult",
     "ValidationError",
@@ -72,7 +74,7 @@ if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and edito
     from .solver.fp import clear_cache
     from .solver.pareto import ParetoResult, pareto
     from .solver.plotdata import plot_data
-    from .solver.result import TuneResult
+    from .solver.result import SimulateResult, TuneResult
     from .solver.simulate import simulate
     from .solver.sweep import iter_sweep, sweep
     from .solver.tune import tune

@@ -42,6 +42,7 @@ TYPES = {
     "time-limit": "Time limit exceeded",
     "worker-lost": "Solver worker lost",
     "infeasible-plot": "Nothing to plot",
+    "infeasible-tuning": "No gains to run",
     "not-implemented": "Not implemented",
     "internal": "Internal error",
 }

@@ -16,7 +16,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from . import errors, openapi
-from .routes import analyze, meta, pareto, plots, sweep, tune
+from .routes import analyze, meta, pareto, plots, simulate, sweep, tune
 from .routes.common import require_api_key
 from .settings import Settings
 from .workers import SolverPool
@@ -142,6 +142,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         openapi_tags=[
             {"name": "tuning", "description": "Gains from the solver: tune, sweep, Pareto."},
             {"name": "analysis", "description": "Reports on given gains."},
+            {
+                "name": "simulation",
+                "description": "The approach-retract in time, and the controller to embed.",
+            },
             {"name": "plots", "description": "Plots (PNG, SVG) and their data (JSON)."},
             {"name": "meta", "description": "Defaults, liveness and readiness."},
         ],
@@ -150,7 +154,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
 
     v1 = [Depends(require_api_key)]
-    for module in (tune, analyze, sweep, pareto, plots):
+    for module in (tune, analyze, sweep, pareto, simulate, plots):
         app.include_router(module.router, prefix="/v1", dependencies=v1)
     app.include_router(meta.router, prefix="/v1", dependencies=v1)
     app.include_router(meta.probes)

@@ -238,12 +238,74 @@ def _pareto(fig: Figure, data: Mapping[str, Any]) -> None:
     )
 
 
+#: Marker and colour of each event of an approach-retract.
+_EVENTS = {
+    "pull_in": ("v", "C2", "pull-in"),
+    "contact": ("o", "C1", "contact"),
+    "pull_off": ("^", "C3", "pull-off"),
+}
+
+
+def _approach(fig: Figure, data: Mapping[str, Any]) -> None:
+    """The force felt Fm and Af·Fe against time, events marked (the paper's Figs. 8-10, 15)."""
+    t = _arr(data["t"])
+    ax: Axes = fig.subplots(1, 1)
+    ax.plot(t, _arr(data["af_fe"]), color="0.55", lw=1.2, label="Af·Fe (tip force, scaled)")
+    ax.plot(t, _arr(data["fm"]), color="C0", lw=1.6, label="Fm (force felt)")
+    sat = data.get("saturation")
+    peak = float(np.nanmax(np.abs(_arr(data["af_fe"])), initial=0.0))
+    if sat is not None and peak >= 0.5 * sat:  # the saturation lines only where they bite
+        for y in (sat, -sat):
+            ax.axhline(y, color="C3", ls=":", lw=1.0)
+        ax.annotate(
+            f"saturation ±{sat:g} N",
+            xy=(0.0, sat),
+            xycoords=("axes fraction", "data"),
+            xytext=(4, 3),
+            textcoords="offset points",
+            color="C3",
+            fontsize="small",
+        )
+    fm = _arr(data["fm"])
+    seen: set[str] = set()
+    for e in data.get("events") or []:
+        marker, color, label = _EVENTS.get(e["kind"], ("x", "k", e["kind"]))
+        k = int(np.clip(np.searchsorted(t, e["t"]), 0, max(t.size - 1, 0)))
+        y = e.get("force_felt")
+        ax.axvline(e["t"], color=color, lw=0.8, alpha=0.5)
+        ax.plot(
+            [e["t"]],
+            [fm[k] if y is None else y],
+            marker=marker,
+            color=color,
+            ms=8,
+            ls="none",
+            label=None if label in seen else label,
+        )
+        seen.add(label)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("force (N)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    verdict = data.get("verdict") or {}
+    osc = verdict.get("oscillation")
+    state = "bounded" if verdict.get("bounded") else "NOT bounded"
+    if osc:
+        state += (
+            f"; oscillation {osc['frequency']:.3g} Hz, σ = {osc['growth_rate']:.3g} 1/s, "
+            f"{osc['amplitude']:.3g} N"
+        )
+    fig.suptitle(f"Approach-retract: {state}\n{_subtitle(data)}", fontsize="medium")
+
+
 _DRAW: dict[str, tuple[Callable[[Figure, Mapping[str, Any]], None], tuple[float, float]]] = {
     "bode": (_bode, (11.0, 7.0)),
     "llewellyn": (_llewellyn, (9.0, 7.5)),
     "region": (_region, (8.0, 6.5)),
     "sweep": (_sweep, (8.5, 7.0)),
     "pareto": (_pareto, (8.0, 6.0)),
+    "approach": (_approach, (10.0, 5.5)),
 }
 
 
@@ -253,7 +315,7 @@ def figure(kind: str, data: Mapping[str, Any]) -> Figure:
     Parameters
     ----------
     kind : str
-        "bode", "llewellyn", "region", "sweep" or "pareto".
+        "bode", "llewellyn", "region", "sweep", "pareto" or "approach".
     data : dict
         The plot's data, as returned by ``solver.plot_data``.
 

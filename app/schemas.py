@@ -36,22 +36,27 @@ from ..solver.options import MAX_SWEEP as MAX_SWEEP_KC
 from ..solver.options import KcRange
 
 __all__ = [
+    "MAX_SIMULATE_SAMPLES",
     "MAX_SWEEP",
     "PAPER_EXAMPLE",
     "REQUEST_MODELS",
     "SERVICE_BOUNDS",
     "AnalyzeRequest",
     "AnalyzeResult",
+    "ExportRequest",
     "FieldError",
     "Health",
     "ParetoRequest",
     "ParetoResult",
+    "PlotApproachRequest",
     "PlotBodeRequest",
     "PlotLlewellynRequest",
     "PlotParetoRequest",
     "PlotRegionRequest",
     "PlotSweepRequest",
     "Problem",
+    "SimulateRequest",
+    "SimulateResult",
     "SweepRequest",
     "SweepResult",
     "TuneRequest",
@@ -62,6 +67,9 @@ __all__ = [
 MAX_SWEEP = MAX_SWEEP_KC
 #: Smallest positive objective weight (dimensionless): a weight is 0 (off) or at least this.
 MIN_WEIGHT = 1e-9
+#: Most samples (experiment.duration/plant.te) of one simulation the service runs: 50,000
+#: samples are about 0.2 s of work and an 11 MB answer (the library allows 1e6).
+MAX_SIMULATE_SAMPLES = 50_000
 
 #: The service's bounds, tighter than the library's (which accepts any positive value):
 #: physically plausible ranges that keep one request's work bounded. Keyed by the option
@@ -101,6 +109,28 @@ SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("Gains", "gn"): {"ge": 1e-9, "le": 1e12},
     ("KcRange", "min"): {"ge": 1e-4, "le": 1000},
     ("KcRange", "max"): {"ge": 1e-4, "le": 1000},
+    ("", "saturation"): {"ge": 1e-6, "le": 1e3},
+    ("Experiment", "duration"): {"le": 3600},
+    ("Experiment", "gap"): {"le": 1e-3},
+    ("Experiment", "saturation"): {"ge": 1e-6, "le": 1e3},
+    ("Operator", "speed"): {"ge": 1e-6, "le": 10},
+    ("Operator", "press_force"): {"ge": 1e-9, "le": 1e3},
+    ("Operator", "dwell"): {"le": 3600},
+    ("Operator", "push_force"): {"le": 1e3},
+    ("Operator", "pull_force"): {"le": 1e3},
+    ("Operator", "release_time"): {"le": 3600},
+    ("Operator", "ramp_time"): {"le": 3600},
+    ("Hand", "mass"): {"le": 100},
+    ("Hand", "damping"): {"le": 1e4},
+    ("Hand", "stiffness"): {"le": 1e6},
+    ("Interaction", "hamaker"): {"ge": 1e-25, "le": 1e-15},
+    ("Interaction", "intermolecular_distance"): {"ge": 1e-12, "le": 1e-8},
+    ("Interaction", "pull_off"): {"ge": 1e-15, "le": 1e-3},
+    ("Interaction", "tip_radius"): {"ge": 1e-10, "le": 1e-3},
+    ("Interaction", "tip_young"): {"ge": 1e6, "le": 1e13},
+    ("Interaction", "sample_young"): {"ge": 1e6, "le": 1e13},
+    ("Interaction", "sample_stiffness"): {"ge": 1e-6, "le": 1e9},
+    ("Interaction", "sample_damping"): {"le": 1e3},
 }
 #: Examples of the fields that have no default (the paper's values).
 _FIELD_EXAMPLES: dict[tuple[str, str], Any] = {
@@ -137,6 +167,16 @@ _EXAMPLES: dict[str, list[dict[str, Any]]] = {
         {"kc": 2.4, "scheme": "dff", "scaling": {"af": 1.2e5, "ad": 5e4}},
     ],
     "ParetoRequest": [{"kc": 2.4, "points": 20}],
+    "SimulateRequest": [
+        {"kc": 2.4},
+        {
+            "kc": 2.4,
+            "scheme": "dff",
+            "scaling": {"af": 1.2e5, "ad": 5e4},
+            "experiment": {"interaction": {"pull_off": 1.08e-6}},
+        },
+    ],
+    "ExportRequest": [{"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}}],
 }
 
 
@@ -360,6 +400,9 @@ if TYPE_CHECKING:  # generated at run time; for the type checker they are Strict
     PlotRegionRequest = Strict
     PlotSweepRequest = Strict
     PlotParetoRequest = Strict
+    SimulateRequest = Strict
+    ExportRequest = Strict
+    PlotApproachRequest = Strict
 else:
     TuneRequest = request_model(rq.TUNE)
     SweepRequest = request_model(rq.SWEEP)
@@ -370,6 +413,9 @@ else:
     PlotRegionRequest = request_model(rq.PLOT_REGION)
     PlotSweepRequest = request_model(rq.PLOT_SWEEP)
     PlotParetoRequest = request_model(rq.PLOT_PARETO)
+    SimulateRequest = request_model(rq.SIMULATE)
+    ExportRequest = request_model(rq.EXPORT)
+    PlotApproachRequest = request_model(rq.PLOT_APPROACH)
 
 #: Request model by engine request name ("tune", "plot.bode", ...).
 REQUEST_MODELS: dict[str, type[BaseModel]] = {
@@ -382,6 +428,9 @@ REQUEST_MODELS: dict[str, type[BaseModel]] = {
     "plot.region": PlotRegionRequest,
     "plot.sweep": PlotSweepRequest,
     "plot.pareto": PlotParetoRequest,
+    "simulate": SimulateRequest,
+    "export": ExportRequest,
+    "plot.approach": PlotApproachRequest,
 }
 
 
@@ -463,10 +512,12 @@ if TYPE_CHECKING:
     TuneResult = Out
     AnalyzeResult = Out
     ParetoResult = Out
+    SimulateResult = Out
 else:
     TuneResult = response_model(res.TuneResult)
     AnalyzeResult = response_model(res.AnalyzeResult)
     ParetoResult = response_model(res.ParetoResult)
+    SimulateResult = response_model(res.SimulateResult)
 
 
 class SweepSummary(Out):

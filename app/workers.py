@@ -97,6 +97,22 @@ def _pareto(**options: Any) -> bytes:
     return _encode(solver.pareto(**options).to_dict())
 
 
+def _simulate(fmt: str, options: dict[str, Any]) -> bytes:
+    """A simulated approach-retract: the result's JSON, or its series as CSV (``fmt``)."""
+    from .. import solver
+
+    r = solver.simulate(**options)
+    return r.to_csv().encode() if fmt == "csv" else _encode(r.to_dict())
+
+
+def _export(fmt: str, options: dict[str, Any]) -> bytes:
+    """The controller of a request: JSON coefficients or a C header (``fmt``: json, c)."""
+    from .. import solver
+
+    out = solver.export_controller(fmt=fmt, **options)
+    return out.encode() if isinstance(out, str) else _encode(out)
+
+
 def _sweep(kcs: list[float], **options: Any) -> tuple[dict[str, int], bytes]:
     """A chunk of a sweep: its status counts and its results as a JSON array's inside."""
     from .. import solver
@@ -152,6 +168,8 @@ _JOBS: dict[str, Callable[..., Any]] = {
     "analyze": _analyze,
     "pareto": _pareto,
     "sweep": _sweep,
+    "simulate": _simulate,
+    "export": _export,
     "plot": _plot,
     "defaults": _defaults,
 }
@@ -524,7 +542,9 @@ def _reply(job: str, reply: tuple[str, Any]) -> Any:
         logger.error("solver fault: %s", out[0])
         raise ApiError(500, "internal", "The solver failed on this request; it keeps serving.")
     field, reason, result = out
-    slug = "infeasible-plot" if result is not None else "invalid-input"
+    slug = "invalid-input"
+    if result is not None:  # the tuning behind a plot, a simulation or an export is infeasible
+        slug = "infeasible-plot" if job == "plot" else "infeasible-tuning"
     extra = {"result": result} if result is not None else None
     detail = f"{field}: {reason}" if field else reason
     raise ApiError(422, slug, detail, errors=engine_errors(field, reason), extra=extra)

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..models._validate import Spec, ValidationError, from_mapping, group, quantity, validate
+from ..models._validate import ValidationError, from_mapping, group, quantity, validate
 from .interaction import Interaction
 from .operator import Hand, Operator
 
@@ -14,20 +14,6 @@ __all__ = ["MAX_SAMPLES", "Experiment", "coerce_experiment"]
 
 #: Longest simulation, in samples (duration/Te): 1e6 samples are 80 MB of series.
 MAX_SAMPLES = 1_000_000
-
-
-def _hand_field() -> Any:
-    # A nullable group whose default is a hand (null turns it off), unlike group(nullable=True)
-    # whose default is None.
-    spec = Spec(
-        "group",
-        "",
-        "The operator's hand holding the handle (a light grip by default); null: none (in "
-        "motion mode the handle then follows the intended motion exactly)",
-        nullable=True,
-        group=Hand,
-    )
-    return dataclasses.field(default_factory=Hand, metadata={"spec": spec})
 
 
 @dataclass(frozen=True)
@@ -44,8 +30,8 @@ class Experiment:
         Largest force sent to the operator, |Fm| (N); the paper's 5 N (Fig. 10); None: none.
     operator : Operator
         The operator's motion or force profile.
-    hand : Hand or None
-        The operator's hand impedance; None: no hand.
+    hand : Hand
+        The operator's hand impedance (``held=False``: no hand).
     interaction : Interaction
         The tip-sample interaction.
     """
@@ -65,7 +51,10 @@ class Experiment:
         nullable=True,
     )
     operator: Operator = group(Operator, help="The operator's motion or force profile")
-    hand: Hand | None = _hand_field()
+    hand: Hand = group(
+        Hand,
+        help="The operator's hand holding the handle (a light grip by default; held false: none)",
+    )
     interaction: Interaction = group(Interaction, help="The tip-sample interaction")
 
     def __post_init__(self) -> None:

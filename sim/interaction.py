@@ -39,15 +39,28 @@ the loop is linear and time-invariant throughout.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from ..models import Contact
-from ..models._validate import ValidationError, quantity, same_as, validate
+from ..models._validate import ValidationError, quantity, validate
 
 __all__ = ["LAWS", "Interaction", "TipSample", "vdw_force", "vdw_gradient"]
 
 LAWS = ("dmt", "linear")
+
+
+def _material(name: str) -> Any:
+    """Field ``name`` declared as ``models.Contact``'s, with its own command-line flag.
+
+    (A simulation request has both the tuning's contact and these: "--interaction-tip-radius"
+    keeps the two apart.)
+    """
+    f = next(f for f in dataclasses.fields(Contact) if f.name == name)
+    spec = dataclasses.replace(f.metadata["spec"], flag="--interaction-" + name.replace("_", "-"))
+    return dataclasses.field(default=f.default, metadata={"spec": spec})
 
 
 @dataclass(frozen=True)
@@ -97,11 +110,11 @@ class Interaction:
         gt=0,
         nullable=True,
     )
-    tip_radius: float = same_as(Contact, "tip_radius")
-    tip_young: float = same_as(Contact, "tip_young")
-    tip_poisson: float = same_as(Contact, "tip_poisson")
-    sample_young: float = same_as(Contact, "sample_young")
-    sample_poisson: float = same_as(Contact, "sample_poisson")
+    tip_radius: float = _material("tip_radius")
+    tip_young: float = _material("tip_young")
+    tip_poisson: float = _material("tip_poisson")
+    sample_young: float = _material("sample_young")
+    sample_poisson: float = _material("sample_poisson")
     sample_stiffness: float | None = quantity(
         None,
         unit="N/m",

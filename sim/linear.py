@@ -55,6 +55,8 @@ def linear_loop(
     import control
 
     te = plant.te
+    if hand is not None and not hand.held:
+        hand = None
     mh, bh, kh = (0.0, 0.0, 0.0) if hand is None else (hand.mass, hand.damping, hand.stiffness)
     m = plant.mv + mh
     master = control.ss(

@@ -111,7 +111,7 @@ def run(
     gap = experiment.gap
     op = OperatorModel(experiment.operator, te)
     decide = op.decide
-    hand = experiment.hand
+    hand = experiment.hand if experiment.hand.held else None
     rigid = op.motion and hand is None
     mh, bh, kh = (0.0, 0.0, 0.0) if hand is None else (hand.mass, hand.damping, hand.stiffness)
     bv = plant.bv

@@ -47,6 +47,9 @@ class Hand:
 
     Parameters
     ----------
+    held : bool
+        Whether the hand holds the handle. False: in motion mode the handle follows the
+        intended motion exactly; in force mode the prescribed force acts alone.
     mass : float
         Mass of the hand, moving with the handle (kg).
     damping : float
@@ -55,7 +58,17 @@ class Hand:
         Stiffness of the grip, toward the intended position (N/m).
     """
 
-    mass: float = quantity(0.2, unit="kg", help="Mass of the hand, moving with the handle", ge=0)
+    held: bool = quantity(
+        True,
+        unit="",
+        kind="bool",
+        help="The hand holds the handle through this impedance; false: in motion mode the "
+        "handle follows the intended motion exactly, in force mode the force acts alone",
+        flag="--hand",
+    )
+    mass: float = quantity(
+        0.2, unit="kg", help="Mass of the hand, moving with the handle", ge=0, flag="--hand-mass"
+    )
     damping: float = quantity(
         1.0, unit="N·s/m", help="Damping of the grip", ge=0, flag="--hand-damping"
     )

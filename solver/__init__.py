@@ -27,6 +27,7 @@ _LAZY: dict[str, str] = {
     "InfeasiblePlotError": "plotdata",
     "KcRange": "options",
     "ParetoResult": "result",
+    "SimulateResult": "result",
     "Requirements": "options",
     "Scaling": "options",
     "TuneOptions": "options",
@@ -57,6 +58,7 @@ __all__ = [
     "ParetoResult",
     "Requirements",
     "Scaling",
+    "SimulateResult",
     "TuneOptions",
     "TuneResult",
     "Weights",
@@ -90,7 +92,7 @@ if TYPE_CHECKING:
     )
     from .pareto import pareto
     from .plotdata import PLOT_KINDS, InfeasiblePlotError, plot_data
-    from .result import AnalyzeResult, ParetoResult, TuneResult
+    from .result import AnalyzeResult, ParetoResult, SimulateResult, TuneResult
     from .simulate import export_controller, simulate
     from .sweep import iter_sweep, sweep
     from .tune import tune

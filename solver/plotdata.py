@@ -13,6 +13,8 @@ kind           what it holds
 ``region``     the DFF stable region R = Af/Ad < Rmax = γ/keq in (Ad, Af) for several keq (Fig. 7)
 ``sweep``      the tuned gains and transparency against kc, from a sweep's results
 ``pareto``     the contact/free-motion front of ``solver.pareto``
+``approach``   the force felt and Af·Fe against time of ``solver.simulate``, events marked
+               (the paper's Figs. 8-10, 15)
 =============  ==========================================================================
 """
 
@@ -371,12 +373,55 @@ def pareto_data(kc: float, *, points: int = 20, **problem: Any) -> dict[str, Any
     return {"kind": "pareto", **pareto(kc, points=points, **problem).to_dict()}
 
 
+def approach_data(kc: float, **options: Any) -> dict[str, Any]:
+    """The force felt and Af·Fe against time of a simulated approach-retract (Figs. 8-10, 15).
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    **options
+        As for ``solver.simulate``: the problem, ``gains`` and ``experiment``.
+
+    Returns
+    -------
+    dict
+        ``t`` (s), ``fm`` (N, felt), ``af_fe`` (N), ``fm_command`` (N), the ``events``,
+        the ``verdict``, ``saturation`` (N or None), and the header (scheme, kc, keq,
+        scaling, gains).
+    """
+    from .simulate import NoGainsError, simulate  # late: the tuning engine, for the gains
+
+    try:
+        d = simulate(kc, **options).to_dict()
+    except NoGainsError as e:
+        raise InfeasiblePlotError(e.result) from None
+    s = d["series"]
+    return {
+        "kind": "approach",
+        "scheme": d["scheme"],
+        "kc": d["kc"],
+        "keq": d["keq"],
+        "scaling": d["scaling"],
+        "gains": d["gains"],
+        "t": s["t"],
+        "fm": s["fm"],
+        "af_fe": s["af_fe"],
+        "fm_command": s["fm_command"],
+        "events": d["events"],
+        "verdict": d["verdict"],
+        "saturation": d["experiment"]["saturation"],
+        "units": {"t": "s", "fm": "N", "af_fe": "N", "fm_command": "N"},
+    }
+
+
 _KINDS: dict[str, Callable[..., dict[str, Any]]] = {
     "bode": bode_data,
     "llewellyn": llewellyn_data,
     "region": region_data,
     "sweep": sweep_data,
     "pareto": pareto_data,
+    "approach": approach_data,
 }
 PLOT_KINDS = tuple(_KINDS)
 
@@ -387,7 +432,7 @@ def plot_data(kind: str, **options: Any) -> dict[str, Any]:
     Parameters
     ----------
     kind : str
-        One of ``PLOT_KINDS``: "bode", "llewellyn", "region", "sweep", "pareto".
+        One of ``PLOT_KINDS``: "bode", "llewellyn", "region", "sweep", "pareto", "approach".
     **options
         The kind's options (see ``bode_data``, ``llewellyn_data``, ``region_data``,
         ``sweep_data``, ``pareto_data``); ``kc`` and the options of ``solver.tune`` for all

@@ -11,17 +11,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..models._validate import Spec, specs
+from ..sim.experiment import MAX_SAMPLES, Experiment
 from .options import KC, MAX_SWEEP, Gains, KcRange, TuneOptions
 
 __all__ = [
     "ANALYZE",
+    "EXPORT",
     "PARETO",
+    "PLOT_APPROACH",
     "PLOT_BODE",
     "PLOT_LLEWELLYN",
     "PLOT_PARETO",
     "PLOT_REGION",
     "PLOT_SWEEP",
     "REQUESTS",
+    "SIMULATE",
     "SWEEP",
     "TUNE",
     "RequestDef",
@@ -258,15 +262,92 @@ PLOT_PARETO = RequestDef(
     PARETO.rules,
 )
 
+_EXPERIMENT = Spec(
+    "group",
+    "",
+    "The approach-retract: operator (motion or force), hand, tip-sample interaction, gap, "
+    "duration, saturation; missing fields: the paper's protocol",
+    group=Experiment,
+)
+_SIMULATE_FIELDS: dict[str, Spec] = {
+    "kc": KC,
+    **_TUNE_OPTIONS,
+    "gains": Spec(
+        "group",
+        "",
+        "FP gains to run; absent: those tune returns (scheme dff and auto take none)",
+        group=Gains,
+    ),
+    "experiment": _EXPERIMENT,
+}
+_SIMULATE_RULES = (
+    "gains only with scheme fp; dff takes none, auto runs what tune chooses",
+    f"experiment.duration/plant.te is at most {MAX_SAMPLES} samples",
+    "experiment.interaction.intermolecular_distance < experiment.interaction.tip_radius",
+    "experiment.operator in force mode: push_force or pull_force > 0",
+    "experiment.interaction.pull_off holds the tip after pull-in: at least kc times the "
+    "snap height above contact",
+    _RULE_WEIGHTS,
+    _RULE_BAND,
+    _RULE_TE,
+)
+
+SIMULATE = RequestDef(
+    "SimulateRequest",
+    "A tuning request run in time: the approach-retract of the tuned (or given) coupling, "
+    "with pull-in and pull-off (Figs. 8-10, 15, 16)",
+    dict(_SIMULATE_FIELDS),
+    ("kc",),
+    _SIMULATE_RULES,
+)
+
+PLOT_APPROACH = RequestDef(
+    "PlotApproachRequest",
+    "The force felt and Af·Fe against time, the events marked (Figs. 8-10, 15)",
+    dict(_SIMULATE_FIELDS),
+    ("kc",),
+    _SIMULATE_RULES,
+)
+
+EXPORT = RequestDef(
+    "ExportRequest",
+    "The controller of a request as a lab embeds it: JSON coefficients or a C header",
+    {
+        "kc": KC,
+        **_TUNE_OPTIONS,
+        "gains": _SIMULATE_FIELDS["gains"],
+        "saturation": Spec(
+            "float",
+            "N",
+            "Largest force sent |Fm|, applied in the header; null: none",
+            gt=0,
+            nullable=True,
+            default=5.0,
+        ),
+        "prefix": Spec("str", "", "Prefix of the C identifiers", default="bilatune"),
+    },
+    ("kc",),
+    (
+        "gains only with scheme fp",
+        "prefix is a C identifier: [A-Za-z_][A-Za-z0-9_]*",
+        _RULE_WEIGHTS,
+        _RULE_BAND,
+        _RULE_TE,
+    ),
+)
+
 #: Every request, by the engine function (or plot kind) it is for.
 REQUESTS: dict[str, RequestDef] = {
     "tune": TUNE,
     "sweep": SWEEP,
     "analyze": ANALYZE,
     "pareto": PARETO,
+    "simulate": SIMULATE,
+    "export": EXPORT,
     "plot.bode": PLOT_BODE,
     "plot.llewellyn": PLOT_LLEWELLYN,
     "plot.region": PLOT_REGION,
     "plot.sweep": PLOT_SWEEP,
     "plot.pareto": PLOT_PARETO,
+    "plot.approach": PLOT_APPROACH,
 }

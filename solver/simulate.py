@@ -1,16 +1,21 @@
 """``simulate``: a tuning request run in time (the approach-retract bench), and the export.
 
 The request is resolved as ``tune`` resolves it (the same options, keq, scaling); the gains
-are those given or those ``tune`` returns; ``bilatune.sim.approach_retract`` runs them.
+are those given or those ``tune`` returns; ``bilatune.sim.approach_retract`` runs them, and the
+run is returned typed (``solver.result.SimulateResult``: the service's response schema is
+generated from it).
 """
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Callable
 from typing import Any
 
 from ..models._validate import ValidationError
 from ..sim import (
+    SERIES,
     DFFController,
     FPController,
     SimulationResult,
@@ -19,13 +24,46 @@ from ..sim import (
     to_c_header,
     to_json,
 )
+from .case import resolve
 from .dff import dff_report
-from .options import TuneOptions, check_kc, coerce_gains
+from .options import Gains, TuneOptions, coerce_gains
+from .result import (
+    AppliedScaling,
+    DffReport,
+    SimEvent,
+    SimOscillation,
+    SimSeries,
+    SimSummary,
+    SimTuning,
+    SimulateResult,
+    SimVerdict,
+)
 from .tune import tune_with
 
-__all__ = ["EXPORT_FORMATS", "export_controller", "resolve_controller", "simulate"]
+__all__ = ["EXPORT_FORMATS", "NoGainsError", "export_controller", "resolve_controller", "simulate"]
 
 EXPORT_FORMATS = ("json", "c")
+
+
+class NoGainsError(ValidationError):
+    """FP without given gains, and ``tune`` finds none: nothing to run.
+
+    Attributes
+    ----------
+    result : dict
+        The infeasible tuning's result JSON (its diagnosis says what to relax).
+    """
+
+    def __init__(self, result: dict[str, Any]) -> None:
+        self.result = result
+        super().__init__(
+            "gains",
+            f"tune found no certified FP gains for kc = {result.get('kc')!r} N/m "
+            f"({result.get('status')}): give gains {{kfp, bfp, gn}} to run",
+        )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.result,))
 
 
 def resolve_controller(
@@ -63,9 +101,8 @@ def resolve_controller(
         weights=weights,
         requirements=requirements,
     )
-    k = check_kc(kc)
-    keq = opts.keq(k)
-    af, ad = opts.scaling.resolve(k)
+    case = resolve(kc, opts)
+    k, keq, af, ad = case.kc, case.keq, case.af, case.ad
     te = opts.plant.te
     info: dict[str, Any] = {"kc": k, "keq": keq, "gains_source": None, "tune": None}
     chosen = opts.scheme
@@ -87,12 +124,8 @@ def resolve_controller(
             "w_c": (d.get("stability") or {}).get("w_c"),
         }
         if d["scheme"] == "fp":
-            if d["status"] != "optimal" or not d.get("gains"):
-                raise ValidationError(
-                    "gains",
-                    f"tune found no certified FP gains for this request ({d['status']}): "
-                    "give gains {kfp, bfp, gn} to simulate",
-                )
+            if d["status"] != "optimal" or not d.get("gains"):  # infeasible: nothing to run
+                raise NoGainsError(d)
             g = d["gains"]
             info["gains_source"] = "tune"
             return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
@@ -114,7 +147,7 @@ def simulate(
     gains: Any = None,
     experiment: Any = None,
     progress: Callable[[float], None] | None = None,
-) -> SimulationResult:
+) -> SimulateResult:
     """Simulate the approach-retract of a tuning request in time.
 
     Parameters
@@ -135,12 +168,12 @@ def simulate(
 
     Returns
     -------
-    sim.SimulationResult
+    SimulateResult
         ``to_dict()``: ``series`` {t, xm, vm, fm, fm_command, fop, xs, xs_ref, deflection,
-        fe, af_fe} (equal-length arrays, SI), ``events`` [{kind, t, force_tip,
+        fe, af_fe} (equal-length lists, SI), ``events`` [{kind, t, force_tip,
         force_felt}], ``verdict`` {bounded, oscillation {amplitude, frequency, growth_rate}
         or null, ...}, the ``gains`` and ``scaling`` that ran, ``keq`` and where the gains
-        came from (``gains_source``, ``tune``).
+        came from (``gains_source``, ``tune``); ``to_csv()`` the series.
 
     Raises
     ------
@@ -161,17 +194,42 @@ def simulate(
         requirements=requirements,
         gains=gains,
     )
-    result = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
-    result.extra.update(
-        {
-            "keq": info["keq"],
-            "gains_source": info["gains_source"],
-            "tune": info["tune"],
-        }
+    run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
+    return typed(run, info)
+
+
+def _finite(values: Any) -> list[float | None]:
+    return [v if math.isfinite(v) else None for v in values.tolist()]
+
+
+def typed(run: SimulationResult, info: dict[str, Any]) -> SimulateResult:
+    """The typed result of a run and of its request's resolution (``resolve_controller``)."""
+    v = run.verdict
+    osc = None if v.oscillation is None else SimOscillation(**v.oscillation.to_dict())
+    summary = run.summary()
+    return SimulateResult(
+        scheme=run.scheme,
+        kc=run.kc,
+        keq=info["keq"],
+        te=run.te,
+        scaling=AppliedScaling(**run.scaling),
+        gains=None if run.gains is None else Gains(**run.gains),
+        gains_source=info["gains_source"],
+        tune=None if info["tune"] is None else SimTuning(**info["tune"]),
+        series=SimSeries(**{name: _finite(run.series[name]) for name in SERIES}),
+        events=[SimEvent(**e) for e in run.events],
+        verdict=SimVerdict(
+            bounded=v.bounded,
+            oscillation=osc,
+            diverged_at=v.diverged_at,
+            saturated=v.saturated,
+            reason=v.reason,
+        ),
+        summary=SimSummary(**summary),
+        reversed_at=run.extra.get("reversed_at"),
+        experiment=run.experiment,
+        dff=DffReport.from_dict(info["dff"]) if "dff" in info else None,
     )
-    if "dff" in info:
-        result.extra["dff"] = info["dff"]
-    return result
 
 
 def export_controller(
@@ -211,6 +269,8 @@ def export_controller(
     """
     if fmt not in EXPORT_FORMATS:
         raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
+    if not (isinstance(prefix, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix)):
+        raise ValidationError("prefix", f"must be a C identifier, got {prefix!r}")
     ctrl, _, info = resolve_controller(
         kc,
         scheme=scheme,

@@ -1,4 +1,5 @@
-"""bilatune's command line: ``tune``, ``analyze``, ``sweep``, ``pareto``, ``plot``, ``serve``.
+"""bilatune's command line: ``tune``, ``analyze``, ``sweep``, ``pareto``, ``simulate``,
+``export``, ``plot``, ``serve``.
 
 Thin, like the rest of app/: it parses, calls the engine, and formats. The options are the
 engine's request fields, generated from their definitions (``--af`` is ``scaling.af``,
@@ -9,8 +10,9 @@ that set its field ("--af: must be > 0, got -1.0"), from the error's ``field``.
 - ``parser``: the argument parser; ``commands``: the subcommands; ``output``: the tables;
   ``executors``: local pools, Dask, Ctrl-C and progress.
 
-Exit codes: 0 done, 1 infeasible (the diagnosis is printed) or failed checks (``analyze``),
-2 bad arguments (one line on stderr, no traceback), 130 interrupted.
+Exit codes: 0 done, 1 infeasible (the diagnosis is printed), failed checks (``analyze``) or
+not bounded (``simulate``), 2 bad arguments (one line on stderr, no traceback), 130
+interrupted.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from ...solver import result as res
 from ...solver.io import CSV_COLUMNS, CSV_DFF_COLUMNS, SWEEP_FORMATS, SweepWriter, read_sweep
 from .executors import deferred_interrupt, executor, progress
 from .options import CliOption, UsageError, collect, kc_values
-from .output import format_pareto, format_result, print_json
+from .output import format_pareto, format_result, format_simulation, print_json
 from .parser import OPTIONS, PLOT_OPTIONS, PROG
 
 __all__ = [
@@ -24,9 +24,11 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_OK",
     "analyze",
+    "export",
     "pareto",
     "plot",
     "serve",
+    "simulate",
     "sweep",
     "tune",
 ]
@@ -36,6 +38,10 @@ EXIT_INFEASIBLE = 1
 EXIT_INTERRUPTED = 130
 #: Plot image formats, by the file's extension.
 PLOT_FORMATS = {".png": "png", ".svg": "svg"}
+#: Output formats of ``simulate --out``, by the file's extension.
+SIMULATE_FORMATS = (".csv", ".json")
+#: Simulations longer than this (samples) show a progress bar on a terminal.
+PROGRESS_SAMPLES = 50_000
 
 
 def _use(args: argparse.Namespace, options: list[CliOption], extra: dict[str, str]) -> None:
@@ -87,6 +93,74 @@ def pareto(args: argparse.Namespace) -> int:
     else:
         print(format_pareto(d))
     return code
+
+
+def simulate(args: argparse.Namespace) -> int:
+    """``bilatune simulate``: the approach-retract in time (exit 1 if it is not bounded)."""
+    from ... import solver
+    from ...solver.simulate import NoGainsError
+
+    if args.out is not None and Path(args.out).suffix.lower() not in SIMULATE_FORMATS:
+        raise UsageError(f"--out: must end in .csv or .json, got {args.out!r}")
+    opts = collect(args, OPTIONS["simulate"])
+    _use(args, OPTIONS["simulate"], {})
+    exp = opts.get("experiment") or {}
+    plant = opts.get("plant") or {}
+    samples = exp.get("duration", 20.0) / plant.get("te", 0.005)
+    try:
+        with progress(100, unit="%") as step:
+            done = [0]
+
+            def advance(fraction: float) -> None:
+                while done[0] < int(100 * fraction):
+                    done[0] += 1
+                    step()
+
+            cb = advance if samples > PROGRESS_SAMPLES else None
+            r = solver.simulate(**opts, progress=cb)
+    except NoGainsError as e:
+        print(format_result(e.result))
+        print(f"{PROG}: nothing to simulate: {e.reason}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    d = r.to_dict()
+    if args.out is not None:
+        text = r.to_csv() if args.out.lower().endswith(".csv") else _json_text(d)
+        try:
+            Path(args.out).write_text(text, encoding="utf-8")
+        except OSError as e:
+            raise UsageError(f"--out: cannot write {args.out!r}: {e.strerror}") from None
+    if args.json:
+        print_json(d)
+    else:
+        print(format_simulation(d))
+    return EXIT_OK if d["verdict"]["bounded"] else EXIT_INFEASIBLE
+
+
+def _json_text(d: Any) -> str:
+    import io
+
+    buf = io.StringIO()
+    print_json(d, buf)
+    return buf.getvalue()
+
+
+def export(args: argparse.Namespace) -> int:
+    """``bilatune export``: the controller to embed, a C header (--c) or JSON coefficients."""
+    from ... import solver
+
+    opts = collect(args, OPTIONS["export"])
+    _use(args, OPTIONS["export"], {})
+    out = solver.export_controller(fmt="c" if args.c_header else "json", **opts)
+    text = out if isinstance(out, str) else _json_text(out)
+    if args.out is None:
+        sys.stdout.write(text)
+        return EXIT_OK
+    try:
+        Path(args.out).write_text(text, encoding="utf-8")
+    except OSError as e:
+        raise UsageError(f"--out: cannot write {args.out!r}: {e.strerror}") from None
+    print(f"{PROG}: {opts.get('scheme', 'fp')} controller -> {args.out}", file=sys.stderr)
+    return EXIT_OK
 
 
 def sweep(args: argparse.Namespace) -> int:

@@ -73,6 +73,10 @@ _TITLES = {
     "weights": "objective weights",
     "requirements": "requirements (hard limits)",
     "gains": "gains (all three together)",
+    "experiment": "experiment",
+    "experiment.operator": "operator (motion, or force)",
+    "experiment.hand": "hand holding the handle",
+    "experiment.interaction": "tip-sample interaction",
 }
 
 
@@ -100,16 +104,24 @@ def options_for(
     renamed = dict(flags or {})
     skipped = set(skip)
     out: list[CliOption] = []
+
+    def walk(group: type, prefix: str) -> None:
+        # Groups nest (experiment.operator.speed): every scalar leaf is an option.
+        for sub, sub_spec in specs(group).items():
+            path = f"{prefix}.{sub}"
+            if path in skipped:
+                continue
+            if sub_spec.kind == "group" and sub_spec.group is not None:
+                walk(sub_spec.group, path)
+                continue
+            flag = renamed.get(path, _flag(sub, sub_spec))
+            out.append(CliOption(flag, path, sub_spec, _TITLES.get(prefix, prefix)))
+
     for name, spec in request.fields.items():
         if name in skipped:
             continue
         if spec.kind == "group" and spec.group is not None:
-            for sub, sub_spec in specs(spec.group).items():
-                path = f"{name}.{sub}"
-                if path in skipped:
-                    continue
-                flag = renamed.get(path, _flag(sub, sub_spec))
-                out.append(CliOption(flag, path, sub_spec, _TITLES.get(name, name)))
+            walk(spec.group, name)
         else:
             out.append(CliOption(renamed.get(name, _flag(name, spec)), name, spec, _TITLES[""]))
     return out
@@ -167,8 +179,22 @@ def number_list(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"{e} (in the list {text!r})") from None
 
 
+def boolean(text: str) -> bool:
+    """``true``/``false`` (also yes/no, on/off, 1/0)."""
+    t = text.strip().lower()
+    if t in ("true", "yes", "on", "1"):
+        return True
+    if t in ("false", "no", "off", "0"):
+        return False
+    raise argparse.ArgumentTypeError(f"must be true or false, got {text!r}")
+
+
 def _type(spec: Spec) -> tuple[Any, str]:
     """argparse ``type`` and ``metavar`` of a spec."""
+    if spec.kind == "bool":
+        return boolean, "true|false"
+    if spec.kind == "str":
+        return str, "TEXT"
     if spec.kind == "int":
         return integer, "N"
     if spec.kind == "list" and spec.max_items == 2 and spec.min_items == 2:
@@ -180,7 +206,9 @@ def _type(spec: Spec) -> tuple[Any, str]:
 
 def _help(spec: Spec, default: Any) -> str:
     text = spec.describe().rstrip(".")
-    if default is not None and not isinstance(default, bool):
+    if isinstance(default, bool):
+        text += f"; default {str(default).lower()}"
+    elif default is not None:
         text += f"; default {default:g}" if isinstance(default, float) else f"; default {default}"
     return text.replace("%", "%%")
 
@@ -244,11 +272,11 @@ def collect(args: argparse.Namespace, options: Sequence[CliOption]) -> dict[str,
         v = getattr(args, opt.dest, None)
         if v is None:
             continue
-        section, _, leaf = opt.path.rpartition(".")
-        if section:
-            out.setdefault(section, {})[leaf] = v
-        else:
-            out[leaf] = v
+        *sections, leaf = opt.path.split(".")
+        node = out
+        for section in sections:  # nested groups: experiment.operator.speed
+            node = node.setdefault(section, {})
+        node[leaf] = v
     if getattr(args, "hertz", False):
         out.setdefault("contact", {})
     gains = out.get("gains")

@@ -16,7 +16,7 @@ from ...models._validate import Spec
 from ...solver import result as res
 from ...solver.options import Gains
 
-__all__ = ["format_pareto", "format_result", "print_json", "units"]
+__all__ = ["format_pareto", "format_result", "format_simulation", "print_json", "units"]
 
 _SECTIONS = ("scaling", "gains", "limits", "stability", "transparency", "dff", "choice")
 _SKIP = {
@@ -216,6 +216,51 @@ def format_pareto(d: Mapping[str, Any]) -> str:
     if d.get("message"):
         lines.append(f"message: {d['message']}")
     return "\n".join(lines)
+
+
+def format_simulation(d: Mapping[str, Any]) -> str:
+    """A simulated approach-retract: what ran, the verdict, the events, the key figures."""
+    table = units(res.SimulateResult)
+    rows: list[tuple[str, str, str, str]] = []
+    fp = d.get("scheme") != "dff"
+    for section in ("scaling", "gains"):
+        value = d.get(section)
+        if isinstance(value, Mapping) and value:
+            rows.extend(_rows(section, value, table, "", fp))
+    if d.get("gains_source"):
+        rows.append(("gains", "source", str(d["gains_source"]), ""))
+    v = d.get("verdict") or {}
+    rows.append(("verdict", "bounded", _value(v.get("bounded")), ""))
+    osc = v.get("oscillation")
+    if isinstance(osc, Mapping):
+        for k in ("amplitude", "frequency", "growth_rate"):
+            rows.append(
+                ("verdict", k, _value(osc.get(k)), table.get(f"verdict.oscillation.{k}", ""))
+            )
+    else:
+        rows.append(("verdict", "oscillation", "none", ""))
+    rows.append(("verdict", "saturated", _value(v.get("saturated")), ""))
+    if v.get("diverged_at") is not None:
+        rows.append(("verdict", "diverged_at", _value(v["diverged_at"]), "s"))
+    summary = d.get("summary") or {}
+    rows.extend(_rows("summary", summary, table, "", fp))
+    head = (
+        f"{d.get('scheme', '?')}  simulate  kc = {_value(d.get('kc'))} N/m  "
+        f"keq = {_value(d.get('keq'))} N/m  te = {_value(d.get('te'))} s"
+    )
+    out = [head, _table(rows), f"reason: {v.get('reason', '')}"]
+    events = d.get("events") or []
+    if events:
+        w = max(len(e["kind"]) for e in events)
+        out.append(f"{'event':<{w}}  {'t s':>10}  {'force_tip N':>12}  {'force_felt N':>12}")
+        out += [
+            f"{e['kind']:<{w}}  {_value(e['t']):>10}  {_value(e['force_tip']):>12}  "
+            f"{_value(e['force_felt']):>12}"
+            for e in events
+        ]
+    else:
+        out.append("no events (the tip never reached the sample)")
+    return "\n".join(x for x in out if x)
 
 
 def print_json(value: Any, stream: IO[str] | None = None) -> None:

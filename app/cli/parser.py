@@ -1,4 +1,4 @@
-"""The ``bilatune`` argument parser: six subcommands whose options are the engine's fields.
+"""The ``bilatune`` argument parser: eight subcommands whose options are the engine's fields.
 
 Each command's options come from its ``solver.requests.RequestDef`` (``options_for``); the
 tables below are the command line's own: which request a command takes, the flag of each
@@ -14,12 +14,15 @@ from typing import Any, NoReturn
 from ...solver.plotdata import PLOT_KINDS
 from ...solver.requests import (
     ANALYZE,
+    EXPORT,
     PARETO,
+    PLOT_APPROACH,
     PLOT_BODE,
     PLOT_LLEWELLYN,
     PLOT_PARETO,
     PLOT_REGION,
     PLOT_SWEEP,
+    SIMULATE,
     SWEEP,
     TUNE,
 )
@@ -36,6 +39,8 @@ OPTIONS: dict[str, list[CliOption]] = {
     "analyze": options_for(ANALYZE, flags={"points": "--curve-points"}),
     "sweep": options_for(SWEEP, skip={"kc"}),
     "pareto": options_for(PARETO, flags={"points": "--front-points"}),
+    "simulate": options_for(SIMULATE),
+    "export": options_for(EXPORT),
 }
 #: Each plot kind's request options; ``points`` is --plot-points, a front's --front-points.
 PLOT_OPTIONS: dict[str, list[CliOption]] = {
@@ -44,6 +49,7 @@ PLOT_OPTIONS: dict[str, list[CliOption]] = {
     "region": options_for(PLOT_REGION, flags={"points": "--plot-points"}),
     "sweep": options_for(PLOT_SWEEP, skip={"kc"}),
     "pareto": options_for(PLOT_PARETO, flags={"points": "--front-points"}),
+    "approach": options_for(PLOT_APPROACH),
 }
 
 
@@ -73,12 +79,15 @@ class _Parser(argparse.ArgumentParser):
         if m:
             message = f"{m.group(1)}: required"
             if m.group(1) == "command":
-                message += " (one of tune, analyze, sweep, pareto, plot, serve; see --help)"
+                message += (
+                    " (one of tune, analyze, sweep, pareto, simulate, export, plot, serve; "
+                    "see --help)"
+                )
         self.exit(EXIT_BAD_ARGS, f"{PROG}: error: {message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``bilatune`` argument parser with its six subcommands."""
+    """The ``bilatune`` argument parser with its eight subcommands."""
     from . import commands
 
     parser = _Parser(
@@ -127,6 +136,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the front as JSON")
     add_options(p, OPTIONS["pareto"], required={"kc"}, hertz=True)
     p.set_defaults(run=commands.pareto)
+
+    p = sub.add_parser(
+        "simulate", help="the approach-retract in time: pull-in, contact, pull-off, verdict"
+    )
+    p.add_argument(
+        "--out", metavar="FILE", help="write the series (.csv) or the whole result (.json)"
+    )
+    p.add_argument("--json", action="store_true", help="print the contract's result JSON")
+    add_options(p, OPTIONS["simulate"], required={"kc"}, hertz=True)
+    p.set_defaults(run=commands.simulate)
+
+    p = sub.add_parser("export", help="the controller to embed: a C header or JSON coefficients")
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--c", dest="c_header", action="store_true", help="a C99 header")
+    fmt.add_argument("--json", action="store_true", help="JSON coefficients (the default)")
+    p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    add_options(p, OPTIONS["export"], required={"kc"}, hertz=True)
+    p.set_defaults(run=commands.export)
 
     p = sub.add_parser("plot", help="draw a plot (PNG or SVG by the file's extension)")
     p.add_argument("kind", choices=PLOT_KINDS, help="what to draw")

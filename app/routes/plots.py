@@ -11,9 +11,12 @@ from typing import Any, TypeVar
 
 from fastapi import APIRouter, Request, Response
 
+from ...models._validate import ValidationError
 from ...solver.options import kc_values
 from ..errors import ApiError
 from ..schemas import (
+    MAX_SIMULATE_SAMPLES,
+    PlotApproachRequest,
     PlotBodeRequest,
     PlotLlewellynRequest,
     PlotParetoRequest,
@@ -29,10 +32,14 @@ Endpoint = TypeVar("Endpoint", bound=Callable[..., Awaitable[Response]])
 MEDIA = {"image/png": "png", "image/svg+xml": "svg", "application/json": "json"}
 
 
-def negotiate(accept: str | None) -> str:
-    """The format ("png", "svg", "json") for an Accept header, or a 406 problem."""
+def negotiate(accept: str | None, offered: dict[str, str] | None = None) -> str:
+    """The format for an Accept header ("png", "svg", "json" of ``MEDIA``), or a 406 problem.
+
+    ``offered`` maps other routes' media types to their formats (the first is the default).
+    """
+    table = MEDIA if offered is None else offered
     if not accept or not accept.strip():
-        return "png"
+        return next(iter(table.values()))
     best: tuple[float, int, str] | None = None
     for item in accept.split(","):
         parts = [p.strip() for p in item.split(";")]
@@ -46,7 +53,7 @@ def negotiate(accept: str | None) -> str:
                     q = 0.0
         if not 0 < q <= 1:
             continue
-        for rank, (m, fmt) in enumerate(MEDIA.items()):
+        for rank, (m, fmt) in enumerate(table.items()):
             kind = m.partition("/")[0]
             if media in (m, "*/*", f"{kind}/*"):
                 cand = (q, -rank, fmt)
@@ -56,7 +63,7 @@ def negotiate(accept: str | None) -> str:
         raise ApiError(
             406,
             "not-acceptable",
-            f"Accept {accept!r} matches none of: {', '.join(MEDIA)}.",
+            f"Accept {accept!r} matches none of: {', '.join(table)}.",
         )
     return best[2]
 
@@ -135,3 +142,26 @@ async def plot_pareto(
 ) -> Response:
     """Contact error against free-motion error along the front, with the gains."""
     return await _plot(request, pool, settings, "pareto", body.options())
+
+
+@_route("approach", "The force felt and Af·Fe against time, events marked (Figs. 8-10, 15)")
+async def plot_approach(
+    body: PlotApproachRequest, request: Request, pool: PoolDep, settings: SettingsDep
+) -> Response:
+    """A simulated approach-retract (as /v1/simulate): Fm (N, felt) and Af·Fe (N) against
+    time (s), pull-in, contact and pull-off marked, the verdict in the title."""
+    check_samples(body)
+    return await _plot(request, pool, settings, "approach", body.options())
+
+
+def check_samples(body: Any) -> None:
+    """Reject a simulation longer than the service runs, naming experiment.duration."""
+    te = body.plant.te
+    duration = body.experiment.duration
+    n = duration / te + 1
+    if n > MAX_SIMULATE_SAMPLES:
+        raise ValidationError(
+            "experiment.duration",
+            f"duration/te = {n - 1:.6g} samples exceeds the service's {MAX_SIMULATE_SAMPLES} "
+            f"(at most {MAX_SIMULATE_SAMPLES * te:.6g} s at te = {te:g} s)",
+        )

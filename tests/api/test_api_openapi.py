@@ -26,6 +26,9 @@ ROUTES = {
     ("post", "/v1/plots/region"): "plotRegion",
     ("post", "/v1/plots/sweep"): "plotSweep",
     ("post", "/v1/plots/pareto"): "plotPareto",
+    ("post", "/v1/plots/approach"): "plotApproach",
+    ("post", "/v1/simulate"): "simulate",
+    ("post", "/v1/export"): "exportController",
 }
 #: A unit in parentheses, or "(count)"/"(dimensionless)"; e.g. "(N/m)", "(m/(N·s))".
 UNIT = re.compile(r"\((?:[^()]|\([^()]*\))+\)")

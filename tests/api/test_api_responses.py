@@ -114,6 +114,30 @@ def test_pareto_infeasible(client: TestClient) -> None:
     assert status == 200 and data["status"] == "infeasible" and data["message"]
 
 
+SIMULATE_BODIES = [
+    {"kc": 2.4, "experiment": {"duration": 4.0}},
+    {
+        "kc": 2.4,
+        "scheme": "dff",
+        "scaling": {"af": 6e6, "ad": 5e4},
+        "experiment": {"duration": 6.0},
+    },
+    {**PAPER, "gains": GAINS, "experiment": {"duration": 3.0, "hand": {"held": False}}},
+    {
+        "kc": 2.4,
+        "scheme": "auto",
+        "experiment": {"duration": 2.0, "interaction": {"law": "linear"}, "gap": 0.0},
+    },
+]
+
+
+@pytest.mark.parametrize("body", SIMULATE_BODIES, ids=[json.dumps(b)[:60] for b in SIMULATE_BODIES])
+def test_simulate(client: TestClient, body: dict[str, Any]) -> None:
+    status, data = _call(client, "post", "/v1/simulate", body)
+    assert status == 200, data
+    assert data["verdict"]["bounded"] in (True, False)
+
+
 def test_meta(client: TestClient) -> None:
     assert _call(client, "get", "/v1/defaults")[0] == 200
     assert _call(client, "get", "/healthz")[0] == 200
@@ -129,6 +153,8 @@ def test_meta(client: TestClient) -> None:
         ("/v1/analyze", {"kc": 2.4}),
         ("/v1/sweep", {"kc": []}),
         ("/v1/pareto", {"kc": 2.4, "points": 1}),
+        ("/v1/simulate", {"kc": 2.4, "experiment": {"duration": 1e3}}),
+        ("/v1/simulate", {"kc": 2.4, "requirements": {"free_motion_damping": 0.1}}),
     ],
 )
 def test_errors(client: TestClient, path: str, body: dict[str, Any]) -> None:

@@ -14,8 +14,10 @@ engine enforces them with a 422 naming the field, which test_api_errors.py check
 of a tuning that is infeasible is a 422 by design (there are no gains to draw); that failure
 alone is not held against a valid request.
 
-Valid requests are also kept small (sweeps of at most 20 kc, fronts of at most 5 points) so
-the run stays within its time budget; the large sizes have tests of their own.
+Valid requests are also kept small (sweeps of at most 20 kc, fronts of at most 5 points,
+simulations of at most 2,000 samples) so the run stays within its time budget; the large
+sizes have tests of their own. A simulation or an export whose tuning is infeasible is a 422
+by design too (no gains to run).
 
 schemathesis ends the app's lifespan after each operation's test, so each test first waits
 for a fresh pool to be warm (/readyz is a 503 until then, by design).
@@ -126,6 +128,48 @@ def _below_nyquist(body: dict[str, Any]) -> None:
         pair[:] = [lo, hi]
 
 
+SMALL_SIMULATION = 2000  # samples
+
+
+def _repair_simulation(body: dict[str, Any]) -> None:
+    """The rules of a simulation's request: gains for FP only, a short run, a tip that can hold."""
+    if body.get("scheme") == "auto":
+        body.pop("gains", None)
+    if "prefix" in body and not (
+        isinstance(body["prefix"], str)
+        and body["prefix"].isidentifier()
+        and body["prefix"].isascii()
+    ):
+        body["prefix"] = "lab"
+    exp = body.get("experiment")
+    if not isinstance(exp, dict):
+        return
+    plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
+    te = plant.get("te", 0.005)
+    if isinstance(exp.get("duration"), int | float):
+        exp["duration"] = min(exp["duration"], SMALL_SIMULATION * te)
+    elif te < 20.0 / SMALL_SIMULATION:
+        exp["duration"] = SMALL_SIMULATION * te
+    op = exp.get("operator")
+    force = isinstance(op, dict) and op.get("mode") == "force"
+    if force and not op.get("push_force") and not op.get("pull_force"):
+        op["push_force"] = 0.1
+    inter = exp.get("interaction")
+    if isinstance(inter, dict):
+        from bilatune import sim
+
+        radius = inter.get("tip_radius", 10e-9)
+        if inter.get("intermolecular_distance", 0.165e-9) >= radius:
+            inter["intermolecular_distance"] = radius / 10
+        kc = body.get("kc")
+        if isinstance(kc, int | float) and inter.get("pull_off") is not None:
+            # At least what holds the tip right after pull-in (DMT's own always does).
+            keep = {k: v for k, v in inter.items() if k != "pull_off"}
+            ts = sim.TipSample(sim.Interaction(**keep), float(kc), 1.0)
+            need = float(kc) * (ts.zb_snap - ts.a0)
+            inter["pull_off"] = max(inter["pull_off"], 2.0 * need)
+
+
 def _bound_sizes(body: dict[str, Any]) -> None:
     kc = body.get("kc")
     if isinstance(kc, list):
@@ -150,6 +194,8 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
         _below_nyquist(case.body)
     if case.path in ("/v1/sweep", "/v1/plots/sweep", "/v1/pareto", "/v1/plots/pareto"):
         _bound_sizes(case.body)
+    if case.path in ("/v1/simulate", "/v1/export", "/v1/plots/approach"):
+        _repair_simulation(case.body)
     return case
 
 
@@ -157,8 +203,9 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
 def filter_failure(
     context: schemathesis.HookContext, failure: Any, case: schemathesis.Case, response: Any
 ) -> bool:
-    """Keep every failure but a 422 'nothing to plot' (the tuning is infeasible)."""
-    return not (response.status_code == 422 and b"urn:bilatune:infeasible-plot" in response.content)
+    """Keep every failure but a 422 'nothing to plot' or 'no gains to run' (infeasible)."""
+    infeasible = (b"urn:bilatune:infeasible-plot", b"urn:bilatune:infeasible-tuning")
+    return not (response.status_code == 422 and any(t in response.content for t in infeasible))
 
 
 def _wait_ready() -> None:

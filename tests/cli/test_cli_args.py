@@ -91,7 +91,7 @@ MAIN_CASES = [
     (
         ["plot", "nope", "--json"],
         "kind: invalid choice: 'nope' "
-        "(choose from 'bode', 'llewellyn', 'region', 'sweep', 'pareto')",
+        "(choose from 'bode', 'llewellyn', 'region', 'sweep', 'pareto', 'approach')",
     ),
     (
         ["plot", "sweep", "--json"],

@@ -199,4 +199,5 @@ def test_data_is_strict_json(kind: str) -> None:
 def test_kinds() -> None:
     from bilatune.app import cli
 
-    assert PLOT_KINDS == ("bode", "llewellyn", "region", "sweep", "pareto") == cli.PLOT_KINDS
+    kinds = ("bode", "llewellyn", "region", "sweep", "pareto", "approach")
+    assert kinds == PLOT_KINDS == cli.PLOT_KINDS

@@ -27,7 +27,7 @@ def _linear_experiment(**over: Any) -> dict[str, Any]:
         "duration": 5.0,
         "gap": 0.0,
         "saturation": None,
-        "hand": None,
+        "hand": {"held": False},
         "operator": {
             "mode": "force",
             "push_force": 0.2,
@@ -61,7 +61,7 @@ def test_linear_regime_equals_python_control(
         ctrl = sim.DFFController(0.12e6, 0.05e6, plant.te, delay=delay)
     else:
         ctrl = sim.FPController(100.0, 2.0, 48.0, 6e6, 0.05e6, plant.te)
-    h = sim.Hand() if hand else None
+    h = sim.Hand(held=bool(hand))
     exp = _linear_experiment(
         hand=h, interaction={"law": "linear", "sample_stiffness": ks, "sample_damping": bs}
     )

@@ -49,7 +49,7 @@ def test_force_profile() -> None:
 
 def test_rigid_motion_without_a_hand() -> None:
     c = sim.FPController(100.0, 2.0, 48.0, 6e6, AD, TE)
-    r = sim.approach_retract(c, 2.4, experiment={"hand": None, "duration": 2.0})
+    r = sim.approach_retract(c, 2.4, experiment={"hand": {"held": False}, "duration": 2.0})
     s = r.series
     assert_allclose(s["vm"][1:200], -0.01, rtol=1e-12)  # the handle follows the intention
     assert r.verdict.bounded

@@ -59,7 +59,8 @@ def test_errors_name_the_field(value: object, field: str) -> None:
 
 
 def test_hand_null_and_too_long() -> None:
-    assert sim.coerce_experiment({"hand": None}).hand is None
+    assert sim.coerce_experiment({"hand": {"held": False}}).hand.held is False
+    assert sim.coerce_experiment({"hand": None}).hand == sim.Hand()  # null: the default grip
     with pytest.raises(models.ValidationError) as e:
         sim.approach_retract(sim.DFFController(1e5, 5e4, 0.005), 2.4, experiment={"duration": 1e5})
     assert e.value.field == "experiment.duration"

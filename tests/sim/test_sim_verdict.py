@@ -55,7 +55,7 @@ def test_verdict_without_contact_and_divergence() -> None:
     exp = {
         "gap": 0.0,
         "saturation": None,
-        "hand": None,
+        "hand": {"held": False},
         "operator": {"mode": "force", "push_force": 0.1},
         "interaction": {"law": "linear"},
     }

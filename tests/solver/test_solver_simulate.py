@@ -98,4 +98,6 @@ def test_export_controller() -> None:
 def test_root_names() -> None:
     assert bilatune.simulate is solver.simulate
     assert bilatune.SimulationResult is sim.SimulationResult
+    assert bilatune.SimulateResult is solver.SimulateResult
+    assert isinstance(solver.simulate(2.4, experiment={"duration": 1.0}), solver.SimulateResult)
     assert bilatune.sim is sim

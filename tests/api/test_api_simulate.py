@@ -1,0 +1,103 @@
+"""POST /v1/simulate (JSON or CSV by Accept), POST /v1/export, POST /v1/plots/approach."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Any
+
+from fastapi.testclient import TestClient
+from numpy.testing import assert_allclose
+
+from bilatune import sim, solver
+
+FIG8 = {
+    "kc": 2.4,
+    "scheme": "dff",
+    "scaling": {"af": 1.2e5, "ad": 5e4},
+    "experiment": {"duration": 16.0, "interaction": {"pull_off": 1.08e-6}},
+}
+
+
+def _json(r: Any) -> Any:
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"].startswith("application/json")
+    return r.json()
+
+
+def test_simulate_is_the_engines_result(client: TestClient) -> None:
+    body = _json(client.post("/v1/simulate", json=FIG8))
+    expected = solver.simulate(**FIG8).to_dict()
+    assert body == expected
+    assert [e["kind"] for e in body["events"]] == ["pull_in", "contact", "pull_off"]
+    assert body["verdict"]["bounded"] is True
+    n = len(body["series"]["t"])
+    assert n == 16.0 / 0.005 + 1 and all(len(v) == n for v in body["series"].values())
+
+
+def test_simulate_csv_by_accept(client: TestClient) -> None:
+    r = client.post("/v1/simulate", json=FIG8, headers={"Accept": "text/csv"})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert rows[0][:4] == ["t (s)", "xm (m)", "vm (m/s)", "fm (N)"]
+    js = _json(client.post("/v1/simulate", json=FIG8))
+    assert len(rows) - 1 == len(js["series"]["t"])
+    assert [float(x[3]) for x in rows[1:]] == js["series"]["fm"]
+    r = client.post("/v1/simulate", json=FIG8, headers={"Accept": "image/png"})
+    assert r.status_code == 406 and r.headers["content-type"] == "application/problem+json"
+
+
+def test_simulate_errors_name_the_field(client: TestClient) -> None:
+    cases = [
+        ({"kc": 2.4, "experiment": {"duration": 1000.0}}, "experiment.duration"),  # > 50,000
+        ({"kc": 2.4, "experiment": {"operator": {"speed": 0}}}, "experiment.operator.speed"),
+        ({"kc": 2.4, "experiment": {"interaction": {"pull_off": 1e-12}}}, None),
+        ({"kc": 2.4, "scheme": "dff", "gains": {"kfp": 1, "bfp": 1, "gn": 1}}, "gains"),
+        ({"kc": 2.4, "experiment": {"wind": 1}}, "experiment.wind"),
+    ]
+    for body, field in cases:
+        r = client.post("/v1/simulate", json=body)
+        assert r.status_code == 422, (body, r.text)
+        errs = r.json()["errors"]
+        if field is None:
+            assert errs[0]["field"] == "experiment.interaction.pull_off"
+        else:
+            assert errs[0]["field"] == field, errs
+
+
+def test_simulate_infeasible_tuning(client: TestClient) -> None:
+    r = client.post("/v1/simulate", json={"kc": 2.4, "requirements": {"free_motion_damping": 0.1}})
+    assert r.status_code == 422
+    p = r.json()
+    assert p["type"] == "urn:bilatune:infeasible-tuning" and p["errors"][0]["field"] == "gains"
+    assert p["result"]["status"] == "infeasible" and p["result"]["diagnosis"]["relax"]
+
+
+def test_export_json_and_c(client: TestClient) -> None:
+    body = {"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}}
+    d = _json(client.post("/v1/export", json=body))
+    c = sim.from_json(d)
+    assert isinstance(c, sim.FPController)
+    tuned = solver.tune(**body).to_dict()["gains"]
+    # The same tuning (to the solver's tolerance: its warm starts depend on what the process
+    # solved before, ~1e-7 apart).
+    for k in ("kfp", "bfp", "gn"):
+        assert_allclose(getattr(c, k), tuned[k], rtol=1e-5)
+    r = client.post("/v1/export", json={**body, "prefix": "lab"}, headers={"Accept": "text/x-c"})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/x-c")
+    assert "static inline void lab_step(" in r.text and "LAB_FM_MAX 5.0" in r.text
+    r = client.post("/v1/export", json={**body, "prefix": "9lab"})
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "prefix"
+
+
+def test_plot_approach(client: TestClient) -> None:
+    r = client.post("/v1/plots/approach", json=FIG8)
+    assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+    assert r.content.startswith(b"\x89PNG")
+    d = _json(client.post("/v1/plots/approach", json=FIG8, headers={"Accept": "application/json"}))
+    assert d["kind"] == "approach" and len(d["t"]) == len(d["fm"]) == len(d["af_fe"])
+    assert [e["kind"] for e in d["events"]] == ["pull_in", "contact", "pull_off"]
+    r = client.post(
+        "/v1/plots/approach", json={"kc": 2.4, "requirements": {"free_motion_damping": 0.1}}
+    )
+    assert r.status_code == 422 and r.json()["type"] == "urn:bilatune:infeasible-plot"
