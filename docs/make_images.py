@@ -22,6 +22,11 @@ COMMANDS = [
     ("region.png", "plot region --kc 2.4 --af 6e6 --out {out}"),
     ("sweep.png", "plot sweep --from {sweep} --out {out}"),
     ("pareto.png", "plot pareto --kc 2.4 --af 6e6 --out {out}"),
+    (
+        "approach.png",
+        "plot approach --kc 2.4 --scheme dff --af 6e6 --ad 5e4 --pull-off 1.08e-6 "
+        "--duration 10 --out {out}",
+    ),
 ]
 SWEEP = "sweep --kc 0.01:50:200 --log --af 6e6 --out {sweep}"
 
