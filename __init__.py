@@ -37,6 +37,12 @@ _LAZY: dict[str, str] = {
     "warmup": "bilatune.solver",
     "TuneResult": "bilatune.solver",
     "ValidationError": "bilatune.models",
+    "AsyncClient": "bilatune.app.client",
+    "AuthenticationError": "bilatune.app.client",
+    "BusyError": "bilatune.app.client",
+    "Client": "bilatune.app.client",
+    "ServiceError": "bilatune.app.client",
+    "connect": "bilatune.app.client",
     "ParetoResult": "bilatune.solver",
     "SimulationResult": "bilatune.sim",
     "SimulateResult": "bilatune.solver",
@@ -44,7 +50,12 @@ _LAZY: dict[str, str] = {
 _SUBPACKAGES = ("app", "models", "sim", "solver")
 
 __all__ = [
+    "AsyncClient",
+    "AuthenticationError",
+    "BusyError",
+    "Client",
     "ParetoResult",
+    "ServiceError",
     "SimulateResult",
     "SimulationResult",
     "TuneResult",
@@ -53,6 +64,7 @@ __all__ = [
     "analyze",
     "app",
     "clear_cache",
+    "connect",
     "defaults",
     "iter_sweep",
     "models",
@@ -68,6 +80,14 @@ __all__ = [
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
     from . import app, models, sim, solver
+    from .app.client import (
+        AsyncClient,
+        AuthenticationError,
+        BusyError,
+        Client,
+        ServiceError,
+        connect,
+    )
     from .models._validate import ValidationError
     from .sim.result import SimulationResult
     from .solver.analyze import analyze
