@@ -6,8 +6,9 @@
 True
 
 ``Client`` (sync) and ``AsyncClient`` (async, ``await``) mirror the library's functions
-(``tune``, ``analyze``, ``pareto``, ``sweep``/``iter_sweep``, ``defaults``, ``plot``) with the
-same keyword arguments, and return ``TuneResult``, ``AnalyzeResult``, ``ParetoResult``. A 422
+(``tune``, ``analyze``, ``pareto``, ``sweep``/``iter_sweep``, ``simulate``,
+``export_controller``, ``defaults``, ``plot``) with the same keyword arguments, and return
+``TuneResult``, ``AnalyzeResult``, ``ParetoResult``, ``SimulateResult``. A 422
 raises the library's ``ValidationError`` naming the field; other errors raise the exceptions
 below. ``progress=True`` draws a tqdm bar over a sweep's results, a callable gets
 ``(done, total)``.
@@ -24,7 +25,7 @@ import httpx
 from ..models._validate import ValidationError
 from ..solver._section import Section
 from ..solver.options import KcRange
-from ..solver.result import AnalyzeResult, ParetoResult, TuneResult
+from ..solver.result import AnalyzeResult, ParetoResult, SimulateResult, TuneResult
 
 __all__ = [
     "AsyncClient",
@@ -192,6 +193,19 @@ class Client:
         data = self._post("/v1/pareto", _body({"kc": kc, **options}))
         return ParetoResult.from_dict(data, strict=False)
 
+    def simulate(self, kc: float, **options: Any) -> SimulateResult:
+        """``bilatune.simulate`` on the service (POST /v1/simulate)."""
+        data = self._post("/v1/simulate", _body({"kc": kc, **options}))
+        return SimulateResult.from_dict(data, strict=False)
+
+    def export_controller(self, kc: float, fmt: str = "json", **options: Any) -> Any:
+        """``solver.export_controller`` on the service: the JSON dict, or the C header text."""
+        accept = {"json": "application/json", "c": "text/x-c"}[fmt]
+        body = _body({"kc": kc, **options})
+        r = self._http.post("/v1/export", json=body, headers={"Accept": accept})
+        _raise_for(r)
+        return r.json() if fmt == "json" else r.text
+
     def defaults(self) -> dict[str, Any]:
         """The default request (GET /v1/defaults)."""
         r = self._http.get("/v1/defaults")
@@ -282,6 +296,19 @@ class AsyncClient:
         """``bilatune.pareto`` on the service."""
         data = await self._post("/v1/pareto", _body({"kc": kc, **options}))
         return ParetoResult.from_dict(data, strict=False)
+
+    async def simulate(self, kc: float, **options: Any) -> SimulateResult:
+        """``bilatune.simulate`` on the service (POST /v1/simulate)."""
+        data = await self._post("/v1/simulate", _body({"kc": kc, **options}))
+        return SimulateResult.from_dict(data, strict=False)
+
+    async def export_controller(self, kc: float, fmt: str = "json", **options: Any) -> Any:
+        """``solver.export_controller`` on the service: the JSON dict, or the C header text."""
+        accept = {"json": "application/json", "c": "text/x-c"}[fmt]
+        body = _body({"kc": kc, **options})
+        r = await self._http.post("/v1/export", json=body, headers={"Accept": accept})
+        _raise_for(r)
+        return r.json() if fmt == "json" else r.text
 
     async def sweep(
         self, kcs: Iterable[float] | KcRange | Mapping[str, Any], **options: Any

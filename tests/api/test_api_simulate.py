@@ -6,6 +6,7 @@ import csv
 import io
 from typing import Any
 
+import pytest
 from fastapi.testclient import TestClient
 from numpy.testing import assert_allclose
 
@@ -101,3 +102,18 @@ def test_plot_approach(client: TestClient) -> None:
         "/v1/plots/approach", json={"kc": 2.4, "requirements": {"free_motion_damping": 0.1}}
     )
     assert r.status_code == 422 and r.json()["type"] == "urn:bilatune:infeasible-plot"
+
+
+def test_the_client_returns_the_librarys_result(client: TestClient) -> None:
+    import bilatune
+
+    rig = bilatune.connect("http://testserver", transport=client._transport)
+    r = rig.simulate(**FIG8)
+    assert isinstance(r, bilatune.SimulateResult)
+    assert r.to_dict() == solver.simulate(**FIG8).to_dict()
+    assert r.event("pull_off") is not None and r.verdict.bounded
+    header = rig.export_controller(2.4, fmt="c", scheme="dff", scaling={"af": 1.2e5})
+    assert "bilatune_step(" in header
+    with pytest.raises(bilatune.ValidationError) as e:
+        rig.simulate(2.4, experiment={"operator": {"speed": 0}})
+    assert e.value.field == "experiment.operator.speed"
