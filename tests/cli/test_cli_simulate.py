@@ -6,7 +6,10 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from bilatune import sim, solver
+from bilatune.app import cli
 
 FIG8 = ["--kc", "2.4", "--scheme", "dff", "--af", "1.2e5", "--ad", "5e4", "--pull-off", "1.08e-6"]
 
@@ -42,13 +45,22 @@ def test_simulate_not_bounded_exits_1(run) -> None:
     assert "grows" in p.stdout
 
 
-def test_simulate_errors_name_the_option(run, one_line_error) -> None:
-    one_line_error(run("simulate", "--kc", "2.4", "--speed", "-1"), "--speed")
-    one_line_error(run("simulate", "--kc", "2.4", "--pull-off", "1e-15"), "--pull-off")
-    one_line_error(run("simulate", "--kc", "2.4", "--hand", "maybe"), "--hand")
-    one_line_error(run("simulate", "--kc", "2.4", "--out", "x.txt"), "--out")
-    one_line_error(run("simulate", "--kc", "2.4", "--scheme", "dff", "--kfp", "1",
-                       "--bfp", "1", "--gn", "1"), "--kfp")  # fmt: skip
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--speed", "-1"], "--speed"),
+        (["--pull-off", "1e-15"], "--pull-off"),
+        (["--hand", "maybe"], "--hand"),
+        (["--out", "x.txt"], "--out"),
+        (["--interaction-tip-radius", "0"], "--interaction-tip-radius"),
+        (["--scheme", "dff", "--kfp", "1", "--bfp", "1", "--gn", "1"], "--kfp"),
+    ],
+)
+def test_simulate_errors_name_the_option(argv: list[str], flag: str, capsys) -> None:
+    # In process (the messages are the subprocess's: tests/cli/test_cli_args.py runs both).
+    assert cli.main(["simulate", "--kc", "2.4", *argv]) == cli.EXIT_BAD_ARGS
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith(f"bilatune: error: {flag}: ") and err.count("\n") == 1
 
 
 def test_simulate_infeasible(run) -> None:
