@@ -116,24 +116,29 @@ def _lstsq(a: NDArray[Any], y: NDArray[Any], rcond: float = 1e-12) -> NDArray[An
     """Least squares min |a·x − y| by classical Gram-Schmidt with reorthogonalization.
 
     Numerically a QR factorization (CGS2 keeps Q orthogonal to rounding), written with
-    vector products: LAPACK's blocked least squares goes multi-threaded and, on a shared
-    machine, costs milliseconds for these tall and thin systems. Columns whose remainder
-    falls below ``rcond`` of their norm are dropped (their coefficient is 0).
+    elementwise products and sums: LAPACK's least squares and even BLAS's matrix-vector
+    products go multi-threaded on these tall and thin systems and, on a shared machine, cost
+    tens of milliseconds. Columns whose remainder falls below ``rcond`` of their norm are
+    dropped (their coefficient is 0).
     """
     m, n = a.shape
     q = np.zeros((m, n), dtype=a.dtype)
     r = np.zeros((n, n), dtype=a.dtype)
     kept: list[int] = []
+
+    def norm(x: NDArray[Any]) -> float:
+        return float(np.sqrt(np.sum((x * x.conj()).real)))
+
     for j in range(n):
         v = a[:, j].copy()
-        norm0 = float(np.linalg.norm(v))
+        norm0 = norm(v)
         for _ in range(2):
             if kept:
                 qk = q[:, kept]
-                c = qk.conj().T @ v
-                v = v - qk @ c
+                c = np.sum(qk.conj() * v[:, None], axis=0)
+                v = v - np.sum(qk * c[None, :], axis=1)
                 r[kept, j] += c
-        nv = float(np.linalg.norm(v))
+        nv = norm(v)
         if norm0 == 0.0 or nv <= rcond * norm0:
             continue
         q[:, j] = v / nv
@@ -143,7 +148,7 @@ def _lstsq(a: NDArray[Any], y: NDArray[Any], rcond: float = 1e-12) -> NDArray[An
     if not kept:
         return x
     qk = q[:, kept]
-    rhs = qk.conj().T @ y
+    rhs = np.sum(qk.conj() * y[:, None], axis=0)
     rk = r[np.ix_(kept, kept)]
     x[kept] = np.linalg.solve(rk, rhs)
     return x
