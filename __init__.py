@@ -10,8 +10,9 @@ quantities are SI (N, m, s, kg, rad/s).
 >>> r.gains.kfp                       # doctest: +SKIP
 110.49...
 
-Subpackages: ``bilatune.models`` (the physics, numpy), ``bilatune.solver`` (the tuning
-engine) and ``bilatune.app`` (the REST service and the command line). The names below are
+Subpackages: ``bilatune.models`` (the physics, numpy), ``bilatune.sim`` (the loops in
+time, and the controllers a lab embeds), ``bilatune.solver`` (the tuning engine) and
+``bilatune.app`` (the REST service and the command line). The names below are
 imported on first use, so ``import bilatune`` stays cheap for the command line.
 """
 
@@ -29,6 +30,7 @@ _LAZY: dict[str, str] = {
     "defaults": "bilatune.solver",
     "iter_sweep": "bilatune.solver",
     "pareto": "bilatune.solver",
+    "simulate": "bilatune.solver",
     "plot_data": "bilatune.solver",
     "sweep": "bilatune.solver",
     "tune": "bilatune.solver",
@@ -42,8 +44,10 @@ _LAZY: dict[str, str] = {
     "ServiceError": "bilatune.app.client",
     "connect": "bilatune.app.client",
     "ParetoResult": "bilatune.solver",
+    "SimulationResult": "bilatune.sim",
+    "SimulateResult": "bilatune.solver",
 }
-_SUBPACKAGES = ("app", "models", "solver")
+_SUBPACKAGES = ("app", "models", "sim", "solver")
 
 __all__ = [
     "AsyncClient",
@@ -52,6 +56,8 @@ __all__ = [
     "Client",
     "ParetoResult",
     "ServiceError",
+    "SimulateResult",
+    "SimulationResult",
     "TuneResult",
     "ValidationError",
     "__version__",
@@ -64,6 +70,8 @@ __all__ = [
     "models",
     "pareto",
     "plot_data",
+    "sim",
+    "simulate",
     "solver",
     "sweep",
     "tune",
@@ -71,7 +79,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
-    from . import app, models, solver
+    from . import app, models, sim, solver
     from .app.client import (
         AsyncClient,
         AuthenticationError,
@@ -81,11 +89,13 @@ if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and edito
         connect,
     )
     from .models._validate import ValidationError
+    from .sim.result import SimulationResult
     from .solver.analyze import analyze
     from .solver.fp import clear_cache
     from .solver.pareto import ParetoResult, pareto
     from .solver.plotdata import plot_data
-    from .solver.result import TuneResult
+    from .solver.result import SimulateResult, TuneResult
+    from .solver.simulate import simulate
     from .solver.sweep import iter_sweep, sweep
     from .solver.tune import tune
     from .solver.warm import defaults, warmup
