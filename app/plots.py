@@ -135,15 +135,24 @@ def _region(fig: Figure, data: Mapping[str, Any]) -> None:
     af = _arr(data["af"])
     for i, reg in enumerate(data["regions"]):
         bound = _arr(reg["af_boundary"])
+        sampled = _arr(reg["af_boundary_sampled"])
         color = f"C{i}"
+        ax.loglog(
+            ad,
+            sampled,
+            color=color,
+            lw=2,
+            label=f"keq = {reg['keq']:.4g} N/m: sampled Rmax = {reg['r_max_sampled']:.4g}",
+        )
         ax.loglog(
             ad,
             bound,
             color=color,
-            lw=2,
-            label=f"keq = {reg['keq']:.4g} N/m: Rmax = {reg['r_max']:.4g}",
+            lw=1,
+            ls="--",
+            label=f"keq = {reg['keq']:.4g} N/m: continuous Rmax = {reg['r_max']:.4g} (Eq. 6)",
         )
-        ax.fill_between(ad, af[0], np.minimum(bound, af[-1]), color=color, alpha=0.12)
+        ax.fill_between(ad, af[0], np.minimum(sampled, af[-1]), color=color, alpha=0.12)
     point = data.get("point")
     if point:
         ok = point["stable"]
@@ -163,7 +172,9 @@ def _region(fig: Figure, data: Mapping[str, Any]) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small", loc="upper left")
     ax.set_title(
-        f"DFF stability: stable below Af = Rmax·Ad, Rmax = γ/keq, γ = {data['gamma']:.4g} N/m",
+        f"DFF stability: stable below Af = Rmax·Ad; sampled at Te, Rmax = γs/keq with "
+        f"γs = {data['gamma_sampled']:.4g} N/m\n(dashed: the paper's continuous "
+        f"γ = {data['gamma']:.4g} N/m)",
         fontsize="medium",
     )
 

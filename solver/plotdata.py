@@ -253,9 +253,11 @@ def region_data(
     Returns
     -------
     dict
-        ``ad`` and ``af`` (the grid's axes), ``gamma`` (N/m), ``regions``: one per keq with
-        ``keq`` (N/m), ``r_max``, ``af_boundary`` (Rmax·Ad along ``ad``) and ``stable``
-        (rows along ``af``, columns along ``ad``); ``point``: the marked (Ad, Af) or None.
+        ``ad`` and ``af`` (the grid's axes), ``gamma`` and ``gamma_sampled`` (N/m: the
+        paper's continuous bound and the sampled loop's at Te), ``regions``: one per keq with
+        ``keq`` (N/m), ``r_max`` and ``r_max_sampled``, ``af_boundary`` and
+        ``af_boundary_sampled`` (R·Ad along ``ad``) and ``stable`` (the sampled loop's; rows
+        along ``af``, columns along ``ad``); ``point``: the marked (Ad, Af) or None.
     """
     req = PLOT_REGION
     opts = TuneOptions.build(**{**tune_options, "scheme": "dff"})
@@ -271,9 +273,11 @@ def region_data(
     checked: list[float] = req.check("keqs", list(given))  # type: ignore[assignment]
     ks = [float(k) for k in checked]
     point = None
+    gamma_s = models.dff_gamma_sampled(plant)
     if kc is not None:
         case = resolve(kc, opts)
         r_max = models.dff_r_max(case.keq, plant)
+        r_max_s = gamma_s / case.keq
         r = case.af / case.ad
         point = {
             "kc": case.kc,
@@ -282,7 +286,10 @@ def region_data(
             "ad": case.ad,
             "r": r,
             "r_max": r_max,
-            "stable": r < r_max,
+            "r_max_sampled": r_max_s,
+            # The verdict is the sampled loop's (the rig runs at Te), as tune's is.
+            "stable": r < r_max_s,
+            "stable_continuous": r < r_max,
         }
         if not any(math.isclose(case.keq, x, rel_tol=1e-12) for x in ks):
             ks.append(case.keq)
@@ -290,17 +297,21 @@ def region_data(
     regions = []
     for keq in sorted(ks):
         r_max = models.dff_r_max(keq, plant)
+        r_max_s = gamma_s / keq
         regions.append(
             {
                 "keq": keq,
                 "r_max": r_max,
+                "r_max_sampled": r_max_s,
                 "af_boundary": _list(r_max * ad),
-                "stable": (ratio < r_max).tolist(),
+                "af_boundary_sampled": _list(r_max_s * ad),
+                "stable": (ratio < r_max_s).tolist(),
             }
         )
     return {
         "kind": "region",
         "gamma": models.dff_gamma(plant),
+        "gamma_sampled": gamma_s,
         "ad": _list(ad),
         "af": _list(af),
         "regions": regions,

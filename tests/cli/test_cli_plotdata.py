@@ -118,14 +118,20 @@ def test_region_boundaries_are_models_dff_r_max() -> None:
     af = np.asarray(d["af"])
     assert d["gamma"] == pytest.approx(models.dff_gamma(), rel=RTOL)
     assert [r["keq"] for r in d["regions"]] == keqs
+    assert d["gamma_sampled"] == pytest.approx(models.dff_gamma_sampled(), rel=RTOL)
     for reg in d["regions"]:
         r_max = models.dff_r_max(reg["keq"])
+        r_max_s = models.dff_r_max_sampled(reg["keq"])
         assert reg["r_max"] == pytest.approx(r_max, rel=RTOL)
+        assert reg["r_max_sampled"] == pytest.approx(r_max_s, rel=RTOL)
         assert_allclose(reg["af_boundary"], r_max * ad, rtol=RTOL)
+        assert_allclose(reg["af_boundary_sampled"], r_max_s * ad, rtol=RTOL)
         stable = np.asarray(reg["stable"])
         assert stable.shape == (af.size, ad.size)
-        assert np.array_equal(stable, af[:, None] / ad[None, :] < r_max)
+        # The shaded region is the sampled loop's: the rig runs at Te.
+        assert np.array_equal(stable, af[:, None] / ad[None, :] < r_max_s)
     assert d["regions"][1]["r_max"] == pytest.approx(RMAX_KC_2_4, rel=2e-3)
+    assert d["regions"][1]["r_max_sampled"] == pytest.approx(12.96 / 2.4, rel=1e-3)
     assert d["point"] is None
 
 
@@ -135,9 +141,14 @@ def test_region_marks_the_operating_point_and_agrees_with_the_poles() -> None:
     assert p["r"] == pytest.approx(AF / AD) and p["stable"] is False
     poles = models.dff_poles(AF, AD, KC)
     assert (np.max(poles.real) < 0) == p["stable"]
-    # A stable setting of the paper: Af = 0.12e6 gives R = 2.4 < 21.7.
+    # A stable setting of the paper: Af = 0.12e6 gives R = 2.4 < 5.4 (sampled) < 21.7.
     ok = plot_data("region", kc=KC, scaling={"af": 0.12e6, "ad": AD})["point"]
     assert ok["stable"] is True and np.max(models.dff_poles(0.12e6, AD, KC).real) < 0
+    assert np.max(np.abs(models.dff_poles_sampled(0.12e6, AD, KC))) < 1
+    # R = 10: stable for the continuous loop (Eq. 6), not for the loop sampled at 5 ms.
+    mid = plot_data("region", kc=KC, scaling={"af": 10 * AD, "ad": AD})["point"]
+    assert mid["stable_continuous"] is True and mid["stable"] is False
+    assert np.max(np.abs(models.dff_poles_sampled(10 * AD, AD, KC))) > 1
 
 
 def test_sweep_data_reads_results() -> None:
