@@ -21,7 +21,7 @@ from . import errors, openapi
 from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
 from .metrics import Metrics
 from .middleware import Auth, BodyLimit, Observe
-from .routes import analyze, meta, pareto, plots, sweep, sweeps, tune
+from .routes import analyze, meta, pareto, plots, simulate, sweep, sweeps, tune
 from .routes.common import require_api_key
 from .settings import Settings
 from .store import JobStore
@@ -118,6 +118,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             {"name": "tuning", "description": "Gains from the solver: tune, sweep, Pareto."},
             {"name": "jobs", "description": "Large sweeps as jobs: status, results, cancel."},
             {"name": "analysis", "description": "Reports on given gains."},
+            {
+                "name": "simulation",
+                "description": "The approach-retract in time, and the controller to embed.",
+            },
             {"name": "plots", "description": "Plots (PNG, SVG) and their data (JSON)."},
             {"name": "meta", "description": "Defaults, liveness, readiness and metrics."},
         ],
@@ -128,7 +132,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
 
     v1 = [Depends(require_api_key)]
-    for module in (tune, analyze, sweep, pareto, plots, sweeps):
+    for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps):
         app.include_router(module.router, prefix="/v1", dependencies=v1)
     app.include_router(sweeps.reads, prefix="/v1", dependencies=v1)
     app.include_router(meta.router, prefix="/v1", dependencies=v1)

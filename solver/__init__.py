@@ -1,9 +1,10 @@
 """bilatune.solver: certified FP gains by optimization, DFF advice, sweeps.
 
 A request in, a result out: ``tune`` for one cantilever, ``sweep`` for many, ``pareto`` for
-the contact/free-motion trade-off, ``analyze`` for given gains, ``plot_data`` for the plots.
+the contact/free-motion trade-off, ``analyze`` for given gains, ``plot_data`` for the plots,
+``simulate`` for the approach-retract in time (``export_controller`` for what a lab embeds).
 Each request's options are defined once (``solver.options``, ``solver.requests``); results are
-typed (``solver.result``). Imports models/, never app/.
+typed (``solver.result``). Imports models/ and sim/, never app/.
 
 The names below are imported on first use: the option definitions (numpy only) load without
 the numerical back ends (CasADi, cvxpy), which the service's front process never needs.
@@ -26,6 +27,7 @@ _LAZY: dict[str, str] = {
     "InfeasiblePlotError": "plotdata",
     "KcRange": "options",
     "ParetoResult": "result",
+    "SimulateResult": "result",
     "Requirements": "options",
     "Scaling": "options",
     "TuneOptions": "options",
@@ -34,10 +36,12 @@ _LAZY: dict[str, str] = {
     "analyze": "analyze",
     "clear_cache": "fp",
     "defaults": "warm",
+    "export_controller": "simulate",
     "iter_sweep": "sweep",
     "kc_values": "options",
     "pareto": "pareto",
     "plot_data": "plotdata",
+    "simulate": "simulate",
     "sweep": "sweep",
     "tune": "tune",
     "warmup": "warm",
@@ -54,16 +58,19 @@ __all__ = [
     "ParetoResult",
     "Requirements",
     "Scaling",
+    "SimulateResult",
     "TuneOptions",
     "TuneResult",
     "Weights",
     "analyze",
     "clear_cache",
     "defaults",
+    "export_controller",
     "iter_sweep",
     "kc_values",
     "pareto",
     "plot_data",
+    "simulate",
     "sweep",
     "tune",
     "warmup",
@@ -85,7 +92,8 @@ if TYPE_CHECKING:
     )
     from .pareto import pareto
     from .plotdata import PLOT_KINDS, InfeasiblePlotError, plot_data
-    from .result import AnalyzeResult, ParetoResult, TuneResult
+    from .result import AnalyzeResult, ParetoResult, SimulateResult, TuneResult
+    from .simulate import export_controller, simulate
     from .sweep import iter_sweep, sweep
     from .tune import tune
     from .warm import defaults, warmup

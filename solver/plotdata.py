@@ -13,6 +13,8 @@ kind           what it holds
 ``region``     the DFF stable region R = Af/Ad < Rmax = γ/keq in (Ad, Af) for several keq (Fig. 7)
 ``sweep``      the tuned gains and transparency against kc, from a sweep's results
 ``pareto``     the contact/free-motion front of ``solver.pareto``
+``approach``   the force felt and Af·Fe against time of ``solver.simulate``, events marked
+               (the paper's Figs. 8-10, 15)
 =============  ==========================================================================
 """
 
@@ -251,9 +253,11 @@ def region_data(
     Returns
     -------
     dict
-        ``ad`` and ``af`` (the grid's axes), ``gamma`` (N/m), ``regions``: one per keq with
-        ``keq`` (N/m), ``r_max``, ``af_boundary`` (Rmax·Ad along ``ad``) and ``stable``
-        (rows along ``af``, columns along ``ad``); ``point``: the marked (Ad, Af) or None.
+        ``ad`` and ``af`` (the grid's axes), ``gamma`` and ``gamma_sampled`` (N/m: the
+        paper's continuous bound and the sampled loop's at Te), ``regions``: one per keq with
+        ``keq`` (N/m), ``r_max`` and ``r_max_sampled``, ``af_boundary`` and
+        ``af_boundary_sampled`` (R·Ad along ``ad``) and ``stable`` (the sampled loop's; rows
+        along ``af``, columns along ``ad``); ``point``: the marked (Ad, Af) or None.
     """
     req = PLOT_REGION
     opts = TuneOptions.build(**{**tune_options, "scheme": "dff"})
@@ -269,9 +273,11 @@ def region_data(
     checked: list[float] = req.check("keqs", list(given))  # type: ignore[assignment]
     ks = [float(k) for k in checked]
     point = None
+    gamma_s = models.dff_gamma_sampled(plant)
     if kc is not None:
         case = resolve(kc, opts)
         r_max = models.dff_r_max(case.keq, plant)
+        r_max_s = gamma_s / case.keq
         r = case.af / case.ad
         point = {
             "kc": case.kc,
@@ -280,7 +286,10 @@ def region_data(
             "ad": case.ad,
             "r": r,
             "r_max": r_max,
-            "stable": r < r_max,
+            "r_max_sampled": r_max_s,
+            # The verdict is the sampled loop's (the rig runs at Te), as tune's is.
+            "stable": r < r_max_s,
+            "stable_continuous": r < r_max,
         }
         if not any(math.isclose(case.keq, x, rel_tol=1e-12) for x in ks):
             ks.append(case.keq)
@@ -288,17 +297,21 @@ def region_data(
     regions = []
     for keq in sorted(ks):
         r_max = models.dff_r_max(keq, plant)
+        r_max_s = gamma_s / keq
         regions.append(
             {
                 "keq": keq,
                 "r_max": r_max,
+                "r_max_sampled": r_max_s,
                 "af_boundary": _list(r_max * ad),
-                "stable": (ratio < r_max).tolist(),
+                "af_boundary_sampled": _list(r_max_s * ad),
+                "stable": (ratio < r_max_s).tolist(),
             }
         )
     return {
         "kind": "region",
         "gamma": models.dff_gamma(plant),
+        "gamma_sampled": gamma_s,
         "ad": _list(ad),
         "af": _list(af),
         "regions": regions,
@@ -371,12 +384,55 @@ def pareto_data(kc: float, *, points: int = 20, **problem: Any) -> dict[str, Any
     return {"kind": "pareto", **pareto(kc, points=points, **problem).to_dict()}
 
 
+def approach_data(kc: float, **options: Any) -> dict[str, Any]:
+    """The force felt and Af·Fe against time of a simulated approach-retract (Figs. 8-10, 15).
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    **options
+        As for ``solver.simulate``: the problem, ``gains`` and ``experiment``.
+
+    Returns
+    -------
+    dict
+        ``t`` (s), ``fm`` (N, felt), ``af_fe`` (N), ``fm_command`` (N), the ``events``,
+        the ``verdict``, ``saturation`` (N or None), and the header (scheme, kc, keq,
+        scaling, gains).
+    """
+    from .simulate import NoGainsError, simulate  # late: the tuning engine, for the gains
+
+    try:
+        d = simulate(kc, **options).to_dict()
+    except NoGainsError as e:
+        raise InfeasiblePlotError(e.result) from None
+    s = d["series"]
+    return {
+        "kind": "approach",
+        "scheme": d["scheme"],
+        "kc": d["kc"],
+        "keq": d["keq"],
+        "scaling": d["scaling"],
+        "gains": d["gains"],
+        "t": s["t"],
+        "fm": s["fm"],
+        "af_fe": s["af_fe"],
+        "fm_command": s["fm_command"],
+        "events": d["events"],
+        "verdict": d["verdict"],
+        "saturation": d["experiment"]["saturation"],
+        "units": {"t": "s", "fm": "N", "af_fe": "N", "fm_command": "N"},
+    }
+
+
 _KINDS: dict[str, Callable[..., dict[str, Any]]] = {
     "bode": bode_data,
     "llewellyn": llewellyn_data,
     "region": region_data,
     "sweep": sweep_data,
     "pareto": pareto_data,
+    "approach": approach_data,
 }
 PLOT_KINDS = tuple(_KINDS)
 
@@ -387,7 +443,7 @@ def plot_data(kind: str, **options: Any) -> dict[str, Any]:
     Parameters
     ----------
     kind : str
-        One of ``PLOT_KINDS``: "bode", "llewellyn", "region", "sweep", "pareto".
+        One of ``PLOT_KINDS``: "bode", "llewellyn", "region", "sweep", "pareto", "approach".
     **options
         The kind's options (see ``bode_data``, ``llewellyn_data``, ``region_data``,
         ``sweep_data``, ``pareto_data``); ``kc`` and the options of ``solver.tune`` for all

@@ -11,9 +11,12 @@ from typing import Any, TypeVar
 
 from fastapi import APIRouter, Request, Response
 
+from ...models._validate import ValidationError
 from ...solver.options import kc_values
 from ..errors import ApiError
 from ..schemas import (
+    MAX_SIMULATE_SAMPLES,
+    PlotApproachRequest,
     PlotBodeRequest,
     PlotLlewellynRequest,
     PlotParetoRequest,
@@ -142,3 +145,24 @@ async def plot_sweep(body: PlotSweepRequest, request: Request) -> Response:
 async def plot_pareto(body: PlotParetoRequest, request: Request) -> Response:
     """Contact error against free-motion error along the front, with the gains."""
     return await _plot(request, "pareto", body.options())
+
+
+@_route("approach", "The force felt and Af·Fe against time, events marked (Figs. 8-10, 15)")
+async def plot_approach(body: PlotApproachRequest, request: Request) -> Response:
+    """A simulated approach-retract (as /v1/simulate): Fm (N, felt) and Af·Fe (N) against
+    time (s), pull-in, contact and pull-off marked, the verdict in the title."""
+    check_samples(body)
+    return await _plot(request, "approach", body.options())
+
+
+def check_samples(body: Any) -> None:
+    """Reject a simulation longer than the service runs, naming experiment.duration."""
+    te = body.plant.te
+    duration = body.experiment.duration
+    n = duration / te + 1
+    if n > MAX_SIMULATE_SAMPLES:
+        raise ValidationError(
+            "experiment.duration",
+            f"duration/te = {n - 1:.6g} samples exceeds the service's {MAX_SIMULATE_SAMPLES} "
+            f"(at most {MAX_SIMULATE_SAMPLES * te:.6g} s at te = {te:g} s)",
+        )

@@ -31,6 +31,9 @@ ROUTES = {
     ("get", "/v1/sweeps/{job_id}/results"): "getSweepJobResults",
     ("delete", "/v1/sweeps/{job_id}"): "deleteSweepJob",
     ("get", "/metrics"): "metrics",
+    ("post", "/v1/plots/approach"): "plotApproach",
+    ("post", "/v1/simulate"): "simulate",
+    ("post", "/v1/export"): "exportController",
 }
 #: A unit in parentheses, or "(count)"/"(dimensionless)"; e.g. "(N/m)", "(m/(N·s))".
 UNIT = re.compile(r"\((?:[^()]|\([^()]*\))+\)")
