@@ -16,6 +16,8 @@ BENCHES = [
     ("bench_sim.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
+    ("server_share.py",),
+    ("service.py",),
     ("cli_sweep.py",),
 ]
 

@@ -8,10 +8,10 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Request, Response
 
 from ..schemas import ExportRequest, SimulateRequest, SimulateResult
-from .common import V1_ERRORS, PoolDep, SettingsDep, errors
+from .common import V1_ERRORS, LeanRoute, errors, gone_hooks
 from .plots import check_samples, negotiate
 
-router = APIRouter(tags=["simulation"])
+router = APIRouter(tags=["simulation"], route_class=LeanRoute)
 
 #: Media types of /v1/simulate and /v1/export, the default first.
 SIMULATE_MEDIA = {"application/json": "json", "text/csv": "csv"}
@@ -68,8 +68,6 @@ def _media(table: dict[str, str], fmt: str) -> str:
 async def simulate(
     body: Annotated[SimulateRequest, Body(openapi_examples=_SIMULATE_EXAMPLES)],
     request: Request,
-    pool: PoolDep,
-    settings: SettingsDep,
 ) -> Response:
     """The loop at Te (Figs. 3, 4, 11) with the nanotranslator, a quasi-static cantilever
     with van der Waals pull-in, a DMT contact with adhesion and pull-off, and the operator's
@@ -78,8 +76,12 @@ async def simulate(
     the same request (a 422 `infeasible-tuning` with its result when there are none)."""
     fmt = negotiate(request.headers.get("accept"), SIMULATE_MEDIA)
     check_samples(body)
-    data = await pool.run(
-        "simulate", {"fmt": fmt, "options": body.options()}, timeout=settings.time_limit
+    state = request.app.state
+    data = await state.pool.run(
+        "simulate",
+        {"fmt": fmt, "options": body.options()},
+        timeout=state.settings.time_limit,
+        gone=gone_hooks(request),
     )
     return Response(content=data, media_type=_media(SIMULATE_MEDIA, fmt))
 
@@ -91,14 +93,16 @@ async def simulate(
     response_class=Response,
     responses=_EXPORT_RESPONSES,
 )
-async def export(
-    body: ExportRequest, request: Request, pool: PoolDep, settings: SettingsDep
-) -> Response:
+async def export(body: ExportRequest, request: Request) -> Response:
     """The DFF or FP controller of the request (the gains given, or tune's), exactly as
     /v1/simulate runs it: its difference equations at Te and their coefficients (JSON), or
     a self-contained C99 header with a state struct, `reset` and `step` (text/x-c)."""
     fmt = negotiate(request.headers.get("accept"), EXPORT_MEDIA)
-    data = await pool.run(
-        "export", {"fmt": fmt, "options": body.options()}, timeout=settings.time_limit
+    state = request.app.state
+    data = await state.pool.run(
+        "export",
+        {"fmt": fmt, "options": body.options()},
+        timeout=state.settings.time_limit,
+        gone=gone_hooks(request),
     )
     return Response(content=data, media_type=_media(EXPORT_MEDIA, fmt))
