@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -26,7 +27,11 @@ def main() -> int:
         if not path.exists():
             continue
         print(f"== {' '.join([name, *args])}", flush=True)
-        r = subprocess.run([sys.executable, str(path), *args], cwd=HERE.parent, check=False)
+        # The scripts import bench._timing: the repository root on the path, as with -m.
+        env = {**os.environ, "PYTHONPATH": str(HERE.parent)}
+        r = subprocess.run(
+            [sys.executable, str(path), *args], cwd=HERE.parent, check=False, env=env
+        )
         rc = rc or r.returncode
     return rc
 
