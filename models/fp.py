@@ -14,15 +14,20 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_frequencies, check_positive
+from .llewellyn_poly import llewellyn_certificate
 from .plant import Plant, resolve_plant
 
 __all__ = [
     "FPBounds",
     "admittance",
+    "bfp_max",
+    "bfp_min",
     "first_failure",
     "first_failure_normalized",
     "fp_bounds",
     "gn_limit",
+    "gn_limit_normalized",
+    "kfp_max",
     "llewellyn",
     "llewellyn_normalized",
 ]
@@ -30,12 +35,32 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
-#: Grid density of ``first_failure`` (points per decade of ω): a failure must last longer
-#: than ~0.7 % of its frequency to be seen, the paper's Fig. 14 curves are smooth on that scale.
-_POINTS_PER_DECADE = 320
-#: Points evaluated per refinement round of ``first_failure`` (each round shrinks the bracket
-#: by this factor; three rounds reach the relative 1e-6 from the grid's spacing).
-_REFINE_POINTS = 48
+# -- Table 2: the necessary bounds, defined here once (the solver uses these) ------------------
+def kfp_max(plant: Plant | None = None) -> float:
+    """Kfp < 4·Mv/Te² (N/m), Eq. 42-44 together."""
+    p = resolve_plant(plant)
+    return 4.0 * p.mv / (p.te * p.te)
+
+
+def bfp_max(plant: Plant | None = None) -> float:
+    """Bfp < Bv·(1 + δ)/(1 − δ) (N·s/m), Eq. 43; 1 − δ from expm1 (no cancellation)."""
+    p = resolve_plant(plant)
+    a0 = -math.expm1(-p.bv * p.te / p.mv)
+    return p.bv * (2.0 - a0) / a0
+
+
+def bfp_min(kfp: float, plant: Plant | None = None) -> float:
+    """Bfp > Kfp·Te/2 − Bv (N·s/m), Eq. 42; negative means any Bfp > 0 meets it."""
+    p = resolve_plant(plant)
+    return check_positive("kfp", kfp) * p.te / 2.0 - p.bv
+
+
+def gn_limit_normalized(kfp: float, bfp: float, plant: Plant | None = None) -> float:
+    """Gn_lim·Ad/Af = 1/(Kfp·Te/2 + Bfp) (m/(N·s)): the bound on g = Gn·Ad/Af, Eq. 36."""
+    p = resolve_plant(plant)
+    k = check_positive("kfp", kfp)
+    b = check_positive("bfp", bfp)
+    return 1.0 / (k * p.te / 2.0 + b)
 
 
 def gn_limit(af: float, ad: float, kfp: float, bfp: float, plant: Plant | None = None) -> float:
@@ -57,12 +82,9 @@ def gn_limit(af: float, ad: float, kfp: float, bfp: float, plant: Plant | None =
     float
         Gn_lim (m/(N·s)); Gn must stay below it.
     """
-    p = resolve_plant(plant)
     a = check_positive("af", af)
     d = check_positive("ad", ad)
-    k = check_positive("kfp", kfp)
-    b = check_positive("bfp", bfp)
-    return a / (d * (k * p.te / 2.0 + b))
+    return a / d * gn_limit_normalized(kfp, bfp, plant)
 
 
 @dataclass(frozen=True)
@@ -100,13 +122,7 @@ def fp_bounds(kfp: float, plant: Plant | None = None) -> FPBounds:
         kfp_max (N/m), bfp_min and bfp_max (N·s/m).
     """
     p = resolve_plant(plant)
-    k = check_positive("kfp", kfp)
-    d = p.delta
-    return FPBounds(
-        kfp_max=4.0 * p.mv / p.te**2,
-        bfp_min=k * p.te / 2.0 - p.bv,
-        bfp_max=p.bv * (1.0 + d) / (1.0 - d),
-    )
+    return FPBounds(kfp_max=kfp_max(p), bfp_min=bfp_min(kfp, p), bfp_max=bfp_max(p))
 
 
 def _c_z(z: ComplexArray, kfp: float, bfp: float, te: float) -> ComplexArray:
@@ -275,13 +291,6 @@ def llewellyn(
     return c1, gn_ * c2n, gn_ * c3n
 
 
-def _margin(p: Plant, kfp: float, bfp: float, g: float, w: FloatArray) -> FloatArray:
-    """Smallest of the three normalized conditions at each frequency (sign is what matters)."""
-    z = p.z(w)
-    c1, c2, c3 = _llewellyn_g(z, p.v_z(z), kfp, bfp, g, p.te)
-    return np.minimum(np.minimum(c1, c2), c3)
-
-
 def first_failure_normalized(
     kfp: float,
     bfp: float,
@@ -296,29 +305,7 @@ def first_failure_normalized(
     hi = p.nyquist if w_max is None else check_positive("w_max", w_max)
     if lo >= hi:
         raise ValueError(f"w_min: must be < w_max ({hi!r} rad/s), got {lo!r}")
-    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
-    n = max(64, math.ceil(_POINTS_PER_DECADE * math.log10(hi / lo)) + 1)
-    # exp(linspace(log)) rather than geomspace: same grid, a tenth of the call overhead.
-    grid = np.exp(np.linspace(math.log(lo), math.log(hi), n))
-    grid[0], grid[-1] = lo, hi
-    bad = np.flatnonzero(_margin(p, k, b, gg, grid) < 0.0)
-    if bad.size == 0:
-        return None
-    i = int(bad[0])
-    if i == 0:
-        return lo
-    a_, b_ = float(grid[i - 1]), float(grid[i])
-    # Shrink the bracket [last pass, first fail] until its relative width is below 1e-6.
-    while b_ - a_ > 1e-6 * a_:
-        sub = np.exp(np.linspace(math.log(a_), math.log(b_), _REFINE_POINTS))
-        sub[0], sub[-1] = a_, b_
-        fails = np.flatnonzero(_margin(p, k, b, gg, sub) < 0.0)
-        # The ends were classified on another array; guard against a rounding flip.
-        j = int(fails[0]) if fails.size else sub.size - 1
-        if j == 0:
-            return a_
-        a_, b_ = float(sub[j - 1]), float(sub[j])
-    return b_
+    return llewellyn_certificate(kfp, bfp, g, p, w_min=lo, w_max=hi, w_limit=hi).w_c
 
 
 def first_failure(
@@ -333,8 +320,10 @@ def first_failure(
 ) -> float | None:
     """First angular frequency at which a Llewellyn condition fails (rad/s).
 
-    The conditions are scanned on a logarithmic grid (320 points per decade) from ``w_min``
-    to ``w_max``; the first failure is refined between grid points to a relative 1e-6.
+    Exact: the first root where one of the sign polynomials of C1, C2, C3 in tan²(ωTe/2)
+    turns negative (``models.llewellyn_certificate``), to ~1e-15 relative; a dense grid only
+    where the polynomials cannot decide. A condition that touches 0 and stays ≥ 0 (C3 as
+    ω → 0, a tangency) does not fail.
 
     Parameters
     ----------
@@ -356,8 +345,8 @@ def first_failure(
     Returns
     -------
     float or None
-        ω_c (rad/s), the smallest failing frequency found (``w_min`` if the conditions already
-        fail there), or None if all three hold up to ``w_max``.
+        ω_c (rad/s), the first frequency where a condition turns negative (``w_min`` if one
+        already fails there), or None if all three hold up to ``w_max``.
 
     Raises
     ------

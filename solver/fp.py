@@ -1,51 +1,89 @@
-"""Tuning of the Force-Position coupling: relaxation, NLP, certification, diagnosis.
+"""Tuning of the Force-Position coupling: the exact, deterministic engine for one case.
 
 Everything here works in the scale-free form of the problem: the Llewellyn conditions and
-Gn_lim depend on (Kfp, Bfp, g) with g = Gn·Ad/Af, and the objective on s = Af·keq/Ad. A
+Gn_lim depend on (Kfp, Bfp, g) with g = Gn·Ad/Af, the objective on s = Af·keq/Ad. A
 ``Context`` holds what a sweep shares (plant, band, margin, weights, requirements); a case is
-one s.
+one s. The answer to a case is defined without reference to any algorithm:
+
+    minimize J = w_c·s/Kfp + (w_n/Bv)/g + (w_b/Bv)·Bfp
+    s.t. Gn ≤ margin·Gn_lim, Bfp ≥ Kfp·Te/2 − Bv, Kfp ≤ 4Mv/Te², Bfp ≤ Bv(1+δ)/(1−δ),
+         the requirements, floors KFP_FLOOR, BFP_FLOOR, G_FLOOR and the ceiling G_CEIL,
+         ψ_i(u) = p_i(u) − ε·p_i,abs(u) ≥ 0 for i = 1, 2, 3 and every u of the band,
+
+with p_i Llewellyn's sign polynomials in u = tan²(ωTe/2) and ε = LLEWELLYN_EPS
+(``models.llewellyn_poly``): ψ_i ≥ 0 proves C_i > 0 on the band with a relative margin ε.
+When w_n = 0, g is not determined by J; a tie-break weight ``TIE_WEIGHT``·w_c on the free
+motion picks the lightest (reported figures use the true weights).
+
+How it is found (only the time depends on this): the relaxation without Llewellyn, in closed
+form (``solver.relaxation``); if its minimizer meets Llewellyn it is the answer, else an active
+set is predicted and Newton's method solves the KKT conditions on it (``solver.kkt``); the
+multipliers' signs and an exact check of every constraint on the whole band confirm it or
+change the active set; CasADi's SQP (then IPOPT) with exact cutting planes is the fallback.
+The converged point then takes ``kkt.canonical``'s step (36-bit rounding, one Newton step):
+the bits do not depend on the start. Gains are moved inside the algebraic bounds by 1e-12
+relative, certified exactly (``models.llewellyn_certificate``) and w_c is the first root above
+the band. Solved cases are memoized per thread, keyed on the request (context and s).
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import models
 from ..models import Plant
-from . import nlp
-from .grids import BandGrid, certificate_grid, first_failure_above, signs
+from ..models.llewellyn_poly import (
+    llewellyn_coefficients,
+    polynomial_min_ratio,
+)
+from . import kkt, nlp
 from .options import Band, Requirements, Weights
-from .relaxation import H_MAX, RelaxationResult, relax
+from .relaxation import RelaxationResult, relax
 
-__all__ = ["Context", "FPSolution", "clear_cache", "figures", "relax_case", "solve_case"]
+__all__ = [
+    "BFP_FLOOR",
+    "G_CEIL",
+    "G_FLOOR",
+    "KFP_FLOOR",
+    "LLEWELLYN_EPS",
+    "Context",
+    "FPSolution",
+    "clear_cache",
+    "figures",
+    "relax_case",
+    "solve_case",
+]
 
 FloatArray = NDArray[np.float64]
 
-#: The scaled Llewellyn conditions must exceed this at the slots: certified gains sit strictly
-#: inside the stable set, not on its rounding-noise boundary.
-LLEWELLYN_EPS = 1e-8
-#: Cutting-plane rounds (solve, certify, add failing frequencies) before backing off.
-MAX_ROUNDS = 8
-#: A multiplier above this (the objective is scaled to O(1)) marks a constraint as binding.
-ACTIVE_TOL = 1e-7
-#: Lower bounds of the log variables where no requirement sets one.
+#: Relative margin of the Llewellyn constraints: p_i ≥ ε·p_i,abs on the band. It sits 5
+#: decades above the rounding bound of the certificate (64·2⁻⁵² ≈ 1.4e-14), so certified gains
+#: are decided, and costs ~1e-9 of the objective.
+LLEWELLYN_EPS = 1e-9
+#: Lower bounds of the gains where no requirement sets one (N/m, N·s/m, m/(N·s)).
 KFP_FLOOR = 1e-6
 BFP_FLOOR = 1e-6
-G_FLOOR = 1.0 / H_MAX
+G_FLOOR = 1e-12
+#: Upper bound of g (m/(N·s)).
 G_CEIL = 1e6
-#: Slots placed across the band before any failure is known.
-N_SPREAD = 5
-#: Warm starts are moved along the solution path only between cases this close in ln s.
-_PREDICT_SPAN = math.log(1.5)
+#: Free-motion weight (relative to the contact weight) that breaks ties in g when w_n = 0.
+TIE_WEIGHT = 1e-9
+#: Relative tolerance of the checks of a Newton solution: multipliers ≥ −tol, margins ≥ −tol.
+CHECK_TOL = 1e-9
+#: Active-set changes tried on the Newton path before the SQP fallback.
+MAX_ROUNDS = 6
+#: Cutting-plane rounds of the SQP fallback.
+MAX_SQP_ROUNDS = 8
+#: Relative step by which returned gains are moved inside the algebraic bounds, so that
+#: the reported Gn, Gn_lim and bounds meet the constraints in any rounding of their own.
+_INSIDE = 1e-12
 
 
 @dataclass(frozen=True, eq=True)
@@ -70,18 +108,13 @@ class Context:
 
     @property
     def kfp_max(self) -> float:
-        """4·Mv/Te² (N/m), Eq. 42-44."""
-        return 4.0 * self.plant.mv / self.plant.te**2
+        """4·Mv/Te² (N/m), Eq. 42-44 (``models.kfp_max``)."""
+        return models.kfp_max(self.plant)
 
     @property
     def bfp_max(self) -> float:
-        """Bv·(1 + δ)/(1 − δ) (N·s/m), Eq. 43."""
-        d = self.plant.delta
-        return self.plant.bv * (1.0 + d) / (1.0 - d)
-
-    def grid(self) -> BandGrid:
-        """The certificate grid (it contains the band's grid)."""
-        return certificate_grid(self.plant, self.band)
+        """Bv·(1 + δ)/(1 − δ) (N·s/m), Eq. 43 (``models.bfp_max``)."""
+        return models.bfp_max(self.plant)
 
     def k_lo(self, s: float) -> float:
         """Kfp lower bound from the contact requirement: 1/(1 + s/Kfp) ≥ r (N/m)."""
@@ -96,8 +129,36 @@ class Context:
         room = d - self.plant.bv
         return math.inf if room <= 0 else max(G_FLOOR, 1.0 / room)
 
+    def consts(self) -> kkt.Consts:
+        """The constants of the constraints (cached on the instance)."""
+        c: kkt.Consts | None = self.__dict__.get("_consts")
+        if c is None:
+            p = self.plant
+            t_lo = math.tan(0.5 * self.band.w_min * p.te)
+            t_hi = math.tan(0.5 * self.band.w_max * p.te)
+            c = kkt.Consts(
+                a0=-math.expm1(-p.bv * p.te / p.mv),
+                r=1.0 / p.bv,
+                te=p.te,
+                bv=p.bv,
+                margin=self.margin,
+                kfp_max=self.kfp_max,
+                bfp_max=self.bfp_max,
+                u_lo=t_lo * t_lo,
+                u_hi=t_hi * t_hi,
+                eps=LLEWELLYN_EPS,
+            )
+            object.__setattr__(self, "_consts", c)
+        return c
+
+    def solve_weights(self) -> tuple[float, float, float]:
+        """(w_c, w_n, w_b) the engine solves with (w_n tie-broken when 0)."""
+        w = self.weights
+        wn = w.free_motion if w.free_motion > 0.0 else TIE_WEIGHT * w.contact
+        return w.contact, wn, w.damping
+
     def __hash__(self) -> int:
-        # Hashing five nested dataclasses on every warm-start lookup showed in the profile.
+        # Hashing five nested dataclasses on every memo lookup showed in the profile.
         h: int | None = self.__dict__.get("_hash")
         if h is None:
             h = hash((self.plant, self.band, self.margin, self.weights, self.requirements))
@@ -106,7 +167,7 @@ class Context:
 
     def __getstate__(self) -> dict[str, Any]:
         # The cached hash is per process (hash(None) is by address): never pickle it.
-        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_hash", "_consts")}
 
     def with_weights(self, weights: Weights, requirements: Requirements) -> Context:
         """The same context with other weights and requirements (for the diagnosis)."""
@@ -126,20 +187,26 @@ class FPSolution:
     objective, relaxed_bound : float
         J at the gains and the relaxation's optimum (dimensionless).
     certified : bool
-        The Llewellyn conditions hold on the whole certificate grid.
+        Llewellyn's conditions are proven on the whole band.
     w_c : float or None
         First failing frequency up to π/Te (rad/s), None if none.
     minima : tuple of float
-        C1, C2/gn, C3/gn minima on the certificate grid.
+        C1, C2/gn, C3/gn minima on the band.
+    method : str
+        How the certificate was decided: "exact" (polynomial roots) or "grid".
     active : list of str
+        Binding constraints, by their contract names.
+    kinds : tuple of int
+        The active set (``solver.kkt`` kinds) of the solution.
+    z : tuple of float
+        The KKT unknowns (gains, multipliers, tangency points) of the solution.
     iterations, rounds : int
+        Newton (or SQP) iterations and active-set rounds spent.
     nlp : str
-        "sqpmethod" or "ipopt".
+        What found the active set: "relaxation", "newton", "sqpmethod" or "ipopt".
     return_status : str
     reason : str
         Why a case is infeasible ("relaxation", "nlp", "certification", "requirements").
-    slots : numpy.ndarray
-        Certificate-grid indices the NLP used (warm start of the next case).
     cached : bool
         The case was solved before in this thread and its solution reused.
     """
@@ -153,13 +220,15 @@ class FPSolution:
     certified: bool = False
     w_c: float | None = None
     minima: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    method: str = "exact"
     active: list[str] = field(default_factory=list)
+    kinds: tuple[int, ...] = ()
+    z: tuple[float, ...] = ()
     iterations: int = 0
     rounds: int = 0
-    nlp: str = "sqpmethod"
+    nlp: str = "newton"
     return_status: str = ""
     reason: str = ""
-    slots: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     cached: bool = False
 
     @property
@@ -168,60 +237,11 @@ class FPSolution:
         return self.kfp, self.bfp, self.g
 
 
-# -- warm starts ---------------------------------------------------------------------------
-class _WarmStarts:
-    """Solutions of earlier cases of the same context, by s, for this thread."""
-
-    def __init__(self) -> None:
-        self._by_ctx: dict[Context, tuple[list[float], list[tuple[FloatArray, Any]]]] = {}
-
-    def nearest(self, ctx: Context, s: float) -> tuple[FloatArray, Any] | None:
-        """The nearest earlier case's (y, extra), y moved along the path to ``s``.
-
-        The solution is a smooth function of ln s: with two neighbours within a factor 1.5,
-        y is interpolated (or extrapolated) linearly in ln s, which lands the SQP within one
-        iteration of the answer along a sorted sweep.
-        """
-        entry = self._by_ctx.get(ctx)
-        if not entry or not entry[0]:
-            return None
-        keys, vals = entry
-        i = bisect.bisect_left(keys, s)
-        ls = math.log(s)
-        cands = [j for j in (i - 2, i - 1, i, i + 1) if 0 <= j < len(keys)]
-        cands.sort(key=lambda j: abs(math.log(keys[j]) - ls))
-        j = cands[0]
-        y, extra = vals[j]
-        if len(cands) > 1:
-            m = cands[1]
-            lj, lm = math.log(keys[j]), math.log(keys[m])
-            if abs(lj - lm) > 1e-12 and abs(ls - lj) < _PREDICT_SPAN:
-                f = (ls - lj) / (lj - lm)
-                if abs(f) <= 2.0:
-                    y = y + f * (y - vals[m][0])
-        return y, extra
-
-    def add(self, ctx: Context, s: float, y: FloatArray, slots: Any) -> None:
-        """Remember case ``s``'s solution: ``y`` (log-gains) and ``slots`` (with multipliers)."""
-        if len(self._by_ctx) > 64:
-            self._by_ctx.clear()
-        keys, vals = self._by_ctx.setdefault(ctx, ([], []))
-        i = bisect.bisect_left(keys, s)
-        if i < len(keys) and keys[i] == s:
-            vals[i] = (y, slots)
-            return
-        if len(keys) >= 4096:  # keep memory bounded in long-lived workers
-            del keys[::2], vals[::2]
-            i = bisect.bisect_left(keys, s)
-        keys.insert(i, s)
-        vals.insert(i, (y, slots))
-
-
+# -- memo ----------------------------------------------------------------------------------
 _local = threading.local()
 
-
-#: Solved cases remembered per thread (a pure function of the context and s).
-MEMO_SIZE = 2048
+#: Solved cases remembered per thread (the answer is a function of the context and s only).
+MEMO_SIZE = 4096
 
 
 def _memo() -> OrderedDict[tuple[Context, float], FPSolution]:
@@ -232,62 +252,24 @@ def _memo() -> OrderedDict[tuple[Context, float], FPSolution]:
 
 
 def clear_cache() -> None:
-    """Forget this thread's solved cases and warm starts (the built solvers stay).
+    """Forget this thread's solved cases (the built solvers stay).
 
     Results never depend on them; only the time a solve takes does.
     """
     _local.__dict__.pop("memo", None)
-    _local.__dict__.pop("warm", None)
 
 
-def _warm() -> _WarmStarts:
-    w: _WarmStarts | None = getattr(_local, "warm", None)
-    if w is None:
-        w = _local.warm = _WarmStarts()
-    return w
+def remember(ctx: Context, s: float, sol: FPSolution) -> None:
+    """Put a solved case in this thread's memo (a batch's results serve later single tunes)."""
+    if sol.status != "optimal":
+        return
+    m = _memo()
+    m[(ctx, s)] = sol
+    if len(m) > MEMO_SIZE:
+        m.popitem(last=False)
 
 
-# -- the NLP rounds ------------------------------------------------------------------------
-@lru_cache(maxsize=256)
-def _spread(n_cert: int, count: int) -> NDArray[np.intp]:
-    """``count`` certificate-grid indices spread in log-frequency (repeats on tiny grids)."""
-    idx = np.unique(np.round(np.linspace(0, n_cert - 1, count)).astype(np.intp))
-    return np.resize(idx, count)
-
-
-def _pad(slots: NDArray[np.intp], k: int, n_cert: int) -> NDArray[np.intp]:
-    """Fill ``slots`` up to ``k`` with frequencies spread over the band (valid constraints)."""
-    if slots.size >= k:
-        return slots[:k]
-    taken = set(slots.tolist())
-    extra = [i for i in _spread(n_cert, k + slots.size).tolist() if i not in taken]
-    extra += [int(slots[-1])] * (k - slots.size - len(extra))  # only on tiny grids
-    return np.concatenate([slots, np.asarray(extra[: k - slots.size], dtype=np.intp)])
-
-
-# CasADi converts every numpy input to a DM (~20 µs each); constant inputs are converted once.
-@lru_cache(maxsize=16)
-def _lbg(k: int) -> ca.DM:
-    return ca.DM(np.r_[-np.inf, -np.inf, np.full(3 * k, LLEWELLYN_EPS)])
-
-
-@lru_cache(maxsize=16)
-def _ubg(k: int) -> ca.DM:
-    return ca.DM(np.r_[0.0, 0.0, np.full(3 * k, np.inf)])
-
-
-@lru_cache(maxsize=256)
-def _dm(values: tuple[float, ...]) -> ca.DM:
-    return ca.DM(np.asarray(values))
-
-
-def _params(ctx: Context, s: float, j0: float, sub: BandGrid) -> FloatArray:
-    w = ctx.weights
-    p = ctx.plant
-    head = [w.contact * s, w.free_motion / p.bv, w.damping / p.bv, j0, ctx.margin, p.te, p.bv]
-    return np.concatenate([head, sub.vr, sub.vi, sub.t, sub.wt2])
-
-
+# -- figures ---------------------------------------------------------------------------------
 def figures(s: float, kfp: float, bfp: float, g: float, bv: float) -> dict[str, float]:
     """The contract's transparency figures of FP gains (Eq. 27, 30), objective aside.
 
@@ -316,115 +298,370 @@ def figures(s: float, kfp: float, bfp: float, g: float, bv: float) -> dict[str, 
     }
 
 
-def _objective(ctx: Context, s: float, kfp: float, bfp: float, g: float) -> float:
+def objective(ctx: Context, s: float, kfp: float, bfp: float, g: float) -> float:
+    """J with the context's (true) weights (dimensionless)."""
     w = ctx.weights
     bv = ctx.plant.bv
     return w.contact * s / kfp + w.free_motion / (g * bv) + w.damping * bfp / bv
 
 
-def _initial_guess(ctx: Context, s: float, k_lo: float, g_lo: float) -> FloatArray:
-    """A start inside the necessary bounds, with the damping C1 needs at the band's top."""
+# -- the relaxation ------------------------------------------------------------------------------
+def relax_case(ctx: Context, s: float) -> RelaxationResult:
+    """The convex relaxation of case ``s`` = Af·keq/Ad (N/m), with the engine's weights."""
     p = ctx.plant
-    grid = ctx.grid()
-    # C1 as g → 0 needs Re(1/V) + Bfp > 0; the ZOH master's Re(1/V) turns negative with ω.
-    re_inv_v = p.bv * (np.cos(grid.w * p.te) - p.delta) / (1.0 - p.delta)
-    b_need = max(1e-3, float(-np.min(re_inv_v)))
-    w = ctx.weights
-    k0 = math.sqrt(max(w.contact * s, 1e-12) * p.bv / max(w.free_motion, 1e-3) / (p.te / 2.0))
-    k0 = min(max(k0, k_lo * 1.01, 1.0), 0.5 * ctx.kfp_max)
-    b0 = min(max(1.5 * b_need, k0 * p.te / 2.0 - p.bv + 0.5 * b_need), 0.9 * ctx.bfp_max)
-    g0 = 0.5 * ctx.margin / (k0 * p.te / 2.0 + b0)
-    g0 = max(g0, min(g_lo * 1.01, G_CEIL))
-    return np.log([k0, b0, g0])
+    wc, wn, wb = ctx.solve_weights()
+    return relax(
+        wc * s,
+        wn / p.bv,
+        wb / p.bv,
+        ctx.margin,
+        p.te,
+        p.bv,
+        ctx.kfp_max,
+        ctx.bfp_max,
+        ctx.k_lo(s),
+        BFP_FLOOR,
+        ctx.g_lo(),
+        G_CEIL,
+    )
 
 
-def _active(
-    ctx: Context,
-    lam_x: FloatArray,
-    lam_g: FloatArray,
-    y: FloatArray,
-    lbx: FloatArray,
-    ubx: FloatArray,
-) -> list[str]:
-    out: list[str] = []
-    if abs(lam_g[0]) > ACTIVE_TOL:
-        out.append("gn_limit")
-    if np.any(np.abs(lam_g[nlp.N_ALGEBRAIC :]) > ACTIVE_TOL):
-        out.append("llewellyn")
-    if abs(lam_g[1]) > ACTIVE_TOL:
-        out.append("bfp_min")
-    near_hi = np.abs(y - ubx) < 1e-6
-    near_lo = np.abs(y - lbx) < 1e-6
-    bound_active = np.abs(lam_x) > ACTIVE_TOL
-    if bound_active[0] and near_hi[0]:
-        out.append("kfp_max")
-    if bound_active[1] and near_hi[1]:
-        out.append("bfp_max")
-    req = ctx.requirements
-    if (bound_active[0] and near_lo[0] and req.contact_stiffness_ratio is not None) or (
-        bound_active[2] and near_lo[2] and req.free_motion_damping is not None
-    ):
-        out.append("requirements")
+def case_data(ctx: Context, s: float, j0: float) -> kkt.CaseData:
+    """The per-case data of the KKT system (weights in the engine's units, bounds)."""
+    bv = ctx.plant.bv
+    wc, wn, wb = ctx.solve_weights()
+    return kkt.CaseData(
+        cs=wc * s,
+        wn=wn / bv,
+        wb=wb / bv,
+        j0=j0,
+        k_lo=ctx.k_lo(s),
+        b_lo=BFP_FLOOR,
+        g_lo=ctx.g_lo(),
+        g_hi=G_CEIL,
+    )
+
+
+def relaxation_kinds(rr: RelaxationResult, ctx: Context) -> tuple[int, ...]:
+    """The active set of the relaxation's minimizer (kkt kinds)."""
+    kinds = [kkt.G_HI if rr.g_at == "g_hi" else kkt.GN_LIMIT]
+    kinds.append(kkt.BFP_MIN if rr.bfp_at == "bfp_min" else kkt.BFP_LO)
+    if rr.kfp_at == "k_lo":
+        kinds.append(kkt.KFP_LO)
+    elif rr.kfp_at == "k_hi":
+        k, b, g = rr.kfp, rr.bfp, rr.g
+        # Which bound stopped Kfp: kfp_max, Bfp reaching bfp_max, or g reaching g_lo.
+        if k >= ctx.kfp_max * (1.0 - 1e-12):
+            kinds.append(kkt.KFP_MAX)
+        elif b >= ctx.bfp_max * (1.0 - 1e-12):
+            kinds.append(kkt.BFP_MAX)
+        elif g <= ctx.g_lo() * (1.0 + 1e-12):
+            kinds.append(kkt.G_LO)
+    return tuple(kinds)
+
+
+# -- checks of a candidate -------------------------------------------------------------------
+_PSI_NAMES = ("q1", "q2", "r3")
+
+
+def _psi(c: kkt.Consts, kfp: float, bfp: float, g: float) -> list[tuple[list[float], list[float]]]:
+    """(coefficients, magnitudes) of ψ_i = p_i − ε·p_i,abs for i = 1, 2, 3."""
+    co = llewellyn_coefficients(c.a0, c.r, bfp, 0.5 * kfp * c.te, g)
+    out = []
+    for name in _PSI_NAMES:
+        p, pa = co[name], co[name + "_abs"]
+        out.append(([x - c.eps * y for x, y in zip(p, pa, strict=True)], pa))
     return out
 
 
-def _scaled_violations(
-    grid: BandGrid, a: FloatArray, b: FloatArray, c3n: FloatArray, qr: FloatArray, qi: FloatArray
-) -> list[int]:
-    """Certificate-grid indices of the deepest failure of each condition."""
-    if a.min() >= 0.0 and b.min() >= 0.0 and c3n.min() >= 0.0:
-        return []
-    q2 = qr * qr + qi * qi
-    new: list[int] = []
-    for vals in (a / q2, b / q2, c3n / (q2 * q2 * grid.wt2)):
-        j = int(np.argmin(vals))
-        if vals[j] < 0.0:
-            new.append(j)
-    return new
+def worst_llewellyn(
+    c: kkt.Consts, kfp: float, bfp: float, g: float
+) -> tuple[float, int, float]:
+    """(ratio, kind, v): the smallest ψ_i/p_i,abs on the band, as a constraint kind at v."""
+    best = (math.inf, kkt.TOP[2], c.u_hi)
+    for i, (psi, pa) in enumerate(_psi(c, kfp, bfp, g)):
+        r, u = polynomial_min_ratio(psi, pa, c.u_lo, c.u_hi)
+        if r < best[0]:
+            if u >= c.u_hi:
+                kind = kkt.TOP[i]
+            elif u <= c.u_lo:
+                kind = kkt.BOTTOM[i]
+            else:
+                kind = kkt.TANGENT[i]
+            best = (r, kind, u)
+    return best
 
 
-#: Relative step by which the NLP's gains are moved inside the algebraic constraints: the
-#: SQP meets them to ~1e-10 in logs, and a bound "met" at 64000.00000000002 is not met.
-_INSIDE = 1e-9
-
-
-def _inside(x: float, lo: float, hi: float, pad_lo: float, pad_hi: float) -> float:
-    """Clamp ``x`` to [lo + pad_lo, hi − pad_hi] if that is not empty, else to [lo, hi]."""
-    a, b = lo + pad_lo, hi - pad_hi
-    if a > b:  # both bounds bind (a requirement met exactly at a limit): stay closed
-        a, b = lo, hi
-    return min(max(x, a), b)
-
-
-def _project(
-    ctx: Context, k_lo: float, g_lo: float, kfp: float, bfp: float, g: float
-) -> tuple[float, float, float]:
-    """Move (Kfp, Bfp, g) inside the bounds, Gn_lim and the requirements, by ~1e-9 relative."""
-    p = ctx.plant
-    kfp = _inside(kfp, k_lo, ctx.kfp_max, _INSIDE * k_lo, _INSIDE * ctx.kfp_max)
-    for _ in range(4):
-        h = kfp * p.te / 2.0
-        b_min = h - p.bv
-        bfp = _inside(bfp, b_min, ctx.bfp_max, _INSIDE * (abs(b_min) + p.bv), _INSIDE * ctx.bfp_max)
-        g_max = ctx.margin / (h + bfp)
-        if g_lo <= g_max or kfp <= k_lo:
-            break
-        # Gn_lim and the damping requirement both bind and rounding crossed them: a slightly
-        # smaller Kfp raises Gn_lim and opens the gap.
-        kfp = max(k_lo, kfp * (1.0 - 100.0 * _INSIDE))
-    g = _inside(g, g_lo, g_max, _INSIDE * g_lo, _INSIDE * g_max)
-    return kfp, bfp, g
-
-
-def _algebraic_ok(ctx: Context, k_lo: float, g_lo: float, kfp: float, bfp: float, g: float) -> bool:
-    """Every constraint but Llewellyn's, checked on the returned gains (no tolerance)."""
-    p = ctx.plant
-    h = kfp * p.te / 2.0
-    return (
-        k_lo <= kfp <= ctx.kfp_max
-        and h - p.bv <= bfp <= ctx.bfp_max
-        and g_lo <= g <= ctx.margin / (h + bfp)
+def _algebraic_worst(
+    c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float
+) -> tuple[float, int]:
+    """(relative value, kind) of the most violated algebraic constraint."""
+    h = 0.5 * c.te * kfp
+    vals = (
+        (c.margin - g * (h + bfp)) / c.margin,
+        (bfp + c.bv - h) / (bfp + c.bv + h),
+        (c.kfp_max - kfp) / c.kfp_max,
+        (kfp - d.k_lo) / kfp,
+        (c.bfp_max - bfp) / c.bfp_max,
+        (bfp - d.b_lo) / bfp,
+        (g - d.g_lo) / g,
+        (d.g_hi - g) / d.g_hi,
     )
+    j = min(range(8), key=lambda i: vals[i])
+    return vals[j], kkt.ALGEBRAIC[j]
+
+
+def _multipliers(
+    z: list[float], kinds: tuple[int, ...], c: kkt.Consts, d: kkt.CaseData
+) -> list[float]:
+    """Each active constraint's multiplier times |∇c|/|∇J| (sign-meaningful, scale-free)."""
+    k, b, g = z[0], z[1], z[2]
+    gj = (d.cs / (k * k) / d.j0, d.wb / d.j0, d.wn / (g * g) / d.j0)
+    nj = math.sqrt(sum(x * x for x in gj)) or 1.0
+    tang = [j for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
+    pos = {j: 3 + len(kinds) + i for i, j in enumerate(tang)}
+    out = []
+    for j, kind in enumerate(kinds):
+        v = z[pos[j]] if j in pos else 0.0
+        grad = kkt.constraint(kind, k, b, g, v, c, d)[1]
+        ng = math.sqrt(sum(x * x * y * y for x, y in zip(grad, (k, b, g), strict=True)))
+        out.append(z[3 + j] * ng / nj)
+    return out
+
+
+def _initial_multipliers(
+    x: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+) -> list[float]:
+    """Least-squares multipliers at x: min ‖∇J − Σ μ_j ∇c_j‖ (in scaled variables)."""
+    k, b, g = x
+    sc = np.array([k, b, g])
+    gj = np.array([-d.cs / (k * k), d.wb, -d.wn / (g * g)]) / d.j0 * sc
+    cols = []
+    for j, kind in enumerate(kinds):
+        grad = kkt.constraint(kind, k, b, g, vs.get(j, 0.0), c, d)[1]
+        cols.append(np.array(grad, dtype=np.float64) * sc)
+    if not cols:
+        return []
+    a = np.stack(cols, axis=1)
+    mu = np.linalg.lstsq(a, gj, rcond=None)[0]
+    return [float(x) for x in mu]
+
+
+# -- the Newton path ---------------------------------------------------------------------------
+@dataclass
+class _Attempt:
+    z: list[float]
+    kinds: tuple[int, ...]
+    iterations: int
+    rounds: int
+
+
+def _assemble(
+    x: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+) -> list[float]:
+    mu = _initial_multipliers(x, kinds, vs, c, d)
+    tang = [vs[j] for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
+    return [x[0], x[1], x[2], *mu, *tang]
+
+
+def _split(z: list[float], kinds: tuple[int, ...]) -> dict[int, float]:
+    tang = [j for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
+    return {j: z[3 + len(kinds) + i] for i, j in enumerate(tang)}
+
+
+def active_set_newton(
+    x0: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    z0: list[float] | None = None,
+    max_rounds: int = MAX_ROUNDS,
+) -> _Attempt | None:
+    """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
+
+    Returns the converged, checked KKT point, or None (the caller falls back to the SQP).
+    """
+    z = _assemble(x0, kinds, vs, c, d) if z0 is None else list(z0)
+    iterations = 0
+    for rounds in range(1, max_rounds + 1):
+        z, ok = kkt.newton(z, kinds, c, d)
+        iterations += 1
+        if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
+            return None
+        k, b, g = z[0], z[1], z[2]
+        mus = _multipliers(z, kinds, c, d)
+        vs = _split(z, kinds)
+        if mus:
+            j = min(range(len(mus)), key=lambda i: mus[i])
+            if mus[j] < -CHECK_TOL:
+                kinds, vs, mus = _drop(kinds, vs, mus, j)
+                z = _assemble((k, b, g), kinds, vs, c, d)
+                continue
+        ra, ka = _algebraic_worst(c, d, k, b, g)
+        rl, kl, vl = worst_llewellyn(c, k, b, g)
+        if ra >= -CHECK_TOL and rl >= -CHECK_TOL:
+            return _Attempt(z, kinds, iterations, rounds)
+        add, v = (ka, 0.0) if ra < rl else (kl, vl)
+        # The same condition violated elsewhere (a tangency moved to the band's end, say):
+        # it replaces its earlier location.
+        for j in reversed([j for j, kk in enumerate(kinds) if kk in _same_condition(add)]):
+            kinds, vs, mus = _drop(kinds, vs, mus, j)
+        if len(kinds) >= 3:
+            # Three constraints already fix the gains: the least bound of them gives way.
+            j = min(range(len(kinds)), key=lambda i: mus[i] if i < len(mus) else math.inf)
+            kinds, vs, mus = _drop(kinds, vs, mus, j)
+        kinds = (*kinds, add)
+        if add in kkt.TANGENT:
+            vs[len(kinds) - 1] = v
+        z = _assemble((k, b, g), kinds, vs, c, d)
+    return None
+
+
+def _drop(
+    kinds: tuple[int, ...], vs: dict[int, float], mus: list[float], j: int
+) -> tuple[tuple[int, ...], dict[int, float], list[float]]:
+    """Remove the j-th active constraint (and its tangency point and multiplier)."""
+    vs2 = {(i if i < j else i - 1): v for i, v in vs.items() if i != j}
+    return kinds[:j] + kinds[j + 1 :], vs2, mus[:j] + mus[j + 1 :]
+
+
+def _same_condition(kind: int) -> tuple[int, ...]:
+    """The kinds of the same Llewellyn condition (top, bottom, tangent), or ``(kind,)``."""
+    if kind < kkt.TOP[0]:
+        return (kind,)
+    i = (kind - kkt.TOP[0]) % 3
+    return (kkt.TOP[i], kkt.BOTTOM[i], kkt.TANGENT[i])
+
+
+def predicted(
+    rr: RelaxationResult, ctx: Context, c: kkt.Consts
+) -> tuple[tuple[float, float, float], tuple[int, ...], dict[int, float], bool]:
+    """Start and active set for a cold case: the relaxation's, plus its worst violation.
+
+    Returns (x0, kinds, tangency points, llewellyn_ok): when the relaxation's minimizer meets
+    Llewellyn's conditions it is the answer (llewellyn_ok True).
+    """
+    x = (float(rr.kfp), float(rr.bfp), float(rr.g))
+    kinds = relaxation_kinds(rr, ctx)
+    ratio, kind, v = worst_llewellyn(c, *x)
+    if ratio >= 0.0:
+        return x, kinds, {}, True
+    # Llewellyn binds: Gn_lim stays active, the floor of Bfp does not (Llewellyn needs damping).
+    keep = tuple(kk for kk in kinds if kk in (kkt.GN_LIMIT, kkt.G_HI, kkt.KFP_LO, kkt.G_LO))
+    kinds = (*keep, kind)
+    vs = {len(kinds) - 1: v} if kind in kkt.TANGENT else {}
+    return x, kinds, vs, False
+
+
+# -- the SQP fallback --------------------------------------------------------------------------
+def _sqp(
+    ctx: Context, s: float, d: kkt.CaseData, c: kkt.Consts
+) -> tuple[_Attempt | None, str, str, int]:
+    """CasADi's SQP (then IPOPT) with exact cutting planes; its active set, polished."""
+    p = ctx.plant
+    lbx = [math.log(d.k_lo), math.log(d.b_lo), math.log(d.g_lo)]
+    ubx = [math.log(c.kfp_max), math.log(c.bfp_max), math.log(d.g_hi)]
+    y0 = _generic_start(ctx, s, d, c)
+    us = [c.u_hi, c.u_lo, *np.geomspace(c.u_lo, c.u_hi, 6)[1:-1].tolist()]
+    engine, status = "sqpmethod", ""
+    iterations = 0
+    for _round in range(MAX_SQP_ROUNDS):
+        k = nlp.slot_size(len(us))
+        slots = (us + [c.u_hi] * k)[:k]
+        if len(us) > k:
+            slots = [c.u_hi, c.u_lo, *us[-(k - 2) :]]
+        pv = [d.cs, d.wn, d.wb, d.j0, c.margin, p.te, p.bv, c.a0, c.r, c.eps, *slots]
+        args = {
+            "p": pv,
+            "lbx": lbx,
+            "ubx": ubx,
+            "lbg": [-math.inf, -math.inf] + [0.0] * (3 * k),
+            "ubg": [0.0, 0.0] + [math.inf] * (3 * k),
+        }
+        sv = nlp.solvers(k)
+        r = _call(sv.sqp, x0=y0, **args)
+        st = sv.sqp.stats()
+        iterations += int(st.get("iter_count", 0))
+        engine, status = "sqpmethod", str(st.get("return_status", ""))
+        if not st.get("success", False):
+            r = _call(sv.ipopt, x0=_generic_start(ctx, s, d, c), **args)
+            st = sv.ipopt.stats()
+            iterations += int(st.get("iter_count", 0))
+            engine, status = "ipopt", str(st.get("return_status", ""))
+            if not st.get("success", False):
+                return None, engine, status, iterations
+        y = [float(v) for v in r["x"].nonzeros()]
+        x = (math.exp(y[0]), math.exp(y[1]), math.exp(y[2]))
+        ratio, kind, v = worst_llewellyn(c, *x)
+        if ratio < -CHECK_TOL and not any(abs(v - u) <= 1e-12 * v for u in us):
+            us.append(v)
+            y0 = y
+            continue
+        kinds, vs = _sqp_kinds(r, y, lbx, ubx, slots, k, c)
+        att = active_set_newton(x, kinds, vs, c, d)
+        if att is not None:
+            att.iterations += iterations
+        return att, engine, status, iterations
+    return None, engine, status, iterations
+
+
+def _sqp_kinds(
+    r: Any, y: list[float], lbx: list[float], ubx: list[float], slots: list[float], k: int, c: Any
+) -> tuple[tuple[int, ...], dict[int, float]]:
+    """The active set from the NLP's multipliers."""
+    lam_g = [float(v) for v in r["lam_g"].nonzeros()]
+    lam_x = [float(v) for v in r["lam_x"].nonzeros()]
+    tol = 1e-8
+    kinds: list[int] = []
+    vs: dict[int, float] = {}
+    if abs(lam_g[0]) > tol:
+        kinds.append(kkt.GN_LIMIT)
+    if abs(lam_g[1]) > tol:
+        kinds.append(kkt.BFP_MIN)
+    lo_kinds = (kkt.KFP_LO, kkt.BFP_LO, kkt.G_LO)
+    hi_kinds = (kkt.KFP_MAX, kkt.BFP_MAX, kkt.G_HI)
+    for i in range(3):
+        if abs(lam_x[i]) > tol:
+            kinds.append(lo_kinds[i] if abs(y[i] - lbx[i]) < abs(y[i] - ubx[i]) else hi_kinds[i])
+    best: dict[int, tuple[float, float]] = {}
+    for i in range(3):
+        for j in range(k):
+            lam = abs(lam_g[2 + i * k + j])
+            if lam > tol and lam > best.get(i, (0.0, 0.0))[0]:
+                best[i] = (lam, slots[j])
+    for i, (_, u) in sorted(best.items()):
+        if u >= c.u_hi:
+            kinds.append(kkt.TOP[i])
+        elif u <= c.u_lo:
+            kinds.append(kkt.BOTTOM[i])
+        else:
+            kinds.append(kkt.TANGENT[i])
+            vs[len(kinds) - 1] = u
+    return tuple(kinds), vs
+
+
+def _generic_start(ctx: Context, s: float, d: kkt.CaseData, c: kkt.Consts) -> list[float]:
+    """A start inside the bounds with the damping C1 needs at the band's top (log-gains)."""
+    p = ctx.plant
+    w = math.atan(math.sqrt(c.u_hi)) * 2.0 / p.te
+    # C1 as g → 0 needs Re(1/V) + Bfp > 0; the ZOH master's Re(1/V) turns negative with ω.
+    re_inv_v = p.bv * (math.cos(w * p.te) - p.delta) / (1.0 - p.delta)
+    b_need = max(1e-3, -re_inv_v)
+    k0 = math.sqrt(max(d.cs, 1e-12) / max(d.wn, 1e-12) / (p.te / 2.0))
+    k0 = min(max(k0, d.k_lo * 1.01, 1.0), 0.5 * c.kfp_max)
+    b0 = min(max(1.5 * b_need, k0 * p.te / 2.0 - p.bv + 0.5 * b_need), 0.9 * c.bfp_max)
+    g0 = 0.5 * c.margin / (k0 * p.te / 2.0 + b0)
+    g0 = max(g0, min(d.g_lo * 1.01, G_CEIL))
+    return [math.log(k0), math.log(b0), math.log(g0)]
 
 
 def _call(fn: Any, **kwargs: Any) -> Any:
@@ -437,212 +674,200 @@ def _call(fn: Any, **kwargs: Any) -> Any:
         raise
 
 
+# -- the final stage: canonical step, projection, certificate ---------------------------------
+def _inside(x: float, lo: float, hi: float, pad_lo: float, pad_hi: float) -> float:
+    """Clamp ``x`` to [lo + pad_lo, hi − pad_hi] if that is not empty, else to [lo, hi]."""
+    a, b = lo + pad_lo, hi - pad_hi
+    if a > b:  # both bounds bind (a requirement met exactly at a limit): stay closed
+        a, b = lo, hi
+    return min(max(x, a), b)
+
+
+def project(c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float) -> tuple[float, ...]:
+    """Move (Kfp, Bfp, g) inside the bounds, Gn_lim and the requirements, by ~1e-12 relative."""
+    kfp = _inside(kfp, d.k_lo, c.kfp_max, _INSIDE * d.k_lo, _INSIDE * c.kfp_max)
+    g_max = c.margin / (0.5 * c.te * kfp + bfp)
+    for _ in range(4):
+        h = kfp * c.te / 2.0
+        b_min = h - c.bv
+        lo = max(b_min, d.b_lo)
+        bfp = _inside(bfp, lo, c.bfp_max, _INSIDE * (abs(lo) + c.bv), _INSIDE * c.bfp_max)
+        g_max = min(c.margin / (h + bfp), d.g_hi)
+        if d.g_lo <= g_max or kfp <= d.k_lo:
+            break
+        # Gn_lim and the damping requirement both bind and rounding crossed them: a slightly
+        # smaller Kfp raises Gn_lim and opens the gap.
+        kfp = max(d.k_lo, kfp * (1.0 - 100.0 * _INSIDE))
+    g = _inside(g, d.g_lo, g_max, _INSIDE * d.g_lo, _INSIDE * g_max)
+    return kfp, bfp, g
+
+
+def algebraic_ok(c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float) -> bool:
+    """Every constraint but Llewellyn's, checked on the returned gains (no tolerance)."""
+    h = kfp * c.te / 2.0
+    return (
+        d.k_lo <= kfp <= c.kfp_max
+        and max(h - c.bv, d.b_lo) <= bfp <= c.bfp_max
+        and d.g_lo <= g <= min(c.margin / (h + bfp), d.g_hi)
+    )
+
+
+def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
+    """The contract's names of the binding constraints."""
+    req = ctx.requirements
+    out: list[str] = []
+    names = {
+        kkt.GN_LIMIT: "gn_limit",
+        kkt.BFP_MIN: "bfp_min",
+        kkt.KFP_MAX: "kfp_max",
+        kkt.BFP_MAX: "bfp_max",
+    }
+    for kind in kinds:
+        if kind in names:
+            out.append(names[kind])
+        elif kind >= kkt.TOP[0]:
+            out.append("llewellyn")
+        elif (kind == kkt.KFP_LO and req.contact_stiffness_ratio is not None) or (
+            kind == kkt.G_LO and req.free_motion_damping is not None
+        ):
+            out.append("requirements")
+    order = ["gn_limit", "llewellyn", "bfp_min", "kfp_max", "bfp_max", "requirements"]
+    return [n for n in order if n in out]
+
+
+def finish(
+    ctx: Context,
+    s: float,
+    att: _Attempt,
+    d: kkt.CaseData,
+    relaxed: float,
+    engine: str,
+    status_text: str,
+) -> FPSolution:
+    """Canonical step, projection, exact certificate, w_c, minima: the returned solution."""
+    c = ctx.consts()
+    zc, ok = kkt.canonical(att.z, att.kinds, c, d)
+    if not ok or min(zc[0], zc[1], zc[2]) <= 0.0:
+        zc = att.z  # pragma: no cover - a converged point takes a finite step
+    kfp, bfp, g = project(c, d, zc[0], zc[1], zc[2])
+    return certify(ctx, s, (kfp, bfp, g), relaxed, att, engine, status_text, tuple(zc))
+
+
+def certify(
+    ctx: Context,
+    s: float,
+    x: tuple[float, ...],
+    relaxed: float,
+    att: _Attempt,
+    engine: str,
+    status_text: str,
+    z: tuple[float, ...],
+) -> FPSolution:
+    """The exact certificate, w_c and minima of final gains."""
+    p, band = ctx.plant, ctx.band
+    kfp, bfp, g = x
+    cert = models.llewellyn_certificate(
+        kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
+    )
+    if not cert.certified:
+        return FPSolution(
+            status="infeasible",
+            relaxed_bound=relaxed,
+            reason="certification",
+            iterations=att.iterations,
+            rounds=att.rounds,
+            nlp=engine,
+            return_status=status_text,
+            method=cert.method,
+        )
+    minima = models.llewellyn_minima(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
+    obj = objective(ctx, s, kfp, bfp, g)
+    return FPSolution(
+        status="optimal",
+        kfp=kfp,
+        bfp=bfp,
+        g=g,
+        objective=obj,
+        # A lower bound; with the tie-break weight it may exceed J by ~1e-9.
+        relaxed_bound=min(relaxed, obj) if math.isfinite(relaxed) else math.nan,
+        certified=True,
+        w_c=cert.w_c,
+        minima=minima,
+        method=cert.method,
+        active=contract_active(ctx, att.kinds),
+        kinds=att.kinds,
+        z=z,
+        iterations=att.iterations,
+        rounds=att.rounds,
+        nlp=engine,
+        return_status=status_text,
+    )
+
+
 def solve_case(
     ctx: Context,
     s: float,
     relaxed: float | None = None,
-    start: FloatArray | None = None,
-    slots: NDArray[np.intp] | None = None,
+    start: Any = None,
+    slots: Any = None,
 ) -> FPSolution:
-    """Solve one case: the Llewellyn-constrained NLP with cutting planes, then certify.
+    """Solve one case: relaxation, Newton on the KKT conditions (SQP fallback), certify.
 
     Parameters
     ----------
     ctx : Context
     s : float
         Af·keq/Ad (N/m).
-    relaxed : float, optional
-        The relaxation's optimum (reported as ``relaxed_bound``); computed if None.
-    start : numpy.ndarray, optional
-        Initial log-gains; else the nearest earlier case of this context, else a generic start.
-    slots : numpy.ndarray, optional
-        Certificate-grid indices to start the cutting planes from.
+    relaxed, start, slots
+        Ignored (kept for callers of the earlier engine): the answer depends on ``ctx`` and
+        ``s`` only.
 
     Returns
     -------
     FPSolution
     """
-    memo_key = (ctx, s) if start is None and slots is None else None
-    if memo_key is not None:
-        # With the scaling derived from the operator's needs, s = F/(d·Ad) is the same for
-        # every kc: a service answering many kc solves one case once.
-        hit = _memo().get(memo_key)
-        if hit is not None:
-            _memo().move_to_end(memo_key)
-            return replace(hit, iterations=0, cached=True)
-    sol = _solve_case(ctx, s, relaxed, start, slots)
-    if memo_key is not None and sol.status == "optimal":
-        m = _memo()
-        m[memo_key] = sol
-        if len(m) > MEMO_SIZE:
-            m.popitem(last=False)
+    del relaxed, start, slots
+    key = (ctx, s)
+    hit = _memo().get(key)
+    if hit is not None:
+        _memo().move_to_end(key)
+        return replace(hit, iterations=0, cached=True)
+    sol = _solve_case(ctx, s)
+    remember(ctx, s, sol)
     return sol
 
 
-def _solve_case(
-    ctx: Context,
-    s: float,
-    relaxed: float | None,
-    start: FloatArray | None,
-    slots: NDArray[np.intp] | None,
-) -> FPSolution:
-    p = ctx.plant
+def _solve_case(ctx: Context, s: float) -> FPSolution:
+    c = ctx.consts()
     k_lo, g_lo = ctx.k_lo(s), ctx.g_lo()
     if not math.isfinite(g_lo) or k_lo >= ctx.kfp_max or g_lo >= G_CEIL:
         return FPSolution(status="infeasible", reason="requirements")
-    if relaxed is None:
-        rr = relax_case(ctx, s)
-        relaxed = float(rr.value[0])
-        if not math.isfinite(relaxed) and rr.status == "infeasible":
-            # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
-            return FPSolution(status="infeasible", reason="relaxation")
-    # A relaxation that merely failed numerically costs the bound only (reported as None),
-    # never the tuning: the NLP is scaled on its own.
-    grid = ctx.grid()
-    n_cert = len(grid)
-    last = n_cert - 1
-    lam: tuple[FloatArray, FloatArray, float] | None = None
-    if start is None and slots is None:
-        prev = _warm().nearest(ctx, s)
-        if prev is not None:
-            start, (slots, lam_x, lam_g, j_prev) = prev[0], prev[1]
-            lam = (lam_x, lam_g, j_prev)
-    y0 = _initial_guess(ctx, s, k_lo, g_lo) if start is None else np.asarray(start, float)
-    cur = np.asarray([last], dtype=np.intp) if slots is None else np.asarray(slots, np.intp)
-    if last not in cur:
-        cur = np.concatenate([cur, [last]]).astype(np.intp)
-    lbt = (math.log(k_lo), math.log(BFP_FLOOR), math.log(g_lo))
-    ubt = (math.log(ctx.kfp_max), math.log(ctx.bfp_max), math.log(G_CEIL))
-    lbx, ubx = np.array(lbt), np.array(ubt)
-    y0 = np.minimum(np.maximum(y0, lbx), ubx)
-    # Scale the objective by its value at the start, so it is O(1) whatever s and the weights
-    # (the relaxed bound can be 100× below the optimum where Llewellyn binds hard).
-    j0 = max(_objective(ctx, s, *np.exp(y0)), 1e-12)
-    iterations = 0
-    engine = "sqpmethod"
-    status_text = ""
-    y = y0
-    kfp = bfp = g = math.nan
-    r: dict[str, Any] = {}
-    certified = False
-    rounds = 0
-    for rounds in range(1, MAX_ROUNDS + 1):
-        k = nlp.slot_size(cur.size + N_SPREAD)
-        cur = cur[-(k - N_SPREAD) :] if cur.size > k - N_SPREAD else cur
-        idx = _pad(cur, k, n_cert)
-        solvers = nlp.solvers(k)
-        args = {
-            "p": _params(ctx, s, j0, grid.take(idx)),
-            "lbx": _dm(lbt),
-            "ubx": _dm(ubt),
-            "lbg": _lbg(k),
-            "ubg": _ubg(k),
-        }
-        warm = {}
-        if lam is not None and rounds == 1 and lam[1].size == 3 * k + nlp.N_ALGEBRAIC:
-            # Multipliers scale as 1/J0: carry over the binding ones of the neighbouring case.
-            # Only those: qrqp takes any non-zero multiplier as an active constraint, and a
-            # stray bound multiplier once froze Kfp at the neighbour's value (a zero step
-            # reported as converged). Bounds are not carried over at all for the same reason.
-            lg = np.where(np.abs(lam[1]) > ACTIVE_TOL, lam[1], 0.0) * (lam[2] / j0)
-            warm = {"lam_g0": lg}
-        r = _call(solvers.sqp, x0=y, **args, **warm)
-        st = solvers.sqp.stats()
-        iterations += int(st.get("iter_count", 0))
-        engine, status_text = "sqpmethod", str(st.get("return_status", ""))
-        if not st.get("success", False):
-            # SQP can stall from a poor start; IPOPT from the generic start is the fallback.
-            r = _call(solvers.ipopt, x0=_initial_guess(ctx, s, k_lo, g_lo), **args)
-            st = solvers.ipopt.stats()
-            iterations += int(st.get("iter_count", 0))
-            engine, status_text = "ipopt", str(st.get("return_status", ""))
-            if not st.get("success", False):
-                return FPSolution(
-                    status="infeasible",
-                    relaxed_bound=relaxed,
-                    reason="nlp",
-                    iterations=iterations,
-                    rounds=rounds,
-                    nlp=engine,
-                    return_status=status_text,
-                )
-        yl = r["x"].nonzeros()  # DM → list is 4× cheaper than DM → ndarray
-        y = np.array(yl)
-        kfp, bfp, g = _project(ctx, k_lo, g_lo, math.exp(yl[0]), math.exp(yl[1]), math.exp(yl[2]))
-        a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, p.te)
-        new = _scaled_violations(grid, a, b, c3n, qr, qi)
-        if not new:
-            certified = True
-            break
-        add = [j for j in new if j not in set(cur.tolist())]
-        if not add:
-            break
-        cur = np.concatenate([cur, np.asarray(add, dtype=np.intp)])
-    if not certified:
-        # Back off: a slightly smaller g moves the coupling into the stable set when the NLP
-        # stopped on the boundary between two grid points.
-        for eps in (1e-7, 1e-6, 1e-5, 1e-4, 1e-3):
-            gb = g * (1.0 - eps)
-            if gb < g_lo:  # the damping requirement forbids backing off further
-                break
-            a, b, c3n, qr, qi = signs(grid, kfp, bfp, gb, p.te)
-            if not _scaled_violations(grid, a, b, c3n, qr, qi):
-                g, certified = gb, True
-                break
-    if certified and not _algebraic_ok(ctx, k_lo, g_lo, kfp, bfp, g):
-        certified = False  # pragma: no cover - _project makes this unreachable
-    if not certified:
-        return FPSolution(
-            status="infeasible",
-            relaxed_bound=relaxed,
-            reason="certification",
-            iterations=iterations,
-            rounds=rounds,
-            nlp=engine,
-            return_status=status_text,
-        )
-    lam_x = np.array(r["lam_x"].nonzeros())
-    lam_g = np.array(r["lam_g"].nonzeros())
-    _warm().add(ctx, s, y, (cur, lam_x, lam_g, j0))
-    q2 = qr * qr + qi * qi
-    minima = (float(np.min(a / q2)), float(np.min(b / q2)), float(2.0 * np.min(c3n / (q2 * q2))))
-    w_c = first_failure_above(ctx, kfp, bfp, g)
-    objective = _objective(ctx, s, kfp, bfp, g)
-    return FPSolution(
-        status="optimal",
-        kfp=kfp,
-        bfp=bfp,
-        g=g,
-        objective=objective,
-        # A lower bound; Clarabel's tolerance can put it ~1e-10 above a tight optimum.
-        relaxed_bound=min(relaxed, objective) if math.isfinite(relaxed) else math.nan,
-        certified=True,
-        w_c=w_c,
-        minima=minima,
-        active=_active(ctx, lam_x, lam_g, y, lbx, ubx),
-        iterations=iterations,
-        rounds=rounds,
-        nlp=engine,
-        return_status=status_text,
-        slots=cur,
-    )
+    rr = relax_case(ctx, s)
+    if rr.status != "optimal":
+        # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
+        return FPSolution(status="infeasible", reason="relaxation")
+    relaxed = float(rr.value)
+    d = case_data(ctx, s, max(relaxed, 1e-300))
+    x0, kinds, vs, ok = predicted(rr, ctx, c)
+    att = active_set_newton(x0, kinds, vs, c, d)
+    engine = "relaxation" if ok else "newton"
+    status_text = "converged" if att is not None else ""
+    if att is None:
+        att, engine, status_text, its = _sqp(ctx, s, d, c)
+        if att is None:
+            return FPSolution(
+                status="infeasible",
+                relaxed_bound=relaxed,
+                reason="nlp",
+                iterations=its,
+                nlp=engine,
+                return_status=status_text,
+            )
+    return finish(ctx, s, att, d, _relaxed_value(ctx, s, rr), engine, status_text)
 
 
-def relax_case(ctx: Context, s: float) -> RelaxationResult:
-    """The convex relaxation of case ``s`` = Af·keq/Ad (N/m) of a context (cvxpy + Clarabel)."""
-    p = ctx.plant
-    w = ctx.weights
-    g_lo = ctx.g_lo()
-    h_hi = H_MAX if not math.isfinite(g_lo) else min(H_MAX, 1.0 / g_lo)
-    return relax(
-        np.array([w.contact * s]),
-        wn=w.free_motion / p.bv,
-        wb=w.damping / p.bv,
-        margin=ctx.margin,
-        te=p.te,
-        bv=p.bv,
-        kfp_max=ctx.kfp_max,
-        bfp_max=ctx.bfp_max,
-        k_lo=np.array([ctx.k_lo(s)]),
-        h_hi=np.array([h_hi]),
-    )
+def _relaxed_value(ctx: Context, s: float, rr: RelaxationResult) -> float:
+    """The relaxation's optimum with the true weights (the tie-break weight aside)."""
+    if ctx.weights.free_motion > 0.0:
+        return float(rr.value)
+    return objective(ctx, s, float(rr.kfp), float(rr.bfp), float(rr.g))

@@ -1,13 +1,14 @@
-"""Frequency grids and the fast, exact Llewellyn margins on them (numpy, no solver)."""
+"""Frequency grids and the Llewellyn signs on them (numpy): the tests' and bench's cross-check.
+
+The engine certifies exactly (``models.llewellyn_certificate``); these dense grids only
+cross-check it and serve the SLSQP baseline of the benchmark.
+"""
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -20,7 +21,6 @@ __all__ = [
     "band_grid",
     "certificate_grid",
     "density",
-    "first_failure_above",
     "margins",
     "signs",
 ]
@@ -147,64 +147,3 @@ def margins(
     """
     a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, te)
     return a, b, c3n, qr * qr + qi * qi
-
-
-def log_grid_size(w_min: float, w_max: float, per_decade: int) -> int:
-    """Points of a log grid with ``per_decade`` points per decade (at least 2)."""
-    return max(2, math.ceil(per_decade * math.log10(w_max / w_min)) + 1)
-
-
-#: Scan density above the band for w_c, as in ``models.first_failure``.
-_SCAN_PER_DECADE = 320
-
-
-@lru_cache(maxsize=64)
-def _scan_grid(plant: Plant, w_lo: float) -> BandGrid:
-    """Log grid from ``w_lo`` to just below π/Te, with the plant's data precomputed."""
-    hi = plant.nyquist * (1.0 - 1e-9)
-    n = log_grid_size(w_lo, hi, _SCAN_PER_DECADE)
-    return BandGrid.from_w(plant, np.exp(np.linspace(math.log(w_lo), math.log(hi), n)))
-
-
-def _fails(grid: BandGrid, kfp: float, bfp: float, g: float, te: float) -> NDArray[np.bool_]:
-    a, b, c3n, _, _ = signs(grid, kfp, bfp, g, te)
-    return np.asarray((a < 0.0) | (b < 0.0) | (c3n < 0.0))
-
-
-def _fails_at(plant: Plant, w: float, kfp: float, bfp: float, g: float) -> bool:
-    """Whether a Llewellyn condition fails at one frequency (scalar complex arithmetic)."""
-    z = cmath.exp(1j * w * plant.te)
-    d = plant.delta
-    v = (1.0 - d) / plant.bv / (z - d)
-    c = bfp + 0.5 * kfp * plant.te * (z + 1.0) / (z - 1.0)
-    x = c * v
-    q = (1.0 + g * c + x).conjugate()
-    u = (v * q).real
-    r = q.real
-    xr = (x * q).real
-    return u + g * xr < 0.0 or r + xr < 0.0 or u * r + xr * (u + g * r) < 0.0
-
-
-def first_failure_above(ctx: Any, kfp: float, bfp: float, g: float) -> float | None:
-    """w_c above a certified band: the first failing frequency in [w_max, π/Te) (rad/s).
-
-    Same scan density as ``models.first_failure`` on a grid whose plant data are cached, then
-    bisection between the last passing and the first failing point to a relative 1e-6;
-    below w_max the certificate already holds.
-    """
-    plant: Plant = ctx.plant
-    grid = _scan_grid(plant, ctx.band.w_max)
-    bad = np.flatnonzero(_fails(grid, kfp, bfp, g, plant.te))
-    if bad.size == 0:
-        return None
-    i = int(bad[0])
-    if i == 0:
-        return float(grid.w[0])
-    lo, hi = float(grid.w[i - 1]), float(grid.w[i])
-    while hi - lo > 1e-6 * lo:
-        mid = math.sqrt(lo * hi)
-        if _fails_at(plant, mid, kfp, bfp, g):
-            hi = mid
-        else:
-            lo = mid
-    return hi

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from .. import models
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights, check_kc
@@ -167,6 +168,7 @@ def fp_result(
                 "c2_min": None,
                 "c3_min": None,
                 "certified_points": 0,
+                "method": sol.method,
             },
             gains=None,
             limits={
@@ -198,9 +200,9 @@ def fp_result(
         scaling=scaling,
         gains={"kfp": kfp, "bfp": bfp, "gn": gn},
         limits={
-            "gn_lim": af / (ad * (kfp * p.te / 2.0 + bfp)),
+            "gn_lim": models.gn_limit(af, ad, kfp, bfp, p),
             "kfp_max": ctx.kfp_max,
-            "bfp_min": kfp * p.te / 2.0 - p.bv,
+            "bfp_min": models.bfp_min(kfp, p),
             "bfp_max": ctx.bfp_max,
         },
         stability={
@@ -210,7 +212,9 @@ def fp_result(
             "c1_min": sol.minima[0],
             "c2_min": gn * sol.minima[1],
             "c3_min": gn * sol.minima[2],
-            "certified_points": len(ctx.grid()),
+            # Proven on the whole band, not sampled: no points ("grid": the fallback's).
+            "certified_points": None,
+            "method": sol.method,
         },
         transparency={
             **figures(s, kfp, bfp, g, p.bv),

@@ -1,0 +1,790 @@
+"""Llewellyn's conditions of the FP coupling as polynomials in u = tan²(ωTe/2): an exact certificate.
+
+Derivation
+----------
+On the unit circle z = (1 + jt)/(1 − jt) with t = tan(ωTe/2), so (z + 1)/(z − 1) = −j/t and,
+with h = Kfp·Te/2, β = (1 − δ)/Bv and g = Gn·Ad/Af,
+
+    C(z) = Bfp − j·h/t = nc/t,          nc = Bfp·t − j·h,
+    V(z) = β·nv/dv,                     nv = 1 − j·t,   dv = (1 − δ) + j·(1 + δ)·t.
+
+The loop's denominator is D = Af·Q with Q = 1 + g·C + C·V = NQ/(t·dv), NQ = t·dv + g·nc·dv +
+β·nc·nv, and with A = V·(1 + g·C), B = 1 + C·V, X = C·V (``models.fp``):
+
+    C1 = Re(A·Q̄)/|Q|²,   C2 = Gn·Re(B·Q̄)/|Q|²,   C3 = 2·Gn·(Re(A·Q̄)·Re(B·Q̄) − g·Re(X·Q̄)²)/|Q|⁴.
+
+Multiplying by the positive |t·dv|² (|t·dv|⁴ for C3) leaves real polynomials in t:
+
+    P1 = Re(β·nv·(t + g·nc)·NQ̄),  P2 = Re((t·dv + β·nc·nv)·NQ̄),  Px = Re(β·nc·nv·NQ̄),
+    P3 = P1·P2 − g·Px²,
+
+of degrees 4, 4 and 8 in t, as the issue says. Two facts halve that:
+
+1. Each is even in t (the coupling has real coefficients, so p_ij(e^{−jω}) is the conjugate of
+   p_ij(e^{jω}) and every real part is even in ω): polynomials in u = t² of degree 2, 2 and 4.
+2. The u⁰ terms of P1·P2 and g·Px² cancel identically: P3 = u·R3(u) with R3 a cubic. This is
+   the touching root of C3 at ω = 0 (C3 ~ ω²), taken out exactly instead of numerically.
+
+So C1 = q1(u)/den(u), C2 = Gn·q2(u)/den(u), C3 = 2·Gn·u·r3(u)/den(u)² with den = |NQ|² > 0 and,
+writing a0 = 1 − δ (from ``expm1``), a1 = 1 + δ = 2 − a0, r = 1/Bv, b = Bfp, G = g + r,
+L = 1 + b·G, K = a0·b·r − a1·(1 + b·g):
+
+    q1 = a0²·g·h²·r·G + a0·r·(a0·((1 + b·g)·L + g·h²·G) − 2g²h²)·u + a0·r·(1 + b·g)·K·u²
+    q2 = a0²·h²·r·G + a0·(a0·((1 + b·r)·L + h²·r·G) − 2h·r·(g·h + 2))·u + (a0·b·r − a1)·K·u²
+    r3 = a0⁴·h²·r·G²·L + a0²·r·N·u + a0·r·K·M·u² + a0·r·K³·u³
+    N  = a0²·L·(L² + 2h²G²) − 2a0·h·(h·G·(3g·L + r) + 2r·L) + 4g²h²·L
+    M  = 2a0²L² + a0²h²G² − 2a0·(1 + b·g)·L − 4a0·h·(g·h·G + r) + 4g²h²
+    den = u·E² + (a0·h·G + K·u)²,  E = a0·L − a0·h·G + 2g·h
+
+(checked symbolically when derived, and in the tests against an independent evaluation). The
+constant terms are positive products: every condition holds as ω → 0, and the first failure is
+the first root where a polynomial turns negative.
+
+Numerics
+--------
+Every coefficient is computed from positive quantities with few subtractions; the same formulas
+with every subtraction turned into an addition give ``abs`` coefficients that bound the
+magnitude of the terms. A sign is *decided* where |p(u)| > κ·ε·p_abs(u) (κ = 64, ε = 2⁻⁵²):
+that covers the rounding of the coefficients and of Horner's rule. On an interval the polynomial
+is split at the real roots of p′ (a quadratic, solved stably) into monotone pieces; a sign change
+is bracketed there and refined by Newton's method safeguarded by bisection (geometric bisection
+across decades) to a few ulps. A local minimum within the rounding bound of 0 is a touching root
+(the condition reaches 0 and holds). Where a decisive sign is not available otherwise (a root
+within rounding of the band's ends, non-finite coefficients), the polynomial path cannot decide
+and the caller falls back to a dense grid (``method == "grid"``).
+
+The variable u is the natural scale: it is ~(ωTe/2)² on the band and →∞ at Nyquist; the
+monotone-piece method works on Horner values and needs no balancing of the coefficients
+(an eigenvalue method would). Coefficients stay inside double range for Te from 1e-5 s, gains
+from 1e-8 and g up to 1e8.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import as_frequencies, check_positive
+from .plant import Plant, resolve_plant
+
+__all__ = [
+    "DECIDE_KAPPA",
+    "LlewellynCertificate",
+    "LlewellynCertificates",
+    "LlewellynPolynomials",
+    "llewellyn_certificate",
+    "llewellyn_certificates",
+    "llewellyn_coefficients",
+    "llewellyn_minima",
+    "llewellyn_polynomials",
+    "llewellyn_polynomials_normalized",
+    "polynomial_first_crossing",
+    "polynomial_min_ratio",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: A sign is decided where |p(u)| exceeds DECIDE_KAPPA·ε·p_abs(u) (ε = 2⁻⁵²): the coefficients
+#: take ≤ 30 roundings each and Horner's rule 2·degree more.
+DECIDE_KAPPA = 64.0
+_EPS = 2.0**-52
+#: Newton/bisection iterations of a root refinement (geometric bisection halves a decade's
+#: exponent each step; Newton then converges quadratically): never reached in practice.
+_MAX_IT = 200
+#: Points per decade of the grid fallback (the first failure found is then refined by bisection).
+GRID_PER_DECADE = 2000
+
+# Crossing status of a polynomial on an interval.
+_NONE, _CROSS, _UNDECIDED = 0, 1, 2
+
+
+# -- the coefficients (one definition, for floats, numpy arrays and CasADi expressions) -----
+def llewellyn_coefficients(a0: Any, r: Any, b: Any, h: Any, g: Any) -> dict[str, list[Any]]:
+    """Coefficients of q1, q2, r3 and den in u (ascending), and their ``abs`` twins.
+
+    Written with + − × only, so it accepts floats, numpy arrays and symbolic (CasADi)
+    expressions alike: the solver differentiates the very formulas the certificate evaluates.
+
+    Parameters
+    ----------
+    a0 : float or array
+        1 − δ = −expm1(−Bv·Te/Mv) (dimensionless).
+    r : float or array
+        1/Bv (m/(N·s)).
+    b : float or array
+        Bfp (N·s/m).
+    h : float or array
+        Kfp·Te/2 (N·s/m).
+    g : float or array
+        Gn·Ad/Af (m/(N·s)).
+
+    Returns
+    -------
+    dict
+        ``q1``, ``q2`` (3 coefficients), ``r3`` (4), ``den`` (3), and ``q1_abs``, ``q2_abs``,
+        ``r3_abs``: the same formulas with every subtraction an addition (magnitudes of terms).
+    """
+    a1 = 2.0 - a0
+    G = g + r
+    L = 1.0 + b * G
+    bg1 = 1.0 + b * g
+    hh = h * h
+    gh = g * h
+    a0a0 = a0 * a0
+    ar = a0 * r
+    abr = a0 * b * r
+    a1bg = a1 * bg1
+    K = abr - a1bg
+    Ka = abr + a1bg
+    hG = h * G
+    gghh4 = 4.0 * gh * gh
+    # q1
+    q1_1p = a0 * (bg1 * L + g * hh * G)
+    q1_1m = 2.0 * gh * gh
+    q1 = [a0a0 * g * hh * r * G, ar * (q1_1p - q1_1m), ar * bg1 * K]
+    q1a = [q1[0], ar * (q1_1p + q1_1m), ar * bg1 * Ka]
+    # q2
+    q2_1p = a0 * ((1.0 + b * r) * L + hh * r * G)
+    q2_1m = 2.0 * h * r * (gh + 2.0)
+    q2 = [a0a0 * hh * r * G, a0 * (q2_1p - q2_1m), (abr - a1) * K]
+    q2a = [q2[0], a0 * (q2_1p + q2_1m), (abr + a1) * Ka]
+    # r3
+    n_p = a0a0 * L * (L * L + 2.0 * hh * G * G) + gghh4 * L
+    n_m = 2.0 * a0 * h * (hG * (3.0 * g * L + r) + 2.0 * r * L)
+    m_p = 2.0 * a0a0 * L * L + a0a0 * hG * hG + gghh4
+    m_m = 2.0 * a0 * bg1 * L + 4.0 * a0 * h * (gh * G + r)
+    r0 = a0a0 * a0a0 * hh * r * G * G * L
+    r3 = [r0, a0a0 * r * (n_p - n_m), ar * K * (m_p - m_m), ar * K * K * K]
+    r3a = [r0, a0a0 * r * (n_p + n_m), ar * Ka * (m_p + m_m), ar * Ka * Ka * Ka]
+    # den = |NQ|² = u·E² + (a0·h·G + K·u)²
+    e = a0 * L - a0 * hG + 2.0 * gh
+    ahg = a0 * hG
+    den = [ahg * ahg, e * e + 2.0 * ahg * K, K * K]
+    return {"q1": q1, "q2": q2, "r3": r3, "den": den, "q1_abs": q1a, "q2_abs": q2a, "r3_abs": r3a}
+
+
+def _a0(plant: Plant) -> float:
+    """1 − δ = −expm1(−Bv·Te/Mv), without the cancellation of 1 − exp(...)."""
+    return -math.expm1(-plant.bv * plant.te / plant.mv)
+
+
+def _horner(c: Any, u: Any) -> Any:
+    acc = c[-1]
+    for ck in c[-2::-1]:
+        acc = acc * u + ck
+    return acc
+
+
+def _deriv(c: list[Any]) -> list[Any]:
+    return [c[k] * float(k) for k in range(1, len(c))]
+
+
+def _u_of_w(w: float, te: float) -> float:
+    """u = tan²(ωTe/2) (dimensionless); ∞ at and above Nyquist."""
+    x = 0.5 * w * te
+    if x >= 0.5 * math.pi * (1.0 - 1e-13):  # Nyquist, up to the rounding of π/Te·Te/2
+        return math.inf
+    t = math.tan(x)
+    return t * t
+
+
+def _w_of_u(u: float, te: float) -> float:
+    """ω = 2·atan(√u)/Te (rad/s), the inverse of ``_u_of_w``."""
+    return 2.0 * math.atan(math.sqrt(u)) / te
+
+
+# -- one polynomial on an interval ------------------------------------------------------------
+def _cls(v: float, bound: float) -> int:
+    if v > bound:
+        return 1
+    if v < -bound:
+        return -1
+    return 0
+
+
+def _critical_points(c: list[float]) -> list[float]:
+    """Real roots of p′ for a polynomial of degree ≤ 3 (ascending coefficients), sorted."""
+    if len(c) == 3:
+        return [-c[1] / (2.0 * c[2])] if c[2] != 0.0 else []
+    if len(c) != 4:
+        return []
+    qa, qb, qc = 3.0 * c[3], 2.0 * c[2], c[1]
+    if qa == 0.0:
+        return [-qc / qb] if qb != 0.0 else []
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0:
+        return []
+    q = -0.5 * (qb + math.copysign(math.sqrt(disc), qb))
+    if q == 0.0:
+        return [0.0]
+    x1, x2 = q / qa, qc / q
+    return [x1, x2] if x1 <= x2 else [x2, x1]
+
+
+def _cauchy(c: list[float]) -> float:
+    """Bound above every root's modulus, 1 + max |c_k/c_n| (inf if the lead is 0)."""
+    lead = abs(c[-1])
+    if lead == 0.0:
+        return math.inf
+    return 1.0 + max(abs(ck) / lead for ck in c[:-1])
+
+
+def _mid(a: float, b: float) -> float:
+    """Bisection point: geometric across decades (roots span ten of them), else arithmetic."""
+    if a > 0.0 and b > 4.0 * a:
+        return math.sqrt(a) * math.sqrt(b)
+    return 0.5 * (a + b)
+
+
+def _refine(c: list[float], a: float, b: float) -> float:
+    """The root of p in (a, b), p(a) > 0 > p(b), p monotone there.
+
+    Newton's method safeguarded by bisection (``rtsafe``): a Newton step is taken when it stays
+    in the bracket and at least halves the previous step, else the bracket is bisected
+    (geometrically across decades). Stops when a step is below 4 ulps.
+    """
+    dc = _deriv(c)
+    x = _mid(a, b)
+    dx_old = dx = b - a
+    f, fp = _horner(c, x), _horner(dc, x)
+    for _ in range(_MAX_IT):
+        if f > 0.0:
+            a = x
+        elif f < 0.0:
+            b = x
+        else:
+            return x
+        if ((x - b) * fp - f) * ((x - a) * fp - f) > 0.0 or abs(2.0 * f) > abs(dx_old * fp):
+            xn = _mid(a, b)
+            dx_old, dx = dx, xn - x
+        else:
+            dx_old, dx = dx, -f / fp
+            xn = x + dx
+        if abs(dx) <= 4.0 * _EPS * abs(xn) or not a < xn < b:
+            return xn if a < xn < b else x
+        x = xn
+        f, fp = _horner(c, x), _horner(dc, x)
+    return x  # pragma: no cover - the bracket shrinks to an ulp long before
+
+
+def polynomial_first_crossing(
+    c: list[float], c_abs: list[float], lo: float, hi: float
+) -> tuple[int, float]:
+    """Where a polynomial first turns negative on [lo, hi] (``hi`` may be ∞).
+
+    Parameters
+    ----------
+    c, c_abs : list of float
+        Coefficients (ascending, degree ≤ 3) and the magnitudes of their terms.
+    lo, hi : float
+        The interval, 0 ≤ lo < hi ≤ ∞.
+
+    Returns
+    -------
+    status, u : int, float
+        (0, nan): p ≥ 0 on [lo, hi] (a touching root counts as ≥ 0); (1, u): p > 0 just below
+        u and < 0 just above (``lo`` if already negative there); (2, nan): a sign the rounding
+        bound cannot decide (the caller falls back to a grid).
+    """
+    if not all(math.isfinite(x) for x in c) or not all(math.isfinite(x) for x in c_abs):
+        return _UNDECIDED, math.nan
+    tol = DECIDE_KAPPA * _EPS
+    pts = [lo] + [x for x in _critical_points(c) if lo < x < hi]
+    prev_u = lo
+    prev_cls = _cls(_horner(c, lo), tol * _horner(c_abs, lo))
+    if prev_cls < 0:
+        return _CROSS, lo
+    if prev_cls == 0:
+        return _UNDECIDED, math.nan
+    for x in pts[1:]:
+        k = _cls(_horner(c, x), tol * _horner(c_abs, x))
+        if k < 0:
+            return _CROSS, _refine(c, prev_u, x)
+        # k == 0 at a critical point coming from above: a touching root, the condition holds.
+        prev_u = x
+    if math.isinf(hi):
+        lead = c[-1]
+        if lead > tol * c_abs[-1]:
+            return _NONE, math.nan
+        if lead < -tol * c_abs[-1]:
+            top = max(_cauchy(c), 2.0 * prev_u)
+            if _horner(c, top) >= 0.0:  # pragma: no cover - the Cauchy bound is above every root
+                return _UNDECIDED, math.nan
+            return _CROSS, _refine(c, prev_u, top)
+        return _UNDECIDED, math.nan
+    k = _cls(_horner(c, hi), tol * _horner(c_abs, hi))
+    if k > 0:
+        return _NONE, math.nan
+    if k < 0:
+        return _CROSS, _refine(c, prev_u, hi)
+    return _UNDECIDED, math.nan
+
+
+def polynomial_min_ratio(
+    c: list[float], c_abs: list[float], lo: float, hi: float
+) -> tuple[float, float]:
+    """The smallest p(u)/p_abs(u) over the ends of [lo, hi] and the critical points of p inside.
+
+    p is negative somewhere on [lo, hi] iff it is at one of those points, so the sign of the
+    result is the sign of min p; its size is relative to the magnitude of p's terms there.
+
+    Returns
+    -------
+    ratio, u : float, float
+        The smallest ratio and where (``lo``, ``hi`` or an interior critical point).
+    """
+    best, where = math.inf, lo
+    for x in (lo, *(x for x in _critical_points(c) if lo < x < hi), hi):
+        den = _horner(c_abs, x)
+        r = _horner(c, x) / den if den > 0.0 else 0.0
+        if r < best:
+            best, where = r, x
+    return best, where
+
+
+# -- polynomials of given gains -----------------------------------------------------------------
+@dataclass(frozen=True)
+class LlewellynPolynomials:
+    """The signs of C1, C2, C3 as polynomials in u = tan²(ωTe/2), and their denominator.
+
+    C1 = c1(u)/den(u), C2 = gn·c2(u)/den(u), C3 = 2·gn·u·c3(u)/den(u)², den > 0. In t, c1
+    and c2 are the degree-4 polynomials P1, P2 and u·c3 the degree-8 P3 of the derivation.
+
+    Attributes
+    ----------
+    c1, c2 : numpy.ndarray
+        3 coefficients each, ascending in u (m/(N·s) up to the positive factor).
+    c3 : numpy.ndarray
+        4 coefficients, ascending in u.
+    den : numpy.ndarray
+        3 coefficients of |NQ|², ascending in u.
+    c1_abs, c2_abs, c3_abs : numpy.ndarray
+        Magnitudes of the terms of each coefficient (for the rounding bound).
+    gn : float
+        Gn (m/(N·s)); 1 for the normalized form (then C2 and C3 are C2/gn and C3/gn).
+    te : float
+        Sampling period (s): u = tan²(ω·te/2).
+    """
+
+    c1: FloatArray
+    c2: FloatArray
+    c3: FloatArray
+    den: FloatArray
+    c1_abs: FloatArray
+    c2_abs: FloatArray
+    c3_abs: FloatArray
+    gn: float
+    te: float
+
+    def u(self, w: ArrayLike) -> FloatArray:
+        """u = tan²(ωTe/2) at angular frequencies ``w`` (rad/s)."""
+        t = np.tan(0.5 * self.te * as_frequencies(w))
+        return np.asarray(t * t, dtype=np.float64)
+
+    def values(self, w: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """C1, C2, C3 at ``w`` (rad/s) from the polynomials (units as ``models.llewellyn``)."""
+        u = self.u(w)
+        pv = np.polynomial.polynomial.polyval
+        den = pv(u, self.den)
+        c1 = pv(u, self.c1) / den
+        c2 = self.gn * pv(u, self.c2) / den
+        c3 = 2.0 * self.gn * u * pv(u, self.c3) / (den * den)
+        return c1, c2, c3
+
+
+def _coefficients(kfp: float, bfp: float, g: float, p: Plant) -> dict[str, list[float]]:
+    return llewellyn_coefficients(_a0(p), 1.0 / p.bv, bfp, 0.5 * kfp * p.te, g)
+
+
+def llewellyn_polynomials_normalized(
+    kfp: float, bfp: float, g: float, plant: Plant | None = None
+) -> LlewellynPolynomials:
+    """``llewellyn_polynomials`` with the normalized gain g = Gn·Ad/Af (m/(N·s)); gn = 1."""
+    p = resolve_plant(plant)
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    co = _coefficients(k, b, gg, p)
+    arr = {name: np.asarray(v, dtype=np.float64) for name, v in co.items()}
+    return LlewellynPolynomials(
+        c1=arr["q1"],
+        c2=arr["q2"],
+        c3=arr["r3"],
+        den=arr["den"],
+        c1_abs=arr["q1_abs"],
+        c2_abs=arr["q2_abs"],
+        c3_abs=arr["r3_abs"],
+        gn=1.0,
+        te=p.te,
+    )
+
+
+def llewellyn_polynomials(
+    af: float,
+    ad: float,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    plant: Plant | None = None,
+) -> LlewellynPolynomials:
+    """Llewellyn's conditions of FP gains as real polynomials in u = tan²(ωTe/2).
+
+    Parameters
+    ----------
+    af, ad : float
+        Force and motion scaling factors (dimensionless).
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    gn : float
+        Proportional velocity gain of the slave (m/(N·s)).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+
+    Returns
+    -------
+    LlewellynPolynomials
+        c1, c2 (degree 2 in u, 4 in t), c3 (degree 3 in u: C3 ∝ u·c3, degree 8 in t) and den.
+
+    Raises
+    ------
+    ValueError
+        On a non-positive or non-finite input; names the field.
+    """
+    a = check_positive("af", af)
+    d = check_positive("ad", ad)
+    g = check_positive("gn", gn)
+    base = llewellyn_polynomials_normalized(kfp, bfp, g * d / a, plant)
+    return LlewellynPolynomials(
+        c1=base.c1,
+        c2=base.c2,
+        c3=base.c3,
+        den=base.den,
+        c1_abs=base.c1_abs,
+        c2_abs=base.c2_abs,
+        c3_abs=base.c3_abs,
+        gn=g,
+        te=base.te,
+    )
+
+
+# -- the certificate ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LlewellynCertificate:
+    """Llewellyn's conditions of given gains on a band, proven (or refuted) exactly.
+
+    Attributes
+    ----------
+    certified : bool
+        C1, C2, C3 ≥ 0 at every frequency of [w_min, w_max] (not sampled: proven).
+    w_c : float or None
+        The first frequency in [w_min, w_limit] where a condition turns negative (rad/s);
+        ``w_min`` if one already fails there; None if none does.
+    condition : int or None
+        Which condition fails first (1, 2 or 3).
+    method : str
+        "exact" (polynomial roots) or "grid" (the polynomials could not decide: a dense grid,
+        ``GRID_PER_DECADE`` points per decade, then bisection to a relative 1e-12).
+    """
+
+    certified: bool
+    w_c: float | None
+    condition: int | None
+    method: str
+
+
+def _check_band(p: Plant, w_min: float, w_max: float, w_limit: float | None) -> tuple[float, ...]:
+    lo = check_positive("w_min", w_min)
+    hi = check_positive("w_max", w_max)
+    if lo >= hi:
+        raise ValueError(f"w_min: must be < w_max ({hi!r} rad/s), got {lo!r}")
+    lim = p.nyquist if w_limit is None else check_positive("w_limit", w_limit)
+    if lim < hi:
+        raise ValueError(f"w_limit: must be >= w_max ({hi!r} rad/s), got {lim!r}")
+    return lo, hi, lim
+
+
+def _certify_exact(
+    co: dict[str, list[float]], te: float, lo: float, u_lo: float, u_hi: float, u_lim: float
+) -> tuple[bool, float | None, int | None] | None:
+    """(certified, w_c, condition) from the roots, or None where they cannot decide."""
+    tol = DECIDE_KAPPA * _EPS
+    first = math.inf
+    which: int | None = None
+    certified = True
+    for i, (name, c) in enumerate((("q1", co["q1"]), ("q2", co["q2"]), ("r3", co["r3"])), 1):
+        ca = co[name + "_abs"]
+        status, u = polynomial_first_crossing(c, ca, u_lo, u_lim)
+        if status == _UNDECIDED:
+            return None
+        if status == _NONE:
+            continue
+        if u < first:
+            first, which = u, i
+        if u <= u_hi:
+            certified = False
+        elif not math.isinf(u_hi) and _cls(_horner(c, u_hi), tol * _horner(ca, u_hi)) <= 0:
+            return None  # the root is within rounding of the band's top
+    if which is None:
+        return certified, None, None
+    return certified, (lo if first <= u_lo else _w_of_u(first, te)), which
+
+
+def llewellyn_certificate(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+    w_limit: float | None = None,
+) -> LlewellynCertificate:
+    """Prove Llewellyn's conditions on [w_min, w_max] and find the first failure up to w_limit.
+
+    Parameters
+    ----------
+    kfp : float
+        Integral gain (N/m).
+    bfp : float
+        Proportional gain (N·s/m).
+    g : float
+        Normalized velocity gain g = Gn·Ad/Af (m/(N·s)).
+    plant : Plant, optional
+        Devices and sampling period; None means the paper's.
+    w_min : float
+        Lowest frequency of the band, > 0 (rad/s).
+    w_max : float, optional
+        Highest frequency of the band (rad/s); None means the Nyquist frequency π/Te.
+    w_limit : float, optional
+        Where the search for the first failure stops (rad/s), ≥ w_max; None means π/Te.
+
+    Returns
+    -------
+    LlewellynCertificate
+
+    Raises
+    ------
+    ValueError
+        On a non-positive or non-finite input, ``w_min >= w_max`` or ``w_limit < w_max``.
+    """
+    p = resolve_plant(plant)
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
+    co = _coefficients(k, b, gg, p)
+    u_lo, u_hi, u_lim = _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
+    exact = _certify_exact(co, p.te, lo, u_lo, u_hi, u_lim)
+    if exact is not None:
+        return LlewellynCertificate(*exact, "exact")
+    return _certify_grid(k, b, gg, p, lo, hi, lim)
+
+
+# -- the grid fallback --------------------------------------------------------------------------
+def _grid_signs(k: float, b: float, g: float, p: Plant, w: FloatArray) -> NDArray[np.bool_]:
+    """Whether each condition fails at ``w`` (3 × n), from the rational functions (models.fp)."""
+    from .fp import llewellyn_normalized  # late: models.fp uses this module
+
+    c1, c2, c3 = llewellyn_normalized(k, b, g, w, p)
+    return np.stack([c1 < 0.0, c2 < 0.0, c3 < 0.0])
+
+
+def _certify_grid(
+    k: float, b: float, g: float, p: Plant, lo: float, hi: float, lim: float
+) -> LlewellynCertificate:
+    top = min(lim, p.nyquist * (1.0 - 1e-12))
+    n = max(64, math.ceil(GRID_PER_DECADE * math.log10(top / lo)) + 1)
+    grid = np.exp(np.linspace(math.log(lo), math.log(top), n))
+    grid[0], grid[-1] = lo, top
+    bad = _grid_signs(k, b, g, p, grid)
+    anyb = np.flatnonzero(bad.any(axis=0))
+    if anyb.size == 0:
+        return LlewellynCertificate(True, None, None, "grid")
+    i = int(anyb[0])
+    which = int(np.flatnonzero(bad[:, i])[0]) + 1
+    if i == 0:
+        return LlewellynCertificate(False, lo, which, "grid")
+    a_, b_ = float(grid[i - 1]), float(grid[i])
+    while b_ - a_ > 1e-12 * a_:
+        m = math.sqrt(a_ * b_)
+        if bool(_grid_signs(k, b, g, p, np.array([m])).any()):
+            b_ = m
+        else:
+            a_ = m
+    return LlewellynCertificate(b_ > hi, b_, which, "grid")
+
+
+# -- many gains at once -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LlewellynCertificates:
+    """``LlewellynCertificate`` of many gains (arrays, one entry per case).
+
+    Attributes
+    ----------
+    certified : numpy.ndarray of bool
+    w_c : numpy.ndarray
+        rad/s; NaN where no condition fails up to w_limit.
+    condition : numpy.ndarray of int
+        1, 2, 3, or 0 where none fails.
+    exact : numpy.ndarray of bool
+        False where the grid decided (method "grid").
+    """
+
+    certified: NDArray[np.bool_]
+    w_c: FloatArray
+    condition: NDArray[np.int64]
+    exact: NDArray[np.bool_]
+
+    def method(self, i: int) -> str:
+        """"exact" or "grid" for case ``i``."""
+        return "exact" if bool(self.exact[i]) else "grid"
+
+
+def llewellyn_certificates(
+    kfp: ArrayLike,
+    bfp: ArrayLike,
+    g: ArrayLike,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+    w_limit: float | None = None,
+) -> LlewellynCertificates:
+    """``llewellyn_certificate`` of many gains at once (same plant and band).
+
+    The coefficients of every case are computed as arrays; the roots of each case then follow
+    the scalar path, so a case's certificate does not depend on the batch it was computed in.
+
+    Parameters
+    ----------
+    kfp, bfp, g : array_like
+        Gains (N/m, N·s/m, m/(N·s)), one per case, all > 0.
+    plant, w_min, w_max, w_limit
+        As for ``llewellyn_certificate``.
+
+    Returns
+    -------
+    LlewellynCertificates
+    """
+    p = resolve_plant(plant)
+    k = np.asarray(kfp, dtype=np.float64).ravel()
+    b = np.asarray(bfp, dtype=np.float64).ravel()
+    gg = np.asarray(g, dtype=np.float64).ravel()
+    if not (k.shape == b.shape == gg.shape):
+        raise ValueError("kfp: kfp, bfp and g must have the same length")
+    for name, arr in (("kfp", k), ("bfp", b), ("g", gg)):
+        if not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+            raise ValueError(f"{name}: must be finite and > 0")
+    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
+    co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
+    cols = {name: np.stack(v, axis=1).tolist() for name, v in co.items()}
+    u_lo, u_hi, u_lim = _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
+    n = k.size
+    certified = np.zeros(n, dtype=bool)
+    w_c = np.full(n, np.nan)
+    cond = np.zeros(n, dtype=np.int64)
+    exact = np.ones(n, dtype=bool)
+    for i in range(n):
+        one = {name: cols[name][i] for name in cols}
+        res = _certify_exact(one, p.te, lo, u_lo, u_hi, u_lim)
+        if res is None:
+            c = _certify_grid(float(k[i]), float(b[i]), float(gg[i]), p, lo, hi, lim)
+            certified[i], exact[i] = c.certified, False
+            if c.w_c is not None:
+                w_c[i], cond[i] = c.w_c, c.condition or 0
+            continue
+        certified[i] = res[0]
+        if res[1] is not None:
+            w_c[i], cond[i] = res[1], res[2] or 0
+    return LlewellynCertificates(certified, w_c, cond, exact)
+
+
+# -- minima of the conditions on the band -------------------------------------------------------
+def _pmul(a: list[float], b: list[float]) -> list[float]:
+    out = [0.0] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
+
+
+def _psub(a: list[float], b: list[float]) -> list[float]:
+    n = max(len(a), len(b))
+    return [(a[i] if i < len(a) else 0.0) - (b[i] if i < len(b) else 0.0) for i in range(n)]
+
+
+def _real_roots(c: list[float], lo: float, hi: float) -> list[float]:
+    """The sign changes of p in (lo, hi), ascending: monotone pieces between the roots of p′."""
+    while len(c) > 1 and c[-1] == 0.0:
+        c = c[:-1]
+    if len(c) < 2:
+        return []
+    if len(c) == 2:
+        x = -c[0] / c[1]
+        return [x] if lo < x < hi else []
+    crit = _critical_points(c) if len(c) <= 4 else _real_roots(_deriv(c), lo, hi)
+    pts = [lo, *(x for x in crit if lo < x < hi), hi]
+    out = []
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        fa, fb = _horner(c, a), _horner(c, b)
+        if fa > 0.0 > fb:
+            out.append(_refine(c, a, b))
+        elif fa < 0.0 < fb:
+            out.append(_refine([-x for x in c], a, b))
+    return out
+
+
+def llewellyn_minima(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+) -> tuple[float, float, float]:
+    """Minima of C1, C2/gn and C3/gn over [w_min, w_max], from the rational forms.
+
+    Candidates are the band's ends and the critical points of each ratio inside the band (the
+    real roots of num′·den − num·den′, degree 2 for C1 and C2 and 4 for C3 once the leading
+    terms, which cancel identically, are dropped); a minimum's value is insensitive to the
+    rounding of its location.
+
+    Parameters
+    ----------
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    plant : Plant, optional
+    w_min, w_max : float
+        The band (rad/s); w_max None means just below π/Te (C(z) has a pole at z = 1).
+
+    Returns
+    -------
+    c1_min, c2n_min, c3n_min : float
+        m/(N·s), dimensionless, m/(N·s).
+    """
+    p = resolve_plant(plant)
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    top = p.nyquist * (1.0 - 1e-9) if w_max is None else w_max
+    lo, hi, _ = _check_band(p, w_min, top, None)
+    return _minima(_coefficients(k, b, gg, p), _u_of_w(lo, p.te), _u_of_w(hi, p.te))
+
+
+def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float, float, float]:
+    den = co["den"]
+    dden = _deriv(den)
+    u3 = [0.0, *co["r3"]]  # C3/gn = 2·u·r3/den²
+    out = []
+    # (num/den^m)′ has the sign of num′·den − m·num·den′, whose top coefficient cancels.
+    for num, m, scale, deg in ((co["q1"], 1, 1.0, 2), (co["q2"], 1, 1.0, 2), (u3, 2, 2.0, 4)):
+        crit = _psub(_pmul(_deriv(num), den), [m * x for x in _pmul(num, dden)])[: deg + 1]
+
+        def val(x: float, num: list[float] = num, m: int = m) -> float:
+            d = _horner(den, x)
+            return _horner(num, x) / (d * d if m == 2 else d)
+
+        best = min(val(u_lo), val(u_hi))
+        if all(math.isfinite(x) for x in crit):
+            for x in _real_roots(crit, u_lo, u_hi):
+                best = min(best, val(x))
+        out.append(scale * best)
+    return out[0], out[1], out[2]
