@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_frequencies, check_positive
+from ._validate import ValidationError, as_frequencies, check_positive
 from .llewellyn_poly import llewellyn_certificate
 from .plant import Plant, resolve_plant
 
@@ -304,7 +304,7 @@ def first_failure_normalized(
     lo = check_positive("w_min", w_min)
     hi = p.nyquist if w_max is None else check_positive("w_max", w_max)
     if lo >= hi:
-        raise ValueError(f"w_min: must be < w_max ({hi!r} rad/s), got {lo!r}")
+        raise ValidationError("w_min", f"must be < w_max ({hi!r} rad/s), got {lo!r}")
     return llewellyn_certificate(kfp, bfp, g, p, w_min=lo, w_max=hi, w_limit=hi).w_c
 
 
