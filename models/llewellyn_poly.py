@@ -240,17 +240,34 @@ def _mid(a: float, b: float) -> float:
     return 0.5 * (a + b)
 
 
-def _refine(c: list[float], a: float, b: float) -> float:
+def _horner2(c: list[float], x: float) -> tuple[float, float]:
+    """p(x) and p′(x) in one pass."""
+    p = c[-1]
+    dp = 0.0
+    for ck in c[-2::-1]:
+        dp = dp * x + p
+        p = p * x + ck
+    return p, dp
+
+
+def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> float:
     """The root of p in (a, b), p(a) > 0 > p(b), p monotone there.
 
     Newton's method safeguarded by bisection (``rtsafe``): a Newton step is taken when it stays
     in the bracket and at least halves the previous step, else the bracket is bisected
-    (geometrically across decades). Stops when a step is below 4 ulps.
+    (geometrically across decades). Within a decade Newton starts from the end where
+    p·p″ > 0 (Fourier's condition: it then approaches the root from one side). Stops when a
+    step is below ``tol`` relative (4 ulps by default).
     """
-    dc = _deriv(c)
-    x = _mid(a, b)
+    if b <= 10.0 * a:
+        d2 = 0.0
+        for k in range(len(c) - 1, 1, -1):
+            d2 = d2 * a + k * (k - 1) * c[k]
+        x = a if d2 > 0.0 else b
+    else:
+        x = _mid(a, b)
     dx_old = dx = b - a
-    f, fp = _horner(c, x), _horner(dc, x)
+    f, fp = _horner2(c, x)
     for _ in range(_MAX_IT):
         if f > 0.0:
             a = x
@@ -264,15 +281,15 @@ def _refine(c: list[float], a: float, b: float) -> float:
         else:
             dx_old, dx = dx, -f / fp
             xn = x + dx
-        if abs(dx) <= 4.0 * _EPS * abs(xn) or not a < xn < b:
+        if abs(dx) <= tol * abs(xn) or not a < xn < b:
             return xn if a < xn < b else x
         x = xn
-        f, fp = _horner(c, x), _horner(dc, x)
+        f, fp = _horner2(c, x)
     return x  # pragma: no cover - the bracket shrinks to an ulp long before
 
 
 def polynomial_first_crossing(
-    c: list[float], c_abs: list[float], lo: float, hi: float
+    c: list[float], c_abs: list[float], lo: float, hi: float, at: float | None = None
 ) -> tuple[int, float]:
     """Where a polynomial first turns negative on [lo, hi] (``hi`` may be ∞).
 
@@ -282,6 +299,8 @@ def polynomial_first_crossing(
         Coefficients (ascending, degree ≤ 3) and the magnitudes of their terms.
     lo, hi : float
         The interval, 0 ≤ lo < hi ≤ ∞.
+    at : float, optional
+        An extra breakpoint (the band's top): a root just above it is then bracketed tightly.
 
     Returns
     -------
@@ -294,6 +313,8 @@ def polynomial_first_crossing(
         return _UNDECIDED, math.nan
     tol = DECIDE_KAPPA * _EPS
     pts = [lo] + [x for x in _critical_points(c) if lo < x < hi]
+    if at is not None and lo < at < hi:
+        pts = sorted([*pts, at])
     prev_u = lo
     prev_cls = _cls(_horner(c, lo), tol * _horner(c_abs, lo))
     if prev_cls < 0:
@@ -517,7 +538,7 @@ def _certify_exact(
     certified = True
     for i, (name, c) in enumerate((("q1", co["q1"]), ("q2", co["q2"]), ("r3", co["r3"])), 1):
         ca = co[name + "_abs"]
-        status, u = polynomial_first_crossing(c, ca, u_lo, u_lim)
+        status, u = polynomial_first_crossing(c, ca, u_lo, u_lim, u_hi)
         if status == _UNDECIDED:
             return None
         if status == _NONE:
@@ -713,7 +734,7 @@ def _psub(a: list[float], b: list[float]) -> list[float]:
     return [(a[i] if i < len(a) else 0.0) - (b[i] if i < len(b) else 0.0) for i in range(n)]
 
 
-def _real_roots(c: list[float], lo: float, hi: float) -> list[float]:
+def _real_roots(c: list[float], lo: float, hi: float, tol: float = 4.0 * _EPS) -> list[float]:
     """The sign changes of p in (lo, hi), ascending: monotone pieces between the roots of p′."""
     while len(c) > 1 and c[-1] == 0.0:
         c = c[:-1]
@@ -722,15 +743,15 @@ def _real_roots(c: list[float], lo: float, hi: float) -> list[float]:
     if len(c) == 2:
         x = -c[0] / c[1]
         return [x] if lo < x < hi else []
-    crit = _critical_points(c) if len(c) <= 4 else _real_roots(_deriv(c), lo, hi)
+    crit = _critical_points(c) if len(c) <= 4 else _real_roots(_deriv(c), lo, hi, 1e-6)
     pts = [lo, *(x for x in crit if lo < x < hi), hi]
     out = []
     for a, b in zip(pts[:-1], pts[1:], strict=True):
         fa, fb = _horner(c, a), _horner(c, b)
         if fa > 0.0 > fb:
-            out.append(_refine(c, a, b))
+            out.append(_refine(c, a, b, tol))
         elif fa < 0.0 < fb:
-            out.append(_refine([-x for x in c], a, b))
+            out.append(_refine([-x for x in c], a, b, tol))
     return out
 
 
@@ -784,7 +805,8 @@ def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float
 
         best = min(val(u_lo), val(u_hi))
         if all(math.isfinite(x) for x in crit):
-            for x in _real_roots(crit, u_lo, u_hi):
+            # A minimum's value is insensitive to its location: 1e-8 is plenty.
+            for x in _real_roots(crit, u_lo, u_hi, 1e-8):
                 best = min(best, val(x))
         out.append(scale * best)
     return out[0], out[1], out[2]

@@ -12,7 +12,6 @@ from .case import resolve
 from .curves import impedance_curves, llewellyn_curves
 from .dff import dff_report
 from .fp import figures
-from .grids import certificate_grid, margins
 from .options import TuneOptions, coerce_gains
 from .requests import ANALYZE
 from .result import (
@@ -108,10 +107,12 @@ def analyze(
     gs = gn * case.ad / case.af
     bounds = models.fp_bounds(kfp, p)
     gn_lim = models.gn_limit(case.af, case.ad, kfp, bfp, p)
-    grid = certificate_grid(p, opts.band)
-    a, b, c3n, q2 = margins(grid, kfp, bfp, gs, p.te)
-    on_band = bool(np.all(a >= 0) and np.all(b >= 0) and np.all(c3n >= 0))
-    w_c = models.first_failure(case.af, case.ad, kfp, bfp, gn, p, w_min=opts.band.w_min)
+    # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
+    cert = models.llewellyn_certificate(
+        kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
+    )
+    on_band, w_c = cert.certified, cert.w_c
+    m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     checks = Checks(
         gn_limit=Check(value=gn, bound=gn_lim, ok=gn < gn_lim),
         gn_margin=Check(value=gn, bound=opts.margin * gn_lim, ok=gn <= opts.margin * gn_lim),
@@ -136,10 +137,11 @@ def analyze(
             llewellyn_on_band=on_band,
             band=band_pair,
             w_c=w_c,
-            c1_min=float(np.min(a / q2)),
-            c2_min=float(gn * np.min(b / q2)),
-            c3_min=float(2.0 * gn * np.min(c3n / (q2 * q2))),
-            certified_points=len(grid),
+            c1_min=m1,
+            c2_min=gn * m2,
+            c3_min=gn * m3,
+            certified_points=None,
+            method=cert.method,
         ),
         transparency=Transparency(**figures(case.s, kfp, bfp, gs, p.bv)),
         curves=Curves(w=w.tolist(), **llewellyn_curves(case, g, w), **impedance_curves(case, g, w)),

@@ -44,6 +44,7 @@ from ..models.llewellyn_poly import (
     polynomial_min_ratio,
 )
 from . import kkt, nlp
+from ._llewellyn_jets import JETS
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax
 
@@ -375,11 +376,21 @@ def _psi(c: kkt.Consts, kfp: float, bfp: float, g: float) -> list[tuple[list[flo
 
 
 def worst_llewellyn(
-    c: kkt.Consts, kfp: float, bfp: float, g: float
+    c: kkt.Consts, kfp: float, bfp: float, g: float, prefer_c3: bool = False
 ) -> tuple[float, int, float]:
-    """(ratio, kind, v): the smallest ψ_i/p_i,abs on the band, as a constraint kind at v."""
+    """(ratio, kind, v): the smallest ψ_i/p_i,abs on the band, as a constraint kind at v.
+
+    With ``prefer_c3``, C3 is chosen whenever it is violated: where exactly one of C1, C2
+    vanishes C3 is negative, so C3 is the one that binds at an optimum (generically).
+    """
     best = (math.inf, kkt.TOP[2], c.u_hi)
-    for i, (psi, pa) in enumerate(_psi(c, kfp, bfp, g)):
+    psis = _psi(c, kfp, bfp, g)
+    if prefer_c3:
+        r, u = polynomial_min_ratio(psis[2][0], psis[2][1], c.u_lo, c.u_hi)
+        if r < 0.0:
+            kind = kkt.TOP[2] if u >= c.u_hi else (kkt.BOTTOM[2] if u <= c.u_lo else kkt.TANGENT[2])
+            return r, kind, u
+    for i, (psi, pa) in enumerate(psis):
         r, u = polynomial_min_ratio(psi, pa, c.u_lo, c.u_hi)
         if r < best[0]:
             if u >= c.u_hi:
@@ -429,28 +440,6 @@ def _multipliers(
     return out
 
 
-def _initial_multipliers(
-    x: tuple[float, float, float],
-    kinds: tuple[int, ...],
-    vs: dict[int, float],
-    c: kkt.Consts,
-    d: kkt.CaseData,
-) -> list[float]:
-    """Least-squares multipliers at x: min ‖∇J − Σ μ_j ∇c_j‖ (in scaled variables)."""
-    k, b, g = x
-    sc = np.array([k, b, g])
-    gj = np.array([-d.cs / (k * k), d.wb, -d.wn / (g * g)]) / d.j0 * sc
-    cols = []
-    for j, kind in enumerate(kinds):
-        grad = kkt.constraint(kind, k, b, g, vs.get(j, 0.0), c, d)[1]
-        cols.append(np.array(grad, dtype=np.float64) * sc)
-    if not cols:
-        return []
-    a = np.stack(cols, axis=1)
-    mu = np.linalg.lstsq(a, gj, rcond=None)[0]
-    return [float(x) for x in mu]
-
-
 # -- the Newton path ---------------------------------------------------------------------------
 @dataclass
 class _Attempt:
@@ -467,9 +456,9 @@ def _assemble(
     c: kkt.Consts,
     d: kkt.CaseData,
 ) -> list[float]:
-    mu = _initial_multipliers(x, kinds, vs, c, d)
+    """z at gains x: zero multipliers (Newton's first step estimates them), tangency points."""
     tang = [vs[j] for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
-    return [x[0], x[1], x[2], *mu, *tang]
+    return [x[0], x[1], x[2], *([0.0] * len(kinds)), *tang]
 
 
 def _split(z: list[float], kinds: tuple[int, ...]) -> dict[int, float]:
@@ -491,10 +480,13 @@ def active_set_newton(
     Returns the converged, checked KKT point, or None (the caller falls back to the SQP).
     """
     z = _assemble(x0, kinds, vs, c, d) if z0 is None else list(z0)
+    fresh = z0 is None
     iterations = 0
     for rounds in range(1, max_rounds + 1):
-        z, ok = kkt.newton(z, kinds, c, d)
-        iterations += 1
+        z, ok, its = kkt.newton(
+            z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh
+        )
+        iterations += its
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
             return None
         k, b, g = z[0], z[1], z[2]
@@ -505,15 +497,19 @@ def active_set_newton(
             if mus[j] < -CHECK_TOL:
                 kinds, vs, mus = _drop(kinds, vs, mus, j)
                 z = _assemble((k, b, g), kinds, vs, c, d)
+                fresh = True
                 continue
         ra, ka = _algebraic_worst(c, d, k, b, g)
-        rl, kl, vl = worst_llewellyn(c, k, b, g)
+        rl, kl, vl = worst_llewellyn(c, k, b, g, prefer_c3=True)
         if ra >= -CHECK_TOL and rl >= -CHECK_TOL:
             return _Attempt(z, kinds, iterations, rounds)
         add, v = (ka, 0.0) if ra < rl else (kl, vl)
-        # The same condition violated elsewhere (a tangency moved to the band's end, say):
-        # it replaces its earlier location.
-        for j in reversed([j for j, kk in enumerate(kinds) if kk in _same_condition(add)]):
+        # The same condition violated elsewhere (a tangency moved to the band's end, say)
+        # replaces its earlier location; another condition at the same end gives way too
+        # (C3 ∝ a·b − g·x² < 0 wherever exactly one of C1, C2 vanishes: they cannot both bind).
+        for j in reversed(
+            [j for j, kk in enumerate(kinds) if kk in _same_condition(add) + _same_end(add)]
+        ):
             kinds, vs, mus = _drop(kinds, vs, mus, j)
         if len(kinds) >= 3:
             # Three constraints already fix the gains: the least bound of them gives way.
@@ -523,6 +519,7 @@ def active_set_newton(
         if add in kkt.TANGENT:
             vs[len(kinds) - 1] = v
         z = _assemble((k, b, g), kinds, vs, c, d)
+        fresh = True
     return None
 
 
@@ -534,6 +531,15 @@ def _drop(
     return kinds[:j] + kinds[j + 1 :], vs2, mus[:j] + mus[j + 1 :]
 
 
+def _same_end(kind: int) -> tuple[int, ...]:
+    """The Llewellyn kinds at the same end of the band as ``kind`` (none for the others)."""
+    if kind in kkt.TOP:
+        return kkt.TOP
+    if kind in kkt.BOTTOM:
+        return kkt.BOTTOM
+    return ()
+
+
 def _same_condition(kind: int) -> tuple[int, ...]:
     """The kinds of the same Llewellyn condition (top, bottom, tangent), or ``(kind,)``."""
     if kind < kkt.TOP[0]:
@@ -542,24 +548,75 @@ def _same_condition(kind: int) -> tuple[int, ...]:
     return (kkt.TOP[i], kkt.BOTTOM[i], kkt.TANGENT[i])
 
 
+def _on_manifold(
+    c: kkt.Consts, kfp: float, b0: float, kind: int, v: float
+) -> tuple[float, float] | None:
+    """(Bfp, dBfp/dKfp) where ψ of ``kind`` vanishes with Gn at its limit, g = margin/(h + Bfp).
+
+    Newton's method in ln Bfp from ``b0`` (steps at most a factor e²); the slope along the
+    curve ψ = 0 comes from implicit differentiation at the root.
+    """
+    i = (kind - kkt.TOP[0]) % 3
+    h2 = 0.5 * c.te
+    h = h2 * kfp
+    lb = math.log(b0)
+    for _ in range(30):
+        b = math.exp(lb)
+        hb = h + b
+        gb = -c.margin / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
+        o = JETS[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
+        db = o[1] + o[3] * gb
+        slope = db * b
+        if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
+            return None
+        step = max(min(-o[0] / slope, 2.0), -2.0)
+        lb += step
+        if abs(step) < 1e-10:
+            dk = h2 * (o[2] + o[3] * gb)
+            return math.exp(lb), -dk / db
+    return None
+
+
 def predicted(
-    rr: RelaxationResult, ctx: Context, c: kkt.Consts
+    rr: RelaxationResult, ctx: Context, c: kkt.Consts, d: kkt.CaseData
 ) -> tuple[tuple[float, float, float], tuple[int, ...], dict[int, float], bool]:
     """Start and active set for a cold case: the relaxation's, plus its worst violation.
 
     Returns (x0, kinds, tangency points, llewellyn_ok): when the relaxation's minimizer meets
-    Llewellyn's conditions it is the answer (llewellyn_ok True).
+    Llewellyn's conditions it is the answer (llewellyn_ok True). Otherwise Gn_lim stays active
+    and the worst violated margin joins it. The start is then put on both: at the relaxation's
+    Kfp, the Bfp where that margin vanishes (``_on_manifold``); along that curve J is
+    ≈ cs/Kfp + α·Kfp + const with α = (w_n/margin)(Te/2 + β) + w_b·β, β its slope, so
+    Kfp = √(cs/α) is the predicted optimum (the relaxation's, √(cs·margin/(w_n·Te/2)), with
+    the damping Llewellyn needs), and Bfp follows on the curve. Newton then takes ~3 steps.
     """
     x = (float(rr.kfp), float(rr.bfp), float(rr.g))
     kinds = relaxation_kinds(rr, ctx)
-    ratio, kind, v = worst_llewellyn(c, *x)
+    ratio, kind, v = worst_llewellyn(c, *x, prefer_c3=True)
     if ratio >= 0.0:
         return x, kinds, {}, True
-    # Llewellyn binds: Gn_lim stays active, the floor of Bfp does not (Llewellyn needs damping).
     keep = tuple(kk for kk in kinds if kk in (kkt.GN_LIMIT, kkt.G_HI, kkt.KFP_LO, kkt.G_LO))
     kinds = (*keep, kind)
     vs = {len(kinds) - 1: v} if kind in kkt.TANGENT else {}
+    if kkt.GN_LIMIT in kinds:
+        u = c.u_hi if kind in kkt.TOP else (c.u_lo if kind in kkt.BOTTOM else v)
+        k0 = x[0]
+        first = _on_manifold(c, k0, max(1.0, x[1]), kind, u)
+        if first is not None and b_ok(c, k0, first[0]):
+            b0, beta = first
+            x = (k0, b0, c.margin / (0.5 * c.te * k0 + b0))
+            alpha = d.wn / c.margin * (0.5 * c.te + beta) + d.wb * beta
+            if kkt.KFP_LO not in kinds and alpha > 0.0 and d.cs > 0.0:
+                k1 = min(max(math.sqrt(d.cs / alpha), 0.25 * k0, d.k_lo), 4.0 * k0, c.kfp_max)
+                second = _on_manifold(c, k1, b0, kind, u)
+                if second is not None and b_ok(c, k1, second[0]):
+                    x = (k1, second[0], c.margin / (0.5 * c.te * k1 + second[0]))
     return x, kinds, vs, False
+
+
+def b_ok(c: kkt.Consts, kfp: float, bfp: float) -> bool:
+    """Bfp within Table 2's bounds for Kfp."""
+    return 0.5 * c.te * kfp - c.bv <= bfp <= c.bfp_max
 
 
 # -- the SQP fallback --------------------------------------------------------------------------
@@ -848,7 +905,7 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         return FPSolution(status="infeasible", reason="relaxation")
     relaxed = float(rr.value)
     d = case_data(ctx, s, max(relaxed, 1e-300))
-    x0, kinds, vs, ok = predicted(rr, ctx, c)
+    x0, kinds, vs, ok = predicted(rr, ctx, c, d)
     att = active_set_newton(x0, kinds, vs, c, d)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""

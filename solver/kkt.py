@@ -13,17 +13,19 @@ On an active set A the KKT conditions are the square system
 
 in z = (x, μ, v), solved here by Newton's method with exact derivatives (``_llewellyn_jets``).
 Everything is written with + − × / on floats or, for a batch of cases sharing an active set, on
-numpy arrays (the same operations in the same order: the same bits), and the linear systems
-go through one ``numpy.linalg.solve`` call of a (batch, N, N) stack either way.
+numpy arrays: the same operations in the same order, so a case gets the same bits alone or in
+a batch (the linear systems too: the same power-of-2 equilibration, then LAPACK's LU, which
+numpy's gufunc applies to each matrix of a stack as to a single one).
 
 ``canonical`` makes the answer a function of the problem alone: from a converged z it rounds
-every unknown to 36 significant bits and takes two more Newton steps, so two starting points
+every unknown to 36 significant bits and takes one more Newton step, so two starting points
 that converged to the same solution (to ~1e-15) end on the same bits, unless the rounding falls
 between them (a chance of ~1e-5 per unknown, and then they differ by an ulp).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -194,32 +196,45 @@ def constraint_value(kind: int, k: Any, b: Any, g: Any, v: Any, c: Consts, d: Ca
     return constraint(kind, k, b, g, v, c, d)[0]
 
 
-def _system(
+def _pieces(
     z: list[Any], active: tuple[int, ...], c: Consts, d: CaseData
+) -> tuple[list[Any], list[Any], list[tuple[Any, ...]]]:
+    """∇J, (∂²J/∂k², ∂²J/∂g²) of J/j0, and each active constraint's value and derivatives."""
+    k, b, g = z[0], z[1], z[2]
+    m = len(active)
+    zero = _zero_like(k)
+    inv = 1.0 / d.j0
+    grad_j = [-(d.cs / (k * k)) * inv, d.wb * inv + zero, -(d.wn / (g * g)) * inv]
+    hess_j = [2.0 * d.cs / (k * k * k) * inv, 2.0 * d.wn / (g * g * g) * inv]
+    tangents = [j for j, kind in enumerate(active) if kind in TANGENT]
+    pos = {j: 3 + m + i for i, j in enumerate(tangents)}
+    cons = []
+    for j, kind in enumerate(active):
+        v = z[pos[j]] if j in pos else zero
+        cons.append(constraint(kind, k, b, g, v, c, d))
+    return grad_j, hess_j, cons
+
+
+def _system(
+    z: list[Any],
+    active: tuple[int, ...],
+    pieces: tuple[list[Any], list[Any], list[tuple[Any, ...]]],
 ) -> tuple[list[Any], list[list[Any]]]:
     """Residual F and Jacobian of the KKT system at z = (k, b, g, μ..., v...) (nested lists)."""
-    k, b, g = z[0], z[1], z[2]
+    grad_j, hess_j, cons = pieces
     m = len(active)
     tangents = [j for j, kind in enumerate(active) if kind in TANGENT]
     n = 3 + m + len(tangents)
-    zero = _zero_like(k)
-    inv = 1.0 / d.j0
-    # ∇J and ∇²J of J/j0
-    gk = -(d.cs / (k * k)) * inv
-    gb = d.wb * inv + zero
-    gg = -(d.wn / (g * g)) * inv
-    hkk = 2.0 * d.cs / (k * k * k) * inv
-    hgg = 2.0 * d.wn / (g * g * g) * inv
-    stat = [gk, gb, gg]
-    hl = [[hkk, zero, zero], [zero, zero, zero], [zero, zero, hgg]]
+    zero = _zero_like(z[0])
+    stat = list(grad_j)
+    hl = [[hess_j[0], zero, zero], [zero, zero, zero], [zero, zero, hess_j[1]]]
     jac = [[zero] * n for _ in range(n)]
     rows_c: list[Any] = []
     rows_t: list[Any] = []
     pos = {j: 3 + m + i for i, j in enumerate(tangents)}
-    for j, kind in enumerate(active):
+    for j in range(m):
         mu = z[3 + j]
-        v = z[pos[j]] if j in pos else zero
-        val, grad, hess, du, dxu, duu = constraint(kind, k, b, g, v, c, d)
+        val, grad, hess, du, dxu, duu = cons[j]
         for a in range(3):
             stat[a] = stat[a] - mu * grad[a]
             jac[a][3 + j] = zero - grad[a]
@@ -244,33 +259,106 @@ def _system(
     return stat + rows_c + rows_t, jac
 
 
-def _pow2_inverse(x: FloatArray) -> FloatArray:
-    """2^−e with x = m·2^e (m in [0.5, 1)); 1 where x is 0 or not finite."""
-    _, e = np.frexp(np.where(np.isfinite(x) & (x > 0.0), x, 1.0))
-    return np.asarray(np.ldexp(1.0, -e), dtype=np.float64)
+def _ls_multipliers(z: list[float], pieces: Any) -> list[float]:
+    """Least-squares multipliers: min ‖∇J − Σ μ_j ∇c_j‖ in variables scaled by the gains."""
+    grad_j, _, cons = pieces
+    x = (z[0], z[1], z[2])
+    if not cons:
+        return []
+    gj = [grad_j[a] * x[a] for a in range(3)]
+    cols = []
+    norms = []
+    for piece in cons:
+        col = [piece[1][a] * x[a] for a in range(3)]
+        nrm = math.sqrt(col[0] * col[0] + col[1] * col[1] + col[2] * col[2]) or 1.0
+        norms.append(nrm)
+        cols.append([v / nrm for v in col])
+    gram = [[sum(p * q for p, q in zip(ci, cj, strict=True)) for cj in cols] for ci in cols]
+    rhs = [sum(p * q for p, q in zip(ci, gj, strict=True)) for ci in cols]
+    try:
+        mu = np.linalg.solve(np.array(gram), np.array(rhs)).tolist()
+    except np.linalg.LinAlgError:
+        return [0.0] * len(cons)
+    return [v / n for v, n in zip(mu, norms, strict=True)]
 
 
-def _solve(f: list[Any], jac: list[list[Any]], batch: bool) -> FloatArray:
-    """Newton step −J⁻¹F, equilibrated, as (batch, N) (one gufunc call either way)."""
+def _pow2_inv(x: float) -> float:
+    """2^−e with x = m·2^e, m in [0.5, 1) (exact); 1 where x is 0 or not finite."""
+    if not (x > 0.0 and math.isfinite(x)):
+        return 1.0
+    return math.ldexp(1.0, -math.frexp(x)[1])
+
+
+def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
+    """−J⁻¹F, rows equilibrated by powers of 2 (exact), by LAPACK's LU with partial pivoting.
+
+    ``_solve_batch`` scales by the same powers of 2 and calls the same LAPACK routine on a
+    stack: numpy's gufunc solves each matrix of a stack as it solves a single one, so a case
+    gets the same bits alone or in a batch (tests/solver/test_kkt.py checks it).
+    """
+    a = []
+    b = []
+    for row, fi in zip(jac, f, strict=True):
+        r = _pow2_inv(max(map(abs, row)))
+        a.append([x * r for x in row])
+        b.append(-fi * r)
+    try:
+        x = np.linalg.solve(np.array([a]), np.array([b])[:, :, None])
+    except np.linalg.LinAlgError:
+        return None
+    out: list[float] = x.ravel().tolist()
+    for v in out:
+        if not -math.inf < v < math.inf:
+            return None
+    return out
+
+
+def _pow2_inv_arr(x: FloatArray) -> FloatArray:
+    ok = np.isfinite(x) & (x > 0.0)
+    _, e = np.frexp(np.where(ok, x, 1.0))
+    return np.where(ok, np.ldexp(1.0, -e), 1.0)
+
+
+def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
+    """``_solve_scalar`` on a batch: (nb, N) steps, NaN rows where a system is singular."""
     n = len(f)
-    if batch:
-        a = np.stack([np.stack([np.asarray(x, dtype=np.float64) for x in row], -1) for row in jac], -2)
-        rhs = np.stack([np.asarray(x, dtype=np.float64) for x in f], -1)
-    else:
-        a = np.array([jac], dtype=np.float64)
-        rhs = np.array([f], dtype=np.float64)
-    # Row and column equilibration by powers of two (frexp: exact, and no rounding added).
-    rs = _pow2_inverse(np.max(np.abs(a), axis=2))
-    a = a * rs[:, :, None]
-    cs = _pow2_inverse(np.max(np.abs(a), axis=1))
-    a = a * cs[:, None, :]
-    rhs = -(rhs * rs)
+    a = np.empty((nb, n, n))
+    for i in range(n):
+        for j in range(n):
+            a[:, i, j] = jac[i][j]
+    b = np.empty((nb, n))
+    for i in range(n):
+        b[:, i] = -np.asarray(f[i], dtype=np.float64)
+    r = _pow2_inv_arr(np.max(np.abs(a), axis=2))
+    a = a * r[:, :, None]
+    b = b * r
+    out = np.full((nb, n), np.nan)
     with np.errstate(all="ignore"):
+        good = np.all(np.isfinite(a), axis=(1, 2)) & np.all(np.isfinite(b), axis=1)
         try:
-            step = np.linalg.solve(a, rhs[:, :, None])[:, :, 0]
+            out[good] = np.linalg.solve(a[good], b[good][:, :, None])[:, :, 0]
         except np.linalg.LinAlgError:
-            step = np.full((a.shape[0], n), np.nan)
-    return np.asarray(step * cs, dtype=np.float64)
+            # A singular system in the stack: solve them one by one (the same routine).
+            for i in np.flatnonzero(good):
+                try:
+                    out[i] = np.linalg.solve(a[i : i + 1], b[i : i + 1, :, None])[0, :, 0]
+                except np.linalg.LinAlgError:
+                    out[i] = np.nan
+    out[~np.all(np.isfinite(out), axis=1)] = np.nan
+    return out
+
+
+def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
+    worst = 0.0
+    idx = [0, 1, 2, *range(3 + m, len(z))]
+    for i in idx:
+        r = abs(step[i]) / abs(z[i])
+        if math.isfinite(r) and r > worst:
+            worst = r
+    if worst > damp:
+        alpha = damp / worst
+        return [s * alpha for s in step]
+    return step
 
 
 def newton(
@@ -280,10 +368,13 @@ def newton(
     d: CaseData,
     *,
     iterations: int = 30,
-    tol: float = 4e-16,
+    tol: float = 1e-12,
     fixed: bool = False,
-) -> tuple[list[Any], Any]:
-    """Newton's method on the KKT system from z; returns (z, converged).
+    damp: float = 0.0,
+    count: bool = False,
+    ls_mu: bool = False,
+) -> Any:
+    """Newton's method on the KKT system from z; returns (z, converged[, steps]).
 
     Parameters
     ----------
@@ -295,56 +386,134 @@ def newton(
     iterations : int
         Newton steps at most.
     tol : float
-        Converged when no unknown moves by more than ``tol`` relative (or absolute at 0).
+        Converged when no unknown moves by more than ``tol`` relative: Newton converges
+        quadratically, so the point after that step is accurate to the rounding (~1e-16).
     fixed : bool
         Take exactly ``iterations`` steps (the canonical step), no convergence test.
+    damp : float
+        If > 0, shorten a step so that no gain (and no tangency point) changes by more than
+        this fraction of itself: Newton far from the solution stays where the gains are > 0.
+    count : bool
+        Also return the number of steps taken.
+    ls_mu : bool
+        Replace the multipliers of z by least-squares estimates at its gains first (one case).
 
     Returns
     -------
-    z, converged : list, bool or numpy.ndarray of bool
+    z, converged[, steps] : list, bool or numpy.ndarray of bool[, int]
     """
-    batch = isinstance(z[0], np.ndarray)
-    nb = z[0].size if batch else 1
+    if isinstance(z[0], np.ndarray):
+        return _newton_batch(z, active, c, d, iterations, tol, fixed, damp, count)
+    m = len(active)
+    zz = [float(x) for x in z]
+    ok = False
+    steps = 0
+    for it in range(iterations):
+        steps += 1
+        pieces = _pieces(zz, active, c, d)
+        if ls_mu and it == 0:
+            zz[3 : 3 + m] = _ls_multipliers(zz, pieces)
+        f, jac = _system(zz, active, pieces)
+        step = _solve_scalar(f, jac)
+        if step is None:
+            ok = False
+            break
+        if damp > 0.0:
+            step = _damped(step, zz, m, damp)
+        new = [a + b for a, b in zip(zz, step, strict=True)]
+        zz = new
+        if fixed:
+            ok = True
+            continue
+        if all(abs(s) <= tol * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
+            ok = True
+            break
+    ok = ok and all(math.isfinite(x) for x in zz)
+    return (zz, ok, steps) if count else (zz, ok)
+
+
+def _newton_batch(
+    z: list[Any],
+    active: tuple[int, ...],
+    c: Consts,
+    d: CaseData,
+    iterations: int,
+    tol: float,
+    fixed: bool,
+    damp: float,
+    count: bool,
+) -> Any:
+    """``newton`` on a batch: each case takes the scalar path's steps, then is frozen."""
+    m = len(active)
+    nb = int(np.asarray(z[0]).size)
     zz = np.stack([np.asarray(x, dtype=np.float64).reshape(nb) for x in z], -1)
     done = np.zeros(nb, dtype=bool)
     ok = np.zeros(nb, dtype=bool)
+    steps = 0
     for _ in range(iterations):
-        cols = [zz[:, i] for i in range(zz.shape[1])] if batch else [float(x) for x in zz[0]]
-        f, jac = _system(cols, active, c, d)
-        step = _solve(f, jac, batch)
+        steps += 1
+        live = np.flatnonzero(~done)
+        sub = zz[live]
+        dsub = _take(d, live, nb)
+        cols = [sub[:, i] for i in range(sub.shape[1])]
+        f, jac = _system(cols, active, _pieces(cols, active, c, dsub))
+        step = _solve_batch(f, jac, live.size)
         bad = ~np.all(np.isfinite(step), axis=1)
-        new = zz + step
+        if damp > 0.0:
+            ix = [0, 1, 2, *range(3 + m, sub.shape[1])]
+            with np.errstate(all="ignore"):
+                rel = np.abs(step[:, ix]) / np.abs(sub[:, ix])
+            worst = np.max(np.where(np.isfinite(rel), rel, 0.0), axis=1)
+            alpha = np.where(worst > damp, damp / np.maximum(worst, 1e-300), 1.0)
+            scale = np.where(worst > damp, alpha, 1.0)
+            step = np.where((worst > damp)[:, None], step * scale[:, None], step)
+        new = sub + step
         if fixed:
-            zz = np.where(bad[:, None], zz, new)
-            ok = ~bad
+            zz[live] = np.where(bad[:, None], sub, new)
+            ok[live] = ~bad
             continue
-        small = np.all(np.abs(step) <= tol * np.maximum(np.abs(new), 1e-300), axis=1)
-        upd = ~done & ~bad
-        zz = np.where(upd[:, None], new, zz)
-        ok = ok | (upd & small)
-        done = done | bad | small
+        with np.errstate(all="ignore"):
+            small = np.all(np.abs(step) <= tol * np.maximum(np.abs(new), 1e-300), axis=1)
+        zz[live] = np.where(bad[:, None], sub, new)
+        ok[live] = ~bad & small
+        done[live] = bad | small
         if np.all(done):
             break
-    if fixed:
-        ok = ok & np.all(np.isfinite(zz), axis=1)
-    out: list[Any] = [zz[:, i].copy() for i in range(zz.shape[1])] if batch else list(zz[0])
-    if not batch:
-        out = [float(x) for x in out]
-        return out, bool(ok[0])
-    return out, ok
+    ok = ok & np.all(np.isfinite(zz), axis=1)
+    out = [zz[:, i].copy() for i in range(zz.shape[1])]
+    return (out, ok, steps) if count else (out, ok)
+
+
+def _take(d: CaseData, idx: NDArray[np.intp], nb: int) -> CaseData:
+    """The cases ``idx`` of a batch's data (scalars stay scalars)."""
+
+    def pick(v: Any) -> Any:
+        return v[idx] if isinstance(v, np.ndarray) and v.shape == (nb,) else v
+
+    return CaseData(*(pick(getattr(d, f)) for f in CaseData.__dataclass_fields__))
 
 
 def round_bits(x: Any, bits: int = ROUND_BITS) -> Any:
-    """``x`` rounded to ``bits`` significant bits (exact operations: frexp, rint, ldexp)."""
-    m, e = np.frexp(np.asarray(x, dtype=np.float64))
+    """``x`` rounded to ``bits`` significant bits (exact operations: frexp, rint, ldexp).
+
+    Floats take math's frexp/round/ldexp, arrays numpy's: both round half to even, exactly.
+    """
     scale = float(2**bits)
-    r = np.ldexp(np.rint(m * scale) / scale, e)
-    return float(r) if np.ndim(r) == 0 else r
+    if isinstance(x, np.ndarray):
+        m, e = np.frexp(x)
+        return np.ldexp(np.rint(m * scale) / scale, e)
+    mf, ef = math.frexp(x)
+    return math.ldexp(round(mf * scale) / scale, ef)
 
 
 def canonical(
     z: list[Any], active: tuple[int, ...], c: Consts, d: CaseData
 ) -> tuple[list[Any], Any]:
-    """The canonical end of a solve: round every unknown to 36 bits, then two Newton steps."""
+    """The canonical end of a solve: round every unknown to 36 bits, then one Newton step.
+
+    From within 2⁻³⁶ ≈ 1.5e-11 of the solution one step lands within ~1e-16 of it, and the
+    step is a function of the rounded point only.
+    """
     zc = [round_bits(x) for x in z]
-    return newton(zc, active, c, d, iterations=2, fixed=True)
+    z1, ok = newton(zc, active, c, d, iterations=1, fixed=True)
+    return z1, ok

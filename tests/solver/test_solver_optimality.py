@@ -1,4 +1,9 @@
-"""The tuned optimum against independent searches: brute force, scipy SLSQP, the relaxation."""
+"""The tuned optimum against independent searches: brute force, scipy SLSQP, the relaxation.
+
+The engine solves the KKT conditions with Newton's method from a predicted active set; these
+searches know nothing of it: a grid over the gains, SLSQP from three starts on the band's
+grid, cvxpy/Clarabel for the relaxation, CasADi's IPOPT on the engine's own NLP.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,10 @@ from numpy.testing import assert_allclose
 from scipy.optimize import minimize
 
 from bilatune import models, solver
-from bilatune.solver.fp import Context, solve_case
-from bilatune.solver.grids import band_grid, margins
+from bilatune.solver.fp import BFP_FLOOR, G_CEIL, Context, relax_case, solve_case
+from bilatune.solver.grids import band_grid, certificate_grid, margins
 from bilatune.solver.options import Band, Requirements, Weights
-from bilatune.solver.relaxation import _get, relax
+from bilatune.solver.relaxation import relax, relax_cvxpy
 
 PLANT = models.PAPER_PLANT
 TE, BV = PLANT.te, PLANT.bv
@@ -85,7 +90,7 @@ def _slsqp(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
 
 def _nearly_feasible(kfp: float, bfp: float, g: float) -> bool:
     """SLSQP stops on the boundary, infeasible by rounding: accept scaled violations <= 1e-7."""
-    grid = CTX.grid()
+    grid = certificate_grid(PLANT, CTX.band)
     a, b, c3n, q2 = margins(grid, kfp, bfp, g, TE)
     worst = min(np.min(a / q2), np.min(b / q2), np.min(c3n / (q2 * q2 * grid.wt2)))
     alg = g * (kfp * TE / 2 + bfp) / 0.9 - 1.0
@@ -110,72 +115,75 @@ def test_relaxed_bound_is_a_lower_bound_and_tight_without_llewellyn() -> None:
         sol = solve_case(CTX, s)
         assert sol.relaxed_bound <= sol.objective
         # The relaxation's minimizer satisfies the algebraic constraints and attains the bound.
-        rr = relax(
-            np.array([s]),
-            wn=1 / BV,
-            wb=0.0,
-            margin=0.9,
-            te=TE,
-            bv=BV,
-            kfp_max=CTX.kfp_max,
-            bfp_max=CTX.bfp_max,
-            k_lo=np.array([1e-6]),
-            h_hi=np.array([1e6]),
-        )
-        k, b, g = rr.kfp[0], rr.bfp[0], rr.g[0]
-        assert g <= 0.9 / (k * TE / 2 + b) * (1 + 1e-6)
-        assert_allclose(_objective(s, k, b, g), sol.relaxed_bound, rtol=1e-6)
+        rr = relax_case(CTX, s)
+        k, b, g = rr.kfp, rr.bfp, rr.g
+        assert g <= 0.9 / (k * TE / 2 + b) * (1 + 1e-12)
+        assert b >= k * TE / 2 - BV - 1e-12
+        assert_allclose(_objective(s, k, b, g), sol.relaxed_bound, rtol=1e-12)
 
 
-def test_relaxation_fast_path_equals_cvxpy_solve() -> None:
+def _relax_kwargs(rng: np.random.Generator) -> dict[str, float]:
+    te = 10 ** rng.uniform(-3, -2)
+    bv = 10 ** rng.uniform(-2, 0)
+    mv = 10 ** rng.uniform(-1, 0.5)
+    p = models.Plant(mv=mv, bv=bv, te=te)
+    return {
+        "cs": 10 ** rng.uniform(-2, 6),
+        "wn": 10 ** rng.uniform(-1, 2),
+        "wb": float(rng.choice([0.0, 10 ** rng.uniform(-2, 1)])),
+        "margin": rng.uniform(0.2, 0.99),
+        "te": te,
+        "bv": bv,
+        "kfp_max": models.kfp_max(p),
+        "bfp_max": models.bfp_max(p),
+        "k_lo": float(rng.choice([1e-6, 10 ** rng.uniform(-1, 3)])),
+        "b_lo": BFP_FLOOR,
+        "g_lo": float(rng.choice([1e-12, 10 ** rng.uniform(-2, 1)])),
+        "g_hi": G_CEIL,
+    }
+
+
+def test_relaxation_closed_form_equals_cvxpy_clarabel() -> None:
+    # The closed form against the same problem modelled in cvxpy (an independent solver).
     rng = np.random.default_rng(7)
-    r = _get(1)
-    fast = r.fast
-    assert fast is not None
-    try:
-        for _ in range(20):
-            kw = {
-                "wn": rng.uniform(0.0, 20.0),
-                "wb": rng.uniform(0.0, 5.0),
-                "margin": rng.uniform(0.1, 0.99),
-                "te": rng.uniform(1e-3, 1e-2),
-                "bv": rng.uniform(0.01, 1.0),
-                "kfp_max": 6.4e4,
-                "bfp_max": 160.0,
-                "k_lo": np.array([rng.uniform(0.0, 500.0)]),
-                "h_hi": np.array([rng.uniform(5.0, 1e3)]),
-            }
-            cs = np.array([rng.uniform(0.1, 1e4)])
-            r.fast = fast
-            a = relax(cs, **kw)
-            r.fast = None
-            b = relax(cs, **kw)
-            assert a.status == "optimal" and b.status == "optimal"
-            assert_allclose(a.value, b.value, rtol=1e-6)
-            assert_allclose(a.kfp, b.kfp, rtol=1e-4)
-    finally:
-        r.fast = fast
+    compared = 0
+    for _ in range(40):
+        kw = _relax_kwargs(rng)
+        a = relax(**kw)
+        status, value, kfp, _, _ = relax_cvxpy(**kw)
+        if status == "infeasible":
+            assert a.status == "infeasible"
+        if status == "optimal":
+            assert a.status == "optimal"
+            compared += 1
+            # Other statuses are Clarabel's numerical trouble (the problem is bounded below).
+            # Clarabel's tolerance, and its point may sit ~1e-8 outside the constraints.
+            assert_allclose(a.value, value, rtol=2e-6)
+            assert a.value <= value * (1 + 1e-7)
+            assert_allclose(a.kfp, kfp, rtol=2e-3)
+    assert compared >= 25
 
 
-def test_ipopt_on_the_same_nlp_agrees_with_sqp() -> None:
+def test_ipopt_on_the_nlp_agrees_with_the_newton_answer() -> None:
     from bilatune.solver import nlp
-    from bilatune.solver.fp import _dm, _lbg, _pad, _params, _ubg
 
     s = 200.0
     sol = solve_case(CTX, s)
-    k = nlp.slot_size(sol.slots.size + 5)
-    idx = _pad(sol.slots, k, CTX.band.points)
+    c = CTX.consts()
+    slots = [c.u_hi, c.u_lo, c.u_hi, c.u_hi]
+    k = nlp.slot_size(len(slots))
+    rr = relax_case(CTX, s)
     args = {
-        "p": _params(CTX, s, sol.objective, CTX.grid().take(idx)),
-        "lbx": _dm(tuple(np.log([1e-6, 1e-6, 1e-6]).tolist())),
-        "ubx": _dm(tuple(np.log([CTX.kfp_max, CTX.bfp_max, 1e6]).tolist())),
-        "lbg": _lbg(k),
-        "ubg": _ubg(k),
+        "p": [s, 1 / BV, 0.0, rr.value, 0.9, TE, BV, c.a0, c.r, c.eps, *slots],
+        "lbx": np.log([1e-6, 1e-6, 1e-12]).tolist(),
+        "ubx": np.log([CTX.kfp_max, CTX.bfp_max, 1e6]).tolist(),
+        "lbg": [-np.inf, -np.inf] + [0.0] * (3 * k),
+        "ubg": [0.0, 0.0] + [np.inf] * (3 * k),
     }
     ip = nlp.solvers(k).ipopt
     r = ip(x0=np.log([100.0, 2.0, 0.3]), **args)
     assert ip.stats()["success"]
-    assert_allclose(np.exp(np.asarray(r["x"]).ravel()), [sol.kfp, sol.bfp, sol.g], rtol=1e-5)
+    assert_allclose(np.exp(np.asarray(r["x"]).ravel()), [sol.kfp, sol.bfp, sol.g], rtol=1e-6)
 
 
 def test_tune_objective_is_monotone_in_the_band() -> None:

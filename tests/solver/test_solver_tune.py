@@ -56,10 +56,13 @@ def test_tune_does_not_return_the_paper_gains_and_certifies_its_own(paper_tune: 
     assert d["stability"]["w_c"] >= 35.0
     wc = models.first_failure(AF_PAPER, AD_PAPER, g["kfp"], g["bfp"], g["gn"], w_min=0.01)
     assert wc is not None
-    assert_allclose(d["stability"]["w_c"], wc, rtol=2e-6)
+    # Both are the first root of the same polynomial: agreement to rounding, not to a grid.
+    assert_allclose(d["stability"]["w_c"], wc, rtol=1e-12)
     for k in ("c1_min", "c2_min", "c3_min"):
         assert d["stability"][k] >= 0.0
-    assert d["stability"]["certified_points"] >= 10 * 400
+    # Proven, not sampled: no certificate grid.
+    assert d["stability"]["method"] == "exact"
+    assert d["stability"]["certified_points"] is None
 
 
 def test_result_has_exactly_the_contract_keys(paper_tune: dict) -> None:

@@ -69,10 +69,13 @@ def test_band_just_below_nyquist_is_certified_or_diagnosed() -> None:
 
 
 @pytest.mark.parametrize("points", [2, 3, 5, 6, 12, 5000])
-def test_any_band_size_is_solved_and_certified_on_a_dense_grid(points: int) -> None:
+def test_any_band_size_gives_the_same_certified_answer(points: int) -> None:
+    # The certificate is exact on the band: the band's grid size no longer enters the answer.
     d = solver.tune(2.4, band={"points": points}).to_dict()
+    ref = solver.tune(2.4).to_dict()
     assert d["status"] == "optimal"
-    assert d["stability"]["certified_points"] >= 320 * math.log10(35.0 / 0.01)
+    assert d["stability"]["method"] == "exact"
+    assert d["gains"] == ref["gains"]
     g, sc = d["gains"], d["scaling"]
     assert certified_by_models(sc["af"], sc["ad"], g["kfp"], g["bfp"], g["gn"], 0.01, 35.0)
 
