@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_frequencies, check_positive
+from ._validate import ValidationError, as_frequencies, check_positive
 from .plant import Plant, resolve_plant
 
 __all__ = [
@@ -288,6 +288,30 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
     return x  # pragma: no cover - the bracket shrinks to an ulp long before
 
 
+#: Bits kept when a root is made canonical (then one Newton step restores full precision).
+_ROOT_BITS = 36
+
+
+def _round_bits(x: float) -> float:
+    m, e = math.frexp(x)
+    scale = float(2**_ROOT_BITS)
+    return math.ldexp(round(m * scale) / scale, e)
+
+
+def _polish(c: list[float], x: float) -> float:
+    """The canonical value of a simple root near x: rounded to 36 bits, then one Newton step.
+
+    Two computations of the same root (the scalar path here, a batch's vectorized one) then
+    give the same bits; the step restores the precision the rounding took.
+    """
+    xc = _round_bits(x)
+    f, fp = _horner2(c, xc)
+    if fp == 0.0 or not math.isfinite(f / fp):
+        return x
+    xn = xc - f / fp
+    return xn if abs(xn - x) <= 1e-9 * abs(x) else x
+
+
 def polynomial_first_crossing(
     c: list[float], c_abs: list[float], lo: float, hi: float, at: float | None = None
 ) -> tuple[int, float]:
@@ -324,7 +348,7 @@ def polynomial_first_crossing(
     for x in pts[1:]:
         k = _cls(_horner(c, x), tol * _horner(c_abs, x))
         if k < 0:
-            return _CROSS, _refine(c, prev_u, x)
+            return _CROSS, _polish(c, _refine(c, prev_u, x))
         # k == 0 at a critical point coming from above: a touching root, the condition holds.
         prev_u = x
     if math.isinf(hi):
@@ -335,13 +359,13 @@ def polynomial_first_crossing(
             top = max(_cauchy(c), 2.0 * prev_u)
             if _horner(c, top) >= 0.0:  # pragma: no cover - the Cauchy bound is above every root
                 return _UNDECIDED, math.nan
-            return _CROSS, _refine(c, prev_u, top)
+            return _CROSS, _polish(c, _refine(c, prev_u, top))
         return _UNDECIDED, math.nan
     k = _cls(_horner(c, hi), tol * _horner(c_abs, hi))
     if k > 0:
         return _NONE, math.nan
     if k < 0:
-        return _CROSS, _refine(c, prev_u, hi)
+        return _CROSS, _polish(c, _refine(c, prev_u, hi))
     return _UNDECIDED, math.nan
 
 
@@ -671,10 +695,11 @@ def llewellyn_certificates(
     w_max: float | None = None,
     w_limit: float | None = None,
 ) -> LlewellynCertificates:
-    """``llewellyn_certificate`` of many gains at once (same plant and band).
+    """``llewellyn_certificate`` of many gains at once (same plant and band), vectorized.
 
-    The coefficients of every case are computed as arrays; the roots of each case then follow
-    the scalar path, so a case's certificate does not depend on the batch it was computed in.
+    The same decisions as the scalar function, and the same bits for w_c: both make a root
+    canonical (36-bit rounding, then one Newton step on the same Horner evaluation). Cases the
+    polynomials cannot decide take the scalar function (and its grid fallback).
 
     Parameters
     ----------
@@ -688,36 +713,225 @@ def llewellyn_certificates(
     LlewellynCertificates
     """
     p = resolve_plant(plant)
+    k, b, gg = _gains_arrays(kfp, bfp, g)
+    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
+    co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
+    u_lo, u_hi, u_lim = _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
+    n = k.size
+    tol = DECIDE_KAPPA * _EPS
+    first = np.full(n, np.inf)
+    which = np.zeros(n, dtype=np.int64)
+    certified = np.ones(n, dtype=bool)
+    undecided = np.zeros(n, dtype=bool)
+    for i, name in enumerate(_NAMES, 1):
+        c = np.stack(co[name], axis=1)
+        ca = np.stack(co[name + "_abs"], axis=1)
+        status, u = _first_crossing_b(c, ca, u_lo, u_lim, u_hi)
+        undecided |= status == _UNDECIDED
+        cross = status == _CROSS
+        better = cross & (u < first)
+        first = np.where(better, u, first)
+        which = np.where(better, i, which)
+        certified &= ~(cross & (u <= u_hi))
+        if math.isfinite(u_hi):
+            vh = _horner_b(c, np.full(n, u_hi))
+            bh = tol * _horner_b(ca, np.full(n, u_hi))
+            undecided |= cross & (u > u_hi) & ~(vh > bh)
+    w_c = np.full(n, np.nan)
+    has = which > 0
+    w_c[has & (first <= u_lo)] = lo
+    for j in np.flatnonzero(has & (first > u_lo)):
+        w_c[j] = _w_of_u(float(first[j]), p.te)
+    exact = ~undecided
+    for j in np.flatnonzero(undecided):
+        one = llewellyn_certificate(float(k[j]), float(b[j]), float(gg[j]), p, lo, hi, lim)
+        certified[j], exact[j] = one.certified, one.method == "exact"
+        w_c[j] = math.nan if one.w_c is None else one.w_c
+        which[j] = one.condition or 0
+    return LlewellynCertificates(certified, w_c, which, exact)
+
+
+_NAMES = ("q1", "q2", "r3")
+
+
+def _gains_arrays(kfp: ArrayLike, bfp: ArrayLike, g: ArrayLike) -> tuple[FloatArray, ...]:
     k = np.asarray(kfp, dtype=np.float64).ravel()
     b = np.asarray(bfp, dtype=np.float64).ravel()
     gg = np.asarray(g, dtype=np.float64).ravel()
     if not (k.shape == b.shape == gg.shape):
-        raise ValueError("kfp: kfp, bfp and g must have the same length")
+        raise ValidationError("kfp", "kfp, bfp and g must have the same length")
     for name, arr in (("kfp", k), ("bfp", b), ("g", gg)):
         if not np.all(np.isfinite(arr)) or not np.all(arr > 0):
-            raise ValueError(f"{name}: must be finite and > 0")
-    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
-    co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
-    cols = {name: np.stack(v, axis=1).tolist() for name, v in co.items()}
-    u_lo, u_hi, u_lim = _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
-    n = k.size
-    certified = np.zeros(n, dtype=bool)
-    w_c = np.full(n, np.nan)
-    cond = np.zeros(n, dtype=np.int64)
-    exact = np.ones(n, dtype=bool)
-    for i in range(n):
-        one = {name: cols[name][i] for name in cols}
-        res = _certify_exact(one, p.te, lo, u_lo, u_hi, u_lim)
-        if res is None:
-            c = _certify_grid(float(k[i]), float(b[i]), float(gg[i]), p, lo, hi, lim)
-            certified[i], exact[i] = c.certified, False
-            if c.w_c is not None:
-                w_c[i], cond[i] = c.w_c, c.condition or 0
-            continue
-        certified[i] = res[0]
-        if res[1] is not None:
-            w_c[i], cond[i] = res[1], res[2] or 0
-    return LlewellynCertificates(certified, w_c, cond, exact)
+            raise ValidationError(name, "must be finite and > 0")
+    return k, b, gg
+
+
+# -- the vectorized twins of the scalar root machinery (same arithmetic, element by element) --
+def _horner_b(c: FloatArray, x: FloatArray) -> FloatArray:
+    acc = c[:, -1].copy()
+    for j in range(c.shape[1] - 2, -1, -1):
+        acc = acc * x + c[:, j]
+    return acc
+
+
+def _horner2_b(c: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    p = c[:, -1].copy()
+    dp = np.zeros_like(p)
+    for j in range(c.shape[1] - 2, -1, -1):
+        dp = dp * x + p
+        p = p * x + c[:, j]
+    return p, dp
+
+
+def _crit_b(c: FloatArray) -> FloatArray:
+    """``_critical_points`` of each row (n, 2), NaN where there is none."""
+    n = c.shape[0]
+    out = np.full((n, 2), np.nan)
+    with np.errstate(all="ignore"):
+        if c.shape[1] == 3:
+            out[:, 0] = np.where(c[:, 2] != 0.0, -c[:, 1] / (2.0 * c[:, 2]), np.nan)
+            return out
+        qa, qb, qc = 3.0 * c[:, 3], 2.0 * c[:, 2], c[:, 1]
+        disc = qb * qb - 4.0 * qa * qc
+        q = -0.5 * (qb + np.copysign(np.sqrt(np.maximum(disc, 0.0)), qb))
+        x1, x2 = q / qa, qc / q
+        lin = qa == 0.0
+        ok = ~lin & (disc >= 0.0)
+        out[:, 0] = np.where(ok, np.minimum(x1, x2), np.where(lin & (qb != 0.0), -qc / qb, np.nan))
+        out[:, 1] = np.where(ok, np.maximum(x1, x2), np.nan)
+        zero_q = ok & (q == 0.0)
+        out[zero_q, 0], out[zero_q, 1] = 0.0, np.nan
+    return out
+
+
+def _mid_b(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.where((a > 0.0) & (b > 4.0 * a), np.sqrt(a) * np.sqrt(b), 0.5 * (a + b))
+
+
+def _refine_b(c: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """``_refine`` of each row: p(a) > 0 > p(b); every element follows the scalar iteration."""
+    n = c.shape[0]
+    m = c.shape[1]
+    d2 = np.zeros(n)
+    for j in range(m - 1, 1, -1):
+        d2 = d2 * a + j * (j - 1) * c[:, j]
+    near = b <= 10.0 * a
+    x = np.where(near, np.where(d2 > 0.0, a, b), _mid_b(a, b))
+    a, b = a.copy(), b.copy()
+    dx_old = b - a
+    dx = dx_old.copy()
+    f, fp = _horner2_b(c, x)
+    out = np.full(n, np.nan)
+    live = np.ones(n, dtype=bool)
+    tol = 4.0 * _EPS
+    with np.errstate(all="ignore"):
+        for _ in range(_MAX_IT):
+            hit = live & (f == 0.0)
+            out[hit] = x[hit]
+            live &= ~hit
+            a = np.where(live & (f > 0.0), x, a)
+            b = np.where(live & (f < 0.0), x, b)
+            bis = (((x - b) * fp - f) * ((x - a) * fp - f) > 0.0) | (
+                np.abs(2.0 * f) > np.abs(dx_old * fp)
+            )
+            xm = _mid_b(a, b)
+            newton = -f / fp
+            xn = np.where(bis, xm, x + newton)
+            dx_old, dx = dx, np.where(bis, xm - x, newton)
+            inside = (a < xn) & (xn < b)
+            stop = live & ((np.abs(dx) <= tol * np.abs(xn)) | ~inside)
+            out[stop] = np.where(inside, xn, x)[stop]
+            live &= ~stop
+            if not live.any():
+                break
+            x = np.where(live, xn, x)
+            f, fp = _horner2_b(c, x)
+    out[live] = x[live]
+    return out
+
+
+def _polish_b(c: FloatArray, x: FloatArray) -> FloatArray:
+    """``_polish`` of each row."""
+    mant, e = np.frexp(x)
+    scale = float(2**_ROOT_BITS)
+    xc = np.ldexp(np.rint(mant * scale) / scale, e)
+    f, fp = _horner2_b(c, xc)
+    with np.errstate(all="ignore"):
+        xn = xc - f / fp
+        ok = (fp != 0.0) & np.isfinite(f / fp) & (np.abs(xn - x) <= 1e-9 * np.abs(x))
+    return np.where(ok, xn, x)
+
+
+def _first_crossing_b(
+    c: FloatArray, ca: FloatArray, lo: float, hi: float, at: float | None
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """``polynomial_first_crossing`` of each row (same decisions; canonical roots)."""
+    n = c.shape[0]
+    tol = DECIDE_KAPPA * _EPS
+    status = np.full(n, _NONE, dtype=np.int64)
+    root = np.full(n, np.nan)
+    finite = np.all(np.isfinite(c), axis=1) & np.all(np.isfinite(ca), axis=1)
+    crit = _crit_b(c)
+    pts = np.full((n, 4), np.inf)
+    pts[:, 0] = lo
+    for j in range(2):
+        x = crit[:, j]
+        pts[:, 1 + j] = np.where((x > lo) & (x < hi), x, np.inf)
+    if at is not None and lo < at < hi:
+        pts[:, 3] = at
+    pts = np.sort(pts, axis=1)
+    with np.errstate(all="ignore"):
+        v0 = _horner_b(c, pts[:, 0])
+        b0 = tol * _horner_b(ca, pts[:, 0])
+    todo = finite.copy()
+    status[~finite] = _UNDECIDED
+    neg0 = todo & (v0 < -b0)
+    status[neg0], root[neg0] = _CROSS, lo
+    zero0 = todo & ~(v0 < -b0) & ~(v0 > b0)
+    status[zero0] = _UNDECIDED
+    todo &= ~(neg0 | zero0)
+    prev = pts[:, 0].copy()
+    a_br = np.full(n, np.nan)
+    b_br = np.full(n, np.nan)
+    for j in range(1, 4):
+        x = pts[:, j]
+        valid = todo & np.isfinite(x)
+        with np.errstate(all="ignore"):
+            v = _horner_b(c, np.where(valid, x, 0.0))
+            bd = tol * _horner_b(ca, np.where(valid, x, 0.0))
+        neg = valid & (v < -bd)
+        a_br[neg], b_br[neg] = prev[neg], x[neg]
+        status[neg] = _CROSS
+        todo &= ~neg
+        prev = np.where(valid, x, prev)
+    if math.isinf(hi):
+        lead, leada = c[:, -1], tol * ca[:, -1]
+        pos = todo & (lead > leada)
+        neg = todo & (lead < -leada)
+        status[todo & ~pos & ~neg] = _UNDECIDED
+        if neg.any():
+            lead_abs = np.abs(lead)
+            with np.errstate(all="ignore"):
+                cauchy = 1.0 + np.max(np.abs(c[:, :-1]) / lead_abs[:, None], axis=1)
+            top = np.maximum(np.where(lead_abs == 0.0, np.inf, cauchy), 2.0 * prev)
+            with np.errstate(all="ignore"):
+                ok_top = _horner_b(c, np.where(neg, top, 0.0)) < 0.0
+            status[neg & ~ok_top] = _UNDECIDED
+            sel = neg & ok_top
+            a_br[sel], b_br[sel] = prev[sel], top[sel]
+            status[sel] = _CROSS
+    else:
+        with np.errstate(all="ignore"):
+            vh = _horner_b(c, np.full(n, hi))
+            bh = tol * _horner_b(ca, np.full(n, hi))
+        neg = todo & (vh < -bh)
+        a_br[neg], b_br[neg] = prev[neg], hi
+        status[neg] = _CROSS
+        status[todo & ~neg & ~(vh > bh)] = _UNDECIDED
+    sel = (status == _CROSS) & np.isfinite(a_br)
+    if sel.any():
+        root[sel] = _polish_b(c[sel], _refine_b(c[sel], a_br[sel], b_br[sel]))
+    return status, root
 
 
 # -- minima of the conditions on the band -------------------------------------------------------
@@ -805,8 +1019,124 @@ def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float
 
         best = min(val(u_lo), val(u_hi))
         if all(math.isfinite(x) for x in crit):
-            # A minimum's value is insensitive to its location: 1e-8 is plenty.
-            for x in _real_roots(crit, u_lo, u_hi, 1e-8):
-                best = min(best, val(x))
+            for x in _real_roots(crit, u_lo, u_hi, 1e-13):
+                best = min(best, val(_polish(crit, x)))
         out.append(scale * best)
     return out[0], out[1], out[2]
+
+
+def _pmul_b(a: list[FloatArray], b: list[FloatArray]) -> list[FloatArray]:
+    out = [np.zeros_like(a[0]) for _ in range(len(a) + len(b) - 1)]
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] = out[i + j] + x * y
+    return out
+
+
+def _quadratic_roots_b(c: FloatArray) -> FloatArray:
+    """Real roots of c0 + c1·u + c2·u² (n, 2), NaN where none (stable formula)."""
+    c0, c1, c2 = c[:, 0], c[:, 1], c[:, 2]
+    with np.errstate(all="ignore"):
+        disc = c1 * c1 - 4.0 * c2 * c0
+        q = -0.5 * (c1 + np.copysign(np.sqrt(np.maximum(disc, 0.0)), c1))
+        r1, r2 = q / c2, c0 / q
+        lin = c2 == 0.0
+        r1 = np.where(lin, -c0 / c1, r1)
+        r2 = np.where(lin, np.nan, r2)
+        bad = (disc < 0.0) & ~lin
+    return np.where(bad[:, None], np.nan, np.stack([r1, r2], axis=1))
+
+
+def _quartic_roots_b(c: FloatArray) -> FloatArray:
+    """Real roots of a quartic (n, 4), NaN where complex: stacked companion eigenvalues."""
+    n = c.shape[0]
+    out = np.full((n, 4), np.nan)
+    lead = c[:, 4]
+    ok = np.isfinite(c).all(axis=1) & (lead != 0.0)
+    if not ok.any():
+        return out
+    comp = np.zeros((int(ok.sum()), 4, 4))
+    comp[:, 1:, :3] = np.eye(3)
+    comp[:, :, 3] = -c[ok, :4] / lead[ok, None]
+    ev = np.linalg.eigvals(comp)
+    real = np.abs(ev.imag) <= 1e-7 * np.abs(ev)
+    out[ok] = np.where(real, ev.real, np.nan)
+    # Clustered roots are ill-conditioned: there the caller takes the scalar path instead.
+    gap = np.where(np.eye(4, dtype=bool), np.inf, np.abs(ev[:, :, None] - ev[:, None, :]))
+    cluster = np.min(gap / np.maximum(np.abs(ev[:, :, None]), 1e-300), axis=(1, 2)) < 0.1
+    bad = np.flatnonzero(ok)[cluster]
+    out[bad] = np.inf
+    return out
+
+
+def llewellyn_minima_batch(
+    kfp: ArrayLike,
+    bfp: ArrayLike,
+    g: ArrayLike,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+) -> FloatArray:
+    """``llewellyn_minima`` of many gains: a (3, n) array of C1, C2/gn, C3/gn minima.
+
+    Critical points come from closed forms (C1, C2) and stacked companion eigenvalues (C3),
+    then take the scalar path's canonical step: a case's minima do not depend on the batch.
+    """
+    p = resolve_plant(plant)
+    k, b, gg = _gains_arrays(kfp, bfp, g)
+    top = p.nyquist * (1.0 - 1e-9) if w_max is None else w_max
+    lo, hi, _ = _check_band(p, w_min, top, None)
+    co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
+    u_lo, u_hi = _u_of_w(lo, p.te), _u_of_w(hi, p.te)
+    n = k.size
+    den = co["den"]
+    dden = [den[j] * float(j) for j in range(1, len(den))]
+    u3 = [np.zeros(n), *co["r3"]]
+    out = np.empty((3, n))
+    ulo, uhi = np.full(n, u_lo), np.full(n, u_hi)
+    for row, (num, m, scale, deg) in enumerate(
+        ((co["q1"], 1, 1.0, 2), (co["q2"], 1, 1.0, 2), (u3, 2, 2.0, 4))
+    ):  # as _minima, on columns
+        dnum = [num[j] * float(j) for j in range(1, len(num))]
+        left = _pmul_b(dnum, den)
+        right = [x * float(m) for x in _pmul_b(num, dden)]
+        size = max(len(left), len(right))
+        crit = [
+            (left[i] if i < len(left) else 0.0) - (right[i] if i < len(right) else 0.0)
+            for i in range(size)
+        ][: deg + 1]
+        cm = np.stack(crit, axis=1)
+        numm = np.stack(num, axis=1)
+        denm = np.stack(den, axis=1)
+
+        def val(x: FloatArray, numm: FloatArray = numm, m: int = m) -> FloatArray:
+            d = _horner_b(denm, x)
+            return _horner_b(numm, x) / (d * d if m == 2 else d)
+
+        best = np.minimum(val(ulo), val(uhi))
+        roots = _quadratic_roots_b(cm) if deg == 2 else _quartic_roots_b(cm)
+        scalar = np.flatnonzero(np.any(np.isposinf(roots), axis=1))
+        roots[scalar] = np.nan
+        for j in range(roots.shape[1]):
+            x = roots[:, j]
+            inside = np.isfinite(x) & (x > u_lo) & (x < u_hi)
+            if not inside.any():
+                continue
+            sub = cm[inside]
+            xs = x[inside]
+            if deg == 4:  # clean the eigenvalue's rounding before the canonical step
+                f, fp = _horner2_b(sub, xs)
+                with np.errstate(all="ignore"):
+                    xs = np.where(fp != 0.0, xs - f / fp, xs)
+            xs = _polish_b(sub, xs)
+            ok = (xs > u_lo) & (xs < u_hi)
+            sel = np.flatnonzero(inside)[ok]
+            if sel.size:
+                d = _horner_b(denm[sel], xs[ok])
+                v = _horner_b(numm[sel], xs[ok]) / (d * d if m == 2 else d)
+                best[sel] = np.minimum(best[sel], v)
+        out[row] = scale * best
+        for i in scalar:
+            one = {name: [float(x[i]) for x in v] for name, v in co.items()}
+            out[row, i] = _minima(one, u_lo, u_hi)[row]
+    return out
