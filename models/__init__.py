@@ -29,6 +29,7 @@ from .llewellyn_poly import (
     llewellyn_certificates,
     llewellyn_coefficients,
     llewellyn_minima,
+    llewellyn_minima_batch,
     llewellyn_polynomials,
     llewellyn_polynomials_normalized,
 )
@@ -78,6 +79,7 @@ __all__ = [
     "llewellyn_certificates",
     "llewellyn_coefficients",
     "llewellyn_minima",
+    "llewellyn_minima_batch",
     "llewellyn_normalized",
     "llewellyn_polynomials",
     "llewellyn_polynomials_normalized",

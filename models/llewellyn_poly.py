@@ -80,10 +80,12 @@ __all__ = [
     "llewellyn_certificates",
     "llewellyn_coefficients",
     "llewellyn_minima",
+    "llewellyn_minima_batch",
     "llewellyn_polynomials",
     "llewellyn_polynomials_normalized",
     "polynomial_first_crossing",
     "polynomial_min_ratio",
+    "polynomial_min_ratio_batch",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -388,6 +390,28 @@ def polynomial_min_ratio(
         r = _horner(c, x) / den if den > 0.0 else 0.0
         if r < best:
             best, where = r, x
+    return best, where
+
+
+def polynomial_min_ratio_batch(
+    c: FloatArray, c_abs: FloatArray, lo: float, hi: float
+) -> tuple[FloatArray, FloatArray]:
+    """``polynomial_min_ratio`` of each row of (n, degree + 1) coefficient arrays."""
+    n = c.shape[0]
+    crit = _crit_b(c)
+    best = np.full(n, np.inf)
+    where = np.full(n, lo)
+    cands = [np.full(n, lo), crit[:, 0], crit[:, 1], np.full(n, hi)]
+    with np.errstate(all="ignore"):
+        for j, x in enumerate(cands):
+            ok = np.isfinite(x) & (x > lo) & (x < hi) if 0 < j < 3 else np.ones(n, dtype=bool)
+            xx = np.where(ok, x, lo)
+            den = _horner_b(c_abs, xx)
+            r = np.where(den > 0.0, _horner_b(c, xx) / den, 0.0)
+            r = np.where(ok, r, np.inf)
+            upd = r < best
+            best = np.where(upd, r, best)
+            where = np.where(upd, xx, where)
     return best, where
 
 

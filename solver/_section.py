@@ -8,6 +8,7 @@ unit, help) from which the service's response schemas are generated.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Iterator, Mapping
 from typing import Any, ClassVar, TypeVar
@@ -70,22 +71,21 @@ class Section(Mapping[str, Any]):
     _OMIT_NONE: ClassVar[frozenset[str]] = frozenset()
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            spec: Spec | None = f.metadata.get("spec")
-            if spec is None:
-                continue
-            v = getattr(self, f.name)
-            if spec.kind == "group" and spec.group is not None and isinstance(v, Mapping):
-                object.__setattr__(self, f.name, _coerce(spec.group, v))
-            elif spec.kind == "list" and spec.group is not None and isinstance(v, list):
-                object.__setattr__(self, f.name, [_coerce(spec.group, x) for x in v])
-            elif spec.kind == "object" and spec.group is not None and isinstance(v, Mapping):
-                object.__setattr__(self, f.name, {k: _coerce(spec.group, x) for k, x in v.items()})
+        # Only the fields holding sections need a look (per class, cached: a sweep builds
+        # tens of thousands of results and walking every field's metadata cost ~60 % of it).
+        for name, kind, group in _nested(type(self)):
+            v = getattr(self, name)
+            if kind == "group" and isinstance(v, Mapping):
+                object.__setattr__(self, name, _coerce(group, v))
+            elif kind == "list" and isinstance(v, list):
+                object.__setattr__(self, name, [_coerce(group, x) for x in v])
+            elif kind == "object" and isinstance(v, Mapping):
+                object.__setattr__(self, name, {k: _coerce(group, x) for k, x in v.items()})
 
     # -- mapping access (read-only) ------------------------------------------------------------
     @classmethod
     def _names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+        return _field_names(cls)
 
     def __getitem__(self, key: str) -> Any:
         if key in self._names():
@@ -140,6 +140,22 @@ class Section(Mapping[str, Any]):
                     v = {k: _from(spec.group, x, strict) for k, x in v.items()}
             kwargs[f.name] = v
         return cls(**kwargs)
+
+
+@functools.cache
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@functools.cache
+def _nested(cls: type) -> tuple[tuple[str, str, type], ...]:
+    """(name, kind, group) of the fields of ``cls`` whose values are sections."""
+    out = []
+    for f in dataclasses.fields(cls):
+        spec: Spec | None = f.metadata.get("spec")
+        if spec is not None and spec.group is not None and spec.kind in ("group", "list", "object"):
+            out.append((f.name, spec.kind, spec.group))
+    return tuple(out)
 
 
 def _coerce(cls: type, v: Any) -> Any:

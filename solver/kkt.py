@@ -282,6 +282,32 @@ def _ls_multipliers(z: list[float], pieces: Any) -> list[float]:
     return [v / n for v, n in zip(mu, norms, strict=True)]
 
 
+def _ls_multipliers_batch(z: list[Any], pieces: Any) -> list[FloatArray]:
+    """``_ls_multipliers`` of a batch (a start only: its bits need not match the scalar's)."""
+    grad_j, _, cons = pieces
+    m = len(cons)
+    if m == 0:
+        return []
+    x = np.stack([np.asarray(v, dtype=np.float64) for v in z[:3]], -1)
+    gj = np.stack([np.asarray(v, dtype=np.float64) for v in grad_j], -1) * x
+    cols = np.stack(
+        [np.stack([np.asarray(v, dtype=np.float64) for v in piece[1]], -1) * x for piece in cons],
+        -1,
+    )  # (n, 3, m)
+    norms = np.linalg.norm(cols, axis=1)
+    norms = np.where(norms > 0.0, norms, 1.0)
+    cols = cols / norms[:, None, :]
+    gram = np.einsum("nim,nik->nmk", cols, cols)
+    rhs = np.einsum("nim,ni->nm", cols, gj)
+    with np.errstate(all="ignore"):
+        try:
+            mu = np.linalg.solve(gram, rhs[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            mu = np.zeros_like(rhs)
+    mu = np.where(np.isfinite(mu), mu, 0.0) / norms
+    return [mu[:, j] for j in range(m)]
+
+
 def _pow2_inv(x: float) -> float:
     """2^−e with x = m·2^e, m in [0.5, 1) (exact); 1 where x is 0 or not finite."""
     if not (x > 0.0 and math.isfinite(x)):
@@ -403,7 +429,7 @@ def newton(
     z, converged[, steps] : list, bool or numpy.ndarray of bool[, int]
     """
     if isinstance(z[0], np.ndarray):
-        return _newton_batch(z, active, c, d, iterations, tol, fixed, damp, count)
+        return _newton_batch(z, active, c, d, iterations, tol, fixed, damp, count, ls_mu)
     m = len(active)
     zz = [float(x) for x in z]
     ok = False
@@ -442,6 +468,7 @@ def _newton_batch(
     fixed: bool,
     damp: float,
     count: bool,
+    ls_mu: bool = False,
 ) -> Any:
     """``newton`` on a batch: each case takes the scalar path's steps, then is frozen."""
     m = len(active)
@@ -450,13 +477,18 @@ def _newton_batch(
     done = np.zeros(nb, dtype=bool)
     ok = np.zeros(nb, dtype=bool)
     steps = 0
-    for _ in range(iterations):
+    for it in range(iterations):
         steps += 1
         live = np.flatnonzero(~done)
         sub = zz[live]
         dsub = _take(d, live, nb)
         cols = [sub[:, i] for i in range(sub.shape[1])]
-        f, jac = _system(cols, active, _pieces(cols, active, c, dsub))
+        pieces = _pieces(cols, active, c, dsub)
+        if ls_mu and it == 0:
+            for j, mu in enumerate(_ls_multipliers_batch(cols, pieces)):
+                cols[3 + j] = mu
+                sub[:, 3 + j] = mu
+        f, jac = _system(cols, active, pieces)
         step = _solve_batch(f, jac, live.size)
         bad = ~np.all(np.isfinite(step), axis=1)
         if damp > 0.0:

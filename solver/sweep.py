@@ -5,26 +5,33 @@ from __future__ import annotations
 import gc
 import math
 import os
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
+from .batch import solve_batch
+from .case import Case, resolve
+from .fp import Context
 from .options import TuneOptions
 from .result import TuneResult
-from .tune import context, tune_with
+from .tune import context, fp_result, tune_with
 
 __all__ = ["iter_sweep", "run_chunk", "sweep"]
 
 #: Largest chunk sent to a worker: big enough to amortize the transfer, small enough that
 #: results stream and both cores stay busy to the end.
 MAX_CHUNK = 500
+#: Chunk of a serial sweep: cases solved as one batch, results streamed after each chunk.
+SERIAL_CHUNK = 250
 
 
 def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     """Tune every kc of a chunk in one process; a bad item becomes a status "error" result.
 
-    Cases are solved in increasing kc so each warm-starts from its neighbour (s = af·keq/ad
-    moves smoothly with kc); results come back in the chunk's order.
+    FP cases are solved together (``solver.batch``: the solution path in s, vectorized); each
+    result equals the single tuning of its kc. Other schemes go case by case. Results come
+    back in the chunk's order.
 
     Parameters
     ----------
@@ -39,22 +46,22 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     """
     ctx = context(opts)
     out: list[TuneResult | None] = [None] * len(kcs)
-
-    def key(i: int) -> float:
-        v = kcs[i]
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            return math.inf
-        return f if math.isfinite(f) else math.inf
-
-    # The cyclic collector's passes over CasADi's and cvxpy's many objects cost ~12 % of a
-    # chunk; the loop makes no reference cycles, so it is paused for the chunk.
+    # The cyclic collector's passes over CasADi's many objects cost ~12 % of a chunk; the loop
+    # makes no reference cycles, so it is paused for the chunk.
     was_enabled = gc.isenabled()
     gc.disable()
     try:
-        for i in sorted(range(len(kcs)), key=key):
-            kc = kcs[i]
+        cases: dict[int, Case] = {}
+        for i, kc in enumerate(kcs):
+            try:
+                cases[i] = resolve(kc, opts)
+            except ValueError as e:
+                out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
+        if opts.scheme == "fp" and cases:
+            _fp_batch(cases, ctx, out)
+        for i, kc in enumerate(kcs):
+            if out[i] is not None:
+                continue
             try:
                 out[i] = tune_with(kc, opts, ctx)
             except ValueError as e:
@@ -67,6 +74,28 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
         if was_enabled:
             gc.enable()
     return [r for r in out if r is not None]
+
+
+def _fp_batch(cases: dict[int, Case], ctx: Context, out: list[TuneResult | None]) -> None:
+    """Solve the FP cases of a chunk as one batch; on an unexpected error, leave them be
+    (the caller then tunes them one by one)."""
+    t0 = time.perf_counter()
+    idx = list(cases)
+    try:
+        sols = solve_batch(ctx, [cases[i].s for i in idx])
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception:  # the per-case path reports the crash on the case that has it
+        return
+    # Each result's time is its share of the batch.
+    share = (time.perf_counter() - t0) / max(len(idx), 1)
+    for i, sol in zip(idx, sols, strict=True):
+        try:
+            out[i] = fp_result(cases[i], ctx, sol, time.perf_counter() - share)
+        except (KeyboardInterrupt, MemoryError):
+            raise
+        except Exception:  # pragma: no cover - the per-case path reports it
+            out[i] = None
 
 
 def _chunks(n: int, chunksize: int | None, workers: int) -> list[tuple[int, int]]:
@@ -94,7 +123,8 @@ def iter_sweep(
     executor : concurrent.futures.Executor, optional
         Where chunks run (a process pool, a Dask ``client.get_executor()``); None: here.
     chunksize : int, optional
-        Cases per chunk; default spreads the work over ~4 chunks per worker, at most 500.
+        Cases per chunk (a chunk is solved as one batch); default spreads the work over ~4
+        chunks per worker, at most 500, and 250 serially.
     progress : callable, optional
         ``progress(done, total)`` after each chunk.
     **options
@@ -110,8 +140,8 @@ def iter_sweep(
     items = list(kcs)
     n = len(items)
     if executor is None:
-        # Serially, chunks of one stream each result as soon as it is done.
-        bounds = _chunks(n, 1 if chunksize is None else chunksize, 1)
+        # Serially, chunks of SERIAL_CHUNK: solved together (batched), streamed chunk by chunk.
+        bounds = _chunks(n, SERIAL_CHUNK if chunksize is None else chunksize, 1)
     else:
         workers = getattr(executor, "_max_workers", None) or os.cpu_count() or 2
         bounds = _chunks(n, chunksize, int(workers))

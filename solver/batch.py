@@ -1,0 +1,369 @@
+"""Many cases of one context at once: the solution path in s, vectorized.
+
+A sweep over kc with the scaling fixed is a one-parameter family of cases s = Af·keq/Ad of
+one ``Context``. ``solve_batch`` solves it as one:
+
+1. the relaxation of every case (closed form); where its minimizer meets Llewellyn's
+   conditions (checked on the whole band, vectorized) it is polished on its active set by one
+   batched Newton solve;
+2. along the remaining cases, sorted by s, anchors (every ``ANCHOR_STEP``-th case, and the
+   ends) are solved by the single-case engine (``fp.solve_case``); between two anchors with
+   the same active set every case starts from the linear interpolation in ln s of their KKT
+   points, and one batched Newton solve converges them all; anchors with different active
+   sets are bisected (the middle case solved singly) until the intervals agree;
+3. every converged point is checked as the single path checks it (multipliers' signs, every
+   constraint on the whole band); a case that fails takes the single path;
+4. all take the single path's last stage: the canonical Newton step, the move inside the
+   algebraic bounds, the exact certificate, w_c and minima — the batched versions of the same
+   operations, so a sweep item has the bits of the single tuning of its case.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import models
+from ..models.llewellyn_poly import llewellyn_coefficients, polynomial_min_ratio_batch
+from . import fp, kkt
+from .fp import CHECK_TOL, Context, FPSolution
+
+__all__ = ["ANCHOR_STEP", "solve_batch"]
+
+FloatArray = NDArray[np.float64]
+
+#: Cases between two anchors of the path (each anchor is a single-case solve).
+ANCHOR_STEP = 48
+
+
+def _case_arrays(ctx: Context, s: FloatArray, j0: FloatArray) -> kkt.CaseData:
+    """``fp.case_data`` of many cases (arrays where the cases differ)."""
+    bv = ctx.plant.bv
+    wc, wn, wb = ctx.solve_weights()
+    r = ctx.requirements.contact_stiffness_ratio
+    k_lo = (
+        np.full(s.size, fp.KFP_FLOOR)
+        if r is None
+        else np.maximum(fp.KFP_FLOOR, s * r / (1.0 - r))
+    )
+    return kkt.CaseData(
+        cs=wc * s,
+        wn=wn / bv,
+        wb=wb / bv,
+        j0=j0,
+        k_lo=k_lo,
+        b_lo=fp.BFP_FLOOR,
+        g_lo=ctx.g_lo(),
+        g_hi=fp.G_CEIL,
+    )
+
+
+def _psi_min(c: kkt.Consts, k: FloatArray, b: FloatArray, g: FloatArray) -> FloatArray:
+    """The smallest ψ_i/p_i,abs on the band over the three conditions, per case."""
+    co = llewellyn_coefficients(c.a0, c.r, b, 0.5 * c.te * k, g)
+    worst = np.full(k.size, np.inf)
+    for name in ("q1", "q2", "r3"):
+        pa = np.stack(co[name + "_abs"], axis=1)
+        psi = np.stack(co[name], axis=1) - c.eps * pa
+        r, _ = polynomial_min_ratio_batch(psi, pa, c.u_lo, c.u_hi)
+        worst = np.minimum(worst, r)
+    return worst
+
+
+def _algebraic_min(
+    c: kkt.Consts, d: kkt.CaseData, k: FloatArray, b: FloatArray, g: FloatArray
+) -> FloatArray:
+    h = 0.5 * c.te * k
+    vals = (
+        (c.margin - g * (h + b)) / c.margin,
+        (b + c.bv - h) / (b + c.bv + h),
+        (c.kfp_max - k) / c.kfp_max,
+        (k - d.k_lo) / k,
+        (c.bfp_max - b) / c.bfp_max,
+        (b - d.b_lo) / b,
+        (g - d.g_lo) / g,
+        (d.g_hi - g) / d.g_hi,
+    )
+    return np.asarray(np.min(np.stack(vals), axis=0), dtype=np.float64)
+
+
+def _multipliers_ok(
+    z: list[FloatArray], kinds: tuple[int, ...], c: kkt.Consts, d: kkt.CaseData
+) -> NDArray[np.bool_]:
+    k, b, g = z[0], z[1], z[2]
+    gj = (d.cs / (k * k) / d.j0 * k, d.wb / d.j0 * b + 0.0 * k, d.wn / (g * g) / d.j0 * g)
+    nj = np.sqrt(gj[0] ** 2 + gj[1] ** 2 + gj[2] ** 2)
+    nj = np.where(nj > 0.0, nj, 1.0)
+    tang = [j for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
+    pos = {j: 3 + len(kinds) + i for i, j in enumerate(tang)}
+    ok = np.ones(k.size, dtype=bool)
+    for j, kind in enumerate(kinds):
+        v = z[pos[j]] if j in pos else 0.0 * k
+        grad = kkt.constraint(kind, k, b, g, v, c, d)[1]
+        ng = np.sqrt((grad[0] * k) ** 2 + (grad[1] * b) ** 2 + (grad[2] * g) ** 2)
+        ok &= z[3 + j] * ng / nj >= -CHECK_TOL
+    return ok
+
+
+def _accept(
+    z: list[FloatArray], kinds: tuple[int, ...], c: kkt.Consts, d: kkt.CaseData
+) -> NDArray[np.bool_]:
+    """The single path's acceptance of a Newton point, per case."""
+    k, b, g = z[0], z[1], z[2]
+    pos = np.all(np.stack([np.isfinite(x) for x in z]), axis=0) & (k > 0) & (b > 0) & (g > 0)
+    with np.errstate(all="ignore"):
+        kk, bb, gg = (np.where(pos, x, 1.0) for x in (k, b, g))
+        ok = pos & _multipliers_ok([kk, bb, gg, *z[3:]], kinds, c, d)
+        ok &= _algebraic_min(c, d, kk, bb, gg) >= -CHECK_TOL
+        ok &= _psi_min(c, kk, bb, gg) >= -CHECK_TOL
+    return np.asarray(ok, dtype=bool)
+
+
+def _take(d: kkt.CaseData, idx: NDArray[np.intp]) -> kkt.CaseData:
+    def pick(v: Any) -> Any:
+        return v[idx] if isinstance(v, np.ndarray) else v
+
+    return kkt.CaseData(*(pick(getattr(d, f)) for f in kkt.CaseData.__dataclass_fields__))
+
+
+def _inside(x: FloatArray, lo: Any, hi: Any, pad_lo: Any, pad_hi: Any) -> FloatArray:
+    """``fp._inside`` of each element."""
+    a, b = lo + pad_lo, hi - pad_hi
+    swap = a > b
+    a, b = np.where(swap, lo, a), np.where(swap, hi, b)
+    return np.minimum(np.maximum(x, a), b)
+
+
+def _project(
+    c: kkt.Consts, d: kkt.CaseData, kfp: FloatArray, bfp: FloatArray, g: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``fp.project`` of each case (the same operations, element by element)."""
+    ins = fp._INSIDE
+    kfp = _inside(kfp, d.k_lo, c.kfp_max, ins * d.k_lo, ins * c.kfp_max)
+    g_max = c.margin / (0.5 * c.te * kfp + bfp)
+    live = np.ones(kfp.size, dtype=bool)
+    for _ in range(4):
+        h = kfp * c.te / 2.0
+        b_min = h - c.bv
+        lo = np.maximum(b_min, d.b_lo)
+        nb = _inside(bfp, lo, c.bfp_max, ins * (np.abs(lo) + c.bv), ins * c.bfp_max)
+        bfp = np.where(live, nb, bfp)
+        gm = np.minimum(c.margin / (h + bfp), d.g_hi)
+        g_max = np.where(live, gm, g_max)
+        stop = (d.g_lo <= g_max) | (kfp <= d.k_lo)
+        live &= ~stop
+        if not live.any():
+            break
+        kfp = np.where(live, np.maximum(d.k_lo, kfp * (1.0 - 100.0 * ins)), kfp)
+    g = _inside(g, d.g_lo, g_max, ins * d.g_lo, ins * g_max)
+    return kfp, bfp, g
+
+
+def _finish(
+    ctx: Context,
+    s: FloatArray,
+    z: list[FloatArray],
+    kinds: tuple[int, ...],
+    d: kkt.CaseData,
+    relaxed: FloatArray,
+    engine: str,
+) -> list[FPSolution] | None:
+    """``fp.finish`` of cases sharing an active set; None where any falls out of it."""
+    c = ctx.consts()
+    zc, ok = kkt.canonical(z, kinds, c, d)
+    if not np.all(ok):
+        return None
+    kfp, bfp, g = _project(c, d, zc[0], zc[1], zc[2])
+    p, band = ctx.plant, ctx.band
+    cert = models.llewellyn_certificates(
+        kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
+    )
+    mins = models.llewellyn_minima_batch(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
+    w = ctx.weights
+    bv = p.bv
+    obj = w.contact * s / kfp + w.free_motion / (g * bv) + w.damping * bfp / bv
+    active = fp.contract_active(ctx, kinds)
+    out = []
+    for i in range(s.size):
+        if not cert.certified[i]:
+            return None  # pragma: no cover - a checked point is certified: the single path decides
+        rb = float(relaxed[i])
+        o = float(obj[i])
+        out.append(
+            FPSolution(
+                status="optimal",
+                kfp=float(kfp[i]),
+                bfp=float(bfp[i]),
+                g=float(g[i]),
+                objective=o,
+                relaxed_bound=min(rb, o) if math.isfinite(rb) else math.nan,
+                certified=True,
+                w_c=None if math.isnan(cert.w_c[i]) else float(cert.w_c[i]),
+                minima=(float(mins[0, i]), float(mins[1, i]), float(mins[2, i])),
+                method=cert.method(i),
+                active=list(active),
+                kinds=kinds,
+                z=tuple(float(x[i]) for x in zc),
+                iterations=0,
+                rounds=1,
+                nlp=engine,
+                return_status="batch",
+            )
+        )
+    return out
+
+
+def solve_batch(ctx: Context, s_values: Any) -> list[FPSolution]:
+    """Solve every case s of ``s_values`` (N/m) of one context; equal to ``fp.solve_case``.
+
+    Parameters
+    ----------
+    ctx : Context
+    s_values : sequence of float
+        Af·keq/Ad of each case (N/m).
+
+    Returns
+    -------
+    list of FPSolution
+        In the order of ``s_values``. Each is remembered in this thread's memo.
+    """
+    ss = [float(x) for x in s_values]
+    uniq = sorted(set(ss))
+    sol: dict[float, FPSolution] = {}
+    todo: list[float] = []
+    memo = fp._memo()
+    for s in uniq:
+        hit = memo.get((ctx, s))
+        if hit is not None:
+            sol[s] = hit
+        else:
+            todo.append(s)
+    if todo:
+        _solve_many(ctx, todo, sol)
+    for s in todo:
+        fp.remember(ctx, s, sol[s])
+    return [sol[s] for s in ss]
+
+
+def _solve_many(ctx: Context, todo: list[float], sol: dict[float, FPSolution]) -> None:
+    c = ctx.consts()
+    k_ceiling = ctx.kfp_max
+    g_lo = ctx.g_lo()
+    if not math.isfinite(g_lo) or g_lo >= fp.G_CEIL:
+        for s in todo:
+            sol[s] = fp._solve_case(ctx, s)
+        return
+    rrs = {s: fp.relax_case(ctx, s) for s in todo}
+    single: list[float] = []
+    path: list[float] = []
+    relaxed_ok: dict[tuple[int, ...], list[float]] = defaultdict(list)
+    cand = [s for s in todo if rrs[s].status == "optimal" and ctx.k_lo(s) < k_ceiling]
+    chosen = set(cand)
+    single += [s for s in todo if s not in chosen]
+    if cand:
+        k = np.array([rrs[s].kfp for s in cand])
+        b = np.array([rrs[s].bfp for s in cand])
+        g = np.array([rrs[s].g for s in cand])
+        psi = _psi_min(c, k, b, g)
+        for i, s in enumerate(cand):
+            if psi[i] >= 0.0:
+                relaxed_ok[fp.relaxation_kinds(rrs[s], ctx)].append(s)
+            else:
+                path.append(s)
+    # 1. The relaxation's minimizers that meet Llewellyn: polish on their active sets.
+    for kinds, group in relaxed_ok.items():
+        single += _batch_newton(ctx, group, kinds, rrs, sol, None, "relaxation")
+    # 2. The path through the others.
+    if path:
+        single += _path(ctx, sorted(path), rrs, sol)
+    for s in single:
+        sol[s] = fp._solve_case(ctx, s)
+
+
+def _batch_newton(
+    ctx: Context,
+    group: list[float],
+    kinds: tuple[int, ...],
+    rrs: dict[float, Any],
+    sol: dict[float, FPSolution],
+    z0: list[FloatArray] | None,
+    engine: str,
+) -> list[float]:
+    """Newton on a shared active set from z0 (or the relaxation's gains); the failures."""
+    c = ctx.consts()
+    s = np.array(group)
+    relaxed = np.array([fp._relaxed_value(ctx, x, rrs[x]) for x in group])
+    j0 = np.array([max(float(rrs[x].value), 1e-300) for x in group])
+    d = _case_arrays(ctx, s, j0)
+    if z0 is None:
+        m = len(kinds)
+        z0 = [
+            np.array([rrs[x].kfp for x in group]),
+            np.array([rrs[x].bfp for x in group]),
+            np.array([rrs[x].g for x in group]),
+            *([np.zeros(s.size)] * m),
+        ]
+        ls = True
+    else:
+        ls = False
+    z, ok = kkt.newton(z0, kinds, c, d, iterations=30, ls_mu=ls)
+    ok &= _accept(z, kinds, c, d)
+    good = np.flatnonzero(ok)
+    failed = [group[i] for i in np.flatnonzero(~ok)]
+    if good.size:
+        zg = [x[good] for x in z]
+        res = _finish(ctx, s[good], zg, kinds, _take(d, good), relaxed[good], engine)
+        if res is None:
+            return failed + [group[i] for i in good]
+        for i, r in zip(good, res, strict=True):
+            sol[group[i]] = r
+    return failed
+
+
+def _path(
+    ctx: Context, path: list[float], rrs: dict[float, Any], sol: dict[float, FPSolution]
+) -> list[float]:
+    """Anchors solved singly, the cases between them by interpolation and one Newton solve."""
+    n = len(path)
+    anchors = sorted({0, n - 1, *range(0, n, ANCHOR_STEP)})
+    solved: dict[int, FPSolution] = {}
+
+    def anchor(i: int) -> FPSolution:
+        r = solved.get(i)
+        if r is None:
+            r = solved[i] = fp._solve_case(ctx, path[i])
+            sol[path[i]] = r
+        return r
+
+    groups: dict[tuple[int, ...], list[tuple[int, int, int]]] = defaultdict(list)
+    stack = [(anchors[j], anchors[j + 1]) for j in range(len(anchors) - 1)]
+    if n == 1:
+        anchor(0)
+    while stack:
+        i0, i1 = stack.pop()
+        a, b = anchor(i0), anchor(i1)
+        if i1 - i0 < 2:
+            continue
+        if a.status == b.status == "optimal" and a.kinds == b.kinds and len(a.z) == len(b.z):
+            for i in range(i0 + 1, i1):
+                groups[a.kinds].append((i, i0, i1))
+        else:
+            mid = (i0 + i1) // 2
+            stack += [(i0, mid), (mid, i1)]
+    failed: list[float] = []
+    for kinds, items in groups.items():
+        idx = np.array([i for i, _, _ in items])
+        lo = np.array([i0 for _, i0, _ in items])
+        hi = np.array([i1 for _, _, i1 in items])
+        ls = np.log(np.array(path))
+        t = (ls[idx] - ls[lo]) / (ls[hi] - ls[lo])
+        za = np.array([solved[i].z for i in lo])
+        zb = np.array([solved[i].z for i in hi])
+        zi = za + (zb - za) * t[:, None]
+        z0 = [zi[:, j] for j in range(zi.shape[1])]
+        failed += _batch_newton(ctx, [path[i] for i in idx], kinds, rrs, sol, z0, "path")
+    return failed
