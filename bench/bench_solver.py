@@ -1,8 +1,18 @@
-"""Benchmark of solver/: a single tune against a scipy SLSQP baseline, and a 10,000-case sweep.
+"""Benchmark of solver/: single tunes against an SLSQP baseline, determinism, 10,000-case sweeps.
 
-The SLSQP baseline solves the same problem (same objective, the same numpy Llewellyn
-constraints on the band's 400 points, the same bounds) from the same start, in this process,
-and its answer is checked against ours so the comparison is between equals.
+Printed (medians; the machine has 2 cores shared with other work, so absolute times drift and
+the same-process ratio is the figure to trust):
+
+- a single tune on held-out-like random plants and scalings (every request a new context:
+  nothing to reuse), and scipy's SLSQP on the same problem (same objective, the same numpy
+  Llewellyn constraints on the band's 400 points, the same bounds, the same start) on the same
+  cases; our objective is checked against SLSQP's so the comparison is between equals; the
+  share of cases that needed the SQP or IPOPT fallback;
+- one request answered after 100 different histories (single tunes, sweeps, other contexts):
+  the number of distinct answers (1 is right);
+- 10,000 distinct cases (af = 6e6 fixed, kc log-spaced 0.01-50 N/m) through ``solver.sweep``,
+  batched in this process and over 2 worker processes: wall time, peak memory, every item
+  certified, and a sample compared bit for bit with single tunes in a fresh memo.
 """
 
 from __future__ import annotations
@@ -13,45 +23,64 @@ import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
 
 from bench._timing import verdict
-from bilatune import solver
-from bilatune.models import PAPER_PLANT
-from bilatune.solver.fp import Context
+from bilatune import models, solver
+from bilatune.solver import fp
 from bilatune.solver.grids import band_grid, margins
-from bilatune.solver.options import Band, Requirements, Weights
+from bilatune.solver.options import Band
+
+N_SINGLE = 300
+N_SLSQP = 40
 
 
-def slsqp_tune(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
+def random_cases(n: int, seed: int = 0) -> list[tuple[float, dict[str, float], dict[str, float]]]:
+    """(kc, plant, scaling) drawn around the paper's devices: every case its own context."""
+    rng = np.random.default_rng(seed)
+
+    def lu(lo: float, hi: float) -> float:
+        return float(np.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+    out = []
+    for _ in range(n):
+        plant = {
+            "mv": lu(0.1, 2.0),
+            "bv": lu(0.02, 1.0),
+            "tau1": lu(3e-4, 3e-3),
+            "tau2": lu(1e-4, 1e-3),
+            "te": lu(1e-3, 1e-2),
+        }
+        out.append((lu(0.01, 50.0), plant, {"af": lu(1e5, 1e9), "ad": lu(1e4, 1e6)}))
+    return out
+
+
+def slsqp_tune(s: float, plant: models.Plant, x0: np.ndarray) -> tuple[np.ndarray, float]:
     """Minimize the FP objective with SLSQP over the band's 400 Llewellyn constraints."""
-    p = PAPER_PLANT
-    ctx = Context(p, Band(), 0.9, Weights(), Requirements())
-    grid = band_grid(p, ctx.band, 1)
-
-    def unpack(y: np.ndarray) -> tuple[float, float, float]:
-        k, b, g = np.exp(y)
-        return float(k), float(b), float(g)
+    band = Band()
+    grid = band_grid(plant, band, 1)
+    te, bv = plant.te, plant.bv
 
     def f(y: np.ndarray) -> float:
-        k, _, g = unpack(y)
-        return s / k + 1.0 / (g * p.bv)
+        k, _, g = np.exp(y)
+        return float(s / k + 1.0 / (g * bv))
 
     def cons(y: np.ndarray) -> np.ndarray:
-        k, b, g = unpack(y)
-        a, bb, c3n, q2 = margins(grid, k, b, g, p.te)
+        k, b, g = (float(v) for v in np.exp(y))
+        a, bb, c3n, q2 = margins(grid, k, b, g, te)
         alg = [
-            math.log(0.9) - y[2] - math.log(k * p.te / 2 + b),
-            math.log(b + p.bv) - math.log(k * p.te / 2),
+            math.log(0.9) - y[2] - math.log(k * te / 2 + b),
+            math.log(b + bv) - math.log(k * te / 2),
         ]
         return np.concatenate([alg, a / q2, bb / q2, c3n / (q2 * q2 * grid.wt2)])
 
     bounds = [
-        (math.log(1e-6), math.log(ctx.kfp_max)),
-        (math.log(1e-6), math.log(ctx.bfp_max)),
-        (math.log(1e-6), math.log(1e6)),
+        (math.log(1e-6), math.log(models.kfp_max(plant))),
+        (math.log(1e-6), math.log(models.bfp_max(plant))),
+        (math.log(1e-12), math.log(1e6)),
     ]
     r = minimize(
         f,
@@ -66,59 +95,135 @@ def slsqp_tune(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
 
 def bench_single() -> None:
     solver.warmup()
-    rng = np.random.default_rng(0)
-    kcs = np.exp(rng.uniform(math.log(0.01), math.log(50.0), 400))
+    cases = random_cases(N_SINGLE)
     ours = []
-    for kc in kcs:
+    engines: dict[str, int] = {}
+    results = []
+    for kc, plant, scaling in cases:
         t0 = time.perf_counter()
-        solver.tune(float(kc), scaling={"af": 6e6})
+        r = solver.tune(kc, plant=plant, scaling=scaling)
         ours.append(time.perf_counter() - t0)
+        engines[str(r.solver.nlp)] = engines.get(str(r.solver.nlp), 0) + 1
+        results.append(r)
     t_ours = statistics.median(ours)
     base = []
-    worst = 0.0
-    x0 = np.log([100.0, 2.0, 0.3])
-    for kc in kcs[:40]:
-        s = 6e6 * kc / 5e4
+    worst = -math.inf
+    for (kc, plant, scaling), r in list(zip(cases, results, strict=True))[:N_SLSQP]:
+        p = models.Plant(**plant)
+        s = scaling["af"] * kc / scaling["ad"]
+        # SLSQP from the engine's own generic start (the relaxation's Kfp, Bfp ~ Bv, Gn_lim/2).
+        rr = fp.relax_case(fp.Context(p, Band(), 0.9, solver.Weights(), solver.Requirements()), s)
+        k0 = float(rr.kfp)
+        b0 = max(p.bv, k0 * p.te / 2 - p.bv + p.bv)
+        x0 = np.log([k0, b0, 0.45 / (k0 * p.te / 2 + b0)])
         t0 = time.perf_counter()
-        _, f_slsqp = slsqp_tune(s, x0)
+        _, f_slsqp = slsqp_tune(s, p, x0)
         base.append(time.perf_counter() - t0)
-        f_ours = solver.tune(float(kc), scaling={"af": 6e6}).transparency["objective"]  # type: ignore[index]
-        worst = max(worst, (f_ours - f_slsqp) / f_slsqp)
+        if r.ok:
+            worst = max(worst, (r.transparency.objective - f_slsqp) / f_slsqp)
     t_base = statistics.median(base)
-    print("solver.tune, single, varied kc (median of 400):", verdict(t_ours * 1e3, 2, "ms"))
+    fallback = sum(n for e, n in engines.items() if e in ("sqpmethod", "ipopt"))
     print(
-        f"  scipy SLSQP baseline, same constraints (median of 40): {t_base * 1e3:.3g} ms;"
-        f" speed-up {verdict(t_base / t_ours, 3, 'x', higher_is_better=True)}"
+        f"solver.tune, single, {N_SINGLE} random plants and scalings (median):",
+        verdict(t_ours * 1e3, 0.5, "ms"),
+    )
+    print(
+        f"  scipy SLSQP, same problem on the band's 400 points (median of {N_SLSQP}): "
+        f"{t_base * 1e3:.3g} ms; speed-up {verdict(t_base / t_ours, 15, 'x', higher_is_better=True)}"
     )
     print(f"  objective ours vs SLSQP: worst relative excess {worst:+.2e} (negative: ours lower)")
+    print(
+        "  path taken: "
+        + ", ".join(f"{e} {n}" for e, n in sorted(engines.items()))
+        + f"; SQP/IPOPT fallback {fallback}/{N_SINGLE} = {fallback / N_SINGLE:.1%} "
+        f"(IPOPT {engines.get('ipopt', 0)})"
+    )
+
+
+def _answer(r: Any) -> str:
+    d = r.to_dict()
+    d.pop("solver")
+    return repr(d)
+
+
+def bench_determinism() -> None:
+    kc, scaling = 1.7, {"af": 6e6}
+    rng = np.random.default_rng(1)
+    answers = set()
+    for h in range(100):
+        fp.clear_cache()
+        others = [float(x) for x in np.exp(rng.uniform(math.log(0.01), math.log(50.0), 20))]
+        if h % 3 == 0:
+            for x in others[:4]:
+                solver.tune(x, scaling=scaling)
+            answers.add(_answer(solver.tune(kc, scaling=scaling)))
+        elif h % 3 == 1:
+            res = solver.sweep([*others, kc], scaling=scaling, chunksize=21)
+            answers.add(_answer(res[-1]))
+        else:
+            solver.tune(kc, scaling=scaling, plant={"mv": 0.3})
+            answers.add(_answer(solver.tune(kc, scaling=scaling)))
+    print(
+        "one request after 100 histories (single tunes, sweeps, other contexts):",
+        verdict(len(answers), 1, "distinct answer(s)"),
+    )
 
 
 def bench_sweep() -> None:
     kcs = np.geomspace(0.01, 50.0, 10_000)
+    # Two workers first, from a parent that holds nothing yet (forked workers inherit it).
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as ex:
-        res = solver.sweep(kcs, executor=ex, scaling={"af": 6e6})
-    dt = time.perf_counter() - t0
-    bad = sum(r.status != "optimal" for r in res)
-    peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        res2 = solver.sweep(kcs, executor=ex, scaling={"af": 6e6})
+    dt_two = time.perf_counter() - t0
+    peak_parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     peak_kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    del ex
+    fp.clear_cache()
+    t0 = time.perf_counter()
+    res = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
+    dt_one = time.perf_counter() - t0
+    peak_one = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    certified = sum(bool(r.ok and r.stability.certified) for r in res)
+    certified2 = sum(bool(r.ok and r.stability.certified) for r in res2)
+    fp.clear_cache()
+    sample = range(0, kcs.size, 50)
+    same = sum(
+        _answer(res[i]) == _answer(solver.tune(float(kcs[i]), scaling={"af": 6e6}))
+        for i in sample
+    )
+    same2 = sum(_answer(a) == _answer(b) for a, b in zip(res, res2, strict=True))
     print(
-        "solver.sweep, 10,000 kc in 0.01-50 N/m, af = 6e6, 2 processes (incl. start-up):",
-        verdict(dt, 5, "s"),
+        "solver.sweep, 10,000 distinct kc in 0.01-50 N/m (af = 6e6), batched, one process:",
+        verdict(dt_one, 1, "s"),
+        f"(peak RSS {peak_one:.0f} MB)",
     )
     print(
-        f"  not optimal: {bad}; peak RSS: parent {peak_self:.0f} MB, largest worker "
-        f"{peak_kids:.0f} MB -> {verdict(peak_self + 2 * peak_kids, 500, 'MB total')}"
+        "  over 2 worker processes, chunks of 500 (start-up included):",
+        verdict(dt_two, 1, "s"),
+    )
+    print(
+        f"  peak RSS with workers: parent {peak_parent:.0f} MB (at start {rss0:.0f}) + 2 x "
+        f"largest worker {peak_kids:.0f} MB -> "
+        f"{verdict(peak_parent + 2 * peak_kids, 300, 'MB total')}"
+    )
+    print(
+        f"  certified: {certified} and {certified2} of {kcs.size}; equal to the single tune "
+        f"(bit for bit, every 50th): {same}/{len(sample)}; one process = two workers: "
+        f"{same2}/{kcs.size}"
     )
 
 
 def main() -> None:
-    """Run both benchmarks (``--single`` or ``--sweep`` for one)."""
+    """Run the benchmarks (``--single``, ``--determinism`` or ``--sweep`` for one)."""
     args = set(sys.argv[1:])
+    if not args or "--sweep" in args:
+        bench_sweep()  # first: its workers fork from a parent that holds little
     if not args or "--single" in args:
         bench_single()
-    if not args or "--sweep" in args:
-        bench_sweep()
+    if not args or "--determinism" in args:
+        bench_determinism()
 
 
 if __name__ == "__main__":

@@ -474,19 +474,25 @@ def active_set_newton(
     d: kkt.CaseData,
     z0: list[float] | None = None,
     max_rounds: int = MAX_ROUNDS,
+    converged: bool = False,
+    iterations: int = 0,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
-    Returns the converged, checked KKT point, or None (the caller falls back to the SQP).
+    With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
+    only checked. Returns the converged, checked KKT point, or None (the caller falls back to
+    the SQP).
     """
     z = _assemble(x0, kinds, vs, c, d) if z0 is None else list(z0)
     fresh = z0 is None
-    iterations = 0
     for rounds in range(1, max_rounds + 1):
-        z, ok, its = kkt.newton(
-            z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh
-        )
-        iterations += its
+        if converged and rounds == 1:
+            ok = True
+        else:
+            z, ok, its = kkt.newton(
+                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh
+            )
+            iterations += its
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
             return None
         k, b, g = z[0], z[1], z[2]
@@ -577,6 +583,99 @@ def _on_manifold(
     return None
 
 
+def _reduced_newton(
+    c: kkt.Consts, d: kkt.CaseData, kind: int, u: float, k: float, b: float
+) -> tuple[list[float], int] | None:
+    """Newton on {Gn at its limit, ψ of ``kind`` = 0 at u}, with g = margin/(h + Bfp) eliminated.
+
+    Two unknowns (Kfp, Bfp) and one multiplier: a 3×3 KKT system per step, from one jet of
+    ψ (chain rule through g). The same KKT point as ``kkt.newton`` on the full system, at a
+    quarter of the cost; returns the full z = (Kfp, Bfp, g, μ_gn, μ_ψ) and the steps taken.
+    """
+    i = (kind - kkt.TOP[0]) % 3
+    h2 = 0.5 * c.te
+    m = c.margin
+    inv = 1.0 / d.j0
+    mu = 0.0
+    for it in range(1, 41):
+        h = h2 * k
+        hb = h + b
+        g = m / hb
+        o = JETS[i](c.a0, c.r, b, h, g, u, c.eps)
+        gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
+        gbb = 2.0 * m / (hb * hb * hb)  # ∂²g/∂Bfp²; ∂²g/∂Bfp∂Kfp = h2·gbb, ∂²/∂Kfp² = h2²·gbb
+        gk = h2 * gb
+        psi = o[0]
+        pb = o[1] + o[3] * gb
+        pk = h2 * o[2] + o[3] * gk
+        pbb = o[5] + 2.0 * o[7] * gb + o[12] * gb * gb + o[3] * gbb
+        pbk = h2 * o[6] + o[7] * gk + h2 * o[10] * gb + o[12] * gb * gk + o[3] * h2 * gbb
+        pkk = h2 * h2 * o[9] + 2.0 * h2 * o[10] * gk + o[12] * gk * gk + o[3] * h2 * h2 * gbb
+        jk = (-d.cs / (k * k) + d.wn * h2 / m) * inv
+        jb = (d.wn / m + d.wb) * inv
+        jkk = 2.0 * d.cs / (k * k * k) * inv
+        if it == 1:
+            mu = jb / pb if pb != 0.0 else 0.0
+        # [[Lkk, Lkb, −pk], [Lkb, Lbb, −pb], [pk, pb, 0]]·(dk, db, dμ) = −(rk, rb, ψ)
+        lkk, lkb, lbb = jkk - mu * pkk, -mu * pbk, -mu * pbb
+        rk, rb = jk - mu * pk, jb - mu * pb
+        a = (
+            (lkk, lkb, -pk, -rk),
+            (lkb, lbb, -pb, -rb),
+            (pk, pb, 0.0, -psi),
+        )
+        sol = _solve3(a)
+        if sol is None:
+            return None
+        dk, db, dmu = sol
+        worst = max(abs(dk) / k, abs(db) / b)
+        if not math.isfinite(worst):
+            return None
+        if worst > 0.5:
+            f = 0.5 / worst
+            dk, db, dmu = dk * f, db * f, dmu * f
+        k, b, mu = k + dk, b + db, mu + dmu
+        if k <= 0.0 or b <= 0.0:
+            return None
+        if worst <= 1e-12:
+            break
+    else:
+        return None
+    h = h2 * k
+    g = m / (h + b)
+    # The full system's multipliers: its ∂/∂g and ∂/∂Bfp rows (the ∂/∂Kfp row then holds).
+    o = JETS[i](c.a0, c.r, b, h, g, u, c.eps)
+    # −wn/g²/j0 + μ_gn·(h + b) − μ_ψ·ψ_g = 0,  wb/j0 + μ_gn·g − μ_ψ·ψ_b = 0
+    a11, a12, r1 = h + b, -o[3], d.wn / (g * g) * inv
+    a21, a22, r2 = g, -o[1], -d.wb * inv
+    det = a11 * a22 - a12 * a21
+    if det == 0.0 or not math.isfinite(det):
+        return None
+    mu_gn = (r1 * a22 - a12 * r2) / det
+    mu_psi = (a11 * r2 - a21 * r1) / det
+    return [k, b, g, mu_gn, mu_psi], it
+
+
+def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
+    """Solve a 3×3 system given as rows [A | rhs] by elimination with partial pivoting."""
+    rows = [list(r) for r in a]
+    for col in range(3):
+        p = max(range(col, 3), key=lambda r: abs(rows[r][col]))
+        if rows[p][col] == 0.0:
+            return None
+        rows[col], rows[p] = rows[p], rows[col]
+        piv = rows[col]
+        for r in range(col + 1, 3):
+            f = rows[r][col] / piv[col]
+            rr = rows[r]
+            for j in range(col, 4):
+                rr[j] -= f * piv[j]
+    x3 = rows[2][3] / rows[2][2]
+    x2 = (rows[1][3] - rows[1][2] * x3) / rows[1][1]
+    x1 = (rows[0][3] - rows[0][1] * x2 - rows[0][2] * x3) / rows[0][0]
+    return x1, x2, x3
+
+
 def predicted(
     rr: RelaxationResult, ctx: Context, c: kkt.Consts, d: kkt.CaseData
 ) -> tuple[tuple[float, float, float], tuple[int, ...], dict[int, float], bool]:
@@ -608,9 +707,9 @@ def predicted(
             alpha = d.wn / c.margin * (0.5 * c.te + beta) + d.wb * beta
             if kkt.KFP_LO not in kinds and alpha > 0.0 and d.cs > 0.0:
                 k1 = min(max(math.sqrt(d.cs / alpha), 0.25 * k0, d.k_lo), 4.0 * k0, c.kfp_max)
-                second = _on_manifold(c, k1, b0, kind, u)
-                if second is not None and b_ok(c, k1, second[0]):
-                    x = (k1, second[0], c.margin / (0.5 * c.te * k1 + second[0]))
+                b1 = b0 + beta * (k1 - k0)  # along the curve's tangent; Newton corrects it
+                if b1 > 0.0 and b_ok(c, k1, b1):
+                    x = (k1, b1, c.margin / (0.5 * c.te * k1 + b1))
     return x, kinds, vs, False
 
 
@@ -906,7 +1005,14 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
     relaxed = float(rr.value)
     d = case_data(ctx, s, max(relaxed, 1e-300))
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
-    att = active_set_newton(x0, kinds, vs, c, d)
+    att = None
+    if not ok and kinds == (kkt.GN_LIMIT, kinds[-1]) and kinds[-1] not in kkt.TANGENT:
+        u = c.u_hi if kinds[-1] in kkt.TOP else c.u_lo
+        red = _reduced_newton(c, d, kinds[-1], u, x0[0], x0[1])
+        if red is not None:
+            att = active_set_newton(x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1])
+    if att is None:
+        att = active_set_newton(x0, kinds, vs, c, d)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:

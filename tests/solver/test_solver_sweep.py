@@ -1,4 +1,4 @@
-"""Sweeps: equal to single tunes, in input order, per-item errors, any executor, progress."""
+"""Sweeps: equal to single tunes (bit for bit), in input order, per-item errors, any executor."""
 
 from __future__ import annotations
 
@@ -19,19 +19,38 @@ def _gains(d: dict) -> list[float]:
 KCS = [5.0, 0.05, 48.0, 2.4, 0.3, 12.0, 0.01, 50.0]
 
 
+def _answer(d: dict) -> dict:
+    """Everything of a result that is the answer (not how long it took)."""
+    return {k: v for k, v in d.items() if k != "solver"}
+
+
 def test_sweep_equals_single_tunes_in_input_order() -> None:
     from bilatune.solver import fp
 
     res = solver.sweep(KCS, scaling={"af": 6e6})
     assert [r.kc for r in res] == KCS
     for kc, r in zip(KCS, res, strict=True):
-        fp.clear_cache()  # a fresh thread: no memo, no warm start from the sweep
+        fp.clear_cache()  # a fresh thread: no memo
         one = solver.tune(kc, scaling={"af": 6e6}).to_dict()
         d = r.to_dict()
         assert d["status"] == one["status"] == "optimal"
-        # Warm starts differ between the two, so equal to the solver's tolerance.
-        assert_allclose(_gains(d), _gains(one), rtol=1e-5)
-        assert_allclose(d["transparency"]["objective"], one["transparency"]["objective"], rtol=1e-8)
+        assert _answer(d) == _answer(one)
+
+
+def test_every_item_of_a_long_sweep_equals_its_single_tune() -> None:
+    # 400 distinct cases (af fixed): the batched path (anchors, interpolation, one Newton
+    # solve) against the single-case engine, item by item, bit for bit.
+    from bilatune.solver import fp
+
+    kcs = list(np.geomspace(0.01, 50.0, 400))
+    plant = {"mv": 0.3, "bv": 0.2, "tau1": 1e-3, "tau2": 4e-4, "te": 0.004}
+    res = solver.sweep(kcs, scaling={"af": 2e7, "ad": 1e5}, plant=plant, chunksize=400)
+    assert all(r.ok for r in res)
+    assert {r.solver.nlp for r in res} >= {"path"}  # the batch did the work
+    fp.clear_cache()
+    for kc, r in zip(kcs[::7], res[::7], strict=True):
+        one = solver.tune(kc, scaling={"af": 2e7, "ad": 1e5}, plant=plant)
+        assert _answer(r.to_dict()) == _answer(one.to_dict())
 
 
 def test_a_bad_item_is_an_error_item_and_the_rest_go_on() -> None:
@@ -65,7 +84,7 @@ def test_process_pool_equals_serial_and_progress_reaches_total() -> None:
         )
     assert [r.kc for r in par] == kcs
     for a, b in zip(serial, par, strict=True):
-        assert_allclose(_gains(a.to_dict()), _gains(b.to_dict()), rtol=1e-5)
+        assert _answer(a.to_dict()) == _answer(b.to_dict())
     assert seen[-1] == (40, 40)
     assert [d for d, _ in seen] == sorted(d for d, _ in seen)
 
@@ -77,7 +96,7 @@ def test_thread_pool_works_too_solvers_are_per_thread() -> None:
     serial = solver.sweep(kcs, scaling={"af": 6e6})
     for a, b in zip(serial, par, strict=True):
         assert b.ok
-        assert_allclose(a.transparency["objective"], b.transparency["objective"], rtol=1e-8)  # type: ignore[index]
+        assert _answer(a.to_dict()) == _answer(b.to_dict())
 
 
 def test_iter_sweep_streams_in_order() -> None:
@@ -90,6 +109,9 @@ def test_a_solver_crash_on_one_item_is_an_error_item(monkeypatch: Any) -> None:
 
     sw = importlib.import_module("bilatune.solver.sweep")  # the module, not the function
 
+    def broken(*args: Any, **kwargs: Any) -> Any:
+        raise RuntimeError("batch broke")
+
     real = sw.tune_with
 
     def flaky(kc: Any, opts: Any, ctx: Any = None) -> Any:
@@ -97,8 +119,10 @@ def test_a_solver_crash_on_one_item_is_an_error_item(monkeypatch: Any) -> None:
             raise RuntimeError("boom")
         return real(kc, opts, ctx)
 
+    # A crash of the batch falls back to the cases one by one; a crash there is one item's.
+    monkeypatch.setattr(sw, "solve_batch", broken)
     monkeypatch.setattr(sw, "tune_with", flaky)
-    res = solver.sweep([1.0, 2.0, 3.0])
+    res = solver.sweep([1.0, 2.0, 3.0], scaling={"af": 6e6})
     assert [r.status for r in res] == ["optimal", "error", "optimal"]
     assert "RuntimeError" in res[1].to_dict()["message"]
 
@@ -109,24 +133,22 @@ def test_dff_sweep() -> None:
     assert [r.to_dict()["dff"]["stable"] for r in res] == [True, False]
 
 
-def _cold_objective(kc: float) -> float:
+def _cold(kc: float) -> dict:
     from bilatune.solver import fp
 
-    fp.clear_cache()  # forget this thread's warm starts
-    return solver.tune(kc, scaling={"af": 6e6}).transparency["objective"]  # type: ignore[index]
+    fp.clear_cache()  # forget this thread's solved cases
+    return _answer(solver.tune(kc, scaling={"af": 6e6}).to_dict())
 
 
 def test_results_do_not_depend_on_earlier_calls() -> None:
-    # Regression: a stray warm-start multiplier once froze Kfp at the previous case's value.
     solver.tune(2.4)
     solver.tune(0.01, scaling={"af": 6e6})
-    warm = solver.tune(0.015656, scaling={"af": 6e6}).transparency["objective"]  # type: ignore[index]
-    assert_allclose(warm, _cold_objective(0.015656), rtol=1e-8)
+    warm = _answer(solver.tune(0.015656, scaling={"af": 6e6}).to_dict())
+    assert warm == _cold(0.015656)
     rng = np.random.default_rng(11)
     kcs = np.exp(rng.uniform(np.log(0.01), np.log(50.0), 40))
-    warm_all = [solver.tune(kc, scaling={"af": 6e6}).transparency["objective"] for kc in kcs]  # type: ignore[index]
-    cold_all = [_cold_objective(kc) for kc in kcs]
-    assert_allclose(warm_all, cold_all, rtol=1e-8)
+    warm_all = [_answer(solver.tune(kc, scaling={"af": 6e6}).to_dict()) for kc in kcs]
+    assert warm_all == [_cold(kc) for kc in kcs]
 
 
 def test_a_repeated_case_is_reused_and_equal() -> None:

@@ -1,0 +1,288 @@
+"""The exact Llewellyn certificate: polynomials in tan(ωTe/2), their roots, their limits.
+
+Cross-checks: the polynomials are rebuilt independently from complex polynomial products
+(numpy) and checked for the degrees of the derivation; first failures are compared with an
+independent 60-digit root of the complex admittance formulas (mpmath) and with a dense grid
+of ``models.llewellyn``; touching roots, ill-conditioned plants and the grid fallback are
+exercised; the batched functions give the scalar ones' bits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mpmath as mp
+import numpy as np
+import pytest
+from numpy.polynomial import polynomial as npp
+from numpy.testing import assert_allclose
+
+from bilatune import models
+from bilatune.models import llewellyn_poly as lp
+
+AD = 5e4
+#: The paper's FP gains (kc = 2.4) and Fig. 16's two other cantilevers: (Af, Kfp, Bfp, Gn).
+PAPER_CASES = [
+    pytest.param(6e6, 100.0, 2.0, 48.0, id="kc2.4"),
+    pytest.param(200e6, 100.0, 1.2, 2329.0, id="kc0.05"),
+    pytest.param(0.2e6, 100.0, 1.5, 1.98, id="kc48"),
+]
+#: w_c of the paper's gains, as the issue prints it (34.8341621... rad/s).
+WC_PAPER = 34.8341621
+#: Agreement required with the 60-digit reference.
+WC_RTOL = 1e-10
+
+
+# -- the derivation, rebuilt independently ------------------------------------------------------
+def _t_polynomials(kfp: float, bfp: float, g: float, p: models.Plant) -> tuple[np.ndarray, ...]:
+    """P1, P2, P3 in t from complex polynomial products (no use of the closed forms)."""
+    a0 = 1.0 - p.delta
+    beta = a0 / p.bv
+    h = kfp * p.te / 2
+    nc = np.array([-1j * h, bfp])  # C = nc/t
+    nv = np.array([1.0, -1j])  # V = β·nv/dv
+    dv = np.array([a0, 1j * (1.0 + p.delta)])
+    t = np.array([0.0, 1.0])
+    nq = npp.polyadd(npp.polyadd(npp.polymul(t, dv), g * npp.polymul(nc, dv)), beta * npp.polymul(nc, nv))
+    na = beta * npp.polymul(nv, npp.polyadd(t, g * nc))
+    nb = npp.polyadd(npp.polymul(t, dv), beta * npp.polymul(nc, nv))
+    nx = beta * npp.polymul(nc, nv)
+
+    def re_prod(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        # Re(a(t)·conj(b(t))) for real t: conj(b(t)) has the conjugated coefficients.
+        return np.real(npp.polymul(a, np.conj(b)))
+
+    p1, p2, px = re_prod(na, nq), re_prod(nb, nq), re_prod(nx, nq)
+    p3 = npp.polysub(npp.polymul(p1, p2), g * npp.polymul(px, px))
+    return p1, p2, p3
+
+
+@pytest.mark.parametrize(("af", "kfp", "bfp", "gn"), PAPER_CASES)
+def test_degrees_4_4_8_even_and_c3_divisible_by_t2(af: float, kfp: float, bfp: float, gn: float) -> None:
+    p = models.PAPER_PLANT
+    g = gn * AD / af
+    p1, p2, p3 = _t_polynomials(kfp, bfp, g, p)
+    assert (len(np.trim_zeros(p1, "b")), len(np.trim_zeros(p2, "b"))) == (5, 5)  # degree 4
+    assert len(np.trim_zeros(p3, "b")) == 9  # degree 8
+    # Even in t (real coefficients of the loop) and P3(0) = P3''(0) = 0: C3 ~ ω² at 0.
+    for q in (p1, p2, p3):
+        assert_allclose(q[1::2], 0.0, atol=1e-12 * np.max(np.abs(q)))
+    assert abs(p3[0]) <= 1e-12 * np.max(np.abs(p3))
+    # The closed forms: c1(u) = P1, c2(u) = P2, u·c3(u) = P3 with u = t².
+    poly = lp.llewellyn_polynomials(af, AD, kfp, bfp, gn)
+    assert_allclose(poly.c1, p1[::2], rtol=1e-9)
+    assert_allclose(poly.c2, p2[::2], rtol=1e-9)
+    assert_allclose(poly.c3, p3[2::2], rtol=1e-9, atol=1e-9 * np.max(np.abs(p3)))
+
+
+def test_polynomials_evaluate_to_the_conditions() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        p = models.Plant(mv=10 ** rng.uniform(-1, 0.3), bv=10 ** rng.uniform(-1.5, 0), te=10 ** rng.uniform(-3.5, -2))
+        af, ad = 10 ** rng.uniform(5, 9), 10 ** rng.uniform(4, 6)
+        kfp, bfp, gn = 10 ** rng.uniform(0, 4), 10 ** rng.uniform(-1, 1.5), 10 ** rng.uniform(-1, 3)
+        w = np.geomspace(1e-2, 0.95 * p.nyquist, 300)
+        got = lp.llewellyn_polynomials(af, ad, kfp, bfp, gn, p).values(w)
+        p11, p12, p21, p22 = models.admittance(af, ad, kfp, bfp, gn, w, p)
+        prod = p12 * p21
+        c3 = 2 * p11.real * p22.real - np.abs(prod) - prod.real
+        size = 2 * np.abs(p11.real * p22.real) + 2 * np.abs(prod)
+        assert_allclose(got[0], p11.real, rtol=1e-9, atol=1e-12 * np.max(np.abs(p11)))
+        assert_allclose(got[1], p22.real, rtol=1e-9, atol=1e-12 * np.max(np.abs(p22)))
+        assert np.all(np.abs(got[2] - c3) <= 1e-9 * size)
+
+
+# -- an independent 60-digit reference -----------------------------------------------------------
+def _mp_conditions(w: mp.mpf, af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.Plant) -> tuple[mp.mpf, ...]:
+    """C1, C2, C3 from Eq. 20-23 in 60-digit complex arithmetic."""
+    te, bv, mv = mp.mpf(p.te), mp.mpf(p.bv), mp.mpf(p.mv)
+    af_, ad_, k, b, g = (mp.mpf(x) for x in (af, ad, kfp, bfp, gn))
+    z = mp.expj(w * te)
+    d = mp.e ** (-bv * te / mv)
+    v = (1 - d) / bv / (z - d)
+    c = b + k * te / 2 * (z + 1) / (z - 1)
+    den = af_ + ad_ * g * c + af_ * v * c
+    p11 = v * (af_ + ad_ * g * c) / den
+    p12 = af_ * ad_ * g * c * v / den
+    p21 = g * v * c / den
+    p22 = af_ * g * (1 + c * v) / den
+    prod = p12 * p21
+    return mp.re(p11), mp.re(p22), 2 * mp.re(p11) * mp.re(p22) - abs(prod) - mp.re(prod)
+
+
+def _mp_root(af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.Plant, near: float, which: int) -> float:
+    """The root of condition ``which`` (1..3) bracketed around ``near``, to 60 digits."""
+    with mp.workdps(60):
+        f = lambda x: _mp_conditions(x, af, ad, kfp, bfp, gn, p)[which - 1]  # noqa: E731
+        lo, hi = mp.mpf(near) * (1 - mp.mpf("1e-6")), mp.mpf(near) * (1 + mp.mpf("1e-6"))
+        assert f(lo) > 0 > f(hi)
+        for _ in range(80):  # bisection: independent of any derivative
+            mid = (lo + hi) / 2
+            if f(mid) > 0:
+                lo = mid
+            else:
+                hi = mid
+        return float((lo + hi) / 2)
+
+
+@pytest.mark.parametrize(("af", "kfp", "bfp", "gn"), PAPER_CASES)
+def test_first_failure_of_the_papers_gains_to_1e_10(af: float, kfp: float, bfp: float, gn: float) -> None:
+    p = models.PAPER_PLANT
+    cert = lp.llewellyn_certificate(kfp, bfp, gn * AD / af, p, w_min=0.01, w_max=35.0)
+    assert cert.method == "exact" and cert.w_c is not None and cert.condition == 3
+    ref = _mp_root(af, AD, kfp, bfp, gn, p, cert.w_c, cert.condition)
+    assert_allclose(cert.w_c, ref, rtol=WC_RTOL)
+    # Below w_c every condition holds (the root is the first one): a dense check.
+    w = np.geomspace(0.01, cert.w_c * (1 - 1e-9), 20_000)
+    assert all(np.all(c >= 0) for c in models.llewellyn(af, AD, kfp, bfp, gn, w))
+    assert models.first_failure(af, AD, kfp, bfp, gn, w_min=0.01) == cert.w_c
+
+
+def test_the_paper_value_of_the_issue() -> None:
+    wc = models.first_failure(6e6, AD, 100.0, 2.0, 48.0)
+    assert wc is not None
+    assert abs(wc - WC_PAPER) < 1e-7  # 34.8341621... rad/s
+
+
+def _random_case(rng: np.random.Generator, wide: bool) -> tuple[models.Plant, float, float, float, float]:
+    te = 10 ** rng.uniform(-4, -2)
+    p = models.Plant(mv=10 ** rng.uniform(-1.5, 0.5), bv=10 ** rng.uniform(-2, 0.5), te=te)
+    if wide:  # extreme gains and scalings: g = Gn·Ad/Af over 12 decades
+        return p, 10 ** rng.uniform(-1, 5), 10 ** rng.uniform(-3, 3), 10 ** rng.uniform(-7, 5), 10 ** rng.uniform(-5, 0)
+    return p, 10 ** rng.uniform(0, 4), 10 ** rng.uniform(-2, 2), 10 ** rng.uniform(-4, 2), 1e-2
+
+
+def test_ill_conditioned_plants_against_60_digits() -> None:
+    # Te from 1e-4 to 1e-2 s, g over 12 decades (extreme Af/Ad), bands from 1e-5 rad/s to
+    # Nyquist: the polynomial path decides and its root meets the 60-digit one.
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(40):
+        p, kfp, bfp, g, w_min = _random_case(rng, wide=True)
+        cert = lp.llewellyn_certificate(kfp, bfp, g, p, w_min=w_min)
+        assert cert.method == "exact"
+        if cert.w_c is None or cert.w_c == w_min:
+            continue
+        ref = _mp_root(1.0, 1.0, kfp, bfp, g, p, cert.w_c, cert.condition or 3)
+        assert_allclose(cert.w_c, ref, rtol=WC_RTOL)
+        checked += 1
+    assert checked >= 30
+
+
+def test_agrees_with_a_dense_grid_on_1000_random_plants() -> None:
+    rng = np.random.default_rng(8)
+    differ = 0
+    for _ in range(1000):
+        p, kfp, bfp, g, _ = _random_case(rng, wide=False)
+        w_max = p.nyquist * rng.uniform(0.05, 0.95)
+        cert = lp.llewellyn_certificate(kfp, bfp, g, p, w_min=0.01, w_max=w_max, w_limit=w_max)
+        w = np.geomspace(0.01, w_max, 4000)
+        c = np.minimum.reduce(models.llewellyn_normalized(kfp, bfp, g, w, p))
+        bad = np.flatnonzero(c < 0)
+        assert cert.method == "exact"
+        if bad.size == 0:
+            # The grid sees no failure: neither does the certificate, or its failure interval
+            # falls between two grid points.
+            if not cert.certified:
+                differ += 1
+            continue
+        assert not cert.certified and cert.w_c is not None
+        i = int(bad[0])
+        lo = w[i - 1] if i > 0 else 0.01
+        assert lo <= cert.w_c <= w[i] * (1 + 1e-12)
+    assert differ <= 5  # failures thinner than the grid's spacing (0.2 % of ω)
+
+
+# -- touching roots ------------------------------------------------------------------------------
+def test_c3_touches_zero_at_zero_frequency_without_failing() -> None:
+    # C3 ~ ω² as ω → 0: factored out exactly, so a band from 1e-8 rad/s is fine.
+    g = 0.4
+    cert = lp.llewellyn_certificate(100.0, 2.0, g, w_min=1e-8, w_max=30.0)
+    assert cert.certified and cert.method == "exact"
+    m1, m2, m3 = lp.llewellyn_minima(100.0, 2.0, g, w_min=1e-8, w_max=30.0)
+    assert m3 > 0 and m3 < 1e-15  # C3/gn at 1e-8 rad/s: tiny, positive, decided
+
+
+def test_a_double_root_is_a_touching_root_not_a_failure() -> None:
+    r = 3e-3
+    c = npp.polymul(npp.polymul([-r, 1.0], [-r, 1.0]), [2.0, 1.0]).tolist()  # (u − r)²(u + 2)
+    ca = [abs(x) for x in c]
+    assert lp.polynomial_first_crossing(c, ca, 1e-6, 1.0)[0] == 0  # touches, holds
+    # Pushed down by less than the rounding bound: still a touch; by more: a crossing.
+    tiny = 10 * 2.0**-52 * lp._horner(ca, r)
+    assert lp.polynomial_first_crossing([c[0] - tiny, *c[1:]], ca, 1e-6, 1.0)[0] == 0
+    big = 1e-10
+    status, u = lp.polynomial_first_crossing([c[0] - big, *c[1:]], ca, 1e-6, 1.0)
+    assert status == 1
+    assert_allclose(u, r - math.sqrt(big / (r + 2.0)), rtol=1e-6)
+
+
+def test_a_tangency_of_c2_inside_the_band_is_a_touch_and_splits_into_a_crossing() -> None:
+    # C2's quadratic opens upward for these gains; at the g where its discriminant vanishes
+    # its minimum touches 0 inside the band: the condition holds there (C2 >= 0, reaching 0).
+    # A little more g and it dips below: a crossing, at the tangency.
+    p = models.PAPER_PLANT
+    kfp, bfp = 1000.0, 8.0
+
+    def q2(g: float) -> tuple[list[float], list[float]]:
+        co = lp._coefficients(kfp, bfp, g, p)
+        return co["q2"], co["q2_abs"]
+
+    def disc(g: float) -> float:
+        q, _ = q2(g)
+        return q[1] * q[1] - 4 * q[0] * q[2]
+
+    lo, hi = 5.5, 7.5
+    assert disc(lo) < 0 < disc(hi)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if disc(mid) < 0:
+            lo = mid
+        else:
+            hi = mid
+    q, qa = q2(lo)
+    u_star = -q[1] / (2 * q[2])
+    band = (u_star / 100, u_star * 100)
+    assert q[2] > 0 and band[0] < u_star < band[1]
+    # At the tangency: the minimum is 0 within rounding, a touch, no failure.
+    assert abs(lp._horner(q, u_star)) <= lp.DECIDE_KAPPA * 2.0**-52 * lp._horner(qa, u_star)
+    assert lp.polynomial_first_crossing(q, qa, *band)[0] == 0
+    # Just below: decidedly positive; just above: two roots around u*, the first reported.
+    qb, qba = q2(lo * (1 - 1e-6))
+    assert lp.polynomial_first_crossing(qb, qba, *band)[0] == 0
+    qc, qca = q2(lo * (1 + 1e-6))
+    status, u = lp.polynomial_first_crossing(qc, qca, *band)
+    assert status == 1
+    roots = np.sort(np.roots(qc[::-1]).real)
+    assert_allclose(u, roots[0], rtol=1e-9)
+    assert roots[0] < u_star < roots[1] and (roots[1] - roots[0]) < 1e-2 * u_star
+
+
+# -- the fallback --------------------------------------------------------------------------------
+def test_a_band_starting_on_a_root_falls_back_to_the_grid() -> None:
+    # w_min exactly at C3's root: its sign there is within rounding, the polynomials cannot
+    # decide, the grid answers and says so.
+    g = 48.0 * AD / 6e6
+    wc = lp.llewellyn_certificate(100.0, 2.0, g, w_min=0.01).w_c
+    assert wc is not None
+    cert = lp.llewellyn_certificate(100.0, 2.0, g, w_min=wc, w_max=40.0)
+    assert cert.method == "grid"
+    assert cert.w_c is not None and abs(cert.w_c - wc) <= 1e-9 * wc
+
+
+# -- batches ---------------------------------------------------------------------------------------
+def test_batched_certificates_and_minima_have_the_scalar_bits() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        p, *_ = _random_case(rng, wide=False)
+        n = 300
+        k, b, g = 10 ** rng.uniform(-1, 4, n), 10 ** rng.uniform(-2, 2, n), 10 ** rng.uniform(-4, 2, n)
+        w_max = 0.5 * p.nyquist * rng.uniform(0.05, 1)
+        batch = lp.llewellyn_certificates(k, b, g, p, 0.01, w_max)
+        mins = lp.llewellyn_minima_batch(k, b, g, p, 0.01, w_max)
+        for i in range(n):
+            one = lp.llewellyn_certificate(k[i], b[i], g[i], p, 0.01, w_max)
+            assert batch.certified[i] == one.certified
+            assert batch.method(i) == one.method
+            assert (math.isnan(batch.w_c[i]) and one.w_c is None) or batch.w_c[i] == one.w_c
+            assert tuple(mins[:, i]) == lp.llewellyn_minima(k[i], b[i], g[i], p, 0.01, w_max)
