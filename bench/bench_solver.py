@@ -129,7 +129,8 @@ def bench_single() -> None:
     )
     print(
         f"  scipy SLSQP, same problem on the band's 400 points (median of {N_SLSQP}): "
-        f"{t_base * 1e3:.3g} ms; speed-up {verdict(t_base / t_ours, 15, 'x', higher_is_better=True)}"
+        f"{t_base * 1e3:.3g} ms; speed-up "
+        f"{verdict(t_base / t_ours, 15, 'x', higher_is_better=True)}"
     )
     print(f"  objective ours vs SLSQP: worst relative excess {worst:+.2e} (negative: ours lower)")
     print(
@@ -190,8 +191,7 @@ def bench_sweep() -> None:
     fp.clear_cache()
     sample = range(0, kcs.size, 50)
     same = sum(
-        _answer(res[i]) == _answer(solver.tune(float(kcs[i]), scaling={"af": 6e6}))
-        for i in sample
+        _answer(res[i]) == _answer(solver.tune(float(kcs[i]), scaling={"af": 6e6})) for i in sample
     )
     same2 = sum(_answer(a) == _answer(b) for a, b in zip(res, res2, strict=True))
     print(

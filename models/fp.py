@@ -35,6 +35,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
+
 # -- Table 2: the necessary bounds, defined here once (the solver uses these) ------------------
 def kfp_max(plant: Plant | None = None) -> float:
     """Kfp < 4·Mv/Te² (N/m), Eq. 42-44 together."""

@@ -1,4 +1,4 @@
-"""Llewellyn's conditions of the FP coupling as polynomials in u = tan²(ωTe/2): an exact certificate.
+"""Llewellyn's conditions of the FP coupling as polynomials in u = tan²(ωTe/2): exact certificate.
 
 Derivation
 ----------
@@ -61,6 +61,7 @@ from 1e-8 and g up to 1e8.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -706,7 +707,7 @@ class LlewellynCertificates:
     exact: NDArray[np.bool_]
 
     def method(self, i: int) -> str:
-        """"exact" or "grid" for case ``i``."""
+        """ "exact" or "grid" for case ``i``."""
         return "exact" if bool(self.exact[i]) else "grid"
 
 
@@ -984,7 +985,7 @@ def _real_roots(c: list[float], lo: float, hi: float, tol: float = 4.0 * _EPS) -
     crit = _critical_points(c) if len(c) <= 4 else _real_roots(_deriv(c), lo, hi, 1e-6)
     pts = [lo, *(x for x in crit if lo < x < hi), hi]
     out = []
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         fa, fb = _horner(c, a), _horner(c, b)
         if fa > 0.0 > fb:
             out.append(_refine(c, a, b, tol))
@@ -1039,7 +1040,7 @@ def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float
 
         def val(x: float, num: list[float] = num, m: int = m) -> float:
             d = _horner(den, x)
-            return _horner(num, x) / (d * d if m == 2 else d)
+            return float(_horner(num, x) / (d * d if m == 2 else d))
 
         best = min(val(u_lo), val(u_hi))
         if all(math.isfinite(x) for x in crit):
@@ -1133,7 +1134,9 @@ def llewellyn_minima_batch(
         numm = np.stack(num, axis=1)
         denm = np.stack(den, axis=1)
 
-        def val(x: FloatArray, numm: FloatArray = numm, m: int = m) -> FloatArray:
+        def val(
+            x: FloatArray, numm: FloatArray = numm, denm: FloatArray = denm, m: int = m
+        ) -> FloatArray:
             d = _horner_b(denm, x)
             return _horner_b(numm, x) / (d * d if m == 2 else d)
 

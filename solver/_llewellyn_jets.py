@@ -6,7 +6,6 @@ derivatives in (b, h, g, u) = (Bfp, Kfp·Te/2, Gn·Ad/Af, u): (ψ, ψ_b, ψ_h, �
 numpy arrays give the same bits.
 """
 
-# ruff: noqa: E501
 from __future__ import annotations
 
 from typing import Any

@@ -46,9 +46,7 @@ def _case_arrays(ctx: Context, s: FloatArray, j0: FloatArray) -> kkt.CaseData:
     wc, wn, wb = ctx.solve_weights()
     r = ctx.requirements.contact_stiffness_ratio
     k_lo = (
-        np.full(s.size, fp.KFP_FLOOR)
-        if r is None
-        else np.maximum(fp.KFP_FLOOR, s * r / (1.0 - r))
+        np.full(s.size, fp.KFP_FLOOR) if r is None else np.maximum(fp.KFP_FLOOR, s * r / (1.0 - r))
     )
     return kkt.CaseData(
         cs=wc * s,
@@ -135,7 +133,7 @@ def _inside(x: FloatArray, lo: Any, hi: Any, pad_lo: Any, pad_hi: Any) -> FloatA
     a, b = lo + pad_lo, hi - pad_hi
     swap = a > b
     a, b = np.where(swap, lo, a), np.where(swap, hi, b)
-    return np.minimum(np.maximum(x, a), b)
+    return np.asarray(np.minimum(np.maximum(x, a), b), dtype=np.float64)
 
 
 def _project(

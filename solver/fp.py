@@ -757,7 +757,7 @@ def _sqp(
                 return None, engine, status, iterations
         y = [float(v) for v in r["x"].nonzeros()]
         x = (math.exp(y[0]), math.exp(y[1]), math.exp(y[2]))
-        ratio, kind, v = worst_llewellyn(c, *x)
+        ratio, _, v = worst_llewellyn(c, *x)
         if ratio < -CHECK_TOL and not any(abs(v - u) <= 1e-12 * v for u in us):
             us.append(v)
             y0 = y
@@ -861,7 +861,7 @@ def project(c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float) ->
 def algebraic_ok(c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float) -> bool:
     """Every constraint but Llewellyn's, checked on the returned gains (no tolerance)."""
     h = kfp * c.te / 2.0
-    return (
+    return bool(
         d.k_lo <= kfp <= c.kfp_max
         and max(h - c.bv, d.b_lo) <= bfp <= c.bfp_max
         and d.g_lo <= g <= min(c.margin / (h + bfp), d.g_hi)
@@ -1010,7 +1010,9 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         u = c.u_hi if kinds[-1] in kkt.TOP else c.u_lo
         red = _reduced_newton(c, d, kinds[-1], u, x0[0], x0[1])
         if red is not None:
-            att = active_set_newton(x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1])
+            att = active_set_newton(
+                x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1]
+            )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)
     engine = "relaxation" if ok else "newton"

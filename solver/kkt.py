@@ -365,11 +365,11 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
             out[good] = np.linalg.solve(a[good], b[good][:, :, None])[:, :, 0]
         except np.linalg.LinAlgError:
             # A singular system in the stack: solve them one by one (the same routine).
-            for i in np.flatnonzero(good):
+            for q in np.flatnonzero(good):
                 try:
-                    out[i] = np.linalg.solve(a[i : i + 1], b[i : i + 1, :, None])[0, :, 0]
+                    out[q] = np.linalg.solve(a[q : q + 1], b[q : q + 1, :, None])[0, :, 0]
                 except np.linalg.LinAlgError:
-                    out[i] = np.nan
+                    out[q] = np.nan
     out[~np.all(np.isfinite(out), axis=1)] = np.nan
     return out
 

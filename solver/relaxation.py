@@ -20,6 +20,7 @@ independent cross-check of the closed form in the tests.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -63,7 +64,15 @@ class RelaxationResult:
 
 
 def _phi(
-    k: float, cs: float, wn: float, wb: float, m: float, h2: float, bv: float, b_lo: float, ih: float
+    k: float,
+    cs: float,
+    wn: float,
+    wb: float,
+    m: float,
+    h2: float,
+    bv: float,
+    b_lo: float,
+    ih: float,
 ) -> tuple[float, float, float]:
     """(φ(k), Bfp(k), η(k)) at the optimum over Bfp and η for a given Kfp."""
     h = h2 * k
@@ -129,7 +138,7 @@ def relax(
             pts.append(x)
     pts.append(k_hi)
     best = (math.inf, k_lo)
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         mid = 0.5 * (a + b)
         h = h2 * mid
         capped = (h + max(b_lo, h - bv)) / margin < ih
@@ -180,7 +189,9 @@ def relax_batch(
     """
     n = int(np.size(cs))
     out = [
-        relax(float(cs[i]), wn, wb, margin, te, bv, kfp_max, bfp_max, float(k_lo[i]), b_lo, g_lo, g_hi)
+        relax(
+            float(cs[i]), wn, wb, margin, te, bv, kfp_max, bfp_max, float(k_lo[i]), b_lo, g_lo, g_hi
+        )
         for i in range(n)
     ]
     return RelaxationResult(
@@ -237,12 +248,13 @@ def relax_cvxpy(
     ]
     if g_lo > 0.0:
         cons.append(eta <= 1.0 / (g_lo * er))
-    prob = cp.Problem(cp.Minimize(obj), cons)
+    prob: Any = cp.Problem(cp.Minimize(obj), cons)  # cvxpy is untyped
     try:
         prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError:
         return "solver_error", math.inf, math.nan, math.nan, math.nan
     if prob.status != "optimal":
         return str(prob.status), math.inf, math.nan, math.nan, math.nan
-    kv, bv_, ev = float(k.value) * kr, float(b.value) * br, float(eta.value) * er
+    vals: list[Any] = [k.value, b.value, eta.value]
+    kv, bv_, ev = float(vals[0]) * kr, float(vals[1]) * br, float(vals[2]) * er
     return "optimal", cs / kv + wn * ev + wb * bv_, kv, bv_, 1.0 / ev

@@ -28,7 +28,7 @@ NAMES = ("b", "h", "g", "u")
 class _Printer(StrPrinter):
     """Integer powers as products (x**2 would go through pow() on floats: other rounding)."""
 
-    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:  # noqa: N802 (sympy API)
         base, exp = expr.as_base_exp()
         if exp.is_Integer and exp > 0:
             b = self.parenthesize(base, 100)
@@ -38,10 +38,10 @@ class _Printer(StrPrinter):
             return "1.0/(" + "*".join([b] * int(-exp)) + ")"
         raise ValueError(f"unexpected power {expr}")
 
-    def _print_Integer(self, expr: sp.Integer) -> str:
+    def _print_Integer(self, expr: sp.Integer) -> str:  # noqa: N802
         return f"{int(expr)}.0"
 
-    def _print_Rational(self, expr: sp.Rational) -> str:
+    def _print_Rational(self, expr: sp.Rational) -> str:  # noqa: N802
         return f"({int(expr.p)}.0/{int(expr.q)}.0)"
 
 
@@ -76,7 +76,6 @@ def main() -> int:
         "numpy arrays give the same bits.",
         '"""',
         "",
-        "# ruff: noqa: E501",
         "from __future__ import annotations",
         "",
         "from typing import Any",
@@ -92,9 +91,12 @@ def main() -> int:
         repl, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
         lines.append("")
         lines.append(
-            f"def jet_{i}(a0: Any, r: Any, b: Any, h: Any, g: Any, u: Any, eps: Any) -> tuple[Any, ...]:"
+            f"def jet_{i}(a0: Any, r: Any, b: Any, h: Any, g: Any, u: Any, eps: Any)"
+            " -> tuple[Any, ...]:"
         )
-        lines.append(f'    """ψ_{i} (C{i}) and its first and second derivatives in (b, h, g, u)."""')
+        lines.append(
+            f'    """ψ_{i} (C{i}) and its first and second derivatives in (b, h, g, u)."""'
+        )
         for sym, expr in repl:
             lines.append(f"    {sym} = {pr.doprint(expr)}")
         lines.append("    return (")

@@ -16,10 +16,11 @@ MAX_EXAMPLES = 100
 #: Agreement of two evaluations of the same quantity, relative to the size of the terms it is
 #: made of (C3 is a difference of O(1) terms and can be ~1e-16 of them at low ω).
 TERM_RTOL = 1e-9
-#: first_failure refines ω_c to a relative 1e-6; just below the bracket the conditions hold.
+#: first_failure is a polynomial root (exact to ~1e-15); a relative 2e-6 below it the
+#: conditions hold, and the normalized and scaled forms agree far better than this.
 REFINE_RTOL = 1e-6
 BELOW_WC = 1.0 - 2.0 * REFINE_RTOL
-#: Points per decade of the dense check below ω_c (the function scans with 320).
+#: Points per decade of the dense check below ω_c (independent of the polynomials).
 DENSE_PER_DECADE = 2000
 
 # The paper's FP gains, kc = 2.4 N/m.

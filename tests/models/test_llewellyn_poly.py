@@ -43,7 +43,9 @@ def _t_polynomials(kfp: float, bfp: float, g: float, p: models.Plant) -> tuple[n
     nv = np.array([1.0, -1j])  # V = β·nv/dv
     dv = np.array([a0, 1j * (1.0 + p.delta)])
     t = np.array([0.0, 1.0])
-    nq = npp.polyadd(npp.polyadd(npp.polymul(t, dv), g * npp.polymul(nc, dv)), beta * npp.polymul(nc, nv))
+    nq = npp.polyadd(
+        npp.polyadd(npp.polymul(t, dv), g * npp.polymul(nc, dv)), beta * npp.polymul(nc, nv)
+    )
     na = beta * npp.polymul(nv, npp.polyadd(t, g * nc))
     nb = npp.polyadd(npp.polymul(t, dv), beta * npp.polymul(nc, nv))
     nx = beta * npp.polymul(nc, nv)
@@ -58,7 +60,9 @@ def _t_polynomials(kfp: float, bfp: float, g: float, p: models.Plant) -> tuple[n
 
 
 @pytest.mark.parametrize(("af", "kfp", "bfp", "gn"), PAPER_CASES)
-def test_degrees_4_4_8_even_and_c3_divisible_by_t2(af: float, kfp: float, bfp: float, gn: float) -> None:
+def test_degrees_4_4_8_even_and_c3_divisible_by_t2(
+    af: float, kfp: float, bfp: float, gn: float
+) -> None:
     p = models.PAPER_PLANT
     g = gn * AD / af
     p1, p2, p3 = _t_polynomials(kfp, bfp, g, p)
@@ -78,7 +82,11 @@ def test_degrees_4_4_8_even_and_c3_divisible_by_t2(af: float, kfp: float, bfp: f
 def test_polynomials_evaluate_to_the_conditions() -> None:
     rng = np.random.default_rng(1)
     for _ in range(50):
-        p = models.Plant(mv=10 ** rng.uniform(-1, 0.3), bv=10 ** rng.uniform(-1.5, 0), te=10 ** rng.uniform(-3.5, -2))
+        p = models.Plant(
+            mv=10 ** rng.uniform(-1, 0.3),
+            bv=10 ** rng.uniform(-1.5, 0),
+            te=10 ** rng.uniform(-3.5, -2),
+        )
         af, ad = 10 ** rng.uniform(5, 9), 10 ** rng.uniform(4, 6)
         kfp, bfp, gn = 10 ** rng.uniform(0, 4), 10 ** rng.uniform(-1, 1.5), 10 ** rng.uniform(-1, 3)
         w = np.geomspace(1e-2, 0.95 * p.nyquist, 300)
@@ -93,7 +101,9 @@ def test_polynomials_evaluate_to_the_conditions() -> None:
 
 
 # -- an independent 60-digit reference -----------------------------------------------------------
-def _mp_conditions(w: mp.mpf, af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.Plant) -> tuple[mp.mpf, ...]:
+def _mp_conditions(
+    w: mp.mpf, af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.Plant
+) -> tuple[mp.mpf, ...]:
     """C1, C2, C3 from Eq. 20-23 in 60-digit complex arithmetic."""
     te, bv, mv = mp.mpf(p.te), mp.mpf(p.bv), mp.mpf(p.mv)
     af_, ad_, k, b, g = (mp.mpf(x) for x in (af, ad, kfp, bfp, gn))
@@ -110,7 +120,16 @@ def _mp_conditions(w: mp.mpf, af: float, ad: float, kfp: float, bfp: float, gn: 
     return mp.re(p11), mp.re(p22), 2 * mp.re(p11) * mp.re(p22) - abs(prod) - mp.re(prod)
 
 
-def _mp_root(af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.Plant, near: float, which: int) -> float:
+def _mp_root(
+    af: float,
+    ad: float,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    p: models.Plant,
+    near: float,
+    which: int,
+) -> float:
     """The root of condition ``which`` (1..3) bracketed around ``near``, to 60 digits."""
     with mp.workdps(60):
         f = lambda x: _mp_conditions(x, af, ad, kfp, bfp, gn, p)[which - 1]  # noqa: E731
@@ -126,7 +145,9 @@ def _mp_root(af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.
 
 
 @pytest.mark.parametrize(("af", "kfp", "bfp", "gn"), PAPER_CASES)
-def test_first_failure_of_the_papers_gains_to_1e_10(af: float, kfp: float, bfp: float, gn: float) -> None:
+def test_first_failure_of_the_papers_gains_to_1e_10(
+    af: float, kfp: float, bfp: float, gn: float
+) -> None:
     p = models.PAPER_PLANT
     cert = lp.llewellyn_certificate(kfp, bfp, gn * AD / af, p, w_min=0.01, w_max=35.0)
     assert cert.method == "exact" and cert.w_c is not None and cert.condition == 3
@@ -144,11 +165,19 @@ def test_the_paper_value_of_the_issue() -> None:
     assert abs(wc - WC_PAPER) < 1e-7  # 34.8341621... rad/s
 
 
-def _random_case(rng: np.random.Generator, wide: bool) -> tuple[models.Plant, float, float, float, float]:
+def _random_case(
+    rng: np.random.Generator, wide: bool
+) -> tuple[models.Plant, float, float, float, float]:
     te = 10 ** rng.uniform(-4, -2)
     p = models.Plant(mv=10 ** rng.uniform(-1.5, 0.5), bv=10 ** rng.uniform(-2, 0.5), te=te)
     if wide:  # extreme gains and scalings: g = Gn·Ad/Af over 12 decades
-        return p, 10 ** rng.uniform(-1, 5), 10 ** rng.uniform(-3, 3), 10 ** rng.uniform(-7, 5), 10 ** rng.uniform(-5, 0)
+        return (
+            p,
+            10 ** rng.uniform(-1, 5),
+            10 ** rng.uniform(-3, 3),
+            10 ** rng.uniform(-7, 5),
+            10 ** rng.uniform(-5, 0),
+        )
     return p, 10 ** rng.uniform(0, 4), 10 ** rng.uniform(-2, 2), 10 ** rng.uniform(-4, 2), 1e-2
 
 
@@ -199,7 +228,7 @@ def test_c3_touches_zero_at_zero_frequency_without_failing() -> None:
     g = 0.4
     cert = lp.llewellyn_certificate(100.0, 2.0, g, w_min=1e-8, w_max=30.0)
     assert cert.certified and cert.method == "exact"
-    m1, m2, m3 = lp.llewellyn_minima(100.0, 2.0, g, w_min=1e-8, w_max=30.0)
+    _, _, m3 = lp.llewellyn_minima(100.0, 2.0, g, w_min=1e-8, w_max=30.0)
     assert m3 > 0 and m3 < 1e-15  # C3/gn at 1e-8 rad/s: tiny, positive, decided
 
 
@@ -276,7 +305,11 @@ def test_batched_certificates_and_minima_have_the_scalar_bits() -> None:
     for _ in range(3):
         p, *_ = _random_case(rng, wide=False)
         n = 300
-        k, b, g = 10 ** rng.uniform(-1, 4, n), 10 ** rng.uniform(-2, 2, n), 10 ** rng.uniform(-4, 2, n)
+        k, b, g = (
+            10 ** rng.uniform(-1, 4, n),
+            10 ** rng.uniform(-2, 2, n),
+            10 ** rng.uniform(-4, 2, n),
+        )
         w_max = 0.5 * p.nyquist * rng.uniform(0.05, 1)
         batch = lp.llewellyn_certificates(k, b, g, p, 0.01, w_max)
         mins = lp.llewellyn_minima_batch(k, b, g, p, 0.01, w_max)

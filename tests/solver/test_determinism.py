@@ -66,6 +66,4 @@ def test_another_process_gives_the_same_bits() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     there = json.loads(out.stdout)
-    assert there == json.loads(
-        json.dumps([here["gains"], here["stability"], here["transparency"]])
-    )
+    assert there == json.loads(json.dumps([here["gains"], here["stability"], here["transparency"]]))

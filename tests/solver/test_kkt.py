@@ -1,0 +1,115 @@
+"""The Newton/KKT machinery: generated derivatives, batches with the scalar bits, canonical ends."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from bilatune import models
+from bilatune.models import llewellyn_coefficients
+from bilatune.solver import fp, kkt
+from bilatune.solver._llewellyn_jets import JETS
+from bilatune.solver.options import Band, Requirements, Weights
+
+CTX = fp.Context(models.PAPER_PLANT, Band(), 0.9, Weights(), Requirements())
+
+
+def _casadi_jet(i: int) -> ca.Function:
+    """ψ_i and its first and second derivatives by CasADi's AD of the same formulas."""
+    a0, r, b, h, g, u, eps = (ca.SX.sym(n) for n in ("a0", "r", "b", "h", "g", "u", "eps"))
+    co = llewellyn_coefficients(a0, r, b, h, g)
+    name = ("q1", "q2", "r3")[i]
+
+    def horner(c: list) -> ca.SX:
+        acc = c[-1]
+        for ck in c[-2::-1]:
+            acc = acc * u + ck
+        return acc
+
+    psi = horner(co[name]) - eps * horner(co[name + "_abs"])
+    x = ca.vertcat(b, h, g, u)
+    hess, grad = ca.hessian(psi, x)
+    return ca.Function("jet", [a0, r, b, h, g, u, eps], [psi, grad, hess])
+
+
+@pytest.mark.parametrize("i", [0, 1, 2])
+def test_generated_jets_equal_casadi_automatic_differentiation(i: int) -> None:
+    f = _casadi_jet(i)
+    rng = np.random.default_rng(i)
+    for _ in range(20):
+        a0, r = 10 ** rng.uniform(-5, -1), 10 ** rng.uniform(-1, 2)
+        b, h, g = 10 ** rng.uniform(-2, 2), 10 ** rng.uniform(-3, 2), 10 ** rng.uniform(-4, 2)
+        u, eps = 10 ** rng.uniform(-8, 0), 1e-9
+        o = JETS[i](a0, r, b, h, g, u, eps)
+        v, grad, hess = (np.asarray(x, dtype=float) for x in f(a0, r, b, h, g, u, eps))
+        assert_allclose(o[0], v.item(), rtol=1e-10)
+        assert_allclose(o[1:5], grad.ravel(), rtol=1e-8, atol=1e-10 * np.max(np.abs(grad)))
+        upper = [hess[p, q] for p in range(4) for q in range(p, 4)]
+        assert_allclose(o[5:], upper, rtol=1e-8, atol=1e-10 * np.max(np.abs(hess)))
+
+
+def _case(s: float) -> tuple[fp.FPSolution, kkt.CaseData]:
+    fp.clear_cache()
+    sol = fp.solve_case(CTX, s)
+    rr = fp.relax_case(CTX, s)
+    return sol, fp.case_data(CTX, s, rr.value)
+
+
+def test_the_kkt_residual_vanishes_at_a_solution() -> None:
+    sol, d = _case(120.0)
+    c = CTX.consts()
+    assert sol.kinds == (kkt.GN_LIMIT, kkt.TOP[2])
+    f, _ = kkt._system(list(sol.z), sol.kinds, kkt._pieces(list(sol.z), sol.kinds, c, d))
+    # Stationarity (scaled J), Gn_lim, and the margin relative to its terms' size.
+    assert max(abs(x) for x in f[:3]) < 1e-13
+    assert abs(f[3]) < 1e-15
+    pa = llewellyn_coefficients(c.a0, c.r, sol.z[1], 0.5 * c.te * sol.z[0], sol.z[2])["r3_abs"]
+    assert abs(f[4]) < 1e-13 * sum(x * c.u_hi**k for k, x in enumerate(pa))
+
+
+def test_canonical_end_does_not_depend_on_the_start() -> None:
+    sol, d = _case(300.0)
+    c = CTX.consts()
+    rng = np.random.default_rng(0)
+    ends = set()
+    for _ in range(20):
+        z0 = [x * (1 + 1e-3 * rng.standard_normal()) for x in sol.z]
+        z, ok = kkt.newton(z0, sol.kinds, c, d)
+        assert ok
+        zc, ok2 = kkt.canonical(z, sol.kinds, c, d)
+        assert ok2
+        ends.add(tuple(zc))
+    assert ends == {tuple(kkt.canonical(list(sol.z), sol.kinds, c, d)[0])}
+
+
+def test_a_batch_takes_the_scalar_steps_bit_for_bit() -> None:
+    c = CTX.consts()
+    ss = np.geomspace(1.0, 5000.0, 64)
+    sols = [fp.solve_case(CTX, float(s)) for s in ss]
+    kinds = sols[0].kinds
+    keep = [i for i, x in enumerate(sols) if x.kinds == kinds]
+    rrs = [fp.relax_case(CTX, float(ss[i])) for i in keep]
+    d = kkt.CaseData(
+        cs=ss[keep],
+        wn=1 / CTX.plant.bv,
+        wb=0.0,
+        j0=np.array([r.value for r in rrs]),
+        k_lo=np.full(len(keep), fp.KFP_FLOOR),
+        b_lo=fp.BFP_FLOOR,
+        g_lo=fp.G_FLOOR,
+        g_hi=fp.G_CEIL,
+    )
+    rng = np.random.default_rng(1)
+    z0 = np.array([sols[i].z for i in keep]) * (1 + 1e-4 * rng.standard_normal((len(keep), 5)))
+    zb, okb = kkt.newton([z0[:, j] for j in range(5)], kinds, c, d)
+    cb, _ = kkt.canonical(zb, kinds, c, d)
+    assert np.all(okb)
+    for n, i in enumerate(keep):
+        dn = fp.case_data(CTX, float(ss[i]), rrs[n].value)
+        zs, oks = kkt.newton(list(z0[n]), kinds, c, dn)
+        assert oks
+        assert zs == [float(x[n]) for x in zb]  # every step, the same bits
+        cs, _ = kkt.canonical(zs, kinds, c, dn)
+        assert cs == [float(x[n]) for x in cb]
