@@ -32,7 +32,7 @@ from ..models.llewellyn_poly import llewellyn_coefficients, polynomial_min_ratio
 from . import fp, kkt
 from .fp import CHECK_TOL, Context, FPSolution
 
-__all__ = ["ANCHOR_STEP", "solve_batch"]
+__all__ = ["ANCHOR_STEP", "solve_batch", "solve_family"]
 
 FloatArray = NDArray[np.float64]
 
@@ -40,22 +40,18 @@ FloatArray = NDArray[np.float64]
 ANCHOR_STEP = 48
 
 
-def _case_arrays(ctx: Context, s: FloatArray, j0: FloatArray) -> kkt.CaseData:
+def _case_arrays(ctxs: list[Context], s: FloatArray, j0: FloatArray) -> kkt.CaseData:
     """``fp.case_data`` of many cases (arrays where the cases differ)."""
-    bv = ctx.plant.bv
-    wc, wn, wb = ctx.solve_weights()
-    r = ctx.requirements.contact_stiffness_ratio
-    k_lo = (
-        np.full(s.size, fp.KFP_FLOOR) if r is None else np.maximum(fp.KFP_FLOOR, s * r / (1.0 - r))
-    )
+    bv = ctxs[0].plant.bv
+    w = np.array([c.solve_weights() for c in ctxs])
     return kkt.CaseData(
-        cs=wc * s,
-        wn=wn / bv,
-        wb=wb / bv,
+        cs=w[:, 0] * s,
+        wn=w[:, 1] / bv,
+        wb=w[:, 2] / bv,
         j0=j0,
-        k_lo=k_lo,
+        k_lo=np.array([c.k_lo(float(x)) for c, x in zip(ctxs, s, strict=True)]),
         b_lo=fp.BFP_FLOOR,
-        g_lo=ctx.g_lo(),
+        g_lo=np.array([c.g_lo() for c in ctxs]),
         g_hi=fp.G_CEIL,
     )
 
@@ -162,7 +158,7 @@ def _project(
 
 
 def _finish(
-    ctx: Context,
+    ctxs: list[Context],
     s: FloatArray,
     z: list[FloatArray],
     kinds: tuple[int, ...],
@@ -171,6 +167,7 @@ def _finish(
     engine: str,
 ) -> list[FPSolution] | None:
     """``fp.finish`` of cases sharing an active set; None where any falls out of it."""
+    ctx = ctxs[0]
     c = ctx.consts()
     zc, ok = kkt.canonical(z, kinds, c, d)
     if not np.all(ok):
@@ -181,12 +178,23 @@ def _finish(
         kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
     )
     mins = models.llewellyn_minima_batch(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
-    w = ctx.weights
     bv = p.bv
-    obj = w.contact * s / kfp + w.free_motion / (g * bv) + w.damping * bfp / bv
-    active = fp.contract_active(ctx, kinds)
+    wt = np.array([(x.weights.contact, x.weights.free_motion, x.weights.damping) for x in ctxs])
+    obj = wt[:, 0] * s / kfp + wt[:, 1] / (g * bv) + wt[:, 2] * bfp / bv
+    h = kfp * c.te / 2.0
+    alg = (
+        (d.k_lo <= kfp)
+        & (kfp <= c.kfp_max)
+        & (np.maximum(h - c.bv, d.b_lo) <= bfp)
+        & (bfp <= c.bfp_max)
+        & (d.g_lo <= g)
+        & (g <= np.minimum(c.margin / (h + bfp), d.g_hi))
+    )
+    if not np.all(alg):
+        return None  # pragma: no cover - the projection makes this unreachable
     out = []
     for i in range(s.size):
+        active = fp.contract_active(ctxs[i], kinds)
         if not cert.certified[i]:
             return None  # pragma: no cover - a checked point is certified: the single path decides
         rb = float(relaxed[i])
@@ -230,91 +238,120 @@ def solve_batch(ctx: Context, s_values: Any) -> list[FPSolution]:
         In the order of ``s_values``. Each is remembered in this thread's memo.
     """
     ss = [float(x) for x in s_values]
-    uniq = sorted(set(ss))
-    sol: dict[float, FPSolution] = {}
-    todo: list[float] = []
+    return solve_family([(ctx, s) for s in ss], [math.log(s) for s in ss])
+
+
+def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[FPSolution]:
+    """Solve cases (context, s) that differ smoothly along a parameter; each as ``solve_case``.
+
+    The contexts must share plant, band and margin (weights and requirements may differ: the
+    Pareto front is a family in the contact requirement at one s). ``path`` orders the cases
+    and is the coordinate the path interpolates in (ln s for a sweep).
+
+    Parameters
+    ----------
+    cases : list of (Context, float)
+    path : list of float
+        One coordinate per case.
+
+    Returns
+    -------
+    list of FPSolution
+        In the order of ``cases``.
+    """
+    if not cases:
+        return []
+    base = cases[0][0]
+    key0 = (base.plant, base.band, base.margin)
+    if any((c.plant, c.band, c.margin) != key0 for c, _ in cases):
+        raise ValueError("cases: a family shares plant, band and margin")
+    sol: dict[tuple[Context, float], FPSolution] = {}
+    todo: dict[tuple[Context, float], float] = {}
     memo = fp._memo()
-    for s in uniq:
-        hit = memo.get((ctx, s))
+    for (ctx, s), t in zip(cases, path, strict=True):
+        key = (ctx, s)
+        hit = memo.get(key)
         if hit is not None:
-            sol[s] = hit
+            sol[key] = hit
         else:
-            todo.append(s)
+            todo.setdefault(key, t)
     if todo:
-        _solve_many(ctx, todo, sol)
-    for s in todo:
-        fp.remember(ctx, s, sol[s])
-    return [sol[s] for s in ss]
+        _solve_many(list(todo.items()), sol)
+        for key in todo:
+            fp.remember(key[0], key[1], sol[key])
+    return [sol[(c, s)] for c, s in cases]
 
 
-def _solve_many(ctx: Context, todo: list[float], sol: dict[float, FPSolution]) -> None:
-    c = ctx.consts()
-    k_ceiling = ctx.kfp_max
-    g_lo = ctx.g_lo()
-    if not math.isfinite(g_lo) or g_lo >= fp.G_CEIL:
-        for s in todo:
-            sol[s] = fp._solve_case(ctx, s)
-        return
-    rrs = {s: fp.relax_case(ctx, s) for s in todo}
-    single: list[float] = []
-    path: list[float] = []
-    relaxed_ok: dict[tuple[int, ...], list[float]] = defaultdict(list)
-    cand = [s for s in todo if rrs[s].status == "optimal" and ctx.k_lo(s) < k_ceiling]
-    chosen = set(cand)
-    single += [s for s in todo if s not in chosen]
+Key = tuple[Context, float]
+
+
+def _solve_many(todo: list[tuple[Key, float]], sol: dict[Key, FPSolution]) -> None:
+    c = todo[0][0][0].consts()
+    rrs: dict[Key, Any] = {}
+    single: list[Key] = []
+    path: list[tuple[Key, float]] = []
+    relaxed_ok: dict[tuple[int, ...], list[Key]] = defaultdict(list)
+    cand: list[Key] = []
+    for key, _ in todo:
+        ctx, s = key
+        g_lo = ctx.g_lo()
+        if not math.isfinite(g_lo) or g_lo >= fp.G_CEIL or ctx.k_lo(s) >= ctx.kfp_max:
+            single.append(key)
+            continue
+        rr = rrs[key] = fp.relax_case(ctx, s)
+        (cand if rr.status == "optimal" else single).append(key)
+    coord = dict(todo)
     if cand:
-        k = np.array([rrs[s].kfp for s in cand])
-        b = np.array([rrs[s].bfp for s in cand])
-        g = np.array([rrs[s].g for s in cand])
+        k = np.array([rrs[x].kfp for x in cand])
+        b = np.array([rrs[x].bfp for x in cand])
+        g = np.array([rrs[x].g for x in cand])
         psi = _psi_min(c, k, b, g)
-        for i, s in enumerate(cand):
+        for i, key in enumerate(cand):
             if psi[i] >= 0.0:
-                relaxed_ok[fp.relaxation_kinds(rrs[s], ctx)].append(s)
+                relaxed_ok[fp.relaxation_kinds(rrs[key], key[0])].append(key)
             else:
-                path.append(s)
+                path.append((key, coord[key]))
     # 1. The relaxation's minimizers that meet Llewellyn: polish on their active sets.
     for kinds, group in relaxed_ok.items():
-        single += _batch_newton(ctx, group, kinds, rrs, sol, None, "relaxation")
+        single += _batch_newton(group, kinds, rrs, sol, None, "relaxation")
     # 2. The path through the others.
     if path:
-        single += _path(ctx, sorted(path), rrs, sol)
-    for s in single:
-        sol[s] = fp._solve_case(ctx, s)
+        single += _path(sorted(path, key=lambda x: x[1]), rrs, sol)
+    for key in single:
+        sol[key] = fp._solve_case(*key)
 
 
 def _batch_newton(
-    ctx: Context,
-    group: list[float],
+    group: list[Key],
     kinds: tuple[int, ...],
-    rrs: dict[float, Any],
-    sol: dict[float, FPSolution],
+    rrs: dict[Key, Any],
+    sol: dict[Key, FPSolution],
     z0: list[FloatArray] | None,
     engine: str,
-) -> list[float]:
+) -> list[Key]:
     """Newton on a shared active set from z0 (or the relaxation's gains); the failures."""
-    c = ctx.consts()
-    s = np.array(group)
-    relaxed = np.array([fp._relaxed_value(ctx, x, rrs[x]) for x in group])
-    j0 = np.array([max(float(rrs[x].value), 1e-300) for x in group])
-    d = _case_arrays(ctx, s, j0)
+    ctxs = [ctx for ctx, _ in group]
+    c = ctxs[0].consts()
+    s = np.array([x for _, x in group])
+    relaxed = np.array([fp._relaxed_value(ctx, x, rrs[(ctx, x)]) for ctx, x in group])
+    j0 = np.array([max(float(rrs[key].value), 1e-300) for key in group])
+    d = _case_arrays(ctxs, s, j0)
+    ls = z0 is None
     if z0 is None:
-        m = len(kinds)
         z0 = [
-            np.array([rrs[x].kfp for x in group]),
-            np.array([rrs[x].bfp for x in group]),
-            np.array([rrs[x].g for x in group]),
-            *([np.zeros(s.size)] * m),
+            np.array([rrs[key].kfp for key in group]),
+            np.array([rrs[key].bfp for key in group]),
+            np.array([rrs[key].g for key in group]),
+            *([np.zeros(s.size)] * len(kinds)),
         ]
-        ls = True
-    else:
-        ls = False
     z, ok = kkt.newton(z0, kinds, c, d, iterations=30, ls_mu=ls)
     ok &= _accept(z, kinds, c, d)
     good = np.flatnonzero(ok)
     failed = [group[i] for i in np.flatnonzero(~ok)]
     if good.size:
         zg = [x[good] for x in z]
-        res = _finish(ctx, s[good], zg, kinds, _take(d, good), relaxed[good], engine)
+        gctx = [ctxs[i] for i in good]
+        res = _finish(gctx, s[good], zg, kinds, _take(d, good), relaxed[good], engine)
         if res is None:
             return failed + [group[i] for i in good]
         for i, r in zip(good, res, strict=True):
@@ -323,18 +360,20 @@ def _batch_newton(
 
 
 def _path(
-    ctx: Context, path: list[float], rrs: dict[float, Any], sol: dict[float, FPSolution]
-) -> list[float]:
+    path: list[tuple[Key, float]], rrs: dict[Key, Any], sol: dict[Key, FPSolution]
+) -> list[Key]:
     """Anchors solved singly, the cases between them by interpolation and one Newton solve."""
     n = len(path)
+    keys = [key for key, _ in path]
+    ts = np.array([t for _, t in path])
     anchors = sorted({0, n - 1, *range(0, n, ANCHOR_STEP)})
     solved: dict[int, FPSolution] = {}
 
     def anchor(i: int) -> FPSolution:
         r = solved.get(i)
         if r is None:
-            r = solved[i] = fp._solve_case(ctx, path[i])
-            sol[path[i]] = r
+            r = solved[i] = fp._solve_case(*keys[i])
+            sol[keys[i]] = r
         return r
 
     groups: dict[tuple[int, ...], list[tuple[int, int, int]]] = defaultdict(list)
@@ -346,22 +385,26 @@ def _path(
         a, b = anchor(i0), anchor(i1)
         if i1 - i0 < 2:
             continue
-        if a.status == b.status == "optimal" and a.kinds == b.kinds and len(a.z) == len(b.z):
+        if (
+            a.status == b.status == "optimal"
+            and a.kinds == b.kinds
+            and len(a.z) == len(b.z)
+            and ts[i1] > ts[i0]
+        ):
             for i in range(i0 + 1, i1):
                 groups[a.kinds].append((i, i0, i1))
         else:
             mid = (i0 + i1) // 2
             stack += [(i0, mid), (mid, i1)]
-    failed: list[float] = []
+    failed: list[Key] = []
     for kinds, items in groups.items():
         idx = np.array([i for i, _, _ in items])
         lo = np.array([i0 for _, i0, _ in items])
         hi = np.array([i1 for _, _, i1 in items])
-        ls = np.log(np.array(path))
-        t = (ls[idx] - ls[lo]) / (ls[hi] - ls[lo])
+        t = (ts[idx] - ts[lo]) / (ts[hi] - ts[lo])
         za = np.array([solved[i].z for i in lo])
         zb = np.array([solved[i].z for i in hi])
         zi = za + (zb - za) * t[:, None]
         z0 = [zi[:, j] for j in range(zi.shape[1])]
-        failed += _batch_newton(ctx, [path[i] for i in idx], kinds, rrs, sol, z0, "path")
+        failed += _batch_newton([keys[i] for i in idx], kinds, rrs, sol, z0, "path")
     return failed

@@ -925,7 +925,8 @@ def certify(
     cert = models.llewellyn_certificate(
         kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
     )
-    if not cert.certified:
+    s_data = case_data(ctx, s, 1.0)
+    if not cert.certified or not algebraic_ok(ctx.consts(), s_data, kfp, bfp, g):
         return FPSolution(
             status="infeasible",
             relaxed_bound=relaxed,
@@ -1006,9 +1007,9 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
     d = case_data(ctx, s, max(relaxed, 1e-300))
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
     att = None
-    if not ok and kinds == (kkt.GN_LIMIT, kinds[-1]) and kinds[-1] not in kkt.TANGENT:
-        u = c.u_hi if kinds[-1] in kkt.TOP else c.u_lo
-        red = _reduced_newton(c, d, kinds[-1], u, x0[0], x0[1])
+    if not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT and kinds[1] >= kkt.TOP[0]:
+        u = {**dict.fromkeys(kkt.TOP, c.u_hi), **dict.fromkeys(kkt.BOTTOM, c.u_lo)}.get(kinds[1])
+        red = None if u is None else _reduced_newton(c, d, kinds[1], u, x0[0], x0[1])
         if red is not None:
             att = active_set_newton(
                 x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1]

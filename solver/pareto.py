@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .batch import solve_family
 from .case import resolve
 from .fp import FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights
@@ -77,11 +78,17 @@ def pareto(
         res.message = "no certified FP gains exist for this band and plant"
         return res
     ec_lo, ec_hi = s / stiff.kfp, s / light.kfp
-    sols: list[FPSolution] = []
+    ctxs = []
     for ec in np.geomspace(ec_lo, max(ec_hi, ec_lo * (1 + 1e-9)), n):
         ratio = min(1.0 / (1.0 + float(ec)) * (1.0 - 1e-9), 1.0 - 1e-12)
-        ctx = base.with_weights(Weights(0.0, 1.0, 0.0), Requirements(contact_stiffness_ratio=ratio))
-        sols.append(solve_case(ctx, s))
+        ctxs.append(
+            base.with_weights(Weights(0.0, 1.0, 0.0), Requirements(contact_stiffness_ratio=ratio))
+        )
+    # One family (the engine's batched path): the same s, the contact requirement moving along
+    # the front; each point is the tuning its own request would give.
+    sols: list[FPSolution] = solve_family(
+        [(c, s) for c in ctxs], [math.log(c.k_lo(s)) for c in ctxs]
+    )
     pts: list[dict[str, Any]] = []
     for sol in sols:
         if sol.status != "optimal":

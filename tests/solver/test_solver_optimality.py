@@ -193,3 +193,28 @@ def test_tune_objective_is_monotone_in_the_band() -> None:
         d = solver.tune(2.4, band={"w_max": w_max}).to_dict()
         assert d["transparency"]["objective"] >= prev * (1 - 1e-9)
         prev = d["transparency"]["objective"]
+
+
+def test_the_sqp_fallback_finds_the_newton_answer(monkeypatch: pytest.MonkeyPatch) -> None:
+    # When the Newton path cannot start (here: forced), CasADi's SQP with exact cutting planes
+    # finds the active set, and the same canonical end gives the same answer.
+    from bilatune.solver import fp
+
+    s = 350.0
+    fp.clear_cache()
+    ref = solve_case(CTX, s)
+    assert ref.nlp == "newton"
+    monkeypatch.setattr(fp, "_reduced_newton", lambda *a, **k: None)
+    monkeypatch.setattr(fp, "predicted", lambda rr, ctx, c, d: ((1.0, 1.0, 1.0), (), {}, False))
+    real = fp.active_set_newton
+    calls = []
+
+    def first_fails(*args: object, **kwargs: object) -> object:
+        calls.append(1)
+        return None if len(calls) == 1 else real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(fp, "active_set_newton", first_fails)
+    fp.clear_cache()
+    sol = solve_case(CTX, s)
+    assert sol.nlp in ("sqpmethod", "ipopt")
+    assert (sol.kfp, sol.bfp, sol.g, sol.w_c) == (ref.kfp, ref.bfp, ref.g, ref.w_c)

@@ -36,3 +36,26 @@ def test_front_is_monotone_certified_and_spans_the_extremes() -> None:
 def test_points_are_validated() -> None:
     with pytest.raises(ValueError, match=r"^points"):
         solver.pareto(2.4, points=1)
+
+
+def test_the_front_as_one_family_equals_its_points_solved_one_by_one() -> None:
+    # pareto solves its points as one family (the batched path along the contact
+    # requirement at one s); each equals the single-case engine on its own request.
+    import math
+
+    from bilatune.solver import batch, fp
+    from bilatune.solver.options import Requirements, Weights
+
+    s = 6e6 * 2.4 / 5e4
+    base = fp.Context(fp.models.PAPER_PLANT, solver.Band(), 0.9, Weights(), Requirements())
+    ctxs = [
+        base.with_weights(Weights(0.0, 1.0, 0.0), Requirements(contact_stiffness_ratio=r))
+        for r in np.linspace(0.05, 0.95, 30)
+    ]
+    fp.clear_cache()
+    fam = batch.solve_family([(c, s) for c in ctxs], [math.log(c.k_lo(s)) for c in ctxs])
+    assert {x.nlp for x in fam} >= {"path"}
+    fp.clear_cache()
+    for c, x in zip(ctxs, fam, strict=True):
+        one = fp.solve_case(c, s)
+        assert (one.status, one.gains, one.w_c, one.minima) == (x.status, x.gains, x.w_c, x.minima)
