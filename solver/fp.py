@@ -66,7 +66,7 @@ FloatArray = NDArray[np.float64]
 
 #: Relative margin of the Llewellyn constraints: p_i ≥ ε·p_i,abs on the band. It sits 5
 #: decades above the rounding bound of the certificate (64·2⁻⁵² ≈ 1.4e-14), so certified gains
-#: are decided, and costs ~1e-9 of the objective.
+#: are decided, and costs at most ~1e-8 of the objective (measured against ε = 1e-11).
 LLEWELLYN_EPS = 1e-9
 #: Lower bounds of the gains where no requirement sets one (N/m, N·s/m, m/(N·s)).
 KFP_FLOOR = 1e-6

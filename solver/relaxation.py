@@ -12,10 +12,11 @@ It is solved in closed form. The objective grows with η and with Bfp, so at the
 switches, cs/Kfp + α·Kfp + const, minimized at √(cs/α) clamped to the piece. The feasible
 Kfp are k_lo ≤ Kfp ≤ min(kfp_max, 2(bfp_max + Bv)/Te, the η ≤ 1/g_lo limit).
 
-``relax`` takes one case (floats) and ``relax_batch`` many (numpy arrays): the same operations
-in the same order, so a sweep's relaxed bound has the bits of the single tuning's.
-``relax_cvxpy`` states the same problem in cvxpy (public API, solved by Clarabel): the
-independent cross-check of the closed form in the tests.
+``relax`` takes one case; a sweep calls it per case (~5 µs), so a sweep's relaxed bound has
+the bits of the single tuning's. ``relax_cvxpy`` states the same problem in cvxpy (public API
+only, solved by Clarabel): the independent cross-check of the closed form in the tests. (The
+earlier engine solved the relaxation with cvxpy's compiled parameter map, private state; at
+60 µs a case Clarabel alone would cost 0.6 s of a 10,000-case sweep.)
 """
 
 from __future__ import annotations
@@ -28,29 +29,29 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["RelaxationResult", "relax", "relax_batch", "relax_cvxpy"]
+__all__ = ["RelaxationResult", "relax", "relax_cvxpy"]
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass
 class RelaxationResult:
-    """The relaxation's optimum of one case (floats) or a batch (arrays).
+    """The relaxation's optimum of one case.
 
     Attributes
     ----------
-    status : str or numpy.ndarray of bool
-        "optimal" or "infeasible" (a batch: ``feasible``, a bool array).
-    value : float or numpy.ndarray
+    status : str
+        "optimal" or "infeasible".
+    value : float
         The optimal objective (dimensionless); inf where infeasible.
-    kfp, bfp, g : float or numpy.ndarray
+    kfp, bfp, g : float
         The minimizer (N/m, N·s/m, m/(N·s)); NaN where infeasible.
-    bfp_at : str or numpy.ndarray of int
-        Which bound fixes Bfp: "floor" (b_lo) or "bfp_min" (h − Bv) (a batch: 0 or 1).
-    g_at : str or numpy.ndarray of int
-        Which bound fixes g: "gn_limit" or "g_hi" (0 or 1).
-    kfp_at : str or numpy.ndarray of int
-        "free", "k_lo" or "k_hi" (0, 1, 2).
+    bfp_at : str
+        Which bound fixes Bfp: "floor" (b_lo) or "bfp_min" (h − Bv).
+    g_at : str
+        Which bound fixes g: "gn_limit" or "g_hi".
+    kfp_at : str
+        "free", "k_lo" or "k_hi".
     """
 
     status: Any
@@ -165,44 +166,6 @@ def relax(
         "floor" if b_lo >= h - bv else "bfp_min",
         "g_hi" if ih > (h + b) / margin else "gn_limit",
         "k_lo" if k == k_lo else ("k_hi" if k == k_hi else "free"),
-    )
-
-
-def relax_batch(
-    cs: FloatArray,
-    wn: float,
-    wb: float,
-    margin: float,
-    te: float,
-    bv: float,
-    kfp_max: float,
-    bfp_max: float,
-    k_lo: FloatArray,
-    b_lo: float,
-    g_lo: float,
-    g_hi: float,
-) -> RelaxationResult:
-    """``relax`` for many cases sharing everything but cs and k_lo (one call per case).
-
-    The closed form takes ~5 µs a case in Python; it runs per case so that every case gets
-    the very operations of ``relax`` (a sweep item equals its single tuning bit for bit).
-    """
-    n = int(np.size(cs))
-    out = [
-        relax(
-            float(cs[i]), wn, wb, margin, te, bv, kfp_max, bfp_max, float(k_lo[i]), b_lo, g_lo, g_hi
-        )
-        for i in range(n)
-    ]
-    return RelaxationResult(
-        np.array([r.status == "optimal" for r in out]),
-        np.array([r.value for r in out]),
-        np.array([r.kfp for r in out]),
-        np.array([r.bfp for r in out]),
-        np.array([r.g for r in out]),
-        np.array([r.bfp_at == "bfp_min" for r in out], dtype=np.int64),
-        np.array([r.g_at == "g_hi" for r in out], dtype=np.int64),
-        np.array([("free", "k_lo", "k_hi").index(r.kfp_at) if r.kfp_at else 0 for r in out]),
     )
 
 
