@@ -57,11 +57,12 @@ The variable u is the natural scale: it is ~(ωTe/2)² on the band and →∞ at
 monotone-piece method works on Horner values and needs no balancing of the coefficients
 (an eigenvalue method would).
 
-Limits, as measured: against a 60-digit root of the complex formulas the first failure agrees
-to ≤ 1e-13 relative for Te 1e-5…3e-2 s, Kfp 1e-3…1e7 N/m, Bfp 1e-4…1e4 N·s/m, g 1e-9…1e6
-m/(N·s) and bands from 1e-4 rad/s to Nyquist (450 random cases; the paper's three to 1e-16), and to
-≤ 1e-14 on 80 cases far wider still (Te 1e-7…1e-1 s, Kfp 1e-6…1e10, g 1e-14…1e10, bands
-from 1e-8 rad/s), where every sign of 4,000 more was decided. What the polynomials cannot decide is a sign within rounding of 0 at a band's end
+Limits, as measured (against an independent 40-60-digit root of the complex formulas): the
+first failure agrees to ≤ 1e-13 relative for Te 1e-5…3e-2 s, Kfp 1e-3…1e7 N/m, Bfp 1e-4…1e4
+N·s/m, g 1e-9…1e6 m/(N·s) and bands from 1e-4 rad/s to Nyquist (450 random cases; the
+paper's three to 1e-16), and to ≤ 1e-14 on 80 cases far wider still (Te 1e-7…1e-1 s,
+Kfp 1e-6…1e10, g 1e-14…1e10, bands from 1e-8 rad/s), where every sign of 4,000 more was
+decided. What the polynomials cannot decide is a sign within rounding of 0 at a band's end
 (a root exactly at w_min or w_max) and non-finite coefficients (overflow, g ≳ 1e100): there
 the dense grid answers, and says so.
 """
