@@ -14,6 +14,7 @@ Two things live here because every package builds on them (models/ is the lowest
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import numbers
 from collections.abc import Mapping
@@ -336,7 +337,16 @@ def group(cls: type, *, help: str, nullable: bool = False) -> Any:
 
 def specs(cls: Any) -> dict[str, Spec]:
     """The declared options of an option class, by field name, in declaration order."""
-    return {f.name: f.metadata["spec"] for f in dataclasses.fields(cls) if "spec" in f.metadata}
+    return dict(_specs(cls if isinstance(cls, type) else type(cls)))
+
+
+@functools.cache
+def _specs(cls: type) -> tuple[tuple[str, Spec], ...]:
+    # Per class, once: every option object is validated on construction (a sweep builds
+    # tens of thousands of result gains) and walking the fields' metadata dominated it.
+    return tuple(
+        (f.name, f.metadata["spec"]) for f in dataclasses.fields(cls) if "spec" in f.metadata
+    )
 
 
 def validate(obj: Any) -> None:

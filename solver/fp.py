@@ -309,17 +309,17 @@ def objective(ctx: Context, s: float, kfp: float, bfp: float, g: float) -> float
 # -- the relaxation ------------------------------------------------------------------------------
 def relax_case(ctx: Context, s: float) -> RelaxationResult:
     """The convex relaxation of case ``s`` = Af·keq/Ad (N/m), with the engine's weights."""
-    p = ctx.plant
+    c = ctx.consts()
     wc, wn, wb = ctx.solve_weights()
     return relax(
         wc * s,
-        wn / p.bv,
-        wb / p.bv,
-        ctx.margin,
-        p.te,
-        p.bv,
-        ctx.kfp_max,
-        ctx.bfp_max,
+        wn / c.bv,
+        wb / c.bv,
+        c.margin,
+        c.te,
+        c.bv,
+        c.kfp_max,
+        c.bfp_max,
         ctx.k_lo(s),
         BFP_FLOOR,
         ctx.g_lo(),
