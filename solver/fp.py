@@ -345,8 +345,12 @@ def case_data(ctx: Context, s: float, j0: float) -> kkt.CaseData:
 
 def relaxation_kinds(rr: RelaxationResult, ctx: Context) -> tuple[int, ...]:
     """The active set of the relaxation's minimizer (kkt kinds)."""
-    kinds = [kkt.G_HI if rr.g_at == "g_hi" else kkt.GN_LIMIT]
-    kinds.append(kkt.BFP_MIN if rr.bfp_at == "bfp_min" else kkt.BFP_LO)
+    kinds = {"g_hi": [kkt.G_HI], "gn_limit": [kkt.GN_LIMIT]}.get(
+        rr.g_at, [kkt.GN_LIMIT, kkt.G_HI]
+    )
+    kinds += {"bfp_min": [kkt.BFP_MIN], "floor": [kkt.BFP_LO]}.get(
+        rr.bfp_at, [kkt.BFP_MIN, kkt.BFP_LO]
+    )
     if rr.kfp_at == "k_lo":
         kinds.append(kkt.KFP_LO)
     elif rr.kfp_at == "k_hi":

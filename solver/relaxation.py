@@ -47,9 +47,10 @@ class RelaxationResult:
     kfp, bfp, g : float
         The minimizer (N/m, N·s/m, m/(N·s)); NaN where infeasible.
     bfp_at : str
-        Which bound fixes Bfp: "floor" (b_lo) or "bfp_min" (h − Bv).
+        Which bound fixes Bfp: "floor" (b_lo), "bfp_min" (h − Bv), or "both" (at the Kfp
+        where they meet).
     g_at : str
-        Which bound fixes g: "gn_limit" or "g_hi".
+        Which bound fixes g: "gn_limit", "g_hi" or "both".
     kfp_at : str
         "free", "k_lo" or "k_hi".
     """
@@ -157,14 +158,17 @@ def relax(
     f, k = best
     _, b, eta = _phi(k, cs, wn, wb, margin, h2, bv, b_lo, ih)
     h = h2 * k
+    # At a breakpoint both bounds of it are active (the optimum sits on the kink).
+    bfp_at = "both" if k == k1 else ("floor" if b_lo >= h - bv else "bfp_min")
+    g_at = "both" if k == k2 else ("g_hi" if ih > (h + b) / margin else "gn_limit")
     return RelaxationResult(
         "optimal",
         f,
         k,
         b,
         1.0 / eta,
-        "floor" if b_lo >= h - bv else "bfp_min",
-        "g_hi" if ih > (h + b) / margin else "gn_limit",
+        bfp_at,
+        g_at,
         "k_lo" if k == k_lo else ("k_hi" if k == k_hi else "free"),
     )
 
