@@ -189,7 +189,7 @@ def bench_sweep() -> None:
     certified = sum(bool(r.ok and r.stability.certified) for r in res)
     certified2 = sum(bool(r.ok and r.stability.certified) for r in res2)
     fp.clear_cache()
-    sample = range(0, kcs.size, 50)
+    sample = range(0, kcs.size, 10)
     same = sum(
         _answer(res[i]) == _answer(solver.tune(float(kcs[i]), scaling={"af": 6e6})) for i in sample
     )
@@ -210,7 +210,7 @@ def bench_sweep() -> None:
     )
     print(
         f"  certified: {certified} and {certified2} of {kcs.size}; equal to the single tune "
-        f"(bit for bit, every 50th): {same}/{len(sample)}; one process = two workers: "
+        f"(bit for bit, every 10th): {same}/{len(sample)}; one process = two workers: "
         f"{same2}/{kcs.size}"
     )
 
