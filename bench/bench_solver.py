@@ -36,6 +36,8 @@ from bilatune.solver.options import Band
 
 N_SINGLE = 300
 N_SLSQP = 40
+#: Runs of each sweep (the median is printed: one run on a shared machine drifts a lot).
+REPEAT = 3
 
 
 def random_cases(n: int, seed: int = 0) -> list[tuple[float, dict[str, float], dict[str, float]]]:
@@ -174,34 +176,47 @@ def bench_sweep() -> None:
     kcs = np.geomspace(0.01, 50.0, 10_000)
     # Two workers first, from a parent that holds nothing yet (forked workers inherit it).
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=2) as ex:
-        res2 = solver.sweep(kcs, executor=ex, scaling={"af": 6e6})
-    dt_two = time.perf_counter() - t0
-    peak_parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    peak_kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    del ex
-    fp.clear_cache()
-    t0 = time.perf_counter()
-    res = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
-    dt_one = time.perf_counter() - t0
+    two = []
+    res2: list[Any] = []
+    peak_parent = peak_kids = 0.0
+    for rep in range(REPEAT):
+        fp.clear_cache()
+        res2 = []  # the next workers fork from a parent that does not hold these
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=2) as ex:
+            res2 = solver.sweep(kcs, executor=ex, scaling={"af": 6e6})
+        two.append(time.perf_counter() - t0)
+        if rep == 0:  # memory of the first run (later workers inherit a bigger parent)
+            peak_parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            peak_kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    one = []
+    for _ in range(REPEAT):
+        fp.clear_cache()
+        t0 = time.perf_counter()
+        res = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
+        one.append(time.perf_counter() - t0)
     peak_one = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     certified = sum(bool(r.ok and r.stability.certified) for r in res)
     certified2 = sum(bool(r.ok and r.stability.certified) for r in res2)
     fp.clear_cache()
     sample = range(0, kcs.size, 10)
+    t0 = time.perf_counter()
     same = sum(
         _answer(res[i]) == _answer(solver.tune(float(kcs[i]), scaling={"af": 6e6})) for i in sample
     )
+    per_single = (time.perf_counter() - t0) / len(sample)
     same2 = sum(_answer(a) == _answer(b) for a, b in zip(res, res2, strict=True))
+    t_one, t_two = statistics.median(one), statistics.median(two)
     print(
-        "solver.sweep, 10,000 distinct kc in 0.01-50 N/m (af = 6e6), batched, one process:",
-        verdict(dt_one, 1, "s"),
-        f"(peak RSS {peak_one:.0f} MB)",
+        f"solver.sweep, 10,000 distinct kc in 0.01-50 N/m (af = 6e6), batched, one process "
+        f"(median of {REPEAT}):",
+        verdict(t_one, 1, "s"),
+        f"(peak RSS {peak_one:.0f} MB); {per_single * kcs.size / t_one:.1f}x the same cases "
+        "tuned one by one here",
     )
     print(
-        "  over 2 worker processes, chunks of 500 (start-up included):",
-        verdict(dt_two, 1, "s"),
+        f"  over 2 worker processes, chunks of 500, start-up included (median of {REPEAT}):",
+        verdict(t_two, 1, "s"),
     )
     print(
         f"  peak RSS with workers: parent {peak_parent:.0f} MB (at start {rss0:.0f}) + 2 x "
