@@ -1,0 +1,290 @@
+"""``simulate``: a tuning request run in time (the approach-retract bench), and the export.
+
+The request is resolved as ``tune`` resolves it (the same options, keq, scaling); the gains
+are those given or those ``tune`` returns; ``bilatune.sim.approach_retract`` runs them, and the
+run is returned typed (``solver.result.SimulateResult``: the service's response schema is
+generated from it).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from typing import Any
+
+from ..models._validate import ValidationError
+from ..sim import (
+    SERIES,
+    DFFController,
+    FPController,
+    SimulationResult,
+    approach_retract,
+    coerce_experiment,
+    to_c_header,
+    to_json,
+)
+from .case import resolve
+from .dff import dff_report
+from .options import Gains, TuneOptions, coerce_gains
+from .result import (
+    AppliedScaling,
+    DffReport,
+    SimEvent,
+    SimOscillation,
+    SimSeries,
+    SimSummary,
+    SimTuning,
+    SimulateResult,
+    SimVerdict,
+)
+from .tune import tune_with
+
+__all__ = ["EXPORT_FORMATS", "NoGainsError", "export_controller", "resolve_controller", "simulate"]
+
+EXPORT_FORMATS = ("json", "c")
+
+
+class NoGainsError(ValidationError):
+    """FP without given gains, and ``tune`` finds none: nothing to run.
+
+    Attributes
+    ----------
+    result : dict
+        The infeasible tuning's result JSON (its diagnosis says what to relax).
+    """
+
+    def __init__(self, result: dict[str, Any]) -> None:
+        self.result = result
+        super().__init__(
+            "gains",
+            f"tune found no certified FP gains for kc = {result.get('kc')!r} N/m "
+            f"({result.get('status')}): give gains {{kfp, bfp, gn}} to run",
+        )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.result,))
+
+
+def resolve_controller(
+    kc: float,
+    *,
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+    gains: Any = None,
+) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
+    """The controller a request describes, its options, and where its gains came from.
+
+    Parameters are ``tune``'s, plus ``gains`` ({kfp, bfp, gn}; None: those ``tune`` returns).
+
+    Returns
+    -------
+    controller : DFFController or FPController
+    options : TuneOptions
+    info : dict
+        ``kc``, ``keq`` (N/m), ``gains_source`` ("given", "tune" or None for DFF), ``tune``
+        (status, certified, w_c of the tuning, when one ran), ``dff`` (the DFF report).
+    """
+    opts = TuneOptions.build(
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+    )
+    case = resolve(kc, opts)
+    k, keq, af, ad = case.kc, case.keq, case.af, case.ad
+    te = opts.plant.te
+    info: dict[str, Any] = {"kc": k, "keq": keq, "gains_source": None, "tune": None}
+    chosen = opts.scheme
+    if gains is not None:
+        if chosen == "dff":
+            raise ValidationError("gains", "DFF has no gains (Fm = Af*Fe, Vs = Vm/Ad): drop them")
+        if chosen == "auto":
+            raise ValidationError("gains", "given gains are FP's: use scheme fp with them")
+        g = coerce_gains(gains)
+        info["gains_source"] = "given"
+        return FPController(g.kfp, g.bfp, g.gn, af, ad, te), opts, info
+    if chosen in ("fp", "auto"):
+        res = tune_with(k, opts)
+        d = res.to_dict()
+        info["tune"] = {
+            "status": d["status"],
+            "scheme": d["scheme"],
+            "certified": (d.get("stability") or {}).get("certified"),
+            "w_c": (d.get("stability") or {}).get("w_c"),
+        }
+        if d["scheme"] == "fp":
+            if d["status"] != "optimal" or not d.get("gains"):  # infeasible: nothing to run
+                raise NoGainsError(d)
+            g = d["gains"]
+            info["gains_source"] = "tune"
+            return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
+    info["dff"] = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+    return DFFController(af, ad, te), opts, info
+
+
+def simulate(
+    kc: float,
+    *,
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+    gains: Any = None,
+    experiment: Any = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulateResult:
+    """Simulate the approach-retract of a tuning request in time.
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    scheme : {"fp", "dff", "auto"}
+        The coupling; "auto" simulates the one ``tune`` chooses.
+    plant, contact, scaling, band, margin, weights, requirements
+        As ``solver.tune`` (dicts or option objects).
+    gains : dict or Gains, optional
+        FP gains {kfp (N/m), bfp (N·s/m), gn (m/(N·s))}; None: those ``tune`` returns.
+    experiment : dict or sim.Experiment, optional
+        Operator (motion or force), hand, interaction, gap, duration, saturation; None:
+        the paper's approach-retract.
+    progress : callable, optional
+        Called with the fraction done (0-1) about a hundred times.
+
+    Returns
+    -------
+    SimulateResult
+        ``to_dict()``: ``series`` {t, xm, vm, fm, fm_command, fop, xs, xs_ref, deflection,
+        fe, af_fe} (equal-length lists, SI), ``events`` [{kind, t, force_tip,
+        force_felt}], ``verdict`` {bounded, oscillation {amplitude, frequency, growth_rate}
+        or null, ...}, the ``gains`` and ``scaling`` that ran, ``keq`` and where the gains
+        came from (``gains_source``, ``tune``); ``to_csv()`` the series.
+
+    Raises
+    ------
+    ValidationError
+        For input that makes no sense (the field is named), or FP without gains when
+        ``tune`` finds none.
+    """
+    exp = coerce_experiment(experiment)
+    ctrl, opts, info = resolve_controller(
+        kc,
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+        gains=gains,
+    )
+    run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
+    return typed(run, info)
+
+
+def _finite(values: Any) -> list[float | None]:
+    return [v if math.isfinite(v) else None for v in values.tolist()]
+
+
+def typed(run: SimulationResult, info: dict[str, Any]) -> SimulateResult:
+    """The typed result of a run and of its request's resolution (``resolve_controller``)."""
+    v = run.verdict
+    osc = None if v.oscillation is None else SimOscillation(**v.oscillation.to_dict())
+    summary = run.summary()
+    return SimulateResult(
+        scheme=run.scheme,
+        kc=run.kc,
+        keq=info["keq"],
+        te=run.te,
+        scaling=AppliedScaling(**run.scaling),
+        gains=None if run.gains is None else Gains(**run.gains),
+        gains_source=info["gains_source"],
+        tune=None if info["tune"] is None else SimTuning(**info["tune"]),
+        series=SimSeries(**{name: _finite(run.series[name]) for name in SERIES}),
+        events=[SimEvent(**e) for e in run.events],
+        verdict=SimVerdict(
+            bounded=v.bounded,
+            oscillation=osc,
+            diverged_at=v.diverged_at,
+            saturated=v.saturated,
+            reason=v.reason,
+        ),
+        summary=SimSummary(**summary),
+        reversed_at=run.extra.get("reversed_at"),
+        experiment=run.experiment,
+        dff=DffReport.from_dict(info["dff"]) if "dff" in info else None,
+    )
+
+
+def export_controller(
+    kc: float,
+    *,
+    fmt: str = "json",
+    saturation: float | None = 5.0,
+    prefix: str = "bilatune",
+    scheme: str = "fp",
+    plant: Any = None,
+    contact: Any = None,
+    scaling: Any = None,
+    band: Any = None,
+    margin: float = 0.9,
+    weights: Any = None,
+    requirements: Any = None,
+    gains: Any = None,
+) -> dict[str, Any] | str:
+    """The controller of a request, as JSON coefficients or a C header (what a lab embeds).
+
+    Parameters
+    ----------
+    kc : float
+        Cantilever stiffness (N/m).
+    fmt : {"json", "c"}
+        JSON dict (``sim.to_json``) or C99 header text (``sim.to_c_header``).
+    saturation : float or None
+        Largest |fm| sent (N): recorded in the JSON, applied in the header; None: none.
+    prefix : str
+        C identifier prefix of the header.
+    scheme, plant, contact, scaling, band, margin, weights, requirements, gains
+        As ``simulate``.
+
+    Returns
+    -------
+    dict or str
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
+    if not (isinstance(prefix, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix)):
+        raise ValidationError("prefix", f"must be a C identifier, got {prefix!r}")
+    ctrl, _, info = resolve_controller(
+        kc,
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        weights=weights,
+        requirements=requirements,
+        gains=gains,
+    )
+    if fmt == "c":
+        return to_c_header(ctrl, saturation=saturation, prefix=prefix)
+    out = to_json(ctrl, saturation=saturation)
+    out["request"] = {"kc": info["kc"], "keq": info["keq"], "gains_source": info["gains_source"]}
+    return out
