@@ -345,9 +345,7 @@ def case_data(ctx: Context, s: float, j0: float) -> kkt.CaseData:
 
 def relaxation_kinds(rr: RelaxationResult, ctx: Context) -> tuple[int, ...]:
     """The active set of the relaxation's minimizer (kkt kinds)."""
-    kinds = {"g_hi": [kkt.G_HI], "gn_limit": [kkt.GN_LIMIT]}.get(
-        rr.g_at, [kkt.GN_LIMIT, kkt.G_HI]
-    )
+    kinds = {"g_hi": [kkt.G_HI], "gn_limit": [kkt.GN_LIMIT]}.get(rr.g_at, [kkt.GN_LIMIT, kkt.G_HI])
     kinds += {"bfp_min": [kkt.BFP_MIN], "floor": [kkt.BFP_LO]}.get(
         rr.bfp_at, [kkt.BFP_MIN, kkt.BFP_LO]
     )
