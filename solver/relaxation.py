@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -217,7 +218,9 @@ def relax_cvxpy(
         cons.append(eta <= 1.0 / (g_lo * er))
     prob: Any = cp.Problem(cp.Minimize(obj), cons)  # cvxpy is untyped
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():  # "inaccurate" is reported in the status
+            warnings.simplefilter("ignore")
+            prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError:
         return "solver_error", math.inf, math.nan, math.nan, math.nan
     if prob.status != "optimal":
