@@ -28,13 +28,12 @@ def defaults() -> dict[str, Any]:
 
 def warmup() -> None:
     """Build this process's solvers and run one solve of each kind (a worker's initializer)."""
-    from . import nlp
     from .tune import tune
 
     tune(2.4)
     tune(0.05)
     tune(48.0, scaling={"af": 6e6})
     tune(2.4, scheme="dff", scaling={"af": 6e6, "ad": 5e4})
-    # The Newton path needs no CasADi object; its fallback does: build it now, not on the
-    # first request that needs it (~0.3 s).
-    nlp.solvers(nlp.SLOT_SIZES[0])
+    # The Newton path needs no CasADi object. Its SQP fallback is built on first use (~0.3 s,
+    # a fraction of a percent of random plants): building it here would cost every sweep
+    # worker that start-up for nothing.
