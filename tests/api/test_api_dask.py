@@ -58,18 +58,12 @@ def test_job_chunks_run_on_the_dask_cluster(cluster: Any) -> None:
         here = local.get(f"/v1/sweeps/{job_id}/results").text.splitlines()
     finally:
         local.__exit__(None, None, None)
+    # The engine's answers are a function of the request alone: the same bits on the cluster
+    # and here, whatever each process solved before.
     dask_items, local_items = [_answer(x) for x in lines], [_answer(x) for x in here]
+    assert len(dask_items) == len(local_items) == 150
     for a, b in zip(dask_items, local_items, strict=True):
-        assert (a["kc"], a["status"], a["active"]) == (b["kc"], b["status"], b["active"])
-        assert a["stability"]["certified"] == b["stability"]["certified"]
-        # The engine's warm starts make the last digits depend on what the process solved
-        # before (up to ~2e-6 relative on kfp here): the engine branch makes them exact;
-        # until then the same answer, not the same bits (see the xfail below).
-        for section in ("gains", "transparency"):
-            for k, v in a[section].items():
-                assert v == pytest.approx(b[section][k], rel=1e-4), (a["kc"], section, k)
-    if dask_items != local_items:
-        pytest.xfail("results depend on the worker's history (engine determinism, branch engine)")
+        assert a == b, a["kc"]
 
 
 def _answer(line: str) -> dict[str, Any]:

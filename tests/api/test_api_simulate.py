@@ -8,7 +8,6 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
-from numpy.testing import assert_allclose
 
 from bilatune import sim, solver
 
@@ -80,10 +79,9 @@ def test_export_json_and_c(client: TestClient) -> None:
     c = sim.from_json(d)
     assert isinstance(c, sim.FPController)
     tuned = solver.tune(**body).to_dict()["gains"]
-    # The same tuning (to the solver's tolerance: its warm starts depend on what the process
-    # solved before, ~1e-7 apart).
+    # The same tuning, to the bit: the engine's answer depends on the request alone.
     for k in ("kfp", "bfp", "gn"):
-        assert_allclose(getattr(c, k), tuned[k], rtol=1e-5)
+        assert getattr(c, k) == tuned[k], k
     r = client.post("/v1/export", json={**body, "prefix": "lab"}, headers={"Accept": "text/x-c"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/x-c")
     assert "static inline void lab_step(" in r.text and "LAB_FM_MAX 5.0" in r.text

@@ -21,26 +21,25 @@ from numpy.testing import assert_allclose
 
 from bilatune import models
 from bilatune.app import cli
+from bilatune.solver.options import KcRange
 
 KC = 2.4  # N/m, the paper's cantilever
 AF, AD = 6e6, 0.05e6  # the paper's scaling (Remark 1)
 PAPER_GAINS = ["--kfp", "100", "--bfp", "2", "--gn", "48"]
 #: A small sweep: 20 stiffnesses log-spaced over the paper's range (N/m).
 SWEEP_SPEC = "0.01:50:20"
-SWEEP_KCS = list(np.geomspace(0.01, 50.0, 20))
+#: What START:STOP:COUNT with --log means: the engine's KcRange grid (its ends exact).
+SWEEP_KCS = KcRange(min=0.01, max=50.0, num=20, spacing="log").values()
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-#: Each process warm-starts a case from the cases it solved before, so a chunk solved after
-#: other chunks lands elsewhere on the NLP's tolerance: the objective agrees to ~1e-10, but it
-#: is flat in Kfp for the soft cantilevers, where the gains agree to ~3e-6 only. References are
-#: computed in fresh processes (``_library``), never in this long-lived test process.
-RTOL = 1e-4
-ATOL = 1e-8  # for the Llewellyn minima, which sit at 0 when the constraint is active
+#: The engine's answer is a function of the request alone (the same bits in any process, after
+#: any history, in a sweep or alone), so the command line and the library agree exactly; the
+#: references are still computed in fresh processes (``_library``), as a user's would be.
 
 
 def _same(a, b, path: str = "") -> None:
-    """Two results agree: every key, string and flag exactly, numbers to RTOL (not timing)."""
+    """Two results agree exactly, every key and value but the ``solver`` section (timing)."""
     if isinstance(a, dict):
         assert isinstance(b, dict) and set(a) - {"solver"} == set(b) - {"solver"}, path
         for k in a:
@@ -50,8 +49,6 @@ def _same(a, b, path: str = "") -> None:
         assert isinstance(b, list) and len(a) == len(b), path
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _same(x, y, f"{path}[{i}]")
-    elif isinstance(a, float) and not isinstance(b, bool):
-        assert b == pytest.approx(a, rel=RTOL, abs=ATOL), path
     else:
         assert a == b, path
 
@@ -163,8 +160,7 @@ def test_pareto(run) -> None:
 def serial() -> list[dict]:
     """The library's serial sweep, in a fresh process."""
     return _library(
-        "[r.to_dict() for r in solver.sweep(list(__import__('numpy').geomspace(0.01, 50, 20)), "
-        "scaling={'af': 6e6})]"
+        f"[r.to_dict() for r in solver.sweep({SWEEP_KCS!r}, scaling={{'af': 6e6}})]"
     )
 
 
@@ -182,7 +178,7 @@ def test_sweep_formats(run, serial, tmp_path: Path, ext: str) -> None:
     assert proc.stdout == ""
     assert "20 stiffnesses" in proc.stderr and "\r" not in proc.stderr  # no bar off a terminal
     rows = _read(out)
-    assert [r["kc"] for r in rows] == pytest.approx(SWEEP_KCS, rel=1e-12)
+    assert [r["kc"] for r in rows] == SWEEP_KCS
     if ext == ".csv":
         for row, ref in zip(rows, serial, strict=True):
             assert row["status"] == ref["status"]
