@@ -164,7 +164,9 @@ class Band:
     w_max : float
         Highest frequency (rad/s); must lie below the Nyquist frequency π/Te.
     points : int
-        Logarithmic grid size of the optimizer (the certificate uses 20× more).
+        Points of a logarithmic grid on the band (count). The certificate is exact (the
+        conditions' polynomials, not samples), so tunings do not depend on it; kept for the
+        v1 contract and for the dense-grid cross-check of the tests.
     """
 
     w_min: float = quantity(
@@ -183,7 +185,8 @@ class Band:
         400,
         unit="",
         kind="int",
-        help="Points of the optimizer's logarithmic grid on the band (count)",
+        help="Points of a logarithmic grid on the band (count); the certificate is exact, so "
+        "tunings do not depend on it (kept for the v1 contract)",
         ge=2,
         le=MAX_BAND_POINTS,
     )

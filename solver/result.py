@@ -94,8 +94,16 @@ class Stability(Section):
     c1_min: float | None = out(unit="m/(N·s)", help="Minimum of C1 = Re p11 on the band")
     c2_min: float | None = out(unit="m/(N·s)", help="Minimum of C2 = Re p22 on the band")
     c3_min: float | None = out(unit="m²/(N·s)²", help="Minimum of C3 on the band")
-    certified_points: int | None = out("int", help="Frequencies of the certificate grid (count)")
-    method: str | None = out("str", help="How the certificate was obtained")
+    certified_points: int | None = out(
+        "int",
+        help="Frequencies of the certificate grid when it fell back to one (count); null when "
+        "the certificate is exact (method exact: proven on the whole band)",
+    )
+    method: str | None = out(
+        "str",
+        help="How the certificate was obtained: exact (the conditions' polynomials in "
+        "tan(ωTe/2) have no sign change on the band) or grid (the dense-grid fallback)",
+    )
     criterion: str | None = out("str", help="DFF: the stability criterion")
     llewellyn_on_band: bool | None = out(
         "bool", help="Analyze: Llewellyn's conditions alone hold on the band"

@@ -151,7 +151,7 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
             scaling=AppliedScaling(af=case.af, ad=case.ad),
             gains=None,
             limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
-            stability=Stability(certified=False, band=band, certified_points=0),
+            stability=Stability(certified=False, band=band),
             transparency=Transparency(relaxed_bound=sol.relaxed_bound),
             diagnosis=Diagnosis.from_dict(diagnose(ctx, case.s, sol)),
             solver=stats(),

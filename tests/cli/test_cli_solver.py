@@ -159,9 +159,7 @@ def test_pareto(run) -> None:
 @pytest.fixture(scope="module")
 def serial() -> list[dict]:
     """The library's serial sweep, in a fresh process."""
-    return _library(
-        f"[r.to_dict() for r in solver.sweep({SWEEP_KCS!r}, scaling={{'af': 6e6}})]"
-    )
+    return _library(f"[r.to_dict() for r in solver.sweep({SWEEP_KCS!r}, scaling={{'af': 6e6}})]")
 
 
 def _read(path: Path) -> list[dict]:

@@ -191,3 +191,13 @@ def test_damping_weight_lowers_bfp() -> None:
         + b["transparency"]["damping_error"],
         rel_tol=1e-12,
     )
+
+
+def test_band_points_do_not_change_a_tuning() -> None:
+    """The certificate is exact: the band's grid size (a v1 field) changes nothing."""
+    a = solver.tune(KC_PAPER, scaling={"af": AF_PAPER, "ad": AD_PAPER}, band={"points": 2})
+    b = solver.tune(KC_PAPER, scaling={"af": AF_PAPER, "ad": AD_PAPER}, band={"points": 5000})
+    da, db = a.to_dict(), b.to_dict()
+    da.pop("solver"), db.pop("solver")
+    assert da == db
+    assert a.stability.method == "exact"
