@@ -19,14 +19,33 @@ from .errors import PROBLEM_JSON
 __all__ = ["install", "main", "render"]
 
 
+#: FastAPI's own 422 body, which this service never sends (its handler answers a Problem).
+_FASTAPI_422 = "#/components/schemas/HTTPValidationError"
+_PROBLEM = "#/components/schemas/Problem"
+
+
 def _problem_media(schema: dict[str, Any]) -> None:
-    """Error responses are ``application/problem+json``, not ``application/json``."""
+    """Error responses are ``application/problem+json`` Problems, not ``application/json``.
+
+    FastAPI documents a 422 of its own (``HTTPValidationError``) on routes with parameters
+    (the job routes' path); the service's handler answers those as a Problem, so the schema
+    says so, and FastAPI's two unused components are dropped.
+    """
     for path in schema.get("paths", {}).values():
         for op in path.values():
             for code, response in op.get("responses", {}).items():
                 content = response.get("content")
                 if code[:1] in "45" and content and "application/json" in content:
                     content[PROBLEM_JSON] = content.pop("application/json")
+                body = (content or {}).get(PROBLEM_JSON, {})
+                if body.get("schema", {}).get("$ref") == _FASTAPI_422:
+                    body["schema"] = {"$ref": _PROBLEM}
+                    response["description"] = (
+                        "Invalid input: a parameter is malformed; `errors` names it."
+                    )
+    components = schema.get("components", {}).get("schemas", {})
+    for name in ("HTTPValidationError", "ValidationError"):
+        components.pop(name, None)
 
 
 def install(app: FastAPI) -> None:

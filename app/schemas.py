@@ -15,6 +15,7 @@ schemas carry no request-level ``anyOf``, so client generators see plain objects
 from __future__ import annotations
 
 import dataclasses
+import enum
 import typing
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
@@ -25,6 +26,7 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    RootModel,
     Tag,
     create_model,
 )
@@ -43,6 +45,7 @@ __all__ = [
     "SERVICE_BOUNDS",
     "AnalyzeRequest",
     "AnalyzeResult",
+    "Controller",
     "ExportRequest",
     "FieldError",
     "Health",
@@ -53,6 +56,7 @@ __all__ = [
     "ParetoResult",
     "PlotApproachRequest",
     "PlotBodeRequest",
+    "PlotData",
     "PlotLlewellynRequest",
     "PlotParetoRequest",
     "PlotRegionRequest",
@@ -199,7 +203,9 @@ def _weight(value: float) -> float:
 class Strict(BaseModel):
     """Base of the request models: unknown fields, NaN, infinities and numeric strings fail."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False, strict=True, use_enum_values=True
+    )
 
     def options(self, *, exclude: set[str] | None = None) -> dict[str, Any]:
         """The fields the client sent, as keyword arguments of the engine's function."""
@@ -281,6 +287,41 @@ def _kc_model(limit: int) -> type[BaseModel]:
     return model
 
 
+#: Component names of the option choices, by the choices (a set is one component).
+_ENUM_NAMES: dict[tuple[str, ...], tuple[str, str]] = {
+    ("fp", "dff", "auto"): ("Scheme", "A coupling scheme: fp, dff, or auto (DFF when stable)."),
+    ("fp", "dff"): ("FixedScheme", "A coupling scheme: fp or dff."),
+    ("fp", "auto"): ("FpScheme", "A scheme whose plot is FP's: fp, or auto (FP here)."),
+    ("log", "linear"): ("Spacing", "Spacing of a kc grid."),
+    ("dmt", "linear"): ("InteractionLaw", "The tip-sample interaction's law."),
+    ("motion", "force"): ("OperatorMode", "How the operator drives the handle."),
+}
+_ENUMS: dict[str, type[enum.StrEnum]] = {}
+
+
+def _choices(spec: Spec, owner: str, name: str) -> type[enum.StrEnum]:
+    """The enum of a field's choices: a named component, the same for the same choices.
+
+    Validated in lax mode (the JSON string, not an enum instance) and stored as its value
+    (``use_enum_values``): the engine receives "fp", as from a Literal.
+    """
+    assert spec.choices is not None
+    choices = tuple(spec.choices)
+    cname, doc = _ENUM_NAMES.get(choices) or (
+        f"{owner}{name.title().replace('_', '')}",
+        spec.describe(),
+    )
+    found = _ENUMS.get(cname)
+    if found is not None:
+        if tuple(m.value for m in found) != choices:  # pragma: no cover - a naming slip
+            raise TypeError(f"enum {cname} has two sets of choices")
+        return found
+    made = enum.StrEnum(cname, [(c.upper(), c) for c in choices])  # type: ignore[misc]
+    made.__doc__ = doc
+    _ENUMS[cname] = made
+    return made
+
+
 def _kc_kind(value: Any) -> str | None:
     if isinstance(value, list):
         return "kc-list"
@@ -306,13 +347,15 @@ def _field(
     if kind == "float":
         ann: Any = float
         if owner == "Weights":
+            # 0 (off) or at least MIN_WEIGHT: stated, and checked by _weight; an anyOf of
+            # {const 0} and {minimum} would make generators build a union that rejects 1.0
             ann = Annotated[float, AfterValidator(_weight)]
             desc = desc.rstrip(".") + f"; 0 (off) or at least {MIN_WEIGHT:g}."
-            extra["json_schema_extra"] = {"anyOf": [{"const": 0}, {"minimum": MIN_WEIGHT}]}
     elif kind == "int":
         ann = Annotated[int, BeforeValidator(_integral)]
     elif kind == "str":
-        ann = Literal[tuple(spec.choices)] if spec.choices else str
+        # choices: a named enum component (one per set of choices, shared by every request)
+        ann = Annotated[_choices(spec, owner, name), Field(strict=False)] if spec.choices else str
     elif kind == "bool":
         ann = bool
     elif kind == "group":
@@ -385,6 +428,7 @@ def request_model(req: rq.RequestDef) -> type[BaseModel]:
         extra="forbid",
         allow_inf_nan=False,
         strict=True,
+        use_enum_values=True,
         json_schema_extra={"examples": examples} if examples else None,  # type: ignore[dict-item]
     )
     model = create_model(req.name, __base__=Strict, __doc__=doc, **fields)
@@ -584,7 +628,11 @@ class Health(Out):
     """Liveness or readiness of the service."""
 
     status: str = Field(description="ok (alive) or ready (workers warm).", examples=["ok"])
-    workers: int | None = Field(None, description="Warm solver workers (count).", examples=[2])
+    workers: int | None = Field(
+        None,
+        description="Warm solver workers (count); null from /healthz, which does not ask them.",
+        examples=[2],
+    )
 
 
 # -- errors -----------------------------------------------------------------------------------
@@ -608,5 +656,25 @@ class Problem(BaseModel):
     title: str = Field(description="Short summary of the problem type.", examples=["Invalid input"])
     status: int = Field(description="HTTP status code.", examples=[422])
     detail: str = Field(description="Explanation of this occurrence.")
-    instance: str | None = Field(None, description="Path of the request.", examples=["/v1/tune"])
-    errors: list[FieldError] | None = Field(None, description="Each invalid field (validation).")
+    # absent, never null, when they do not apply
+    instance: str = Field(
+        None,  # type: ignore[assignment]
+        description="Path of the request.",
+        examples=["/v1/tune"],
+        json_schema_extra=_no_default,
+    )
+    errors: list[FieldError] = Field(
+        None,  # type: ignore[assignment]
+        description="Each invalid field (invalid input only).",
+        json_schema_extra=_no_default,
+    )
+
+
+class PlotData(RootModel[dict[str, Any]]):
+    """The data behind a plot (Accept: application/json): ``kind``, the request's case and
+    the plotted series in SI units, each named with its unit (``solver.plot_data``)."""
+
+
+class Controller(RootModel[dict[str, Any]]):
+    """The exported controller (Accept: application/json): its difference equations at Te,
+    their coefficients and its state space, as ``bilatune.sim.to_json`` gives them (SI)."""

@@ -18,6 +18,7 @@ from ..schemas import (
     MAX_SIMULATE_SAMPLES,
     PlotApproachRequest,
     PlotBodeRequest,
+    PlotData,
     PlotLlewellynRequest,
     PlotParetoRequest,
     PlotRegionRequest,
@@ -85,8 +86,8 @@ _PLOT_RESPONSES: dict[int | str, dict[str, Any]] = {
         "content": {
             "image/png": {"schema": {"type": "string", "format": "binary"}},
             "image/svg+xml": {"schema": {"type": "string"}},
-            "application/json": {"schema": {"type": "object", "additionalProperties": True}},
         },
+        "model": PlotData,  # application/json: a named component
     },
     **errors(401, 406, 408, 413, 415, 422, 500, 501, 503, 504),
 }

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Request, Response
 
-from ..schemas import ExportRequest, SimulateRequest, SimulateResult
+from ..schemas import Controller, ExportRequest, SimulateRequest, SimulateResult
 from .common import V1_ERRORS, LeanRoute, errors, gone_hooks
 from .plots import check_samples, negotiate
 
@@ -45,9 +45,9 @@ _EXPORT_RESPONSES: dict[int | str, dict[str, Any]] = {
     200: {
         "description": "The controller as JSON coefficients, or a C99 header (text/x-c).",
         "content": {
-            "application/json": {"schema": {"type": "object", "additionalProperties": True}},
             "text/x-c": {"schema": {"type": "string"}},
         },
+        "model": Controller,  # application/json: a named component
     },
     **V1_ERRORS,
     **errors(406),

@@ -1,0 +1,161 @@
+"""Fixtures of the client tests: the app in process, a live server, a generated client.
+
+``app_client`` is the service in this process (a TestClient with one solver worker);
+``server`` is a real ``python -m bilatune serve`` on a free loopback port (with an API key),
+for ``bilatune.connect``; ``generated`` is the package openapi-python-client generates from
+the committed ``openapi.json``, generated once per session into a temporary directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import types
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from fastapi.testclient import TestClient
+
+from bilatune.app.main import create_app
+from bilatune.app.settings import Settings
+
+ROOT = Path(__file__).resolve().parents[2]
+#: The key the live server is started with.
+API_KEY = "client-tests-key"
+#: Time a fresh service may take to import and warm its solvers (s).
+READY_TIMEOUT = 120.0
+#: The generated package's import name.
+GENERATED = "bilatune_generated"
+
+# Jobs of every app of these tests live in a fresh directory, never in the user's data dir.
+os.environ.setdefault("BILATUNE_DATA_DIR", tempfile.mkdtemp(prefix="bilatune-tests-"))
+
+
+def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
+    """Poll ``condition`` until it returns a true value (returned); fail after ``timeout``."""
+    t0 = time.monotonic()
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() - t0 > timeout:
+            pytest.fail(f"{what} did not happen within {timeout:g} s")
+        time.sleep(0.01)
+
+
+@pytest.fixture(scope="session")
+def app_client() -> Iterator[TestClient]:
+    """The service in this process with one solver worker, started and warm."""
+    settings = Settings(workers=1, data_dir=Path(tempfile.mkdtemp(prefix="bilatune-client-")))
+    with TestClient(create_app(settings), raise_server_exceptions=False) as c:
+        wait_for(lambda: c.get("/readyz").status_code == 200, READY_TIMEOUT, "readiness")
+        yield c
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+class LiveServer:
+    """``python -m bilatune serve`` on a free loopback port; ``url`` is its base URL."""
+
+    def __init__(self, **env: str) -> None:
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.data = Path(tempfile.mkdtemp(prefix="bilatune-live-"))
+        full = {
+            **os.environ,
+            "BILATUNE_WORKERS": "2",
+            "BILATUNE_DATA_DIR": str(self.data),
+            "BILATUNE_LOG_LEVEL": "warning",
+            "BILATUNE_ACCESS_LOG": "false",
+            **env,
+        }
+        cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=full)
+
+        def ready() -> bool:
+            assert self.proc.poll() is None, "the server exited"
+            with contextlib.suppress(httpx.TransportError):
+                return httpx.get(f"{self.url}/readyz", timeout=2).status_code == 200
+            return False
+
+        wait_for(ready, READY_TIMEOUT, "the server's readiness")
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(30)
+        except subprocess.TimeoutExpired:  # pragma: no cover - a hung server
+            self.proc.kill()
+            self.proc.wait(10)
+        shutil.rmtree(self.data, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def server() -> Iterator[LiveServer]:
+    """A live service on loopback with an API key (``API_KEY``) and two solver workers."""
+    s = LiveServer(BILATUNE_API_KEY=API_KEY)
+    try:
+        yield s
+    finally:
+        s.stop()
+
+
+def generate(openapi: Path, out: Path) -> str:
+    """Run openapi-python-client on ``openapi`` into ``out``; its output (stdout + stderr)."""
+    bindir = str(Path(sys.executable).parent)  # its ruff post-hooks are on the venv's PATH
+    env = {**os.environ, "PATH": bindir + os.pathsep + os.environ.get("PATH", "")}
+    exe = shutil.which("openapi-python-client", path=env["PATH"])
+    assert exe is not None, "openapi-python-client is not installed (the dev extra pins it)"
+    proc = subprocess.run(
+        [
+            exe,
+            "generate",
+            "--path",
+            str(openapi),
+            "--meta",
+            "none",
+            "--output-path",
+            str(out),
+            "--fail-on-warning",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )
+    text = (proc.stdout + proc.stderr).strip()
+    assert proc.returncode == 0, text
+    return text
+
+
+@pytest.fixture(scope="session")
+def generated(tmp_path_factory: pytest.TempPathFactory) -> Iterator[types.ModuleType]:
+    """The client openapi-python-client generates from the committed openapi.json, imported
+    (it must print nothing but the line naming where it writes)."""
+    root = tmp_path_factory.mktemp("generated")
+    out = root / GENERATED
+    text = generate(ROOT / "openapi.json", out)
+    assert text.splitlines() == [f"Generating {out}"], f"the generator printed:\n{text}"
+    sys.path.insert(0, str(root))
+    try:
+        yield importlib.import_module(GENERATED)
+    finally:
+        sys.path.remove(str(root))
+        for name in [m for m in sys.modules if m.split(".")[0] == GENERATED]:
+            del sys.modules[name]
