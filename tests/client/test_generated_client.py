@@ -19,7 +19,6 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-import bilatune
 from bilatune import solver
 
 from .conftest import wait_for
@@ -218,7 +217,7 @@ PLOTS: dict[str, dict[str, Any]] = {
 def test_plots_data(gen: Gen, kind: str) -> None:
     m = gen.m
     request_model = getattr(m, f"Plot{kind.capitalize()}Request")
-    call = getattr(gen.api(f"plots.plot_{kind}"), "sync_detailed")
+    call = gen.api(f"plots.plot_{kind}").sync_detailed
     if kind == "sweep":
         options: dict[str, Any] = {"kc": [0.05, 2.4, 48.0], "scaling": {"af": AF}}
         results = solver.sweep(options["kc"], scaling=options["scaling"])
