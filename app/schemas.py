@@ -616,11 +616,17 @@ class Job(Out):
         examples=["running"],
     )
     created: str = Field(description="When it was submitted (UTC, RFC 3339).")
-    started: str | None = Field(description="When it first ran (UTC, RFC 3339).")
-    finished: str | None = Field(description="When it stopped (UTC, RFC 3339).")
+    started: str | None = Field(
+        description="When it first ran (UTC, RFC 3339); null while it is queued."
+    )
+    finished: str | None = Field(
+        description="When it stopped (UTC, RFC 3339); null while it is queued or running."
+    )
     progress: JobProgress = Field(description="Stiffnesses done out of total, and times.")
     summary: SweepSummary = Field(description="Results stored so far, by status.")
-    message: str | None = Field(description="Why it failed, was cancelled or interrupted.")
+    message: str | None = Field(
+        description="Why it failed, was cancelled or interrupted; null otherwise."
+    )
     links: JobLinks = Field(description="Related resources.")
 
 

@@ -264,7 +264,7 @@ class Requirements:
         None,
         unit="",
         help="Felt/ideal contact stiffness at low frequency must be at least this, in (0, 1) "
-        "(1 needs an infinite Kfp)",
+        "(1 needs an infinite Kfp); null: no limit",
         gt=0,
         lt=1,
         nullable=True,
@@ -272,7 +272,7 @@ class Requirements:
     free_motion_damping: float | None = quantity(
         None,
         unit="N·s/m",
-        help="Viscosity felt in free motion Af/(Ad·Gn) + Bv must be at most this",
+        help="Viscosity felt in free motion Af/(Ad·Gn) + Bv must be at most this; null: no limit",
         gt=0,
         nullable=True,
     )

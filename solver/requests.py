@@ -237,8 +237,8 @@ PLOT_REGION = RequestDef(
             flag="--keq",
             default=[0.05, 2.4, 48.0],
         ),
-        "ad_range": _pair("Ad axis [low, high]", [1e4, 1e8]),
-        "af_range": _pair("Af axis [low, high]", [1e5, 1e10]),
+        "ad_range": _pair("Ad axis [low, high] (dimensionless)", [1e4, 1e8]),
+        "af_range": _pair("Af axis [low, high] (dimensionless)", [1e5, 1e10]),
         # points² cells per boundary: 1000 keeps a region plot's data within ~10 MB.
         "points": Spec("int", "", "Grid points per axis (count)", ge=2, le=1000, default=60),
     },

@@ -65,11 +65,15 @@ class Limits(Section):
     """Necessary bounds at the result's gains (FP, Table 2) or the DFF bound."""
 
     gn_lim: float | None = out(
-        unit="m/(N·s)", help="Numerical-stability bound Gn_lim = Af/(Ad·(Kfp·Te/2 + Bfp))"
+        unit="m/(N·s)",
+        help="Numerical-stability bound Gn_lim = Af/(Ad·(Kfp·Te/2 + Bfp)); null for DFF and "
+        "without gains",
     )
-    kfp_max: float | None = out(unit="N/m", help="Kfp < 4·Mv/Te²")
-    bfp_min: float | None = out(unit="N·s/m", help="Bfp > Kfp·Te/2 − Bv")
-    bfp_max: float | None = out(unit="N·s/m", help="Bfp < Bv·(1+δ)/(1−δ)")
+    kfp_max: float | None = out(unit="N/m", help="Kfp < 4·Mv/Te²; null for DFF")
+    bfp_min: float | None = out(
+        unit="N·s/m", help="Bfp > Kfp·Te/2 − Bv; null for DFF and without gains"
+    )
+    bfp_max: float | None = out(unit="N·s/m", help="Bfp < Bv·(1+δ)/(1−δ); null for DFF")
     r_max: float | None = out(unit="", help="DFF: the paper's Rmax = γ/keq (continuous loop)")
     r_max_sampled: float | None = out(
         unit="", help="DFF: γs/keq, the bound of the loop sampled at Te (the verdict's)"
@@ -83,17 +87,30 @@ class Limits(Section):
 class Stability(Section):
     """The stability certificate: Llewellyn on the band (FP) or Routh-Hurwitz (DFF)."""
 
-    certified: bool | None = out(
-        "bool", help="Llewellyn's C1, C2, C3 >= 0 on the whole band (FP); DFF stable (DFF)"
+    certified: bool = out(
+        "bool",
+        help="Llewellyn's C1, C2, C3 >= 0 on the whole band (FP); DFF stable (DFF)",
+        required=True,
     )
-    band: list[float] | None = out("list", item="float", unit="rad/s", help="[w_min, w_max]")
+    band: list[float] | None = out(
+        "list", item="float", unit="rad/s", help="[w_min, w_max]; null for DFF"
+    )
     w_c: float | None = out(
         unit="rad/s",
-        help="First frequency where a Llewellyn condition fails; null if none below π/Te",
+        help="First frequency where a Llewellyn condition fails; null if none below π/Te, "
+        "and for DFF",
     )
-    c1_min: float | None = out(unit="m/(N·s)", help="Minimum of C1 = Re p11 on the band")
-    c2_min: float | None = out(unit="m/(N·s)", help="Minimum of C2 = Re p22 on the band")
-    c3_min: float | None = out(unit="m²/(N·s)²", help="Minimum of C3 on the band")
+    c1_min: float | None = out(
+        unit="m/(N·s)",
+        help="Minimum of C1 = Re p11 on the band; null for DFF and without gains",
+    )
+    c2_min: float | None = out(
+        unit="m/(N·s)",
+        help="Minimum of C2 = Re p22 on the band; null for DFF and without gains",
+    )
+    c3_min: float | None = out(
+        unit="m²/(N·s)²", help="Minimum of C3 on the band; null for DFF and without gains"
+    )
     certified_points: int | None = out(
         "int",
         help="Frequencies of the certificate grid when it fell back to one (count); null when "
@@ -116,18 +133,29 @@ class Stability(Section):
 class Transparency(Section):
     """How close the felt impedance is to the ideal (Eq. 27, 30) and the objective."""
 
-    contact_error: float | None = out(help="e_c = s/Kfp, s = Af·keq/Ad (dimensionless)")
-    free_motion_error: float | None = out(help="e_n = Af/(Ad·Gn·Bv) (dimensionless)")
-    damping_error: float | None = out(help="e_b = Bfp/Bv (dimensionless)")
-    objective: float | None = out(help="J, the weighted sum of the errors (dimensionless)")
+    # (describe() appends "(dimensionless)" to a float without a unit)
+    contact_error: float | None = out(
+        help="e_c = s/Kfp, s = Af·keq/Ad; 0 for DFF; null without gains (infeasible)"
+    )
+    free_motion_error: float | None = out(
+        help="e_n = Af/(Ad·Gn·Bv); 0 for DFF; null without gains (infeasible)"
+    )
+    damping_error: float | None = out(
+        help="e_b = Bfp/Bv; 0 for DFF; null without gains (infeasible)"
+    )
+    objective: float | None = out(
+        help="J, the weighted sum of the errors; null without gains, and for given gains "
+        "of an FP analysis (no objective was minimized)"
+    )
     relaxed_bound: float | None = out(
-        help="Lower bound on J from the convex relaxation (dimensionless)"
+        help="Lower bound on J from the convex relaxation; null for DFF, for given gains, "
+        "and when infeasible"
     )
     contact_stiffness_ratio: float | None = out(
-        help="Felt/ideal contact stiffness at low frequency, 1/(1+e_c) (dimensionless)"
+        help="Felt/ideal contact stiffness at low frequency, 1/(1+e_c); null without gains"
     )
     free_motion_damping: float | None = out(
-        unit="N·s/m", help="Viscosity felt in free motion Af/(Ad·Gn) + Bv"
+        unit="N·s/m", help="Viscosity felt in free motion Af/(Ad·Gn) + Bv; null without gains"
     )
 
 
@@ -135,7 +163,7 @@ class Transparency(Section):
 class Diagnosis(Section):
     """Why a request is infeasible and what to relax."""
 
-    reason: str | None = out("str", help="Kind of conflict", required=True)
+    reason: str = out("str", help="Kind of conflict", required=True)
     conflicts: list[str] = out(
         "list", item="str", help="The conflicting requirements and constraints", required=True
     )
@@ -147,15 +175,19 @@ class Diagnosis(Section):
     relax: list[str] = out(
         "list", item="str", help="What to relax, each a sentence with its value", required=True
     )
-    message: str | None = out("str", help="The diagnosis in one sentence", required=True)
+    message: str = out("str", help="The diagnosis in one sentence", required=True)
 
 
 @dataclass(frozen=True)
 class SolverStats(Section):
     """How the result was computed (informative: not part of the answer)."""
 
-    iterations: int | None = out("int", help="Solver iterations (count)")
-    time_ms: float | None = out(unit="ms", help="Wall time of the request in the engine")
+    iterations: int | None = out(
+        "int", help="Solver iterations (count); null for a rejected sweep item"
+    )
+    time_ms: float | None = out(
+        unit="ms", help="Wall time of the request in the engine; null for a rejected sweep item"
+    )
     rounds: int | None = out("int", help="Cutting-plane rounds (count)")
     nlp: str | None = out("str", help="NLP method that produced the gains")
     return_status: str | None = out("str", help="The NLP's return status")
@@ -249,14 +281,17 @@ class DffReport(Section):
     poles_z: list[list[float]] = out(
         "list",
         item="pair",
-        help="Closed-loop poles of the sampled loop (z) as [re, im]",
+        help="Closed-loop poles of the sampled loop in the z-plane as [re, im] (dimensionless)",
         required=True,
     )
     max_pole_modulus: float = out(
         unit="", help="Largest |z| of the sampled poles: stable iff < 1", required=True
     )
     ways_out: WaysOut | None = out(
-        "group", group=WaysOut, help="When unstable: raise Ad or lower Af", required=True
+        "group",
+        group=WaysOut,
+        help="When unstable: raise Ad or lower Af; null when stable",
+        required=True,
     )
 
 
@@ -310,22 +345,45 @@ class TuneResult(Section):
         required=True,
     )
     scheme: str = out("str", help="Scheme of the result: fp or dff", required=True)
-    kc: float | None = out(unit="N/m", help="Cantilever stiffness kc", required=True)
-    keq: float | None = out(unit="N/m", help="Environment stiffness keq", required=True)
+    kc: float | None = out(
+        unit="N/m",
+        help="Cantilever stiffness kc; null for a sweep item whose kc is not a number",
+        required=True,
+    )
+    keq: float | None = out(
+        unit="N/m",
+        help="Environment stiffness keq; null for a rejected sweep item",
+        required=True,
+    )
     scaling: AppliedScaling | None = out(
-        "group", group=AppliedScaling, help="Scaling factors used", required=True
+        "group",
+        group=AppliedScaling,
+        help="Scaling factors used; null for a rejected sweep item",
+        required=True,
     )
     gains: Gains | None = out(
-        "group", group=Gains, help="Certified gains; null for DFF or infeasible", required=True
+        "group",
+        group=Gains,
+        help="Certified gains; null for DFF, infeasible, or a rejected sweep item",
+        required=True,
     )
     limits: Limits | None = out(
-        "group", group=Limits, help="Necessary bounds at these gains", required=True
+        "group",
+        group=Limits,
+        help="Necessary bounds at these gains; null for a rejected sweep item",
+        required=True,
     )
     stability: Stability | None = out(
-        "group", group=Stability, help="The stability certificate", required=True
+        "group",
+        group=Stability,
+        help="The stability certificate; null for a rejected sweep item",
+        required=True,
     )
     transparency: Transparency | None = out(
-        "group", group=Transparency, help="Transparency figures", required=True
+        "group",
+        group=Transparency,
+        help="Transparency figures; null for a rejected sweep item",
+        required=True,
     )
     active: list[str] = out(
         "list", item="str", help="Constraints binding at the optimum", required=True
@@ -333,12 +391,11 @@ class TuneResult(Section):
     diagnosis: Diagnosis | None = out(
         "group",
         group=Diagnosis,
-        help="For infeasible: what conflicts, what to relax",
+        help="For infeasible: what conflicts, what to relax; null otherwise",
         required=True,
     )
-    solver: SolverStats | None = out(
-        "group", group=SolverStats, help="How it was computed", required=True
-    )
+    # never None once built (__post_init__ fills it in): not nullable in the schema
+    solver: SolverStats = out("group", group=SolverStats, help="How it was computed", required=True)
     dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict and ways out")
     choice: Choice | None = out("group", group=Choice, help="What auto chose and why")
     message: str | None = out("str", help="Why a sweep item was rejected (status error)")
@@ -368,8 +425,17 @@ class TuneResult(Section):
 class Check(Section):
     """One necessary condition at given gains."""
 
-    value: float | None = out(help="The quantity checked (in its own unit)", required=True)
-    bound: float | None = out(help="Its bound (same unit)", required=True)
+    value: float | None = out(
+        unit="the unit its condition in Checks names",
+        help="The quantity checked; null when not finite (none found: the Llewellyn check's "
+        "w_c when no condition fails)",
+        required=True,
+    )
+    bound: float | None = out(
+        unit="the unit of the value",
+        help="Its bound; null when not finite (no bound at these gains)",
+        required=True,
+    )
     ok: bool = out("bool", help="Whether the condition holds", required=True)
 
 
@@ -408,9 +474,19 @@ class Checks(Section):
 class ComplexCurve(Section):
     """A complex curve on a frequency grid (an impedance, N·s/m)."""
 
-    re: list[float | None] = out("list", item="float", help="Real part", required=True)
-    im: list[float | None] = out("list", item="float", help="Imaginary part", required=True)
-    mag: list[float | None] = out("list", item="float", help="Magnitude", required=True)
+    re: list[float | None] = out(
+        "list", item="float", unit="N·s/m", help="Real part; null where not finite", required=True
+    )
+    im: list[float | None] = out(
+        "list",
+        item="float",
+        unit="N·s/m",
+        help="Imaginary part; null where not finite",
+        required=True,
+    )
+    mag: list[float | None] = out(
+        "list", item="float", unit="N·s/m", help="Magnitude; null where not finite", required=True
+    )
     phase_deg: list[float | None] = out(
         "list", item="float", unit="°", help="Phase, unwrapped along the grid", required=True
     )
@@ -496,19 +572,23 @@ class AnalyzeResult(Section):
 class ParetoPoint(Section):
     """One certified tuning on the contact/free-motion front."""
 
-    contact_error: float = out(help="e_c (dimensionless)", required=True)
-    free_motion_error: float = out(help="e_n (dimensionless)", required=True)
+    contact_error: float = out(help="e_c", required=True)
+    free_motion_error: float = out(help="e_n", required=True)
     contact_stiffness_ratio: float = out(
-        help="Felt/ideal contact stiffness, 1/(1+e_c) (dimensionless)", required=True
+        help="Felt/ideal contact stiffness, 1/(1+e_c)", required=True
     )
     free_motion_damping: float = out(
         unit="N·s/m", help="Viscosity felt in free motion", required=True
     )
     gains: Gains = out("group", group=Gains, help="The gains of the point", required=True)
     certified: bool = out("bool", help="Llewellyn certificate on the band", required=True)
-    w_c: float | None = out(unit="rad/s", help="First Llewellyn failure", required=True)
+    w_c: float | None = out(
+        unit="rad/s", help="First Llewellyn failure; null if none below π/Te", required=True
+    )
     slope: float | None = out(
-        help="d e_c / d e_n along the front (dimensionless, <= 0)", required=True
+        help="d e_c / d e_n along the front, <= 0; null where it is not defined (a front of "
+        "one point, or neighbours with the same e_n)",
+        required=True,
     )
 
 
@@ -527,7 +607,9 @@ class ParetoResult(Section):
     points: list[ParetoPoint] = out(
         "list", group=ParetoPoint, item="group", help="The front's points", required=True
     )
-    message: str | None = out("str", help="Why there is no front (infeasible)", required=True)
+    message: str | None = out(
+        "str", help="Why there is no front (infeasible); null when there is one", required=True
+    )
 
 
 # -- simulate -----------------------------------------------------------------------------------
@@ -625,12 +707,20 @@ class SimSummary(Section):
 
     duration: float = out(unit="s", help="Time simulated", required=True)
     samples: int = out("int", help="Samples simulated (count)", required=True)
-    fm_max: float | None = out(unit="N", help="Largest force felt", required=True)
-    fm_min: float | None = out(
-        unit="N", help="Smallest (most attractive) force felt", required=True
+    fm_max: float | None = out(
+        unit="N", help="Largest force felt; null when not finite (diverged)", required=True
     )
-    fe_max: float | None = out(unit="N", help="Largest force on the tip", required=True)
-    fe_min: float | None = out(unit="N", help="Smallest force on the tip", required=True)
+    fm_min: float | None = out(
+        unit="N",
+        help="Smallest (most attractive) force felt; null when not finite (diverged)",
+        required=True,
+    )
+    fe_max: float | None = out(
+        unit="N", help="Largest force on the tip; null when not finite (diverged)", required=True
+    )
+    fe_min: float | None = out(
+        unit="N", help="Smallest force on the tip; null when not finite (diverged)", required=True
+    )
     events: int = out("int", help="Events (count)", required=True)
     bounded: bool = out("bool", help="The verdict", required=True)
 
@@ -641,8 +731,14 @@ class SimTuning(Section):
 
     status: str = out("str", help="optimal or infeasible", required=True)
     scheme: str = out("str", help="The scheme tune chose (fp or dff)", required=True)
-    certified: bool | None = out("bool", help="Its Llewellyn certificate", required=True)
-    w_c: float | None = out(unit="rad/s", help="Its first Llewellyn failure", required=True)
+    certified: bool | None = out(
+        "bool", help="Its stability certificate; null when it has none", required=True
+    )
+    w_c: float | None = out(
+        unit="rad/s",
+        help="Its first Llewellyn failure; null if none below π/Te, and for DFF",
+        required=True,
+    )
 
 
 @dataclass
@@ -663,7 +759,10 @@ class SimulateResult(Section):
         "str", help="given or tune (where the gains came from); null for DFF", required=True
     )
     tune: SimTuning | None = out(
-        "group", group=SimTuning, help="The tuning that gave the gains, when one ran", required=True
+        "group",
+        group=SimTuning,
+        help="The tuning that gave the gains, when one ran; null for given gains and for dff",
+        required=True,
     )
     series: SimSeries = out("group", group=SimSeries, help="The time series", required=True)
     events: list[SimEvent] = out(
@@ -672,7 +771,10 @@ class SimulateResult(Section):
     verdict: SimVerdict = out("group", group=SimVerdict, help="The verdict", required=True)
     summary: SimSummary = out("group", group=SimSummary, help="Key figures", required=True)
     reversed_at: float | None = out(
-        unit="s", help="When the operator stopped pressing (motion mode)", required=True
+        unit="s",
+        help="When the operator stopped pressing (motion mode); null in force mode or when "
+        "the press force was never reached",
+        required=True,
     )
     experiment: dict[str, Any] = out(
         "object",
