@@ -347,10 +347,13 @@ def _field(
     if kind == "float":
         ann: Any = float
         if owner == "Weights":
-            # 0 (off) or at least MIN_WEIGHT: stated, and checked by _weight; an anyOf of
-            # {const 0} and {minimum} would make generators build a union that rejects 1.0
+            # 0 (off) or at least MIN_WEIGHT, as a `not` on the gap between: an anyOf of
+            # {const 0} and {minimum} made generators build a union that rejected 1.0
             ann = Annotated[float, AfterValidator(_weight)]
             desc = desc.rstrip(".") + f"; 0 (off) or at least {MIN_WEIGHT:g}."
+            extra["json_schema_extra"] = {
+                "not": {"exclusiveMinimum": 0, "exclusiveMaximum": MIN_WEIGHT}
+            }
     elif kind == "int":
         ann = Annotated[int, BeforeValidator(_integral)]
     elif kind == "str":
