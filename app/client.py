@@ -38,7 +38,7 @@ import contextlib
 import dataclasses
 import json
 import time
-from collections.abc import AsyncIterator, Callable, Iterable, Iterator, Mapping
+from collections.abc import AsyncGenerator, Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import httpx
@@ -247,10 +247,11 @@ class _Base:
 
     @staticmethod
     def _fetch_due(job: Mapping[str, Any], yielded: int) -> bool:
-        """Whether to read the results now: the job has stopped, or a twentieth more of it
-        is done than what was yielded (each read streams the results from the start)."""
-        p = job["progress"]
-        return job["status"] not in _ACTIVE or p["done"] - yielded >= max(1, p["total"] // 20)
+        """Whether to read the results now: the job has stopped, or at least half as many
+        new items are done as were yielded (each read streams the results from the start,
+        so all the reads of a job come to at most about three times its results)."""
+        new = job["progress"]["done"] - yielded
+        return job["status"] not in _ACTIVE or new >= max(1, yielded // 2)
 
 
 class Client(_Base):
@@ -402,7 +403,7 @@ class Client(_Base):
         finally:
             close()
             if job["status"] in _ACTIVE:  # left early: the job is of no use to anyone
-                with contextlib.suppress(httpx.HTTPError, ServiceError):
+                with contextlib.suppress(httpx.HTTPError, ServiceError, RuntimeError):  # closed
                     self._call("DELETE", f"/v1/sweeps/{job['id']}")
 
 
@@ -482,6 +483,16 @@ class AsyncClient(_Base):
         out: dict[str, Any] = (await self._call("GET", "/v1/defaults")).json()
         return out
 
+    async def plot(self, kind: str, fmt: str = "svg", **options: Any) -> Any:
+        """A plot as SVG text, PNG bytes, or its data (``fmt="json"``)."""
+        accept = {"svg": "image/svg+xml", "png": "image/png", "json": "application/json"}[fmt]
+        r = await self._call(
+            "POST", f"/v1/plots/{kind}", json=_body(options), headers={"Accept": accept}
+        )
+        if fmt == "json":
+            return r.json()
+        return r.text if fmt == "svg" else r.content
+
     async def sweep(
         self, kcs: Kcs, *, progress: Progress = None, **options: Any
     ) -> list[TuneResult]:
@@ -491,7 +502,7 @@ class AsyncClient(_Base):
 
     async def iter_sweep(
         self, kcs: Kcs, *, progress: Progress = None, **options: Any
-    ) -> AsyncIterator[TuneResult]:
+    ) -> AsyncGenerator[TuneResult, None]:
         """The results of a sweep job in input order, as they are done (see
         ``Client.iter_sweep``); closing it early cancels the job."""
         body, expected = self._job_request(kcs, options)
@@ -529,7 +540,7 @@ class AsyncClient(_Base):
         finally:
             close()
             if job["status"] in _ACTIVE:
-                with contextlib.suppress(httpx.HTTPError, ServiceError):
+                with contextlib.suppress(httpx.HTTPError, ServiceError, RuntimeError):  # closed
                     await self._call("DELETE", f"/v1/sweeps/{job['id']}")
 
 

@@ -673,7 +673,7 @@ class Problem(BaseModel):
         json_schema_extra=_no_default,
     )
     errors: list[FieldError] = Field(
-        None,  # type: ignore[assignment]
+        None,  # type: ignore[arg-type]
         description="Each invalid field (invalid input only).",
         json_schema_extra=_no_default,
     )
