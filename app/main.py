@@ -18,6 +18,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from . import errors, openapi
 from .routes import analyze, meta, pareto, plots, sweep, tune
 from .routes.common import require_api_key
+from .routes.page import install_page
 from .settings import Settings
 from .workers import SolverPool
 
@@ -154,6 +155,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router, prefix="/v1", dependencies=v1)
     app.include_router(meta.router, prefix="/v1", dependencies=v1)
     app.include_router(meta.probes)
+    install_page(app)  # GET /: the bench page (not in the API's schema)
 
     if cfg.cors_origins:
         app.add_middleware(
