@@ -79,6 +79,10 @@ def test_wheel_holds_one_package(wheel: Path) -> None:
     assert "bilatune/__main__.py" in names
     for sub in ("models", "solver", "app", "app/routes"):
         assert f"bilatune/{sub}/__init__.py" in names
+    static = ROOT / "app" / "static"  # the bench page (GET /) ships with the package
+    for path in static.rglob("*"):
+        if path.is_file():
+            assert f"bilatune/app/static/{path.relative_to(static).as_posix()}" in names
     assert not any(
         n.startswith(("bilatune/tests", "bilatune/bench", "bilatune/docs")) for n in names
     )
@@ -115,6 +119,23 @@ def test_clean_install_command_line(clean_env: Path) -> None:
     assert "tune" in proc.stdout and "serve" in proc.stdout
     proc = _run(clean_env, str(clean_env / "bin" / "python"), "-m", "bilatune", "tune", "--kc", "0")
     assert proc.returncode == 2 and proc.stderr.startswith("bilatune: error: --kc"), proc.stderr
+
+
+def test_clean_install_serves_the_page(clean_env: Path) -> None:
+    code = (
+        "from fastapi.testclient import TestClient\n"
+        "from bilatune.app.main import create_app\n"
+        "from bilatune.app.settings import Settings\n"
+        "c = TestClient(create_app(Settings(workers=0)))\n"
+        "for path in ('/', '/static/js/main.js', '/static/style.css'):\n"
+        "    r = c.get(path)\n"
+        "    print(path, r.status_code, len(r.content))\n"
+    )
+    proc = _run(clean_env, str(clean_env / "bin" / "python"), "-c", code)
+    assert proc.returncode == 0, proc.stderr
+    for line in proc.stdout.splitlines():
+        _, status, size = line.split()
+        assert status == "200" and int(size) > 100, line
 
 
 def test_editable_install_is_the_checkout() -> None:
