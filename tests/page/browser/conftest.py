@@ -11,41 +11,32 @@ the service for anything.
 from __future__ import annotations
 
 import os
-import shutil
 import socket
 import subprocess
 import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-#: Where the screenshots go (the README shows one of them).
-SHOTS = Path(os.environ.get("BILATUNE_PAGE_SHOTS", ROOT / "docs" / "img"))
-CHROMIUM = os.environ.get("BILATUNE_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
-HOW = (
-    "no Chromium for the page's browser tests: `sudo apt-get install chromium` "
-    "(or set BILATUNE_CHROMIUM to a Chromium binary)"
+from tests.page.browser.helpers import (
+    API_KEY,
+    ARGS,
+    CHROMIUM,
+    HOW,
+    READY_TIMEOUT,
+    ROOT,
+    WIDE,
+    Service,
 )
-#: A closed network stalls Chromium's background services without these.
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-API_KEY = "page-tests-key"
-WIDE, NARROW = 1280, 390
-READY_TIMEOUT = 120.0
+
+# No browser: this folder's tests are skipped, with one line saying how to get one; in CI,
+# which installs it (.ci/run), they run and fail instead.
+if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)) and not os.environ.get("CI"):
+    pytest.skip(HOW, allow_module_level=True)
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -62,24 +53,11 @@ def _free_port() -> int:
         return port
 
 
-@dataclass
-class Service:
-    """The running service: its base URL and an authenticated client for direct calls."""
-
-    base: str
-    client: httpx.Client
-
-    def post(self, path: str, body: dict[str, Any], **headers: str) -> httpx.Response:
-        return self.client.post(path, json=body, headers=headers)
-
-
 @pytest.fixture(scope="session")
 def chromium() -> str:
     """The browser's path; skip (fail in CI, which installs it) when there is none."""
     if not (os.path.isfile(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must run the page tests: {HOW}")
-        pytest.skip(HOW)
+        pytest.fail(f"CI must run the page tests: {HOW}")
     return CHROMIUM
 
 
@@ -173,36 +151,3 @@ def page(browser: Any, service: Service, request: pytest.FixtureRequest) -> Iter
     unexpected = [e for e in watch.errors if not any(a in e for a in allowed)]
     assert unexpected == [], f"errors in the browser console: {unexpected}"
     assert watch.foreign == [], f"the page asked other hosts: {watch.foreign}"
-
-
-def open_page(page: Any, query: str = "") -> None:
-    """Load the page (with a query string, as a shared link) and wait until it is built."""
-    page.goto(f"/{query}")
-    page.wait_for_selector("body[data-ready]")
-
-
-def frames(page: Any) -> None:
-    """Let two animation frames pass (charts redraw at a new width after a frame)."""
-    page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
-
-
-def shoot(page: Any, view: str) -> list[Path]:
-    """Screenshots of the page as it is, at 1280 and 390 px; check 390 px needs no sideways
-    scrolling. Returns the files written (docs/img/page-VIEW-WIDTH.png)."""
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    out = []
-    for width in (WIDE, NARROW):
-        page.set_viewport_size({"width": width, "height": 900})
-        frames(page)
-        page.wait_for_function(
-            "() => [...document.querySelectorAll('.chart-box')].every(b => "
-            "!b.firstElementChild || Math.abs(b.firstElementChild.getAttribute('width') - "
-            "b.clientWidth) < 3)"
-        )
-        overflow = page.evaluate("document.documentElement.scrollWidth")
-        assert overflow <= width, f"{view} at {width} px is {overflow} px wide"
-        path = SHOTS / f"page-{view}-{width}.png"
-        page.screenshot(path=str(path), full_page=True)
-        out.append(path)
-    page.set_viewport_size({"width": WIDE, "height": 900})
-    return out

@@ -8,7 +8,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import pytest
 
-from tests.page.conftest import API_KEY, Service, open_page, shoot
+from tests.page.browser.helpers import API_KEY, Service, open_page, shoot
 
 TUNE = "#tune"
 OUT = "#tune-output"

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 from urllib.parse import urlsplit
 
-from tests.page.conftest import Service, open_page, shoot
+from tests.page.browser.helpers import Service, open_page, shoot
 
 FORM = "#analyze"
 OUT = "#check-output"
