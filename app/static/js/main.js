@@ -543,6 +543,8 @@ async function submit(viewName, event) {
     if (token !== tokens[viewName]) return;
     if (viewName === "approach") renderApproach(out, body, result);
     else renderResult(out, spec.route, body, result, { given: viewName === "check" });
+    // One column (a phone): the result is under the form, bring it into view.
+    if (window.matchMedia("(max-width: 860px)").matches) out.scrollIntoView({ block: "start" });
     status(form, viewName === "approach" ? "Done." : `Done: ${result.status || "report"}.`);
   } catch (err) {
     if (token !== tokens[viewName]) return;
@@ -734,13 +736,15 @@ function renderApproach(out, request, result) {
   const box = el("div", { class: `verdict ${v.bounded ? "good" : "bad"}`, "data-field": "verdict" });
   box.append(el("h3", { "data-field": "verdict.bounded", "data-value": String(v.bounded), text: v.bounded ? "Bounded" : "Not bounded" }));
   const osc = v.oscillation;
-  box.append(
-    el("p", {
-      text: osc
-        ? `After contact it oscillates at ${fmt(osc.frequency)} Hz, amplitude ${fmt(osc.amplitude)} N, ${osc.growth_rate > 0 ? "growing" : "decaying"} (rate ${fmt(osc.growth_rate)} 1/s).`
-        : "No oscillation after contact.",
-    }),
-  );
+  const words = [];
+  if (v.reason) words.push(`${v.reason[0].toUpperCase()}${v.reason.slice(1)}.`);
+  else if (osc) words.push(`After contact it oscillates at ${fmt(osc.frequency)} Hz, ${osc.growth_rate > 0 ? "growing" : "decaying"}.`);
+  if (osc && v.reason) words.push(`Amplitude ${fmt(osc.amplitude)} N.`);
+  else if (osc) words.push(`Amplitude ${fmt(osc.amplitude)} N, growth rate ${fmt(osc.growth_rate)} 1/s.`);
+  if (v.saturated) words.push("The force sent to the operator reached its saturation.");
+  if (typeof v.diverged_at === "number") words.push(`It diverged at t = ${fmt(v.diverged_at)} s.`);
+  box.append(el("p", { "data-field": "verdict.reason", text: words.join(" ") || "No oscillation after contact." }));
+  if (result.gains_source) box.append(el("p", { "data-field": "gains_source", text: `Gains: ${result.gains_source === "tune" ? "those that Tune returns for this request" : `${result.gains_source} in the form`}.` }));
   out.append(box);
   const grid = el("div", { class: "tables" });
   if (result.gains) grid.append(table("Gains that ran", result.gains, propertyOf(node, "gains"), "gains"));
@@ -764,32 +768,48 @@ function renderApproach(out, request, result) {
   events.forEach((e, i) => tb.append(el("tr", {}, ...cols.map((c) => el("td", { "data-field": `events[${i}].${c}`, "data-value": String(e[c]), text: cellText(c, e[c]) })))));
   if (!events.length) tb.append(el("tr", {}, el("td", { colspan: "4", text: "none" })));
   et.append(tb);
-  grid.append(el("div", { class: "table-box" }, et));
+  grid.append(el("div", { class: "table-box wide" }, et));
   out.append(grid);
-  out.append(approachChart(result));
+  const plots = el("div", { class: "plots" });
+  const t = result.series.t;
+  if (events.length && t.length) {
+    // Around the events (the approach, contact and pull-off take a second or two of the run).
+    const span = Math.max(events[events.length - 1].t - events[0].t, 0.2);
+    const lo = Math.max(t[0], events[0].t - 0.3 * span);
+    const hi = Math.min(t[t.length - 1], events[events.length - 1].t + 0.5 * span);
+    plots.append(approachChart(result, [lo, hi], "around-events", "Around the events"));
+  }
+  plots.append(approachChart(result, null, "approach", "The whole run"));
+  out.append(plots);
 }
 
-function approachChart(result) {
+function approachChart(result, range, name, title) {
   const s = result.series;
   const af = result.scaling?.af ?? null;
-  const { fig, holder } = figure("Force felt by the operator and the tip force amplified (Af·Fe) against time; events marked.");
-  fig.dataset.plot = "approach";
-  const marks = (result.events || []).map((e) => ({ x: e.t, label: e.kind.replace("_", "-"), cls: `event ${e.kind}`, data: { event: e.kind } }));
-  const panels = [
-    {
-      name: "force",
-      ylabel: "force (N)",
-      zero: true,
-      series: [
-        { y: s.fm, label: "felt Fm", cls: "s0", name: "fm" },
-        ...(af ? [{ y: s.fe.map((f) => (typeof f === "number" ? af * f : null)), label: "Af·Fe", cls: "s1", dash: "5 3", name: "af_fe" }] : []),
-      ],
-    },
-  ];
-  if (s.deflection) panels.push({ name: "deflection", ylabel: "deflection (m)", zero: true, series: [{ y: s.deflection, label: "cantilever deflection", cls: "s2" }] });
-  mount(holder, { title: "Approach–retract", xlabel: "t (s)", x: s.t, vlines: marks, panels, summary: "Force felt against time" });
-  const list = el("ul", { class: "event-list" }, ...(result.events || []).map((e) => el("li", { text: `${e.kind.replace("_", "-")} at ${fmt(e.t)} s: tip ${fmt(e.force_tip)} N, felt ${fmt(e.force_felt)} N` })));
-  fig.append(list);
+  const afFe = s.af_fe || (af && s.fe ? s.fe.map((f) => (typeof f === "number" ? af * f : null)) : null);
+  const caption = "Force felt by the operator Fm and the tip force amplified Af·Fe against time; events marked.";
+  const { fig, holder } = figure(caption);
+  fig.dataset.plot = name;
+  const events = result.events || [];
+  const marks = events.map((e) => ({ x: e.t, label: e.kind.replace("_", "-"), cls: `event ${e.kind}`, data: { event: e.kind } }));
+  let x = s.t;
+  let cut = (ys) => ys;
+  if (range) {
+    const i0 = Math.max(0, s.t.findIndex((v) => v >= range[0]));
+    let i1 = s.t.findIndex((v) => v > range[1]);
+    if (i1 < 0) i1 = s.t.length;
+    x = s.t.slice(i0, i1);
+    cut = (ys) => ys.slice(i0, i1);
+  }
+  const series = [{ y: cut(s.fm), label: "felt Fm", cls: "s0", name: "fm" }];
+  if (afFe) series.push({ y: cut(afFe), label: "Af·Fe", cls: "s1", dash: "5 3", name: "af_fe" });
+  const panels = [{ name: "force", ylabel: "force (N)", zero: true, series }];
+  if (s.deflection) panels.push({ name: "deflection", ylabel: "deflection (m)", zero: true, series: [{ y: cut(s.deflection), label: "cantilever deflection", cls: "s2" }] });
+  mount(holder, { title, xlabel: "t (s)", x, vlines: marks, panels, summary: `Force felt against time (${title.toLowerCase()})` });
+  if (!range) {
+    const list = el("ul", { class: "event-list" }, ...events.map((e) => el("li", { text: `${e.kind.replace("_", "-")} at ${fmt(e.t)} s: tip ${fmt(e.force_tip)} N, felt ${fmt(e.force_felt)} N` })));
+    fig.append(list);
+  }
   return fig;
 }
 

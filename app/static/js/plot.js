@@ -43,6 +43,10 @@ function niceStep(span, count) {
 }
 
 function ticks([lo, hi], log, count) {
+  if (log && Math.log10(hi / lo) < 1) {
+    // Less than a decade: plain steps read better than one or no power of ten.
+    return ticks([lo, hi], false, count).filter((t) => t > 0);
+  }
   if (log) {
     const a = Math.floor(Math.log10(lo));
     const b = Math.ceil(Math.log10(hi));
@@ -224,15 +228,20 @@ export function draw(spec, width) {
       );
     }
     g.append(plotArea);
+    let lastLabel = -Infinity;
+    let row = 0;
     for (const v of spec.vlines || []) {
       if (!(v.x >= xr[0] && v.x <= xr[1])) continue;
       const x = sx(v.x);
+      // Labels of close lines go one under the other.
+      row = x - lastLabel < 70 ? row + 1 : 0;
+      if (v.label) lastLabel = x;
       const line = svg("line", { x1: x, x2: x, y1: ptop, y2: pbot, class: `vline ${v.cls || ""}` });
       for (const [a, b] of Object.entries(v.data || {})) line.setAttribute(`data-${a}`, b);
       g.append(line);
       if (k === 0 && v.label) {
         const anchor = x > (left + W - right) / 2 ? "end" : "start";
-        g.append(svg("text", { x: x + (anchor === "end" ? -4 : 4), y: ptop + 13, class: `vlabel ${v.cls || ""}`, "text-anchor": anchor }, v.label));
+        g.append(svg("text", { x: x + (anchor === "end" ? -4 : 4), y: ptop + 13 + 14 * row, class: `vlabel ${v.cls || ""}`, "text-anchor": anchor }, v.label));
       }
     }
     for (const m of panel.marks || []) {
@@ -270,7 +279,7 @@ const observer =
           if (!state) continue;
           const w = Math.round(entry.contentRect.width);
           // Redraw on a change of width only, after this frame (the height follows).
-          if (Math.abs(w - state.width) < 2) continue;
+          if (w === 0 || Math.abs(w - state.width) < 2) continue; // hidden, or the same width
           requestAnimationFrame(() => render(entry.target));
         }
       });

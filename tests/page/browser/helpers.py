@@ -44,6 +44,11 @@ class Service:
     def post(self, path: str, body: dict[str, Any], **headers: str) -> httpx.Response:
         return self.client.post(path, json=body, headers=headers)
 
+    def offers(self, *routes: str) -> bool:
+        """Whether the service's schema has these routes."""
+        paths = self.client.get("/openapi.json").json()["paths"]
+        return all(r in paths for r in routes)
+
 
 def open_page(page: Any, query: str = "") -> None:
     """Load the page (with a query string, as a shared link) and wait until it is built."""
@@ -66,8 +71,8 @@ def shoot(page: Any, view: str) -> list[Path]:
         frames(page)
         page.wait_for_function(
             "() => [...document.querySelectorAll('.chart-box')].every(b => "
-            "!b.firstElementChild || Math.abs(b.firstElementChild.getAttribute('width') - "
-            "b.clientWidth) < 3)"
+            "!b.firstElementChild || b.offsetParent === null || "
+            "Math.abs(b.firstElementChild.getAttribute('width') - b.clientWidth) < 3)"
         )
         overflow = page.evaluate("document.documentElement.scrollWidth")
         assert overflow <= width, f"{view} at {width} px is {overflow} px wide"

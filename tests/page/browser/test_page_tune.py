@@ -80,6 +80,21 @@ def test_copy_the_gains(page: Any, service: Service) -> None:
     assert json.loads(page.evaluate("navigator.clipboard.readText()")) == api["gains"]
 
 
+def test_the_schemas_example_fills_the_form(page: Any, service: Service) -> None:
+    open_page(page)
+    doc = service.client.get("/openapi.json").json()
+    examples = doc["components"]["schemas"]["TuneRequest"]["examples"]
+    example = max(examples, key=len)  # the paper's case: kc, scheme, scaling, band, margin
+    page.click(f"{TUNE} button.example")
+    assert float(page.input_value(f'{TUNE} [name="scaling.af"]')) == example["scaling"]["af"]
+    assert float(page.input_value(f'{TUNE} [name="band.w_max"]')) == example["band"]["w_max"]
+    page.click(f'{TUNE} button[type="submit"]')
+    page.locator(f'{OUT} [data-field="gains.kfp"]').wait_for()
+    api = service.post("/v1/tune", example).json()
+    assert float(_value(page, "gains.kfp")) == api["gains"]["kfp"]
+    assert float(_value(page, "scaling.af")) == example["scaling"]["af"]
+
+
 @pytest.mark.console_allows("status of 422")
 def test_invalid_input_shows_the_api_message_at_the_field(page: Any, service: Service) -> None:
     open_page(page)
