@@ -65,6 +65,7 @@ def shoot(page: Any, view: str) -> list[Path]:
     """Screenshots of the page as it is, at 1280 and 390 px; check 390 px needs no sideways
     scrolling. Returns the files written (docs/img/page-VIEW-WIDTH.png)."""
     SHOTS.mkdir(parents=True, exist_ok=True)
+    page.evaluate("document.activeElement && document.activeElement.blur()")  # no caret
     out = []
     for width in (WIDE, NARROW):
         page.set_viewport_size({"width": width, "height": 900})

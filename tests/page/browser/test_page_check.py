@@ -60,6 +60,7 @@ def test_the_papers_gains_are_not_certified(page: Any, service: Service) -> None
     open_page(page, "?view=check")
     _check_paper_gains(page)
     _shows_not_certified(page, service)
+    page.click(f"{FORM} details.section > summary")  # folded again for the picture
     shoot(page, "check")
     # the link reproduces it: a new tab, the same URL, the same report without typing
     url = page.url
