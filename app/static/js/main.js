@@ -230,9 +230,16 @@ function table(caption, obj, node, prefix) {
 
 function row(label, path, v, node) {
   const unit = unitOf(node.description);
-  const th = el("th", { scope: "row", title: helpOf(node.description) || undefined, text: label });
+  const th = el("th", { scope: "row", title: helpOf(node.description) || undefined });
+  label.split(/(?<=[_.])/).forEach((part, i) => {
+    if (i) th.append(el("wbr")); // long names break after "_" or "." only
+    th.append(part);
+  });
   const td = el("td", { "data-field": path, "data-value": typeof v === "object" ? JSON.stringify(v) : String(v), text: cellText(path, v) });
   if (path === "stability.certified" && v !== null) td.classList.add(v ? "good" : "bad");
+  if (typeof v === "number" || typeof v === "boolean" || v === null || (Array.isArray(v) && v.length <= 2 && v.every((x) => typeof x === "number"))) {
+    td.classList.add("num");
+  }
   return el("tr", {}, th, td, el("td", { class: "unit", text: v === null ? "" : unit }));
 }
 
@@ -269,7 +276,7 @@ function verdict(result) {
     const bound = d.r_max_sampled !== undefined ? d.r_max_sampled : d.r_max;
     box.append(
       el("p", {
-        text: `DFF ${ok ? "stable" : "unstable"} (${s.criterion || "Routh–Hurwitz"}): R = Af/Ad = ${fmt(d.r)} ${ok ? "≤" : ">"} margin × bound = ${fmt(d.r_allowed)} (bound ${fmt(bound)}).`,
+        text: `DFF ${ok ? "stable" : "unstable"} (${(s.criterion || "Routh–Hurwitz").replace(/_/g, " ")}): R = Af/Ad = ${fmt(d.r)} ${ok ? "≤" : ">"} margin × bound = ${fmt(d.r_allowed)} (bound ${fmt(bound)}).`,
       }),
     );
   } else if (s.certified === true) {
@@ -483,7 +490,11 @@ function renderResult(out, route, request, result, { given = false } = {}) {
   if (result.checks) grid.append(checksTable(result.checks, propertyOf(node, "checks")));
   if (result.limits) grid.append(table("Limits", result.limits, propertyOf(node, "limits"), "limits"));
   if (result.transparency) grid.append(table("Transparency", result.transparency, propertyOf(node, "transparency"), "transparency"));
-  if (result.dff) grid.append(table("DFF", result.dff, propertyOf(node, "dff"), "dff"));
+  if (result.dff) {
+    const t = table("DFF", result.dff, propertyOf(node, "dff"), "dff");
+    t.classList.add("wide");
+    grid.append(t);
+  }
   if (result.active) {
     const box = el("div", { class: "table-box" });
     box.append(el("h3", { text: "Active constraints" }));
@@ -516,9 +527,9 @@ function checksTable(checks, node) {
         "tr",
         { class: c.ok ? "" : "bad-row" },
         el("th", { scope: "row", title: helpOf(sub.description) || undefined, text: name }),
-        el("td", { "data-field": `checks.${name}.value`, "data-value": String(c.value), text: fmt(c.value) }),
-        el("td", { "data-field": `checks.${name}.bound`, "data-value": String(c.bound), text: fmt(c.bound) }),
-        el("td", { "data-field": `checks.${name}.ok`, "data-value": String(c.ok), class: c.ok ? "good" : "bad", text: c.ok ? "ok" : "FAILS" }),
+        el("td", { "data-field": `checks.${name}.value`, "data-value": String(c.value), class: "num", text: fmt(c.value) }),
+        el("td", { "data-field": `checks.${name}.bound`, "data-value": String(c.bound), class: "num", text: fmt(c.bound) }),
+        el("td", { "data-field": `checks.${name}.ok`, "data-value": String(c.ok), class: `num ${c.ok ? "good" : "bad"}`, text: c.ok ? "ok" : "FAILS" }),
       ),
     );
   }
@@ -765,7 +776,7 @@ function renderApproach(out, request, result) {
     ),
   );
   const tb = el("tbody");
-  events.forEach((e, i) => tb.append(el("tr", {}, ...cols.map((c) => el("td", { "data-field": `events[${i}].${c}`, "data-value": String(e[c]), text: cellText(c, e[c]) })))));
+  events.forEach((e, i) => tb.append(el("tr", {}, ...cols.map((c) => el("td", { "data-field": `events[${i}].${c}`, "data-value": String(e[c]), class: "num", text: cellText(c, e[c]) })))));
   if (!events.length) tb.append(el("tr", {}, el("td", { colspan: "4", text: "none" })));
   et.append(tb);
   grid.append(el("div", { class: "table-box wide" }, et));
