@@ -4,10 +4,7 @@ POST /v1/export, issue 11)."""
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
 from typing import Any
-
-import pytest
 
 from tests.page.browser.helpers import Service, open_page, shoot
 
@@ -15,13 +12,6 @@ OUT = "#approach-output"
 #: The paper's FP case at kc = 2.4 N/m (Fig. 15): Af 6e6, Ad 5e4.
 CASE = {"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}}
 LINK = "?kc=2.4&scaling.af=6e6&scaling.ad=5e4"
-
-
-@pytest.fixture(autouse=True)
-def _routes(service: Service) -> Iterator[None]:
-    if not service.offers("/v1/simulate", "/v1/export"):
-        pytest.skip("this build has no /v1/simulate and /v1/export yet (issue 11)")
-    yield
 
 
 def test_approach_retract_with_the_tuned_gains(page: Any, service: Service) -> None:
