@@ -852,12 +852,12 @@ function tabs() {
 }
 
 function schemeRule(form) {
-  // gains are for FP only: "required for scheme fp, none for dff" (the request's rule).
+  // Gains are FP's: "dff (and auto) take none" (the requests' rules).
   const scheme = form.querySelector('[name="scheme"]');
   const gains = form.querySelector('fieldset[data-path="gains"]');
   if (!scheme || !gains) return;
   const sync = () => {
-    gains.disabled = scheme.value === "dff";
+    gains.disabled = scheme.value !== "fp";
   };
   scheme.addEventListener("change", sync);
   sync();
