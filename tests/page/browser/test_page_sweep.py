@@ -88,3 +88,20 @@ def test_cancel_a_running_sweep(page: Any, service: Service) -> None:
     # the next tuning is answered at once: the job freed the worker
     r = service.post("/v1/tune", {"kc": 3.3, "scaling": {"af": 7e6}})
     assert r.status_code == 200
+
+
+@pytest.mark.console_allows("status of 422")
+def test_a_bad_grid_is_refused_at_its_field(page: Any, service: Service) -> None:
+    open_page(page, "?view=sweep")
+    page.fill(f'{FORM} [name="kc.min"]', "-1")
+    page.fill(f'{FORM} [name="kc.max"]', "50")
+    page.fill(f'{FORM} [name="kc.num"]', "2.5")
+    page.click(f'{FORM} button[type="submit"]')
+    page.locator(f'{FORM} [data-error-for="kc.min"]').wait_for()
+    api = service.post("/v1/sweeps", {"kc": {"min": -1, "max": 50, "num": 2.5}})
+    assert api.status_code == 422
+    reasons = {e["field"]: e["reason"] for e in api.json()["errors"]}
+    assert set(reasons) == {"kc.min", "kc.num"}
+    for field, reason in reasons.items():
+        assert page.inner_text(f'{FORM} [data-error-for="{field}"]') == reason
+    assert page.locator(f"{OUT} .job").count() == 0  # no job was started
