@@ -214,7 +214,7 @@ function table(caption, obj, node, prefix) {
   for (const key of keys) {
     const v = obj[key];
     const sub = propertyOf(node, key);
-    const path = `${prefix}.${key}`;
+    const path = prefix ? `${prefix}.${key}` : key;
     if (v && typeof v === "object" && !Array.isArray(v) && !v.summary && !v.message && sub.properties) {
       for (const [k2, v2] of Object.entries(v)) {
         const node2 = propertyOf(sub, k2);
@@ -269,7 +269,7 @@ function verdict(result) {
     box.classList.add("bad");
     box.append(el("h3", { text: `Rejected: ${result.message || ""}` }));
   }
-  if (result.dff) {
+  if (result.dff && result.scheme === "dff") {
     const d = result.dff;
     const ok = Boolean(d.stable);
     if (result.status !== "infeasible") box.classList.add(ok ? "good" : "bad");
@@ -485,6 +485,8 @@ function renderResult(out, route, request, result, { given = false } = {}) {
     if (!given) t.append(gainsActions(result));
     grid.append(t);
   }
+  const top = Object.fromEntries(["scheme", "kc", "keq"].filter((k) => k in result).map((k) => [k, result[k]]));
+  grid.append(table("Case", top, node, ""));
   if (result.scaling) grid.append(table("Scaling", result.scaling, propertyOf(node, "scaling"), "scaling"));
   if (result.stability) grid.append(table("Certificate", result.stability, propertyOf(node, "stability"), "stability"));
   if (result.checks) grid.append(checksTable(result.checks, propertyOf(node, "checks")));

@@ -170,6 +170,7 @@ def test_the_form_is_the_schema_with_the_service_defaults(page: Any, service: Se
     api = service.post("/v1/tune", {"kc": 2.4, "contact": {}}).json()
     assert float(keq.get_attribute("data-value")) == api["gains"]["kfp"]
     assert api["keq"] < 2.4  # the contact in series softens the environment
+    assert float(_value(page, "keq")) == api["keq"]
 
 
 @pytest.mark.no_key
