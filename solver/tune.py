@@ -179,7 +179,9 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
             c1_min=sol.minima[0],
             c2_min=gn * sol.minima[1],
             c3_min=gn * sol.minima[2],
-            certified_points=len(ctx.grid()),
+            # Proven on the whole band, not sampled: no grid (its size on the grid fallback).
+            certified_points=None,
+            method=sol.method,
         ),
         transparency=Transparency(
             **figures(case.s, kfp, bfp, g, p.bv),
