@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
@@ -13,13 +12,6 @@ from tests.page.browser.helpers import Service, open_page, shoot
 
 FORM = "#sweep"
 OUT = "#sweep-output"
-
-
-@pytest.fixture(autouse=True)
-def _routes(service: Service) -> Iterator[None]:
-    if not service.offers("/v1/sweeps"):
-        pytest.skip("this build has no /v1/sweeps yet (issue 10)")
-    yield
 
 
 def _start(page: Any, num: int) -> None:

@@ -49,6 +49,8 @@ def test_tune_through_the_form_gives_the_api_gains(page: Any, service: Service) 
     assert page.inner_text(f'{OUT} [data-field="stability.certified"]') == "certified"
     assert float(_value(page, "stability.w_c")) == api["stability"]["w_c"]
     assert json.loads(_value(page, "stability.band")) == api["stability"]["band"]
+    method = page.inner_text(f'{OUT} [data-field="stability.method"]')
+    assert method == api["stability"]["method"] == "exact"
     for k in ("contact_stiffness_ratio", "free_motion_damping"):
         assert float(_value(page, f"transparency.{k}")) == api["transparency"][k]
     for k in ("gn_lim", "kfp_max", "bfp_min", "bfp_max"):
