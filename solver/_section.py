@@ -22,6 +22,11 @@ S = TypeVar("S", bound="Section")
 
 def clean(value: Any) -> Any:
     """Make ``value`` JSON-ready: sections to dicts, numpy scalars to floats, NaN/inf to None."""
+    t = type(value)
+    if t is float:  # the common case first: a sweep serializes ~50 floats per result
+        return value if math.isfinite(value) else None
+    if value is None or t is str or t is bool or t is int:
+        return value
     if isinstance(value, Section):
         return value.to_dict()
     if isinstance(value, dict):
@@ -102,9 +107,10 @@ class Section(Mapping[str, Any]):
     def to_dict(self) -> dict[str, Any]:
         """The contract's JSON of this result (plain floats, lists, dicts and None)."""
         out: dict[str, Any] = {}
+        omit = self._OMIT_NONE
         for name in self._names():
             v = getattr(self, name)
-            if v is None and name in self._OMIT_NONE:
+            if v is None and name in omit:
                 continue
             out[name] = clean(v)
         return out

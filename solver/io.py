@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -65,9 +66,9 @@ CSV_COLUMNS = (
 CSV_DFF_COLUMNS = ("dff.gamma", "dff.r", "dff.r_max", "dff.stable")
 
 
-def _cell(d: Mapping[str, Any], column: str) -> Any:
+def _cell(d: Mapping[str, Any], column: str | tuple[str, ...]) -> Any:
     v: Any = d
-    for part in column.split("."):
+    for part in column.split(".") if isinstance(column, str) else column:
         v = v.get(part) if isinstance(v, Mapping) else None
     if isinstance(v, list):
         return ";".join(str(x) for x in v)
@@ -83,8 +84,13 @@ def _format(path: str | Path) -> str:
     return fmt
 
 
+#: Seconds between two flushes of a sweep file: what was written reaches the disk within this
+#: even if the process is killed (an interruption, Ctrl-C, closes the file with everything).
+FLUSH_EVERY = 0.25
+
+
 class SweepWriter:
-    """Writes results to a .csv, .json or .jsonl stream one at a time, flushing each.
+    """Writes results to a .csv, .json or .jsonl stream one at a time, flushed every 0.25 s.
 
     Parameters
     ----------
@@ -100,9 +106,11 @@ class SweepWriter:
         if fmt not in SWEEP_FORMATS:
             raise ValidationError("fmt", f"must be one of {', '.join(SWEEP_FORMATS)}, got {fmt!r}")
         self.stream, self.fmt, self.count = stream, fmt, 0
-        self._csv = csv.DictWriter(stream, fieldnames=list(columns), extrasaction="ignore")
+        self._flushed = time.monotonic()
+        self._csv = csv.writer(stream)
+        self._columns = [tuple(c.split(".")) for c in columns]
         if fmt == ".csv":
-            self._csv.writeheader()
+            self._csv.writerow(columns)
         elif fmt == ".json":
             stream.write("[")
         stream.flush()
@@ -111,13 +119,16 @@ class SweepWriter:
         """Write one result (a ``TuneResult`` or its ``to_dict()``)."""
         d = result.to_dict() if isinstance(result, TuneResult) else result
         if self.fmt == ".csv":
-            self._csv.writerow({c: _cell(d, c) for c in self._csv.fieldnames})
+            self._csv.writerow([_cell(d, c) for c in self._columns])
         elif self.fmt == ".json":
             self.stream.write(("," if self.count else "") + "\n" + json.dumps(d, allow_nan=False))
         else:
             self.stream.write(json.dumps(d, allow_nan=False) + "\n")
         self.count += 1
-        self.stream.flush()
+        now = time.monotonic()
+        if now - self._flushed >= FLUSH_EVERY:
+            self.stream.flush()
+            self._flushed = now
 
     def close(self) -> None:
         """End the document (the JSON list's bracket); the stream stays open."""

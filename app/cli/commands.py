@@ -183,9 +183,8 @@ def sweep(args: argparse.Namespace) -> int:
         with contextlib.ExitStack() as stack:  # unwinds progress, file, then the workers
             interrupted = stack.enter_context(deferred_interrupt())
             ex = stack.enter_context(executor(args.workers, args.dask))
-            # Serially, one case per chunk: each result reaches the file as soon as it is done.
-            chunksize = args.chunksize or (1 if ex is None else None)
-            results = solver.iter_sweep(kcs, executor=ex, chunksize=chunksize, **opts)
+            # The engine's chunks are solved as batches and reach the file chunk by chunk.
+            results = solver.iter_sweep(kcs, executor=ex, chunksize=args.chunksize, **opts)
             # The first result comes before the file: a bad shared option raises (exit 2)
             # without leaving an empty file behind.
             first = next(results, None)
