@@ -23,6 +23,7 @@ from .metrics import Metrics
 from .middleware import Auth, BodyLimit, Observe
 from .routes import analyze, meta, pareto, plots, simulate, sweep, sweeps, tune
 from .routes.common import require_api_key
+from .routes.page import install_page
 from .settings import Settings
 from .store import JobStore
 from .workers import SolverPool
@@ -138,6 +139,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(meta.router, prefix="/v1", dependencies=v1)
     app.include_router(meta.probes)
     app.include_router(meta.ops, dependencies=v1)
+    install_page(app)  # GET /: the bench page (not in the API's schema)
 
     if cfg.cors_origins:
         app.add_middleware(
