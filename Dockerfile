@@ -22,6 +22,7 @@ print('\n'.join(d['project']['dependencies']))" > /tmp/requirements.txt \
 # the subpackages.
 COPY __init__.py __main__.py py.typed ./
 COPY models ./models
+COPY sim ./sim
 COPY solver ./solver
 COPY app ./app
 RUN pip install --no-cache-dir --no-deps . \

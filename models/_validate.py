@@ -217,6 +217,8 @@ class Spec:
             f" ({self.unit})" if self.unit else " (dimensionless)" if self.kind == "float" else ""
         )
         text = self.help.rstrip(".")
+        if unit and text.endswith(unit):  # the help already states it
+            unit = ""
         return f"{text}{unit}."
 
     def check(self, name: str, value: Any) -> Any:

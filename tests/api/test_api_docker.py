@@ -52,3 +52,15 @@ def test_dockerignore_keeps_the_context_small() -> None:
     ignored = (ROOT / ".dockerignore").read_text().split()
     for entry in (".git", ".venv", "tests"):
         assert entry in ignored
+
+
+def test_the_image_gets_every_subpackage_the_wheel_lists() -> None:
+    """``pip install .`` in the image needs each top-level folder of the package list."""
+    import tomllib
+
+    packages = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "packages"
+    ]
+    folders = {p.split(".")[1] for p in packages if p.count(".") >= 1}
+    copied = set(re.findall(r"^COPY (\w+) \./\1$", DOCKERFILE.read_text(), re.MULTILINE))
+    assert folders <= copied, f"not copied into the image: {sorted(folders - copied)}"

@@ -134,3 +134,9 @@ def test_bounds_are_the_engines_tightened_by_the_services(schema: dict[str, Any]
             if spec.kind == "int" and spec.le is not None:
                 assert prop["maximum"] <= spec.le, (req.name, name)
     assert checked >= 12
+
+
+def test_no_description_states_its_unit_twice(schema: dict[str, Any]) -> None:
+    twice = re.compile(r"\(([^()]+)\)\.?\s*\(\1\)")
+    text = json.dumps(schema, ensure_ascii=False)
+    assert not twice.search(text), twice.search(text)

@@ -11,8 +11,9 @@ from typing import Any
 import httpx
 
 ROOT = Path(__file__).resolve().parents[3]
-#: Where the screenshots go (the README shows one of them).
-SHOTS = Path(os.environ.get("BILATUNE_PAGE_SHOTS", ROOT / "docs" / "img"))
+#: Where the screenshots go: build/screenshots (git ignores it: every run rewrites them, and
+#: the sweep's show a new job id). BILATUNE_PAGE_SHOTS=docs/img refreshes the README's.
+SHOTS = Path(os.environ.get("BILATUNE_PAGE_SHOTS", ROOT / "build" / "screenshots"))
 CHROMIUM = os.environ.get("BILATUNE_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 HOW = (
     "no Chromium for the page's browser tests: `sudo apt-get install chromium` "
