@@ -246,6 +246,15 @@ class _Base:
         return body, kc_values(body["kc"])
 
     @staticmethod
+    def _wait(job: Mapping[str, Any], wait: float) -> float:
+        """The next pause before looking at the job again (s): growing from _POLL_FIRST to
+        _POLL_MAX, and no longer than the service's estimate of the time left."""
+        estimate = job["progress"].get("estimate")
+        if estimate is not None:
+            return min(wait, max(float(estimate), _POLL_FIRST / 2))
+        return wait
+
+    @staticmethod
     def _fetch_due(job: Mapping[str, Any], yielded: int) -> bool:
         """Whether to read the results now: the job has stopped, or at least half as many
         new items are done as were yielded (each read streams the results from the start,
@@ -395,7 +404,7 @@ class Client(_Base):
                                 yield item
                 if job["status"] not in _ACTIVE:
                     break
-                time.sleep(wait)
+                time.sleep(self._wait(job, wait))
                 wait = min(wait * 1.5, _POLL_MAX)
                 job = self._call("GET", f"/v1/sweeps/{job['id']}").json()
             if job["status"] != "done":
@@ -532,7 +541,7 @@ class AsyncClient(_Base):
                                 yield item
                 if job["status"] not in _ACTIVE:
                     break
-                await asyncio.sleep(wait)
+                await asyncio.sleep(self._wait(job, wait))
                 wait = min(wait * 1.5, _POLL_MAX)
                 job = (await self._call("GET", f"/v1/sweeps/{job['id']}")).json()
             if job["status"] != "done":

@@ -19,6 +19,7 @@ BENCHES = [
     ("server_share.py",),
     ("service.py",),
     ("cli_sweep.py",),
+    ("client.py",),
 ]
 
 
