@@ -231,6 +231,14 @@ class _Ordered:
         return TuneResult.from_dict(d, strict=False)
 
 
+def _check_count(job: Mapping[str, Any], ordered: _Ordered) -> None:
+    """A done job gave every item: anything else is the service's fault, not a result."""
+    total = job["progress"]["total"]
+    if ordered.count != total:
+        detail = f"job {job['id']} is done but gave {ordered.count} of its {total} results"
+        raise ServiceError(200, {"title": "Incomplete results", "detail": detail})
+
+
 class _Base:
     """What both clients share: the base URL, the key, how answers become results."""
 
@@ -409,6 +417,7 @@ class Client(_Base):
                 job = self._call("GET", f"/v1/sweeps/{job['id']}").json()
             if job["status"] != "done":
                 raise JobError(job)
+            _check_count(job, ordered)
         finally:
             close()
             if job["status"] in _ACTIVE:  # left early: the job is of no use to anyone
@@ -546,6 +555,7 @@ class AsyncClient(_Base):
                 job = (await self._call("GET", f"/v1/sweeps/{job['id']}")).json()
             if job["status"] != "done":
                 raise JobError(job)
+            _check_count(job, ordered)
         finally:
             close()
             if job["status"] in _ACTIVE:

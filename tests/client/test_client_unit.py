@@ -114,6 +114,12 @@ def test_a_job_that_fails_raises_a_job_error_after_its_results() -> None:
     assert isinstance(e.value, bilatune.ServiceError)
 
 
+def test_a_done_job_missing_results_is_an_error_not_a_short_list() -> None:
+    job = ScriptedJob(KCS, [("running", {0}), ("done", {0, 1, 2})])  # a faulty service
+    with _client(job) as c, pytest.raises(bilatune.ServiceError, match="3 of its 6"):
+        c.sweep(KCS)
+
+
 def test_progress_true_draws_a_bar(capsys: pytest.CaptureFixture[str]) -> None:
     with _client(ScriptedJob(KCS, SCRIPT)) as c:
         assert len(c.sweep(KCS, progress=True)) == 6
