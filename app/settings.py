@@ -89,7 +89,11 @@ class Settings(BaseSettings):
         "one worker); the rest always serve short requests (tune, analyze, pareto, plots).",
     )
     chunk_size: int = Field(
-        50, ge=1, le=1000, description="Stiffnesses per sweep chunk sent to a worker (count)."
+        192,
+        ge=1,
+        le=1000,
+        description="Stiffnesses per sweep chunk sent to a worker (count); the engine solves a "
+        "chunk as one batch, so larger chunks are cheaper per case and hold a worker longer.",
     )
     chunk_time_limit: float = Field(
         120.0, gt=0, le=3600, description="Time limit of one sweep chunk on a worker (s)."

@@ -118,12 +118,17 @@ def test_a_solve_past_its_time_limit_is_a_504_and_its_worker_is_replaced(problem
 
 def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
     """The synchronous sweep's overall limit: a 504, and its chunk is stopped (the worker
-    is told, and freed), not killed."""
+    is told, and freed), not killed. The worker is held (SIGSTOP) so the chunk cannot end
+    before the limit, whatever the engine's speed."""
     c = started(workers=1, sweep_time_limit=0.2, chunk_size=1000)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
-        body = problem(c.post("/v1/sweep", json=BIG_SWEEP), 504)
+        _stopped(old)
+        try:
+            body = problem(c.post("/v1/sweep", json=BIG_SWEEP), 504)
+        finally:
+            os.kill(old[0], signal.SIGCONT)
         assert body["type"] == "urn:bilatune:time-limit"
         wait_for(lambda: not pool.in_flight(), what="the chunk's stop")
         assert pool.pids() == old and pool.restarts == 0
