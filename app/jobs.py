@@ -22,7 +22,7 @@ import logging
 import secrets
 import time
 from collections import deque
-from collections.abc import AsyncIterator, Hashable, Sequence
+from collections.abc import AsyncIterator, Hashable, Iterable, Sequence
 from typing import Any, Protocol
 
 from ..solver.io import CSV_COLUMNS, CSV_DFF_COLUMNS
@@ -78,6 +78,8 @@ class Chunks(Protocol):
         columns: list[str] | None,
         client: Hashable,
         gone: list[Any] | None = None,
+        *,
+        joined: bool = False,
     ) -> Chunk: ...
 
 
@@ -101,10 +103,12 @@ class LocalChunks:
         columns: list[str] | None,
         client: Hashable,
         gone: list[Any] | None = None,
+        *,
+        joined: bool = False,
     ) -> Chunk:
         out: Chunk = await self.pool.run(
             "chunk",
-            {"kcs": kcs, "options": options, "columns": columns},
+            {"kcs": kcs, "options": options, "columns": columns, "joined": joined},
             timeout=self.time_limit,
             bulk=True,
             client=client,
@@ -157,6 +161,8 @@ class DaskChunks:
         columns: list[str] | None,
         client: Hashable,
         gone: list[Any] | None = None,
+        *,
+        joined: bool = False,
     ) -> Chunk:
         loop = asyncio.get_running_loop()
         turn: asyncio.Future[None] = loop.create_future()
@@ -173,7 +179,7 @@ class DaskChunks:
                     self._waiting.remove(client, turn)
                 raise
         try:
-            payload = {"kcs": kcs, "options": options, "columns": columns}
+            payload = {"kcs": kcs, "options": options, "columns": columns, "joined": joined}
             fut = self.client.submit(run_job, "chunk", payload, pure=False)
             try:
                 reply = await fut
@@ -205,7 +211,7 @@ def _warm() -> None:
 
 async def ordered_chunks(
     chunks: Chunks,
-    batches: list[list[float]],
+    batches: Iterable[list[float]],
     options: dict[str, Any],
     client: Hashable,
     gone: list[Any] | None = None,
@@ -213,14 +219,19 @@ async def ordered_chunks(
     window: int,
 ) -> AsyncIterator[Chunk]:
     """The chunks' outcomes in order, at most ``window`` chunks ahead of the reader (so a
-    reader that stops reading stops the work); closing the iterator cancels what is ahead."""
+    reader that stops reading stops the work); closing the iterator cancels what is ahead.
+
+    Each outcome's items come joined, one JSON text a chunk (``item,item,...``): a reader that
+    stalls then holds a few large buffers, which the allocator hands back when they are freed,
+    not thousands of small ones interleaved with the server's other objects."""
     pending: deque[asyncio.Task[Chunk]] = deque()
     todo = iter(batches)
 
     def more() -> None:
         batch = next(todo, None)
         if batch is not None:
-            pending.append(asyncio.ensure_future(chunks.run(batch, options, None, client, gone)))
+            work = chunks.run(batch, options, None, client, gone, joined=True)
+            pending.append(asyncio.ensure_future(work))
 
     try:
         for _ in range(max(1, window)):

@@ -95,6 +95,13 @@ class Settings(BaseSettings):
         description="Stiffnesses per sweep chunk sent to a worker (count); the engine solves a "
         "chunk as one batch, so larger chunks are cheaper per case and hold a worker longer.",
     )
+    sync_chunk_size: int = Field(
+        64,
+        ge=1,
+        le=1000,
+        description="Stiffnesses per chunk of a synchronous sweep (count): it streams to the "
+        "client, and a reader that stalls holds a few chunks, so they are smaller than jobs'.",
+    )
     chunk_time_limit: float = Field(
         120.0, gt=0, le=3600, description="Time limit of one sweep chunk on a worker (s)."
     )

@@ -142,9 +142,11 @@ def _chunk(
     options: dict[str, Any],
     columns: list[str] | None = None,
     cancelled: Callable[[], bool] = _never,
+    joined: bool = False,
 ) -> tuple[dict[str, int], list[bytes], list[str] | None]:
-    """A chunk of a sweep: its status counts, each result's JSON and, with ``columns``, its
-    CSV line (those columns, solver.io's flattening)."""
+    """A chunk of a sweep: its status counts, each result's JSON (with ``joined``, one text
+    ``item,item,...`` for the whole chunk) and, with ``columns``, its CSV line (those
+    columns, solver.io's flattening)."""
     from ..solver.io import SweepWriter
     from ..solver.options import TuneOptions
     from ..solver.sweep import run_chunk
@@ -171,6 +173,8 @@ def _chunk(
                 buf.truncate()
                 writer.write(_clean(d))
                 lines.append(buf.getvalue())
+    if joined:
+        items = [b",".join(items)]
     return counts, items, lines
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+from array import array
 from collections.abc import AsyncIterator
 
 from fastapi import APIRouter, Request, Response
@@ -18,7 +19,7 @@ from fastapi.responses import StreamingResponse
 
 from ...solver.options import TuneOptions, kc_values
 from ..errors import ApiError, invalid_input
-from ..jobs import Chunk, LocalChunks, ordered_chunks, split
+from ..jobs import Chunk, LocalChunks, ordered_chunks
 from ..schemas import SweepRequest, SweepResult
 from .common import V1_ERRORS, JsonBytes, LeanRoute, client_of, gone_hooks
 
@@ -51,12 +52,20 @@ async def sweep(body: SweepRequest, request: Request) -> Response:
             instance=request.scope["path"],
         )
     TuneOptions.build(**options)  # a bad option is a 422 before the stream starts
+    count = len(kcs)
     chunks = LocalChunks(state.pool, settings.chunk_time_limit)
     gone = gone_hooks(request)
     deadline = time.monotonic() + settings.sweep_time_limit
+    # Held as doubles, the batches made as they are sent: a reader that stalls keeps 8 bytes a
+    # kc, not a Python float and a list slot (10,000 kc: 80 kB instead of ~0.3 MB of small
+    # objects, which the allocator cannot hand back while anything else lives beside them).
+    values = array("d", kcs)
+    del kcs
+    size = settings.sync_chunk_size
+    batches = (values[i : i + size].tolist() for i in range(0, len(values), size))
     stream = ordered_chunks(
         chunks,
-        split(kcs, settings.chunk_size),
+        batches,
         options,
         client_of(request),
         gone,
@@ -65,7 +74,7 @@ async def sweep(body: SweepRequest, request: Request) -> Response:
     # The first chunk is solved before the response starts: its errors are still a status.
     first = await _next(stream, deadline, settings.sweep_time_limit)
     return StreamingResponse(
-        _body(len(kcs), first, stream, deadline, settings.sweep_time_limit),
+        _body(count, first, stream, deadline, settings.sweep_time_limit),
         media_type="application/json",
     )
 

@@ -120,7 +120,7 @@ def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
     """The synchronous sweep's overall limit: a 504, and its chunk is stopped (the worker
     is told, and freed), not killed. The worker is held (SIGSTOP) so the chunk cannot end
     before the limit, whatever the engine's speed."""
-    c = started(workers=1, sweep_time_limit=0.2, chunk_size=1000)
+    c = started(workers=1, sweep_time_limit=0.2, sync_chunk_size=1000)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
