@@ -302,10 +302,9 @@ def log_config(level: str) -> dict[str, Any]:
                 "formatter": "plain",
                 "stream": "ext://sys.stderr",
             },
-            "raw": {
-                "class": "logging.StreamHandler",
+            "raw": {  # the access log: a line per request, written in batches
+                "()": "bilatune.app.logs.BatchingStreamHandler",
                 "formatter": "raw",
-                "stream": "ext://sys.stderr",
             },
         },
         "loggers": {
