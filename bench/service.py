@@ -155,7 +155,11 @@ def phase_job(svc: Service, quick: bool) -> None:
         times += t
         busy += b
     job_s = time.monotonic() - t0
-    items = [json.loads(x) for x in svc.http.get(f"/v1/sweeps/{job['id']}/results").text.splitlines() if x.strip()]
+    items = [
+        json.loads(x)
+        for x in svc.http.get(f"/v1/sweeps/{job['id']}/results").text.splitlines()
+        if x.strip()
+    ]
     sync = svc.http.post("/v1/sweep", json=request, timeout=600).json()["results"]
     worst, same = 0.0, 0
     for a, b in zip(items, sync, strict=True):

@@ -38,6 +38,12 @@ FloatArray = NDArray[np.float64]
 
 #: Cases between two anchors of the path (each anchor is a single-case solve).
 ANCHOR_STEP = 48
+#: The single path's first methods. Between two anchors solved by them the cases are too
+#: (the same KKT point, hence the same bits after the canonical step); where an anchor needed
+#: the SQP or IPOPT fallback the region is hard, and the path could reach certified gains that
+#: the single tuning of a case does not find: there the interval is bisected down to single
+#: solves, so that a sweep item is always its single tuning (tests/solver/test_determinism.py).
+_PRIMARY = frozenset({"newton", "relaxation"})
 
 
 def _case_arrays(ctxs: list[Context], s: FloatArray, j0: FloatArray) -> kkt.CaseData:
@@ -387,6 +393,8 @@ def _path(
             continue
         if (
             a.status == b.status == "optimal"
+            and a.nlp in _PRIMARY
+            and b.nlp in _PRIMARY
             and a.kinds == b.kinds
             and len(a.z) == len(b.z)
             and ts[i1] > ts[i0]

@@ -67,3 +67,34 @@ def test_another_process_gives_the_same_bits() -> None:
     )
     there = json.loads(out.stdout)
     assert there == json.loads(json.dumps([here["gains"], here["stability"], here["transparency"]]))
+
+
+def test_a_hard_band_gives_the_same_answers_whatever_the_chunks() -> None:
+    """A band up to 300 rad/s (half the Nyquist frequency) with the paper's plant: many
+    cases are out of reach and the single path needs its SQP/IPOPT fallback. The path in s
+    once reached certified gains from two neighbours where the single tuning of the case
+    finds none (kc = 0.0782 N/m: "optimal" in a sweep, "infeasible" alone, and "optimal"
+    alone after that sweep, from the memo): it now only interpolates between anchors solved
+    by the primary methods, so every item is its single tuning whatever came before."""
+    from bilatune.solver.options import KcRange, TuneOptions
+    from bilatune.solver.sweep import run_chunk
+
+    band = {"w_min": 0.001, "w_max": 300.0}
+    kcs = KcRange(min=0.01, max=50, num=10_000).values()[2368:2432]  # holds kc = 0.0782
+    opts = TuneOptions.build(scaling={"af": 6e6}, band=band)
+
+    def strip(r: solver.TuneResult) -> dict:
+        d = r.to_dict()
+        d.pop("solver")
+        return d
+
+    solver.clear_cache()
+    single = [strip(solver.tune(k, scaling={"af": 6e6}, band=band)) for k in kcs]
+    solver.clear_cache()
+    whole = [strip(r) for r in run_chunk(kcs, opts)]
+    solver.clear_cache()
+    parts = [strip(r) for i in range(0, len(kcs), 23) for r in run_chunk(kcs[i : i + 23], opts)]
+    assert whole == single and parts == single
+    assert {d["status"] for d in single} == {"optimal", "infeasible"}  # a hard region
+    # and alone after the sweep, from the memo: the same answer
+    assert strip(solver.tune(kcs[47], scaling={"af": 6e6}, band=band)) == single[47]
