@@ -4,34 +4,17 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..models._json import json_ready
 from .loop import SERIES
 from .verdict import Verdict
 
 __all__ = ["SimulationResult"]
-
-
-def _clean(value: Any) -> Any:
-    """JSON-ready: arrays to lists, numpy scalars to floats, non-finite floats to None."""
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return [None if not math.isfinite(v) else v for v in value.tolist()]
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, bool) or value is None or isinstance(value, str | int):
-        return value
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        return value
-    return f if math.isfinite(f) else None
 
 
 @dataclass
@@ -114,7 +97,7 @@ class SimulationResult:
             "experiment": self.experiment,
         }
         d.update(self.extra)
-        out: dict[str, Any] = _clean(d)
+        out: dict[str, Any] = json_ready(d)
         return out
 
     def to_csv(self) -> str:

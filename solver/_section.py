@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Iterator, Mapping
 from typing import Any, ClassVar, TypeVar
 
+from ..models._json import json_ready
 from ..models._validate import Spec
 
 __all__ = ["Section", "clean", "out"]
@@ -22,24 +22,11 @@ S = TypeVar("S", bound="Section")
 
 def clean(value: Any) -> Any:
     """Make ``value`` JSON-ready: sections to dicts, numpy scalars to floats, NaN/inf to None."""
-    t = type(value)
-    if t is float:  # the common case first: a sweep serializes ~50 floats per result
-        return value if math.isfinite(value) else None
-    if value is None or t is str or t is bool or t is int:
-        return value
-    if isinstance(value, Section):
-        return value.to_dict()
-    if isinstance(value, dict):
-        return {k: clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [clean(v) for v in value]
-    if isinstance(value, bool) or value is None or isinstance(value, str | int):
-        return value
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        return value
-    return f if math.isfinite(f) else None
+    return json_ready(value, _section_dict)
+
+
+def _section_dict(value: Any) -> Any:
+    return value.to_dict() if isinstance(value, Section) else NotImplemented
 
 
 def out(
