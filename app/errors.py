@@ -29,6 +29,8 @@ __all__ = [
 ]
 
 PROBLEM_JSON = "application/problem+json"
+#: Longest request path echoed as a problem's ``instance`` (characters); longer, it is left out.
+MAX_INSTANCE = 256
 logger = logging.getLogger("bilatune.app")
 
 #: Problem types: a URN per problem this service defines (RFC 9457 §3.1.1).
@@ -115,7 +117,7 @@ def problem_body(
     else:
         body = {"type": type_uri(slug), "title": TYPES[slug]}
     body.update(status=status, detail=detail)
-    if instance is not None:
+    if instance is not None and len(instance) <= MAX_INSTANCE:  # a huge path is not echoed
         body["instance"] = instance
     if errors is not None:
         body["errors"] = errors

@@ -5,7 +5,9 @@ Routes (v1 contract, design.md): POST /v1/tune, /v1/analyze, /v1/sweep, /v1/pare
 Every error is problem+json (app/errors.py); solves run in a pool of worker processes
 (app/workers.py), sweep jobs in chunks (app/jobs.py) stored in SQLite (app/store.py).
 ``bilatune serve`` (app/server.py) adds the connection limits and timeouts; plain
-``uvicorn bilatune.app.main:app`` serves the same routes without them.
+``uvicorn --factory bilatune.app.main:create_app`` serves the same routes without them.
+Importing this module reads nothing: ``app`` is built on first use (``uvicorn
+bilatune.app.main:app`` works too), from the environment then.
 """
 
 from __future__ import annotations
@@ -13,22 +15,23 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
-from fastapi import Depends, FastAPI
+from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 from . import errors, openapi
+from .auth import KeyRing, load_keys
 from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
 from .metrics import Metrics
-from .middleware import Auth, BodyLimit, Observe
+from .middleware import BodyLimit, Observe
 from .routes import analyze, meta, pareto, plots, simulate, sweep, sweeps, tune
-from .routes.common import require_api_key
 from .routes.page import install_page
 from .settings import Settings
 from .store import JobStore
 from .workers import SolverPool
 
-__all__ = ["app", "create_app"]
+__all__ = ["app", "create_app"]  # noqa: F822 (``app`` is built on first use)
 
 logger = logging.getLogger("bilatune.app")
 
@@ -56,8 +59,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     -------
     FastAPI
         The application; its lifespan starts the solver pool and stops it gracefully.
+
+    Raises
+    ------
+    auth.KeyFileError
+        The keys file (``api_keys``) cannot be read or has a bad line (named).
     """
     cfg = settings if settings is not None else Settings()
+    keys = KeyRing(
+        cfg.api_key.get_secret_value() if cfg.api_key is not None else None,
+        load_keys(cfg.api_keys) if cfg.api_keys is not None else None,
+    )
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -98,7 +110,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             cfg.time_limit,
             store.path,
             chunks.name,
-            "on" if cfg.api_key is not None else "off",
+            "on" if keys.required else "off",
         )
         try:
             yield
@@ -128,17 +140,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         ],
     )
     app.state.settings = cfg
+    app.state.keys = keys
     metrics = Metrics(lambda: app.state)
     app.state.metrics = metrics
     errors.install(app)
 
-    v1 = [Depends(require_api_key)]
+    # each router declares its own security dependency (auth.AUTH): LeanRoute runs the
+    # route's dependencies, not those given here
     for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps):
-        app.include_router(module.router, prefix="/v1", dependencies=v1)
-    app.include_router(sweeps.reads, prefix="/v1", dependencies=v1)
-    app.include_router(meta.router, prefix="/v1", dependencies=v1)
+        app.include_router(module.router, prefix="/v1")
+    app.include_router(sweeps.reads, prefix="/v1")
+    app.include_router(meta.router, prefix="/v1")
     app.include_router(meta.probes)
-    app.include_router(meta.ops, dependencies=v1)
+    app.include_router(meta.ops)
     install_page(app)  # GET /: the bench page (not in the API's schema)
 
     if cfg.cors_origins:
@@ -149,11 +163,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_headers=["Authorization", "Content-Type"],
         )
     app.add_middleware(BodyLimit, limit=cfg.max_body_size)
-    key = cfg.api_key.get_secret_value() if cfg.api_key is not None else None
-    app.add_middleware(Auth, key=key)
     app.add_middleware(Observe, metrics=metrics, access_log=cfg.access_log)
-    openapi.install(app)
+    openapi.install(app, secured=keys.required)
     return app
 
 
-app = create_app()
+_app: FastAPI | None = None
+
+
+def __getattr__(name: str) -> Any:
+    """``app``: the service of the environment's settings, built when first asked for."""
+    global _app
+    if name != "app":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if _app is None:
+        _app = create_app()
+    return _app

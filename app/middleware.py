@@ -1,11 +1,8 @@
-"""The service's ASGI middleware: request ids, access log and metrics; auth; body limit.
+"""The service's ASGI middleware: request ids, access log and metrics; body limit.
 
 - ``Observe`` (outermost): gives each request an id (``X-Request-ID``: the client's, if it
   is a short token, else a new one), echoes it on the response, writes one JSON line per
   request to the ``bilatune.access`` logger and counts the request in ``metrics``.
-- ``Auth``: with an API key configured, /v1 routes and /metrics need exactly
-  ``Authorization: Bearer <key>``; checked before any body is read (a malformed body
-  without the key is a 401, never a 422).
 - ``BodyLimit``: a body over the limit is a 413 before it is read.
 """
 
@@ -22,12 +19,11 @@ from typing import TYPE_CHECKING, Any
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from . import errors
-from .routes.common import bearer_ok
 
 if TYPE_CHECKING:
     from .metrics import Metrics
 
-__all__ = ["Auth", "BodyLimit", "Observe"]
+__all__ = ["BodyLimit", "Observe"]
 
 access_logger = logging.getLogger("bilatune.access")
 _TOKEN = re.compile(rb"^[A-Za-z0-9._:-]{1,64}$")
@@ -97,39 +93,6 @@ def _template(scope: Scope) -> str:
     for name, value in (scope.get("path_params") or {}).items():
         path = path.replace(f"/{value}", "/{" + name + "}", 1)
     return path
-
-
-class Auth:
-    """With a key, ``Authorization: Bearer <key>`` on /v1 and /metrics, before the body."""
-
-    def __init__(self, app: ASGIApp, key: str | None) -> None:
-        self.app = app
-        self.key = None if key is None else key.encode()
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if self.key is None or scope["type"] != "http" or scope.get("method") == "OPTIONS":
-            await self.app(scope, receive, send)
-            return
-        path: str = scope["path"]
-        if not (path.startswith("/v1/") or path == "/metrics"):
-            await self.app(scope, receive, send)
-            return
-        given = None
-        for name, value in scope["headers"]:
-            if name == b"authorization":
-                given = value
-                break
-        if bearer_ok(given, self.key):
-            await self.app(scope, receive, send)
-            return
-        response = errors.problem_response(
-            401,
-            "unauthorized",
-            "This service requires 'Authorization: Bearer <key>'.",
-            instance=path,
-            headers={"WWW-Authenticate": 'Bearer realm="bilatune"'},
-        )
-        await response(scope, receive, send)
 
 
 class BodyLimit:

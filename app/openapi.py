@@ -1,7 +1,10 @@
 """The OpenAPI schema: problem+json error bodies; ``python -m app.openapi openapi.json``.
 
-The schema does not depend on the settings: ``create_app().openapi()`` is what the committed
-``openapi.json`` holds (a test keeps them equal; ``make openapi`` rewrites it).
+The schema publishes the security the deployment enforces: with keys (``BILATUNE_API_KEY``
+or ``BILATUNE_API_KEYS``) the bearer key is required on every route behind it; without, it
+is optional (``security: [{}, {"HTTPBearer": []}]``: no key, or one that is ignored). The
+committed ``openapi.json`` is the default deployment's (no key); a test keeps it equal to
+``create_app().openapi()`` and checks the keyed variant (``make openapi`` rewrites it).
 """
 
 from __future__ import annotations
@@ -48,8 +51,20 @@ def _problem_media(schema: dict[str, Any]) -> None:
         components.pop(name, None)
 
 
-def install(app: FastAPI) -> None:
-    """Make ``app.openapi()`` return the service's schema (built once)."""
+def _security(schema: dict[str, Any], secured: bool) -> None:
+    """Without keys, the bearer scheme is optional on the routes that declare it."""
+    if secured:
+        return
+    for path in schema.get("paths", {}).values():
+        for op in path.values():
+            security = op.get("security")
+            if security and {} not in security:
+                op["security"] = [{}, *security]
+
+
+def install(app: FastAPI, *, secured: bool = False) -> None:
+    """Make ``app.openapi()`` return the service's schema (built once); ``secured``: the
+    deployment requires a key."""
 
     def schema() -> dict[str, Any]:
         if app.openapi_schema is None:
@@ -62,6 +77,7 @@ def install(app: FastAPI) -> None:
                 tags=app.openapi_tags,
             )
             _problem_media(s)
+            _security(s, secured)
             app.openapi_schema = s
         return app.openapi_schema
 

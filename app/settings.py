@@ -68,7 +68,20 @@ class Settings(BaseSettings):
     )
     api_key: SecretStr | None = Field(
         None,
-        description="When set, every /v1 route requires 'Authorization: Bearer <key>'.",
+        description="When set, every /v1 route and /metrics require 'Authorization: Bearer "
+        "<key>'; a key shared by every client (their jobs stay each client's).",
+    )
+    api_keys: Path | None = Field(
+        None,
+        description="A file of named keys, one 'name:key' or 'name:key:admin' a line: each "
+        "name's jobs are its own, an admin key sees all (app/auth.py).",
+    )
+    json_max_depth: int = Field(
+        32,
+        ge=4,
+        le=512,
+        description="Deepest nesting of arrays and objects accepted in a JSON body (levels); "
+        "deeper is a 422, found before the body is parsed.",
     )
     cors_origins: Annotated[list[str], NoDecode] = Field(
         default_factory=list,

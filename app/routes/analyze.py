@@ -6,10 +6,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Request
 
+from ..auth import AUTH
 from ..schemas import PAPER_EXAMPLE, AnalyzeRequest, AnalyzeResult
 from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
 
-router = APIRouter(tags=["analysis"], route_class=LeanRoute)
+router = APIRouter(tags=["analysis"], route_class=LeanRoute, dependencies=AUTH)
 
 _EXAMPLES = {
     "paper": {

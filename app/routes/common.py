@@ -1,29 +1,33 @@
-"""What every route shares: the pool and settings, strict JSON bodies, auth, error responses.
+"""What every route shares: the pool and settings, strict JSON bodies, error responses.
 
 Solve routes use ``LeanRoute``: FastAPI reads their signature for the OpenAPI schema, but a
-request is served by a short path of its own: the Content-Type is checked (415), the body is
-parsed as strict JSON (a duplicate key or an integer too long for any field is a 422 naming
-it), validated by the route's generated request model, and handed to the endpoint with the
-``Request``. Dependency injection, FastAPI's body handling and response serialisation are
-skipped: they cost more than the rest of the server's share of a tune.
+request is served by a short path of its own: the route's dependencies run first (the API key,
+``auth.api_key``: before any byte of the body is read), then the Content-Type is checked
+(415), the body is parsed as strict JSON (a duplicate key, an integer too long for any field
+or nesting deeper than ``json_max_depth`` is a 422 naming it), validated by the route's
+generated request model, and handed to the endpoint with the ``Request``. FastAPI's body
+handling and response serialisation are skipped: they cost more than the rest of the
+server's share of a tune.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
-import secrets
+import re
 import typing
-from collections.abc import Awaitable, Callable, Hashable
+from collections.abc import Awaitable, Callable
 from typing import Annotated, Any
 
+import numpy as np
 import pydantic
 from fastapi import Depends, Request, Response
 from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import ClientDisconnect
 from starlette.types import Receive, Scope, Send
 
+from ..auth import client_of
 from ..errors import ApiError, engine_errors, field_errors, invalid_input, problem_response
 from ..schemas import Problem
 from ..settings import Settings
@@ -35,12 +39,11 @@ __all__ = [
     "LeanRoute",
     "PoolDep",
     "SettingsDep",
-    "bearer_ok",
+    "TooDeepError",
     "client_of",
     "errors",
     "gone_hooks",
     "parse_json",
-    "require_api_key",
 ]
 
 
@@ -56,49 +59,6 @@ async def _settings(request: Request) -> Settings:
 
 PoolDep = Annotated[SolverPool, Depends(_pool)]
 SettingsDep = Annotated[Settings, Depends(_settings)]
-
-_bearer = HTTPBearer(
-    auto_error=False,
-    description="Required on /v1 routes when the service is started with BILATUNE_API_KEY.",
-)
-
-
-def bearer_ok(header: bytes | None, key: bytes) -> bool:
-    """Whether ``header`` is exactly ``Bearer <key>`` (the scheme in any case, one space)."""
-    if header is None or len(header) < 8 or header[6:7] != b" ":
-        return False
-    if header[:6].lower() != b"bearer":
-        return False
-    return secrets.compare_digest(header[7:], key)
-
-
-async def require_api_key(
-    settings: SettingsDep,
-    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-) -> None:
-    """Publishes the bearer scheme in the OpenAPI schema.
-
-    The key itself is checked by ``middleware.Auth`` before any body is read; this
-    dependency runs only on routes that FastAPI serves itself, where it repeats the check.
-    """
-    if settings.api_key is None:
-        return
-    given = None if credentials is None else f"Bearer {credentials.credentials}".encode()
-    if not bearer_ok(given, settings.api_key.get_secret_value().encode()):
-        raise ApiError(
-            401,
-            "unauthorized",
-            "This service requires 'Authorization: Bearer <key>'.",
-            headers={"WWW-Authenticate": 'Bearer realm="bilatune"'},
-        )
-
-
-def client_of(request: Request) -> Hashable:
-    """Who a request is from, for round-robin among clients: ``X-Client-ID`` or the address."""
-    given = request.headers.get("x-client-id")
-    if given:
-        return given[:64]
-    return request.client.host if request.client else None
 
 
 def gone_hooks(request: Request) -> list[Callable[[], None]] | None:
@@ -170,13 +130,46 @@ def _duplicate_path(text: str | bytes) -> str:
     return walk(tree, "") or "body"
 
 
-def parse_json(body: bytes) -> Any:
-    """Strict JSON: a duplicate key is an error (``DuplicateKeyError``), NaN and infinities are
-    left to the models (they reject them), long integers stay text (``HugeInt``)."""
+class TooDeepError(ValueError):
+    """A JSON text nests arrays and objects deeper than the limit (``depth`` levels or more)."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(f"nested deeper than {limit} levels")
+        self.limit = limit
+
+
+#: A JSON string (its escapes included): brackets inside one do not nest.
+_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
+#: Byte value -> its change of the nesting depth ([ and { open, ] and } close).
+_STEP = np.zeros(256, dtype=np.int8)
+_STEP[[ord("["), ord("{")]] = 1
+_STEP[[ord("]"), ord("}")]] = -1
+
+
+def json_depth(body: bytes, limit: int) -> int:
+    """The deepest nesting of arrays and objects in a JSON text, found without parsing it
+    (linear time, no recursion); only exact when it is over ``limit``: a text with at most
+    ``limit`` brackets in all is answered by the count."""
+    opened = body.count(b"[") + body.count(b"{")
+    if opened <= limit:
+        return opened
+    steps = _STEP[np.frombuffer(_STRING.sub(b"", body), dtype=np.uint8)]
+    return int(np.cumsum(steps, dtype=np.int64).max(initial=0))
+
+
+def parse_json(body: bytes, max_depth: int = 32) -> Any:
+    """Strict JSON: a duplicate key is an error (``DuplicateKeyError``), nesting deeper than
+    ``max_depth`` levels too (``TooDeepError``, found before the parser recurses), NaN and
+    infinities are left to the models (they reject them), long integers stay text
+    (``HugeInt``)."""
+    if json_depth(body, max_depth) > max_depth:
+        raise TooDeepError(max_depth)
     try:
         return json.loads(body, object_pairs_hook=_pairs, parse_int=_int)
     except DuplicateKeyError:
         raise DuplicateKeyError(_duplicate_path(body)) from None
+    except RecursionError:  # not reached within the limit; a 422 all the same
+        raise TooDeepError(max_depth) from None
 
 
 def _json_error(
@@ -202,6 +195,25 @@ def _is_json(content_type: str) -> bool:
 
 
 Endpoint = Callable[[Any, Request], Awaitable[Response]]
+Guard = Callable[[Request], Awaitable[Any]]
+
+
+def _guard(dependency: Any) -> Guard:
+    """A dependency of a ``LeanRoute``: a callable of the ``Request`` alone (the security
+    dependency ``auth.api_key``); any other kind is refused when the route is built, never
+    skipped."""
+    if dependency is None:
+        raise TypeError("a LeanRoute dependency needs its callable")
+    params = list(inspect.signature(dependency).parameters.values())
+    if len(params) != 1 or params[0].annotation not in (Request, "Request"):
+        raise TypeError(
+            f"LeanRoute runs dependencies that take the Request alone, not {dependency!r}"
+        )
+    call = dependency.__call__ if not inspect.isfunction(dependency) else dependency
+    if not inspect.iscoroutinefunction(call):
+        raise TypeError(f"LeanRoute runs async dependencies, not {dependency!r}")
+    guard: Guard = dependency
+    return guard
 
 
 class LeanRoute(APIRoute):
@@ -220,6 +232,7 @@ class LeanRoute(APIRoute):
         while typing.get_origin(model) is Annotated:
             model = typing.get_args(model)[0]
         self._validate = model.model_validate
+        self._guards = [_guard(d.dependency) for d in self.dependencies]
 
     async def handle(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["method"] not in (self.methods or ()):
@@ -230,6 +243,8 @@ class LeanRoute(APIRoute):
     async def serve(self, scope: Scope, receive: Receive, send: Send) -> None:
         request = Request(scope, receive, send)
         try:
+            for guard in self._guards:  # before the body: a 401 whatever the body is
+                await guard(request)
             response = await self._respond(request)
         except ApiError as e:
             response = problem_response(
@@ -262,10 +277,13 @@ class LeanRoute(APIRoute):
         except ClientDisconnect:
             return Response(status_code=499)
         try:
-            data = parse_json(raw)
+            data = parse_json(raw, request.app.state.settings.json_max_depth)
         except DuplicateKeyError as e:
             reason = "Duplicate key (each key once per object)"
             return invalid_input(_json_error(reason, e.path, "json_duplicate_key"), instance=path)
+        except TooDeepError as e:
+            reason = f"Arrays and objects nested deeper than {e.limit} levels (json_max_depth)"
+            return invalid_input(_json_error(reason, kind="json_too_deep"), instance=path)
         except ValueError as e:  # JSONDecodeError, UnicodeDecodeError
             reason = getattr(e, "msg", None) or "not JSON in UTF-8"
             pos = getattr(e, "pos", None)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
+from ..auth import AUTH
 from ..errors import ApiError
 from ..metrics import CONTENT_TYPE
 from ..schemas import Health, TuneRequest
 from .common import JsonBytes, PoolDep, SettingsDep, errors
 
-router = APIRouter(tags=["meta"])
+router = APIRouter(tags=["meta"], dependencies=AUTH)
 probes = APIRouter(tags=["meta"])
 
 
@@ -61,7 +62,7 @@ async def readyz(pool: PoolDep) -> Health:
     return Health(status="ready", workers=pool.workers)
 
 
-ops = APIRouter(tags=["meta"])
+ops = APIRouter(tags=["meta"], dependencies=AUTH)
 
 
 @ops.get(

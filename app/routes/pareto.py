@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
+from ..auth import AUTH
 from ..schemas import ParetoRequest, ParetoResult
 from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
 
-router = APIRouter(tags=["tuning"], route_class=LeanRoute)
+router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
 
 @router.post(

@@ -13,6 +13,7 @@ from fastapi import APIRouter, Request, Response
 
 from ...models._validate import ValidationError
 from ...solver.options import kc_values
+from ..auth import AUTH
 from ..errors import ApiError
 from ..schemas import (
     MAX_SIMULATE_SAMPLES,
@@ -26,7 +27,7 @@ from ..schemas import (
 )
 from .common import LeanRoute, errors, gone_hooks
 
-router = APIRouter(prefix="/plots", tags=["plots"], route_class=LeanRoute)
+router = APIRouter(prefix="/plots", tags=["plots"], route_class=LeanRoute, dependencies=AUTH)
 Endpoint = TypeVar("Endpoint", bound=Callable[..., Awaitable[Response]])
 
 #: Media types served, in order of preference when the client accepts several equally.

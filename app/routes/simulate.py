@@ -7,11 +7,12 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Request, Response
 
+from ..auth import AUTH
 from ..schemas import Controller, ExportRequest, SimulateRequest, SimulateResult
 from .common import V1_ERRORS, LeanRoute, errors, gone_hooks
 from .plots import check_samples, negotiate
 
-router = APIRouter(tags=["simulation"], route_class=LeanRoute)
+router = APIRouter(tags=["simulation"], route_class=LeanRoute, dependencies=AUTH)
 
 #: Media types of /v1/simulate and /v1/export, the default first.
 SIMULATE_MEDIA = {"application/json": "json", "text/csv": "csv"}

@@ -18,12 +18,13 @@ from fastapi import APIRouter, Request, Response
 from fastapi.responses import StreamingResponse
 
 from ...solver.options import TuneOptions, kc_values
+from ..auth import AUTH
 from ..errors import ApiError, invalid_input
 from ..jobs import Chunk, LocalChunks, ordered_chunks
 from ..schemas import SweepRequest, SweepResult
 from .common import V1_ERRORS, JsonBytes, LeanRoute, client_of, gone_hooks
 
-router = APIRouter(tags=["tuning"], route_class=LeanRoute)
+router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
 
 @router.post(

@@ -8,6 +8,7 @@ as NDJSON (one /v1/tune result per line) or CSV (solver.io's columns), by ``Acce
 
 from __future__ import annotations
 
+import re
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -17,11 +18,12 @@ from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException
 from starlette.types import Receive, Scope, Send
 
+from ..auth import AUTH, principal
 from ..errors import ApiError
 from ..jobs import JobManager
 from ..schemas import Job, SweepRequest
 from ..store import JobRow
-from .common import JsonBytes, LeanRoute, client_of, errors
+from .common import JsonBytes, LeanRoute, errors
 from .plots import negotiate
 
 
@@ -36,8 +38,8 @@ class _JobRoute(APIRoute):
         await super().handle(scope, receive, send)
 
 
-router = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=LeanRoute)
-reads = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=_JobRoute)
+router = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=LeanRoute, dependencies=AUTH)
+reads = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=_JobRoute, dependencies=AUTH)
 
 #: Media types of the results, the first the default.
 RESULT_MEDIA = {"application/x-ndjson": "ndjson", "text/csv": "csv"}
@@ -48,10 +50,17 @@ def _jobs(request: Request) -> JobManager:
     return jobs
 
 
+#: What a job id looks like (``secrets.token_urlsafe``): only such an id is named in a 404.
+_JOB_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
 def _row(request: Request, job_id: str) -> JobRow:
-    row = _jobs(request).store.get(job_id)
-    if row is None:
-        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
+    """The job, if it is the requester's (or the requester is an admin); else a 404, the
+    same whether the job is someone else's or does not exist, so ids leak nothing."""
+    row = _jobs(request).store.get(job_id) if _JOB_ID.match(job_id) else None
+    if row is None or not principal(request).owns(row.client):
+        named = f"job {job_id!r}" if _JOB_ID.match(job_id) else "such job"
+        raise ApiError(404, "not-found", f"No {named} (never created, expired, or not yours).")
     return row
 
 
@@ -83,7 +92,7 @@ async def create(body: SweepRequest, request: Request) -> JsonBytes:
     """The same request as POST /v1/sweep. The job runs in chunks beside the other work
     (never more than the sweep share of the workers, round-robin among clients)."""
     jobs = _jobs(request)
-    row = jobs.submit(body.options(), client_of(request))
+    row = jobs.submit(body.options(), principal(request).owner)
     location = f"/v1/sweeps/{row.id}"
     return _json(jobs.describe(row), 202, {"Location": location})
 

@@ -6,10 +6,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Request
 
+from ..auth import AUTH
 from ..schemas import PAPER_EXAMPLE, TuneRequest, TuneResult
 from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
 
-router = APIRouter(tags=["tuning"], route_class=LeanRoute)
+router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
 _EXAMPLES = {
     "worst case": {"summary": "The paper's defaults at kc = 2.4 N/m", "value": {"kc": 2.4}},

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -75,3 +76,54 @@ def test_the_key_is_not_logged(caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.DEBUG), TestClient(create_app(settings)) as c:
         c.post("/v1/tune", json={"kc": 2.4}, headers={"Authorization": "Bearer nope"})
     assert API_KEY not in caplog.text
+
+
+@pytest.mark.parametrize("header", [f"bearer {API_KEY}", f"BEARER {API_KEY}", f"Bearer  {API_KEY}"])
+def test_only_the_exact_scheme_opens_it(auth_client: TestClient, problem, header: str) -> None:
+    r = auth_client.post("/v1/tune", json={"kc": 2.4}, headers={"Authorization": header})
+    problem(r, 401)
+
+
+def test_a_malformed_or_deep_body_without_the_key_is_a_401(auth_client: TestClient, problem):
+    for body in (b"{not json", b"[" * 10_000, b'{"a":' * 10_000):
+        r = auth_client.post("/v1/tune", content=body, headers={"Content-Type": "application/json"})
+        problem(r, 401)
+
+
+def test_every_route_behind_the_key_refuses_a_request_without_it(
+    auth_client: TestClient, problem
+) -> None:
+    """Every operation of the schema that declares the key is checked by the one dependency
+    (FastAPI's routes and LeanRoute alike), and /metrics too."""
+    schema = auth_client.get("/openapi.json").json()
+    checked = 0
+    for path, ops in schema["paths"].items():
+        for method, op in ops.items():
+            url = path.replace("{job_id}", "nosuchjob").replace("{kind}", "bode")
+            r = auth_client.request(method, url, json={"kc": 2.4})
+            if op.get("security"):
+                problem(r, 401)
+                checked += 1
+            else:
+                assert r.status_code != 401, url
+    assert checked >= 18
+
+
+def test_lean_routes_refuse_dependencies_they_cannot_run() -> None:
+    from fastapi import APIRouter, Depends, Request
+
+    from bilatune.app.routes.common import LeanRoute
+    from bilatune.app.schemas import TuneRequest
+
+    def needs_settings(x: int) -> None:  # not a function of the request alone
+        pass
+
+    router = APIRouter(route_class=LeanRoute, dependencies=[Depends(needs_settings)])
+
+    async def endpoint(body: TuneRequest, request: Request) -> Any:
+        return None
+
+    endpoint.__annotations__ = {"body": TuneRequest, "request": Request, "return": Any}
+
+    with pytest.raises(TypeError, match="LeanRoute"):
+        router.post("/x")(endpoint)

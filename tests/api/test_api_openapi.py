@@ -68,12 +68,47 @@ def test_errors_are_problem_json(schema: dict[str, Any]) -> None:
                     assert list(resp["content"]) == ["application/problem+json"], (path, code)
             if path.startswith("/v1/sweeps"):  # jobs: queued, never solved in the request
                 assert "401" in op["responses"], path
-                assert op["security"] == [{"HTTPBearer": []}]
             elif path.startswith("/v1/"):
                 assert {"401", "503", "504"} <= set(op["responses"]), path
-                assert op["security"] == [{"HTTPBearer": []}]
             if "requestBody" in op:
                 assert {"413", "422"} <= set(op["responses"]), path
+
+
+BEHIND_THE_KEY = {(m, p) for (m, p) in ROUTES if p.startswith("/v1/") or p == "/metrics"}
+
+
+def _security(schema: dict[str, Any]) -> dict[tuple[str, str], Any]:
+    return {
+        (m, p): op.get("security") for p, ops in schema["paths"].items() for m, op in ops.items()
+    }
+
+
+def test_the_default_deployment_publishes_the_key_as_optional(schema: dict[str, Any]) -> None:
+    """Without a key the service accepts every request: the schema says the key is optional
+    (the committed openapi.json is this deployment's)."""
+    for route, security in _security(schema).items():
+        if route in BEHIND_THE_KEY:
+            assert security == [{}, {"HTTPBearer": []}], route
+        else:
+            assert security is None, route
+
+
+@pytest.mark.parametrize("keys", ["api_key", "api_keys"])
+def test_a_keyed_deployment_publishes_the_key_as_required(keys: str, tmp_path: Any) -> None:
+    from bilatune.app.settings import Settings
+
+    if keys == "api_key":
+        settings = Settings(workers=0, api_key="k" * 20)
+    else:
+        (tmp_path / "keys").write_text("ada:" + "a" * 20 + "\n")
+        settings = Settings(workers=0, api_keys=tmp_path / "keys")
+    keyed = create_app(settings).openapi()
+    for route, security in _security(keyed).items():
+        if route in BEHIND_THE_KEY:
+            assert security == [{"HTTPBearer": []}], route
+        else:
+            assert security is None, route
+    assert keyed["components"]["securitySchemes"]["HTTPBearer"]["scheme"] == "bearer"
 
 
 def _leaves(schema: dict[str, Any], name: str) -> list[tuple[str, dict[str, Any]]]:
