@@ -194,12 +194,19 @@ def field_errors(errors: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+#: Field errors listed in a 422 at most (count): a body of 20,000 unknown keys gets the first
+#: ones and their count, not an answer larger than itself.
+MAX_ERRORS = 50
+
+
 def invalid_input(errors: list[dict[str, Any]], *, instance: str | None = None) -> JSONResponse:
-    """A 422 naming each invalid field."""
+    """A 422 naming each invalid field (the first ``MAX_ERRORS``; the detail counts all)."""
     fields = ", ".join(e["field"] for e in errors[:5])
     more = "" if len(errors) <= 5 else f" and {len(errors) - 5} more"
     detail = f"Invalid input: {fields}{more}." if fields else "Invalid input."
-    return problem_response(422, "invalid-input", detail, instance=instance, errors=errors)
+    return problem_response(
+        422, "invalid-input", detail, instance=instance, errors=errors[:MAX_ERRORS]
+    )
 
 
 def engine_errors(field: str | None, reason: str) -> list[dict[str, Any]]:
