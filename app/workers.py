@@ -18,9 +18,11 @@ the event loop nor in shared threads: each worker process builds its solvers onc
 - Faults: a worker that dies fails only its own job, which is resubmitted once to another
   worker (every job is a pure function of its input); a second loss is a 503 problem. A dead
   worker is replaced at once; the service keeps serving.
-- Readiness: ``ready`` is true while every worker is warm and its heartbeat (a thread of the
-  worker, every ``heartbeat_interval``) is less than ``heartbeat_timeout`` old: a hung
-  worker (stopped, or stuck in C code holding the GIL) turns it false.
+- Heartbeats: each worker beats from a thread of its own every ``heartbeat_interval``. A
+  warm worker silent for ``heartbeat_timeout`` is hung (stopped, or stuck in C code holding
+  the GIL): it gets no more work, is killed and replaced at once, and the job it held is
+  resubmitted to another worker (as for a worker that died). ``ready`` is true while every
+  worker is warm and its heartbeat is fresh.
 - Shutdown: ``close`` lets the workers finish their jobs, then stops them.
 
 Jobs return JSON bytes encoded in the worker: the server process only moves bytes (no
@@ -568,6 +570,32 @@ class SolverPool:
         atexit.register(self._at_exit)  # before multiprocessing ends the workers: no respawn
         for slot in range(self.workers):
             self._spawn(slot, delay=0.0)
+        watch = asyncio.get_running_loop().create_task(self._watch_heartbeats())
+        self._tasks.add(watch)
+        watch.add_done_callback(self._tasks.discard)
+
+    def _silent(self, w: _Worker, now: float) -> bool:
+        """Whether a warm worker has missed its heartbeat."""
+        return w.warm and now - w.last_beat >= self.heartbeat_timeout
+
+    async def _watch_heartbeats(self) -> None:
+        """Replace each worker that misses its heartbeat, within a fraction of the timeout."""
+        period = min(self.heartbeat_interval, self.heartbeat_timeout / 4)
+        while not self._closed:
+            await asyncio.sleep(period)
+            now = time.monotonic()
+            for w in list(self._slots.values()):
+                if w.alive and self._silent(w, now):
+                    self._hung(w, now)
+
+    def _hung(self, w: _Worker, now: float) -> None:
+        logger.warning(
+            "solver worker %d (pid %s) missed its heartbeat (silent %.1f s); replacing it",
+            w.slot,
+            w.proc.pid,
+            now - w.last_beat,
+        )
+        self._lost(w, respawn=True)
 
     def _spawn(self, slot: int, delay: float) -> None:
         task = asyncio.get_running_loop().create_task(self._start_worker(slot, delay))
@@ -647,8 +675,13 @@ class SolverPool:
             self._dispatch()
 
     def _dispatch(self) -> None:
-        """Give idle workers to waiters: short jobs first, then bulk within its share."""
+        """Give idle workers to waiters: short jobs first, then bulk within its share; a
+        worker that went silent while idle is replaced, never given work."""
+        now = time.monotonic()
         while self._idle:
+            if self._silent(self._idle[0], now):
+                self._hung(self._idle[0], now)  # out of the idle ones, and replaced
+                continue
             if self._short:
                 fut = self._short.popleft()
                 if fut.done():

@@ -23,11 +23,13 @@ from .conftest import started, wait_for
 # A sweep that keeps a worker busy for seconds: with af fixed every kc is a new case (with the
 # paper's scaling s = af·kc/ad is the same for every kc and the worker reuses one solve).
 BIG_SWEEP = {"kc": {"min": 0.01, "max": 50, "num": 2000}, "scaling": {"af": 6e6}}
+#: A stopped worker is a hold here, not a hang: its missed heartbeats must not replace it.
+HOLD = {"heartbeat_timeout": 3600.0}
 
 
 @pytest.fixture
 def one_worker() -> Iterator[TestClient]:
-    c = started(workers=1)
+    c = started(workers=1, **HOLD)
     try:
         yield c
     finally:
@@ -80,7 +82,7 @@ def test_a_worker_killed_mid_request_is_resubmitted(one_worker: TestClient) -> N
 
 
 def test_a_job_lost_twice_gives_a_problem(problem) -> None:
-    c = started(workers=2)
+    c = started(workers=2, **HOLD)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         first, second = pool.pids()
@@ -102,7 +104,7 @@ def test_a_job_lost_twice_gives_a_problem(problem) -> None:
 
 
 def test_a_solve_past_its_time_limit_is_a_504_and_its_worker_is_replaced(problem) -> None:
-    c = started(workers=1, time_limit=0.5)
+    c = started(workers=1, time_limit=0.5, **HOLD)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
@@ -120,7 +122,7 @@ def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
     """The synchronous sweep's overall limit: a 504, and its chunk is stopped (the worker
     is told, and freed), not killed. The worker is held (SIGSTOP) so the chunk cannot end
     before the limit, whatever the engine's speed."""
-    c = started(workers=1, sweep_time_limit=0.2, sync_chunk_size=1000)
+    c = started(workers=1, sweep_time_limit=0.2, sync_chunk_size=1000, **HOLD)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
@@ -138,7 +140,7 @@ def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
 
 
 def test_a_full_queue_is_a_503_whose_retry_after_is_the_wait(problem) -> None:
-    c = started(workers=1, queue_size=1)
+    c = started(workers=1, queue_size=1, **HOLD)
     try:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         pids = pool.pids()
@@ -158,15 +160,44 @@ def test_a_full_queue_is_a_503_whose_retry_after_is_the_wait(problem) -> None:
         c.__exit__(None, None, None)
 
 
-def test_readyz_is_503_while_a_worker_misses_its_heartbeat(problem) -> None:
-    c = started(workers=1, heartbeat_interval=0.1, heartbeat_timeout=0.5)
+def test_a_worker_that_misses_its_heartbeat_gets_no_work_and_is_replaced(problem) -> None:
+    """A hung worker (stopped) is replaced as soon as it misses its heartbeat: requests go
+    to the other worker and never wait for the time limit (60 s here), and /readyz, 503
+    while it is missing, turns 200 again once its replacement is warm."""
+    c = started(workers=2, heartbeat_interval=0.1, heartbeat_timeout=0.5, time_limit=60)
     try:
-        pid = c.app.state.pool.pids()[0]  # type: ignore[attr-defined]
-        os.kill(pid, signal.SIGSTOP)  # hung: no heartbeat, no answer
+        pool = c.app.state.pool  # type: ignore[attr-defined]
+        hung = pool.pids()[0]
+        os.kill(hung, signal.SIGSTOP)  # no heartbeat, no answer
         wait_for(lambda: c.get("/readyz").status_code == 503, what="readyz turning 503")
-        problem(c.get("/readyz"), 503)
-        os.kill(pid, signal.SIGCONT)
-        wait_for(lambda: c.get("/readyz").status_code == 200, what="readyz turning 200")
+        # each tune in turn: on the stopped worker one would wait the whole limit
+        thread, out = _in_background(
+            lambda: [c.post("/v1/tune", json={"kc": kc}) for kc in (0.1, 0.2, 0.3, 0.4)]
+        )
+        thread.join(30)
+        assert not thread.is_alive(), "a tune waited on the hung worker"
+        assert [r.status_code for r in out["response"]] == [200] * 4
+        assert hung not in pool.pids() and pool.restarts >= 1
+        wait_for(lambda: c.get("/readyz").status_code == 200, 120, "readyz turning 200")
+        assert hung not in pool.pids() and len(pool.pids()) == 2
+    finally:
+        c.__exit__(None, None, None)
+
+
+def test_a_job_on_a_worker_that_hangs_is_resubmitted_at_once() -> None:
+    """A tune in flight on a worker that stops answering is resubmitted to its replacement
+    when the heartbeat is missed, not when the (60 s) time limit passes."""
+    c = started(workers=1, heartbeat_interval=0.1, heartbeat_timeout=0.5, time_limit=60)
+    try:
+        pool = c.app.state.pool  # type: ignore[attr-defined]
+        old = pool.pids()
+        _stopped(old)
+        thread, out = _in_background(lambda: c.post("/v1/tune", json={"kc": 2.4}))
+        thread.join(60)
+        assert not thread.is_alive(), "the tune waited for its time limit"
+        r: httpx.Response = out["response"]
+        assert r.status_code == 200, r.text[:300]
+        assert _replaced(pool, old) != old
     finally:
         c.__exit__(None, None, None)
 

@@ -239,7 +239,7 @@ def test_a_client_that_disconnects_cancels_its_sweep(server: Server) -> None:
 
 
 def test_sigterm_finishes_the_request_in_flight_stops_the_job_then_exits() -> None:
-    s = Server(BILATUNE_WORKERS="2")
+    s = Server(BILATUNE_WORKERS="2", BILATUNE_HEARTBEAT_TIMEOUT="3600")  # the stops are holds
     try:
         workers = _workers(s.proc.pid)
         assert len(workers) == 2
