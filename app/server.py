@@ -2,25 +2,29 @@
 bounded write buffer, a connection limit answered with problem+json, and disconnects that
 cancel the work of the request.
 
-uvicorn's httptools protocol parses a request, calls the app when the headers are complete,
-and feeds the body to the app's ``receive`` as it arrives; a response's ``send`` waits
-(``FlowControl.drain``) while the transport's buffer is over its high-water mark. It has no
-timeout on any of these. ``Protocol`` adds them where they happen:
+uvicorn calls the app once a request's headers are complete, feeds it the body as it
+arrives, and its ``send`` waits while the transport's buffer is over its high-water mark; it
+has no timeout on any of these (its ``timeout_keep_alive`` covers only the idle time between
+requests). They are added without touching uvicorn's internals, in two public places:
 
-- headers: a timer from the connection's first byte (or from the start of the next request
-  on a kept-alive connection) to the end of the headers; past it, 408 problem+json and close;
-- body: a timer from the end of the headers to the end of the body; past it, 408
-  problem+json if no response has started (the app sees a disconnect), else close;
-- writes: ``pause_writing`` (the buffer is full: the client does not read) starts a timer
-  that ``resume_writing`` stops; past it the connection is aborted, and the app's pending
-  ``send`` returns as for a disconnect. The buffer's high-water mark is ``write_buffer``;
-- connections beyond ``max_connections``: the request is answered 503 problem+json with
-  Retry-After, and the connection closed;
-- a lost connection runs the callbacks registered in ``scope["extensions"]["bilatune.gone"]``
-  (``routes.common.gone_hooks``): the solver pool drops the request's work.
+- ``Guard``, an asyncio protocol in front of the one uvicorn chose
+  (``uvicorn.Config.http_protocol_class``, after ``Config.load()``): it passes every call
+  through and owns the connection: its count (beyond ``max_connections``: 503 problem+json
+  with Retry-After, closed), the header timer (from the connection's start, or the end of
+  the previous response on a kept-alive connection, to the app's call: past it, 408
+  problem+json, closed), the write buffer's high-water mark (``write_buffer``) and the
+  write timer (a client that leaves the buffer full for ``write_timeout`` is aborted).
+- ``Linked``, the outermost ASGI layer: it tells the connection's ``Guard`` (found by the
+  client's address) that a request has begun and ended, gives the request the list of
+  disconnect callbacks (``scope["extensions"]["bilatune.gone"]``, see
+  ``routes.common.gone_hooks``: run when the connection is lost mid-request), and times the
+  body (past ``body_timeout``: 408 problem+json if no response has started, the app then
+  reads a disconnect; else the connection is aborted).
 
 ``serve(settings)`` runs it, with ``Server``: on SIGTERM the jobs stop at once (marked
 interrupted, resumed at the next start), requests in flight get ``shutdown_grace`` seconds.
+uvicorn is pinned to one version (pyproject.toml): ``Server`` overrides its ``startup`` and
+``shutdown``, and tests/api/test_api_server.py checks each limit on the real server.
 """
 
 from __future__ import annotations
@@ -33,12 +37,12 @@ from collections.abc import Callable
 from typing import Any
 
 import uvicorn
-from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .errors import problem_body
 from .settings import Settings
 
-__all__ = ["Protocol", "Server", "log_config", "protocol_for", "serve"]
+__all__ = ["Connections", "Guard", "Linked", "Server", "log_config", "serve"]
 
 logger = logging.getLogger("bilatune.server")
 
@@ -90,41 +94,124 @@ class _Corked:
         return getattr(self._t, name)
 
 
-class Protocol(HttpToolsProtocol):
-    """uvicorn's httptools protocol with timeouts, a write bound and a connection limit
-    (see the module's docstring). ``settings`` is set by ``protocol_for``."""
+def _peer(address: Any) -> tuple[str, int] | None:
+    """A connection's key: the client's host and port (as in the ASGI scope's ``client``)."""
+    if isinstance(address, list | tuple) and len(address) >= 2:
+        return str(address[0]), int(address[1])
+    return None
 
-    settings: Settings
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._timer: Any = None
-        self._write_timer: Any = None
-        self._over_limit = False
+class Connections:
+    """The open connections of one server, by the client's address, and their settings."""
 
-    # -- connection ---------------------------------------------------------------------------
-    def connection_made(self, transport: Any) -> None:
-        super().connection_made(transport)
-        cfg = self.settings
-        transport.set_write_buffer_limits(high=cfg.write_buffer)
-        corked: Any = _Corked(transport, self.loop)
-        self.transport = corked
-        self._over_limit = len(self.connections) > cfg.max_connections
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.open: dict[tuple[str, int] | None, Guard] = {}
+        self.count = 0  # open connections, those answered 503 included
+        self.closed = 0  # connections closed since the server started
+
+
+class Guard(asyncio.Protocol):
+    """One connection: uvicorn's protocol behind it (``inner``), the limits around it (see
+    the module's docstring). ``guarded`` binds it to a server's ``Connections``."""
+
+    inner_class: Callable[..., asyncio.Protocol]
+    connections: Connections
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.inner: Any = self.inner_class(**kwargs)
+        self.loop = asyncio.get_running_loop()
+        self.transport: Any = None
+        self.key: tuple[str, int] | None = None
+        self.over_limit = False
+        self.active = False  # a request's app is running
+        self.gone: list[Callable[[], None]] | None = None
+        self._timer: asyncio.TimerHandle | None = None
+        self._write_timer: asyncio.TimerHandle | None = None
+
+    # -- asyncio.Protocol -------------------------------------------------------------------
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        conns = self.connections
+        cfg = conns.settings
+        self.transport = transport
+        conns.count += 1
+        self.over_limit = conns.count > cfg.max_connections
         self._arm(cfg.header_timeout, self._headers_late)
+        if self.over_limit:
+            return  # answered at its first bytes, never given to uvicorn
+        self.key = _peer(transport.get_extra_info("peername"))
+        conns.open[self.key] = self
+        transport.set_write_buffer_limits(high=cfg.write_buffer)  # type: ignore[attr-defined]
+        self.inner.connection_made(_Corked(transport, self.loop))
+
+    def data_received(self, data: bytes) -> None:
+        if self.over_limit:
+            if not self.transport.is_closing():
+                retry = self.connections.settings.retry_after
+                detail = "The service has too many open connections; retry shortly."
+                header = b"retry-after: %d\r\n" % retry
+                self.transport.write(_raw(503, "too-many-connections", detail, header))
+                self.transport.close()
+            return
+        self.inner.data_received(data)
+
+    def eof_received(self) -> bool | None:
+        if self.over_limit:
+            return None
+        result: bool | None = self.inner.eof_received()
+        return result
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._disarm()
         if self._write_timer is not None:
             self._write_timer.cancel()
             self._write_timer = None
-        cycle = self.cycle
-        super().connection_lost(exc)
-        if cycle is not None and not cycle.response_complete:
-            extensions: Any = cycle.scope.get("extensions") or {}
-            hooks: list[Callable[[], None]] = extensions.get("bilatune.gone", [])
-            for hook in list(hooks):
+        conns = self.connections
+        conns.count -= 1
+        conns.closed += 1
+        if self.over_limit:
+            return
+        if conns.open.get(self.key) is self:
+            del conns.open[self.key]
+        self.inner.connection_lost(exc)
+        gone, self.gone = self.gone, None
+        if self.active and gone:
+            for hook in list(gone):
                 hook()
 
+    def pause_writing(self) -> None:
+        if not self.over_limit:
+            self.inner.pause_writing()
+        if self._write_timer is None:
+            delay = self.connections.settings.write_timeout
+            self._write_timer = self.loop.call_later(delay, self._write_late)
+
+    def resume_writing(self) -> None:
+        if not self.over_limit:
+            self.inner.resume_writing()
+        if self._write_timer is not None:
+            self._write_timer.cancel()
+            self._write_timer = None
+
+    # -- a request (told by ``Linked``) --------------------------------------------------------
+    def begin(self, gone: list[Callable[[], None]]) -> None:
+        """The app was called: the headers came in time."""
+        self._disarm()
+        self.active = True
+        self.gone = gone
+
+    def end(self) -> None:
+        """The app returned: the next request's headers are timed from now."""
+        self.active = False
+        self.gone = None
+        if self.transport is not None and not self.transport.is_closing():
+            self._arm(self.connections.settings.header_timeout, self._headers_late)
+
+    def abort(self) -> None:
+        if self.transport is not None:
+            self.transport.abort()
+
+    # -- timers -------------------------------------------------------------------------------
     def _arm(self, delay: float, callback: Callable[[], None]) -> None:
         self._disarm()
         self._timer = self.loop.call_later(delay, callback)
@@ -134,106 +221,107 @@ class Protocol(HttpToolsProtocol):
             self._timer.cancel()
             self._timer = None
 
-    # -- parser callbacks -----------------------------------------------------------------------
-    def on_message_begin(self) -> None:
-        super().on_message_begin()
-        extensions: Any = {"bilatune.gone": []}
-        self.scope["extensions"] = extensions
-        if self._timer is None:  # a kept-alive connection's next request
-            self._arm(self.settings.header_timeout, self._headers_late)
-
-    def on_headers_complete(self) -> None:
-        self._disarm()
-        has_body = False
-        for name, value in self.headers:
-            if name == b"content-length":
-                has_body = value.strip() not in (b"", b"0")
-            elif name == b"transfer-encoding":
-                has_body = True
-        if self._over_limit:
-            app, self.app = self.app, _too_many(self.settings.retry_after)
-            try:
-                super().on_headers_complete()
-            finally:
-                self.app = app
-        else:
-            super().on_headers_complete()
-        if has_body:
-            self._arm(self.settings.body_timeout, self._body_late)
-
-    def on_message_complete(self) -> None:
-        self._disarm()
-        super().on_message_complete()
-
-    # -- timeouts -------------------------------------------------------------------------------
     def _headers_late(self) -> None:
         self._timer = None
-        if self.transport.is_closing():
+        if self.active or self.transport.is_closing():
             return
-        cfg = self.settings
-        self.transport.write(
-            _raw(
-                408, "request-timeout", f"The request's headers took over {cfg.header_timeout:g} s."
-            )
-        )
+        delay = self.connections.settings.header_timeout
+        detail = f"The request's headers took over {delay:g} s."
+        self.transport.write(_raw(408, "request-timeout", detail))
         self.transport.close()
-
-    def _body_late(self) -> None:
-        self._timer = None
-        if self.transport.is_closing():
-            return
-        cycle = self.cycle
-        if cycle is not None and not cycle.response_started:
-            cfg = self.settings
-            self.transport.write(
-                _raw(
-                    408, "request-timeout", f"The request's body took over {cfg.body_timeout:g} s."
-                )
-            )
-            cycle.response_started = cycle.response_complete = True
-            cycle.disconnected = True  # the app's receive() and send() see a disconnect
-            cycle.message_event.set()
-        self.transport.close()
-
-    def pause_writing(self) -> None:
-        super().pause_writing()
-        if self._write_timer is None:
-            self._write_timer = self.loop.call_later(self.settings.write_timeout, self._write_late)
-
-    def resume_writing(self) -> None:
-        super().resume_writing()
-        if self._write_timer is not None:
-            self._write_timer.cancel()
-            self._write_timer = None
 
     def _write_late(self) -> None:
         self._write_timer = None
-        logger.info(
-            "cut a connection whose client read nothing for %g s", self.settings.write_timeout
-        )
+        delay = self.connections.settings.write_timeout
+        logger.info("cut a connection whose client read nothing for %g s", delay)
         self.transport.abort()
 
 
-def _too_many(retry_after: int) -> Any:
-    body = _raw(
-        503,
-        "too-many-connections",
-        "The service has too many open connections; retry shortly.",
-        b"retry-after: %d\r\n" % retry_after,
-    )
-    head, _, payload = body.partition(b"\r\n\r\n")
-    headers = [tuple(h.split(b": ", 1)) for h in head.split(b"\r\n")[1:]]
-
-    async def app(scope: Any, receive: Any, send: Any) -> None:
-        await send({"type": "http.response.start", "status": 503, "headers": headers})
-        await send({"type": "http.response.body", "body": payload})
-
-    return app
+def guarded(inner: Callable[..., asyncio.Protocol], connections: Connections) -> type[Guard]:
+    """``Guard`` in front of uvicorn's protocol ``inner``, for one server's connections."""
+    attrs = {"inner_class": staticmethod(inner), "connections": connections}
+    return type("BoundGuard", (Guard,), attrs)
 
 
-def protocol_for(settings: Settings) -> type[Protocol]:
-    """``Protocol`` bound to these settings (uvicorn instantiates it per connection)."""
-    return type("BoundProtocol", (Protocol,), {"settings": settings})
+class Linked:
+    """The outermost ASGI layer of ``bilatune serve``: links each request to its connection's
+    ``Guard``, and times the request's body (see the module's docstring)."""
+
+    def __init__(self, app: ASGIApp, connections: Connections) -> None:
+        self.app = app
+        self.connections = connections
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        conn = self.connections.open.get(_peer(scope.get("client")))
+        gone: list[Callable[[], None]] = []
+        scope["extensions"] = {**(scope.get("extensions") or {}), "bilatune.gone": gone}
+        if conn is None:  # not one of ours (a test's transport): no limits to add
+            await self.app(scope, receive, send)
+            return
+        conn.begin(gone)
+        try:
+            await self._timed(conn, scope, receive, send)
+        finally:
+            conn.end()
+
+    async def _timed(self, conn: Guard, scope: Scope, receive: Receive, send: Send) -> None:
+        cfg = self.connections.settings
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + cfg.body_timeout
+        state = {"body": _no_body(scope), "started": False, "cut": False}
+
+        async def timed_receive() -> Message:
+            if state["cut"]:
+                return {"type": "http.disconnect"}
+            if state["body"]:  # the body is in: no limit on waiting for a disconnect
+                return await receive()
+            try:
+                async with asyncio.timeout_at(deadline):
+                    message = await receive()
+            except TimeoutError:
+                state["cut"] = True
+                if state["started"]:
+                    conn.abort()
+                else:
+                    detail = f"The request's body took over {cfg.body_timeout:g} s."
+                    await _send_problem(send, 408, "request-timeout", detail)
+                return {"type": "http.disconnect"}
+            if message["type"] != "http.request" or not message.get("more_body", False):
+                state["body"] = True
+            return message
+
+        async def tracked_send(message: Message) -> None:
+            if state["cut"]:
+                return  # answered already (408): the app's own response goes nowhere
+            if message["type"] == "http.response.start":
+                state["started"] = True
+            await send(message)
+
+        await self.app(scope, timed_receive, tracked_send)
+
+
+def _no_body(scope: Scope) -> bool:
+    """Whether a request has no body to wait for (neither a length nor chunks)."""
+    for name, value in scope["headers"]:
+        if name == b"content-length":
+            return value.strip() in (b"", b"0")
+        if name == b"transfer-encoding":
+            return False
+    return True
+
+
+async def _send_problem(send: Send, status: int, slug: str, detail: str) -> None:
+    body = json.dumps(problem_body(status, slug, detail), separators=(",", ":")).encode()
+    headers = [
+        (b"content-type", b"application/problem+json"),
+        (b"content-length", str(len(body)).encode()),
+        (b"connection", b"close"),
+    ]
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
 
 
 def _malloc_trim() -> Callable[[], Any] | None:
@@ -254,6 +342,15 @@ class Server(uvicorn.Server):
     When many connections have closed since it last looked (slow readers cut, a burst
     over), it hands the memory they used back to the system (``malloc_trim``): the
     allocator keeps freed pages otherwise, and the process would stay at its peak.
+
+    Parameters
+    ----------
+    config : uvicorn.Config
+        The server's configuration.
+    app : ASGI app, optional
+        The service (its ``state.jobs`` is stopped first at shutdown).
+    connections : Connections, optional
+        The open connections (their count decides the trims).
     """
 
     #: Connections closed since the last trim that make the next one worthwhile (count).
@@ -261,28 +358,37 @@ class Server(uvicorn.Server):
     #: How often it looks (s).
     TRIM_PERIOD = 2.0
 
+    def __init__(
+        self, config: uvicorn.Config, app: Any = None, connections: Connections | None = None
+    ) -> None:
+        super().__init__(config)
+        self.service = app
+        self.connections = connections
+        self._trim_task: asyncio.Task[None] | None = None
+
     async def startup(self, sockets: Any = None) -> None:
         await super().startup(sockets)
         trim = _malloc_trim()
-        if trim is not None:
-            self._trim_task = asyncio.get_running_loop().create_task(self._trim(trim))
+        if trim is not None and self.connections is not None:
+            self._trim_task = asyncio.get_running_loop().create_task(
+                self._trim(trim, self.connections)
+            )
 
-    async def _trim(self, trim: Callable[[], Any]) -> None:
-        peak = 0
+    async def _trim(self, trim: Callable[[], Any], connections: Connections) -> None:
+        seen = connections.closed
         while True:
             await asyncio.sleep(self.TRIM_PERIOD)
-            now = len(self.server_state.connections)
-            peak = max(peak, now)
-            if peak - now >= self.TRIM_AFTER:
+            if connections.closed - seen >= self.TRIM_AFTER:
                 gc.collect()
                 trim()
-                peak = now
+                seen = connections.closed
 
     async def shutdown(self, sockets: Any = None) -> None:
-        app = self.config.app
-        jobs = getattr(getattr(app, "state", None), "jobs", None)
+        jobs = getattr(getattr(self.service, "state", None), "jobs", None)
         if jobs is not None:
             await jobs.stop()
+        if self._trim_task is not None:
+            self._trim_task.cancel()
         await super().shutdown(sockets)
 
 
@@ -321,11 +427,12 @@ def serve(settings: Settings) -> None:
     from .main import create_app
 
     app = create_app(settings)
+    connections = Connections(settings)
     config = uvicorn.Config(
-        app,
+        Linked(app, connections),
         host=settings.host,
         port=settings.port,
-        http=protocol_for(settings),
+        http="httptools",
         loop="auto",
         log_level=settings.log_level,
         log_config=log_config(settings.log_level),
@@ -334,4 +441,7 @@ def serve(settings: Settings) -> None:
         timeout_keep_alive=int(max(1, settings.keep_alive)),
         timeout_graceful_shutdown=int(settings.shutdown_grace),
     )
-    Server(config).run()
+    config.load()
+    # the protocol uvicorn chose, behind the connection's guard
+    config.http_protocol_class = guarded(config.http_protocol_class, connections)
+    Server(config, app, connections).run()
