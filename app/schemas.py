@@ -72,8 +72,6 @@ __all__ = [
 
 #: Most kc values of one sweep request (the engine's definition).
 MAX_SWEEP = MAX_SWEEP_KC
-#: Smallest positive objective weight (dimensionless): a weight is 0 (off) or at least this.
-MIN_WEIGHT = 1e-9
 #: Most samples (experiment.duration/plant.te) of one simulation the service runs: 50,000
 #: samples are about 0.2 s of work and an 11 MB answer (the library allows 1e6).
 MAX_SIMULATE_SAMPLES = 50_000
@@ -194,10 +192,15 @@ def _integral(value: Any) -> Any:
     return value
 
 
-def _weight(value: float) -> float:
-    if 0 < value < MIN_WEIGHT:
-        raise ValueError(f"must be 0 (off) or at least {MIN_WEIGHT:g}")
-    return value
+def _off_below(least: float) -> Any:
+    """The check of an option that 0 turns off (``Spec.off_below``), with the engine's words."""
+
+    def check(value: float) -> float:
+        if 0 < value < least:
+            raise ValueError(f"must be 0 (off) or at least {least:g}")
+        return value
+
+    return check
 
 
 class Strict(BaseModel):
@@ -346,19 +349,23 @@ def _field(
     extra: dict[str, Any] = {}
     if kind == "float":
         ann: Any = float
-        if owner == "Weights":
-            # 0 (off) or at least MIN_WEIGHT, as a `not` on the gap between: an anyOf of
+        if spec.off_below is not None:
+            # 0 (off) or at least off_below, as a `not` on the gap between: an anyOf of
             # {const 0} and {minimum} made generators build a union that rejected 1.0
-            ann = Annotated[float, AfterValidator(_weight)]
-            desc = desc.rstrip(".") + f"; 0 (off) or at least {MIN_WEIGHT:g}."
+            ann = Annotated[float, AfterValidator(_off_below(spec.off_below))]
+            desc = desc.rstrip(".") + f"; 0 (off) or at least {spec.off_below:g}."
             extra["json_schema_extra"] = {
-                "not": {"exclusiveMinimum": 0, "exclusiveMaximum": MIN_WEIGHT}
+                "not": {"exclusiveMinimum": 0, "exclusiveMaximum": spec.off_below}
             }
     elif kind == "int":
         ann = Annotated[int, BeforeValidator(_integral)]
     elif kind == "str":
         # choices: a named enum component (one per set of choices, shared by every request)
         ann = Annotated[_choices(spec, owner, name), Field(strict=False)] if spec.choices else str
+        if spec.pattern is not None:
+            extra["pattern"] = f"^(?:{spec.pattern})$"
+        if spec.max_length is not None:
+            extra["max_length"] = spec.max_length
     elif kind == "bool":
         ann = bool
     elif kind == "group":

@@ -17,6 +17,7 @@ import dataclasses
 import functools
 import math
 import numbers
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -192,6 +193,13 @@ class Spec:
         The value when the field is left out (for a group: None, its class's defaults).
     example : object
         A typical value for documentation, where the default is none or not typical.
+    off_below : float, optional
+        For kind "float": 0 turns the option off, any other value is at least this (a
+        weight of 1e-12 is a typo, not a weight).
+    pattern : str, optional
+        For kind "str": the whole value matches this regular expression.
+    max_length : int, optional
+        For kind "str": most characters.
     """
 
     kind: str
@@ -210,6 +218,9 @@ class Spec:
     max_items: int | None = None
     default: Any = None
     example: Any = None
+    off_below: float | None = None
+    pattern: str | None = None
+    max_length: int | None = None
 
     def describe(self) -> str:
         """The help with its unit, as shown in schemas and ``--help``: "Mass (kg)."."""
@@ -230,6 +241,10 @@ class Spec:
         if self.kind == "float":
             v: Any = _real(name, value)
             self._bounds(name, v)
+            if self.off_below is not None and 0 < v < self.off_below:
+                raise ValidationError(
+                    name, f"must be 0 (off) or at least {_num(self.off_below)}, got {v!r}"
+                )
             return v
         if self.kind == "int":
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -243,6 +258,12 @@ class Spec:
         if self.kind == "str":
             if not isinstance(value, str):
                 raise ValidationError(name, f"must be a string, got {value!r}")
+            if self.max_length is not None and len(value) > self.max_length:
+                raise ValidationError(
+                    name, f"must have at most {self.max_length} characters, got {len(value)}"
+                )
+            if self.pattern is not None and not re.fullmatch(self.pattern, value):
+                raise ValidationError(name, f"must match {self.pattern}, got {value!r}")
             if self.choices is not None and value not in self.choices:
                 raise ValidationError(
                     name, f"must be one of {', '.join(self.choices)}, got {value!r}"
@@ -314,9 +335,23 @@ def quantity(
     nullable: bool = False,
     choices: tuple[str, ...] | None = None,
     flag: str | None = None,
+    off_below: float | None = None,
 ) -> Any:
     """A dataclass field declaring a request option (see ``Spec``); ``default`` is its value."""
-    spec = Spec(kind, unit, help, gt, ge, lt, le, nullable, choices, flag, default=default)
+    spec = Spec(
+        kind,
+        unit,
+        help,
+        gt,
+        ge,
+        lt,
+        le,
+        nullable,
+        choices,
+        flag,
+        default=default,
+        off_below=off_below,
+    )
     return dataclasses.field(default=default, metadata={"spec": spec})
 
 

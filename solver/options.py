@@ -208,6 +208,10 @@ class Band:
             )
 
 
+#: Least non-zero weight (dimensionless): below it a weight is a typo, not a preference.
+MIN_WEIGHT = 1e-9
+
+
 @dataclass(frozen=True)
 class Weights:
     """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0).
@@ -229,6 +233,7 @@ class Weights:
         "requirements.contact_stiffness_ratio set",
         ge=0,
         flag="--weight-contact",
+        off_below=MIN_WEIGHT,
     )
     free_motion: float = quantity(
         1.0,
@@ -236,9 +241,15 @@ class Weights:
         help="Weight of the free-motion error e_n = Af/(Ad·Gn·Bv)",
         ge=0,
         flag="--weight-free-motion",
+        off_below=MIN_WEIGHT,
     )
     damping: float = quantity(
-        0.0, unit="", help="Weight of the damping error e_b = Bfp/Bv", ge=0, flag="--weight-damping"
+        0.0,
+        unit="",
+        help="Weight of the damping error e_b = Bfp/Bv",
+        ge=0,
+        flag="--weight-damping",
+        off_below=MIN_WEIGHT,
     )
 
     def __post_init__(self) -> None:

@@ -14,6 +14,9 @@ from ..models._validate import Spec, specs
 from ..sim.experiment import MAX_SAMPLES, Experiment
 from .options import KC, MAX_SWEEP, Gains, KcRange, TuneOptions
 
+#: A C identifier (the export's ``prefix``).
+C_IDENTIFIER = r"[A-Za-z_][A-Za-z0-9_]*"
+
 __all__ = [
     "ANALYZE",
     "EXPORT",
@@ -324,12 +327,19 @@ EXPORT = RequestDef(
             nullable=True,
             default=5.0,
         ),
-        "prefix": Spec("str", "", "Prefix of the C identifiers", default="bilatune"),
+        "prefix": Spec(
+            "str",
+            "",
+            "Prefix of the C identifiers: a C identifier of at most 64 characters",
+            default="bilatune",
+            pattern=C_IDENTIFIER,
+            max_length=64,
+        ),
     },
     ("kc",),
     (
         "gains only with scheme fp",
-        "prefix is a C identifier: [A-Za-z_][A-Za-z0-9_]*",
+        f"prefix is a C identifier ({C_IDENTIFIER}) of at most 64 characters",
         _RULE_WEIGHTS,
         _RULE_BAND,
         _RULE_TE,

@@ -9,7 +9,6 @@ generated from it).
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable
 from typing import Any
 
@@ -269,8 +268,9 @@ def export_controller(
     """
     if fmt not in EXPORT_FORMATS:
         raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
-    if not (isinstance(prefix, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix)):
-        raise ValidationError("prefix", f"must be a C identifier, got {prefix!r}")
+    from .requests import EXPORT  # the rule of the request's option, here as in the service
+
+    EXPORT.fields["prefix"].check("prefix", prefix)
     ctrl, _, info = resolve_controller(
         kc,
         scheme=scheme,

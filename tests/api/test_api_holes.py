@@ -69,8 +69,8 @@ def test_the_key_is_checked_before_the_body_is_read(problem) -> None:
         wait_ready(c)
         ok = c.post("/v1/tune", json={"kc": 2.4}, headers={"Authorization": "Bearer s3cret"})
         assert ok.status_code == 200
-        ok = c.post("/v1/tune", json={"kc": 2.4}, headers={"Authorization": "bearer s3cret"})
-        assert ok.status_code == 200  # the scheme is case-insensitive (RFC 9110 §11.1)
+        lower = c.post("/v1/tune", json={"kc": 2.4}, headers={"Authorization": "bearer s3cret"})
+        problem(lower, 401)  # exactly "Bearer", as the README says
 
 
 def test_the_llewellyn_plot_keeps_w_range_below_nyquist(client: TestClient, problem) -> None:

@@ -117,3 +117,51 @@ def test_importing_the_app_reads_no_environment() -> None:
         [sys.executable, "-c", code], cwd=ROOT.parent, env=env, capture_output=True, text=True
     )
     assert out.returncode == 0, out.stderr[-2000:]
+
+
+@pytest.mark.parametrize(
+    ("prefix", "ok"),
+    [
+        ("bilatune", True),
+        ("_x9", True),
+        ("a" * 64, True),
+        ("a" * 65, False),
+        ("x" * 10_000, False),
+        ("9lives", False),
+        ("two words", False),
+        ("", False),
+    ],
+)
+def test_the_export_prefix_rule_is_one(client: TestClient, prefix: str, ok: bool) -> None:
+    """A C identifier of at most 64 characters, for the library and the service alike."""
+    from bilatune import solver
+    from bilatune.models._validate import ValidationError
+
+    body = {"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}, "prefix": prefix}
+    r = client.post("/v1/export", json=body, headers={"Accept": "text/x-c"})
+    try:
+        solver.export_controller(fmt="c", **body)  # type: ignore[arg-type]
+        library = True
+    except ValidationError as e:
+        assert e.field == "prefix" and len(str(e)) < 300
+        library = False
+    assert library == ok == (r.status_code == 200), (r.status_code, r.text[:300])
+    if not ok:
+        assert r.json()["errors"][0]["field"] == "prefix" and len(r.content) < 2000
+
+
+@pytest.mark.parametrize("weight", [0.0, 1e-12, 5e-10, 1e-9, 1.0])
+def test_the_weight_rule_is_one(client: TestClient, weight: float) -> None:
+    """A weight is 0 (off) or at least 1e-9, for the library and the service alike."""
+    from bilatune import solver
+    from bilatune.models._validate import ValidationError
+
+    body = {"kc": 2.4, "weights": {"damping": weight}}
+    r = client.post("/v1/tune", json=body)
+    try:
+        solver.tune(**body)  # type: ignore[arg-type]
+        library = True
+    except ValidationError as e:
+        assert e.field == "weights.damping", e.field
+        library = False
+    assert library == (r.status_code == 200) == (weight == 0 or weight >= 1e-9), r.text[:300]

@@ -29,16 +29,18 @@ def _job(c: TestClient, body: dict[str, Any], **headers: str) -> dict[str, Any]:
     return job
 
 
-def _status(c: TestClient, job_id: str) -> dict[str, Any]:
-    r = c.get(f"/v1/sweeps/{job_id}")
+def _status(c: TestClient, job_id: str, **headers: str) -> dict[str, Any]:
+    r = c.get(f"/v1/sweeps/{job_id}", headers=headers)
     assert r.status_code == 200, r.text
     out: dict[str, Any] = r.json()
     return out
 
 
-def _until(c: TestClient, job_id: str, *states: str, timeout: float = 120) -> dict[str, Any]:
+def _until(
+    c: TestClient, job_id: str, *states: str, timeout: float = 120, **headers: str
+) -> dict[str, Any]:
     out: dict[str, Any] = wait_for(
-        lambda: (s := _status(c, job_id))["status"] in states and s,
+        lambda: (s := _status(c, job_id, **headers))["status"] in states and s,
         timeout,
         f"job {job_id} reaching {states}",
     )
@@ -185,11 +187,12 @@ def test_two_clients_jobs_share_the_bulk_worker() -> None:
     alternate with the other's), instead of waiting for it to finish."""
     c = started(workers=1)
     try:
-        first = _job(c, LONG, **{"X-Client-ID": "lab-a"})
-        wait_for(lambda: _status(c, first["id"])["progress"]["done"] > 0, what="first")
-        second = _job(c, SMALL, **{"X-Client-ID": "lab-b"})
-        _until(c, second["id"], "done")
-        assert _status(c, first["id"])["status"] == "running"  # overtaken, not finished
-        c.delete(f"/v1/sweeps/{first['id']}")
+        a, b = {"X-Client-ID": "lab-a"}, {"X-Client-ID": "lab-b"}
+        first = _job(c, LONG, **a)
+        wait_for(lambda: _status(c, first["id"], **a)["progress"]["done"] > 0, what="first")
+        second = _job(c, SMALL, **b)
+        _until(c, second["id"], "done", **b)
+        assert _status(c, first["id"], **a)["status"] == "running"  # overtaken, not finished
+        c.delete(f"/v1/sweeps/{first['id']}", headers=a)
     finally:
         c.__exit__(None, None, None)
