@@ -96,10 +96,12 @@ def _template(scope: Scope) -> str:
 
 
 class BodyLimit:
-    """Answer 413 (problem+json) to a request body over ``limit`` bytes, before reading it.
+    """Answer 413 (problem+json) to a request body over ``limit`` bytes.
 
-    A declared Content-Length is checked up front; a body without one (chunked) is counted as
-    it arrives and buffered (it is small by construction).
+    A declared Content-Length is checked up front, before any of the body is read. A body
+    without one (chunked) is counted as the app reads it: past the limit the request is
+    answered 413 and the app reads a disconnect (its own answer goes nowhere); nothing is
+    read before the app asks, so the route's security check still comes first.
     """
 
     def __init__(self, app: ASGIApp, limit: int) -> None:
@@ -124,24 +126,29 @@ class BodyLimit:
         if scope.get("method") in ("GET", "HEAD", "OPTIONS", "DELETE"):
             await self.app(scope, receive, send)
             return
-        messages: list[Message] = []
-        size = 0
-        while True:
+        state = {"size": 0, "started": False, "cut": False}
+
+        async def counted() -> Message:
+            if state["cut"]:
+                return {"type": "http.disconnect"}
             message = await receive()
-            messages.append(message)
-            if message["type"] != "http.request":
-                break
-            size += len(message.get("body", b""))
-            if size > self.limit:
-                await self._reject(scope, receive, send)
-                return
-            if not message.get("more_body", False):
-                break
+            if message["type"] == "http.request":
+                state["size"] += len(message.get("body", b""))
+                if state["size"] > self.limit:
+                    state["cut"] = True
+                    if not state["started"]:
+                        await self._reject(scope, receive, send)
+                    return {"type": "http.disconnect"}
+            return message
 
-        async def replay() -> Message:
-            return messages.pop(0) if messages else await receive()
+        async def guarded(message: Message) -> None:
+            if state["cut"]:
+                return  # answered 413 already
+            if message["type"] == "http.response.start":
+                state["started"] = True
+            await send(message)
 
-        await self.app(scope, replay, send)
+        await self.app(scope, counted, guarded)
 
     async def _reject(self, scope: Scope, receive: Receive, send: Send) -> None:
         response = errors.problem_response(

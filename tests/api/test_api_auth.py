@@ -127,3 +127,19 @@ def test_lean_routes_refuse_dependencies_they_cannot_run() -> None:
 
     with pytest.raises(TypeError, match="LeanRoute"):
         router.post("/x")(endpoint)
+
+
+def test_a_chunked_body_without_the_key_is_not_read(auth_client: TestClient, problem) -> None:
+    """No Content-Length: the key is checked before a byte of the body is read (a 401, not
+    the 413 of reading past the limit)."""
+
+    def chunks() -> Iterator[bytes]:
+        for _ in range(40):
+            yield b"[" + b"1," * 20_000 + b"1]"
+
+    r = auth_client.post(
+        "/v1/sweep", content=chunks(), headers={"Content-Type": "application/json"}
+    )
+    problem(r, 401)
+    ok = {"Authorization": f"Bearer {API_KEY}", "Content-Type": "application/json"}
+    problem(auth_client.post("/v1/sweep", content=chunks(), headers=ok), 413)
