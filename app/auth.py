@@ -177,28 +177,39 @@ def _unauthorized() -> ApiError:
 def client_of(request: Request) -> str:
     """Who a request is from without a key: ``X-Client-ID`` (64 characters at most) or the
     client's address. Also the round-robin identity among clients."""
-    given = request.headers.get("x-client-id")
+    return _client(request.scope, request.headers.get("x-client-id"))
+
+
+def _client(scope: Mapping[str, object], given: str | bytes | None) -> str:
     if given:
-        return given[:64]
-    return request.client.host if request.client else "unknown"
+        text = given.decode("latin-1") if isinstance(given, bytes) else given
+        return text[:64]
+    client = scope.get("client")
+    return str(client[0]) if isinstance(client, list | tuple) and client else "unknown"
 
 
 class ApiKey(HTTPBearer):
     """The security dependency: the request's ``Principal``, or a 401 (problem+json).
 
-    The principal is also left on ``request.state.principal`` for the route.
+    The principal is also left in the request's scope for the route (``principal``).
     """
 
     async def __call__(self, request: Request) -> Principal:  # type: ignore[override]
         ring: KeyRing = request.app.state.keys
-        header = None
-        for name, value in request.scope["headers"]:
+        scope = request.scope
+        header = given = None
+        for name, value in scope["headers"]:  # one pass, no Headers object: every request
             if name == b"authorization":
                 header = value
-                break
-        who = ring.check(header, client_of(request))
-        request.state.principal = who
+            elif name == b"x-client-id":
+                given = value
+        who = ring.check(header, _client(scope, given))
+        scope[_PRINCIPAL] = who
         return who
+
+
+#: Where ``api_key`` leaves the principal in the request's scope.
+_PRINCIPAL = "bilatune.principal"
 
 
 api_key = ApiKey(
@@ -214,5 +225,5 @@ AUTH = [Security(api_key)]
 
 def principal(request: Request) -> Principal:
     """The principal ``api_key`` found for this request."""
-    who: Principal = request.state.principal
+    who: Principal = request.scope[_PRINCIPAL]
     return who
