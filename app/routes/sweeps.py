@@ -4,6 +4,7 @@ DELETE to cancel it (or to remove a finished one).
 Jobs live in the store of ``BILATUNE_DATA_DIR`` and survive a restart of the service;
 finished ones are kept for ``BILATUNE_JOB_RETENTION`` seconds. Results stream in input order
 as NDJSON (one /v1/tune result per line) or CSV (solver.io's columns), by ``Accept``.
+A job is its creator's (``auth.Principal.owner``): anyone else gets the 404 of no job.
 """
 
 from __future__ import annotations
