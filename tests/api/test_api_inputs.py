@@ -90,6 +90,17 @@ def test_no_bad_path_or_header_gets_a_5xx(client: TestClient) -> None:
         _check(r, accept)
 
 
+def test_no_odd_method_query_or_header_gets_a_5xx(client: TestClient) -> None:
+    odd = {"X-Client-ID": "x" * 5000, "Accept": "*/*", "Content-Type": "application/json"}
+    for method, path, _ in _operations(client):
+        url = path.replace("{job_id}", "nosuch").replace("{kind}", "bode")
+        for other in ("PUT", "PATCH", "DELETE", "POST", "GET"):
+            if other.lower() != method:
+                _check(client.request(other, url, content=b"{}"), f"{other} {url}")
+        r = client.request(method, url + "?a=%ff&b=" + "c" * 5000, content=b"{}", headers=odd)
+        _check(r, f"{method} {url} with a query and odd headers")
+
+
 @pytest.mark.parametrize("body", [DEEP_ARRAY, DEEP_OBJECT], ids=["array", "object"])
 def test_deep_json_is_a_422_naming_the_limit(client: TestClient, problem, body: bytes) -> None:
     r = client.post("/v1/tune", content=body, headers={"Content-Type": "application/json"})

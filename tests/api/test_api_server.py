@@ -105,6 +105,31 @@ def server() -> Iterator[Server]:
         s.stop()
 
 
+def test_the_pinned_uvicorn_has_what_the_server_relies_on() -> None:
+    """What app/server.py uses of uvicorn, on the pinned version: the protocol it picks is an
+    asyncio protocol readable after ``Config.load()``, built with keyword arguments only, and
+    ``Server.startup``/``shutdown`` take the sockets."""
+    import asyncio
+    import inspect
+
+    import uvicorn
+
+    from bilatune.app.server import Server
+
+    async def app(scope: Any, receive: Any, send: Any) -> None:
+        pass
+
+    config = uvicorn.Config(app, http="httptools", log_config=None)
+    config.load()
+    assert issubclass(config.http_protocol_class, asyncio.Protocol)
+    params = inspect.signature(config.http_protocol_class).parameters
+    assert {"config", "server_state"} <= set(params)
+    for name in ("startup", "shutdown"):
+        base = inspect.signature(getattr(uvicorn.Server, name)).parameters
+        assert list(base) == ["self", "sockets"], name
+        assert getattr(Server, name) is not getattr(uvicorn.Server, name)
+
+
 def _response(sock: socket.socket) -> tuple[int, dict[str, str], bytes]:
     """Read one response (Content-Length bodies), up to the end of the connection."""
     data = b""
