@@ -108,7 +108,6 @@ class Connections:
         self.settings = settings
         self.open: dict[tuple[str, int] | None, Guard] = {}
         self.count = 0  # open connections, those answered 503 included
-        self.closed = 0  # connections closed since the server started
 
 
 class Guard(asyncio.Protocol):
@@ -168,7 +167,6 @@ class Guard(asyncio.Protocol):
             self._write_timer = None
         conns = self.connections
         conns.count -= 1
-        conns.closed += 1
         if self.over_limit:
             return
         if conns.open.get(self.key) is self:
@@ -350,7 +348,7 @@ class Server(uvicorn.Server):
     app : ASGI app, optional
         The service (its ``state.jobs`` is stopped first at shutdown).
     connections : Connections, optional
-        The open connections (their count decides the trims).
+        The open connections (a fall of their count from its peak decides a trim).
     """
 
     #: Connections closed since the last trim that make the next one worthwhile (count).
@@ -375,13 +373,15 @@ class Server(uvicorn.Server):
             )
 
     async def _trim(self, trim: Callable[[], Any], connections: Connections) -> None:
-        seen = connections.closed
+        peak = 0
         while True:
             await asyncio.sleep(self.TRIM_PERIOD)
-            if connections.closed - seen >= self.TRIM_AFTER:
+            now = connections.count
+            peak = max(peak, now)
+            if peak - now >= self.TRIM_AFTER:
                 gc.collect()
                 trim()
-                seen = connections.closed
+                peak = now
 
     async def shutdown(self, sockets: Any = None) -> None:
         jobs = getattr(getattr(self.service, "state", None), "jobs", None)
