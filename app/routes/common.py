@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import inspect
 import json
-import re
 import typing
 from collections.abc import Awaitable, Callable
 from typing import Annotated, Any
@@ -131,15 +130,13 @@ def _duplicate_path(text: str | bytes) -> str:
 
 
 class TooDeepError(ValueError):
-    """A JSON text nests arrays and objects deeper than the limit (``depth`` levels or more)."""
+    """A JSON text nests arrays and objects deeper than ``limit`` levels."""
 
     def __init__(self, limit: int) -> None:
         super().__init__(f"nested deeper than {limit} levels")
         self.limit = limit
 
 
-#: A JSON string (its escapes included): brackets inside one do not nest.
-_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
 #: Byte value -> its change of the nesting depth ([ and { open, ] and } close).
 _STEP = np.zeros(256, dtype=np.int8)
 _STEP[[ord("["), ord("{")]] = 1
@@ -147,13 +144,23 @@ _STEP[[ord("]"), ord("}")]] = -1
 
 
 def json_depth(body: bytes, limit: int) -> int:
-    """The deepest nesting of arrays and objects in a JSON text, found without parsing it
-    (linear time, no recursion); only exact when it is over ``limit``: a text with at most
-    ``limit`` brackets in all is answered by the count."""
+    """A bound on the nesting of arrays and objects in a JSON text, found without parsing it:
+    over ``limit`` exactly when the nesting is (a text with at most ``limit`` brackets in all
+    is answered by their count). Linear in the text's length, no recursion, no regular
+    expression to backtrack: brackets inside strings do not count (a quote is a string's
+    when an even run of backslashes precedes it)."""
     opened = body.count(b"[") + body.count(b"{")
     if opened <= limit:
         return opened
-    steps = _STEP[np.frombuffer(_STRING.sub(b"", body), dtype=np.uint8)]
+    a = np.frombuffer(body, dtype=np.uint8)
+    at = np.arange(a.size, dtype=np.int64)
+    # the last byte at or before each place that is not a backslash
+    last = np.maximum.accumulate(np.where(a == 92, -1, at))
+    run = np.zeros(a.size, dtype=np.int64)
+    run[1:] = at[:-1] - last[:-1]  # backslashes just before each place
+    quote = (a == 34) & (run % 2 == 0)
+    outside = np.cumsum(quote, dtype=np.int64) % 2 == 0
+    steps = np.where(outside, _STEP[a], 0)
     return int(np.cumsum(steps, dtype=np.int64).max(initial=0))
 
 

@@ -116,6 +116,12 @@ def test_depth_is_counted_outside_strings_and_at_the_limit() -> None:
     assert parse_json(at, 32) is not None
     with pytest.raises(TooDeepError):
         parse_json(b"[" + at + b"]", 32)
+    # escapes: an even run of backslashes ends before a real quote
+    assert json_depth(b'["\\\\", [[[[[[1]]]]]]]', 4) == 7
+    assert json_depth(b'["\\\\\\"[[[[[[", 1]', 4) == 1
+    # a string that never closes, full of escaped quotes: linear, not a regex backtracking
+    opened = b"[" * 40 + b'"' + b'\\"' * 200_000
+    assert json_depth(opened, 32) == 40
     # brackets in strings do not count, however many
     text = json.dumps({"kc": 2.4, "note": "[" * 1000}).encode()
     assert parse_json(text, 32)["kc"] == 2.4
