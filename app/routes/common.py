@@ -153,15 +153,18 @@ def json_depth(body: bytes, limit: int) -> int:
     if opened <= limit:
         return opened
     a = np.frombuffer(body, dtype=np.uint8)
-    at = np.arange(a.size, dtype=np.int64)
-    # the last byte at or before each place that is not a backslash
-    last = np.maximum.accumulate(np.where(a == 92, -1, at))
-    run = np.zeros(a.size, dtype=np.int64)
-    run[1:] = at[:-1] - last[:-1]  # backslashes just before each place
-    quote = (a == 34) & (run % 2 == 0)
-    outside = np.cumsum(quote, dtype=np.int64) % 2 == 0
-    steps = np.where(outside, _STEP[a], 0)
-    return int(np.cumsum(steps, dtype=np.int64).max(initial=0))
+    steps = _STEP[a]
+    if b'"' in body:
+        quote = a == 34
+        if b"\\" in body:  # a quote is escaped by an odd run of backslashes before it
+            at = np.arange(a.size, dtype=np.int32)
+            last = np.maximum.accumulate(np.where(a == 92, -1, at))  # last non-backslash
+            run = np.zeros(a.size, dtype=np.int32)
+            run[1:] = at[:-1] - last[:-1]
+            quote &= run % 2 == 0
+        inside = np.cumsum(quote, dtype=np.int32) % 2 == 1
+        steps[inside] = 0
+    return int(np.cumsum(steps, dtype=np.int32).max(initial=0))
 
 
 def parse_json(body: bytes, max_depth: int = 32) -> Any:
