@@ -10,8 +10,8 @@ requests). They are added without touching uvicorn's internals, in two public pl
 - ``Guard``, an asyncio protocol in front of the one uvicorn chose
   (``uvicorn.Config.http_protocol_class``, after ``Config.load()``): it passes every call
   through and owns the connection: its count (beyond ``max_connections``: 503 problem+json
-  with Retry-After, closed), the header timer (from the connection's start, or the end of
-  the previous response on a kept-alive connection, to the app's call: past it, 408
+  with Retry-After, closed), the header timer (from the connection's start, or the first
+  byte of the next request on a kept-alive connection, to the app's call: past it, 408
   problem+json, closed), the write buffer's high-water mark (``write_buffer``) and the
   write timer (a client that leaves the buffer full for ``write_timeout`` is aborted).
 - ``Linked``, the outermost ASGI layer: it tells the connection's ``Guard`` (found by the
@@ -152,6 +152,8 @@ class Guard(asyncio.Protocol):
                 self.transport.write(_raw(503, "too-many-connections", detail, header))
                 self.transport.close()
             return
+        if self._timer is None and not self.active:  # a kept-alive connection's next request
+            self._arm(self.connections.settings.header_timeout, self._headers_late)
         self.inner.data_received(data)
 
     def eof_received(self) -> bool | None:
@@ -199,11 +201,10 @@ class Guard(asyncio.Protocol):
         self.gone = gone
 
     def end(self) -> None:
-        """The app returned: the next request's headers are timed from now."""
+        """The app returned: the next request's headers are timed from its first byte (an
+        idle kept-alive connection is uvicorn's to close, after ``timeout_keep_alive``)."""
         self.active = False
         self.gone = None
-        if self.transport is not None and not self.transport.is_closing():
-            self._arm(self.connections.settings.header_timeout, self._headers_late)
 
     def abort(self) -> None:
         if self.transport is not None:

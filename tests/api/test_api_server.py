@@ -181,6 +181,20 @@ def test_slow_headers_get_a_408_and_do_not_hold_the_others(server: Server) -> No
             s.close()
 
 
+def test_a_kept_alive_connection_times_its_next_headers_not_its_idleness(server: Server):
+    request = b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"
+    with server.connect() as sock:  # the next request's headers stall: 408
+        sock.sendall(request)
+        assert _response(sock)[0] == 200
+        sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")
+        status, _, body = _response(sock)
+        assert status == 408 and json.loads(body)["type"] == "urn:bilatune:request-timeout"
+    with server.connect() as sock:  # idle after its response: closed by keep-alive, silently
+        sock.sendall(request)
+        assert _response(sock)[0] == 200
+        assert sock.recv(65536) == b""
+
+
 def test_connections_beyond_the_limit_get_a_503(server: Server) -> None:
     held = []
     try:
