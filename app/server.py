@@ -262,7 +262,10 @@ class Linked:
             return
         conn.begin(gone)
         try:
-            await self._timed(conn, scope, receive, send)
+            if _no_body(scope):  # nothing to time
+                await self.app(scope, receive, send)
+            else:
+                await self._timed(conn, scope, receive, send)
         finally:
             conn.end()
 
@@ -270,7 +273,7 @@ class Linked:
         cfg = self.connections.settings
         loop = asyncio.get_running_loop()
         deadline = loop.time() + cfg.body_timeout
-        state = {"body": _no_body(scope), "started": False, "cut": False}
+        state = {"body": False, "started": False, "cut": False}
 
         async def timed_receive() -> Message:
             if state["cut"]:
