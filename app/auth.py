@@ -141,6 +141,16 @@ class KeyRing:
         self._shared = None if shared is None else _digest(shared.encode())
         self._named = dict(named or {})
 
+    def describe(self) -> str:
+        """What the keys are, for the log (never a key)."""
+        if not self.required:
+            return "none (open)"
+        parts = ["a shared key"] if self._shared is not None else []
+        if self._named:
+            admins = sum(n.admin for n in self._named.values())
+            parts.append(f"{len(self._named)} named ({admins} admin)")
+        return ", ".join(parts)
+
     @property
     def required(self) -> bool:
         """Whether a request needs a key."""

@@ -103,14 +103,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.jobs = jobs
         logger.info(
             "bilatune: %d solver worker(s) (sweeps on at most %d), queue %d, time limit %g s, "
-            "jobs in %s on %s, auth %s",
+            "jobs in %s on %s, keys: %s",
             cfg.workers,
             pool.bulk_slots,
             cfg.queue_size,
             cfg.time_limit,
             store.path,
             chunks.name,
-            "on" if keys.required else "off",
+            keys.describe(),
         )
         try:
             yield

@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     from .settings import Settings
 
     args = sys.argv[1:] if argv is None else argv
-    text = render(create_app(Settings(workers=0)))
+    # the default deployment's schema, whatever keys the environment has
+    text = render(create_app(Settings(workers=0, api_key=None, api_keys=None)))
     if args:
         Path(args[0]).write_text(text, encoding="utf-8")
     else:
