@@ -134,6 +134,13 @@ def test_importing_the_app_reads_no_environment() -> None:
         [sys.executable, "-c", code], cwd=ROOT.parent, env=env, capture_output=True, text=True
     )
     assert out.returncode == 0, out.stderr[-2000:]
+    # `uvicorn bilatune.app.main:app` still finds an app: built on first use
+    code = "import bilatune.app.main as m, fastapi; assert isinstance(m.app, fastapi.FastAPI)"
+    env = {**os.environ, "BILATUNE_WORKERS": "0"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT.parent, env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
 
 
 @pytest.mark.parametrize(

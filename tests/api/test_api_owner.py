@@ -147,3 +147,23 @@ def test_a_bad_keys_file_is_named_at_start(tmp_path: Path, text: str, reason: st
         load_keys(path)
     with pytest.raises(KeyFileError, match=r"line|no key"):
         make_client(workers=0, api_keys=path)
+
+
+def test_serve_with_a_bad_keys_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "keys"
+    path.write_text("ada:short\n")
+    env = {**os.environ, "BILATUNE_API_KEYS": str(path), "BILATUNE_WORKERS": "0"}
+    out = subprocess.run(
+        [sys.executable, "-m", "bilatune", "serve", "--port", "0"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "line 1" in lines[0] and "Traceback" not in out.stderr
