@@ -137,7 +137,9 @@ class KeyRing:
         Named keys by digest (``load_keys``).
     """
 
-    def __init__(self, shared: str | None = None, named: Mapping[bytes, _Named] | None = None):
+    def __init__(
+        self, shared: str | None = None, named: Mapping[bytes, _Named] | None = None
+    ) -> None:
         self._shared = None if shared is None else _digest(shared.encode())
         self._named = dict(named or {})
 
