@@ -78,25 +78,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             dask = DaskChunks(cfg.dask_scheduler)
             await dask.start()
             chunks = dask
-        store = JobStore(cfg.data_dir)
+        store = JobStore(cfg.data_dir, busy_timeout=cfg.store_busy_timeout)
+        cap = None if cfg.max_store_mb is None else int(cfg.max_store_mb * 1024 * 1024)
         jobs = JobManager(
             store,
             chunks,
             chunk_size=cfg.chunk_size,
+            batch=cfg.sync_chunk_size,
             max_jobs=cfg.max_jobs,
             retention=cfg.job_retention,
             resume=cfg.resume_jobs,
+            max_store_bytes=cap,
         )
-        jobs.start()
+        await jobs.start()  # a store that cannot be opened leaves the other routes up
         app.state.jobs = jobs
         logger.info(
             "bilatune: %d solver worker(s) (sweeps on at most %d), queue %d, time limit %g s, "
-            "jobs in %s on %s, auth %s",
+            "jobs in %s (%s) on %s, auth %s",
             cfg.workers,
             pool.bulk_slots,
             cfg.queue_size,
             cfg.time_limit,
             store.path,
+            store.unavailable or "open",
             chunks.name,
             "on" if cfg.api_key is not None else "off",
         )
@@ -104,7 +108,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await jobs.stop()
-            store.close()
+            await store.close()
             if dask is not None:
                 await dask.close()
             await pool.close()

@@ -4,7 +4,8 @@ Per request (``Observe``): ``bilatune_http_requests_total{route,method,status}``
 ``bilatune_http_request_duration_seconds{route}``. Read at each scrape from the live state:
 ``bilatune_queue_depth{kind}`` (short requests and sweep chunks waiting for a worker),
 ``bilatune_workers{state}`` (busy_short, busy_bulk, idle), ``bilatune_workers_restarted_total``,
-``bilatune_workers_ready``, ``bilatune_jobs{state}`` and ``bilatune_job_chunks_total{executor}``.
+``bilatune_workers_ready``, ``bilatune_jobs{state}``, ``bilatune_job_store_up`` and
+``bilatune_job_chunks_total{executor}``.
 Each app has its own registry (tests build many apps in one process).
 """
 
@@ -56,9 +57,14 @@ class _State(Collector):
             )
         if jobs is not None:
             g = GaugeMetricFamily("bilatune_jobs", "Sweep jobs by state.", labels=["state"])
-            for status, n in jobs.store.counts().items():
+            for status, n in jobs.counts.items():  # read by the /metrics route
                 g.add_metric([status], n)
             yield g
+            yield GaugeMetricFamily(
+                "bilatune_job_store_up",
+                "1 when the job store is open (jobs routes served), 0 when it is unavailable.",
+                value=jobs.unavailable is None,
+            )
             c = CounterMetricFamily(
                 "bilatune_job_chunks", "Job chunks finished.", labels=["executor"]
             )

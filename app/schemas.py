@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import typing
-from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Union
 
 from pydantic import (
     AfterValidator,
@@ -36,6 +36,7 @@ from ..solver import requests as rq
 from ..solver import result as res
 from ..solver.options import MAX_SWEEP as MAX_SWEEP_KC
 from ..solver.options import KcRange
+from .store import JobStatus
 
 __all__ = [
     "MAX_SIMULATE_SAMPLES",
@@ -606,15 +607,19 @@ class JobLinks(Out):
     results: str = Field(
         description="Its results (NDJSON or CSV).", examples=["/v1/sweeps/3kT0yQ/results"]
     )
+    cancel: str = Field(
+        description="POST here to cancel it (the record and its results stay).",
+        examples=["/v1/sweeps/3kT0yQ/cancel"],
+    )
 
 
 class Job(Out):
     """A sweep job: its status, progress and counts of results by status."""
 
     id: str = Field(description="The job's id.", examples=["3kT0yQ"])
-    status: Literal["queued", "running", "done", "cancelled", "failed", "interrupted"] = Field(
-        description="queued (waiting), running, done, cancelled (by DELETE), failed (see "
-        "message) or interrupted (the service stopped while it ran; resumed at its next "
+    status: JobStatus = Field(
+        description="queued (waiting), running, done, cancelled (by POST .../cancel), failed "
+        "(see message) or interrupted (the service stopped while it ran; resumed at its next "
         "start when BILATUNE_RESUME_JOBS is on).",
         examples=["running"],
     )
@@ -641,6 +646,12 @@ class Health(Out):
         None,
         description="Warm solver workers (count); null from /healthz, which does not ask them.",
         examples=[2],
+    )
+    jobs: str | None = Field(
+        None,
+        description="The job store: 'ok', or why the jobs routes are unavailable (they answer "
+        "503 while the other routes serve); null from /healthz.",
+        examples=["ok"],
     )
 
 

@@ -130,6 +130,20 @@ class Settings(BaseSettings):
         description="Resume, at start-up, the jobs a shutdown or a crash interrupted (their "
         "finished items are kept); false marks them interrupted.",
     )
+    store_busy_timeout: float = Field(
+        2.0,
+        gt=0,
+        le=600,
+        description="Longest wait of the job store for a lock another process holds (s); "
+        "past it the jobs routes answer 503 with Retry-After (the other routes never wait on "
+        "the store).",
+    )
+    max_store_mb: float | None = Field(
+        2048.0,
+        gt=0,
+        description="Size cap of the job store (MB, 2^20 bytes): a new job that would take it "
+        "beyond (with what the running jobs will add) is refused with 507; none when unset.",
+    )
     dask_scheduler: str | None = Field(
         None,
         description="Address of a Dask scheduler: job chunks then run on that cluster instead "

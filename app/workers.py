@@ -143,10 +143,12 @@ def _chunk(
     columns: list[str] | None = None,
     cancelled: Callable[[], bool] = _never,
     joined: bool = False,
+    batch: int | None = None,
 ) -> tuple[dict[str, int], list[bytes], list[str] | None]:
     """A chunk of a sweep: its status counts, each result's JSON (with ``joined``, one text
     ``item,item,...`` for the whole chunk) and, with ``columns``, its CSV line (those
-    columns, solver.io's flattening)."""
+    columns, solver.io's flattening). The engine solves it ``batch`` kc at a time (default
+    ``CANCEL_STEP``), and looks for a cancel between batches."""
     from ..solver.io import SweepWriter
     from ..solver.options import TuneOptions
     from ..solver.sweep import run_chunk
@@ -160,10 +162,11 @@ def _chunk(
         lines = []
         buf = io.StringIO()
         writer = SweepWriter(buf, ".csv", columns)
-    for lo in range(0, len(kcs), CANCEL_STEP):
+    step = batch or CANCEL_STEP
+    for lo in range(0, len(kcs), step):
         if cancelled():
             raise CancelledChunkError
-        for r in run_chunk(kcs[lo : lo + CANCEL_STEP], opts):
+        for r in run_chunk(kcs[lo : lo + step], opts):
             d = r.to_dict()
             status = d.get("status", "error")
             counts[status] = counts.get(status, 0) + 1

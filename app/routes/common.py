@@ -294,8 +294,10 @@ _DESCRIPTIONS = {
     501: "This build lacks the part that serves the route (plots).",
     500: "Internal error (a fault, never a traceback); the service keeps serving.",
     503: "Busy (queue full: Retry-After is the expected wait), starting, shutting down, too "
-    "many connections, or a worker was lost; retry after Retry-After seconds.",
+    "many connections, or a worker was lost; on the jobs routes also: the job store is locked "
+    "by another process or unavailable. Retry after Retry-After seconds.",
     504: "The solve passed the time limit.",
+    507: "The job store is at its size cap (BILATUNE_MAX_STORE_MB): delete finished jobs.",
 }
 _RETRY_AFTER = {
     "Retry-After": {

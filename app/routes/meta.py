@@ -48,17 +48,21 @@ async def healthz() -> Health:
     response_model=Health,
     responses=errors(503),
 )
-async def readyz(pool: PoolDep) -> Health:
+async def readyz(request: Request, pool: PoolDep) -> Health:
     """200 once the workers are warm; 503 (with Retry-After) while they start or restart, or
-    while a worker misses its heartbeat (hung)."""
+    while a worker misses its heartbeat (hung). ``jobs`` says whether the job store is open:
+    when it is not, only the jobs routes are down, and readiness stands."""
+    jobs = getattr(request.app.state, "jobs", None)
+    store = None if jobs is None else (jobs.unavailable or "ok")
     if not pool.ready:
         raise ApiError(
             503,
             "not-ready",
             "A solver worker is starting, restarting or not answering its heartbeat.",
             headers={"Retry-After": str(pool.retry_after)},
+            extra={"jobs": store},
         )
-    return Health(status="ready", workers=pool.workers)
+    return Health(status="ready", workers=pool.workers, jobs=store)
 
 
 ops = APIRouter(tags=["meta"])
@@ -80,4 +84,7 @@ ops = APIRouter(tags=["meta"])
 )
 async def metrics(request: Request) -> Response:
     """The Prometheus exposition format (text 0.0.4); behind the API key when one is set."""
+    jobs = getattr(request.app.state, "jobs", None)
+    if jobs is not None:
+        await jobs.refresh_counts()  # the store is read off the event loop, not in the render
     return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE)

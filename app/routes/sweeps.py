@@ -1,15 +1,18 @@
 """Sweeps as jobs: POST /v1/sweeps (202 + Location), GET its status and its results,
-DELETE to cancel it (or to remove a finished one).
+POST .../cancel to cancel it (the record stays), DELETE to remove it (cancelled first).
 
 Jobs live in the store of ``BILATUNE_DATA_DIR`` and survive a restart of the service;
 finished ones are kept for ``BILATUNE_JOB_RETENTION`` seconds. Results stream in input order
 as NDJSON (one /v1/tune result per line) or CSV (solver.io's columns), by ``Accept``.
+Every store access is off the event loop; a store locked by another process, or one that
+could not be opened, makes these routes answer 503 (``jobs.store_problem``), and only these.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import AsyncIterator
-from typing import Any
+from typing import Any, Literal
 
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import StreamingResponse
@@ -20,7 +23,7 @@ from starlette.types import Receive, Scope, Send
 from ..errors import ApiError
 from ..jobs import JobManager
 from ..schemas import Job, SweepRequest
-from ..store import JobRow
+from ..store import JobRow, JobStore
 from .common import JsonBytes, LeanRoute, client_of, errors
 from .plots import negotiate
 
@@ -41,6 +44,8 @@ reads = APIRouter(prefix="/sweeps", tags=["jobs"], route_class=_JobRoute)
 
 #: Media types of the results, the first the default.
 RESULT_MEDIA = {"application/x-ndjson": "ndjson", "text/csv": "csv"}
+#: Items of a job's results read from the store at a time (count; ~1 kB each in JSON).
+RESULT_PAGE = 64
 
 
 def _jobs(request: Request) -> JobManager:
@@ -48,8 +53,8 @@ def _jobs(request: Request) -> JobManager:
     return jobs
 
 
-def _row(request: Request, job_id: str) -> JobRow:
-    row = _jobs(request).store.get(job_id)
+async def _row(request: Request, job_id: str) -> JobRow:
+    row = await _jobs(request).get(job_id)
     if row is None:
         raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
     return row
@@ -76,14 +81,16 @@ def _json(body: Any, status: int = 200, headers: dict[str, str] | None = None) -
                 }
             },
         },
-        **errors(401, 408, 413, 415, 422, 500, 503),
+        **errors(401, 408, 413, 415, 422, 500, 503, 507),
     },
 )
 async def create(body: SweepRequest, request: Request) -> JsonBytes:
     """The same request as POST /v1/sweep. The job runs in chunks beside the other work
-    (never more than the sweep share of the workers, round-robin among clients)."""
+    (never more than the sweep share of the workers, round-robin among clients); its items
+    are those of the synchronous sweep. 503 when too many jobs are active or the store is
+    locked or unavailable; 507 when the store would pass its size cap (MAX_STORE_MB)."""
     jobs = _jobs(request)
-    row = jobs.submit(body.options(), client_of(request))
+    row = await jobs.submit(body.options(), client_of(request))
     location = f"/v1/sweeps/{row.id}"
     return _json(jobs.describe(row), 202, {"Location": location})
 
@@ -94,12 +101,12 @@ async def create(body: SweepRequest, request: Request) -> JsonBytes:
     summary="A sweep job's status and progress",
     response_model=Job,
     response_class=JsonBytes,
-    responses=errors(401, 404, 500),
+    responses=errors(401, 404, 500, 503),
 )
 async def status(job_id: str, request: Request) -> JsonBytes:
     """queued, running, done, cancelled, failed or interrupted; done/total, elapsed and the
     estimate of the time left (s)."""
-    return _json(_jobs(request).describe(_row(request, job_id)))
+    return _json(_jobs(request).describe(await _row(request, job_id)))
 
 
 @reads.get(
@@ -116,51 +123,79 @@ async def status(job_id: str, request: Request) -> JsonBytes:
                 "text/csv": {"schema": {"type": "string"}},
             },
         },
-        **errors(401, 404, 406, 500),
+        **errors(401, 404, 406, 500, 503),
     },
 )
 async def results(job_id: str, request: Request) -> StreamingResponse:
     """What is done so far (all of it once the job is done); a job still running gives
-    its finished items and can be read again later."""
-    row = _row(request, job_id)
+    its finished items and can be read again later. Read from the store a page at a time as
+    the client reads: an unread download holds one page and the server's write buffer."""
+    row = await _row(request, job_id)
     fmt = negotiate(request.headers.get("accept"), RESULT_MEDIA)
-    store = _jobs(request).store
     media = next(m for m, f in RESULT_MEDIA.items() if f == fmt)
+    return StreamingResponse(
+        stream_results(_jobs(request).store, row, fmt),
+        media_type=media,
+        headers={"X-Job-Status": row.status},
+    )
 
-    async def body() -> AsyncIterator[bytes]:
+
+async def stream_results(
+    store: JobStore, row: JobRow, fmt: str, page: int = RESULT_PAGE
+) -> AsyncIterator[bytes]:
+    """A job's stored items as NDJSON or CSV (a header first), ``page`` items a piece, each
+    read off the event loop when the one before has been taken."""
+    column: Literal["json", "csv"] = "csv" if fmt == "csv" else "json"
+    if fmt == "csv":
+        yield (",".join(json.loads(row.columns)) + "\r\n").encode()
+    after = -1
+    while True:
+        after, items = await store.page(row.id, column, after, page)
+        if not items:
+            return
         if fmt == "csv":
-            import json
-
-            yield (",".join(json.loads(row.columns)) + "\r\n").encode()
-            for page in store.pages(job_id, "csv"):
-                yield "".join(page).encode()
+            yield "".join(items).encode()
         else:
-            for page in store.pages(job_id, "json"):
-                yield b"\n".join(page) + b"\n"
+            yield b"\n".join(items) + b"\n"
 
-    return StreamingResponse(body(), media_type=media, headers={"X-Job-Status": row.status})
+
+@reads.post(
+    "/{job_id}/cancel",
+    operation_id="cancelSweepJob",
+    summary="Cancel a queued or running job; its record and finished results are kept",
+    response_model=Job,
+    response_class=JsonBytes,
+    responses=errors(401, 404, 500, 503),
+)
+async def cancel(job_id: str, request: Request) -> JsonBytes:
+    """A queued or running job is cancelled at once (its chunks stop on the workers): status
+    cancelled, its finished results stay readable until it is removed or expires. A job
+    that has already stopped is left as it is (its status says how it ended)."""
+    jobs = _jobs(request)
+    await _row(request, job_id)
+    row = await jobs.cancel(job_id)
+    if row is None:  # removed meanwhile
+        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
+    return _json(jobs.describe(row))
 
 
 @reads.delete(
     "/{job_id}",
     operation_id="deleteSweepJob",
-    summary="Cancel a queued or running job (200), or remove a finished one (204)",
-    response_model=Job,
-    response_class=JsonBytes,
+    summary="Remove a job and its results (cancelling it first if it runs)",
+    status_code=204,
+    response_class=Response,
     responses={
-        204: {"description": "The finished job and its results were removed."},
-        **errors(401, 404, 500),
+        204: {"description": "The job and its results were removed: GET now answers 404."},
+        **errors(401, 404, 500, 503),
     },
 )
 async def delete(job_id: str, request: Request) -> Response:
-    """An active job is cancelled at once: its chunks stop on the workers, its finished
-    results stay readable. A finished job is removed with its results."""
-    jobs = _jobs(request)
-    row = _row(request, job_id)
-    if await jobs.cancel(job_id):
-        row = _row(request, job_id)
-        return _json(jobs.describe(row))
-    jobs.store.delete(job_id)
+    """A queued or running job is cancelled first (its chunks stop on the workers); then
+    the job and its results are removed, and their space in the store handed back."""
+    await _row(request, job_id)
+    if not await _jobs(request).remove(job_id):
+        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
     return Response(status_code=204)
 
 

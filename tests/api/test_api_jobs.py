@@ -8,6 +8,7 @@ import io
 import json
 import tempfile
 from typing import Any
+from unittest.mock import ANY
 
 import pytest
 from fastapi.testclient import TestClient
@@ -96,11 +97,14 @@ def test_unknown_jobs_and_bad_requests(client: TestClient, problem) -> None:
     assert body["errors"][0]["field"] == "kc"
 
 
-def test_delete_cancels_a_running_job_and_frees_the_worker(client: TestClient) -> None:
+def test_cancel_stops_a_running_job_frees_the_worker_and_keeps_the_record(
+    client: TestClient,
+) -> None:
     pool = client.app.state.pool  # type: ignore[attr-defined]
     job = _job(client, LONG)
+    assert job["links"]["cancel"] == f"/v1/sweeps/{job['id']}/cancel"
     wait_for(lambda: _status(client, job["id"])["progress"]["done"] > 0, what="progress")
-    r = client.delete(f"/v1/sweeps/{job['id']}")
+    r = client.post(job["links"]["cancel"])
     assert r.status_code == 200 and r.json()["status"] == "cancelled"
     wait_for(lambda: not pool.in_flight(), what="the chunk's stop")
     assert pool.restarts == 0  # stopped between steps, not killed
@@ -108,8 +112,30 @@ def test_delete_cancels_a_running_job_and_frees_the_worker(client: TestClient) -
     assert status["status"] == "cancelled" and 0 < status["progress"]["done"] < 10000
     assert len(_ndjson(client, job["id"])) == status["progress"]["done"]  # whole chunks only
     assert client.post("/v1/tune", json={"kc": 2.4}).status_code == 200
-    assert client.delete(f"/v1/sweeps/{job['id']}").status_code == 204  # finished: removed
+    again = client.post(job["links"]["cancel"])  # a stopped job is left as it is
+    assert again.status_code == 200 and again.json() == {**status, "progress": ANY}
+    assert client.delete(f"/v1/sweeps/{job['id']}").status_code == 204
     assert client.get(f"/v1/sweeps/{job['id']}").status_code == 404
+
+
+def test_delete_removes_a_job_cancelling_it_first(client: TestClient, problem) -> None:
+    """DELETE means remove: a running job is cancelled (its worker freed), then it and its
+    results are gone (404), where it used to stay readable as "cancelled"."""
+    pool = client.app.state.pool  # type: ignore[attr-defined]
+    job = _job(client, LONG)
+    wait_for(lambda: _status(client, job["id"])["progress"]["done"] > 0, what="progress")
+    r = client.delete(f"/v1/sweeps/{job['id']}")
+    assert r.status_code == 204 and r.content == b""
+    wait_for(lambda: not pool.in_flight(), what="the chunk's stop")
+    problem(client.get(f"/v1/sweeps/{job['id']}"), 404)
+    problem(client.get(f"/v1/sweeps/{job['id']}/results"), 404)
+    problem(client.post(f"/v1/sweeps/{job['id']}/cancel"), 404)
+    problem(client.delete(f"/v1/sweeps/{job['id']}"), 404)
+    # a finished job too
+    done = _job(client, {"kc": [2.4]})
+    _until(client, done["id"], "done")
+    assert client.delete(f"/v1/sweeps/{done['id']}").status_code == 204
+    problem(client.get(f"/v1/sweeps/{done['id']}"), 404)
 
 
 @pytest.mark.parametrize("resume", [False, True])
@@ -127,6 +153,7 @@ def test_a_job_survives_a_restart(resume: bool) -> None:
         if resume:
             status = _until(c, job["id"], "done", timeout=240)
             assert status["progress"]["done"] == 10000
+            assert status["message"] is None  # not "it resumes at the next start" any more
         else:
             status = _status(c, job["id"])
             assert status["status"] == "interrupted" and "stopped" in status["message"]
@@ -161,7 +188,7 @@ def test_short_requests_are_served_while_a_job_holds_its_share() -> None:
             assert r.status_code == 200
             assert pool.busy["bulk"] <= pool.bulk_slots
         assert _status(c, job["id"])["status"] == "running"
-        c.delete(f"/v1/sweeps/{job['id']}")
+        c.post(f"/v1/sweeps/{job['id']}/cancel")
     finally:
         c.__exit__(None, None, None)
 
@@ -190,6 +217,6 @@ def test_two_clients_jobs_share_the_bulk_worker() -> None:
         second = _job(c, SMALL, **{"X-Client-ID": "lab-b"})
         _until(c, second["id"], "done")
         assert _status(c, first["id"])["status"] == "running"  # overtaken, not finished
-        c.delete(f"/v1/sweeps/{first['id']}")
+        c.post(f"/v1/sweeps/{first['id']}/cancel")
     finally:
         c.__exit__(None, None, None)
