@@ -330,8 +330,8 @@ def store_problem(e: StoreError, retry_after: int) -> ApiError:
 
 #: Seconds between two attempts to open a store that could not be opened (s).
 REOPEN_PERIOD = 10
-#: Bytes a stored item takes, JSON and CSV (an estimate, for the size cap).
-ITEM_BYTES = 1600
+#: Bytes a stored item takes, JSON, CSV and index (an upper estimate, for the size cap).
+ITEM_BYTES = 5000
 #: Waits between two attempts to store a chunk while the store is locked (s).
 _BACKOFF = (0.1, 0.25, 0.5, 1.0, 2.0)
 
@@ -397,6 +397,8 @@ class JobManager:
         self.resume = resume
         self.max_store_bytes = max_store_bytes
         self.chunks_run = 0
+        #: Writes of a running job that found the store locked and were retried (count).
+        self.store_waits = 0
         #: Jobs by status at the last ``refresh_counts`` (every status, 0 when none).
         self.counts: dict[str, int] = dict.fromkeys(STATES, 0)
         self._runs: dict[str, _Run] = {}
@@ -617,6 +619,7 @@ class JobManager:
                 await write(*args, **kwargs)
                 return
             except StoreBusyError as e:
+                self.store_waits += 1
                 if attempt == 0:
                     logger.warning("%s: %s waits", e.reason, what)
                 await asyncio.sleep(_BACKOFF[min(attempt, len(_BACKOFF) - 1)])

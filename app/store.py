@@ -187,6 +187,8 @@ class JobStore:
         self.unavailable: str | None = "the job store is not open yet"
         #: Where a corrupt file was moved at the last open (None if none was).
         self.moved_aside: Path | None = None
+        #: Writes submitted and not yet answered (count): queued, running or waiting on a lock.
+        self.writes_pending = 0
         self._local = threading.local()
         self._conns: list[sqlite3.Connection] = []
         self._conns_lock = threading.Lock()
@@ -223,7 +225,11 @@ class JobStore:
         return await asyncio.get_running_loop().run_in_executor(pool, run)
 
     async def _write(self, fn: Callable[[sqlite3.Connection], T]) -> T:
-        return await self._call(self._writer, fn)
+        self.writes_pending += 1
+        try:
+            return await self._call(self._writer, fn)
+        finally:
+            self.writes_pending -= 1
 
     async def _read(self, fn: Callable[[sqlite3.Connection], T]) -> T:
         return await self._call(self._readers, fn)
@@ -527,6 +533,7 @@ def _tx(db: sqlite3.Connection) -> Any:
 
 def _reclaim(db: sqlite3.Connection) -> None:
     """Hand freed pages back to the file system: the file shrinks at the checkpoint."""
-    db.execute("PRAGMA incremental_vacuum").fetchall()
+    # executescript steps the pragma to its end; execute() would free a single page
+    db.executescript("PRAGMA incremental_vacuum;")
     with contextlib.suppress(sqlite3.OperationalError):  # a reader holds the log: next time
         db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchall()
