@@ -14,7 +14,8 @@ deterministic, so they equal the local results (timings in ``solver`` aside).
 Sweeps run as jobs (``POST /v1/sweeps``, up to 10,000 kc): the client follows the job's
 status and yields its results in input order as they are done; ``progress=True`` draws a
 tqdm bar, a callable gets ``(done, total)``; leaving the iteration early (``break``, an
-exception, Ctrl-C) cancels the job (``DELETE``).
+exception, Ctrl-C) cancels the job (``POST /v1/sweeps/{id}/cancel``: its record stays until
+the service's retention removes it; ``DELETE`` would remove it at once).
 
 Errors
 ------
@@ -422,7 +423,7 @@ class Client(_Base):
             close()
             if job["status"] in _ACTIVE:  # left early: the job is of no use to anyone
                 with contextlib.suppress(httpx.HTTPError, ServiceError, RuntimeError):  # closed
-                    self._call("DELETE", f"/v1/sweeps/{job['id']}")
+                    self._call("POST", f"/v1/sweeps/{job['id']}/cancel")
 
 
 class AsyncClient(_Base):
@@ -560,7 +561,7 @@ class AsyncClient(_Base):
             close()
             if job["status"] in _ACTIVE:
                 with contextlib.suppress(httpx.HTTPError, ServiceError, RuntimeError):  # closed
-                    await self._call("DELETE", f"/v1/sweeps/{job['id']}")
+                    await self._call("POST", f"/v1/sweeps/{job['id']}/cancel")
 
 
 def connect(url: str, api_key: str | None = None, **kwargs: Any) -> Client:

@@ -198,10 +198,16 @@ def test_jobs(client: TestClient) -> None:
         _validate("post", "/v1/tune", 200, json.loads(line), "application/json")
     long = {"kc": {"min": 0.01, "max": 50, "num": 10000}, "scaling": {"af": 6e6}}
     running = client.post("/v1/sweeps", json=long).json()
-    r = client.delete(f"/v1/sweeps/{running['id']}")
+    r = client.post(f"/v1/sweeps/{running['id']}/cancel")
     assert r.status_code == 200
-    _validate("delete", path, 200, r.json(), "application/json")
-    for method, url in (("get", path), ("delete", path), ("get", path + "/results")):
+    _validate("post", path + "/cancel", 200, r.json(), "application/json")
+    assert client.delete(f"/v1/sweeps/{running['id']}").status_code == 204
+    for method, url in (
+        ("get", path),
+        ("delete", path),
+        ("get", path + "/results"),
+        ("post", path + "/cancel"),
+    ):
         r = client.request(method.upper(), url.replace("{job_id}", "nope"))
         assert r.status_code == 404
         _validate(method, url, 404, r.json(), "application/problem+json")

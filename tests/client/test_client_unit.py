@@ -53,7 +53,7 @@ class ScriptedJob:
             done = sorted(self.script[self.step][1])
             text = "".join(json.dumps(_item(self.kcs[i])) + "\n" for i in done)
             return httpx.Response(200, text=text, headers={"content-type": "application/x-ndjson"})
-        if request.method == "DELETE":
+        if request.method == "POST" and path == "/v1/sweeps/j1/cancel":
             return httpx.Response(200, json={**self.body(), "status": "cancelled"})
         raise AssertionError(f"unexpected {request.method} {path}")
 
@@ -82,7 +82,7 @@ def test_results_come_in_input_order_as_they_are_done() -> None:
     # each item as soon as it and those before it are done, never past a gap
     assert got == [(1, 1.0), (2, 2.0), (2, 1.0), (4, 3.0), (4, 4.0), (4, 5.0)]
     assert seen == [(0, 6), (2, 6), (3, 6), (4, 6), (6, 6)]
-    assert ("DELETE", "/v1/sweeps/j1") not in job.calls  # finished: nothing to cancel
+    assert ("POST", "/v1/sweeps/j1/cancel") not in job.calls  # finished: nothing to cancel
 
 
 def test_a_later_item_with_the_same_kc_stands_for_the_missing_one() -> None:
@@ -100,7 +100,7 @@ def test_stopping_early_cancels_the_job() -> None:
         for r in c.iter_sweep(KCS):
             assert r.kc == 1.0
             break
-    assert job.calls[-1] == ("DELETE", "/v1/sweeps/j1")
+    assert job.calls[-1] == ("POST", "/v1/sweeps/j1/cancel")
 
 
 def test_a_job_that_fails_raises_a_job_error_after_its_results() -> None:

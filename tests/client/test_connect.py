@@ -182,7 +182,7 @@ def test_an_async_sweep_left_without_aclosing_is_cancelled_too(server: LiveServe
             big = {"scaling": {"af": AF}, "band": {"w_min": 0.001, "w_max": 300.0}}
             async for _ in c.iter_sweep({"min": 0.01, "max": 50.0, "num": 10000}, **big):
                 break
-            # the event loop finalizes the abandoned generator, which sends the DELETE
+            # the event loop finalizes the abandoned generator, which sends the cancel
             for _ in range(1000):
                 if _jobs(server, "cancelled") == before + 1:
                     return

@@ -621,7 +621,8 @@ function watch(url, desc) {
   cancel.onclick = async () => {
     cancel.disabled = true;
     try {
-      await call("DELETE", url);
+      // cancel keeps the job and what it finished (DELETE would remove both)
+      await call("POST", desc?.links?.cancel || `${url}/cancel`);
     } catch (err) {
       fail(form, err);
     }
