@@ -9,15 +9,11 @@ Faults are forced, not raced: a second process takes the store's write lock
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import itertools
 import json
 import os
-import subprocess
-import sys
 import tempfile
 import threading
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,38 +25,11 @@ from bilatune.app.routes.sweeps import stream_results
 from bilatune.app.store import FILE_NAME, STATES, JobStore, StoreBusyError
 from bilatune.solver.options import kc_values
 
+from ._locks import locked
 from .conftest import started, wait_for
 
 #: A job of new cases (af fixed), a second or so of solving.
 JOB = {"kc": {"min": 0.02, "max": 45, "num": 2000}, "scaling": {"af": 6e6}}
-_LOCKER = """
-import sqlite3, sys
-db = sqlite3.connect(sys.argv[1], isolation_level=None)
-db.execute("BEGIN EXCLUSIVE")
-print("locked", flush=True)
-sys.stdin.readline()
-db.execute("COMMIT")
-"""
-
-
-@contextlib.contextmanager
-def _locked(path: Path) -> Iterator[None]:
-    """Another process holds the store's write lock until the block ends."""
-    p = subprocess.Popen(
-        [sys.executable, "-c", _LOCKER, str(path)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert p.stdout is not None and p.stdout.readline().strip() == "locked"
-        yield
-    finally:
-        assert p.stdin is not None
-        with contextlib.suppress(BrokenPipeError):
-            p.stdin.write("\n")
-            p.stdin.close()
-        p.wait(30)
 
 
 def _job(c: TestClient, body: dict[str, Any]) -> dict[str, Any]:
@@ -94,7 +63,7 @@ def test_a_locked_store_gives_503_and_never_holds_up_a_tune(problem) -> None:
     try:
         before = _job(c, {"kc": [2.4]})
         _done(c, before["id"])
-        with _locked(data / FILE_NAME):
+        with locked(data / FILE_NAME):
             out: dict[str, Any] = {}
             post = threading.Thread(
                 target=lambda: out.update(r=c.post("/v1/sweeps", json={"kc": [2.4]}))
@@ -127,7 +96,7 @@ def test_a_running_job_waits_out_a_lock_and_finishes() -> None:
         job = _job(c, {**JOB, "kc": {**JOB["kc"], "num": 4000}})
         wait_for(lambda: c.get(f"/v1/sweeps/{job['id']}").json()["progress"]["done"] > 0)
         jobs = c.app.state.jobs  # type: ignore[attr-defined]
-        with _locked(data / FILE_NAME):
+        with locked(data / FILE_NAME):
             stuck = c.get(f"/v1/sweeps/{job['id']}").json()["progress"]["done"]
             # its solved chunk waits to be stored (busy timeouts pass, the write is retried)
             wait_for(lambda: jobs.store_waits >= 2, what="a chunk waiting for the lock")
@@ -263,7 +232,7 @@ def test_store_basics_states_and_a_busy_error(tmp_path: Path) -> None:
         await store.create("a", "c", "{}", 3, "[]", owner="lab-a")
         row = await store.get("a")
         assert row is not None and row.owner == "lab-a" and row.status == "queued"
-        with _locked(tmp_path / FILE_NAME):
+        with locked(tmp_path / FILE_NAME):
             with pytest.raises(StoreBusyError):
                 await store.set_status("a", "running")
             assert (await store.get("a")) == row  # reads go on

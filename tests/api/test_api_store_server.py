@@ -14,9 +14,9 @@ import time
 import httpx
 import psutil
 
+from ._locks import locked
 from .conftest import wait_for
 from .test_api_server import Server
-from .test_api_store import _locked
 
 #: A 10,000-kc job of new cases (af fixed): ~10 MB of NDJSON results.
 BIG = {"kc": {"min": 0.01, "max": 50, "num": 10000}, "scaling": {"af": 6e6}}
@@ -72,7 +72,7 @@ def test_unread_downloads_of_a_large_result_cost_a_bounded_memory() -> None:
 def test_a_store_locked_by_another_process_on_the_real_server() -> None:
     s = Server(BILATUNE_STORE_BUSY_TIMEOUT="1")
     try:
-        with _locked(s.data / "jobs.sqlite3"):
+        with locked(s.data / "jobs.sqlite3"):
             r = httpx.post(f"{s.base}/v1/tune", json={"kc": 2.4}, timeout=30)
             assert r.status_code == 200
             r = httpx.post(f"{s.base}/v1/sweeps", json={"kc": [2.4]}, timeout=30)
