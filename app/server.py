@@ -13,7 +13,8 @@ timeout on any of these. ``Protocol`` adds them where they happen:
   problem+json if no response has started (the app sees a disconnect), else close;
 - writes: ``pause_writing`` (the buffer is full: the client does not read) starts a timer
   that ``resume_writing`` stops; past it the connection is aborted, and the app's pending
-  ``send`` returns as for a disconnect. The buffer's high-water mark is ``write_buffer``;
+  ``send`` returns as for a disconnect. The buffer's high-water mark is ``write_buffer``,
+  and so is the socket's kernel send buffer (``SO_SNDBUF``);
 - connections beyond ``max_connections``: the request is answered 503 problem+json with
   Retry-After, and the connection closed;
 - a lost connection runs the callbacks registered in ``scope["extensions"]["bilatune.gone"]``
@@ -26,9 +27,11 @@ interrupted, resumed at the next start), requests in flight get ``shutdown_grace
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
 import json
 import logging
+import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -107,6 +110,12 @@ class Protocol(HttpToolsProtocol):
         super().connection_made(transport)
         cfg = self.settings
         transport.set_write_buffer_limits(high=cfg.write_buffer)
+        # The kernel's send buffer grows to megabytes on a fast link: an unread response
+        # would make the server produce that much per connection before it waits.
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, cfg.write_buffer)
         corked: Any = _Corked(transport, self.loop)
         self.transport = corked
         self._over_limit = len(self.connections) > cfg.max_connections

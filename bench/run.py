@@ -18,6 +18,7 @@ BENCHES = [
     ("load.py", "--af", "6e6"),
     ("server_share.py",),
     ("service.py",),
+    ("faults.py",),
     ("cli_sweep.py",),
     ("client.py",),
 ]

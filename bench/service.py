@@ -54,18 +54,22 @@ def free_port() -> int:
 
 
 class Service:
-    def __init__(self, tmp: Path) -> None:
+    """``bilatune serve`` on a free loopback port; ``env`` overrides its settings."""
+
+    def __init__(self, tmp: Path, **env: str) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
+        self.data_dir = tmp / "data"
         env = {
             **os.environ,
             "BILATUNE_WORKERS": "2",
-            "BILATUNE_DATA_DIR": str(tmp / "data"),
+            "BILATUNE_DATA_DIR": str(self.data_dir),
             "BILATUNE_SYNC_SWEEP_MAX": "10000",
             "BILATUNE_SWEEP_TIME_LIMIT": "600",
             "BILATUNE_BODY_TIMEOUT": str(BODY_TIMEOUT),
             "BILATUNE_WRITE_TIMEOUT": str(WRITE_TIMEOUT),
             "BILATUNE_LOG_LEVEL": "warning",
+            **env,
         }
         cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
         self.log = open(tmp / "server.log", "wb")  # noqa: SIM115 - closed in stop()
