@@ -140,8 +140,9 @@ def test_defaults_are_the_solvers_and_the_schemas(client: TestClient) -> None:
 
 
 def test_probes(client: TestClient) -> None:
-    assert _json(client.get("/healthz")) == {"status": "ok", "workers": None}
-    assert _json(client.get("/readyz"))["status"] == "ready"
+    assert _json(client.get("/healthz")) == {"status": "ok", "workers": None, "jobs": None}
+    ready = _json(client.get("/readyz"))
+    assert ready["status"] == "ready" and ready["jobs"] == "ok"
 
 
 @pytest.mark.parametrize("kind", ["bode", "llewellyn", "region", "sweep", "pareto"])

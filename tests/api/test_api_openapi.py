@@ -30,6 +30,7 @@ ROUTES = {
     ("get", "/v1/sweeps/{job_id}"): "getSweepJob",
     ("get", "/v1/sweeps/{job_id}/results"): "getSweepJobResults",
     ("delete", "/v1/sweeps/{job_id}"): "deleteSweepJob",
+    ("post", "/v1/sweeps/{job_id}/cancel"): "cancelSweepJob",
     ("get", "/metrics"): "metrics",
     ("post", "/v1/plots/approach"): "plotApproach",
     ("post", "/v1/simulate"): "simulate",
