@@ -137,7 +137,7 @@ def test_the_async_client_streams_and_cancels_alike() -> None:
             it = c2.iter_sweep(KCS)
             assert (await anext(it)).kc == 1.0
             await it.aclose()
-            assert job2.calls[-1] == ("DELETE", "/v1/sweeps/j1")
+            assert job2.calls[-1] == ("POST", "/v1/sweeps/j1/cancel")
             await c2.aclose()
 
     asyncio.run(main())

@@ -164,16 +164,20 @@ def test_sweep_jobs_create_status_results_and_cancel(gen: Gen) -> None:
     assert gone.status_code == 204
     missing = gen.api(jobs + "get_sweep_job").sync_detailed(job.id, client=gen.client)
     assert missing.status_code == 404 and isinstance(missing.parsed, m.Problem)
-    # a running job is cancelled (200, its status body)
+    # a running job is cancelled (200, its status body), and kept
     big = m.SweepRequest(
         kc=m.KcRange(min_=0.01, max_=50.0, num=10000),
         scaling=m.Scaling(af=AF),
         band=m.Band(w_min=0.001, w_max=300.0),
     )
     job = _ok(gen.api(jobs + "create_sweep_job").sync_detailed(client=gen.client, body=big), 202)
-    cancelled = _ok(gen.api(jobs + "delete_sweep_job").sync_detailed(job.id, client=gen.client))
+    cancelled = _ok(gen.api(jobs + "cancel_sweep_job").sync_detailed(job.id, client=gen.client))
     assert isinstance(cancelled, m.Job) and cancelled.status == m.JobStatus.CANCELLED
     assert cancelled.progress.done < 10000
+    kept = _ok(gen.api(jobs + "get_sweep_job").sync_detailed(job.id, client=gen.client))
+    assert kept.status == m.JobStatus.CANCELLED
+    gone = gen.api(jobs + "delete_sweep_job").sync_detailed(job.id, client=gen.client)
+    assert gone.status_code == 204
 
 
 def test_pareto(gen: Gen) -> None:
