@@ -147,6 +147,12 @@ def _raw_post(
     return sock
 
 
+def _timeless(item: dict[str, Any]) -> dict[str, Any]:
+    """An item without its time (how long a solve took is never the same twice)."""
+    solver = {k: v for k, v in (item.get("solver") or {}).items() if k != "time_ms"}
+    return {**item, "solver": solver}
+
+
 def phase_job(svc: Service, quick: bool) -> None:
     n = 2000 if quick else 10_000
     request = {"kc": {"min": 0.01, "max": 50, "num": n}, "scaling": {"af": 6e6}, "band": BAND}
@@ -165,12 +171,13 @@ def phase_job(svc: Service, quick: bool) -> None:
         if x.strip()
     ]
     sync = svc.http.post("/v1/sweep", json=request, timeout=600).json()["results"]
-    worst, same = 0.0, 0
+    worst, same, whole = 0.0, 0, 0
     for a, b in zip(items, sync, strict=True):
         assert a["kc"] == b["kc"] and a["status"] == b["status"]
         same += {k: v for k, v in a.items() if k != "solver"} == {
             k: v for k, v in b.items() if k != "solver"
         }
+        whole += _timeless(a) == _timeless(b)
         for k, v in (a.get("gains") or {}).items():
             ref = (b.get("gains") or {})[k]
             if ref:
@@ -184,7 +191,8 @@ def phase_job(svc: Service, quick: bool) -> None:
     )
     print(
         f"   results against the synchronous sweep: {len(items)} items, {same} identical "
-        f"(but for `solver`), largest relative difference of the gains {worst:.2g}"
+        f"but for `solver`, {whole} with `solver` too (its time aside; target all), largest "
+        f"relative difference of the gains {worst:.2g}"
     )
 
 
