@@ -332,6 +332,8 @@ def store_problem(e: StoreError, retry_after: int) -> ApiError:
 REOPEN_PERIOD = 10
 #: Bytes a stored item takes, JSON, CSV and index (an upper estimate, for the size cap).
 ITEM_BYTES = 5000
+#: Attempts to store a stopped or cancelled job's status while the store is locked (count).
+FINAL_TRIES = 3
 #: Waits between two attempts to store a chunk while the store is locked (s).
 _BACKOFF = (0.1, 0.25, 0.5, 1.0, 2.0)
 
@@ -564,7 +566,17 @@ class JobManager:
         """Cancel a job that is queued or running (status cancelled, its finished results
         kept); a finished job is left as it is. Its row after, None if there is none."""
         await self._halt(job_id)
-        return await self.get(job_id)
+        row = await self.get(job_id)
+        if row is not None and row.status in ACTIVE and job_id not in self._runs:
+            # its task is gone but its status could not be stored (a locked store): now
+            try:
+                await self.store.set_status(
+                    job_id, "cancelled", message="Cancelled; the results finished before are kept."
+                )
+            except StoreError as e:
+                raise store_problem(e, self.retry_after) from None
+            row = await self.get(job_id)
+        return row
 
     async def remove(self, job_id: str) -> bool:
         """Remove a job and its results, cancelling it first if it runs; False if none."""
@@ -610,16 +622,24 @@ class JobManager:
         }
 
     async def _stored(
-        self, what: str, write: Callable[..., Awaitable[None]], *args: Any, **kwargs: Any
+        self,
+        what: str,
+        write: Callable[..., Awaitable[None]],
+        *args: Any,
+        tries: int | None = None,
+        **kwargs: Any,
     ) -> None:
         """``await write(*args, **kwargs)``, waiting out a lock another process holds on the
-        store (the solved work is not thrown away); a full or failing store raises."""
+        store (the solved work is not thrown away), at most ``tries`` times (None: until it
+        goes); a full or failing store raises, and so does a lock past the last try."""
         for attempt in itertools.count():
             try:
                 await write(*args, **kwargs)
                 return
             except StoreBusyError as e:
                 self.store_waits += 1
+                if tries is not None and attempt + 1 >= tries:
+                    raise
                 if attempt == 0:
                     logger.warning("%s: %s waits", e.reason, what)
                 await asyncio.sleep(_BACKOFF[min(attempt, len(_BACKOFF) - 1)])
@@ -636,15 +656,18 @@ class JobManager:
 
         async def finish(status: str, message: str | None = None) -> None:
             try:
+                # a stop or a cancel waits a few busy timeouts at most, not for the lock to go
                 await self._stored(
                     f"job {row.id} ({status})",
                     self.store.set_status,
                     row.id,
                     status,
+                    tries=None if status == "done" else FINAL_TRIES,
                     message=message,
                     elapsed=elapsed(),
                 )
-            except StoreError as e:  # the next start finds it active: resumed or interrupted
+            except StoreError as e:
+                # still active in the store: a cancel sets it again, the next start resumes it
                 logger.error("job %s: could not store its status %s: %s", row.id, status, e)
 
         async def runner(batches: Iterator[list[int]]) -> None:

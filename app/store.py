@@ -325,6 +325,7 @@ class JobStore:
         await loop.run_in_executor(None, self._shutdown)
 
     def _shutdown(self) -> None:
+        self.unavailable = "the job store is closed"  # new calls fail at once
         self._writer.shutdown(wait=True)
         self._readers.shutdown(wait=True)
         with self._conns_lock:
@@ -332,7 +333,6 @@ class JobStore:
                 with contextlib.suppress(sqlite3.Error):
                     db.close()
             self._conns.clear()
-        self.unavailable = "the job store is closed"
 
     # -- jobs ---------------------------------------------------------------------------------
     async def create(

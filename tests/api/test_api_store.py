@@ -312,3 +312,21 @@ def test_a_store_of_an_earlier_version_is_converted_in_place(tmp_path: Path) -> 
     check = sqlite3.connect(tmp_path / FILE_NAME)
     assert check.execute("PRAGMA auto_vacuum").fetchone()[0] == 2  # incremental
     check.close()
+
+
+def test_a_cancel_under_a_lock_is_a_503_and_holds_once_the_lock_is_gone(problem) -> None:
+    data = Path(tempfile.mkdtemp(prefix="bilatune-lockcancel-"))
+    c = started(workers=1, data_dir=str(data), store_busy_timeout=0.2)
+    try:
+        pool = c.app.state.pool  # type: ignore[attr-defined]
+        job = _job(c, {**JOB, "kc": {**JOB["kc"], "num": 10000}})
+        wait_for(lambda: c.get(f"/v1/sweeps/{job['id']}").json()["progress"]["done"] > 0)
+        with locked(data / FILE_NAME):
+            body = problem(c.post(f"/v1/sweeps/{job['id']}/cancel"), 503)
+            assert body["type"] == "urn:bilatune:store-busy"
+            wait_for(lambda: not pool.in_flight(), what="the chunks' stop")  # stopped anyway
+        r = c.post(f"/v1/sweeps/{job['id']}/cancel")
+        assert r.status_code == 200 and r.json()["status"] == "cancelled"
+        assert c.get(f"/v1/sweeps/{job['id']}").json()["status"] == "cancelled"
+    finally:
+        c.__exit__(None, None, None)
