@@ -48,6 +48,7 @@ from ..models._validate import ValidationError
 from ..solver._section import Section
 from ..solver.options import KcRange, kc_values
 from ..solver.result import AnalyzeResult, ParetoResult, SimulateResult, TuneResult
+from .store import ACTIVE as _ACTIVE  # a job's statuses with work left
 
 __all__ = [
     "AsyncClient",
@@ -64,8 +65,6 @@ __all__ = [
 Progress = bool | Callable[[int, int], None] | None
 Kcs = Iterable[float] | KcRange | Mapping[str, Any]
 
-#: A job's statuses with work left.
-_ACTIVE = ("queued", "running")
 #: First and largest wait between two looks at a job's status (s).
 _POLL_FIRST, _POLL_MAX = 0.05, 0.5
 

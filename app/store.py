@@ -288,7 +288,10 @@ class JobStore:
         if db.execute("PRAGMA auto_vacuum").fetchone()[0] != 2:
             db.execute("PRAGMA auto_vacuum=INCREMENTAL")
             if db.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]:
-                db.execute("VACUUM")
+                try:  # rewrites the file: it needs its size again in free space
+                    db.execute("VACUUM")
+                except sqlite3.OperationalError as e:
+                    logger.warning("job store kept as it is (space not handed back): %s", e)
         db.execute("PRAGMA journal_mode=WAL")
         db.execute(f"PRAGMA journal_size_limit = {JOURNAL_LIMIT}")
         db.executescript(_SCHEMA)
