@@ -65,7 +65,6 @@ __all__ = [
     "columns_for",
     "ordered_chunks",
     "plan",
-    "split",
     "store_problem",
 ]
 
@@ -81,11 +80,6 @@ def columns_for(options: dict[str, Any]) -> list[str]:
     """The CSV columns of a sweep with these options (DFF columns when DFF is possible)."""
     extra = CSV_DFF_COLUMNS if options.get("scheme", "fp") in ("dff", "auto") else ()
     return [*CSV_COLUMNS, *extra]
-
-
-def split(values: Sequence[Any], size: int) -> list[list[Any]]:
-    """Contiguous chunks of at most ``size``."""
-    return [list(values[i : i + size]) for i in range(0, len(values), size)]
 
 
 class Chunks(Protocol):
@@ -707,8 +701,8 @@ class JobManager:
                 )
             except StoreError as e:
                 raise ExceptionGroup("store", [e]) from None
-            batches = iter(plan([i for i in range(len(kcs)) if i not in done], self.batch,
-                                self.per_chunk))  # fmt: skip
+            todo = [i for i in range(len(kcs)) if i not in done]
+            batches = iter(plan(todo, self.batch, self.per_chunk))
             async with asyncio.TaskGroup() as tg:
                 for _ in range(max(1, self.chunks.slots)):
                     tg.create_task(runner(batches))
