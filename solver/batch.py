@@ -241,7 +241,8 @@ def solve_batch(ctx: Context, s_values: Any) -> list[FPSolution]:
     Returns
     -------
     list of FPSolution
-        In the order of ``s_values``. Each is remembered in this thread's memo.
+        In the order of ``s_values``. Each is remembered in this thread's memo (for single
+        tunes), and the batch as a whole.
     """
     ss = [float(x) for x in s_values]
     return solve_family([(ctx, s) for s in ss], [math.log(s) for s in ss])
@@ -271,21 +272,25 @@ def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[
     key0 = (base.plant, base.band, base.margin)
     if any((c.plant, c.band, c.margin) != key0 for c, _ in cases):
         raise ValueError("cases: a family shares plant, band and margin")
+    # The path's anchors depend on which cases it solves: cases solved before (the memo) would
+    # change them, and so how the others are reached (`solver`). A family is answered from
+    # the memo whole, or solved whole; its cases then serve later single tunes.
+    family = (tuple(cases), tuple(path))
+    families = fp._families()
+    hit = families.get(family)
+    if hit is not None:
+        families.move_to_end(family)
+        return list(hit)
     sol: dict[tuple[Context, float], FPSolution] = {}
     todo: dict[tuple[Context, float], float] = {}
-    memo = fp._memo()
-    for (ctx, s), t in zip(cases, path, strict=True):
-        key = (ctx, s)
-        hit = memo.get(key)
-        if hit is not None:
-            sol[key] = hit
-        else:
-            todo.setdefault(key, t)
-    if todo:
-        _solve_many(list(todo.items()), sol)
-        for key in todo:
-            fp.remember(key[0], key[1], sol[key])
-    return [sol[(c, s)] for c, s in cases]
+    for key, t in zip(cases, path, strict=True):
+        todo.setdefault(key, t)
+    _solve_many(list(todo.items()), sol)
+    for key in todo:
+        fp.remember(key[0], key[1], sol[key])
+    out = [sol[key] for key in cases]
+    fp.remember_family(family, tuple(out))
+    return out
 
 
 Key = tuple[Context, float]

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import threading
 from collections import OrderedDict
+from collections.abc import Hashable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -258,6 +259,25 @@ def clear_cache() -> None:
     Results never depend on them; only the time a solve takes does.
     """
     _local.__dict__.pop("memo", None)
+    _local.__dict__.pop("families", None)
+
+
+def _families() -> OrderedDict[Hashable, tuple[FPSolution, ...]]:
+    """Solved families (``batch.solve_family``) of this thread, by their cases and path."""
+    m: OrderedDict[Hashable, tuple[FPSolution, ...]] | None = getattr(_local, "families", None)
+    if m is None:
+        m = _local.families = OrderedDict()
+    return m
+
+
+def remember_family(key: Hashable, sols: tuple[FPSolution, ...]) -> None:
+    """Put a solved family in this thread's memo of families (at most ``MEMO_SIZE`` cases in
+    all, the oldest families forgotten first)."""
+    m = _families()
+    m[key] = sols
+    total = sum(len(v) for v in m.values())
+    while total > MEMO_SIZE and len(m) > 1:
+        total -= len(m.popitem(last=False)[1])
 
 
 def remember(ctx: Context, s: float, sol: FPSolution) -> None:
