@@ -268,7 +268,12 @@ def _items(lines: list[str]) -> list[dict[str, Any]]:
 
 
 def test_a_jobs_items_are_the_synchronous_sweeps_bit_for_bit(client: TestClient) -> None:
+    """Two causes, both reproduced: the job's chunks (192) were batched otherwise than the
+    synchronous sweep's (64), and cases the worker had solved before (single tunes here)
+    were taken out of its batches, which moved the path's anchors."""
     body = {"kc": BIT_KC, "scaling": {"af": 6e6}}
+    for i in (1, 48, 49, 200):  # the job's worker has these in its memo
+        assert client.post("/v1/tune", json={"kc": BIT_KC[i], "scaling": {"af": 6e6}}).is_success
     job = _job(client, body)
     _done(client, job["id"])
     items = _items(client.get(f"/v1/sweeps/{job['id']}/results").text.splitlines())
