@@ -53,10 +53,14 @@ def _jobs(request: Request) -> JobManager:
     return jobs
 
 
+def _not_found(job_id: str) -> ApiError:
+    return ApiError(404, "not-found", f"No job {job_id!r} (never created, removed, or expired).")
+
+
 async def _row(request: Request, job_id: str) -> JobRow:
     row = await _jobs(request).get(job_id)
     if row is None:
-        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
+        raise _not_found(job_id)
     return row
 
 
@@ -175,7 +179,7 @@ async def cancel(job_id: str, request: Request) -> JsonBytes:
     await _row(request, job_id)
     row = await jobs.cancel(job_id)
     if row is None:  # removed meanwhile
-        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
+        raise _not_found(job_id)
     return _json(jobs.describe(row))
 
 
@@ -195,7 +199,7 @@ async def delete(job_id: str, request: Request) -> Response:
     the job and its results are removed, and their space in the store handed back."""
     await _row(request, job_id)
     if not await _jobs(request).remove(job_id):
-        raise ApiError(404, "not-found", f"No job {job_id!r} (never created, or expired).")
+        raise _not_found(job_id)
     return Response(status_code=204)
 
 
