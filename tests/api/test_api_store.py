@@ -335,3 +335,24 @@ def test_a_cancel_under_a_lock_is_a_503_and_holds_once_the_lock_is_gone(problem)
         assert c.get(f"/v1/sweeps/{job['id']}").json()["status"] == "cancelled"
     finally:
         c.__exit__(None, None, None)
+
+
+def test_retention_hands_the_space_back(tmp_path: Path) -> None:
+    async def main() -> None:
+        store = JobStore(tmp_path)
+        assert await store.open()
+        for j in ("a", "b"):
+            await store.create(j, "c", "{}", 2000, "[]")
+            for lo in range(0, 2000, 200):
+                idx = list(range(lo, lo + 200))
+                await store.add_items(j, idx, [b"x" * 2000] * 200, ["y" * 500] * 200, {}, 0.0)
+            await store.set_status(j, "done")
+        full = _files(tmp_path)
+        assert full > 8_000_000
+        assert await store.expire(before=0.0) == 0  # finished after the epoch: kept
+        assert await store.expire(before=float("inf")) == 2
+        assert await store.get("a") is None and await store.size() < 100_000
+        assert _files(tmp_path) < full / 10
+        await store.close()
+
+    asyncio.run(main())
