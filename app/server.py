@@ -13,7 +13,8 @@ requests). They are added without touching uvicorn's internals, in two public pl
   with Retry-After, closed), the header timer (from the connection's start, or the first
   byte of the next request on a kept-alive connection, to the app's call: past it, 408
   problem+json, closed), the write buffer's high-water mark (``write_buffer``) and the
-  write timer (a client that leaves the buffer full for ``write_timeout`` is aborted).
+  write timer (a client that leaves the buffer full for ``write_timeout`` is aborted); the
+  socket's kernel send buffer (``SO_SNDBUF``) is ``write_buffer`` too.
 - ``Linked``, the outermost ASGI layer: it tells the connection's ``Guard`` (found by the
   client's address) that a request has begun and ended, gives the request the list of
   disconnect callbacks (``scope["extensions"]["bilatune.gone"]``, see
@@ -30,9 +31,11 @@ uvicorn is pinned to one version (pyproject.toml): ``Server`` overrides its ``st
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
 import json
 import logging
+import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -141,6 +144,12 @@ class Guard(asyncio.Protocol):
         self.key = _peer(transport.get_extra_info("peername"))
         conns.open[self.key] = self
         transport.set_write_buffer_limits(high=cfg.write_buffer)  # type: ignore[attr-defined]
+        # The kernel's send buffer grows to megabytes on a fast link: an unread response
+        # would make the server produce that much per connection before it waits.
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, cfg.write_buffer)
         self.inner.connection_made(_Corked(transport, self.loop))
 
     def data_received(self, data: bytes) -> None:

@@ -18,9 +18,10 @@ BENCHES = [
     ("load.py", "--af", "6e6"),
     ("server_share.py",),
     ("service.py",),
+    ("faults.py",),
     ("cli_sweep.py",),
     ("client.py",),
-    ("faults.py",),
+    ("faults_workers.py",),
 ]
 
 

@@ -54,18 +54,22 @@ def free_port() -> int:
 
 
 class Service:
-    def __init__(self, tmp: Path) -> None:
+    """``bilatune serve`` on a free loopback port; ``env`` overrides its settings."""
+
+    def __init__(self, tmp: Path, **env: str) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
+        self.data_dir = tmp / "data"
         env = {
             **os.environ,
             "BILATUNE_WORKERS": "2",
-            "BILATUNE_DATA_DIR": str(tmp / "data"),
+            "BILATUNE_DATA_DIR": str(self.data_dir),
             "BILATUNE_SYNC_SWEEP_MAX": "10000",
             "BILATUNE_SWEEP_TIME_LIMIT": "600",
             "BILATUNE_BODY_TIMEOUT": str(BODY_TIMEOUT),
             "BILATUNE_WRITE_TIMEOUT": str(WRITE_TIMEOUT),
             "BILATUNE_LOG_LEVEL": "warning",
+            **env,
         }
         cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
         self.log = open(tmp / "server.log", "wb")  # noqa: SIM115 - closed in stop()
@@ -143,6 +147,12 @@ def _raw_post(
     return sock
 
 
+def _timeless(item: dict[str, Any]) -> dict[str, Any]:
+    """An item without its time (how long a solve took is never the same twice)."""
+    solver = {k: v for k, v in (item.get("solver") or {}).items() if k != "time_ms"}
+    return {**item, "solver": solver}
+
+
 def phase_job(svc: Service, quick: bool) -> None:
     n = 2000 if quick else 10_000
     request = {"kc": {"min": 0.01, "max": 50, "num": n}, "scaling": {"af": 6e6}, "band": BAND}
@@ -161,12 +171,13 @@ def phase_job(svc: Service, quick: bool) -> None:
         if x.strip()
     ]
     sync = svc.http.post("/v1/sweep", json=request, timeout=600).json()["results"]
-    worst, same = 0.0, 0
+    worst, same, whole = 0.0, 0, 0
     for a, b in zip(items, sync, strict=True):
         assert a["kc"] == b["kc"] and a["status"] == b["status"]
         same += {k: v for k, v in a.items() if k != "solver"} == {
             k: v for k, v in b.items() if k != "solver"
         }
+        whole += _timeless(a) == _timeless(b)
         for k, v in (a.get("gains") or {}).items():
             ref = (b.get("gains") or {})[k]
             if ref:
@@ -180,7 +191,8 @@ def phase_job(svc: Service, quick: bool) -> None:
     )
     print(
         f"   results against the synchronous sweep: {len(items)} items, {same} identical "
-        f"(but for `solver`), largest relative difference of the gains {worst:.2g}"
+        f"but for `solver`, {whole} with `solver` too (its time aside; target all), largest "
+        f"relative difference of the gains {worst:.2g}"
     )
 
 
