@@ -5,17 +5,47 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._validate import ValidationError, check_positive
+from ._validate import ValidationError, check_positive, quantity, specs, validate
 
-__all__ = ["ScalingIndicators", "scale_factors", "scaling_indicators"]
+__all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
+
+
+@dataclass(frozen=True)
+class OperatorNeeds:
+    """What the operator needs of the scaling: the options ``scale_factors`` derives it from.
+
+    Parameters
+    ----------
+    felt_force : float
+        Force the operator should feel (N).
+    deflection : float
+        Cantilever deflection that should produce it (m).
+    master_range : float
+        Motion range of the haptic handle (m).
+    slave_range : float
+        Motion range of the nanotranslator (m).
+    """
+
+    felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
+    deflection: float = quantity(
+        5e-7, unit="m", help="Cantilever deflection that should produce felt_force", gt=0
+    )
+    master_range: float = quantity(0.25, unit="m", help="Motion range of the haptic handle", gt=0)
+    slave_range: float = quantity(5e-6, unit="m", help="Motion range of the nanotranslator", gt=0)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_NEEDS = specs(OperatorNeeds)
 
 
 def scale_factors(
     kc: float,
-    felt_force: float = 5.0,
-    deflection: float = 0.5e-6,
-    master_range: float = 0.25,
-    slave_range: float = 5e-6,
+    felt_force: float = _NEEDS["felt_force"].default,
+    deflection: float = _NEEDS["deflection"].default,
+    master_range: float = _NEEDS["master_range"].default,
+    slave_range: float = _NEEDS["slave_range"].default,
 ) -> tuple[float, float]:
     """Force and motion scaling factors from the force to feel and the workspaces.
 

@@ -12,7 +12,7 @@ from .case import resolve
 from .curves import impedance_curves, llewellyn_curves
 from .dff import dff_report
 from .fp import figures
-from .options import TuneOptions, coerce_gains
+from .options import MARGIN, TuneOptions, coerce_gains
 from .requests import ANALYZE
 from .result import (
     AnalyzeResult,
@@ -27,18 +27,21 @@ from .result import (
 
 __all__ = ["analyze"]
 
+_SCHEME: str = ANALYZE.fields["scheme"].default
+_POINTS: int = ANALYZE.fields["points"].default
+
 
 def analyze(
     kc: float,
     *,
-    scheme: str = "fp",
+    scheme: str = _SCHEME,
     gains: Any = None,
     scaling: Any = None,
     plant: Any = None,
     contact: Any = None,
     band: Any = None,
-    margin: float = 0.9,
-    points: int = 200,
+    margin: float = MARGIN,
+    points: int = _POINTS,
 ) -> AnalyzeResult:
     """Full stability and transparency report for given gains (FP) or scaling (DFF).
 

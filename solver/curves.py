@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import models
+from ..models._json import json_ready
 from .case import Case
 from .options import Gains
 
@@ -22,8 +23,8 @@ FloatArray = NDArray[np.float64]
 
 def _list(a: ArrayLike) -> list[Any]:
     """Array to a JSON-ready list: non-finite values become None."""
-    arr = np.asarray(a, dtype=np.float64)
-    return [float(x) if np.isfinite(x) else None for x in arr.tolist()]
+    out: list[Any] = json_ready(np.asarray(a, dtype=np.float64))
+    return out
 
 
 def complex_curve(z: ArrayLike) -> dict[str, list[Any]]:

@@ -22,11 +22,14 @@ from ..models._validate import (
     specs,
     validate,
 )
+from ..models.scaling import OperatorNeeds
 from ._section import Section
 
 __all__ = [
     "KC",
+    "MARGIN",
     "MAX_SWEEP",
+    "SCHEME",
     "SCHEMES",
     "Band",
     "ContactSpec",
@@ -123,12 +126,10 @@ class Scaling:
         gt=0,
         nullable=True,
     )
-    felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
-    deflection: float = quantity(
-        5e-7, unit="m", help="Cantilever deflection that should produce felt_force", gt=0
-    )
-    master_range: float = quantity(0.25, unit="m", help="Motion range of the haptic handle", gt=0)
-    slave_range: float = quantity(5e-6, unit="m", help="Motion range of the nanotranslator", gt=0)
+    felt_force: float = same_as(OperatorNeeds, "felt_force")
+    deflection: float = same_as(OperatorNeeds, "deflection")
+    master_range: float = same_as(OperatorNeeds, "master_range")
+    slave_range: float = same_as(OperatorNeeds, "slave_range")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -419,6 +420,12 @@ class TuneOptions:
         """Environment stiffness for cantilever ``kc`` (N/m): kc, or kc in series with Hertz ks."""
         k = check_kc(kc)
         return equivalent_stiffness(k, None if self.contact is None else self.contact.stiffness())
+
+
+#: The defaults of the engine's keyword arguments (``tune``, ``analyze``, ``simulate``, ...),
+#: read from the option specs above so that a signature never restates a number.
+SCHEME: str = specs(TuneOptions)["scheme"].default
+MARGIN: float = specs(TuneOptions)["margin"].default
 
 
 def check_kc(kc: Any) -> float:

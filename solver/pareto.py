@@ -10,7 +10,7 @@ import numpy as np
 from .batch import solve_family
 from .case import resolve
 from .fp import FPSolution, figures, solve_case
-from .options import Requirements, TuneOptions, Weights
+from .options import MARGIN, Requirements, TuneOptions, Weights
 from .requests import PARETO
 from .result import AppliedScaling, ParetoPoint, ParetoResult
 from .tune import context
@@ -20,17 +20,18 @@ __all__ = ["ParetoResult", "pareto"]
 #: Contact weight at the light end of the front (relative to free motion): with none, Kfp
 #: would go to 0 and the front would stretch to an infinite contact error.
 LIGHT_END = 1e-3
+_POINTS: int = PARETO.fields["points"].default
 
 
 def pareto(
     kc: float,
     *,
-    points: int = 20,
+    points: int = _POINTS,
     plant: Any = None,
     contact: Any = None,
     scaling: Any = None,
     band: Any = None,
-    margin: float = 0.9,
+    margin: float = MARGIN,
 ) -> ParetoResult:
     """The front of contact_error against free_motion_error for cantilever ``kc``.
 

@@ -116,7 +116,7 @@ def bode_data(
     *,
     gains: Mapping[str, float] | Gains | None = None,
     w_range: Sequence[float] | None = None,
-    points: int = 400,
+    points: int = PLOT_BODE.fields["points"].default,
     **tune_options: Any,
 ) -> dict[str, Any]:
     """Felt impedance against the ideal, contact and free motion (Figs. 5, 6, 12, 13).
@@ -165,7 +165,7 @@ def llewellyn_data(
     *,
     gains: Mapping[str, float] | Gains | None = None,
     w_range: Sequence[float] | None = None,
-    points: int = 800,
+    points: int = PLOT_LLEWELLYN.fields["points"].default,
     **tune_options: Any,
 ) -> dict[str, Any]:
     """Llewellyn's conditions C1, C2, C3 against ω, with the band and ω_c (Fig. 14).
@@ -232,7 +232,7 @@ def region_data(
     keqs: Iterable[float] | None = None,
     ad_range: Sequence[float] | None = None,
     af_range: Sequence[float] | None = None,
-    points: int = 60,
+    points: int = PLOT_REGION.fields["points"].default,
     **tune_options: Any,
 ) -> dict[str, Any]:
     """DFF stable region R = Af/Ad < Rmax = γ/keq in the (Ad, Af) plane (Fig. 7).

@@ -26,7 +26,8 @@ from ..sim import (
 )
 from .case import resolve
 from .dff import dff_report
-from .options import Gains, TuneOptions, coerce_gains
+from .options import MARGIN, SCHEME, Gains, TuneOptions, coerce_gains
+from .requests import EXPORT
 from .result import (
     AppliedScaling,
     DffReport,
@@ -69,12 +70,12 @@ class NoGainsError(ValidationError):
 def resolve_controller(
     kc: float,
     *,
-    scheme: str = "fp",
+    scheme: str = SCHEME,
     plant: Any = None,
     contact: Any = None,
     scaling: Any = None,
     band: Any = None,
-    margin: float = 0.9,
+    margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
     gains: Any = None,
@@ -136,12 +137,12 @@ def resolve_controller(
 def simulate(
     kc: float,
     *,
-    scheme: str = "fp",
+    scheme: str = SCHEME,
     plant: Any = None,
     contact: Any = None,
     scaling: Any = None,
     band: Any = None,
-    margin: float = 0.9,
+    margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
     gains: Any = None,
@@ -236,14 +237,14 @@ def export_controller(
     kc: float,
     *,
     fmt: str = "json",
-    saturation: float | None = 5.0,
-    prefix: str = "bilatune",
-    scheme: str = "fp",
+    saturation: float | None = EXPORT.fields["saturation"].default,
+    prefix: str = EXPORT.fields["prefix"].default,
+    scheme: str = SCHEME,
     plant: Any = None,
     contact: Any = None,
     scaling: Any = None,
     band: Any = None,
-    margin: float = 0.9,
+    margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
     gains: Any = None,

@@ -9,7 +9,7 @@ from .. import models
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
-from .options import Gains, Requirements, TuneOptions, Weights
+from .options import MARGIN, SCHEME, Gains, Requirements, TuneOptions, Weights
 from .result import (
     AppliedScaling,
     Choice,
@@ -36,12 +36,12 @@ def context(opts: TuneOptions) -> Context:
 def tune(
     kc: float,
     *,
-    scheme: str = "fp",
+    scheme: str = SCHEME,
     plant: Any = None,
     contact: Any = None,
     scaling: Any = None,
     band: Any = None,
-    margin: float = 0.9,
+    margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
 ) -> TuneResult:
