@@ -55,6 +55,7 @@ from collections.abc import Callable, Hashable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+from ..models._json import json_ready
 from .errors import ApiError, engine_errors
 
 __all__ = ["ClientGoneError", "FairQueue", "SolverPool", "run_job"]
@@ -76,22 +77,11 @@ _SHORT_GUESS = 0.005
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
-def _clean(value: Any) -> Any:
-    """Non-finite floats to None (JSON has no NaN); everything else unchanged."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
-
-
 def _encode(value: Any) -> bytes:
     try:
         text = json.dumps(value, separators=(",", ":"), allow_nan=False)
     except ValueError:
-        text = json.dumps(_clean(value), separators=(",", ":"), allow_nan=False)
+        text = json.dumps(json_ready(value), separators=(",", ":"), allow_nan=False)
     return text.encode()
 
 
@@ -171,7 +161,7 @@ def _chunk(
             if writer is not None and buf is not None and lines is not None:
                 buf.seek(0)
                 buf.truncate()
-                writer.write(_clean(d))
+                writer.write(json_ready(d))
                 lines.append(buf.getvalue())
     if joined:
         items = [b",".join(items)]
