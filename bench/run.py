@@ -13,6 +13,7 @@ HERE = Path(__file__).resolve().parent
 BENCHES = [
     ("bench_models.py",),
     ("bench_solver.py",),
+    ("bench_gc.py",),
     ("bench_sim.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 import math
 import os
 import time
@@ -46,33 +45,25 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     """
     ctx = context(opts)
     out: list[TuneResult | None] = [None] * len(kcs)
-    # The cyclic collector's passes over CasADi's many objects cost ~12 % of a chunk; the loop
-    # makes no reference cycles, so it is paused for the chunk.
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        cases: dict[int, Case] = {}
-        for i, kc in enumerate(kcs):
-            try:
-                cases[i] = resolve(kc, opts)
-            except ValueError as e:
-                out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
-        if opts.scheme == "fp" and cases:
-            _fp_batch(cases, ctx, out)
-        for i, kc in enumerate(kcs):
-            if out[i] is not None:
-                continue
-            try:
-                out[i] = tune_with(kc, opts, ctx)
-            except ValueError as e:
-                out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
-            except (KeyboardInterrupt, MemoryError):
-                raise
-            except Exception as e:  # a solver crash on one case must not end the sweep
-                out[i] = TuneResult.error(kc, opts.scheme, f"internal error: {type(e).__name__}")
-    finally:
-        if was_enabled:
-            gc.enable()
+    cases: dict[int, Case] = {}
+    for i, kc in enumerate(kcs):
+        try:
+            cases[i] = resolve(kc, opts)
+        except ValueError as e:
+            out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
+    if opts.scheme == "fp" and cases:
+        _fp_batch(cases, ctx, out)
+    for i, kc in enumerate(kcs):
+        if out[i] is not None:
+            continue
+        try:
+            out[i] = tune_with(kc, opts, ctx)
+        except ValueError as e:
+            out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
+        except (KeyboardInterrupt, MemoryError):
+            raise
+        except Exception as e:  # a solver crash on one case must not end the sweep
+            out[i] = TuneResult.error(kc, opts.scheme, f"internal error: {type(e).__name__}")
     return [r for r in out if r is not None]
 
 
