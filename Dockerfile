@@ -18,13 +18,10 @@ print('\n'.join(d['project']['dependencies']))" > /tmp/requirements.txt \
  && pip install --no-cache-dir -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
-# The repository root is the package `bilatune` (pyproject.toml maps it): its own files, then
-# the subpackages.
-COPY __init__.py __main__.py py.typed ./
-COPY models ./models
-COPY sim ./sim
-COPY solver ./solver
-COPY app ./app
+# The repository root is the package `bilatune` (pyproject.toml maps it and lists its
+# subpackages: the one list). The sources are the build context, less what .dockerignore
+# leaves out (tests, benchmarks, docs); `pip install .` installs what pyproject.toml lists.
+COPY . ./
 RUN pip install --no-cache-dir --no-deps . \
  && groupadd --gid 10001 bilatune \
  && useradd --create-home --uid 10001 --gid 10001 --shell /usr/sbin/nologin bilatune

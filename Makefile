@@ -8,7 +8,8 @@ PORT ?= 8000
 # mypy does not follow setuptools' editable finder: it reads the package through a link
 # named `bilatune` to the repository root (the root is the package, see pyproject.toml).
 MYPY_PATH := $(VENV)/mypy-path
-PACKAGES := models sim solver app
+# The subpackages, read from pyproject.toml's package list (the one list of them).
+PACKAGES = $(shell $(PYTHON) tools/subpackages.py)
 
 .PHONY: run test lint typecheck pytest bench openapi clean
 

@@ -49,7 +49,6 @@ _LAZY: dict[str, str] = {
     "SimulationResult": "bilatune.sim",
     "SimulateResult": "bilatune.solver",
 }
-_SUBPACKAGES = ("app", "models", "sim", "solver")
 
 __all__ = [
     "AsyncClient",
@@ -105,6 +104,11 @@ if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and edito
     from .solver.sweep import iter_sweep, sweep
     from .solver.tune import tune
     from .solver.warm import defaults, warmup
+
+
+#: The subpackages, imported on first access: the names of ``__all__`` that are not lazy
+#: names. They are pyproject.toml's package list (tests/packaging checks both lists).
+_SUBPACKAGES = frozenset(__all__) - {*_LAZY, "__version__"}
 
 
 def __getattr__(name: str) -> Any:

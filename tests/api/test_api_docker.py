@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import re
 import shutil
 import subprocess
@@ -37,7 +38,7 @@ def test_shape() -> None:
     assert "MPLBACKEND=Agg" in text
     # dependencies before the sources
     deps = next(i for i, ln in enumerate(lines) if "pip install" in ln)
-    sources = next(i for i, ln in enumerate(lines) if ln.startswith("COPY app"))
+    sources = next(i for i, ln in enumerate(lines) if ln.startswith("COPY . "))
     assert deps < sources
     # a non-root user
     user = [ln for ln in lines if ln.startswith("USER ")]
@@ -55,12 +56,22 @@ def test_dockerignore_keeps_the_context_small() -> None:
 
 
 def test_the_image_gets_every_subpackage_the_wheel_lists() -> None:
-    """``pip install .`` in the image needs each top-level folder of the package list."""
-    import tomllib
+    """``pip install .`` in the image needs each folder of the package list: the image copies
+    the whole context (no list of its own), and .dockerignore must leave none of them out."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from subpackages import subpackages
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
 
-    packages = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
-        "packages"
-    ]
-    folders = {p.split(".")[1] for p in packages if p.count(".") >= 1}
-    copied = set(re.findall(r"^COPY (\w+) \./\1$", DOCKERFILE.read_text(), re.MULTILINE))
-    assert folders <= copied, f"not copied into the image: {sorted(folders - copied)}"
+    text = DOCKERFILE.read_text()
+    assert re.search(r"^COPY \. \./?$", text, re.MULTILINE), "the image copies the context whole"
+    assert not re.search(r"^COPY (models|sim|solver|app)\b", text, re.MULTILINE)
+    ignored = [ln.strip() for ln in (ROOT / ".dockerignore").read_text().splitlines()]
+    patterns = [p.rstrip("/") for p in ignored if p and not p.startswith(("#", "!"))]
+    wanted = ["__init__.py", "__main__.py", "py.typed", "pyproject.toml", "README.md"]
+    for path in wanted + [name.replace(".", "/") for name in subpackages(nested=True)]:
+        parts = path.split("/")
+        prefixes = ["/".join(parts[: i + 1]) for i in range(len(parts))]
+        hit = [p for p in patterns for pre in prefixes if fnmatch.fnmatchcase(pre, p)]
+        assert not hit, f"{path} is left out of the image by .dockerignore {hit}"

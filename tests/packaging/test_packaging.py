@@ -8,6 +8,7 @@ it, as a user would; the dependencies come from this test run's environment (a p
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,6 +22,17 @@ import pytest
 import bilatune
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+from subpackages import subpackages  # noqa: E402  (tools/ is no package)
+
+sys.path.remove(str(ROOT / "tools"))
+
+#: pyproject.toml's package list, the one list of the subpackages: top level and nested.
+SUBPACKAGES = subpackages()
+NESTED = subpackages(nested=True)
+#: Folders of the checkout with an __init__.py that are not part of the package: the
+#: benchmarks (a package so that its scripts share bench/_timing.py).
+NOT_SHIPPED = {"bench"}
 
 
 def _source_tree(dest: Path) -> Path:
@@ -100,14 +112,14 @@ def test_wheel_holds_one_package(wheel: Path) -> None:
     assert {t for t in tops if not t.endswith(".dist-info")} == {"bilatune"}
     assert "bilatune/py.typed" in names
     assert "bilatune/__main__.py" in names
-    for sub in ("models", "solver", "app", "app/routes", "app/cli"):
-        assert f"bilatune/{sub}/__init__.py" in names
+    for sub in NESTED:
+        assert f"bilatune/{sub.replace('.', '/')}/__init__.py" in names
     static = ROOT / "app" / "static"  # the bench page (GET /) ships with the package
     for path in static.rglob("*"):
         if path.is_file():
             assert f"bilatune/app/static/{path.relative_to(static).as_posix()}" in names
     # Every module of the checkout's packages is in the wheel (none forgotten in the list).
-    for pkg in ("models", "solver", "app"):
+    for pkg in SUBPACKAGES:
         for py in (ROOT / pkg).rglob("*.py"):
             assert f"bilatune/{py.relative_to(ROOT).as_posix()}" in names, py
     assert not any(
@@ -124,7 +136,7 @@ def test_clean_install_tunes_and_hides_generic_names(clean_env: Path) -> None:
         "import bilatune, importlib\n"
         "print(bilatune.__version__)\n"
         "print(bilatune.tune(2.4).gains['kfp'])\n"
-        "for name in ('models', 'solver', 'app'):\n"
+        f"for name in {tuple(SUBPACKAGES)!r}:\n"
         "    try:\n"
         "        importlib.import_module(name)\n"
         "    except ModuleNotFoundError:\n"
@@ -136,7 +148,7 @@ def test_clean_install_tunes_and_hides_generic_names(clean_env: Path) -> None:
     version, kfp, *absent, where = proc.stdout.split("\n")[:-1]
     assert version == bilatune.__version__
     assert kfp.startswith("110.49"), kfp
-    assert absent == ["absent models", "absent solver", "absent app"]
+    assert absent == [f"absent {name}" for name in SUBPACKAGES]
     assert str(clean_env) in where and str(ROOT) not in where
 
 
@@ -168,3 +180,34 @@ def test_clean_install_serves_the_page(clean_env: Path) -> None:
 def test_editable_install_is_the_checkout() -> None:
     assert Path(bilatune.__file__).resolve() == ROOT / "__init__.py"
     assert (ROOT / "py.typed").exists()
+
+
+def test_every_subpackage_of_the_checkout_is_in_the_package_list() -> None:
+    """A new folder with an __init__.py (identify/, app/x/) must be in pyproject's list."""
+    found = {
+        init.parent.relative_to(ROOT).as_posix().replace("/", ".")
+        for init in ROOT.glob("**/__init__.py")
+        if init.parent != ROOT
+        and not {".venv", "tests", "build"} & set(init.relative_to(ROOT).parts)
+        and init.relative_to(ROOT).parts[0] not in NOT_SHIPPED
+    }
+    assert found == set(NESTED), f"pyproject.toml's packages differ: {sorted(found ^ set(NESTED))}"
+
+
+def test_the_root_package_names_each_subpackage() -> None:
+    """``bilatune.<sub>`` on first access, in ``__all__`` and for type checkers: the same list."""
+    assert set(SUBPACKAGES) == bilatune._SUBPACKAGES
+    assert set(bilatune.__all__) >= set(SUBPACKAGES)
+    source = (ROOT / "__init__.py").read_text()
+    typed = re.search(r"^    from \. import (.+)$", source, re.MULTILINE)
+    assert typed and {n.strip() for n in typed.group(1).split(",")} == set(SUBPACKAGES)
+    for name in SUBPACKAGES:
+        assert getattr(bilatune, name).__name__ == f"bilatune.{name}"
+
+
+def test_the_makefile_reads_the_package_list() -> None:
+    """mypy checks every subpackage: the Makefile takes them from pyproject, not a list."""
+    out = subprocess.run(
+        ["make", "-n", "typecheck"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout
+    assert all(f"-p bilatune.{name}" in out for name in SUBPACKAGES), out
