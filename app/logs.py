@@ -6,8 +6,8 @@ reader for each line. ``BatchingStreamHandler`` keeps the formatted lines and wr
 one call when ``capacity`` lines are waiting, when ``interval`` seconds have passed since the
 last write, or at the latest ``interval`` seconds after a line arrives (a background thread),
 so an idle service's lines still appear promptly. Records at WARNING and above are written at
-once. Measured with bench/load.py (16 clients, new cases): the server's CPU per request went
-from 0.47 to ~0.35 ms, most of it the reader's wake-ups.
+once. A write per line wakes the log's reader per request: under load that cost the server
+CPU of its own (bench/load.py measures the server's CPU per request).
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ __all__ = ["CONTENT_TYPE", "Metrics"]
 
 #: The text format's media type (version 0.0.4).
 CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
-#: Latency buckets (s): a tune is ~1 ms, a plot or a Pareto front up to seconds.
+#: Latency buckets (s): from a tune (milliseconds) to a plot or a Pareto front (seconds).
 BUCKETS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30)
 
 

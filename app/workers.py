@@ -69,8 +69,8 @@ _HEADER = struct.Struct("!Q")
 #: A worker that dies before it is warm is replaced after this pause (s), not in a tight loop.
 _RESPAWN_BACKOFF = 1.0
 #: Stiffnesses a worker solves between two looks for a cancel (count): the latency of a stop.
-#: The engine solves them as one batch (a path with an anchor every 48 cases): 192 is ~30 ms
-#: of solving at 0.14 ms a case, where steps of 8 cost 0.8 ms a case (6x: mostly anchors).
+#: The engine solves them as one batch (a path with an anchor every 48 cases): a step of a few
+#: anchors keeps a stop prompt, where small steps would pay for the anchors again and again.
 CANCEL_STEP = 192
 #: Starting guess of a short job's service time, before any was measured (s).
 _SHORT_GUESS = 0.005

@@ -111,7 +111,7 @@ def speed() -> None:
 
 
 def main() -> None:
-    """Accuracy first (the figures the issue asks for), then speed."""
+    """Accuracy first (the certificate's figures), then speed."""
     accuracy()
     speed()
 

@@ -37,7 +37,7 @@ import httpx
 import psutil
 
 ROOT = Path(__file__).resolve().parent.parent
-#: The issue's targets: 16 clients, every request a new case, on 2 cores.
+#: The targets: 16 clients, every request a new case, on 2 cores.
 TARGET_RPS = 1500.0
 TARGET_MEDIAN_1_MS = 1.5
 
@@ -97,7 +97,7 @@ async def run_load(
 
     async def client() -> None:
         # A lean HTTP/1.1 keep-alive client on asyncio streams, as wrk would be: httpx costs
-        # ~1.3 ms of CPU per request, which on 2 shared cores would measure the client.
+        # more CPU per request than the server, which on 2 shared cores would measure the client.
         reader, writer = await asyncio.open_connection(host, int(port))
         try:
             while True:

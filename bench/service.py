@@ -1,4 +1,4 @@
-"""The service as a lab shares it: the figures of issue 10, on a real ``bilatune serve``.
+"""The service as a lab shares it: the README's figures, on a real ``bilatune serve``.
 
 usage: python bench/service.py [--quick]
 

@@ -18,7 +18,7 @@ Multiplying by the positive |t·dv|² (|t·dv|⁴ for C3) leaves real polynomial
     P1 = Re(β·nv·(t + g·nc)·NQ̄),  P2 = Re((t·dv + β·nc·nv)·NQ̄),  Px = Re(β·nc·nv·NQ̄),
     P3 = P1·P2 − g·Px²,
 
-of degrees 4, 4 and 8 in t, as the issue says. Two facts halve that:
+of degrees 4, 4 and 8 in t. Two facts halve that:
 
 1. Each is even in t (the coupling has real coefficients, so p_ij(e^{−jω}) is the conjugate of
    p_ij(e^{jω}) and every real part is even in ω): polynomials in u = t² of degree 2, 2 and 4.

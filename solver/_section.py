@@ -64,7 +64,7 @@ class Section(Mapping[str, Any]):
 
     def __post_init__(self) -> None:
         # Only the fields holding sections need a look (per class, cached: a sweep builds
-        # tens of thousands of results and walking every field's metadata cost ~60 % of it).
+        # tens of thousands of results and walking every field's metadata dominated it).
         for name, kind, group in _nested(type(self)):
             v = getattr(self, name)
             if kind == "group" and isinstance(v, Mapping):

@@ -12,11 +12,12 @@ It is solved in closed form. The objective grows with η and with Bfp, so at the
 switches, cs/Kfp + α·Kfp + const, minimized at √(cs/α) clamped to the piece. The feasible
 Kfp are k_lo ≤ Kfp ≤ min(kfp_max, 2(bfp_max + Bv)/Te, the η ≤ 1/g_lo limit).
 
-``relax`` takes one case; a sweep calls it per case (~5 µs), so a sweep's relaxed bound has
-the bits of the single tuning's. ``relax_cvxpy`` states the same problem in cvxpy (public API
-only, solved by Clarabel): the independent cross-check of the closed form in the tests. (The
-earlier engine solved the relaxation with cvxpy's compiled parameter map, private state; at
-60 µs a case Clarabel alone would cost 0.6 s of a 10,000-case sweep.)
+``relax`` takes one case; a sweep calls it per case (a few dozen float operations), so a
+sweep's relaxed bound has the bits of the single tuning's. ``relax_cvxpy`` states the same
+problem in cvxpy (public API only, solved by Clarabel): the independent cross-check of the
+closed form in the tests. (A conic solve per case would make the relaxation a sizeable part
+of a sweep, and keeping it fast meant cvxpy's private compiled state: the closed form needs
+neither.)
 """
 
 from __future__ import annotations

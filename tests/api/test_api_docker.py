@@ -1,4 +1,4 @@
-"""The Dockerfile: linted by hadolint, and it keeps the shape the issue asks for."""
+"""The Dockerfile: linted by hadolint, and it keeps the shape of docs/design.md's house."""
 
 from __future__ import annotations
 

@@ -58,7 +58,7 @@ def test_tune_equals_the_local_result(rig: bilatune.Client) -> None:
     local = bilatune.tune(2.4)
     assert isinstance(remote, bilatune.TuneResult)
     assert remote.gains is not None and local.gains is not None
-    assert remote.gains.kfp == local.gains.kfp  # the example, to the bit
+    assert remote.gains.kfp == local.gains.kfp  # the README's example, to the bit
     assert _timeless(remote.to_dict()) == _timeless(local.to_dict())
     options = {"scheme": "dff", "scaling": solver.Scaling(af=1.2e5)}  # option objects too
     assert _timeless(rig.tune(2.4, **options).to_dict()) == _timeless(

@@ -1,4 +1,4 @@
-"""The published schema is one client generators understand (issue 13's rules).
+"""The published schema is one client generators understand.
 
 Checked on the committed openapi.json (``tests/api/test_api_openapi.py`` keeps it equal to
 the app's): plain named components, no request-level ``anyOf``, nullable only where the

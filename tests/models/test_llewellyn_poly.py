@@ -27,7 +27,7 @@ PAPER_CASES = [
     pytest.param(200e6, 100.0, 1.2, 2329.0, id="kc0.05"),
     pytest.param(0.2e6, 100.0, 1.5, 1.98, id="kc48"),
 ]
-#: w_c of the paper's gains, as the issue prints it (34.8341621... rad/s).
+#: w_c of the paper's gains, as the README prints it (34.8341621... rad/s).
 WC_PAPER = 34.8341621
 #: Agreement required with the 60-digit reference.
 WC_RTOL = 1e-10
@@ -159,7 +159,7 @@ def test_first_failure_of_the_papers_gains_to_1e_10(
     assert models.first_failure(af, AD, kfp, bfp, gn, w_min=0.01) == cert.w_c
 
 
-def test_the_paper_value_of_the_issue() -> None:
+def test_the_paper_gains_fail_at_w_c() -> None:
     wc = models.first_failure(6e6, AD, 100.0, 2.0, 48.0)
     assert wc is not None
     assert abs(wc - WC_PAPER) < 1e-7  # 34.8341621... rad/s

@@ -20,7 +20,7 @@ def test_feasible_requirements_are_honoured() -> None:
     assert free["transparency"]["contact_stiffness_ratio"] < 0.6
 
 
-def test_the_issue_example_is_infeasible_with_a_diagnosis() -> None:
+def test_requirements_in_conflict_are_infeasible_with_a_diagnosis() -> None:
     d = solver.tune(
         2.4, requirements={"contact_stiffness_ratio": 0.9, "free_motion_damping": 1.0}
     ).to_dict()

@@ -1,5 +1,5 @@
 """Approach–retract and the exported controller in a real browser (POST /v1/simulate and
-POST /v1/export, issue 11)."""
+POST /v1/export)."""
 
 from __future__ import annotations
 
