@@ -14,6 +14,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from numpy.typing import NDArray
 
+from ._doc import fill
 from ._validate import ValidationError, check_positive
 from .plant import Plant, resolve_plant
 
@@ -38,6 +39,7 @@ SAMPLED_LOOP = (
 )
 
 
+@fill()
 def dff_gamma(plant: Plant | None = None) -> float:
     """γ of the Routh-Hurwitz bound Rmax = γ/keq (N/m), Eq. 6.
 
@@ -45,8 +47,7 @@ def dff_gamma(plant: Plant | None = None) -> float:
 
     Parameters
     ----------
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(devices)s
 
     Returns
     -------
@@ -59,6 +60,7 @@ def dff_gamma(plant: Plant | None = None) -> float:
     return b * ts * (m * m + m * b * ts + b * b * tp) / (m * ts + b * tp) ** 2
 
 
+@fill()
 def dff_r_max(keq: float, plant: Plant | None = None) -> float:
     """Largest stable ratio R = Af/Ad of DFF, Rmax = γ/keq (dimensionless), Eq. 6.
 
@@ -66,8 +68,7 @@ def dff_r_max(keq: float, plant: Plant | None = None) -> float:
     ----------
     keq : float
         Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(devices)s
 
     Returns
     -------
@@ -77,6 +78,7 @@ def dff_r_max(keq: float, plant: Plant | None = None) -> float:
     return dff_gamma(plant) / check_positive("keq", keq)
 
 
+@fill()
 def dff_characteristic(
     af: float, ad: float, keq: float, plant: Plant | None = None
 ) -> NDArray[np.float64]:
@@ -86,12 +88,10 @@ def dff_characteristic(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(devices)s
 
     Returns
     -------
@@ -106,6 +106,7 @@ def dff_characteristic(
     return np.asarray(poly, dtype=np.float64)
 
 
+@fill()
 def dff_poles(
     af: float, ad: float, keq: float, plant: Plant | None = None
 ) -> NDArray[np.complex128]:
@@ -113,12 +114,10 @@ def dff_poles(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(devices)s
 
     Returns
     -------
@@ -208,6 +207,7 @@ def _eval(factors: list[tuple[float, float]], w: NDArray[np.complex128]) -> NDAr
     return out
 
 
+@fill()
 def dff_characteristic_sampled(
     af: float, ad: float, keq: float, plant: Plant | None = None, delay: int = 0
 ) -> NDArray[np.float64]:
@@ -219,12 +219,10 @@ def dff_characteristic_sampled(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(plant)s
     delay : int
         Extra samples of delay in the loop (0: the force is sent in the sample it is read).
 
@@ -240,6 +238,7 @@ def dff_characteristic_sampled(
     return np.asarray(poly[::-1], dtype=np.float64)
 
 
+@fill()
 def dff_poles_sampled(
     af: float, ad: float, keq: float, plant: Plant | None = None, delay: int = 0
 ) -> NDArray[np.complex128]:
@@ -247,12 +246,10 @@ def dff_poles_sampled(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(plant)s
     delay : int
         Extra samples of delay in the loop.
 
@@ -265,6 +262,7 @@ def dff_poles_sampled(
     return np.asarray(np.roots(coeffs), dtype=np.complex128)
 
 
+@fill()
 def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
     """γ_s of the sampled DFF loop: stable iff R·keq < γ_s (N/m).
 
@@ -287,8 +285,7 @@ def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
 
     Parameters
     ----------
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(plant)s
     delay : int
         Extra samples of delay in the loop.
 
@@ -335,6 +332,7 @@ def _gamma_sampled(p: Plant, d: int) -> float:
     return float(np.min(g.real[ok])) if np.any(ok) else math.inf
 
 
+@fill()
 def dff_r_max_sampled(keq: float, plant: Plant | None = None, delay: int = 0) -> float:
     """Largest stable R = Af/Ad of the sampled DFF loop, γ_s/keq (dimensionless).
 
@@ -342,8 +340,7 @@ def dff_r_max_sampled(keq: float, plant: Plant | None = None, delay: int = 0) ->
     ----------
     keq : float
         Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(plant)s
     delay : int
         Extra samples of delay in the loop.
 

@@ -69,14 +69,17 @@ the dense grid answers, and says so.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._doc import fill
 from ._validate import ValidationError, as_frequencies, check_positive
 from .plant import Plant, resolve_plant
 
@@ -183,13 +186,6 @@ def _a0(plant: Plant) -> float:
     return -math.expm1(-plant.bv * plant.te / plant.mv)
 
 
-def _horner(c: Any, u: Any) -> Any:
-    acc = c[-1]
-    for ck in c[-2::-1]:
-        acc = acc * u + ck
-    return acc
-
-
 def _deriv(c: list[Any]) -> list[Any]:
     return [c[k] * float(k) for k in range(1, len(c))]
 
@@ -208,13 +204,69 @@ def _w_of_u(u: float, te: float) -> float:
     return 2.0 * math.atan(math.sqrt(u)) / te
 
 
-# -- one polynomial on an interval ------------------------------------------------------------
-def _cls(v: float, bound: float) -> int:
-    if v > bound:
-        return 1
-    if v < -bound:
-        return -1
-    return 0
+# -- the root machinery, shared by a single case (floats) and a batch (arrays) ---------------
+# A single tuning works on floats (numpy's per-call overhead would dominate it), a batch on
+# arrays, one element per case; where the two run one function (Horner's rule, the canonical
+# step), it performs the same operations in the same order, so a case gets the same bits either
+# way. What differs is behind ``ops``: a select that is ``a if c else b`` or ``numpy.where``, a
+# division that does not raise. Coefficients are sequences of columns (``_cols``): floats, or
+# one array per coefficient.
+class _Ops(NamedTuple):
+    """The operations that differ between floats and arrays."""
+
+    where: Callable[[Any, Any, Any], Any]
+    div: Callable[[Any, Any], Any]
+    rint: Callable[[Any], Any]
+    isfinite: Callable[[Any], Any]
+    frexp: Callable[[Any], tuple[Any, Any]]
+    ldexp: Callable[[Any, Any], Any]
+    quiet: Callable[[], contextlib.AbstractContextManager[Any]]
+
+
+def _pick(cond: Any, a: Any, b: Any) -> Any:
+    return a if cond else b
+
+
+def _div(a: float, b: float) -> float:
+    """a/b with IEEE results (±inf, nan) where Python would raise."""
+    if b != 0.0:
+        return a / b
+    if a == 0.0 or a != a:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+_NO_CONTEXT = contextlib.nullcontext()
+_FLOATS = _Ops(
+    _pick, _div, lambda v: float(round(v)), math.isfinite, math.frexp, math.ldexp,
+    lambda: _NO_CONTEXT,
+)  # fmt: skip
+_ARRAYS = _Ops(
+    np.where, np.divide, np.rint, np.isfinite, np.frexp, np.ldexp,
+    lambda: np.errstate(all="ignore"),
+)  # fmt: skip
+
+
+def _cols(c: FloatArray) -> list[FloatArray]:
+    """The columns of (n, degree + 1) coefficients: one array per coefficient."""
+    return [c[:, j] for j in range(c.shape[1])]
+
+
+def _horner(c: Any, u: Any) -> Any:
+    acc = c[-1]
+    for ck in c[-2::-1]:
+        acc = acc * u + ck
+    return acc
+
+
+def _horner2(c: Any, x: Any) -> tuple[Any, Any]:
+    """p(x) and p′(x) in one pass."""
+    p = c[-1]
+    dp = 0.0
+    for ck in c[-2::-1]:
+        dp = dp * x + p
+        p = p * x + ck
+    return p, dp
 
 
 def _critical_points(c: list[float]) -> list[float]:
@@ -236,29 +288,11 @@ def _critical_points(c: list[float]) -> list[float]:
     return [x1, x2] if x1 <= x2 else [x2, x1]
 
 
-def _cauchy(c: list[float]) -> float:
-    """Bound above every root's modulus, 1 + max |c_k/c_n| (inf if the lead is 0)."""
-    lead = abs(c[-1])
-    if lead == 0.0:
-        return math.inf
-    return 1.0 + max(abs(ck) / lead for ck in c[:-1])
-
-
 def _mid(a: float, b: float) -> float:
     """Bisection point: geometric across decades (roots span ten of them), else arithmetic."""
     if a > 0.0 and b > 4.0 * a:
         return math.sqrt(a) * math.sqrt(b)
     return 0.5 * (a + b)
-
-
-def _horner2(c: list[float], x: float) -> tuple[float, float]:
-    """p(x) and p′(x) in one pass."""
-    p = c[-1]
-    dp = 0.0
-    for ck in c[-2::-1]:
-        dp = dp * x + p
-        p = p * x + ck
-    return p, dp
 
 
 def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> float:
@@ -303,24 +337,38 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
 _ROOT_BITS = 36
 
 
-def _round_bits(x: float) -> float:
-    m, e = math.frexp(x)
-    scale = float(2**_ROOT_BITS)
-    return math.ldexp(round(m * scale) / scale, e)
-
-
-def _polish(c: list[float], x: float) -> float:
+def _polish(c: Any, x: Any, ops: _Ops = _FLOATS) -> Any:
     """The canonical value of a simple root near x: rounded to 36 bits, then one Newton step.
 
-    Two computations of the same root (the scalar path here, a batch's vectorized one) then
-    give the same bits; the step restores the precision the rounding took.
+    Two computations of the same root (a single case's, a batch's) then give the same bits
+    whatever their iterations; the step restores the precision the rounding took.
     """
-    xc = _round_bits(x)
+    scale = float(2**_ROOT_BITS)
+    mant, e = ops.frexp(x)
+    xc = ops.ldexp(ops.rint(mant * scale) / scale, e)
     f, fp = _horner2(c, xc)
-    if fp == 0.0 or not math.isfinite(f / fp):
-        return x
-    xn = xc - f / fp
-    return xn if abs(xn - x) <= 1e-9 * abs(x) else x
+    with ops.quiet():
+        q = ops.div(f, fp)
+        xn = xc - q
+        ok = (fp != 0.0) & ops.isfinite(q) & (abs(xn - x) <= 1e-9 * abs(x))
+    return ops.where(ok, xn, x)
+
+
+# -- one polynomial on an interval ------------------------------------------------------------
+def _cls(v: float, bound: float) -> int:
+    if v > bound:
+        return 1
+    if v < -bound:
+        return -1
+    return 0
+
+
+def _cauchy(c: list[float]) -> float:
+    """Bound above every root's modulus, 1 + max |c_k/c_n| (inf if the lead is 0)."""
+    lead = abs(c[-1])
+    if lead == 0.0:
+        return math.inf
+    return 1.0 + max(abs(ck) / lead for ck in c[:-1])
 
 
 def polynomial_first_crossing(
@@ -499,6 +547,7 @@ def llewellyn_polynomials_normalized(
     )
 
 
+@fill()
 def llewellyn_polynomials(
     af: float,
     ad: float,
@@ -511,16 +560,9 @@ def llewellyn_polynomials(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    gn : float
-        Proportional velocity gain of the slave (m/(N·s)).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(scaling)s
+    %(gains)s
+    %(plant)s
 
     Returns
     -------
@@ -611,6 +653,7 @@ def _certify_exact(
     return certified, (lo if first <= u_lo else _w_of_u(first, te)), which
 
 
+@fill()
 def llewellyn_certificate(
     kfp: float,
     bfp: float,
@@ -630,8 +673,7 @@ def llewellyn_certificate(
         Proportional gain (N·s/m).
     g : float
         Normalized velocity gain g = Gn·Ad/Af (m/(N·s)).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(plant)s
     w_min : float
         Lowest frequency of the band, > 0 (rad/s).
     w_max : float, optional
@@ -799,21 +841,20 @@ def _gains_arrays(kfp: ArrayLike, bfp: ArrayLike, g: ArrayLike) -> tuple[FloatAr
     return k, b, gg
 
 
-# -- the vectorized twins of the scalar root machinery (same arithmetic, element by element) --
+# -- the batch's entry points into the root machinery: (n, degree + 1) coefficient rows ------
+# Horner's rule and the canonical step are the single case's functions, on columns. The
+# critical points, the bisection point, the Newton-bisection iteration and the first crossing
+# stay written twice, for floats with branches and early returns and for arrays with masks:
+# the same arithmetic in the same order. Run through the shared ops they cost a single tuning
+# a sixth of its time, and numpy on one case costs it more still. The determinism and paper
+# tests (tests/models/test_llewellyn_poly.py: a batch has the scalar bits) pin the two.
 def _horner_b(c: FloatArray, x: FloatArray) -> FloatArray:
-    acc = c[:, -1].copy()
-    for j in range(c.shape[1] - 2, -1, -1):
-        acc = acc * x + c[:, j]
-    return acc
+    out: FloatArray = _horner(_cols(c), x)
+    return out
 
 
 def _horner2_b(c: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-    p = c[:, -1].copy()
-    dp = np.zeros_like(p)
-    for j in range(c.shape[1] - 2, -1, -1):
-        dp = dp * x + p
-        p = p * x + c[:, j]
-    return p, dp
+    return _horner2(_cols(c), x)
 
 
 def _crit_b(c: FloatArray) -> FloatArray:
@@ -885,14 +926,8 @@ def _refine_b(c: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
 
 def _polish_b(c: FloatArray, x: FloatArray) -> FloatArray:
     """``_polish`` of each row."""
-    mant, e = np.frexp(x)
-    scale = float(2**_ROOT_BITS)
-    xc = np.ldexp(np.rint(mant * scale) / scale, e)
-    f, fp = _horner2_b(c, xc)
-    with np.errstate(all="ignore"):
-        xn = xc - f / fp
-        ok = (fp != 0.0) & np.isfinite(f / fp) & (np.abs(xn - x) <= 1e-9 * np.abs(x))
-    return np.where(ok, xn, x)
+    out: FloatArray = _polish(_cols(c), x, _ARRAYS)
+    return out
 
 
 def _first_crossing_b(
@@ -968,17 +1003,34 @@ def _first_crossing_b(
 
 
 # -- minima of the conditions on the band -------------------------------------------------------
-def _pmul(a: list[float], b: list[float]) -> list[float]:
-    out = [0.0] * (len(a) + len(b) - 1)
+def _pmul(a: list[Any], b: list[Any]) -> list[Any]:
+    out: list[Any] = [0.0] * (len(a) + len(b) - 1)
     for i, x in enumerate(a):
         for j, y in enumerate(b):
-            out[i + j] += x * y
+            out[i + j] = out[i + j] + x * y
     return out
 
 
-def _psub(a: list[float], b: list[float]) -> list[float]:
+def _psub(a: list[Any], b: list[Any]) -> list[Any]:
     n = max(len(a), len(b))
     return [(a[i] if i < len(a) else 0.0) - (b[i] if i < len(b) else 0.0) for i in range(n)]
+
+
+#: The ratios whose minima are sought: (numerator, power m of den, scale, degree of the
+#: critical polynomial); C3/gn = 2·u·r3/den².
+def _ratios(co: dict[str, list[Any]], zero: Any) -> tuple[tuple[list[Any], int, float, int], ...]:
+    return ((co["q1"], 1, 1.0, 2), (co["q2"], 1, 1.0, 2), ([zero, *co["r3"]], 2, 2.0, 4))
+
+
+def _crit_poly(num: list[Any], den: list[Any], m: int, deg: int) -> list[Any]:
+    """(num/den^m)′ has the sign of num′·den − m·num·den′, whose top coefficient cancels."""
+    return _psub(_pmul(_deriv(num), den), [m * x for x in _pmul(num, _deriv(den))])[: deg + 1]
+
+
+def _ratio(num: list[Any], den: list[Any], m: int, x: Any) -> Any:
+    """num(x)/den(x)^m, m = 1 or 2 (floats or columns)."""
+    d = _horner(den, x)
+    return _horner(num, x) / (d * d if m == 2 else d)
 
 
 def _real_roots(c: list[float], lo: float, hi: float, tol: float = 4.0 * _EPS) -> list[float]:
@@ -1039,31 +1091,15 @@ def llewellyn_minima(
 
 def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float, float, float]:
     den = co["den"]
-    dden = _deriv(den)
-    u3 = [0.0, *co["r3"]]  # C3/gn = 2·u·r3/den²
     out = []
-    # (num/den^m)′ has the sign of num′·den − m·num·den′, whose top coefficient cancels.
-    for num, m, scale, deg in ((co["q1"], 1, 1.0, 2), (co["q2"], 1, 1.0, 2), (u3, 2, 2.0, 4)):
-        crit = _psub(_pmul(_deriv(num), den), [m * x for x in _pmul(num, dden)])[: deg + 1]
-
-        def val(x: float, num: list[float] = num, m: int = m) -> float:
-            d = _horner(den, x)
-            return float(_horner(num, x) / (d * d if m == 2 else d))
-
-        best = min(val(u_lo), val(u_hi))
+    for num, m, scale, deg in _ratios(co, 0.0):
+        crit = _crit_poly(num, den, m, deg)
+        best = min(_ratio(num, den, m, u_lo), _ratio(num, den, m, u_hi))
         if all(math.isfinite(x) for x in crit):
             for x in _real_roots(crit, u_lo, u_hi, 1e-13):
-                best = min(best, val(_polish(crit, x)))
+                best = min(best, _ratio(num, den, m, _polish(crit, x)))
         out.append(scale * best)
     return out[0], out[1], out[2]
-
-
-def _pmul_b(a: list[FloatArray], b: list[FloatArray]) -> list[FloatArray]:
-    out = [np.zeros_like(a[0]) for _ in range(len(a) + len(b) - 1)]
-    for i, x in enumerate(a):
-        for j, y in enumerate(b):
-            out[i + j] = out[i + j] + x * y
-    return out
 
 
 def _quadratic_roots_b(c: FloatArray) -> FloatArray:
@@ -1123,32 +1159,13 @@ def llewellyn_minima_batch(
     u_lo, u_hi = _u_of_w(lo, p.te), _u_of_w(hi, p.te)
     n = k.size
     den = co["den"]
-    dden = [den[j] * float(j) for j in range(1, len(den))]
-    u3 = [np.zeros(n), *co["r3"]]
     out = np.empty((3, n))
     ulo, uhi = np.full(n, u_lo), np.full(n, u_hi)
-    for row, (num, m, scale, deg) in enumerate(
-        ((co["q1"], 1, 1.0, 2), (co["q2"], 1, 1.0, 2), (u3, 2, 2.0, 4))
-    ):  # as _minima, on columns
-        dnum = [num[j] * float(j) for j in range(1, len(num))]
-        left = _pmul_b(dnum, den)
-        right = [x * float(m) for x in _pmul_b(num, dden)]
-        size = max(len(left), len(right))
-        crit = [
-            (left[i] if i < len(left) else 0.0) - (right[i] if i < len(right) else 0.0)
-            for i in range(size)
-        ][: deg + 1]
-        cm = np.stack(crit, axis=1)
+    for row, (num, m, scale, deg) in enumerate(_ratios(co, np.zeros(n))):  # as _minima
+        cm = np.stack(_crit_poly(num, den, m, deg), axis=1)
         numm = np.stack(num, axis=1)
         denm = np.stack(den, axis=1)
-
-        def val(
-            x: FloatArray, numm: FloatArray = numm, denm: FloatArray = denm, m: int = m
-        ) -> FloatArray:
-            d = _horner_b(denm, x)
-            return _horner_b(numm, x) / (d * d if m == 2 else d)
-
-        best = np.minimum(val(ulo), val(uhi))
+        best = np.minimum(_ratio(num, den, m, ulo), _ratio(num, den, m, uhi))
         roots = _quadratic_roots_b(cm) if deg == 2 else _quartic_roots_b(cm)
         scalar = np.flatnonzero(np.any(np.isposinf(roots), axis=1))
         roots[scalar] = np.nan
@@ -1167,8 +1184,7 @@ def llewellyn_minima_batch(
             ok = (xs > u_lo) & (xs < u_hi)
             sel = np.flatnonzero(inside)[ok]
             if sel.size:
-                d = _horner_b(denm[sel], xs[ok])
-                v = _horner_b(numm[sel], xs[ok]) / (d * d if m == 2 else d)
+                v = _ratio(_cols(numm[sel]), _cols(denm[sel]), m, xs[ok])
                 best[sel] = np.minimum(best[sel], v)
         out[row] = scale * best
         for i in scalar:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ._doc import fill, option_params
 from ._validate import ValidationError, check_positive, quantity, specs, validate
 
 __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
@@ -16,14 +17,7 @@ class OperatorNeeds:
 
     Parameters
     ----------
-    felt_force : float
-        Force the operator should feel (N).
-    deflection : float
-        Cantilever deflection that should produce it (m).
-    master_range : float
-        Motion range of the haptic handle (m).
-    slave_range : float
-        Motion range of the nanotranslator (m).
+    %(needs)s
     """
 
     felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
@@ -38,8 +32,11 @@ class OperatorNeeds:
 
 
 _NEEDS = specs(OperatorNeeds)
+_NEEDS_DOC = option_params(OperatorNeeds)
+fill(needs=_NEEDS_DOC)(OperatorNeeds)
 
 
+@fill(needs=_NEEDS_DOC)
 def scale_factors(
     kc: float,
     felt_force: float = _NEEDS["felt_force"].default,
@@ -57,14 +54,7 @@ def scale_factors(
     ----------
     kc : float
         Cantilever stiffness (N/m).
-    felt_force : float
-        Force the operator should feel (N).
-    deflection : float
-        Cantilever deflection that should produce it (m).
-    master_range : float
-        Motion range of the haptic handle (m).
-    slave_range : float
-        Motion range of the nanotranslator (m).
+    %(needs)s
 
     Returns
     -------

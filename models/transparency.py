@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._doc import fill
 from ._validate import as_frequencies, check_positive
 from .plant import Plant, resolve_plant
 
@@ -27,6 +28,7 @@ __all__ = [
 ComplexArray = NDArray[np.complex128]
 
 
+@fill()
 def z_env(keq: float, w: ArrayLike) -> ComplexArray:
     """Environment impedance Ze = keq/(jω) (N·s/m).
 
@@ -34,28 +36,27 @@ def z_env(keq: float, w: ArrayLike) -> ComplexArray:
     ----------
     keq : float
         Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
+    %(w)s
     """
     return np.asarray(check_positive("keq", keq) / (1j * as_frequencies(w)))
 
 
+@fill()
 def z_ideal(af: float, ad: float, keq: float, w: ArrayLike) -> ComplexArray:
     """Ideal felt impedance (Af/Ad)·Ze (N·s/m), Eq. 8.
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
+    %(w)s
     """
     r = check_positive("af", af) / check_positive("ad", ad)
     return r * z_env(keq, w)
 
 
+@fill()
 def zop_dff(
     af: float,
     ad: float,
@@ -68,14 +69,11 @@ def zop_dff(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(w)s
+    %(devices)s
     contact : bool
         False for free motion (Ze = 0).
 
@@ -94,6 +92,7 @@ def zop_dff(
     return np.asarray(z_ideal(af, ad, keq, ww) * p.n_s(s) + master)
 
 
+@fill()
 def zop_fp(
     af: float,
     ad: float,
@@ -112,20 +111,12 @@ def zop_fp(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    gn : float
-        Proportional velocity gain of the slave (m/(N·s)).
+    %(scaling)s
+    %(gains)s
     keq : float
         Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(w)s
+    %(devices)s
     contact : bool
         False for free motion (Ze = 0).
 
@@ -172,6 +163,7 @@ class TransparencyApprox:
     high: ComplexArray
 
 
+@fill()
 def approx_dff(
     af: float, ad: float, keq: float, w: ArrayLike, plant: Plant | None = None
 ) -> TransparencyApprox:
@@ -179,14 +171,11 @@ def approx_dff(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(w)s
+    %(devices)s
     """
     p = resolve_plant(plant)
     ww = as_frequencies(w)
@@ -198,6 +187,7 @@ def approx_dff(
     )
 
 
+@fill()
 def approx_fp(
     af: float,
     ad: float,
@@ -211,18 +201,15 @@ def approx_fp(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     kfp : float
         Integral gain (N/m).
     gn : float
         Proportional velocity gain of the slave (m/(N·s)).
     keq : float
         Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(w)s
+    %(devices)s
     """
     p = resolve_plant(plant)
     a = check_positive("af", af)

@@ -5,12 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from ..models._doc import fill
 from .options import TuneOptions, check_kc
 
 __all__ = ["Case", "resolve"]
 
 
 @dataclass(frozen=True)
+@fill()
 class Case:
     """A cantilever under a set of options, resolved to the numbers the engine works with.
 
@@ -18,8 +20,7 @@ class Case:
     ----------
     kc, keq : float
         Cantilever and environment stiffness (N/m).
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     opts : TuneOptions
         The validated options.
     """

@@ -19,6 +19,7 @@ from ..models import (
     dff_poles_sampled,
     resolve_plant,
 )
+from ..models._doc import fill
 from .options import Scaling
 
 __all__ = ["HAND_SPEED", "dff_report"]
@@ -27,6 +28,7 @@ __all__ = ["HAND_SPEED", "dff_report"]
 HAND_SPEED = 0.01
 
 
+@fill()
 def dff_report(
     af: float, ad: float, keq: float, margin: float, plant: Any, scaling: Scaling, kc: float
 ) -> dict[str, Any]:
@@ -40,8 +42,7 @@ def dff_report(
 
     Parameters
     ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(scaling)s
     keq : float
         Environment stiffness (N/m).
     margin : float

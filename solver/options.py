@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
 from ..models import Contact, Plant, equivalent_stiffness, hertz_stiffness, scale_factors
+from ..models._doc import fill, option_params
 from ..models._validate import (
     Spec,
     ValidationError,
@@ -92,6 +93,7 @@ class ContactSpec:
         return hertz_stiffness(self.force, self.contact())
 
 
+@fill(needs=option_params(OperatorNeeds))
 @dataclass(frozen=True)
 class Scaling:
     """Force and motion scaling, given or derived from the operator's needs.
@@ -102,14 +104,7 @@ class Scaling:
         Force amplification (dimensionless); None derives it as felt_force/(kc·deflection).
     ad : float, optional
         Motion reduction (dimensionless); None derives it as master_range/slave_range.
-    felt_force : float
-        Force the operator should feel (N).
-    deflection : float
-        Cantilever deflection that should produce it (m).
-    master_range : float
-        Motion range of the haptic handle (m).
-    slave_range : float
-        Motion range of the nanotranslator (m).
+    %(needs)s
     """
 
     af: float | None = quantity(

@@ -1,0 +1,64 @@
+"""Docstring fragments (models/_doc.py): every placeholder is filled, with its indentation."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+
+import pytest
+
+import bilatune
+from bilatune.models._doc import FRAGMENTS, fill, option_params
+from bilatune.models.scaling import OperatorNeeds
+
+
+def _modules() -> list[str]:
+    names = []
+    for sub in ("models", "sim", "solver"):
+        pkg = importlib.import_module(f"bilatune.{sub}")
+        names.append(pkg.__name__)
+        names += [m.name for m in pkgutil.walk_packages(pkg.__path__, f"{pkg.__name__}.")]
+    return names
+
+
+@pytest.mark.parametrize("name", _modules())
+def test_no_placeholder_is_left_in_a_rendered_docstring(name: str) -> None:
+    module = importlib.import_module(name)
+    for attr, obj in vars(module).items():
+        if obj is fill or getattr(obj, "__module__", None) != name:
+            continue
+        members = [obj, *(m for _, m in inspect.getmembers(obj))] if inspect.isclass(obj) else [obj]
+        for m in members:
+            doc = getattr(m, "__doc__", None) or ""
+            assert "%(" not in doc, f"{name}.{attr}: unfilled {doc[doc.index('%(') :][:30]!r}"
+
+
+def test_a_fragment_takes_the_indentation_of_its_placeholder() -> None:
+    @fill()
+    def f() -> None:
+        """Doc.
+
+        Parameters
+        ----------
+        %(scaling)s
+        """
+
+    assert f.__doc__ is not None
+    assert "        af, ad : float\n            Force and motion scaling factors" in f.__doc__
+    assert FRAGMENTS["scaling"].startswith("af, ad : float")
+
+
+def test_an_unknown_fragment_fails_at_definition() -> None:
+    with pytest.raises(KeyError):
+
+        @fill()
+        def f() -> None:
+            """%(no_such_block)s"""
+
+
+def test_option_blocks_come_from_the_specs_with_units() -> None:
+    text = option_params(OperatorNeeds)
+    assert "felt_force : float\n    Force the operator should feel (N)." in text
+    assert "slave_range : float\n    Motion range of the nanotranslator (m)." in text
+    assert "felt_force : float" in (bilatune.models.scale_factors.__doc__ or "")
