@@ -30,6 +30,7 @@ __all__ = [
     "as_frequencies",
     "check_fraction",
     "check_positive",
+    "check_positives",
     "from_mapping",
     "group",
     "quantity",
@@ -92,6 +93,14 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
         bound = ">= 0" if allow_zero else "> 0"
         raise ValidationError(name, f"must be {bound}, got {v!r}")
     return v
+
+
+def check_positives(**values: float) -> tuple[float, ...]:
+    """Each keyword's value checked by ``check_positive`` under its name, returned in order.
+
+    >>> af, ad = check_positives(af=6e6, ad=5e4)
+    """
+    return tuple(check_positive(name, v) for name, v in values.items())
 
 
 def _real(name: str, value: Any) -> float:

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import ValidationError, as_frequencies, check_positive
-from .llewellyn_poly import llewellyn_certificate
+from .llewellyn_poly import W_MIN, llewellyn_certificate
 from .plant import Plant, resolve_plant
 
 __all__ = [
@@ -297,7 +297,7 @@ def first_failure_normalized(
     bfp: float,
     g: float,
     plant: Plant | None = None,
-    w_min: float = 1e-3,
+    w_min: float = W_MIN,
     w_max: float | None = None,
 ) -> float | None:
     """``first_failure`` with the normalized gain g = gn·ad/af (m/(N·s)); see ``first_failure``."""
@@ -316,7 +316,7 @@ def first_failure(
     bfp: float,
     gn: float,
     plant: Plant | None = None,
-    w_min: float = 1e-3,
+    w_min: float = W_MIN,
     w_max: float | None = None,
 ) -> float | None:
     """First angular frequency at which a Llewellyn condition fails (rad/s).

@@ -80,11 +80,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._doc import fill
-from ._validate import ValidationError, as_frequencies, check_positive
+from ._validate import ValidationError, as_frequencies, check_positive, check_positives
 from .plant import Plant, resolve_plant
 
 __all__ = [
     "DECIDE_KAPPA",
+    "W_MIN",
     "LlewellynCertificate",
     "LlewellynCertificates",
     "LlewellynPolynomials",
@@ -109,6 +110,8 @@ _EPS = 2.0**-52
 #: Newton/bisection iterations of a root refinement (geometric bisection halves a decade's
 #: exponent each step; Newton then converges quadratically): never reached in practice.
 _MAX_IT = 200
+#: Lowest frequency of a band when none is given (rad/s).
+W_MIN = 1e-3
 #: Points per decade of the grid fallback (the first failure found is then refined by bisection).
 GRID_PER_DECADE = 2000
 
@@ -531,7 +534,7 @@ def llewellyn_polynomials_normalized(
 ) -> LlewellynPolynomials:
     """``llewellyn_polynomials`` with the normalized gain g = Gn·Ad/Af (m/(N·s)); gn = 1."""
     p = resolve_plant(plant)
-    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    k, b, gg = check_positives(kfp=kfp, bfp=bfp, g=g)
     co = _coefficients(k, b, gg, p)
     arr = {name: np.asarray(v, dtype=np.float64) for name, v in co.items()}
     return LlewellynPolynomials(
@@ -574,9 +577,7 @@ def llewellyn_polynomials(
     ValueError
         On a non-positive or non-finite input; names the field.
     """
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
-    g = check_positive("gn", gn)
+    a, d, g = check_positives(af=af, ad=ad, gn=gn)
     base = llewellyn_polynomials_normalized(kfp, bfp, g * d / a, plant)
     return LlewellynPolynomials(
         c1=base.c1,
@@ -627,6 +628,21 @@ def _check_band(p: Plant, w_min: float, w_max: float, w_limit: float | None) -> 
     return lo, hi, lim
 
 
+def _band(
+    p: Plant, w_min: float, w_max: float | None, w_limit: float | None
+) -> tuple[float, float, float, float, float, float]:
+    """The checked band (lo, hi, lim; rad/s; None: π/Te) and the three in u."""
+    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
+    return lo, hi, lim, _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
+
+
+def _minima_band(p: Plant, w_min: float, w_max: float | None) -> tuple[float, float]:
+    """u at the ends of the minima's band (w_max None: just below π/Te, C(z)'s pole)."""
+    top = p.nyquist * (1.0 - 1e-9) if w_max is None else w_max
+    lo, hi, _ = _check_band(p, w_min, top, None)
+    return _u_of_w(lo, p.te), _u_of_w(hi, p.te)
+
+
 def _certify_exact(
     co: dict[str, list[float]], te: float, lo: float, u_lo: float, u_hi: float, u_lim: float
 ) -> tuple[bool, float | None, int | None] | None:
@@ -659,7 +675,7 @@ def llewellyn_certificate(
     bfp: float,
     g: float,
     plant: Plant | None = None,
-    w_min: float = 1e-3,
+    w_min: float = W_MIN,
     w_max: float | None = None,
     w_limit: float | None = None,
 ) -> LlewellynCertificate:
@@ -691,10 +707,9 @@ def llewellyn_certificate(
         On a non-positive or non-finite input, ``w_min >= w_max`` or ``w_limit < w_max``.
     """
     p = resolve_plant(plant)
-    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
-    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
+    k, b, gg = check_positives(kfp=kfp, bfp=bfp, g=g)
+    lo, hi, lim, u_lo, u_hi, u_lim = _band(p, w_min, w_max, w_limit)
     co = _coefficients(k, b, gg, p)
-    u_lo, u_hi, u_lim = _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
     exact = _certify_exact(co, p.te, lo, u_lo, u_hi, u_lim)
     if exact is not None:
         return LlewellynCertificate(*exact, "exact")
@@ -766,7 +781,7 @@ def llewellyn_certificates(
     bfp: ArrayLike,
     g: ArrayLike,
     plant: Plant | None = None,
-    w_min: float = 1e-3,
+    w_min: float = W_MIN,
     w_max: float | None = None,
     w_limit: float | None = None,
 ) -> LlewellynCertificates:
@@ -789,9 +804,8 @@ def llewellyn_certificates(
     """
     p = resolve_plant(plant)
     k, b, gg = _gains_arrays(kfp, bfp, g)
-    lo, hi, lim = _check_band(p, w_min, p.nyquist if w_max is None else w_max, w_limit)
+    lo, hi, lim, u_lo, u_hi, u_lim = _band(p, w_min, w_max, w_limit)
     co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
-    u_lo, u_hi, u_lim = _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
     n = k.size
     tol = DECIDE_KAPPA * _EPS
     first = np.full(n, np.inf)
@@ -1059,7 +1073,7 @@ def llewellyn_minima(
     bfp: float,
     g: float,
     plant: Plant | None = None,
-    w_min: float = 1e-3,
+    w_min: float = W_MIN,
     w_max: float | None = None,
 ) -> tuple[float, float, float]:
     """Minima of C1, C2/gn and C3/gn over [w_min, w_max], from the rational forms.
@@ -1083,10 +1097,8 @@ def llewellyn_minima(
         m/(N·s), dimensionless, m/(N·s).
     """
     p = resolve_plant(plant)
-    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
-    top = p.nyquist * (1.0 - 1e-9) if w_max is None else w_max
-    lo, hi, _ = _check_band(p, w_min, top, None)
-    return _minima(_coefficients(k, b, gg, p), _u_of_w(lo, p.te), _u_of_w(hi, p.te))
+    k, b, gg = check_positives(kfp=kfp, bfp=bfp, g=g)
+    return _minima(_coefficients(k, b, gg, p), *_minima_band(p, w_min, w_max))
 
 
 def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float, float, float]:
@@ -1143,7 +1155,7 @@ def llewellyn_minima_batch(
     bfp: ArrayLike,
     g: ArrayLike,
     plant: Plant | None = None,
-    w_min: float = 1e-3,
+    w_min: float = W_MIN,
     w_max: float | None = None,
 ) -> FloatArray:
     """``llewellyn_minima`` of many gains: a (3, n) array of C1, C2/gn, C3/gn minima.
@@ -1153,10 +1165,8 @@ def llewellyn_minima_batch(
     """
     p = resolve_plant(plant)
     k, b, gg = _gains_arrays(kfp, bfp, g)
-    top = p.nyquist * (1.0 - 1e-9) if w_max is None else w_max
-    lo, hi, _ = _check_band(p, w_min, top, None)
+    u_lo, u_hi = _minima_band(p, w_min, w_max)
     co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
-    u_lo, u_hi = _u_of_w(lo, p.te), _u_of_w(hi, p.te)
     n = k.size
     den = co["den"]
     out = np.empty((3, n))

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ._doc import fill, option_params
-from ._validate import ValidationError, check_positive, quantity, specs, validate
+from ._validate import ValidationError, check_positives, quantity, specs, validate
 
 __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
 
@@ -61,11 +61,13 @@ def scale_factors(
     af, ad : float
         Force amplification (dimensionless) and motion reduction (dimensionless).
     """
-    k = check_positive("kc", kc)
-    f = check_positive("felt_force", felt_force)
-    d = check_positive("deflection", deflection)
-    m = check_positive("master_range", master_range)
-    s = check_positive("slave_range", slave_range)
+    k, f, d, m, s = check_positives(
+        kc=kc,
+        felt_force=felt_force,
+        deflection=deflection,
+        master_range=master_range,
+        slave_range=slave_range,
+    )
     kd = k * d
     if not 0.0 < kd < math.inf:
         raise ValidationError("kc", f"kc·deflection = {kd!r} N is out of the floating-point range")
@@ -110,8 +112,7 @@ def scaling_indicators(af: float, ad: float) -> ScalingIndicators:
     ScalingIndicators
         The two distances and the ratio Af/Ad.
     """
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
+    a, d = check_positives(af=af, ad=ad)
     return ScalingIndicators(
         surface=math.log10(a / d), structural=math.log10(a / d**2), ratio=a / d
     )

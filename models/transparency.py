@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._doc import fill
-from ._validate import as_frequencies, check_positive
+from ._validate import as_frequencies, check_positive, check_positives
 from .plant import Plant, resolve_plant
 
 __all__ = [
@@ -126,11 +126,7 @@ def zop_fp(
         Zop (N·s/m), complex, same shape as ``w``.
     """
     p = resolve_plant(plant)
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
-    k = check_positive("kfp", kfp)
-    b = check_positive("bfp", bfp)
-    g = check_positive("gn", gn)
+    a, d, k, b, g = check_positives(af=af, ad=ad, kfp=kfp, bfp=bfp, gn=gn)
     ze = z_env(keq, w)
     s = 1j * as_frequencies(w)
     c = b + k / s
@@ -212,10 +208,7 @@ def approx_fp(
     %(devices)s
     """
     p = resolve_plant(plant)
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
-    k = check_positive("kfp", kfp)
-    g = check_positive("gn", gn)
+    a, d, k, g = check_positives(af=af, ad=ad, kfp=kfp, gn=gn)
     ww = as_frequencies(w)
     ze = z_env(keq, ww)
     return TransparencyApprox(
