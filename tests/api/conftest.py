@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -14,24 +13,13 @@ from fastapi.testclient import TestClient
 
 from bilatune.app.main import create_app
 from bilatune.app.settings import Settings
+from tests.helpers import wait_for
 
 # Every app of the tests keeps its jobs in a fresh directory, never in the user's data dir.
 os.environ["BILATUNE_DATA_DIR"] = tempfile.mkdtemp(prefix="bilatune-tests-")
 
 #: Time a fresh pool may take to import and warm its solvers (s).
 READY_TIMEOUT = 120.0
-
-
-def wait_for(condition: Callable[[], Any], timeout: float = 60.0, what: str = "it") -> Any:
-    """Poll ``condition`` until it returns a true value (returned); fail after ``timeout``."""
-    t0 = time.monotonic()
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() - t0 > timeout:
-            pytest.fail(f"{what} did not happen within {timeout:g} s")
-        time.sleep(0.01)
 
 
 def wait_ready(client: TestClient, timeout: float = READY_TIMEOUT) -> None:

@@ -12,15 +12,12 @@ import contextlib
 import importlib
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
-import time
 import types
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import httpx
 import pytest
@@ -28,6 +25,7 @@ from fastapi.testclient import TestClient
 
 from bilatune.app.main import create_app
 from bilatune.app.settings import Settings
+from tests.helpers import free_port, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The key the live server is started with.
@@ -41,18 +39,6 @@ GENERATED = "bilatune_generated"
 os.environ.setdefault("BILATUNE_DATA_DIR", tempfile.mkdtemp(prefix="bilatune-tests-"))
 
 
-def wait_for(condition: Callable[[], Any], timeout: float, what: str) -> Any:
-    """Poll ``condition`` until it returns a true value (returned); fail after ``timeout``."""
-    t0 = time.monotonic()
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() - t0 > timeout:
-            pytest.fail(f"{what} did not happen within {timeout:g} s")
-        time.sleep(0.01)
-
-
 @pytest.fixture(scope="session")
 def app_client() -> Iterator[TestClient]:
     """The service in this process with one solver worker, started and warm."""
@@ -62,18 +48,11 @@ def app_client() -> Iterator[TestClient]:
         yield c
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 class LiveServer:
     """``python -m bilatune serve`` on a free loopback port; ``url`` is its base URL."""
 
     def __init__(self, **env: str) -> None:
-        self.port = _free_port()
+        self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.data = Path(tempfile.mkdtemp(prefix="bilatune-live-"))
         full = {

@@ -85,16 +85,20 @@ def _assert_close_to_size(
     assert_allclose(rel, 0.0, atol=TERM_RTOL, err_msg=msg)
 
 
+#: A random plant and gains (g = Gn·Ad/Af), the draws of every property test here.
+CASES = {
+    "plant": plants,
+    "af": _log_uniform(4, 10),
+    "ad": _log_uniform(4, 8),
+    "kfp": _log_uniform(0, 4),
+    "bfp": _log_uniform(-2, 2),
+    "g": _log_uniform(-4, 2),
+}
+
+
 # -- llewellyn vs admittance ------------------------------------------------------------------
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
-@given(
-    plant=plants,
-    af=_log_uniform(4, 10),
-    ad=_log_uniform(4, 8),
-    kfp=_log_uniform(0, 4),
-    bfp=_log_uniform(-2, 2),
-    g=_log_uniform(-4, 2),
-)
+@given(**CASES)
 def test_llewellyn_matches_admittance(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
@@ -122,12 +126,7 @@ def test_llewellyn_matches_admittance_paper_gains(
 # -- invariance in g = gn·ad/af ---------------------------------------------------------------
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
 @given(
-    plant=plants,
-    af=_log_uniform(4, 10),
-    ad=_log_uniform(4, 8),
-    kfp=_log_uniform(0, 4),
-    bfp=_log_uniform(-2, 2),
-    g=_log_uniform(-4, 2),
+    **CASES,
     lam=_log_uniform(-3, 3),
     mu=_log_uniform(-3, 3),
 )
@@ -171,14 +170,7 @@ def test_scaling_gn_alone_changes_the_conditions() -> None:
 
 
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
-@given(
-    plant=plants,
-    af=_log_uniform(4, 10),
-    ad=_log_uniform(4, 8),
-    kfp=_log_uniform(0, 4),
-    bfp=_log_uniform(-2, 2),
-    g=_log_uniform(-4, 2),
-)
+@given(**CASES)
 def test_llewellyn_normalized_consistency(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
