@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 
 from ._validate import specs
 
-__all__ = ["FRAGMENTS", "fill", "option_params"]
+__all__ = ["FRAGMENTS", "documented", "fill", "option_params"]
 
 T = TypeVar("T")
 
@@ -32,6 +32,13 @@ bfp : float
     Proportional gain (N·s/m).
 gn : float
     Proportional velocity gain of the slave (m/(N·s)).""",
+    "normalized": """\
+kfp : float
+    Integral gain (N/m).
+bfp : float
+    Proportional gain (N·s/m).
+g : float
+    Normalized velocity gain g = Gn·Ad/Af (m/(N·s)).""",
     "w": """\
 w : array_like
     Angular frequencies, > 0 (rad/s).""",
@@ -77,3 +84,9 @@ def fill(**extra: str) -> Callable[[T], T]:
         return obj
 
     return decorate
+
+
+def documented(cls: type[T]) -> type[T]:
+    """A class decorator (above ``@dataclass``): ``%(fields)s`` in the docstring becomes the
+    entries of the class's option fields, from their specs."""
+    return fill(fields=option_params(cls))(cls)

@@ -4,27 +4,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ._doc import documented
 from ._validate import ValidationError, check_positive, quantity, validate
 
 __all__ = ["PAPER_CONTACT", "Contact", "equivalent_stiffness", "hertz_stiffness"]
 
 
+@documented
 @dataclass(frozen=True)
 class Contact:
     """Sphere-plane Hertz contact between the tip and the sample.
 
     Parameters
     ----------
-    tip_radius : float
-        Tip radius Rt (m).
-    tip_young : float
-        Young's modulus of the tip E1 (Pa).
-    tip_poisson : float
-        Poisson ratio of the tip ν1 (dimensionless, in [0, 0.5)).
-    sample_young : float
-        Young's modulus of the sample E2 (Pa).
-    sample_poisson : float
-        Poisson ratio of the sample ν2 (dimensionless, in [0, 0.5)).
+    %(fields)s
 
     Raises
     ------

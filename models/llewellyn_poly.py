@@ -70,6 +70,7 @@ the dense grid answers, and says so.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable
@@ -578,18 +579,7 @@ def llewellyn_polynomials(
         On a non-positive or non-finite input; names the field.
     """
     a, d, g = check_positives(af=af, ad=ad, gn=gn)
-    base = llewellyn_polynomials_normalized(kfp, bfp, g * d / a, plant)
-    return LlewellynPolynomials(
-        c1=base.c1,
-        c2=base.c2,
-        c3=base.c3,
-        den=base.den,
-        c1_abs=base.c1_abs,
-        c2_abs=base.c2_abs,
-        c3_abs=base.c3_abs,
-        gn=g,
-        te=base.te,
-    )
+    return dataclasses.replace(llewellyn_polynomials_normalized(kfp, bfp, g * d / a, plant), gn=g)
 
 
 # -- the certificate ----------------------------------------------------------------------------
@@ -683,12 +673,7 @@ def llewellyn_certificate(
 
     Parameters
     ----------
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    g : float
-        Normalized velocity gain g = Gn·Ad/Af (m/(N·s)).
+    %(normalized)s
     %(plant)s
     w_min : float
         Lowest frequency of the band, > 0 (rad/s).

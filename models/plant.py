@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._doc import documented
 from ._validate import ValidationError, check_positive, quantity, validate
 
 __all__ = ["PAPER_PLANT", "Plant", "pi_controller_z", "resolve_plant"]
@@ -25,20 +26,14 @@ __all__ = ["PAPER_PLANT", "Plant", "pi_controller_z", "resolve_plant"]
 _TAU_EQUAL_RTOL = 1e-5
 
 
+@documented
 @dataclass(frozen=True)
 class Plant:
     """Master and slave devices and the sampling period.
 
     Parameters
     ----------
-    mv : float
-        Mass of the haptic master (kg).
-    bv : float
-        Viscous friction of the haptic master (N·s/m).
-    tau1, tau2 : float
-        Time constants of the nanotranslator (s).
-    te : float
-        Sampling period of the coupling (s).
+    %(fields)s
 
     Raises
     ------

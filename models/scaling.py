@@ -5,19 +5,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._doc import fill, option_params
+from ._doc import documented, fill, option_params
 from ._validate import ValidationError, check_positives, quantity, specs, validate
 
 __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
 
 
+@documented
 @dataclass(frozen=True)
 class OperatorNeeds:
     """What the operator needs of the scaling: the options ``scale_factors`` derives it from.
 
     Parameters
     ----------
-    %(needs)s
+    %(fields)s
     """
 
     felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
@@ -33,7 +34,6 @@ class OperatorNeeds:
 
 _NEEDS = specs(OperatorNeeds)
 _NEEDS_DOC = option_params(OperatorNeeds)
-fill(needs=_NEEDS_DOC)(OperatorNeeds)
 
 
 @fill(needs=_NEEDS_DOC)

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
 from ..models import Contact, Plant, equivalent_stiffness, hertz_stiffness, scale_factors
-from ..models._doc import fill, option_params
+from ..models._doc import documented
 from ..models._validate import (
     Spec,
     ValidationError,
@@ -54,20 +54,14 @@ MAX_BAND_POINTS = 5000
 T = TypeVar("T")
 
 
+@documented
 @dataclass(frozen=True)
 class ContactSpec:
     """Hertz tip-sample contact in series with the cantilever.
 
     Parameters
     ----------
-    force : float
-        Normal load on the contact (N).
-    tip_radius : float
-        Tip radius (m).
-    tip_young, sample_young : float
-        Young's moduli of tip and sample (Pa).
-    tip_poisson, sample_poisson : float
-        Poisson ratios of tip and sample (dimensionless).
+    %(fields)s
     """
 
     force: float = quantity(
@@ -93,18 +87,14 @@ class ContactSpec:
         return hertz_stiffness(self.force, self.contact())
 
 
-@fill(needs=option_params(OperatorNeeds))
+@documented
 @dataclass(frozen=True)
 class Scaling:
     """Force and motion scaling, given or derived from the operator's needs.
 
     Parameters
     ----------
-    af : float, optional
-        Force amplification (dimensionless); None derives it as felt_force/(kc·deflection).
-    ad : float, optional
-        Motion reduction (dimensionless); None derives it as master_range/slave_range.
-    %(needs)s
+    %(fields)s
     """
 
     af: float | None = quantity(
@@ -149,20 +139,14 @@ class Scaling:
         return af, ad
 
 
+@documented
 @dataclass(frozen=True)
 class Band:
     """Frequency band on which Llewellyn's conditions must hold.
 
     Parameters
     ----------
-    w_min : float
-        Lowest frequency, > 0 (rad/s); C(z) has a pole at ω = 0.
-    w_max : float
-        Highest frequency (rad/s); must lie below the Nyquist frequency π/Te.
-    points : int
-        Points of a logarithmic grid on the band (count). The certificate is exact (the
-        conditions' polynomials, not samples), so tunings do not depend on it; kept for the
-        v1 contract and for the dense-grid cross-check of the tests.
+    %(fields)s
     """
 
     w_min: float = quantity(
@@ -204,18 +188,14 @@ class Band:
             )
 
 
+@documented
 @dataclass(frozen=True)
 class Weights:
     """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0).
 
     Parameters
     ----------
-    contact : float
-        Weight of the contact error e_c = s/Kfp.
-    free_motion : float
-        Weight of the free-motion error e_n = Af/(Ad·Gn·Bv).
-    damping : float
-        Weight of the damping error e_b = Bfp/Bv.
+    %(fields)s
     """
 
     contact: float = quantity(
@@ -244,16 +224,14 @@ class Weights:
             raise ValidationError("contact", "contact and free_motion weights cannot both be 0")
 
 
+@documented
 @dataclass(frozen=True)
 class Requirements:
     """Hard limits on the transparency of the tuned coupling (None: no limit).
 
     Parameters
     ----------
-    contact_stiffness_ratio : float, optional
-        Felt/ideal contact stiffness at low frequency must be at least this (in (0, 1)).
-    free_motion_damping : float, optional
-        Viscosity felt in free motion, Af/(Ad·Gn) + Bv, must be at most this (N·s/m).
+    %(fields)s
     """
 
     contact_stiffness_ratio: float | None = quantity(
@@ -296,18 +274,14 @@ def coerce_plant(value: Any) -> Plant:
 KC = Spec("float", "N/m", "Cantilever stiffness kc (the paper's range: 0.01 to 50)", gt=0)
 
 
+@documented
 @dataclass(frozen=True)
 class Gains(Section):
     """Gains of the Force-Position PI coupling (given to analyze, plots and simulate).
 
     Parameters
     ----------
-    kfp : float
-        Integral (stiffness) gain Kfp (N/m).
-    bfp : float
-        Proportional (damping) gain Bfp (N·s/m).
-    gn : float
-        Slave velocity gain Gn (m/(N·s)).
+    %(fields)s
     """
 
     kfp: float = quantity(None, unit="N/m", help="Integral (stiffness) gain Kfp", gt=0)
@@ -433,18 +407,14 @@ def check_kc(kc: Any) -> float:
 MAX_SWEEP = 10_000
 
 
+@documented
 @dataclass(frozen=True)
 class KcRange:
     """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``.
 
     Parameters
     ----------
-    min, max : float
-        First and last stiffness (N/m).
-    num : int
-        Number of values (count).
-    spacing : {"log", "linear"}
-        Logarithmic or linear spacing.
+    %(fields)s
     """
 
     min: float = quantity(None, unit="N/m", help="Smallest kc", gt=0)

@@ -9,7 +9,7 @@ import pkgutil
 import pytest
 
 import bilatune
-from bilatune.models._doc import FRAGMENTS, fill, option_params
+from bilatune.models._doc import FRAGMENTS, documented, fill, option_params
 from bilatune.models.scaling import OperatorNeeds
 
 
@@ -26,7 +26,7 @@ def _modules() -> list[str]:
 def test_no_placeholder_is_left_in_a_rendered_docstring(name: str) -> None:
     module = importlib.import_module(name)
     for attr, obj in vars(module).items():
-        if obj is fill or getattr(obj, "__module__", None) != name:
+        if obj in (fill, documented) or getattr(obj, "__module__", None) != name:
             continue
         members = [obj, *(m for _, m in inspect.getmembers(obj))] if inspect.isclass(obj) else [obj]
         for m in members:
