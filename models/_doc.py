@@ -3,8 +3,8 @@
 A docstring names a fragment on a line of its own, ``%(gains)s``, and ``fill`` puts the block
 there, indented as the placeholder is (as matplotlib's ``_docstring.interpd`` does). The
 rendered docstrings (``help()``, the API pages) are complete; the source says where each
-block comes from. ``option_params`` writes the block of option fields from their specs (type,
-help and unit), so an option's docstring and its schema say the same.
+block comes from. ``documented`` writes an option class's Parameters from its fields' specs
+(type, help and unit), so an option's docstring and its schema say the same.
 """
 
 from __future__ import annotations
@@ -20,35 +20,26 @@ __all__ = ["FRAGMENTS", "documented", "fill", "option_params"]
 
 T = TypeVar("T")
 
+
+def _entries(*entries: tuple[str, str, str]) -> str:
+    """numpydoc entries from (names, type, description) triples."""
+    return "\n".join(f"{names} : {kind}\n    {text}" for names, kind, text in entries)
+
+
+_GN = ("gn", "float", "Proportional velocity gain of the slave (m/(N·s)).")
+_K_B = (("kfp", "float", "Integral gain (N/m)."), ("bfp", "float", "Proportional gain (N·s/m)."))
+_PLANT = "Plant, optional"
+_G = ("g", "float", "Normalized velocity gain g = Gn·Ad/Af (m/(N·s)).")
+
 #: The shared parameter blocks, by name.
 FRAGMENTS: dict[str, str] = {
-    "scaling": """\
-af, ad : float
-    Force and motion scaling factors (dimensionless).""",
-    "gains": """\
-kfp : float
-    Integral gain (N/m).
-bfp : float
-    Proportional gain (N·s/m).
-gn : float
-    Proportional velocity gain of the slave (m/(N·s)).""",
-    "normalized": """\
-kfp : float
-    Integral gain (N/m).
-bfp : float
-    Proportional gain (N·s/m).
-g : float
-    Normalized velocity gain g = Gn·Ad/Af (m/(N·s)).""",
-    "w": """\
-w : array_like
-    Angular frequencies, > 0 (rad/s).""",
-    "plant": """\
-plant : Plant, optional
-    Devices and sampling period; None means the paper's.""",
-    "devices": """\
-plant : Plant, optional
-    Devices; None means the paper's.""",
-}
+    "scaling": _entries(("af, ad", "float", "Force and motion scaling factors (dimensionless).")),
+    "gains": _entries(*_K_B, _GN),
+    "normalized": _entries(*_K_B, _G),
+    "w": _entries(("w", "array_like", "Angular frequencies, > 0 (rad/s).")),
+    "plant": _entries(("plant", _PLANT, "Devices and sampling period; None means the paper's.")),
+    "devices": _entries(("plant", _PLANT, "Devices; None means the paper's.")),
+}  # fmt: skip
 
 _PLACEHOLDER = re.compile(r"^(?P<indent>[ \t]*)%\((?P<name>\w+)\)s[ \t]*$", re.MULTILINE)
 _KINDS = {"float": "float", "int": "int", "str": "str", "bool": "bool"}
@@ -56,14 +47,16 @@ _KINDS = {"float": "float", "int": "int", "str": "str", "bool": "bool"}
 
 def option_params(cls: type) -> str:
     """The numpydoc entries of an option class's fields, from their specs."""
-    lines = []
-    for name, spec in specs(cls).items():
-        kind = _KINDS.get(spec.kind, "object")
-        lines += [
-            f"{name} : {kind}{', optional' if spec.nullable else ''}",
-            f"    {spec.describe()}",
-        ]
-    return "\n".join(lines)
+    return _entries(
+        *(
+            (
+                name,
+                _KINDS.get(s.kind, "object") + (", optional" if s.nullable else ""),
+                s.describe(),
+            )
+            for name, s in specs(cls).items()
+        )
+    )
 
 
 def fill(**extra: str) -> Callable[[T], T]:
@@ -87,6 +80,11 @@ def fill(**extra: str) -> Callable[[T], T]:
 
 
 def documented(cls: type[T]) -> type[T]:
-    """A class decorator (above ``@dataclass``): ``%(fields)s`` in the docstring becomes the
-    entries of the class's option fields, from their specs."""
-    return fill(fields=option_params(cls))(cls)
+    """A class decorator (above ``@dataclass``) for option classes: a ``%(parameters)s`` line
+    of the docstring becomes the Parameters section of its fields (from their specs) and the
+    error their validation raises."""
+    section = (
+        f"Parameters\n----------\n{option_params(cls)}\n\nRaises\n------\nValidationError\n"
+        "    (a ValueError) When a field is out of its range; ``err.field`` names it."
+    )
+    return fill(parameters=section)(cls)

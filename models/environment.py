@@ -15,14 +15,7 @@ __all__ = ["PAPER_CONTACT", "Contact", "equivalent_stiffness", "hertz_stiffness"
 class Contact:
     """Sphere-plane Hertz contact between the tip and the sample.
 
-    Parameters
-    ----------
-    %(fields)s
-
-    Raises
-    ------
-    ValueError
-        If a field is out of range; the message names the field.
+    %(parameters)s
     """
 
     tip_radius: float = quantity(10e-9, unit="m", help="Tip radius Rt", gt=0)

@@ -31,14 +31,7 @@ _TAU_EQUAL_RTOL = 1e-5
 class Plant:
     """Master and slave devices and the sampling period.
 
-    Parameters
-    ----------
-    %(fields)s
-
-    Raises
-    ------
-    ValueError
-        If a field is not finite or not positive; the message names the field.
+    %(parameters)s
     """
 
     mv: float = quantity(0.4, unit="kg", help="Mass of the haptic master Mv", gt=0)

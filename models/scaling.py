@@ -16,9 +16,7 @@ __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indic
 class OperatorNeeds:
     """What the operator needs of the scaling: the options ``scale_factors`` derives it from.
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)

@@ -59,9 +59,7 @@ T = TypeVar("T")
 class ContactSpec:
     """Hertz tip-sample contact in series with the cantilever.
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     force: float = quantity(
@@ -92,9 +90,7 @@ class ContactSpec:
 class Scaling:
     """Force and motion scaling, given or derived from the operator's needs.
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     af: float | None = quantity(
@@ -144,9 +140,7 @@ class Scaling:
 class Band:
     """Frequency band on which Llewellyn's conditions must hold.
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     w_min: float = quantity(
@@ -193,9 +187,7 @@ class Band:
 class Weights:
     """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0).
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     contact: float = quantity(
@@ -229,9 +221,7 @@ class Weights:
 class Requirements:
     """Hard limits on the transparency of the tuned coupling (None: no limit).
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     contact_stiffness_ratio: float | None = quantity(
@@ -279,9 +269,7 @@ KC = Spec("float", "N/m", "Cantilever stiffness kc (the paper's range: 0.01 to 5
 class Gains(Section):
     """Gains of the Force-Position PI coupling (given to analyze, plots and simulate).
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     kfp: float = quantity(None, unit="N/m", help="Integral (stiffness) gain Kfp", gt=0)
@@ -412,9 +400,7 @@ MAX_SWEEP = 10_000
 class KcRange:
     """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``.
 
-    Parameters
-    ----------
-    %(fields)s
+    %(parameters)s
     """
 
     min: float = quantity(None, unit="N/m", help="Smallest kc", gt=0)
