@@ -1,7 +1,8 @@
 """Docstring fragments: each numpydoc parameter block written once, with its units.
 
 A docstring names a fragment on a line of its own, ``%(gains)s``, and ``fill`` puts the block
-there, indented as the placeholder is (as matplotlib's ``_docstring.interpd`` does). The
+there, indented as the placeholder is (as matplotlib's ``_docstring.interpd`` does);
+``%(Parameters: scaling, gains, w)s`` is the section's header and those blocks in turn. The
 rendered docstrings (``help()``, the API pages) are complete; the source says where each
 block comes from. ``documented`` writes an option class's Parameters from its fields' specs
 (type, help and unit), so an option's docstring and its schema say the same.
@@ -39,9 +40,10 @@ FRAGMENTS: dict[str, str] = {
     "w": _entries(("w", "array_like", "Angular frequencies, > 0 (rad/s).")),
     "plant": _entries(("plant", _PLANT, "Devices and sampling period; None means the paper's.")),
     "devices": _entries(("plant", _PLANT, "Devices; None means the paper's.")),
+    "keq": _entries(("keq", "float", "Environment stiffness (N/m).")),
 }  # fmt: skip
 
-_PLACEHOLDER = re.compile(r"^(?P<indent>[ \t]*)%\((?P<name>\w+)\)s[ \t]*$", re.MULTILINE)
+_PLACEHOLDER = re.compile(r"^(?P<indent>[ \t]*)%\((?P<name>[\w:, ]+)\)s[ \t]*$", re.MULTILINE)
 _KINDS = {"float": "float", "int": "int", "str": "str", "bool": "bool"}
 
 
@@ -67,7 +69,13 @@ def fill(**extra: str) -> Callable[[T], T]:
     fragments = {**FRAGMENTS, **extra}
 
     def put(match: re.Match[str]) -> str:
-        return textwrap.indent(fragments[match["name"]], match["indent"])
+        name = match["name"]
+        if name.startswith("Parameters:"):  # the section: its header, then the fragments named
+            names = [n.strip() for n in name.removeprefix("Parameters:").split(",")]
+            text = "\n".join(["Parameters", "----------", *(fragments[n] for n in names)])
+        else:
+            text = fragments[name]
+        return textwrap.indent(text, match["indent"])
 
     def decorate(obj: T) -> T:
         doc = getattr(obj, "__doc__", None)

@@ -45,9 +45,7 @@ def dff_gamma(plant: Plant | None = None) -> float:
 
     γ = Bv(τ1+τ2)·[Mv² + Mv·Bv(τ1+τ2) + Bv²·τ1τ2] / [Mv(τ1+τ2) + Bv·τ1τ2]².
 
-    Parameters
-    ----------
-    %(devices)s
+    %(Parameters: devices)s
 
     Returns
     -------
@@ -64,11 +62,7 @@ def dff_gamma(plant: Plant | None = None) -> float:
 def dff_r_max(keq: float, plant: Plant | None = None) -> float:
     """Largest stable ratio R = Af/Ad of DFF, Rmax = γ/keq (dimensionless), Eq. 6.
 
-    Parameters
-    ----------
-    keq : float
-        Environment stiffness (N/m).
-    %(devices)s
+    %(Parameters: keq, devices)s
 
     Returns
     -------
@@ -86,12 +80,7 @@ def dff_characteristic(
 
     s·(Bv + Mv·s)·(1 + τ1·s)(1 + τ2·s) + R·keq with R = Af/Ad.
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(devices)s
+    %(Parameters: scaling, keq, devices)s
 
     Returns
     -------
@@ -112,12 +101,7 @@ def dff_poles(
 ) -> NDArray[np.complex128]:
     """Closed-loop poles of DFF in contact (rad/s): roots of the characteristic polynomial.
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(devices)s
+    %(Parameters: scaling, keq, devices)s
 
     Returns
     -------
@@ -217,12 +201,7 @@ def dff_characteristic_sampled(
     ``SAMPLED_LOOP``: master V_zoh(z) = b/(z − δ), Tustin integration of Vm/Ad into the
     nanotranslator's position reference, N_zoh(z) = (n1·z + n0)/((z − e1)(z − e2)).
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(plant)s
+    %(Parameters: scaling, keq, plant)s
     delay : int
         Extra samples of delay in the loop (0: the force is sent in the sample it is read).
 
@@ -244,12 +223,7 @@ def dff_poles_sampled(
 ) -> NDArray[np.complex128]:
     """Closed-loop poles in z of the sampled DFF loop in contact (dimensionless).
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(plant)s
+    %(Parameters: scaling, keq, plant)s
     delay : int
         Extra samples of delay in the loop.
 
@@ -283,9 +257,7 @@ def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
     For the paper's plant at Te = 5 ms, γ_s = 12.96 N/m (7.87 with one more sample of
     delay), against γ = 52.1 N/m for the continuous loop (``dff_gamma``); γ_s → γ as Te → 0.
 
-    Parameters
-    ----------
-    %(plant)s
+    %(Parameters: plant)s
     delay : int
         Extra samples of delay in the loop.
 
@@ -336,11 +308,7 @@ def _gamma_sampled(p: Plant, d: int) -> float:
 def dff_r_max_sampled(keq: float, plant: Plant | None = None, delay: int = 0) -> float:
     """Largest stable R = Af/Ad of the sampled DFF loop, γ_s/keq (dimensionless).
 
-    Parameters
-    ----------
-    keq : float
-        Environment stiffness (N/m).
-    %(plant)s
+    %(Parameters: keq, plant)s
     delay : int
         Extra samples of delay in the loop.
 

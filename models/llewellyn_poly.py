@@ -562,11 +562,7 @@ def llewellyn_polynomials(
 ) -> LlewellynPolynomials:
     """Llewellyn's conditions of FP gains as real polynomials in u = tan²(ωTe/2).
 
-    Parameters
-    ----------
-    %(scaling)s
-    %(gains)s
-    %(plant)s
+    %(Parameters: scaling, gains, plant)s
 
     Returns
     -------
@@ -671,10 +667,7 @@ def llewellyn_certificate(
 ) -> LlewellynCertificate:
     """Prove Llewellyn's conditions on [w_min, w_max] and find the first failure up to w_limit.
 
-    Parameters
-    ----------
-    %(normalized)s
-    %(plant)s
+    %(Parameters: normalized, plant)s
     w_min : float
         Lowest frequency of the band, > 0 (rad/s).
     w_max : float, optional

@@ -32,11 +32,7 @@ ComplexArray = NDArray[np.complex128]
 def z_env(keq: float, w: ArrayLike) -> ComplexArray:
     """Environment impedance Ze = keq/(jω) (N·s/m).
 
-    Parameters
-    ----------
-    keq : float
-        Environment stiffness (N/m).
-    %(w)s
+    %(Parameters: keq, w)s
     """
     return np.asarray(check_positive("keq", keq) / (1j * as_frequencies(w)))
 
@@ -45,12 +41,7 @@ def z_env(keq: float, w: ArrayLike) -> ComplexArray:
 def z_ideal(af: float, ad: float, keq: float, w: ArrayLike) -> ComplexArray:
     """Ideal felt impedance (Af/Ad)·Ze (N·s/m), Eq. 8.
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(w)s
+    %(Parameters: scaling, keq, w)s
     """
     r = check_positive("af", af) / check_positive("ad", ad)
     return r * z_env(keq, w)
@@ -67,13 +58,7 @@ def zop_dff(
 ) -> ComplexArray:
     """Impedance felt through Direct Force Feedback, Zop = (Af/Ad)·Ze·N(s) + 1/V(s), Eq. 9.
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(w)s
-    %(devices)s
+    %(Parameters: scaling, keq, w, devices)s
     contact : bool
         False for free motion (Ze = 0).
 
@@ -109,14 +94,7 @@ def zop_fp(
     Zop = [nze·Ze + Af·C·V + Af + Ad·Gn·C] / [dze·Ze + Af·V + Ad·Gn·C·V] with
     nze = Af·Gn·C·V·N + Af·Gn·N and dze = Af·Gn·V·N.
 
-    Parameters
-    ----------
-    %(scaling)s
-    %(gains)s
-    keq : float
-        Environment stiffness (N/m).
-    %(w)s
-    %(devices)s
+    %(Parameters: scaling, gains, keq, w, devices)s
     contact : bool
         False for free motion (Ze = 0).
 
@@ -165,13 +143,7 @@ def approx_dff(
 ) -> TransparencyApprox:
     """Table 1, DFF: contact (Af/Ad)·Ze + Bv, free motion Bv, high frequency Mv·jω.
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
-    %(w)s
-    %(devices)s
+    %(Parameters: scaling, keq, w, devices)s
     """
     p = resolve_plant(plant)
     ww = as_frequencies(w)
@@ -195,15 +167,12 @@ def approx_fp(
 ) -> TransparencyApprox:
     """Table 1, FP: contact Af·Kfp/(Ad·Kfp + Af·keq)·Ze (Eq. 27), free Af/(Ad·Gn) + Bv (Eq. 30).
 
-    Parameters
-    ----------
-    %(scaling)s
+    %(Parameters: scaling)s
     kfp : float
         Integral gain (N/m).
     gn : float
         Proportional velocity gain of the slave (m/(N·s)).
-    keq : float
-        Environment stiffness (N/m).
+    %(keq)s
     %(w)s
     %(devices)s
     """

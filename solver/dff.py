@@ -40,11 +40,7 @@ def dff_report(
     ``stable_continuous``; it is several times larger (52.1 against 12.96 N/m for γ with the
     paper's plant at Te = 5 ms), so a scaling can pass it and still oscillate on the rig.
 
-    Parameters
-    ----------
-    %(scaling)s
-    keq : float
-        Environment stiffness (N/m).
+    %(Parameters: scaling, keq)s
     margin : float
         Required R ≤ margin·Rmax (dimensionless, in (0, 1)).
     plant : models.Plant

@@ -62,3 +62,21 @@ def test_option_blocks_come_from_the_specs_with_units() -> None:
     assert "felt_force : float\n    Force the operator should feel (N)." in text
     assert "slave_range : float\n    Motion range of the nanotranslator (m)." in text
     assert "felt_force : float" in (bilatune.models.scale_factors.__doc__ or "")
+
+
+def test_a_parameters_placeholder_is_the_section_with_its_blocks() -> None:
+    @fill()
+    def f() -> None:
+        """Doc.
+
+        %(Parameters: scaling, keq)s
+        """
+
+    lines = (f.__doc__ or "").splitlines()
+    assert lines[2:6] == [
+        "        Parameters",
+        "        ----------",
+        "        af, ad : float",
+        "            Force and motion scaling factors (dimensionless).",
+    ]
+    assert lines[6:8] == ["        keq : float", "            Environment stiffness (N/m)."]
