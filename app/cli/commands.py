@@ -7,10 +7,13 @@ import contextlib
 import itertools
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from ...models import Plant
+from ...models._validate import specs
+from ...sim.experiment import Experiment
 from ...solver import result as res
 from ...solver.io import CSV_COLUMNS, CSV_DFF_COLUMNS, SWEEP_FORMATS, SweepWriter, read_sweep
 from .executors import deferred_interrupt, executor, progress
@@ -39,6 +42,9 @@ EXIT_INTERRUPTED = 130
 PLOT_FORMATS = {".png": "png", ".svg": "svg"}
 #: Output formats of ``simulate --out``, by the file's extension.
 SIMULATE_FORMATS = (".csv", ".json")
+#: The defaults a simulation's length is estimated with (s), from the option specs.
+_DURATION: float = specs(Experiment)["duration"].default
+_TE: float = specs(Plant)["te"].default
 #: Simulations longer than this (samples) show a progress bar on a terminal.
 PROGRESS_SAMPLES = 50_000
 
@@ -49,31 +55,40 @@ def _use(args: argparse.Namespace, options: list[CliOption], extra: dict[str, st
     args.cli_extra = extra
 
 
-def tune(args: argparse.Namespace) -> int:
-    """``bilatune tune``: certified gains for one cantilever."""
+def _options(args: argparse.Namespace, name: str, extra: dict[str, str] | None = None) -> Any:
+    """The engine options of command ``name`` from its flags (remembered for its errors)."""
+    opts = collect(args, OPTIONS[name])
+    _use(args, OPTIONS[name], extra or {})
+    return opts
+
+
+def _solve(args: argparse.Namespace, name: str) -> dict[str, Any]:
+    """The result JSON of engine function ``name`` on the command's options."""
     from ... import solver
 
-    opts = collect(args, OPTIONS["tune"])
-    _use(args, OPTIONS["tune"], {})
-    d = solver.tune(**opts).to_dict()
+    d: dict[str, Any] = getattr(solver, name)(**_options(args, name)).to_dict()
+    return d
+
+
+def _show(args: argparse.Namespace, d: Any, text: Callable[[], str]) -> None:
+    """The result as JSON with --json, else as ``text()``."""
     if args.json:
         print_json(d)
     else:
-        print(format_result(d))
+        print(text())
+
+
+def tune(args: argparse.Namespace) -> int:
+    """``bilatune tune``: certified gains for one cantilever."""
+    d = _solve(args, "tune")
+    _show(args, d, lambda: format_result(d))
     return EXIT_OK if d.get("status") == "optimal" else EXIT_INFEASIBLE
 
 
 def analyze(args: argparse.Namespace) -> int:
     """``bilatune analyze``: the report on given gains (exit 1 if a check fails)."""
-    from ... import solver
-
-    opts = collect(args, OPTIONS["analyze"])
-    _use(args, OPTIONS["analyze"], {})
-    d = solver.analyze(**opts).to_dict()
-    if args.json:
-        print_json(d)
-    else:
-        print(format_result(d, res.AnalyzeResult))
+    d = _solve(args, "analyze")
+    _show(args, d, lambda: format_result(d, res.AnalyzeResult))
     ok = all(c.get("ok") for c in (d.get("checks") or {}).values())
     ok = ok and (d.get("stability") or {}).get("certified", True) is not False
     return EXIT_OK if ok else EXIT_INFEASIBLE
@@ -81,17 +96,9 @@ def analyze(args: argparse.Namespace) -> int:
 
 def pareto(args: argparse.Namespace) -> int:
     """``bilatune pareto``: the contact/free-motion front."""
-    from ... import solver
-
-    opts = collect(args, OPTIONS["pareto"])
-    _use(args, OPTIONS["pareto"], {})
-    d = solver.pareto(**opts).to_dict()
-    code = EXIT_OK if d.get("status") == "optimal" else EXIT_INFEASIBLE
-    if args.json:
-        print_json(d)
-    else:
-        print(format_pareto(d))
-    return code
+    d = _solve(args, "pareto")
+    _show(args, d, lambda: format_pareto(d))
+    return EXIT_OK if d.get("status") == "optimal" else EXIT_INFEASIBLE
 
 
 def simulate(args: argparse.Namespace) -> int:
@@ -101,11 +108,10 @@ def simulate(args: argparse.Namespace) -> int:
 
     if args.out is not None and Path(args.out).suffix.lower() not in SIMULATE_FORMATS:
         raise UsageError(f"--out: must end in .csv or .json, got {args.out!r}")
-    opts = collect(args, OPTIONS["simulate"])
-    _use(args, OPTIONS["simulate"], {})
+    opts = _options(args, "simulate")
     exp = opts.get("experiment") or {}
     plant = opts.get("plant") or {}
-    samples = exp.get("duration", 20.0) / plant.get("te", 0.005)
+    samples = exp.get("duration", _DURATION) / plant.get("te", _TE)
     try:
         with progress(100, unit="%") as step:
             done = [0]
@@ -147,8 +153,7 @@ def export(args: argparse.Namespace) -> int:
     """``bilatune export``: the controller to embed, a C header (--c) or JSON coefficients."""
     from ... import solver
 
-    opts = collect(args, OPTIONS["export"])
-    _use(args, OPTIONS["export"], {})
+    opts = _options(args, "export")
     out = solver.export_controller(fmt="c" if args.c_header else "json", **opts)
     text = out if isinstance(out, str) else _json_text(out)
     if args.out is None:
@@ -170,8 +175,7 @@ def sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--out: must end in .csv, .json or .jsonl, got {args.out!r}")
     if args.dask and args.workers and args.dask != "local":
         raise UsageError("--workers: a remote --dask cluster brings its own workers")
-    opts = collect(args, OPTIONS["sweep"])
-    _use(args, OPTIONS["sweep"], {"kc": "--kc"})
+    opts = _options(args, "sweep", {"kc": "--kc"})
     columns = CSV_COLUMNS + (CSV_DFF_COLUMNS if opts.get("scheme") in ("dff", "auto") else ())
     from ... import solver
 
