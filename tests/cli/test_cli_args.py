@@ -26,6 +26,11 @@ SCRIPT_CASES = [
 ]
 
 
+def _argv(line: str) -> list[str]:
+    """A command line's words (a long one stays on one line)."""
+    return line.split()
+
+
 @pytest.mark.parametrize(("argv", "flag"), SCRIPT_CASES)
 def test_console_script_bad_arguments(run, one_line_error, argv, flag, tmp_path: Path) -> None:
     proc = run(*argv, cwd=tmp_path)
@@ -115,21 +120,7 @@ MAIN_CASES = [
         "--ad-range: low must be < high, got [5.0, 1.0]",
     ),
     (
-        [
-            "plot",
-            "bode",
-            "--kc",
-            "2.4",
-            "--kfp",
-            "1",
-            "--bfp",
-            "1",
-            "--gn",
-            "1",
-            "--keq",
-            "1",
-            "--json",
-        ],
+        _argv("plot bode --kc 2.4 --kfp 1 --bfp 1 --gn 1 --keq 1 --json"),
         "--keq: unknown option of the bode plot",
     ),
     (
@@ -155,19 +146,7 @@ MAIN_CASES = [
         "--front-points: must be in [2, 200], got 100000",
     ),
     (
-        [
-            "analyze",
-            "--kc",
-            "2.4",
-            "--kfp",
-            "1",
-            "--bfp",
-            "1",
-            "--gn",
-            "1",
-            "--curve-points",
-            "9999",
-        ],
+        _argv("analyze --kc 2.4 --kfp 1 --bfp 1 --gn 1 --curve-points 9999"),
         "--curve-points: must be in [2, 5000], got 9999",
     ),
     (["tune", "--kc", "2.4", "--points", "1"], "--points: must be in [2, 5000], got 1"),
