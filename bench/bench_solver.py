@@ -31,8 +31,8 @@ from scipy.optimize import minimize
 from bench._timing import verdict
 from bilatune import models, solver
 from bilatune.solver import fp
-from bilatune.solver.grids import band_grid, margins
-from bilatune.solver.options import Band
+from bilatune.solver.grids import band_grid, slsqp_constraints
+from bilatune.solver.options import MARGIN, Band
 
 N_SINGLE = 300
 N_SLSQP = 40
@@ -63,21 +63,12 @@ def random_cases(n: int, seed: int = 0) -> list[tuple[float, dict[str, float], d
 def slsqp_tune(s: float, plant: models.Plant, x0: np.ndarray) -> tuple[np.ndarray, float]:
     """Minimize the FP objective with SLSQP over the band's 400 Llewellyn constraints."""
     band = Band()
-    grid = band_grid(plant, band, 1)
-    te, bv = plant.te, plant.bv
+    cons = slsqp_constraints(band_grid(plant, band, 1), plant, MARGIN)
+    bv = plant.bv
 
     def f(y: np.ndarray) -> float:
         k, _, g = np.exp(y)
         return float(s / k + 1.0 / (g * bv))
-
-    def cons(y: np.ndarray) -> np.ndarray:
-        k, b, g = (float(v) for v in np.exp(y))
-        a, bb, c3n, q2 = margins(grid, k, b, g, te)
-        alg = [
-            math.log(0.9) - y[2] - math.log(k * te / 2 + b),
-            math.log(b + bv) - math.log(k * te / 2),
-        ]
-        return np.concatenate([alg, a / q2, bb / q2, c3n / (q2 * q2 * grid.wt2)])
 
     bounds = [
         (math.log(1e-6), math.log(models.kfp_max(plant))),

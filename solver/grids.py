@@ -7,6 +7,7 @@ cross-check it and serve the SLSQP baseline of the benchmark.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -24,6 +25,7 @@ __all__ = [
     "density",
     "margins",
     "signs",
+    "slsqp_constraints",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -148,3 +150,25 @@ def margins(
     """
     a, b, c3n, qr, qi = signs(grid, kfp, bfp, g, te)
     return a, b, c3n, qr * qr + qi * qi
+
+
+def slsqp_constraints(
+    grid: BandGrid, plant: Plant, margin: float
+) -> Callable[[FloatArray], FloatArray]:
+    """The FP constraints at y = log(Kfp, Bfp, g), each ≥ 0 when met, sampled on ``grid``.
+
+    Gn ≤ margin·Gn_lim, Bfp ≥ Kfp·Te/2 − Bv and the Llewellyn signs at the grid's points: the
+    problem a general solver (SciPy's SLSQP) is given in the tests' and the bench's baseline.
+    """
+    te, bv = plant.te, plant.bv
+
+    def cons(y: FloatArray) -> FloatArray:
+        k, b, g = (float(v) for v in np.exp(y))
+        a, bb, c3n, q2 = margins(grid, k, b, g, te)
+        alg = [
+            math.log(margin) - y[2] - math.log(k * te / 2 + b),
+            math.log(b + bv) - math.log(k * te / 2),
+        ]
+        return np.concatenate([alg, a / q2, bb / q2, c3n / (q2 * q2 * grid.wt2)])
+
+    return cons

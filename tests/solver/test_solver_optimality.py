@@ -16,7 +16,7 @@ from scipy.optimize import minimize
 
 from bilatune import models, solver
 from bilatune.solver.fp import BFP_FLOOR, G_CEIL, Context, relax_case, solve_case
-from bilatune.solver.grids import band_grid, certificate_grid, margins
+from bilatune.solver.grids import band_grid, certificate_grid, margins, slsqp_constraints
 from bilatune.solver.options import Band, Requirements, Weights
 from bilatune.solver.relaxation import relax, relax_cvxpy
 
@@ -61,16 +61,7 @@ def test_no_brute_force_point_beats_the_tuned_optimum(s: float) -> None:
 
 
 def _slsqp(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
-    grid = band_grid(PLANT, CTX.band, 1)
-
-    def cons(y: np.ndarray) -> np.ndarray:
-        k, b, g = np.exp(y)
-        a, bb, c3n, q2 = margins(grid, k, b, g, TE)
-        alg = [
-            math.log(0.9) - y[2] - math.log(k * TE / 2 + b),
-            math.log(b + BV) - math.log(k * TE / 2),
-        ]
-        return np.concatenate([alg, a / q2, bb / q2, c3n / (q2 * q2 * grid.wt2)])
+    cons = slsqp_constraints(band_grid(PLANT, CTX.band, 1), PLANT, CTX.margin)
 
     bounds = [
         (math.log(1e-3), math.log(CTX.kfp_max)),
