@@ -17,6 +17,7 @@ import numpy as np
 
 from bench._timing import median_s, verdict
 from bilatune import models
+from tests.mp_reference import mp_root
 
 AD = 5e4
 PAPER = [
@@ -26,33 +27,13 @@ PAPER = [
 ]
 
 
-def _mp_c3(w: mp.mpf, af: float, kfp: float, bfp: float, gn: float, p: models.Plant) -> mp.mpf:
-    te, bv, mv = mp.mpf(p.te), mp.mpf(p.bv), mp.mpf(p.mv)
-    a, d_, k, b, g = (mp.mpf(x) for x in (af, AD, kfp, bfp, gn))
-    z = mp.expj(w * te)
-    delta = mp.e ** (-bv * te / mv)
-    v = (1 - delta) / bv / (z - delta)
-    c = b + k * te / 2 * (z + 1) / (z - 1)
-    den = a + d_ * g * c + a * v * c
-    p11, p22 = v * (a + d_ * g * c) / den, a * g * (1 + c * v) / den
-    prod = (a * d_ * g * c * v / den) * (g * v * c / den)
-    return 2 * mp.re(p11) * mp.re(p22) - abs(prod) - mp.re(prod)
-
-
 def accuracy() -> None:
     p = models.PAPER_PLANT
     for label, af, kfp, bfp, gn in PAPER:
         wc = models.first_failure(af, AD, kfp, bfp, gn, w_min=0.01)
         assert wc is not None
         with mp.workdps(60):
-            lo, hi = mp.mpf(wc) * (1 - mp.mpf("1e-6")), mp.mpf(wc) * (1 + mp.mpf("1e-6"))
-            for _ in range(90):
-                mid = (lo + hi) / 2
-                if _mp_c3(mid, af, kfp, bfp, gn, p) > 0:
-                    lo = mid
-                else:
-                    hi = mid
-            ref = (lo + hi) / 2
+            ref = mp_root(af, AD, kfp, bfp, gn, p, wc, 3, steps=90)
             err = float(abs(mp.mpf(wc) - ref) / ref)
         print(
             f"w_c {label}: {wc!r} rad/s, 60-digit root {mp.nstr(ref, 17)}:",

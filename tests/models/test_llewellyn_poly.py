@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 
-import mpmath as mp
 import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npp
@@ -19,6 +18,7 @@ from numpy.testing import assert_allclose
 
 from bilatune import models
 from bilatune.models import llewellyn_poly as lp
+from tests.mp_reference import mp_root
 
 AD = 5e4
 #: The paper's FP gains (kc = 2.4) and Fig. 16's two other cantilevers: (Af, Kfp, Bfp, Gn).
@@ -101,49 +101,6 @@ def test_polynomials_evaluate_to_the_conditions() -> None:
 
 
 # -- an independent 60-digit reference -----------------------------------------------------------
-def _mp_conditions(
-    w: mp.mpf, af: float, ad: float, kfp: float, bfp: float, gn: float, p: models.Plant
-) -> tuple[mp.mpf, ...]:
-    """C1, C2, C3 from Eq. 20-23 in 60-digit complex arithmetic."""
-    te, bv, mv = mp.mpf(p.te), mp.mpf(p.bv), mp.mpf(p.mv)
-    af_, ad_, k, b, g = (mp.mpf(x) for x in (af, ad, kfp, bfp, gn))
-    z = mp.expj(w * te)
-    d = mp.e ** (-bv * te / mv)
-    v = (1 - d) / bv / (z - d)
-    c = b + k * te / 2 * (z + 1) / (z - 1)
-    den = af_ + ad_ * g * c + af_ * v * c
-    p11 = v * (af_ + ad_ * g * c) / den
-    p12 = af_ * ad_ * g * c * v / den
-    p21 = g * v * c / den
-    p22 = af_ * g * (1 + c * v) / den
-    prod = p12 * p21
-    return mp.re(p11), mp.re(p22), 2 * mp.re(p11) * mp.re(p22) - abs(prod) - mp.re(prod)
-
-
-def _mp_root(
-    af: float,
-    ad: float,
-    kfp: float,
-    bfp: float,
-    gn: float,
-    p: models.Plant,
-    near: float,
-    which: int,
-) -> float:
-    """The root of condition ``which`` (1..3) bracketed around ``near``, to 60 digits."""
-    with mp.workdps(60):
-        f = lambda x: _mp_conditions(x, af, ad, kfp, bfp, gn, p)[which - 1]  # noqa: E731
-        lo, hi = mp.mpf(near) * (1 - mp.mpf("1e-6")), mp.mpf(near) * (1 + mp.mpf("1e-6"))
-        assert f(lo) > 0 > f(hi)
-        for _ in range(80):  # bisection: independent of any derivative
-            mid = (lo + hi) / 2
-            if f(mid) > 0:
-                lo = mid
-            else:
-                hi = mid
-        return float((lo + hi) / 2)
-
-
 @pytest.mark.parametrize(("af", "kfp", "bfp", "gn"), PAPER_CASES)
 def test_first_failure_of_the_papers_gains_to_1e_10(
     af: float, kfp: float, bfp: float, gn: float
@@ -151,7 +108,7 @@ def test_first_failure_of_the_papers_gains_to_1e_10(
     p = models.PAPER_PLANT
     cert = lp.llewellyn_certificate(kfp, bfp, gn * AD / af, p, w_min=0.01, w_max=35.0)
     assert cert.method == "exact" and cert.w_c is not None and cert.condition == 3
-    ref = _mp_root(af, AD, kfp, bfp, gn, p, cert.w_c, cert.condition)
+    ref = float(mp_root(af, AD, kfp, bfp, gn, p, cert.w_c, cert.condition))
     assert_allclose(cert.w_c, ref, rtol=WC_RTOL)
     # Below w_c every condition holds (the root is the first one): a dense check.
     w = np.geomspace(0.01, cert.w_c * (1 - 1e-9), 20_000)
@@ -192,7 +149,7 @@ def test_ill_conditioned_plants_against_60_digits() -> None:
         assert cert.method == "exact"
         if cert.w_c is None or cert.w_c == w_min:
             continue
-        ref = _mp_root(1.0, 1.0, kfp, bfp, g, p, cert.w_c, cert.condition or 3)
+        ref = float(mp_root(1.0, 1.0, kfp, bfp, g, p, cert.w_c, cert.condition or 3))
         assert_allclose(cert.w_c, ref, rtol=WC_RTOL)
         checked += 1
     assert checked >= 30
