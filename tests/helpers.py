@@ -28,3 +28,12 @@ def free_port() -> int:
         s.bind(("127.0.0.1", 0))
         port: int = s.getsockname()[1]
         return port
+
+
+def timeless(d: Any) -> Any:
+    """``d`` without its ``solver`` sections (timings: informative, never the same twice)."""
+    if isinstance(d, dict):
+        return {k: timeless(v) for k, v in d.items() if k != "solver"}
+    if isinstance(d, list):
+        return [timeless(v) for v in d]
+    return d

@@ -16,6 +16,7 @@ import pytest
 
 import bilatune
 from bilatune import solver
+from tests.helpers import timeless as _timeless
 
 from .conftest import API_KEY, LiveServer, wait_for
 
@@ -23,14 +24,6 @@ from .conftest import API_KEY, LiveServer, wait_for
 AF = 6e6
 PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
 GRID_1000 = solver.KcRange(0.01, 50.0, 1000)
-
-
-def _timeless(d: Any) -> Any:
-    if isinstance(d, dict):
-        return {k: _timeless(v) for k, v in d.items() if k != "solver"}
-    if isinstance(d, list):
-        return [_timeless(v) for v in d]
-    return d
 
 
 @pytest.fixture(scope="module")

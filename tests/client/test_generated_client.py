@@ -20,21 +20,13 @@ import pytest
 from fastapi.testclient import TestClient
 
 from bilatune import solver
+from tests.helpers import timeless as _timeless
 
 from .conftest import wait_for
 
 PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
 #: Every kc its own case (with the default scaling every kc is the same scaled case).
 AF = 6e6
-
-
-def _timeless(d: Any) -> Any:
-    """``d`` without its ``solver`` sections (timings: informative, never the same twice)."""
-    if isinstance(d, dict):
-        return {k: _timeless(v) for k, v in d.items() if k != "solver"}
-    if isinstance(d, list):
-        return [_timeless(v) for v in d]
-    return d
 
 
 class Gen:

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from bilatune import models
+from tests.strategies import log_uniform as _log_uniform
+from tests.strategies import plants as _plants
 
 MAX_EXAMPLES = 200
 #: Examples with R within this relative distance of Rmax are skipped: the verdict there is
@@ -18,19 +19,7 @@ BOUNDARY_RTOL = 1e-6
 ON_AXIS_RTOL = 1e-6
 
 
-def _log_uniform(lo_exp: float, hi_exp: float) -> st.SearchStrategy[float]:
-    return st.floats(lo_exp, hi_exp, allow_nan=False, allow_infinity=False).map(
-        lambda e: float(10.0**e)
-    )
-
-
-plants = st.builds(
-    models.Plant,
-    mv=_log_uniform(-2, 1),  # 0.01 .. 10 kg
-    bv=_log_uniform(-2, 1),  # 0.01 .. 10 N·s/m
-    tau1=_log_uniform(-5, -1),  # 10 µs .. 0.1 s
-    tau2=_log_uniform(-5, -1),
-)
+plants = _plants(mv=(-2, 1), bv=(-2, 1), tau=(-5, -1))  # kg, N·s/m, s
 #: R·keq/γ: from deep in the stable region to deep in the unstable one.
 ratios = _log_uniform(-3, 3)
 stiffnesses = _log_uniform(-2, 2)  # keq, 0.01 .. 100 N/m

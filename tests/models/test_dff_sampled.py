@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from bilatune import models
+from tests.strategies import log_uniform as _log_uniform
+from tests.strategies import plants as _plants
 
 #: The sampled loop's bound for the paper's plant at Te = 5 ms (N/m), with no extra delay and
 #: with one more sample of delay, and the paper's continuous γ (Eq. 6).
@@ -25,18 +27,7 @@ GAMMA_SAMPLED_PAPER_DELAY1 = 7.87
 GAMMA_CONTINUOUS_PAPER = 52.1
 
 
-def _log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False).map(lambda e: float(10.0**e))
-
-
-plants = st.builds(
-    models.Plant,
-    mv=_log_uniform(-1.5, 1),
-    bv=_log_uniform(-2, 1),
-    tau1=_log_uniform(-4, -2),
-    tau2=_log_uniform(-4, -2),
-    te=_log_uniform(-4, -1.7),
-)
+plants = _plants(mv=(-1.5, 1), bv=(-2, 1), tau=(-4, -2), te=(-4, -1.7))
 
 
 def _loop_control(plant: models.Plant, delay: int = 0) -> control.TransferFunction:

@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from bilatune import models
+from tests.strategies import log_uniform as _log_uniform
+from tests.strategies import plants as _plants
 
 MAX_EXAMPLES = 100
 #: Agreement of two evaluations of the same quantity, relative to the size of the terms it is
@@ -39,20 +40,7 @@ FAILING_GAINS = [
 ]
 
 
-def _log_uniform(lo_exp: float, hi_exp: float) -> st.SearchStrategy[float]:
-    return st.floats(lo_exp, hi_exp, allow_nan=False, allow_infinity=False).map(
-        lambda e: float(10.0**e)
-    )
-
-
-plants = st.builds(
-    models.Plant,
-    mv=_log_uniform(-1.5, 0.5),
-    bv=_log_uniform(-2, 0.5),
-    tau1=_log_uniform(-4, -2),
-    tau2=_log_uniform(-4, -2),
-    te=_log_uniform(-3, -1.5),
-)
+plants = _plants(mv=(-1.5, 0.5), bv=(-2, 0.5), tau=(-4, -2), te=(-3, -1.5))
 
 
 def _band(plant: models.Plant, n: int = 200) -> np.ndarray:
