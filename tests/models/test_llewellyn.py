@@ -84,16 +84,23 @@ CASES = {
 }
 
 
+def _both(
+    plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
+) -> tuple[float, np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """gn, the band, ``models.llewellyn`` there and the independent evaluation with sizes."""
+    gn = g * af / ad
+    w = _band(plant)
+    conditions = models.llewellyn(af, ad, kfp, bfp, gn, w, plant)
+    return gn, w, conditions, _independent(af, ad, kfp, bfp, gn, w, plant)
+
+
 # -- llewellyn vs admittance ------------------------------------------------------------------
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
 @given(**CASES)
 def test_llewellyn_matches_admittance(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
-    gn = g * af / ad
-    w = _band(plant)
-    c1, c2, c3 = models.llewellyn(af, ad, kfp, bfp, gn, w, plant)
-    e1, e2, e3, s1, s2, s3 = _independent(af, ad, kfp, bfp, gn, w, plant)
+    _, _, (c1, c2, c3), (e1, e2, e3, s1, s2, s3) = _both(plant, af, ad, kfp, bfp, g)
     _assert_close_to_size(c1, e1, s1, "C1")
     _assert_close_to_size(c2, e2, s2, "C2")
     _assert_close_to_size(c3, e3, s3, "C3")
@@ -162,11 +169,8 @@ def test_scaling_gn_alone_changes_the_conditions() -> None:
 def test_llewellyn_normalized_consistency(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
-    gn = g * af / ad
-    w = _band(plant)
-    c1, c2, c3 = models.llewellyn(af, ad, kfp, bfp, gn, w, plant)
+    gn, w, (c1, c2, c3), (_, _, _, s1, s2, s3) = _both(plant, af, ad, kfp, bfp, g)
     n1, n2, n3 = models.llewellyn_normalized(kfp, bfp, gn * ad / af, w, plant)
-    _, _, _, s1, s2, s3 = _independent(af, ad, kfp, bfp, gn, w, plant)
     _assert_close_to_size(n1, c1, s1, "C1")
     _assert_close_to_size(gn * n2, c2, s2, "C2 = gn·C2n")
     _assert_close_to_size(gn * n3, c3, s3, "C3 = gn·C3n")
