@@ -26,12 +26,11 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from bench._timing import verdict
 from bilatune import models, solver
 from bilatune.solver import fp
-from bilatune.solver.grids import band_grid, slsqp_constraints
+from bilatune.solver.grids import band_grid, slsqp, slsqp_constraints
 from bilatune.solver.options import MARGIN, Band
 
 N_SINGLE = 300
@@ -75,15 +74,7 @@ def slsqp_tune(s: float, plant: models.Plant, x0: np.ndarray) -> tuple[np.ndarra
         (math.log(1e-6), math.log(models.bfp_max(plant))),
         (math.log(1e-12), math.log(1e6)),
     ]
-    r = minimize(
-        f,
-        x0,
-        method="SLSQP",
-        bounds=bounds,
-        constraints=[{"type": "ineq", "fun": cons}],
-        options={"maxiter": 200, "ftol": 1e-10},
-    )
-    return np.exp(r.x), float(r.fun)
+    return slsqp(f, x0, cons, bounds, maxiter=200, ftol=1e-10)
 
 
 def bench_single() -> None:

@@ -25,6 +25,7 @@ __all__ = [
     "density",
     "margins",
     "signs",
+    "slsqp",
     "slsqp_constraints",
 ]
 
@@ -172,3 +173,26 @@ def slsqp_constraints(
         return np.concatenate([alg, a / q2, bb / q2, c3n / (q2 * q2 * grid.wt2)])
 
     return cons
+
+
+def slsqp(
+    objective: Callable[[FloatArray], float],
+    x0: FloatArray,
+    cons: Callable[[FloatArray], FloatArray],
+    bounds: list[tuple[float, float]],
+    *,
+    maxiter: int,
+    ftol: float,
+) -> tuple[FloatArray, float]:
+    """SciPy's SLSQP on y = log(Kfp, Bfp, g) under ``cons`` ≥ 0: (exp(y*), objective(y*))."""
+    from scipy.optimize import minimize  # late: only the tests and the bench use it
+
+    r = minimize(
+        objective,
+        x0,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=[{"type": "ineq", "fun": cons}],
+        options={"maxiter": maxiter, "ftol": ftol},
+    )
+    return np.exp(r.x), float(r.fun)

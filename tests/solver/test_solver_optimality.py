@@ -12,11 +12,10 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.optimize import minimize
 
 from bilatune import models, solver
 from bilatune.solver.fp import BFP_FLOOR, G_CEIL, Context, relax_case, solve_case
-from bilatune.solver.grids import band_grid, certificate_grid, margins, slsqp_constraints
+from bilatune.solver.grids import band_grid, certificate_grid, margins, slsqp, slsqp_constraints
 from bilatune.solver.options import Band, Requirements, Weights
 from bilatune.solver.relaxation import relax, relax_cvxpy
 
@@ -68,15 +67,7 @@ def _slsqp(s: float, x0: np.ndarray) -> tuple[np.ndarray, float]:
         (math.log(1e-4), math.log(CTX.bfp_max)),
         (math.log(1e-6), math.log(1e3)),
     ]
-    r = minimize(
-        lambda y: _objective(s, *np.exp(y)),
-        x0,
-        method="SLSQP",
-        bounds=bounds,
-        constraints=[{"type": "ineq", "fun": cons}],
-        options={"maxiter": 300, "ftol": 1e-12},
-    )
-    return np.exp(r.x), float(r.fun)
+    return slsqp(lambda y: _objective(s, *np.exp(y)), x0, cons, bounds, maxiter=300, ftol=1e-12)
 
 
 def _nearly_feasible(kfp: float, bfp: float, g: float) -> bool:
