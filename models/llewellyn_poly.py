@@ -754,6 +754,7 @@ class LlewellynCertificates:
         return "exact" if bool(self.exact[i]) else "grid"
 
 
+# llewellyn_certificate's parameters with arrays of gains: its vectorized twin.
 def llewellyn_certificates(
     kfp: ArrayLike,
     bfp: ArrayLike,
@@ -1128,6 +1129,7 @@ def _quartic_roots_b(c: FloatArray) -> FloatArray:
     return out
 
 
+# llewellyn_minima's parameters with arrays of gains: its vectorized twin.
 def llewellyn_minima_batch(
     kfp: ArrayLike,
     bfp: ArrayLike,

@@ -175,6 +175,7 @@ def relax(
     )
 
 
+# relax's parameters, one for one: the cross-check states the very same problem.
 def relax_cvxpy(
     cs: float,
     wn: float,
