@@ -9,7 +9,7 @@ PORT ?= 8000
 # named `bilatune` to the repository root (the root is the package, see pyproject.toml).
 MYPY_PATH := $(VENV)/mypy-path
 # The subpackages, read from pyproject.toml's package list (the one list of them).
-PACKAGES = $(shell $(PYTHON) tools/subpackages.py)
+PACKAGES = $(shell $(BIN)/python tools/subpackages.py)
 
 .PHONY: run test lint typecheck pytest bench openapi clean
 
