@@ -55,23 +55,49 @@ def test_dockerignore_keeps_the_context_small() -> None:
         assert entry in ignored
 
 
+sys.path.insert(0, str(ROOT / "tools"))
+from subpackages import subpackages  # noqa: E402  (tools/ is no package)
+
+sys.path.remove(str(ROOT / "tools"))
+
+#: The root's own files the image needs besides the subpackages.
+ROOT_FILES = {"__init__.py", "__main__.py", "py.typed", "pyproject.toml", "README.md"}
+
+
+def _ignored(path: str) -> list[str]:
+    """The .dockerignore patterns that leave ``path`` out of the build context (Docker matches
+    a pattern against the path from the context's root and each of its parents)."""
+    lines = [ln.strip() for ln in (ROOT / ".dockerignore").read_text().splitlines()]
+    patterns = [p.rstrip("/") for p in lines if p and not p.startswith(("#", "!"))]
+    parts = path.split("/")
+    prefixes = ["/".join(parts[: i + 1]) for i in range(len(parts))]
+    return [
+        p
+        for p in patterns
+        for pre in prefixes
+        if fnmatch.fnmatchcase(pre, p) or fnmatch.fnmatchcase(pre, p.removeprefix("**/"))
+    ]
+
+
 def test_the_image_gets_every_subpackage_the_wheel_lists() -> None:
     """``pip install .`` in the image needs each folder of the package list: the image copies
     the whole context (no list of its own), and .dockerignore must leave none of them out."""
-    sys.path.insert(0, str(ROOT / "tools"))
-    try:
-        from subpackages import subpackages
-    finally:
-        sys.path.remove(str(ROOT / "tools"))
-
     text = DOCKERFILE.read_text()
     assert re.search(r"^COPY \. \./?$", text, re.MULTILINE), "the image copies the context whole"
     assert not re.search(r"^COPY (models|sim|solver|app)\b", text, re.MULTILINE)
-    ignored = [ln.strip() for ln in (ROOT / ".dockerignore").read_text().splitlines()]
-    patterns = [p.rstrip("/") for p in ignored if p and not p.startswith(("#", "!"))]
-    wanted = ["__init__.py", "__main__.py", "py.typed", "pyproject.toml", "README.md"]
-    for path in wanted + [name.replace(".", "/") for name in subpackages(nested=True)]:
-        parts = path.split("/")
-        prefixes = ["/".join(parts[: i + 1]) for i in range(len(parts))]
-        hit = [p for p in patterns for pre in prefixes if fnmatch.fnmatchcase(pre, p)]
-        assert not hit, f"{path} is left out of the image by .dockerignore {hit}"
+    for path in sorted(ROOT_FILES) + [name.replace(".", "/") for name in subpackages(nested=True)]:
+        assert not _ignored(path), f"{path} is left out of the image by {_ignored(path)}"
+
+
+def test_the_build_context_is_the_package_and_its_metadata() -> None:
+    """What ``COPY . ./`` takes: the root's files and the subpackages, nothing else."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    kept = {path.split("/")[0] for path in listed if not _ignored(path)}
+    expected = ROOT_FILES | set(subpackages())
+    assert kept == expected, sorted(kept ^ expected)
