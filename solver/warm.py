@@ -34,6 +34,6 @@ def warmup() -> None:
     tune(0.05)
     tune(48.0, scaling={"af": 6e6})
     tune(2.4, scheme="dff", scaling={"af": 6e6, "ad": 5e4})
-    # The Newton path needs no CasADi object. Its SQP fallback is built on first use (~0.3 s,
-    # a fraction of a percent of random plants): building it here would cost every sweep
-    # worker that start-up for nothing.
+    # The Newton path needs no CasADi object. Its SQP fallback is built on first use (rarely
+    # needed, and slow to build): building it here would cost every sweep worker that
+    # start-up for nothing.
