@@ -57,6 +57,7 @@ from collections.abc import Callable, Hashable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+from ..models._json import json_ready
 from .errors import ApiError, engine_errors
 
 __all__ = ["ClientGoneError", "FairQueue", "SolverPool", "run_job"]
@@ -70,30 +71,19 @@ _HEADER = struct.Struct("!Q")
 #: A worker that dies before it is warm is replaced after this pause (s), not in a tight loop.
 _RESPAWN_BACKOFF = 1.0
 #: Stiffnesses a worker solves between two looks for a cancel (count): the latency of a stop.
-#: The engine solves them as one batch (a path with an anchor every 48 cases): 192 is ~30 ms
-#: of solving at 0.14 ms a case, where steps of 8 cost 0.8 ms a case (6x: mostly anchors).
+#: The engine solves them as one batch (a path with an anchor every 48 cases): a step of a few
+#: anchors keeps a stop prompt, where small steps would pay for the anchors again and again.
 CANCEL_STEP = 192
 #: Starting guess of a short job's service time, before any was measured (s).
 _SHORT_GUESS = 0.005
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
-def _clean(value: Any) -> Any:
-    """Non-finite floats to None (JSON has no NaN); everything else unchanged."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
-
-
 def _encode(value: Any) -> bytes:
     try:
         text = json.dumps(value, separators=(",", ":"), allow_nan=False)
     except ValueError:
-        text = json.dumps(_clean(value), separators=(",", ":"), allow_nan=False)
+        text = json.dumps(json_ready(value), separators=(",", ":"), allow_nan=False)
     return text.encode()
 
 
@@ -176,7 +166,7 @@ def _chunk(
             if writer is not None and buf is not None and lines is not None:
                 buf.seek(0)
                 buf.truncate()
-                writer.write(_clean(d))
+                writer.write(json_ready(d))
                 lines.append(buf.getvalue())
     if joined:
         items = [b",".join(items)]

@@ -26,13 +26,12 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from bench._timing import verdict
 from bilatune import models, solver
 from bilatune.solver import fp
-from bilatune.solver.grids import band_grid, margins
-from bilatune.solver.options import Band
+from bilatune.solver.grids import band_grid, slsqp, slsqp_constraints
+from bilatune.solver.options import MARGIN, Band
 
 N_SINGLE = 300
 N_SLSQP = 40
@@ -63,36 +62,19 @@ def random_cases(n: int, seed: int = 0) -> list[tuple[float, dict[str, float], d
 def slsqp_tune(s: float, plant: models.Plant, x0: np.ndarray) -> tuple[np.ndarray, float]:
     """Minimize the FP objective with SLSQP over the band's 400 Llewellyn constraints."""
     band = Band()
-    grid = band_grid(plant, band, 1)
-    te, bv = plant.te, plant.bv
+    cons = slsqp_constraints(band_grid(plant, band, 1), plant, MARGIN)
+    bv = plant.bv
 
     def f(y: np.ndarray) -> float:
         k, _, g = np.exp(y)
         return float(s / k + 1.0 / (g * bv))
-
-    def cons(y: np.ndarray) -> np.ndarray:
-        k, b, g = (float(v) for v in np.exp(y))
-        a, bb, c3n, q2 = margins(grid, k, b, g, te)
-        alg = [
-            math.log(0.9) - y[2] - math.log(k * te / 2 + b),
-            math.log(b + bv) - math.log(k * te / 2),
-        ]
-        return np.concatenate([alg, a / q2, bb / q2, c3n / (q2 * q2 * grid.wt2)])
 
     bounds = [
         (math.log(1e-6), math.log(models.kfp_max(plant))),
         (math.log(1e-6), math.log(models.bfp_max(plant))),
         (math.log(1e-12), math.log(1e6)),
     ]
-    r = minimize(
-        f,
-        x0,
-        method="SLSQP",
-        bounds=bounds,
-        constraints=[{"type": "ineq", "fun": cons}],
-        options={"maxiter": 200, "ftol": 1e-10},
-    )
-    return np.exp(r.x), float(r.fun)
+    return slsqp(f, x0, cons, bounds, maxiter=200, ftol=1e-10)
 
 
 def bench_single() -> None:

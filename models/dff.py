@@ -14,6 +14,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from numpy.typing import NDArray
 
+from ._doc import fill
 from ._validate import ValidationError, check_positive
 from .plant import Plant, resolve_plant
 
@@ -38,15 +39,13 @@ SAMPLED_LOOP = (
 )
 
 
+@fill()
 def dff_gamma(plant: Plant | None = None) -> float:
     """γ of the Routh-Hurwitz bound Rmax = γ/keq (N/m), Eq. 6.
 
     γ = Bv(τ1+τ2)·[Mv² + Mv·Bv(τ1+τ2) + Bv²·τ1τ2] / [Mv(τ1+τ2) + Bv·τ1τ2]².
 
-    Parameters
-    ----------
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: devices)s
 
     Returns
     -------
@@ -59,15 +58,11 @@ def dff_gamma(plant: Plant | None = None) -> float:
     return b * ts * (m * m + m * b * ts + b * b * tp) / (m * ts + b * tp) ** 2
 
 
+@fill()
 def dff_r_max(keq: float, plant: Plant | None = None) -> float:
     """Largest stable ratio R = Af/Ad of DFF, Rmax = γ/keq (dimensionless), Eq. 6.
 
-    Parameters
-    ----------
-    keq : float
-        Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: keq, devices)s
 
     Returns
     -------
@@ -77,6 +72,7 @@ def dff_r_max(keq: float, plant: Plant | None = None) -> float:
     return dff_gamma(plant) / check_positive("keq", keq)
 
 
+@fill()
 def dff_characteristic(
     af: float, ad: float, keq: float, plant: Plant | None = None
 ) -> NDArray[np.float64]:
@@ -84,14 +80,7 @@ def dff_characteristic(
 
     s·(Bv + Mv·s)·(1 + τ1·s)(1 + τ2·s) + R·keq with R = Af/Ad.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: scaling, keq, devices)s
 
     Returns
     -------
@@ -106,19 +95,13 @@ def dff_characteristic(
     return np.asarray(poly, dtype=np.float64)
 
 
+@fill()
 def dff_poles(
     af: float, ad: float, keq: float, plant: Plant | None = None
 ) -> NDArray[np.complex128]:
     """Closed-loop poles of DFF in contact (rad/s): roots of the characteristic polynomial.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: scaling, keq, devices)s
 
     Returns
     -------
@@ -208,6 +191,7 @@ def _eval(factors: list[tuple[float, float]], w: NDArray[np.complex128]) -> NDAr
     return out
 
 
+@fill()
 def dff_characteristic_sampled(
     af: float, ad: float, keq: float, plant: Plant | None = None, delay: int = 0
 ) -> NDArray[np.float64]:
@@ -217,14 +201,7 @@ def dff_characteristic_sampled(
     ``SAMPLED_LOOP``: master V_zoh(z) = b/(z − δ), Tustin integration of Vm/Ad into the
     nanotranslator's position reference, N_zoh(z) = (n1·z + n0)/((z − e1)(z − e2)).
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: scaling, keq, plant)s
     delay : int
         Extra samples of delay in the loop (0: the force is sent in the sample it is read).
 
@@ -240,19 +217,13 @@ def dff_characteristic_sampled(
     return np.asarray(poly[::-1], dtype=np.float64)
 
 
+@fill()
 def dff_poles_sampled(
     af: float, ad: float, keq: float, plant: Plant | None = None, delay: int = 0
 ) -> NDArray[np.complex128]:
     """Closed-loop poles in z of the sampled DFF loop in contact (dimensionless).
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: scaling, keq, plant)s
     delay : int
         Extra samples of delay in the loop.
 
@@ -265,6 +236,7 @@ def dff_poles_sampled(
     return np.asarray(np.roots(coeffs), dtype=np.complex128)
 
 
+@fill()
 def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
     """γ_s of the sampled DFF loop: stable iff R·keq < γ_s (N/m).
 
@@ -285,10 +257,7 @@ def dff_gamma_sampled(plant: Plant | None = None, delay: int = 0) -> float:
     For the paper's plant at Te = 5 ms, γ_s = 12.96 N/m (7.87 with one more sample of
     delay), against γ = 52.1 N/m for the continuous loop (``dff_gamma``); γ_s → γ as Te → 0.
 
-    Parameters
-    ----------
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: plant)s
     delay : int
         Extra samples of delay in the loop.
 
@@ -335,15 +304,11 @@ def _gamma_sampled(p: Plant, d: int) -> float:
     return float(np.min(g.real[ok])) if np.any(ok) else math.inf
 
 
+@fill()
 def dff_r_max_sampled(keq: float, plant: Plant | None = None, delay: int = 0) -> float:
     """Largest stable R = Af/Ad of the sampled DFF loop, γ_s/keq (dimensionless).
 
-    Parameters
-    ----------
-    keq : float
-        Environment stiffness (N/m).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: keq, plant)s
     delay : int
         Extra samples of delay in the loop.
 

@@ -5,17 +5,42 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._validate import ValidationError, check_positive
+from ._doc import documented, fill, option_params
+from ._validate import ValidationError, check_positives, quantity, specs, validate
 
-__all__ = ["ScalingIndicators", "scale_factors", "scaling_indicators"]
+__all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
 
 
+@documented
+@dataclass(frozen=True)
+class OperatorNeeds:
+    """What the operator needs of the scaling: the options ``scale_factors`` derives it from.
+
+    %(parameters)s
+    """
+
+    felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
+    deflection: float = quantity(
+        5e-7, unit="m", help="Cantilever deflection that should produce felt_force", gt=0
+    )
+    master_range: float = quantity(0.25, unit="m", help="Motion range of the haptic handle", gt=0)
+    slave_range: float = quantity(5e-6, unit="m", help="Motion range of the nanotranslator", gt=0)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_NEEDS = specs(OperatorNeeds)
+_NEEDS_DOC = option_params(OperatorNeeds)
+
+
+@fill(needs=_NEEDS_DOC)
 def scale_factors(
     kc: float,
-    felt_force: float = 5.0,
-    deflection: float = 0.5e-6,
-    master_range: float = 0.25,
-    slave_range: float = 5e-6,
+    felt_force: float = _NEEDS["felt_force"].default,
+    deflection: float = _NEEDS["deflection"].default,
+    master_range: float = _NEEDS["master_range"].default,
+    slave_range: float = _NEEDS["slave_range"].default,
 ) -> tuple[float, float]:
     """Force and motion scaling factors from the force to feel and the workspaces.
 
@@ -27,25 +52,20 @@ def scale_factors(
     ----------
     kc : float
         Cantilever stiffness (N/m).
-    felt_force : float
-        Force the operator should feel (N).
-    deflection : float
-        Cantilever deflection that should produce it (m).
-    master_range : float
-        Motion range of the haptic handle (m).
-    slave_range : float
-        Motion range of the nanotranslator (m).
+    %(needs)s
 
     Returns
     -------
     af, ad : float
         Force amplification (dimensionless) and motion reduction (dimensionless).
     """
-    k = check_positive("kc", kc)
-    f = check_positive("felt_force", felt_force)
-    d = check_positive("deflection", deflection)
-    m = check_positive("master_range", master_range)
-    s = check_positive("slave_range", slave_range)
+    k, f, d, m, s = check_positives(
+        kc=kc,
+        felt_force=felt_force,
+        deflection=deflection,
+        master_range=master_range,
+        slave_range=slave_range,
+    )
     kd = k * d
     if not 0.0 < kd < math.inf:
         raise ValidationError("kc", f"kc·deflection = {kd!r} N is out of the floating-point range")
@@ -90,8 +110,7 @@ def scaling_indicators(af: float, ad: float) -> ScalingIndicators:
     ScalingIndicators
         The two distances and the ratio Af/Ad.
     """
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
+    a, d = check_positives(af=af, ad=ad)
     return ScalingIndicators(
         surface=math.log10(a / d), structural=math.log10(a / d**2), ratio=a / d
     )

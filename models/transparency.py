@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_frequencies, check_positive
+from ._doc import fill
+from ._validate import as_frequencies, check_positive, check_positives
 from .plant import Plant, resolve_plant
 
 __all__ = [
@@ -27,35 +28,26 @@ __all__ = [
 ComplexArray = NDArray[np.complex128]
 
 
+@fill()
 def z_env(keq: float, w: ArrayLike) -> ComplexArray:
     """Environment impedance Ze = keq/(jω) (N·s/m).
 
-    Parameters
-    ----------
-    keq : float
-        Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
+    %(Parameters: keq, w)s
     """
     return np.asarray(check_positive("keq", keq) / (1j * as_frequencies(w)))
 
 
+@fill()
 def z_ideal(af: float, ad: float, keq: float, w: ArrayLike) -> ComplexArray:
     """Ideal felt impedance (Af/Ad)·Ze (N·s/m), Eq. 8.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
+    %(Parameters: scaling, keq, w)s
     """
     r = check_positive("af", af) / check_positive("ad", ad)
     return r * z_env(keq, w)
 
 
+@fill()
 def zop_dff(
     af: float,
     ad: float,
@@ -66,16 +58,7 @@ def zop_dff(
 ) -> ComplexArray:
     """Impedance felt through Direct Force Feedback, Zop = (Af/Ad)·Ze·N(s) + 1/V(s), Eq. 9.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: scaling, keq, w, devices)s
     contact : bool
         False for free motion (Ze = 0).
 
@@ -94,6 +77,7 @@ def zop_dff(
     return np.asarray(z_ideal(af, ad, keq, ww) * p.n_s(s) + master)
 
 
+@fill()
 def zop_fp(
     af: float,
     ad: float,
@@ -110,22 +94,7 @@ def zop_fp(
     Zop = [nze·Ze + Af·C·V + Af + Ad·Gn·C] / [dze·Ze + Af·V + Ad·Gn·C·V] with
     nze = Af·Gn·C·V·N + Af·Gn·N and dze = Af·Gn·V·N.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    gn : float
-        Proportional velocity gain of the slave (m/(N·s)).
-    keq : float
-        Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: scaling, gains, keq, w, devices)s
     contact : bool
         False for free motion (Ze = 0).
 
@@ -135,11 +104,7 @@ def zop_fp(
         Zop (N·s/m), complex, same shape as ``w``.
     """
     p = resolve_plant(plant)
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
-    k = check_positive("kfp", kfp)
-    b = check_positive("bfp", bfp)
-    g = check_positive("gn", gn)
+    a, d, k, b, g = check_positives(af=af, ad=ad, kfp=kfp, bfp=bfp, gn=gn)
     ze = z_env(keq, w)
     s = 1j * as_frequencies(w)
     c = b + k / s
@@ -172,21 +137,13 @@ class TransparencyApprox:
     high: ComplexArray
 
 
+@fill()
 def approx_dff(
     af: float, ad: float, keq: float, w: ArrayLike, plant: Plant | None = None
 ) -> TransparencyApprox:
     """Table 1, DFF: contact (Af/Ad)·Ze + Bv, free motion Bv, high frequency Mv·jω.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(Parameters: scaling, keq, w, devices)s
     """
     p = resolve_plant(plant)
     ww = as_frequencies(w)
@@ -198,6 +155,7 @@ def approx_dff(
     )
 
 
+@fill()
 def approx_fp(
     af: float,
     ad: float,
@@ -209,26 +167,17 @@ def approx_fp(
 ) -> TransparencyApprox:
     """Table 1, FP: contact Af·Kfp/(Ad·Kfp + Af·keq)·Ze (Eq. 27), free Af/(Ad·Gn) + Bv (Eq. 30).
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(Parameters: scaling)s
     kfp : float
         Integral gain (N/m).
     gn : float
         Proportional velocity gain of the slave (m/(N·s)).
-    keq : float
-        Environment stiffness (N/m).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices; None means the paper's.
+    %(keq)s
+    %(w)s
+    %(devices)s
     """
     p = resolve_plant(plant)
-    a = check_positive("af", af)
-    d = check_positive("ad", ad)
-    k = check_positive("kfp", kfp)
-    g = check_positive("gn", gn)
+    a, d, k, g = check_positives(af=af, ad=ad, kfp=kfp, gn=gn)
     ww = as_frequencies(w)
     ze = z_env(keq, ww)
     return TransparencyApprox(

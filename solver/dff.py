@@ -19,6 +19,7 @@ from ..models import (
     dff_poles_sampled,
     resolve_plant,
 )
+from ..models._doc import fill
 from .options import Scaling
 
 __all__ = ["HAND_SPEED", "dff_report"]
@@ -27,6 +28,7 @@ __all__ = ["HAND_SPEED", "dff_report"]
 HAND_SPEED = 0.01
 
 
+@fill()
 def dff_report(
     af: float, ad: float, keq: float, margin: float, plant: Any, scaling: Scaling, kc: float
 ) -> dict[str, Any]:
@@ -38,12 +40,7 @@ def dff_report(
     ``stable_continuous``; it is several times larger (52.1 against 12.96 N/m for γ with the
     paper's plant at Te = 5 ms), so a scaling can pass it and still oscillate on the rig.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    keq : float
-        Environment stiffness (N/m).
+    %(Parameters: scaling, keq)s
     margin : float
         Required R ≤ margin·Rmax (dimensionless, in (0, 1)).
     plant : models.Plant

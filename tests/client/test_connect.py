@@ -16,6 +16,7 @@ import pytest
 
 import bilatune
 from bilatune import solver
+from tests.helpers import timeless as _timeless
 
 from .conftest import API_KEY, LiveServer, wait_for
 
@@ -23,14 +24,6 @@ from .conftest import API_KEY, LiveServer, wait_for
 AF = 6e6
 PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
 GRID_1000 = solver.KcRange(0.01, 50.0, 1000)
-
-
-def _timeless(d: Any) -> Any:
-    if isinstance(d, dict):
-        return {k: _timeless(v) for k, v in d.items() if k != "solver"}
-    if isinstance(d, list):
-        return [_timeless(v) for v in d]
-    return d
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +51,7 @@ def test_tune_equals_the_local_result(rig: bilatune.Client) -> None:
     local = bilatune.tune(2.4)
     assert isinstance(remote, bilatune.TuneResult)
     assert remote.gains is not None and local.gains is not None
-    assert remote.gains.kfp == local.gains.kfp  # the example, to the bit
+    assert remote.gains.kfp == local.gains.kfp  # the README's example, to the bit
     assert _timeless(remote.to_dict()) == _timeless(local.to_dict())
     options = {"scheme": "dff", "scaling": solver.Scaling(af=1.2e5)}  # option objects too
     assert _timeless(rig.tune(2.4, **options).to_dict()) == _timeless(

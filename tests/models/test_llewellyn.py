@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from bilatune import models
+from tests.strategies import log_uniform as _log_uniform
+from tests.strategies import plants as _plants
 
 MAX_EXAMPLES = 100
 #: Agreement of two evaluations of the same quantity, relative to the size of the terms it is
@@ -39,20 +40,7 @@ FAILING_GAINS = [
 ]
 
 
-def _log_uniform(lo_exp: float, hi_exp: float) -> st.SearchStrategy[float]:
-    return st.floats(lo_exp, hi_exp, allow_nan=False, allow_infinity=False).map(
-        lambda e: float(10.0**e)
-    )
-
-
-plants = st.builds(
-    models.Plant,
-    mv=_log_uniform(-1.5, 0.5),
-    bv=_log_uniform(-2, 0.5),
-    tau1=_log_uniform(-4, -2),
-    tau2=_log_uniform(-4, -2),
-    te=_log_uniform(-3, -1.5),
-)
+plants = _plants(mv=(-1.5, 0.5), bv=(-2, 0.5), tau=(-4, -2), te=(-3, -1.5))
 
 
 def _band(plant: models.Plant, n: int = 200) -> np.ndarray:
@@ -85,23 +73,34 @@ def _assert_close_to_size(
     assert_allclose(rel, 0.0, atol=TERM_RTOL, err_msg=msg)
 
 
+#: A random plant and gains (g = Gn·Ad/Af), the draws of every property test here.
+CASES = {
+    "plant": plants,
+    "af": _log_uniform(4, 10),
+    "ad": _log_uniform(4, 8),
+    "kfp": _log_uniform(0, 4),
+    "bfp": _log_uniform(-2, 2),
+    "g": _log_uniform(-4, 2),
+}
+
+
+def _both(
+    plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
+) -> tuple[float, np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """gn, the band, ``models.llewellyn`` there and the independent evaluation with sizes."""
+    gn = g * af / ad
+    w = _band(plant)
+    conditions = models.llewellyn(af, ad, kfp, bfp, gn, w, plant)
+    return gn, w, conditions, _independent(af, ad, kfp, bfp, gn, w, plant)
+
+
 # -- llewellyn vs admittance ------------------------------------------------------------------
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
-@given(
-    plant=plants,
-    af=_log_uniform(4, 10),
-    ad=_log_uniform(4, 8),
-    kfp=_log_uniform(0, 4),
-    bfp=_log_uniform(-2, 2),
-    g=_log_uniform(-4, 2),
-)
+@given(**CASES)
 def test_llewellyn_matches_admittance(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
-    gn = g * af / ad
-    w = _band(plant)
-    c1, c2, c3 = models.llewellyn(af, ad, kfp, bfp, gn, w, plant)
-    e1, e2, e3, s1, s2, s3 = _independent(af, ad, kfp, bfp, gn, w, plant)
+    _, _, (c1, c2, c3), (e1, e2, e3, s1, s2, s3) = _both(plant, af, ad, kfp, bfp, g)
     _assert_close_to_size(c1, e1, s1, "C1")
     _assert_close_to_size(c2, e2, s2, "C2")
     _assert_close_to_size(c3, e3, s3, "C3")
@@ -122,12 +121,7 @@ def test_llewellyn_matches_admittance_paper_gains(
 # -- invariance in g = gn·ad/af ---------------------------------------------------------------
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
 @given(
-    plant=plants,
-    af=_log_uniform(4, 10),
-    ad=_log_uniform(4, 8),
-    kfp=_log_uniform(0, 4),
-    bfp=_log_uniform(-2, 2),
-    g=_log_uniform(-4, 2),
+    **CASES,
     lam=_log_uniform(-3, 3),
     mu=_log_uniform(-3, 3),
 )
@@ -171,22 +165,12 @@ def test_scaling_gn_alone_changes_the_conditions() -> None:
 
 
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
-@given(
-    plant=plants,
-    af=_log_uniform(4, 10),
-    ad=_log_uniform(4, 8),
-    kfp=_log_uniform(0, 4),
-    bfp=_log_uniform(-2, 2),
-    g=_log_uniform(-4, 2),
-)
+@given(**CASES)
 def test_llewellyn_normalized_consistency(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
-    gn = g * af / ad
-    w = _band(plant)
-    c1, c2, c3 = models.llewellyn(af, ad, kfp, bfp, gn, w, plant)
+    gn, w, (c1, c2, c3), (_, _, _, s1, s2, s3) = _both(plant, af, ad, kfp, bfp, g)
     n1, n2, n3 = models.llewellyn_normalized(kfp, bfp, gn * ad / af, w, plant)
-    _, _, _, s1, s2, s3 = _independent(af, ad, kfp, bfp, gn, w, plant)
     _assert_close_to_size(n1, c1, s1, "C1")
     _assert_close_to_size(gn * n2, c2, s2, "C2 = gn·C2n")
     _assert_close_to_size(gn * n3, c3, s3, "C3 = gn·C3n")
