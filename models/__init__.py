@@ -43,7 +43,14 @@ from .llewellyn_poly import (
     llewellyn_polynomials,
     llewellyn_polynomials_normalized,
 )
-from .plant import PAPER_PLANT, Plant, pi_controller_z, resolve_plant
+from .plant import (
+    MAX_DELAY,
+    PAPER_PLANT,
+    TRANSMISSION_DELAY,
+    Plant,
+    pi_controller_z,
+    resolve_plant,
+)
 from .scaling import ScalingIndicators, scale_factors, scaling_indicators
 from .transparency import (
     TransparencyApprox,
@@ -54,11 +61,14 @@ from .transparency import (
     zop_dff,
     zop_fp,
 )
+from .uncertainty import Uncertainty
 
 __all__ = [
+    "MAX_DELAY",
     "PAPER_CONTACT",
     "PAPER_PLANT",
     "SAMPLED_LOOP",
+    "TRANSMISSION_DELAY",
     "Contact",
     "FPBounds",
     "LlewellynCertificate",
@@ -67,6 +77,7 @@ __all__ = [
     "Plant",
     "ScalingIndicators",
     "TransparencyApprox",
+    "Uncertainty",
     "ValidationError",
     "admittance",
     "approx_dff",

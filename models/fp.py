@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import ValidationError, as_frequencies, check_positive
 from .llewellyn_poly import llewellyn_certificate
-from .plant import Plant, resolve_plant
+from .plant import MAX_DELAY, Plant, resolve_plant
 
 __all__ = [
     "FPBounds",
@@ -134,6 +134,45 @@ def _c_z(z: ComplexArray, kfp: float, bfp: float, te: float) -> ComplexArray:
     return np.asarray(bfp - 1j * (0.5 * kfp * te) / np.tan(0.5 * np.angle(z)))
 
 
+def _delay_of(plant: Plant, delay: int | None) -> int:
+    """The transmission delay (samples): ``delay``, or the plant's when it is None."""
+    if delay is None:
+        return plant.delay
+    if isinstance(delay, bool) or not isinstance(delay, int | np.integer):
+        raise ValidationError("delay", f"must be an integer (samples), got {delay!r}")
+    if not 0 <= int(delay) <= MAX_DELAY:
+        raise ValidationError("delay", f"must be in [0, {MAX_DELAY}] (samples), got {delay!r}")
+    return int(delay)
+
+
+def _twoport_g(
+    z: ComplexArray,
+    v: ComplexArray,
+    c: ComplexArray,
+    g: float,
+    delay: int,
+    damping: float,
+) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
+    """p11, p22/gn and w with p12·p21/gn = g·w², the delayed two-port with the damper absorbed.
+
+    With λ = z^-d (``TRANSMISSION_DELAY``), X = C·V and Q = 1 + g·C·λ² + X:
+    p11 = V·(1 + g·C·λ²)/Q, p22/gn = (1 + X)/Q, p12·p21/gn = g·(X·λ/Q)². A damper b at
+    port 1 (the operator's Re Zh ≥ b) gives p11/(1 + b·p11), p22 − b·p12·p21/(1 + b·p11) and
+    p12·p21/(1 + b·p11)².
+    """
+    lam = z ** (-delay) if delay else np.ones_like(z)
+    x = c * v
+    inv_q = 1.0 / (1.0 + g * c * lam * lam + x)
+    p11 = v * (1.0 + g * c * lam * lam) * inv_q
+    p22n = (1.0 + x) * inv_q
+    w = x * lam * inv_q
+    if damping:
+        q = 1.0 + damping * p11
+        p22n = p22n - damping * g * w * w / q
+        p11, w = p11 / q, w / q
+    return p11, p22n, w
+
+
 def admittance(
     af: float,
     ad: float,
@@ -142,8 +181,17 @@ def admittance(
     gn: float,
     w: ArrayLike,
     plant: Plant | None = None,
+    *,
+    delay: int | None = None,
+    operator_damping: float = 0.0,
 ) -> tuple[ComplexArray, ComplexArray, ComplexArray, ComplexArray]:
     """Admittance matrix [Vm; Vc] = P(z)·[Fop; Fe] of the FP coupling at z = e^{jωTe}, Eq. 20.
+
+    The loop: Vm = V·(Fop + Fm), Fm = C·(Ad·z^-d·Vc − Vm), Vc = Gn·(Fe − z^-d·Fm/Af), d the
+    transmission delay of ``models.TRANSMISSION_DELAY`` (d = 0: the paper's two-port). An
+    operator damping b absorbs a damper at port 1 (Fop = Fop′ − b·Vm): the two-port seen by
+    the rest of the operator, p11/(1 + b·p11), p12/(1 + b·p11), p21/(1 + b·p11),
+    p22 − b·p12·p21/(1 + b·p11). Llewellyn on it certifies every operator with Re Zh ≥ b.
 
     Parameters
     ----------
@@ -159,6 +207,10 @@ def admittance(
         Angular frequencies, > 0 (rad/s).
     plant : Plant, optional
         Devices and sampling period; None means the paper's.
+    delay : int, optional
+        Transmission delay in each direction (samples, 0 to 50); None: ``plant.delay``.
+    operator_damping : float
+        Lower bound b on the operator's Re Zh (N·s/m, ≥ 0); 0: any passive operator.
 
     Returns
     -------
@@ -172,15 +224,29 @@ def admittance(
     k = check_positive("kfp", kfp)
     b = check_positive("bfp", bfp)
     g = check_positive("gn", gn)
+    nd = _delay_of(p, delay)
+    bo = check_positive("operator_damping", operator_damping, allow_zero=True)
     ww = as_frequencies(w)
     z = p.z(ww)
     v = p.v_z(z)
     c = _c_z(z, k, b, p.te)
-    den = a + d * g * c + a * v * c
-    p11 = v * (a + d * g * c) / den
-    p12 = a * d * g * c * v / den
-    p21 = g * v * c / den
+    if nd == 0 and bo == 0.0:
+        den = a + d * g * c + a * v * c
+        p11 = v * (a + d * g * c) / den
+        p12 = a * d * g * c * v / den
+        p21 = g * v * c / den
+        p22 = a * g * (1.0 + c * v) / den
+        return p11, p12, p21, p22
+    lam = z ** (-nd)
+    den = a + d * g * c * lam * lam + a * v * c
+    p11 = v * (a + d * g * c * lam * lam) / den
+    p12 = a * d * g * c * v * lam / den
+    p21 = g * v * c * lam / den
     p22 = a * g * (1.0 + c * v) / den
+    if bo:
+        q = 1.0 + bo * p11
+        p22 = p22 - bo * p12 * p21 / q
+        p11, p12, p21 = p11 / q, p12 / q, p21 / q
     return p11, p12, p21, p22
 
 
@@ -209,8 +275,33 @@ def _llewellyn_g(
     return c1, c2, c3
 
 
+def _llewellyn_general(
+    z: ComplexArray,
+    v: ComplexArray,
+    kfp: float,
+    bfp: float,
+    g: float,
+    te: float,
+    delay: int,
+    damping: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """C1, C2/gn, C3/gn of the delayed two-port with the damper absorbed (``_twoport_g``)."""
+    c = bfp - 1j * (0.5 * kfp * te) / np.tan(0.5 * np.angle(z))
+    p11, p22n, w = _twoport_g(z, v, c, g, delay, damping)
+    r11, r22, rw = p11.real, p22n.real, w.real
+    # |w²| + Re(w²) = 2·(Re w)²: C3/gn = 2·(Re p11·Re p22/gn − g·(Re w)²).
+    return r11, r22, 2.0 * (r11 * r22 - g * rw * rw)
+
+
 def llewellyn_normalized(
-    kfp: float, bfp: float, g: float, w: ArrayLike, plant: Plant | None = None
+    kfp: float,
+    bfp: float,
+    g: float,
+    w: ArrayLike,
+    plant: Plant | None = None,
+    *,
+    delay: int | None = None,
+    operator_damping: float = 0.0,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Llewellyn conditions in the scale-free form: C1, C2/gn and C3/gn as functions of g.
 
@@ -226,6 +317,10 @@ def llewellyn_normalized(
         Angular frequencies, > 0 (rad/s).
     plant : Plant, optional
         Devices and sampling period; None means the paper's.
+    delay : int, optional
+        Transmission delay in each direction (samples); None: ``plant.delay``.
+    operator_damping : float
+        Lower bound on the operator's Re Zh (N·s/m, ≥ 0), absorbed at port 1.
 
     Returns
     -------
@@ -236,14 +331,12 @@ def llewellyn_normalized(
     p = resolve_plant(plant)
     ww = as_frequencies(w)
     z = p.z(ww)
-    return _llewellyn_g(
-        z,
-        p.v_z(z),
-        check_positive("kfp", kfp),
-        check_positive("bfp", bfp),
-        check_positive("g", g),
-        p.te,
-    )
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    nd = _delay_of(p, delay)
+    bo = check_positive("operator_damping", operator_damping, allow_zero=True)
+    if nd or bo:
+        return _llewellyn_general(z, p.v_z(z), k, b, gg, p.te, nd, bo)
+    return _llewellyn_g(z, p.v_z(z), k, b, gg, p.te)
 
 
 def llewellyn(
@@ -254,11 +347,15 @@ def llewellyn(
     gn: float,
     w: ArrayLike,
     plant: Plant | None = None,
+    *,
+    delay: int | None = None,
+    operator_damping: float = 0.0,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Llewellyn's absolute-stability conditions C1, C2, C3 on a frequency grid, Eq. 21-23.
 
     The two-port is unconditionally stable at ω iff C1 = Re p11 ≥ 0, C2 = Re p22 ≥ 0 and
-    C3 = 2·Re p11·Re p22 − |p12·p21| − Re(p12·p21) ≥ 0.
+    C3 = 2·Re p11·Re p22 − |p12·p21| − Re(p12·p21) ≥ 0. With a delay or an operator damping
+    they are those of the two-port of ``admittance`` with the same arguments.
 
     Parameters
     ----------
@@ -274,20 +371,21 @@ def llewellyn(
         Angular frequencies, > 0 (rad/s).
     plant : Plant, optional
         Devices and sampling period; None means the paper's.
+    delay : int, optional
+        Transmission delay in each direction (samples); None: ``plant.delay``.
+    operator_damping : float
+        Lower bound on the operator's Re Zh (N·s/m, ≥ 0), absorbed at port 1.
 
     Returns
     -------
     c1, c2, c3 : numpy.ndarray
         C1 (m/(N·s)), C2 (m/(N·s)), C3 (m²/(N·s)²), same shape as ``w``.
     """
-    p = resolve_plant(plant)
     a = check_positive("af", af)
     d = check_positive("ad", ad)
     gn_ = check_positive("gn", gn)
-    ww = as_frequencies(w)
-    z = p.z(ww)
-    c1, c2n, c3n = _llewellyn_g(
-        z, p.v_z(z), check_positive("kfp", kfp), check_positive("bfp", bfp), gn_ * d / a, p.te
+    c1, c2n, c3n = llewellyn_normalized(
+        kfp, bfp, gn_ * d / a, w, plant, delay=delay, operator_damping=operator_damping
     )
     return c1, gn_ * c2n, gn_ * c3n
 

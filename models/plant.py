@@ -17,7 +17,27 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import ValidationError, check_positive, quantity, validate
 
-__all__ = ["PAPER_PLANT", "Plant", "pi_controller_z", "resolve_plant"]
+__all__ = [
+    "MAX_DELAY",
+    "PAPER_PLANT",
+    "TRANSMISSION_DELAY",
+    "Plant",
+    "pi_controller_z",
+    "resolve_plant",
+]
+
+#: Largest transmission delay a plant may declare (samples).
+MAX_DELAY = 50
+
+#: What ``Plant.delay`` means, once for every scheme (reported with results that use it).
+TRANSMISSION_DELAY = (
+    "delay d (samples) in each direction between the master's controller and the slave's: "
+    "FP: the slave's velocity and position reach the master's coupling C(z) d samples late "
+    "(Fm = C·(Ad·z^-d·Vs − Vm)) and Fm reaches the slave's law d samples late "
+    "(Vs = Gn·(Fe − z^-d·Fm/Af)); DFF: the measured force reaches the master d samples late "
+    "and the master's velocity reaches the slave d samples late, so the sampled DFF loop has "
+    "2·d samples of delay in its loop"
+)
 
 #: Relative gap under which tau1 and tau2 are treated as one double pole. The distinct-pole
 #: form loses ~eps/gap to cancellation, the double-pole form (at the mean τ) errs by ~gap²;
@@ -39,6 +59,9 @@ class Plant:
         Time constants of the nanotranslator (s).
     te : float
         Sampling period of the coupling (s).
+    delay : int
+        Transmission delay in each direction between the master's controller and the
+        slave's (samples, 0 to ``MAX_DELAY``); ``TRANSMISSION_DELAY`` defines it.
 
     Raises
     ------
@@ -59,6 +82,15 @@ class Plant:
         unit="s",
         help="Sampling period of the coupling Te; the band must stay below π/Te",
         gt=0,
+    )
+    delay: int = quantity(
+        0,
+        unit="",
+        kind="int",
+        help="Transmission delay in each direction between the master's controller and the "
+        "slave's (samples); FP's two-port and DFF's sampled loop (2·delay in its loop) carry it",
+        ge=0,
+        le=MAX_DELAY,
     )
 
     def __post_init__(self) -> None:

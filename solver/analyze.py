@@ -39,6 +39,8 @@ def analyze(
     band: Any = None,
     margin: float = 0.9,
     points: int = 200,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
 ) -> AnalyzeResult:
     """Full stability and transparency report for given gains (FP) or scaling (DFF).
 
@@ -49,7 +51,7 @@ def analyze(
     scheme : {"fp", "dff"}
     gains : dict or Gains
         ``kfp`` (N/m), ``bfp`` (N·s/m), ``gn`` (m/(N·s)); required for FP.
-    scaling, plant, contact, band, margin
+    scaling, plant, contact, band, margin, uncertainty, operator_damping
         As for ``solver.tune``.
     points : int
         Frequencies of the curves, log-spaced from band.w_min to 0.99·π/Te (2 to 5000).
@@ -70,7 +72,14 @@ def analyze(
     ANALYZE.check("scheme", scheme)
     n = int(ANALYZE.check("points", points))  # type: ignore[call-overload]
     opts = TuneOptions.build(
-        scheme=scheme, plant=plant, contact=contact, scaling=scaling, band=band, margin=margin
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     if scheme == "dff" and gains is not None:
         raise ValidationError("gains", "DFF has no gains; leave them out or use scheme fp")

@@ -11,7 +11,14 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
-from ..models import Contact, Plant, equivalent_stiffness, hertz_stiffness, scale_factors
+from ..models import (
+    Contact,
+    Plant,
+    Uncertainty,
+    equivalent_stiffness,
+    hertz_stiffness,
+    scale_factors,
+)
 from ..models._validate import (
     Spec,
     ValidationError,
@@ -352,6 +359,10 @@ class TuneOptions:
         Safety factor in (0, 1): Gn ≤ margin·Gn_lim, and R ≤ margin·Rmax for DFF.
     weights : Weights
     requirements : Requirements
+    uncertainty : models.Uncertainty or None
+        Intervals of the plant's parameters; None: the nominal plant only.
+    operator_damping : float
+        Lower bound b on the operator's Re Zh (N·s/m); 0: any passive operator (Llewellyn).
     """
 
     scheme: str = quantity(
@@ -384,6 +395,20 @@ class TuneOptions:
     requirements: Requirements = group(
         Requirements, help="Hard limits on the transparency of the tuned coupling"
     )
+    uncertainty: Uncertainty | None = group(
+        Uncertainty,
+        help="The plant known within bounds: [min, max] per parameter, each holding the "
+        "nominal plant's value; the robust certificate (stability.robust) is proven on the "
+        "whole box; null: the nominal plant only",
+        nullable=True,
+    )
+    operator_damping: float = quantity(
+        0.0,
+        unit="N·s/m",
+        help="Certify for every operator whose impedance has Re Zh >= this at every frequency "
+        "(and every passive environment); 0: any passive operator (Llewellyn's criterion)",
+        ge=0,
+    )
 
     def __post_init__(self) -> None:
         validate(self)
@@ -396,6 +421,11 @@ class TuneOptions:
                 "coupling can have",
             )
         self.band.check_plant(p)
+        if self.uncertainty is not None:
+            try:
+                self.uncertainty.check(p, self.band.w_max)
+            except ValidationError as e:
+                raise e.within("uncertainty") from None
         if self.weights.contact == 0.0 and self.requirements.contact_stiffness_ratio is None:
             # Nothing would then keep Kfp from 0: no contact stiffness felt at all, and the
             # optimum is not attained. A floor on the felt stiffness makes it well posed.

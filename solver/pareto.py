@@ -31,6 +31,8 @@ def pareto(
     scaling: Any = None,
     band: Any = None,
     margin: float = 0.9,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
 ) -> ParetoResult:
     """The front of contact_error against free_motion_error for cantilever ``kc``.
 
@@ -46,7 +48,7 @@ def pareto(
         Cantilever stiffness (N/m).
     points : int
         Number of points, 2 to 200.
-    plant, contact, scaling, band, margin
+    plant, contact, scaling, band, margin, uncertainty, operator_damping
         As for ``solver.tune``; the weights and requirements are set per point.
 
     Returns
@@ -57,7 +59,13 @@ def pareto(
     """
     n = int(PARETO.check("points", points))  # type: ignore[call-overload]
     opts = TuneOptions.build(
-        plant=plant, contact=contact, scaling=scaling, band=band, margin=margin
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     case = resolve(kc, opts)
     k, keq, af, ad, s = case.kc, case.keq, case.af, case.ad, case.s

@@ -81,7 +81,15 @@ def _options(*names: str) -> dict[str, Spec]:
     return {n: _TUNE_OPTIONS[n] for n in names}
 
 
-_PROBLEM = ("plant", "contact", "scaling", "band", "margin")
+_PROBLEM = (
+    "plant",
+    "contact",
+    "scaling",
+    "band",
+    "margin",
+    "uncertainty",
+    "operator_damping",
+)
 # Optional fields without a meaningful null: absent means "tune them" / "the default".
 _GAINS_GIVEN = Spec(
     "group", "", "FP gains to analyze; required for scheme fp, none for dff", group=Gains

@@ -77,6 +77,8 @@ def resolve_controller(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
     gains: Any = None,
 ) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
     """The controller a request describes, its options, and where its gains came from.
@@ -100,6 +102,8 @@ def resolve_controller(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     case = resolve(kc, opts)
     k, keq, af, ad = case.kc, case.keq, case.af, case.ad
@@ -144,6 +148,8 @@ def simulate(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
     gains: Any = None,
     experiment: Any = None,
     progress: Callable[[float], None] | None = None,
@@ -192,6 +198,8 @@ def simulate(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
         gains=gains,
     )
     run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
@@ -246,6 +254,8 @@ def export_controller(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
     gains: Any = None,
 ) -> dict[str, Any] | str:
     """The controller of a request, as JSON coefficients or a C header (what a lab embeds).
@@ -281,6 +291,8 @@ def export_controller(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
         gains=gains,
     )
     if fmt == "c":

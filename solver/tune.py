@@ -44,6 +44,8 @@ def tune(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
 ) -> TuneResult:
     """Tune the bilateral coupling for a cantilever of stiffness ``kc``.
 
@@ -70,6 +72,11 @@ def tune(
     requirements : dict or Requirements, optional
         ``contact_stiffness_ratio`` (≥, dimensionless) and ``free_motion_damping``
         (≤, N·s/m).
+    uncertainty : dict or models.Uncertainty, optional
+        Intervals [min, max] of ``mv``, ``bv``, ``tau1``, ``tau2``, ``te`` (SI) holding the
+        nominal plant; the result's ``stability.robust`` is proven on the whole box.
+    operator_damping : float
+        Lower bound on the operator's Re Zh (N·s/m, ≥ 0); 0: any passive operator.
 
     Returns
     -------
@@ -90,6 +97,8 @@ def tune(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     return tune_with(kc, opts)
 
