@@ -24,6 +24,7 @@ from .result import (
     Stability,
     Transparency,
 )
+from .robust import is_general, nominal_certificate, robust_stability
 
 __all__ = ["analyze"]
 
@@ -116,12 +117,16 @@ def analyze(
     gs = gn * case.ad / case.af
     bounds = models.fp_bounds(kfp, p)
     gn_lim = models.gn_limit(case.af, case.ad, kfp, bfp, p)
-    # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
-    cert = models.llewellyn_certificate(
-        kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
-    )
+    if is_general(opts):
+        # The delayed, damped two-port: proven with enclosures (models.robust).
+        cert, (m1, m2, m3) = nominal_certificate(opts, kfp, bfp, gs)
+    else:
+        # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
+        cert = models.llewellyn_certificate(
+            kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
+        )
+        m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     on_band, w_c = cert.certified, cert.w_c
-    m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     checks = Checks(
         gn_limit=Check(value=gn, bound=gn_lim, ok=gn < gn_lim),
         gn_margin=Check(value=gn, bound=opts.margin * gn_lim, ok=gn <= opts.margin * gn_lim),
@@ -151,6 +156,7 @@ def analyze(
             c3_min=gn * m3,
             certified_points=None,
             method=cert.method,
+            robust=robust_stability(opts, kfp, bfp, gs, gn),
         ),
         transparency=Transparency(**figures(case.s, kfp, bfp, gs, p.bv)),
         curves=Curves(w=w.tolist(), **llewellyn_curves(case, g, w), **impedance_curves(case, g, w)),

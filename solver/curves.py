@@ -65,6 +65,13 @@ def impedance_curves(case: Case, gains: Gains | None, w: FloatArray) -> dict[str
 def llewellyn_curves(case: Case, gains: Gains, w: FloatArray) -> dict[str, Any]:
     """Llewellyn's C1, C2 (m/(N·s)) and C3 (m²/(N·s)²) of FP ``gains`` on ``w`` (rad/s)."""
     c1, c2, c3 = models.llewellyn(
-        case.af, case.ad, gains.kfp, gains.bfp, gains.gn, w, case.opts.plant
+        case.af,
+        case.ad,
+        gains.kfp,
+        gains.bfp,
+        gains.gn,
+        w,
+        case.opts.plant,
+        operator_damping=case.opts.operator_damping,
     )
     return {"c1": _list(c1), "c2": _list(c2), "c3": _list(c3)}

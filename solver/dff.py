@@ -64,13 +64,15 @@ def dff_report(
         (sampled, dimensionless); and ``ways_out`` (None when stable).
     """
     gamma = dff_gamma(plant)
-    gamma_s = dff_gamma_sampled(plant)
+    # plant.delay is per direction (models.TRANSMISSION_DELAY): the loop carries it twice.
+    loop_delay = 2 * resolve_plant(plant).delay
+    gamma_s = dff_gamma_sampled(plant, loop_delay)
     r = af / ad
     r_max = gamma / keq
     r_max_s = gamma_s / keq
     allowed = margin * r_max_s
     poles = dff_poles(af, ad, keq, plant)
-    poles_z = dff_poles_sampled(af, ad, keq, plant)
+    poles_z = dff_poles_sampled(af, ad, keq, plant, loop_delay)
     out: dict[str, Any] = {
         "gamma": gamma,
         "gamma_sampled": gamma_s,
@@ -82,7 +84,7 @@ def dff_report(
         "stable": bool(r <= allowed),
         "stable_nominal": bool(r < r_max_s),
         "stable_continuous": bool(r < r_max),
-        "loop": {"structure": SAMPLED_LOOP, "te": resolve_plant(plant).te, "delay": 0},
+        "loop": {"structure": SAMPLED_LOOP, "te": resolve_plant(plant).te, "delay": loop_delay},
         "poles": [[float(p.real), float(p.imag)] for p in poles],
         "max_real_pole": float(np.max(poles.real)),
         "poles_z": [[float(p.real), float(p.imag)] for p in poles_z],

@@ -35,6 +35,9 @@ __all__ = [
     "ParetoPoint",
     "ParetoResult",
     "RaiseAd",
+    "RobustPlant",
+    "RobustPoint",
+    "RobustStability",
     "SimEvent",
     "SimOscillation",
     "SimSeries",
@@ -84,6 +87,51 @@ class Limits(Section):
 
 
 @dataclass(frozen=True)
+class RobustPoint(Section):
+    """A plant of the box and a frequency, with the value of one Llewellyn condition there."""
+
+    mv: float = out(unit="kg", help="Mass of the haptic master Mv", required=True)
+    bv: float = out(unit="N·s/m", help="Viscous friction of the haptic master Bv", required=True)
+    tau1: float = out(
+        unit="s", help="τ1 (nominal for FP: the two-port does not contain it)", required=True
+    )
+    tau2: float = out(
+        unit="s", help="τ2 (nominal for FP: the two-port does not contain it)", required=True
+    )
+    te: float = out(unit="s", help="Sampling period Te", required=True)
+    w: float = out(unit="rad/s", help="Angular frequency", required=True)
+    condition: int = out("int", help="Which Llewellyn condition: 1, 2 or 3", required=True)
+    value: float = out(
+        unit="m/(N·s) for C1, C2; m²/(N·s)² for C3",
+        help="The condition's value (negative: it fails)",
+        required=True,
+    )
+
+
+@dataclass(frozen=True)
+class RobustStability(Section):
+    """Llewellyn's conditions for every plant of the uncertainty box and every ω of the band."""
+
+    certified: bool | None = out(
+        "bool",
+        help="true: proven on the whole box (outward-rounded enclosures); false: a "
+        "counterexample confirmed by its plant's exact certificate; null: undecided within "
+        "the budget of boxes",
+    )
+    method: str = out("str", help="How it was decided", required=True)
+    boxes: int = out("int", help="Parameter boxes processed by the branch and bound (count)")
+    worst: RobustPoint | None = out(
+        "group", group=RobustPoint, help="The smallest margin found (relative to its condition)"
+    )
+    counterexample: RobustPoint | None = out(
+        "group",
+        group=RobustPoint,
+        help="A plant of the box and an ω of the band where a condition is negative; null "
+        "when certified or undecided",
+    )
+
+
+@dataclass(frozen=True)
 class Stability(Section):
     """The stability certificate: Llewellyn on the band (FP) or Routh-Hurwitz (DFF)."""
 
@@ -125,8 +173,14 @@ class Stability(Section):
     llewellyn_on_band: bool | None = out(
         "bool", help="Analyze: Llewellyn's conditions alone hold on the band"
     )
+    robust: RobustStability | None = out(
+        "group",
+        group=RobustStability,
+        help="With uncertainty: the certificate on the whole box (FP: Llewellyn; DFF: the "
+        "sampled bound's minimum over the box); absent without uncertainty",
+    )
 
-    _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band"})
+    _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band", "robust"})
 
 
 @dataclass(frozen=True)
@@ -240,7 +294,22 @@ class DffLoop(Section):
 
     structure: str = out("str", help="The loop in words: holds, integration, delays", required=True)
     te: float = out(unit="s", help="Sampling period", required=True)
-    delay: int = out("int", help="Extra samples of delay in the loop (count)", required=True)
+    delay: int = out(
+        "int",
+        help="Samples of delay in the loop (count): 2·plant.delay, one plant.delay each way",
+        required=True,
+    )
+
+
+@dataclass(frozen=True)
+class RobustPlant(Section):
+    """A plant of the uncertainty box."""
+
+    mv: float = out(unit="kg", help="Mass of the haptic master Mv", required=True)
+    bv: float = out(unit="N·s/m", help="Viscous friction of the haptic master Bv", required=True)
+    tau1: float = out(unit="s", help="τ1", required=True)
+    tau2: float = out(unit="s", help="τ2", required=True)
+    te: float = out(unit="s", help="Sampling period Te", required=True)
 
 
 @dataclass(frozen=True)
@@ -293,6 +362,16 @@ class DffReport(Section):
         help="When unstable: raise Ad or lower Af; null when stable",
         required=True,
     )
+    r_max_sampled_robust: float | None = out(
+        unit="",
+        help="With uncertainty: a lower bound of γs/keq over the box, attained (to its "
+        "tolerance) at robust_plant; the verdict uses it",
+    )
+    robust_plant: RobustPlant | None = out(
+        "group", group=RobustPlant, help="With uncertainty: the plant of the box attaining it"
+    )
+
+    _OMIT_NONE = frozenset({"r_max_sampled_robust", "robust_plant"})
 
 
 @dataclass(frozen=True)

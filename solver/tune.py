@@ -21,6 +21,7 @@ from .result import (
     Transparency,
     TuneResult,
 )
+from .robust import is_general, nominal_certificate, robust_stability
 
 __all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
 
@@ -168,6 +169,14 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
     kfp, bfp, g = sol.gains
     gn = g * case.af / case.ad
     at = models.fp_bounds(kfp, p)
+    certified, w_c, minima, method = sol.certified, sol.w_c, sol.minima, sol.method
+    if is_general(case.opts):
+        # The engine tunes the paper's two-port; with a delay or an operator damping its
+        # gains are certified again on the two-port the request describes.
+        cert, minima = nominal_certificate(case.opts, kfp, bfp, g)
+        certified, w_c, method = cert.certified, cert.w_c, cert.method
+        if not certified:
+            return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, stats())
     return TuneResult(
         status="optimal",
         scheme="fp",
@@ -182,15 +191,16 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
             bfp_max=at.bfp_max,
         ),
         stability=Stability(
-            certified=sol.certified,
+            certified=certified,
             band=band,
-            w_c=sol.w_c,
-            c1_min=sol.minima[0],
-            c2_min=gn * sol.minima[1],
-            c3_min=gn * sol.minima[2],
+            w_c=w_c,
+            c1_min=minima[0],
+            c2_min=gn * minima[1],
+            c3_min=gn * minima[2],
             # Proven on the whole band, not sampled: no grid (its size on the grid fallback).
             certified_points=None,
-            method=sol.method,
+            method=method,
+            robust=robust_stability(case.opts, kfp, bfp, g, gn),
         ),
         transparency=Transparency(
             **figures(case.s, kfp, bfp, g, p.bv),
@@ -199,6 +209,48 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
         ),
         active=list(sol.active),
         solver=stats(),
+    )
+
+
+def _uncertified(
+    case: Case,
+    ctx: Context,
+    sol: FPSolution,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    w_c: float | None,
+    stats: SolverStats,
+) -> TuneResult:
+    """Infeasible: the tuning's gains fail Llewellyn with the request's delay or damping."""
+    opts = case.opts
+    where = "at the band's start" if w_c is None else f"from {w_c:.6g} rad/s"
+    return TuneResult(
+        status="infeasible",
+        scheme="fp",
+        kc=case.kc,
+        keq=case.keq,
+        scaling=AppliedScaling(af=case.af, ad=case.ad),
+        gains=None,
+        limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
+        stability=Stability(certified=False, band=[ctx.band.w_min, ctx.band.w_max], w_c=w_c),
+        transparency=Transparency(relaxed_bound=sol.relaxed_bound),
+        diagnosis=Diagnosis(
+            reason="certification",
+            conflicts=["plant.delay", "llewellyn"],
+            best={"kfp": kfp, "bfp": bfp, "gn": gn},
+            relax=[
+                f"lower band.w_max (now {ctx.band.w_max:g} rad/s) below the first failure",
+                "a smaller plant.delay, or a larger operator_damping if the operator's hand "
+                "is known to bring it",
+            ],
+            message=(
+                f"the gains optimal for the paper's two-port fail Llewellyn's conditions "
+                f"{where} with plant.delay = {opts.plant.delay} samples and "
+                f"operator_damping = {opts.operator_damping:g} N·s/m"
+            ),
+        ),
+        solver=stats,
     )
 
 

@@ -1,0 +1,611 @@
+"""Certificates with outward-rounded enclosures: delay, operator damping and a plant in a box.
+
+The sign polynomials
+--------------------
+On z = (1 + jt)/(1 − jt), t = tan(ωTe/2), the delay z^-d = ((1 − jt)/(1 + jt))^d, so every
+p_ij of the delayed two-port (``models.fp.admittance``) is rational in t. With h = Kfp·Te/2,
+β = (1 − δ)/Bv, g = Gn·Ad/Af, b the operator damping, nv = 1 − jt, dv = (1 − δ) + j(1 + δ)t,
+nc = Bfp·t − jh, P = (1 + jt)^d, M = (1 − jt)^d and S = (1 + t²)^d:
+
+    A  = β·nv·(t·P² + g·nc·M²)                       p11     = A/N
+    B  = (t·dv + β·nc·nv)·P² + b·β·t·nv·P²           p22/gn  = B/N
+    Y  = β·nc·nv·S                                   p12·p21/gn = g·(Y/N)²
+    N  = (t·dv + β·nc·nv)·P² + g·nc·dv·M² + b·A
+
+(the loop of ``TRANSMISSION_DELAY``, the damper absorbed at port 1: N is t·dv·P²·Q·(1 + b·p11)).
+Since A·B − g·Y² = β·t·nv·P²·N (the determinant of the two-port has a single N), C3's
+numerator loses a factor |N|²: with x = A·N̄, y = B·N̄, v = Y·N̄,
+Re x·Re y − g·(Re v)² = |N|²·R/2, R = Re(β·t·nv·P²·N̄) + Re(A·B̄) − g·|Y|², and
+
+    C1 = Re(A·N̄)/|N|²,   C2/gn = Re(B·N̄)/|N|²,   C3/gn = R/|N|².
+
+Each numerator is even in t (the coupling has real coefficients): a polynomial in u = t² of
+degree 2 + 2d, and R has the factor u (R = 0 at t = 0 identically: C3 touches 0 as ω → 0).
+Without delay and damping the closed forms of ``models.llewellyn_poly`` are used instead
+(their constant terms are products of positive quantities).
+
+Rigor
+-----
+Every coefficient is computed in Arb ball arithmetic (python-flint): an enclosure, outward
+rounded, of the coefficient for every plant in a parameter box. Positivity on a u-interval
+is proven from the Bernstein coefficients of the ball polynomial on it (all > 0: the
+polynomial is > 0 on the interval, for every plant of the box), subdividing the interval
+where they do not decide. The robust certificate subdivides the parameter box too (branch and
+bound) and stops after a budget of boxes: then it is undecided (``certified`` None).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from flint import acb, acb_poly, arb, arb_poly
+
+from ._validate import ValidationError, check_positive
+from .llewellyn_poly import (
+    LlewellynCertificate,
+    _cauchy,
+    _real_roots,
+    llewellyn_certificate,
+    llewellyn_coefficients,
+)
+from .plant import MAX_DELAY, Plant, resolve_plant
+
+__all__ = [
+    "FP_PARAMETERS",
+    "RobustCertificate",
+    "ball_sign_polynomials",
+    "general_certificate",
+    "robust_certificate",
+]
+
+#: The plant parameters the FP two-port depends on: τ1 and τ2 enter the nanotranslator N,
+#: which the two-port of Eq. 20 does not contain (only the DFF loop and the simulator).
+FP_PARAMETERS = ("mv", "bv", "te")
+#: Sub-intervals of u a positivity test may split into before it gives up (per polynomial).
+U_PIECES = 64
+#: Boxes the robust certificate may process before it answers "undecided".
+MAX_BOXES = 4000
+_J = acb(0, 1)
+
+
+# -- balls ------------------------------------------------------------------------------------
+def _ball(lo: float, hi: float) -> arb:
+    """An arb enclosing [lo, hi] (outward: one ulp added to the radius)."""
+    mid = 0.5 * (lo + hi)
+    rad = 0.5 * (hi - lo) + math.ulp(max(abs(lo), abs(hi)))
+    return arb(mid, rad)
+
+
+def _lo(x: arb) -> float:
+    """A float ≤ every point of the ball (rounded down)."""
+    v = float(x.lower())
+    return v if arb(v) <= x.lower() else math.nextafter(v, -math.inf)
+
+
+def _hi(x: arb) -> float:
+    """A float ≥ every point of the ball (rounded up)."""
+    v = float(x.upper())
+    return v if arb(v) >= x.upper() else math.nextafter(v, math.inf)
+
+
+# -- the sign polynomials in u, as balls --------------------------------------------------------
+def _conj(p: acb_poly) -> acb_poly:
+    return acb_poly([c.conjugate() for c in p.coeffs()])
+
+
+def _re_even(p: acb_poly, n: int) -> list[arb]:
+    """Re of the even coefficients of p (t² → u), padded to n; odd ones are 0 by symmetry."""
+    cs = p.coeffs()
+    out = [cs[k].real if k < len(cs) else arb(0) for k in range(0, 2 * n, 2)]
+    return out
+
+
+def ball_sign_polynomials(
+    kfp: float,
+    bfp: float,
+    g: float,
+    mv: arb,
+    bv: arb,
+    te: arb,
+    delay: int = 0,
+    operator_damping: float = 0.0,
+) -> tuple[list[list[arb]], list[arb]]:
+    """Enclosures of the sign polynomials of C1, C2, C3 in u and of their positive denominator.
+
+    Parameters
+    ----------
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    mv, bv, te : flint.arb
+        Balls of the master's mass (kg), viscous friction (N·s/m) and of Te (s).
+    delay : int
+        Transmission delay in each direction (samples).
+    operator_damping : float
+        Lower bound of the operator's Re Zh (N·s/m).
+
+    Returns
+    -------
+    signs : list of three lists of arb
+        Ascending coefficients in u: each has, for every plant of the balls and every u > 0,
+        the sign of C1, C2 and C3.
+    den : list of arb
+        The common positive denominator's coefficients (|N|², or |NQ|² without delay/damping).
+    """
+    a0 = -((-bv * te / mv).expm1())
+    r = 1 / bv
+    h = kfp * te / 2
+    if delay == 0 and operator_damping == 0.0:
+        co = llewellyn_coefficients(a0, r, arb(bfp), h, arb(g))
+        return [co["q1"], co["q2"], co["r3"]], co["den"]
+    beta = a0 * r
+    a1 = 2 - a0
+    t = acb_poly([0, 1])
+    nv = acb_poly([1, -_J])
+    dv = acb_poly([acb(a0), _J * a1])
+    nc = acb_poly([-_J * acb(h), acb(bfp)])
+    pp = acb_poly([1, _J]) ** (2 * delay) if delay else acb_poly([1])
+    mm = acb_poly([1, -_J]) ** (2 * delay) if delay else acb_poly([1])
+    ss = acb_poly([1, 0, 1]) ** delay if delay else acb_poly([1])
+    bq = acb(beta)
+    a_ = bq * nv * (t * pp + g * nc * mm)
+    base = (t * dv + bq * nc * nv) * pp
+    btp = bq * t * nv * pp
+    b_ = base + operator_damping * btp
+    y_ = bq * nc * nv * ss
+    n_ = base + g * nc * dv * mm + operator_damping * a_
+    nb = _conj(n_)
+    n = 3 + 2 * delay  # coefficients in u of every numerator (degree 2 + 2d)
+    p1 = _re_even(a_ * nb, n)
+    p2 = _re_even(b_ * nb, n)
+    rr = [
+        x + y - g * z
+        for x, y, z in zip(
+            _re_even(btp * nb, n),
+            _re_even(a_ * _conj(b_), n),
+            _re_even(y_ * _conj(y_), n),
+            strict=True,
+        )
+    ]
+    den = _re_even(n_ * nb, n)
+    return [p1, p2, rr[1:]], den  # R = u·R′: its constant term is 0 identically
+
+
+# -- positivity of a ball polynomial on an interval ------------------------------------------------
+_POS, _NEG, _UNKNOWN = 1, -1, 0
+
+
+def _binom_ratios(n: int) -> list[list[float]]:
+    out = []
+    for i in range(n + 1):
+        out.append([math.comb(i, k) / math.comb(n, k) for k in range(i + 1)])
+    return out
+
+
+_RATIOS: dict[int, list[list[float]]] = {}
+
+
+def _bernstein(c: list[arb], a: float, b: float) -> tuple[int, float]:
+    """Sign of p on [a, b] from its Bernstein coefficients: (+1, nan) > 0 there, (−1, u) < 0 at
+    u (an end or the middle), (0, nan) undecided.
+    """
+    n = len(c) - 1
+    q = arb_poly(c)(arb_poly([arb(a), arb(b) - arb(a)])).coeffs()
+    q = q + [arb(0)] * (n + 1 - len(q))
+    if q[0] < 0:
+        return _NEG, a
+    if sum(q, arb(0)) < 0:
+        return _NEG, b
+    rat = _RATIOS.get(n)
+    if rat is None:
+        rat = _RATIOS[n] = _binom_ratios(n)
+    for i in range(n + 1):
+        bi = sum((q[k] * rat[i][k] for k in range(i + 1)), arb(0))
+        if not bi > 0:
+            m = 0.5 * (a + b)
+            if arb_poly(c)(arb(m)) < 0:
+                return _NEG, m
+            return _UNKNOWN, math.nan
+    return _POS, math.nan
+
+
+def positive_on(c: list[arb], a: float, b: float, pieces: int = U_PIECES) -> tuple[int, float]:
+    """Whether the ball polynomial ``c`` (ascending in u) is > 0 on [a, b] for every point of
+    its coefficients: (+1, nan) proven, (−1, u) negative at u for every point, (0, nan)
+    undecided within ``pieces`` sub-intervals (split geometrically across decades).
+    """
+    stack = [(a, b)]
+    used = 0
+    while stack:
+        lo, hi = stack.pop()
+        used += 1
+        s, u = _bernstein(c, lo, hi)
+        if s == _NEG:
+            return _NEG, u
+        if s == _POS:
+            continue
+        if used + len(stack) + 2 > pieces:
+            return _UNKNOWN, math.nan
+        m = math.sqrt(lo * hi) if lo > 0.0 and hi > 4.0 * lo else 0.5 * (lo + hi)
+        stack.extend([(m, hi), (lo, m)])
+    return _POS, math.nan
+
+
+def _u_range(w_min: float, w_max: float, te_lo: float, te_hi: float) -> tuple[float, float]:
+    """[u_lo, u_hi] enclosing tan²(ωTe/2) for ω in [w_min, w_max] and Te in [te_lo, te_hi]."""
+    lo = (arb(w_min) * arb(te_lo) / 2).tan() ** 2
+    hi = (arb(w_max) * arb(te_hi) / 2).tan() ** 2
+    return max(0.0, _lo(lo)), _hi(hi)
+
+
+# -- the nominal certificate with delay and damping ---------------------------------------------
+def _check(delay: int, operator_damping: float) -> tuple[int, float]:
+    if isinstance(delay, bool) or not isinstance(delay, int | np.integer):
+        raise ValidationError("delay", f"must be an integer (samples), got {delay!r}")
+    if not 0 <= int(delay) <= MAX_DELAY:
+        raise ValidationError("delay", f"must be in [0, {MAX_DELAY}] (samples), got {delay!r}")
+    b = check_positive("operator_damping", operator_damping, allow_zero=True)
+    return int(delay), b
+
+
+def _first_failure_u(c: list[float], lo: float, hi: float) -> float | None:
+    """First u in [lo, hi] where the float polynomial turns negative (None: none found)."""
+    while len(c) > 1 and c[-1] == 0.0:
+        c = c[:-1]
+    val0 = sum(ck * lo**k for k, ck in enumerate(c))
+    if val0 < 0.0:
+        return lo
+    top = hi if math.isfinite(hi) else max(_cauchy(c), 2.0 * max(lo, 1.0))
+    for x in _real_roots(c, lo, top):
+        eps = 1e-9 * max(x, 1e-300)
+        after = sum(ck * (x + eps) ** k for k, ck in enumerate(c))
+        if after < 0.0:
+            return x
+    return None
+
+
+def general_certificate(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None = None,
+    w_min: float = 1e-3,
+    w_max: float | None = None,
+    w_limit: float | None = None,
+    *,
+    delay: int | None = None,
+    operator_damping: float = 0.0,
+) -> LlewellynCertificate:
+    """Llewellyn's conditions of the delayed, damped two-port on [w_min, w_max], proven.
+
+    Without delay and damping it is ``llewellyn_certificate`` (the same object). Otherwise
+    the sign polynomials are enclosed in ball arithmetic (``ball_sign_polynomials`` on a
+    point plant) and their positivity on the band's u-interval proven from Bernstein
+    coefficients; a sign they cannot decide falls back to the dense grid of the two-port
+    (method "grid"). ``w_c``, the first failure up to ``w_limit``, is the first sign change
+    of the polynomials' midpoints (to ~1e-12 relative).
+
+    Parameters
+    ----------
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    plant : Plant, optional
+        Devices and Te; None: the paper's.
+    w_min, w_max, w_limit : float
+        The band (rad/s; w_max None: π/Te) and where the search for w_c stops (None: π/Te).
+    delay : int, optional
+        Transmission delay in each direction (samples); None: ``plant.delay``.
+    operator_damping : float
+        Lower bound of the operator's Re Zh (N·s/m, ≥ 0).
+
+    Returns
+    -------
+    LlewellynCertificate
+        ``method`` "exact" (proven by enclosures) or "grid".
+    """
+    p = resolve_plant(plant)
+    nd, bo = _check(p.delay if delay is None else delay, operator_damping)
+    if nd == 0 and bo == 0.0:
+        return llewellyn_certificate(kfp, bfp, g, p, w_min, w_max, w_limit)
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    hi_w = p.nyquist if w_max is None else check_positive("w_max", w_max)
+    lo_w = check_positive("w_min", w_min)
+    if lo_w >= hi_w:
+        raise ValidationError("w_min", f"must be < w_max ({hi_w!r} rad/s), got {lo_w!r}")
+    lim = p.nyquist if w_limit is None else check_positive("w_limit", w_limit)
+    signs, _ = ball_sign_polynomials(k, b, gg, arb(p.mv), arb(p.bv), arb(p.te), nd, bo)
+    u_lo, u_hi = _u_range(lo_w, min(hi_w, p.nyquist * (1 - 1e-12)), p.te, p.te)
+    verdicts = [positive_on(c, u_lo, u_hi, 4 * U_PIECES)[0] for c in signs]
+    u_lim = math.inf if lim >= p.nyquist * (1 - 1e-13) else (math.tan(0.5 * lim * p.te)) ** 2
+    first, which = math.inf, None
+    for i, c in enumerate(signs, 1):
+        u = _first_failure_u([float(x.mid()) for x in c], u_lo, u_lim)
+        if u is not None and u < first:
+            first, which = u, i
+    w_c = (
+        None
+        if which is None
+        else (lo_w if first <= u_lo else 2 * math.atan(math.sqrt(first)) / p.te)
+    )
+    if all(v == _POS for v in verdicts):
+        if w_c is not None and w_c <= hi_w:
+            w_c = None  # the proof wins over the midpoint's rounding: no failure on the band
+        return LlewellynCertificate(True, w_c, which if w_c is not None else None, "exact")
+    if any(v == _NEG for v in verdicts):
+        return LlewellynCertificate(False, w_c if w_c is not None else lo_w, which, "exact")
+    return _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
+
+
+def _grid(
+    k: float, b: float, g: float, p: Plant, lo: float, hi: float, lim: float, nd: int, bo: float
+) -> LlewellynCertificate:
+    from .fp import llewellyn_normalized  # late: models.fp imports the polynomial module
+
+    top = min(lim, p.nyquist * (1.0 - 1e-12))
+    n = max(64, math.ceil(2000 * math.log10(top / lo)) + 1)
+    w = np.exp(np.linspace(math.log(lo), math.log(top), n))
+    c = np.stack(llewellyn_normalized(k, b, g, w, p, delay=nd, operator_damping=bo))
+    bad = np.flatnonzero((c < 0.0).any(axis=0))
+    if bad.size == 0:
+        return LlewellynCertificate(True, None, None, "grid")
+    i = int(bad[0])
+    which = int(np.flatnonzero(c[:, i] < 0.0)[0]) + 1
+    return LlewellynCertificate(bool(w[i] > hi), float(w[i]), which, "grid")
+
+
+# -- the robust certificate ------------------------------------------------------------------
+@dataclass
+class RobustCertificate:
+    """Llewellyn's conditions proven for every plant of a box and every ω of the band.
+
+    Attributes
+    ----------
+    certified : bool or None
+        True: proven on the whole box (never a false true); False: a counterexample, confirmed
+        by the exact certificate of its plant; None: undecided within the budget of boxes.
+    method : str
+        How it was decided, in words.
+    boxes : int
+        Parameter boxes processed (count).
+    worst : dict
+        The smallest margin found: plant {mv (kg), bv (N·s/m), tau1, tau2, te (s)}, ``w``
+        (rad/s), ``condition`` (1, 2, 3) and ``value`` (C1, C2 in m/(N·s), C3 in m²/(N·s)²).
+    counterexample : dict or None
+        Same fields, a plant of the box and an ω of the band where the condition is < 0.
+    """
+
+    certified: bool | None
+    method: str
+    boxes: int
+    worst: dict[str, Any] | None = None
+    counterexample: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready form (``stability.robust``)."""
+        return {
+            "certified": self.certified,
+            "method": self.method,
+            "boxes": self.boxes,
+            "worst": self.worst,
+            "counterexample": self.counterexample,
+        }
+
+
+def _plant_at(nominal: Plant, values: dict[str, float]) -> Plant:
+    return Plant(
+        mv=values.get("mv", nominal.mv),
+        bv=values.get("bv", nominal.bv),
+        tau1=nominal.tau1,
+        tau2=nominal.tau2,
+        te=values.get("te", nominal.te),
+        delay=nominal.delay,
+    )
+
+
+def _conditions_at(
+    k: float, b: float, g: float, gn: float, p: Plant, w: np.ndarray, nd: int, bo: float
+) -> np.ndarray:
+    from .fp import llewellyn_normalized
+
+    c1, c2n, c3n = llewellyn_normalized(k, b, g, w, p, delay=nd, operator_damping=bo)
+    return np.stack([c1, gn * c2n, gn * c3n])
+
+
+def _point(p: Plant, w: float, cond: int, value: float) -> dict[str, Any]:
+    return {
+        "mv": p.mv,
+        "bv": p.bv,
+        "tau1": p.tau1,
+        "tau2": p.tau2,
+        "te": p.te,
+        "w": w,
+        "condition": cond,
+        "value": value,
+    }
+
+
+def _scan(
+    k: float,
+    b: float,
+    g: float,
+    gn: float,
+    p: Plant,
+    w_min: float,
+    w_max: float,
+    nd: int,
+    bo: float,
+) -> tuple[int, float, float, float]:
+    """The smallest condition on a grid of the band, relative to its largest magnitude there
+    (C3 divided by u first): (condition, w, value, relative value).
+    """
+    w = np.geomspace(w_min, w_max, 257)
+    c = _conditions_at(k, b, g, gn, p, w, nd, bo)
+    # C3 touches 0 as ω → 0 (like u = tan²(ωTe/2)) for every gain: compared as C3/u.
+    shaped = c / np.stack([np.ones_like(w), np.ones_like(w), np.tan(0.5 * w * p.te) ** 2])
+    scale = np.max(np.abs(shaped), axis=1)
+    rel = shaped / np.where(scale > 0.0, scale, 1.0)[:, None]
+    i, j = np.unravel_index(int(np.argmin(rel)), rel.shape)
+    return int(i) + 1, float(w[j]), float(c[i, j]), float(rel[i, j])
+
+
+def robust_certificate(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None,
+    box: dict[str, tuple[float, float]],
+    w_min: float,
+    w_max: float,
+    *,
+    gn: float = 1.0,
+    delay: int | None = None,
+    operator_damping: float = 0.0,
+    max_boxes: int = MAX_BOXES,
+) -> RobustCertificate:
+    """Prove Llewellyn's conditions of FP gains for every plant in a box and ω in the band.
+
+    Branch and bound over the parameters the FP two-port depends on (``FP_PARAMETERS``:
+    mv, bv, te; τ1 and τ2 are not in it, so their intervals cannot change the verdict):
+    the corners and the centre first, each through the exact nominal certificate (a failure
+    there is a confirmed counterexample); then, box by box, enclosures of the sign
+    polynomials' coefficients (``ball_sign_polynomials``) and their Bernstein positivity on
+    the u-interval of the band over the box's te range; a box that does not decide is split
+    along its widest relative side. After ``max_boxes`` boxes the answer is undecided.
+
+    Parameters
+    ----------
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    plant : Plant or None
+        The nominal plant (its τ1, τ2 and delay are used; None: the paper's).
+    box : dict
+        ``{name: (min, max)}`` for names of ``models.uncertainty.PARAMETERS``; a missing name
+        is the nominal value.
+    w_min, w_max : float
+        The band (rad/s), w_max < π/te_max.
+    gn : float
+        Gn (m/(N·s)), to report C2 and C3 in their units (1: the normalized C2/gn, C3/gn).
+    delay : int, optional
+        Transmission delay in each direction (samples); None: ``plant.delay``.
+    operator_damping : float
+        Lower bound of the operator's Re Zh (N·s/m).
+    max_boxes : int
+        Budget of boxes (count).
+
+    Returns
+    -------
+    RobustCertificate
+    """
+    p0 = resolve_plant(plant)
+    nd, bo = _check(p0.delay if delay is None else delay, operator_damping)
+    k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
+    gn = check_positive("gn", gn)
+    lo_w, hi_w = check_positive("w_min", w_min), check_positive("w_max", w_max)
+    full = {
+        n: (float(getattr(p0, n)), float(getattr(p0, n)))
+        for n in ("mv", "bv", "tau1", "tau2", "te")
+    }
+    for name, iv in box.items():
+        if name not in full:
+            raise ValidationError(name, f"unknown parameter (allowed: {', '.join(full)})")
+        full[name] = (float(iv[0]), float(iv[1]))
+    if not hi_w < math.pi / full["te"][1]:
+        raise ValidationError("te", "the band's top must stay below pi/te_max")
+    dims = [n for n in FP_PARAMETERS if full[n][1] > full[n][0]]
+    method = (
+        "branch and bound over (mv, bv, te) with Arb ball enclosures of the Llewellyn sign "
+        "polynomials in u = tan²(ωTe/2) and Bernstein positivity on the band's u-interval; "
+        "tau1 and tau2 are not in the FP two-port (reported at their nominal values)"
+    )
+    if nd:
+        method += f"; delay {nd} samples each way"
+    if bo:
+        method += f"; operator damping {bo!r} N·s/m absorbed at port 1"
+
+    def cert_of(values: dict[str, float]) -> tuple[Plant, LlewellynCertificate]:
+        pp = _plant_at(p0, values)
+        return pp, general_certificate(k, b, gg, pp, lo_w, hi_w, delay=nd, operator_damping=bo)
+
+    # Corners and centre: cheap, and where a failure usually shows first.
+    samples: list[dict[str, float]] = [{n: 0.5 * (full[n][0] + full[n][1]) for n in dims}]
+    for bits in range(2 ** len(dims)):
+        samples.append({n: full[n][(bits >> i) & 1] for i, n in enumerate(dims)})
+    worst: dict[str, Any] | None = None
+    worst_rel = math.inf
+    for values in samples:
+        pp, c = cert_of(values)
+        if not c.certified:
+            ce = _counterexample(k, b, gg, gn, pp, c, lo_w, hi_w, nd, bo)
+            if ce is not None:
+                return RobustCertificate(False, method, 0, ce, ce)
+        i, w, v, rel = _scan(k, b, gg, gn, pp, lo_w, hi_w, nd, bo)
+        if rel < worst_rel:
+            worst_rel, worst = rel, _point(pp, w, i, v)
+    queue: list[dict[str, tuple[float, float]]] = [{n: full[n] for n in FP_PARAMETERS}]
+    boxes = 0
+    while queue:
+        if boxes >= max_boxes:
+            return RobustCertificate(
+                None, method + f"; undecided after {boxes} boxes", boxes, worst, None
+            )
+        bx = queue.pop()
+        boxes += 1
+        balls = {n: _ball(*bx[n]) for n in FP_PARAMETERS}
+        signs, _ = ball_sign_polynomials(k, b, gg, balls["mv"], balls["bv"], balls["te"], nd, bo)
+        u_lo, u_hi = _u_range(lo_w, hi_w, bx["te"][0], bx["te"][1])
+        split = False
+        for c in signs:
+            s, _u = positive_on(c, u_lo, u_hi)
+            if s == _POS:
+                continue
+            centre = {n: 0.5 * (bx[n][0] + bx[n][1]) for n in FP_PARAMETERS}
+            pp, cc = cert_of(centre)
+            if not cc.certified:
+                ce = _counterexample(k, b, gg, gn, pp, cc, lo_w, hi_w, nd, bo)
+                if ce is not None:
+                    return RobustCertificate(False, method, boxes, ce, ce)
+            split = True
+            break
+        if split:
+            widths = {n: (bx[n][1] - bx[n][0]) / max(abs(bx[n][0]), 1e-300) for n in FP_PARAMETERS}
+            n = max(widths, key=lambda x: widths[x])
+            if widths[n] <= 1e-12:
+                return RobustCertificate(
+                    None, method + "; undecided: a box shrank to a point", boxes, worst, None
+                )
+            lo, hi = bx[n]
+            m = 0.5 * (lo + hi)
+            queue.append({**bx, n: (m, hi)})
+            queue.append({**bx, n: (lo, m)})
+    return RobustCertificate(True, method, boxes, worst, None)
+
+
+def _counterexample(
+    k: float,
+    b: float,
+    g: float,
+    gn: float,
+    p: Plant,
+    cert: LlewellynCertificate,
+    lo: float,
+    hi: float,
+    nd: int,
+    bo: float,
+) -> dict[str, Any] | None:
+    """A plant and an ω of the band where a condition is < 0, from a failed certificate of that
+    plant (None if no such ω is found: the failure is then not reported as a counterexample).
+    """
+    start = lo if cert.w_c is None else max(lo, cert.w_c)
+    w = np.unique(
+        np.concatenate([np.geomspace(max(lo, start), hi, 513), np.geomspace(lo, hi, 513)])
+    )
+    c = _conditions_at(k, b, g, gn, p, w, nd, bo)
+    neg = np.flatnonzero((c < 0.0).any(axis=0))
+    if neg.size == 0:
+        return None
+    j = int(neg[0])
+    i = int(np.argmin(c[:, j]))
+    return _point(p, float(w[j]), i + 1, float(c[i, j]))
