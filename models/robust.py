@@ -557,8 +557,8 @@ def robust_certificate(
         signs, _ = ball_sign_polynomials(k, b, gg, balls["mv"], balls["bv"], balls["te"], nd, bo)
         u_lo, u_hi = _u_range(lo_w, hi_w, bx["te"][0], bx["te"][1])
         split = False
-        for c in signs:
-            s, _u = positive_on(c, u_lo, u_hi)
+        for poly in signs:
+            s, _u = positive_on(poly, u_lo, u_hi)
             if s == _POS:
                 continue
             centre = {n: 0.5 * (bx[n][0] + bx[n][1]) for n in FP_PARAMETERS}

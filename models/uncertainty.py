@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from ._validate import Spec, ValidationError, validate
 from .plant import Plant
@@ -28,7 +29,7 @@ _NAMES = {
 }
 
 
-def _interval(name: str) -> dataclasses.Field[list[float] | None]:
+def _interval(name: str) -> Any:
     spec = Spec(
         "list",
         _UNITS[name],

@@ -24,7 +24,7 @@ from .result import (
     Stability,
     Transparency,
 )
-from .robust import is_general, nominal_certificate, robust_stability
+from .robust import dff_robust_stability, is_general, nominal_certificate, robust_stability
 
 __all__ = ["analyze"]
 
@@ -96,7 +96,9 @@ def analyze(
         "band": band_pair,
     }
     if scheme == "dff":
-        dff = dff_report(case.af, case.ad, case.keq, opts.margin, p, opts.scaling, case.kc)
+        dff = dff_report(
+            case.af, case.ad, case.keq, opts.margin, p, opts.scaling, case.kc, opts.uncertainty
+        )
         return AnalyzeResult(
             **head,
             gains=None,
@@ -108,7 +110,11 @@ def analyze(
                     value=dff["r"], bound=dff["r_allowed"], ok=dff["stable"]
                 ),
             ),
-            stability=Stability(certified=dff["stable"], criterion="routh_hurwitz"),
+            stability=Stability(
+                certified=dff["stable"],
+                criterion="routh_hurwitz",
+                robust=dff_robust_stability(dff),
+            ),
             transparency=Transparency(contact_stiffness_ratio=1.0, free_motion_damping=p.bv),
             curves=Curves(w=w.tolist(), **impedance_curves(case, None, w)),
         )

@@ -13,12 +13,14 @@ import numpy as np
 
 from ..models import (
     SAMPLED_LOOP,
+    Uncertainty,
     dff_gamma,
     dff_gamma_sampled,
     dff_poles,
     dff_poles_sampled,
     resolve_plant,
 )
+from ..models.dff_robust import dff_gamma_sampled_robust
 from .options import Scaling
 
 __all__ = ["HAND_SPEED", "dff_report"]
@@ -28,7 +30,14 @@ HAND_SPEED = 0.01
 
 
 def dff_report(
-    af: float, ad: float, keq: float, margin: float, plant: Any, scaling: Scaling, kc: float
+    af: float,
+    ad: float,
+    keq: float,
+    margin: float,
+    plant: Any,
+    scaling: Scaling,
+    kc: float,
+    uncertainty: Uncertainty | None = None,
 ) -> dict[str, Any]:
     """The DFF section of a result: verdict, bounds, poles and, when unstable, the two ways out.
 
@@ -51,6 +60,10 @@ def dff_report(
         For the operator's workspace and felt force.
     kc : float
         Cantilever stiffness (N/m), for the felt force at the reference deflection.
+    uncertainty : models.Uncertainty, optional
+        A box of plants: the verdict then uses ``r_max_sampled_robust``, a proven lower bound
+        of γs/keq over the box (``models.dff_robust``), reported with the plant attaining the
+        smallest γs found (``robust_plant``) and ``robust_gap``.
 
     Returns
     -------
@@ -70,7 +83,13 @@ def dff_report(
     r = af / ad
     r_max = gamma / keq
     r_max_s = gamma_s / keq
-    allowed = margin * r_max_s
+    robust = None
+    if uncertainty is not None:
+        p = resolve_plant(plant)
+        robust = dff_gamma_sampled_robust(p, uncertainty.box(p), loop_delay)
+    # With a box the verdict uses the bound proven for every plant of it.
+    r_used = r_max_s if robust is None else robust.gamma_lower / keq
+    allowed = margin * r_used
     poles = dff_poles(af, ad, keq, plant)
     poles_z = dff_poles_sampled(af, ad, keq, plant, loop_delay)
     out: dict[str, Any] = {
@@ -91,6 +110,12 @@ def dff_report(
         "max_pole_modulus": float(np.max(np.abs(poles_z))),
         "ways_out": None,
     }
+    if robust is not None:
+        out["r_max_sampled_robust"] = robust.gamma_lower / keq
+        out["robust_plant"] = dict(robust.plant)
+        out["r_max_sampled_attained"] = robust.gamma_attained / keq
+        out["robust_boxes"] = robust.boxes
+        out["robust_converged"] = robust.converged
     if out["stable"]:
         return out
     ad_needed = af / allowed

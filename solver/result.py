@@ -367,11 +367,32 @@ class DffReport(Section):
         help="With uncertainty: a lower bound of γs/keq over the box, attained (to its "
         "tolerance) at robust_plant; the verdict uses it",
     )
+    r_max_sampled_attained: float | None = out(
+        unit="",
+        help="With uncertainty: γs/keq of robust_plant, the smallest found; the minimum over "
+        "the box lies between r_max_sampled_robust and this",
+    )
     robust_plant: RobustPlant | None = out(
-        "group", group=RobustPlant, help="With uncertainty: the plant of the box attaining it"
+        "group",
+        group=RobustPlant,
+        help="With uncertainty: the plant of the box attaining r_max_sampled_attained",
+    )
+    robust_boxes: int | None = out("int", help="With uncertainty: plant boxes searched (count)")
+    robust_converged: bool | None = out(
+        "bool",
+        help="With uncertainty: whether the gap between the proven bound and the attained "
+        "value closed to 2 %",
     )
 
-    _OMIT_NONE = frozenset({"r_max_sampled_robust", "robust_plant"})
+    _OMIT_NONE = frozenset(
+        {
+            "r_max_sampled_robust",
+            "r_max_sampled_attained",
+            "robust_plant",
+            "robust_boxes",
+            "robust_converged",
+        }
+    )
 
 
 @dataclass(frozen=True)

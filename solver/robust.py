@@ -8,6 +8,8 @@ without them); ``robust_stability`` is ``stability.robust`` when the request giv
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import models
@@ -16,7 +18,13 @@ from ..models.robust import general_certificate, robust_certificate
 from .options import TuneOptions
 from .result import RobustPoint, RobustStability
 
-__all__ = ["MINIMA_POINTS", "is_general", "nominal_certificate", "robust_stability"]
+__all__ = [
+    "MINIMA_POINTS",
+    "dff_robust_stability",
+    "is_general",
+    "nominal_certificate",
+    "robust_stability",
+]
 
 #: Grid of the reported minima with delay or damping (the certificate itself is proven).
 MINIMA_POINTS = 4001
@@ -91,4 +99,35 @@ def robust_stability(
         boxes=rc.boxes,
         worst=None if rc.worst is None else RobustPoint(**rc.worst),
         counterexample=None if rc.counterexample is None else RobustPoint(**rc.counterexample),
+    )
+
+
+def dff_robust_stability(dff: dict[str, Any]) -> RobustStability | None:
+    """``stability.robust`` of a DFF report (``solver.dff.dff_report``): None without a box.
+
+    certified is true when R ≤ margin·r_max_sampled_robust (a bound proven for every plant of
+    the box), false when R > margin·r_max_sampled_attained (``robust_plant`` fails the
+    verdict), null in between (the bound's gap did not close within the budget).
+    """
+    if "r_max_sampled_robust" not in dff:
+        return None
+    r, m = dff["r"], dff["margin"]
+    certified: bool | None
+    if r <= m * dff["r_max_sampled_robust"]:
+        certified = True
+    elif r > m * dff["r_max_sampled_attained"]:
+        certified = False
+    else:
+        certified = None
+    return RobustStability(
+        certified=certified,
+        method=(
+            "branch and bound over (mv, bv, tau1, tau2, te) with Arb enclosures of the sampled "
+            "loop's crossing gains on the unit circle: dff.r_max_sampled_robust is a proven "
+            "lower bound of gamma_s/keq over the box, dff.r_max_sampled_attained its value at "
+            "dff.robust_plant"
+        ),
+        boxes=dff["robust_boxes"],
+        worst=None,
+        counterexample=None,
     )

@@ -133,7 +133,9 @@ def resolve_controller(
             g = d["gains"]
             info["gains_source"] = "tune"
             return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
-    info["dff"] = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+    info["dff"] = dff_report(
+        af, ad, keq, opts.margin, opts.plant, opts.scaling, k, opts.uncertainty
+    )
     return DFFController(af, ad, te), opts, info
 
 

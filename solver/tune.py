@@ -21,7 +21,7 @@ from .result import (
     Transparency,
     TuneResult,
 )
-from .robust import is_general, nominal_certificate, robust_stability
+from .robust import dff_robust_stability, is_general, nominal_certificate, robust_stability
 
 __all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
 
@@ -109,7 +109,16 @@ def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneR
     t0 = time.perf_counter()
     case = resolve(kc, opts)
     if opts.scheme in ("dff", "auto"):
-        dff = dff_report(case.af, case.ad, case.keq, opts.margin, opts.plant, opts.scaling, case.kc)
+        dff = dff_report(
+            case.af,
+            case.ad,
+            case.keq,
+            opts.margin,
+            opts.plant,
+            opts.scaling,
+            case.kc,
+            opts.uncertainty,
+        )
         if opts.scheme == "dff" or dff["stable"]:
             res = _dff_result(case, dff, t0)
             if opts.scheme == "auto":
@@ -282,7 +291,9 @@ def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
         limits=Limits(
             r_max=dff["r_max"], r_max_sampled=dff["r_max_sampled"], r_allowed=dff["r_allowed"]
         ),
-        stability=Stability(certified=stable, criterion="routh_hurwitz"),
+        stability=Stability(
+            certified=stable, criterion="routh_hurwitz", robust=dff_robust_stability(dff)
+        ),
         # DFF renders (af/ad)·Ze + Bv at low frequency: the ideal contact, the device's own
         # viscosity in free motion (Table 1).
         transparency=Transparency(
