@@ -40,7 +40,7 @@ __all__ = ["DffRobustBound", "dff_gamma_sampled_robust"]
 #: Relative gap between the proven lower bound and the attained value at which the search stops.
 GAP = 0.02
 #: Plant boxes the search may split before it stops with a wider gap.
-MAX_BOXES = 64
+MAX_BOXES = 128
 #: θ cells per box before the bound of a box is taken as it is.
 MAX_CELLS = 256
 _NAMES = ("mv", "bv", "tau1", "tau2", "te")
@@ -93,16 +93,17 @@ def _n1(t1: arb, t2: arb, te: arb, e1: arb, e2: arb) -> arb:
 
 
 def _arg_upper(w: acb) -> arb:
-    """arg w ∈ [0, π] for w known to lie in the closed upper half-plane: acos(Re w/|w|),
-    which has no branch cut there (atan2's ball would straddle ±π near the negative axis)."""
-    r = w.real / abs(w)
-    lo, hi = float(r.lower()), float(r.upper())
-    if not (math.isfinite(lo) and math.isfinite(hi)):  # |w| may vanish: any angle
-        return _ball(0.0, math.pi)
-    lo, hi = max(lo, -1.0), min(hi, 1.0)
-    a_hi = arb(lo).acos()  # acos decreases
-    a_lo = arb(hi).acos()
-    return _ball(float(a_lo.lower()), float(a_hi.upper()))
+    """arg w ∈ [0, π] for w known to lie in the closed upper half-plane, by the
+    well-conditioned arctangent of each region (atan2's ball would straddle ±π near the
+    negative axis, acos(Re/|w|) loses the correlation of Re and |w|)."""
+    x, y = w.real, w.imag
+    if x > 0:
+        return (y / x).atan()
+    if x < 0:
+        return arb.pi() + (y / x).atan()
+    if y > 0:
+        return arb.pi() / 2 - (x / y).atan()
+    return _ball(0.0, math.pi)
 
 
 class _Box:
