@@ -12,6 +12,7 @@ HERE = Path(__file__).resolve().parent
 #: every kc, so solves are reused) and with af fixed (every request a new case).
 BENCHES = [
     ("bench_models.py",),
+    ("bench_robust.py",),
     ("bench_solver.py",),
     ("bench_sim.py",),
     ("load.py",),

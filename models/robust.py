@@ -66,6 +66,9 @@ __all__ = [
 FP_PARAMETERS = ("mv", "bv", "te")
 #: Sub-intervals of u a positivity test may split into before it gives up (per polynomial).
 U_PIECES = 64
+#: The same, per polynomial and parameter box of the branch and bound (a box whose balls are
+#: too wide is split rather than its u-interval refined further).
+BOX_U_PIECES = 16
 #: Boxes the robust certificate may process before it answers "undecided".
 MAX_BOXES = 4000
 _J = acb(0, 1)
@@ -544,29 +547,39 @@ def robust_certificate(
         i, w, v, rel = _scan(k, b, gg, gn, pp, lo_w, hi_w, nd, bo)
         if rel < worst_rel:
             worst_rel, worst = rel, _point(pp, w, i, v)
-    queue: list[dict[str, tuple[float, float]]] = [{n: full[n] for n in FP_PARAMETERS}]
+    # Each box carries the conditions already proven on a box containing it (they hold on
+    # every sub-box: a subset of plants and of the u-interval).
+    queue: list[tuple[dict[str, tuple[float, float]], frozenset[int]]] = [
+        ({n: full[n] for n in FP_PARAMETERS}, frozenset())
+    ]
     boxes = 0
     while queue:
         if boxes >= max_boxes:
             return RobustCertificate(
                 None, method + f"; undecided after {boxes} boxes", boxes, worst, None
             )
-        bx = queue.pop()
+        bx, proven = queue.pop()
         boxes += 1
         balls = {n: _ball(*bx[n]) for n in FP_PARAMETERS}
         signs, _ = ball_sign_polynomials(k, b, gg, balls["mv"], balls["bv"], balls["te"], nd, bo)
         u_lo, u_hi = _u_range(lo_w, hi_w, bx["te"][0], bx["te"][1])
         split = False
-        for poly in signs:
-            s, _u = positive_on(poly, u_lo, u_hi)
-            if s == _POS:
+        done = set(proven)
+        for i in (2, 0, 1):  # C3 first: the condition that fails first on a band
+            if i in done:
                 continue
-            centre = {n: 0.5 * (bx[n][0] + bx[n][1]) for n in FP_PARAMETERS}
-            pp, cc = cert_of(centre)
-            if not cc.certified:
-                ce = _counterexample(k, b, gg, gn, pp, cc, lo_w, hi_w, nd, bo)
-                if ce is not None:
-                    return RobustCertificate(False, method, boxes, ce, ce)
+            s, _u = positive_on(signs[i], u_lo, u_hi, BOX_U_PIECES)
+            if s == _POS:
+                done.add(i)
+                continue
+            if s == _NEG:
+                # Negative at _u for every plant of the box: its centre is a candidate.
+                centre = {n: 0.5 * (bx[n][0] + bx[n][1]) for n in FP_PARAMETERS}
+                pp, cc = cert_of(centre)
+                if not cc.certified:
+                    ce = _counterexample(k, b, gg, gn, pp, cc, lo_w, hi_w, nd, bo)
+                    if ce is not None:
+                        return RobustCertificate(False, method, boxes, ce, ce)
             split = True
             break
         if split:
@@ -578,8 +591,9 @@ def robust_certificate(
                 )
             lo, hi = bx[n]
             m = 0.5 * (lo + hi)
-            queue.append({**bx, n: (m, hi)})
-            queue.append({**bx, n: (lo, m)})
+            keep = frozenset(done)
+            queue.append(({**bx, n: (m, hi)}, keep))
+            queue.append(({**bx, n: (lo, m)}, keep))
     return RobustCertificate(True, method, boxes, worst, None)
 
 
