@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from flint import acb, acb_poly, arb, arb_poly
+from flint import acb, acb_poly, arb, arb_mat
 
 from ._validate import ValidationError, check_positive
 from .llewellyn_poly import (
@@ -55,8 +55,10 @@ from .plant import MAX_DELAY, Plant, resolve_plant
 
 __all__ = [
     "FP_PARAMETERS",
+    "BallPolynomial",
     "RobustCertificate",
     "ball_sign_polynomials",
+    "fp_ball_polynomials",
     "general_certificate",
     "robust_certificate",
 ]
@@ -176,55 +178,214 @@ def ball_sign_polynomials(
     return [p1, p2, rr[1:]], den  # R = u·R′: its constant term is 0 identically
 
 
+class _Dual:
+    """An arb with its gradient in three variables (forward differentiation, + − × only)."""
+
+    __slots__ = ("d", "v")
+
+    def __init__(self, v: Any, d: tuple[Any, ...]) -> None:
+        self.v = v
+        self.d = d
+
+    @staticmethod
+    def lift(x: Any) -> _Dual:
+        if isinstance(x, _Dual):
+            return x
+        z = arb(0)
+        return _Dual(arb(x), (z, z, z))
+
+    def __add__(self, o: Any) -> _Dual:
+        o = _Dual.lift(o)
+        return _Dual(self.v + o.v, tuple(x + y for x, y in zip(self.d, o.d, strict=True)))
+
+    __radd__ = __add__
+
+    def __sub__(self, o: Any) -> _Dual:
+        o = _Dual.lift(o)
+        return _Dual(self.v - o.v, tuple(x - y for x, y in zip(self.d, o.d, strict=True)))
+
+    def __rsub__(self, o: Any) -> _Dual:
+        return _Dual.lift(o) - self
+
+    def __mul__(self, o: Any) -> _Dual:
+        o = _Dual.lift(o)
+        a, b = self.v, o.v
+        return _Dual(a * b, tuple(a * y + b * x for x, y in zip(self.d, o.d, strict=True)))
+
+    __rmul__ = __mul__
+
+
+def fp_ball_polynomials(
+    kfp: float, bfp: float, g: float, mv: arb, bv: arb, te: arb
+) -> list[BallPolynomial]:
+    """The sign polynomials of C1, C2, C3 (no delay, no damping) over a box of plants, with
+    the mean value form in (a0, 1/Bv, Kfp·Te/2) (``BallPolynomial``).
+
+    Parameters
+    ----------
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    mv, bv, te : flint.arb
+        Balls of Mv (kg), Bv (N·s/m), Te (s).
+
+    Returns
+    -------
+    list of BallPolynomial
+        q1, q2 and r3 of ``models.llewellyn_poly`` (C3 ∝ u·r3), ascending in u.
+    """
+    x = (-((-bv * te / mv).expm1()), 1 / bv, kfp * te / 2)
+    b_, g_ = arb(bfp), arb(g)
+    z, one = arb(0), arb(1)
+    units = ((one, z, z), (z, one, z), (z, z, one))
+    dual = llewellyn_coefficients(
+        _Dual(x[0], units[0]),
+        _Dual(x[1], units[1]),
+        _Dual.lift(b_),
+        _Dual(x[2], units[2]),
+        _Dual.lift(g_),
+    )
+    mids = [arb(v.mid()) for v in x]
+    centre = llewellyn_coefficients(mids[0], mids[1], b_, mids[2], g_)
+    dev = tuple(v - m for v, m in zip(x, mids, strict=True))
+    out = []
+    for name in ("q1", "q2", "r3"):
+        ds = [_Dual.lift(c) for c in dual[name]]
+        out.append(
+            BallPolynomial(
+                coeffs=[d.v for d in ds],
+                centre=[arb(c) for c in centre[name]],
+                grads=[d.d for d in ds],
+                dev=dev,
+            )
+        )
+    return out
+
+
 # -- positivity of a ball polynomial on an interval ------------------------------------------------
 _POS, _NEG, _UNKNOWN = 1, -1, 0
 
 
-def _binom_ratios(n: int) -> list[list[float]]:
-    out = []
-    for i in range(n + 1):
-        out.append([math.comb(i, k) / math.comb(n, k) for k in range(i + 1)])
-    return out
+_RATIO_MATS: dict[int, arb_mat] = {}
 
 
-_RATIOS: dict[int, list[list[float]]] = {}
+def _ratio_mat(n: int) -> arb_mat:
+    """R with b = R·q: R_ik = C(i,k)/C(n,k) for k ≤ i (exact rationals as balls)."""
+    m = _RATIO_MATS.get(n)
+    if m is None:
+        m = _RATIO_MATS[n] = arb_mat(
+            [
+                [arb(math.comb(i, k)) / math.comb(n, k) if k <= i else 0 for k in range(n + 1)]
+                for i in range(n + 1)
+            ]
+        )
+    return m
 
 
-def _bernstein(c: list[arb], a: float, b: float) -> tuple[int, float]:
+@dataclass(frozen=True)
+class BallPolynomial:
+    """A polynomial in u whose coefficients depend on parameters x in a box, enclosed twice.
+
+    ``coeffs`` enclose each coefficient over the box; ``centre`` at the box's centre; ``grads``
+    enclose each coefficient's gradient over the box and ``dev`` = box − centre. A linear
+    form Σ w_j·c_j (a value, a Bernstein coefficient) is then enclosed both naively and by
+    the mean value form Σ w_j·centre_j + Σ_l (Σ_j w_j·∂c_j/∂x_l)·dev_l, which keeps the
+    correlation between coefficients (they depend on the same parameters); the two are
+    intersected.
+    """
+
+    coeffs: list[arb]
+    centre: list[arb] | None = None
+    grads: list[tuple[arb, ...]] | None = None
+    dev: tuple[arb, ...] | None = None
+
+    def linear(self, w: list[arb]) -> arb:
+        """An enclosure of Σ w_j·c_j over the box."""
+        naive = sum((wj * cj for wj, cj in zip(w, self.coeffs, strict=False)), arb(0))
+        if self.centre is None or self.grads is None or self.dev is None:
+            return naive
+        mvf = sum((wj * cj for wj, cj in zip(w, self.centre, strict=False)), arb(0))
+        for ll, dv in enumerate(self.dev):
+            mvf += sum((wj * g[ll] for wj, g in zip(w, self.grads, strict=False)), arb(0)) * dv
+        return _intersect(naive, mvf)
+
+
+def _intersect(x: arb, y: arb) -> arb:
+    """The intersection of two enclosures of one quantity (outward-rounded)."""
+    lo = max(float(x.lower()), float(y.lower()))
+    hi = min(float(x.upper()), float(y.upper()))
+    if not lo <= hi:  # NaN, or (impossible for true enclosures) disjoint: keep the first
+        return x
+    return _ball(math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf))
+
+
+def _as_poly(c: list[arb] | BallPolynomial) -> BallPolynomial:
+    return c if isinstance(c, BallPolynomial) else BallPolynomial(list(c))
+
+
+def _bernstein(poly: BallPolynomial, a: float, b: float) -> tuple[int, float]:
     """Sign of p on [a, b] from its Bernstein coefficients: (+1, nan) > 0 there, (−1, u) < 0 at
     u (an end or the middle), (0, nan) undecided.
+
+    With u = a + (b − a)·x, the Bernstein coefficient i is Σ_j T_ij·c_j,
+    T_ij = Σ_{k ≤ min(i, j)} C(i,k)/C(n,k)·C(j,k)·a^(j−k)·(b − a)^k: a linear form in the
+    coefficients, enclosed by ``BallPolynomial.linear``; the first and last are p(a), p(b).
     """
-    n = len(c) - 1
-    q = arb_poly(c)(arb_poly([arb(a), arb(b) - arb(a)])).coeffs()
-    q = q + [arb(0)] * (n + 1 - len(q))
-    if q[0] < 0:
+    n = len(poly.coeffs) - 1
+    aa, ww = arb(a), arb(b) - arb(a)
+    apow = [arb(1)]
+    wpow = [arb(1)]
+    for _ in range(n):
+        apow.append(apow[-1] * aa)
+        wpow.append(wpow[-1] * ww)
+    # Taylor shift S (q = S·c, q_k = Σ_j C(j,k)·a^(j−k)·w^k·c_j), then Bernstein b = R·q.
+    shift = arb_mat(
+        [
+            [math.comb(j, k) * apow[j - k] * wpow[k] if j >= k else 0 for j in range(n + 1)]
+            for k in range(n + 1)
+        ]
+    )
+    cols = [poly.coeffs]
+    mvf = poly.centre is not None and poly.grads is not None and poly.dev is not None
+    if mvf:
+        assert poly.centre is not None and poly.grads is not None and poly.dev is not None
+        cols.append(poly.centre)
+        cols.extend([g[ll] for g in poly.grads] for ll in range(len(poly.dev)))
+    prod = _ratio_mat(n) * (shift * arb_mat([list(r) for r in zip(*cols, strict=True)]))
+    bs = [prod[i, 0] for i in range(n + 1)]
+    if mvf:
+        assert poly.dev is not None
+        for i in range(n + 1):
+            m = prod[i, 1]
+            for ll, dv in enumerate(poly.dev):
+                m += prod[i, 2 + ll] * dv
+            bs[i] = _intersect(bs[i], m)
+    if bs[0] < 0:
         return _NEG, a
-    if sum(q, arb(0)) < 0:
+    if bs[n] < 0:
         return _NEG, b
-    rat = _RATIOS.get(n)
-    if rat is None:
-        rat = _RATIOS[n] = _binom_ratios(n)
-    for i in range(n + 1):
-        bi = sum((q[k] * rat[i][k] for k in range(i + 1)), arb(0))
-        if not bi > 0:
-            m = 0.5 * (a + b)
-            if arb_poly(c)(arb(m)) < 0:
-                return _NEG, m
-            return _UNKNOWN, math.nan
-    return _POS, math.nan
+    if all(x > 0 for x in bs):
+        return _POS, math.nan
+    u_mid = 0.5 * (a + b)
+    mm = arb(u_mid)
+    if poly.linear([mm**j for j in range(n + 1)]) < 0:
+        return _NEG, u_mid
+    return _UNKNOWN, math.nan
 
 
-def positive_on(c: list[arb], a: float, b: float, pieces: int = U_PIECES) -> tuple[int, float]:
+def positive_on(
+    c: list[arb] | BallPolynomial, a: float, b: float, pieces: int = U_PIECES
+) -> tuple[int, float]:
     """Whether the ball polynomial ``c`` (ascending in u) is > 0 on [a, b] for every point of
     its coefficients: (+1, nan) proven, (−1, u) negative at u for every point, (0, nan)
     undecided within ``pieces`` sub-intervals (split geometrically across decades).
     """
+    poly = _as_poly(c)
     stack = [(a, b)]
     used = 0
     while stack:
         lo, hi = stack.pop()
         used += 1
-        s, u = _bernstein(c, lo, hi)
+        s, u = _bernstein(poly, lo, hi)
         if s == _NEG:
             return _NEG, u
         if s == _POS:
@@ -561,7 +722,8 @@ def robust_certificate(
         bx, proven = queue.pop()
         boxes += 1
         balls = {n: _ball(*bx[n]) for n in FP_PARAMETERS}
-        signs, _ = ball_sign_polynomials(k, b, gg, balls["mv"], balls["bv"], balls["te"], nd, bo)
+        signs = ball_sign_polynomials(k, b, gg, balls["mv"], balls["bv"], balls["te"], nd, bo)[0]
+        mean_value: list[BallPolynomial] | None = None
         u_lo, u_hi = _u_range(lo_w, hi_w, bx["te"][0], bx["te"][1])
         split = False
         done = set(proven)
@@ -569,6 +731,13 @@ def robust_certificate(
             if i in done:
                 continue
             s, _u = positive_on(signs[i], u_lo, u_hi, BOX_U_PIECES)
+            if s == _UNKNOWN and nd == 0 and bo == 0.0:
+                # The naive enclosure is cheap; the mean value form, tighter, decides more.
+                if mean_value is None:
+                    mean_value = fp_ball_polynomials(
+                        k, b, gg, balls["mv"], balls["bv"], balls["te"]
+                    )
+                s, _u = positive_on(mean_value[i], u_lo, u_hi, BOX_U_PIECES)
             if s == _POS:
                 done.add(i)
                 continue

@@ -334,3 +334,24 @@ def test_batched_nominal_check_agrees_with_the_scalar_certificate() -> None:
     )
     assert 0 < ok.sum() < len(ok)  # a mix: the check decides both ways
     np.testing.assert_array_equal(ok, ref)
+
+
+def test_ball_enclosures_contain_every_plant_of_the_box() -> None:
+    """Naive and mean-value enclosures of the sign polynomials' values hold every point plant."""
+    rng = np.random.default_rng(5)
+    k, b, g = 100.0, 2.0, 0.4
+    box = {"mv": (0.32, 0.48), "bv": (0.08, 0.12), "te": (0.0049, 0.0051)}
+    balls = {n: robust._ball(*box[n]) for n in box}
+    mean = robust.fp_ball_polynomials(k, b, g, balls["mv"], balls["bv"], balls["te"])
+    naive, _ = robust.ball_sign_polynomials(k, b, g, balls["mv"], balls["bv"], balls["te"])
+    for _ in range(200):
+        mv, bv, te = (float(rng.uniform(*box[n])) for n in ("mv", "bv", "te"))
+        u = float(rng.uniform(0.0, 0.02))
+        pt, _ = robust.ball_sign_polynomials(k, b, g, arb(mv), arb(bv), arb(te))
+        for i in range(3):
+            value = sum(float(c.mid()) * u**j for j, c in enumerate(pt[i]))
+            for poly in (mean[i], robust.BallPolynomial(naive[i])):
+                enc = poly.linear([arb(u) ** j for j in range(len(poly.coeffs))])
+                slack = 1e-12 * abs(value)  # the point value is itself a float of a ball
+                assert float(enc.lower()) <= value + slack
+                assert value - slack <= float(enc.upper())
