@@ -13,6 +13,7 @@ from .fp import FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights
 from .requests import PARETO
 from .result import AppliedScaling, ParetoPoint, ParetoResult
+from .robust import is_general, nominal_certificate
 from .tune import context
 
 __all__ = ["ParetoResult", "pareto"]
@@ -101,6 +102,11 @@ def pareto(
     for sol in sols:
         if sol.status != "optimal":
             continue
+        certified, w_c = sol.certified, sol.w_c
+        if is_general(opts):
+            # With a delay or an operator damping: the point's own two-port decides.
+            cert, _ = nominal_certificate(opts, sol.kfp, sol.bfp, sol.g)
+            certified, w_c = cert.certified, cert.w_c
         pts.append(
             {
                 **{
@@ -109,8 +115,8 @@ def pareto(
                     if k != "damping_error"
                 },
                 "gains": {"kfp": sol.kfp, "bfp": sol.bfp, "gn": sol.g * af / ad},
-                "certified": sol.certified,
-                "w_c": sol.w_c,
+                "certified": certified,
+                "w_c": w_c,
             }
         )
     ec = np.array([p["contact_error"] for p in pts])

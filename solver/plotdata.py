@@ -33,6 +33,7 @@ from .curves import impedance_curves, llewellyn_curves
 from .options import Gains, TuneOptions, coerce_gains
 from .requests import PLOT_BODE, PLOT_LLEWELLYN, PLOT_REGION, REQUESTS, RequestDef
 from .result import TuneResult, clean
+from .robust import is_general, nominal_certificate
 
 __all__ = ["PLOT_KINDS", "InfeasiblePlotError", "plot_data"]
 
@@ -214,7 +215,11 @@ def llewellyn_data(
                 f"(C(z) and the conditions repeat beyond it), got {hi!r}",
             )
     w = np.linspace(lo, hi, n)
-    w_c = models.first_failure(case.af, case.ad, g.kfp, g.bfp, g.gn, plant, w_min=band.w_min)
+    if is_general(case.opts):  # the delayed, damped two-port the request describes
+        gs = g.gn * case.ad / case.af
+        w_c = nominal_certificate(case.opts, g.kfp, g.bfp, gs)[0].w_c
+    else:
+        w_c = models.first_failure(case.af, case.ad, g.kfp, g.bfp, g.gn, plant, w_min=band.w_min)
     return {
         "kind": "llewellyn",
         **_header(case, "fp", g),
