@@ -1,0 +1,66 @@
+"""The engine with the new fields: what it certifies is the two-port the request describes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bilatune import models, solver
+from bilatune.models import robust
+
+BOX = {"mv": [0.36, 0.44], "bv": [0.09, 0.11]}
+
+
+@pytest.mark.parametrize(("delay", "damping"), [(1, 0.0), (2, 0.0), (0, 1.0), (3, 0.5)])
+def test_tune_certifies_its_gains_on_the_requested_two_port(delay: int, damping: float) -> None:
+    r = solver.tune(2.4, plant={"delay": delay}, operator_damping=damping).to_dict()
+    p = models.Plant(delay=delay)
+    if r["status"] == "optimal":
+        g = r["gains"]
+        gs = g["gn"] * r["scaling"]["ad"] / r["scaling"]["af"]
+        cert = robust.general_certificate(
+            g["kfp"], g["bfp"], gs, p, 0.01, 35.0, delay=delay, operator_damping=damping
+        )
+        assert cert.certified and r["stability"]["certified"]
+        assert r["stability"]["w_c"] == cert.w_c
+        w = np.geomspace(0.01, 35.0, 20_001)
+        c = models.llewellyn(
+            *[r["scaling"][k] for k in ("af", "ad")],
+            g["kfp"],
+            g["bfp"],
+            g["gn"],
+            w,
+            p,
+            operator_damping=damping,
+        )
+        assert min(float(np.min(x)) for x in c) >= 0.0
+    else:
+        assert r["diagnosis"]["reason"] == "certification"
+        assert r["stability"]["certified"] is False
+
+
+def test_analyze_reports_the_damped_certificate() -> None:
+    gains = {"kfp": 20.0, "bfp": 1.0, "gn": 0.05 * 6e6 / 5e4}
+    sc = {"af": 6e6, "ad": 5e4}
+    plain = solver.analyze(2.4, gains=gains, scaling=sc, points=10).to_dict()["stability"]
+    damped = solver.analyze(
+        2.4, gains=gains, scaling=sc, points=10, operator_damping=0.5
+    ).to_dict()["stability"]
+    assert plain["llewellyn_on_band"] is False and damped["llewellyn_on_band"] is True
+    assert damped["w_c"] > plain["w_c"]
+
+
+def test_sweep_reports_the_robust_certificate_per_kc() -> None:
+    rs = [r.to_dict() for r in solver.sweep([0.5, 2.4, 10.0], uncertainty=BOX)]
+    for r in rs:
+        rob = r["stability"]["robust"]
+        assert rob["certified"] in (True, False, None)
+        if rob["certified"] is False:
+            assert rob["counterexample"]["value"] < 0.0
+
+
+def test_tune_with_uncertainty_keeps_the_nominal_answer() -> None:
+    a = solver.tune(2.4).to_dict()
+    b = solver.tune(2.4, uncertainty=BOX).to_dict()
+    assert a["gains"] == b["gains"]
+    assert {k: v for k, v in b["stability"].items() if k != "robust"} == a["stability"]
