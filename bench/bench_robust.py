@@ -88,7 +88,14 @@ def main() -> None:
     gains, sc = r["gains"], r["scaling"]
     g = gains["gn"] * sc["ad"] / sc["af"]
     case(
-        "paper's case, default tuning's gains", gains["kfp"], gains["bfp"], g, gains["gn"], 35.0, 50
+        "paper's case, default tuning's gains",
+        gains["kfp"],
+        gains["bfp"],
+        g,
+        gains["gn"],
+        35.0,
+        50,
+        True,
     )
     case("paper's gains on 0.01-25 rad/s", 100.0, 2.0, 48.0 * 5e4 / 6e6, 48.0, 25.0, 5)
     t0 = time.perf_counter()

@@ -195,22 +195,29 @@ class _Dual:
         return _Dual(arb(x), (z, z, z))
 
     def __add__(self, o: Any) -> _Dual:
-        o = _Dual.lift(o)
-        return _Dual(self.v + o.v, tuple(x + y for x, y in zip(self.d, o.d, strict=True)))
+        if not isinstance(o, _Dual):
+            return _Dual(self.v + o, self.d)
+        a, b = self.d, o.d
+        return _Dual(self.v + o.v, (a[0] + b[0], a[1] + b[1], a[2] + b[2]))
 
     __radd__ = __add__
 
     def __sub__(self, o: Any) -> _Dual:
-        o = _Dual.lift(o)
-        return _Dual(self.v - o.v, tuple(x - y for x, y in zip(self.d, o.d, strict=True)))
+        if not isinstance(o, _Dual):
+            return _Dual(self.v - o, self.d)
+        a, b = self.d, o.d
+        return _Dual(self.v - o.v, (a[0] - b[0], a[1] - b[1], a[2] - b[2]))
 
     def __rsub__(self, o: Any) -> _Dual:
-        return _Dual.lift(o) - self
+        a = self.d
+        return _Dual(o - self.v, (-a[0], -a[1], -a[2]))
 
     def __mul__(self, o: Any) -> _Dual:
-        o = _Dual.lift(o)
-        a, b = self.v, o.v
-        return _Dual(a * b, tuple(a * y + b * x for x, y in zip(self.d, o.d, strict=True)))
+        a = self.d
+        if not isinstance(o, _Dual):
+            return _Dual(self.v * o, (a[0] * o, a[1] * o, a[2] * o))
+        x, y, b = self.v, o.v, o.d
+        return _Dual(x * y, (x * b[0] + y * a[0], x * b[1] + y * a[1], x * b[2] + y * a[2]))
 
     __rmul__ = __mul__
 
