@@ -88,7 +88,8 @@ class Plant:
         unit="",
         kind="int",
         help="Transmission delay in each direction between the master's controller and the "
-        "slave's (samples); FP's two-port and DFF's sampled loop (2·delay in its loop) carry it",
+        "slave's, in samples (count); FP's two-port and DFF's sampled loop, which has "
+        "2·delay samples in its loop, carry it",
         ge=0,
         le=MAX_DELAY,
     )

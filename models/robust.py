@@ -41,12 +41,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from flint import acb, acb_poly, arb, arb_mat
+from flint import acb, acb_poly, arb, arb_mat, arb_poly
 
 from ._validate import ValidationError, check_positive
 from .llewellyn_poly import (
     LlewellynCertificate,
     _cauchy,
+    _horner,
     _real_roots,
     llewellyn_certificate,
     llewellyn_coefficients,
@@ -333,31 +334,26 @@ def _bernstein(poly: BallPolynomial, a: float, b: float) -> tuple[int, float]:
     """Sign of p on [a, b] from its Bernstein coefficients: (+1, nan) > 0 there, (−1, u) < 0 at
     u (an end or the middle), (0, nan) undecided.
 
-    With u = a + (b − a)·x, the Bernstein coefficient i is Σ_j T_ij·c_j,
-    T_ij = Σ_{k ≤ min(i, j)} C(i,k)/C(n,k)·C(j,k)·a^(j−k)·(b − a)^k: a linear form in the
-    coefficients, enclosed by ``BallPolynomial.linear``; the first and last are p(a), p(b).
+    With u = a + (b − a)·x, q(x) = p(u) (the Taylor shift, in ball arithmetic) and the
+    Bernstein coefficients are b_i = Σ_{k ≤ i} C(i,k)/C(n,k)·q_k; the first and last are p(a)
+    and p(b). Both maps are linear in p's coefficients, so a ``BallPolynomial``'s mean value
+    form goes through them column by column.
     """
     n = len(poly.coeffs) - 1
-    aa, ww = arb(a), arb(b) - arb(a)
-    apow = [arb(1)]
-    wpow = [arb(1)]
-    for _ in range(n):
-        apow.append(apow[-1] * aa)
-        wpow.append(wpow[-1] * ww)
-    # Taylor shift S (q = S·c, q_k = Σ_j C(j,k)·a^(j−k)·w^k·c_j), then Bernstein b = R·q.
-    shift = arb_mat(
-        [
-            [math.comb(j, k) * apow[j - k] * wpow[k] if j >= k else 0 for j in range(n + 1)]
-            for k in range(n + 1)
-        ]
-    )
+    shift = arb_poly([arb(a), arb(b) - arb(a)])  # u = a + (b − a)·x
+
+    def taylor(c: list[arb]) -> list[arb]:
+        q = arb_poly(c)(shift).coeffs()
+        return q + [arb(0)] * (n + 1 - len(q))
+
     cols = [poly.coeffs]
     mvf = poly.centre is not None and poly.grads is not None and poly.dev is not None
     if mvf:
         assert poly.centre is not None and poly.grads is not None and poly.dev is not None
         cols.append(poly.centre)
         cols.extend([g[ll] for g in poly.grads] for ll in range(len(poly.dev)))
-    prod = _ratio_mat(n) * (shift * arb_mat([list(r) for r in zip(*cols, strict=True)]))
+    qs = [taylor(c) for c in cols]
+    prod = _ratio_mat(n) * arb_mat([list(r) for r in zip(*qs, strict=True)])
     bs = [prod[i, 0] for i in range(n + 1)]
     if mvf:
         assert poly.dev is not None
@@ -422,16 +418,21 @@ def _check(delay: int, operator_damping: float) -> tuple[int, float]:
 
 
 def _first_failure_u(c: list[float], lo: float, hi: float) -> float | None:
-    """First u in [lo, hi] where the float polynomial turns negative (None: none found)."""
+    """First u in [lo, hi] where the float polynomial turns negative (None: none found).
+
+    Raises ``ArithmeticError`` where floats cannot carry it (overflow at a large u).
+    """
     while len(c) > 1 and c[-1] == 0.0:
         c = c[:-1]
-    val0 = sum(ck * lo**k for k, ck in enumerate(c))
-    if val0 < 0.0:
+    if _horner(c, lo) < 0.0:
         return lo
     top = hi if math.isfinite(hi) else max(_cauchy(c), 2.0 * max(lo, 1.0))
+    if not math.isfinite(top) or not all(math.isfinite(x) for x in c):
+        raise ArithmeticError("the polynomial's scale is beyond floating point")
     for x in _real_roots(c, lo, top):
-        eps = 1e-9 * max(x, 1e-300)
-        after = sum(ck * (x + eps) ** k for k, ck in enumerate(c))
+        after = _horner(c, x * (1.0 + 1e-9))
+        if not math.isfinite(after):
+            raise ArithmeticError("the polynomial's value is beyond floating point")
         if after < 0.0:
             return x
     return None
@@ -456,7 +457,8 @@ def general_certificate(
     point plant) and their positivity on the band's u-interval proven from Bernstein
     coefficients; a sign they cannot decide falls back to the dense grid of the two-port
     (method "grid"). ``w_c``, the first failure up to ``w_limit``, is the first sign change
-    of the polynomials' midpoints (to ~1e-12 relative).
+    of the polynomials' midpoints (to ~1e-12 relative), or, where floats cannot follow the
+    polynomials up to π/Te (long delays), the dense grid's first failure refined by bisection.
 
     Parameters
     ----------
@@ -491,21 +493,29 @@ def general_certificate(
     verdicts = [positive_on(c, u_lo, u_hi, 4 * U_PIECES)[0] for c in signs]
     u_lim = math.inf if lim >= p.nyquist * (1 - 1e-13) else (math.tan(0.5 * lim * p.te)) ** 2
     first, which = math.inf, None
-    for i, c in enumerate(signs, 1):
-        u = _first_failure_u([float(x.mid()) for x in c], u_lo, u_lim)
-        if u is not None and u < first:
-            first, which = u, i
-    w_c = (
-        None
-        if which is None
-        else (lo_w if first <= u_lo else 2 * math.atan(math.sqrt(first)) / p.te)
-    )
+    try:
+        for i, c in enumerate(signs, 1):
+            u = _first_failure_u([float(x.mid()) for x in c], u_lo, u_lim)
+            if u is not None and u < first:
+                first, which = u, i
+    except (ArithmeticError, ValueError):
+        # Floats cannot follow the polynomials up to π/Te (a long delay): w_c from the grid.
+        grid = _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
+        first, which = math.inf, grid.condition
+        w_c = grid.w_c
+    else:
+        w_c = None
+        if which is not None:
+            w_c = lo_w if first <= u_lo else 2 * math.atan(math.sqrt(first)) / p.te
     if all(v == _POS for v in verdicts):
         if w_c is not None and w_c <= hi_w:
             w_c = None  # the proof wins over the midpoint's rounding: no failure on the band
         return LlewellynCertificate(True, w_c, which if w_c is not None else None, "exact")
     if any(v == _NEG for v in verdicts):
-        return LlewellynCertificate(False, w_c if w_c is not None else lo_w, which, "exact")
+        if w_c is None or w_c > hi_w:  # the floats missed the proven failure: the grid finds it
+            grid = _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
+            w_c, which = grid.w_c, grid.condition
+        return LlewellynCertificate(False, w_c, which, "exact")
     return _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
 
 
@@ -523,7 +533,17 @@ def _grid(
         return LlewellynCertificate(True, None, None, "grid")
     i = int(bad[0])
     which = int(np.flatnonzero(c[:, i] < 0.0)[0]) + 1
-    return LlewellynCertificate(bool(w[i] > hi), float(w[i]), which, "grid")
+    if i == 0:
+        return LlewellynCertificate(False, lo, which, "grid")
+    a_, b_ = float(w[i - 1]), float(w[i])
+    while b_ - a_ > 1e-12 * a_:  # bisection to the sign change
+        m = math.sqrt(a_ * b_)
+        cm = llewellyn_normalized(k, b, g, [m], p, delay=nd, operator_damping=bo)
+        if any(float(x[0]) < 0.0 for x in cm):
+            b_ = m
+        else:
+            a_ = m
+    return LlewellynCertificate(bool(b_ > hi), b_, which, "grid")
 
 
 # -- the robust certificate ------------------------------------------------------------------

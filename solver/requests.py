@@ -75,6 +75,10 @@ _RULE_WEIGHTS = (
 )
 _RULE_BAND = "band.w_min < band.w_max < π/plant.te (the Nyquist frequency)"
 _RULE_TE = "plant.bv·plant.te/plant.mv must give exp(−Bv·Te/Mv) strictly between 0 and 1"
+_RULE_UNCERTAINTY = (
+    "each uncertainty interval [min, max] has min <= max and holds the nominal plant value; "
+    "band.w_max < π/te_max; Bv·Te/Mv over the box gives exp(−Bv·Te/Mv) strictly between 0 and 1"
+)
 
 
 def _options(*names: str) -> dict[str, Spec]:
@@ -122,7 +126,7 @@ TUNE = RequestDef(
     "A tuning: the cantilever and the problem (missing fields: the paper's)",
     {"kc": KC, **_TUNE_OPTIONS},
     ("kc",),
-    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 SWEEP = RequestDef(
@@ -130,7 +134,7 @@ SWEEP = RequestDef(
     "Many cantilevers, one problem: a list of kc or a grid {min, max, num, spacing}",
     {"kc": _kcs(MAX_SWEEP), **_TUNE_OPTIONS},
     ("kc",),
-    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 ANALYZE = RequestDef(
@@ -158,7 +162,12 @@ ANALYZE = RequestDef(
         ),
     },
     ("kc",),
-    ("gains is required for scheme fp and not taken by dff", _RULE_BAND, _RULE_TE),
+    (
+        "gains is required for scheme fp and not taken by dff",
+        _RULE_BAND,
+        _RULE_TE,
+        _RULE_UNCERTAINTY,
+    ),
 )
 
 PARETO = RequestDef(
@@ -172,7 +181,7 @@ PARETO = RequestDef(
         **_options(*_PROBLEM),
     },
     ("kc",),
-    (_RULE_BAND, _RULE_TE),
+    (_RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 PLOT_BODE = RequestDef(
@@ -188,7 +197,7 @@ PLOT_BODE = RequestDef(
         ),
     },
     ("kc",),
-    ("scheme dff takes no gains", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+    ("scheme dff takes no gains", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 PLOT_LLEWELLYN = RequestDef(
@@ -220,7 +229,7 @@ PLOT_LLEWELLYN = RequestDef(
         ),
     },
     ("kc",),
-    ("w_range stays below π/plant.te", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+    ("w_range stays below π/plant.te", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 
@@ -251,7 +260,7 @@ PLOT_REGION = RequestDef(
         "points": Spec("int", "", "Grid points per axis (count)", ge=2, le=1000, default=60),
     },
     (),
-    ("ad_range and af_range: low < high", _RULE_TE),
+    ("ad_range and af_range: low < high", _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 PLOT_SWEEP = RequestDef(
@@ -259,7 +268,7 @@ PLOT_SWEEP = RequestDef(
     "Tuned gains and transparency against kc (a sweep, plotted)",
     {"kc": _kcs(MAX_SWEEP_PLOT), **_TUNE_OPTIONS},
     ("kc",),
-    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE),
+    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
 )
 
 PLOT_PARETO = RequestDef(
@@ -298,6 +307,7 @@ _SIMULATE_RULES = (
     _RULE_WEIGHTS,
     _RULE_BAND,
     _RULE_TE,
+    _RULE_UNCERTAINTY,
 )
 
 SIMULATE = RequestDef(
@@ -341,6 +351,7 @@ EXPORT = RequestDef(
         _RULE_WEIGHTS,
         _RULE_BAND,
         _RULE_TE,
+        _RULE_UNCERTAINTY,
     ),
 )
 

@@ -100,10 +100,13 @@ class RobustPoint(Section):
     )
     te: float = out(unit="s", help="Sampling period Te", required=True)
     w: float = out(unit="rad/s", help="Angular frequency", required=True)
-    condition: int = out("int", help="Which Llewellyn condition: 1, 2 or 3", required=True)
+    condition: int = out(
+        "int", help="Which Llewellyn condition, 1, 2 or 3 (dimensionless)", required=True
+    )
     value: float = out(
-        unit="m/(N·s) for C1, C2; m²/(N·s)² for C3",
-        help="The condition's value (negative: it fails)",
+        unit="the unit of the value",
+        help="The condition's value, negative where it fails: m/(N·s) for C1 and C2, "
+        "m²/(N·s)² for C3",
         required=True,
     )
 
@@ -119,9 +122,15 @@ class RobustStability(Section):
         "the budget of boxes",
     )
     method: str = out("str", help="How it was decided", required=True)
-    boxes: int = out("int", help="Parameter boxes processed by the branch and bound (count)")
+    boxes: int | None = out(
+        "int",
+        help="Parameter boxes processed by the branch and bound (count); null: no search ran",
+    )
     worst: RobustPoint | None = out(
-        "group", group=RobustPoint, help="The smallest margin found (relative to its condition)"
+        "group",
+        group=RobustPoint,
+        help="The smallest margin found (relative to its condition); null where the "
+        "conditions are not FP's (DFF)",
     )
     counterexample: RobustPoint | None = out(
         "group",
@@ -177,7 +186,7 @@ class Stability(Section):
         "group",
         group=RobustStability,
         help="With uncertainty: the certificate on the whole box (FP: Llewellyn; DFF: the "
-        "sampled bound's minimum over the box); absent without uncertainty",
+        "sampled bound's minimum over the box); absent (never null) without uncertainty",
     )
 
     _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band", "robust"})
@@ -364,24 +373,27 @@ class DffReport(Section):
     )
     r_max_sampled_robust: float | None = out(
         unit="",
-        help="With uncertainty: a lower bound of γs/keq over the box, attained (to its "
-        "tolerance) at robust_plant; the verdict uses it",
+        help="With uncertainty: a proven lower bound of γs/keq over the box, which the "
+        "verdict uses; absent (never null) without uncertainty",
     )
     r_max_sampled_attained: float | None = out(
         unit="",
         help="With uncertainty: γs/keq of robust_plant, the smallest found; the minimum over "
-        "the box lies between r_max_sampled_robust and this",
+        "the box lies between r_max_sampled_robust and this; absent (never null) without",
     )
     robust_plant: RobustPlant | None = out(
         "group",
         group=RobustPlant,
-        help="With uncertainty: the plant of the box attaining r_max_sampled_attained",
+        help="With uncertainty: the plant of the box attaining r_max_sampled_attained; "
+        "absent (never null) without",
     )
-    robust_boxes: int | None = out("int", help="With uncertainty: plant boxes searched (count)")
+    robust_boxes: int | None = out(
+        "int", help="With uncertainty: plant boxes searched (count); absent (never null) without"
+    )
     robust_converged: bool | None = out(
         "bool",
         help="With uncertainty: whether the gap between the proven bound and the attained "
-        "value closed to 2 %",
+        "value closed to 2 %; absent (never null) without",
     )
 
     _OMIT_NONE = frozenset(

@@ -20,6 +20,7 @@ from .result import RobustPoint, RobustStability
 
 __all__ = [
     "MINIMA_POINTS",
+    "ROBUST_BOXES",
     "dff_robust_stability",
     "is_general",
     "nominal_certificate",
@@ -28,6 +29,9 @@ __all__ = [
 
 #: Grid of the reported minima with delay or damping (the certificate itself is proven).
 MINIMA_POINTS = 4001
+#: Boxes of a request's robust certificate without delay; with d samples of delay the
+#: polynomials have degree 2 + 2d and each box costs ~(1 + d)² more: the budget shrinks so.
+ROBUST_BOXES = 4000
 
 
 def is_general(opts: TuneOptions) -> bool:
@@ -92,6 +96,7 @@ def robust_stability(
         opts.band.w_max,
         gn=gn,
         operator_damping=opts.operator_damping,
+        max_boxes=max(16, ROBUST_BOXES // (1 + opts.plant.delay) ** 2),
     )
     return RobustStability(
         certified=rc.certified,

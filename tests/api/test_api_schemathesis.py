@@ -87,6 +87,32 @@ def _repair_band(body: dict[str, Any]) -> None:
     band["w_min"], band["w_max"] = lo, hi
 
 
+def _repair_uncertainty(body: dict[str, Any]) -> None:
+    """Each interval holds the nominal plant value (within a factor 2 of it), te_max keeps the
+    band below its Nyquist frequency, and Bv·Te/Mv over the box stays a sampled coupling's."""
+    unc = body.get("uncertainty")
+    if not isinstance(unc, dict):
+        return
+    plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
+    nominal = {"mv": 0.4, "bv": 0.1, "tau1": 1.35e-3, "tau2": 0.57e-3, "te": 0.005}
+    nominal.update({k: v for k, v in plant.items() if k in nominal})
+    for name, pair in unc.items():
+        if not (isinstance(pair, list) and len(pair) == 2 and name in nominal):
+            continue
+        x = nominal[name]
+        lo, hi = sorted(float(v) for v in pair)
+        pair[:] = [min(max(lo, x / 2), x), max(min(hi, 2 * x), x)]
+    band = body.get("band") if isinstance(body.get("band"), dict) else {}
+    w_max = band.get("w_max", 35.0)
+    te = unc.get("te")
+    if isinstance(te, list) and len(te) == 2:
+        te[1] = max(min(te[1], 0.95 * math.pi / w_max), nominal["te"])
+    box = {n: unc[n] if isinstance(unc.get(n), list) else [nominal[n]] * 2 for n in nominal}
+    if box["bv"][1] * box["te"][1] / box["mv"][0] > MAX_POLE_TE:
+        for n in ("mv", "bv", "te"):
+            unc[n] = None
+
+
 def _repair_range(pair: Any) -> None:
     if isinstance(pair, list) and len(pair) == 2 and all(isinstance(v, float | int) for v in pair):
         lo, hi = sorted(pair)
@@ -196,6 +222,7 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
         return case
     _repair_plant(case.body)
     _repair_band(case.body)
+    _repair_uncertainty(case.body)
     _repair_rules(case.path, case.body)
     for key in ("w_range", "ad_range", "af_range"):
         _repair_range(case.body.get(key))
