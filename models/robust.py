@@ -695,6 +695,8 @@ def robust_certificate(
     k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
     gn = check_positive("gn", gn)
     lo_w, hi_w = check_positive("w_min", w_min), check_positive("w_max", w_max)
+    if lo_w >= hi_w:
+        raise ValidationError("w_min", f"must be < w_max ({hi_w!r} rad/s), got {lo_w!r}")
     full = {
         n: (float(getattr(p0, n)), float(getattr(p0, n)))
         for n in ("mv", "bv", "tau1", "tau2", "te")
@@ -702,7 +704,10 @@ def robust_certificate(
     for name, iv in box.items():
         if name not in full:
             raise ValidationError(name, f"unknown parameter (allowed: {', '.join(full)})")
-        full[name] = (float(iv[0]), float(iv[1]))
+        lo_v, hi_v = float(iv[0]), float(iv[1])
+        if not (0.0 < lo_v <= hi_v and math.isfinite(hi_v)):
+            raise ValidationError(name, f"must be [min, max] with 0 < min <= max, got {iv!r}")
+        full[name] = (lo_v, hi_v)
     if not hi_w < math.pi / full["te"][1]:
         raise ValidationError("te", "the band's top must stay below pi/te_max")
     dims = [n for n in FP_PARAMETERS if full[n][1] > full[n][0]]

@@ -355,3 +355,28 @@ def test_ball_enclosures_contain_every_plant_of_the_box() -> None:
                 slack = 1e-12 * abs(value)  # the point value is itself a float of a ball
                 assert float(enc.lower()) <= value + slack
                 assert value - slack <= float(enc.upper())
+
+
+def test_damper_absorbed_like_python_controls_feedback() -> None:
+    """p11 with the damper is python-control's feedback(p11, b) (negative feedback of the
+    handle's velocity through b): the sign of the absorption, on the frequency response."""
+    import control
+
+    k, b, gn = PAPER_GAINS
+    bo = 0.8
+    w = np.array([0.3, 5.0, 30.0, 150.0])
+    for d in (0, 1, 2):
+        p11 = models.admittance(AF, AD, k, b, gn, w, PLANT, delay=d)[0]
+        closed = control.feedback(control.frd(p11, w), bo)
+        ref = np.array([complex(closed.eval(x)) for x in w])
+        got = models.admittance(AF, AD, k, b, gn, w, PLANT, delay=d, operator_damping=bo)[0]
+        np.testing.assert_allclose(got, ref, rtol=1e-12)
+
+
+def test_robust_certificate_rejects_bad_boxes() -> None:
+    with pytest.raises(models.ValidationError) as e:
+        robust.robust_certificate(100.0, 2.0, 0.4, PLANT, {"mv": (0.5, 0.3)}, 0.01, 25.0)
+    assert e.value.field == "mv"
+    with pytest.raises(models.ValidationError) as e:
+        robust.robust_certificate(100.0, 2.0, 0.4, PLANT, {"te": (0.004, 0.2)}, 0.01, 25.0)
+    assert e.value.field == "te"
