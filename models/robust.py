@@ -818,9 +818,11 @@ def _counterexample(
         np.concatenate([np.geomspace(max(lo, start), hi, 513), np.geomspace(lo, hi, 513)])
     )
     c = _conditions_at(k, b, g, gn, p, w, nd, bo)
-    neg = np.flatnonzero((c < 0.0).any(axis=0))
-    if neg.size == 0:
+    # The most negative point relative to each condition's scale on the band: far from the
+    # rounding of a root, so its sign is the condition's.
+    scale = np.max(np.abs(c), axis=1)
+    rel = c / np.where(scale > 0.0, scale, 1.0)[:, None]
+    i, j = np.unravel_index(int(np.argmin(rel)), rel.shape)
+    if not c[i, j] < 0.0:
         return None
-    j = int(neg[0])
-    i = int(np.argmin(c[:, j]))
     return _point(p, float(w[j]), i + 1, float(c[i, j]))
