@@ -105,8 +105,9 @@ def _conj(p: acb_poly) -> acb_poly:
 def _re_even(p: acb_poly, n: int) -> list[arb]:
     """Re of the even coefficients of p (t² → u), padded to n; odd ones are 0 by symmetry."""
     cs = p.coeffs()
-    out = [cs[k].real if k < len(cs) else arb(0) for k in range(0, 2 * n, 2)]
-    return out
+    if len(cs) > 2 * n - 1:  # pragma: no cover - the degrees are fixed by the derivation
+        raise ArithmeticError(f"degree {len(cs) - 1} above the derivation's {2 * n - 2}")
+    return [cs[k].real if k < len(cs) else arb(0) for k in range(0, 2 * n, 2)]
 
 
 def ball_sign_polynomials(
@@ -488,6 +489,8 @@ def general_certificate(
     if lo_w >= hi_w:
         raise ValidationError("w_min", f"must be < w_max ({hi_w!r} rad/s), got {lo_w!r}")
     lim = p.nyquist if w_limit is None else check_positive("w_limit", w_limit)
+    if lim < hi_w:
+        raise ValidationError("w_limit", f"must be >= w_max ({hi_w!r} rad/s), got {lim!r}")
     signs, _ = ball_sign_polynomials(k, b, gg, arb(p.mv), arb(p.bv), arb(p.te), nd, bo)
     u_lo, u_hi = _u_range(lo_w, min(hi_w, p.nyquist * (1 - 1e-12)), p.te, p.te)
     verdicts = [positive_on(c, u_lo, u_hi, 4 * U_PIECES)[0] for c in signs]
