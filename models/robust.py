@@ -60,6 +60,7 @@ __all__ = [
     "RobustCertificate",
     "ball_sign_polynomials",
     "fp_ball_polynomials",
+    "general_ball_polynomials",
     "general_certificate",
     "robust_certificate",
 ]
@@ -147,37 +148,125 @@ def ball_sign_polynomials(
     if delay == 0 and operator_damping == 0.0:
         co = llewellyn_coefficients(a0, r, arb(bfp), h, arb(g))
         return [co["q1"], co["q2"], co["r3"]], co["den"]
+    signs, den = _general_numerators(
+        _const(a0), _const(r), _const(h), bfp, g, delay, operator_damping
+    )
+    return signs, den
+
+
+def _const(x: Any) -> acb_poly:
+    return acb_poly([acb(x)])
+
+
+class _DPoly:
+    """A complex polynomial in t with its gradient in three parameters (+ − × and conj)."""
+
+    __slots__ = ("d", "v")
+
+    def __init__(self, v: acb_poly, d: tuple[acb_poly, ...]) -> None:
+        self.v = v
+        self.d = d
+
+    def __add__(self, o: Any) -> _DPoly:
+        if isinstance(o, _DPoly):
+            return _DPoly(self.v + o.v, tuple(x + y for x, y in zip(self.d, o.d, strict=True)))
+        return _DPoly(self.v + o, self.d)
+
+    __radd__ = __add__
+
+    def __sub__(self, o: Any) -> _DPoly:
+        if isinstance(o, _DPoly):
+            return _DPoly(self.v - o.v, tuple(x - y for x, y in zip(self.d, o.d, strict=True)))
+        return _DPoly(self.v - o, self.d)
+
+    def __rsub__(self, o: Any) -> _DPoly:
+        return _DPoly(o - self.v, tuple(-x for x in self.d))
+
+    def __mul__(self, o: Any) -> _DPoly:
+        if isinstance(o, _DPoly):
+            return _DPoly(
+                self.v * o.v, tuple(self.v * y + o.v * x for x, y in zip(self.d, o.d, strict=True))
+            )
+        return _DPoly(self.v * o, tuple(x * o for x in self.d))
+
+    __rmul__ = __mul__
+
+    def conj(self) -> _DPoly:
+        return _DPoly(_conj(self.v), tuple(_conj(x) for x in self.d))
+
+
+def _cj(p: Any) -> Any:
+    return p.conj() if isinstance(p, _DPoly) else _conj(p)
+
+
+def _even(p: Any, n: int) -> list[Any]:
+    """``_re_even`` of a polynomial, or of a _DPoly: (value, gradient) per coefficient."""
+    if not isinstance(p, _DPoly):
+        return _re_even(p, n)
+    vals = _re_even(p.v, n)
+    grads = [_re_even(x, n) for x in p.d]
+    return [(v, tuple(g[k] for g in grads)) for k, v in enumerate(vals)]
+
+
+def _general_numerators(
+    a0: Any, r: Any, h: Any, bfp: float, g: float, delay: int, bo: float
+) -> tuple[list[list[Any]], list[Any]]:
+    """The numerators of C1, C2/gn, C3/gn/u and |N|² (see the module's derivation) from the
+    constant polynomials a0 = 1 − δ, r = 1/Bv, h = Kfp·Te/2 (``acb_poly`` or ``_DPoly``).
+
+    Returns the even parts' coefficients in u, as complex balls (real parts are the values)
+    or, for _DPoly inputs, (value, gradient) pairs of real balls.
+    """
     beta = a0 * r
     a1 = 2 - a0
     t = acb_poly([0, 1])
     nv = acb_poly([1, -_J])
-    dv = acb_poly([acb(a0), _J * a1])
-    nc = acb_poly([-_J * acb(h), acb(bfp)])
+    dv = a0 + a1 * acb_poly([0, _J])
+    nc = h * acb_poly([-_J]) + bfp * t
     pp = acb_poly([1, _J]) ** (2 * delay) if delay else acb_poly([1])
     mm = acb_poly([1, -_J]) ** (2 * delay) if delay else acb_poly([1])
     ss = acb_poly([1, 0, 1]) ** delay if delay else acb_poly([1])
-    bq = acb(beta)
-    a_ = bq * nv * (t * pp + g * nc * mm)
-    base = (t * dv + bq * nc * nv) * pp
-    btp = bq * t * nv * pp
-    b_ = base + operator_damping * btp
-    y_ = bq * nc * nv * ss
-    n_ = base + g * nc * dv * mm + operator_damping * a_
-    nb = _conj(n_)
+    a_ = beta * nv * (t * pp + g * nc * mm)
+    base = (t * dv + beta * nc * nv) * pp
+    btp = beta * t * nv * pp
+    b_ = base + bo * btp
+    y_ = beta * nc * nv * ss
+    n_ = base + g * nc * dv * mm + bo * a_
+    nb = _cj(n_)
     n = 3 + 2 * delay  # coefficients in u of every numerator (degree 2 + 2d)
-    p1 = _re_even(a_ * nb, n)
-    p2 = _re_even(b_ * nb, n)
-    rr = [
-        x + y - g * z
-        for x, y, z in zip(
-            _re_even(btp * nb, n),
-            _re_even(a_ * _conj(b_), n),
-            _re_even(y_ * _conj(y_), n),
-            strict=True,
-        )
-    ]
-    den = _re_even(n_ * nb, n)
+    p1 = _even(a_ * nb, n)
+    p2 = _even(b_ * nb, n)
+    rr = _even(btp * nb + a_ * _cj(b_) - g * (y_ * _cj(y_)), n)
+    den = _even(n_ * nb, n)
     return [p1, p2, rr[1:]], den  # R = u·R′: its constant term is 0 identically
+
+
+def general_ball_polynomials(
+    kfp: float, bfp: float, g: float, mv: arb, bv: arb, te: arb, delay: int, bo: float
+) -> list[BallPolynomial]:
+    """The sign polynomials with delay or damping over a box of plants, with the mean value
+    form in (a0, 1/Bv, Kfp·Te/2) (``BallPolynomial``), like ``fp_ball_polynomials``."""
+    x = (-((-bv * te / mv).expm1()), 1 / bv, kfp * te / 2)
+    zero, one = acb_poly([0]), acb_poly([1])
+    units = ((one, zero, zero), (zero, one, zero), (zero, zero, one))
+    duals = [_DPoly(_const(v), u) for v, u in zip(x, units, strict=True)]
+    signs, _ = _general_numerators(duals[0], duals[1], duals[2], bfp, g, delay, bo)
+    mids = [arb(v.mid()) for v in x]
+    centre, _ = _general_numerators(
+        _const(mids[0]), _const(mids[1]), _const(mids[2]), bfp, g, delay, bo
+    )
+    dev = tuple(v - m for v, m in zip(x, mids, strict=True))
+    out = []
+    for dual, cen in zip(signs, centre, strict=True):
+        out.append(
+            BallPolynomial(
+                coeffs=[v for v, _ in dual],
+                centre=list(cen),
+                grads=[gr for _, gr in dual],
+                dev=dev,
+            )
+        )
+    return out
 
 
 class _Dual:
@@ -766,11 +855,14 @@ def robust_certificate(
             if i in done:
                 continue
             s, _u = positive_on(signs[i], u_lo, u_hi, BOX_U_PIECES)
-            if s == _UNKNOWN and nd == 0 and bo == 0.0:
+            if s == _UNKNOWN:
                 # The naive enclosure is cheap; the mean value form, tighter, decides more.
                 if mean_value is None:
-                    mean_value = fp_ball_polynomials(
-                        k, b, gg, balls["mv"], balls["bv"], balls["te"]
+                    mv_, bv_, te_ = balls["mv"], balls["bv"], balls["te"]
+                    mean_value = (
+                        fp_ball_polynomials(k, b, gg, mv_, bv_, te_)
+                        if nd == 0 and bo == 0.0
+                        else general_ball_polynomials(k, b, gg, mv_, bv_, te_, nd, bo)
                     )
                 s, _u = positive_on(mean_value[i], u_lo, u_hi, BOX_U_PIECES)
             if s == _POS:
@@ -828,4 +920,4 @@ def _counterexample(
     i, j = np.unravel_index(int(np.argmin(rel)), rel.shape)
     if not c[i, j] < 0.0:
         return None
-    return _point(p, float(w[j]), i + 1, float(c[i, j]))
+    return _point(p, float(w[j]), int(i) + 1, float(c[i, j]))

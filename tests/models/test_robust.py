@@ -380,3 +380,59 @@ def test_robust_certificate_rejects_bad_boxes() -> None:
     with pytest.raises(models.ValidationError) as e:
         robust.robust_certificate(100.0, 2.0, 0.4, PLANT, {"te": (0.004, 0.2)}, 0.01, 25.0)
     assert e.value.field == "te"
+
+
+def test_general_enclosures_contain_every_plant_of_the_box() -> None:
+    """With delay and damping too, the naive and mean-value enclosures hold every plant."""
+    rng = np.random.default_rng(9)
+    k, b, g = 100.0, 2.0, 0.4
+    box = {"mv": (0.32, 0.48), "bv": (0.08, 0.12), "te": (0.0049, 0.0051)}
+    balls = {n: robust._ball(*box[n]) for n in box}
+    for d, bo in ((1, 0.0), (2, 0.5)):
+        mean = robust.general_ball_polynomials(
+            k, b, g, balls["mv"], balls["bv"], balls["te"], d, bo
+        )
+        naive, _ = robust.ball_sign_polynomials(
+            k, b, g, balls["mv"], balls["bv"], balls["te"], d, bo
+        )
+        for _ in range(100):
+            mv, bv, te = (float(rng.uniform(*box[n])) for n in ("mv", "bv", "te"))
+            u = float(rng.uniform(0.0, 0.02))
+            pt, _ = robust.ball_sign_polynomials(k, b, g, arb(mv), arb(bv), arb(te), d, bo)
+            for i in range(3):
+                value = sum(float(c.mid()) * u**j for j, c in enumerate(pt[i]))
+                slack = 1e-12 * abs(value)
+                for poly in (mean[i], robust.BallPolynomial(naive[i])):
+                    enc = poly.linear([arb(u) ** j for j in range(len(poly.coeffs))])
+                    assert float(enc.lower()) <= value + slack
+                    assert value - slack <= float(enc.upper())
+
+
+def test_no_false_robust_certificate_with_delay_and_damping() -> None:
+    rng = np.random.default_rng(17)
+    certified = 0
+    for _ in range(8):
+        k = float(np.exp(rng.uniform(np.log(20.0), np.log(200.0))))
+        b = float(rng.uniform(0.8, 3.0))
+        g = float(np.exp(rng.uniform(np.log(0.05), np.log(0.6))))
+        d, bo = int(rng.integers(0, 3)), float(rng.choice([0.0, 0.5]))
+        if d == 0 and bo == 0.0:
+            d = 1
+        w_max = float(rng.uniform(15.0, 30.0))
+        rel = rng.uniform(0.02, 0.2, size=3)
+        box = {
+            "mv": (0.4 * (1 - rel[0]), 0.4 * (1 + rel[0])),
+            "bv": (0.1 * (1 - rel[1]), 0.1 * (1 + rel[1])),
+            "te": (0.005 * (1 - rel[2] / 10), 0.005 * (1 + rel[2] / 10)),
+        }
+        rc = robust.robust_certificate(
+            k, b, g, PLANT, box, 0.01, w_max, delay=d, operator_damping=bo, max_boxes=400
+        )
+        if rc.certified is not True:
+            continue
+        certified += 1
+        for mv, bv, te in _plants(box, 300, rng):
+            p = models.Plant(mv=mv, bv=bv, te=te)
+            cert = robust.general_certificate(k, b, g, p, 0.01, w_max, delay=d, operator_damping=bo)
+            assert cert.certified, (k, b, g, d, bo, w_max, box, mv, bv, te)
+    assert certified >= 3
