@@ -98,6 +98,13 @@ def main() -> None:
         True,
     )
     case("paper's gains on 0.01-25 rad/s", 100.0, 2.0, 48.0 * 5e4 / 6e6, 48.0, 25.0, 5)
+    for kw in ({"delay": 1}, {"operator_damping": 0.5}):
+        t0 = time.perf_counter()
+        rc = robust_certificate(100.0, 2.0, 48.0 * 5e4 / 6e6, PLANT, BOX, 0.01, 25.0, **kw)
+        print(
+            f"paper's gains on 0.01-25 rad/s with {kw}: certified {rc.certified}, "
+            f"boxes {rc.boxes}, {(time.perf_counter() - t0) * 1e3:.3g} ms (one run)"
+        )
     t0 = time.perf_counter()
     d = dff_gamma_sampled_robust(PLANT, BOX, 0)
     t_d = time.perf_counter() - t0
