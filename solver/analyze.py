@@ -12,7 +12,7 @@ from .case import resolve
 from .curves import impedance_curves, llewellyn_curves
 from .dff import dff_report
 from .fp import figures
-from .options import MARGIN, TuneOptions, coerce_gains
+from .options import MARGIN, OPERATOR_DAMPING, TuneOptions, coerce_gains
 from .requests import ANALYZE
 from .result import (
     AnalyzeResult,
@@ -24,6 +24,7 @@ from .result import (
     Stability,
     Transparency,
 )
+from .robust import dff_robust_stability, is_general, nominal_certificate, robust_stability
 
 __all__ = ["analyze"]
 
@@ -42,6 +43,8 @@ def analyze(
     band: Any = None,
     margin: float = MARGIN,
     points: int = _POINTS,
+    uncertainty: Any = None,
+    operator_damping: float = OPERATOR_DAMPING,
 ) -> AnalyzeResult:
     """Full stability and transparency report for given gains (FP) or scaling (DFF).
 
@@ -52,7 +55,7 @@ def analyze(
     scheme : {"fp", "dff"}
     gains : dict or Gains
         ``kfp`` (N/m), ``bfp`` (N·s/m), ``gn`` (m/(N·s)); required for FP.
-    scaling, plant, contact, band, margin
+    scaling, plant, contact, band, margin, uncertainty, operator_damping
         As for ``solver.tune``.
     points : int
         Frequencies of the curves, log-spaced from band.w_min to 0.99·π/Te (2 to 5000).
@@ -73,7 +76,14 @@ def analyze(
     ANALYZE.check("scheme", scheme)
     n = int(ANALYZE.check("points", points))  # type: ignore[call-overload]
     opts = TuneOptions.build(
-        scheme=scheme, plant=plant, contact=contact, scaling=scaling, band=band, margin=margin
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     if scheme == "dff" and gains is not None:
         raise ValidationError("gains", "DFF has no gains; leave them out or use scheme fp")
@@ -89,7 +99,9 @@ def analyze(
         "band": band_pair,
     }
     if scheme == "dff":
-        dff = dff_report(case.af, case.ad, case.keq, opts.margin, p, opts.scaling, case.kc)
+        dff = dff_report(
+            case.af, case.ad, case.keq, opts.margin, p, opts.scaling, case.kc, opts.uncertainty
+        )
         return AnalyzeResult(
             **head,
             gains=None,
@@ -101,7 +113,11 @@ def analyze(
                     value=dff["r"], bound=dff["r_allowed"], ok=dff["stable"]
                 ),
             ),
-            stability=Stability(certified=dff["stable"], criterion="routh_hurwitz"),
+            stability=Stability(
+                certified=dff["stable"],
+                criterion="routh_hurwitz",
+                robust=dff_robust_stability(dff),
+            ),
             transparency=Transparency(contact_stiffness_ratio=1.0, free_motion_damping=p.bv),
             curves=Curves(w=w.tolist(), **impedance_curves(case, None, w)),
         )
@@ -110,12 +126,16 @@ def analyze(
     gs = gn * case.ad / case.af
     bounds = models.fp_bounds(kfp, p)
     gn_lim = models.gn_limit(case.af, case.ad, kfp, bfp, p)
-    # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
-    cert = models.llewellyn_certificate(
-        kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
-    )
+    if is_general(opts):
+        # The delayed, damped two-port: proven with enclosures (models.robust).
+        cert, (m1, m2, m3) = nominal_certificate(opts, kfp, bfp, gs)
+    else:
+        # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
+        cert = models.llewellyn_certificate(
+            kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
+        )
+        m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     on_band, w_c = cert.certified, cert.w_c
-    m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     checks = Checks(
         gn_limit=Check(value=gn, bound=gn_lim, ok=gn < gn_lim),
         gn_margin=Check(value=gn, bound=opts.margin * gn_lim, ok=gn <= opts.margin * gn_lim),
@@ -145,6 +165,7 @@ def analyze(
             c3_min=gn * m3,
             certified_points=None,
             method=cert.method,
+            robust=robust_stability(opts, kfp, bfp, gs, gn),
         ),
         transparency=Transparency(**figures(case.s, kfp, bfp, gs, p.bv)),
         curves=Curves(w=w.tolist(), **llewellyn_curves(case, g, w), **impedance_curves(case, g, w)),

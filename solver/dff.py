@@ -13,6 +13,7 @@ import numpy as np
 
 from ..models import (
     SAMPLED_LOOP,
+    Uncertainty,
     dff_gamma,
     dff_gamma_sampled,
     dff_poles,
@@ -20,6 +21,7 @@ from ..models import (
     resolve_plant,
 )
 from ..models._doc import fill
+from ..models.dff_robust import dff_gamma_sampled_robust
 from .options import Scaling
 
 __all__ = ["HAND_SPEED", "dff_report"]
@@ -30,7 +32,14 @@ HAND_SPEED = 0.01
 
 @fill()
 def dff_report(
-    af: float, ad: float, keq: float, margin: float, plant: Any, scaling: Scaling, kc: float
+    af: float,
+    ad: float,
+    keq: float,
+    margin: float,
+    plant: Any,
+    scaling: Scaling,
+    kc: float,
+    uncertainty: Uncertainty | None = None,
 ) -> dict[str, Any]:
     """The DFF section of a result: verdict, bounds, poles and, when unstable, the two ways out.
 
@@ -48,6 +57,10 @@ def dff_report(
         For the operator's workspace and felt force.
     kc : float
         Cantilever stiffness (N/m), for the felt force at the reference deflection.
+    uncertainty : models.Uncertainty, optional
+        A box of plants: the verdict then uses ``r_max_sampled_robust``, a proven lower bound
+        of γs/keq over the box (``models.dff_robust``), reported with the plant attaining the
+        smallest γs found (``robust_plant``) and ``robust_gap``.
 
     Returns
     -------
@@ -61,13 +74,21 @@ def dff_report(
         (sampled, dimensionless); and ``ways_out`` (None when stable).
     """
     gamma = dff_gamma(plant)
-    gamma_s = dff_gamma_sampled(plant)
+    # plant.delay is per direction (models.TRANSMISSION_DELAY): the loop carries it twice.
+    loop_delay = 2 * resolve_plant(plant).delay
+    gamma_s = dff_gamma_sampled(plant, loop_delay)
     r = af / ad
     r_max = gamma / keq
     r_max_s = gamma_s / keq
-    allowed = margin * r_max_s
+    robust = None
+    if uncertainty is not None:
+        p = resolve_plant(plant)
+        robust = dff_gamma_sampled_robust(p, uncertainty.box(p), loop_delay)
+    # With a box the verdict uses the bound proven for every plant of it.
+    r_used = r_max_s if robust is None else robust.gamma_lower / keq
+    allowed = margin * r_used
     poles = dff_poles(af, ad, keq, plant)
-    poles_z = dff_poles_sampled(af, ad, keq, plant)
+    poles_z = dff_poles_sampled(af, ad, keq, plant, loop_delay)
     out: dict[str, Any] = {
         "gamma": gamma,
         "gamma_sampled": gamma_s,
@@ -79,13 +100,19 @@ def dff_report(
         "stable": bool(r <= allowed),
         "stable_nominal": bool(r < r_max_s),
         "stable_continuous": bool(r < r_max),
-        "loop": {"structure": SAMPLED_LOOP, "te": resolve_plant(plant).te, "delay": 0},
+        "loop": {"structure": SAMPLED_LOOP, "te": resolve_plant(plant).te, "delay": loop_delay},
         "poles": [[float(p.real), float(p.imag)] for p in poles],
         "max_real_pole": float(np.max(poles.real)),
         "poles_z": [[float(p.real), float(p.imag)] for p in poles_z],
         "max_pole_modulus": float(np.max(np.abs(poles_z))),
         "ways_out": None,
     }
+    if robust is not None:
+        out["r_max_sampled_robust"] = robust.gamma_lower / keq
+        out["robust_plant"] = dict(robust.plant)
+        out["r_max_sampled_attained"] = robust.gamma_attained / keq
+        out["robust_boxes"] = robust.boxes
+        out["robust_converged"] = robust.converged
     if out["stable"]:
         return out
     ad_needed = af / allowed

@@ -10,9 +10,10 @@ import numpy as np
 from .batch import solve_family
 from .case import resolve
 from .fp import FPSolution, figures, solve_case
-from .options import MARGIN, Requirements, TuneOptions, Weights
+from .options import MARGIN, OPERATOR_DAMPING, Requirements, TuneOptions, Weights
 from .requests import PARETO
 from .result import AppliedScaling, ParetoPoint, ParetoResult
+from .robust import is_general, nominal_certificate
 from .tune import context
 
 __all__ = ["ParetoResult", "pareto"]
@@ -32,6 +33,8 @@ def pareto(
     scaling: Any = None,
     band: Any = None,
     margin: float = MARGIN,
+    uncertainty: Any = None,
+    operator_damping: float = OPERATOR_DAMPING,
 ) -> ParetoResult:
     """The front of contact_error against free_motion_error for cantilever ``kc``.
 
@@ -47,7 +50,7 @@ def pareto(
         Cantilever stiffness (N/m).
     points : int
         Number of points, 2 to 200.
-    plant, contact, scaling, band, margin
+    plant, contact, scaling, band, margin, uncertainty, operator_damping
         As for ``solver.tune``; the weights and requirements are set per point.
 
     Returns
@@ -58,7 +61,13 @@ def pareto(
     """
     n = int(PARETO.check("points", points))  # type: ignore[call-overload]
     opts = TuneOptions.build(
-        plant=plant, contact=contact, scaling=scaling, band=band, margin=margin
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     case = resolve(kc, opts)
     k, keq, af, ad, s = case.kc, case.keq, case.af, case.ad, case.s
@@ -94,6 +103,11 @@ def pareto(
     for sol in sols:
         if sol.status != "optimal":
             continue
+        certified, w_c = sol.certified, sol.w_c
+        if is_general(opts):
+            # With a delay or an operator damping: the point's own two-port decides.
+            cert, _ = nominal_certificate(opts, sol.kfp, sol.bfp, sol.g)
+            certified, w_c = cert.certified, cert.w_c
         pts.append(
             {
                 **{
@@ -102,8 +116,8 @@ def pareto(
                     if k != "damping_error"
                 },
                 "gains": {"kfp": sol.kfp, "bfp": sol.bfp, "gn": sol.g * af / ad},
-                "certified": sol.certified,
-                "w_c": sol.w_c,
+                "certified": certified,
+                "w_c": w_c,
             }
         )
     ec = np.array([p["contact_error"] for p in pts])

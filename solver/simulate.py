@@ -25,7 +25,7 @@ from ..sim import (
 )
 from .case import resolve
 from .dff import dff_report
-from .options import MARGIN, SCHEME, Gains, TuneOptions, coerce_gains
+from .options import MARGIN, OPERATOR_DAMPING, SCHEME, Gains, TuneOptions, coerce_gains
 from .requests import EXPORT
 from .result import (
     AppliedScaling,
@@ -77,6 +77,8 @@ def resolve_controller(
     margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = OPERATOR_DAMPING,
     gains: Any = None,
 ) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
     """The controller a request describes, its options, and where its gains came from.
@@ -100,6 +102,8 @@ def resolve_controller(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     case = resolve(kc, opts)
     k, keq, af, ad = case.kc, case.keq, case.af, case.ad
@@ -129,7 +133,9 @@ def resolve_controller(
             g = d["gains"]
             info["gains_source"] = "tune"
             return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
-    info["dff"] = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+    info["dff"] = dff_report(
+        af, ad, keq, opts.margin, opts.plant, opts.scaling, k, opts.uncertainty
+    )
     return DFFController(af, ad, te), opts, info
 
 
@@ -144,6 +150,8 @@ def simulate(
     margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = OPERATOR_DAMPING,
     gains: Any = None,
     experiment: Any = None,
     progress: Callable[[float], None] | None = None,
@@ -192,6 +200,8 @@ def simulate(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
         gains=gains,
     )
     run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
@@ -246,6 +256,8 @@ def export_controller(
     margin: float = MARGIN,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = OPERATOR_DAMPING,
     gains: Any = None,
 ) -> dict[str, Any] | str:
     """The controller of a request, as JSON coefficients or a C header (what a lab embeds).
@@ -282,6 +294,8 @@ def export_controller(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
         gains=gains,
     )
     if fmt == "c":
