@@ -233,9 +233,12 @@ def stage_block(plant: Plant) -> Block:
 
 
 def sample_block(
-    plant: Plant, kc: float, stiffness: float, damping: float, gap: float
+    plant: Plant, kc: float, stiffness: float, damping: float, gap: float, mass: float = 0.0
 ) -> Block | None:
     """The stage with a Kelvin-Voigt sample behind the cantilever, states (xs, vs, u).
+
+    With a ``mass`` ms > 0 the sample is a mass-spring-damper, states (xs, vs, u, w):
+    ms·ẇ = kc·(gap + xs − u) − ks·u − bs·w, u̇ = w (the mass moves with the tip).
 
     The tip rests on the sample, whose surface is displaced by u (m, up positive):
     bs·u̇ = kc·(gap + xs − u) − ks·u, the cantilever (base at gap + xs, stiffness kc) in
@@ -256,15 +259,31 @@ def sample_block(
         Sample damping bs (N·s/m).
     gap : float
         Height of the cantilever's base above the contact point at xs = 0 (m).
+    mass : float
+        Sample mass ms (kg); 0: massless.
 
     Returns
     -------
     Block or None
-        States xs (m), vs (m/s), u (m); inputs r (m) and a constant 1 (for the gap).
+        States xs (m), vs (m/s), u (m) (and w (m/s) with a mass); inputs r (m) and a
+        constant 1 (for the gap).
     """
+    t1, t2 = plant.tau1, plant.tau2
+    if mass > 0.0:
+        a = np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [-1.0 / (t1 * t2), -(t1 + t2) / (t1 * t2), 0.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+                [kc / mass, 0.0, -(kc + stiffness) / mass, -damping / mass],
+            ]
+        )
+        b = np.array(
+            [[0.0, 0.0], [1.0 / (t1 * t2), 0.0], [0.0, 0.0], [0.0, kc * gap / mass]]
+        )
+        return Block.of(a, b, plant.te, ("xs", "vs", "u", "w"), ("r", "one"))
     if damping == 0.0 or damping / (kc + stiffness) < STATIC_SAMPLE_RATIO * plant.te:
         return None
-    t1, t2 = plant.tau1, plant.tau2
     a = np.array(
         [
             [0.0, 1.0, 0.0],

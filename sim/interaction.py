@@ -32,7 +32,8 @@ Law "dmt" (the default): the tip is a sphere of radius R facing a plane.
   and back within one sample (5 ms) is not seen.
 
 Law "linear": the environment of the paper's analysis, a Kelvin-Voigt sample (stiffness ks,
-damping bs; ks null: rigid, so keq = kc) in series with the cantilever, engaged when the tip
+damping bs, and a mass ms moving with the tip: a mass-spring-damper, every coefficient
+≥ 0; ks null: rigid, so keq = kc) in series with the cantilever, engaged when the tip
 first reaches the sample and bonded from then on (no adhesion, no pull-off): with the gap 0
 the loop is linear and time-invariant throughout.
 """
@@ -85,6 +86,9 @@ class Interaction:
         Law "linear": stiffness of the sample ks (N/m); None: rigid (keq = kc).
     sample_damping : float
         Law "linear": damping of the sample bs (N·s/m).
+    sample_mass : float
+        Law "linear": mass of the sample ms (kg) on its spring and damper, moving with the
+        tip; 0: massless (needs ``sample_stiffness``).
     """
 
     law: str = quantity(
@@ -126,6 +130,13 @@ class Interaction:
     sample_damping: float = quantity(
         0.0, unit="N·s/m", help="Law linear: damping of the sample", ge=0
     )
+    sample_mass: float = quantity(
+        0.0,
+        unit="kg",
+        help="Law linear: mass of the sample moving behind the cantilever (needs "
+        "sample_stiffness); 0: massless",
+        ge=0,
+    )
 
     def __post_init__(self) -> None:
         validate(self)
@@ -134,6 +145,10 @@ class Interaction:
                 "intermolecular_distance",
                 f"must be < tip_radius = {self.tip_radius!r} m, got "
                 f"{self.intermolecular_distance!r}",
+            )
+        if self.sample_mass > 0.0 and self.sample_stiffness is None:
+            raise ValidationError(
+                "sample_mass", "needs sample_stiffness: a rigid sample has no mass that moves"
             )
 
     def contact(self) -> Contact:

@@ -122,20 +122,35 @@ def run(
     dmt = inter.law == "dmt"
     tip = TipSample(inter, kc, gap) if dmt else None
     ks = inter.sample_stiffness
-    dyn = None if dmt or ks is None else sample_block(plant, kc, ks, inter.sample_damping, gap)
+    dyn = (
+        None
+        if dmt or ks is None
+        else sample_block(plant, kc, ks, inter.sample_damping, gap, inter.sample_mass)
+    )
+    # The sample's velocity w is a state only with a mass.
+    massive = dyn is not None and len(dyn.states) == 4
+    s03 = s13 = s23 = s30 = s31 = s32 = s33 = h3 = c3 = 0.0
     if dyn is None:
         stage = stage_block(plant)
         (s00, s01), (s10, s11) = stage.phi
         (h0,), (h1,) = stage.gamma
         s02 = s12 = s20 = s21 = s22 = h2 = c0 = c1 = c2 = 0.0
-    else:
+    elif len(dyn.states) == 3:
         (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = dyn.phi
         (h0, c0), (h1, c1), (h2, c2) = dyn.gamma
+    else:
+        (
+            (s00, s01, s02, s03),
+            (s10, s11, s12, s13),
+            (s20, s21, s22, s23),
+            (s30, s31, s32, s33),
+        ) = dyn.phi
+        (h0, c0), (h1, c1), (h2, c2), (h3, c3) = dyn.gamma
     # Law linear without a relaxing sample: the tip force is −keq·zb once engaged.
     keq = kc if ks is None else 1.0 / (1.0 / kc + 1.0 / ks)
     engaged = not dmt and gap <= 0.0
     xm = vm = xd = 0.0
-    xs = vs = u = 0.0
+    xs = vs = u = w = 0.0
     fe_prev = fm_prev = 0.0
     touching = False  # repulsive contact reported (the "contact" event)
     events: list[dict[str, Any]] = []
@@ -159,7 +174,7 @@ def run(
         else:
             if not engaged and zb <= 0.0:
                 engaged = True
-                u = 0.0  # a relaxing sample starts undeformed
+                u = w = 0.0  # a relaxing sample starts undeformed, at rest
             fe = (kc * (u - zb) if dyn is not None else -keq * zb) if engaged else 0.0
             in_contact = engaged
         fm_cmd, xr = step(vm, fe)
@@ -198,11 +213,18 @@ def run(
             )
         if dyn is None:
             xs, vs = s00 * xs + s01 * vs + h0 * xr, s10 * xs + s11 * vs + h1 * xr
-        else:
+        elif not massive:
             xs, vs, u = (
                 s00 * xs + s01 * vs + s02 * u + h0 * xr + c0,
                 s10 * xs + s11 * vs + s12 * u + h1 * xr + c1,
                 s20 * xs + s21 * vs + s22 * u + h2 * xr + c2,
+            )
+        else:
+            xs, vs, u, w = (
+                s00 * xs + s01 * vs + s02 * u + s03 * w + h0 * xr + c0,
+                s10 * xs + s11 * vs + s12 * u + s13 * w + h1 * xr + c1,
+                s20 * xs + s21 * vs + s22 * u + s23 * w + h2 * xr + c2,
+                s30 * xs + s31 * vs + s32 * u + s33 * w + h3 * xr + c3,
             )
     if progress is not None:
         progress(1.0)
