@@ -278,9 +278,7 @@ def sample_block(
                 [kc / mass, 0.0, -(kc + stiffness) / mass, -damping / mass],
             ]
         )
-        b = np.array(
-            [[0.0, 0.0], [1.0 / (t1 * t2), 0.0], [0.0, 0.0], [0.0, kc * gap / mass]]
-        )
+        b = np.array([[0.0, 0.0], [1.0 / (t1 * t2), 0.0], [0.0, 0.0], [0.0, kc * gap / mass]])
         return Block.of(a, b, plant.te, ("xs", "vs", "u", "w"), ("r", "one"))
     if damping == 0.0 or damping / (kc + stiffness) < STATIC_SAMPLE_RATIO * plant.te:
         return None

@@ -1,0 +1,485 @@
+"""Destabilizing terminations: a passive hand and a passive sample that make a coupling grow.
+
+Llewellyn's conditions are necessary and sufficient for absolute stability: where one fails
+at ω, passive terminations exist that put a pole of the coupled loop on the unit circle at
+z = e^{jωTe}. ``destabilizing_pair`` builds them as physical elements and proves the growth
+on the very loop ``sim.run`` integrates.
+
+The loop (``loop_matrix``), force-driven, contact from the start (law "linear", gap 0, no
+saturation), sampled at Te:
+- the hand is a mass mh, a damper bh and a spring kh (to the start) on the handle: it
+  combines with the device's Mv, Bv under the same zero-order hold on the force sent
+  (``sim.devices.master_block``): (Mv + mh)·v̇m = fm − (Bv + bh)·vm − kh·xm;
+- the sample is a mass ms on a spring ks and a damper bs behind the cantilever kc, bonded to
+  the tip; the stage N(s) holds its reference (``sim.devices.sample_block``); the force
+  sensor reads fe = kc·(u − xs) at the samples;
+- the controller is ``FPController``'s (or ``DFFController``'s) difference equations.
+Its transition matrix is the simulator's, term for term, so its eigenvalues (the roots of the
+loop's characteristic polynomial in z) are the modes the simulation shows.
+
+Construction at a frequency ω where a condition fails (the certificate's two-port
+p_ij(e^{jωTe}), ``models.admittance``):
+1. the sample: with C2 = Re p22 > 0, the lossless environment admittance Ye that minimizes
+   the real part of port 1's input admittance Y1 = p11 − p12·p21/(Ye + p22) (the minimum is
+   C3/(2·C2) < 0, Llewellyn's C3 made explicit), realized behind the cantilever as a mass or
+   a spring (1/Zs = Ye − jω/kc);
+2. the hand: Zh = −1/Y1 on the simulated loop with that sample (exact, from its matrices:
+   it has a positive real part where the condition fails), realized as (mh, bh, kh) ≥ 0 by
+   matching the zero-order-hold impedance the hand adds at z = e^{jωTe}: a pole of the
+   loop is then on the unit circle;
+3. the hand's damping lowered by ``DAMPING_CUT``: the pole leaves the circle. It is kept
+   only when the eigenvalues of the loop with these terminations have |z| > 1.
+With C2 < 0 the roles swap (no hand: the sample alone is −1/p22's realization).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..models import Plant, admittance, llewellyn
+from .controllers import DFFController, FPController
+from .devices import master_block, sample_block, stage_block
+
+__all__ = [
+    "DAMPING_CUT",
+    "Destabilizing",
+    "Termination",
+    "destabilizing_pair",
+    "loop_matrix",
+    "loop_poles",
+]
+
+#: Fraction of the hand's damping removed to move the pole off the unit circle.
+DAMPING_CUT = 0.5
+#: Frequencies tried, log-spaced over the failing part of (w_c, FREQ_TOP·π/Te).
+FREQ_POINTS = 48
+FREQ_TOP = 0.95
+#: Frequencies at which a construction is attempted, deepest failure first.
+MAX_TRIES = 8
+#: A pole counts as outside the unit circle when |z| exceeds 1 by this much (rounding of the
+#: eigenvalues of a ~10×10 matrix is ~1e-14).
+OUTSIDE = 1e-9
+
+
+@dataclass(frozen=True)
+class Termination:
+    """A mass-spring-damper, every coefficient ≥ 0.
+
+    Attributes
+    ----------
+    mass : float
+        kg.
+    damping : float
+        N·s/m.
+    stiffness : float
+        N/m.
+    """
+
+    mass: float
+    damping: float
+    stiffness: float
+
+    def impedance(self, w: float) -> complex:
+        """Its continuous impedance m·jω + b + k/(jω) at ``w`` (rad/s), N·s/m."""
+        return complex(self.damping, self.mass * w - self.stiffness / w)
+
+    def to_dict(self) -> dict[str, float]:
+        """{mass (kg), damping (N·s/m), stiffness (N/m)}."""
+        return {"mass": self.mass, "damping": self.damping, "stiffness": self.stiffness}
+
+
+@dataclass(frozen=True)
+class Destabilizing:
+    """Passive terminations that destabilize a coupling, or why none was built.
+
+    Attributes
+    ----------
+    found : bool
+    hand : Termination or None
+        The operator's hand (None: no hand, the handle free).
+    sample : Termination or None
+        The sample behind the cantilever.
+    pole : complex or None
+        The loop's pole with |z| > 1 (dimensionless).
+    w : float or None
+        Frequency of the construction, where the condition fails (rad/s).
+    condition : str or None
+        The failing condition used: "c1", "c2" or "c3".
+    reason : str
+        One sentence.
+    """
+
+    found: bool
+    hand: Termination | None
+    sample: Termination | None
+    pole: complex | None
+    w: float | None
+    condition: str | None
+    reason: str
+    te: float
+
+    @property
+    def growth_rate(self) -> float | None:
+        """ln|z|/Te (1/s) of the pole."""
+        return None if self.pole is None else math.log(abs(self.pole)) / self.te
+
+    @property
+    def frequency(self) -> float | None:
+        """|arg z|/(2π·Te) (Hz) of the pole."""
+        return None if self.pole is None else abs(np.angle(self.pole)) / (2.0 * math.pi * self.te)
+
+    def experiment(self, duration: float = 10.0, push_force: float = 1e-3) -> dict[str, Any]:
+        """The simulator's experiment with these terminations (force-driven, in contact).
+
+        Parameters
+        ----------
+        duration : float
+            Simulated time (s).
+        push_force : float
+            Step of force on the handle that starts the motion (N).
+        """
+        if not self.found or self.sample is None:
+            raise ValueError("no destabilizing pair: " + self.reason)
+        hand = {"held": False} if self.hand is None else {"held": True, **self.hand.to_dict()}
+        return {
+            "duration": duration,
+            "gap": 0.0,
+            "saturation": None,
+            "hand": hand,
+            "operator": {"mode": "force", "push_force": push_force},
+            "interaction": {
+                "law": "linear",
+                "sample_mass": self.sample.mass,
+                "sample_damping": self.sample.damping,
+                "sample_stiffness": self.sample.stiffness,
+            },
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's JSON: found, reason, and when found hand, environment, pole, w."""
+        if not self.found or self.pole is None:
+            return {"found": False, "reason": self.reason}
+        z = self.pole
+        return {
+            "found": True,
+            "reason": self.reason,
+            "hand": None if self.hand is None else self.hand.to_dict(),
+            "environment": None if self.sample is None else self.sample.to_dict(),
+            "w": self.w,
+            "condition": self.condition,
+            "pole": {
+                "re": z.real,
+                "im": z.imag,
+                "modulus": abs(z),
+                "growth_rate": self.growth_rate,
+                "frequency": self.frequency,
+            },
+        }
+
+
+def _stage(
+    plant: Plant, kc: float, sample: Termination | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Stage (and sample) transition Φ, reference input Γ and the force row, as ``sim.run``."""
+    if sample is not None:
+        dyn = sample_block(plant, kc, sample.stiffness, sample.damping, 0.0, sample.mass)
+        if dyn is not None:
+            phi = np.array(dyn.phi)
+            row = np.zeros(len(dyn.states))
+            row[0], row[2] = -kc, kc  # fe = kc·(u − xs)
+            return phi, np.array(dyn.gamma)[:, 0], row
+    st = stage_block(plant)
+    keq = kc if sample is None else 1.0 / (1.0 / kc + 1.0 / sample.stiffness)
+    return np.array(st.phi), np.array(st.gamma)[:, 0], np.array([-keq, 0.0])
+
+
+def _master(plant: Plant, hand: Termination | None) -> tuple[NDArray[Any], NDArray[Any]]:
+    h = hand or Termination(0.0, 0.0, 0.0)
+    blk = master_block(plant, h.mass, h.damping, h.stiffness)
+    # xd stays at the start (force mode): the (xm, vm) block and the force's column.
+    return np.array(blk.phi)[:2, :2], np.array(blk.gamma)[:2, 0]
+
+
+def loop_matrix(
+    controller: FPController | DFFController,
+    kc: float,
+    plant: Plant,
+    hand: Termination | None = None,
+    sample: Termination | None = None,
+) -> NDArray[np.float64]:
+    """Transition matrix of the sampled loop with a hand and a sample (see the module).
+
+    Parameters
+    ----------
+    controller : FPController or DFFController
+    kc : float
+        Cantilever stiffness (N/m).
+    plant : models.Plant
+        Devices and Te (s).
+    hand : Termination, optional
+        The hand on the handle; None: no hand.
+    sample : Termination, optional
+        The sample behind the cantilever (stiffness > 0); None: rigid.
+
+    Returns
+    -------
+    numpy.ndarray
+        x(k+1) = A·x(k), x = (controller's states, xm, vm, the stage's and sample's states).
+    """
+    sd = controller.state_space()
+    phm, gm = _master(plant, hand)
+    phs, gs, fe_row = _stage(plant, kc, sample)
+    nc, ns = sd.a.shape[0], phs.shape[0]
+    n = nc + 2 + ns
+    u = np.zeros((2, n))  # (vm, fe) read at the sample
+    u[0, nc + 1] = 1.0
+    u[1, nc + 2 :] = fe_row
+    y = np.zeros((2, n))  # (fm, xs_ref)
+    y[:, :nc] = sd.c
+    y += sd.d @ u
+    a = np.zeros((n, n))
+    a[:nc, :nc] = sd.a
+    a[:nc] += sd.b @ u
+    a[nc : nc + 2, nc : nc + 2] = phm
+    a[nc : nc + 2] += np.outer(gm, y[0])
+    a[nc + 2 :, nc + 2 :] = phs
+    a[nc + 2 :] += np.outer(gs, y[1])
+    return a
+
+
+def loop_poles(
+    controller: FPController | DFFController,
+    kc: float,
+    plant: Plant,
+    hand: Termination | None = None,
+    sample: Termination | None = None,
+) -> NDArray[np.complex128]:
+    """The poles of ``loop_matrix`` (its eigenvalues), largest modulus first."""
+    z = np.linalg.eigvals(loop_matrix(controller, kc, plant, hand, sample))
+    return np.asarray(z[np.argsort(-np.abs(z))], dtype=np.complex128)
+
+
+def _port1_admittance(
+    controller: FPController | DFFController,
+    kc: float,
+    plant: Plant,
+    sample: Termination | None,
+    z0: complex,
+) -> complex:
+    """Vm/Fop at z0 of the loop without a hand: a force Fop held with fm on the master."""
+    a = loop_matrix(controller, kc, plant, None, sample)
+    nc = controller.state_space().a.shape[0]
+    _, gm = _master(plant, None)
+    b = np.zeros(a.shape[0])
+    b[nc : nc + 2] = gm
+    x = np.linalg.solve(z0 * np.eye(a.shape[0]) - a, b.astype(np.complex128))
+    return complex(x[nc + 1])
+
+
+def _hand_impedance(plant: Plant, hand: Termination, z0: complex) -> complex:
+    """The discrete impedance a hand adds at z0: 1/V_h(z0) − 1/V(z0), both under ZOH."""
+
+    def adm(h: Termination | None) -> complex:
+        phi, gam = _master(plant, h)
+        x = np.linalg.solve(z0 * np.eye(2) - phi, gam.astype(np.complex128))
+        return complex(x[1])
+
+    return 1.0 / adm(hand) - 1.0 / adm(None)
+
+
+def _newton_hand(
+    plant: Plant, target: complex, z0: complex, x0: list[float], free: tuple[int, int]
+) -> Termination | None:
+    """Newton on two of (mh, bh, kh), the third held, for a ZOH impedance ``target``."""
+    x = list(x0)
+    scale = abs(target)
+
+    def resid(v: list[float]) -> complex:
+        return _hand_impedance(plant, Termination(*v), z0) - target
+
+    for _ in range(30):
+        f = resid(x)
+        if abs(f) <= 1e-13 * scale:
+            break
+        cols = []
+        for i in free:
+            dx = max(1e-7 * abs(x[i]), 1e-9)
+            xp = list(x)
+            xp[i] += dx
+            cols.append((resid(xp) - f) / dx)
+        jac = np.array([[cols[0].real, cols[1].real], [cols[0].imag, cols[1].imag]])
+        try:
+            step = np.linalg.solve(jac, [-f.real, -f.imag])
+        except np.linalg.LinAlgError:
+            return None
+        for i, d in zip(free, step, strict=True):
+            x[i] += float(d)
+        if not all(math.isfinite(v) for v in x):
+            return None
+    if min(x) < 0.0 or x[1] <= 0.0 or abs(resid(x)) > 1e-9 * scale:
+        return None
+    return Termination(*x)
+
+
+def _realize_hand(plant: Plant, target: complex, w: float) -> Termination | None:
+    """(mh, bh, kh) ≥ 0, bh > 0, whose ZOH impedance at e^{jωTe} is ``target``; None if none.
+
+    Under the zero-order hold a spring on the handle also dissipates (≈ kh·Te/2 of real part)
+    and a mass gives back (≈ −mh·ω²·Te/2): first a damper and one reactive element, then, if
+    that needs a negative damper, a damper at the continuous estimate with a mass and a spring.
+    """
+    if target.real <= 0.0:
+        return None
+    z0 = complex(np.exp(1j * w * plant.te))
+    b = target.real
+    if target.imag >= 0.0:
+        first = _newton_hand(plant, target, z0, [target.imag / w, b, 0.0], (0, 1))
+    else:
+        first = _newton_hand(plant, target, z0, [0.0, b, -target.imag * w], (1, 2))
+    if first is not None:
+        return first
+    k0 = max(-target.imag * w, 0.0)
+    m0 = max(target.imag / w, 0.0) + b / (w * w * plant.te)
+    return _newton_hand(plant, target, z0, [m0, b, k0], (0, 2))
+
+
+def _realize_sample(ye: complex, w: float, kc: float) -> Termination | None:
+    """The sample whose series with the cantilever has admittance ``ye`` at jω; None: none.
+
+    1/Zs = ye − jω/kc; Zs = bs + j(ms·ω − ks/ω), ks > 0 kept (a sample without a spring is
+    not one the simulator takes): a positive reactance takes a mass on a spring of a
+    hundredth of its reactance.
+    """
+    inv = ye - 1j * w / kc
+    if inv == 0:
+        return None
+    zs = 1.0 / inv
+    bs = zs.real if zs.real > 0.0 else 0.0
+    x = zs.imag
+    if x < 0.0:
+        return Termination(0.0, bs, -x * w)
+    ks = 0.01 * x * w if x > 0.0 else 0.01 * kc
+    return Termination((x + ks / w) / w, bs, ks)
+
+
+def destabilizing_pair(
+    controller: FPController,
+    kc: float,
+    plant: Plant,
+    w_from: float,
+    w_to: float | None = None,
+) -> Destabilizing:
+    """A passive hand and sample that make the FP coupling grow (see the module).
+
+    Parameters
+    ----------
+    controller : FPController
+        The coupling.
+    kc : float
+        Cantilever stiffness (N/m).
+    plant : models.Plant
+        Devices and Te (s).
+    w_from : float
+        Lowest frequency to try (rad/s): the certificate's first failure w_c.
+    w_to : float, optional
+        Highest (rad/s); None: ``FREQ_TOP``·π/Te.
+
+    Returns
+    -------
+    Destabilizing
+        ``found`` False with the reason when no frequency gives a verified pole.
+    """
+    te = plant.te
+    top = FREQ_TOP * plant.nyquist if w_to is None else min(w_to, FREQ_TOP * plant.nyquist)
+    if not w_from < top:
+        return Destabilizing(
+            False, None, None, None, None, None, "no failing frequency below Nyquist", te
+        )
+    c = controller
+    w = np.geomspace(w_from * (1.0 + 1e-6), top, FREQ_POINTS)
+    c1, c2, c3 = llewellyn(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant)
+    _, p12, p21, p22 = admittance(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant)
+    fails = (c1 < 0) | (c2 < 0) | (c3 < 0)
+    if not np.any(fails):
+        return Destabilizing(
+            False,
+            None,
+            None,
+            None,
+            None,
+            None,
+            "every Llewellyn condition holds from w_c to Nyquist on the grid: a marginal "
+            "failure (a tangency) that no passive pair can turn into a growing pole",
+            te,
+        )
+    # The lossless optimum sample (port 1's input admittance then has the real part
+    # C3/(2·C2) in the certificate's two-port), and port 1's input admittance Y1 of the
+    # simulated loop with it: a physical hand acts through the hold, which turns its
+    # impedance by about the half-sample phase ωTe/2, so it can close the loop on Y1 only
+    # where Re(Y1·e^{jωTe/2}) < 0. The deepest of those first.
+    pw = p12 * p21
+    e = np.conj(pw) / np.where(np.abs(pw) > 0, np.abs(pw), 1.0)
+    ok = fails & (c2 > 0) & (np.abs(1.0 + e) > 1e-12)
+    q = 2.0 * np.where(c2 > 0, c2, 1.0) / np.where(ok, 1.0 + e, 1.0)
+    ye = 1j * (q - p22).imag
+    cands: list[tuple[float, int, Termination, complex]] = []
+    for i in np.flatnonzero(ok):
+        sample = _realize_sample(complex(ye[i]), float(w[i]), kc)
+        if sample is None:
+            continue
+        z0 = complex(np.exp(1j * w[i] * te))
+        y1 = _port1_admittance(c, kc, plant, sample, z0)
+        turned = (y1 * np.exp(0.5j * w[i] * te)).real / abs(y1)
+        if turned < 0.0:
+            cands.append((turned, int(i), sample, y1))
+    cands.sort(key=lambda t: t[0])
+    best: Destabilizing | None = None
+    tried = 0
+    for _, i, sample, y1 in cands[:MAX_TRIES]:
+        tried += 1
+        wi = float(w[i])
+        cond = "c1" if c1[i] < 0 else "c3"
+        hand = _realize_hand(plant, -1.0 / y1, wi)
+        if hand is None:
+            continue
+        cut = Termination(hand.mass, hand.damping * (1.0 - DAMPING_CUT), hand.stiffness)
+        poles = loop_poles(c, kc, plant, cut, sample)
+        out = poles[(np.abs(poles) > 1.0 + OUTSIDE) & (poles.imag > 0.0)]
+        if out.size == 0:
+            continue
+        pole = complex(out[np.argmax(np.abs(out))])
+        best = Destabilizing(
+            True,
+            cut,
+            sample,
+            pole,
+            wi,
+            cond,
+            f"{cond.upper()} < 0 at {wi:.4g} rad/s: a hand and a sample built there put "
+            f"a pole of the sampled loop at |z| = {abs(pole):.6g} (growth "
+            f"{math.log(abs(pole)) / te:.4g} 1/s at {np.angle(pole) / (2 * math.pi * te):.4g} "
+            "Hz)",
+            te,
+        )
+        break
+    if best is not None:
+        return best
+    return Destabilizing(
+        False,
+        None,
+        None,
+        None,
+        None,
+        None,
+        f"{int(np.count_nonzero(fails))} frequencies fail from {w_from:.4g} rad/s, but at "
+        f"none ({tried} tried) did a passive hand and sample give a verified pole outside "
+        "the unit circle: the failure is too shallow to survive the half-sample phase of "
+        "the zero-order hold through which a physical hand acts (a marginal case), or only "
+        "C2 fails (port 2 active: not constructed)",
+        te,
+    )
