@@ -138,6 +138,7 @@ SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("Interaction", "sample_young"): {"ge": 1e6, "le": 1e13},
     ("Interaction", "sample_stiffness"): {"ge": 1e-6, "le": 1e9},
     ("Interaction", "sample_damping"): {"le": 1e3},
+    ("Interaction", "sample_mass"): {"le": 1e3},
 }
 #: Examples of the fields that have no default (the paper's values).
 _FIELD_EXAMPLES: dict[tuple[str, str], Any] = {

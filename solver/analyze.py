@@ -10,6 +10,7 @@ from .. import models
 from ..models._validate import ValidationError
 from .case import resolve
 from .curves import impedance_curves, llewellyn_curves
+from .destabilize import destabilizing
 from .dff import dff_report
 from .fp import figures
 from .options import TuneOptions, coerce_gains
@@ -142,6 +143,7 @@ def analyze(
             c3_min=gn * m3,
             certified_points=None,
             method=cert.method,
+            destabilizing=None if on_band else destabilizing(case.kc, case.af, case.ad, g, p, w_c),
         ),
         transparency=Transparency(**figures(case.s, kfp, bfp, gs, p.bv)),
         curves=Curves(w=w.tolist(), **llewellyn_curves(case, g, w), **impedance_curves(case, g, w)),

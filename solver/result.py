@@ -27,13 +27,16 @@ __all__ = [
     "ComplexCurve",
     "CurveApprox",
     "Curves",
+    "Destabilizing",
     "DffLoop",
     "DffReport",
     "Diagnosis",
     "Limits",
+    "LoopPole",
     "LowerAf",
     "ParetoPoint",
     "ParetoResult",
+    "PlantUsed",
     "RaiseAd",
     "SimEvent",
     "SimOscillation",
@@ -44,6 +47,7 @@ __all__ = [
     "SimulateResult",
     "SolverStats",
     "Stability",
+    "Termination",
     "Transparency",
     "TuneResult",
     "WaysOut",
@@ -81,6 +85,73 @@ class Limits(Section):
     r_allowed: float | None = out(unit="", help="DFF: margin times the bound the verdict uses")
 
     _OMIT_NONE = frozenset({"r_max", "r_max_sampled", "r_allowed"})
+
+
+@dataclass(frozen=True)
+class Termination(Section):
+    """A passive mass-spring-damper (every coefficient ≥ 0)."""
+
+    mass: float = out(unit="kg", help="Mass", required=True)
+    damping: float = out(unit="N·s/m", help="Damping", required=True)
+    stiffness: float = out(unit="N/m", help="Stiffness", required=True)
+
+
+@dataclass(frozen=True)
+class PlantUsed(Section):
+    """The devices and the sampling period a result is about."""
+
+    mv: float = out(unit="kg", help="Mass of the haptic master Mv", required=True)
+    bv: float = out(unit="N·s/m", help="Viscous friction of the haptic master Bv", required=True)
+    tau1: float = out(unit="s", help="First time constant of the nanotranslator", required=True)
+    tau2: float = out(unit="s", help="Second time constant of the nanotranslator", required=True)
+    te: float = out(unit="s", help="Sampling period Te", required=True)
+
+
+@dataclass(frozen=True)
+class LoopPole(Section):
+    """A pole z of the sampled loop."""
+
+    re: float = out(help="Real part of z", required=True)
+    im: float = out(help="Imaginary part of z (≥ 0: the upper one of the pair)", required=True)
+    modulus: float = out(help="|z|: > 1 grows", required=True)
+    growth_rate: float = out(unit="1/s", help="ln|z|/Te: the envelope's e^(σt)", required=True)
+    frequency: float = out(unit="Hz", help="|arg z|/(2π·Te)", required=True)
+
+
+@dataclass(frozen=True)
+class Destabilizing(Section):
+    """Passive terminations that make the coupling grow, where the certificate fails."""
+
+    found: bool = out("bool", help="A pair was built and its pole verified |z| > 1", required=True)
+    reason: str = out("str", help="How it was built, or why none could be", required=True)
+    plant: PlantUsed | None = out(
+        "group", group=PlantUsed, help="The plant of the loop; null when none was found"
+    )
+    hand: Termination | None = out(
+        "group",
+        group=Termination,
+        help="The operator's hand on the handle, under the device's zero-order hold (simulate: "
+        "experiment.hand); null when none was found",
+    )
+    environment: Termination | None = out(
+        "group",
+        group=Termination,
+        help="The sample behind the cantilever, bonded to the tip (simulate: "
+        "experiment.interaction law linear, sample_mass, sample_damping, sample_stiffness); "
+        "null when none was found",
+    )
+    w: float | None = out(
+        unit="rad/s", help="Frequency of the construction, where the condition fails"
+    )
+    condition: str | None = out("str", help="The failing condition used: c1, c2 or c3")
+    pole: LoopPole | None = out(
+        "group",
+        group=LoopPole,
+        help="The loop's pole of largest modulus with these terminations (force-driven, in "
+        "contact, no saturation); null when none was found",
+    )
+
+    _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "condition", "pole"})
 
 
 @dataclass(frozen=True)
@@ -125,8 +196,14 @@ class Stability(Section):
     llewellyn_on_band: bool | None = out(
         "bool", help="Analyze: Llewellyn's conditions alone hold on the band"
     )
+    destabilizing: Destabilizing | None = out(
+        "group",
+        group=Destabilizing,
+        help="Analyze (FP), where Llewellyn's conditions fail on the band: a passive hand and "
+        "sample that make the sampled loop grow, or why none was built",
+    )
 
-    _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band"})
+    _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band", "destabilizing"})
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,142 @@
+"""Destabilizing terminations: the pair built where Llewellyn fails makes the simulation grow
+at the reported pole's rate; the loop's poles are python-control's."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from bilatune import models, sim, solver
+from bilatune.sim.destabilize import Termination, destabilizing_pair, loop_poles
+
+PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
+PAPER_SCALING = {"af": 6e6, "ad": 5e4}
+KC = 2.4
+#: The paper's w_c for these gains (rad/s).
+W_C_PAPER = 34.83
+#: Agreement of the simulated growth with the reported pole's (relative).
+RTOL_GROWTH = 1e-3
+
+
+def _envelope_rate(y: np.ndarray, te: float, first: int) -> float:
+    """Growth rate (1/s) of the oscillation of ``y`` from sample ``first`` on.
+
+    The second difference removes the static part; a two-term recurrence
+    d(k+1) = a1·d(k) + a2·d(k−1) fitted by least squares over the window is a damped (or
+    growing) sinusoid's, whose envelope grows as |z|^k with |z|² = −a2.
+    """
+    d = y[2:] - 2.0 * y[1:-1] + y[:-2]
+    seg = d[first:]
+    seg = seg / np.max(np.abs(seg))
+    a = np.column_stack([seg[1:-1], seg[:-2]])
+    coef, *_ = np.linalg.lstsq(a, seg[2:], rcond=None)
+    assert coef[1] < 0.0
+    return math.log(-coef[1]) / (2.0 * te)
+
+
+@pytest.fixture(scope="module")
+def paper_analysis() -> dict[str, Any]:
+    return solver.analyze(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING).to_dict()
+
+
+def test_paper_gains_come_with_a_destabilizing_pair(paper_analysis: dict[str, Any]) -> None:
+    st = paper_analysis["stability"]
+    assert not st["certified"] and abs(st["w_c"] - W_C_PAPER) < 0.01
+    d = st["destabilizing"]
+    assert d["found"], d["reason"]
+    for part in ("hand", "environment"):
+        assert all(v >= 0.0 for v in d[part].values()), d[part]
+    assert d["pole"]["modulus"] > 1.0
+    assert d["w"] > st["w_c"]
+    assert_allclose(d["pole"]["growth_rate"], math.log(d["pole"]["modulus"]) / 0.005)
+    p = models.PAPER_PLANT
+    assert d["plant"] == {"mv": p.mv, "bv": p.bv, "tau1": p.tau1, "tau2": p.tau2, "te": p.te}
+
+
+def test_the_simulator_grows_at_the_reported_rate(paper_analysis: dict[str, Any]) -> None:
+    d = paper_analysis["stability"]["destabilizing"]
+    exp = {
+        "duration": 2.0,
+        "gap": 0.0,
+        "saturation": None,
+        "hand": {"held": True, **d["hand"]},
+        "operator": {"mode": "force", "push_force": 1e-3},
+        "interaction": {
+            "law": "linear",
+            "sample_mass": d["environment"]["mass"],
+            "sample_damping": d["environment"]["damping"],
+            "sample_stiffness": d["environment"]["stiffness"],
+        },
+    }
+    r = solver.simulate(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING, experiment=exp)
+    assert not r.verdict.bounded and r.verdict.diverged_at is not None
+    y = np.asarray(r.series.fm_command, dtype=float)
+    periods = (y.size * 0.005) * d["pole"]["frequency"]
+    assert periods > 15  # the fit spans many periods
+    rate = _envelope_rate(y, 0.005, y.size // 3)
+    assert_allclose(rate, d["pole"]["growth_rate"], rtol=RTOL_GROWTH)
+
+
+def test_certified_gains_have_no_destabilizing_section() -> None:
+    d = solver.tune(KC, scaling={"af": 6e6}).to_dict()
+    a = solver.analyze(KC, gains=d["gains"], scaling=d["scaling"]).to_dict()
+    assert a["stability"]["certified"] and "destabilizing" not in a["stability"]
+
+
+def test_a_shallow_failure_is_marginal() -> None:
+    # Just above w_c the failure is too shallow for a hand acting through the hold.
+    c = sim.FPController(100.0, 2.0, 48.0, 6e6, 5e4, 0.005)
+    d = destabilizing_pair(c, KC, models.PAPER_PLANT, 34.84, 60.0)
+    assert not d.found and "marginal" in d.reason
+    assert d.to_dict() == {"found": False, "reason": d.reason}
+
+
+@pytest.mark.parametrize(
+    ("hand", "ks", "bs"),
+    [((0.2, 1.0, 100.0), None, 0.0), ((0.0, 0.5, 2e4), 5.0, 1e-3), ((1.0, 3.0, 0.0), 0.3, 0.1)],
+)
+def test_loop_poles_are_python_control_s(
+    hand: tuple[float, float, float], ks: float | None, bs: float
+) -> None:
+    p = models.PAPER_PLANT
+    c = sim.FPController(100.0, 2.0, 48.0, 6e6, 5e4, p.te)
+    h = sim.Hand(mass=hand[0], damping=hand[1], stiffness=hand[2])
+    loop = sim.linear_loop(c, KC, p, hand=h, sample_stiffness=ks, sample_damping=bs)
+    ref = np.sort_complex(np.linalg.eigvals(loop.A))
+    sample = None if ks is None else Termination(0.0, bs, ks)
+    got = np.sort_complex(loop_poles(c, KC, p, Termination(*hand), sample))
+    assert_allclose(got, ref, atol=1e-9)
+
+
+def test_a_sample_mass_is_integrated_exactly() -> None:
+    # A massive sample: the pole of the loop matrix is the simulated growth (no pair needed).
+    p = models.PAPER_PLANT
+    c = sim.FPController(100.0, 2.0, 48.0, 6e6, 5e4, p.te)
+    hand, sample = Termination(0.0, 0.5, 2.3e4), Termination(6e-5, 0.0, 0.034)
+    z = loop_poles(c, KC, p, hand, sample)[0]
+    assert abs(z) > 1.0
+    exp = {
+        "duration": 1.5,
+        "gap": 0.0,
+        "saturation": None,
+        "hand": hand.to_dict(),
+        "operator": {"mode": "force", "push_force": 1e-3},
+        "interaction": {
+            "law": "linear",
+            "sample_mass": 6e-5,
+            "sample_damping": 0.0,
+            "sample_stiffness": 0.034,
+        },
+    }
+    r = sim.approach_retract(c, KC, experiment=exp)
+    rate = _envelope_rate(r.series["fm_command"], p.te, r.series["t"].size // 3)
+    assert_allclose(rate, math.log(abs(z)) / p.te, rtol=RTOL_GROWTH)
+
+
+def test_sample_mass_needs_a_spring() -> None:
+    with pytest.raises(models.ValidationError, match="sample_mass"):
+        sim.Interaction(law="linear", sample_mass=1e-3)
