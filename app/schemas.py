@@ -523,7 +523,7 @@ def _out_type(spec: Spec, hint: Any) -> Any:
 
 
 #: Response components named apart from the request's of the same class.
-_OUT_NAMES = {"Gains": "GainsResult"}
+_OUT_NAMES = {"Gains": "GainsResult", "Oscillation": "SimOscillation", "Verdict": "SimVerdict"}
 
 
 def response_model(cls: type) -> type[BaseModel]:

@@ -10,7 +10,7 @@ from ..models._validate import ValidationError, check_positive
 from .controllers import Controller, DFFController, FPController
 from .experiment import coerce_experiment
 from .loop import run
-from .result import SimulationResult
+from .result import SimEvent, SimSeries, SimulationResult, summary_of
 from .verdict import judge
 
 __all__ = ["approach_retract"]
@@ -78,9 +78,10 @@ def approach_retract(
         te=p.te,
         scaling={"af": controller.af, "ad": controller.ad},
         gains=gains,
-        series=trace.series,
-        events=trace.events,
+        series=SimSeries(**trace.series),
+        events=[SimEvent(**e) for e in trace.events],
         verdict=verdict,
+        summary=summary_of(trace.series, trace.events, verdict),
+        reversed_at=trace.reversed_at,
         experiment=exp.to_dict(),
-        extra={"reversed_at": trace.reversed_at},
     )

@@ -428,15 +428,15 @@ def destabilizing_pair(
     q = 2.0 * np.where(c2 > 0, c2, 1.0) / np.where(ok, 1.0 + e, 1.0)
     ye = 1j * (q - p22).imag
     cands: list[tuple[float, int, Termination, complex]] = []
-    for i in np.flatnonzero(ok):
-        sample = _realize_sample(complex(ye[i]), float(w[i]), kc)
+    for j in np.flatnonzero(ok).tolist():
+        sample = _realize_sample(complex(ye[j]), float(w[j]), kc)
         if sample is None:
             continue
-        z0 = complex(np.exp(1j * w[i] * te))
+        z0 = complex(np.exp(1j * w[j] * te))
         y1 = _port1_admittance(c, kc, plant, sample, z0)
-        turned = (y1 * np.exp(0.5j * w[i] * te)).real / abs(y1)
+        turned = (y1 * np.exp(0.5j * w[j] * te)).real / abs(y1)
         if turned < 0.0:
-            cands.append((turned, int(i), sample, y1))
+            cands.append((turned, j, sample, y1))
     cands.sort(key=lambda t: t[0])
     best: Destabilizing | None = None
     tried = 0

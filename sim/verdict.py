@@ -1,4 +1,9 @@
-"""Verdicts on a run: bounded or not, and the oscillation after contact.
+"""Verdicts on a run: bounded or not, chatter and limit cycles, and the oscillation after contact.
+
+Chatter: a tip that loses contact (pull-off) and regains it (pull-in) again and again,
+``CHATTER_MIN`` times or more, is shaken off the sample by the loop: a limit cycle through
+the contact's nonlinearity (each contact's own oscillation may decay). It is never called
+bounded; the verdict counts the contact losses and their mean period.
 
 The oscillation is read from the force command fm (the controller's output before the
 saturation, Af·Fe for DFF) over the contact: from the first pull-in (or contact) to the
@@ -24,9 +29,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..models._section import Section, out
 from .loop import Trace
 
-__all__ = ["AR_ORDER", "Oscillation", "Verdict", "judge", "oscillation"]
+__all__ = ["AR_ORDER", "CHATTER_MIN", "Oscillation", "Verdict", "chatter", "judge", "oscillation"]
 
 #: Order of the linear predictor (up to AR_ORDER/2 oscillatory modes).
 AR_ORDER = 8
@@ -41,75 +47,61 @@ SIGNIFICANT = 1e-3
 FLOOR = 1e-9
 #: Slowest oscillation reported (Hz): slower "modes" are the quasi-static trend.
 MIN_FREQUENCY = 0.05
+#: Contact lost and regained this many times is chatter (once is a bounce on landing).
+CHATTER_MIN = 2
 
 
 @dataclass(frozen=True)
-class Oscillation:
-    """The dominant oscillation of the force after contact.
+class Oscillation(Section):
+    """The dominant oscillation of the force command after contact."""
 
-    Attributes
-    ----------
-    amplitude : float
-        Largest amplitude of its envelope in the window (N).
-    frequency : float
-        Frequency (Hz).
-    growth_rate : float
-        σ of the envelope A·e^{σt} (1/s): negative decays, positive grows.
-    t_start, t_end : float
-        The window analysed (s).
-    """
-
-    amplitude: float
-    frequency: float
-    growth_rate: float
-    t_start: float
-    t_end: float
-
-    def to_dict(self) -> dict[str, float]:
-        """The contract's {amplitude, frequency, growth_rate} and the window."""
-        return {
-            "amplitude": self.amplitude,
-            "frequency": self.frequency,
-            "growth_rate": self.growth_rate,
-            "t_start": self.t_start,
-            "t_end": self.t_end,
-        }
+    amplitude: float = out(unit="N", help="Largest amplitude of its envelope", required=True)
+    frequency: float = out(unit="Hz", help="Frequency", required=True)
+    growth_rate: float = out(
+        unit="1/s",
+        help="σ of the envelope A·e^(σt): negative decays, positive grows",
+        required=True,
+    )
+    t_start: float = out(unit="s", help="Start of the window analysed", required=True)
+    t_end: float = out(unit="s", help="End of the window analysed", required=True)
 
 
 @dataclass(frozen=True)
-class Verdict:
-    """Bounded or not, and why.
+class Verdict(Section):
+    """Bounded or not, and why: divergence, chatter, a limit cycle, the oscillation."""
 
-    Attributes
-    ----------
-    bounded : bool
-        Nothing diverged, the oscillation after contact (if any) decays, and the force
-        command did not oscillate beyond the saturation (a limit cycle the saturation holds).
-    oscillation : Oscillation or None
-        The dominant oscillation after contact; None without contact or without one.
-    diverged_at : float or None
-        When the run stopped as diverged (s).
-    saturated : bool
-        The force sent to the operator reached the saturation.
-    reason : str
-        One sentence.
-    """
-
-    bounded: bool
-    oscillation: Oscillation | None
-    diverged_at: float | None
-    saturated: bool
-    reason: str
-
-    def to_dict(self) -> dict[str, Any]:
-        """The contract's verdict: bounded, oscillation (or None), diverged_at, reason..."""
-        return {
-            "bounded": self.bounded,
-            "oscillation": None if self.oscillation is None else self.oscillation.to_dict(),
-            "diverged_at": self.diverged_at,
-            "saturated": self.saturated,
-            "reason": self.reason,
-        }
+    bounded: bool = out(
+        "bool",
+        help="Nothing diverged, the tip does not chatter, and the oscillation after contact, "
+        "if any, decays (not held by the saturation)",
+        required=True,
+    )
+    oscillation: Oscillation | None = out(
+        "group",
+        group=Oscillation,
+        help="The oscillation after contact; null without contact or without one",
+        required=True,
+    )
+    diverged_at: float | None = out(
+        unit="s", help="When the run stopped as diverged; null if it did not", required=True
+    )
+    saturated: bool = out("bool", help="The force sent reached the saturation", required=True)
+    reason: str = out("str", help="The verdict in one sentence", required=True)
+    chatter: int | None = out(
+        "int",
+        help="Contact losses (pull-offs, count) when the tip chatters: contact lost and "
+        "regained again and again; null when it does not",
+        required=True,
+    )
+    limit_cycle: bool = out(
+        "bool",
+        help="A sustained cycle: chatter, or an oscillation the saturation holds",
+        default=False,
+        required=True,
+    )
+    cycle_period: float | None = out(
+        unit="s", help="Chatter: mean time between contact losses; null otherwise", required=True
+    )
 
 
 def _lstsq(a: NDArray[Any], y: NDArray[Any], rcond: float = 1e-12) -> NDArray[Any]:
@@ -222,6 +214,21 @@ def oscillation(y: NDArray[np.float64], te: float, start: int, stop: int) -> Osc
     )
 
 
+def chatter(events: list[dict[str, Any]]) -> tuple[int, float | None] | None:
+    """Chatter in a run's events: (contact losses, their mean period in s), or None.
+
+    Chatter is contact lost (pull-off) and regained (a later pull-in) at least
+    ``CHATTER_MIN`` times.
+    """
+    offs = [e["t"] for e in events if e["kind"] == "pull_off"]
+    ins = [e["t"] for e in events if e["kind"] == "pull_in"]
+    regained = sum(any(t_in > t_off for t_in in ins) for t_off in offs)
+    if regained < CHATTER_MIN:
+        return None
+    period = (offs[-1] - offs[0]) / (len(offs) - 1) if len(offs) > 1 else None
+    return len(offs), period
+
+
 def judge(trace: Trace, te: float, saturation: float | None) -> Verdict:
     """The verdict on a run (see ``Verdict``).
 
@@ -244,6 +251,21 @@ def judge(trace: Trace, te: float, saturation: float | None) -> Verdict:
     if trace.diverged_at is not None:
         return Verdict(
             False, None, trace.diverged_at, saturated, f"diverged at t = {trace.diverged_at:.4g} s"
+        )
+    chat = chatter(trace.events)
+    if chat is not None:
+        losses, period = chat
+        every = "" if period is None else f", one every {period:.3g} s"
+        return Verdict(
+            False,
+            None,
+            None,
+            saturated,
+            f"chatter: the tip lost contact {losses} times (pull-in, contact, pull-off "
+            f"cycles{every}): a limit cycle through the contact, not a stable contact",
+            chatter=losses,
+            limit_cycle=True,
+            cycle_period=period,
         )
     start = None
     stop = fm.size
@@ -280,6 +302,7 @@ def judge(trace: Trace, te: float, saturation: float | None) -> Verdict:
             saturated,
             f"the force command oscillates with {osc.amplitude:.3g} N, beyond the "
             f"{saturation:g} N saturation: a limit cycle the saturation holds",
+            limit_cycle=True,
         )
     return Verdict(
         True,

@@ -11,10 +11,11 @@ that do not apply or are not finite); ``from_dict()`` reads it back (the remote 
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from ..sim.result import SimEvent, SimSeries, SimSummary, SimTuning, SimulationResult
+from ..sim.verdict import Oscillation, Verdict
 from ._section import Section, clean, out
 from .options import Gains
 
@@ -690,150 +691,24 @@ class ParetoResult(Section):
 
 
 # -- simulate -----------------------------------------------------------------------------------
-def _series(unit: str, help: str) -> Any:
-    return out("list", item="float", unit=unit, help=help, required=True)
-
-
-@dataclass(frozen=True)
-class SimSeries(Section):
-    """The time series of a simulated experiment: one value per sample, all of equal length.
-
-    Positions and forces are positive away from the sample (a repulsive force is positive).
-    """
-
-    t: list[float | None] = _series("s", "Time of the sample")
-    xm: list[float | None] = _series("m", "Position of the master handle, from its start")
-    vm: list[float | None] = _series("m/s", "Velocity of the master handle")
-    fm: list[float | None] = _series("N", "Force felt: sent to the master, after the saturation")
-    fm_command: list[float | None] = _series(
-        "N", "Force the coupling commands, before the saturation"
-    )
-    fop: list[float | None] = _series("N", "The operator's force on the handle")
-    xs: list[float | None] = _series("m", "Position of the nanotranslator, from its start")
-    xs_ref: list[float | None] = _series("m", "Position reference sent to the nanotranslator")
-    deflection: list[float | None] = _series("m", "Deflection of the cantilever")
-    fe: list[float | None] = _series("N", "Force on the tip, kc times the deflection")
-    af_fe: list[float | None] = _series("N", "Af·Fe: the tip force scaled, as DFF would feel it")
-
-    def to_dict(self) -> dict[str, Any]:
-        """The series as lists (already JSON-ready: None where not finite)."""
-        return {name: list(getattr(self, name)) for name in self._names()}
-
-
-@dataclass(frozen=True)
-class SimEvent(Section):
-    """A discontinuity of the tip-sample interaction."""
-
-    kind: str = out(
-        "str",
-        help="pull_in (the tip snaps onto the sample), contact (its force turns repulsive) "
-        "or pull_off (released)",
-        required=True,
-    )
-    t: float = out(unit="s", help="Time of the sample where it is seen", required=True)
-    force_tip: float = out(
-        unit="N",
-        help="Force on the tip: at the last sample before the jump (pull-in, pull-off), or "
-        "at the event (contact)",
-        required=True,
-    )
-    force_felt: float = out(unit="N", help="Force felt at that sample", required=True)
-
-
-@dataclass(frozen=True)
-class SimOscillation(Section):
-    """The dominant oscillation of the force command after contact."""
-
-    amplitude: float = out(unit="N", help="Largest amplitude of its envelope", required=True)
-    frequency: float = out(unit="Hz", help="Frequency", required=True)
-    growth_rate: float = out(
-        unit="1/s",
-        help="σ of the envelope A·e^(σt): negative decays, positive grows",
-        required=True,
-    )
-    t_start: float = out(unit="s", help="Start of the window analysed", required=True)
-    t_end: float = out(unit="s", help="End of the window analysed", required=True)
-
-
-@dataclass(frozen=True)
-class SimVerdict(Section):
-    """Bounded or not, and the oscillation after contact."""
-
-    bounded: bool = out(
-        "bool",
-        help="Nothing diverged and the oscillation after contact, if any, decays (not held by "
-        "the saturation)",
-        required=True,
-    )
-    oscillation: SimOscillation | None = out(
-        "group",
-        group=SimOscillation,
-        help="The oscillation after contact; null without contact or without one",
-        required=True,
-    )
-    diverged_at: float | None = out(
-        unit="s", help="When the run stopped as diverged; null if it did not", required=True
-    )
-    saturated: bool = out("bool", help="The force sent reached the saturation", required=True)
-    reason: str = out("str", help="The verdict in one sentence", required=True)
-
-
-@dataclass(frozen=True)
-class SimSummary(Section):
-    """The figures a person reads first."""
-
-    duration: float = out(unit="s", help="Time simulated", required=True)
-    samples: int = out("int", help="Samples simulated (count)", required=True)
-    fm_max: float | None = out(
-        unit="N", help="Largest force felt; null when not finite (diverged)", required=True
-    )
-    fm_min: float | None = out(
-        unit="N",
-        help="Smallest (most attractive) force felt; null when not finite (diverged)",
-        required=True,
-    )
-    fe_max: float | None = out(
-        unit="N", help="Largest force on the tip; null when not finite (diverged)", required=True
-    )
-    fe_min: float | None = out(
-        unit="N", help="Smallest force on the tip; null when not finite (diverged)", required=True
-    )
-    events: int = out("int", help="Events (count)", required=True)
-    bounded: bool = out("bool", help="The verdict", required=True)
-
-
-@dataclass(frozen=True)
-class SimTuning(Section):
-    """The tuning whose gains ran (when the gains were not given)."""
-
-    status: str = out("str", help="optimal or infeasible", required=True)
-    scheme: str = out("str", help="The scheme tune chose (fp or dff)", required=True)
-    certified: bool | None = out(
-        "bool", help="Its stability certificate; null when it has none", required=True
-    )
-    w_c: float | None = out(
-        unit="rad/s",
-        help="Its first Llewellyn failure; null if none below π/Te, and for DFF",
-        required=True,
-    )
+# The simulator's sections are its own (``sim.result``, ``sim.verdict``): one definition.
+SimOscillation = Oscillation
+SimVerdict = Verdict
 
 
 @dataclass
-class SimulateResult(Section):
-    """A simulated approach-retract; ``to_dict()`` is the contract's JSON (POST /v1/simulate)."""
+class SimulateResult(SimulationResult):
+    """A simulated approach-retract; ``to_dict()`` is the contract's JSON (POST /v1/simulate).
 
-    scheme: str = out("str", help="fp or dff: the coupling that ran", required=True)
-    kc: float = out(unit="N/m", help="Cantilever stiffness kc", required=True)
+    ``sim.SimulationResult`` with the tuning's sections typed (the same fields, in order).
+    """
+
     keq: float = out(unit="N/m", help="Environment stiffness keq of the tuning", required=True)
-    te: float = out(unit="s", help="Sampling period", required=True)
     scaling: AppliedScaling = out(
         "group", group=AppliedScaling, help="The scaling factors that ran", required=True
     )
     gains: Gains | None = out(
         "group", group=Gains, help="The FP gains that ran; null for DFF", required=True
-    )
-    gains_source: str | None = out(
-        "str", help="given or tune (where the gains came from); null for DFF", required=True
     )
     tune: SimTuning | None = out(
         "group",
@@ -841,43 +716,4 @@ class SimulateResult(Section):
         help="The tuning that gave the gains, when one ran; null for given gains and for dff",
         required=True,
     )
-    series: SimSeries = out("group", group=SimSeries, help="The time series", required=True)
-    events: list[SimEvent] = out(
-        "list", group=SimEvent, item="group", help="The events, in time order", required=True
-    )
-    verdict: SimVerdict = out("group", group=SimVerdict, help="The verdict", required=True)
-    summary: SimSummary = out("group", group=SimSummary, help="Key figures", required=True)
-    reversed_at: float | None = out(
-        unit="s",
-        help="When the operator stopped pressing (motion mode); null in force mode or when "
-        "the press force was never reached",
-        required=True,
-    )
-    experiment: dict[str, Any] = out(
-        "object",
-        help="The experiment's options that ran (the request's, defaults filled in)",
-        required=True,
-    )
     dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict (scheme dff)")
-
-    _OMIT_NONE = frozenset({"dff"})
-
-    @property
-    def bounded(self) -> bool:
-        """The verdict: whether the run stayed bounded."""
-        return self.verdict.bounded
-
-    def event(self, kind: str) -> SimEvent | None:
-        """The first event of ``kind`` ("pull_in", "contact", "pull_off"), or None."""
-        return next((e for e in self.events if e.kind == kind), None)
-
-    def to_csv(self) -> str:
-        """The series as CSV text: a header of names with units, one row per sample."""
-        names = SimSeries._names()
-        unit = {f.name: f.metadata["spec"].unit for f in dataclasses.fields(SimSeries)}
-        lines = [",".join(f"{n} ({unit[n]})" for n in names)]
-        cols = [getattr(self.series, n) for n in names]
-        lines += [
-            ",".join("" if v is None else repr(v) for v in row) for row in zip(*cols, strict=True)
-        ]
-        return "\n".join(lines) + "\n"

@@ -8,14 +8,12 @@ generated from it).
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Callable
 from typing import Any
 
 from ..models._validate import ValidationError
 from ..sim import (
-    SERIES,
     DFFController,
     FPController,
     SimulationResult,
@@ -26,18 +24,8 @@ from ..sim import (
 )
 from .case import resolve
 from .dff import dff_report
-from .options import Gains, TuneOptions, coerce_gains
-from .result import (
-    AppliedScaling,
-    DffReport,
-    SimEvent,
-    SimOscillation,
-    SimSeries,
-    SimSummary,
-    SimTuning,
-    SimulateResult,
-    SimVerdict,
-)
+from .options import TuneOptions, coerce_gains
+from .result import DffReport, SimulateResult
 from .tune import tune_with
 
 __all__ = ["EXPORT_FORMATS", "NoGainsError", "export_controller", "resolve_controller", "simulate"]
@@ -198,36 +186,13 @@ def simulate(
     return typed(run, info)
 
 
-def _finite(values: Any) -> list[float | None]:
-    return [v if math.isfinite(v) else None for v in values.tolist()]
-
-
 def typed(run: SimulationResult, info: dict[str, Any]) -> SimulateResult:
-    """The typed result of a run and of its request's resolution (``resolve_controller``)."""
-    v = run.verdict
-    osc = None if v.oscillation is None else SimOscillation(**v.oscillation.to_dict())
-    summary = run.summary()
-    return SimulateResult(
-        scheme=run.scheme,
-        kc=run.kc,
+    """The run as the engine's result, with its request's resolution (``resolve_controller``)."""
+    return SimulateResult.of(
+        run,
         keq=info["keq"],
-        te=run.te,
-        scaling=AppliedScaling(**run.scaling),
-        gains=None if run.gains is None else Gains(**run.gains),
         gains_source=info["gains_source"],
-        tune=None if info["tune"] is None else SimTuning(**info["tune"]),
-        series=SimSeries(**{name: _finite(run.series[name]) for name in SERIES}),
-        events=[SimEvent(**e) for e in run.events],
-        verdict=SimVerdict(
-            bounded=v.bounded,
-            oscillation=osc,
-            diverged_at=v.diverged_at,
-            saturated=v.saturated,
-            reason=v.reason,
-        ),
-        summary=SimSummary(**summary),
-        reversed_at=run.extra.get("reversed_at"),
-        experiment=run.experiment,
+        tune=info["tune"],
         dff=DffReport.from_dict(info["dff"]) if "dff" in info else None,
     )
 

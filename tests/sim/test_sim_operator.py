@@ -29,7 +29,7 @@ def test_press_and_retract_until_released() -> None:
     s = r.series
     # The operator reverses once the force felt reaches the press force, then retracts
     # beyond the start until the tip is released, and holds.
-    rev = r.extra["reversed_at"]
+    rev = r.reversed_at
     k = round(rev / TE)
     assert s["fm"][k] >= 0.3 > s["fm"][k - 1]
     off = r.event("pull_off")

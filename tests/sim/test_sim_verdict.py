@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from bilatune import sim
+from bilatune import models, sim
 
 TE = 0.005
 
@@ -64,3 +64,34 @@ def test_verdict_without_contact_and_divergence() -> None:
     n = r.series["t"].size
     assert n < sim.Experiment().samples(TE)
     assert all(v.size == n for v in r.series.values())
+
+
+#: The sampled DFF bound is exceeded by this factor in the chatter case.
+CHATTER_FACTOR = 1.25
+
+
+def test_dff_beyond_its_sampled_bound_chatters_and_is_not_bounded() -> None:
+    # DFF at 1.25x the sampled bound, the default DMT interaction, a force-driven handle
+    # and no hand: the tip is shaken off the sample again and again (pull-in, contact,
+    # pull-off cycles). Each contact's oscillation decays, yet this is no stable contact.
+    kc, ad = 2.4, 5e4
+    af = CHATTER_FACTOR * models.dff_gamma_sampled(models.PAPER_PLANT) / kc * ad
+    c = sim.DFFController(af, ad, TE)
+    exp = {"operator": {"mode": "force"}, "hand": {"held": False}}
+    r = sim.approach_retract(c, kc, experiment=exp)
+    losses = sum(e["kind"] == "pull_off" for e in r.events)
+    regained = sum(e["kind"] == "pull_in" for e in r.events) - 1
+    assert losses >= 10 and regained >= 10
+    v = r.verdict
+    assert not v.bounded
+    assert v.chatter == losses
+    assert v.limit_cycle
+    assert "chatter" in v.reason and str(losses) in v.reason
+    assert v.to_dict()["chatter"] == losses
+
+
+def test_one_pull_off_at_the_retraction_is_no_chatter() -> None:
+    c = sim.DFFController(0.12e6, 5e4, TE)
+    r = sim.approach_retract(c, 2.4, experiment={"interaction": {"pull_off": 1.08e-6}})
+    assert sum(e["kind"] == "pull_off" for e in r.events) == 1
+    assert r.verdict.bounded and r.verdict.chatter is None and not r.verdict.limit_cycle
