@@ -10,10 +10,39 @@ from ..models._validate import ValidationError, from_mapping, group, quantity, v
 from .interaction import Interaction
 from .operator import Hand, Operator
 
-__all__ = ["MAX_SAMPLES", "Experiment", "coerce_experiment"]
+__all__ = ["MAX_SAMPLES", "Experiment", "coerce_experiment", "duration_steps"]
 
-#: Longest simulation, in samples (duration/Te): 1e6 samples are 80 MB of series.
+#: Longest simulation, in periods (duration/Te, inclusive): 1e6 samples are 80 MB of series.
 MAX_SAMPLES = 1_000_000
+
+
+def duration_steps(duration: float, te: float, limit: int = MAX_SAMPLES, whose: str = "") -> int:
+    """Periods simulated, round(duration/te), at most ``limit`` (inclusive).
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time (s).
+    te : float
+        Sampling period (s).
+    limit : int
+        Most periods allowed (count).
+    whose : str
+        Whose limit it is, for the message ("the service's "); empty: the library's.
+
+    Raises
+    ------
+    ValidationError
+        On "duration", stating the limit in periods and in seconds.
+    """
+    n = round(duration / te)
+    if n > limit:
+        raise ValidationError(
+            "duration",
+            f"duration/te = {n} samples exceeds {whose}limit: at most {limit} "
+            f"(duration <= {limit * te:g} s at te = {te:g} s); shorten the experiment",
+        )
+    return n
 
 
 @dataclass(frozen=True)
@@ -61,14 +90,8 @@ class Experiment:
         validate(self)
 
     def samples(self, te: float) -> int:
-        """Number of samples for period ``te`` (s), at most ``MAX_SAMPLES``."""
-        n = round(self.duration / te) + 1
-        if n > MAX_SAMPLES:
-            raise ValidationError(
-                "duration",
-                f"duration/te = {n - 1} samples exceeds {MAX_SAMPLES}: shorten the experiment",
-            )
-        return n
+        """Number of samples for period ``te`` (s): ``duration_steps`` + 1 (the start)."""
+        return duration_steps(self.duration, te) + 1
 
     def to_dict(self) -> dict[str, Any]:
         """The options as the contract's dict."""

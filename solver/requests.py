@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..models._validate import Spec, specs
-from ..sim.experiment import MAX_SAMPLES, Experiment
+from ..sim.experiment import MAX_SAMPLES, Experiment, duration_steps
 from .options import KC, MAX_SWEEP, Gains, KcRange, TuneOptions
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "SWEEP",
     "TUNE",
     "RequestDef",
+    "duration_steps",
 ]
 
 #: Most points of a Pareto front, of analyze's curves and of a plot's axis.

@@ -13,6 +13,7 @@ from fastapi import APIRouter, Request, Response
 
 from ...models._validate import ValidationError
 from ...solver.options import kc_values
+from ...solver.requests import duration_steps
 from ..errors import ApiError
 from ..schemas import (
     MAX_SIMULATE_SAMPLES,
@@ -158,12 +159,9 @@ async def plot_approach(body: PlotApproachRequest, request: Request) -> Response
 
 def check_samples(body: Any) -> None:
     """Reject a simulation longer than the service runs, naming experiment.duration."""
-    te = body.plant.te
-    duration = body.experiment.duration
-    n = duration / te + 1
-    if n > MAX_SIMULATE_SAMPLES:
-        raise ValidationError(
-            "experiment.duration",
-            f"duration/te = {n - 1:.6g} samples exceeds the service's {MAX_SIMULATE_SAMPLES} "
-            f"(at most {MAX_SIMULATE_SAMPLES * te:.6g} s at te = {te:g} s)",
+    try:
+        duration_steps(
+            body.experiment.duration, body.plant.te, MAX_SIMULATE_SAMPLES, "the service's "
         )
+    except ValidationError as e:
+        raise e.within("experiment") from None

@@ -115,3 +115,24 @@ def test_the_client_returns_the_librarys_result(client: TestClient) -> None:
     with pytest.raises(bilatune.ValidationError) as e:
         rig.simulate(2.4, experiment={"operator": {"speed": 0}})
     assert e.value.field == "experiment.operator.speed"
+
+
+def test_simulate_duration_at_the_service_limit(client: TestClient) -> None:
+    from bilatune.app.schemas import MAX_SIMULATE_SAMPLES
+
+    te = 0.005
+    limit = MAX_SIMULATE_SAMPLES * te
+    body = {
+        "kc": 2.4,
+        "scheme": "dff",
+        "scaling": {"af": 1e5, "ad": 5e4},
+        "experiment": {"duration": limit, "gap": 1e-3},
+    }
+    r = client.post("/v1/simulate", json=body)
+    assert r.status_code == 200, r.text
+    assert len(r.json()["series"]["t"]) == MAX_SIMULATE_SAMPLES + 1
+    body["experiment"]["duration"] = limit + te
+    r = client.post("/v1/simulate", json=body)
+    assert r.status_code == 422
+    err = r.json()["errors"][0]
+    assert err["field"] == "experiment.duration" and f"{limit:g} s" in err["reason"]

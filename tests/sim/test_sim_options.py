@@ -73,3 +73,15 @@ def test_controller_and_plant_must_agree() -> None:
     with pytest.raises(models.ValidationError) as e:
         sim.approach_retract(sim.DFFController(1e5, 5e4, 0.005), -2.4)
     assert e.value.field == "kc"
+
+
+def test_duration_limit_is_inclusive_and_stated() -> None:
+    # A duration of exactly MAX_SAMPLES periods is allowed; one period more is rejected by a
+    # message stating the limit in samples and in seconds.
+    te = 0.005
+    assert sim.Experiment(duration=sim.MAX_SAMPLES * te).samples(te) == sim.MAX_SAMPLES + 1
+    with pytest.raises(models.ValidationError) as e:
+        sim.Experiment(duration=(sim.MAX_SAMPLES + 1) * te).samples(te)
+    assert e.value.field == "duration"
+    assert f"at most {sim.MAX_SAMPLES}" in e.value.reason
+    assert f"{sim.MAX_SAMPLES * te:g} s" in e.value.reason
