@@ -27,8 +27,11 @@ p_ij(e^{jωTe}), ``models.admittance``):
    it has a positive real part where the condition fails), realized as (mh, bh, kh) ≥ 0 by
    matching the zero-order-hold impedance the hand adds at z = e^{jωTe}: a pole of the
    loop is then on the unit circle;
-3. the hand's damping lowered by ``DAMPING_CUT``: the pole leaves the circle. It is kept
-   only when the eigenvalues of the loop with these terminations have |z| > 1.
+3. the hand's damping lowered by ``DAMPING_CUT`` (never below the operator damping the
+   certificate assumed): the pole leaves the circle. It is kept only when the eigenvalues
+   of the loop with these terminations have |z| > 1.
+With a transmission delay the controller carries it (``FPController(delay=)``) and the
+two-port is the delayed one (``models.TRANSMISSION_DELAY``).
 With C2 < 0 the roles swap (no hand: the sample alone is −1/p22's realization).
 """
 
@@ -373,6 +376,8 @@ def destabilizing_pair(
     plant: Plant,
     w_from: float,
     w_to: float | None = None,
+    *,
+    operator_damping: float = 0.0,
 ) -> Destabilizing:
     """A passive hand and sample that make the FP coupling grow (see the module).
 
@@ -388,6 +393,9 @@ def destabilizing_pair(
         Lowest frequency to try (rad/s): the certificate's first failure w_c.
     w_to : float, optional
         Highest (rad/s); None: ``FREQ_TOP``·π/Te.
+    operator_damping : float
+        Least damping of the hand (N·s/m): the conditions are those of the two-port with
+        this damper absorbed at port 1, and the hand built keeps at least this much.
 
     Returns
     -------
@@ -402,8 +410,10 @@ def destabilizing_pair(
         )
     c = controller
     w = np.geomspace(w_from * (1.0 + 1e-6), top, FREQ_POINTS)
-    c1, c2, c3 = llewellyn(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant)
-    _, p12, p21, p22 = admittance(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant)
+    b_min = operator_damping
+    kw: dict[str, Any] = {"delay": c.delay, "operator_damping": b_min}
+    c1, c2, c3 = llewellyn(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant, **kw)
+    _, p12, p21, p22 = admittance(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant, **kw)
     fails = (c1 < 0) | (c2 < 0) | (c3 < 0)
     if not np.any(fails):
         return Destabilizing(
@@ -445,9 +455,10 @@ def destabilizing_pair(
         wi = float(w[i])
         cond = "c1" if c1[i] < 0 else "c3"
         hand = _realize_hand(plant, -1.0 / y1, wi)
-        if hand is None:
+        if hand is None or hand.damping <= b_min:
             continue
-        cut = Termination(hand.mass, hand.damping * (1.0 - DAMPING_CUT), hand.stiffness)
+        lowered = max(hand.damping * (1.0 - DAMPING_CUT), b_min)
+        cut = Termination(hand.mass, lowered, hand.stiffness)
         poles = loop_poles(c, kc, plant, cut, sample)
         out = poles[(np.abs(poles) > 1.0 + OUTSIDE) & (poles.imag > 0.0)]
         if out.size == 0:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ from .result import (
     Stability,
     Transparency,
 )
+from .robust import is_general, nominal_certificate, robust_stability
 
 __all__ = ["analyze"]
 
@@ -40,6 +42,8 @@ def analyze(
     band: Any = None,
     margin: float = 0.9,
     points: int = 200,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
 ) -> AnalyzeResult:
     """Full stability and transparency report for given gains (FP) or scaling (DFF).
 
@@ -50,7 +54,7 @@ def analyze(
     scheme : {"fp", "dff"}
     gains : dict or Gains
         ``kfp`` (N/m), ``bfp`` (N·s/m), ``gn`` (m/(N·s)); required for FP.
-    scaling, plant, contact, band, margin
+    scaling, plant, contact, band, margin, uncertainty, operator_damping
         As for ``solver.tune``.
     points : int
         Frequencies of the curves, log-spaced from band.w_min to 0.99·π/Te (2 to 5000).
@@ -71,7 +75,14 @@ def analyze(
     ANALYZE.check("scheme", scheme)
     n = int(ANALYZE.check("points", points))  # type: ignore[call-overload]
     opts = TuneOptions.build(
-        scheme=scheme, plant=plant, contact=contact, scaling=scaling, band=band, margin=margin
+        scheme=scheme,
+        plant=plant,
+        contact=contact,
+        scaling=scaling,
+        band=band,
+        margin=margin,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     if scheme == "dff" and gains is not None:
         raise ValidationError("gains", "DFF has no gains; leave them out or use scheme fp")
@@ -108,12 +119,16 @@ def analyze(
     gs = gn * case.ad / case.af
     bounds = models.fp_bounds(kfp, p)
     gn_lim = models.gn_limit(case.af, case.ad, kfp, bfp, p)
-    # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
-    cert = models.llewellyn_certificate(
-        kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
-    )
+    if is_general(opts):
+        # The delayed, damped two-port: proven with enclosures (models.robust).
+        cert, (m1, m2, m3) = nominal_certificate(opts, kfp, bfp, gs)
+    else:
+        # Exact: proven on the band, w_c the first root up to π/Te (models.llewellyn_poly).
+        cert = models.llewellyn_certificate(
+            kfp, bfp, gs, p, w_min=opts.band.w_min, w_max=opts.band.w_max
+        )
+        m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     on_band, w_c = cert.certified, cert.w_c
-    m1, m2, m3 = models.llewellyn_minima(kfp, bfp, gs, p, opts.band.w_min, opts.band.w_max)
     checks = Checks(
         gn_limit=Check(value=gn, bound=gn_lim, ok=gn < gn_lim),
         gn_margin=Check(value=gn, bound=opts.margin * gn_lim, ok=gn <= opts.margin * gn_lim),
@@ -123,6 +138,7 @@ def analyze(
         llewellyn=Check(value=w_c, bound=opts.band.w_max, ok=on_band),
     )
     all_ok = all(c is None or c.ok for c in checks.values())
+    robust = robust_stability(opts, kfp, bfp, gs, gn)
     return AnalyzeResult(
         **head,
         gains=g,
@@ -143,8 +159,31 @@ def analyze(
             c3_min=gn * m3,
             certified_points=None,
             method=cert.method,
-            destabilizing=None if on_band else destabilizing(case.kc, case.af, case.ad, g, p, w_c),
+            robust=robust,
+            destabilizing=_destabilizing(case, g, p, opts, on_band, w_c, robust),
         ),
         transparency=Transparency(**figures(case.s, kfp, bfp, gs, p.bv)),
         curves=Curves(w=w.tolist(), **llewellyn_curves(case, g, w), **impedance_curves(case, g, w)),
     )
+
+
+def _destabilizing(
+    case: Any,
+    g: Any,
+    p: models.Plant,
+    opts: TuneOptions,
+    on_band: bool,
+    w_c: float | None,
+    robust: Any,
+) -> Any:
+    """``stability.destabilizing``: where the nominal certificate fails, its plant's pair;
+    where only the robust one does, the counterexample's plant's. None when neither fails."""
+    b = opts.operator_damping
+    if not on_band:
+        return destabilizing(case.kc, case.af, case.ad, g, p, w_c, operator_damping=b)
+    if robust is not None and robust.certified is False and robust.counterexample is not None:
+        ce = robust.counterexample
+        plant = dataclasses.replace(p, mv=ce.mv, bv=ce.bv, te=ce.te)
+        w_from = min(ce.w, opts.band.w_min)
+        return destabilizing(case.kc, case.af, case.ad, g, plant, w_from, operator_damping=b)
+    return None

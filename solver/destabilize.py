@@ -18,7 +18,14 @@ __all__ = ["destabilizing"]
 
 
 def destabilizing(
-    kc: float, af: float, ad: float, gains: Gains, plant: Plant, w_c: float | None
+    kc: float,
+    af: float,
+    ad: float,
+    gains: Gains,
+    plant: Plant,
+    w_c: float | None,
+    *,
+    operator_damping: float = 0.0,
 ) -> Destabilizing:
     """The destabilizing hand and sample of FP ``gains`` (or why none), as a section.
 
@@ -34,13 +41,16 @@ def destabilizing(
         The plant whose certificate fails (the nominal one, or a counterexample's).
     w_c : float or None
         The certificate's first failure (rad/s); None: none below π/Te.
+    operator_damping : float
+        The certificate's lower bound on the hand's damping (N·s/m): the hand built has at
+        least this much.
     """
     if w_c is None:
         return Destabilizing(
             found=False, reason="every Llewellyn condition holds up to π/Te: nothing to build"
         )
-    ctrl = FPController(gains.kfp, gains.bfp, gains.gn, af, ad, plant.te)
-    d = destabilizing_pair(ctrl, kc, plant, w_c)
+    ctrl = FPController(gains.kfp, gains.bfp, gains.gn, af, ad, plant.te, plant.delay)
+    d = destabilizing_pair(ctrl, kc, plant, w_c, operator_damping=operator_damping)
     if not d.found or d.pole is None or d.sample is None:
         return Destabilizing(found=False, reason=d.reason)
     z = d.pole

@@ -65,6 +65,8 @@ def resolve_controller(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
     gains: Any = None,
 ) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
     """The controller a request describes, its options, and where its gains came from.
@@ -88,10 +90,12 @@ def resolve_controller(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
     )
     case = resolve(kc, opts)
     k, keq, af, ad = case.kc, case.keq, case.af, case.ad
-    te = opts.plant.te
+    te, delay = opts.plant.te, opts.plant.delay
     info: dict[str, Any] = {"kc": k, "keq": keq, "gains_source": None, "tune": None}
     chosen = opts.scheme
     if gains is not None:
@@ -101,7 +105,7 @@ def resolve_controller(
             raise ValidationError("gains", "given gains are FP's: use scheme fp with them")
         g = coerce_gains(gains)
         info["gains_source"] = "given"
-        return FPController(g.kfp, g.bfp, g.gn, af, ad, te), opts, info
+        return FPController(g.kfp, g.bfp, g.gn, af, ad, te, delay), opts, info
     if chosen in ("fp", "auto"):
         res = tune_with(k, opts)
         d = res.to_dict()
@@ -116,9 +120,10 @@ def resolve_controller(
                 raise NoGainsError(d)
             g = d["gains"]
             info["gains_source"] = "tune"
-            return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
+            return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te, delay), opts, info
     info["dff"] = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
-    return DFFController(af, ad, te), opts, info
+    # DFF's loop carries both directions' delays (models.TRANSMISSION_DELAY): the force's.
+    return DFFController(af, ad, te, 2 * delay), opts, info
 
 
 def simulate(
@@ -132,6 +137,8 @@ def simulate(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
     gains: Any = None,
     experiment: Any = None,
     progress: Callable[[float], None] | None = None,
@@ -180,6 +187,8 @@ def simulate(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
         gains=gains,
     )
     run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
@@ -211,6 +220,8 @@ def export_controller(
     margin: float = 0.9,
     weights: Any = None,
     requirements: Any = None,
+    uncertainty: Any = None,
+    operator_damping: float = 0.0,
     gains: Any = None,
 ) -> dict[str, Any] | str:
     """The controller of a request, as JSON coefficients or a C header (what a lab embeds).
@@ -246,6 +257,8 @@ def export_controller(
         margin=margin,
         weights=weights,
         requirements=requirements,
+        uncertainty=uncertainty,
+        operator_damping=operator_damping,
         gains=gains,
     )
     if fmt == "c":

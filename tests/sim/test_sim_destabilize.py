@@ -54,7 +54,14 @@ def test_paper_gains_come_with_a_destabilizing_pair(paper_analysis: dict[str, An
     assert d["w"] > st["w_c"]
     assert_allclose(d["pole"]["growth_rate"], math.log(d["pole"]["modulus"]) / 0.005)
     p = models.PAPER_PLANT
-    assert d["plant"] == {"mv": p.mv, "bv": p.bv, "tau1": p.tau1, "tau2": p.tau2, "te": p.te}
+    assert d["plant"] == {
+        "mv": p.mv,
+        "bv": p.bv,
+        "tau1": p.tau1,
+        "tau2": p.tau2,
+        "te": p.te,
+        "delay": 0,
+    }
 
 
 def test_the_simulator_grows_at_the_reported_rate(paper_analysis: dict[str, Any]) -> None:
