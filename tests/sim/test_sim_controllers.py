@@ -24,6 +24,8 @@ def _controllers() -> list[sim.DFFController | sim.FPController]:
         sim.DFFController(6700e6, 50e6, TE, delay=3),
         sim.FPController(100.0, 2.0, 48.0, 6e6, 0.05e6, TE),
         sim.FPController(110.4955, 2.01099, 32.79, 4166666.7, 5e4, TE),
+        sim.FPController(100.0, 2.0, 48.0, 6e6, 0.05e6, TE, delay=1),
+        sim.FPController(110.4955, 2.01099, 32.79, 4166666.7, 5e4, TE, delay=3),
     ]
 
 
@@ -43,7 +45,7 @@ def _run(c: sim.DFFController | sim.FPController, vm: np.ndarray, fe: np.ndarray
     return np.array([c.step(float(a), float(b)) for a, b in zip(vm, fe, strict=True)])
 
 
-@pytest.mark.parametrize("ctrl", _controllers(), ids=lambda c: f"{c.scheme}")
+@pytest.mark.parametrize("ctrl", _controllers(), ids=lambda c: f"{c.scheme}-d{c.delay}")
 def test_step_is_the_state_space(ctrl: sim.DFFController | sim.FPController, recorded) -> None:
     vm, fe = recorded["vm"], recorded["fe"]
     got = _run(ctrl, vm, fe)
@@ -135,7 +137,7 @@ int main(int argc, char **argv) {
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 @pytest.mark.parametrize("saturation", [None, 0.05])
-@pytest.mark.parametrize("ctrl", _controllers(), ids=lambda c: f"{c.scheme}")
+@pytest.mark.parametrize("ctrl", _controllers(), ids=lambda c: f"{c.scheme}-d{c.delay}")
 def test_c_header_matches_the_python_object(
     ctrl: sim.DFFController | sim.FPController,
     saturation: float | None,
@@ -173,3 +175,35 @@ def test_c_header_rejects_bad_prefix() -> None:
     with pytest.raises(models.ValidationError) as e:
         sim.to_c_header(_controllers()[0], prefix="1bad")
     assert e.value.field == "prefix"
+
+
+@pytest.mark.parametrize("delay", [1, 2])
+def test_fp_delay_is_the_transmission_delay(delay: int) -> None:
+    # Fm computed at the master reaches the slave's law d samples later, and Vs reaches the
+    # master's d samples later: a force pulse in fe shows in Vs at once but in Fm d samples
+    # later than without delay.
+    c0 = sim.FPController(100.0, 2.0, 48.0, 6e6, 5e4, TE)
+    cd = sim.FPController(100.0, 2.0, 48.0, 6e6, 5e4, TE, delay=delay)
+    fe = np.zeros(12)
+    fe[0] = 1e-6
+    y0 = _run(c0, np.zeros(12), fe)
+    yd = _run(cd, np.zeros(12), fe)
+    first0 = int(np.flatnonzero(y0[:, 0])[0])
+    firstd = int(np.flatnonzero(yd[:, 0])[0])
+    assert firstd == first0 + delay
+    assert int(np.flatnonzero(yd[:, 1])[0]) == int(np.flatnonzero(y0[:, 1])[0])
+    d = sim.to_json(cd)
+    assert d["parameters"]["delay"] == delay
+    assert len(d["state"]) == 5 + 2 * delay
+    back = sim.from_json(json.loads(json.dumps(d)))
+    assert isinstance(back, sim.FPController) and back.delay == delay
+    assert "delay" not in sim.to_json(c0)["parameters"]  # without delay: unchanged
+
+
+def test_controller_from_a_result_carries_the_plant_delay() -> None:
+    r = {"scheme": "fp", "scaling": {"af": 6e6, "ad": 5e4}, "gains": {"kfp": 1, "bfp": 1, "gn": 1}}
+    c = sim.controller_from(r, models.Plant(delay=2))
+    assert isinstance(c, sim.FPController) and c.delay == 2
+    r = {"scheme": "dff", "scaling": {"af": 6e6, "ad": 5e4}}
+    c = sim.controller_from(r, models.Plant(delay=2))
+    assert isinstance(c, sim.DFFController) and c.delay == 4  # both directions in the loop
