@@ -147,3 +147,156 @@ def test_a_sample_mass_is_integrated_exactly() -> None:
 def test_sample_mass_needs_a_spring() -> None:
     with pytest.raises(models.ValidationError, match="sample_mass"):
         sim.Interaction(law="linear", sample_mass=1e-3)
+
+
+# -- time-domain evidence: delay and operator damping ---------------------------------------
+#: Random passive environments per case.
+N_RANDOM = 100
+
+
+def _random_hand_and_sample(rng: np.random.Generator, kc: float, b_min: float) -> tuple:
+    """A hand (damping >= b_min, some just above it) and a passive sample behind kc."""
+    hand = {
+        "mass": rng.uniform(0.05, 1.0),
+        "damping": b_min + 10 ** rng.uniform(-3, 1),
+        "stiffness": 10 ** rng.uniform(1.5, 3),
+    }
+    env = {
+        "law": "linear",
+        "sample_stiffness": kc * 10 ** rng.uniform(-2, 3),
+        "sample_damping": 10 ** rng.uniform(-9, -1),
+        "sample_mass": 0.0 if rng.uniform() < 0.5 else 10 ** rng.uniform(-6, -2),
+    }
+    return hand, env
+
+
+def _inside_the_band(
+    gains: dict[str, float],
+    scaling: dict[str, float],
+    plant: models.Plant,
+    w_c: float,
+    b_min: float,
+    n: int,
+    simulated: int,
+) -> int:
+    """Random passive hands (damping >= b_min) and samples: no growing pole below w_c.
+
+    Llewellyn's certificate holds on the band, up to its first failure w_c (rad/s); above
+    it passive terminations may make the loop grow, below it none may. Each pole is the
+    sampled loop's (``loop_poles``); the first ``simulated`` cases are also run, and the
+    verdict is bounded exactly when no pole is outside the unit circle. Returns the number
+    of cases that grow (above the band).
+    """
+    rng = np.random.default_rng(16)
+    c = sim.FPController(
+        gains["kfp"], gains["bfp"], gains["gn"], scaling["af"], scaling["ad"], 0.005, plant.delay
+    )
+    growing = 0
+    for i in range(n):
+        hand, env = _random_hand_and_sample(rng, KC, b_min)
+        sample = Termination(env["sample_mass"], env["sample_damping"], env["sample_stiffness"])
+        z = loop_poles(c, KC, plant, Termination(**hand), sample)
+        out = z[np.abs(z) > 1.0 + 1e-9]
+        w_out = np.abs(np.angle(out)) / 0.005
+        assert np.all(w_out > w_c), (hand, env, out, w_out)
+        growing += bool(out.size)
+        if i < simulated:
+            exp = {
+                "duration": 8.0,
+                "gap": 0.0,
+                "saturation": None,
+                "hand": hand,
+                "interaction": env,
+                "operator": {"mode": "force", "push_force": 0.05},
+            }
+            run = sim.approach_retract(c, KC, plant=plant, experiment=exp)
+            # A pole of modulus 1 + 1e-4 grows by e^1.6 in 8 s: the verdict sees it.
+            slow = out.size and float(np.max(np.abs(out))) < 1.0 + 1e-3
+            if not slow:
+                assert run.verdict.bounded == (out.size == 0), (hand, env, out, run.verdict)
+    return growing
+
+
+def _grows_as_reported(d: dict[str, Any], **request: Any) -> None:
+    assert d["found"], d["reason"]
+    exp = {
+        "duration": 3.0,
+        "gap": 0.0,
+        "saturation": None,
+        "hand": {"held": True, **d["hand"]},
+        "operator": {"mode": "force", "push_force": 1e-3},
+        "interaction": {
+            "law": "linear",
+            "sample_mass": d["environment"]["mass"],
+            "sample_damping": d["environment"]["damping"],
+            "sample_stiffness": d["environment"]["stiffness"],
+        },
+    }
+    r = solver.simulate(KC, experiment=exp, **request)
+    assert not r.verdict.bounded
+    y = np.asarray(r.series.fm_command, dtype=float)
+    assert y.size * 0.005 * d["pole"]["frequency"] > 15
+    rate = _envelope_rate(y, 0.005, y.size // 3)
+    assert_allclose(rate, d["pole"]["growth_rate"], rtol=RTOL_GROWTH)
+
+
+@pytest.mark.parametrize("delay", [1, 2])
+def test_delay_no_growth_inside_the_certified_band(delay: int) -> None:
+    t = solver.tune(KC, scaling={"af": 6e6}, plant={"delay": delay}).to_dict()
+    st = t["stability"]
+    assert t["status"] == "optimal" and st["certified"]
+    plant = models.Plant(delay=delay)
+    growing = _inside_the_band(t["gains"], t["scaling"], plant, st["w_c"], 0.0, N_RANDOM, 20)
+    # With the delay the failure above the band is deep: ordinary hands and samples (and a
+    # rigid contact without a hand) grow there, above w_c, as the certificate allows.
+    assert growing > 0
+    c = sim.FPController(**t["gains"], **t["scaling"], te=0.005, delay=delay)
+    z = loop_poles(c, KC, plant)[0]
+    assert abs(z) > 1.0 and abs(np.angle(z)) / 0.005 > st["w_c"]
+
+
+def test_no_growth_inside_the_band_without_delay() -> None:
+    # Without a sample mass none of these grows at all (test_sim_linear); a resonant sample
+    # above the band can, but only above w_c.
+    t = solver.tune(KC, scaling={"af": 6e6}).to_dict()
+    _inside_the_band(
+        t["gains"], t["scaling"], models.PAPER_PLANT, t["stability"]["w_c"], 0.0, N_RANDOM, 20
+    )
+
+
+@pytest.mark.parametrize("delay", [1, 2])
+def test_delay_grows_with_the_constructed_terminations(delay: int) -> None:
+    # The paper's gains on a band to 100 rad/s fail at this delay; the pair is built on the
+    # delayed loop (FPController(delay=d), the delayed two-port) and the simulation, which
+    # carries plant.delay, grows at its pole's rate.
+    request = {
+        "gains": PAPER_GAINS,
+        "scaling": PAPER_SCALING,
+        "plant": {"delay": delay},
+        "band": {"w_max": 100.0},
+    }
+    a = solver.analyze(KC, **request).to_dict()
+    st = a["stability"]
+    assert not st["llewellyn_on_band"]
+    assert st["destabilizing"]["plant"]["delay"] == delay
+    _grows_as_reported(st["destabilizing"], **request)
+
+
+#: An operator damping at which the paper's gains are certified on its band, and not at 0.
+B_OPERATOR = 0.5
+
+
+def test_operator_damping_no_growth_inside_the_band_with_hands_at_least_b() -> None:
+    at_b = solver.analyze(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING, operator_damping=B_OPERATOR)
+    assert at_b.stability.certified and at_b.stability.w_c is not None
+    _inside_the_band(
+        PAPER_GAINS, PAPER_SCALING, models.PAPER_PLANT, at_b.stability.w_c, B_OPERATOR, N_RANDOM, 20
+    )
+
+
+def test_operator_damping_below_b_a_destabilizing_pair_exists() -> None:
+    below = solver.analyze(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING, operator_damping=0.0)
+    assert not below.stability.certified
+    _grows_as_reported(
+        below.to_dict()["stability"]["destabilizing"], gains=PAPER_GAINS, scaling=PAPER_SCALING
+    )
