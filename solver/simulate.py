@@ -121,7 +121,9 @@ def resolve_controller(
             g = d["gains"]
             info["gains_source"] = "tune"
             return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te, delay), opts, info
-    info["dff"] = dff_report(af, ad, keq, opts.margin, opts.plant, opts.scaling, k)
+    info["dff"] = dff_report(
+        af, ad, keq, opts.margin, opts.plant, opts.scaling, k, opts.uncertainty
+    )
     # DFF's loop carries both directions' delays (models.TRANSMISSION_DELAY): the force's.
     return DFFController(af, ad, te, 2 * delay), opts, info
 
