@@ -62,8 +62,10 @@ DAMPING_CUT = 0.5
 #: Frequencies tried, log-spaced over the failing part of (w_c, FREQ_TOP·π/Te).
 FREQ_POINTS = 48
 FREQ_TOP = 0.95
-#: Frequencies at which a construction is attempted, deepest failure first.
+#: Frequencies above the band at which a construction is attempted, deepest failure first.
 MAX_TRIES = 8
+#: Frequencies tried inside the band (between the first failure and the band's top).
+BAND_POINTS = 12
 #: A pole counts as outside the unit circle when |z| exceeds 1 by this much (rounding of the
 #: eigenvalues of a ~10×10 matrix is ~1e-14).
 OUTSIDE = 1e-9
@@ -115,6 +117,10 @@ class Destabilizing:
         The failing condition used: "c1", "c2" or "c3".
     reason : str
         One sentence.
+    te : float
+        Sampling period (s).
+    in_band : bool or None
+        Whether the pair was built inside the certificate's band; None: no band given.
     """
 
     found: bool
@@ -125,6 +131,7 @@ class Destabilizing:
     condition: str | None
     reason: str
     te: float
+    in_band: bool | None = None
 
     @property
     def growth_rate(self) -> float | None:
@@ -174,6 +181,7 @@ class Destabilizing:
             "hand": None if self.hand is None else self.hand.to_dict(),
             "environment": None if self.sample is None else self.sample.to_dict(),
             "w": self.w,
+            "in_band": self.in_band,
             "condition": self.condition,
             "pole": {
                 "re": z.real,
@@ -378,6 +386,7 @@ def destabilizing_pair(
     w_to: float | None = None,
     *,
     operator_damping: float = 0.0,
+    band_top: float | None = None,
 ) -> Destabilizing:
     """A passive hand and sample that make the FP coupling grow (see the module).
 
@@ -396,6 +405,9 @@ def destabilizing_pair(
     operator_damping : float
         Least damping of the hand (N·s/m): the conditions are those of the two-port with
         this damper absorbed at port 1, and the hand built keeps at least this much.
+    band_top : float, optional
+        Top of the certificate's band (rad/s): frequencies inside it are tried first
+        (``Destabilizing.in_band`` says where the pair was built).
 
     Returns
     -------
@@ -409,7 +421,14 @@ def destabilizing_pair(
             False, None, None, None, None, None, "no failing frequency below Nyquist", te
         )
     c = controller
-    w = np.geomspace(w_from * (1.0 + 1e-6), top, FREQ_POINTS)
+    lo = w_from * (1.0 + 1e-6)
+    grids = []
+    if band_top is not None and lo < band_top:
+        grids.append(np.geomspace(lo, min(band_top, top), BAND_POINTS))
+        lo = min(band_top, top)
+    grids.append(np.geomspace(lo, top, FREQ_POINTS))
+    w = np.concatenate(grids)
+    inside = w <= (np.inf if band_top is None else band_top)
     b_min = operator_damping
     kw: dict[str, Any] = {"delay": c.delay, "operator_damping": b_min}
     c1, c2, c3 = llewellyn(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant, **kw)
@@ -447,10 +466,12 @@ def destabilizing_pair(
         turned = (y1 * np.exp(0.5j * w[j] * te)).real / abs(y1)
         if turned < 0.0:
             cands.append((turned, j, sample, y1))
-    cands.sort(key=lambda t: t[0])
+    # Inside the band first (all of them), then the deepest above it.
+    cands.sort(key=lambda t: (not inside[t[1]], t[0]))
+    n_in = sum(bool(inside[t[1]]) for t in cands)
     best: Destabilizing | None = None
     tried = 0
-    for _, i, sample, y1 in cands[:MAX_TRIES]:
+    for _, i, sample, y1 in cands[: n_in + MAX_TRIES]:
         tried += 1
         wi = float(w[i])
         cond = "c1" if c1[i] < 0 else "c3"
@@ -464,6 +485,12 @@ def destabilizing_pair(
         if out.size == 0:
             continue
         pole = complex(out[np.argmax(np.abs(out))])
+        where = (
+            ""
+            if band_top is None or inside[i]
+            else f", above the band (to {band_top:.4g} rad/s: inside it the failure is too "
+            "shallow for a hand acting through the hold)"
+        )
         best = Destabilizing(
             True,
             cut,
@@ -471,11 +498,12 @@ def destabilizing_pair(
             pole,
             wi,
             cond,
-            f"{cond.upper()} < 0 at {wi:.4g} rad/s: a hand and a sample built there put "
-            f"a pole of the sampled loop at |z| = {abs(pole):.6g} (growth "
+            f"{cond.upper()} < 0 at {wi:.4g} rad/s{where}: a hand and a sample built there "
+            f"put a pole of the sampled loop at |z| = {abs(pole):.6g} (growth "
             f"{math.log(abs(pole)) / te:.4g} 1/s at {np.angle(pole) / (2 * math.pi * te):.4g} "
             "Hz)",
             te,
+            None if band_top is None else bool(inside[i]),
         )
         break
     if best is not None:

@@ -186,10 +186,21 @@ def _destabilizing(
     where only the robust one does, the counterexample's plant's. None when neither fails."""
     b = opts.operator_damping
     if not on_band:
-        return destabilizing(case.kc, case.af, case.ad, g, p, w_c, operator_damping=b)
+        return destabilizing(
+            case.kc, case.af, case.ad, g, p, w_c, operator_damping=b, band_top=opts.band.w_max
+        )
     if robust is not None and robust.certified is False and robust.counterexample is not None:
         ce = robust.counterexample
         plant = dataclasses.replace(p, mv=ce.mv, bv=ce.bv, te=ce.te)
         w_from = min(ce.w, opts.band.w_min)
-        return destabilizing(case.kc, case.af, case.ad, g, plant, w_from, operator_damping=b)
+        return destabilizing(
+            case.kc,
+            case.af,
+            case.ad,
+            g,
+            plant,
+            w_from,
+            operator_damping=b,
+            band_top=opts.band.w_max,
+        )
     return None

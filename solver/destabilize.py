@@ -26,6 +26,7 @@ def destabilizing(
     w_c: float | None,
     *,
     operator_damping: float = 0.0,
+    band_top: float | None = None,
 ) -> Destabilizing:
     """The destabilizing hand and sample of FP ``gains`` (or why none), as a section.
 
@@ -44,13 +45,17 @@ def destabilizing(
     operator_damping : float
         The certificate's lower bound on the hand's damping (N·s/m): the hand built has at
         least this much.
+    band_top : float, optional
+        Top of the certificate's band (rad/s): the pair is sought inside it first.
     """
     if w_c is None:
         return Destabilizing(
             found=False, reason="every Llewellyn condition holds up to π/Te: nothing to build"
         )
     ctrl = FPController(gains.kfp, gains.bfp, gains.gn, af, ad, plant.te, plant.delay)
-    d = destabilizing_pair(ctrl, kc, plant, w_c, operator_damping=operator_damping)
+    d = destabilizing_pair(
+        ctrl, kc, plant, w_c, operator_damping=operator_damping, band_top=band_top
+    )
     if not d.found or d.pole is None or d.sample is None:
         return Destabilizing(found=False, reason=d.reason)
     z = d.pole
@@ -61,6 +66,7 @@ def destabilizing(
         hand=None if d.hand is None else Termination(**d.hand.to_dict()),
         environment=Termination(**d.sample.to_dict()),
         w=d.w,
+        in_band=d.in_band,
         condition=d.condition,
         pole=LoopPole(
             re=z.real,

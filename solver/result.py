@@ -150,6 +150,11 @@ class Destabilizing(Section):
     w: float | None = out(
         unit="rad/s", help="Frequency of the construction, where the condition fails"
     )
+    in_band: bool | None = out(
+        "bool",
+        help="The pair was built inside the certificate's band (false: above it, where the "
+        "failure inside was too shallow for a hand acting through the device's hold)",
+    )
     condition: str | None = out("str", help="The failing condition used: c1, c2 or c3")
     pole: LoopPole | None = out(
         "group",
@@ -158,7 +163,7 @@ class Destabilizing(Section):
         "contact, no saturation); null when none was found",
     )
 
-    _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "condition", "pole"})
+    _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "in_band", "condition", "pole"})
 
 
 @dataclass(frozen=True)

@@ -300,3 +300,33 @@ def test_operator_damping_below_b_a_destabilizing_pair_exists() -> None:
     _grows_as_reported(
         below.to_dict()["stability"]["destabilizing"], gains=PAPER_GAINS, scaling=PAPER_SCALING
     )
+
+
+def test_pair_inside_the_band_when_the_failure_there_is_deep() -> None:
+    # On the paper's band (to 35 rad/s) the failure from 34.83 is too shallow for a hand
+    # acting through the hold: the pair is built above it. On a band to 300 rad/s it is
+    # built inside.
+    narrow = solver.analyze(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING).to_dict()
+    assert narrow["stability"]["destabilizing"]["in_band"] is False
+    assert "above the band" in narrow["stability"]["destabilizing"]["reason"]
+    wide = solver.analyze(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING, band={"w_max": 300.0})
+    d = wide.to_dict()["stability"]["destabilizing"]
+    assert d["found"] and d["in_band"] is True and d["w"] <= 300.0
+
+
+def test_robust_counterexample_gives_the_pair_on_its_plant() -> None:
+    t = solver.tune(KC, scaling={"af": 6e6}).to_dict()
+    p = models.PAPER_PLANT
+    box = {n: [0.8 * getattr(p, n), 1.2 * getattr(p, n)] for n in ("mv", "bv", "tau1", "tau2")}
+    box["te"] = [0.98 * p.te, 1.02 * p.te]
+    a = solver.analyze(KC, gains=t["gains"], scaling=t["scaling"], uncertainty=box).to_dict()
+    st = a["stability"]
+    assert st["certified"] and st["robust"]["certified"] is False
+    ce, d = st["robust"]["counterexample"], st["destabilizing"]
+    assert d["found"], d["reason"]
+    assert (d["plant"]["mv"], d["plant"]["bv"], d["plant"]["te"]) == (ce["mv"], ce["bv"], ce["te"])
+    plant = models.Plant(mv=ce["mv"], bv=ce["bv"], te=ce["te"])
+    c = sim.FPController(**t["gains"], **t["scaling"], te=ce["te"])
+    z = loop_poles(c, KC, plant, Termination(**d["hand"]), Termination(**d["environment"]))[0]
+    assert_allclose(abs(z), d["pole"]["modulus"], rtol=1e-12)
+    assert abs(z) > 1.0
