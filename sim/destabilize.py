@@ -38,6 +38,7 @@ With C2 < 0 the roles swap (no hand: the sample alone is −1/p22's realization)
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,6 +56,7 @@ __all__ = [
     "destabilizing_pair",
     "loop_matrix",
     "loop_poles",
+    "pair_experiment",
 ]
 
 #: Fraction of the hand's damping removed to move the pole off the unit circle.
@@ -144,31 +146,11 @@ class Destabilizing:
         return None if self.pole is None else abs(np.angle(self.pole)) / (2.0 * math.pi * self.te)
 
     def experiment(self, duration: float = 10.0, push_force: float = 1e-3) -> dict[str, Any]:
-        """The simulator's experiment with these terminations (force-driven, in contact).
-
-        Parameters
-        ----------
-        duration : float
-            Simulated time (s).
-        push_force : float
-            Step of force on the handle that starts the motion (N).
-        """
+        """The simulator's experiment with these terminations (``pair_experiment``)."""
         if not self.found or self.sample is None:
             raise ValueError("no destabilizing pair: " + self.reason)
-        hand = {"held": False} if self.hand is None else {"held": True, **self.hand.to_dict()}
-        return {
-            "duration": duration,
-            "gap": 0.0,
-            "saturation": None,
-            "hand": hand,
-            "operator": {"mode": "force", "push_force": push_force},
-            "interaction": {
-                "law": "linear",
-                "sample_mass": self.sample.mass,
-                "sample_damping": self.sample.damping,
-                "sample_stiffness": self.sample.stiffness,
-            },
-        }
+        hand = None if self.hand is None else self.hand.to_dict()
+        return pair_experiment(hand, self.sample.to_dict(), duration, push_force)
 
     def to_dict(self) -> dict[str, Any]:
         """The contract's JSON: found, reason, and when found hand, environment, pole, w."""
@@ -191,6 +173,49 @@ class Destabilizing:
                 "frequency": self.frequency,
             },
         }
+
+
+def pair_experiment(
+    hand: Mapping[str, float] | None,
+    environment: Mapping[str, float],
+    duration: float = 10.0,
+    push_force: float = 1e-3,
+) -> dict[str, Any]:
+    """The experiment that runs a hand and a sample as ``loop_matrix`` models them.
+
+    Force-driven (a step of ``push_force`` starts the motion), in contact from the start
+    (law "linear", gap 0), no saturation: the sampled loop is linear, its poles are
+    ``loop_poles``.
+
+    Parameters
+    ----------
+    hand : Mapping or None
+        {mass (kg), damping (N·s/m), stiffness (N/m)}; None: no hand.
+    environment : Mapping
+        The sample behind the cantilever: {mass (kg), damping (N·s/m), stiffness (N/m)}.
+    duration : float
+        Simulated time (s).
+    push_force : float
+        The step of force on the handle (N).
+
+    Returns
+    -------
+    dict
+        ``experiment`` of ``sim.approach_retract`` and ``solver.simulate``.
+    """
+    return {
+        "duration": duration,
+        "gap": 0.0,
+        "saturation": None,
+        "hand": {"held": False} if hand is None else {"held": True, **hand},
+        "operator": {"mode": "force", "push_force": push_force},
+        "interaction": {
+            "law": "linear",
+            "sample_mass": environment["mass"],
+            "sample_damping": environment["damping"],
+            "sample_stiffness": environment["stiffness"],
+        },
+    }
 
 
 def _stage(

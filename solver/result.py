@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from ..sim.destabilize import pair_experiment
 from ..sim.result import SimEvent, SimSeries, SimSummary, SimTuning, SimulationResult
 from ..sim.verdict import Oscillation, Verdict
 from ._section import Section, clean, out
@@ -164,6 +165,23 @@ class Destabilizing(Section):
     )
 
     _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "in_band", "condition", "pole"})
+
+    def experiment(self, duration: float = 10.0, push_force: float = 1e-3) -> dict[str, Any]:
+        """``simulate``'s experiment running this pair (force-driven, in contact).
+
+        Pass it with the same gains, scaling and ``plant``; the run grows at ``pole``'s rate.
+
+        Parameters
+        ----------
+        duration : float
+            Simulated time (s).
+        push_force : float
+            The step of force on the handle that starts the motion (N).
+        """
+        if not self.found or self.environment is None:
+            raise ValueError(f"no destabilizing pair: {self.reason}")
+        hand = None if self.hand is None else self.hand.to_dict()
+        return pair_experiment(hand, self.environment.to_dict(), duration, push_force)
 
 
 @dataclass(frozen=True)

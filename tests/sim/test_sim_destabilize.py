@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bilatune import models, sim, solver
-from bilatune.sim.destabilize import Termination, destabilizing_pair, loop_poles
+from bilatune.sim.destabilize import Termination, destabilizing_pair, loop_poles, pair_experiment
 
 PAPER_GAINS = {"kfp": 100.0, "bfp": 2.0, "gn": 48.0}
 PAPER_SCALING = {"af": 6e6, "ad": 5e4}
@@ -64,28 +64,18 @@ def test_paper_gains_come_with_a_destabilizing_pair(paper_analysis: dict[str, An
     }
 
 
-def test_the_simulator_grows_at_the_reported_rate(paper_analysis: dict[str, Any]) -> None:
-    d = paper_analysis["stability"]["destabilizing"]
-    exp = {
-        "duration": 2.0,
-        "gap": 0.0,
-        "saturation": None,
-        "hand": {"held": True, **d["hand"]},
-        "operator": {"mode": "force", "push_force": 1e-3},
-        "interaction": {
-            "law": "linear",
-            "sample_mass": d["environment"]["mass"],
-            "sample_damping": d["environment"]["damping"],
-            "sample_stiffness": d["environment"]["stiffness"],
-        },
-    }
+def test_the_simulator_grows_at_the_reported_rate() -> None:
+    a = solver.analyze(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING)
+    d = a.stability.destabilizing
+    assert d is not None and d.pole is not None
+    exp = d.experiment(duration=2.0)
     r = solver.simulate(KC, gains=PAPER_GAINS, scaling=PAPER_SCALING, experiment=exp)
     assert not r.verdict.bounded and r.verdict.diverged_at is not None
     y = np.asarray(r.series.fm_command, dtype=float)
-    periods = (y.size * 0.005) * d["pole"]["frequency"]
+    periods = (y.size * 0.005) * d.pole.frequency
     assert periods > 15  # the fit spans many periods
     rate = _envelope_rate(y, 0.005, y.size // 3)
-    assert_allclose(rate, d["pole"]["growth_rate"], rtol=RTOL_GROWTH)
+    assert_allclose(rate, d.pole.growth_rate, rtol=RTOL_GROWTH)
 
 
 def test_certified_gains_have_no_destabilizing_section() -> None:
@@ -219,19 +209,7 @@ def _inside_the_band(
 
 def _grows_as_reported(d: dict[str, Any], **request: Any) -> None:
     assert d["found"], d["reason"]
-    exp = {
-        "duration": 3.0,
-        "gap": 0.0,
-        "saturation": None,
-        "hand": {"held": True, **d["hand"]},
-        "operator": {"mode": "force", "push_force": 1e-3},
-        "interaction": {
-            "law": "linear",
-            "sample_mass": d["environment"]["mass"],
-            "sample_damping": d["environment"]["damping"],
-            "sample_stiffness": d["environment"]["stiffness"],
-        },
-    }
+    exp = pair_experiment(d["hand"], d["environment"], duration=3.0)
     r = solver.simulate(KC, experiment=exp, **request)
     assert not r.verdict.bounded
     y = np.asarray(r.series.fm_command, dtype=float)
