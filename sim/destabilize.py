@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..models import Plant, admittance, llewellyn
-from .controllers import DFFController, FPController
+from .controllers import DFFController, FPController, StateSpace
 from .devices import master_block, sample_block, stage_block
 
 __all__ = [
@@ -267,9 +267,17 @@ def loop_matrix(
     numpy.ndarray
         x(k+1) = A·x(k), x = (controller's states, xm, vm, the stage's and sample's states).
     """
-    sd = controller.state_space()
-    phm, gm = _master(plant, hand)
-    phs, gs, fe_row = _stage(plant, kc, sample)
+    return _assemble(controller.state_space(), _master(plant, hand), _stage(plant, kc, sample))
+
+
+def _assemble(
+    sd: StateSpace,
+    master: tuple[NDArray[Any], NDArray[Any]],
+    stage: tuple[NDArray[Any], NDArray[Any], NDArray[Any]],
+) -> NDArray[np.float64]:
+    """``loop_matrix`` from the controller's matrices and the blocks' (reused by a search)."""
+    phm, gm = master
+    phs, gs, fe_row = stage
     nc, ns = sd.a.shape[0], phs.shape[0]
     n = nc + 2 + ns
     u = np.zeros((2, n))  # (vm, fe) read at the sample
@@ -301,16 +309,17 @@ def loop_poles(
 
 
 def _port1_admittance(
-    controller: FPController | DFFController,
+    sd: StateSpace,
+    master: tuple[NDArray[Any], NDArray[Any]],
     kc: float,
     plant: Plant,
     sample: Termination | None,
     z0: complex,
 ) -> complex:
-    """Vm/Fop at z0 of the loop without a hand: a force Fop held with fm on the master."""
-    a = loop_matrix(controller, kc, plant, None, sample)
-    nc = controller.state_space().a.shape[0]
-    _, gm = _master(plant, None)
+    """Vm/Fop at z0 of the loop without a hand (``master``): a force Fop held with fm."""
+    a = _assemble(sd, master, _stage(plant, kc, sample))
+    nc = sd.a.shape[0]
+    gm = master[1]
     b = np.zeros(a.shape[0])
     b[nc : nc + 2] = gm
     x = np.linalg.solve(z0 * np.eye(a.shape[0]) - a, b.astype(np.complex128))
@@ -482,12 +491,13 @@ def destabilizing_pair(
     q = 2.0 * np.where(c2 > 0, c2, 1.0) / np.where(ok, 1.0 + e, 1.0)
     ye = 1j * (q - p22).imag
     cands: list[tuple[float, int, Termination, complex]] = []
+    sd, bare = c.state_space(), _master(plant, None)
     for j in np.flatnonzero(ok).tolist():
         sample = _realize_sample(complex(ye[j]), float(w[j]), kc)
         if sample is None:
             continue
         z0 = complex(np.exp(1j * w[j] * te))
-        y1 = _port1_admittance(c, kc, plant, sample, z0)
+        y1 = _port1_admittance(sd, bare, kc, plant, sample, z0)
         turned = (y1 * np.exp(0.5j * w[j] * te)).real / abs(y1)
         if turned < 0.0:
             cands.append((turned, j, sample, y1))
