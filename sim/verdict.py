@@ -89,8 +89,8 @@ class Verdict(Section):
     reason: str = out("str", help="The verdict in one sentence", required=True)
     chatter: int | None = out(
         "int",
-        help="Contact losses (pull-offs, count) when the tip chatters: contact lost and "
-        "regained again and again; null when it does not",
+        help="Contact losses, pull-offs, when the tip chatters (contact lost and regained "
+        "again and again); null when it does not (count)",
         required=True,
     )
     limit_cycle: bool = out(

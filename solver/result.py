@@ -111,7 +111,7 @@ class PlantUsed(Section):
     tau2: float = out(unit="s", help="Second time constant of the nanotranslator", required=True)
     te: float = out(unit="s", help="Sampling period Te", required=True)
     delay: int = out(
-        "int", help="Transmission delay in each direction (samples, count)", required=True
+        "int", help="Transmission delay in each direction, in samples (count)", required=True
     )
 
 
