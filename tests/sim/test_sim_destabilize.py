@@ -308,3 +308,34 @@ def test_robust_counterexample_gives_the_pair_on_its_plant() -> None:
     z = loop_poles(c, KC, plant, Termination(**d["hand"]), Termination(**d["environment"]))[0]
     assert_allclose(abs(z), d["pole"]["modulus"], rtol=1e-12)
     assert abs(z) > 1.0
+
+
+def test_a_sample_resonating_at_the_sampling_rate_grows_inside_the_band() -> None:
+    # Llewellyn's certificate is exact for terminations passive as sampled impedances. A
+    # physical sample is passive in continuous time; one whose resonance sits at the
+    # sampling rate (2.9 µg on 1.93 N/m behind kc: 1223 rad/s, 2π/Te = 1257 rad/s) aliases
+    # to the band and makes certified gains grow at 33 rad/s, below their w_c, with the
+    # default hand or none. Pinned: the certificate does not cover such a sample.
+    t = solver.tune(KC, scaling={"af": 6e6}).to_dict()
+    st = t["stability"]
+    assert st["certified"] and st["w_c"] >= 35.0 - 1e-6
+    c = sim.FPController(**t["gains"], **t["scaling"], te=0.005)
+    hand, sample = Termination(0.2, 1.0, 100.0), Termination(2.9e-6, 0.0, 1.93)
+    assert math.sqrt((KC + sample.stiffness) / sample.mass) > 0.95 * 2 * math.pi / 0.005
+    z = loop_poles(c, KC, models.PAPER_PLANT, hand, sample)[0]
+    w = abs(np.angle(z)) / 0.005
+    assert abs(z) > 1.0 and w < st["w_c"]
+    exp = pair_experiment(hand.to_dict(), sample.to_dict(), duration=8.0)
+    r = solver.simulate(KC, gains=t["gains"], scaling=t["scaling"], experiment=exp)
+    assert not r.verdict.bounded
+    y = np.asarray(r.series.fm_command, dtype=float)
+    assert_allclose(
+        _envelope_rate(y, 0.005, y.size // 3), math.log(abs(z)) / 0.005, rtol=RTOL_GROWTH
+    )
+    # The handle free (no hand at all), the sample alone grows too, inside the band.
+    z_free = loop_poles(c, KC, models.PAPER_PLANT, None, sample)[0]
+    assert abs(z_free) > 1.0 and abs(np.angle(z_free)) / 0.005 < st["w_c"]
+    # A rigid sample, or the same one damped (1e-3 N·s/m), does not.
+    assert abs(loop_poles(c, KC, models.PAPER_PLANT, hand, None)[0]) <= 1.0 + 1e-12
+    damped = Termination(sample.mass, 1e-3, sample.stiffness)
+    assert abs(loop_poles(c, KC, models.PAPER_PLANT, hand, damped)[0]) <= 1.0 + 1e-12
