@@ -37,6 +37,7 @@ With C2 < 0 the roles swap (no hand: the sample alone is −1/p22's realization)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -46,12 +47,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..models import Plant, admittance, llewellyn
+from ..models._section import Section, out
 from .controllers import DFFController, FPController, StateSpace
 from .devices import master_block, sample_block, stage_block
 
 __all__ = [
     "DAMPING_CUT",
     "Destabilizing",
+    "LoopPole",
+    "PlantUsed",
     "Termination",
     "destabilizing_pair",
     "loop_matrix",
@@ -74,105 +78,133 @@ OUTSIDE = 1e-9
 
 
 @dataclass(frozen=True)
-class Termination:
-    """A mass-spring-damper, every coefficient ≥ 0.
+class Termination(Section):
+    """A passive mass-spring-damper (every coefficient ≥ 0)."""
 
-    Attributes
-    ----------
-    mass : float
-        kg.
-    damping : float
-        N·s/m.
-    stiffness : float
-        N/m.
-    """
-
-    mass: float
-    damping: float
-    stiffness: float
+    mass: float = out(unit="kg", help="Mass", required=True)
+    damping: float = out(unit="N·s/m", help="Damping", required=True)
+    stiffness: float = out(unit="N/m", help="Stiffness", required=True)
 
     def impedance(self, w: float) -> complex:
         """Its continuous impedance m·jω + b + k/(jω) at ``w`` (rad/s), N·s/m."""
         return complex(self.damping, self.mass * w - self.stiffness / w)
 
-    def to_dict(self) -> dict[str, float]:
-        """{mass (kg), damping (N·s/m), stiffness (N/m)}."""
-        return {"mass": self.mass, "damping": self.damping, "stiffness": self.stiffness}
+
+@dataclass(frozen=True)
+class PlantUsed(Section):
+    """The devices, the sampling period and the delay a result is about."""
+
+    mv: float = out(unit="kg", help="Mass of the haptic master Mv", required=True)
+    bv: float = out(unit="N·s/m", help="Viscous friction of the haptic master Bv", required=True)
+    tau1: float = out(unit="s", help="First time constant of the nanotranslator", required=True)
+    tau2: float = out(unit="s", help="Second time constant of the nanotranslator", required=True)
+    te: float = out(unit="s", help="Sampling period Te", required=True)
+    delay: int = out(
+        "int", help="Transmission delay in each direction, in samples (count)", required=True
+    )
+
+    @classmethod
+    def of(cls, plant: Plant) -> PlantUsed:
+        """The section of a ``models.Plant``."""
+        return cls(**{f.name: getattr(plant, f.name) for f in dataclasses.fields(cls)})
 
 
 @dataclass(frozen=True)
-class Destabilizing:
-    """Passive terminations that destabilize a coupling, or why none was built.
+class LoopPole(Section):
+    """A pole z of the sampled loop."""
 
-    Attributes
-    ----------
-    found : bool
-    hand : Termination or None
-        The operator's hand (None: no hand, the handle free).
-    sample : Termination or None
-        The sample behind the cantilever.
-    pole : complex or None
-        The loop's pole with |z| > 1 (dimensionless).
-    w : float or None
-        Frequency of the construction, where the condition fails (rad/s).
-    condition : str or None
-        The failing condition used: "c1", "c2" or "c3".
-    reason : str
-        One sentence.
-    te : float
-        Sampling period (s).
-    in_band : bool or None
-        Whether the pair was built inside the certificate's band; None: no band given.
-    """
+    re: float = out(help="Real part of z", required=True)
+    im: float = out(help="Imaginary part of z (≥ 0: the upper one of the pair)", required=True)
+    modulus: float = out(help="|z|: > 1 grows", required=True)
+    growth_rate: float = out(unit="1/s", help="ln|z|/Te: the envelope's e^(σt)", required=True)
+    frequency: float = out(unit="Hz", help="|arg z|/(2π·Te)", required=True)
 
-    found: bool
-    hand: Termination | None
-    sample: Termination | None
-    pole: complex | None
-    w: float | None
-    condition: str | None
-    reason: str
-    te: float
-    in_band: bool | None = None
+    @classmethod
+    def of(cls, z: complex, te: float) -> LoopPole:
+        """The section of pole ``z`` of a loop sampled at ``te`` (s)."""
+        return cls(
+            re=z.real,
+            im=z.imag,
+            modulus=abs(z),
+            growth_rate=math.log(abs(z)) / te,
+            frequency=abs(math.atan2(z.imag, z.real)) / (2.0 * math.pi * te),
+        )
+
+
+@dataclass(frozen=True)
+class Destabilizing(Section):
+    """Passive terminations that make the coupling grow, where the certificate fails."""
+
+    found: bool = out("bool", help="A pair was built and its pole verified |z| > 1", required=True)
+    reason: str = out("str", help="How it was built, or why none could be", required=True)
+    plant: PlantUsed | None = out(
+        "group", group=PlantUsed, help="The plant of the loop; null when none was found"
+    )
+    hand: Termination | None = out(
+        "group",
+        group=Termination,
+        help="The operator's hand on the handle, under the device's zero-order hold (simulate: "
+        "experiment.hand); null when none was found",
+    )
+    environment: Termination | None = out(
+        "group",
+        group=Termination,
+        help="The sample behind the cantilever, bonded to the tip (simulate: "
+        "experiment.interaction law linear, sample_mass, sample_damping, sample_stiffness); "
+        "null when none was found",
+    )
+    w: float | None = out(
+        unit="rad/s",
+        help="Frequency of the construction, where the condition fails; null when none was found",
+    )
+    in_band: bool | None = out(
+        "bool",
+        help="The pair was built inside the certificate's band (false: above it, where the "
+        "failure inside was too shallow for a hand acting through the device's hold); null "
+        "when none was found or no band was given",
+    )
+    condition: str | None = out(
+        "str", help="The failing condition used: c1, c2 or c3; null when none was found"
+    )
+    pole: LoopPole | None = out(
+        "group",
+        group=LoopPole,
+        help="The loop's pole of largest modulus with these terminations (force-driven, in "
+        "contact, no saturation); null when none was found",
+    )
+
+    _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "in_band", "condition", "pole"})
 
     @property
     def growth_rate(self) -> float | None:
         """ln|z|/Te (1/s) of the pole."""
-        return None if self.pole is None else math.log(abs(self.pole)) / self.te
+        return None if self.pole is None else self.pole.growth_rate
 
     @property
     def frequency(self) -> float | None:
         """|arg z|/(2π·Te) (Hz) of the pole."""
-        return None if self.pole is None else abs(np.angle(self.pole)) / (2.0 * math.pi * self.te)
+        return None if self.pole is None else self.pole.frequency
 
     def experiment(self, duration: float = 10.0, push_force: float = 1e-3) -> dict[str, Any]:
-        """The simulator's experiment with these terminations (``pair_experiment``)."""
-        if not self.found or self.sample is None:
-            raise ValueError("no destabilizing pair: " + self.reason)
-        hand = None if self.hand is None else self.hand.to_dict()
-        return pair_experiment(hand, self.sample.to_dict(), duration, push_force)
+        """``simulate``'s experiment running this pair (force-driven, in contact).
 
-    def to_dict(self) -> dict[str, Any]:
-        """The contract's JSON: found, reason, and when found hand, environment, pole, w."""
-        if not self.found or self.pole is None:
-            return {"found": False, "reason": self.reason}
-        z = self.pole
-        return {
-            "found": True,
-            "reason": self.reason,
-            "hand": None if self.hand is None else self.hand.to_dict(),
-            "environment": None if self.sample is None else self.sample.to_dict(),
-            "w": self.w,
-            "in_band": self.in_band,
-            "condition": self.condition,
-            "pole": {
-                "re": z.real,
-                "im": z.imag,
-                "modulus": abs(z),
-                "growth_rate": self.growth_rate,
-                "frequency": self.frequency,
-            },
-        }
+        Pass it with the same gains, scaling and ``plant``; the run grows at ``pole``'s rate.
+
+        Parameters
+        ----------
+        duration : float
+            Simulated time (s).
+        push_force : float
+            The step of force on the handle that starts the motion (N).
+        """
+        if not self.found or self.environment is None:
+            raise ValueError(f"no destabilizing pair: {self.reason}")
+        hand = None if self.hand is None else self.hand.to_dict()
+        return pair_experiment(hand, self.environment.to_dict(), duration, push_force)
+
+
+def _none(reason: str) -> Destabilizing:
+    return Destabilizing(found=False, reason=reason)
 
 
 def pair_experiment(
@@ -451,9 +483,7 @@ def destabilizing_pair(
     te = plant.te
     top = FREQ_TOP * plant.nyquist if w_to is None else min(w_to, FREQ_TOP * plant.nyquist)
     if not w_from < top:
-        return Destabilizing(
-            False, None, None, None, None, None, "no failing frequency below Nyquist", te
-        )
+        return _none("no failing frequency below Nyquist")
     c = controller
     lo = w_from * (1.0 + 1e-6)
     grids = []
@@ -469,16 +499,9 @@ def destabilizing_pair(
     _, p12, p21, p22 = admittance(c.af, c.ad, c.kfp, c.bfp, c.gn, w, plant, **kw)
     fails = (c1 < 0) | (c2 < 0) | (c3 < 0)
     if not np.any(fails):
-        return Destabilizing(
-            False,
-            None,
-            None,
-            None,
-            None,
-            None,
+        return _none(
             "every Llewellyn condition holds from w_c to Nyquist on the grid: a marginal "
-            "failure (a tangency) that no passive pair can turn into a growing pole",
-            te,
+            "failure (a tangency) that no passive pair can turn into a growing pole"
         )
     # The lossless optimum sample (port 1's input admittance then has the real part
     # C3/(2·C2) in the certificate's two-port), and port 1's input admittance Y1 of the
@@ -527,33 +550,26 @@ def destabilizing_pair(
             "shallow for a hand acting through the hold)"
         )
         best = Destabilizing(
-            True,
-            cut,
-            sample,
-            pole,
-            wi,
-            cond,
-            f"{cond.upper()} < 0 at {wi:.4g} rad/s{where}: a hand and a sample built there "
-            f"put a pole of the sampled loop at |z| = {abs(pole):.6g} (growth "
+            found=True,
+            reason=f"{cond.upper()} < 0 at {wi:.4g} rad/s{where}: a hand and a sample built "
+            f"there put a pole of the sampled loop at |z| = {abs(pole):.6g} (growth "
             f"{math.log(abs(pole)) / te:.4g} 1/s at {np.angle(pole) / (2 * math.pi * te):.4g} "
             "Hz)",
-            te,
-            None if band_top is None else bool(inside[i]),
+            plant=PlantUsed.of(plant),
+            hand=cut,
+            environment=sample,
+            w=wi,
+            in_band=None if band_top is None else bool(inside[i]),
+            condition=cond,
+            pole=LoopPole.of(pole, te),
         )
         break
     if best is not None:
         return best
-    return Destabilizing(
-        False,
-        None,
-        None,
-        None,
-        None,
-        None,
+    return _none(
         f"{int(np.count_nonzero(fails))} frequencies fail from {w_from:.4g} rad/s, but at "
         f"none ({tried} tried) did a passive hand and sample give a verified pole outside "
         "the unit circle: the failure is too shallow to survive the half-sample phase of "
         "the zero-order hold through which a physical hand acts (a marginal case), or only "
-        "C2 fails (port 2 active: not constructed)",
-        te,
+        "C2 fails (port 2 active: not constructed)"
     )

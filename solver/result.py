@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..sim.destabilize import pair_experiment
+from ..sim.destabilize import Destabilizing, LoopPole, PlantUsed, Termination
 from ..sim.result import SimEvent, SimSeries, SimSummary, SimTuning, SimulationResult
 from ..sim.verdict import Oscillation, Verdict
 from ._section import Section, clean, out
@@ -90,98 +90,6 @@ class Limits(Section):
     r_allowed: float | None = out(unit="", help="DFF: margin times the bound the verdict uses")
 
     _OMIT_NONE = frozenset({"r_max", "r_max_sampled", "r_allowed"})
-
-
-@dataclass(frozen=True)
-class Termination(Section):
-    """A passive mass-spring-damper (every coefficient ≥ 0)."""
-
-    mass: float = out(unit="kg", help="Mass", required=True)
-    damping: float = out(unit="N·s/m", help="Damping", required=True)
-    stiffness: float = out(unit="N/m", help="Stiffness", required=True)
-
-
-@dataclass(frozen=True)
-class PlantUsed(Section):
-    """The devices and the sampling period a result is about."""
-
-    mv: float = out(unit="kg", help="Mass of the haptic master Mv", required=True)
-    bv: float = out(unit="N·s/m", help="Viscous friction of the haptic master Bv", required=True)
-    tau1: float = out(unit="s", help="First time constant of the nanotranslator", required=True)
-    tau2: float = out(unit="s", help="Second time constant of the nanotranslator", required=True)
-    te: float = out(unit="s", help="Sampling period Te", required=True)
-    delay: int = out(
-        "int", help="Transmission delay in each direction, in samples (count)", required=True
-    )
-
-
-@dataclass(frozen=True)
-class LoopPole(Section):
-    """A pole z of the sampled loop."""
-
-    re: float = out(help="Real part of z", required=True)
-    im: float = out(help="Imaginary part of z (≥ 0: the upper one of the pair)", required=True)
-    modulus: float = out(help="|z|: > 1 grows", required=True)
-    growth_rate: float = out(unit="1/s", help="ln|z|/Te: the envelope's e^(σt)", required=True)
-    frequency: float = out(unit="Hz", help="|arg z|/(2π·Te)", required=True)
-
-
-@dataclass(frozen=True)
-class Destabilizing(Section):
-    """Passive terminations that make the coupling grow, where the certificate fails."""
-
-    found: bool = out("bool", help="A pair was built and its pole verified |z| > 1", required=True)
-    reason: str = out("str", help="How it was built, or why none could be", required=True)
-    plant: PlantUsed | None = out(
-        "group", group=PlantUsed, help="The plant of the loop; null when none was found"
-    )
-    hand: Termination | None = out(
-        "group",
-        group=Termination,
-        help="The operator's hand on the handle, under the device's zero-order hold (simulate: "
-        "experiment.hand); null when none was found",
-    )
-    environment: Termination | None = out(
-        "group",
-        group=Termination,
-        help="The sample behind the cantilever, bonded to the tip (simulate: "
-        "experiment.interaction law linear, sample_mass, sample_damping, sample_stiffness); "
-        "null when none was found",
-    )
-    w: float | None = out(
-        unit="rad/s", help="Frequency of the construction, where the condition fails"
-    )
-    in_band: bool | None = out(
-        "bool",
-        help="The pair was built inside the certificate's band (false: above it, where the "
-        "failure inside was too shallow for a hand acting through the device's hold)",
-    )
-    condition: str | None = out("str", help="The failing condition used: c1, c2 or c3")
-    pole: LoopPole | None = out(
-        "group",
-        group=LoopPole,
-        help="The loop's pole of largest modulus with these terminations (force-driven, in "
-        "contact, no saturation); null when none was found",
-    )
-
-    _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "in_band", "condition", "pole"})
-
-    def experiment(self, duration: float = 10.0, push_force: float = 1e-3) -> dict[str, Any]:
-        """``simulate``'s experiment running this pair (force-driven, in contact).
-
-        Pass it with the same gains, scaling and ``plant``; the run grows at ``pole``'s rate.
-
-        Parameters
-        ----------
-        duration : float
-            Simulated time (s).
-        push_force : float
-            The step of force on the handle that starts the motion (N).
-        """
-        if not self.found or self.environment is None:
-            raise ValueError(f"no destabilizing pair: {self.reason}")
-        hand = None if self.hand is None else self.hand.to_dict()
-        return pair_experiment(hand, self.environment.to_dict(), duration, push_force)
 
 
 @dataclass(frozen=True)
