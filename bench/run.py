@@ -15,6 +15,7 @@ BENCHES = [
     ("bench_robust.py",),
     ("bench_solver.py",),
     ("bench_sim.py",),
+    ("bench_destabilize.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
     ("server_share.py",),
