@@ -129,28 +129,43 @@ class DFFController:
     delay : int
         Samples between reading fe and sending Af·fe (0: the same sample, the loop of
         ``models.dff_gamma_sampled(plant, 0)``).
+    motion_delay : int
+        Samples between reading vm and the stage's reference moving with it (0: the same
+        sample). A transmission delay d (``models.TRANSMISSION_DELAY``) is ``delay = d``
+        and ``motion_delay = d``: the loop then has 2·d samples.
     """
 
     scheme = "dff"
-    STATE_UNITS: ClassVar[dict[str, str]] = {"xs": "m", "vm": "m/s", "fe": "N"}
+    STATE_UNITS: ClassVar[dict[str, str]] = {"xs": "m", "vm": "m/s", "fe": "N", "vmd": "m/s"}
 
-    def __init__(self, af: float, ad: float, te: float, delay: int = 0) -> None:
+    def __init__(
+        self, af: float, ad: float, te: float, delay: int = 0, motion_delay: int = 0
+    ) -> None:
         self.af = check_positive("af", af)
         self.ad = check_positive("ad", ad)
         self.te = _te(te)
         self.delay = _delay(delay)
+        self.motion_delay = _delay(motion_delay)
         self._h = 0.5 * self.te / self.ad
         self.reset()
 
     def reset(self) -> None:
-        """Zero state: the reference at the stage's start, no force in the delay line."""
+        """Zero state: the reference at the stage's start, nothing in the delay lines."""
         self.xs = 0.0  # reference sent at the previous sample (m)
-        self.vm = 0.0  # handle velocity read at the previous sample (m/s)
+        self.vm = 0.0  # handle velocity the reference last moved with (m/s)
         self.line = [0.0] * self.delay  # forces read, oldest first (N)
+        self.vm_line = [0.0] * self.motion_delay  # velocities read, oldest first (m/s)
 
     def step(self, vm: float, fe: float) -> tuple[float, float]:
         """One sample: read vm (m/s) and fe (N); return fm (N) and xs (m)."""
-        xs = self.xs + self._h * (vm + self.vm)
+        if self.motion_delay:
+            vm_line = self.vm_line
+            vm_in = vm_line[0]
+            del vm_line[0]
+            vm_line.append(vm)
+        else:
+            vm_in = vm
+        xs = self.xs + self._h * (vm_in + self.vm)
         if self.delay:
             line = self.line
             fm = self.af * line[0]
@@ -159,40 +174,54 @@ class DFFController:
         else:
             fm = self.af * fe
         self.xs = xs
-        self.vm = vm
+        self.vm = vm_in
         return fm, xs
 
     @property
     def state(self) -> dict[str, float]:
-        """xs (m), vm (m/s) and the delay line fe1..feN (N, oldest first)."""
+        """xs (m), vm (m/s), the force line fe1..feN (N) and the velocity line vmd1.. (m/s)."""
         out = {"xs": self.xs, "vm": self.vm}
         out.update({f"fe{i + 1}": v for i, v in enumerate(self.line)})
+        out.update({f"vmd{i + 1}": v for i, v in enumerate(self.vm_line)})
         return out
 
     def parameters(self) -> dict[str, float]:
-        """af, ad (dimensionless), te (s), delay (samples)."""
-        return {"af": self.af, "ad": self.ad, "te": self.te, "delay": float(self.delay)}
+        """af, ad (dimensionless), te (s), delay and motion_delay (samples)."""
+        out = {"af": self.af, "ad": self.ad, "te": self.te, "delay": float(self.delay)}
+        if self.motion_delay:
+            out["motion_delay"] = float(self.motion_delay)
+        return out
 
     def state_space(self) -> StateSpace:
-        """x = (xs(k−1), vm(k−1), fe(k−delay), ..., fe(k−1)), u = (vm, fe), y = (fm, xs)."""
-        n = 2 + self.delay
-        a = np.zeros((n, n))
-        b = np.zeros((n, 2))
-        c = np.zeros((2, n))
-        d = np.zeros((2, 2))
+        """x = (xs(k−1), vm, fe(k−delay)…fe(k−1), vm(k−m)…vm(k−1)), u = (vm, fe), y = (fm, xs)."""
+        d, m = self.delay, self.motion_delay
+        n = 2 + d + m
         h = self._h
-        a[0, 0], a[0, 1], b[0, 0] = 1.0, h, h  # xs(k) = xs(k−1) + h(vm(k) + vm(k−1))
-        b[1, 0] = 1.0
-        c[1, 0], c[1, 1], d[1, 0] = 1.0, h, h
-        if self.delay:
-            for i in range(self.delay - 1):
-                a[2 + i, 3 + i] = 1.0
-            b[n - 1, 1] = 1.0
-            c[0, 2] = self.af
-        else:
-            d[0, 1] = self.af
-        names = ("xs", "vm", *(f"fe{i + 1}" for i in range(self.delay)))
-        return StateSpace(a, b, c, d, names, ("vm", "fe"), ("fm", "xs"), self.te)
+        unit = np.eye(n + 2)  # rows over (states | vm, fe)
+        vm_in = unit[2 + d] if m else unit[n]
+        fe_in = unit[2] if d else unit[n + 1]
+        xs1 = unit[0] + h * unit[1] + h * vm_in  # xs(k) = xs(k−1) + h(vm_in + vm_prev)
+        rows = [xs1, vm_in]
+        rows += [unit[3 + i] for i in range(d - 1)] + ([unit[n + 1]] if d else [])
+        rows += [unit[3 + d + i] for i in range(m - 1)] + ([unit[n]] if m else [])
+        a_b = np.vstack(rows)
+        out = np.vstack([self.af * fe_in, xs1])
+        names = (
+            "xs",
+            "vm",
+            *(f"fe{i + 1}" for i in range(d)),
+            *(f"vmd{i + 1}" for i in range(m)),
+        )
+        return StateSpace(
+            a_b[:, :n],
+            a_b[:, n:],
+            out[:, :n],
+            out[:, n:],
+            names,
+            ("vm", "fe"),
+            ("fm", "xs"),
+            self.te,
+        )
 
 
 class FPController:
@@ -381,7 +410,7 @@ def controller_from(
     if scheme == "dff":
         if gains is not None:
             raise ValidationError("gains", "DFF has no gains: Fm = Af*Fe, Vs = Vm/Ad")
-        return DFFController(af, ad, te, 2 * p.delay)  # both directions' delays in the loop
+        return DFFController(af, ad, te, p.delay, p.delay)
     if scheme != "fp":
         raise ValidationError("scheme", f"must be fp or dff, got {scheme!r}")
     g = gains if gains is not None else d.get("gains")

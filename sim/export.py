@@ -34,7 +34,7 @@ _OUTPUTS = [
 ]
 _EQUATIONS = {
     "dff": [
-        "xs = xs_prev + (te/2)*(vm + vm_prev)/ad",
+        "xs = xs_prev + (te/2)*(vm + vm_prev)/ad  (with motion_delay m: vm(k-m))",
         "fm = af*fe  (with delay d: fm = af*fe(k-d))",
         "xs_prev = xs; vm_prev = vm",
     ],
@@ -122,7 +122,13 @@ def from_json(data: Mapping[str, Any]) -> DFFController | FPController:
     p = data.get("parameters") or {}
     try:
         if data.get("scheme") == "dff":
-            return DFFController(p["af"], p["ad"], p["te"], int(p.get("delay", 0)))
+            return DFFController(
+                p["af"],
+                p["ad"],
+                p["te"],
+                int(p.get("delay", 0)),
+                int(p.get("motion_delay", 0)),
+            )
         if data.get("scheme") == "fp":
             return FPController(
                 p["kfp"], p["bfp"], p["gn"], p["af"], p["ad"], p["te"], int(p.get("delay", 0))
@@ -182,7 +188,7 @@ def to_c_header(
         lines.append(f"#define {P}_FM_MAX {_num(saturation)}")
     lines.append("")
     if isinstance(controller, DFFController):
-        d = controller.delay
+        d, m = controller.delay, controller.motion_delay
         lines += [
             "typedef struct {",
             "    double xs;  /* reference sent at the previous sample (m) */",
@@ -190,6 +196,8 @@ def to_c_header(
         ]
         if d:
             lines.append(f"    double line[{d}];  /* forces read, oldest first (N) */")
+        if m:
+            lines.append(f"    double vm_line[{m}];  /* velocities read, oldest first (m/s) */")
         lines += [
             f"}} {prefix}_state;",
             "",
@@ -199,6 +207,8 @@ def to_c_header(
         ]
         if d:
             lines.append(f"    for (int i = 0; i < {d}; ++i) s->line[i] = 0.0;")
+        if m:
+            lines.append(f"    for (int i = 0; i < {m}; ++i) s->vm_line[i] = 0.0;")
         lines += [
             "}",
             "",
@@ -206,8 +216,15 @@ def to_c_header(
             "                                  double *fm, double *xs) {",
             f"    const double h = {_num(controller._h)};  /* te/(2 ad) */",
             f"    const double af = {_num(controller.af)};",
-            "    double x = s->xs + h * (vm + s->vm);",
         ]
+        if m:
+            lines += [
+                "    double vm_in = s->vm_line[0];  /* vm(k - motion_delay) */",
+                f"    for (int i = 0; i < {m - 1}; ++i) s->vm_line[i] = s->vm_line[i + 1];",
+                f"    s->vm_line[{m - 1}] = vm;",
+                "    vm = vm_in;",
+            ]
+        lines.append("    double x = s->xs + h * (vm + s->vm);")
         if d:
             lines += [
                 "    double f = af * s->line[0];",

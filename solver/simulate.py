@@ -124,8 +124,8 @@ def resolve_controller(
     info["dff"] = dff_report(
         af, ad, keq, opts.margin, opts.plant, opts.scaling, k, opts.uncertainty
     )
-    # DFF's loop carries both directions' delays (models.TRANSMISSION_DELAY): the force's.
-    return DFFController(af, ad, te, 2 * delay), opts, info
+    # The force reaches the master, the motion the slave, each delay samples late.
+    return DFFController(af, ad, te, delay, delay), opts, info
 
 
 def simulate(

@@ -22,6 +22,8 @@ def _controllers() -> list[sim.DFFController | sim.FPController]:
     return [
         sim.DFFController(0.12e6, 0.05e6, TE),
         sim.DFFController(6700e6, 50e6, TE, delay=3),
+        sim.DFFController(6700e6, 50e6, TE, delay=2, motion_delay=2),
+        sim.DFFController(0.12e6, 0.05e6, TE, motion_delay=1),
         sim.FPController(100.0, 2.0, 48.0, 6e6, 0.05e6, TE),
         sim.FPController(110.4955, 2.01099, 32.79, 4166666.7, 5e4, TE),
         sim.FPController(100.0, 2.0, 48.0, 6e6, 0.05e6, TE, delay=1),
@@ -45,7 +47,9 @@ def _run(c: sim.DFFController | sim.FPController, vm: np.ndarray, fe: np.ndarray
     return np.array([c.step(float(a), float(b)) for a, b in zip(vm, fe, strict=True)])
 
 
-@pytest.mark.parametrize("ctrl", _controllers(), ids=lambda c: f"{c.scheme}-d{c.delay}")
+@pytest.mark.parametrize(
+    "ctrl", _controllers(), ids=lambda c: f"{c.scheme}-d{c.delay}-m{getattr(c, 'motion_delay', 0)}"
+)
 def test_step_is_the_state_space(ctrl: sim.DFFController | sim.FPController, recorded) -> None:
     vm, fe = recorded["vm"], recorded["fe"]
     got = _run(ctrl, vm, fe)
@@ -137,7 +141,9 @@ int main(int argc, char **argv) {
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 @pytest.mark.parametrize("saturation", [None, 0.05])
-@pytest.mark.parametrize("ctrl", _controllers(), ids=lambda c: f"{c.scheme}-d{c.delay}")
+@pytest.mark.parametrize(
+    "ctrl", _controllers(), ids=lambda c: f"{c.scheme}-d{c.delay}-m{getattr(c, 'motion_delay', 0)}"
+)
 def test_c_header_matches_the_python_object(
     ctrl: sim.DFFController | sim.FPController,
     saturation: float | None,
@@ -206,4 +212,19 @@ def test_controller_from_a_result_carries_the_plant_delay() -> None:
     assert isinstance(c, sim.FPController) and c.delay == 2
     r = {"scheme": "dff", "scaling": {"af": 6e6, "ad": 5e4}}
     c = sim.controller_from(r, models.Plant(delay=2))
-    assert isinstance(c, sim.DFFController) and c.delay == 4  # both directions in the loop
+    assert isinstance(c, sim.DFFController) and c.delay == 2 and c.motion_delay == 2
+    back = sim.from_json(json.loads(json.dumps(sim.to_json(c))))
+    assert isinstance(back, sim.DFFController) and back.motion_delay == 2
+
+
+def test_dff_delay_in_both_directions_is_the_sampled_loop_s() -> None:
+    # d samples each way: the loop of models.dff_characteristic_sampled with 2·d, its
+    # poles the roots of that polynomial (a rigid cantilever, no hand).
+    from bilatune.sim.destabilize import loop_poles
+
+    p = models.PAPER_PLANT
+    for d in (1, 2):
+        c = sim.DFFController(0.3e6, 5e4, TE, delay=d, motion_delay=d)
+        got = loop_poles(c, 2.4, p)
+        ref = np.roots(models.dff_characteristic_sampled(0.3e6, 5e4, 2.4, p, 2 * d))
+        assert_allclose(np.max(np.abs(got)), np.max(np.abs(ref)), rtol=1e-9)
