@@ -28,6 +28,7 @@ def linear_loop(
     hand: Hand | None = None,
     sample_stiffness: float | None = None,
     sample_damping: float = 0.0,
+    sample_mass: float = 0.0,
 ) -> Any:
     """The closed loop in contact, from the operator's force to the recorded signals.
 
@@ -45,6 +46,8 @@ def linear_loop(
         Stiffness of the sample in series with the cantilever (N/m); None: rigid.
     sample_damping : float
         Damping of the sample (N·s/m); needs ``sample_stiffness``.
+    sample_mass : float
+        Mass of the sample (kg), moving with the tip; needs ``sample_stiffness``.
 
     Returns
     -------
@@ -71,7 +74,20 @@ def linear_loop(
     t1, t2 = plant.tau1, plant.tau2
     a = [[0.0, 1.0], [-1.0 / (t1 * t2), -(t1 + t2) / (t1 * t2)]]
     b = [[0.0], [1.0 / (t1 * t2)]]
-    if sample_damping > 0.0:
+    if sample_mass > 0.0:
+        if sample_stiffness is None:
+            raise ValueError("sample_mass needs sample_stiffness")
+        ks, bs, ms = sample_stiffness, sample_damping, sample_mass
+        # u (the sample's displacement) and w = du/dt: ms·dw/dt = kc·(xs − u) − ks·u − bs·w
+        a = [
+            [*a[0], 0.0, 0.0],
+            [*a[1], 0.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [kc / ms, 0.0, -(kc + ks) / ms, -bs / ms],
+        ]
+        b = [*b, [0.0], [0.0]]
+        stage = control.ss(a, b, [[1.0, 0.0, 0.0, 0.0], [-kc, 0.0, kc, 0.0]], [[0.0], [0.0]])
+    elif sample_damping > 0.0:
         if sample_stiffness is None:
             raise ValueError("sample_damping needs sample_stiffness")
         ks, bs = sample_stiffness, sample_damping

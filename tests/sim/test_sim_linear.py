@@ -42,17 +42,20 @@ def _linear_experiment(**over: Any) -> dict[str, Any]:
 
 
 CASES = [
-    ("dff", None, None, 0.0, 0),
-    ("dff", "hand", 5.0, 0.0, 2),
-    ("fp", None, None, 0.0, 0),
-    ("fp", "hand", 5.0, 1e-3, 0),
-    ("fp", "hand", 1.0, 1e-1, 0),
+    ("dff", None, None, 0.0, 0, 0.0),
+    ("dff", "hand", 5.0, 0.0, 2, 0.0),
+    ("fp", None, None, 0.0, 0, 0.0),
+    ("fp", "hand", 5.0, 1e-3, 0, 0.0),
+    ("fp", "hand", 1.0, 1e-1, 0, 0.0),
+    ("fp", "hand", 5.0, 1e-3, 0, 1e-3),
+    ("fp", None, 0.5, 0.0, 0, 1e-4),
+    ("dff", "hand", 3.0, 1e-2, 1, 1e-2),
 ]
 
 
-@pytest.mark.parametrize(("scheme", "hand", "ks", "bs", "delay"), CASES)
+@pytest.mark.parametrize(("scheme", "hand", "ks", "bs", "delay", "ms"), CASES)
 def test_linear_regime_equals_python_control(
-    scheme: str, hand: str | None, ks: float | None, bs: float, delay: int
+    scheme: str, hand: str | None, ks: float | None, bs: float, delay: int, ms: float
 ) -> None:
     plant = models.PAPER_PLANT
     kc = 2.4
@@ -62,11 +65,12 @@ def test_linear_regime_equals_python_control(
     else:
         ctrl = sim.FPController(100.0, 2.0, 48.0, 6e6, 0.05e6, plant.te)
     h = sim.Hand(held=bool(hand))
-    exp = _linear_experiment(
-        hand=h, interaction={"law": "linear", "sample_stiffness": ks, "sample_damping": bs}
-    )
+    inter = {"law": "linear", "sample_stiffness": ks, "sample_damping": bs, "sample_mass": ms}
+    exp = _linear_experiment(hand=h, interaction=inter)
     r = sim.approach_retract(ctrl, kc, experiment=exp)
-    loop = sim.linear_loop(ctrl, kc, plant, hand=h, sample_stiffness=ks, sample_damping=bs)
+    loop = sim.linear_loop(
+        ctrl, kc, plant, hand=h, sample_stiffness=ks, sample_damping=bs, sample_mass=ms
+    )
     t = r.series["t"]
     model = sim.OperatorModel(sim.Experiment(**exp).operator, plant.te)
     fop = np.array([model.decide(tk, 0.0, 0.0, False)[0] for tk in t])
