@@ -136,3 +136,21 @@ def test_simulate_duration_at_the_service_limit(client: TestClient) -> None:
     assert r.status_code == 422
     err = r.json()["errors"][0]
     assert err["field"] == "experiment.duration" and f"{limit:g} s" in err["reason"]
+
+
+def test_simulate_runs_the_destabilizing_pair_analyze_gives(client: TestClient) -> None:
+    from bilatune.sim import pair_experiment
+
+    request = {
+        "kc": 2.4,
+        "gains": {"kfp": 100.0, "bfp": 2.0, "gn": 48.0},
+        "scaling": {"af": 6e6, "ad": 5e4},
+    }
+    a = _json(client.post("/v1/analyze", json=request))
+    d = a["stability"]["destabilizing"]
+    assert d["found"] and d["pole"]["modulus"] > 1.0
+    exp = pair_experiment(d["hand"], d["environment"], duration=2.0)
+    r = _json(client.post("/v1/simulate", json={**request, "experiment": exp}))
+    assert r["verdict"]["bounded"] is False and r["verdict"]["diverged_at"] is not None
+    assert r["experiment"]["interaction"]["sample_mass"] == d["environment"]["mass"]
+    assert r["experiment"]["hand"]["stiffness"] == d["hand"]["stiffness"]
