@@ -23,19 +23,20 @@ RTOL_GROWTH = 1e-3
 
 
 def _envelope_rate(y: np.ndarray, te: float, first: int) -> float:
-    """Growth rate (1/s) of the oscillation of ``y`` from sample ``first`` on.
+    """Growth rate (1/s) of the envelope of the oscillation of ``y`` from sample ``first`` on.
 
-    The second difference removes the static part; a two-term recurrence
-    d(k+1) = a1·d(k) + a2·d(k−1) fitted by least squares over the window is a damped (or
-    growing) sinusoid's, whose envelope grows as |z|^k with |z|² = −a2.
+    The second difference removes the static part. For a sampled sinusoid
+    d(k) = A·r^k·cos(θk + φ), d(k)² − d(k−1)·d(k+1) = A²·r^(2k)·sin²θ: its square root is the
+    envelope A·r^k (up to the constant sin θ) at every sample, not only at the peaks. The
+    slope of its logarithm, fitted by least squares over the window, is the growth rate.
     """
     d = y[2:] - 2.0 * y[1:-1] + y[:-2]
-    seg = d[first:]
-    seg = seg / np.max(np.abs(seg))
-    a = np.column_stack([seg[1:-1], seg[:-2]])
-    coef, *_ = np.linalg.lstsq(a, seg[2:], rcond=None)
-    assert coef[1] < 0.0
-    return math.log(-coef[1]) / (2.0 * te)
+    seg = d[first:] / np.max(np.abs(d[first:]))
+    energy = seg[1:-1] ** 2 - seg[:-2] * seg[2:]
+    assert np.all(energy > 0.0)
+    t = np.arange(energy.size) * te
+    slope, _ = np.polyfit(t, 0.5 * np.log(energy), 1)
+    return float(slope)
 
 
 @pytest.fixture(scope="module")
