@@ -41,12 +41,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from flint import acb, acb_poly, arb, arb_mat
+from flint import acb, acb_poly, arb, arb_mat, arb_poly
 
 from ._validate import ValidationError, check_positive
 from .llewellyn_poly import (
     LlewellynCertificate,
     _cauchy,
+    _horner,
     _real_roots,
     llewellyn_certificate,
     llewellyn_coefficients,
@@ -59,6 +60,7 @@ __all__ = [
     "RobustCertificate",
     "ball_sign_polynomials",
     "fp_ball_polynomials",
+    "general_ball_polynomials",
     "general_certificate",
     "robust_certificate",
 ]
@@ -104,8 +106,9 @@ def _conj(p: acb_poly) -> acb_poly:
 def _re_even(p: acb_poly, n: int) -> list[arb]:
     """Re of the even coefficients of p (t² → u), padded to n; odd ones are 0 by symmetry."""
     cs = p.coeffs()
-    out = [cs[k].real if k < len(cs) else arb(0) for k in range(0, 2 * n, 2)]
-    return out
+    if len(cs) > 2 * n - 1:  # pragma: no cover - the degrees are fixed by the derivation
+        raise ArithmeticError(f"degree {len(cs) - 1} above the derivation's {2 * n - 2}")
+    return [cs[k].real if k < len(cs) else arb(0) for k in range(0, 2 * n, 2)]
 
 
 def ball_sign_polynomials(
@@ -145,37 +148,125 @@ def ball_sign_polynomials(
     if delay == 0 and operator_damping == 0.0:
         co = llewellyn_coefficients(a0, r, arb(bfp), h, arb(g))
         return [co["q1"], co["q2"], co["r3"]], co["den"]
+    signs, den = _general_numerators(
+        _const(a0), _const(r), _const(h), bfp, g, delay, operator_damping
+    )
+    return signs, den
+
+
+def _const(x: Any) -> acb_poly:
+    return acb_poly([acb(x)])
+
+
+class _DPoly:
+    """A complex polynomial in t with its gradient in three parameters (+ − × and conj)."""
+
+    __slots__ = ("d", "v")
+
+    def __init__(self, v: acb_poly, d: tuple[acb_poly, ...]) -> None:
+        self.v = v
+        self.d = d
+
+    def __add__(self, o: Any) -> _DPoly:
+        if isinstance(o, _DPoly):
+            return _DPoly(self.v + o.v, tuple(x + y for x, y in zip(self.d, o.d, strict=True)))
+        return _DPoly(self.v + o, self.d)
+
+    __radd__ = __add__
+
+    def __sub__(self, o: Any) -> _DPoly:
+        if isinstance(o, _DPoly):
+            return _DPoly(self.v - o.v, tuple(x - y for x, y in zip(self.d, o.d, strict=True)))
+        return _DPoly(self.v - o, self.d)
+
+    def __rsub__(self, o: Any) -> _DPoly:
+        return _DPoly(o - self.v, tuple(-x for x in self.d))
+
+    def __mul__(self, o: Any) -> _DPoly:
+        if isinstance(o, _DPoly):
+            return _DPoly(
+                self.v * o.v, tuple(self.v * y + o.v * x for x, y in zip(self.d, o.d, strict=True))
+            )
+        return _DPoly(self.v * o, tuple(x * o for x in self.d))
+
+    __rmul__ = __mul__
+
+    def conj(self) -> _DPoly:
+        return _DPoly(_conj(self.v), tuple(_conj(x) for x in self.d))
+
+
+def _cj(p: Any) -> Any:
+    return p.conj() if isinstance(p, _DPoly) else _conj(p)
+
+
+def _even(p: Any, n: int) -> list[Any]:
+    """``_re_even`` of a polynomial, or of a _DPoly: (value, gradient) per coefficient."""
+    if not isinstance(p, _DPoly):
+        return _re_even(p, n)
+    vals = _re_even(p.v, n)
+    grads = [_re_even(x, n) for x in p.d]
+    return [(v, tuple(g[k] for g in grads)) for k, v in enumerate(vals)]
+
+
+def _general_numerators(
+    a0: Any, r: Any, h: Any, bfp: float, g: float, delay: int, bo: float
+) -> tuple[list[list[Any]], list[Any]]:
+    """The numerators of C1, C2/gn, C3/gn/u and |N|² (see the module's derivation) from the
+    constant polynomials a0 = 1 − δ, r = 1/Bv, h = Kfp·Te/2 (``acb_poly`` or ``_DPoly``).
+
+    Returns the even parts' coefficients in u, as complex balls (real parts are the values)
+    or, for _DPoly inputs, (value, gradient) pairs of real balls.
+    """
     beta = a0 * r
     a1 = 2 - a0
     t = acb_poly([0, 1])
     nv = acb_poly([1, -_J])
-    dv = acb_poly([acb(a0), _J * a1])
-    nc = acb_poly([-_J * acb(h), acb(bfp)])
+    dv = a0 + a1 * acb_poly([0, _J])
+    nc = h * acb_poly([-_J]) + bfp * t
     pp = acb_poly([1, _J]) ** (2 * delay) if delay else acb_poly([1])
     mm = acb_poly([1, -_J]) ** (2 * delay) if delay else acb_poly([1])
     ss = acb_poly([1, 0, 1]) ** delay if delay else acb_poly([1])
-    bq = acb(beta)
-    a_ = bq * nv * (t * pp + g * nc * mm)
-    base = (t * dv + bq * nc * nv) * pp
-    btp = bq * t * nv * pp
-    b_ = base + operator_damping * btp
-    y_ = bq * nc * nv * ss
-    n_ = base + g * nc * dv * mm + operator_damping * a_
-    nb = _conj(n_)
+    a_ = beta * nv * (t * pp + g * nc * mm)
+    base = (t * dv + beta * nc * nv) * pp
+    btp = beta * t * nv * pp
+    b_ = base + bo * btp
+    y_ = beta * nc * nv * ss
+    n_ = base + g * nc * dv * mm + bo * a_
+    nb = _cj(n_)
     n = 3 + 2 * delay  # coefficients in u of every numerator (degree 2 + 2d)
-    p1 = _re_even(a_ * nb, n)
-    p2 = _re_even(b_ * nb, n)
-    rr = [
-        x + y - g * z
-        for x, y, z in zip(
-            _re_even(btp * nb, n),
-            _re_even(a_ * _conj(b_), n),
-            _re_even(y_ * _conj(y_), n),
-            strict=True,
-        )
-    ]
-    den = _re_even(n_ * nb, n)
+    p1 = _even(a_ * nb, n)
+    p2 = _even(b_ * nb, n)
+    rr = _even(btp * nb + a_ * _cj(b_) - g * (y_ * _cj(y_)), n)
+    den = _even(n_ * nb, n)
     return [p1, p2, rr[1:]], den  # R = u·R′: its constant term is 0 identically
+
+
+def general_ball_polynomials(
+    kfp: float, bfp: float, g: float, mv: arb, bv: arb, te: arb, delay: int, bo: float
+) -> list[BallPolynomial]:
+    """The sign polynomials with delay or damping over a box of plants, with the mean value
+    form in (a0, 1/Bv, Kfp·Te/2) (``BallPolynomial``), like ``fp_ball_polynomials``."""
+    x = (-((-bv * te / mv).expm1()), 1 / bv, kfp * te / 2)
+    zero, one = acb_poly([0]), acb_poly([1])
+    units = ((one, zero, zero), (zero, one, zero), (zero, zero, one))
+    duals = [_DPoly(_const(v), u) for v, u in zip(x, units, strict=True)]
+    signs, _ = _general_numerators(duals[0], duals[1], duals[2], bfp, g, delay, bo)
+    mids = [arb(v.mid()) for v in x]
+    centre, _ = _general_numerators(
+        _const(mids[0]), _const(mids[1]), _const(mids[2]), bfp, g, delay, bo
+    )
+    dev = tuple(v - m for v, m in zip(x, mids, strict=True))
+    out = []
+    for dual, cen in zip(signs, centre, strict=True):
+        out.append(
+            BallPolynomial(
+                coeffs=[v for v, _ in dual],
+                centre=list(cen),
+                grads=[gr for _, gr in dual],
+                dev=dev,
+            )
+        )
+    return out
 
 
 class _Dual:
@@ -333,31 +424,26 @@ def _bernstein(poly: BallPolynomial, a: float, b: float) -> tuple[int, float]:
     """Sign of p on [a, b] from its Bernstein coefficients: (+1, nan) > 0 there, (−1, u) < 0 at
     u (an end or the middle), (0, nan) undecided.
 
-    With u = a + (b − a)·x, the Bernstein coefficient i is Σ_j T_ij·c_j,
-    T_ij = Σ_{k ≤ min(i, j)} C(i,k)/C(n,k)·C(j,k)·a^(j−k)·(b − a)^k: a linear form in the
-    coefficients, enclosed by ``BallPolynomial.linear``; the first and last are p(a), p(b).
+    With u = a + (b − a)·x, q(x) = p(u) (the Taylor shift, in ball arithmetic) and the
+    Bernstein coefficients are b_i = Σ_{k ≤ i} C(i,k)/C(n,k)·q_k; the first and last are p(a)
+    and p(b). Both maps are linear in p's coefficients, so a ``BallPolynomial``'s mean value
+    form goes through them column by column.
     """
     n = len(poly.coeffs) - 1
-    aa, ww = arb(a), arb(b) - arb(a)
-    apow = [arb(1)]
-    wpow = [arb(1)]
-    for _ in range(n):
-        apow.append(apow[-1] * aa)
-        wpow.append(wpow[-1] * ww)
-    # Taylor shift S (q = S·c, q_k = Σ_j C(j,k)·a^(j−k)·w^k·c_j), then Bernstein b = R·q.
-    shift = arb_mat(
-        [
-            [math.comb(j, k) * apow[j - k] * wpow[k] if j >= k else 0 for j in range(n + 1)]
-            for k in range(n + 1)
-        ]
-    )
+    shift = arb_poly([arb(a), arb(b) - arb(a)])  # u = a + (b − a)·x
+
+    def taylor(c: list[arb]) -> list[arb]:
+        q = arb_poly(c)(shift).coeffs()
+        return q + [arb(0)] * (n + 1 - len(q))
+
     cols = [poly.coeffs]
     mvf = poly.centre is not None and poly.grads is not None and poly.dev is not None
     if mvf:
         assert poly.centre is not None and poly.grads is not None and poly.dev is not None
         cols.append(poly.centre)
         cols.extend([g[ll] for g in poly.grads] for ll in range(len(poly.dev)))
-    prod = _ratio_mat(n) * (shift * arb_mat([list(r) for r in zip(*cols, strict=True)]))
+    qs = [taylor(c) for c in cols]
+    prod = _ratio_mat(n) * arb_mat([list(r) for r in zip(*qs, strict=True)])
     bs = [prod[i, 0] for i in range(n + 1)]
     if mvf:
         assert poly.dev is not None
@@ -422,16 +508,21 @@ def _check(delay: int, operator_damping: float) -> tuple[int, float]:
 
 
 def _first_failure_u(c: list[float], lo: float, hi: float) -> float | None:
-    """First u in [lo, hi] where the float polynomial turns negative (None: none found)."""
+    """First u in [lo, hi] where the float polynomial turns negative (None: none found).
+
+    Raises ``ArithmeticError`` where floats cannot carry it (overflow at a large u).
+    """
     while len(c) > 1 and c[-1] == 0.0:
         c = c[:-1]
-    val0 = sum(ck * lo**k for k, ck in enumerate(c))
-    if val0 < 0.0:
+    if _horner(c, lo) < 0.0:
         return lo
     top = hi if math.isfinite(hi) else max(_cauchy(c), 2.0 * max(lo, 1.0))
+    if not math.isfinite(top) or not all(math.isfinite(x) for x in c):
+        raise ArithmeticError("the polynomial's scale is beyond floating point")
     for x in _real_roots(c, lo, top):
-        eps = 1e-9 * max(x, 1e-300)
-        after = sum(ck * (x + eps) ** k for k, ck in enumerate(c))
+        after = _horner(c, x * (1.0 + 1e-9))
+        if not math.isfinite(after):
+            raise ArithmeticError("the polynomial's value is beyond floating point")
         if after < 0.0:
             return x
     return None
@@ -456,7 +547,8 @@ def general_certificate(
     point plant) and their positivity on the band's u-interval proven from Bernstein
     coefficients; a sign they cannot decide falls back to the dense grid of the two-port
     (method "grid"). ``w_c``, the first failure up to ``w_limit``, is the first sign change
-    of the polynomials' midpoints (to ~1e-12 relative).
+    of the polynomials' midpoints (to ~1e-12 relative), or, where floats cannot follow the
+    polynomials up to π/Te (long delays), the dense grid's first failure refined by bisection.
 
     Parameters
     ----------
@@ -486,26 +578,36 @@ def general_certificate(
     if lo_w >= hi_w:
         raise ValidationError("w_min", f"must be < w_max ({hi_w!r} rad/s), got {lo_w!r}")
     lim = p.nyquist if w_limit is None else check_positive("w_limit", w_limit)
+    if lim < hi_w:
+        raise ValidationError("w_limit", f"must be >= w_max ({hi_w!r} rad/s), got {lim!r}")
     signs, _ = ball_sign_polynomials(k, b, gg, arb(p.mv), arb(p.bv), arb(p.te), nd, bo)
     u_lo, u_hi = _u_range(lo_w, min(hi_w, p.nyquist * (1 - 1e-12)), p.te, p.te)
     verdicts = [positive_on(c, u_lo, u_hi, 4 * U_PIECES)[0] for c in signs]
     u_lim = math.inf if lim >= p.nyquist * (1 - 1e-13) else (math.tan(0.5 * lim * p.te)) ** 2
     first, which = math.inf, None
-    for i, c in enumerate(signs, 1):
-        u = _first_failure_u([float(x.mid()) for x in c], u_lo, u_lim)
-        if u is not None and u < first:
-            first, which = u, i
-    w_c = (
-        None
-        if which is None
-        else (lo_w if first <= u_lo else 2 * math.atan(math.sqrt(first)) / p.te)
-    )
+    try:
+        for i, c in enumerate(signs, 1):
+            u = _first_failure_u([float(x.mid()) for x in c], u_lo, u_lim)
+            if u is not None and u < first:
+                first, which = u, i
+    except (ArithmeticError, ValueError):
+        # Floats cannot follow the polynomials up to π/Te (a long delay): w_c from the grid.
+        grid = _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
+        first, which = math.inf, grid.condition
+        w_c = grid.w_c
+    else:
+        w_c = None
+        if which is not None:
+            w_c = lo_w if first <= u_lo else 2 * math.atan(math.sqrt(first)) / p.te
     if all(v == _POS for v in verdicts):
         if w_c is not None and w_c <= hi_w:
             w_c = None  # the proof wins over the midpoint's rounding: no failure on the band
         return LlewellynCertificate(True, w_c, which if w_c is not None else None, "exact")
     if any(v == _NEG for v in verdicts):
-        return LlewellynCertificate(False, w_c if w_c is not None else lo_w, which, "exact")
+        if w_c is None or w_c > hi_w:  # the floats missed the proven failure: the grid finds it
+            grid = _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
+            w_c, which = grid.w_c, grid.condition
+        return LlewellynCertificate(False, w_c, which, "exact")
     return _grid(k, b, gg, p, lo_w, hi_w, lim, nd, bo)
 
 
@@ -523,7 +625,17 @@ def _grid(
         return LlewellynCertificate(True, None, None, "grid")
     i = int(bad[0])
     which = int(np.flatnonzero(c[:, i] < 0.0)[0]) + 1
-    return LlewellynCertificate(bool(w[i] > hi), float(w[i]), which, "grid")
+    if i == 0:
+        return LlewellynCertificate(False, lo, which, "grid")
+    a_, b_ = float(w[i - 1]), float(w[i])
+    while b_ - a_ > 1e-12 * a_:  # bisection to the sign change
+        m = math.sqrt(a_ * b_)
+        cm = llewellyn_normalized(k, b, g, [m], p, delay=nd, operator_damping=bo)
+        if any(float(x[0]) < 0.0 for x in cm):
+            b_ = m
+        else:
+            a_ = m
+    return LlewellynCertificate(bool(b_ > hi), b_, which, "grid")
 
 
 # -- the robust certificate ------------------------------------------------------------------
@@ -675,6 +787,8 @@ def robust_certificate(
     k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
     gn = check_positive("gn", gn)
     lo_w, hi_w = check_positive("w_min", w_min), check_positive("w_max", w_max)
+    if lo_w >= hi_w:
+        raise ValidationError("w_min", f"must be < w_max ({hi_w!r} rad/s), got {lo_w!r}")
     full = {
         n: (float(getattr(p0, n)), float(getattr(p0, n)))
         for n in ("mv", "bv", "tau1", "tau2", "te")
@@ -682,7 +796,10 @@ def robust_certificate(
     for name, iv in box.items():
         if name not in full:
             raise ValidationError(name, f"unknown parameter (allowed: {', '.join(full)})")
-        full[name] = (float(iv[0]), float(iv[1]))
+        lo_v, hi_v = float(iv[0]), float(iv[1])
+        if not (0.0 < lo_v <= hi_v and math.isfinite(hi_v)):
+            raise ValidationError(name, f"must be [min, max] with 0 < min <= max, got {iv!r}")
+        full[name] = (lo_v, hi_v)
     if not hi_w < math.pi / full["te"][1]:
         raise ValidationError("te", "the band's top must stay below pi/te_max")
     dims = [n for n in FP_PARAMETERS if full[n][1] > full[n][0]]
@@ -738,11 +855,14 @@ def robust_certificate(
             if i in done:
                 continue
             s, _u = positive_on(signs[i], u_lo, u_hi, BOX_U_PIECES)
-            if s == _UNKNOWN and nd == 0 and bo == 0.0:
+            if s == _UNKNOWN:
                 # The naive enclosure is cheap; the mean value form, tighter, decides more.
                 if mean_value is None:
-                    mean_value = fp_ball_polynomials(
-                        k, b, gg, balls["mv"], balls["bv"], balls["te"]
+                    mv_, bv_, te_ = balls["mv"], balls["bv"], balls["te"]
+                    mean_value = (
+                        fp_ball_polynomials(k, b, gg, mv_, bv_, te_)
+                        if nd == 0 and bo == 0.0
+                        else general_ball_polynomials(k, b, gg, mv_, bv_, te_, nd, bo)
                     )
                 s, _u = positive_on(mean_value[i], u_lo, u_hi, BOX_U_PIECES)
             if s == _POS:
@@ -793,9 +913,11 @@ def _counterexample(
         np.concatenate([np.geomspace(max(lo, start), hi, 513), np.geomspace(lo, hi, 513)])
     )
     c = _conditions_at(k, b, g, gn, p, w, nd, bo)
-    neg = np.flatnonzero((c < 0.0).any(axis=0))
-    if neg.size == 0:
+    # The most negative point relative to each condition's scale on the band: far from the
+    # rounding of a root, so its sign is the condition's.
+    scale = np.max(np.abs(c), axis=1)
+    rel = c / np.where(scale > 0.0, scale, 1.0)[:, None]
+    i, j = np.unravel_index(int(np.argmin(rel)), rel.shape)
+    if not c[i, j] < 0.0:
         return None
-    j = int(neg[0])
-    i = int(np.argmin(c[:, j]))
-    return _point(p, float(w[j]), i + 1, float(c[i, j]))
+    return _point(p, float(w[j]), int(i) + 1, float(c[i, j]))
