@@ -32,14 +32,16 @@ p_ij(e^{jωTe}), ``models.admittance``):
    of the loop with these terminations have |z| > 1.
 With a transmission delay the controller carries it (``FPController(delay=)``) and the
 two-port is the delayed one (``models.TRANSMISSION_DELAY``).
-With C2 < 0 the roles swap (no hand: the sample alone is −1/p22's realization).
+With C2 < 0 (port 2 itself active) the sample alone closes the loop: −1/p22's realization
+behind the cantilever, matched on the simulated loop, its damping then lowered (the hand a
+damper of the operator damping, or none).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -369,23 +371,25 @@ def _hand_impedance(plant: Plant, hand: Termination, z0: complex) -> complex:
     return 1.0 / adm(hand) - 1.0 / adm(None)
 
 
-def _newton_hand(
-    plant: Plant, target: complex, z0: complex, x0: list[float], free: tuple[int, int]
+def _newton(
+    resid: Callable[[list[float]], complex],
+    x0: list[float],
+    free: tuple[int, int],
+    scale: float,
+    positive: int,
 ) -> Termination | None:
-    """Newton on two of (mh, bh, kh), the third held, for a ZOH impedance ``target``."""
+    """Newton on two of (mass, damping, stiffness), the third held, for resid(x) = 0.
+
+    None unless it converges to every coefficient ≥ 0 and coefficient ``positive`` > 0.
+    """
     x = list(x0)
-    scale = abs(target)
-
-    def resid(v: list[float]) -> complex:
-        return _hand_impedance(plant, Termination(*v), z0) - target
-
     for _ in range(30):
         f = resid(x)
         if abs(f) <= 1e-13 * scale:
             break
         cols = []
         for i in free:
-            dx = max(1e-7 * abs(x[i]), 1e-9)
+            dx = max(1e-7 * abs(x[i]), 1e-12)
             xp = list(x)
             xp[i] += dx
             cols.append((resid(xp) - f) / dx)
@@ -398,9 +402,20 @@ def _newton_hand(
             x[i] += float(d)
         if not all(math.isfinite(v) for v in x):
             return None
-    if min(x) < 0.0 or x[1] <= 0.0 or abs(resid(x)) > 1e-9 * scale:
+    if min(x) < 0.0 or x[positive] <= 0.0 or abs(resid(x)) > 1e-9 * scale:
         return None
     return Termination(*x)
+
+
+def _newton_hand(
+    plant: Plant, target: complex, z0: complex, x0: list[float], free: tuple[int, int]
+) -> Termination | None:
+    """Newton on two of (mh, bh, kh), the third held, for a ZOH impedance ``target``."""
+
+    def resid(v: list[float]) -> complex:
+        return _hand_impedance(plant, Termination(*v), z0) - target
+
+    return _newton(resid, x0, free, abs(target), 1)
 
 
 def _realize_hand(plant: Plant, target: complex, w: float) -> Termination | None:
@@ -442,6 +457,69 @@ def _realize_sample(ye: complex, w: float, kc: float) -> Termination | None:
         return Termination(0.0, bs, -x * w)
     ks = 0.01 * x * w if x > 0.0 else 0.01 * kc
     return Termination((x + ks / w) / w, bs, ks)
+
+
+def _port2_gain(sd: StateSpace, master: tuple[NDArray[Any], NDArray[Any]], z0: complex) -> complex:
+    """xs_ref/fe at z0 of the controller with the master (and its hand): port 2 opened."""
+    n = sd.a.shape[0]
+    g = sd.c @ np.linalg.solve(z0 * np.eye(n) - sd.a, sd.b.astype(np.complex128)) + sd.d
+    phi, gam = master
+    v = complex(np.linalg.solve(z0 * np.eye(2) - phi, gam.astype(np.complex128))[1])
+    return complex(g[1, 1] + g[1, 0] * v * g[0, 1] / (1.0 - g[0, 0] * v))
+
+
+def _sample_gain(plant: Plant, kc: float, sample: Termination, z0: complex) -> complex:
+    """fe/xs_ref at z0 of the stage with the sample behind the cantilever (sampled force)."""
+    phi, gam, row = _stage(plant, kc, sample)
+    n = phi.shape[0]
+    return complex(row @ np.linalg.solve(z0 * np.eye(n) - phi, gam.astype(np.complex128)))
+
+
+def _realize_sample_on_loop(
+    plant: Plant, kc: float, target: complex, z0: complex, guess: Termination
+) -> Termination | None:
+    """A sample (ms, bs, ks ≥ 0, bs > 0) whose fe/xs_ref at z0 is ``target``; None: none."""
+
+    def resid(v: list[float]) -> complex:
+        return _sample_gain(plant, kc, Termination(*v), z0) - target
+
+    x0 = [guess.mass, max(guess.damping, 1e-9), guess.stiffness]
+    free = (1, 0) if guess.mass > 0.0 else (1, 2)
+    return _newton(resid, x0, free, abs(target), 1)
+
+
+def _port2_pair(
+    c: FPController,
+    kc: float,
+    plant: Plant,
+    w: float,
+    p22: complex,
+    b_min: float,
+) -> tuple[Termination | None, Termination, complex] | None:
+    """Where C2 < 0: the hand a damper b_min (none with 0), the sample closing the loop.
+
+    The sample is −1/p22's realization behind the cantilever, matched on the simulated loop
+    (fe/xs_ref = 1/(xs_ref/fe) at e^{jωTe}), its damping then lowered by ``DAMPING_CUT``.
+    Returns (hand, sample, the pole of largest modulus outside the unit circle) or None.
+    """
+    te = plant.te
+    z0 = complex(np.exp(1j * w * te))
+    hand = None if b_min <= 0.0 else Termination(0.0, b_min, 0.0)
+    guess = _realize_sample(-p22, w, kc)
+    if guess is None:
+        return None
+    h22 = _port2_gain(c.state_space(), _master(plant, hand), z0)
+    if h22 == 0:
+        return None
+    sample = _realize_sample_on_loop(plant, kc, 1.0 / h22, z0, guess)
+    if sample is None:
+        return None
+    cut = Termination(sample.mass, sample.damping * (1.0 - DAMPING_CUT), sample.stiffness)
+    poles = loop_poles(c, kc, plant, hand, cut)
+    out = poles[(np.abs(poles) > 1.0 + OUTSIDE) & (poles.imag > 0.0)]
+    if out.size == 0:
+        return None
+    return hand, cut, complex(out[np.argmax(np.abs(out))])
 
 
 def destabilizing_pair(
@@ -564,12 +642,38 @@ def destabilizing_pair(
             pole=LoopPole.of(pole, te),
         )
         break
+    if best is None:
+        # Port 2 itself active (C2 < 0): the sample alone closes the loop.
+        for i in (
+            np.flatnonzero(fails & (c2 < 0) & inside).tolist()
+            + np.flatnonzero(fails & (c2 < 0) & ~inside).tolist()
+        ):
+            found = _port2_pair(c, kc, plant, float(w[i]), complex(p22[i]), b_min)
+            tried += 1
+            if found is None:
+                continue
+            hand2, sample2, pole = found
+            wi = float(w[i])
+            best = Destabilizing(
+                found=True,
+                reason=f"C2 < 0 at {wi:.4g} rad/s: a sample built there"
+                f"{'' if hand2 is None else ' with a hand of damping ' + f'{b_min:g} N·s/m'} "
+                f"puts a pole of the sampled loop at |z| = {abs(pole):.6g} (growth "
+                f"{math.log(abs(pole)) / te:.4g} 1/s)",
+                plant=PlantUsed.of(plant),
+                hand=hand2,
+                environment=sample2,
+                w=wi,
+                in_band=None if band_top is None else bool(inside[i]),
+                condition="c2",
+                pole=LoopPole.of(pole, te),
+            )
+            break
     if best is not None:
         return best
     return _none(
         f"{int(np.count_nonzero(fails))} frequencies fail from {w_from:.4g} rad/s, but at "
         f"none ({tried} tried) did a passive hand and sample give a verified pole outside "
         "the unit circle: the failure is too shallow to survive the half-sample phase of "
-        "the zero-order hold through which a physical hand acts (a marginal case), or only "
-        "C2 fails (port 2 active: not constructed)"
+        "the zero-order hold through which a physical hand acts (a marginal case)"
     )

@@ -340,3 +340,18 @@ def test_a_sample_resonating_at_the_sampling_rate_grows_inside_the_band() -> Non
     assert abs(loop_poles(c, KC, models.PAPER_PLANT, hand, None)[0]) <= 1.0 + 1e-12
     damped = Termination(sample.mass, 1e-3, sample.stiffness)
     assert abs(loop_poles(c, KC, models.PAPER_PLANT, hand, damped)[0]) <= 1.0 + 1e-12
+
+
+def test_port_2_active_the_sample_alone_closes_the_loop() -> None:
+    # Gains whose C2 < 0 where the port-1 construction does not verify: the sample alone
+    # (no hand), matched on the simulated loop, grows.
+    c = sim.FPController(5e4, 0.5, 5000.0, 6e6, 5e4, 0.005)
+    d = destabilizing_pair(c, KC, models.PAPER_PLANT, 10.0)
+    assert d.found and d.condition == "c2" and d.hand is None, d.reason
+    assert d.environment is not None and d.pole is not None
+    assert min(d.environment.to_dict().values()) >= 0.0 and d.environment.damping > 0.0
+    z = loop_poles(c, KC, models.PAPER_PLANT, None, d.environment)[0]
+    assert_allclose(abs(z), d.pole.modulus, rtol=1e-12)
+    assert abs(z) > 1.0
+    r = sim.approach_retract(c, KC, experiment=d.experiment(duration=1.0))
+    assert not r.verdict.bounded and r.verdict.diverged_at is not None
