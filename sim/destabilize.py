@@ -23,10 +23,12 @@ p_ij(e^{jωTe}), ``models.admittance``):
    the real part of port 1's input admittance Y1 = p11 − p12·p21/(Ye + p22) (the minimum is
    C3/(2·C2) < 0, Llewellyn's C3 made explicit), realized behind the cantilever as a mass or
    a spring (1/Zs = Ye − jω/kc);
-2. the hand: Zh = −1/Y1 on the simulated loop with that sample (exact, from its matrices:
-   it has a positive real part where the condition fails), realized as (mh, bh, kh) ≥ 0 by
-   matching the zero-order-hold impedance the hand adds at z = e^{jωTe}: a pole of the
-   loop is then on the unit circle;
+2. the hand: Zh = −1/Y1 on the simulated loop with that sample (exact, from its matrices),
+   realized as (mh, bh, kh) ≥ 0 by matching the zero-order-hold impedance the hand adds at
+   z = e^{jωTe}: a pole of the loop is then on the unit circle. A hand acts through the
+   hold, which turns its impedance by about ωTe/2: only frequencies where
+   Re(Y1·e^{jωTe/2}) < 0 can work, tried inside the certificate's band first, then the
+   deepest above it;
 3. the hand's damping lowered by ``DAMPING_CUT`` (never below the operator damping the
    certificate assumed): the pole leaves the circle. It is kept only when the eigenvalues
    of the loop with these terminations have |z| > 1.
