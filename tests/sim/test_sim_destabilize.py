@@ -145,6 +145,12 @@ def test_sample_mass_needs_a_spring() -> None:
 N_RANDOM = 100
 
 
+#: Highest resonance of a random sample (rad/s): half the Nyquist frequency of Te = 5 ms.
+#: Above it a sample's mode aliases into the band, which the certificate does not cover
+#: (test_a_sample_resonating_at_the_sampling_rate_grows_inside_the_band).
+SAMPLE_MODE_MAX = 0.5 * math.pi / 0.005
+
+
 def _random_hand_and_sample(rng: np.random.Generator, kc: float, b_min: float) -> tuple:
     """A hand (damping >= b_min, some just above it) and a passive sample behind kc."""
     hand = {
@@ -152,11 +158,15 @@ def _random_hand_and_sample(rng: np.random.Generator, kc: float, b_min: float) -
         "damping": b_min + 10 ** rng.uniform(-3, 1),
         "stiffness": 10 ** rng.uniform(1.5, 3),
     }
+    ks = kc * 10 ** rng.uniform(-2, 3)
+    ms = 0.0 if rng.uniform() < 0.5 else 10 ** rng.uniform(-6, -1)
+    if ms and math.sqrt((kc + ks) / ms) > SAMPLE_MODE_MAX:
+        ms = (kc + ks) / SAMPLE_MODE_MAX**2 * 10 ** rng.uniform(0, 1)
     env = {
         "law": "linear",
-        "sample_stiffness": kc * 10 ** rng.uniform(-2, 3),
+        "sample_stiffness": ks,
         "sample_damping": 10 ** rng.uniform(-9, -1),
-        "sample_mass": 0.0 if rng.uniform() < 0.5 else 10 ** rng.uniform(-6, -2),
+        "sample_mass": ms,
     }
     return hand, env
 
