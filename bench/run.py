@@ -16,6 +16,7 @@ BENCHES = [
     ("bench_solver.py",),
     ("bench_gc.py",),
     ("bench_sim.py",),
+    ("bench_destabilize.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
     ("server_share.py",),

@@ -99,6 +99,22 @@ def _te(te: float) -> float:
     return check_positive("te", te)
 
 
+#: Most samples of delay a controller carries (DFF's loop has twice the plant's 50).
+MAX_CONTROLLER_DELAY = 100
+
+
+def _delay(delay: int) -> int:
+    if (
+        isinstance(delay, bool)
+        or not isinstance(delay, int | np.integer)
+        or not 0 <= delay <= MAX_CONTROLLER_DELAY
+    ):
+        raise ValidationError(
+            "delay", f"must be an integer in [0, {MAX_CONTROLLER_DELAY}], got {delay!r}"
+        )
+    return int(delay)
+
+
 class DFFController:
     """Direct Force Feedback at Te: fm = Af·fe, Vs = Vm/Ad (Fig. 4).
 
@@ -113,30 +129,43 @@ class DFFController:
     delay : int
         Samples between reading fe and sending Af·fe (0: the same sample, the loop of
         ``models.dff_gamma_sampled(plant, 0)``).
+    motion_delay : int
+        Samples between reading vm and the stage's reference moving with it (0: the same
+        sample). A transmission delay d (``models.TRANSMISSION_DELAY``) is ``delay = d``
+        and ``motion_delay = d``: the loop then has 2·d samples.
     """
 
     scheme = "dff"
-    STATE_UNITS: ClassVar[dict[str, str]] = {"xs": "m", "vm": "m/s", "fe": "N"}
+    STATE_UNITS: ClassVar[dict[str, str]] = {"xs": "m", "vm": "m/s", "fe": "N", "vmd": "m/s"}
 
-    def __init__(self, af: float, ad: float, te: float, delay: int = 0) -> None:
+    def __init__(
+        self, af: float, ad: float, te: float, delay: int = 0, motion_delay: int = 0
+    ) -> None:
         self.af = check_positive("af", af)
         self.ad = check_positive("ad", ad)
         self.te = _te(te)
-        if isinstance(delay, bool) or not isinstance(delay, int) or not 0 <= delay <= 100:
-            raise ValidationError("delay", f"must be an integer in [0, 100], got {delay!r}")
-        self.delay = delay
+        self.delay = _delay(delay)
+        self.motion_delay = _delay(motion_delay)
         self._h = 0.5 * self.te / self.ad
         self.reset()
 
     def reset(self) -> None:
-        """Zero state: the reference at the stage's start, no force in the delay line."""
+        """Zero state: the reference at the stage's start, nothing in the delay lines."""
         self.xs = 0.0  # reference sent at the previous sample (m)
-        self.vm = 0.0  # handle velocity read at the previous sample (m/s)
+        self.vm = 0.0  # handle velocity the reference last moved with (m/s)
         self.line = [0.0] * self.delay  # forces read, oldest first (N)
+        self.vm_line = [0.0] * self.motion_delay  # velocities read, oldest first (m/s)
 
     def step(self, vm: float, fe: float) -> tuple[float, float]:
         """One sample: read vm (m/s) and fe (N); return fm (N) and xs (m)."""
-        xs = self.xs + self._h * (vm + self.vm)
+        if self.motion_delay:
+            vm_line = self.vm_line
+            vm_in = vm_line[0]
+            del vm_line[0]
+            vm_line.append(vm)
+        else:
+            vm_in = vm
+        xs = self.xs + self._h * (vm_in + self.vm)
         if self.delay:
             line = self.line
             fm = self.af * line[0]
@@ -145,40 +174,54 @@ class DFFController:
         else:
             fm = self.af * fe
         self.xs = xs
-        self.vm = vm
+        self.vm = vm_in
         return fm, xs
 
     @property
     def state(self) -> dict[str, float]:
-        """xs (m), vm (m/s) and the delay line fe1..feN (N, oldest first)."""
+        """xs (m), vm (m/s), the force line fe1..feN (N) and the velocity line vmd1.. (m/s)."""
         out = {"xs": self.xs, "vm": self.vm}
         out.update({f"fe{i + 1}": v for i, v in enumerate(self.line)})
+        out.update({f"vmd{i + 1}": v for i, v in enumerate(self.vm_line)})
         return out
 
     def parameters(self) -> dict[str, float]:
-        """af, ad (dimensionless), te (s), delay (samples)."""
-        return {"af": self.af, "ad": self.ad, "te": self.te, "delay": float(self.delay)}
+        """af, ad (dimensionless), te (s), delay and motion_delay (samples)."""
+        out = {"af": self.af, "ad": self.ad, "te": self.te, "delay": float(self.delay)}
+        if self.motion_delay:
+            out["motion_delay"] = float(self.motion_delay)
+        return out
 
     def state_space(self) -> StateSpace:
-        """x = (xs(k−1), vm(k−1), fe(k−delay), ..., fe(k−1)), u = (vm, fe), y = (fm, xs)."""
-        n = 2 + self.delay
-        a = np.zeros((n, n))
-        b = np.zeros((n, 2))
-        c = np.zeros((2, n))
-        d = np.zeros((2, 2))
+        """x = (xs(k−1), vm, fe(k−delay)…fe(k−1), vm(k−m)…vm(k−1)), u = (vm, fe), y = (fm, xs)."""
+        d, m = self.delay, self.motion_delay
+        n = 2 + d + m
         h = self._h
-        a[0, 0], a[0, 1], b[0, 0] = 1.0, h, h  # xs(k) = xs(k−1) + h(vm(k) + vm(k−1))
-        b[1, 0] = 1.0
-        c[1, 0], c[1, 1], d[1, 0] = 1.0, h, h
-        if self.delay:
-            for i in range(self.delay - 1):
-                a[2 + i, 3 + i] = 1.0
-            b[n - 1, 1] = 1.0
-            c[0, 2] = self.af
-        else:
-            d[0, 1] = self.af
-        names = ("xs", "vm", *(f"fe{i + 1}" for i in range(self.delay)))
-        return StateSpace(a, b, c, d, names, ("vm", "fe"), ("fm", "xs"), self.te)
+        unit = np.eye(n + 2)  # rows over (states | vm, fe)
+        vm_in = unit[2 + d] if m else unit[n]
+        fe_in = unit[2] if d else unit[n + 1]
+        xs1 = unit[0] + h * unit[1] + h * vm_in  # xs(k) = xs(k−1) + h(vm_in + vm_prev)
+        rows = [xs1, vm_in]
+        rows += [unit[3 + i] for i in range(d - 1)] + ([unit[n + 1]] if d else [])
+        rows += [unit[3 + d + i] for i in range(m - 1)] + ([unit[n]] if m else [])
+        a_b = np.vstack(rows)
+        out = np.vstack([self.af * fe_in, xs1])
+        names = (
+            "xs",
+            "vm",
+            *(f"fe{i + 1}" for i in range(d)),
+            *(f"vmd{i + 1}" for i in range(m)),
+        )
+        return StateSpace(
+            a_b[:, :n],
+            a_b[:, n:],
+            out[:, :n],
+            out[:, n:],
+            names,
+            ("vm", "fe"),
+            ("fm", "xs"),
+            self.te,
+        )
 
 
 class FPController:
@@ -196,6 +239,11 @@ class FPController:
         Force and motion scaling factors (dimensionless).
     te : float
         Sampling period (s).
+    delay : int
+        Transmission delay d in each direction (samples, ``models.TRANSMISSION_DELAY``):
+        the master's law reads Vs(k − d) (ΔV(k) = Ad·Vs(k − d) − Vm(k)) and the slave's
+        reads Fm(k − d) (Vs(k+1) = Gn·[Fe(k) − Fm(k − d)/Af]); 0: the paper's laws. The
+        delay lines are part of the state.
     """
 
     scheme = "fp"
@@ -205,15 +253,27 @@ class FPController:
         "xs": "m",
         "dx": "m",
         "dv": "m/s",
+        "fmd": "N",
+        "vsd": "m/s",
     }
 
-    def __init__(self, kfp: float, bfp: float, gn: float, af: float, ad: float, te: float) -> None:
+    def __init__(
+        self,
+        kfp: float,
+        bfp: float,
+        gn: float,
+        af: float,
+        ad: float,
+        te: float,
+        delay: int = 0,
+    ) -> None:
         self.kfp = check_positive("kfp", kfp)
         self.bfp = check_positive("bfp", bfp)
         self.gn = check_positive("gn", gn)
         self.af = check_positive("af", af)
         self.ad = check_positive("ad", ad)
         self.te = _te(te)
+        self.delay = _delay(delay)
         self._h = 0.5 * self.te
         self.reset()
 
@@ -224,6 +284,9 @@ class FPController:
         self.xs = 0.0  # Xs(k), the stage's reference (m)
         self.dx = 0.0  # ΔX(k − 1) (m)
         self.dv = 0.0  # ΔV(k − 1) (m/s)
+        # In transit, oldest first: Fm(k − d) … Fm(k − 1) and Vs(k − d) … Vs(k − 1).
+        self.fm_line = [0.0] * self.delay
+        self.vs_line = [0.0] * self.delay
 
     def step(self, vm: float, fe: float) -> tuple[float, float]:
         """One sample: read vm (m/s) and fe (N); return Fm(k) (N) and Xs(k) (m)."""
@@ -231,10 +294,17 @@ class FPController:
         fm = self.fm
         vs = self.vs
         xs = self.xs
-        dv = self.ad * vs - vm
+        if self.delay:
+            fm_in = self.fm_line.pop(0)
+            vs_in = self.vs_line.pop(0)
+            self.fm_line.append(fm)
+            self.vs_line.append(vs)
+        else:
+            fm_in, vs_in = fm, vs
+        dv = self.ad * vs_in - vm
         dx = self.dx + h * (dv + self.dv)
         self.fm = self.bfp * dv + self.kfp * dx
-        vs1 = self.gn * (fe - fm / self.af)
+        vs1 = self.gn * (fe - fm_in / self.af)
         self.xs = xs + h * (vs1 + vs)
         self.vs = vs1
         self.dx = dx
@@ -243,12 +313,15 @@ class FPController:
 
     @property
     def state(self) -> dict[str, float]:
-        """fm (N), vs (m/s), xs (m), dx (m), dv (m/s)."""
-        return {"fm": self.fm, "vs": self.vs, "xs": self.xs, "dx": self.dx, "dv": self.dv}
+        """fm (N), vs (m/s), xs (m), dx (m), dv (m/s), and the delay lines fmd1.., vsd1.."""
+        out = {"fm": self.fm, "vs": self.vs, "xs": self.xs, "dx": self.dx, "dv": self.dv}
+        out.update({f"fmd{i + 1}": v for i, v in enumerate(self.fm_line)})
+        out.update({f"vsd{i + 1}": v for i, v in enumerate(self.vs_line)})
+        return out
 
     def parameters(self) -> dict[str, float]:
-        """kfp (N/m), bfp (N·s/m), gn (m/(N·s)), af, ad (dimensionless), te (s)."""
-        return {
+        """kfp (N/m), bfp (N·s/m), gn (m/(N·s)), af, ad (dimensionless), te (s), delay."""
+        out = {
             "kfp": self.kfp,
             "bfp": self.bfp,
             "gn": self.gn,
@@ -256,29 +329,51 @@ class FPController:
             "ad": self.ad,
             "te": self.te,
         }
+        if self.delay:
+            out["delay"] = float(self.delay)
+        return out
 
     def state_space(self) -> StateSpace:
-        """x = (Fm(k), Vs(k), Xs(k), ΔX(k−1), ΔV(k−1)), u = (vm, fe), y = (fm, xs), D = 0."""
+        """x = (Fm(k), Vs(k), Xs(k), ΔX(k−1), ΔV(k−1), Fm(k−d)…Fm(k−1), Vs(k−d)…Vs(k−1)).
+
+        u = (vm, fe), y = (fm, xs), D = 0.
+        """
         h, ad, af, kfp, bfp, gn = self._h, self.ad, self.af, self.kfp, self.bfp, self.gn
-        # Each new state as a row over (fm, vs, xs, dx, dv | vm, fe).
-        dv = np.array([0.0, ad, 0.0, 0.0, 0.0, -1.0, 0.0])
-        dx = np.array([0.0, 0.0, 0.0, 1.0, h, 0.0, 0.0]) + h * dv
+        d = self.delay
+        n = 5 + 2 * d
+        # Each new state as a row over (states | vm, fe); the signals the laws read.
+        fm_in = np.zeros(n + 2)
+        vs_in = np.zeros(n + 2)
+        fm_in[0 if d == 0 else 5] = 1.0
+        vs_in[1 if d == 0 else 5 + d] = 1.0
+        vm = np.zeros(n + 2)
+        vm[n] = 1.0
+        fe = np.zeros(n + 2)
+        fe[n + 1] = 1.0
+        unit = np.eye(n + 2)
+        dv = ad * vs_in - vm
+        dx = unit[3] + h * unit[4] + h * dv
         fm1 = bfp * dv + kfp * dx
-        vs1 = np.array([-gn / af, 0.0, 0.0, 0.0, 0.0, 0.0, gn])
-        xs1 = np.array([0.0, h, 1.0, 0.0, 0.0, 0.0, 0.0]) + h * vs1
-        rows = np.vstack([fm1, vs1, xs1, dx, dv])
-        c = np.zeros((2, 5))
+        vs1 = gn * fe - (gn / af) * fm_in
+        xs1 = unit[2] + h * unit[1] + h * vs1
+        rows = [fm1, vs1, xs1, dx, dv]
+        for line, newest in ((5, 0), (5 + d, 1)):  # each line shifts, the newest enters
+            rows += [unit[line + i + 1] for i in range(d - 1)] + ([unit[newest]] if d else [])
+        m = np.vstack(rows)
+        c = np.zeros((2, n))
         c[0, 0] = 1.0
         c[1, 2] = 1.0
+        names = (
+            "fm",
+            "vs",
+            "xs",
+            "dx",
+            "dv",
+            *(f"fmd{i + 1}" for i in range(d)),
+            *(f"vsd{i + 1}" for i in range(d)),
+        )
         return StateSpace(
-            rows[:, :5],
-            rows[:, 5:],
-            c,
-            np.zeros((2, 2)),
-            ("fm", "vs", "xs", "dx", "dv"),
-            ("vm", "fe"),
-            ("fm", "xs"),
-            self.te,
+            m[:, :n], m[:, n:], c, np.zeros((2, 2)), names, ("vm", "fe"), ("fm", "xs"), self.te
         )
 
 
@@ -293,7 +388,8 @@ def controller_from(
         A ``solver.TuneResult`` or its dict: ``scheme``, ``scaling`` {af, ad} and, for FP,
         ``gains`` {kfp, bfp, gn}.
     plant : models.Plant, optional
-        For the sampling period Te; None: the paper's (5 ms).
+        For the sampling period Te and the transmission delay (``plant.delay``); None: the
+        paper's (5 ms, no delay).
     gains : Mapping, optional
         FP gains {kfp (N/m), bfp (N·s/m), gn (m/(N·s))} to use instead of the result's.
 
@@ -304,7 +400,8 @@ def controller_from(
     d = result.to_dict() if hasattr(result, "to_dict") else result
     if not isinstance(d, Mapping):
         raise ValidationError("result", f"must be a tuning result, got {type(result).__name__}")
-    te = resolve_plant(plant).te
+    p = resolve_plant(plant)
+    te = p.te
     scaling = d.get("scaling") or {}
     af, ad = scaling.get("af"), scaling.get("ad")
     if af is None or ad is None:
@@ -313,7 +410,7 @@ def controller_from(
     if scheme == "dff":
         if gains is not None:
             raise ValidationError("gains", "DFF has no gains: Fm = Af*Fe, Vs = Vm/Ad")
-        return DFFController(af, ad, te)
+        return DFFController(af, ad, te, p.delay, p.delay)
     if scheme != "fp":
         raise ValidationError("scheme", f"must be fp or dff, got {scheme!r}")
     g = gains if gains is not None else d.get("gains")
@@ -321,4 +418,4 @@ def controller_from(
         raise ValidationError(
             "gains", "the result has no gains (status infeasible?): give {kfp, bfp, gn}"
         )
-    return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te)
+    return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te, p.delay)

@@ -34,16 +34,17 @@ _OUTPUTS = [
 ]
 _EQUATIONS = {
     "dff": [
-        "xs = xs_prev + (te/2)*(vm + vm_prev)/ad",
+        "xs = xs_prev + (te/2)*(vm + vm_prev)/ad  (with motion_delay m: vm(k-m))",
         "fm = af*fe  (with delay d: fm = af*fe(k-d))",
         "xs_prev = xs; vm_prev = vm",
     ],
     "fp": [
         "(outputs) fm = fm_k; xs = xs_k",
-        "dv = ad*vs_k - vm",
+        "(with delay d: fm_in = fm(k-d), vs_in = vs_k(k-d), from the delay lines; else fm, vs_k)",
+        "dv = ad*vs_in - vm",
         "dx = dx_prev + (te/2)*(dv + dv_prev)",
         "fm_k = bfp*dv + kfp*dx                (Eq. 32-33: Fm(k+1))",
-        "vs_next = gn*(fe - fm/af)             (Eq. 34: Vs(k+1))",
+        "vs_next = gn*(fe - fm_in/af)          (Eq. 34: Vs(k+1))",
         "xs_k = xs + (te/2)*(vs_next + vs_k)   (Tustin: Xs(k+1))",
         "vs_k = vs_next; dx_prev = dx; dv_prev = dv",
     ],
@@ -121,9 +122,17 @@ def from_json(data: Mapping[str, Any]) -> DFFController | FPController:
     p = data.get("parameters") or {}
     try:
         if data.get("scheme") == "dff":
-            return DFFController(p["af"], p["ad"], p["te"], int(p.get("delay", 0)))
+            return DFFController(
+                p["af"],
+                p["ad"],
+                p["te"],
+                int(p.get("delay", 0)),
+                int(p.get("motion_delay", 0)),
+            )
         if data.get("scheme") == "fp":
-            return FPController(p["kfp"], p["bfp"], p["gn"], p["af"], p["ad"], p["te"])
+            return FPController(
+                p["kfp"], p["bfp"], p["gn"], p["af"], p["ad"], p["te"], int(p.get("delay", 0))
+            )
     except KeyError as e:
         raise ValidationError(f"parameters.{e.args[0]}", "missing") from None
     raise ValidationError("scheme", f"must be fp or dff, got {data.get('scheme')!r}")
@@ -179,7 +188,7 @@ def to_c_header(
         lines.append(f"#define {P}_FM_MAX {_num(saturation)}")
     lines.append("")
     if isinstance(controller, DFFController):
-        d = controller.delay
+        d, m = controller.delay, controller.motion_delay
         lines += [
             "typedef struct {",
             "    double xs;  /* reference sent at the previous sample (m) */",
@@ -187,6 +196,8 @@ def to_c_header(
         ]
         if d:
             lines.append(f"    double line[{d}];  /* forces read, oldest first (N) */")
+        if m:
+            lines.append(f"    double vm_line[{m}];  /* velocities read, oldest first (m/s) */")
         lines += [
             f"}} {prefix}_state;",
             "",
@@ -196,6 +207,8 @@ def to_c_header(
         ]
         if d:
             lines.append(f"    for (int i = 0; i < {d}; ++i) s->line[i] = 0.0;")
+        if m:
+            lines.append(f"    for (int i = 0; i < {m}; ++i) s->vm_line[i] = 0.0;")
         lines += [
             "}",
             "",
@@ -203,8 +216,15 @@ def to_c_header(
             "                                  double *fm, double *xs) {",
             f"    const double h = {_num(controller._h)};  /* te/(2 ad) */",
             f"    const double af = {_num(controller.af)};",
-            "    double x = s->xs + h * (vm + s->vm);",
         ]
+        if m:
+            lines += [
+                "    double vm_in = s->vm_line[0];  /* vm(k - motion_delay) */",
+                f"    for (int i = 0; i < {m - 1}; ++i) s->vm_line[i] = s->vm_line[i + 1];",
+                f"    s->vm_line[{m - 1}] = vm;",
+                "    vm = vm_in;",
+            ]
+        lines.append("    double x = s->xs + h * (vm + s->vm);")
         if d:
             lines += [
                 "    double f = af * s->line[0];",
@@ -216,6 +236,7 @@ def to_c_header(
         lines += ["    s->xs = x;", "    s->vm = vm;"]
     else:
         c = controller
+        d = c.delay
         lines += [
             "typedef struct {",
             "    double fm;  /* Fm(k), computed at k-1 (N) */",
@@ -223,10 +244,23 @@ def to_c_header(
             "    double xs;  /* Xs(k), the stage's reference (m) */",
             "    double dx;  /* DX(k-1) (m) */",
             "    double dv;  /* DV(k-1) (m/s) */",
+        ]
+        if d:
+            lines += [
+                f"    double fm_line[{d}];  /* Fm in transit to the slave, oldest first (N) */",
+                f"    double vs_line[{d}];  /* Vs in transit to the master, oldest first (m/s) */",
+            ]
+        lines += [
             f"}} {prefix}_state;",
             "",
             f"static inline void {prefix}_reset({prefix}_state *s) {{",
             "    s->fm = 0.0; s->vs = 0.0; s->xs = 0.0; s->dx = 0.0; s->dv = 0.0;",
+        ]
+        if d:
+            lines.append(
+                f"    for (int i = 0; i < {d}; ++i) {{ s->fm_line[i] = 0.0; s->vs_line[i] = 0.0; }}"
+            )
+        lines += [
             "}",
             "",
             f"static inline void {prefix}_step({prefix}_state *s, double vm, double fe,",
@@ -237,10 +271,24 @@ def to_c_header(
             "    double f = s->fm;",
             "    double vs = s->vs;",
             "    double x = s->xs;",
-            "    double dv = ad * vs - vm;                 /* Eq. 33 */",
+        ]
+        if d:
+            lines += [
+                "    double f_in = s->fm_line[0];  /* Fm(k-d) */",
+                "    double vs_in = s->vs_line[0];  /* Vs(k-d) */",
+                f"    for (int i = 0; i < {d - 1}; ++i) {{",
+                "        s->fm_line[i] = s->fm_line[i + 1];",
+                "        s->vs_line[i] = s->vs_line[i + 1];",
+                "    }",
+                f"    s->fm_line[{d - 1}] = f;",
+                f"    s->vs_line[{d - 1}] = vs;",
+            ]
+        f_in, vs_in = ("f_in", "vs_in") if d else ("f", "vs")
+        lines += [
+            f"    double dv = ad * {vs_in} - vm;".ljust(46) + "/* Eq. 33 */",
             "    double dx = s->dx + h * (dv + s->dv);     /* Tustin */",
             "    s->fm = bfp * dv + kfp * dx;              /* Eq. 32: Fm(k+1) */",
-            "    double vs1 = gn * (fe - f / af);          /* Eq. 34: Vs(k+1) */",
+            f"    double vs1 = gn * (fe - {f_in} / af);".ljust(46) + "/* Eq. 34: Vs(k+1) */",
             "    s->xs = x + h * (vs1 + vs);               /* Tustin: Xs(k+1) */",
             "    s->vs = vs1;",
             "    s->dx = dx;",

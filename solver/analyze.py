@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,7 @@ from .. import models
 from ..models._validate import ValidationError
 from .case import resolve
 from .curves import impedance_curves, llewellyn_curves
+from .destabilize import destabilizing
 from .dff import dff_report
 from .fp import figures
 from .options import MARGIN, OPERATOR_DAMPING, TuneOptions, coerce_gains
@@ -145,6 +147,7 @@ def analyze(
         llewellyn=Check(value=w_c, bound=opts.band.w_max, ok=on_band),
     )
     all_ok = all(c is None or c.ok for c in checks.values())
+    robust = robust_stability(opts, kfp, bfp, gs, gn)
     return AnalyzeResult(
         **head,
         gains=g,
@@ -165,8 +168,42 @@ def analyze(
             c3_min=gn * m3,
             certified_points=None,
             method=cert.method,
-            robust=robust_stability(opts, kfp, bfp, gs, gn),
+            robust=robust,
+            destabilizing=_destabilizing(case, g, p, opts, on_band, w_c, robust),
         ),
         transparency=Transparency(**figures(case.s, kfp, bfp, gs, p.bv)),
         curves=Curves(w=w.tolist(), **llewellyn_curves(case, g, w), **impedance_curves(case, g, w)),
     )
+
+
+def _destabilizing(
+    case: Any,
+    g: Any,
+    p: models.Plant,
+    opts: TuneOptions,
+    on_band: bool,
+    w_c: float | None,
+    robust: Any,
+) -> Any:
+    """``stability.destabilizing``: where the nominal certificate fails, its plant's pair;
+    where only the robust one does, the counterexample's plant's. None when neither fails."""
+    b = opts.operator_damping
+    if not on_band:
+        return destabilizing(
+            case.kc, case.af, case.ad, g, p, w_c, operator_damping=b, band_top=opts.band.w_max
+        )
+    if robust is not None and robust.certified is False and robust.counterexample is not None:
+        ce = robust.counterexample
+        plant = dataclasses.replace(p, mv=ce.mv, bv=ce.bv, te=ce.te)
+        w_from = min(ce.w, opts.band.w_min)
+        return destabilizing(
+            case.kc,
+            case.af,
+            case.ad,
+            g,
+            plant,
+            w_from,
+            operator_damping=b,
+            band_top=opts.band.w_max,
+        )
+    return None

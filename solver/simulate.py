@@ -8,13 +8,11 @@ generated from it).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
 from ..models._validate import ValidationError
 from ..sim import (
-    SERIES,
     DFFController,
     FPController,
     SimulationResult,
@@ -25,19 +23,9 @@ from ..sim import (
 )
 from .case import resolve
 from .dff import dff_report
-from .options import MARGIN, OPERATOR_DAMPING, SCHEME, Gains, TuneOptions, coerce_gains
+from .options import MARGIN, OPERATOR_DAMPING, SCHEME, TuneOptions, coerce_gains
 from .requests import EXPORT
-from .result import (
-    AppliedScaling,
-    DffReport,
-    SimEvent,
-    SimOscillation,
-    SimSeries,
-    SimSummary,
-    SimTuning,
-    SimulateResult,
-    SimVerdict,
-)
+from .result import DffReport, SimulateResult
 from .tune import tune_with
 
 __all__ = ["EXPORT_FORMATS", "NoGainsError", "export_controller", "resolve_controller", "simulate"]
@@ -107,7 +95,7 @@ def resolve_controller(
     )
     case = resolve(kc, opts)
     k, keq, af, ad = case.kc, case.keq, case.af, case.ad
-    te = opts.plant.te
+    te, delay = opts.plant.te, opts.plant.delay
     info: dict[str, Any] = {"kc": k, "keq": keq, "gains_source": None, "tune": None}
     chosen = opts.scheme
     if gains is not None:
@@ -117,7 +105,7 @@ def resolve_controller(
             raise ValidationError("gains", "given gains are FP's: use scheme fp with them")
         g = coerce_gains(gains)
         info["gains_source"] = "given"
-        return FPController(g.kfp, g.bfp, g.gn, af, ad, te), opts, info
+        return FPController(g.kfp, g.bfp, g.gn, af, ad, te, delay), opts, info
     if chosen in ("fp", "auto"):
         res = tune_with(k, opts)
         d = res.to_dict()
@@ -132,11 +120,12 @@ def resolve_controller(
                 raise NoGainsError(d)
             g = d["gains"]
             info["gains_source"] = "tune"
-            return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te), opts, info
+            return FPController(g["kfp"], g["bfp"], g["gn"], af, ad, te, delay), opts, info
     info["dff"] = dff_report(
         af, ad, keq, opts.margin, opts.plant, opts.scaling, k, opts.uncertainty
     )
-    return DFFController(af, ad, te), opts, info
+    # The force reaches the master, the motion the slave, each delay samples late.
+    return DFFController(af, ad, te, delay, delay), opts, info
 
 
 def simulate(
@@ -208,36 +197,13 @@ def simulate(
     return typed(run, info)
 
 
-def _finite(values: Any) -> list[float | None]:
-    return [v if math.isfinite(v) else None for v in values.tolist()]
-
-
 def typed(run: SimulationResult, info: dict[str, Any]) -> SimulateResult:
-    """The typed result of a run and of its request's resolution (``resolve_controller``)."""
-    v = run.verdict
-    osc = None if v.oscillation is None else SimOscillation(**v.oscillation.to_dict())
-    summary = run.summary()
-    return SimulateResult(
-        scheme=run.scheme,
-        kc=run.kc,
+    """The run as the engine's result, with its request's resolution (``resolve_controller``)."""
+    return SimulateResult.of(
+        run,
         keq=info["keq"],
-        te=run.te,
-        scaling=AppliedScaling(**run.scaling),
-        gains=None if run.gains is None else Gains(**run.gains),
         gains_source=info["gains_source"],
-        tune=None if info["tune"] is None else SimTuning(**info["tune"]),
-        series=SimSeries(**{name: _finite(run.series[name]) for name in SERIES}),
-        events=[SimEvent(**e) for e in run.events],
-        verdict=SimVerdict(
-            bounded=v.bounded,
-            oscillation=osc,
-            diverged_at=v.diverged_at,
-            saturated=v.saturated,
-            reason=v.reason,
-        ),
-        summary=SimSummary(**summary),
-        reversed_at=run.extra.get("reversed_at"),
-        experiment=run.experiment,
+        tune=info["tune"],
         dff=DffReport.from_dict(info["dff"]) if "dff" in info else None,
     )
 
@@ -281,8 +247,7 @@ def export_controller(
     """
     if fmt not in EXPORT_FORMATS:
         raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
-    from .requests import EXPORT  # the rule of the request's option, here as in the service
-
+    # The rule of the request's option, here as in the service.
     EXPORT.fields["prefix"].check("prefix", prefix)
     ctrl, _, info = resolve_controller(
         kc,

@@ -39,9 +39,14 @@ CASES: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 
+#: Left out of the digest: timings, and the section a failing certificate now carries
+#: (stability.destabilizing, tested in tests/sim/test_sim_destabilize.py); the rest is main's.
+_NOT_DIGESTED = ("solver", "destabilizing")
+
+
 def _strip(d: Any) -> Any:
     if isinstance(d, dict):
-        return {k: _strip(v) for k, v in d.items() if k != "solver"}
+        return {k: _strip(v) for k, v in d.items() if k not in _NOT_DIGESTED}
     if isinstance(d, list):
         return [_strip(x) for x in d]
     return d
