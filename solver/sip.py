@@ -1,0 +1,416 @@
+"""FP tuning on a finite set of plants, with delay and operator damping: a semi-infinite program.
+
+The exact engine (``solver.fp``) solves the nominal problem with delay 0 and no operator
+damping in closed form and by Newton's method on its polynomial KKT conditions. With a
+transmission delay, an operator damping or several plants (robust tuning), this module
+solves the same problem,
+
+    minimize J = w_c·s/Kfp + (w_n/Bv)/g + (w_b/Bv)·Bfp        (nominal Bv)
+    s.t. the algebraic bounds at their worst plant (``AlgebraicBounds``), the requirements,
+         C_i(x; plant, ω) ≥ 0 for i = 1, 2, 3, every plant of the set and every ω of the band,
+
+by cutting planes in ω: SLSQP (scipy) on the conditions at a finite set of frequencies of
+each plant, each normalized to be O(1) (``normalized_conditions``) and held above a relative
+margin ``rho``; then each plant's exact certificate (the oracle, ``Oracle``) either proves
+the whole band or gives the frequencies where a condition fails, which join the set. What is
+returned is decided by the oracle only: the NLP is a model that proposes gains.
+
+Everything here is deterministic: the answer is a function of the problem (the same floats in,
+the same operations), so a case solved alone or in a sweep gets the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from ..models import Plant
+
+__all__ = [
+    "AlgebraicBounds",
+    "Oracle",
+    "SipProblem",
+    "SipResult",
+    "normalized_conditions",
+    "solve_sip",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Frequencies of the first cut set of each plant (log-spaced on the band, ends included).
+GRID0 = 12
+#: Points of the dense grid that places new cuts where the oracle reports a failure.
+GRID_DENSE = 400
+#: Cutting-plane rounds in ω before giving up.
+MAX_CUT_ROUNDS = 12
+#: SLSQP's iterations per solve and its tolerance on the (scaled) objective.
+SLSQP_ITER = 200
+SLSQP_FTOL = 1e-12
+#: Log-step of the central differences of the conditions.
+_FD = 1e-6
+
+
+def normalized_conditions(
+    kfp: float,
+    bfp: float,
+    g: float,
+    mv: FloatArray,
+    bv: FloatArray,
+    te: FloatArray,
+    w: FloatArray,
+    delay: int = 0,
+    damping: float = 0.0,
+) -> FloatArray:
+    """Llewellyn's conditions of the FP two-port, normalized to O(1), at points (plant, ω).
+
+    The two-port with ``delay`` samples in each direction between the master's controller and
+    the slave (z^{-d} on the slave's velocity reaching the master and on the force reaching
+    the slave) is, with q = z^{-d}, X = C·V and Q = 1 + g·C·q² + X (scale-free, g = Gn·Ad/Af):
+    p11 = V·(1 + g·C·q²)/Q, p22/Gn = (1 + X)/Q, p12·p21/Gn = g·(X·q/Q)². An operator damping
+    b is absorbed at port 1: p11' = p11/(1 + b·p11), p22' = p22 − b·p12·p21/(1 + b·p11),
+    p12'·p21' = p12·p21/(1 + b·p11)².
+
+    Returned, each with the sign of its condition: C1/|p11|, C2/|p22| and
+    C3/(2|p11||p22| + 2|p12·p21|)·(1 + u)/u with u = tan²(ωTe/2) (C3 touches 0 as ω → 0, like
+    u: the factor keeps its margin meaningful at the band's bottom).
+
+    Parameters
+    ----------
+    kfp, bfp, g : float
+        Gains: N/m, N·s/m, m/(N·s) (g = Gn·Ad/Af).
+    mv, bv, te : numpy.ndarray
+        The plant at each point: kg, N·s/m, s.
+    w : numpy.ndarray
+        Angular frequency of each point (rad/s), below π/te.
+    delay : int
+        Samples of delay in each direction.
+    damping : float
+        Operator damping b (N·s/m), ≥ 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (3, n), dimensionless.
+    """
+    wte = w * te
+    half = 0.5 * wte
+    t = np.tan(half)
+    u = t * t
+    sh = np.sin(half)
+    # z − δ = (z − 1) + (1 − δ), both without cancellation.
+    zm1 = -2.0 * sh * sh + 1j * np.sin(wte)
+    a0 = -np.expm1(-bv * te / mv)
+    v = (a0 / bv) / (zm1 + a0)
+    c = bfp - 1j * (0.5 * kfp * te) / t
+    x = c * v
+    if delay:
+        q = np.exp(-1j * delay * wte)
+        q2 = q * q
+    else:
+        q = q2 = np.ones_like(zm1)
+    inv_q = 1.0 / (1.0 + g * c * q2 + x)
+    p11 = v * (1.0 + g * c * q2) * inv_q
+    r22 = (1.0 + x) * inv_q
+    xq = x * q * inv_q
+    w12 = g * xq * xq
+    if damping:
+        den = 1.0 + damping * p11
+        p11 = p11 / den
+        r22 = r22 - damping * w12 / den
+        w12 = w12 / (den * den)
+    a11, a22, a12 = np.abs(p11), np.abs(r22), np.abs(w12)
+    c3 = 2.0 * p11.real * r22.real - a12 - w12.real
+    out = np.empty((3, w.shape[0]))
+    out[0] = p11.real / a11
+    out[1] = r22.real / a22
+    out[2] = c3 / (2.0 * a11 * a22 + 2.0 * a12) * ((1.0 + u) / u)
+    return out
+
+
+@dataclass(frozen=True)
+class AlgebraicBounds:
+    """Table 2's bounds and Gn_lim at their worst plants (of a set or a box).
+
+    Attributes
+    ----------
+    te : float
+        Te of Gn_lim and Bfp_min (s): the largest.
+    bv : float
+        Bv of Bfp_min (N·s/m): the smallest.
+    kfp_max : float
+        4·Mv/Te² at its smallest (N/m).
+    bfp_max : float
+        Bv·(1+δ)/(1−δ) at its smallest (N·s/m).
+    """
+
+    te: float
+    bv: float
+    kfp_max: float
+    bfp_max: float
+
+
+@dataclass(frozen=True)
+class SipProblem:
+    """One case of the finite-plant problem (scale-free).
+
+    Attributes
+    ----------
+    s : float
+        Af·keq/Ad (N/m).
+    wc, wn, wb : float
+        Weights of J in the engine's units: w_c·s is ``wc``·s; ``wn`` = w_n/Bv, ``wb`` = w_b/Bv.
+    margin : float
+        g ≤ margin/(Kfp·Te/2 + Bfp) (dimensionless).
+    w_min, w_max : float
+        The band (rad/s).
+    bounds : AlgebraicBounds
+    k_lo, b_lo, g_lo, g_hi : float
+        Floors and requirement bounds: Kfp (N/m), Bfp (N·s/m), g (m/(N·s)).
+    delay : int
+        Samples in each direction.
+    damping : float
+        Operator damping (N·s/m).
+    """
+
+    s: float
+    wc: float
+    wn: float
+    wb: float
+    margin: float
+    w_min: float
+    w_max: float
+    bounds: AlgebraicBounds
+    k_lo: float
+    b_lo: float
+    g_lo: float
+    g_hi: float
+    delay: int = 0
+    damping: float = 0.0
+
+    def objective(self, kfp: float, bfp: float, g: float) -> float:
+        """J in the engine's weights (dimensionless)."""
+        return self.wc * self.s / kfp + self.wn / g + self.wb * bfp
+
+    def algebraic_ok(self, kfp: float, bfp: float, g: float) -> bool:
+        """Every constraint but Llewellyn's, without tolerance."""
+        b = self.bounds
+        h = 0.5 * kfp * b.te
+        return bool(
+            self.k_lo <= kfp <= b.kfp_max
+            and max(h - b.bv, self.b_lo) <= bfp <= b.bfp_max
+            and self.g_lo <= g <= min(self.margin / (h + bfp), self.g_hi)
+        )
+
+
+#: An oracle: (kfp, bfp, g, plant) -> list of frequencies (rad/s) where a condition fails
+#: on the band (empty: the plant's band is proven).
+Oracle = Callable[[float, float, float, Plant], list[float]]
+
+
+@dataclass
+class SipResult:
+    """The outcome of ``solve_sip``.
+
+    Attributes
+    ----------
+    ok : bool
+        The gains meet the algebraic bounds and every plant's oracle proved its band.
+    x : tuple of float
+        (Kfp, Bfp, g): N/m, N·s/m, m/(N·s).
+    objective : float
+        J (engine weights).
+    iterations, rounds : int
+        SLSQP iterations and cutting-plane rounds.
+    cuts : list of list of float
+        Each plant's cut frequencies (rad/s), for a warm restart with more plants.
+    status : str
+        SLSQP's last message, or why it stopped.
+    """
+
+    ok: bool
+    x: tuple[float, float, float]
+    objective: float
+    iterations: int = 0
+    rounds: int = 0
+    cuts: list[list[float]] = field(default_factory=list)
+    status: str = ""
+
+
+def _inside(x: float, lo: float, hi: float, rel: float = 1e-12) -> float:
+    a, b = lo + rel * abs(lo), hi - rel * abs(hi)
+    if a > b:
+        a, b = lo, hi
+    return min(max(x, a), b)
+
+
+def project(pb: SipProblem, kfp: float, bfp: float, g: float) -> tuple[float, float, float]:
+    """(Kfp, Bfp, g) moved inside the algebraic bounds by ~1e-12 relative."""
+    b = pb.bounds
+    kfp = _inside(kfp, pb.k_lo, b.kfp_max)
+    h = 0.5 * kfp * b.te
+    bfp = _inside(bfp, max(h - b.bv, pb.b_lo), b.bfp_max)
+    g = _inside(g, pb.g_lo, min(pb.margin / (h + bfp), pb.g_hi))
+    return kfp, bfp, g
+
+
+def _grid(w_min: float, w_max: float, n: int) -> list[float]:
+    return [float(v) for v in np.geomspace(w_min, w_max, n)]
+
+
+def solve_sip(
+    pb: SipProblem,
+    plants: Sequence[Plant],
+    oracle: Oracle,
+    x0: tuple[float, float, float],
+    rho: float = 1e-7,
+    cuts: list[list[float]] | None = None,
+) -> SipResult:
+    """Solve the finite-plant problem by cutting planes in ω, each plant proven by ``oracle``.
+
+    Parameters
+    ----------
+    pb : SipProblem
+    plants : sequence of models.Plant
+        The plants every condition must hold for (the first is the nominal one).
+    oracle : Oracle
+        Each plant's exact certificate: the failing frequencies, or none.
+    x0 : tuple of float
+        Start (Kfp, Bfp, g); need not be feasible.
+    rho : float
+        Relative margin of the normalized conditions at the cuts (dimensionless).
+    cuts : list of list of float, optional
+        Cut frequencies of the first plants (from an earlier solve); the rest start on a grid.
+
+    Returns
+    -------
+    SipResult
+    """
+    cut_w = [list(c) for c in (cuts or [])][: len(plants)]
+    while len(cut_w) < len(plants):
+        cut_w.append(_grid(pb.w_min, pb.w_max, GRID0))
+    b = pb.bounds
+    lb = np.log([max(pb.k_lo, 1e-300), max(pb.b_lo, 1e-300), max(pb.g_lo, 1e-300)])
+    ub = np.log([b.kfp_max, b.bfp_max, pb.g_hi])
+    y = np.clip(np.log(np.asarray(x0, dtype=float)), lb, ub)
+    j0 = max(pb.objective(*np.exp(y)), 1e-300)
+    iterations = 0
+    status = ""
+    for rnd in range(1, MAX_CUT_ROUNDS + 1):
+        mv, bv, te, w = _points(plants, cut_w)
+
+        def cons(yy: FloatArray, mv: FloatArray = mv, bv: FloatArray = bv, te: FloatArray = te,
+                 w: FloatArray = w) -> FloatArray:
+            k, bf, gg = np.exp(yy)
+            c = normalized_conditions(k, bf, gg, mv, bv, te, w, pb.delay, pb.damping)
+            return np.concatenate((_algebraic(pb, k, bf, gg), c.ravel() - rho))
+
+        def cons_jac(yy: FloatArray, mv: FloatArray = mv, bv: FloatArray = bv,
+                     te: FloatArray = te, w: FloatArray = w) -> FloatArray:
+            k, bf, gg = np.exp(yy)
+            cols = []
+            for i in range(3):
+                e = np.zeros(3)
+                e[i] = _FD
+                kp, bp, gp = np.exp(yy + e)
+                km, bm, gm = np.exp(yy - e)
+                cp = normalized_conditions(kp, bp, gp, mv, bv, te, w, pb.delay, pb.damping)
+                cm = normalized_conditions(km, bm, gm, mv, bv, te, w, pb.delay, pb.damping)
+                cols.append((cp - cm).ravel() / (2.0 * _FD))
+            return np.vstack((_algebraic_jac(pb, k, bf, gg), np.column_stack(cols)))
+
+        def fun(yy: FloatArray) -> float:
+            k, bf, gg = np.exp(yy)
+            return pb.objective(k, bf, gg) / j0
+
+        def fun_jac(yy: FloatArray) -> FloatArray:
+            k, bf, gg = np.exp(yy)
+            return np.array([-pb.wc * pb.s / k, pb.wb * bf, -pb.wn / gg]) / j0
+
+        res = minimize(
+            fun,
+            y,
+            jac=fun_jac,
+            method="SLSQP",
+            bounds=list(zip(lb, ub, strict=True)),
+            constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+            options={"maxiter": SLSQP_ITER, "ftol": SLSQP_FTOL},
+        )
+        iterations += int(res.nit)
+        status = str(res.message)
+        y = np.clip(res.x, lb, ub)
+        x = project(pb, *(float(v) for v in np.exp(y)))
+        if not pb.algebraic_ok(*x):
+            return SipResult(False, x, pb.objective(*x), iterations, rnd, cut_w, "algebraic")
+        new = 0
+        failed = False
+        for i, p in enumerate(plants):
+            fails = oracle(*x, p)
+            if not fails:
+                continue
+            failed = True
+            # The oracle's frequencies, and the dense grid's worst points of that plant.
+            for wf in [*fails, *dense_failures(pb, *x, p)]:
+                if all(abs(wf - wk) > 1e-12 * wf for wk in cut_w[i]):
+                    cut_w[i].append(wf)
+                    new += 1
+        if not failed:
+            return SipResult(True, x, pb.objective(*x), iterations, rnd, cut_w, status)
+        if new == 0:
+            # Failing where it is already cut: the NLP did not meet its own constraints.
+            return SipResult(False, x, pb.objective(*x), iterations, rnd, cut_w, "stalled")
+    return SipResult(False, x, pb.objective(*x), iterations, MAX_CUT_ROUNDS, cut_w, "cut budget")
+
+
+def _points(
+    plants: Sequence[Plant], cut_w: list[list[float]]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    mv, bv, te, w = [], [], [], []
+    for p, ws in zip(plants, cut_w, strict=True):
+        n = len(ws)
+        mv += [p.mv] * n
+        bv += [p.bv] * n
+        te += [p.te] * n
+        w += ws
+    return np.asarray(mv), np.asarray(bv), np.asarray(te), np.asarray(w)
+
+
+def _algebraic(pb: SipProblem, k: float, bf: float, g: float) -> FloatArray:
+    """Gn_lim and Bfp_min as c ≥ 0, in logs (O(1) and scale-free)."""
+    b = pb.bounds
+    h = 0.5 * k * b.te
+    return np.array([math.log(pb.margin) - math.log(h + bf) - math.log(g),
+                     math.log(bf + b.bv) - math.log(h)])
+
+
+def _algebraic_jac(pb: SipProblem, k: float, bf: float, g: float) -> FloatArray:
+    b = pb.bounds
+    h = 0.5 * k * b.te
+    return np.array([[-h / (h + bf), -bf / (h + bf), -1.0],
+                     [-1.0, bf / (bf + b.bv), 0.0]])
+
+
+def dense_failures(
+    pb: SipProblem, kfp: float, bfp: float, g: float, plant: Plant, rho: float = 0.0
+) -> list[float]:
+    """Where each condition is least on a dense grid of the band, if below ``rho`` (rad/s).
+
+    Places cuts where an oracle reports a failure without saying where (its first failure
+    alone may sit far from the violation's worst point).
+    """
+    w = np.geomspace(pb.w_min, pb.w_max, GRID_DENSE)
+    n = w.shape[0]
+    c = normalized_conditions(
+        kfp, bfp, g, np.full(n, plant.mv), np.full(n, plant.bv), np.full(n, plant.te), w,
+        pb.delay, pb.damping,
+    )
+    out = []
+    for i in range(3):
+        j = int(np.argmin(c[i]))
+        if c[i, j] < rho:
+            out.append(float(w[j]))
+    return out
