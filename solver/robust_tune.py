@@ -1,0 +1,515 @@
+"""FP tuning with delay, operator damping and a plant known within bounds (robust tuning).
+
+Nominal with delay or operator damping: the finite-plant problem of ``solver.sip`` on the
+nominal plant alone, its band proven by the exact certificate with that delay and damping.
+
+Robust: maximize the nominal transparency (the nominal J) subject to the robust certificate,
+by deterministic cutting planes over the box. The plant set starts with the nominal plant,
+the worst corner of the algebraic limits and the other corners of the (Mv, Bv, Te) box; the
+finite-plant problem is solved on it, the box is certified (``models.robust_certificate``),
+its counterexample plant joins the set, and so on until the box is certified, or a budget
+ends it: then the answer is "infeasible" with a diagnosis (never uncertified gains called
+certified). Because the plant set is a subset of the box, each solve is a relaxation of the
+robust problem: gains the box certifies are optimal for the box as well (to the NLP's local
+optimality).
+
+Only Mv, Bv and Te enter the FP two-port (the nanotranslator's τ1, τ2 act on the slave's
+position loop outside it), so the FP robust problem depends on their intervals only.
+
+Worst corners of the algebraic limits (each monotone in each parameter over the box, the
+parameters being positive):
+
+- Gn_lim·Ad/Af = 1/(Kfp·Te/2 + Bfp): decreasing in Te → worst at Te_max.
+- Bfp_min = Kfp·Te/2 − Bv: increasing in Te, decreasing in Bv → worst at (Te_max, Bv_min).
+- Kfp_max = 4·Mv/Te²: increasing in Mv, decreasing in Te → worst at (Mv_min, Te_max).
+- Bfp_max = Bv·(1+δ)/(1−δ) = Bv·coth(y) with y = Bv·Te/(2Mv): coth is decreasing, so it is
+  decreasing in Te and increasing in Mv; in Bv, d/dBv [Bv·coth(c·Bv)] = coth(y) − y/sinh²(y)
+  = (sinh(2y)/2 − y)/sinh²(y) > 0 since sinh(x) > x for x > 0: increasing → worst at
+  (Mv_min, Bv_min, Te_max).
+
+So one corner, (Mv_min, Bv_min, Te_max), is the worst of all four; ``tests/solver`` checks
+each monotonicity on random points of random boxes.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from itertools import product
+from typing import Any
+
+from .. import models
+from ..models import Plant
+from .fp import BFP_FLOOR, G_CEIL, Context, FPSolution, objective, solve_case
+from .sip import (
+    GRID0,
+    AlgebraicBounds,
+    SipProblem,
+    SipResult,
+    dense_failures,
+    normalized_conditions,
+    solve_sip,
+)
+
+__all__ = [
+    "FP_PARAMETERS",
+    "GeneralCase",
+    "GeneralSolution",
+    "algebraic_bounds",
+    "box_corners",
+    "solve_general",
+    "worst_corner",
+]
+
+#: The plant parameters the FP two-port depends on.
+FP_PARAMETERS = ("mv", "bv", "te")
+#: Rounds of the cutting planes over the box (a counterexample plant each).
+MAX_ROBUST_ROUNDS = 8
+#: Relative margins of the cuts tried in turn when the robust certificate is undecided at the
+#: optimum (its enclosures need a margin to separate from 0); each costs ~its value of J.
+RHOS = (1e-7, 1e-5, 1e-3)
+#: Budget of boxes of each robust certificate.
+MAX_BOXES = 4000
+
+Box = tuple[tuple[str, float, float], ...]
+
+
+@dataclass(frozen=True)
+class GeneralCase:
+    """What a case shares with the others of a sweep, beyond today's ``Context``.
+
+    Attributes
+    ----------
+    ctx : Context
+    delay : int
+        Samples of delay in each direction.
+    damping : float
+        Operator damping (N·s/m).
+    box : tuple
+        ((name, min, max), ...) for the uncertain plant parameters (their units), empty for
+        the nominal plant.
+    """
+
+    ctx: Context
+    delay: int = 0
+    damping: float = 0.0
+    box: Box = ()
+
+    @property
+    def fp_box(self) -> Box:
+        """The intervals the FP two-port depends on (Mv, Bv, Te), with a nonzero width."""
+        return tuple(b for b in self.box if b[0] in FP_PARAMETERS and b[2] > b[1])
+
+
+@dataclass
+class GeneralSolution:
+    """A case's outcome.
+
+    Attributes
+    ----------
+    sol : FPSolution
+        Gains and figures in the engine's form (``solver.tune.fp_result`` assembles them).
+    robust : Any
+        The robust certificate of the gains (``models.robust_certificate``), None without a
+        box.
+    nominal_objective : float
+        J of the nominal tuning (same delay and damping, no box), NaN if it has none.
+    robustness_cost : float or None
+        J / nominal J (dimensionless, ≥ 1 up to the NLP's tolerance).
+    driver : str or None
+        The interval that drives the cost: the one whose two end plants alone cost the most.
+    driver_costs : dict
+        That cost (J ratio, a lower bound of the interval's own cost) of each interval.
+    rho : float
+        The relative margin of the cuts the answer needed.
+    """
+
+    sol: FPSolution
+    robust: Any = None
+    nominal_objective: float = math.nan
+    robustness_cost: float | None = None
+    driver: str | None = None
+    driver_costs: dict[str, float] = field(default_factory=dict)
+    rho: float = RHOS[0]
+
+
+# -- the box ------------------------------------------------------------------------------------
+def _interval(plant: Plant, box: Box, name: str) -> tuple[float, float]:
+    for n, lo, hi in box:
+        if n == name:
+            return lo, hi
+    v = float(getattr(plant, name))
+    return v, v
+
+
+def worst_corner(plant: Plant, box: Box) -> Plant:
+    """The plant (Mv_min, Bv_min, Te_max) of the box: the worst of every algebraic limit."""
+    mv, bv, te = (_interval(plant, box, n) for n in FP_PARAMETERS)
+    return replace(plant, mv=mv[0], bv=bv[0], te=te[1])
+
+
+def algebraic_bounds(plant: Plant, box: Box) -> AlgebraicBounds:
+    """Gn_lim's Te, Bfp_min's (Te, Bv), Kfp_max and Bfp_max at their worst plant of the box."""
+    w = worst_corner(plant, box)
+    return AlgebraicBounds(te=w.te, bv=w.bv, kfp_max=models.kfp_max(w), bfp_max=models.bfp_max(w))
+
+
+def box_corners(plant: Plant, box: Box) -> list[Plant]:
+    """The corners of the (Mv, Bv, Te) box, the worst algebraic corner first, no duplicates."""
+    ivs = [_interval(plant, box, n) for n in FP_PARAMETERS]
+    first = worst_corner(plant, box)
+    out = [first]
+    seen = {(first.mv, first.bv, first.te)}
+    for mv, bv, te in product(*ivs):
+        if (mv, bv, te) not in seen:
+            seen.add((mv, bv, te))
+            out.append(replace(plant, mv=mv, bv=bv, te=te))
+    return out
+
+
+# -- oracles ------------------------------------------------------------------------------------
+def nominal_certificate(
+    kfp: float, bfp: float, g: float, plant: Plant, gc: GeneralCase
+) -> models.LlewellynCertificate:
+    """The exact certificate of one plant with the case's delay and operator damping."""
+    band = gc.ctx.band
+    if gc.delay == 0 and gc.damping == 0.0:
+        return models.llewellyn_certificate(
+            kfp, bfp, g, plant, w_min=band.w_min, w_max=band.w_max, w_limit=None
+        )
+    return models.llewellyn_certificate(
+        kfp,
+        bfp,
+        g,
+        plant,
+        w_min=band.w_min,
+        w_max=band.w_max,
+        w_limit=None,
+        delay=gc.delay,
+        operator_damping=gc.damping,
+    )
+
+
+def _oracle(gc: GeneralCase) -> Any:
+    band = gc.ctx.band
+
+    def oracle(kfp: float, bfp: float, g: float, plant: Plant) -> list[float]:
+        cert = nominal_certificate(kfp, bfp, g, plant, gc)
+        if cert.certified:
+            return []
+        w = cert.w_c
+        return [w if w is not None and band.w_min <= w <= band.w_max else band.w_max]
+
+    return oracle
+
+
+def robust_certificate(kfp: float, bfp: float, g: float, gc: GeneralCase) -> Any:
+    """The robust certificate of the gains over the case's box (``models.robust``)."""
+    band = gc.ctx.band
+    return models.robust_certificate(
+        kfp,
+        bfp,
+        g,
+        gc.ctx.plant,
+        dict((n, (lo, hi)) for n, lo, hi in gc.box),
+        band.w_min,
+        band.w_max,
+        delay=gc.delay,
+        operator_damping=gc.damping,
+        max_boxes=MAX_BOXES,
+    )
+
+
+# -- the problem --------------------------------------------------------------------------------
+def problem(gc: GeneralCase, s: float, bounds: AlgebraicBounds) -> SipProblem:
+    """The finite-plant problem of case ``s`` (N/m), with the context's weights."""
+    ctx = gc.ctx
+    bv = ctx.plant.bv
+    wc, wn, wb = ctx.solve_weights()
+    return SipProblem(
+        s=s,
+        wc=wc,
+        wn=wn / bv,
+        wb=wb / bv,
+        margin=ctx.margin,
+        w_min=ctx.band.w_min,
+        w_max=ctx.band.w_max,
+        bounds=bounds,
+        k_lo=ctx.k_lo(s),
+        b_lo=BFP_FLOOR,
+        g_lo=ctx.g_lo(),
+        g_hi=G_CEIL,
+        delay=gc.delay,
+        damping=gc.damping,
+    )
+
+
+def _start(gc: GeneralCase, s: float, bounds: AlgebraicBounds) -> tuple[float, float, float]:
+    """The exact engine's nominal gains (delay 0, no damping) moved inside the bounds."""
+    sol = solve_case(gc.ctx, s)
+    if sol.status == "optimal":
+        k = min(sol.kfp, 0.5 * bounds.kfp_max)
+        b = min(max(sol.bfp, 0.5 * k * bounds.te - bounds.bv + 1e-3), 0.99 * bounds.bfp_max)
+        g = min(sol.g, 0.99 * gc.ctx.margin / (0.5 * k * bounds.te + b))
+        return k, b, g
+    p = gc.ctx.plant
+    k = math.sqrt(max(s, 1e-12) * p.te) + 1.0
+    b = max(1.0, 0.5 * k * bounds.te)
+    return k, b, 0.5 * gc.ctx.margin / (0.5 * k * bounds.te + b)
+
+
+def _solution(
+    gc: GeneralCase,
+    s: float,
+    res: SipResult,
+    plants: Sequence[Plant],
+    rounds: int,
+    nlp: str = "slsqp",
+) -> FPSolution:
+    """The engine's solution form of proven gains: certificate, w_c, minima, figures."""
+    ctx = gc.ctx
+    kfp, bfp, g = res.x
+    cert = nominal_certificate(kfp, bfp, g, ctx.plant, gc)
+    pb = problem(gc, s, algebraic_bounds(ctx.plant, gc.fp_box))
+    if not (cert.certified and pb.algebraic_ok(kfp, bfp, g)):
+        return FPSolution(status="infeasible", reason="certification", nlp=nlp)
+    active = _active(pb, res.x, plants)
+    return FPSolution(
+        status="optimal",
+        kfp=kfp,
+        bfp=bfp,
+        g=g,
+        objective=objective(ctx, s, kfp, bfp, g),
+        certified=True,
+        w_c=cert.w_c,
+        minima=_minima(gc, kfp, bfp, g),
+        method=cert.method,
+        active=active,
+        iterations=res.iterations,
+        rounds=rounds,
+        nlp=nlp,
+        return_status=res.status,
+    )
+
+
+def _minima(gc: GeneralCase, kfp: float, bfp: float, g: float) -> tuple[float, float, float]:
+    """C1, C2/gn, C3/gn minima on the band of the nominal plant."""
+    band = gc.ctx.band
+    if gc.delay == 0 and gc.damping == 0.0:
+        return models.llewellyn_minima(
+            kfp, bfp, g, gc.ctx.plant, w_min=band.w_min, w_max=band.w_max
+        )
+    return models.llewellyn_minima(
+        kfp,
+        bfp,
+        g,
+        gc.ctx.plant,
+        w_min=band.w_min,
+        w_max=band.w_max,
+        delay=gc.delay,
+        operator_damping=gc.damping,
+    )
+
+
+def _active(pb: SipProblem, x: tuple[float, float, float], plants: Sequence[Plant]) -> list[str]:
+    """The contract's names of the binding constraints at the gains (relative 1e-6)."""
+    kfp, bfp, g = x
+    b = pb.bounds
+    h = 0.5 * kfp * b.te
+    out = []
+    if g >= (1.0 - 1e-6) * pb.margin / (h + bfp):
+        out.append("gn_limit")
+    worst = math.inf
+    for p in plants:
+        worst = min(worst, *dense_margin(pb, x, p))
+    if worst <= 1e-4:
+        out.append("llewellyn")
+    if bfp <= (h - b.bv) + 1e-6 * (abs(h) + b.bv):
+        out.append("bfp_min")
+    if kfp >= (1.0 - 1e-6) * b.kfp_max:
+        out.append("kfp_max")
+    if bfp >= (1.0 - 1e-6) * b.bfp_max:
+        out.append("bfp_max")
+    if kfp <= (1.0 + 1e-6) * pb.k_lo or g <= (1.0 + 1e-6) * pb.g_lo:
+        out.append("requirements")
+    return out
+
+
+def dense_margin(pb: SipProblem, x: tuple[float, float, float], p: Plant) -> list[float]:
+    """The least normalized condition of each kind on the dense grid (dimensionless)."""
+    import numpy as np
+
+    w = np.geomspace(pb.w_min, pb.w_max, 400)
+    n = w.shape[0]
+    c = normalized_conditions(
+        *x, np.full(n, p.mv), np.full(n, p.bv), np.full(n, p.te), w, pb.delay, pb.damping
+    )
+    return [float(v) for v in c.min(axis=1)]
+
+
+# -- memo (per thread: only the time depends on it) -----------------------------------------
+_local = threading.local()
+MEMO_SIZE = 1024
+
+
+def _memo() -> OrderedDict[tuple[GeneralCase, float], GeneralSolution]:
+    m: OrderedDict[tuple[GeneralCase, float], GeneralSolution] | None = getattr(
+        _local, "memo", None
+    )
+    if m is None:
+        m = _local.memo = OrderedDict()
+    return m
+
+
+def clear_cache() -> None:
+    """Forget this thread's solved general cases."""
+    _local.__dict__.pop("memo", None)
+
+
+# -- the engine ---------------------------------------------------------------------------------
+def solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
+    """Solve one case with delay, operator damping and/or a box (s = Af·keq/Ad in N/m).
+
+    Returns
+    -------
+    GeneralSolution
+        Deterministic: a function of ``gc`` and ``s`` only.
+    """
+    key = (gc, s)
+    hit = _memo().get(key)
+    if hit is not None:
+        _memo().move_to_end(key)
+        return replace(hit, sol=replace(hit.sol, iterations=0, cached=True))
+    out = _solve_general(gc, s)
+    m = _memo()
+    m[key] = out
+    if len(m) > MEMO_SIZE:
+        m.popitem(last=False)
+    return out
+
+
+def _nominal(gc: GeneralCase, s: float) -> tuple[FPSolution, SipResult | None]:
+    """The nominal tuning with the case's delay and damping (the exact engine without them)."""
+    ctx = gc.ctx
+    if gc.delay == 0 and gc.damping == 0.0:
+        return solve_case(ctx, s), None
+    bounds = algebraic_bounds(ctx.plant, ())
+    pb = problem(gc, s, bounds)
+    res = solve_sip(pb, [ctx.plant], _oracle(gc), _start(gc, s, bounds))
+    if not res.ok:
+        return FPSolution(status="infeasible", reason="nlp", nlp="slsqp",
+                          iterations=res.iterations, return_status=res.status), res
+    return _solution(gc, s, res, [ctx.plant], res.rounds), res
+
+
+def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
+    nominal, nres = _nominal(gc, s)
+    box = gc.fp_box
+    if not gc.box:
+        return GeneralSolution(sol=nominal, nominal_objective=nominal.objective)
+    j_nom = nominal.objective if nominal.status == "optimal" else math.nan
+    if not box:
+        # Only τ1, τ2 are uncertain: the FP two-port does not contain them.
+        cert = robust_certificate(nominal.kfp, nominal.bfp, nominal.g, gc) if (
+            nominal.status == "optimal") else None
+        return GeneralSolution(sol=nominal, robust=cert, nominal_objective=j_nom,
+                               robustness_cost=1.0 if nominal.status == "optimal" else None)
+    ctx = gc.ctx
+    bounds = algebraic_bounds(ctx.plant, box)
+    pb = problem(gc, s, bounds)
+    oracle = _oracle(gc)
+    x0 = nominal.gains if nominal.status == "optimal" else _start(gc, s, bounds)
+    x0 = _clip(pb, x0)
+    plants = [ctx.plant, *box_corners(ctx.plant, box)]
+    its = 0
+    last_cert: Any = None
+    reason = "robust_budget"
+    for rho in RHOS:
+        cuts: list[list[float]] | None = None
+        plist = list(plants)
+        x = x0
+        for rnd in range(1, MAX_ROBUST_ROUNDS + 1):
+            res = solve_sip(pb, plist, oracle, x, rho=rho, cuts=cuts)
+            its += res.iterations
+            if not res.ok:
+                reason = "robust_nlp"
+                break
+            cert = robust_certificate(*res.x, gc)
+            last_cert = cert
+            if cert.certified is True:
+                sol = _solution(gc, s, res, plist, rnd)
+                if sol.status != "optimal":
+                    reason = "certification"
+                    break
+                sol.iterations = its
+                out = GeneralSolution(sol=sol, robust=cert, nominal_objective=j_nom, rho=rho)
+                _cost(gc, s, out, pb, nominal)
+                return out
+            if cert.certified is None:
+                reason = "robust_undecided"
+                break  # a larger margin may let the enclosures decide
+            ce = cert.counterexample
+            p_new = replace(ctx.plant, mv=ce.mv, bv=ce.bv, te=ce.te)
+            cuts = [*res.cuts, sorted({*_grid(pb), float(ce.w)})]
+            plist.append(p_new)
+            x = res.x
+            reason = "robust_budget"
+        if reason == "robust_nlp":
+            break
+    sol = FPSolution(status="infeasible", reason=reason, nlp="slsqp", iterations=its,
+                     relaxed_bound=nominal.relaxed_bound)
+    return GeneralSolution(sol=sol, robust=last_cert, nominal_objective=j_nom)
+
+
+def _grid(pb: SipProblem) -> list[float]:
+    import numpy as np
+
+    return [float(v) for v in np.geomspace(pb.w_min, pb.w_max, GRID0)]
+
+
+def _clip(pb: SipProblem, x: tuple[float, float, float]) -> tuple[float, float, float]:
+    b = pb.bounds
+    k = min(max(x[0], pb.k_lo), 0.999 * b.kfp_max)
+    bf = min(max(x[1], 0.5 * k * b.te - b.bv, pb.b_lo), 0.999 * b.bfp_max)
+    g = min(max(x[2], pb.g_lo), pb.margin / (0.5 * k * b.te + bf), pb.g_hi)
+    return k, bf, g
+
+
+def _cost(
+    gc: GeneralCase, s: float, out: GeneralSolution, pb: SipProblem, nominal: FPSolution
+) -> None:
+    """robustness_cost = J/J_nominal, and the interval that drives it."""
+    if not math.isfinite(out.nominal_objective) or out.nominal_objective <= 0.0:
+        return
+    out.robustness_cost = out.sol.objective / out.nominal_objective
+    ctx = gc.ctx
+    costs: dict[str, float] = {}
+    for name, lo, hi in gc.fp_box:
+        one: Box = ((name, lo, hi),)
+        b1 = algebraic_bounds(ctx.plant, one)
+        p1 = problem(gc, s, b1)
+        ends = [ctx.plant, *box_corners(ctx.plant, one)]
+        r1 = solve_sip(p1, ends, _oracle(gc), _clip(p1, nominal.gains), rho=out.rho)
+        if r1.ok:
+            costs[name] = objective(ctx, s, *r1.x) / out.nominal_objective
+    out.driver_costs = costs
+    if costs:
+        out.driver = max(costs, key=lambda k: (costs[k], k))
+
+
+def box_of(uncertainty: Any) -> Box:
+    """((name, min, max), ...) of an uncertainty option, in a fixed order."""
+    if uncertainty is None:
+        return ()
+    get = uncertainty.get if isinstance(uncertainty, Mapping) else (
+        lambda n: getattr(uncertainty, n, None))
+    out = []
+    for n in ("mv", "bv", "tau1", "tau2", "te"):
+        v = get(n)
+        if v is not None:
+            lo, hi = v
+            out.append((n, float(lo), float(hi)))
+    return tuple(out)
