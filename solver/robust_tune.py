@@ -247,9 +247,16 @@ def problem(gc: GeneralCase, s: float, bounds: AlgebraicBounds) -> SipProblem:
     )
 
 
+def _undelayed(ctx: Context) -> Context:
+    """The context with the plant's delay 0 (the exact engine's problem)."""
+    if ctx.plant.delay == 0:
+        return ctx
+    return replace(ctx, plant=replace(ctx.plant, delay=0))
+
+
 def _start(gc: GeneralCase, s: float, bounds: AlgebraicBounds) -> tuple[float, float, float]:
     """The exact engine's nominal gains (delay 0, no damping) moved inside the bounds."""
-    sol = solve_case(gc.ctx, s)
+    sol = solve_case(_undelayed(gc.ctx), s)
     if sol.status == "optimal":
         k = min(sol.kfp, 0.5 * bounds.kfp_max)
         b = min(max(sol.bfp, 0.5 * k * bounds.te - bounds.bv + 1e-3), 0.99 * bounds.bfp_max)
@@ -400,8 +407,13 @@ def _nominal(gc: GeneralCase, s: float) -> tuple[FPSolution, SipResult | None]:
     pb = problem(gc, s, bounds)
     res = solve_sip(pb, [ctx.plant], _oracle(gc), _start(gc, s, bounds))
     if not res.ok:
-        return FPSolution(status="infeasible", reason="nlp", nlp="slsqp",
-                          iterations=res.iterations, return_status=res.status), res
+        return FPSolution(
+            status="infeasible",
+            reason="nlp",
+            nlp="slsqp",
+            iterations=res.iterations,
+            return_status=res.status,
+        ), res
     return _solution(gc, s, res, [ctx.plant], res.rounds), res
 
 
@@ -413,10 +425,17 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     j_nom = nominal.objective if nominal.status == "optimal" else math.nan
     if not box:
         # Only τ1, τ2 are uncertain: the FP two-port does not contain them.
-        cert = robust_certificate(nominal.kfp, nominal.bfp, nominal.g, gc) if (
-            nominal.status == "optimal") else None
-        return GeneralSolution(sol=nominal, robust=cert, nominal_objective=j_nom,
-                               robustness_cost=1.0 if nominal.status == "optimal" else None)
+        cert = (
+            robust_certificate(nominal.kfp, nominal.bfp, nominal.g, gc)
+            if (nominal.status == "optimal")
+            else None
+        )
+        return GeneralSolution(
+            sol=nominal,
+            robust=cert,
+            nominal_objective=j_nom,
+            robustness_cost=1.0 if nominal.status == "optimal" else None,
+        )
     ctx = gc.ctx
     bounds = algebraic_bounds(ctx.plant, box)
     pb = problem(gc, s, bounds)
@@ -459,8 +478,13 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
             reason = "robust_budget"
         if reason == "robust_nlp":
             break
-    sol = FPSolution(status="infeasible", reason=reason, nlp="slsqp", iterations=its,
-                     relaxed_bound=nominal.relaxed_bound)
+    sol = FPSolution(
+        status="infeasible",
+        reason=reason,
+        nlp="slsqp",
+        iterations=its,
+        relaxed_bound=nominal.relaxed_bound,
+    )
     return GeneralSolution(sol=sol, robust=last_cert, nominal_objective=j_nom)
 
 
@@ -504,8 +528,11 @@ def box_of(uncertainty: Any) -> Box:
     """((name, min, max), ...) of an uncertainty option, in a fixed order."""
     if uncertainty is None:
         return ()
-    get = uncertainty.get if isinstance(uncertainty, Mapping) else (
-        lambda n: getattr(uncertainty, n, None))
+    get = (
+        uncertainty.get
+        if isinstance(uncertainty, Mapping)
+        else (lambda n: getattr(uncertainty, n, None))
+    )
     out = []
     for n in ("mv", "bv", "tau1", "tau2", "te"):
         v = get(n)
@@ -513,3 +540,62 @@ def box_of(uncertainty: Any) -> Box:
             lo, hi = v
             out.append((n, float(lo), float(hi)))
     return tuple(out)
+
+
+def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str, Any]:
+    """Why a case with delay, operator damping or a box has no certified gains, what to relax.
+
+    Parameters
+    ----------
+    gc : GeneralCase
+    s : float
+        Af·keq/Ad (N/m).
+    gs : GeneralSolution
+        The infeasible outcome.
+
+    Returns
+    -------
+    dict
+        ``reason``, ``conflicts``, ``best``, ``relax``, ``message`` (the contract's Diagnosis).
+    """
+    band = gc.ctx.band
+    reason = gs.sol.reason or "nlp"
+    relax: list[str] = []
+    conflicts = ["llewellyn", "gn_limit", "bfp_min", "bfp_max"]
+    if gc.delay:
+        relax.append(f"reduce plant.delay (now {gc.delay} samples in each direction)")
+    relax.append(
+        f"lower band.w_max (now {band.w_max:g} rad/s): no gains found certified on "
+        f"[{band.w_min:g}, {band.w_max:g}] rad/s"
+    )
+    best: dict[str, Any] = {}
+    if gc.box:
+        conflicts.insert(0, "uncertainty")
+        names = ", ".join(f"{n} [{lo:g}, {hi:g}]" for n, lo, hi in gc.fp_box) or "none"
+        relax.insert(0, f"narrow the uncertainty intervals (of those FP depends on: {names})")
+        if math.isfinite(gs.nominal_objective):
+            best["nominal_objective"] = gs.nominal_objective
+        rc = gs.robust
+        if rc is not None and getattr(rc, "counterexample", None) is not None:
+            ce = rc.counterexample
+            best["counterexample"] = {
+                k: getattr(ce, k) for k in ("mv", "bv", "te", "w", "condition", "value")
+            }
+    what = {
+        "robust_budget": f"the box was not certified within {MAX_ROBUST_ROUNDS} rounds of "
+        "cutting planes (each added a counterexample plant)",
+        "robust_undecided": "the robust certificate could not decide the box within its budget "
+        f"of {MAX_BOXES} boxes, even with a margin of {RHOS[-1]:g}",
+        "robust_nlp": "no gains meet Llewellyn's conditions on every plant of the box's "
+        "corners and counterexamples",
+        "certification": "the gains found were not certified by the exact certificate",
+        "nlp": "no gains meet Llewellyn's conditions on the band with this delay and operator "
+        "damping",
+    }.get(reason, "no certified gains were found")
+    return {
+        "reason": reason,
+        "conflicts": conflicts,
+        "best": best,
+        "relax": relax,
+        "message": f"no certified FP gains: {what}",
+    }

@@ -303,14 +303,24 @@ def solve_sip(
     for rnd in range(1, MAX_CUT_ROUNDS + 1):
         mv, bv, te, w = _points(plants, cut_w)
 
-        def cons(yy: FloatArray, mv: FloatArray = mv, bv: FloatArray = bv, te: FloatArray = te,
-                 w: FloatArray = w) -> FloatArray:
+        def cons(
+            yy: FloatArray,
+            mv: FloatArray = mv,
+            bv: FloatArray = bv,
+            te: FloatArray = te,
+            w: FloatArray = w,
+        ) -> FloatArray:
             k, bf, gg = np.exp(yy)
             c = normalized_conditions(k, bf, gg, mv, bv, te, w, pb.delay, pb.damping)
             return np.concatenate((_algebraic(pb, k, bf, gg), c.ravel() - rho))
 
-        def cons_jac(yy: FloatArray, mv: FloatArray = mv, bv: FloatArray = bv,
-                     te: FloatArray = te, w: FloatArray = w) -> FloatArray:
+        def cons_jac(
+            yy: FloatArray,
+            mv: FloatArray = mv,
+            bv: FloatArray = bv,
+            te: FloatArray = te,
+            w: FloatArray = w,
+        ) -> FloatArray:
             k, bf, gg = np.exp(yy)
             cols = []
             for i in range(3):
@@ -383,15 +393,15 @@ def _algebraic(pb: SipProblem, k: float, bf: float, g: float) -> FloatArray:
     """Gn_lim and Bfp_min as c ≥ 0, in logs (O(1) and scale-free)."""
     b = pb.bounds
     h = 0.5 * k * b.te
-    return np.array([math.log(pb.margin) - math.log(h + bf) - math.log(g),
-                     math.log(bf + b.bv) - math.log(h)])
+    return np.array(
+        [math.log(pb.margin) - math.log(h + bf) - math.log(g), math.log(bf + b.bv) - math.log(h)]
+    )
 
 
 def _algebraic_jac(pb: SipProblem, k: float, bf: float, g: float) -> FloatArray:
     b = pb.bounds
     h = 0.5 * k * b.te
-    return np.array([[-h / (h + bf), -bf / (h + bf), -1.0],
-                     [-1.0, bf / (bf + b.bv), 0.0]])
+    return np.array([[-h / (h + bf), -bf / (h + bf), -1.0], [-1.0, bf / (bf + b.bv), 0.0]])
 
 
 def dense_failures(
@@ -405,8 +415,15 @@ def dense_failures(
     w = np.geomspace(pb.w_min, pb.w_max, GRID_DENSE)
     n = w.shape[0]
     c = normalized_conditions(
-        kfp, bfp, g, np.full(n, plant.mv), np.full(n, plant.bv), np.full(n, plant.te), w,
-        pb.delay, pb.damping,
+        kfp,
+        bfp,
+        g,
+        np.full(n, plant.mv),
+        np.full(n, plant.bv),
+        np.full(n, plant.te),
+        w,
+        pb.delay,
+        pb.damping,
     )
     out = []
     for i in range(3):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -10,6 +11,13 @@ from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
 from .options import Gains, Requirements, TuneOptions, Weights
+from .robust_tune import (
+    GeneralCase,
+    GeneralSolution,
+    box_of,
+    diagnose_general,
+    solve_general,
+)
 from .result import (
     AppliedScaling,
     Choice,
@@ -133,11 +141,47 @@ def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneR
 
 def _fp(case: Case, ctx: Context | None, t0: float) -> TuneResult:
     c = context(case.opts) if ctx is None else ctx
+    gc = general_case(case.opts, c)
+    if gc is not None:
+        return general_result(case, gc, solve_general(gc, case.s), t0)
     return fp_result(case, c, solve_case(c, case.s), t0)
 
 
-def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResult:
-    """Assemble the contract's FP result of a case from its scale-free solution."""
+def general_case(opts: TuneOptions, ctx: Context) -> GeneralCase | None:
+    """The case's delay, operator damping and box; None when it has none (the exact engine)."""
+    unc = opts.uncertainty
+    if ctx.plant.delay == 0 and opts.operator_damping == 0.0 and unc is None:
+        return None
+    return GeneralCase(ctx, ctx.plant.delay, float(opts.operator_damping), box_of(unc))
+
+
+def general_result(case: Case, gc: GeneralCase, gs: GeneralSolution, t0: float) -> TuneResult:
+    """The contract's result of a case with delay, operator damping or uncertainty."""
+    diag = None if gs.sol.status == "optimal" else diagnose_general(gc, case.s, gs)
+    res = fp_result(case, gc.ctx, gs.sol, t0, diagnosis=diag)
+    if gs.sol.status == "optimal" and gc.box:
+        tr = res.transparency
+        assert tr is not None
+        res.transparency = dataclasses.replace(
+            tr,
+            robustness_cost=gs.robustness_cost,
+            robustness_driver=gs.driver,
+            robustness_intervals=dict(gs.driver_costs),
+        )
+    return res
+
+
+def fp_result(
+    case: Case,
+    ctx: Context,
+    sol: FPSolution,
+    t0: float,
+    diagnosis: dict[str, Any] | None = None,
+) -> TuneResult:
+    """Assemble the contract's FP result of a case from its scale-free solution.
+
+    ``diagnosis`` replaces the exact engine's of an infeasible case (delay, damping, box).
+    """
     p = ctx.plant
     band = [ctx.band.w_min, ctx.band.w_max]
 
@@ -162,7 +206,9 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
             limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
             stability=Stability(certified=False, band=band),
             transparency=Transparency(relaxed_bound=sol.relaxed_bound),
-            diagnosis=Diagnosis.from_dict(diagnose(ctx, case.s, sol)),
+            diagnosis=Diagnosis.from_dict(
+                diagnose(ctx, case.s, sol) if diagnosis is None else diagnosis
+            ),
             solver=stats(),
         )
     kfp, bfp, g = sol.gains
