@@ -49,7 +49,6 @@ from .sip import (
     AlgebraicBounds,
     SipProblem,
     SipResult,
-    dense_failures,
     normalized_conditions,
     solve_sip,
 )
@@ -398,11 +397,11 @@ def solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     return out
 
 
-def _nominal(gc: GeneralCase, s: float) -> tuple[FPSolution, SipResult | None]:
+def _nominal(gc: GeneralCase, s: float) -> FPSolution:
     """The nominal tuning with the case's delay and damping (the exact engine without them)."""
     ctx = gc.ctx
     if gc.delay == 0 and gc.damping == 0.0:
-        return solve_case(ctx, s), None
+        return solve_case(ctx, s)
     bounds = algebraic_bounds(ctx.plant, ())
     pb = problem(gc, s, bounds)
     res = solve_sip(pb, [ctx.plant], _oracle(gc), _start(gc, s, bounds))
@@ -413,12 +412,12 @@ def _nominal(gc: GeneralCase, s: float) -> tuple[FPSolution, SipResult | None]:
             nlp="slsqp",
             iterations=res.iterations,
             return_status=res.status,
-        ), res
-    return _solution(gc, s, res, [ctx.plant], res.rounds), res
+        )
+    return _solution(gc, s, res, [ctx.plant], res.rounds)
 
 
 def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
-    nominal, nres = _nominal(gc, s)
+    nominal = _nominal(gc, s)
     box = gc.fp_box
     if not gc.box:
         return GeneralSolution(sol=nominal, nominal_objective=nominal.objective)

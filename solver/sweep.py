@@ -15,7 +15,7 @@ from .case import Case, resolve
 from .fp import Context
 from .options import TuneOptions
 from .result import TuneResult
-from .tune import context, fp_result, tune_with
+from .tune import context, fp_result, general_case, tune_with
 
 __all__ = ["iter_sweep", "run_chunk", "sweep"]
 
@@ -57,7 +57,8 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
                 cases[i] = resolve(kc, opts)
             except ValueError as e:
                 out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
-        if opts.scheme == "fp" and cases:
+        # Delay, operator damping or a box: each case by the finite-plant engine (below).
+        if opts.scheme == "fp" and cases and general_case(opts, ctx) is None:
             _fp_batch(cases, ctx, out)
         for i, kc in enumerate(kcs):
             if out[i] is not None:

@@ -11,13 +11,6 @@ from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
 from .options import Gains, Requirements, TuneOptions, Weights
-from .robust_tune import (
-    GeneralCase,
-    GeneralSolution,
-    box_of,
-    diagnose_general,
-    solve_general,
-)
 from .result import (
     AppliedScaling,
     Choice,
@@ -28,6 +21,13 @@ from .result import (
     Stability,
     Transparency,
     TuneResult,
+)
+from .robust_tune import (
+    GeneralCase,
+    GeneralSolution,
+    box_of,
+    diagnose_general,
+    solve_general,
 )
 
 __all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
