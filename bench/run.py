@@ -14,6 +14,7 @@ BENCHES = [
     ("bench_models.py",),
     ("bench_solver.py",),
     ("bench_sim.py",),
+    ("bench_robust_tune.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
     ("server_share.py",),
