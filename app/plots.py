@@ -104,9 +104,14 @@ def _llewellyn(fig: Figure, data: Mapping[str, Any]) -> None:
     axes = fig.subplots(3, 1, sharex=True)
     units = data.get("units", {})
     band, w_c = data.get("band"), data.get("w_c")
+    envelope = data.get("envelope")
     for ax, name in zip(axes, ("c1", "c2", "c3"), strict=True):
         y = _arr(data[name])
-        ax.plot(w, y, lw=1.8, color="C0")
+        if envelope:
+            lo, hi = _arr(envelope[name]["min"]), _arr(envelope[name]["max"])
+            ax.fill_between(w, lo, hi, color="C0", alpha=0.2, lw=0, label="over the box")
+            ax.plot(w, lo, lw=0.8, color="C0", ls=":")
+        ax.plot(w, y, lw=1.8, color="C0", label="nominal plant")
         ax.fill_between(w, y, 0.0, where=y < 0, color="C3", alpha=0.3, interpolate=True)
         ax.axhline(0.0, color="k", lw=0.8)
         if band:
@@ -124,6 +129,8 @@ def _llewellyn(fig: Figure, data: Mapping[str, Any]) -> None:
             textcoords="offset points",
             color="C3",
         )
+    if envelope:
+        axes[0].legend(loc="best", fontsize="small", title=f"{envelope['plants']} plants")
     axes[-1].set_xlabel("ω (rad/s)  (shaded: the band)")
     verdict = "certified on the band" if data.get("certified") else "fails inside the band"
     fig.suptitle(f"Llewellyn's conditions, {verdict}\n{_subtitle(data)}", fontsize="medium")

@@ -15,7 +15,7 @@ from .. import models
 from .case import Case
 from .options import Gains
 
-__all__ = ["complex_curve", "impedance_curves", "llewellyn_curves"]
+__all__ = ["complex_curve", "impedance_curves", "llewellyn_curves", "llewellyn_envelope"]
 
 FloatArray = NDArray[np.float64]
 
@@ -68,3 +68,61 @@ def llewellyn_curves(case: Case, gains: Gains, w: FloatArray) -> dict[str, Any]:
         case.af, case.ad, gains.kfp, gains.bfp, gains.gn, w, case.opts.plant
     )
     return {"c1": _list(c1), "c2": _list(c2), "c3": _list(c3)}
+
+
+#: Points per uncertain parameter (Mv, Bv, Te) of the plants an envelope is drawn from.
+ENVELOPE_POINTS = 5
+
+
+def llewellyn_envelope(case: Case, gains: Gains, w: FloatArray) -> dict[str, Any] | None:
+    """Each condition's least and greatest value over the box, on ``w`` (rad/s).
+
+    Drawn from a grid of plants of the box (``ENVELOPE_POINTS`` per uncertain Mv, Bv, Te,
+    corners included; τ1, τ2 do not enter FP's two-port): a picture of the spread, not a
+    proof (``stability.robust`` is the proof). None without uncertainty. Beyond a plant's own
+    Nyquist frequency π/Te its conditions do not exist: the envelope is null there.
+    """
+    unc = case.opts.uncertainty
+    if unc is None:
+        return None
+    plant = case.opts.plant
+    box = unc.box(plant)
+    axes = [
+        np.linspace(*box[n], ENVELOPE_POINTS) if box[n][1] > box[n][0] else [box[n][0]]
+        for n in ("mv", "bv", "te")
+    ]
+    lo = np.full((3, w.shape[0]), np.inf)
+    hi = np.full((3, w.shape[0]), -np.inf)
+    n = 0
+    damping = float(case.opts.operator_damping)
+    for mv in axes[0]:
+        for bv in axes[1]:
+            for te in axes[2]:
+                p = models.Plant(
+                    mv=float(mv),
+                    bv=float(bv),
+                    tau1=plant.tau1,
+                    tau2=plant.tau2,
+                    te=float(te),
+                    delay=plant.delay,
+                )
+                inside = w < p.nyquist
+                c = np.vstack(
+                    models.llewellyn(
+                        case.af,
+                        case.ad,
+                        gains.kfp,
+                        gains.bfp,
+                        gains.gn,
+                        w[inside],
+                        p,
+                        operator_damping=damping,
+                    )
+                )
+                lo[:, inside] = np.minimum(lo[:, inside], c)
+                hi[:, inside] = np.maximum(hi[:, inside], c)
+                n += 1
+    out: dict[str, Any] = {"plants": n}
+    for i, name in enumerate(("c1", "c2", "c3")):
+        out[name] = {"min": _list(lo[i]), "max": _list(hi[i])}
+    return out

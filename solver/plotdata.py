@@ -29,7 +29,7 @@ import numpy as np
 from .. import models
 from ..models._validate import ValidationError
 from .case import Case, resolve
-from .curves import impedance_curves, llewellyn_curves
+from .curves import impedance_curves, llewellyn_curves, llewellyn_envelope
 from .options import Gains, TuneOptions, coerce_gains
 from .requests import PLOT_BODE, PLOT_LLEWELLYN, PLOT_REGION, REQUESTS, RequestDef
 from .result import TuneResult, clean
@@ -189,7 +189,9 @@ def llewellyn_data(
     dict
         ``w`` (rad/s), ``c1``, ``c2`` (m/(N·s)), ``c3`` (m²/(N·s)²), ``band`` [w_min, w_max]
         (rad/s), ``w_c`` (rad/s: the first failure above w_min, None if none below π/Te),
-        ``certified`` (no failure inside the band), and the resolved problem.
+        ``certified`` (no failure inside the band), and the resolved problem. With
+        ``uncertainty``: ``envelope`` {``c1``, ``c2``, ``c3``: {``min``, ``max``} on ``w``,
+        ``plants``: how many plants of the box drew it} (``solver.curves.llewellyn_envelope``).
     """
     req = PLOT_LLEWELLYN
     if tune_options.get("scheme") == "dff":
@@ -215,7 +217,7 @@ def llewellyn_data(
             )
     w = np.linspace(lo, hi, n)
     w_c = models.first_failure(case.af, case.ad, g.kfp, g.bfp, g.gn, plant, w_min=band.w_min)
-    return {
+    out = {
         "kind": "llewellyn",
         **_header(case, "fp", g),
         "w": _list(w),
@@ -224,6 +226,10 @@ def llewellyn_data(
         "certified": w_c is None or w_c > band.w_max,
         "units": {"w": "rad/s", "c1": "m/(N·s)", "c2": "m/(N·s)", "c3": "m²/(N·s)²"},
     }
+    envelope = llewellyn_envelope(case, g, w)
+    if envelope is not None:
+        out["envelope"] = envelope
+    return out
 
 
 def region_data(

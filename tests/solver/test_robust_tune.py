@@ -161,3 +161,27 @@ def test_the_finite_plant_engine_finds_the_exact_engines_optimum(kc: float) -> N
     assert_allclose(res.x[0], r.gains.kfp, rtol=1e-5)
     assert_allclose(res.x[1], r.gains.bfp, rtol=1e-5)
     assert math.isfinite(j)
+
+
+def test_the_llewellyn_plot_draws_each_conditions_envelope_over_the_box() -> None:
+    from bilatune.solver.plotdata import llewellyn_data
+
+    unc = {"mv": [0.32, 0.48], "bv": [0.08, 0.12], "te": [0.0049, 0.0051]}
+    kw = {"gains": {"kfp": 100, "bfp": 2, "gn": 48}, "scaling": {"af": 6e6, "ad": 5e4}}
+    d = llewellyn_data(2.4, uncertainty=unc, **kw)
+    assert "envelope" not in llewellyn_data(2.4, **kw)
+    env = d["envelope"]
+    assert env["plants"] == 125
+    w = np.asarray(d["w"])
+    corner = models.Plant(mv=0.32, bv=0.12, te=0.0051)
+    cc = models.llewellyn(6e6, 5e4, 100, 2, 48, w, corner)
+    for i, name in enumerate(("c1", "c2", "c3")):
+        lo = np.array([np.nan if v is None else v for v in env[name]["min"]])
+        hi = np.array([np.nan if v is None else v for v in env[name]["max"]])
+        nominal = np.asarray(d[name])
+        ok = np.isfinite(lo)
+        assert ok.sum() > 0.9 * w.size
+        # The symmetric box's grid holds the nominal plant and this corner.
+        assert np.all(lo[ok] <= nominal[ok]) and np.all(nominal[ok] <= hi[ok])
+        assert np.all(lo[ok] <= cc[i][ok]) and np.all(cc[i][ok] <= hi[ok])
+        assert np.any(hi[ok] - lo[ok] > 1e-3 * np.abs(nominal[ok]).max())
