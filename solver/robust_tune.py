@@ -43,7 +43,10 @@ from typing import Any
 
 from .. import models
 from ..models import Plant
+from ..models.robust import RobustCertificate, general_certificate
+from ..models.robust import robust_certificate as models_robust_certificate
 from .fp import BFP_FLOOR, G_CEIL, Context, FPSolution, objective, solve_case
+from .result import RobustPoint, RobustStability
 from .sip import (
     GRID0,
     AlgebraicBounds,
@@ -67,11 +70,13 @@ __all__ = [
 FP_PARAMETERS = ("mv", "bv", "te")
 #: Rounds of the cutting planes over the box (a counterexample plant each).
 MAX_ROBUST_ROUNDS = 8
-#: Relative margins of the cuts tried in turn when the robust certificate is undecided at the
-#: optimum (its enclosures need a margin to separate from 0); each costs ~its value of J.
-RHOS = (1e-7, 1e-5, 1e-3)
-#: Budget of boxes of each robust certificate.
-MAX_BOXES = 4000
+#: How much wider than the requested box the cuts' plants are, tried in turn while the robust
+#: certificate is undecided. The optimum of the requested box is tight at its worst plant, where
+#: outward-rounded enclosures cannot separate the conditions from 0; tuning for a wider box
+#: leaves slack there (at a cost in J the result's robustness_cost includes).
+INFLATIONS = (1.5, 2.0, 3.0, 5.0)
+#: Budget of boxes of each robust certificate of the tuning.
+MAX_BOXES = 1000
 
 Box = tuple[tuple[str, float, float], ...]
 
@@ -122,8 +127,8 @@ class GeneralSolution:
         The interval that drives the cost: the one whose two end plants alone cost the most.
     driver_costs : dict
         That cost (J ratio, a lower bound of the interval's own cost) of each interval.
-    rho : float
-        The relative margin of the cuts the answer needed.
+    inflation : float
+        How much wider than the box the cuts' plants were (``INFLATIONS``).
     """
 
     sol: FPSolution
@@ -132,7 +137,7 @@ class GeneralSolution:
     robustness_cost: float | None = None
     driver: str | None = None
     driver_costs: dict[str, float] = field(default_factory=dict)
-    rho: float = RHOS[0]
+    inflation: float = 1.0
 
 
 # -- the box ------------------------------------------------------------------------------------
@@ -175,18 +180,14 @@ def nominal_certificate(
 ) -> models.LlewellynCertificate:
     """The exact certificate of one plant with the case's delay and operator damping."""
     band = gc.ctx.band
-    if gc.delay == 0 and gc.damping == 0.0:
-        return models.llewellyn_certificate(
-            kfp, bfp, g, plant, w_min=band.w_min, w_max=band.w_max, w_limit=None
-        )
-    return models.llewellyn_certificate(
+    return general_certificate(
         kfp,
         bfp,
         g,
         plant,
-        w_min=band.w_min,
-        w_max=band.w_max,
-        w_limit=None,
+        band.w_min,
+        band.w_max,
+        None,
         delay=gc.delay,
         operator_damping=gc.damping,
     )
@@ -205,20 +206,39 @@ def _oracle(gc: GeneralCase) -> Any:
     return oracle
 
 
-def robust_certificate(kfp: float, bfp: float, g: float, gc: GeneralCase) -> Any:
-    """The robust certificate of the gains over the case's box (``models.robust``)."""
+def robust_certificate(kfp: float, bfp: float, g: float, gc: GeneralCase) -> RobustCertificate:
+    """The robust certificate of the gains over the case's box (``models.robust``), in the
+    normalized units (C2/gn, C3/gn: ``robust_section`` scales them)."""
     band = gc.ctx.band
-    return models.robust_certificate(
+    return models_robust_certificate(
         kfp,
         bfp,
         g,
         gc.ctx.plant,
-        dict((n, (lo, hi)) for n, lo, hi in gc.box),
+        {n: (lo, hi) for n, lo, hi in gc.box},
         band.w_min,
         band.w_max,
         delay=gc.delay,
         operator_damping=gc.damping,
         max_boxes=MAX_BOXES,
+    )
+
+
+def robust_section(rc: RobustCertificate, gn: float) -> RobustStability:
+    """``stability.robust`` of a normalized robust certificate, C2 and C3 times Gn (m/(N·s))."""
+
+    def point(d: dict[str, Any] | None) -> RobustPoint | None:
+        if d is None:
+            return None
+        scale = 1.0 if int(d["condition"]) == 1 else gn
+        return RobustPoint(**{**d, "value": float(d["value"]) * scale})
+
+    return RobustStability(
+        certified=rc.certified,
+        method=rc.method,
+        boxes=rc.boxes,
+        worst=point(rc.worst),
+        counterexample=point(rc.counterexample),
     )
 
 
@@ -302,22 +322,14 @@ def _solution(
 
 
 def _minima(gc: GeneralCase, kfp: float, bfp: float, g: float) -> tuple[float, float, float]:
-    """C1, C2/gn, C3/gn minima on the band of the nominal plant."""
+    """C1, C2/gn, C3/gn minima on the band of the nominal plant (with delay or damping,
+    ``solver.tune.fp_result`` reports those of ``solver.robust.nominal_certificate``)."""
     band = gc.ctx.band
     if gc.delay == 0 and gc.damping == 0.0:
         return models.llewellyn_minima(
             kfp, bfp, g, gc.ctx.plant, w_min=band.w_min, w_max=band.w_max
         )
-    return models.llewellyn_minima(
-        kfp,
-        bfp,
-        g,
-        gc.ctx.plant,
-        w_min=band.w_min,
-        w_max=band.w_max,
-        delay=gc.delay,
-        operator_damping=gc.damping,
-    )
+    return (math.nan, math.nan, math.nan)
 
 
 def _active(pb: SipProblem, x: tuple[float, float, float], plants: Sequence[Plant]) -> list[str]:
@@ -441,16 +453,16 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     oracle = _oracle(gc)
     x0 = nominal.gains if nominal.status == "optimal" else _start(gc, s, bounds)
     x0 = _clip(pb, x0)
-    plants = [ctx.plant, *box_corners(ctx.plant, box)]
     its = 0
     last_cert: Any = None
     reason = "robust_budget"
-    for rho in RHOS:
+    for f in INFLATIONS:
+        wide = inflate(ctx.plant, box, f, ctx.band.w_max)
+        plist = [ctx.plant, *box_corners(ctx.plant, wide)]
         cuts: list[list[float]] | None = None
-        plist = list(plants)
         x = x0
         for rnd in range(1, MAX_ROBUST_ROUNDS + 1):
-            res = solve_sip(pb, plist, oracle, x, rho=rho, cuts=cuts)
+            res = solve_sip(pb, plist, oracle, x, cuts=cuts)
             its += res.iterations
             if not res.ok:
                 reason = "robust_nlp"
@@ -463,16 +475,24 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
                     reason = "certification"
                     break
                 sol.iterations = its
-                out = GeneralSolution(sol=sol, robust=cert, nominal_objective=j_nom, rho=rho)
+                sol.return_status = (
+                    f"certified on the box; the cuts used its plants widened x{f:g} about the "
+                    f"nominal ({res.status})"
+                )
+                out = GeneralSolution(sol=sol, robust=cert, nominal_objective=j_nom, inflation=f)
                 _cost(gc, s, out, pb, nominal)
                 return out
             if cert.certified is None:
                 reason = "robust_undecided"
-                break  # a larger margin may let the enclosures decide
+                break  # more slack (a wider box in the cuts) lets the enclosures decide
             ce = cert.counterexample
-            p_new = replace(ctx.plant, mv=ce.mv, bv=ce.bv, te=ce.te)
-            cuts = [*res.cuts, sorted({*_grid(pb), float(ce.w)})]
-            plist.append(p_new)
+            if ce is None:  # pragma: no cover - a false certificate comes with one
+                reason = "robust_undecided"
+                break
+            # The counterexample plant, widened like the others about the nominal.
+            p_ce = _widen(ctx.plant, {"mv": ce["mv"], "bv": ce["bv"], "te": ce["te"]}, f, wide)
+            cuts = [*res.cuts, sorted({*_grid(pb), float(ce["w"])})]
+            plist.append(p_ce)
             x = res.x
             reason = "robust_budget"
         if reason == "robust_nlp":
@@ -485,6 +505,29 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
         relaxed_bound=nominal.relaxed_bound,
     )
     return GeneralSolution(sol=sol, robust=last_cert, nominal_objective=j_nom)
+
+
+def inflate(plant: Plant, box: Box, f: float, w_max: float) -> Box:
+    """The box widened ``f`` times about the nominal plant, kept physical (Mv, Bv, Te > 0,
+    π/Te above the band's top ``w_max``)."""
+    out = []
+    for n, lo, hi in box:
+        c = float(getattr(plant, n))
+        a, b = c - f * (c - lo), c + f * (hi - c)
+        a = max(a, 0.5 * lo)
+        if n == "te":
+            b = min(b, max(hi, 0.99 * math.pi / w_max))
+        out.append((n, a, b))
+    return tuple(out)
+
+
+def _widen(plant: Plant, values: dict[str, float], f: float, wide: Box) -> Plant:
+    """A plant of the box moved ``f`` times as far from the nominal, within ``wide``."""
+    kw = {}
+    for n, lo, hi in wide:
+        c = float(getattr(plant, n))
+        kw[n] = min(max(c + f * (values[n] - c), lo), hi)
+    return replace(plant, **kw)
 
 
 def _grid(pb: SipProblem) -> list[float]:
@@ -515,7 +558,7 @@ def _cost(
         b1 = algebraic_bounds(ctx.plant, one)
         p1 = problem(gc, s, b1)
         ends = [ctx.plant, *box_corners(ctx.plant, one)]
-        r1 = solve_sip(p1, ends, _oracle(gc), _clip(p1, nominal.gains), rho=out.rho)
+        r1 = solve_sip(p1, ends, _oracle(gc), _clip(p1, nominal.gains))
         if r1.ok:
             costs[name] = objective(ctx, s, *r1.x) / out.nominal_objective
     out.driver_costs = costs
@@ -578,13 +621,13 @@ def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str
         if rc is not None and getattr(rc, "counterexample", None) is not None:
             ce = rc.counterexample
             best["counterexample"] = {
-                k: getattr(ce, k) for k in ("mv", "bv", "te", "w", "condition", "value")
+                k: ce[k] for k in ("mv", "bv", "te", "w", "condition", "value")
             }
     what = {
         "robust_budget": f"the box was not certified within {MAX_ROBUST_ROUNDS} rounds of "
         "cutting planes (each added a counterexample plant)",
         "robust_undecided": "the robust certificate could not decide the box within its budget "
-        f"of {MAX_BOXES} boxes, even with a margin of {RHOS[-1]:g}",
+        f"of {MAX_BOXES} boxes, even for gains tuned on a box {INFLATIONS[-1]:g} times wider",
         "robust_nlp": "no gains meet Llewellyn's conditions on every plant of the box's "
         "corners and counterexamples",
         "certification": "the gains found were not certified by the exact certificate",
