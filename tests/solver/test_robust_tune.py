@@ -185,3 +185,125 @@ def test_the_llewellyn_plot_draws_each_conditions_envelope_over_the_box() -> Non
         assert np.all(lo[ok] <= nominal[ok]) and np.all(nominal[ok] <= hi[ok])
         assert np.all(lo[ok] <= cc[i][ok]) and np.all(cc[i][ok] <= hi[ok])
         assert np.any(hi[ok] - lo[ok] > 1e-3 * np.abs(nominal[ok]).max())
+
+
+# -- the engine's answers -------------------------------------------------------------------
+SCALING = {"af": 6e6, "ad": 5e4}
+PAPER_BOX = {
+    "mv": [0.32, 0.48],
+    "bv": [0.08, 0.12],
+    "tau1": [0.8 * PAPER.tau1, 1.2 * PAPER.tau1],
+    "tau2": [0.8 * PAPER.tau2, 1.2 * PAPER.tau2],
+    "te": [0.98 * PAPER.te, 1.02 * PAPER.te],
+}
+
+
+def _g(r: solver.TuneResult) -> float:
+    assert r.gains is not None
+    return r.gains.gn * r.scaling.ad / r.scaling.af
+
+
+def test_robustness_matters_on_the_paper_box() -> None:
+    from tests.models.test_robust import _nominal_ok, _plants
+
+    nominal = solver.tune(2.4, scaling=SCALING, uncertainty=PAPER_BOX)
+    # tune with uncertainty robust-tunes; the nominal tuning's gains, certified on the box:
+    plain = solver.tune(2.4, scaling=SCALING)
+    assert plain.gains is not None
+    an = solver.analyze(
+        2.4, gains=plain.gains.to_dict(), scaling=SCALING, uncertainty=PAPER_BOX
+    ).to_dict()["stability"]["robust"]
+    assert an["certified"] is False
+    ce = an["counterexample"]
+    assert ce["value"] < 0.0 and 0.01 <= ce["w"] <= 35.0
+    p = models.Plant(mv=ce["mv"], bv=ce["bv"], te=ce["te"])
+    for n in ("mv", "bv", "te"):
+        assert PAPER_BOX[n][0] <= ce[n] <= PAPER_BOX[n][1]
+    assert not models.llewellyn_certificate(
+        plain.gains.kfp, plain.gains.bfp, _g(plain), p, 0.01, 35.0
+    ).certified
+    # The robust tuning's gains: certified on the box, and at 10,000 of its plants.
+    r = nominal
+    assert r.status == "optimal" and r.gains is not None and r.stability is not None
+    assert r.stability.certified is True and r.stability.method == "exact"
+    rob = r.stability.robust
+    assert rob is not None and rob.certified is True and rob.counterexample is None
+    box = {n: (PAPER_BOX[n][0], PAPER_BOX[n][1]) for n in ("mv", "bv", "te")}
+    ok = _nominal_ok(
+        r.gains.kfp, r.gains.bfp, _g(r), _plants(box, 10_000, np.random.default_rng(7)), 0.01, 35.0
+    )
+    assert ok.all()
+    tr = r.transparency
+    assert tr is not None and tr.objective is not None and plain.transparency is not None
+    assert tr.robustness_cost == pytest.approx(tr.objective / plain.transparency.objective)
+    assert tr.robustness_cost > 1.0
+    assert tr.robustness_driver in ("mv", "bv", "te")
+    assert tr.robustness_intervals is not None
+    assert set(tr.robustness_intervals) == {"mv", "bv", "te"}
+    assert all(v >= 1.0 - 1e-6 for v in tr.robustness_intervals.values())
+    # The algebraic limits hold at their worst corner of the box.
+    worst = models.Plant(mv=0.32, bv=0.08, te=PAPER_BOX["te"][1])
+    assert r.gains.kfp < models.kfp_max(worst)
+    assert models.bfp_min(r.gains.kfp, worst) < r.gains.bfp < models.bfp_max(worst)
+    assert _g(r) <= 0.9 * models.gn_limit_normalized(r.gains.kfp, r.gains.bfp, worst)
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_delay_tuning_is_certified_by_the_exact_certificate_with_that_delay(d: int) -> None:
+    from bilatune.models.robust import general_certificate
+
+    r = solver.tune(2.4, scaling=SCALING, plant={"delay": d})
+    assert r.status == "optimal" and r.gains is not None and r.stability is not None
+    assert r.stability.certified is True and r.stability.method == "exact"
+    k, b, g = r.gains.kfp, r.gains.bfp, _g(r)
+    p = models.Plant(delay=d)
+    assert general_certificate(k, b, g, p, 0.01, 35.0, delay=d).certified
+    w = np.geomspace(0.01, 35.0, 20_000)
+    c = models.llewellyn_normalized(k, b, g, w, p, delay=d)
+    assert min(float(np.min(x)) for x in c) >= 0.0
+    assert "llewellyn" in r.active  # the delay's conditions bind: the tuning used them
+
+
+def test_operator_damping_gains_transparency() -> None:
+    from bilatune.models.robust import general_certificate
+
+    objectives = {}
+    for b in (0.0, 0.5, 1.0, 2.0):
+        r = solver.tune(2.4, scaling=SCALING, operator_damping=b)
+        assert r.status == "optimal" and r.stability is not None and r.gains is not None
+        assert r.stability.certified is True
+        assert general_certificate(
+            r.gains.kfp, r.gains.bfp, _g(r), PAPER, 0.01, 35.0, operator_damping=b
+        ).certified
+        assert r.transparency is not None and r.transparency.objective is not None
+        objectives[b] = r.transparency.objective
+        if b >= 1.0:
+            # Certified for hands with damping >= b, not for every passive operator.
+            c0 = general_certificate(r.gains.kfp, r.gains.bfp, _g(r), PAPER, 0.01, 35.0)
+            assert c0.certified is False
+    assert objectives[0.5] < objectives[0.0]
+    assert objectives[1.0] < objectives[0.5]
+    assert objectives[2.0] < objectives[1.0]
+
+
+def test_sweep_items_equal_their_single_tunes() -> None:
+    from bilatune.solver import fp, robust_tune
+
+    kcs = [0.3, 2.4, 17.0]
+    for extra in (
+        {"plant": {"delay": 1}},
+        {"operator_damping": 0.7},
+        {"uncertainty": {"mv": [0.36, 0.44], "bv": [0.09, 0.11]}},
+    ):
+        fp.clear_cache()
+        robust_tune.clear_cache()
+        items = solver.sweep(kcs, scaling=SCALING, chunksize=2, **extra)
+        for kc, item in zip(kcs, items, strict=True):
+            fp.clear_cache()
+            robust_tune.clear_cache()
+            one = solver.tune(kc, scaling=SCALING, **extra)
+            a, b = one.to_dict(), item.to_dict()
+            a.pop("solver")
+            b.pop("solver")
+            assert a == b, (kc, extra)
+            assert one.status == "optimal"
