@@ -271,7 +271,7 @@ def remember(ctx: Context, s: float, sol: FPSolution) -> None:
 
 
 # -- figures ---------------------------------------------------------------------------------
-def figures(s: float, kfp: float, bfp: float, g: float, bv: float) -> dict[str, float]:
+def figures(s: float, kfp: float, bfp: float, g: float, bv: float) -> dict[str, Any]:
     """The contract's transparency figures of FP gains (Eq. 27, 30), objective aside.
 
     Parameters

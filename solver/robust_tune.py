@@ -523,7 +523,7 @@ def inflate(plant: Plant, box: Box, f: float, w_max: float) -> Box:
 
 def _widen(plant: Plant, values: dict[str, float], f: float, wide: Box) -> Plant:
     """A plant of the box moved ``f`` times as far from the nominal, within ``wide``."""
-    kw = {}
+    kw: dict[str, Any] = {}
     for n, lo, hi in wide:
         c = float(getattr(plant, n))
         kw[n] = min(max(c + f * (values[n] - c), lo), hi)
@@ -570,14 +570,9 @@ def box_of(uncertainty: Any) -> Box:
     """((name, min, max), ...) of an uncertainty option, in a fixed order."""
     if uncertainty is None:
         return ()
-    get = (
-        uncertainty.get
-        if isinstance(uncertainty, Mapping)
-        else (lambda n: getattr(uncertainty, n, None))
-    )
     out = []
     for n in ("mv", "bv", "tau1", "tau2", "te"):
-        v = get(n)
+        v = uncertainty.get(n) if isinstance(uncertainty, Mapping) else getattr(uncertainty, n)
         if v is not None:
             lo, hi = v
             out.append((n, float(lo), float(hi)))
