@@ -9,10 +9,11 @@ import numpy as np
 
 from .batch import solve_family
 from .case import resolve
-from .fp import FPSolution, figures, solve_case
+from .fp import Context, FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights
 from .requests import PARETO
 from .result import AppliedScaling, ParetoPoint, ParetoResult
+from .robust_tune import GeneralCase, box_of, solve_general
 from .tune import context
 
 __all__ = ["ParetoResult", "pareto"]
@@ -71,8 +72,19 @@ def pareto(
     k, keq, af, ad, s = case.kc, case.keq, case.af, case.ad, case.s
     base = context(opts)
     bv = opts.plant.bv
-    stiff = solve_case(base.with_weights(Weights(1.0, 0.0, 0.0), Requirements()), s)
-    light = solve_case(base.with_weights(Weights(LIGHT_END, 1.0, 0.0), Requirements()), s)
+    general = opts.plant.delay != 0 or opts.operator_damping != 0.0 or opts.uncertainty is not None
+    box = box_of(opts.uncertainty)
+
+    def solve(c: Context) -> FPSolution:
+        # With delay, operator damping or a box, each point by the finite-plant engine.
+        if general:
+            return solve_general(
+                GeneralCase(c, opts.plant.delay, float(opts.operator_damping), box), s
+            ).sol
+        return solve_case(c, s)
+
+    stiff = solve(base.with_weights(Weights(1.0, 0.0, 0.0), Requirements()))
+    light = solve(base.with_weights(Weights(LIGHT_END, 1.0, 0.0), Requirements()))
     res = ParetoResult(
         status="optimal",
         kc=k,
@@ -94,8 +106,10 @@ def pareto(
         )
     # One family (the engine's batched path): the same s, the contact requirement moving along
     # the front; each point is the tuning its own request would give.
-    sols: list[FPSolution] = solve_family(
-        [(c, s) for c in ctxs], [math.log(c.k_lo(s)) for c in ctxs]
+    sols: list[FPSolution] = (
+        [solve(c) for c in ctxs]
+        if general
+        else solve_family([(c, s) for c in ctxs], [math.log(c.k_lo(s)) for c in ctxs])
     )
     pts: list[dict[str, Any]] = []
     for sol in sols:

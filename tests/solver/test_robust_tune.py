@@ -307,3 +307,24 @@ def test_sweep_items_equal_their_single_tunes() -> None:
             b.pop("solver")
             assert a == b, (kc, extra)
             assert one.status == "optimal"
+
+
+def test_pareto_points_with_delay_are_certified_with_that_delay() -> None:
+    """The front with plant.delay 1: each point proven on the delayed two-port (the paper's
+    front fails there at its stiff end, so the delay must be solved for, not ignored)."""
+    from bilatune.models.robust import general_certificate
+
+    r = solver.pareto(2.4, points=6, scaling=SCALING, plant={"delay": 1})
+    assert r.status == "optimal" and len(r.points) == 6
+    p1 = models.Plant(delay=1)
+    for pt in r.points:
+        g = pt.gains.gn * SCALING["ad"] / SCALING["af"]
+        assert pt.certified is True
+        assert general_certificate(pt.gains.kfp, pt.gains.bfp, g, p1, 0.01, 35.0).certified
+    plain = solver.pareto(2.4, points=6, scaling=SCALING)
+    assert not all(
+        general_certificate(
+            pt.gains.kfp, pt.gains.bfp, pt.gains.gn * 5e4 / 6e6, p1, 0.01, 35.0
+        ).certified
+        for pt in plain.points
+    )
