@@ -14,6 +14,7 @@ to compare with):
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import time
@@ -70,7 +71,10 @@ def monte_carlo(kfp: float, bfp: float, g: float, n: int = N_MC, seed: int = 0) 
 
 
 def main() -> int:
-    """Print the figures."""
+    """Print the figures (``--sweep N``: the sweep's size, 1,000 by default)."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sweep", type=int, default=N_SWEEP, help="kc values of the sweep")
+    n_sweep = ap.parse_args().sweep
     t_nom, r_nom = _timed(lambda: solver.tune(2.4, scaling=SCALING), repeat=50)
     t_rob, r = _timed(lambda: solver.tune(2.4, scaling=SCALING, uncertainty=BOX))
     if r.status != "optimal" or r.gains is None:
@@ -97,7 +101,7 @@ def main() -> int:
         f"{tr.robustness_cost:.5g}, driven by {tr.robustness_driver} "
         f"({tr.robustness_intervals}); rounds {r.solver.rounds}"
     )
-    kcs = np.geomspace(0.01, 50.0, N_SWEEP)
+    kcs = np.geomspace(0.01, 50.0, n_sweep)
     with ProcessPoolExecutor(2) as ex:
         ex.submit(int, 0).result()  # the workers started: their start-up is not the sweep's
         t0 = time.perf_counter()
@@ -110,13 +114,15 @@ def main() -> int:
     )
     infeasible = sum(1 for x in res if x.status != "optimal")
     same = 0
-    idx = list(range(0, N_SWEEP, 100))
+    idx = list(range(0, n_sweep, max(1, n_sweep // 10)))
     for i in idx:
         _fresh()
         one = solver.tune(float(kcs[i]), scaling=SCALING, uncertainty=BOX)
         same += one.gains == res[i].gains and one.status == res[i].status
+    target = 20.0 * n_sweep / N_SWEEP
     print(
-        f"{N_SWEEP}-kc robust sweep on 2 processes: {verdict(t_sweep, 20.0, 's')}; "
+        f"{n_sweep}-kc robust sweep on 2 processes: {verdict(t_sweep, target, 's')} "
+        f"({t_sweep / n_sweep * 1e3:.4g} ms a kc; the target is 20 s for {N_SWEEP}); "
         f"{certified} robust-certified, {infeasible} infeasible; {same}/{len(idx)} sampled "
         "items equal to their single tunes bit for bit"
     )
