@@ -45,6 +45,7 @@ from .. import models
 from ..models import Plant
 from ..models.robust import RobustCertificate, general_certificate
 from ..models.robust import robust_certificate as models_robust_certificate
+from ..models.twoport_stability import twoport_stable
 from .fp import BFP_FLOOR, G_CEIL, Context, FPSolution, objective, solve_case
 from .result import RobustPoint, RobustStability
 from .sip import (
@@ -302,6 +303,11 @@ def _solution(
     pb = problem(gc, s, algebraic_bounds(ctx.plant, gc.fp_box))
     if not (cert.certified and pb.algebraic_ok(kfp, bfp, g)):
         return FPSolution(status="infeasible", reason="certification", nlp=nlp)
+    # Llewellyn's conditions prove absolute stability of a stable two-port only: its poles,
+    # for the nominal plant and every plant of the box (delay can move them out).
+    box = {n: (lo, hi) for n, lo, hi in gc.fp_box}
+    if twoport_stable(kfp, bfp, g, ctx.plant, box, gc.delay, gc.damping) is not True:
+        return FPSolution(status="infeasible", reason="twoport", nlp=nlp)
     active = _active(pb, res.x, plants)
     return FPSolution(
         status="optimal",
@@ -417,6 +423,10 @@ def _nominal(gc: GeneralCase, s: float) -> FPSolution:
     bounds = algebraic_bounds(ctx.plant, ())
     pb = problem(gc, s, bounds)
     res = solve_sip(pb, [ctx.plant], _oracle(gc), _start(gc, s, bounds))
+    if res.ok and not _stable(gc, res.x, ()):
+        # Gains meeting the conditions on the band leave the two-port unstable: hold its
+        # poles inside the circle too.
+        res = solve_sip(pb, [ctx.plant], _oracle(gc), res.x, pole_plants=[ctx.plant])
     if not res.ok:
         return FPSolution(
             status="infeasible",
@@ -463,6 +473,8 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
         x = x0
         for rnd in range(1, MAX_ROBUST_ROUNDS + 1):
             res = solve_sip(pb, plist, oracle, x, cuts=cuts)
+            if res.ok and not _stable(gc, res.x, box):
+                res = solve_sip(pb, plist, oracle, res.x, cuts=res.cuts, pole_plants=plist)
             its += res.iterations
             if not res.ok:
                 reason = "robust_nlp"
@@ -472,7 +484,7 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
             if cert.certified is True:
                 sol = _solution(gc, s, res, plist, rnd)
                 if sol.status != "optimal":
-                    reason = "certification"
+                    reason = sol.reason
                     break
                 sol.iterations = its
                 sol.return_status = (
@@ -505,6 +517,12 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
         relaxed_bound=nominal.relaxed_bound,
     )
     return GeneralSolution(sol=sol, robust=last_cert, nominal_objective=j_nom)
+
+
+def _stable(gc: GeneralCase, x: tuple[float, float, float], box: Box) -> bool:
+    """The two-port proven stable at the gains (nominal plant and box)."""
+    b = {n: (lo, hi) for n, lo, hi in box}
+    return twoport_stable(*x, gc.ctx.plant, b, gc.delay, gc.damping) is True
 
 
 def inflate(plant: Plant, box: Box, f: float, w_max: float) -> Box:
@@ -626,6 +644,9 @@ def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str
         "robust_nlp": "no gains meet Llewellyn's conditions on every plant of the box's "
         "corners and counterexamples",
         "certification": "the gains found were not certified by the exact certificate",
+        "twoport": "the gains that meet Llewellyn's conditions leave a pole of the two-port "
+        "itself on or outside the unit circle (or it could not be proven inside for every "
+        "plant of the box): the coupling would oscillate whatever the terminations",
         "nlp": "no gains meet Llewellyn's conditions on the band with this delay and operator "
         "damping",
     }.get(reason, "no certified gains were found")

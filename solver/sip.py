@@ -269,6 +269,7 @@ def solve_sip(
     x0: tuple[float, float, float],
     rho: float = 1e-7,
     cuts: list[list[float]] | None = None,
+    pole_plants: Sequence[Plant] = (),
 ) -> SipResult:
     """Solve the finite-plant problem by cutting planes in ω, each plant proven by ``oracle``.
 
@@ -285,6 +286,9 @@ def solve_sip(
         Relative margin of the normalized conditions at the cuts (dimensionless).
     cuts : list of list of float, optional
         Cut frequencies of the first plants (from an earlier solve); the rest start on a grid.
+    pole_plants : sequence of models.Plant
+        Plants whose two-port's spectral radius is held below ``1 − POLE_MARGIN`` too (where
+        gains meeting the conditions on the band leave the two-port itself unstable).
 
     Returns
     -------
@@ -312,7 +316,9 @@ def solve_sip(
         ) -> FloatArray:
             k, bf, gg = np.exp(yy)
             c = normalized_conditions(k, bf, gg, mv, bv, te, w, pb.delay, pb.damping)
-            return np.concatenate((_algebraic(pb, k, bf, gg), c.ravel() - rho))
+            return np.concatenate(
+                (_algebraic(pb, k, bf, gg), c.ravel() - rho, _poles(pb, k, bf, gg, pole_plants))
+            )
 
         def cons_jac(
             yy: FloatArray,
@@ -330,7 +336,9 @@ def solve_sip(
                 km, bm, gm = np.exp(yy - e)
                 cp = normalized_conditions(kp, bp, gp, mv, bv, te, w, pb.delay, pb.damping)
                 cm = normalized_conditions(km, bm, gm, mv, bv, te, w, pb.delay, pb.damping)
-                cols.append((cp - cm).ravel() / (2.0 * _FD))
+                pp = _poles(pb, kp, bp, gp, pole_plants)
+                pm = _poles(pb, km, bm, gm, pole_plants)
+                cols.append(np.concatenate(((cp - cm).ravel(), pp - pm)) / (2.0 * _FD))
             return np.vstack((_algebraic_jac(pb, k, bf, gg), np.column_stack(cols)))
 
         def fun(yy: FloatArray) -> float:
@@ -374,6 +382,40 @@ def solve_sip(
             # Failing where it is already cut: the NLP did not meet its own constraints.
             return SipResult(False, x, pb.objective(*x), iterations, rnd, cut_w, "stalled")
     return SipResult(False, x, pb.objective(*x), iterations, MAX_CUT_ROUNDS, cut_w, "cut budget")
+
+
+def spectral_radius(
+    kfp: float, bfp: float, g: float, plant: Plant, delay: int, damping: float
+) -> float:
+    """The largest |pole| of the two-port (``models.twoport_stability``'s N(z)), in floats.
+
+    A model for the NLP's constraint; stability is proven by ``models.twoport_stability``.
+    """
+    dl = math.exp(-plant.bv * plant.te / plant.mv)
+    beta = -math.expm1(-plant.bv * plant.te / plant.mv) / plant.bv
+    h = 0.5 * kfp * plant.te
+    pz = np.polynomial.polynomial
+    c = [h - bfp, h + bfp]
+    z2d = [0.0] * (2 * delay) + [1.0]
+    n = pz.polyadd(
+        pz.polymul(z2d, pz.polymul([-1.0, 1.0], [-dl, 1.0])), g * pz.polymul(c, [-dl, 1.0])
+    )
+    n = pz.polyadd(n, beta * pz.polymul(z2d, c))
+    if damping:
+        n = pz.polyadd(
+            n, damping * beta * pz.polyadd(pz.polymul([-1.0, 1.0], z2d), g * np.asarray(c))
+        )
+    return float(np.max(np.abs(pz.polyroots(n))))
+
+
+#: The spectral radius the pole constraint holds the two-port below 1 by (dimensionless).
+POLE_MARGIN = 1e-3
+
+
+def _poles(pb: SipProblem, k: float, bf: float, g: float, plants: Sequence[Plant]) -> FloatArray:
+    return np.array(
+        [1.0 - POLE_MARGIN - spectral_radius(k, bf, g, p, pb.delay, pb.damping) for p in plants]
+    )
 
 
 def _points(
