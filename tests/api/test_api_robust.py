@@ -44,7 +44,16 @@ def test_nan_in_an_interval_is_a_422(client: TestClient, problem: Any) -> None:
 
 def test_robust_certificate_in_tune_and_analyze(client: TestClient) -> None:
     box = {"mv": [0.32, 0.48], "bv": [0.08, 0.12], "te": [0.0049, 0.0051]}
+    # tune with uncertainty robust-tunes (branch robust-tune): its gains are certified on the
+    # box; the nominal tuning's gains are not, with a counterexample.
     r = client.post("/v1/tune", json={"kc": 2.4, "uncertainty": box})
+    assert r.status_code == 200, r.text
+    robust = r.json()["stability"]["robust"]
+    assert robust["certified"] is True
+    assert robust["counterexample"] is None
+    assert r.json()["transparency"]["robustness_cost"] > 1.0
+    nominal = client.post("/v1/tune", json={"kc": 2.4}).json()["gains"]
+    r = client.post("/v1/analyze", json={"kc": 2.4, "gains": nominal, "uncertainty": box})
     assert r.status_code == 200, r.text
     robust = r.json()["stability"]["robust"]
     assert robust["certified"] is False
