@@ -297,6 +297,7 @@ function verdict(result) {
       }),
     );
   }
+  if (s.robust) box.append(robustVerdict(s.robust, result.transparency));
   const dg = result.diagnosis;
   if (dg) {
     if (dg.message) box.append(el("p", { class: "diagnosis", "data-field": "diagnosis.message", text: dg.message }));
@@ -313,6 +314,43 @@ function verdict(result) {
     box.append(el("p", { "data-field": "choice", text: c.reason || c.message || `auto chose ${c.scheme || result.scheme}` }));
   }
   return box;
+}
+
+/** The robust certificate (stability.robust) in words: proven on the box, or the plant and ω
+ * where a condition fails, and what the robust tuning cost against the nominal one. */
+function robustVerdict(r, tr) {
+  const cls = r.certified === true ? "good" : r.certified === false ? "bad" : "undecided";
+  const div = el("div", { class: `robust ${cls}`, "data-field": "verdict.robust", "data-value": String(r.certified) });
+  const title =
+    r.certified === true
+      ? "Robust: certified for every plant of the box"
+      : r.certified === false
+        ? "Not robust: a plant of the box fails"
+        : "Robust certificate undecided within its budget";
+  div.append(el("h4", { text: title }));
+  const c = r.counterexample;
+  if (c) {
+    div.append(
+      el("p", {
+        "data-field": "verdict.robust.counterexample",
+        "data-value": JSON.stringify(c),
+        text: `C${c.condition} = ${fmt(c.value)} at ω = ${fmt(c.w)} rad/s for Mv = ${fmt(c.mv)} kg, Bv = ${fmt(c.bv)} N·s/m, Te = ${fmt(c.te)} s (confirmed by that plant's exact certificate).`,
+      }),
+    );
+  } else if (r.certified === true) {
+    div.append(el("p", { text: `Proven for every plant of the box and every ω of the band (${r.boxes} boxes of the branch and bound).` }));
+  }
+  if (tr && typeof tr.robustness_cost === "number") {
+    const by = tr.robustness_driver ? `, driven by the interval of ${tr.robustness_driver}` : "";
+    div.append(
+      el("p", {
+        "data-field": "verdict.robustness_cost",
+        "data-value": String(tr.robustness_cost),
+        text: `The robust tuning's objective is ${fmt(tr.robustness_cost)} times the nominal tuning's${by}.`,
+      }),
+    );
+  }
+  return div;
 }
 
 // -- plots ---------------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -84,3 +85,33 @@ def test_tuned_gains_go_to_the_check_with_one_click(page: Any, service: Service)
     assert page.get_attribute(f'{OUT} [data-field="gains.gn"]', "data-value") == repr(
         tuned["gains"]["gn"]
     )
+
+
+def test_the_papers_gains_on_a_box_show_the_counterexample(page: Any, service: Service) -> None:
+    """Uncertainty under Advanced: the robust verdict names the failing plant and ω."""
+    open_page(page, "?view=check")
+    page.fill(f'{FORM} [name="kc"]', "2.4")
+    page.fill(f'{FORM} [name="gains.kfp"]', "100")
+    page.fill(f'{FORM} [name="gains.bfp"]', "2")
+    page.fill(f'{FORM} [name="gains.gn"]', "48")
+    page.click(f"{FORM} details.section > summary")
+    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
+    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+    page.fill(f'{FORM} [name="band.w_max"]', "32")
+    page.check(f'{FORM} [name="uncertainty"]')
+    page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")
+    page.fill(f'{FORM} [name="uncertainty.bv"]', "0.08 0.12")
+    page.fill(f'{FORM} [name="operator_damping"]', "0")
+    page.click(f'{FORM} button[type="submit"]')
+    robust = page.locator(f'{OUT} [data-field="verdict.robust"]')
+    robust.wait_for()
+    box = {"mv": [0.32, 0.48], "bv": [0.08, 0.12]}
+    body = {**PAPER, "band": {"w_max": 32.0}, "uncertainty": box}
+    api = service.post("/v1/analyze", body).json()["stability"]["robust"]
+    # Certified at the nominal plant on this band, not at the corner (0.48 kg, 0.08 N·s/m).
+    assert api["certified"] is False
+    assert robust.get_attribute("data-value") == "false"
+    assert "Not robust" in robust.inner_text()
+    ce = page.locator(f'{OUT} [data-field="verdict.robust.counterexample"]')
+    assert json.loads(ce.get_attribute("data-value") or "") == api["counterexample"]
+    assert "0.48 kg" in ce.inner_text()
