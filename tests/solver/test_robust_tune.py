@@ -328,3 +328,35 @@ def test_pareto_points_with_delay_are_certified_with_that_delay() -> None:
         ).certified
         for pt in plain.points
     )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_robust_tunings_on_random_boxes_hold_at_10000_plants(seed: int) -> None:
+    """No false certificate: a robust tuning's gains pass the exact nominal certificate at
+    10,000 random plants of their box (corners included), and the two-port is stable there."""
+    from bilatune.solver.sip import spectral_radius
+    from tests.models.test_robust import _nominal_ok, _plants
+
+    rng = np.random.default_rng(1600 + seed)
+    kc = float(np.exp(rng.uniform(np.log(0.05), np.log(40.0))))
+    rel = rng.uniform(0.02, 0.2, size=3)
+    box = {
+        "mv": (0.4 * (1 - rel[0]), 0.4 * (1 + rel[0])),
+        "bv": (0.1 * (1 - rel[1]), 0.1 * (1 + rel[1])),
+        "te": (0.005 * (1 - rel[2] / 10), 0.005 * (1 + rel[2] / 10)),
+    }
+    w_max = float(rng.uniform(15.0, 34.0))
+    r = solver.tune(
+        kc,
+        scaling=SCALING,
+        band={"w_max": w_max},
+        uncertainty={k: list(v) for k, v in box.items()},
+    )
+    assert r.status == "optimal", r.diagnosis
+    assert r.stability is not None and r.stability.robust is not None
+    assert r.stability.robust.certified is True
+    k, b, g = r.gains.kfp, r.gains.bfp, _g(r)  # type: ignore[union-attr]
+    plants = _plants(box, 10_000, rng)
+    assert _nominal_ok(k, b, g, plants, 0.01, w_max).all()
+    for mv, bv, te in plants[:200]:
+        assert spectral_radius(k, b, g, models.Plant(mv=mv, bv=bv, te=te), 0, 0.0) < 1.0
