@@ -641,14 +641,14 @@ def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str
         "cutting planes (each added a counterexample plant)",
         "robust_undecided": "the robust certificate could not decide the box within its budget "
         f"of {MAX_BOXES} boxes, even for gains tuned on a box {INFLATIONS[-1]:g} times wider",
-        "robust_nlp": "no gains meet Llewellyn's conditions on every plant of the box's "
-        "corners and counterexamples",
+        "robust_nlp": "the engine found no gains meeting Llewellyn's conditions on every plant "
+        "of the box's corners and counterexamples (a local search: not a proof that none exist)",
         "certification": "the gains found were not certified by the exact certificate",
         "twoport": "the gains that meet Llewellyn's conditions leave a pole of the two-port "
         "itself on or outside the unit circle (or it could not be proven inside for every "
         "plant of the box): the coupling would oscillate whatever the terminations",
-        "nlp": "no gains meet Llewellyn's conditions on the band with this delay and operator "
-        "damping",
+        "nlp": "the engine found no gains meeting Llewellyn's conditions on the band with this "
+        "delay and operator damping (a local search: not a proof that none exist)",
     }.get(reason, "no certified gains were found")
     return {
         "reason": reason,
