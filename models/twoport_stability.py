@@ -119,6 +119,15 @@ def _schur(p: list[arb]) -> bool | None:
     return True
 
 
+Box3 = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+def _box3(ivs: list[tuple[float, float]]) -> Box3:
+    """Three intervals (Mv, Bv, Te) as a typed triple."""
+    a, b, c = ivs
+    return (a, b, c)
+
+
 def _ball(lo: float, hi: float) -> arb:
     """An arb enclosing [lo, hi] (its radius one ulp wider)."""
     return arb(0.5 * (lo + hi), 0.5 * (hi - lo) + math.ulp(max(abs(lo), abs(hi))))
@@ -173,15 +182,15 @@ def schur_stable(
         True: proven for every plant of the box; False: a plant of the box (a corner or the
         centre) has a pole on or outside the circle; None: undecided within the budget.
     """
-    box = (mv, bv, te)
+    box: Box3 = (mv, bv, te)
 
-    def poly(values: tuple[tuple[float, float], ...]) -> Callable[[], list[arb]]:
+    def poly(v: Box3) -> Callable[[], list[arb]]:
         return lambda: twoport_poly(
-            kfp, bfp, g, *(_ball(lo, hi) for lo, hi in values), delay, damping
+            kfp, bfp, g, _ball(*v[0]), _ball(*v[1]), _ball(*v[2]), delay, damping
         )
 
-    points = [tuple((0.5 * (lo + hi),) * 2 for lo, hi in box)]
-    points += [tuple((iv[(i >> k) & 1],) * 2 for k, iv in enumerate(box)) for i in range(8)]
+    points: list[Box3] = [_box3([(0.5 * (lo + hi),) * 2 for lo, hi in box])]
+    points += [_box3([(iv[(i >> k) & 1],) * 2 for k, iv in enumerate(box)]) for i in range(8)]
     for pt in dict.fromkeys(points):
         if _decide(poly(pt)) is not True:
             return False if _decide(poly(pt)) is False else None
@@ -201,7 +210,7 @@ def schur_stable(
         lo, hi = bx[k]
         m = 0.5 * (lo + hi)
         for half in ((lo, m), (m, hi)):
-            queue.append(tuple(half if i == k else bx[i] for i in range(3)))
+            queue.append(_box3([half if i == k else bx[i] for i in range(3)]))
     return True
 
 
@@ -248,13 +257,13 @@ def twoport_stable(
     """
     from .robust import _POS, ball_sign_polynomials, positive_on
 
-    nominal = tuple((float(getattr(plant, n)),) * 2 for n in ("mv", "bv", "te"))
+    nominal = _box3([(float(getattr(plant, n)),) * 2 for n in ("mv", "bv", "te")])
     p0 = schur_stable(kfp, bfp, g, *nominal, delay, damping)
-    ivs = tuple((box or {}).get(n, (float(getattr(plant, n)),) * 2) for n in ("mv", "bv", "te"))
+    ivs = _box3([(box or {}).get(n, nominal[i]) for i, n in enumerate(("mv", "bv", "te"))])
     if p0 is not True or all(lo == hi for lo, hi in ivs):
         return p0
     for i in range(8):
-        corner = tuple((iv[(i >> k) & 1],) * 2 for k, iv in enumerate(ivs))
+        corner = _box3([(iv[(i >> k) & 1],) * 2 for k, iv in enumerate(ivs)])
         c = schur_stable(kfp, bfp, g, *corner, delay, damping)
         if c is not True:
             return c
@@ -266,7 +275,7 @@ def twoport_stable(
             return None
         bx = queue.pop()
         _, den = ball_sign_polynomials(
-            kfp, bfp, g, *(_ball(lo, hi) for lo, hi in bx), delay, damping
+            kfp, bfp, g, _ball(*bx[0]), _ball(*bx[1]), _ball(*bx[2]), delay, damping
         )
         if positive_on(den, 0.0, 1.0)[0] == _POS and positive_on(den[::-1], 0.0, 1.0)[0] == _POS:
             continue
@@ -277,5 +286,5 @@ def twoport_stable(
         lo, hi = bx[k]
         m = 0.5 * (lo + hi)
         for half in ((lo, m), (m, hi)):
-            queue.append(tuple(half if i == k else bx[i] for i in range(3)))
+            queue.append(_box3([half if i == k else bx[i] for i in range(3)]))
     return True
