@@ -213,19 +213,19 @@ class Transparency(Section):
     )
     robustness_cost: float | None = out(
         help="With uncertainty: J of this (robust) tuning over J of the nominal tuning (the "
-        "same request without uncertainty), >= 1; absent without uncertainty or gains"
+        "same request without uncertainty), >= 1; null (left out) without uncertainty or gains"
     )
     robustness_driver: str | None = out(
         "str",
         help="With uncertainty: the interval (mv, bv or te) that drives the cost, the one whose "
-        "end plants alone cost the most; absent without uncertainty, or when no interval of "
-        "mv, bv, te has a width (tau1, tau2 do not enter FP's two-port)",
+        "end plants alone cost the most; null (left out) without uncertainty, or when no "
+        "interval of mv, bv, te has a width (tau1, tau2 do not enter FP's two-port)",
     )
     robustness_intervals: dict[str, float] | None = out(
         "object",
         help="With uncertainty: each interval's cost alone (mv, bv, te: J ratio to the nominal "
         "tuning with the interval's two end plants only, a lower bound of its own cost, "
-        "dimensionless); absent without uncertainty",
+        "dimensionless); null (left out) without uncertainty",
     )
 
     _OMIT_NONE = frozenset({"robustness_cost", "robustness_driver", "robustness_intervals"})

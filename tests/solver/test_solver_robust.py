@@ -59,8 +59,17 @@ def test_sweep_reports_the_robust_certificate_per_kc() -> None:
             assert rob["counterexample"]["value"] < 0.0
 
 
-def test_tune_with_uncertainty_keeps_the_nominal_answer() -> None:
+def test_tune_with_uncertainty_leaves_the_nominal_answer_unchanged() -> None:
+    """tune with uncertainty robust-tunes (branch robust-tune): other gains, certified on the
+    box, at a cost in J; the nominal answer is the same before and after it."""
     a = solver.tune(2.4).to_dict()
     b = solver.tune(2.4, uncertainty=BOX).to_dict()
-    assert a["gains"] == b["gains"]
-    assert {k: v for k, v in b["stability"].items() if k != "robust"} == a["stability"]
+    assert b["stability"]["robust"]["certified"] is True
+    assert b["transparency"]["objective"] >= a["transparency"]["objective"]
+    assert b["transparency"]["robustness_cost"] == pytest.approx(
+        b["transparency"]["objective"] / a["transparency"]["objective"]
+    )
+    c = solver.tune(2.4).to_dict()
+    a.pop("solver")
+    c.pop("solver")
+    assert a == c
