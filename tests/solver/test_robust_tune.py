@@ -360,3 +360,38 @@ def test_robust_tunings_on_random_boxes_hold_at_10000_plants(seed: int) -> None:
     assert _nominal_ok(k, b, g, plants, 0.01, w_max).all()
     for mv, bv, te in plants[:200]:
         assert spectral_radius(k, b, g, models.Plant(mv=mv, bv=bv, te=te), 0, 0.0) < 1.0
+
+
+def test_an_undecided_box_is_infeasible_with_a_diagnosis_never_certified(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With a budget too small for the certificate to decide, no gains are returned."""
+    from bilatune.solver import fp, robust_tune
+
+    monkeypatch.setattr(robust_tune, "MAX_BOXES", 1)
+    monkeypatch.setattr(robust_tune, "INFLATIONS", (1.5,))
+    fp.clear_cache()
+    robust_tune.clear_cache()
+    try:
+        r = solver.tune(2.4, scaling=SCALING, uncertainty=PAPER_BOX)
+    finally:
+        robust_tune.clear_cache()
+    assert r.status == "infeasible" and r.gains is None
+    assert r.stability is not None and r.stability.certified is False
+    assert r.stability.robust is not None and r.stability.robust.certified is None
+    assert r.diagnosis is not None and r.diagnosis.reason == "robust_undecided"
+    assert "uncertainty" in r.diagnosis.conflicts
+    assert any("narrow the uncertainty" in s for s in r.diagnosis.relax)
+
+
+def test_without_delay_damping_or_uncertainty_the_exact_engine_answers() -> None:
+    from bilatune.solver.tune import general_case
+
+    opts = TuneOptions.build(scaling=SCALING, plant={"delay": 0}, operator_damping=0.0)
+    assert general_case(opts, context(opts)) is None
+    a = solver.tune(2.4, scaling=SCALING).to_dict()
+    b = solver.tune(2.4, scaling=SCALING, plant={"delay": 0}, operator_damping=0.0).to_dict()
+    a.pop("solver")
+    b.pop("solver")
+    assert a == b
+    assert "robustness_cost" not in a["transparency"] and "robust" not in a["stability"]
