@@ -294,19 +294,24 @@ def _solution(
     res: SipResult,
     plants: Sequence[Plant],
     rounds: int,
+    box: Box = (),
     nlp: str = "slsqp",
 ) -> FPSolution:
-    """The engine's solution form of proven gains: certificate, w_c, minima, figures."""
+    """The engine's solution form of proven gains: certificate, w_c, minima, figures.
+
+    ``box``: the plants the algebraic bounds and the two-port's stability are proven for (the
+    nominal plant only when empty).
+    """
     ctx = gc.ctx
     kfp, bfp, g = res.x
     cert = nominal_certificate(kfp, bfp, g, ctx.plant, gc)
-    pb = problem(gc, s, algebraic_bounds(ctx.plant, gc.fp_box))
+    pb = problem(gc, s, algebraic_bounds(ctx.plant, box))
     if not (cert.certified and pb.algebraic_ok(kfp, bfp, g)):
         return FPSolution(status="infeasible", reason="certification", nlp=nlp)
     # Llewellyn's conditions prove absolute stability of a stable two-port only: its poles,
     # for the nominal plant and every plant of the box (delay can move them out).
-    box = {n: (lo, hi) for n, lo, hi in gc.fp_box}
-    if twoport_stable(kfp, bfp, g, ctx.plant, box, gc.delay, gc.damping) is not True:
+    ivs = {n: (lo, hi) for n, lo, hi in box}
+    if twoport_stable(kfp, bfp, g, ctx.plant, ivs, gc.delay, gc.damping) is not True:
         return FPSolution(status="infeasible", reason="twoport", nlp=nlp)
     active = _active(pb, res.x, plants)
     return FPSolution(
@@ -473,6 +478,9 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
         x = x0
         for rnd in range(1, MAX_ROBUST_ROUNDS + 1):
             res = solve_sip(pb, plist, oracle, x, cuts=cuts)
+            if not res.ok and rnd == 1 and x == x0:
+                # A local search: from the engine's generic start instead of the nominal gains.
+                res = solve_sip(pb, plist, oracle, _clip(pb, _start(gc, s, bounds)), cuts=cuts)
             if res.ok and not _stable(gc, res.x, box):
                 res = solve_sip(pb, plist, oracle, res.x, cuts=res.cuts, pole_plants=plist)
             its += res.iterations
@@ -482,7 +490,7 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
             cert = robust_certificate(*res.x, gc)
             last_cert = cert
             if cert.certified is True:
-                sol = _solution(gc, s, res, plist, rnd)
+                sol = _solution(gc, s, res, plist, rnd, box)
                 if sol.status != "optimal":
                     reason = sol.reason
                     break
