@@ -395,3 +395,16 @@ def test_without_delay_damping_or_uncertainty_the_exact_engine_answers() -> None
     b.pop("solver")
     assert a == b
     assert "robustness_cost" not in a["transparency"] and "robust" not in a["stability"]
+
+
+def test_robust_tuning_with_operator_damping_reports_its_cost() -> None:
+    """The nominal tuning of the cost is proven on the nominal plant, not on the box."""
+    box = {"mv": [0.32, 0.48], "bv": [0.08, 0.12], "te": [0.0049, 0.0051]}
+    r = solver.tune(2.4, scaling=SCALING, uncertainty=box, operator_damping=0.5)
+    nominal = solver.tune(2.4, scaling=SCALING, operator_damping=0.5)
+    assert r.status == "optimal" and r.stability is not None and r.stability.robust is not None
+    assert r.stability.robust.certified is True
+    tr, tn = r.transparency, nominal.transparency
+    assert tr is not None and tn is not None and tr.robustness_cost is not None
+    assert tr.robustness_cost == pytest.approx(tr.objective / tn.objective)
+    assert tr.robustness_cost > 1.0
