@@ -9,9 +9,20 @@ the worst corner of the algebraic limits and the other corners of the (Mv, Bv, T
 finite-plant problem is solved on it, the box is certified (``models.robust_certificate``),
 its counterexample plant joins the set, and so on until the box is certified, or a budget
 ends it: then the answer is "infeasible" with a diagnosis (never uncertified gains called
-certified). Because the plant set is a subset of the box, each solve is a relaxation of the
-robust problem: gains the box certifies are optimal for the box as well (to the NLP's local
-optimality).
+certified). The algebraic limits are held at their worst corner of the requested box.
+
+The optimum over the requested box is tight at its worst plant, where outward-rounded
+enclosures cannot separate a condition from 0: the certificate would stay undecided. So the
+Llewellyn cuts are placed at the plants of the box widened ``INFLATIONS`` times about the
+nominal (×1.5 first, wider while undecided), and the requested box is certified. The answer
+is then proven but conservative: optimal for the widened box's plants, its J above the
+requested box's optimum by what the widening costs (on the paper's ±20 % box: ×1.5 gives J
+1.336 times the nominal, where the unwidened corners' optimum, not certifiable by the
+enclosures, is 1.223). ``robustness_cost`` reports the J actually returned.
+
+Every returned two-port is also proven stable (``models.twoport_stability``) for the nominal
+plant and every plant of the box: with a delay, gains meeting Llewellyn's conditions on the
+band can leave it unstable, and the cuts then hold its spectral radius below 1.
 
 Only Mv, Bv and Te enter the FP two-port (the nanotranslator's τ1, τ2 act on the slave's
 position loop outside it), so the FP robust problem depends on their intervals only.
@@ -40,6 +51,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from itertools import product
 from typing import Any
+
+import numpy as np
 
 from .. import models
 from ..models import Plant
@@ -369,8 +382,6 @@ def _active(pb: SipProblem, x: tuple[float, float, float], plants: Sequence[Plan
 
 def dense_margin(pb: SipProblem, x: tuple[float, float, float], p: Plant) -> list[float]:
     """The least normalized condition of each kind on the dense grid (dimensionless)."""
-    import numpy as np
-
     w = np.geomspace(pb.w_min, pb.w_max, 400)
     n = w.shape[0]
     c = normalized_conditions(
@@ -557,8 +568,6 @@ def _widen(plant: Plant, values: dict[str, float], f: float, wide: Box) -> Plant
 
 
 def _grid(pb: SipProblem) -> list[float]:
-    import numpy as np
-
     return [float(v) for v in np.geomspace(pb.w_min, pb.w_max, GRID0)]
 
 
