@@ -408,3 +408,23 @@ def test_robust_tuning_with_operator_damping_reports_its_cost() -> None:
     assert tr is not None and tn is not None and tr.robustness_cost is not None
     assert tr.robustness_cost == pytest.approx(tr.objective / tn.objective)
     assert tr.robustness_cost > 1.0
+
+
+def test_robust_tuning_with_delay_holds_at_random_plants_of_the_box() -> None:
+    """Delay 1 on a ±20 % box: certified on the box, exact with that delay at 300 random
+    plants and the corners, the two-port stable there."""
+    from bilatune.models.robust import general_certificate
+    from bilatune.solver.sip import spectral_radius
+    from tests.models.test_robust import _plants
+
+    box = {"mv": (0.32, 0.48), "bv": (0.08, 0.12), "te": (0.0049, 0.0051)}
+    r = solver.tune(
+        2.4, scaling=SCALING, plant={"delay": 1}, uncertainty={k: list(v) for k, v in box.items()}
+    )
+    assert r.status == "optimal" and r.gains is not None and r.stability is not None
+    assert r.stability.robust is not None and r.stability.robust.certified is True
+    k, b, g = r.gains.kfp, r.gains.bfp, _g(r)
+    for mv, bv, te in _plants(box, 300, np.random.default_rng(11)):
+        p = models.Plant(mv=mv, bv=bv, te=te, delay=1)
+        assert general_certificate(k, b, g, p, 0.01, 35.0).certified
+        assert spectral_radius(k, b, g, p, 1, 0.0) < 1.0
