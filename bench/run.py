@@ -17,6 +17,7 @@ BENCHES = [
     ("bench_gc.py",),
     ("bench_sim.py",),
     ("bench_destabilize.py",),
+    ("bench_robust_tune.py",),
     ("load.py",),
     ("load.py", "--af", "6e6"),
     ("server_share.py",),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -16,12 +17,21 @@ from .result import (
     DffReport,
     Diagnosis,
     Limits,
+    RobustStability,
     SolverStats,
     Stability,
     Transparency,
     TuneResult,
 )
 from .robust import dff_robust_stability, is_general, nominal_certificate, robust_stability
+from .robust_tune import (
+    GeneralCase,
+    GeneralSolution,
+    box_of,
+    diagnose_general,
+    robust_section,
+    solve_general,
+)
 
 __all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
 
@@ -143,11 +153,54 @@ def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneR
 
 def _fp(case: Case, ctx: Context | None, t0: float) -> TuneResult:
     c = context(case.opts) if ctx is None else ctx
+    gc = general_case(case.opts, c)
+    if gc is not None:
+        return general_result(case, gc, solve_general(gc, case.s), t0)
     return fp_result(case, c, solve_case(c, case.s), t0)
 
 
-def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResult:
-    """Assemble the contract's FP result of a case from its scale-free solution."""
+def general_case(opts: TuneOptions, ctx: Context) -> GeneralCase | None:
+    """The case's delay, operator damping and box; None when it has none (the exact engine)."""
+    unc = opts.uncertainty
+    if ctx.plant.delay == 0 and opts.operator_damping == 0.0 and unc is None:
+        return None
+    return GeneralCase(ctx, ctx.plant.delay, float(opts.operator_damping), box_of(unc))
+
+
+def general_result(case: Case, gc: GeneralCase, gs: GeneralSolution, t0: float) -> TuneResult:
+    """The contract's result of a case with delay, operator damping or uncertainty."""
+    diag = None if gs.sol.status == "optimal" else diagnose_general(gc, case.s, gs)
+    gn = gs.sol.g * case.af / case.ad
+    robust = None if gs.robust is None else robust_section(gs.robust, gn)
+    res = fp_result(case, gc.ctx, gs.sol, t0, diagnosis=diag, robust=robust)
+    if res.stability is not None and robust is not None and res.stability.robust is None:
+        # Infeasible: the last robust certificate tried says why.
+        res.stability = dataclasses.replace(res.stability, robust=robust)
+    if gs.sol.status == "optimal" and gc.box:
+        tr = res.transparency
+        assert tr is not None
+        res.transparency = dataclasses.replace(
+            tr,
+            robustness_cost=gs.robustness_cost,
+            robustness_driver=gs.driver,
+            robustness_intervals=dict(gs.driver_costs),
+        )
+    return res
+
+
+def fp_result(
+    case: Case,
+    ctx: Context,
+    sol: FPSolution,
+    t0: float,
+    diagnosis: dict[str, Any] | None = None,
+    robust: RobustStability | None = None,
+) -> TuneResult:
+    """Assemble the contract's FP result of a case from its scale-free solution.
+
+    ``diagnosis`` replaces the exact engine's of an infeasible case (delay, damping, box);
+    ``robust``, the robust certificate the robust tuning already proved for these gains.
+    """
     p = ctx.plant
     band = [ctx.band.w_min, ctx.band.w_max]
 
@@ -172,7 +225,9 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
             limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
             stability=Stability(certified=False, band=band),
             transparency=Transparency(relaxed_bound=sol.relaxed_bound),
-            diagnosis=Diagnosis.from_dict(diagnose(ctx, case.s, sol)),
+            diagnosis=Diagnosis.from_dict(
+                diagnose(ctx, case.s, sol) if diagnosis is None else diagnosis
+            ),
             solver=stats(),
         )
     kfp, bfp, g = sol.gains
@@ -209,7 +264,7 @@ def fp_result(case: Case, ctx: Context, sol: FPSolution, t0: float) -> TuneResul
             # Proven on the whole band, not sampled: no grid (its size on the grid fallback).
             certified_points=None,
             method=method,
-            robust=robust_stability(case.opts, kfp, bfp, g, gn),
+            robust=robust_stability(case.opts, kfp, bfp, g, gn) if robust is None else robust,
         ),
         transparency=Transparency(
             **figures(case.s, kfp, bfp, g, p.bv),
