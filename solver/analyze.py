@@ -26,7 +26,13 @@ from .result import (
     Stability,
     Transparency,
 )
-from .robust import dff_robust_stability, is_general, nominal_certificate, robust_stability
+from .robust import (
+    dff_robust_stability,
+    is_general,
+    nominal_certificate,
+    robust_stability,
+    twoport_check,
+)
 
 __all__ = ["analyze"]
 
@@ -145,6 +151,7 @@ def analyze(
         bfp_max=Check(value=bfp, bound=bounds.bfp_max, ok=bfp < bounds.bfp_max),
         kfp_max=Check(value=kfp, bound=bounds.kfp_max, ok=kfp < bounds.kfp_max),
         llewellyn=Check(value=w_c, bound=opts.band.w_max, ok=on_band),
+        twoport=twoport_check(opts, kfp, bfp, gs),
     )
     all_ok = all(c is None or c.ok for c in checks.values())
     robust = robust_stability(opts, kfp, bfp, gs, gn)

@@ -13,7 +13,7 @@ from .fp import Context, FPSolution, figures, solve_case
 from .options import MARGIN, OPERATOR_DAMPING, Requirements, TuneOptions, Weights
 from .requests import PARETO
 from .result import AppliedScaling, ParetoPoint, ParetoResult
-from .robust import is_general, nominal_certificate
+from .robust import is_general, nominal_certificate, twoport_check
 from .robust_tune import GeneralCase, box_of, solve_general
 from .tune import context
 
@@ -121,7 +121,9 @@ def pareto(
         if is_general(opts):
             # With a delay or an operator damping: the point's own two-port decides.
             cert, _ = nominal_certificate(opts, sol.kfp, sol.bfp, sol.g)
-            certified, w_c = cert.certified, cert.w_c
+            twoport = twoport_check(opts, sol.kfp, sol.bfp, sol.g)
+            certified = cert.certified and (twoport is None or twoport.ok)
+            w_c = cert.w_c
         pts.append(
             {
                 **{

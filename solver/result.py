@@ -593,6 +593,13 @@ class Checks(Section):
     llewellyn: Check | None = out(
         "group", group=Check, help="Llewellyn on the band: value w_c, bound w_max (rad/s)"
     )
+    twoport: Check | None = out(
+        "group",
+        group=Check,
+        help="FP with a delay or an operator damping: the two-port's own poles inside the unit "
+        "circle, which Llewellyn's conditions presuppose; value its spectral radius, bound 1 "
+        "(dimensionless); ok only where proven (Schur-Cohn in ball arithmetic)",
+    )
     routh_hurwitz: Check | None = out("group", group=Check, help="DFF: R < Rmax (dimensionless)")
     routh_hurwitz_margin: Check | None = out(
         "group", group=Check, help="DFF: R <= margin·Rmax (dimensionless)"
@@ -606,6 +613,7 @@ class Checks(Section):
             "bfp_max",
             "kfp_max",
             "llewellyn",
+            "twoport",
             "routh_hurwitz",
             "routh_hurwitz_margin",
         }

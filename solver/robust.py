@@ -15,8 +15,10 @@ import numpy as np
 from .. import models
 from ..models.llewellyn_poly import LlewellynCertificate
 from ..models.robust import general_certificate, robust_certificate
+from ..models.twoport_stability import twoport_stable
 from .options import TuneOptions
-from .result import RobustPoint, RobustStability
+from .result import Check, RobustPoint, RobustStability
+from .sip import spectral_radius
 
 __all__ = [
     "MINIMA_POINTS",
@@ -25,6 +27,7 @@ __all__ = [
     "is_general",
     "nominal_certificate",
     "robust_stability",
+    "twoport_check",
 ]
 
 #: Grid of the reported minima with delay or damping (the certificate itself is proven).
@@ -69,6 +72,31 @@ def nominal_certificate(
     return cert, (float(np.min(c1)), float(np.min(c2n)), float(np.min(c3n)))
 
 
+def twoport_check(opts: TuneOptions, kfp: float, bfp: float, g: float) -> Check | None:
+    """``checks.twoport``: the two-port's own poles inside the unit circle; None without a
+    delay or an operator damping (the paper's two-port, kept stable by the algebraic bounds).
+
+    Llewellyn's conditions prove absolute stability of a stable two-port only: with a delay,
+    gains can meet them on the band while a pole of the two-port lies outside the circle.
+
+    Parameters
+    ----------
+    opts : TuneOptions
+    kfp, bfp, g : float
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+
+    Returns
+    -------
+    Check or None
+        value: the spectral radius (dimensionless, in floats); bound 1; ok: proven stable.
+    """
+    if not is_general(opts):
+        return None
+    p, b = opts.plant, opts.operator_damping
+    proven = twoport_stable(kfp, bfp, g, p, None, p.delay, b) is True
+    return Check(value=spectral_radius(kfp, bfp, g, p, p.delay, b), bound=1.0, ok=proven)
+
+
 def robust_stability(
     opts: TuneOptions, kfp: float, bfp: float, g: float, gn: float
 ) -> RobustStability | None:
@@ -98,9 +126,23 @@ def robust_stability(
         operator_damping=opts.operator_damping,
         max_boxes=max(16, ROBUST_BOXES // (1 + opts.plant.delay) ** 2),
     )
+    certified, method = rc.certified, rc.method
+    if certified is True:
+        # The conditions hold on the whole box; they presuppose a stable two-port there.
+        box = {
+            n: iv for n, iv in opts.uncertainty.box(opts.plant).items() if n in ("mv", "bv", "te")
+        }
+        stable = twoport_stable(
+            kfp, bfp, g, opts.plant, box, opts.plant.delay, opts.operator_damping
+        )
+        if stable is not True:
+            certified = None if stable is None else False
+            method += "; the two-port itself is " + (
+                "unstable at a plant of the box" if stable is False else "not proven stable"
+            )
     return RobustStability(
-        certified=rc.certified,
-        method=rc.method,
+        certified=certified,
+        method=method,
         boxes=rc.boxes,
         worst=None if rc.worst is None else RobustPoint(**rc.worst),
         counterexample=None if rc.counterexample is None else RobustPoint(**rc.counterexample),

@@ -23,7 +23,13 @@ from .result import (
     Transparency,
     TuneResult,
 )
-from .robust import dff_robust_stability, is_general, nominal_certificate, robust_stability
+from .robust import (
+    dff_robust_stability,
+    is_general,
+    nominal_certificate,
+    robust_stability,
+    twoport_check,
+)
 from .robust_tune import (
     GeneralCase,
     GeneralSolution,
@@ -239,7 +245,8 @@ def fp_result(
         # gains are certified again on the two-port the request describes.
         cert, minima = nominal_certificate(case.opts, kfp, bfp, g)
         certified, w_c, method = cert.certified, cert.w_c, cert.method
-        if not certified:
+        twoport = twoport_check(case.opts, kfp, bfp, g)
+        if not certified or (twoport is not None and not twoport.ok):
             return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, stats())
     return TuneResult(
         status="optimal",

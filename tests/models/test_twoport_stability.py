@@ -79,3 +79,33 @@ def test_llewellyn_on_the_band_alone_would_certify_an_unstable_two_port() -> Non
     g5 = r.gains.gn * 5e4 / 6e6
     assert twoport_stable(r.gains.kfp, r.gains.bfp, g5, p5, None, 5) is True
     assert spectral_radius(r.gains.kfp, r.gains.bfp, g5, p5, 5, 0.0) < 1.0
+
+
+UNSTABLE_D5 = {"kfp": 37.53, "bfp": 1.164, "gn": 85.88}
+
+
+def test_analyze_does_not_certify_an_unstable_delayed_two_port() -> None:
+    """The gains above meet Llewellyn's conditions on the band at delay 5, but the two-port
+    has a pole outside the unit circle: analyze must not call them certified (it did, with a
+    margin that lets their Gn pass)."""
+    a = solver.analyze(2.4, gains=UNSTABLE_D5, scaling=SCALING, plant={"delay": 5}, margin=0.99)
+    st = a.stability
+    assert st.llewellyn_on_band is True  # the conditions alone hold on the band
+    assert st.certified is False
+    assert a.checks.twoport is not None and a.checks.twoport.ok is False
+
+
+def test_the_robust_certificate_needs_the_two_port_stable_on_the_box() -> None:
+    """The same gains on a small box around the delay-5 plant: the conditions may hold on the
+    box, the two-port does not, so the robust certificate is not true."""
+    a = solver.analyze(
+        2.4,
+        gains=UNSTABLE_D5,
+        scaling=SCALING,
+        plant={"delay": 5},
+        uncertainty={"mv": [0.3999, 0.4001]},
+        margin=0.99,
+    )
+    assert a.stability.robust is not None
+    assert a.stability.robust.certified is False
+    assert "two-port itself is unstable" in a.stability.robust.method
