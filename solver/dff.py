@@ -7,6 +7,7 @@ The verdict is the sampled loop's (``models.dff_r_max_sampled``: the loop the ri
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -118,7 +119,8 @@ def dff_report(
         out["robust_converged"] = robust.converged
     if out["stable"]:
         return out
-    ad_needed = af / allowed
+    # A box on which no positive R is proven (a lower bound of 0): no Ad is enough.
+    ad_needed = af / allowed if allowed > 0.0 else math.inf
     af_needed = allowed * ad
     travel = scaling.slave_range * ad_needed  # handle travel to cross the slave's range (m)
     felt = af_needed * kc * scaling.deflection  # force felt at the reference deflection (N)
@@ -141,7 +143,8 @@ def dff_report(
             "felt_force_at_deflection": felt,
             "summary": (
                 f"lower af to {af_needed:.4g} (x{af_needed / af:.3g}): forces feel "
-                f"{af / af_needed:.3g} times weaker, {felt:.3g} N at {scaling.deflection:.3g} m"
+                f"{af / af_needed if af_needed > 0.0 else math.inf:.3g} times weaker, "
+                f"{felt:.3g} N at {scaling.deflection:.3g} m"
             ),
         },
     }

@@ -64,3 +64,22 @@ def test_tune_with_uncertainty_keeps_the_nominal_answer() -> None:
     b = solver.tune(2.4, uncertainty=BOX).to_dict()
     assert a["gains"] == b["gains"]
     assert {k: v for k, v in b["stability"].items() if k != "robust"} == a["stability"]
+
+
+def test_dff_box_with_no_proven_bound_is_an_answer_not_a_crash() -> None:
+    """A box on which no positive R is proven (lower bound 0): unstable, ways out infinite.
+
+    Found by schemathesis (ZeroDivisionError in the ways out); fails without the guard.
+    """
+    plant = {"tau1": 7.844, "tau2": 5.7226, "bv": 189.9, "te": 0.42125, "mv": 0.8, "delay": 48}
+    r = solver.tune(
+        1.5,
+        scheme="dff",
+        plant=plant,
+        band={"w_max": 6.7},
+        uncertainty={"tau2": [2.86, 11.45]},
+    ).to_dict()
+    assert r["status"] == "infeasible"
+    assert r["dff"]["r_max_sampled_robust"] == 0.0
+    assert r["dff"]["ways_out"]["lower_af"]["af"] == 0.0
+    assert r["dff"]["ways_out"]["raise_ad"]["ad"] is None  # infinite: no Ad is enough
