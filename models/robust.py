@@ -32,6 +32,14 @@ is proven from the Bernstein coefficients of the ball polynomial on it (all > 0:
 polynomial is > 0 on the interval, for every plant of the box), subdividing the interval
 where they do not decide. The robust certificate subdivides the parameter box too (branch and
 bound) and stops after a budget of boxes: then it is undecided (``certified`` None).
+
+The coefficients of one box are correlated (functions of the same mv, bv, te), and enclosing
+each alone loses that: where the plain enclosure does not decide a box, the mean value form
+in x = (1 − δ, 1/Bv, Kfp·Te/2) is used, f(box) ⊂ f(x_c) + Σ_l ∂f/∂x_l(box)·(x_l − x_c,l),
+carried through the (linear) Taylor shift and Bernstein map of each u-piece
+(``BallPolynomial``); the gradients come from forward differentiation in ball arithmetic, of
+``llewellyn_coefficients`` without delay and damping and of the delayed two-port's complex
+polynomials with them. The two enclosures are intersected.
 """
 
 from __future__ import annotations
