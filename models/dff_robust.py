@@ -152,7 +152,8 @@ class _Box:
         m_abs = self.beta * self.half_te * 2 * (theta / 2).cos() * abs(mz)
         if not m_abs.upper() > 0:
             return math.inf
-        v = float((d_abs.lower() / m_abs.upper()).lower())
+        # rounded down: float() of the ball's lower end may round up by half an ulp
+        v = math.nextafter(float((d_abs.lower() / m_abs.upper()).lower()), -math.inf)
         return v if v > 0.0 else 0.0  # NaN (an undecidable ball) gives the trivial 0
 
     def lower(self, target: float, max_cells: int = MAX_CELLS) -> float:
