@@ -136,13 +136,13 @@ class RobustStability(Section):
         "group",
         group=RobustPoint,
         help="The smallest margin found (relative to its condition); null where the "
-        "conditions are not FP's (DFF)",
+        "conditions are not FP's (DFF) or where no gains were found (infeasible)",
     )
     counterexample: RobustPoint | None = out(
         "group",
         group=RobustPoint,
         help="A plant of the box and an ω of the band where a condition is negative; null "
-        "when certified or undecided",
+        "when certified, undecided or no gains were found (infeasible)",
     )
 
 

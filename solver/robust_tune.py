@@ -244,8 +244,10 @@ def robust_section(rc: RobustCertificate, gn: float) -> RobustStability:
     def point(d: dict[str, Any] | None) -> RobustPoint | None:
         if d is None:
             return None
-        scale = 1.0 if int(d["condition"]) == 1 else gn
-        return RobustPoint(**{**d, "value": float(d["value"]) * scale})
+        value = float(d["value"]) * (1.0 if int(d["condition"]) == 1 else gn)
+        if not math.isfinite(value):
+            return None  # no gains found (infeasible): C2 and C3 have no Gn to scale by
+        return RobustPoint(**{**d, "value": value})
 
     return RobustStability(
         certified=rc.certified,

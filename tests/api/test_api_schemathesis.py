@@ -42,6 +42,7 @@ EXAMPLES_PER_OPERATION = 20
 EXAMPLES_PER_PLOT = 8  # plots answer with their data here (Accept: application/json)
 SMALL_SWEEP = 20
 SMALL_FRONT = 5
+SMALL_DELAY = 2  # samples: the cost of a sweep's or a front's items grows with the delay
 RANGE_MAX = 1e13  # the schema's bound on w_range, ad_range, af_range
 MAX_POLE_TE = 100.0  # Bv·Te/Mv: exp(−Bv·Te/Mv) underflows near 745
 
@@ -193,6 +194,8 @@ def _repair_simulation(body: dict[str, Any]) -> None:
     if isinstance(inter, dict):
         from bilatune import sim
 
+        if inter.get("sample_mass") and not inter.get("sample_stiffness"):
+            inter["sample_mass"] = 0.0  # a mass moves only on a spring (a rule of the model)
         radius = inter.get("tip_radius", 10e-9)
         if inter.get("intermolecular_distance", 0.165e-9) >= radius:
             inter["intermolecular_distance"] = radius / 10
@@ -213,6 +216,10 @@ def _bound_sizes(body: dict[str, Any]) -> None:
         kc["num"] = min(int(kc["num"]), SMALL_SWEEP)
     if isinstance(body.get("points"), int | float):  # a Pareto front's points
         body["points"] = min(int(body["points"]), SMALL_FRONT)
+    plant = body.get("plant")
+    if isinstance(plant, dict) and isinstance(plant.get("delay"), int | float):
+        # Each item with a delay is a finite-plant solve whose polynomials grow with it.
+        plant["delay"] = min(int(plant["delay"]), SMALL_DELAY)
 
 
 @schema.hook

@@ -428,3 +428,19 @@ def test_robust_tuning_with_delay_holds_at_random_plants_of_the_box() -> None:
         p = models.Plant(mv=mv, bv=bv, te=te, delay=1)
         assert general_certificate(k, b, g, p, 0.01, 35.0).certified
         assert spectral_radius(k, b, g, p, 1, 0.0) < 1.0
+
+
+def test_an_infeasible_robust_tuning_reports_no_point_without_a_value() -> None:
+    """No gains, so C2 and C3 have no Gn: the robust section's points are null, never a
+    point whose value is NaN (found by schemathesis: the response broke its schema)."""
+    r = solver.tune(
+        2.4,
+        scaling={"af": 6e6, "ad": 5e4},
+        band={"w_max": 2.827433388230814},
+        requirements={"contact_stiffness_ratio": 0.3, "free_motion_damping": 3},
+        uncertainty={"bv": [0.05, 0.1], "mv": [0.2, 0.4], "te": [0.0025, 0.005]},
+    ).to_dict()
+    assert r["status"] == "infeasible"
+    rob = r["stability"]["robust"]
+    for key in ("worst", "counterexample"):
+        assert rob[key] is None or math.isfinite(rob[key]["value"])
