@@ -24,6 +24,7 @@ COPY __init__.py __main__.py py.typed ./
 COPY models ./models
 COPY sim ./sim
 COPY solver ./solver
+COPY identify ./identify
 COPY app ./app
 RUN pip install --no-cache-dir --no-deps . \
  && groupadd --gid 10001 bilatune \

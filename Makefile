@@ -8,7 +8,7 @@ PORT ?= 8000
 # mypy does not follow setuptools' editable finder: it reads the package through a link
 # named `bilatune` to the repository root (the root is the package, see pyproject.toml).
 MYPY_PATH := $(VENV)/mypy-path
-PACKAGES := models sim solver app
+PACKAGES := models sim solver identify app
 
 .PHONY: run test lint typecheck pytest bench openapi clean
 

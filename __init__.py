@@ -49,7 +49,7 @@ _LAZY: dict[str, str] = {
     "SimulationResult": "bilatune.sim",
     "SimulateResult": "bilatune.solver",
 }
-_SUBPACKAGES = ("app", "models", "sim", "solver")
+_SUBPACKAGES = ("app", "identify", "models", "sim", "solver")
 
 __all__ = [
     "AsyncClient",
@@ -70,6 +70,7 @@ __all__ = [
     "clear_cache",
     "connect",
     "defaults",
+    "identify",
     "iter_sweep",
     "models",
     "pareto",
@@ -83,7 +84,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
-    from . import app, models, sim, solver
+    from . import app, identify, models, sim, solver
     from .app.client import (
         AsyncClient,
         AuthenticationError,

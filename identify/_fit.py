@@ -1,0 +1,427 @@
+"""The estimator every fit shares: separable least squares, robust covariance, diagnostics.
+
+A model is linear in some parameters β given the others η (initial states, gains and
+offsets are linear; time constants, a frequency and a quality factor are not): the
+residual r(η) = y − Φ(η)·β̂(η) with β̂ the linear least-squares solution is minimized over
+η alone (variable projection, Golub & Pereyra 1973), by Levenberg-Marquardt with the
+Kaufman Jacobian. The covariance of all parameters is the sandwich
+(JᵀJ)⁻¹·Ω·(JᵀJ)⁻¹ with Ω the long-run covariance of the scores Jᵢ·rᵢ, so coloured noise
+(1/f drift, quantization, a sensor's own dynamics) does not shrink the intervals:
+Ω is estimated by overlapping batch means (the Bartlett-kernel estimator, computed from
+cumulative sums in O(n·p²)) after a VAR(1) prewhitening of the scores (Andrews & Monahan
+1992), with Andrews' (1991) AR(1) plug-in bandwidth.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal, stats
+
+__all__ = [
+    "Z95",
+    "SeparableFit",
+    "interval",
+    "ljung_box",
+    "long_run_covariance",
+    "nrmse",
+    "noise_spectrum",
+    "robust_covariance",
+    "separable_fit",
+    "spectral_fit",
+]
+
+#: The two-sided 95 % standard normal quantile.
+Z95 = float(stats.norm.ppf(0.975))
+
+Basis = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SeparableFit:
+    """A converged separable fit.
+
+    Attributes
+    ----------
+    eta : numpy.ndarray
+        The nonlinear parameters (q).
+    beta : numpy.ndarray
+        The linear parameters (m).
+    residual : numpy.ndarray
+        y − ŷ on the samples used (n, in the unit of y, divided by the row weights if any).
+    prediction : numpy.ndarray
+        ŷ on every sample, including those left out of the fit (N).
+    jacobian : numpy.ndarray
+        ∂ŷ/∂(β, η) on the samples used (n × (m + q)), weighted like the residual.
+    iterations : int
+        Levenberg-Marquardt steps taken.
+    """
+
+    eta: Array
+    beta: Array
+    residual: Array
+    prediction: Array
+    jacobian: Array
+    iterations: int
+
+    @property
+    def params(self) -> Array:
+        """(β, η) as one vector, the order of the Jacobian's columns."""
+        return np.concatenate([self.beta, self.eta])
+
+
+def _solve(phi: Array, y: Array) -> Array:
+    """Least squares with column scaling (the columns differ by orders of magnitude)."""
+    scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))
+    scale[scale == 0.0] = 1.0
+    beta = np.linalg.lstsq(phi / scale, y, rcond=None)[0]
+    return np.asarray(beta / scale)
+
+
+def separable_fit(
+    basis: Basis,
+    eta0: Array,
+    y: Array,
+    *,
+    use: NDArray[np.bool_] | None = None,
+    weights: Array | None = None,
+    lower: Array | None = None,
+    upper: Array | None = None,
+    max_iter: int = 40,
+    rtol: float = 1e-10,
+) -> SeparableFit:
+    """Minimize ‖w·(y − Φ(η)·β)‖² over β (linear) and η (nonlinear).
+
+    Parameters
+    ----------
+    basis : callable
+        η ↦ Φ(η), the model's columns on every sample (N × m).
+    eta0 : numpy.ndarray
+        Starting nonlinear parameters (q).
+    y : numpy.ndarray
+        The measured output on every sample (N).
+    use : numpy.ndarray of bool, optional
+        The samples that enter the fit (clipped samples are left out); all by default.
+    weights : numpy.ndarray, optional
+        Row weights w on the samples used (the inverse of each sample's standard deviation).
+    lower, upper : numpy.ndarray, optional
+        Bounds on η (steps are clipped to them).
+    max_iter : int
+        Most Levenberg-Marquardt steps.
+    rtol : float
+        Convergence: relative change of η, or of the residual sum of squares.
+
+    Returns
+    -------
+    SeparableFit
+    """
+    eta = np.array(eta0, dtype=np.float64)
+    q = eta.size
+    lo = np.full(q, -np.inf) if lower is None else np.asarray(lower, dtype=np.float64)
+    hi = np.full(q, np.inf) if upper is None else np.asarray(upper, dtype=np.float64)
+    sel = slice(None) if use is None else use
+    w = None if weights is None else np.asarray(weights, dtype=np.float64)
+    yw = y[sel] if w is None else y[sel] * w
+
+    def evaluate(e: Array) -> tuple[Array, Array, Array, float]:
+        phi_all = basis(e)
+        phi = phi_all[sel] if w is None else phi_all[sel] * w[:, None]
+        beta = _solve(phi, yw)
+        r = yw - phi @ beta
+        return phi_all, phi, beta, float(r @ r)
+
+    def columns(e: Array, phi: Array, beta: Array) -> Array:
+        """∂(Φβ)/∂η by forward differences (the basis is cheap to evaluate again)."""
+        cols = np.empty((phi.shape[0], q))
+        base = phi @ beta
+        for j in range(q):
+            h = 1e-7 * max(abs(e[j]), 1e-3)
+            e2 = e.copy()
+            e2[j] = e[j] + h if e[j] + h <= hi[j] else e[j] - h
+            step = e2[j] - e[j]
+            p2 = basis(e2)
+            p2 = p2[sel] if w is None else p2[sel] * w[:, None]
+            cols[:, j] = (p2 @ beta - base) / step
+        return cols
+
+    phi_all, phi, beta, rss = evaluate(eta)
+    mu = 1e-3
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007 - the count is returned
+        d = columns(eta, phi, beta)
+        # Kaufman's Jacobian of the projected residual: (I − P_Φ)·∂(Φβ)/∂η.
+        scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))
+        scale[scale == 0.0] = 1.0
+        qmat, _ = np.linalg.qr(phi / scale)
+        jk = d - qmat @ (qmat.T @ d)
+        r = yw - phi @ beta
+        g = jk.T @ r
+        h = jk.T @ jk
+        improved = False
+        for _ in range(12):
+            step = np.linalg.solve(h + mu * np.diag(np.maximum(np.diag(h), 1e-300)), g)
+            trial = np.clip(eta + step, lo, hi)
+            t_all, t_phi, t_beta, t_rss = evaluate(trial)
+            if t_rss <= rss:
+                improved = True
+                change = float(np.max(np.abs(trial - eta) / np.maximum(np.abs(eta), 1e-300)))
+                drop = (rss - t_rss) / max(rss, 1e-300)
+                eta, phi_all, phi, beta, rss = trial, t_all, t_phi, t_beta, t_rss
+                mu = max(mu / 10.0, 1e-12)
+                break
+            mu *= 10.0
+        if not improved or change < rtol or drop < rtol * 1e-2:
+            break
+    d = columns(eta, phi, beta)
+    r = yw - phi @ beta
+    return SeparableFit(
+        eta=eta,
+        beta=beta,
+        residual=r,
+        prediction=phi_all @ beta,
+        jacobian=np.hstack([phi, d]),
+        iterations=it,
+    )
+
+
+def noise_spectrum(periodogram: Array, freq: Array) -> Array:
+    """A white-plus-flicker noise PSD S(f) = w + c·f^(−α) fitted to a periodogram (Whittle).
+
+    The canonical model of a sensor's noise (white: electronics, quantization; flicker:
+    drift), fitted by Whittle's likelihood Σ ln S + P/S (the periodogram's exponential
+    statistics), α in [0, 2.5]. Returns S on ``freq`` (the periodogram's unit).
+    """
+    from scipy.optimize import minimize
+
+    p = np.maximum(periodogram, 1e-300)
+    w0 = float(np.median(p[p.size // 2 :])) if p.size > 4 else float(np.mean(p))
+    c0 = max(float(np.median(p[: max(2, p.size // 50)])) - w0, 1e-3 * w0) * float(
+        np.median(freq[: max(2, freq.size // 50)])
+    )
+    lf = np.log(freq)
+
+    def nll(x: Array) -> float:
+        s = np.exp(x[0]) + np.exp(x[1] - x[2] * lf)
+        return float(np.sum(np.log(s) + p / s)) / p.size
+
+    best = None
+    for a0 in (0.5, 1.0, 2.0):
+        x0 = np.array([math.log(max(w0, 1e-300)), math.log(max(c0, 1e-300)), a0])
+        r = minimize(nll, x0, method="L-BFGS-B", bounds=[(None, None), (None, None), (0.0, 2.5)])
+        if best is None or r.fun < best.fun:
+            best = r
+    assert best is not None
+    x = best.x
+    return np.asarray(np.exp(x[0]) + np.exp(x[1] - x[2] * lf))
+
+
+@dataclass(frozen=True)
+class WhitenedFit:
+    """A fit weighted by its noise's spectrum (``spectral_fit``).
+
+    Attributes
+    ----------
+    fit : SeparableFit
+        The fit of the weighted problem in the frequency domain (its residuals are the
+        normalized ones; its parameters exclude the constant columns, see ``kept``).
+    prediction : numpy.ndarray
+        The model's output on every sample (N, the unit of y).
+    residual : numpy.ndarray
+        y − prediction on the samples used (time domain).
+    covariance : numpy.ndarray
+        Covariance of every linear and nonlinear parameter (β then η, the basis's order;
+        rows and columns of a constant column are those of its time-domain offset).
+    beta : numpy.ndarray
+        The linear parameters, in the basis's order (the constant columns' included).
+    """
+
+    fit: SeparableFit
+    prediction: Array
+    residual: Array
+    covariance: Array
+    beta: Array
+
+    @property
+    def eta(self) -> Array:
+        """The nonlinear parameters."""
+        return self.fit.eta
+
+
+def spectral_fit(
+    basis: Basis,
+    eta0: Array,
+    y: Array,
+    *,
+    use: NDArray[np.bool_],
+    lower: Array | None = None,
+    upper: Array | None = None,
+    taper: float = 0.1,
+) -> WhitenedFit:
+    """Output-error fit, then generalized least squares weighted by the noise's spectrum.
+
+    The output-error fit is unbiased whatever the noise, but with flicker (1/f) noise its
+    residuals are so persistent that no time-domain HAC estimate from one record is honest.
+    So the residual's periodogram gives a white-plus-flicker noise model
+    (``noise_spectrum``), and the fit is redone in the frequency domain: the output and the
+    model's columns, tapered (Tukey, times the mask of the samples used: an exact linear map
+    of both), are Fourier transformed and weighted by 1/√S(f) (Whittle's weighted least
+    squares). The DC bin is dropped (flicker is unbounded there): a constant column's
+    coefficient (an offset) is then the mean of what the others leave. The covariance is
+    the weighted problem's σ²·(JᵀJ)⁻¹ (see ``_classical_covariance``).
+    """
+    n = y.size
+    fit0 = separable_fit(basis, eta0, y, use=use, lower=lower, upper=upper)
+    phi0 = basis(fit0.eta)
+    pred0 = phi0 @ fit0.beta
+    const = np.ptp(phi0, axis=0) == 0.0
+    keep = ~const
+    # Left-out samples take the output-error prediction: holes in the window would spread
+    # the flicker's power across the spectrum.
+    y = np.where(use, y, pred0)
+    win = _tukey(n, taper)
+    r = (y - pred0) * win
+    freq = np.fft.rfftfreq(n)[1:]
+    pxx = np.abs(np.fft.rfft(r)[1:]) ** 2 / float(win @ win)
+    wk = 1.0 / np.sqrt(noise_spectrum(pxx, freq))
+
+    def transform(m: Array) -> Array:
+        spec = np.fft.rfft(m * (win if m.ndim == 1 else win[:, None]), axis=0)[1:]
+        spec = spec * (wk if m.ndim == 1 else wk[:, None])
+        return np.asarray(np.concatenate([spec.real, spec.imag], axis=0))
+
+    def basis_f(e: Array) -> Array:
+        return transform(basis(e)[:, keep])
+
+    fit = separable_fit(basis_f, fit0.eta, transform(y), lower=lower, upper=upper)
+    cov_k = _classical_covariance(fit)
+    phi = basis(fit.eta)
+    beta = np.zeros(phi.shape[1])
+    beta[keep] = fit.beta
+    rest = y - phi @ beta
+    if const.any():
+        cols = np.flatnonzero(const)
+        beta[cols[0]] = float(np.mean(rest[use])) / float(phi[0, cols[0]])
+    prediction = phi @ beta
+    # The full covariance in the basis's order (a constant's offset: its mean's variance).
+    m, q = phi.shape[1], fit.eta.size
+    idx = np.concatenate([np.flatnonzero(keep), m + np.arange(q)])
+    cov = np.zeros((m + q, m + q))
+    cov[np.ix_(idx, idx)] = cov_k
+    for c in np.flatnonzero(const):
+        cov[c, c] = float(np.var(rest[use])) / max(int(use.sum()), 1)
+    return WhitenedFit(fit, prediction, (y - prediction)[use], cov, beta)
+
+
+def _classical_covariance(fit: SeparableFit) -> Array:
+    """σ²·(JᵀJ)⁻¹ of a weighted fit whose normalized residuals are white (σ² from them).
+
+    In the frequency domain the information sits in a few low bins whose residuals the
+    fit itself absorbs (leverage near 1): a heteroscedasticity-robust sandwich estimated
+    from those residuals is then far too small, while the noise model's weights make the
+    classical form the right one.
+    """
+    j, r = fit.jacobian, fit.residual
+    dof = max(r.size - j.shape[1], 1)
+    s2 = float(r @ r) / dof
+    scale = np.sqrt(np.einsum("ij,ij->j", j, j))
+    scale[scale == 0.0] = 1.0
+    js = j / scale
+    return np.asarray(s2 * np.linalg.pinv(js.T @ js) / np.outer(scale, scale))
+
+
+def _tukey(n: int, alpha: float) -> Array:
+    return np.asarray(signal.windows.tukey(n, alpha))
+
+
+def long_run_covariance(scores: Array) -> Array:
+    """Long-run covariance Σₗ E[gₜ·gₜ₋ₗᵀ] of the rows of ``scores`` (n × p), times n.
+
+    VAR(1)-prewhitened, then overlapping batch means (Bartlett) with the AR(1) plug-in
+    bandwidth of Andrews (1991), recoloured: robust to heteroscedastic and autocorrelated
+    scores. Returns the covariance of the scores' sum (p × p).
+    """
+    n, p = scores.shape
+    if n < 8:
+        return np.asarray(scores.T @ scores)
+    g0, g1 = scores[:-1], scores[1:]
+    # VAR(1) fit g_t = A g_{t-1} + e_t, its eigenvalues kept inside 0.97 (Andrews-Monahan).
+    gram = g0.T @ g0
+    try:
+        a = np.linalg.solve(gram + 1e-12 * np.trace(gram) / p * np.eye(p), g0.T @ g1).T
+    except np.linalg.LinAlgError:
+        a = np.zeros((p, p))
+    u, s, vt = np.linalg.svd(a)
+    if s.size and s[0] > 0.97:
+        a = u @ np.diag(np.minimum(s, 0.97)) @ vt
+    e = g1 - g0 @ a.T
+    m = e.shape[0]
+    # Andrews' AR(1) plug-in for the Bartlett kernel, column by column.
+    num = den = 0.0
+    for j in range(p):
+        x = e[:, j]
+        v = float(x @ x)
+        if v == 0.0:
+            continue
+        rho = float(np.clip((x[1:] @ x[:-1]) / v, -0.97, 0.97))
+        s2 = v / m * (1.0 - rho * rho)
+        num += 4.0 * rho * rho * s2 * s2 / ((1.0 - rho) ** 6 * (1.0 + rho) ** 2)
+        den += s2 * s2 / (1.0 - rho) ** 4
+    alpha = num / den if den > 0 else 0.0
+    band = int(min(max(1, math.ceil(1.1447 * (alpha * m) ** (1.0 / 3.0))), m // 4 + 1))
+    if band <= 1:
+        omega = e.T @ e
+    else:
+        c = np.vstack([np.zeros((1, p)), np.cumsum(e, axis=0)])
+        win = c[band:] - c[:-band]
+        omega = (win.T @ win) / band * (m / (m - band + 1))
+    inv = np.linalg.inv(np.eye(p) - a)
+    out = inv @ omega @ inv.T * (n / m)
+    return np.asarray(0.5 * (out + out.T))
+
+
+def robust_covariance(fit: SeparableFit) -> Array:
+    """Sandwich covariance of (β, η): (JᵀJ)⁻¹·Ω·(JᵀJ)⁻¹, Ω of the scores Jᵢ·rᵢ."""
+    j = fit.jacobian
+    scale = np.sqrt(np.einsum("ij,ij->j", j, j))
+    scale[scale == 0.0] = 1.0
+    js = j / scale
+    bread = np.linalg.pinv(js.T @ js)
+    meat = long_run_covariance(js * fit.residual[:, None])
+    cov = bread @ meat @ bread
+    return np.asarray(cov / np.outer(scale, scale))
+
+
+def interval(value: float, se: float) -> tuple[float, float]:
+    """The 95 % interval value ± 1.96·se (same unit as ``value``)."""
+    return value - Z95 * se, value + Z95 * se
+
+
+def ljung_box(residual: Array, lags: int = 20) -> float:
+    """Ljung-Box p-value of the hypothesis that ``residual`` is white (dimensionless).
+
+    Autocorrelations up to ``lags`` (fewer on short records) from the FFT.
+    """
+    x = np.asarray(residual, dtype=np.float64) - float(np.mean(residual))
+    n = x.size
+    h = int(min(lags, max(1, n // 5)))
+    v = float(x @ x)
+    if n < 10 or v == 0.0:
+        return float("nan")
+    size = 1 << (2 * n - 1).bit_length()
+    f = np.fft.rfft(x, size)
+    acf = np.fft.irfft(f * np.conj(f), size)[1 : h + 1] / v
+    k = np.arange(1, h + 1)
+    qstat = n * (n + 2) * float(np.sum(acf**2 / (n - k)))
+    return float(stats.chi2.sf(qstat, h))
+
+
+def nrmse(y: Array, residual: Array) -> float:
+    """‖y − ŷ‖/‖y − mean(y)‖ (dimensionless; 0 is a perfect fit, 1 the mean's)."""
+    dev = np.asarray(y) - float(np.mean(y))
+    den = float(np.sqrt(dev @ dev))
+    return float(np.sqrt(residual @ residual)) / den if den > 0 else float("nan")

@@ -1,0 +1,248 @@
+"""The answers of the identification, typed once: the service's schema is generated from them.
+
+Every field is declared with a ``Spec`` (kind, unit, help) like the engine's results, so
+the JSON (``to_dict()``), the Python objects and the published schema cannot drift apart.
+``plant`` and ``uncertainty`` carry only what a record identifies (absent keys take the
+tuning's defaults), so ``tune(kc, plant=r.plant, uncertainty=r.uncertainty)`` takes them as
+they are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from ..models._json import json_ready
+from ..models._validate import Spec
+
+__all__ = [
+    "CantileverEstimates",
+    "CantileverResult",
+    "Estimate",
+    "Fit",
+    "IdentifiedPlant",
+    "IdentifiedUncertainty",
+    "MasterEstimates",
+    "MasterResult",
+    "Result",
+    "StageEstimates",
+    "StageResult",
+    "Warning",
+]
+
+
+def out(
+    kind: str = "float",
+    *,
+    unit: str = "",
+    help: str,
+    group: type | None = None,
+    item: str | None = None,
+    required: bool = True,
+) -> Any:
+    """A result field (its ``Spec``); required fields are always present in the JSON."""
+    spec = Spec(kind, unit, help, nullable=not required, group=group, item=item)
+    meta = {"spec": spec, "required": required}
+    if kind == "list":
+        return dataclasses.field(default_factory=list, metadata=meta)
+    return dataclasses.field(default=None, metadata=meta)
+
+
+class Result:
+    """Base of the identification's result classes: attributes, ``to_dict()``, mapping reads.
+
+    Fields listed in ``_OMIT_NONE`` are left out of the JSON when None (the parts of a plant
+    a record does not identify).
+    """
+
+    _OMIT_NONE: ClassVar[frozenset[str]] = frozenset()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's JSON (floats, lists, dicts, None)."""
+        d: dict[str, Any] = {}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            if v is None and f.name in self._OMIT_NONE:
+                continue
+            d[f.name] = json_ready(v, _as_dict)
+        return d
+
+    def __getitem__(self, key: str) -> Any:
+        if key in {f.name for f in dataclasses.fields(self)}:  # type: ignore[arg-type]
+            return getattr(self, key)
+        raise KeyError(key)
+
+
+def _as_dict(value: Any) -> Any:
+    return value.to_dict() if isinstance(value, Result) else NotImplemented
+
+
+@dataclass(frozen=True)
+class Estimate(Result):
+    """A parameter's estimate and its 95 % interval, in the parameter's SI unit."""
+
+    value: float = out(unit="the parameter's SI unit", help="The estimate")
+    low: float = out(unit="the parameter's SI unit", help="Low end of the 95 % interval")
+    high: float = out(unit="the parameter's SI unit", help="High end of the 95 % interval")
+
+    def pair(self) -> list[float]:
+        """[low, high] (the uncertainty block's form)."""
+        return [self.low, self.high]
+
+
+@dataclass(frozen=True)
+class Fit(Result):
+    """How well the model explains the record."""
+
+    nrmse: float = out(
+        help="‖measured − predicted‖/‖measured − its mean‖ (0: perfect; for the cantilever, "
+        "of the PSD in the fitted band)"
+    )
+    whiteness_p: float | None = out(
+        required=False,
+        help="Ljung-Box p-value that the residuals are white (small: coloured residuals, "
+        "which the robust intervals account for); null when undefined",
+    )
+    samples: int = out("int", help="Samples (or PSD bins) that entered the fit (count)")
+    iterations: int = out("int", help="Levenberg-Marquardt iterations (count)")
+
+
+@dataclass(frozen=True)
+class Warning(Result):  # noqa: A001 - the contract's name
+    """Something an experimentalist should look at before trusting the estimates."""
+
+    code: str = out("str", help="A stable identifier of the warning")
+    message: str = out("str", help="What was seen, and what to do")
+
+
+@dataclass(frozen=True)
+class IdentifiedPlant(Result):
+    """The plant fields a record identifies (the others are absent: the tuning's defaults)."""
+
+    mv: float | None = out(required=False, unit="kg", help="Mass of the haptic master Mv")
+    bv: float | None = out(
+        required=False, unit="N·s/m", help="Viscous friction of the haptic master Bv"
+    )
+    tau1: float | None = out(
+        required=False, unit="s", help="First time constant of the nanotranslator τ1"
+    )
+    tau2: float | None = out(
+        required=False, unit="s", help="Second time constant of the nanotranslator τ2"
+    )
+    te: float | None = out(
+        required=False, unit="s", help="Sampling period of the coupling Te (the record's)"
+    )
+
+    _OMIT_NONE = frozenset({"mv", "bv", "tau1", "tau2", "te"})
+
+
+@dataclass(frozen=True)
+class IdentifiedUncertainty(Result):
+    """[min, max] of each identified plant field: its 95 % interval (absent: not identified)."""
+
+    mv: list[float] | None = out("list", item="pair", unit="kg", help="[min, max] of Mv")
+    bv: list[float] | None = out("list", item="pair", unit="N·s/m", help="[min, max] of Bv")
+    tau1: list[float] | None = out("list", item="pair", unit="s", help="[min, max] of τ1")
+    tau2: list[float] | None = out("list", item="pair", unit="s", help="[min, max] of τ2")
+
+    _OMIT_NONE = frozenset({"mv", "bv", "tau1", "tau2"})
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if getattr(self, f.name) == []:
+                object.__setattr__(self, f.name, None)
+
+
+@dataclass(frozen=True)
+class MasterEstimates(Result):
+    """The haptic master V(s) = 1/(Mv·s + Bv)."""
+
+    mv: Estimate = out("group", group=Estimate, help="Mass Mv (kg)")
+    bv: Estimate = out("group", group=Estimate, help="Viscous friction Bv (N·s/m)")
+
+
+@dataclass(frozen=True)
+class StageEstimates(Result):
+    """The nanotranslator K·e^(−s·d)/((τ1·s + 1)(τ2·s + 1)), τ1 ≥ τ2."""
+
+    tau1: Estimate = out("group", group=Estimate, help="Slow time constant τ1 (s)")
+    tau2: Estimate = out("group", group=Estimate, help="Fast time constant τ2 (s)")
+    gain: Estimate = out(
+        "group", group=Estimate, help="Static gain K (dimensionless; the model has K = 1)"
+    )
+    delay: Estimate = out(
+        "group",
+        group=Estimate,
+        help="Dead time d (s), a whole number of samples: the interval is the delays the "
+        "record cannot tell apart",
+    )
+
+
+@dataclass(frozen=True)
+class CantileverEstimates(Result):
+    """The cantilever's first flexural mode."""
+
+    kc: Estimate = out(
+        "group", group=Estimate, help="Stiffness kc by the thermal method (N/m)"
+    )
+    f0: Estimate = out("group", group=Estimate, help="Resonance frequency f0 (Hz)")
+    q: Estimate = out("group", group=Estimate, help="Quality factor Q (dimensionless)")
+    kc_sader: Estimate | None = out(
+        "group",
+        group=Estimate,
+        required=False,
+        help="Stiffness by the Sader method (N/m); null without the plan dimensions",
+    )
+    background: Estimate = out(
+        "group", group=Estimate, help="White background of the PSD (m²/Hz)"
+    )
+
+
+@dataclass(frozen=True)
+class MasterResult(Result):
+    """The haptic master identified from a record."""
+
+    kind: str = out("str", help="master")
+    estimates: MasterEstimates = out("group", group=MasterEstimates, help="Mv and Bv")
+    fit: Fit = out("group", group=Fit, help="Fit quality")
+    warnings: list[Warning] = out("list", group=Warning, help="What to look at")
+    plant: IdentifiedPlant = out(
+        "group", group=IdentifiedPlant, help="mv, bv and te, as a tuning's plant takes them"
+    )
+    uncertainty: IdentifiedUncertainty = out(
+        "group",
+        group=IdentifiedUncertainty,
+        help="[min, max] of mv and bv, as a robust tuning's uncertainty takes them",
+    )
+
+
+@dataclass(frozen=True)
+class StageResult(Result):
+    """The nanotranslator identified from a record."""
+
+    kind: str = out("str", help="stage")
+    estimates: StageEstimates = out("group", group=StageEstimates, help="τ1, τ2, gain, delay")
+    fit: Fit = out("group", group=Fit, help="Fit quality")
+    warnings: list[Warning] = out("list", group=Warning, help="What to look at")
+    plant: IdentifiedPlant = out(
+        "group", group=IdentifiedPlant, help="tau1 and tau2, as a tuning's plant takes them"
+    )
+    uncertainty: IdentifiedUncertainty = out(
+        "group",
+        group=IdentifiedUncertainty,
+        help="[min, max] of tau1 and tau2, as a robust tuning's uncertainty takes them",
+    )
+
+
+@dataclass(frozen=True)
+class CantileverResult(Result):
+    """The cantilever calibrated from its thermal noise (and Sader's method)."""
+
+    kind: str = out("str", help="cantilever")
+    estimates: CantileverEstimates = out(
+        "group", group=CantileverEstimates, help="kc, f0, Q, the background and Sader's kc"
+    )
+    fit: Fit = out("group", group=Fit, help="Fit quality of the PSD")
+    warnings: list[Warning] = out("list", group=Warning, help="What to look at")
+    kc: Estimate = out("group", group=Estimate, help="kc and its 95 % interval (N/m)")
