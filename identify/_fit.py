@@ -193,31 +193,39 @@ def noise_spectrum(periodogram: Array, freq: Array) -> Array:
     """A white-plus-flicker noise PSD S(f) = w + c·f^(−α) fitted to a periodogram (Whittle).
 
     The canonical model of a sensor's noise (white: electronics, quantization; flicker:
-    drift), fitted by Whittle's likelihood Σ ln S + P/S (the periodogram's exponential
-    statistics), α in [0, 2.5]. Returns S on ``freq`` (the periodogram's unit).
+    drift), fitted by Whittle's likelihood Σ m·(ln S + P̄/S) on the periodogram averaged in
+    about 80 log-spaced bands of m bins each (S is smooth within a band), α in [0, 2.5].
+    Returns S on ``freq`` (the periodogram's unit).
     """
     from scipy.optimize import minimize
 
-    p = np.maximum(periodogram, 1e-300)
-    w0 = float(np.median(p[p.size // 2 :])) if p.size > 4 else float(np.mean(p))
-    c0 = max(float(np.median(p[: max(2, p.size // 50)])) - w0, 1e-3 * w0) * float(
-        np.median(freq[: max(2, freq.size // 50)])
-    )
-    lf = np.log(freq)
+    k = freq.size
+    edges = np.unique(np.geomspace(1, k + 1, 81).astype(np.int64)) - 1
+    edges[-1] = k
+    counts = np.diff(edges).astype(np.float64)
+    csum = np.concatenate([[0.0], np.cumsum(periodogram)])
+    pbar = np.maximum((csum[edges[1:]] - csum[edges[:-1]]) / counts, 1e-300)
+    lsum = np.concatenate([[0.0], np.cumsum(np.log(freq))])
+    lf = (lsum[edges[1:]] - lsum[edges[:-1]]) / counts
+    ref = float(np.median(pbar))
+    pn = pbar / ref
 
     def nll(x: Array) -> float:
-        s = np.exp(x[0]) + np.exp(x[1] - x[2] * lf)
-        return float(np.sum(np.log(s) + p / s)) / p.size
+        a = min(max(x[2], 0.0), 2.5)
+        sj = np.exp(x[0]) + np.exp(x[1] - a * lf)
+        return float(np.sum(counts * (np.log(sj) + pn / sj))) / float(counts.sum())
 
+    top = float(np.median(pn[pn.size // 2 :]))
     best = None
     for a0 in (0.5, 1.0, 2.0):
-        x0 = np.array([math.log(max(w0, 1e-300)), math.log(max(c0, 1e-300)), a0])
-        r = minimize(nll, x0, method="L-BFGS-B", bounds=[(None, None), (None, None), (0.0, 2.5)])
+        x0 = np.array([math.log(max(top, 1e-300)), math.log(max(top, 1e-300)) + a0 * lf[0], a0])
+        r = minimize(nll, x0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-10})
         if best is None or r.fun < best.fun:
             best = r
     assert best is not None
     x = best.x
-    return np.asarray(np.exp(x[0]) + np.exp(x[1] - x[2] * lf))
+    a = min(max(x[2], 0.0), 2.5)
+    return np.asarray(ref * (np.exp(x[0]) + np.exp(x[1] - a * np.log(freq))))
 
 
 @dataclass(frozen=True)
