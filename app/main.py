@@ -21,7 +21,7 @@ from . import errors, openapi
 from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
 from .metrics import Metrics
 from .middleware import Auth, BodyLimit, Observe
-from .routes import analyze, meta, pareto, plots, simulate, sweep, sweeps, tune
+from .routes import analyze, identify, meta, pareto, plots, simulate, sweep, sweeps, tune
 from .routes.common import require_api_key
 from .routes.page import install_page
 from .settings import Settings
@@ -124,6 +124,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "description": "The approach-retract in time, and the controller to embed.",
             },
             {"name": "plots", "description": "Plots (PNG, SVG) and their data (JSON)."},
+            {
+                "name": "identification",
+                "description": "The rig from its records: haptic master, stage, cantilever.",
+            },
             {"name": "meta", "description": "Defaults, liveness, readiness and metrics."},
         ],
     )
@@ -133,7 +137,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
 
     v1 = [Depends(require_api_key)]
-    for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps):
+    for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps, identify):
         app.include_router(module.router, prefix="/v1", dependencies=v1)
     app.include_router(sweeps.reads, prefix="/v1", dependencies=v1)
     app.include_router(meta.router, prefix="/v1", dependencies=v1)
@@ -148,7 +152,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_methods=["GET", "POST", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
-    app.add_middleware(BodyLimit, limit=cfg.max_body_size)
+    app.add_middleware(
+        BodyLimit,
+        limit=cfg.max_body_size,
+        streamed={identify.PREFIX: cfg.identify_max_body_size},
+    )
     key = cfg.api_key.get_secret_value() if cfg.api_key is not None else None
     app.add_middleware(Auth, key=key)
     app.add_middleware(Observe, metrics=metrics, access_log=cfg.access_log)

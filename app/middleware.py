@@ -137,16 +137,24 @@ class BodyLimit:
 
     A declared Content-Length is checked up front; a body without one (chunked) is counted as
     it arrives and buffered (it is small by construction).
+
+    Paths under a prefix of ``streamed`` (the records of /v1/identify) have a limit of their
+    own and are passed on unbuffered: their routes read them as streams and count.
     """
 
-    def __init__(self, app: ASGIApp, limit: int) -> None:
+    def __init__(self, app: ASGIApp, limit: int, streamed: dict[str, int] | None = None) -> None:
         self.app = app
         self.limit = limit
+        self.streamed = dict(streamed or {})
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        for prefix, limit in self.streamed.items():
+            if scope["path"].startswith(prefix):
+                await self._streamed(limit, scope, receive, send)
+                return
         length = None
         for name, value in scope["headers"]:
             if name == b"content-length":
@@ -180,11 +188,20 @@ class BodyLimit:
 
         await self.app(scope, replay, send)
 
-    async def _reject(self, scope: Scope, receive: Receive, send: Send) -> None:
+    async def _streamed(self, limit: int, scope: Scope, receive: Receive, send: Send) -> None:
+        for name, value in scope["headers"]:
+            if name == b"content-length" and value.isdigit() and int(value) > limit:
+                await self._reject(scope, receive, send, limit)
+                return
+        await self.app(scope, receive, send)
+
+    async def _reject(
+        self, scope: Scope, receive: Receive, send: Send, limit: int | None = None
+    ) -> None:
         response = errors.problem_response(
             413,
             "body-too-large",
-            f"The request body is over the limit of {self.limit} bytes.",
+            f"The request body is over the limit of {limit or self.limit} bytes.",
             instance=scope.get("path"),
             headers={"Connection": "close"},
         )

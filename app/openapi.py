@@ -48,6 +48,15 @@ def _problem_media(schema: dict[str, Any]) -> None:
         components.pop(name, None)
 
 
+def _record_bodies(schema: dict[str, Any]) -> None:
+    """The JSON bodies of /v1/identify/* (their routes read JSON or CSV themselves)."""
+    from .routes.identify import component_schemas
+
+    comps = schema.setdefault("components", {}).setdefault("schemas", {})
+    for name, body in component_schemas().items():
+        comps.setdefault(name, body)
+
+
 def install(app: FastAPI) -> None:
     """Make ``app.openapi()`` return the service's schema (built once)."""
 
@@ -62,6 +71,7 @@ def install(app: FastAPI) -> None:
                 tags=app.openapi_tags,
             )
             _problem_media(s)
+            _record_bodies(s)
             app.openapi_schema = s
         return app.openapi_schema
 

@@ -310,6 +310,44 @@ def _approach(fig: Figure, data: Mapping[str, Any]) -> None:
     fig.suptitle(f"Approach-retract: {state}\n{_subtitle(data)}", fontsize="medium")
 
 
+def _identify(fig: Figure, data: Mapping[str, Any]) -> None:
+    """A record against its model (time: master, stage; PSD: cantilever), and the residuals."""
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 1))
+    x = _arr(data["x"]["values"])
+    meas = _arr(data["measured"]["values"])
+    pred = _arr(data["predicted"]["values"])
+    res = _arr(data["residual"]["values"])
+    xl = f"{data['x']['name']} ({data['x']['unit']})"
+    yl = f"{data['measured']['name']} ({data['measured']['unit']})"
+    if data.get("log"):
+        top.loglog(x, meas, lw=0.6, color="0.5", label="measured")
+        top.loglog(x, pred, lw=1.2, color="C3", label="SHO + white fit")
+        bottom.semilogx(x, meas / pred - 1.0, lw=0.6, color="C0")
+        bottom.set_ylabel("Ŝ/S − 1")
+    else:
+        top.plot(x, meas, lw=0.6, color="0.5", label="measured")
+        top.plot(x, pred, lw=1.0, color="C3", label="model")
+        bottom.plot(x, res, lw=0.6, color="C0")
+        bottom.set_ylabel(f"residual ({data['residual']['unit']})")
+    top.set_ylabel(yl)
+    bottom.set_xlabel(xl)
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    top.legend(fontsize="small")
+    est = (data.get("result") or {}).get("estimates") or {}
+    parts = [
+        f"{k} = {v['value']:.4g} [{v['low']:.4g}, {v['high']:.4g}]"
+        for k, v in est.items()
+        if isinstance(v, Mapping) and k not in ("background",)
+    ]
+    fit = (data.get("result") or {}).get("fit") or {}
+    fig.suptitle(
+        f"Identified {data.get('record', '')}: NRMSE {fit.get('nrmse', float('nan')):.3g}\n"
+        + ", ".join(parts),
+        fontsize="medium",
+    )
+
+
 _DRAW: dict[str, tuple[Callable[[Figure, Mapping[str, Any]], None], tuple[float, float]]] = {
     "bode": (_bode, (11.0, 7.0)),
     "llewellyn": (_llewellyn, (9.0, 7.5)),
@@ -317,6 +355,7 @@ _DRAW: dict[str, tuple[Callable[[Figure, Mapping[str, Any]], None], tuple[float,
     "sweep": (_sweep, (8.5, 7.0)),
     "pareto": (_pareto, (8.0, 6.0)),
     "approach": (_approach, (10.0, 5.5)),
+    "identify": (_identify, (9.0, 6.5)),
 }
 
 

@@ -66,6 +66,12 @@ class Settings(BaseSettings):
     max_body_size: int = Field(
         MIB, ge=1024, description="Largest request body accepted (bytes); larger is a 413."
     )
+    identify_max_body_size: int = Field(
+        256 * MIB,
+        ge=1024,
+        description="Largest body of a record POSTed to /v1/identify/* (bytes; a record of "
+        "1e6 rows fits); larger is a 413.",
+    )
     api_key: SecretStr | None = Field(
         None,
         description="When set, every /v1 route requires 'Authorization: Bearer <key>'.",

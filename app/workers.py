@@ -211,6 +211,22 @@ def _plot(kind: str, fmt: str, options: dict[str, Any]) -> bytes:
     return render(kind, data, fmt)
 
 
+def _identify(
+    kind: str, columns: dict[str, Any], options: dict[str, Any], fmt: str = "json"
+) -> bytes:
+    """A record identified (``bilatune.identify``): the result's JSON, or its plot."""
+    from .. import identify
+
+    if fmt == "json":
+        return _encode(identify.identify(kind, columns, **options).to_dict())
+    data = identify.plot_data(kind, columns, **options)
+    if fmt == "plot-json":
+        return _encode(data)
+    from .plots import render
+
+    return render("identify", data, fmt)
+
+
 def _defaults() -> bytes:
     from .. import solver
 
@@ -229,6 +245,7 @@ _JOBS: dict[str, Callable[..., Any]] = {
     "simulate": _simulate,
     "export": _export,
     "plot": _plot,
+    "identify": _identify,
     "defaults": _defaults,
     "ping": _ping,
 }

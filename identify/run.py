@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..models._json import json_ready
 from ..models._validate import ValidationError, specs
 from ._common import Series
 from .cantilever import fit_cantilever
@@ -102,7 +103,7 @@ def _decimate(n: int) -> slice:
     return slice(None, None, max(1, -(-n // PLOT_POINTS)))
 
 
-def plot_data(kind: str, columns: Mapping[str, Any], **options: Any) -> dict[str, Any]:
+def plot_data(kind: str, columns: Mapping[str, Any], **options: Any) -> Any:
     """What the ``identify`` plot shows: measured against predicted, and the residuals.
 
     Returns the result's JSON under ``result`` and the series (decimated to at most
@@ -113,7 +114,7 @@ def plot_data(kind: str, columns: Mapping[str, Any], **options: Any) -> dict[str
     cut = _decimate(s.x.size)
     used = s.used if s.used is not None else np.ones(s.x.size, dtype=bool)
     residual = np.where(used, s.measured - s.predicted, np.nan)
-    return {
+    return json_ready({
         "kind": "identify",
         "record": kind,
         "result": result.to_dict(),
@@ -123,7 +124,7 @@ def plot_data(kind: str, columns: Mapping[str, Any], **options: Any) -> dict[str
         "residual": {"name": "residual", "unit": s.y_unit, "values": residual[cut]},
         "fitted": used[cut].tolist(),
         "log": kind == "cantilever",
-    }
+    })
 
 
 def combine(

@@ -1,5 +1,5 @@
 """The service's routers, one per resource."""
 
-from . import analyze, meta, pareto, plots, simulate, sweep, tune
+from . import analyze, identify, meta, pareto, plots, simulate, sweep, tune
 
-__all__ = ["analyze", "meta", "pareto", "plots", "simulate", "sweep", "tune"]
+__all__ = ["analyze", "identify", "meta", "pareto", "plots", "simulate", "sweep", "tune"]
