@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import itertools
+import json
 import sys
 import time
 from collections.abc import Iterator
@@ -24,6 +25,7 @@ __all__ = [
     "EXIT_OK",
     "analyze",
     "export",
+    "identify",
     "pareto",
     "plot",
     "serve",
@@ -49,18 +51,111 @@ def _use(args: argparse.Namespace, options: list[CliOption], extra: dict[str, st
     args.cli_extra = extra
 
 
+def _record(kind: str, path: str, options: dict[str, Any] | None = None) -> Any:
+    """A CSV record identified (its errors name the file)."""
+    from ... import identify as idf
+
+    try:
+        if path == "-":
+            columns = idf.read_csv(sys.stdin.buffer.read())
+        else:
+            with open(path, "rb") as fh:
+                columns = idf.read_csv(iter(lambda: fh.read(1 << 20), b""))
+    except OSError as e:
+        raise UsageError(f"{path}: {e.strerror or e}") from None
+    try:
+        return idf.identify(kind, columns, **(options or {}))
+    except ValueError as e:
+        field = getattr(e, "field", None)
+        reason = getattr(e, "reason", None) or str(e)
+        raise UsageError(f"{path}: {field + ': ' if field else ''}{reason}") from None
+
+
+def _tune_with_records(opts: dict[str, Any], paths: list[str]) -> dict[str, Any]:
+    """The tuning's request completed by three records (the user's options win)."""
+    from ... import identify as idf
+    from ...solver.requests import TUNE
+
+    m, s, c = (_record(k, p) for k, p in zip(("master", "stage", "cantilever"), paths,
+                                              strict=True))
+    got = idf.combine(m, s, c)
+    opts.setdefault("kc", got["kc"])
+    opts["plant"] = {**got["plant"], **opts.get("plant", {})}
+    lo, hi = got["kc_interval"]
+    lines = [
+        f"identified: mv {m.plant.mv:.4g} kg, bv {m.plant.bv or float('nan'):.4g} N·s/m, "
+        f"te {m.plant.te:.4g} s; tau1 {s.plant.tau1:.4g} s, tau2 {s.plant.tau2:.4g} s; "
+        f"kc {got['kc']:.4g} N/m [{lo:.4g}, {hi:.4g}]",
+    ]
+    for r in (m, s, c):
+        lines += [f"  warning ({r.kind}): {w.code}: {w.message}" for w in r.warnings]
+    if "uncertainty" in TUNE.fields:
+        opts.setdefault("uncertainty", got["uncertainty"])
+        lines.append("robust tuning over the identified 95 % intervals")
+    else:
+        lines.append(
+            "note: this build has no robust tuning; tuned at the identified plant, the "
+            f"uncertainty is passed on: {got['uncertainty']}"
+        )
+    print("\n".join(lines), file=sys.stderr)
+    return opts
+
+
 def tune(args: argparse.Namespace) -> int:
-    """``bilatune tune``: certified gains for one cantilever."""
+    """``bilatune tune``: certified gains for one cantilever (or from three records)."""
     from ... import solver
 
     opts = collect(args, OPTIONS["tune"])
     _use(args, OPTIONS["tune"], {})
+    if args.records:
+        opts = _tune_with_records(opts, list(args.records))
+    elif "kc" not in opts:
+        raise UsageError("--kc: required (or --records MASTER STAGE THERMAL)")
     d = solver.tune(**opts).to_dict()
     if args.json:
         print_json(d)
     else:
         print(format_result(d))
     return EXIT_OK if d.get("status") == "optimal" else EXIT_INFEASIBLE
+
+
+def identify(args: argparse.Namespace) -> int:
+    """``bilatune identify KIND FILE``: a record's estimates with their 95 % intervals."""
+    from .parser import IDENTIFY_OPTIONS
+
+    options = IDENTIFY_OPTIONS[args.kind]
+    opts = collect(args, options)
+    _use(args, options, {})
+    if args.plot:
+        fmt = PLOT_FORMATS.get(Path(args.plot).suffix.lower())
+        if fmt is None:
+            raise UsageError(f"--plot: {args.plot}: the file must end in .png or .svg")
+    r = _record(args.kind, args.file, opts)
+    d = r.to_dict()
+    if args.plot:
+        from ... import identify as idf
+        from ..plots import render
+
+        with open(args.file, "rb") if args.file != "-" else contextlib.nullcontext(
+            sys.stdin.buffer
+        ) as fh:
+            columns = idf.read_csv(fh.read())
+        Path(args.plot).write_bytes(render("identify", idf.plot_data(args.kind, columns, **opts),
+                                           fmt))
+    if args.json:
+        print_json(d)
+        return EXIT_OK
+    print(f"{args.kind}: NRMSE {d['fit']['nrmse']:.3g}, {d['fit']['samples']} samples, "
+          f"whiteness p {d['fit']['whiteness_p'] if d['fit']['whiteness_p'] is not None else 'n/a'}")
+    for name, e in d["estimates"].items():
+        if e is not None:
+            print(f"  {name:<10} {e['value']:<12.6g} [{e['low']:.6g}, {e['high']:.6g}]")
+    for w in d["warnings"]:
+        print(f"  warning: {w['code']}: {w['message']}")
+    if "plant" in d:
+        print(f"  plant: {json.dumps(d['plant'])}")
+        print(f"  uncertainty: {json.dumps(d['uncertainty'])}")
+    return EXIT_OK
 
 
 def analyze(args: argparse.Namespace) -> int:

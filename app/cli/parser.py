@@ -1,4 +1,4 @@
-"""The ``bilatune`` argument parser: eight subcommands whose options are the engine's fields.
+"""The ``bilatune`` argument parser: subcommands whose options are the engine's fields.
 
 Each command's options come from its ``solver.requests.RequestDef`` (``options_for``); the
 tables below are the command line's own: which request a command takes, the flag of each
@@ -26,9 +26,11 @@ from ...solver.requests import (
     SWEEP,
     TUNE,
 )
+from ...identify.run import KINDS
+from ...models._validate import specs
 from .options import CliOption, add_options, count, integer, options_for
 
-__all__ = ["EXIT_BAD_ARGS", "OPTIONS", "PLOT_OPTIONS", "PROG", "build_parser"]
+__all__ = ["EXIT_BAD_ARGS", "IDENTIFY_OPTIONS", "OPTIONS", "PLOT_OPTIONS", "PROG", "build_parser"]
 
 PROG = "bilatune"
 EXIT_BAD_ARGS = 2
@@ -50,6 +52,15 @@ PLOT_OPTIONS: dict[str, list[CliOption]] = {
     "sweep": options_for(PLOT_SWEEP, skip={"kc"}),
     "pareto": options_for(PLOT_PARETO, flags={"points": "--front-points"}),
     "approach": options_for(PLOT_APPROACH),
+}
+
+#: Each identification's options (its scalars: ``identify.options``).
+IDENTIFY_OPTIONS: dict[str, list[CliOption]] = {
+    kind: [
+        CliOption(spec.flag or "--" + name.replace("_", "-"), name, spec, f"{kind} options")
+        for name, spec in specs(k.options).items()
+    ]
+    for kind, k in KINDS.items()
 }
 
 
@@ -87,7 +98,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``bilatune`` argument parser with its eight subcommands."""
+    """The ``bilatune`` argument parser with its subcommands."""
     from . import commands
 
     parser = _Parser(
@@ -100,8 +111,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune", help="tune certified gains for one cantilever")
     p.add_argument("--json", action="store_true", help="print the contract's result JSON")
-    add_options(p, OPTIONS["tune"], required={"kc"}, hertz=True)
+    p.add_argument(
+        "--records",
+        nargs=3,
+        metavar=("MASTER", "STAGE", "THERMAL"),
+        help="identify the plant and kc from three CSV records (the haptic master, the stage, "
+        "the cantilever's thermal noise) and tune with them (--kc then optional)",
+    )
+    add_options(p, OPTIONS["tune"], hertz=True)
     p.set_defaults(run=commands.tune)
+
+    p = sub.add_parser("identify", help="identify the master, the stage or the cantilever")
+    kinds = p.add_subparsers(dest="kind", metavar="kind", required=True)
+    for kind, opts in IDENTIFY_OPTIONS.items():
+        k = kinds.add_parser(kind, help=KINDS[kind].summary)
+        k.add_argument("file", metavar="FILE", help="the record: a CSV with a header ('-': stdin)")
+        k.add_argument("--json", action="store_true", help="print the result's JSON")
+        k.add_argument("--plot", metavar="FILE", help="draw the fit to FILE (.png or .svg)")
+        add_options(k, opts)
+        k.set_defaults(run=commands.identify)
 
     p = sub.add_parser("analyze", help="stability and transparency report of given gains")
     p.add_argument(
