@@ -165,7 +165,7 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
             f"the static gain is {gain.value:.4g} (interval {gain.low:.4g}-{gain.high:.4g}), "
             "the model's is 1: the sensor's or the reference's calibration differs",
         )
-    if d_best > 0:
+    if min(tied) > 0:
         warnings.add(
             "dead_time",
             f"a dead time of {d_best} sample(s) ({d_best * te:.3g} s) fits better than none: "
