@@ -20,6 +20,7 @@ BENCHES = [
     ("service.py",),
     ("cli_sweep.py",),
     ("client.py",),
+    ("bench_identify.py",),
 ]
 
 

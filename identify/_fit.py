@@ -75,12 +75,19 @@ class SeparableFit:
         return np.concatenate([self.beta, self.eta])
 
 
-def _solve(phi: Array, y: Array) -> Array:
-    """Least squares with column scaling (the columns differ by orders of magnitude)."""
+def _gram_solve(phi: Array, rhs: Array) -> Array:
+    """(ΦᵀΦ)⁻¹·Φᵀ·rhs with column scaling, by the normal equations (m is small, N large)."""
     scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))
     scale[scale == 0.0] = 1.0
-    beta = np.linalg.lstsq(phi / scale, y, rcond=None)[0]
-    return np.asarray(beta / scale)
+    gram = (phi.T @ phi) / np.outer(scale, scale)
+    out = np.linalg.lstsq(gram, (phi.T @ rhs) / (scale if rhs.ndim == 1 else scale[:, None]),
+                          rcond=1e-13)[0]
+    return np.asarray(out / (scale if rhs.ndim == 1 else scale[:, None]))
+
+
+def _solve(phi: Array, y: Array) -> Array:
+    """Least squares for the linear parameters (normal equations with column scaling)."""
+    return _gram_solve(phi, y)
 
 
 def separable_fit(
@@ -124,13 +131,20 @@ def separable_fit(
     q = eta.size
     lo = np.full(q, -np.inf) if lower is None else np.asarray(lower, dtype=np.float64)
     hi = np.full(q, np.inf) if upper is None else np.asarray(upper, dtype=np.float64)
-    sel = slice(None) if use is None else use
+    sel = None if use is None or bool(np.all(use)) else use
     w = None if weights is None else np.asarray(weights, dtype=np.float64)
-    yw = y[sel] if w is None else y[sel] * w
+
+    def rows(m: Array) -> Array:
+        out = m if sel is None else m[sel]
+        if w is not None:
+            out = out * (w if out.ndim == 1 else w[:, None])
+        return out
+
+    yw = rows(y)
 
     def evaluate(e: Array) -> tuple[Array, Array, Array, float]:
         phi_all = basis(e)
-        phi = phi_all[sel] if w is None else phi_all[sel] * w[:, None]
+        phi = rows(phi_all)
         beta = _solve(phi, yw)
         r = yw - phi @ beta
         return phi_all, phi, beta, float(r @ r)
@@ -144,9 +158,7 @@ def separable_fit(
             e2 = e.copy()
             e2[j] = e[j] + h if e[j] + h <= hi[j] else e[j] - h
             step = e2[j] - e[j]
-            p2 = basis(e2)
-            p2 = p2[sel] if w is None else p2[sel] * w[:, None]
-            cols[:, j] = (p2 @ beta - base) / step
+            cols[:, j] = (rows(basis(e2) @ beta) - base) / step
         return cols
 
     phi_all, phi, beta, rss = evaluate(eta)
@@ -155,10 +167,7 @@ def separable_fit(
     for it in range(1, max_iter + 1):  # noqa: B007 - the count is returned
         d = columns(eta, phi, beta)
         # Kaufman's Jacobian of the projected residual: (I − P_Φ)·∂(Φβ)/∂η.
-        scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))
-        scale[scale == 0.0] = 1.0
-        qmat, _ = np.linalg.qr(phi / scale)
-        jk = d - qmat @ (qmat.T @ d)
+        jk = d - phi @ _gram_solve(phi, d)
         r = yw - phi @ beta
         g = jk.T @ r
         h = jk.T @ jk
@@ -175,7 +184,7 @@ def separable_fit(
                 mu = max(mu / 10.0, 1e-12)
                 break
             mu *= 10.0
-        if not improved or change < rtol or drop < rtol * 1e-2:
+        if not improved or change < rtol or drop < rtol * 1e-3:
             break
     d = columns(eta, phi, beta)
     r = yw - phi @ beta
@@ -189,13 +198,13 @@ def separable_fit(
     )
 
 
-def noise_spectrum(periodogram: Array, freq: Array) -> Array:
+def noise_spectrum(periodogram: Array, freq: Array, at: Array | None = None) -> Array:
     """A white-plus-flicker noise PSD S(f) = w + c·f^(−α) fitted to a periodogram (Whittle).
 
     The canonical model of a sensor's noise (white: electronics, quantization; flicker:
     drift), fitted by Whittle's likelihood Σ m·(ln S + P̄/S) on the periodogram averaged in
     about 80 log-spaced bands of m bins each (S is smooth within a band), α in [0, 2.5].
-    Returns S on ``freq`` (the periodogram's unit).
+    Returns S on ``at`` (default ``freq``; the periodogram's unit).
     """
     from scipy.optimize import minimize
 
@@ -225,7 +234,8 @@ def noise_spectrum(periodogram: Array, freq: Array) -> Array:
     assert best is not None
     x = best.x
     a = min(max(x[2], 0.0), 2.5)
-    return np.asarray(ref * (np.exp(x[0]) + np.exp(x[1] - a * np.log(freq))))
+    where = freq if at is None else at
+    return np.asarray(ref * (np.exp(x[0]) + np.exp(x[1] - a * np.log(where))))
 
 
 @dataclass(frozen=True)
@@ -269,8 +279,13 @@ def spectral_fit(
     lower: Array | None = None,
     upper: Array | None = None,
     taper: float = 0.1,
+    head: tuple[int, Basis] | None = None,
 ) -> WhitenedFit:
     """Output-error fit, then generalized least squares weighted by the noise's spectrum.
+
+    ``head`` = (m, the basis of the first m samples): the output-error fit and the noise
+    model on that prefix of a long record (the noise model is a PSD per normalized
+    frequency, the same on the whole record), the weighted fit on all of it.
 
     The output-error fit is unbiased whatever the noise, but with flicker (1/f) noise its
     residuals are so persistent that no time-domain HAC estimate from one record is honest.
@@ -283,19 +298,25 @@ def spectral_fit(
     the weighted problem's σ²·(JᵀJ)⁻¹ (see ``_classical_covariance``).
     """
     n = y.size
-    fit0 = separable_fit(basis, eta0, y, use=use, lower=lower, upper=upper)
+    # The output-error fit (a start, and the residual the noise model is fitted to) on a
+    # prefix of a long record: the noise model is a PSD per normalized frequency, the same
+    # on the whole record.
+    m0, basis0 = head if head is not None and head[0] < n else (n, basis)
+    fit0 = separable_fit(basis0, eta0, y[:m0], use=use[:m0], lower=lower, upper=upper)
     phi0 = basis(fit0.eta)
-    pred0 = phi0 @ fit0.beta
+    beta0 = _solve(phi0[use], y[use])
+    pred0 = phi0 @ beta0
     const = np.ptp(phi0, axis=0) == 0.0
     keep = ~const
     # Left-out samples take the output-error prediction: holes in the window would spread
     # the flicker's power across the spectrum.
     y = np.where(use, y, pred0)
-    win = _tukey(n, taper)
-    r = (y - pred0) * win
+    win0 = _tukey(m0, taper)
+    r = (y[:m0] - pred0[:m0]) * win0
+    pxx = np.abs(np.fft.rfft(r)[1:]) ** 2 / float(win0 @ win0)
     freq = np.fft.rfftfreq(n)[1:]
-    pxx = np.abs(np.fft.rfft(r)[1:]) ** 2 / float(win @ win)
-    wk = 1.0 / np.sqrt(noise_spectrum(pxx, freq))
+    wk = 1.0 / np.sqrt(noise_spectrum(pxx, np.fft.rfftfreq(m0)[1:], freq))
+    win = _tukey(n, taper)
 
     def transform(m: Array) -> Array:
         spec = np.fft.rfft(m * (win if m.ndim == 1 else win[:, None]), axis=0)[1:]
@@ -305,7 +326,10 @@ def spectral_fit(
     def basis_f(e: Array) -> Array:
         return transform(basis(e)[:, keep])
 
-    fit = separable_fit(basis_f, fit0.eta, transform(y), lower=lower, upper=upper)
+    # From the output-error estimate a few steps reach the optimum to well within its
+    # standard error (1e-7 relative).
+    fit = separable_fit(basis_f, fit0.eta, transform(y), lower=lower, upper=upper,
+                        max_iter=4, rtol=1e-7)
     cov_k = _classical_covariance(fit)
     phi = basis(fit.eta)
     beta = np.zeros(phi.shape[1])

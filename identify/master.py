@@ -42,6 +42,8 @@ MAX_SPEED = 20.0
 MAX_FORCE = 500.0
 #: Samples of the prefix on which the starting λ is searched (count).
 _GRID_SAMPLES = 20_000
+#: Samples of the prefix on which the output-error fit and the noise model are made (count).
+_HEAD_SAMPLES = 100_000
 
 
 def _phi1(x: Array | float) -> Array:
@@ -68,14 +70,25 @@ def _basis(force: Array, te: float, velocity: bool) -> Any:
     def basis(eta: Array) -> Array:
         lam = float(eta[0])
         p, a, b = _coefficients(lam, te)
+        # Columns written in place, column-major (each contiguous for the filters and FFTs).
+        out = np.empty((n, 2 if velocity else 3), order="F")
         g = signal.lfilter([0.0, a], [1.0, -p], force)
         if velocity:
-            return np.column_stack([np.exp(-lam * te * k), g])
-        s = np.empty(n)
-        s[0] = 0.0
-        np.cumsum(a * g[:-1] + b * force[:-1], out=s[1:])
-        free = k * te * _phi1(lam * te * k)  # (1 − p^k)/λ
-        return np.column_stack([np.ones(n), free, s])
+            np.exp(-lam * te * k, out=out[:, 0])
+            out[:, 1] = g
+            return out
+        out[:, 0] = 1.0
+        if abs(lam) * te > 1e-12:  # (1 − p^k)/λ, k·Te at λ = 0
+            np.multiply(k, -lam * te, out=out[:, 1])
+            np.expm1(out[:, 1], out=out[:, 1])
+            out[:, 1] /= -lam
+        else:
+            np.multiply(k, te, out=out[:, 1])
+        g *= a
+        g += b * force
+        out[0, 2] = 0.0
+        np.cumsum(g[:-1], out=out[1:, 2])
+        return out
 
     return basis
 
@@ -184,8 +197,9 @@ def fit_master(
         rss = float(r @ r)
         if rss < best_rss:
             best, best_rss = float(lam), rss
+    m0 = min(n, _HEAD_SAMPLES)
     wf = spectral_fit(basis, np.array([best]), y, use=use, lower=np.array([lo]),
-                      upper=np.array([hi]))
+                      upper=np.array([hi]), head=(m0, _basis(ff[:m0], te, velocity_out)))
     cov = wf.covariance
     mu, lam = float(wf.beta[-1]), float(wf.eta[0])
     i_mu, i_lam = wf.beta.size - 1, wf.beta.size

@@ -148,7 +148,9 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
     # The delays the record cannot tell apart: a residual within χ²(1, 95 %) of the best.
     tied = [d for d, v in enumerate(rss_d) if v - rss_d[d_best] <= 3.84 * sigma2]
     basis = _basis(r, te, d_best)
-    wf = spectral_fit(basis, etas[d_best], y, use=use, lower=lo, upper=hi)
+    m0 = min(n, 100_000)
+    wf = spectral_fit(basis, etas[d_best], y, use=use, lower=lo, upper=hi,
+                      head=(m0, _basis(r[:m0], te, d_best)))
     cov = wf.covariance
     e1, e2 = float(wf.eta[0]), float(wf.eta[1])
     s1, s2 = math.sqrt(max(cov[4, 4], 0.0)), math.sqrt(max(cov[5, 5], 0.0))
