@@ -3,11 +3,20 @@ arguments, the service's schema and query parameters, and the command line's fla
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 from ..models._validate import quantity, validate
 
 __all__ = ["DETECTIONS", "CantileverOptions", "MasterOptions", "StageOptions"]
+
+
+def _example(field: Any, example: Any) -> Any:
+    """``field`` with a typical value for the documentation (where its default is null)."""
+    spec = dataclasses.replace(field.metadata["spec"], example=example)
+    return dataclasses.field(default=field.default, metadata={"spec": spec})
+
 
 #: How the deflection was detected (the thermal method's correction, see ``cantilever``).
 DETECTIONS = ("optical_lever", "displacement", "none")
@@ -17,13 +26,16 @@ DETECTIONS = ("optical_lever", "displacement", "none")
 class MasterOptions:
     """Options of the haptic master's fit."""
 
-    force_limit: float | None = quantity(
-        None,
-        unit="N",
-        help="The device's force limit: samples at it count as saturated; null infers the "
-        "rails from the record",
-        gt=0,
-        nullable=True,
+    force_limit: float | None = _example(
+        quantity(
+            None,
+            unit="N",
+            help="The device's force limit: samples at it count as saturated; null infers "
+            "the rails from the record",
+            gt=0,
+            nullable=True,
+        ),
+        5.0,
     )
 
     def __post_init__(self) -> None:
@@ -34,12 +46,15 @@ class MasterOptions:
 class StageOptions:
     """Options of the nanotranslator's fit."""
 
-    max_delay: float | None = quantity(
-        None,
-        unit="s",
-        help="Longest dead time tried; null: 20 samples (at most a tenth of the record)",
-        ge=0,
-        nullable=True,
+    max_delay: float | None = _example(
+        quantity(
+            None,
+            unit="s",
+            help="Longest dead time tried; null: 20 samples (at most a tenth of the record)",
+            ge=0,
+            nullable=True,
+        ),
+        0.002,
     )
 
     def __post_init__(self) -> None:
@@ -51,13 +66,16 @@ class CantileverOptions:
     """Options of the cantilever's calibration (thermal noise, then Sader)."""
 
     temperature: float = quantity(295.0, unit="K", help="Temperature of the cantilever", gt=0)
-    invols: float | None = quantity(
-        None,
-        unit="m/V",
-        help="Inverse optical lever sensitivity InvOLS when the deflection is in V; null: "
-        "the deflection is in m",
-        gt=0,
-        nullable=True,
+    invols: float | None = _example(
+        quantity(
+            None,
+            unit="m/V",
+            help="Inverse optical lever sensitivity InvOLS when the deflection is in V; null: "
+            "the deflection is in m",
+            gt=0,
+            nullable=True,
+        ),
+        5e-8,
     )
     invols_error: float = quantity(
         0.0, unit="m/V", help="Standard uncertainty (1σ) of the InvOLS", ge=0
@@ -71,29 +89,57 @@ class CantileverOptions:
         "Butt & Jaschke), displacement (the tip's true displacement: 0.971·kB·T/<z²>), or "
         "none (a single-mode oscillator: kB·T/<z²>)",
     )
-    length: float | None = quantity(
-        None, unit="m", help="Length of the rectangular lever (Sader); null: no Sader", gt=0,
-        nullable=True,
+    length: float | None = _example(
+        quantity(
+            None,
+            unit="m",
+            help="Length of the rectangular lever (Sader); null: no Sader",
+            gt=0,
+            nullable=True,
+        ),
+        2e-4,
     )
-    width: float | None = quantity(
-        None, unit="m", help="Width of the rectangular lever (Sader); null: no Sader", gt=0,
-        nullable=True,
+    width: float | None = _example(
+        quantity(
+            None,
+            unit="m",
+            help="Width of the rectangular lever (Sader); null: no Sader",
+            gt=0,
+            nullable=True,
+        ),
+        3e-5,
     )
-    length_error: float = quantity(0.0, unit="m", help="Standard uncertainty (1σ) of the length", ge=0)
-    width_error: float = quantity(0.0, unit="m", help="Standard uncertainty (1σ) of the width", ge=0)
+    length_error: float = quantity(
+        0.0, unit="m", help="Standard uncertainty (1σ) of the length", ge=0
+    )
+    width_error: float = quantity(
+        0.0, unit="m", help="Standard uncertainty (1σ) of the width", ge=0
+    )
     fluid_density: float = quantity(
         1.18, unit="kg/m³", help="Density of the surrounding fluid (air at 295 K, 1 atm)", gt=0
     )
     fluid_viscosity: float = quantity(
         1.83e-5, unit="Pa·s", help="Dynamic viscosity of the fluid (air at 295 K)", gt=0
     )
-    f_min: float | None = quantity(
-        None, unit="Hz", help="Low end of the fitted band; null: chosen around the resonance",
-        gt=0, nullable=True,
+    f_min: float | None = _example(
+        quantity(
+            None,
+            unit="Hz",
+            help="Low end of the fitted band; null: chosen around the resonance",
+            gt=0,
+            nullable=True,
+        ),
+        5e4,
     )
-    f_max: float | None = quantity(
-        None, unit="Hz", help="High end of the fitted band; null: chosen around the resonance",
-        gt=0, nullable=True,
+    f_max: float | None = _example(
+        quantity(
+            None,
+            unit="Hz",
+            help="High end of the fitted band; null: chosen around the resonance",
+            gt=0,
+            nullable=True,
+        ),
+        9e4,
     )
 
     def __post_init__(self) -> None:

@@ -141,10 +141,10 @@ class IdentifiedPlant(Result):
 class IdentifiedUncertainty(Result):
     """[min, max] of each identified plant field: its 95 % interval (absent: not identified)."""
 
-    mv: list[float] | None = out("list", item="pair", unit="kg", help="[min, max] of Mv")
-    bv: list[float] | None = out("list", item="pair", unit="N·s/m", help="[min, max] of Bv")
-    tau1: list[float] | None = out("list", item="pair", unit="s", help="[min, max] of τ1")
-    tau2: list[float] | None = out("list", item="pair", unit="s", help="[min, max] of τ2")
+    mv: list[float] | None = out("list", item="float", unit="kg", help="[min, max] of Mv")
+    bv: list[float] | None = out("list", item="float", unit="N·s/m", help="[min, max] of Bv")
+    tau1: list[float] | None = out("list", item="float", unit="s", help="[min, max] of τ1")
+    tau2: list[float] | None = out("list", item="float", unit="s", help="[min, max] of τ2")
 
     _OMIT_NONE = frozenset({"mv", "bv", "tau1", "tau2"})
 

@@ -191,7 +191,7 @@ class RecordRoute:
             return problem_response(e.status, e.slug, e.detail, instance=path, headers=e.headers,
                                     errors=e.errors, extra=e.extra)
         except TooManyRowsError as e:
-            return problem_response(413, "too-many-rows", str(e), instance=path)
+            return problem_response(413, "body-too-large", str(e), instance=path)
         except ValueError as e:
             field = getattr(e, "field", None)
             reason = getattr(e, "reason", None) or str(e)

@@ -34,6 +34,9 @@ ROUTES = {
     ("post", "/v1/plots/approach"): "plotApproach",
     ("post", "/v1/simulate"): "simulate",
     ("post", "/v1/export"): "exportController",
+    ("post", "/v1/identify/master"): "identifyMaster",
+    ("post", "/v1/identify/stage"): "identifyStage",
+    ("post", "/v1/identify/cantilever"): "identifyCantilever",
 }
 #: A unit in parentheses, or "(count)"/"(dimensionless)"; e.g. "(N/m)", "(m/(N·s))".
 UNIT = re.compile(r"\((?:[^()]|\([^()]*\))+\)")
