@@ -28,8 +28,9 @@ N = 1_000_000
 PAPER = Plant()
 
 
-def _zoh_position(force: np.ndarray, te: float, mv: float, bv: float, x0: float, v0: float
-                  ) -> np.ndarray:
+def _zoh_position(
+    force: np.ndarray, te: float, mv: float, bv: float, x0: float, v0: float
+) -> np.ndarray:
     lam = bv / mv
     p = math.exp(-lam * te)
     a = -math.expm1(-lam * te) / lam
@@ -55,9 +56,11 @@ def main() -> None:
         return identify.master(t, f, position=y)
 
     r = ours()
-    print(f"identify.master: mv {r.estimates.mv.value:.6g} [{r.estimates.mv.low:.6g}, "
-          f"{r.estimates.mv.high:.6g}] kg, bv {r.estimates.bv.value:.6g} "
-          f"[{r.estimates.bv.low:.6g}, {r.estimates.bv.high:.6g}] N·s/m")
+    print(
+        f"identify.master: mv {r.estimates.mv.value:.6g} [{r.estimates.mv.low:.6g}, "
+        f"{r.estimates.mv.high:.6g}] kg, bv {r.estimates.bv.value:.6g} "
+        f"[{r.estimates.bv.low:.6g}, {r.estimates.bv.high:.6g}] N·s/m"
+    )
     use = y < y.max()
 
     def baseline() -> np.ndarray:
@@ -68,8 +71,10 @@ def main() -> None:
         return np.asarray(popt)
 
     popt = baseline()
-    print(f"curve_fit: mv {popt[0]:.6g} kg, bv {popt[1]:.6g} N·s/m (no interval of its own "
-          "that holds under 1/f noise)")
+    print(
+        f"curve_fit: mv {popt[0]:.6g} kg, bv {popt[1]:.6g} N·s/m (no interval of its own "
+        "that holds under 1/f noise)"
+    )
     ours_s = median_s(ours, repeat=5, warmup=1)
     base_s = median_s(baseline, repeat=5, warmup=1)
     tracemalloc.start()
@@ -77,13 +82,12 @@ def main() -> None:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     print(f"median identify.master, 1e6 samples: {verdict(ours_s, 1.0, 's')}")
-    print(f"median curve_fit (baseline), same record: {base_s:.4g} s; ratio "
-          f"{base_s / ours_s:.2f}x")
-    print(f"peak memory of one identification (tracemalloc): "
-          f"{verdict(peak / 2**20, 200.0, 'MB')}")
+    print(f"median curve_fit (baseline), same record: {base_s:.4g} s; ratio {base_s / ours_s:.2f}x")
+    print(f"peak memory of one identification (tracemalloc): {verdict(peak / 2**20, 200.0, 'MB')}")
 
-    ts, rs, ys = stage_records(Plant(te=1e-4), N, 1, rng, hold=(400, 1600),
-                               sensor=Sensor(white=2e-9, quantum=1e-9))
+    ts, rs, ys = stage_records(
+        Plant(te=1e-4), N, 1, rng, hold=(400, 1600), sensor=Sensor(white=2e-9, quantum=1e-9)
+    )
     st = median_s(lambda: identify.stage(ts, rs[0], ys[0]), repeat=3, warmup=1)
     print(f"median identify.stage, 1e6 samples: {verdict(st, 1.0, 's')}")
     tc, zc = thermal_records(2.4, 70e3, 100.0, 280e3, N, 1, rng, background=1e-28)

@@ -28,8 +28,8 @@ __all__ = [
     "interval",
     "ljung_box",
     "long_run_covariance",
-    "nrmse",
     "noise_spectrum",
+    "nrmse",
     "robust_covariance",
     "separable_fit",
     "spectral_fit",
@@ -80,8 +80,9 @@ def _gram_solve(phi: Array, rhs: Array) -> Array:
     scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))
     scale[scale == 0.0] = 1.0
     gram = (phi.T @ phi) / np.outer(scale, scale)
-    out = np.linalg.lstsq(gram, (phi.T @ rhs) / (scale if rhs.ndim == 1 else scale[:, None]),
-                          rcond=1e-13)[0]
+    out = np.linalg.lstsq(
+        gram, (phi.T @ rhs) / (scale if rhs.ndim == 1 else scale[:, None]), rcond=1e-13
+    )[0]
     return np.asarray(out / (scale if rhs.ndim == 1 else scale[:, None]))
 
 
@@ -314,8 +315,10 @@ def spectral_fit(
     win0 = _tukey(m0, taper)
     r = (y[:m0] - pred0[:m0]) * win0
     pxx = np.abs(np.fft.rfft(r)[1:]) ** 2 / float(win0 @ win0)
-    freq = np.fft.rfftfreq(n)[1:]
-    wk = 1.0 / np.sqrt(noise_spectrum(pxx, np.fft.rfftfreq(m0)[1:], freq))
+    freq = np.asarray(np.fft.rfftfreq(n)[1:], dtype=np.float64)
+    wk = 1.0 / np.sqrt(
+        noise_spectrum(pxx, np.asarray(np.fft.rfftfreq(m0)[1:], dtype=np.float64), freq)
+    )
     win = _tukey(n, taper)
 
     def transform(m: Array) -> Array:
@@ -328,8 +331,9 @@ def spectral_fit(
 
     # From the output-error estimate a few steps reach the optimum to well within its
     # standard error (1e-7 relative).
-    fit = separable_fit(basis_f, fit0.eta, transform(y), lower=lower, upper=upper,
-                        max_iter=4, rtol=1e-7)
+    fit = separable_fit(
+        basis_f, fit0.eta, transform(y), lower=lower, upper=upper, max_iter=4, rtol=1e-7
+    )
     cov_k = _classical_covariance(fit)
     phi = basis(fit.eta)
     beta = np.zeros(phi.shape[1])

@@ -113,21 +113,37 @@ def sader_stiffness(
     return 0.1906 * density * width**2 * length * q * gi * w**2
 
 
-def _sader(est_f0: Estimate, est_q: Estimate, se_lf0: float, se_lq: float, cov_fq: float,
-           opts: CantileverOptions) -> Estimate | None:
+def _sader(
+    est_f0: Estimate,
+    est_q: Estimate,
+    se_lf0: float,
+    se_lq: float,
+    cov_fq: float,
+    opts: CantileverOptions,
+) -> Estimate | None:
     if opts.length is None or opts.width is None:
         return None
     args = (opts.length, opts.width, opts.fluid_density, opts.fluid_viscosity)
     k = sader_stiffness(est_f0.value, est_q.value, *args)
     h = 1e-4
     k_f = sader_stiffness(est_f0.value * math.exp(h), est_q.value, *args)
-    k_b = sader_stiffness(est_f0.value, est_q.value, opts.length, opts.width * math.exp(h),
-                          opts.fluid_density, opts.fluid_viscosity)
+    k_b = sader_stiffness(
+        est_f0.value,
+        est_q.value,
+        opts.length,
+        opts.width * math.exp(h),
+        opts.fluid_density,
+        opts.fluid_viscosity,
+    )
     d_f = math.log(k_f / k) / h  # ∂ln k/∂ln f0 (2 plus Γi's dependence on Re)
     d_b = math.log(k_b / k) / h
-    var = (d_f**2 * se_lf0**2 + se_lq**2 + 2.0 * d_f * cov_fq
-           + (opts.length_error / opts.length) ** 2
-           + (d_b * opts.width_error / opts.width) ** 2)
+    var = (
+        d_f**2 * se_lf0**2
+        + se_lq**2
+        + 2.0 * d_f * cov_fq
+        + (opts.length_error / opts.length) ** 2
+        + (d_b * opts.width_error / opts.width) ** 2
+    )
     return log_estimate(k, math.sqrt(max(var, 0.0)))
 
 
@@ -243,7 +259,7 @@ def fit_cantilever(
         if (step <= 0).any():
             k = int(np.argmax(step <= 0)) + 1
             raise ValidationError(
-                "f", f"must be strictly increasing: row {k} ({ff[k]!r} Hz) follows {ff[k-1]!r}"
+                "f", f"must be strictly increasing: row {k} ({ff[k]!r} Hz) follows {ff[k - 1]!r}"
             )
         if (ss < 0).any():
             k = int(np.argmax(ss < 0))
@@ -284,8 +300,10 @@ def fit_cantilever(
     assert fit is not None
     a, b = float(fit.beta[0]), float(fit.beta[1])
     if not a > 0:
-        raise ValidationError("psd" if not given_t else "deflection",
-                              "no resonance above the background in the fitted band")
+        raise ValidationError(
+            "psd" if not given_t else "deflection",
+            "no resonance above the background in the fitted band",
+        )
     e = fit.residual  # (Ŝ − S)/S on the band
     j = fit.jacobian
     scale = np.sqrt(np.einsum("ij,ij->j", j, j))
@@ -319,8 +337,9 @@ def fit_cantilever(
     est_f0 = log_estimate(f0, se_lf0)
     est_q = log_estimate(q, se_lq)
     se_b = math.sqrt(max(cov[1, 1], 0.0))
-    background = Estimate(value=b * invols**2, low=(b - Z95 * se_b) * invols**2,
-                          high=(b + Z95 * se_b) * invols**2)
+    background = Estimate(
+        value=b * invols**2, low=(b - Z95 * se_b) * invols**2, high=(b + Z95 * se_b) * invols**2
+    )
     sader = _sader(est_f0, est_q, se_lf0, se_lq, float(cov[2, 3]), opts)
 
     snr = a * q * q / b if b > 0 else math.inf
@@ -368,8 +387,15 @@ def fit_cantilever(
     )
     used = band
     series = Series(
-        ff, ss * invols**2, (a * _sho(ff, f0, q) + b) * invols**2, "f", "psd", "Hz", "m²/Hz",
-        used=used, extra={"f0": f0, "q": q, "background": b * invols**2, "segment": nper},
+        ff,
+        ss * invols**2,
+        (a * _sho(ff, f0, q) + b) * invols**2,
+        "f",
+        "psd",
+        "Hz",
+        "m²/Hz",
+        used=used,
+        extra={"f0": f0, "q": q, "background": b * invols**2, "segment": nper},
     )
     return result, series
 
@@ -438,9 +464,21 @@ def cantilever(
         A bad record or PSD: the column and the reason.
     """
     result, _ = fit_cantilever(
-        t, deflection, f, psd, temperature=temperature, invols=invols,
-        invols_error=invols_error, detection=detection, length=length, width=width,
-        length_error=length_error, width_error=width_error, fluid_density=fluid_density,
-        fluid_viscosity=fluid_viscosity, f_min=f_min, f_max=f_max,
+        t,
+        deflection,
+        f,
+        psd,
+        temperature=temperature,
+        invols=invols,
+        invols_error=invols_error,
+        detection=detection,
+        length=length,
+        width=width,
+        length_error=length_error,
+        width_error=width_error,
+        fluid_density=fluid_density,
+        fluid_viscosity=fluid_viscosity,
+        f_min=f_min,
+        f_max=f_max,
     )
     return result

@@ -136,8 +136,11 @@ def fit_master(
 ) -> tuple[MasterResult, Series]:
     """``master`` and the series its plot shows (measured and predicted output)."""
     opts = MasterOptions(**options)
-    cols = pick({"t": t, "force": force, "position": position, "velocity": velocity},
-                ("t", "force"), ("position", "velocity"))
+    cols = pick(
+        {"t": t, "force": force, "position": position, "velocity": velocity},
+        ("t", "force"),
+        ("position", "velocity"),
+    )
     tt = column("t", cols["t"])
     n = tt.size
     ff = column("force", cols["force"], n)
@@ -198,8 +201,15 @@ def fit_master(
         if rss < best_rss:
             best, best_rss = float(lam), rss
     m0 = min(n, _HEAD_SAMPLES)
-    wf = spectral_fit(basis, np.array([best]), y, use=use, lower=np.array([lo]),
-                      upper=np.array([hi]), head=(m0, _basis(ff[:m0], te, velocity_out)))
+    wf = spectral_fit(
+        basis,
+        np.array([best]),
+        y,
+        use=use,
+        lower=np.array([lo]),
+        upper=np.array([hi]),
+        head=(m0, _basis(ff[:m0], te, velocity_out)),
+    )
     cov = wf.covariance
     mu, lam = float(wf.beta[-1]), float(wf.eta[0])
     i_mu, i_lam = wf.beta.size - 1, wf.beta.size
@@ -319,4 +329,3 @@ def master(
     """
     result, _ = fit_master(t, force, position, velocity, force_limit=force_limit)
     return result
-

@@ -288,8 +288,7 @@ class CsvReader:
                 hint = ""
                 if self._sep == "," and len(cells) > width:
                     hint = (
-                        ": is the decimal separator a comma? use a dot (or ';' between "
-                        "the columns)"
+                        ": is the decimal separator a comma? use a dot (or ';' between the columns)"
                     )
                 raise ValidationError(
                     "body", f"row {row} has {len(cells)} fields, the header {width}{hint}"

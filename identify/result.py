@@ -109,7 +109,7 @@ class Fit(Result):
 
 
 @dataclass(frozen=True)
-class Warning(Result):  # noqa: A001 - the contract's name
+class Warning(Result):
     """Something an experimentalist should look at before trusting the estimates."""
 
     code: str = out("str", help="A stable identifier of the warning")
@@ -183,9 +183,7 @@ class StageEstimates(Result):
 class CantileverEstimates(Result):
     """The cantilever's first flexural mode."""
 
-    kc: Estimate = out(
-        "group", group=Estimate, help="Stiffness kc by the thermal method (N/m)"
-    )
+    kc: Estimate = out("group", group=Estimate, help="Stiffness kc by the thermal method (N/m)")
     f0: Estimate = out("group", group=Estimate, help="Resonance frequency f0 (Hz)")
     q: Estimate = out("group", group=Estimate, help="Quality factor Q (dimensionless)")
     kc_sader: Estimate | None = out(
@@ -194,9 +192,7 @@ class CantileverEstimates(Result):
         required=False,
         help="Stiffness by the Sader method (N/m); null without the plan dimensions",
     )
-    background: Estimate = out(
-        "group", group=Estimate, help="White background of the PSD (m²/Hz)"
-    )
+    background: Estimate = out("group", group=Estimate, help="White background of the PSD (m²/Hz)")
 
 
 @dataclass(frozen=True)

@@ -48,17 +48,30 @@ def _stage_fit(**kw: Any) -> tuple[Result, Series]:
 
 KINDS: dict[str, Kind] = {
     "master": Kind(
-        "master", ("t", "force"), ("position", "velocity"), MasterOptions, fit_master,
+        "master",
+        ("t", "force"),
+        ("position", "velocity"),
+        MasterOptions,
+        fit_master,
         MasterResult,
         "The haptic master V(s) = 1/(Mv·s + Bv) from t (s), force (N) and position (m) or "
         "velocity (m/s)",
     ),
     "stage": Kind(
-        "stage", ("t", "reference", "position"), (), StageOptions, _stage_fit, StageResult,
+        "stage",
+        ("t", "reference", "position"),
+        (),
+        StageOptions,
+        _stage_fit,
+        StageResult,
         "The nanotranslator 1/((τ1·s + 1)(τ2·s + 1)) from t (s), reference (m), position (m)",
     ),
     "cantilever": Kind(
-        "cantilever", (), ("t", "deflection", "f", "psd"), CantileverOptions, fit_cantilever,
+        "cantilever",
+        (),
+        ("t", "deflection", "f", "psd"),
+        CantileverOptions,
+        fit_cantilever,
         CantileverResult,
         "The cantilever's kc, f0 and Q from its thermal noise: t (s) and deflection (m, or V "
         "with invols), or f (Hz) and psd (m²/Hz)",
@@ -73,14 +86,16 @@ def _kind(kind: str) -> Kind:
     return found
 
 
-def _run(kind: str, columns: Mapping[str, Any], options: Mapping[str, Any]
-         ) -> tuple[Result, Series]:
+def _run(
+    kind: str, columns: Mapping[str, Any], options: Mapping[str, Any]
+) -> tuple[Result, Series]:
     k = _kind(kind)
     known = set(specs(k.options))
     for name in options:
         if name not in known:
-            raise ValidationError(name, f"unknown option of {kind} (allowed: "
-                                  f"{', '.join(sorted(known)) or 'none'})")
+            raise ValidationError(
+                name, f"unknown option of {kind} (allowed: {', '.join(sorted(known)) or 'none'})"
+            )
     cols = {c: columns.get(c) for c in k.columns if columns.get(c) is not None}
     if kind != "cantilever":
         for c in k.required:
@@ -114,17 +129,19 @@ def plot_data(kind: str, columns: Mapping[str, Any], **options: Any) -> Any:
     cut = _decimate(s.x.size)
     used = s.used if s.used is not None else np.ones(s.x.size, dtype=bool)
     residual = np.where(used, s.measured - s.predicted, np.nan)
-    return json_ready({
-        "kind": "identify",
-        "record": kind,
-        "result": result.to_dict(),
-        "x": {"name": s.x_name, "unit": s.x_unit, "values": s.x[cut]},
-        "measured": {"name": s.y_name, "unit": s.y_unit, "values": s.measured[cut]},
-        "predicted": {"name": s.y_name, "unit": s.y_unit, "values": s.predicted[cut]},
-        "residual": {"name": "residual", "unit": s.y_unit, "values": residual[cut]},
-        "fitted": used[cut].tolist(),
-        "log": kind == "cantilever",
-    })
+    return json_ready(
+        {
+            "kind": "identify",
+            "record": kind,
+            "result": result.to_dict(),
+            "x": {"name": s.x_name, "unit": s.x_unit, "values": s.x[cut]},
+            "measured": {"name": s.y_name, "unit": s.y_unit, "values": s.measured[cut]},
+            "predicted": {"name": s.y_name, "unit": s.y_unit, "values": s.predicted[cut]},
+            "residual": {"name": "residual", "unit": s.y_unit, "values": residual[cut]},
+            "fitted": used[cut].tolist(),
+            "log": kind == "cantilever",
+        }
+    )
 
 
 def combine(

@@ -22,7 +22,7 @@ from scipy import signal
 
 from ..models._validate import ValidationError
 from ._common import Series, Warnings, estimate, log_estimate, relative_width
-from ._fit import Z95, separable_fit, spectral_fit
+from ._fit import Z95, ljung_box, nrmse, separable_fit, spectral_fit
 from .options import StageOptions
 from .records import clipped, column, pick, sampling
 from .result import (
@@ -33,7 +33,6 @@ from .result import (
     StageEstimates,
     StageResult,
 )
-from ._fit import ljung_box, nrmse
 
 __all__ = ["fit_stage", "stage"]
 
@@ -93,8 +92,9 @@ def _rss(basis: Any, eta: Array, y: Array, use: NDArray[np.bool_]) -> float:
 def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[StageResult, Series]:
     """``stage`` and the series its plot shows (measured and predicted position)."""
     opts = StageOptions(**options)
-    cols = pick({"t": t, "reference": reference, "position": position},
-                ("t", "reference", "position"))
+    cols = pick(
+        {"t": t, "reference": reference, "position": position}, ("t", "reference", "position")
+    )
     tt = column("t", cols["t"])
     n = tt.size
     r = column("reference", cols["reference"], n)
@@ -119,8 +119,9 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
             "record's extremes (a sensor at its limit); they were left out of the fit",
         )
     duration = te * (n - 1)
-    max_d = int(min(20, n // 10) if opts.max_delay is None else min(round(opts.max_delay / te),
-                                                                    n // 10))
+    max_d = int(
+        min(20, n // 10) if opts.max_delay is None else min(round(opts.max_delay / te), n // 10)
+    )
     lo = np.log([te / 50.0, te / 50.0])
     hi = np.log([duration / 4.0, duration / 4.0])
     # Start: the best pair of a log grid (τ1 ≥ τ2) on a prefix, at no delay.
@@ -149,8 +150,9 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
     tied = [d for d, v in enumerate(rss_d) if v - rss_d[d_best] <= 3.84 * sigma2]
     basis = _basis(r, te, d_best)
     m0 = min(n, 100_000)
-    wf = spectral_fit(basis, etas[d_best], y, use=use, lower=lo, upper=hi,
-                      head=(m0, _basis(r[:m0], te, d_best)))
+    wf = spectral_fit(
+        basis, etas[d_best], y, use=use, lower=lo, upper=hi, head=(m0, _basis(r[:m0], te, d_best))
+    )
     cov = wf.covariance
     e1, e2 = float(wf.eta[0]), float(wf.eta[1])
     s1, s2 = math.sqrt(max(cov[4, 4], 0.0)), math.sqrt(max(cov[5, 5], 0.0))
@@ -211,8 +213,7 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
     return result, series
 
 
-def stage(t: Any, reference: Any, position: Any, *, max_delay: float | None = None
-          ) -> StageResult:
+def stage(t: Any, reference: Any, position: Any, *, max_delay: float | None = None) -> StageResult:
     """Identify the nanotranslator 1/((τ1·s + 1)(τ2·s + 1)) from a record of its steps.
 
     The reference is taken as held between samples (the coupling's zero-order hold); the

@@ -78,16 +78,17 @@ def pink_noise(shape: tuple[int, ...], rng: np.random.Generator) -> Array:
     f = np.fft.rfftfreq(n)
     amp = np.zeros_like(f)
     amp[1:] = 1.0 / np.sqrt(f[1:])
-    spec = amp * (rng.standard_normal((*shape[:-1], f.size)) + 1j * rng.standard_normal(
-        (*shape[:-1], f.size)
-    ))
+    spec = amp * (
+        rng.standard_normal((*shape[:-1], f.size)) + 1j * rng.standard_normal((*shape[:-1], f.size))
+    )
     x = np.fft.irfft(spec, n, axis=-1)
     x -= x.mean(axis=-1, keepdims=True)
     return np.asarray(x / x.std(axis=-1, keepdims=True))
 
 
-def _held(batch: int, n: int, amplitude: float, hold: tuple[int, int], rng: np.random.Generator
-          ) -> Array:
+def _held(
+    batch: int, n: int, amplitude: float, hold: tuple[int, int], rng: np.random.Generator
+) -> Array:
     """Random levels in [−amplitude, amplitude], each held for a random number of samples."""
     out = np.empty((batch, n))
     for i in range(batch):
@@ -133,7 +134,7 @@ def master_records(
     f = _held(batch, n, force, hold, rng)
     x = _run(phi, gamma, f, 1 if velocity else 0)
     y = (sensor or Sensor()).measure(x, rng)
-    return np.arange(n) * plant.te, f, y
+    return np.arange(n, dtype=np.float64) * plant.te, f, y
 
 
 def stage_records(
@@ -162,11 +163,12 @@ def stage_records(
     # The stage starts at rest at its first reference (a record taken after settling).
     x = _run(phi, gamma, u - u[:, :1], 0) + u[:, :1]
     y = (sensor or Sensor()).measure(x, rng)
-    return np.arange(n) * plant.te, r, y
+    return np.arange(n, dtype=np.float64) * plant.te, r, y
 
 
-def thermal_psd(f: Array, kc: float, f0: float, q: float, temperature: float = 295.0,
-                factor: float = 1.0) -> Array:
+def thermal_psd(
+    f: Array, kc: float, f0: float, q: float, temperature: float = 295.0, factor: float = 1.0
+) -> Array:
     """One-sided PSD (m²/Hz) of a simple harmonic oscillator's thermal motion.
 
     S(f) = A·f0⁴/((f0² − f²)² + (f·f0/Q)²) with ∫S df = factor·kB·T/kc: ``factor`` is the
@@ -198,14 +200,14 @@ def thermal_records(
     a stationary Gaussian process with that PSD below fs/2 (periodic over the record).
     Returns t (n, s) and the deflections (batch × n).
     """
-    freqs = np.fft.rfftfreq(n, 1.0 / fs)
+    freqs = np.asarray(np.fft.rfftfreq(n, 1.0 / fs), dtype=np.float64)
     s = thermal_psd(freqs, kc, f0, q, temperature, factor) + background
     s[0] = 0.0
     # One-sided PSD S: E|X_k|² = S·fs·n/2 for the unnormalized DFT of a real series.
     sigma = np.sqrt(s * fs * n / 4.0)
-    spec = sigma * (rng.standard_normal((batch, freqs.size)) + 1j * rng.standard_normal(
-        (batch, freqs.size)
-    ))
+    spec = sigma * (
+        rng.standard_normal((batch, freqs.size)) + 1j * rng.standard_normal((batch, freqs.size))
+    )
     if n % 2 == 0:
         spec[:, -1] = spec[:, -1].real * math.sqrt(2.0)
     x = np.fft.irfft(spec, n, axis=-1)

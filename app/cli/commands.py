@@ -76,8 +76,7 @@ def _tune_with_records(opts: dict[str, Any], paths: list[str]) -> dict[str, Any]
     from ... import identify as idf
     from ...solver.requests import TUNE
 
-    m, s, c = (_record(k, p) for k, p in zip(("master", "stage", "cantilever"), paths,
-                                              strict=True))
+    m, s, c = (_record(k, p) for k, p in zip(("master", "stage", "cantilever"), paths, strict=True))
     got = idf.combine(m, s, c)
     opts.setdefault("kc", got["kc"])
     opts["plant"] = {**got["plant"], **opts.get("plant", {})}
@@ -126,27 +125,31 @@ def identify(args: argparse.Namespace) -> int:
     options = IDENTIFY_OPTIONS[args.kind]
     opts = collect(args, options)
     _use(args, options, {})
-    if args.plot:
-        fmt = PLOT_FORMATS.get(Path(args.plot).suffix.lower())
-        if fmt is None:
-            raise UsageError(f"--plot: {args.plot}: the file must end in .png or .svg")
+    fmt = PLOT_FORMATS.get(Path(args.plot).suffix.lower(), "") if args.plot else ""
+    if args.plot and not fmt:
+        raise UsageError(f"--plot: {args.plot}: the file must end in .png or .svg")
     r = _record(args.kind, args.file, opts)
     d = r.to_dict()
     if args.plot:
         from ... import identify as idf
         from ..plots import render
 
-        with open(args.file, "rb") if args.file != "-" else contextlib.nullcontext(
-            sys.stdin.buffer
-        ) as fh:
+        with (
+            open(args.file, "rb")
+            if args.file != "-"
+            else contextlib.nullcontext(sys.stdin.buffer) as fh
+        ):
             columns = idf.read_csv(fh.read())
-        Path(args.plot).write_bytes(render("identify", idf.plot_data(args.kind, columns, **opts),
-                                           fmt))
+        Path(args.plot).write_bytes(
+            render("identify", idf.plot_data(args.kind, columns, **opts), fmt)
+        )
     if args.json:
         print_json(d)
         return EXIT_OK
-    print(f"{args.kind}: NRMSE {d['fit']['nrmse']:.3g}, {d['fit']['samples']} samples, "
-          f"whiteness p {d['fit']['whiteness_p'] if d['fit']['whiteness_p'] is not None else 'n/a'}")
+    print(
+        f"{args.kind}: NRMSE {d['fit']['nrmse']:.3g}, {d['fit']['samples']} samples, "
+        f"whiteness p {d['fit']['whiteness_p'] if d['fit']['whiteness_p'] is not None else 'n/a'}"
+    )
     for name, e in d["estimates"].items():
         if e is not None:
             print(f"  {name:<10} {e['value']:<12.6g} [{e['low']:.6g}, {e['high']:.6g}]")

@@ -11,6 +11,8 @@ import argparse
 import re
 from typing import Any, NoReturn
 
+from ...identify.run import KINDS
+from ...models._validate import specs
 from ...solver.plotdata import PLOT_KINDS
 from ...solver.requests import (
     ANALYZE,
@@ -26,8 +28,6 @@ from ...solver.requests import (
     SWEEP,
     TUNE,
 )
-from ...identify.run import KINDS
-from ...models._validate import specs
 from .options import CliOption, add_options, count, integer, options_for
 
 __all__ = ["EXIT_BAD_ARGS", "IDENTIFY_OPTIONS", "OPTIONS", "PLOT_OPTIONS", "PROG", "build_parser"]

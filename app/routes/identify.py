@@ -51,8 +51,10 @@ def _body_model(k: Kind) -> Any:
         required = c in k.required
         desc = f"{help_} ({unit})."
         ann: Any = list[float] if required else list[float] | None
-        fields[c] = (ann, Field(... if required else None, description=desc,
-                                max_length=idf.MAX_ROWS))
+        fields[c] = (
+            ann,
+            Field(... if required else None, description=desc, max_length=idf.MAX_ROWS),
+        )
     opts = _option_model(k.options)
     for name, f in opts.model_fields.items():
         fields[name] = (f.annotation, f)
@@ -66,13 +68,15 @@ def _query_parameters(k: Kind) -> list[dict[str, Any]]:
         schema: dict[str, Any] = {"type": "number" if spec.kind == "float" else "string"}
         if spec.choices:
             schema["enum"] = list(spec.choices)
-        out.append({
-            "name": name,
-            "in": "query",
-            "required": False,
-            "description": spec.describe() + " (with a text/csv body)",
-            "schema": schema,
-        })
+        out.append(
+            {
+                "name": name,
+                "in": "query",
+                "required": False,
+                "description": spec.describe() + " (with a text/csv body)",
+                "schema": schema,
+            }
+        )
     return out
 
 
@@ -105,8 +109,9 @@ async def _read(request: Request, limit: int, csv: bool) -> Any:
     async for chunk in request.stream():
         size += len(chunk)
         if size > limit:
-            raise ApiError(413, "body-too-large",
-                           f"The request body is over the limit of {limit} bytes.")
+            raise ApiError(
+                413, "body-too-large", f"The request body is over the limit of {limit} bytes."
+            )
         if reader is not None:
             reader.feed(chunk)
         else:
@@ -122,9 +127,12 @@ def _endpoint(k: Kind) -> Any:
         ctype = (request.headers.get("content-type") or "application/json").split(";")[0]
         ctype = ctype.strip().lower()
         if ctype not in ("application/json", "text/csv"):
-            raise ApiError(415, "unsupported-media-type",
-                           f"The body must be JSON or CSV (application/json, text/csv), not "
-                           f"{ctype!r}.", headers={"Accept-Post": "application/json, text/csv"})
+            raise ApiError(
+                415,
+                "unsupported-media-type",
+                f"The body must be JSON or CSV (application/json, text/csv), not {ctype!r}.",
+                headers={"Accept-Post": "application/json, text/csv"},
+            )
         fmt = _answer(request.headers.get("accept"))
         limit = state.settings.identify_max_body_size
         if ctype == "text/csv":
@@ -135,15 +143,19 @@ def _endpoint(k: Kind) -> Any:
             try:
                 data = parse_json(raw)
             except ValueError:
-                raise ValidationError("body", "malformed JSON (an object of columns and "
-                                      "options)") from None
+                raise ValidationError(
+                    "body", "malformed JSON (an object of columns and options)"
+                ) from None
             if not isinstance(data, dict):
                 raise ValidationError("body", "must be a JSON object of columns and options")
             known_opts = set(specs(k.options))
             for key in data:
                 if key not in known_opts and key not in k.columns:
-                    raise ValidationError(key, f"unknown field (columns: {', '.join(k.columns)};"
-                                          f" options: {', '.join(sorted(known_opts))})")
+                    raise ValidationError(
+                        key,
+                        f"unknown field (columns: {', '.join(k.columns)};"
+                        f" options: {', '.join(sorted(known_opts))})",
+                    )
             columns = {c: data[c] for c in k.columns if data.get(c) is not None}
             for c, v in columns.items():
                 if not isinstance(v, list):
@@ -170,8 +182,9 @@ def _answer(accept: str | None) -> str:
             return ANSWERS[media]
         if media in ("*/*", "application/*"):
             return "json"
-    raise ApiError(406, "not-acceptable",
-                   f"Accept must allow one of {', '.join(ANSWERS)}, got {accept!r}.")
+    raise ApiError(
+        406, "not-acceptable", f"Accept must allow one of {', '.join(ANSWERS)}, got {accept!r}."
+    )
 
 
 class RecordRoute:
@@ -188,8 +201,15 @@ class RecordRoute:
         except ClientDisconnect:
             return Response(status_code=499)
         except ApiError as e:
-            return problem_response(e.status, e.slug, e.detail, instance=path, headers=e.headers,
-                                    errors=e.errors, extra=e.extra)
+            return problem_response(
+                e.status,
+                e.slug,
+                e.detail,
+                instance=path,
+                headers=e.headers,
+                errors=e.errors,
+                extra=e.extra,
+            )
         except TooManyRowsError as e:
             return problem_response(413, "body-too-large", str(e), instance=path)
         except ValueError as e:
@@ -266,4 +286,3 @@ def component_schemas() -> dict[str, Any]:
         out.update(defs)
         out[model.__name__] = schema
     return out
-

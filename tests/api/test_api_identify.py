@@ -36,8 +36,9 @@ def _csv(columns: dict[str, np.ndarray]) -> bytes:
 
 @pytest.fixture(scope="module")
 def master_record() -> dict[str, np.ndarray]:
-    t, f, y = master_records(Plant(), 1500, 1, np.random.default_rng(7),
-                             sensor=Sensor(white=2e-6, quantum=1e-6))
+    t, f, y = master_records(
+        Plant(), 1500, 1, np.random.default_rng(7), sensor=Sensor(white=2e-6, quantum=1e-6)
+    )
     return {"t": t, "force": f[0], "position": y[0]}
 
 
@@ -48,35 +49,45 @@ def test_json_and_csv_give_the_library_answer(client: TestClient, master_record)
     assert r.status_code == 200, r.text
     _valid("/v1/identify/master", r.json())
     assert r.json()["estimates"] == lib["estimates"]
-    csv = client.post("/v1/identify/master", content=_csv(master_record),
-                      headers={"content-type": "text/csv"})
+    csv = client.post(
+        "/v1/identify/master", content=_csv(master_record), headers={"content-type": "text/csv"}
+    )
     assert csv.status_code == 200, csv.text
     got = csv.json()["estimates"]["mv"]["value"]
     assert got == pytest.approx(lib["estimates"]["mv"]["value"], rel=1e-6)  # CSV: 10 digits
 
 
 def test_stage_and_cantilever(client: TestClient) -> None:
-    t, ref, y = stage_records(Plant(te=1e-4), 1500, 1, np.random.default_rng(8),
-                              sensor=Sensor(white=2e-9))
-    r = client.post("/v1/identify/stage", content=_csv({"t": t, "reference": ref[0],
-                                                         "position": y[0]}),
-                    headers={"content-type": "text/csv; charset=utf-8"})
+    t, ref, y = stage_records(
+        Plant(te=1e-4), 1500, 1, np.random.default_rng(8), sensor=Sensor(white=2e-9)
+    )
+    r = client.post(
+        "/v1/identify/stage",
+        content=_csv({"t": t, "reference": ref[0], "position": y[0]}),
+        headers={"content-type": "text/csv; charset=utf-8"},
+    )
     assert r.status_code == 200, r.text
     _valid("/v1/identify/stage", r.json())
     assert set(r.json()["plant"]) == {"tau1", "tau2"}
-    t, z = thermal_records(2.4, 70e3, 60.0, 280e3, 2**14, 1, np.random.default_rng(9),
-                           background=1e-28)
-    r = client.post("/v1/identify/cantilever?temperature=300&detection=none",
-                    content=_csv({"t": t, "deflection": z[0]}),
-                    headers={"content-type": "text/csv"})
+    t, z = thermal_records(
+        2.4, 70e3, 60.0, 280e3, 2**14, 1, np.random.default_rng(9), background=1e-28
+    )
+    r = client.post(
+        "/v1/identify/cantilever?temperature=300&detection=none",
+        content=_csv({"t": t, "deflection": z[0]}),
+        headers={"content-type": "text/csv"},
+    )
     assert r.status_code == 200, r.text
     _valid("/v1/identify/cantilever", r.json())
     assert r.json()["kc"]["low"] < r.json()["kc"]["value"] < r.json()["kc"]["high"]
 
 
 def test_the_plot_by_accept(client: TestClient, master_record) -> None:
-    r = client.post("/v1/identify/master", content=_csv(master_record),
-                    headers={"content-type": "text/csv", "accept": "image/svg+xml"})
+    r = client.post(
+        "/v1/identify/master",
+        content=_csv(master_record),
+        headers={"content-type": "text/csv", "accept": "image/svg+xml"},
+    )
     assert r.status_code == 200 and r.headers["content-type"].startswith("image/svg+xml")
     assert b"<svg" in r.content
 
@@ -92,8 +103,9 @@ def test_the_plot_by_accept(client: TestClient, master_record) -> None:
     ],
     ids=["header-only", "missing-column", "comma-decimal", "text", "t-repeats"],
 )
-def test_bad_csv_is_a_422_naming_the_column(client: TestClient, body: bytes, field: str,
-                                             words: str) -> None:
+def test_bad_csv_is_a_422_naming_the_column(
+    client: TestClient, body: bytes, field: str, words: str
+) -> None:
     r = client.post("/v1/identify/master", content=body, headers={"content-type": "text/csv"})
     assert r.status_code == 422, r.text
     err = r.json()["errors"][0]
@@ -104,11 +116,15 @@ def test_bad_json_and_options(client: TestClient, master_record) -> None:
     body = {k: v.tolist() for k, v in master_record.items()}
     r = client.post("/v1/identify/master", json={**body, "bogus": 1})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "bogus"
-    r = client.post("/v1/identify/master", json={**body, "position": [1e6 * v for v in
-                                                                      body["position"]]})
+    r = client.post(
+        "/v1/identify/master", json={**body, "position": [1e6 * v for v in body["position"]]}
+    )
     assert r.status_code == 422 and "µm" in r.json()["errors"][0]["reason"]
-    r = client.post("/v1/identify/cantilever?temperature=hot", content=b"t,deflection\n0,0\n",
-                    headers={"content-type": "text/csv"})
+    r = client.post(
+        "/v1/identify/cantilever?temperature=hot",
+        content=b"t,deflection\n0,0\n",
+        headers={"content-type": "text/csv"},
+    )
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "temperature"
     r = client.post("/v1/identify/master", content=b"<x/>", headers={"content-type": "text/xml"})
     assert r.status_code == 415
@@ -116,8 +132,11 @@ def test_bad_json_and_options(client: TestClient, master_record) -> None:
 
 def test_rows_and_bytes_over_the_limits_are_413() -> None:
     with make_client(workers=0, identify_max_body_size=4096) as c:
-        r = c.post("/v1/identify/master", content=b"t,force,position\n" + b"0,0,0\n" * 2000,
-                   headers={"content-type": "text/csv"})
+        r = c.post(
+            "/v1/identify/master",
+            content=b"t,force,position\n" + b"0,0,0\n" * 2000,
+            headers={"content-type": "text/csv"},
+        )
         assert r.status_code == 413, r.text
     rows = b"t,force,position\n" + b"0,0,0\n" * (identify.MAX_ROWS + 1)
     with make_client(workers=0) as c:

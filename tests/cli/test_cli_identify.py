@@ -28,8 +28,7 @@ def records(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     t, f, x = master_records(Plant(), 1500, 1, rng, sensor=Sensor(white=2e-6, quantum=1e-6))
     t2, r, y = stage_records(Plant(te=1e-4), 1500, 1, rng, sensor=Sensor(white=2e-9))
     chi = identify.DETECTION_FACTORS["optical_lever"]
-    t3, z = thermal_records(2.4, 70e3, 60.0, 280e3, 2**15, 1, rng, background=1e-28,
-                            factor=chi)
+    t3, z = thermal_records(2.4, 70e3, 60.0, 280e3, 2**15, 1, rng, background=1e-28, factor=chi)
     return {
         "master": _write(d / "master.csv", {"t": t, "force": f[0], "position": x[0]}),
         "stage": _write(d / "stage.csv", {"t": t2, "reference": r[0], "position": y[0]}),
@@ -61,8 +60,14 @@ def test_bad_files_are_one_line_and_exit_2(run, records, tmp_path: Path) -> None
 
 
 def test_tune_from_records(run, records) -> None:
-    p = run("tune", "--records", str(records["master"]), str(records["stage"]),
-            str(records["thermal"]), "--json")
+    p = run(
+        "tune",
+        "--records",
+        str(records["master"]),
+        str(records["stage"]),
+        str(records["thermal"]),
+        "--json",
+    )
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
     assert d["status"] == "optimal" and d["stability"]["certified"]

@@ -60,8 +60,17 @@ def test_stage_zoh_matches_python_control() -> None:
         (lambda t, f, y: (t, f, np.minimum(y, np.quantile(y, 0.7))), "position", "clipped"),
         (lambda t, f, y: (t, f, y[:-1]), "position", "rows"),
     ],
-    ids=["short", "non-increasing", "non-uniform", "nan", "inf", "constant", "um-as-m",
-         "clipped", "length"],
+    ids=[
+        "short",
+        "non-increasing",
+        "non-uniform",
+        "nan",
+        "inf",
+        "constant",
+        "um-as-m",
+        "clipped",
+        "length",
+    ],
 )
 def test_bad_master_records(record, change, field: str, words: str) -> None:
     t, f, y = change(*record)

@@ -73,7 +73,14 @@ def test_cantilever_intervals_cover_the_truth() -> None:
     chi = identify.DETECTION_FACTORS["optical_lever"]
     peak = chi * 1.380649e-23 * 295.0 / kc * 2.0 / (np.pi * f0 * q) * q * q
     t, z = thermal_records(
-        kc, f0, q, 4 * f0, 2**15, SEEDS, np.random.default_rng(20), background=peak / 30,
+        kc,
+        f0,
+        q,
+        4 * f0,
+        2**15,
+        SEEDS,
+        np.random.default_rng(20),
+        background=peak / 30,
         factor=chi,
     )
     hits = {"kc": 0, "f0": 0, "q": 0}
@@ -99,21 +106,24 @@ def _master_widths(n: int, seed: int) -> list[float]:
 
 
 def _stage_widths(n: int, seed: int) -> list[float]:
-    t, r, y = stage_records(Plant(te=STAGE_TE), n, 1, np.random.default_rng(seed),
-                            sensor=CAPACITIVE)
+    t, r, y = stage_records(
+        Plant(te=STAGE_TE), n, 1, np.random.default_rng(seed), sensor=CAPACITIVE
+    )
     e = identify.stage(t, r[0], y[0]).estimates
     return [e.tau1.high - e.tau1.low, e.tau2.high - e.tau2.low]
 
 
 def _thermal_widths(n: int, seed: int) -> list[float]:
-    t, z = thermal_records(2.4, 70e3, 30.0, 280e3, n, 1, np.random.default_rng(seed),
-                           background=1e-28)
+    t, z = thermal_records(
+        2.4, 70e3, 30.0, 280e3, n, 1, np.random.default_rng(seed), background=1e-28
+    )
     e = identify.cantilever(t, z[0], detection="none").estimates
     return [e.kc.high - e.kc.low, e.f0.high - e.f0.low, e.q.high - e.q.low]
 
 
 @pytest.mark.parametrize(
-    ("fit", "n"), [(_master_widths, 4000), (_stage_widths, 2000), (_thermal_widths, 2**15)],
+    ("fit", "n"),
+    [(_master_widths, 4000), (_stage_widths, 2000), (_thermal_widths, 2**15)],
     ids=["master", "stage", "cantilever"],
 )
 def test_intervals_widen_by_sqrt10_with_ten_times_less_data(fit, n: int) -> None:
