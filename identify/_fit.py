@@ -1,15 +1,13 @@
-"""The estimator every fit shares: separable least squares, robust covariance, diagnostics.
+"""The estimator every fit shares: separable least squares, noise-weighted intervals.
 
 A model is linear in some parameters β given the others η (initial states, gains and
 offsets are linear; time constants, a frequency and a quality factor are not): the
 residual r(η) = y − Φ(η)·β̂(η) with β̂ the linear least-squares solution is minimized over
 η alone (variable projection, Golub & Pereyra 1973), by Levenberg-Marquardt with the
-Kaufman Jacobian. The covariance of all parameters is the sandwich
-(JᵀJ)⁻¹·Ω·(JᵀJ)⁻¹ with Ω the long-run covariance of the scores Jᵢ·rᵢ, so coloured noise
-(1/f drift, quantization, a sensor's own dynamics) does not shrink the intervals:
-Ω is estimated by overlapping batch means (the Bartlett-kernel estimator, computed from
-cumulative sums in O(n·p²)) after a VAR(1) prewhitening of the scores (Andrews & Monahan
-1992), with Andrews' (1991) AR(1) plug-in bandwidth.
+Kaufman Jacobian. For time records, ``spectral_fit`` then weighs the fit by a white +
+flicker model of the noise in the frequency domain, so that coloured noise (1/f drift,
+quantization, a sensor's own dynamics) does not shrink the intervals; Ljung-Box and the
+NRMSE describe the fit.
 """
 
 from __future__ import annotations
@@ -25,12 +23,9 @@ from scipy import signal, stats
 __all__ = [
     "Z95",
     "SeparableFit",
-    "interval",
     "ljung_box",
-    "long_run_covariance",
     "noise_spectrum",
     "nrmse",
-    "robust_covariance",
     "separable_fit",
     "spectral_fit",
 ]
@@ -372,69 +367,6 @@ def _classical_covariance(fit: SeparableFit) -> Array:
 
 def _tukey(n: int, alpha: float) -> Array:
     return np.asarray(signal.windows.tukey(n, alpha))
-
-
-def long_run_covariance(scores: Array) -> Array:
-    """Long-run covariance Σₗ E[gₜ·gₜ₋ₗᵀ] of the rows of ``scores`` (n × p), times n.
-
-    VAR(1)-prewhitened, then overlapping batch means (Bartlett) with the AR(1) plug-in
-    bandwidth of Andrews (1991), recoloured: robust to heteroscedastic and autocorrelated
-    scores. Returns the covariance of the scores' sum (p × p).
-    """
-    n, p = scores.shape
-    if n < 8:
-        return np.asarray(scores.T @ scores)
-    g0, g1 = scores[:-1], scores[1:]
-    # VAR(1) fit g_t = A g_{t-1} + e_t, its eigenvalues kept inside 0.97 (Andrews-Monahan).
-    gram = g0.T @ g0
-    try:
-        a = np.linalg.solve(gram + 1e-12 * np.trace(gram) / p * np.eye(p), g0.T @ g1).T
-    except np.linalg.LinAlgError:
-        a = np.zeros((p, p))
-    u, s, vt = np.linalg.svd(a)
-    if s.size and s[0] > 0.97:
-        a = u @ np.diag(np.minimum(s, 0.97)) @ vt
-    e = g1 - g0 @ a.T
-    m = e.shape[0]
-    # Andrews' AR(1) plug-in for the Bartlett kernel, column by column.
-    num = den = 0.0
-    for j in range(p):
-        x = e[:, j]
-        v = float(x @ x)
-        if v == 0.0:
-            continue
-        rho = float(np.clip((x[1:] @ x[:-1]) / v, -0.97, 0.97))
-        s2 = v / m * (1.0 - rho * rho)
-        num += 4.0 * rho * rho * s2 * s2 / ((1.0 - rho) ** 6 * (1.0 + rho) ** 2)
-        den += s2 * s2 / (1.0 - rho) ** 4
-    alpha = num / den if den > 0 else 0.0
-    band = int(min(max(1, math.ceil(1.1447 * (alpha * m) ** (1.0 / 3.0))), m // 4 + 1))
-    if band <= 1:
-        omega = e.T @ e
-    else:
-        c = np.vstack([np.zeros((1, p)), np.cumsum(e, axis=0)])
-        win = c[band:] - c[:-band]
-        omega = (win.T @ win) / band * (m / (m - band + 1))
-    inv = np.linalg.inv(np.eye(p) - a)
-    out = inv @ omega @ inv.T * (n / m)
-    return np.asarray(0.5 * (out + out.T))
-
-
-def robust_covariance(fit: SeparableFit) -> Array:
-    """Sandwich covariance of (β, η): (JᵀJ)⁻¹·Ω·(JᵀJ)⁻¹, Ω of the scores Jᵢ·rᵢ."""
-    j = fit.jacobian
-    scale = np.sqrt(np.einsum("ij,ij->j", j, j))
-    scale[scale == 0.0] = 1.0
-    js = j / scale
-    bread = np.linalg.pinv(js.T @ js)
-    meat = long_run_covariance(js * fit.residual[:, None])
-    cov = bread @ meat @ bread
-    return np.asarray(cov / np.outer(scale, scale))
-
-
-def interval(value: float, se: float) -> tuple[float, float]:
-    """The 95 % interval value ± 1.96·se (same unit as ``value``)."""
-    return value - Z95 * se, value + Z95 * se
 
 
 def ljung_box(residual: Array, lags: int = 20) -> float:
