@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal, stats
+from scipy import stats
 
 __all__ = [
     "Z95",
@@ -327,7 +327,7 @@ def spectral_fit(
     # From the output-error estimate a few steps reach the optimum to well within its
     # standard error (1e-7 relative).
     fit = separable_fit(
-        basis_f, fit0.eta, transform(y), lower=lower, upper=upper, max_iter=4, rtol=1e-7
+        basis_f, fit0.eta, transform(y), lower=lower, upper=upper, max_iter=12, rtol=1e-7
     )
     cov_k = _classical_covariance(fit)
     phi = basis(fit.eta)
@@ -366,7 +366,14 @@ def _classical_covariance(fit: SeparableFit) -> Array:
 
 
 def _tukey(n: int, alpha: float) -> Array:
-    return np.asarray(signal.windows.tukey(n, alpha))
+    """A Tukey taper: raised-cosine ramps over alpha/2 of the record at each end, 1 between."""
+    w = np.ones(n)
+    m = int(alpha * (n - 1) / 2.0)
+    if m > 0:
+        ramp = 0.5 * (1.0 - np.cos(np.pi * np.arange(m) / m))
+        w[:m] = ramp
+        w[n - m :] = ramp[::-1]
+    return w
 
 
 def ljung_box(residual: Array, lags: int = 20) -> float:

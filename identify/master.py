@@ -97,19 +97,21 @@ def _force_saturated(force: Array, limit: float | None) -> float:
     """Fraction of the samples at the force's rails (dimensionless)."""
     if limit is not None:
         return float(np.mean(np.abs(force) >= limit * (1.0 - 1e-9)))
-    levels, counts = np.unique(force, return_counts=True)
+    levels, counts = np.unique(force[: 1 << 17], return_counts=True)
     if levels.size <= 16:  # a binary or few-level excitation lives at its extremes
         return 0.0
     # A rail holds the force far longer than the record holds any of its other values.
-    typical = float(np.median(counts))
-    at = int(counts[0] + counts[-1])
-    rail = min(counts[0], counts[-1]) > 5 * typical or max(counts[0], counts[-1]) > 10 * typical
+    typical = float(np.median(counts)) * force.size / min(force.size, 1 << 17)
+    n_hi = int(np.count_nonzero(force == force.max()))
+    n_lo = int(np.count_nonzero(force == force.min()))
+    at = n_hi + n_lo
+    rail = min(n_hi, n_lo) > 5 * typical or max(n_hi, n_lo) > 10 * typical
     return float(at / force.size) if rail and at >= max(3, 0.002 * force.size) else 0.0
 
 
 def _resolution(y: Array) -> float:
     """The smallest step between the record's distinct values (its quantum, same unit)."""
-    levels = np.unique(y)
+    levels = np.unique(y[: 1 << 17])  # a prefix holds the quantum (a full sort costs)
     if levels.size < 2:
         return 0.0
     steps = np.diff(levels)
@@ -122,7 +124,9 @@ def _high_band_share(residual: Array) -> float:
     """Share of the residual's power in the top fifth of the band below Nyquist."""
     if residual.size < 64:
         return 0.0
-    f, pxx = signal.welch(residual, nperseg=min(256, residual.size))
+    # a prefix is plenty for a share of power (Welch over 1e6 samples costs a second)
+    head = residual[: 1 << 16]
+    f, pxx = signal.welch(head, nperseg=min(256, head.size))
     tot = float(pxx.sum())
     return float(pxx[f >= 0.4].sum() / tot) if tot > 0 else 0.0
 

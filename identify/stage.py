@@ -136,22 +136,38 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
     eta = np.array(start)
     rss_d: list[float] = []
     etas: list[Array] = []
+    resid: list[Array] = []
     for d in range(max_d + 1):
         f = separable_fit(_basis(rp, te, d), eta, yp, use=up, lower=lo, upper=hi, max_iter=8)
-        rss_d.append(float(f.residual @ f.residual))
+        # Judged on the residual's differences: a dead time shows in the steps' fast
+        # transients, and differencing takes out the 1/f drift that would mask them.
+        dr = np.diff(f.residual)
+        rss_d.append(float(dr @ dr))
         etas.append(f.eta)
+        resid.append(dr)
         eta = f.eta
         # the residual grows past the true delay: stop 3 delays after the best
         if d - int(np.argmin(rss_d)) >= 3:
             break
     d_best = int(np.argmin(rss_d))
     sigma2 = rss_d[d_best] / max(int(up.sum()) - 6, 1)
+    # Coloured residuals carry less information than as many white ones: the variance of
+    # a difference of residual sums grows by the AR(1) long-run factor (1 + ρ)/(1 − ρ).
+    rb = resid[d_best]
+    rho = float(np.clip((rb[1:] @ rb[:-1]) / max(float(rb @ rb), 1e-300), 0.0, 0.99))
+    sigma2 *= (1.0 + rho) / (1.0 - rho)
     # The delays the record cannot tell apart: a residual within χ²(1, 95 %) of the best.
     tied = [d for d, v in enumerate(rss_d) if v - rss_d[d_best] <= 3.84 * sigma2]
-    basis = _basis(r, te, d_best)
     m0 = min(n, 100_000)
+
     wf = spectral_fit(
-        basis, etas[d_best], y, use=use, lower=lo, upper=hi, head=(m0, _basis(r[:m0], te, d_best))
+        _basis(r, te, d_best),
+        etas[d_best],
+        y,
+        use=use,
+        lower=lo,
+        upper=hi,
+        head=(m0, _basis(r[:m0], te, d_best)),
     )
     cov = wf.covariance
     e1, e2 = float(wf.eta[0]), float(wf.eta[1])
