@@ -20,7 +20,7 @@ from ...identify.records import TooManyRowsError
 from ...identify.run import KINDS, Kind
 from ...models._validate import Spec, ValidationError, specs
 from ..errors import ApiError, engine_errors, invalid_input, problem_response
-from ..schemas import Strict, _option_model, response_model
+from ..schemas import Strict, _choices, _option_model, response_model
 from .common import V1_ERRORS, errors, gone_hooks, parse_json
 
 __all__ = ["PREFIX", "router"]
@@ -49,7 +49,11 @@ def _body_model(k: Kind) -> Any:
     for c in k.columns:
         unit, help_ = _COLUMN_HELP[c]
         required = c in k.required
-        desc = f"{help_} ({unit})."
+        desc = (
+            f"{help_} ({unit})."
+            if required
+            else (f"{help_} ({unit}); null or absent: not in this record (give the alternative).")
+        )
         ann: Any = list[float] if required else list[float] | None
         fields[c] = (
             ann,
@@ -66,8 +70,9 @@ def _query_parameters(k: Kind) -> list[dict[str, Any]]:
     out = []
     for name, spec in specs(k.options).items():
         schema: dict[str, Any] = {"type": "number" if spec.kind == "float" else "string"}
-        if spec.choices:
-            schema["enum"] = list(spec.choices)
+        if spec.choices:  # the body's enum component, not a second one
+            enum_name = _choices(spec, k.options.__name__, name).__name__
+            schema = {"$ref": f"#/components/schemas/{enum_name}"}
         out.append(
             {
                 "name": name,

@@ -121,6 +121,9 @@ def generate(openapi: Path, out: Path) -> str:
     env = {**os.environ, "PATH": bindir + os.pathsep + os.environ.get("PATH", "")}
     exe = shutil.which("openapi-python-client", path=env["PATH"])
     assert exe is not None, "openapi-python-client is not installed (the dev extra pins it)"
+    # A record POSTed as CSV (/v1/identify/*) is a body of bytes to a generated client.
+    config = out.parent / "generator.yaml"
+    config.write_text("content_type_overrides:\n  text/csv: application/octet-stream\n")
     proc = subprocess.run(
         [
             exe,
@@ -132,6 +135,8 @@ def generate(openapi: Path, out: Path) -> str:
             "--output-path",
             str(out),
             "--fail-on-warning",
+            "--config",
+            str(config),
         ],
         capture_output=True,
         text=True,

@@ -46,6 +46,13 @@ UNITS = {
     # Check is shared by every condition of Checks, each of which names its unit
     "the unit its condition in Checks names",
     "the unit of the value",
+    # identification: an Estimate is in its parameter's unit, which its field names
+    "the parameter's SI unit",
+    "K",
+    "m/V",
+    "kg/m³",
+    "Pa·s",
+    "m²/Hz",
 }
 #: Numbers that are not quantities.
 NOT_QUANTITIES = {("Problem", "status")}
