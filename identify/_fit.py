@@ -97,8 +97,12 @@ def separable_fit(
     upper: Array | None = None,
     max_iter: int = 40,
     rtol: float = 1e-10,
+    linear: tuple[Basis, Callable[[Array], Array]] | None = None,
 ) -> SeparableFit:
     """Minimize ‖w·(y − Φ(η)·β)‖² over β (linear) and η (nonlinear).
+
+    ``linear`` = (raw, T) says that ``basis`` is T(raw(η)) with T linear: the derivative
+    columns are then T(raw(η + h)·β), one transform each instead of one per column.
 
     Parameters
     ----------
@@ -154,7 +158,8 @@ def separable_fit(
             e2 = e.copy()
             e2[j] = e[j] + h if e[j] + h <= hi[j] else e[j] - h
             step = e2[j] - e[j]
-            cols[:, j] = (rows(basis(e2) @ beta) - base) / step
+            moved = basis(e2) @ beta if linear is None else linear[1](linear[0](e2) @ beta)
+            cols[:, j] = (rows(moved) - base) / step
         return cols
 
     phi_all, phi, beta, rss = evaluate(eta)
@@ -326,8 +331,18 @@ def spectral_fit(
 
     # From the output-error estimate a few steps reach the optimum to well within its
     # standard error (1e-7 relative).
+    def raw(e: Array) -> Array:
+        return basis(e)[:, keep]
+
     fit = separable_fit(
-        basis_f, fit0.eta, transform(y), lower=lower, upper=upper, max_iter=12, rtol=1e-7
+        basis_f,
+        fit0.eta,
+        transform(y),
+        lower=lower,
+        upper=upper,
+        max_iter=12,
+        rtol=1e-7,
+        linear=(raw, transform),
     )
     cov_k = _classical_covariance(fit)
     phi = basis(fit.eta)
