@@ -48,7 +48,11 @@ def test_json_and_csv_give_the_library_answer(client: TestClient, master_record)
     r = client.post("/v1/identify/master", json=body)
     assert r.status_code == 200, r.text
     _valid("/v1/identify/master", r.json())
-    assert r.json()["estimates"] == lib["estimates"]
+    # The same numbers to rounding: the worker's BLAS runs single-threaded (OMP_NUM_THREADS=1),
+    # this process's may not, and a threaded dot product sums in another order.
+    for name, e in lib["estimates"].items():
+        for key, v in e.items():
+            assert r.json()["estimates"][name][key] == pytest.approx(v, rel=1e-9), (name, key)
     csv = client.post(
         "/v1/identify/master", content=_csv(master_record), headers={"content-type": "text/csv"}
     )
