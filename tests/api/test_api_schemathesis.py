@@ -218,9 +218,16 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
 def filter_failure(
     context: schemathesis.HookContext, failure: Any, case: schemathesis.Case, response: Any
 ) -> bool:
-    """Keep every failure but a 422 'nothing to plot' or 'no gains to run' (infeasible)."""
+    """Keep every failure but a 422 'nothing to plot' or 'no gains to run' (infeasible), and
+    a 422 to a record the schema admits that cannot be identified (too short, constant,
+    text in a CSV string: /v1/identify/*, whose checks name the column)."""
     infeasible = (b"urn:bilatune:infeasible-plot", b"urn:bilatune:infeasible-tuning")
-    return not (response.status_code == 422 and any(t in response.content for t in infeasible))
+    if response.status_code == 422 and any(t in response.content for t in infeasible):
+        return False
+    record = case.path.startswith("/v1/identify/")
+    return not (
+        record and response.status_code == 422 and b"urn:bilatune:invalid-input" in response.content
+    )
 
 
 def _wait_ready() -> None:
