@@ -303,7 +303,9 @@ def spectral_fit(
     # prefix of a long record: the noise model is a PSD per normalized frequency, the same
     # on the whole record.
     m0, basis0 = head if head is not None and head[0] < n else (n, basis)
-    fit0 = separable_fit(basis0, eta0, y[:m0], use=use[:m0], lower=lower, upper=upper)
+    fit0 = separable_fit(
+        basis0, eta0, y[:m0], use=use[:m0], lower=lower, upper=upper, max_iter=20, rtol=1e-8
+    )
     phi0 = basis(fit0.eta)
     beta0 = _solve(phi0[use], y[use])
     pred0 = phi0 @ beta0

@@ -75,8 +75,13 @@ def _basis(r: Array, te: float, d: int) -> Any:
         t1, t2 = math.exp(eta[0]), math.exp(eta[1])
         b, a = _zoh(t1, t2, te)
         forced = signal.lfilter(b, a, rd)
-        h1 = signal.lfilter([1.0], a, imp)
-        h2 = signal.lfilter([0.0, 1.0], a, imp)
+        # The free responses die out within tens of the slow time constant: filtered on
+        # that stretch only (zero beyond, to rounding).
+        span = int(min(n, 60.0 * max(t1, t2) / te + 16))
+        h1 = np.zeros(n)
+        h2 = np.zeros(n)
+        h1[:span] = signal.lfilter([1.0], a, imp[:span])
+        h2[:span] = signal.lfilter([0.0, 1.0], a, imp[:span])
         return np.column_stack([forced, np.ones(n), h1, h2])
 
     return basis
