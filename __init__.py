@@ -11,9 +11,10 @@ quantities are SI (N, m, s, kg, rad/s).
 110.49...
 
 Subpackages: ``bilatune.models`` (the physics, numpy), ``bilatune.sim`` (the loops in
-time, and the controllers a lab embeds), ``bilatune.solver`` (the tuning engine) and
-``bilatune.app`` (the REST service and the command line). The names below are
-imported on first use, so ``import bilatune`` stays cheap for the command line.
+time, and the controllers a lab embeds), ``bilatune.solver`` (the tuning engine),
+``bilatune.identify`` (the rig from its own records) and ``bilatune.app`` (the REST service
+and the command line). The names below are imported on first use, so ``import bilatune``
+stays cheap for the command line.
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ __all__ = [
     "clear_cache",
     "connect",
     "defaults",
+    "identify",
     "iter_sweep",
     "models",
     "pareto",
@@ -82,7 +84,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
-    from . import app, models, sim, solver
+    from . import app, identify, models, sim, solver
     from .app.client import (
         AsyncClient,
         AuthenticationError,

@@ -25,7 +25,7 @@ from .auth import KeyRing, load_keys
 from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
 from .metrics import Metrics
 from .middleware import BodyLimit, Observe
-from .routes import analyze, meta, pareto, plots, simulate, sweep, sweeps, tune
+from .routes import analyze, identify, meta, pareto, plots, simulate, sweep, sweeps, tune
 from .routes.page import install_page
 from .settings import Settings
 from .store import JobStore
@@ -140,6 +140,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "description": "The approach-retract in time, and the controller to embed.",
             },
             {"name": "plots", "description": "Plots (PNG, SVG) and their data (JSON)."},
+            {
+                "name": "identification",
+                "description": "The rig from its records: haptic master, stage, cantilever.",
+            },
             {"name": "meta", "description": "Defaults, liveness, readiness and metrics."},
         ],
     )
@@ -151,7 +155,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     # each router declares its own security dependency (auth.AUTH): LeanRoute runs the
     # route's dependencies, not those given here
-    for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps):
+    for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps, identify):
         app.include_router(module.router, prefix="/v1")
     app.include_router(sweeps.reads, prefix="/v1")
     app.include_router(meta.router, prefix="/v1")
@@ -166,7 +170,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_methods=["GET", "POST", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
-    app.add_middleware(BodyLimit, limit=cfg.max_body_size)
+    app.add_middleware(
+        BodyLimit,
+        limit=cfg.max_body_size,
+        streamed={identify.PREFIX: cfg.identify_max_body_size},
+    )
     app.add_middleware(Observe, metrics=metrics, access_log=cfg.access_log)
     openapi.install(app, secured=keys.required)
     return app

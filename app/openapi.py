@@ -51,6 +51,15 @@ def _problem_media(schema: dict[str, Any]) -> None:
         components.pop(name, None)
 
 
+def _record_bodies(schema: dict[str, Any]) -> None:
+    """The JSON bodies of /v1/identify/* (their routes read JSON or CSV themselves)."""
+    from .routes.identify import component_schemas
+
+    comps = schema.setdefault("components", {}).setdefault("schemas", {})
+    for name, body in component_schemas().items():
+        comps.setdefault(name, body)
+
+
 def _security(schema: dict[str, Any], secured: bool) -> None:
     """Without keys, the bearer scheme is optional on the routes that declare it."""
     if secured:
@@ -78,6 +87,7 @@ def install(app: FastAPI, *, secured: bool = False) -> None:
             )
             _problem_media(s)
             _security(s, secured)
+            _record_bodies(s)
             app.openapi_schema = s
         return app.openapi_schema
 

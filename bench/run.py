@@ -26,6 +26,7 @@ BENCHES = [
     ("cli_sweep.py",),
     ("client.py",),
     ("faults_workers.py",),
+    ("bench_identify.py",),
 ]
 
 
