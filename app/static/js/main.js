@@ -353,6 +353,149 @@ function robustVerdict(r, tr) {
   return div;
 }
 
+// -- the destabilizing pair ------------------------------------------------------------------------
+/** How long the pair's run lasts: until the pole's envelope has grown by e^GROWTH_E_FOLDS
+ * (visible, far from the simulator's divergence limits), at least MIN_CYCLES periods of its
+ * oscillation and MIN_SAMPLES samples, at most MAX_SAMPLES samples (the service's limit is
+ * larger). */
+const GROWTH_E_FOLDS = 10;
+const MIN_CYCLES = 5;
+const MIN_SAMPLES = 50;
+const MAX_SAMPLES = 20_000;
+/** The step of force on the handle that starts the motion (N), Destabilizing.experiment's. */
+const PAIR_PUSH_FORCE = 1e-3;
+
+function pairDuration(d) {
+  const te = d.plant.te;
+  const p = d.pole || {};
+  let t = MIN_SAMPLES * te;
+  if (p.growth_rate > 0) t = Math.max(t, GROWTH_E_FOLDS / p.growth_rate);
+  if (p.frequency > 0) t = Math.max(t, MIN_CYCLES / p.frequency);
+  return Math.min(Math.ceil(t / te) * te, MAX_SAMPLES * te);
+}
+
+/** simulate's experiment that runs the pair as the certificate's loop models it (the page's
+ * copy of bilatune.sim.destabilize.pair_experiment: force-driven, in contact from the start,
+ * linear law with the sample behind the cantilever, no saturation). */
+function pairExperiment(d) {
+  const e = d.environment;
+  return {
+    duration: pairDuration(d),
+    gap: 0.0,
+    saturation: null,
+    hand: d.hand ? { held: true, mass: d.hand.mass, damping: d.hand.damping, stiffness: d.hand.stiffness } : { held: false },
+    operator: { mode: "force", push_force: PAIR_PUSH_FORCE },
+    interaction: { law: "linear", sample_mass: e.mass, sample_damping: e.damping, sample_stiffness: e.stiffness },
+  };
+}
+
+/** The simulate request of the pair: the same request (band, operator damping...), the gains and
+ * scaling that were checked, the pair's plant (the box's plant when the robust certificate
+ * failed; one plant, so no uncertainty) and the pair's experiment. */
+function pairRequest(d, request, result) {
+  const body = {
+    ...request,
+    scheme: "fp",
+    kc: result.kc,
+    gains: { ...result.gains },
+    plant: { ...(request.plant || {}), ...d.plant },
+    experiment: pairExperiment(d),
+  };
+  if (result.scaling) body.scaling = { af: result.scaling.af, ad: result.scaling.ad };
+  delete body.uncertainty;
+  return pick(doc, requestSchema(VIEWS.approach.route), body);
+}
+
+function poleText(p) {
+  return `|z| = ${fmt(p.modulus)}: grows at ${fmt(p.growth_rate)} 1/s (e-folds every ${fmt(1 / p.growth_rate)} s), oscillating at ${fmt(p.frequency)} Hz`;
+}
+
+/** stability.destabilizing: the passive hand and sample that make the coupling grow, its pole,
+ * and a button that runs them in the Approach–retract view. */
+function destabilizingPanel(d, request, result, node) {
+  const div = el("section", { class: `destabilizing${d.found ? " found" : ""}`, "data-field": "stability.destabilizing", "data-value": String(d.found) });
+  if (!d.found) {
+    div.append(el("h3", { text: "No destabilizing pair" }));
+    div.append(el("p", { "data-field": "stability.destabilizing.reason", text: d.reason }));
+    return div;
+  }
+  div.append(el("h3", { text: "A passive hand and sample that make it grow" }));
+  const where = d.in_band === true ? "inside the band" : d.in_band === false ? "above the band" : "";
+  div.append(
+    el("p", {
+      "data-field": "stability.destabilizing.summary",
+      text: `Built where ${String(d.condition || "a condition").toUpperCase()} < 0, at ω = ${fmt(d.w)} rad/s${where ? `, ${where}` : ""}. The loop's pole: ${poleText(d.pole)}.`,
+    }),
+  );
+  div.append(el("p", { class: "reason", "data-field": "stability.destabilizing.reason", text: d.reason }));
+  const grid = el("div", { class: "tables" });
+  const prefix = "stability.destabilizing";
+  if (d.hand) grid.append(table("The hand on the handle", d.hand, propertyOf(node, "hand"), `${prefix}.hand`));
+  else grid.append(el("div", { class: "table-box" }, el("p", { "data-field": `${prefix}.hand`, text: "No hand: the handle is free." })));
+  grid.append(table("The sample behind the cantilever", d.environment, propertyOf(node, "environment"), `${prefix}.environment`));
+  const shown = Object.fromEntries(["modulus", "growth_rate", "frequency"].map((k) => [k, d.pole[k]]));
+  grid.append(table("The growing pole", shown, propertyOf(node, "pole"), `${prefix}.pole`));
+  const built = Object.fromEntries(["condition", "w", "in_band"].map((k) => [k, d[k]]));
+  grid.append(table("Where it was built", built, node, prefix));
+  if (d.plant) grid.append(table("The plant of the loop", d.plant, propertyOf(node, "plant"), `${prefix}.plant`));
+  div.append(grid);
+  if (result.gains && d.environment && has(VIEWS.approach.route)) {
+    const button = el("button", { type: "button", class: "secondary", "data-action": "simulate-pair", text: "Simulate it" });
+    button.addEventListener("click", () => simulatePair(d, pairRequest(d, request, result), button));
+    div.append(el("div", { class: "copy-row" }, button));
+  }
+  return div;
+}
+
+/** Run the pair in the Approach–retract view, with what the pole predicts beside what ran. */
+async function simulatePair(d, body, button) {
+  const form = $(`#${VIEWS.approach.form}`);
+  const out = $("#approach-output");
+  const token = (tokens.approach = (tokens.approach || 0) + 1);
+  button.disabled = true;
+  showView("approach");
+  clearErrors(form);
+  status(form, "Simulating the destabilizing pair…");
+  try {
+    const result = await call("POST", VIEWS.approach.route, { body });
+    if (token !== tokens.approach) return;
+    renderApproach(out, body, result);
+    out.prepend(pairNote(d, body, result));
+    status(form, "Done: the destabilizing pair (its request is in the output, not in this form).");
+  } catch (err) {
+    if (token !== tokens.approach) return;
+    fail(form, err);
+  } finally {
+    button.disabled = false;
+  }
+}
+
+function pairNote(d, body, result) {
+  const box = el("div", { class: "pair-note", "data-field": "pair" });
+  box.append(el("h3", { text: "The destabilizing pair from the certificate" }));
+  const hand = d.hand ? `a hand of ${fmt(d.hand.mass)} kg, ${fmt(d.hand.damping)} N·s/m, ${fmt(d.hand.stiffness)} N/m` : "no hand";
+  const e = d.environment;
+  box.append(
+    el("p", {
+      text: `${hand[0].toUpperCase()}${hand.slice(1)}; a sample of ${fmt(e.mass)} kg, ${fmt(e.damping)} N·s/m, ${fmt(e.stiffness)} N/m behind the cantilever; pushed by ${fmt(body.experiment.operator.push_force)} N, in contact from the start, no saturation, for ${fmt(body.experiment.duration)} s.`,
+    }),
+  );
+  box.append(el("p", { "data-field": "pair.predicted", "data-value": String(d.pole.growth_rate), text: `The pole predicts: ${poleText(d.pole)}.` }));
+  const osc = result.verdict?.oscillation;
+  if (osc) {
+    box.append(
+      el("p", {
+        "data-field": "pair.measured",
+        "data-value": String(osc.growth_rate),
+        text: `The simulation measured: ${fmt(osc.growth_rate)} 1/s at ${fmt(osc.frequency)} Hz (relative difference ${fmt(Math.abs(osc.growth_rate / d.pole.growth_rate - 1))}).`,
+      }),
+    );
+  }
+  const json = JSON.stringify(body, null, 2);
+  box.append(el("div", { class: "copy-row" }, copyButton("Copy the request (JSON)", json, "pair.request")));
+  return box;
+}
+
 // -- plots ---------------------------------------------------------------------------------------------
 function figure(caption) {
   const holder = el("div", { class: "chart-box" });
@@ -517,6 +660,8 @@ function renderResult(out, route, request, result, { given = false } = {}) {
   const node = resultSchema(route);
   out.replaceChildren();
   out.append(verdict(result));
+  const destab = result.stability?.destabilizing;
+  if (destab) out.append(destabilizingPanel(destab, request, result, propertyOf(propertyOf(node, "stability"), "destabilizing")));
   const grid = el("div", { class: "tables" });
   if (result.gains) {
     const t = table(given ? "Gains (given)" : "Gains (certified)", result.gains, propertyOf(node, "gains"), "gains");
@@ -526,7 +671,11 @@ function renderResult(out, route, request, result, { given = false } = {}) {
   const top = Object.fromEntries(["scheme", "kc", "keq"].filter((k) => k in result).map((k) => [k, result[k]]));
   grid.append(table("Case", top, node, ""));
   if (result.scaling) grid.append(table("Scaling", result.scaling, propertyOf(node, "scaling"), "scaling"));
-  if (result.stability) grid.append(table("Certificate", result.stability, propertyOf(node, "stability"), "stability"));
+  if (result.stability) {
+    // The destabilizing pair has its own panel above (a table row cannot hold its groups).
+    const { destabilizing: _pair, ...certificate } = result.stability;
+    grid.append(table("Certificate", certificate, propertyOf(node, "stability"), "stability"));
+  }
   if (result.checks) grid.append(checksTable(result.checks, propertyOf(node, "checks")));
   if (result.limits) grid.append(table("Limits", result.limits, propertyOf(node, "limits"), "limits"));
   if (result.transparency) grid.append(table("Transparency", result.transparency, propertyOf(node, "transparency"), "transparency"));

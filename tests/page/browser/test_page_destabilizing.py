@@ -1,0 +1,122 @@
+"""The destabilizing pair in a real browser: the paper's gains get a passive hand and sample
+whose loop grows, and "Simulate it" runs exactly that pair in the Approach–retract view."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from bilatune.sim.destabilize import pair_experiment
+from tests.page.browser.helpers import Service, open_page, shoot
+
+FORM = "#analyze"
+OUT = "#check-output"
+APPROACH = "#approach-output"
+#: The paper's FP experiment (Bolopion et al. 2009, Sec. 5): kc 2.4 N/m, Af 6e6, Ad 5e4.
+PAPER = {
+    "kc": 2.4,
+    "scaling": {"af": 6e6, "ad": 5e4},
+    "gains": {"kfp": 100.0, "bfp": 2.0, "gn": 48.0},
+}
+PAIR = '[data-field="stability.destabilizing"]'
+
+
+def _value(page: Any, field: str) -> str:
+    return page.get_attribute(f'{OUT} [data-field="{field}"]', "data-value") or ""
+
+
+def _unit(page: Any, field: str) -> str:
+    cell = page.locator(f'{OUT} [data-field="{field}"]')
+    return str(cell.locator("xpath=following-sibling::td[1]").inner_text())
+
+
+def test_the_papers_gains_show_a_pair_that_grows_and_simulate_it(
+    page: Any, service: Service
+) -> None:
+    open_page(page, "?view=check")
+    page.fill(f'{FORM} [name="kc"]', "2.4")
+    page.fill(f'{FORM} [name="gains.kfp"]', "100")
+    page.fill(f'{FORM} [name="gains.bfp"]', "2")
+    page.fill(f'{FORM} [name="gains.gn"]', "48")
+    page.click(f"{FORM} details.section > summary")
+    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
+    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+    page.click(f"{FORM} details.section > summary")
+    page.click(f'{FORM} button[type="submit"]')
+    page.locator(f"{OUT} {PAIR}").wait_for()
+
+    api = service.post("/v1/analyze", PAPER).json()
+    d = api["stability"]["destabilizing"]
+    assert d["found"] is True
+    assert page.get_attribute(f"{OUT} {PAIR}", "data-value") == "true"
+    # the hand and the sample, each coefficient with its unit, exactly the service's
+    units = {"mass": "kg", "damping": "N·s/m", "stiffness": "N/m"}
+    for part in ("hand", "environment"):
+        for k, unit in units.items():
+            field = f"stability.destabilizing.{part}.{k}"
+            assert float(_value(page, field)) == d[part][k]
+            assert _unit(page, field) == unit
+    # the pole: |z| > 1, its growth rate and frequency
+    pole = d["pole"]
+    assert pole["modulus"] > 1
+    for k, unit in (("modulus", ""), ("growth_rate", "1/s"), ("frequency", "Hz")):
+        field = f"stability.destabilizing.pole.{k}"
+        assert float(_value(page, field)) == pole[k]
+        assert _unit(page, field) == unit
+    assert _value(page, "stability.destabilizing.in_band") == str(d["in_band"]).lower()
+    assert float(_value(page, "stability.destabilizing.w")) == d["w"]
+    summary = page.inner_text(f'{OUT} [data-field="stability.destabilizing.summary"]')
+    assert "|z| = 1.196" in summary and "35.84 1/s" in summary and "41.98 Hz" in summary
+    assert ("above the band" if d["in_band"] is False else "inside the band") in summary
+    # the pair is in its own panel, not flattened into the certificate's table
+    assert page.locator(f'{OUT} table [data-field="stability.destabilizing.found"]').count() == 0
+    shoot(page, "check-destabilizing")
+
+    with page.expect_request(
+        lambda r: r.url.endswith("/v1/simulate") and r.method == "POST"
+    ) as sent:
+        page.click(f'{OUT} button[data-action="simulate-pair"]')
+    body = json.loads(sent.value.post_data or "")
+    verdict = page.locator(f'{APPROACH} [data-field="verdict.bounded"]')
+    verdict.wait_for()
+    assert page.is_visible("#view-approach") and not page.is_visible("#view-check")
+
+    # exactly that pair with the same request: the library's experiment of it, the gains,
+    # the scaling and the pair's plant
+    exp = body["experiment"]
+    assert exp == pair_experiment(d["hand"], d["environment"], exp["duration"])
+    assert body["gains"] == PAPER["gains"] and body["kc"] == PAPER["kc"]
+    assert body["scaling"] == PAPER["scaling"] and body["scheme"] == "fp"
+    assert body["plant"] == d["plant"]
+    # long enough for the envelope to grow by e^10, a whole number of samples
+    te = d["plant"]["te"]
+    assert exp["duration"] * pole["growth_rate"] >= 10
+    assert abs(exp["duration"] / te - round(exp["duration"] / te)) < 1e-9
+
+    assert verdict.get_attribute("data-value") == "false"
+    assert verdict.inner_text() == "Not bounded"
+    sim = service.post("/v1/simulate", body).json()
+    assert sim["verdict"]["bounded"] is False
+    osc = sim["verdict"]["oscillation"]
+    # the run grows at the pole's rate and frequency (the issue asks 1e-3)
+    assert math.isclose(osc["growth_rate"], pole["growth_rate"], rel_tol=1e-3)
+    assert math.isclose(osc["frequency"], pole["frequency"], rel_tol=1e-3)
+    measured = page.get_attribute(f'{APPROACH} [data-field="pair.measured"]', "data-value")
+    assert float(measured or "nan") == osc["growth_rate"]
+    predicted = page.get_attribute(f'{APPROACH} [data-field="pair.predicted"]', "data-value")
+    assert float(predicted or "nan") == pole["growth_rate"]
+    assert "grows" in page.inner_text(f'{APPROACH} [data-field="verdict.reason"]')
+    fig = page.locator(f'{APPROACH} figure[data-plot="approach"]')
+    assert fig.locator('svg path[data-series="fm"]').count() == 1
+    shoot(page, "approach-destabilizing")
+
+
+def test_certified_gains_show_no_pair(page: Any, service: Service) -> None:
+    """The tuned gains are certified: no pair, no button."""
+    open_page(page, "?kc=2.4&scaling.af=6e6&scaling.ad=5e4")
+    page.locator('#tune-output [data-field="stability.certified"]').wait_for()
+    tuned = service.post("/v1/tune", {"kc": 2.4, "scaling": {"af": 6e6, "ad": 5e4}}).json()
+    assert "destabilizing" not in tuned["stability"]
+    assert page.locator(f"#tune-output {PAIR}").count() == 0
+    assert page.locator('#tune-output button[data-action="simulate-pair"]').count() == 0
