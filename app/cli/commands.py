@@ -86,11 +86,15 @@ def tune(args: argparse.Namespace) -> int:
 
 
 def analyze(args: argparse.Namespace) -> int:
-    """``bilatune analyze``: the report on given gains (exit 1 if a check fails)."""
+    """``bilatune analyze``: the report on given gains (exit 1 if a check fails, or if the
+    robust certificate of a given uncertainty is not proven: false or undecided)."""
     d = _solve(args, "analyze")
     _show(args, d, lambda: format_result(d, res.AnalyzeResult))
+    stability = d.get("stability") or {}
     ok = all(c.get("ok") for c in (d.get("checks") or {}).values())
-    ok = ok and (d.get("stability") or {}).get("certified", True) is not False
+    ok = ok and stability.get("certified", True) is not False
+    if "robust" in stability:  # the box was asked for: the nominal plant alone does not do
+        ok = ok and stability["robust"].get("certified") is True
     return EXIT_OK if ok else EXIT_INFEASIBLE
 
 
