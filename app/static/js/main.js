@@ -460,7 +460,10 @@ async function simulatePair(d, body, button) {
     const result = await call("POST", VIEWS.approach.route, { body });
     if (token !== tokens.approach) return;
     renderApproach(out, body, result);
+    const source = $('[data-field="gains_source"]', out);
+    if (source) source.textContent = "Gains: those the certificate checked.";
     out.prepend(pairNote(d, body, result));
+    if (window.matchMedia("(max-width: 860px)").matches) out.scrollIntoView({ block: "start" });
     status(form, "Done: the destabilizing pair (its request is in the output, not in this form).");
   } catch (err) {
     if (token !== tokens.approach) return;

@@ -120,3 +120,46 @@ def test_certified_gains_show_no_pair(page: Any, service: Service) -> None:
     assert "destabilizing" not in tuned["stability"]
     assert page.locator(f"#tune-output {PAIR}").count() == 0
     assert page.locator('#tune-output button[data-action="simulate-pair"]').count() == 0
+
+
+def test_the_pair_of_a_box_runs_on_the_boxs_plant(page: Any, service: Service) -> None:
+    """With one sample of delay and a ±20 % mv, bv box the paper's gains are certified at the
+    nominal plant only: the pair is built on the box's failing plant, and "Simulate it" runs
+    that plant (with its delay), not the nominal one, and no box."""
+    open_page(page, "?view=check")
+    page.fill(f'{FORM} [name="kc"]', "2.4")
+    page.fill(f'{FORM} [name="gains.kfp"]', "100")
+    page.fill(f'{FORM} [name="gains.bfp"]', "2")
+    page.fill(f'{FORM} [name="gains.gn"]', "48")
+    page.click(f"{FORM} details.section > summary")
+    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
+    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+    page.fill(f'{FORM} [name="plant.delay"]', "1")
+    page.check(f'{FORM} [name="uncertainty"]')
+    page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")
+    page.fill(f'{FORM} [name="uncertainty.bv"]', "0.08, 0.12")
+    page.click(f'{FORM} button[type="submit"]')
+    page.locator(f"{OUT} {PAIR}").wait_for()
+    box = {"mv": [0.32, 0.48], "bv": [0.08, 0.12]}
+    api = service.post("/v1/analyze", {**PAPER, "plant": {"delay": 1}, "uncertainty": box})
+    s = api.json()["stability"]
+    assert s["certified"] is True and s["robust"]["certified"] is False
+    d = s["destabilizing"]
+    assert d["plant"]["mv"] != 0.4 and d["plant"]["delay"] == 1
+    assert float(_value(page, "stability.destabilizing.plant.mv")) == d["plant"]["mv"]
+    assert page.get_attribute(f'{OUT} [data-field="verdict.robust"]', "data-value") == "false"
+    with page.expect_request(
+        lambda r: r.url.endswith("/v1/simulate") and r.method == "POST"
+    ) as sent:
+        page.click(f'{OUT} button[data-action="simulate-pair"]')
+    body = json.loads(sent.value.post_data or "")
+    assert body["plant"] == d["plant"] and "uncertainty" not in body
+    assert body["experiment"] == pair_experiment(
+        d["hand"], d["environment"], body["experiment"]["duration"]
+    )
+    verdict = page.locator(f'{APPROACH} [data-field="verdict.bounded"]')
+    verdict.wait_for()
+    assert verdict.get_attribute("data-value") == "false"
+    measured = page.get_attribute(f'{APPROACH} [data-field="pair.measured"]', "data-value")
+    assert math.isclose(float(measured or "nan"), d["pole"]["growth_rate"], rel_tol=1e-3)
+    assert "the certificate checked" in page.inner_text(f'{APPROACH} [data-field="gains_source"]')
