@@ -32,6 +32,7 @@ let defaults = {}; // GET /v1/defaults
 const state = new Map(); // field path -> text, shared by the views and kept in the URL
 let view = "tune";
 let jobId = null;
+let pairShown = false; // the Approach–retract view shows the Check view's destabilizing pair
 let syncing = false;
 
 const $ = (sel, root = document) => root.querySelector(sel);
@@ -73,6 +74,7 @@ function saveUrl() {
   params.set("view", view);
   for (const [k, v] of state) if (v !== "") params.set(k, v);
   if (view === "sweep" && jobId) params.set("job", jobId);
+  if (view === "approach" && pairShown) params.set("pair", "1");
   history.replaceState(null, "", `${location.pathname}?${params}`);
 }
 
@@ -463,6 +465,8 @@ async function simulatePair(d, body, button) {
     const source = $('[data-field="gains_source"]', out);
     if (source) source.textContent = "Gains: those the certificate checked.";
     out.prepend(pairNote(d, body, result));
+    pairShown = true;
+    saveUrl();
     if (window.matchMedia("(max-width: 860px)").matches) out.scrollIntoView({ block: "start" });
     status(form, "Done: the destabilizing pair (its request is in the output, not in this form).");
   } catch (err) {
@@ -470,6 +474,24 @@ async function simulatePair(d, body, button) {
     fail(form, err);
   } finally {
     button.disabled = false;
+  }
+}
+
+/** A link to a pair's run: check the gains the link holds, then run their pair (the pair is
+ * the service's answer to that request, so the link needs no more than the Check view's). */
+async function pairFromLink() {
+  const form = $(`#${VIEWS.check.form}`);
+  const request = requestOf(form);
+  status($(`#${VIEWS.approach.form}`), "Checking the gains of the link…");
+  try {
+    const result = await call("POST", VIEWS.check.route, { body: request });
+    renderResult($("#check-output"), VIEWS.check.route, request, result, { given: true });
+    const d = result.stability?.destabilizing;
+    const button = $('#check-output button[data-action="simulate-pair"]');
+    if (d && d.found && button) await simulatePair(d, pairRequest(d, request, result), button);
+    else status($(`#${VIEWS.approach.form}`), `No destabilizing pair for these gains${d ? `: ${d.reason}` : " (certified)"}.`);
+  } catch (err) {
+    fail($(`#${VIEWS.approach.form}`), err);
   }
 }
 
@@ -744,8 +766,11 @@ async function submit(viewName, event) {
   try {
     const result = await call("POST", spec.route, { body });
     if (token !== tokens[viewName]) return;
-    if (viewName === "approach") renderApproach(out, body, result);
-    else renderResult(out, spec.route, body, result, { given: viewName === "check" });
+    if (viewName === "approach") {
+      pairShown = false;
+      saveUrl();
+      renderApproach(out, body, result);
+    } else renderResult(out, spec.route, body, result, { given: viewName === "check" });
     // One column (a phone): the result is under the form, bring it into view.
     if (window.matchMedia("(max-width: 860px)").matches) out.scrollIntoView({ block: "start" });
     status(form, viewName === "approach" ? "Done." : `Done: ${result.status || "report"}.`);
@@ -1133,7 +1158,7 @@ async function boot() {
   });
   const params = new URLSearchParams(location.search);
   const wanted = params.get("view") || "tune";
-  for (const [k, v] of params) if (k !== "view" && k !== "job") state.set(k, v);
+  for (const [k, v] of params) if (!["view", "job", "pair"].includes(k)) state.set(k, v);
   try {
     doc = await loadSchema();
   } catch (err) {
@@ -1147,6 +1172,7 @@ async function boot() {
   document.body.dataset.ready = "1";
   const job = params.get("job");
   if (wanted === "sweep" && job && has(VIEWS.sweep.route)) watch(`${VIEWS.sweep.route}/${encodeURIComponent(job)}`, null);
+  else if (wanted === "approach" && params.get("pair") === "1" && has(VIEWS.check.route)) pairFromLink();
   else if (RUN_ON_OPEN.has(wanted) && [...state.keys()].length && has(VIEWS[wanted].route)) {
     $(`#${VIEWS[wanted].form}`).requestSubmit();
   }

@@ -111,6 +111,22 @@ def test_the_papers_gains_show_a_pair_that_grows_and_simulate_it(
     assert fig.locator('svg path[data-series="fm"]').count() == 1
     shoot(page, "approach-destabilizing")
 
+    # the link reproduces it: a new tab checks the link's gains and runs the same pair
+    assert "pair=1" in page.url and "view=approach" in page.url
+    other = page.context.new_page()
+    with other.expect_request(
+        lambda r: r.url.endswith("/v1/simulate") and r.method == "POST"
+    ) as again:
+        other.goto(page.url)
+    assert json.loads(again.value.post_data or "") == body
+    other.locator(f'{APPROACH} [data-field="pair.measured"]').wait_for()
+    assert other.get_attribute(f'{APPROACH} [data-field="pair.measured"]', "data-value") == measured
+    other.close()
+    # a run of the form itself is no longer the pair's: the link drops it
+    page.click('#simulate button[type="submit"]')
+    page.locator(f'{APPROACH} [data-field="pair"]').wait_for(state="detached")
+    assert "pair=1" not in page.url
+
 
 def test_certified_gains_show_no_pair(page: Any, service: Service) -> None:
     """The tuned gains are certified: no pair, no button."""
