@@ -429,6 +429,11 @@ function destabilizingPanel(d, request, result, node) {
       text: `Built where ${String(d.condition || "a condition").toUpperCase()} < 0, at ω = ${fmt(d.w)} rad/s${where ? `, ${where}` : ""}. The loop's pole: ${poleText(d.pole)}.`,
     }),
   );
+  if (result.gains && d.environment && has(VIEWS.approach.route)) {
+    const button = el("button", { type: "button", class: "secondary", "data-action": "simulate-pair", text: "Simulate it" });
+    button.addEventListener("click", () => simulatePair(d, pairRequest(d, request, result), button));
+    div.append(el("div", { class: "copy-row" }, button, el("span", { class: "hint", text: "in the Approach–retract view, with these gains and this plant" })));
+  }
   div.append(el("p", { class: "reason", "data-field": "stability.destabilizing.reason", text: d.reason }));
   const grid = el("div", { class: "tables" });
   const prefix = "stability.destabilizing";
@@ -441,11 +446,6 @@ function destabilizingPanel(d, request, result, node) {
   grid.append(table("Where it was built", built, node, prefix));
   if (d.plant) grid.append(table("The plant of the loop", d.plant, propertyOf(node, "plant"), `${prefix}.plant`));
   div.append(grid);
-  if (result.gains && d.environment && has(VIEWS.approach.route)) {
-    const button = el("button", { type: "button", class: "secondary", "data-action": "simulate-pair", text: "Simulate it" });
-    button.addEventListener("click", () => simulatePair(d, pairRequest(d, request, result), button));
-    div.append(el("div", { class: "copy-row" }, button));
-  }
   return div;
 }
 
