@@ -179,3 +179,27 @@ def test_the_pair_of_a_box_runs_on_the_boxs_plant(page: Any, service: Service) -
     measured = page.get_attribute(f'{APPROACH} [data-field="pair.measured"]', "data-value")
     assert math.isclose(float(measured or "nan"), d["pole"]["growth_rate"], rel_tol=1e-3)
     assert "the certificate checked" in page.inner_text(f'{APPROACH} [data-field="gains_source"]')
+
+
+def test_no_pair_says_why_and_offers_nothing_to_run(page: Any, service: Service) -> None:
+    """Where no pair verifies (a marginal failure), the answer is found false with a reason:
+    the page says so and why, with no button. Such a request is rare through analyze, so the
+    service's real answer to the paper's gains has its pair replaced by the one
+    ``destabilizing_pair`` gives just above w_c (tests/sim: marginal)."""
+    reason = "marginal: the failure at 34.84 rad/s is too shallow (test)"
+
+    def answer(route: Any) -> None:
+        real = route.fetch()
+        body = real.json()
+        body["stability"]["destabilizing"] = {"found": False, "reason": reason}
+        route.fulfill(response=real, json=body)
+
+    page.route("**/v1/analyze", answer)
+    q = "?view=check&kc=2.4&gains.kfp=100&gains.bfp=2&gains.gn=48&scaling.af=6e6&scaling.ad=5e4"
+    open_page(page, q)
+    panel = page.locator(f"{OUT} {PAIR}")
+    panel.wait_for()
+    assert panel.get_attribute("data-value") == "false"
+    assert "No destabilizing pair" in panel.inner_text()
+    assert page.inner_text(f'{OUT} [data-field="stability.destabilizing.reason"]') == reason
+    assert page.locator(f'{OUT} button[data-action="simulate-pair"]').count() == 0
