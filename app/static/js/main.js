@@ -408,6 +408,11 @@ function pairRequest(d, request, result) {
   return pick(doc, requestSchema(VIEWS.approach.route), body);
 }
 
+function plantText(p) {
+  const delay = p.delay ? `, delay ${p.delay} sample${p.delay > 1 ? "s" : ""}` : "";
+  return `Mv = ${fmt(p.mv)} kg, Bv = ${fmt(p.bv)} N·s/m, Te = ${fmt(p.te)} s${delay}`;
+}
+
 function poleText(p) {
   return `|z| = ${fmt(p.modulus)}: grows at ${fmt(p.growth_rate)} 1/s (e-folds every ${fmt(1 / p.growth_rate)} s), oscillating at ${fmt(p.frequency)} Hz`;
 }
@@ -426,7 +431,7 @@ function destabilizingPanel(d, request, result, node) {
   div.append(
     el("p", {
       "data-field": "stability.destabilizing.summary",
-      text: `Built where ${String(d.condition || "a condition").toUpperCase()} < 0, at ω = ${fmt(d.w)} rad/s${where ? `, ${where}` : ""}. The loop's pole: ${poleText(d.pole)}.`,
+      text: `Built where ${String(d.condition || "a condition").toUpperCase()} < 0, at ω = ${fmt(d.w)} rad/s${where ? `, ${where}` : ""}, on the plant ${plantText(d.plant)}${result.stability?.robust?.certified === false ? " (the box's, where the robust certificate fails)" : ""}. The loop's pole: ${poleText(d.pole)}.`,
     }),
   );
   if (result.gains && d.environment && has(VIEWS.approach.route)) {

@@ -69,6 +69,7 @@ def test_the_papers_gains_show_a_pair_that_grows_and_simulate_it(
     summary = page.inner_text(f'{OUT} [data-field="stability.destabilizing.summary"]')
     assert "|z| = 1.196" in summary and "35.84 1/s" in summary and "41.98 Hz" in summary
     assert ("above the band" if d["in_band"] is False else "inside the band") in summary
+    assert "on the plant Mv = 0.4 kg, Bv = 0.1 N·s/m, Te = 0.005 s." in summary
     # the pair is in its own panel, not flattened into the certificate's table
     assert page.locator(f'{OUT} table [data-field="stability.destabilizing.found"]').count() == 0
     shoot(page, "check-destabilizing")
@@ -163,6 +164,9 @@ def test_the_pair_of_a_box_runs_on_the_boxs_plant(page: Any, service: Service) -
     d = s["destabilizing"]
     assert d["plant"]["mv"] != 0.4 and d["plant"]["delay"] == 1
     assert float(_value(page, "stability.destabilizing.plant.mv")) == d["plant"]["mv"]
+    summary = page.inner_text(f'{OUT} [data-field="stability.destabilizing.summary"]')
+    assert f"Mv = {d['plant']['mv']:.4g} kg" in summary and "delay 1 sample" in summary
+    assert "the box's, where the robust certificate fails" in summary
     assert page.get_attribute(f'{OUT} [data-field="verdict.robust"]', "data-value") == "false"
     with page.expect_request(
         lambda r: r.url.endswith("/v1/simulate") and r.method == "POST"
