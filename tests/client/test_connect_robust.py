@@ -6,6 +6,7 @@ result fields come back typed (``stability.robust``, ``stability.destabilizing``
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import os
@@ -171,3 +172,17 @@ def test_bad_new_fields_name_the_same_field_remotely(
         rig.analyze(2.4, **PAPER, **options)
     assert remote.value.field == local.value.field == field
     assert isinstance(remote.value, bilatune.ServiceError) and remote.value.status == 422
+
+
+def test_the_async_client_gets_the_same_typed_sections(server: LiveServer) -> None:
+    kw: dict[str, Any] = {**PAPER, "plant": {"delay": 1}, "uncertainty": BOX}
+
+    async def main() -> solver.AnalyzeResult:
+        async with bilatune.AsyncClient(server.url, api_key=API_KEY) as c:
+            return await c.analyze(2.4, **kw)
+
+    remote = asyncio.run(main())
+    assert remote.to_dict() == bilatune.analyze(2.4, **kw).to_dict()
+    assert isinstance(remote.stability.robust, RobustStability)
+    assert isinstance(remote.stability.destabilizing, Destabilizing)
+    assert isinstance(remote.checks.twoport, Check)
