@@ -132,6 +132,8 @@ def dff_report(
                 f"raise ad to {ad_needed:.4g} ({ad_needed / ad:.3g}x): the hand moves "
                 f"{ad_needed / ad:.3g} times further; crossing the {scaling.slave_range:.3g} m "
                 f"slave range takes {travel / HAND_SPEED:.3g} s at 1 cm/s"
+                if allowed > 0.0
+                else "no ad is enough: the stable bound proven over the box is 0"
             ),
         },
         "lower_af": {
@@ -140,8 +142,9 @@ def dff_report(
             "felt_force_at_deflection": felt,
             "summary": (
                 f"lower af to {af_needed:.4g} (x{af_needed / af:.3g}): forces feel "
-                f"{af / af_needed if af_needed > 0.0 else math.inf:.3g} times weaker, "
-                f"{felt:.3g} N at {scaling.deflection:.3g} m"
+                f"{af / af_needed:.3g} times weaker, {felt:.3g} N at {scaling.deflection:.3g} m"
+                if af_needed > 0.0
+                else "only af = 0 (no force felt): the stable bound proven over the box is 0"
             ),
         },
     }

@@ -293,16 +293,20 @@ class SolverStats(Section):
 class RaiseAd(Section):
     """DFF made stable by a larger Ad: slower manipulation."""
 
-    ad: float = out(unit="", help="The Ad that makes DFF stable", required=True)
-    factor: float = out(unit="", help="Its ratio to the requested Ad", required=True)
-    handle_travel: float = out(
-        unit="m", help="Handle travel to cross the slave's range", required=True
+    # null where no Ad is enough: the stable bound proven over an uncertainty box is 0.
+    ad: float | None = out(
+        unit="", help="The Ad that makes DFF stable; null: none is (the proven bound is 0)"
+    )
+    factor: float | None = out(unit="", help="Its ratio to the requested Ad; null: no Ad is enough")
+    handle_travel: float | None = out(
+        unit="m", help="Handle travel to cross the slave's range; null: no Ad is enough"
     )
     exceeds_master_range: bool = out(
         "bool", help="That travel is beyond the handle's range", required=True
     )
-    time_to_cross_slave_range: float = out(
-        unit="s", help="Time to cross the slave's range at 1 cm/s at the handle", required=True
+    time_to_cross_slave_range: float | None = out(
+        unit="s",
+        help="Time to cross the slave's range at 1 cm/s at the handle; null: no Ad is enough",
     )
     summary: str = out("str", help="The way out in one sentence", required=True)
 

@@ -177,10 +177,12 @@ def _repair_simulation(body: dict[str, Any]) -> None:
         and body["prefix"].isascii()
     ):
         body["prefix"] = "lab"
+    plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
+    if "experiment" not in body or body["experiment"] is None:
+        body["experiment"] = {}  # the default run's 20 s may exceed the service's samples
     exp = body.get("experiment")
     if not isinstance(exp, dict):
         return
-    plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
     te = plant.get("te", 0.005)
     if isinstance(exp.get("duration"), int | float):
         exp["duration"] = min(exp["duration"], SMALL_SIMULATION * te)

@@ -92,3 +92,21 @@ def test_dff_box_with_no_proven_bound_is_an_answer_not_a_crash() -> None:
     assert r["dff"]["r_max_sampled_robust"] == 0.0
     assert r["dff"]["ways_out"]["lower_af"]["af"] == 0.0
     assert r["dff"]["ways_out"]["raise_ad"]["ad"] is None  # infinite: no Ad is enough
+
+
+def test_dff_ways_out_without_a_proven_bound_validate_against_the_schema() -> None:
+    """The ways out of a box with no proven bound are null where no Ad is enough, and the
+    answer keeps its published schema (found by schemathesis: null in a number field)."""
+    import json
+    from pathlib import Path
+
+    import jsonschema
+
+    spec = json.loads((Path(__file__).parents[2] / "openapi.json").read_text())
+    plant = {"tau1": 7.844, "tau2": 5.7226, "bv": 189.9, "te": 0.42125, "mv": 0.8, "delay": 48}
+    r = solver.tune(
+        1.5, scheme="dff", plant=plant, band={"w_max": 6.7}, uncertainty={"tau2": [2.86, 11.45]}
+    ).to_dict()
+    ref = {"$ref": "#/components/schemas/TuneResult", "components": spec["components"]}
+    assert not list(jsonschema.Draft202012Validator(ref).iter_errors(r))
+    assert "no ad is enough" in r["dff"]["ways_out"]["raise_ad"]["summary"]
