@@ -40,7 +40,7 @@ import dataclasses
 import json
 import time
 from collections.abc import AsyncGenerator, Callable, Iterable, Iterator, Mapping
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import httpx
 
@@ -239,39 +239,175 @@ def _check_count(job: Mapping[str, Any], ordered: _Ordered) -> None:
         raise ServiceError(200, {"title": "Incomplete results", "detail": detail})
 
 
-class _Base:
-    """What both clients share: the base URL, the key, how answers become results."""
+_T = TypeVar("_T")
 
-    _http: httpx.Client | httpx.AsyncClient
+#: The ``Accept`` header of each format of ``export_controller`` and ``plot``.
+_EXPORT_ACCEPT = {"json": "application/json", "c": "text/x-c"}
+_PLOT_ACCEPT = {"svg": "image/svg+xml", "png": "image/png", "json": "application/json"}
 
-    @staticmethod
-    def _headers(api_key: str | None) -> dict[str, str]:
-        return {"Authorization": f"Bearer {api_key}"} if api_key else {}
 
-    @staticmethod
-    def _job_request(kcs: Kcs, options: Mapping[str, Any]) -> tuple[dict[str, Any], list[Any]]:
-        body = _body({"kc": _kcs(kcs), **options})
-        return body, kc_values(body["kc"])
+def _json(r: httpx.Response) -> Any:
+    return r.json()
 
-    @staticmethod
-    def _wait(job: Mapping[str, Any], wait: float) -> float:
-        """The next pause before looking at the job again (s): growing from _POLL_FIRST to
-        _POLL_MAX, and no longer than the service's estimate of the time left."""
-        estimate = job["progress"].get("estimate")
+
+def _text(r: httpx.Response) -> str:
+    return r.text
+
+
+def _content(r: httpx.Response) -> bytes:
+    return r.content
+
+
+@dataclasses.dataclass(frozen=True)
+class _Call(Generic[_T]):
+    """One request and how its answer becomes the result.
+
+    Every method is built here once (``_solve``, ``_export``, ``_plot``, ...); the sync and
+    the async client only send it, so the two cannot drift apart.
+    """
+
+    method: str
+    path: str
+    parse: Callable[[httpx.Response], _T]
+    json: Any = None
+    headers: Mapping[str, str] | None = None
+
+
+def _solve(
+    path: str, result: Callable[..., _T], kc: float, options: Mapping[str, Any]
+) -> _Call[_T]:
+    """A POST of ``{"kc": kc, **options}`` whose JSON answer is read by ``result.from_dict``."""
+    body = _body({"kc": kc, **options})
+    return _Call("POST", path, lambda r: result(r.json(), strict=False), body)
+
+
+def _export(kc: float, fmt: str, options: Mapping[str, Any]) -> _Call[Any]:
+    headers = {"Accept": _EXPORT_ACCEPT[fmt]}
+    parse = _json if fmt == "json" else _text
+    return _Call("POST", "/v1/export", parse, _body({"kc": kc, **options}), headers)
+
+
+def _plot(kind: str, fmt: str, options: Mapping[str, Any]) -> _Call[Any]:
+    headers = {"Accept": _PLOT_ACCEPT[fmt]}
+    parse = {"json": _json, "svg": _text, "png": _content}[fmt]
+    return _Call("POST", f"/v1/plots/{kind}", parse, _body(options), headers)
+
+
+_DEFAULTS: _Call[dict[str, Any]] = _Call("GET", "/v1/defaults", _json)
+
+
+class _Sweep:
+    """A sweep job as a client follows it: what to ask next and what each answer means.
+
+    The loop that sends and sleeps is the clients' own (sync or async); everything it
+    decides is here, once.
+    """
+
+    def __init__(self, kcs: Kcs, options: Mapping[str, Any], progress: Progress) -> None:
+        self.submit = _Call("POST", "/v1/sweeps", _json, _body({"kc": _kcs(kcs), **options}))
+        self.ordered = _Ordered(kc_values(self.submit.json["kc"]))
+        self.progress = progress
+        self.job: dict[str, Any] = {"status": "submitting"}
+        self.wait = _POLL_FIRST
+        self.gap = False  # the last line read is not the next item: stop reading
+        self._complete = False
+        self._line = 0
+
+    def start(self, job: dict[str, Any]) -> None:
+        """The job as created: from here on progress is reported."""
+        self.job = job
+        self.report, self.close = _reporter(self.progress, job["progress"]["total"])
+        self.report(job["progress"]["done"])
+
+    def update(self, job: dict[str, Any]) -> None:
+        self.job = job
+        self.report(job["progress"]["done"])
+
+    @property
+    def active(self) -> bool:
+        return self.job["status"] in _ACTIVE
+
+    def _path(self, tail: str = "") -> str:
+        return f"/v1/sweeps/{self.job['id']}{tail}"
+
+    def status(self) -> _Call[dict[str, Any]]:
+        return _Call("GET", self._path(), _json)
+
+    def cancel(self) -> _Call[Any]:
+        return _Call("POST", self._path("/cancel"), _json)
+
+    def results(self) -> str | None:
+        """The path of the results when they are due to be read, else None: the job has
+        stopped, or at least half as many new items are done as were yielded (each read
+        streams the results from the start, so all the reads of a job come to at most about
+        three times its results)."""
+        new = self.job["progress"]["done"] - self.ordered.count
+        if self.active and new < max(1, self.ordered.count // 2):
+            return None
+        self._complete = self.job["status"] == "done"
+        self._line = 0
+        self.gap = False
+        return self._path("/results")
+
+    def take(self, line: str) -> TuneResult | None:
+        """A line of the results stream: its item when it is the next one (None for a blank
+        line, one yielded before, or at a gap, which sets ``gap``)."""
+        if not line.strip():
+            return None
+        item = self.ordered.take(self._line, line, self._complete)
+        self._line += 1
+        self.gap = item is False
+        return item if isinstance(item, TuneResult) else None
+
+    def items(self, lines: Iterable[str]) -> Iterator[TuneResult]:
+        """The new items of a results stream, up to its first gap."""
+        for line in lines:
+            item = self.take(line)
+            if self.gap:
+                return
+            if item is not None:
+                yield item
+
+    def pause(self) -> float | None:
+        """The next pause before looking at the job again (s), None once it has stopped:
+        growing from _POLL_FIRST to _POLL_MAX, and no longer than the service's estimate
+        of the time left."""
+        if not self.active:
+            return None
+        wait, self.wait = self.wait, min(self.wait * 1.5, _POLL_MAX)
+        estimate = self.job["progress"].get("estimate")
         if estimate is not None:
             return min(wait, max(float(estimate), _POLL_FIRST / 2))
         return wait
 
-    @staticmethod
-    def _fetch_due(job: Mapping[str, Any], yielded: int) -> bool:
-        """Whether to read the results now: the job has stopped, or at least half as many
-        new items are done as were yielded (each read streams the results from the start,
-        so all the reads of a job come to at most about three times its results)."""
-        new = job["progress"]["done"] - yielded
-        return job["status"] not in _ACTIVE or new >= max(1, yielded // 2)
+    def finish(self) -> None:
+        """The job is over: it must be done with every item (JobError, ServiceError else)."""
+        if self.job["status"] != "done":
+            raise JobError(self.job)
+        _check_count(self.job, self.ordered)
 
 
-class Client(_Base):
+class _Connection:
+    """What both clients share: the base URL, the key and the time limit."""
+
+    _http: Any
+    _open: Callable[..., Any]  # httpx.Client or httpx.AsyncClient
+
+    def __init__(
+        self,
+        url: str,
+        api_key: str | None = None,
+        *,
+        timeout: float = 120.0,
+        transport: httpx.BaseTransport | httpx.AsyncBaseTransport | None = None,
+    ) -> None:
+        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
+        self._http = self._open(
+            base_url=url.rstrip("/"), headers=headers, timeout=timeout, transport=transport
+        )
+
+
+class Client(_Connection):
     """A synchronous client of a bilatune service.
 
     Parameters
@@ -287,21 +423,7 @@ class Client(_Base):
     """
 
     _http: httpx.Client
-
-    def __init__(
-        self,
-        url: str,
-        api_key: str | None = None,
-        *,
-        timeout: float = 120.0,
-        transport: httpx.BaseTransport | None = None,
-    ) -> None:
-        self._http = httpx.Client(
-            base_url=url.rstrip("/"),
-            headers=self._headers(api_key),
-            timeout=timeout,
-            transport=transport,
-        )
+    _open = httpx.Client
 
     def __enter__(self) -> Client:
         return self
@@ -313,54 +435,39 @@ class Client(_Base):
         """Close the connections."""
         self._http.close()
 
-    def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        r = self._http.request(method, path, **kwargs)
+    def _send(self, call: _Call[_T]) -> _T:
+        r = self._http.request(call.method, call.path, json=call.json, headers=call.headers)
         _raise_for(r)
-        return r
-
-    def _post(self, path: str, body: Mapping[str, Any]) -> Any:
-        return self._call("POST", path, json=body).json()
+        return call.parse(r)
 
     # -- the library's functions -----------------------------------------------------------------
     def tune(self, kc: float, **options: Any) -> TuneResult:
         """``bilatune.tune`` on the service: the same arguments, the same ``TuneResult``."""
-        data = self._post("/v1/tune", _body({"kc": kc, **options}))
-        return TuneResult.from_dict(data, strict=False)
+        return self._send(_solve("/v1/tune", TuneResult.from_dict, kc, options))
 
     def analyze(self, kc: float, **options: Any) -> AnalyzeResult:
         """``bilatune.analyze`` on the service."""
-        data = self._post("/v1/analyze", _body({"kc": kc, **options}))
-        return AnalyzeResult.from_dict(data, strict=False)
+        return self._send(_solve("/v1/analyze", AnalyzeResult.from_dict, kc, options))
 
     def pareto(self, kc: float, **options: Any) -> ParetoResult:
         """``bilatune.pareto`` on the service."""
-        data = self._post("/v1/pareto", _body({"kc": kc, **options}))
-        return ParetoResult.from_dict(data, strict=False)
+        return self._send(_solve("/v1/pareto", ParetoResult.from_dict, kc, options))
 
     def simulate(self, kc: float, **options: Any) -> SimulateResult:
         """``bilatune.simulate`` on the service (POST /v1/simulate)."""
-        data = self._post("/v1/simulate", _body({"kc": kc, **options}))
-        return SimulateResult.from_dict(data, strict=False)
+        return self._send(_solve("/v1/simulate", SimulateResult.from_dict, kc, options))
 
     def export_controller(self, kc: float, fmt: str = "json", **options: Any) -> Any:
         """``solver.export_controller`` on the service: the JSON dict, or the C header text."""
-        accept = {"json": "application/json", "c": "text/x-c"}[fmt]
-        body = _body({"kc": kc, **options})
-        r = self._call("POST", "/v1/export", json=body, headers={"Accept": accept})
-        return r.json() if fmt == "json" else r.text
+        return self._send(_export(kc, fmt, options))
 
     def defaults(self) -> dict[str, Any]:
         """The default request (GET /v1/defaults)."""
-        out: dict[str, Any] = self._call("GET", "/v1/defaults").json()
-        return out
+        return self._send(_DEFAULTS)
 
     def plot(self, kind: str, fmt: str = "svg", **options: Any) -> Any:
         """A plot as SVG text, PNG bytes, or its data (``fmt="json"``)."""
-        accept = {"svg": "image/svg+xml", "png": "image/png", "json": "application/json"}[fmt]
-        r = self._call("POST", f"/v1/plots/{kind}", json=_body(options), headers={"Accept": accept})
-        if fmt == "json":
-            return r.json()
-        return r.text if fmt == "svg" else r.content
+        return self._send(_plot(kind, fmt, options))
 
     def sweep(self, kcs: Kcs, *, progress: Progress = None, **options: Any) -> list[TuneResult]:
         """``bilatune.sweep`` on the service, as a job: one ``TuneResult`` per kc, in order.
@@ -388,44 +495,31 @@ class Client(_Base):
         JobError
             The job failed, or was cancelled or interrupted by someone else.
         """
-        body, expected = self._job_request(kcs, options)
-        job = self._call("POST", "/v1/sweeps", json=body).json()
-        report, close = _reporter(progress, job["progress"]["total"])
-        ordered = _Ordered(expected)
-        wait = _POLL_FIRST
+        sweep = _Sweep(kcs, options, progress)
+        sweep.start(self._send(sweep.submit))
         try:
             while True:
-                report(job["progress"]["done"])
-                if self._fetch_due(job, ordered.count):
-                    complete = job["status"] == "done"
-                    path = f"/v1/sweeps/{job['id']}/results"
+                path = sweep.results()
+                if path is not None:
                     with self._http.stream("GET", path) as r:
                         if r.status_code >= 400:
                             r.read()
                             _raise_for(r)
-                        lines = (line for line in r.iter_lines() if line.strip())
-                        for i, line in enumerate(lines):
-                            item = ordered.take(i, line, complete)
-                            if item is False:
-                                break
-                            if isinstance(item, TuneResult):
-                                yield item
-                if job["status"] not in _ACTIVE:
+                        yield from sweep.items(r.iter_lines())
+                wait = sweep.pause()
+                if wait is None:
                     break
-                time.sleep(self._wait(job, wait))
-                wait = min(wait * 1.5, _POLL_MAX)
-                job = self._call("GET", f"/v1/sweeps/{job['id']}").json()
-            if job["status"] != "done":
-                raise JobError(job)
-            _check_count(job, ordered)
+                time.sleep(wait)
+                sweep.update(self._send(sweep.status()))
+            sweep.finish()
         finally:
-            close()
-            if job["status"] in _ACTIVE:  # left early: the job is of no use to anyone
+            sweep.close()
+            if sweep.active:  # left early: the job is of no use to anyone
                 with contextlib.suppress(httpx.HTTPError, ServiceError, RuntimeError):  # closed
-                    self._call("POST", f"/v1/sweeps/{job['id']}/cancel")
+                    self._send(sweep.cancel())
 
 
-class AsyncClient(_Base):
+class AsyncClient(_Connection):
     """An asynchronous client of a bilatune service (``await client.tune(2.4)``).
 
     Parameters are those of ``Client`` (``transport`` an ``httpx.AsyncBaseTransport``).
@@ -435,21 +529,7 @@ class AsyncClient(_Base):
     """
 
     _http: httpx.AsyncClient
-
-    def __init__(
-        self,
-        url: str,
-        api_key: str | None = None,
-        *,
-        timeout: float = 120.0,
-        transport: httpx.AsyncBaseTransport | None = None,
-    ) -> None:
-        self._http = httpx.AsyncClient(
-            base_url=url.rstrip("/"),
-            headers=self._headers(api_key),
-            timeout=timeout,
-            transport=transport,
-        )
+    _open = httpx.AsyncClient
 
     async def __aenter__(self) -> AsyncClient:
         return self
@@ -461,55 +541,38 @@ class AsyncClient(_Base):
         """Close the connections."""
         await self._http.aclose()
 
-    async def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        r = await self._http.request(method, path, **kwargs)
+    async def _send(self, call: _Call[_T]) -> _T:
+        r = await self._http.request(call.method, call.path, json=call.json, headers=call.headers)
         _raise_for(r)
-        return r
-
-    async def _post(self, path: str, body: Mapping[str, Any]) -> Any:
-        return (await self._call("POST", path, json=body)).json()
+        return call.parse(r)
 
     async def tune(self, kc: float, **options: Any) -> TuneResult:
         """``bilatune.tune`` on the service."""
-        data = await self._post("/v1/tune", _body({"kc": kc, **options}))
-        return TuneResult.from_dict(data, strict=False)
+        return await self._send(_solve("/v1/tune", TuneResult.from_dict, kc, options))
 
     async def analyze(self, kc: float, **options: Any) -> AnalyzeResult:
         """``bilatune.analyze`` on the service."""
-        data = await self._post("/v1/analyze", _body({"kc": kc, **options}))
-        return AnalyzeResult.from_dict(data, strict=False)
+        return await self._send(_solve("/v1/analyze", AnalyzeResult.from_dict, kc, options))
 
     async def pareto(self, kc: float, **options: Any) -> ParetoResult:
         """``bilatune.pareto`` on the service."""
-        data = await self._post("/v1/pareto", _body({"kc": kc, **options}))
-        return ParetoResult.from_dict(data, strict=False)
+        return await self._send(_solve("/v1/pareto", ParetoResult.from_dict, kc, options))
 
     async def simulate(self, kc: float, **options: Any) -> SimulateResult:
         """``bilatune.simulate`` on the service (POST /v1/simulate)."""
-        data = await self._post("/v1/simulate", _body({"kc": kc, **options}))
-        return SimulateResult.from_dict(data, strict=False)
+        return await self._send(_solve("/v1/simulate", SimulateResult.from_dict, kc, options))
 
     async def export_controller(self, kc: float, fmt: str = "json", **options: Any) -> Any:
         """``solver.export_controller`` on the service: the JSON dict, or the C header text."""
-        accept = {"json": "application/json", "c": "text/x-c"}[fmt]
-        body = _body({"kc": kc, **options})
-        r = await self._call("POST", "/v1/export", json=body, headers={"Accept": accept})
-        return r.json() if fmt == "json" else r.text
+        return await self._send(_export(kc, fmt, options))
 
     async def defaults(self) -> dict[str, Any]:
         """The default request (GET /v1/defaults)."""
-        out: dict[str, Any] = (await self._call("GET", "/v1/defaults")).json()
-        return out
+        return await self._send(_DEFAULTS)
 
     async def plot(self, kind: str, fmt: str = "svg", **options: Any) -> Any:
         """A plot as SVG text, PNG bytes, or its data (``fmt="json"``)."""
-        accept = {"svg": "image/svg+xml", "png": "image/png", "json": "application/json"}[fmt]
-        r = await self._call(
-            "POST", f"/v1/plots/{kind}", json=_body(options), headers={"Accept": accept}
-        )
-        if fmt == "json":
-            return r.json()
-        return r.text if fmt == "svg" else r.content
+        return await self._send(_plot(kind, fmt, options))
 
     async def sweep(
         self, kcs: Kcs, *, progress: Progress = None, **options: Any
@@ -523,44 +586,33 @@ class AsyncClient(_Base):
     ) -> AsyncGenerator[TuneResult, None]:
         """The results of a sweep job in input order, as they are done (see
         ``Client.iter_sweep``); closing it early cancels the job."""
-        body, expected = self._job_request(kcs, options)
-        job = (await self._call("POST", "/v1/sweeps", json=body)).json()
-        report, close = _reporter(progress, job["progress"]["total"])
-        ordered = _Ordered(expected)
-        wait = _POLL_FIRST
+        sweep = _Sweep(kcs, options, progress)
+        sweep.start(await self._send(sweep.submit))
         try:
             while True:
-                report(job["progress"]["done"])
-                if self._fetch_due(job, ordered.count):
-                    complete = job["status"] == "done"
-                    path = f"/v1/sweeps/{job['id']}/results"
+                path = sweep.results()
+                if path is not None:
                     async with self._http.stream("GET", path) as r:
                         if r.status_code >= 400:
                             await r.aread()
                             _raise_for(r)
-                        i = 0
                         async for line in r.aiter_lines():
-                            if not line.strip():
-                                continue
-                            item = ordered.take(i, line, complete)
-                            i += 1
-                            if item is False:
+                            item = sweep.take(line)
+                            if sweep.gap:
                                 break
-                            if isinstance(item, TuneResult):
+                            if item is not None:
                                 yield item
-                if job["status"] not in _ACTIVE:
+                wait = sweep.pause()
+                if wait is None:
                     break
-                await asyncio.sleep(self._wait(job, wait))
-                wait = min(wait * 1.5, _POLL_MAX)
-                job = (await self._call("GET", f"/v1/sweeps/{job['id']}")).json()
-            if job["status"] != "done":
-                raise JobError(job)
-            _check_count(job, ordered)
+                await asyncio.sleep(wait)
+                sweep.update(await self._send(sweep.status()))
+            sweep.finish()
         finally:
-            close()
-            if job["status"] in _ACTIVE:
+            sweep.close()
+            if sweep.active:
                 with contextlib.suppress(httpx.HTTPError, ServiceError, RuntimeError):  # closed
-                    await self._call("POST", f"/v1/sweeps/{job['id']}/cancel")
+                    await self._send(sweep.cancel())
 
 
 def connect(url: str, api_key: str | None = None, **kwargs: Any) -> Client:
