@@ -9,52 +9,15 @@ The machine's 2 cores are shared with other work: absolute times drift, the rati
 
 from __future__ import annotations
 
-import contextlib
-import os
-import socket
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
-
-import httpx
 
 import bilatune
 from bilatune import solver
+from tests.live import LiveServer
 
-ROOT = Path(__file__).resolve().parents[1]
 AF = 6e6
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-def _serve() -> tuple[subprocess.Popen[bytes], str]:
-    port = _free_port()
-    env = {
-        **os.environ,
-        "BILATUNE_WORKERS": "2",
-        "BILATUNE_DATA_DIR": tempfile.mkdtemp(prefix="bilatune-bench-"),
-        "BILATUNE_ACCESS_LOG": "false",
-        "BILATUNE_LOG_LEVEL": "warning",
-    }
-    cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(port)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env)
-    url = f"http://127.0.0.1:{port}"
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < 120:
-        with contextlib.suppress(httpx.TransportError):
-            if httpx.get(f"{url}/readyz", timeout=2).status_code == 200:
-                return proc, url
-        time.sleep(0.1)
-    proc.kill()
-    raise SystemExit("the service did not get ready in 120 s")
 
 
 def _median_each(fn: object, args: list[float]) -> float:
@@ -67,9 +30,9 @@ def _median_each(fn: object, args: list[float]) -> float:
 
 
 def main() -> int:
-    proc, url = _serve()
+    server = LiveServer(BILATUNE_ACCESS_LOG="false")
     try:
-        rig = bilatune.connect(url)
+        rig = bilatune.connect(server.url)
         bilatune.warmup()
         rig.tune(2.4)  # a first connection
         n = 100
@@ -106,8 +69,7 @@ def main() -> int:
         it.close()  # cancels the job
         print(f"10,000-kc job: first result after {first:.2f} s (then cancelled)")
     finally:
-        proc.terminate()
-        proc.wait(30)
+        server.stop()
     return 0
 
 

@@ -18,20 +18,16 @@ Only loopback, bounded in count and time; each phase prints its figures and targ
 
 from __future__ import annotations
 
-import argparse
-import contextlib
 import select
 import socket
 import statistics
 import subprocess
 import sys
-import tempfile
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
-from bench.service import Service, _p, _tunes, _until
+from bench.service import Phase, Service, _p, _tunes, _until, run_phases
 
 BIG = {"kc": {"min": 0.01, "max": 50, "num": 10000}, "scaling": {"af": 6e6}}
 LOCK_S = 12.0
@@ -155,20 +151,11 @@ def phase_lock(svc: Service, hold: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="fewer connections, a shorter lock")
-    p.add_argument("--phases", default="12", help="which phases to run (default: all)")
-    args = p.parse_args(argv)
-    tmp = Path(tempfile.mkdtemp(prefix="bilatune-faults-"))
-    svc = Service(tmp, BILATUNE_WRITE_TIMEOUT="120")
-    try:
-        if "1" in args.phases:
-            phase_unread(svc, 20 if args.quick else 100)
-        if "2" in args.phases:
-            phase_lock(svc, 3.0 if args.quick else LOCK_S)
-    finally:
-        with contextlib.suppress(Exception):
-            svc.stop()
+    phases: dict[str, Phase] = {
+        "1": lambda svc, quick: phase_unread(svc, 20 if quick else 100),
+        "2": lambda svc, quick: phase_lock(svc, 3.0 if quick else LOCK_S),
+    }
+    run_phases(__doc__ or "", "faults", phases, argv, BILATUNE_WRITE_TIMEOUT="120")
     return 0
 
 

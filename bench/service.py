@@ -22,23 +22,22 @@ Only loopback, bounded in count and time; each phase prints its figures and targ
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import os
 import random
 import signal
 import socket
 import statistics
-import subprocess
-import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import httpx
 import psutil
+
+from tests.live import LiveServer
 
 ROOT = Path(__file__).resolve().parent.parent
 BAND = {"w_min": 0.001, "w_max": 300.0, "points": 400}  # a wide band: each case costs more
@@ -46,44 +45,23 @@ BODY_TIMEOUT = 2.0
 WRITE_TIMEOUT = 5.0
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-class Service:
-    """``bilatune serve`` on a free loopback port; ``env`` overrides its settings."""
+class Service(LiveServer):
+    """``bilatune serve`` on a free loopback port (2 workers, its log in ``tmp``); ``env``
+    overrides its settings."""
 
     def __init__(self, tmp: Path, **env: str) -> None:
-        self.port = free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
         self.data_dir = tmp / "data"
-        env = {
-            **os.environ,
-            "BILATUNE_WORKERS": "2",
-            "BILATUNE_DATA_DIR": str(self.data_dir),
+        self.log = open(tmp / "server.log", "wb")  # noqa: SIM115 - closed in stop()
+        settings = {
             "BILATUNE_SYNC_SWEEP_MAX": "10000",
             "BILATUNE_SWEEP_TIME_LIMIT": "600",
             "BILATUNE_BODY_TIMEOUT": str(BODY_TIMEOUT),
             "BILATUNE_WRITE_TIMEOUT": str(WRITE_TIMEOUT),
-            "BILATUNE_LOG_LEVEL": "warning",
             **env,
         }
-        cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
-        self.log = open(tmp / "server.log", "wb")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=self.log)
+        super().__init__(data=self.data_dir, stderr=self.log, ready_timeout=300, **settings)
         self.ps = psutil.Process(self.proc.pid)
         self.http = httpx.Client(base_url=self.base, timeout=60)
-        t0 = time.monotonic()
-        while True:
-            with contextlib.suppress(httpx.TransportError):
-                if self.http.get("/readyz").status_code == 200:
-                    break
-            if time.monotonic() - t0 > 300 or self.proc.poll() is not None:
-                raise RuntimeError("the service did not get ready")
-            time.sleep(0.1)
 
     def rss_mb(self) -> float:
         return float(self.ps.memory_info().rss) / 2**20
@@ -94,14 +72,9 @@ class Service:
                 return float(line.split()[-1])
         return 0.0
 
-    def stop(self) -> None:
+    def stop(self, sig: int = signal.SIGINT, grace: float = 60.0) -> None:
         self.http.close()
-        self.proc.send_signal(signal.SIGINT)
-        try:
-            self.proc.wait(60)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        super().stop(sig, grace)
         self.log.close()
 
 
@@ -292,24 +265,38 @@ def phase_timeouts(svc: Service) -> None:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="smaller job and fewer connections")
-    p.add_argument("--phases", default="1234", help="which phases to run (default: all)")
+#: A phase of a bench: it runs on the service, ``quick`` or not.
+Phase = Callable[[Service, bool], None]
+
+
+def run_phases(
+    doc: str, name: str, phases: dict[str, Phase], argv: list[str] | None, **env: str
+) -> Path:
+    """Parse ``--quick`` and ``--phases``, start a ``Service`` (``env``: its settings), run the
+    phases chosen (keyed "1", "2", ...) and stop it; the temporary directory it used."""
+    p = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="a smaller load, shorter phases")
+    p.add_argument("--phases", default="".join(phases), help="which phases to run (default: all)")
     args = p.parse_args(argv)
-    tmp = Path(tempfile.mkdtemp(prefix="bilatune-service-"))
-    svc = Service(tmp)
+    tmp = Path(tempfile.mkdtemp(prefix=f"bilatune-{name}-"))
+    svc = Service(tmp, **env)
     try:
-        if "1" in args.phases:
-            phase_job(svc, args.quick)
-        if "2" in args.phases:
-            phase_cancel(svc)
-        if "3" in args.phases:
-            phase_memory(svc, args.quick)
-        if "4" in args.phases:
-            phase_timeouts(svc)
+        for key, phase in phases.items():
+            if key in args.phases:
+                phase(svc, args.quick)
     finally:
         svc.stop()
+    return tmp
+
+
+def main(argv: list[str] | None = None) -> int:
+    phases: dict[str, Phase] = {
+        "1": phase_job,
+        "2": lambda svc, quick: phase_cancel(svc),
+        "3": phase_memory,
+        "4": lambda svc, quick: phase_timeouts(svc),
+    }
+    tmp = run_phases(__doc__ or "", "service", phases, argv)
     casadi = sum(b"CasADi" in line for line in (tmp / "server.log").open("rb"))
     print(f"   server log: {casadi} CasADi lines (target 0)")
     return 0

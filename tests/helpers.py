@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-import socket
 import time
 from collections.abc import Callable
 from typing import Any
 
 import pytest
+
+from tests.live import free_port
+
+__all__ = ["fig8", "free_port", "timeless", "wait_for"]
 
 
 def wait_for(condition: Callable[[], Any], timeout: float = 60.0, what: str = "it") -> Any:
@@ -22,14 +25,6 @@ def wait_for(condition: Callable[[], Any], timeout: float = 60.0, what: str = "i
         time.sleep(0.01)
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 def timeless(d: Any) -> Any:
     """``d`` without its ``solver`` sections (timings: informative, never the same twice)."""
     if isinstance(d, dict):
@@ -37,3 +32,13 @@ def timeless(d: Any) -> Any:
     if isinstance(d, list):
         return [timeless(v) for v in d]
     return d
+
+
+def fig8(duration: float) -> dict[str, Any]:
+    """The simulate request of the paper's Fig. 8 (DFF, kc 2.4 N/m), ``duration`` (s) long."""
+    return {
+        "kc": 2.4,
+        "scheme": "dff",
+        "scaling": {"af": 1.2e5, "ad": 5e4},
+        "experiment": {"duration": duration, "interaction": {"pull_off": 1.08e-6}},
+    }

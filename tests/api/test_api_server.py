@@ -14,7 +14,6 @@ import signal
 import socket
 import sqlite3
 import subprocess
-import sys
 import tempfile
 import threading
 from collections.abc import Iterator
@@ -23,6 +22,8 @@ from typing import Any
 
 import httpx
 import pytest
+
+from tests.live import LiveServer
 
 from .conftest import wait_for
 
@@ -33,13 +34,6 @@ WRITE_TIMEOUT = 1.0
 MAX_CONNECTIONS = 40
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 def _workers(pid: int) -> list[int]:
     """The solver workers: the children of the server's fork server."""
     import psutil
@@ -47,28 +41,12 @@ def _workers(pid: int) -> list[int]:
     return [g.pid for c in psutil.Process(pid).children() for g in c.children()]
 
 
-class Server:
+class Server(LiveServer):
+    """A live server with one worker (by default), killed at the end."""
+
     def __init__(self, **env: str) -> None:
-        self.port = _free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        self.data = Path(tempfile.mkdtemp(prefix="bilatune-server-"))
-        full = {
-            **os.environ,
-            "BILATUNE_WORKERS": "1",
-            "BILATUNE_DATA_DIR": str(self.data),
-            "BILATUNE_LOG_LEVEL": "warning",
-            **env,
-        }
-        cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=full)
-
-        def ready() -> bool:
-            assert self.proc.poll() is None, "the server exited"
-            with contextlib.suppress(httpx.TransportError):
-                return httpx.get(f"{self.base}/readyz", timeout=2).status_code == 200
-            return False
-
-        wait_for(ready, 120, "the server's readiness")
+        data = Path(tempfile.mkdtemp(prefix="bilatune-server-"))
+        super().__init__(workers=1, data=data, **env)
 
     def connect(self) -> socket.socket:
         return socket.create_connection(("127.0.0.1", self.port), timeout=30)
@@ -83,10 +61,8 @@ class Server:
                     return float(s.value)
         return 0.0
 
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
+    def stop(self, sig: int = signal.SIGKILL, grace: float = 30.0) -> None:
+        super().stop(sig, grace)
 
 
 @pytest.fixture(scope="module")

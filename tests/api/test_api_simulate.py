@@ -10,13 +10,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from bilatune import sim, solver
+from tests.helpers import fig8
 
-FIG8 = {
-    "kc": 2.4,
-    "scheme": "dff",
-    "scaling": {"af": 1.2e5, "ad": 5e4},
-    "experiment": {"duration": 16.0, "interaction": {"pull_off": 1.08e-6}},
-}
+FIG8 = fig8(16.0)
 
 
 def _json(r: Any) -> Any:

@@ -8,10 +8,10 @@ the committed ``openapi.json``, generated once per session into a temporary dire
 
 from __future__ import annotations
 
-import contextlib
 import importlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -19,13 +19,13 @@ import types
 from collections.abc import Iterator
 from pathlib import Path
 
-import httpx
 import pytest
 from fastapi.testclient import TestClient
 
 from bilatune.app.main import create_app
 from bilatune.app.settings import Settings
-from tests.helpers import free_port, wait_for
+from tests import live
+from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The key the live server is started with.
@@ -48,39 +48,14 @@ def app_client() -> Iterator[TestClient]:
         yield c
 
 
-class LiveServer:
-    """``python -m bilatune serve`` on a free loopback port; ``url`` is its base URL."""
+class LiveServer(live.LiveServer):
+    """``python -m bilatune serve`` (two workers, no access log); ``url`` is its base URL."""
 
     def __init__(self, **env: str) -> None:
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.data = Path(tempfile.mkdtemp(prefix="bilatune-live-"))
-        full = {
-            **os.environ,
-            "BILATUNE_WORKERS": "2",
-            "BILATUNE_DATA_DIR": str(self.data),
-            "BILATUNE_LOG_LEVEL": "warning",
-            "BILATUNE_ACCESS_LOG": "false",
-            **env,
-        }
-        cmd = [sys.executable, "-m", "bilatune", "serve", "--port", str(self.port)]
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=full)
+        super().__init__(ready_timeout=READY_TIMEOUT, BILATUNE_ACCESS_LOG="false", **env)
 
-        def ready() -> bool:
-            assert self.proc.poll() is None, "the server exited"
-            with contextlib.suppress(httpx.TransportError):
-                return httpx.get(f"{self.url}/readyz", timeout=2).status_code == 200
-            return False
-
-        wait_for(ready, READY_TIMEOUT, "the server's readiness")
-
-    def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(30)
-        except subprocess.TimeoutExpired:  # pragma: no cover - a hung server
-            self.proc.kill()
-            self.proc.wait(10)
+    def stop(self, sig: int = signal.SIGTERM, grace: float = 30.0) -> None:
+        super().stop(sig, grace)
         shutil.rmtree(self.data, ignore_errors=True)
 
 

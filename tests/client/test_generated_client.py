@@ -20,6 +20,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from bilatune import solver
+from tests.helpers import fig8
 from tests.helpers import timeless as _timeless
 
 from .conftest import wait_for
@@ -181,12 +182,7 @@ def test_pareto(gen: Gen) -> None:
     assert r.to_dict() == local.to_dict()
 
 
-FIG8 = {
-    "kc": 2.4,
-    "scheme": "dff",
-    "scaling": {"af": 1.2e5, "ad": 5e4},
-    "experiment": {"duration": 6.0, "interaction": {"pull_off": 1.08e-6}},
-}
+FIG8 = fig8(6.0)
 
 
 def test_simulate_and_export(gen: Gen) -> None:

@@ -7,53 +7,49 @@ import pytest
 from numpy.testing import assert_allclose
 
 from bilatune import models, solver
-from tests.solver.reference import (
-    AD_PAPER,
-    AF_PAPER,
-    BFP_PAPER,
-    GN_PAPER,
-    KC_PAPER,
-    KFP_PAPER,
-    WC_PAPER,
-)
+from tests.solver import reference as ref
 
-GAINS = {"kfp": KFP_PAPER, "bfp": BFP_PAPER, "gn": GN_PAPER}
-SCALING = {"af": AF_PAPER, "ad": AD_PAPER}
+GAINS = {"kfp": ref.KFP_PAPER, "bfp": ref.BFP_PAPER, "gn": ref.GN_PAPER}
+SCALING = {"af": ref.AF_PAPER, "ad": ref.AD_PAPER}
 
 
 def test_paper_gains_pass_the_necessary_bounds_but_not_llewellyn_on_35() -> None:
-    d = solver.analyze(KC_PAPER, gains=GAINS, scaling=SCALING, points=50)
+    d = solver.analyze(ref.KC_PAPER, gains=GAINS, scaling=SCALING, points=50)
     c = d["checks"]
     assert c["gn_limit"]["ok"] and c["gn_margin"]["ok"]
     assert_allclose(c["gn_limit"]["bound"], 53.33, rtol=1e-3)
     assert c["bfp_min"]["ok"] and c["bfp_max"]["ok"] and c["kfp_max"]["ok"]
     assert not c["llewellyn"]["ok"]
     assert d["stability"]["certified"] is False
-    assert_allclose(d["stability"]["w_c"], WC_PAPER, rtol=1e-4)
+    assert_allclose(d["stability"]["w_c"], ref.WC_PAPER, rtol=1e-4)
     # With the band the paper accepts (below w_c), everything holds.
-    ok = solver.analyze(KC_PAPER, gains=GAINS, scaling=SCALING, band={"w_max": 34.0}, points=50)
+    ok = solver.analyze(ref.KC_PAPER, gains=GAINS, scaling=SCALING, band={"w_max": 34.0}, points=50)
     assert ok["stability"]["certified"] is True
 
 
 def test_curves_equal_models() -> None:
-    d = solver.analyze(KC_PAPER, gains=GAINS, scaling=SCALING, points=64)
+    d = solver.analyze(ref.KC_PAPER, gains=GAINS, scaling=SCALING, points=64)
     w = np.array(d["curves"]["w"])
     assert w.size == 64
-    c1, c2, c3 = models.llewellyn(AF_PAPER, AD_PAPER, KFP_PAPER, BFP_PAPER, GN_PAPER, w)
+    c1, c2, c3 = models.llewellyn(
+        ref.AF_PAPER, ref.AD_PAPER, ref.KFP_PAPER, ref.BFP_PAPER, ref.GN_PAPER, w
+    )
     assert_allclose(d["curves"]["c1"], c1, rtol=1e-12)
     assert_allclose(d["curves"]["c3"], c3, rtol=1e-12)
     assert_allclose(d["curves"]["c2"], c2, rtol=1e-12)
-    z = models.zop_fp(AF_PAPER, AD_PAPER, KFP_PAPER, BFP_PAPER, GN_PAPER, KC_PAPER, w)
+    z = models.zop_fp(
+        ref.AF_PAPER, ref.AD_PAPER, ref.KFP_PAPER, ref.BFP_PAPER, ref.GN_PAPER, ref.KC_PAPER, w
+    )
     assert_allclose(d["curves"]["zop_contact"]["mag"], np.abs(z), rtol=1e-12)
-    ideal = models.z_ideal(AF_PAPER, AD_PAPER, KC_PAPER, w)
+    ideal = models.z_ideal(ref.AF_PAPER, ref.AD_PAPER, ref.KC_PAPER, w)
     assert_allclose(d["curves"]["ideal"]["mag"], np.abs(ideal), rtol=1e-12)
 
 
 def test_dff_analysis() -> None:
-    d = solver.analyze(KC_PAPER, scheme="dff", scaling=SCALING, points=20)
+    d = solver.analyze(ref.KC_PAPER, scheme="dff", scaling=SCALING, points=20)
     assert d["checks"]["routh_hurwitz"]["ok"] is False
     w = np.array(d["curves"]["w"])
-    z = models.zop_dff(AF_PAPER, AD_PAPER, KC_PAPER, w)
+    z = models.zop_dff(ref.AF_PAPER, ref.AD_PAPER, ref.KC_PAPER, w)
     assert_allclose(d["curves"]["zop_contact"]["mag"], np.abs(z), rtol=1e-12)
 
 
