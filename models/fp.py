@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._doc import fill
 from ._validate import ValidationError, as_frequencies, check_positive
 from .llewellyn_poly import W_MIN, llewellyn_certificate
 from .plant import MAX_DELAY, Plant, resolve_plant
@@ -64,13 +65,11 @@ def gn_limit_normalized(kfp: float, bfp: float, plant: Plant | None = None) -> f
     return 1.0 / (k * p.te / 2.0 + b)
 
 
+@fill()
 def gn_limit(af: float, ad: float, kfp: float, bfp: float, plant: Plant | None = None) -> float:
     """Numerical-stability bound on Gn, Gn_lim = Af/(Ad·(Kfp·Te/2 + Bfp)) (m/(N·s)), Eq. 36.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
+    %(Parameters: scaling)s
     kfp : float
         Integral (stiffness) gain of the PI coupling (N/m).
     bfp : float
@@ -173,6 +172,7 @@ def _twoport_g(
     return p11, p22n, w
 
 
+@fill()
 def admittance(
     af: float,
     ad: float,
@@ -193,20 +193,7 @@ def admittance(
     the rest of the operator, p11/(1 + b·p11), p12/(1 + b·p11), p21/(1 + b·p11),
     p22 − b·p12·p21/(1 + b·p11). Llewellyn on it certifies every operator with Re Zh ≥ b.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    gn : float
-        Proportional velocity gain of the slave (m/(N·s)).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: scaling, gains, w, plant)s
     delay : int, optional
         Transmission delay in each direction (samples, 0 to 50); None: ``plant.delay``.
     operator_damping : float
@@ -339,6 +326,7 @@ def llewellyn_normalized(
     return _llewellyn_g(z, p.v_z(z), k, b, gg, p.te)
 
 
+@fill()
 def llewellyn(
     af: float,
     ad: float,
@@ -357,20 +345,7 @@ def llewellyn(
     C3 = 2·Re p11·Re p22 − |p12·p21| − Re(p12·p21) ≥ 0. With a delay or an operator damping
     they are those of the two-port of ``admittance`` with the same arguments.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    gn : float
-        Proportional velocity gain of the slave (m/(N·s)).
-    w : array_like
-        Angular frequencies, > 0 (rad/s).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: scaling, gains, w, plant)s
     delay : int, optional
         Transmission delay in each direction (samples); None: ``plant.delay``.
     operator_damping : float
@@ -407,6 +382,7 @@ def first_failure_normalized(
     return llewellyn_certificate(kfp, bfp, g, p, w_min=lo, w_max=hi, w_limit=hi).w_c
 
 
+@fill()
 def first_failure(
     af: float,
     ad: float,
@@ -424,18 +400,7 @@ def first_failure(
     where the polynomials cannot decide. A condition that touches 0 and stays ≥ 0 (C3 as
     ω → 0, a tangency) does not fail.
 
-    Parameters
-    ----------
-    af, ad : float
-        Force and motion scaling factors (dimensionless).
-    kfp : float
-        Integral gain (N/m).
-    bfp : float
-        Proportional gain (N·s/m).
-    gn : float
-        Proportional velocity gain of the slave (m/(N·s)).
-    plant : Plant, optional
-        Devices and sampling period; None means the paper's.
+    %(Parameters: scaling, gains, plant)s
     w_min : float
         Lowest frequency checked, > 0 (rad/s).
     w_max : float, optional

@@ -58,14 +58,9 @@ def zop_dff(
 ) -> ComplexArray:
     """Impedance felt through Direct Force Feedback, Zop = (Af/Ad)·Ze·N(s) + 1/V(s), Eq. 9.
 
-    %(Parameters: scaling, keq, w, devices)s
-    contact : bool
-        False for free motion (Ze = 0).
+    %(Parameters: scaling, keq, w, devices, contact)s
 
-    Returns
-    -------
-    numpy.ndarray
-        Zop (N·s/m), complex, same shape as ``w``.
+    %(zop_returns)s
     """
     p = resolve_plant(plant)
     ww = as_frequencies(w)
@@ -94,14 +89,9 @@ def zop_fp(
     Zop = [nze·Ze + Af·C·V + Af + Ad·Gn·C] / [dze·Ze + Af·V + Ad·Gn·C·V] with
     nze = Af·Gn·C·V·N + Af·Gn·N and dze = Af·Gn·V·N.
 
-    %(Parameters: scaling, gains, keq, w, devices)s
-    contact : bool
-        False for free motion (Ze = 0).
+    %(Parameters: scaling, gains, keq, w, devices, contact)s
 
-    Returns
-    -------
-    numpy.ndarray
-        Zop (N·s/m), complex, same shape as ``w``.
+    %(zop_returns)s
     """
     p = resolve_plant(plant)
     a, d, k, b, g = check_positives(af=af, ad=ad, kfp=kfp, bfp=bfp, gn=gn)
