@@ -53,7 +53,7 @@ import struct
 import threading
 import time
 import traceback
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -840,30 +840,24 @@ class SolverPool:
         self._dispatch()
         if fut.done():
             return fut.result()
-        drop = _canceller(fut)
-        if gone is not None:
-            gone.append(drop)
-        try:
-            if bulk:
-                return await fut
-            async with asyncio.timeout_at(deadline):
-                return await fut
-        except TimeoutError:
-            raise self._busy_error() from None
-        except asyncio.CancelledError:
-            if fut.done() and not fut.cancelled():  # got a worker as we were cancelled
-                self._release(fut.result())
-            elif bulk:
-                self._bulk.remove(client, fut)
-            else:
-                with contextlib.suppress(ValueError):
-                    self._short.remove(fut)
-            self._raise_gone()
-            raise
-        finally:
-            if gone is not None:
-                with contextlib.suppress(ValueError):
-                    gone.remove(drop)
+        with _cancelled_if_gone(fut, gone):
+            try:
+                if bulk:
+                    return await fut
+                async with asyncio.timeout_at(deadline):
+                    return await fut
+            except TimeoutError:
+                raise self._busy_error() from None
+            except asyncio.CancelledError:
+                if fut.done() and not fut.cancelled():  # got a worker as we were cancelled
+                    self._release(fut.result())
+                elif bulk:
+                    self._bulk.remove(client, fut)
+                else:
+                    with contextlib.suppress(ValueError):
+                        self._short.remove(fut)
+                self._raise_gone()
+                raise
 
     def _busy_error(self) -> ApiError:
         if not any(w.warm and w.alive for w in self._slots.values()):
@@ -890,28 +884,24 @@ class SolverPool:
         deadline: float,
         gone: list[Callable[[], None]] | None,
     ) -> Any:
-        drop = _canceller(fut)
-        if gone is not None:
-            gone.append(drop)
-        try:
-            async with asyncio.timeout_at(deadline):
-                return await fut
-        except TimeoutError:
-            logger.warning("%s passed its %g s limit on worker %d; killing it", job, limit, w.slot)
-            w.kill()  # hung or slow: its socket closes and it is replaced
-            detail = f"The {job} did not finish within {limit:g} s."
-            raise ApiError(504, "time-limit", detail) from None
-        except asyncio.CancelledError:
-            # Given up (a cancelled job, a client gone): the worker stops the chunk at its
-            # next step and is free when it replies.
-            if w.alive and w.job is fut:
-                w.send(("cancel", w.seq))
-            self._raise_gone()
-            raise
-        finally:
-            if gone is not None:
-                with contextlib.suppress(ValueError):
-                    gone.remove(drop)
+        with _cancelled_if_gone(fut, gone):
+            try:
+                async with asyncio.timeout_at(deadline):
+                    return await fut
+            except TimeoutError:
+                logger.warning(
+                    "%s passed its %g s limit on worker %d; killing it", job, limit, w.slot
+                )
+                w.kill()  # hung or slow: its socket closes and it is replaced
+                detail = f"The {job} did not finish within {limit:g} s."
+                raise ApiError(504, "time-limit", detail) from None
+            except asyncio.CancelledError:
+                # Given up (a cancelled job, a client gone): the worker stops the chunk at its
+                # next step and is free when it replies.
+                if w.alive and w.job is fut:
+                    w.send(("cancel", w.seq))
+                self._raise_gone()
+                raise
 
     async def _run_here(self, job: str, payload: dict[str, Any], limit: float) -> Any:
         assert self._thread is not None and self._thread_warm is not None
@@ -930,11 +920,24 @@ class SolverPool:
             raise ApiError(504, "time-limit", detail) from None
 
 
-def _canceller(fut: asyncio.Future[Any]) -> Callable[[], None]:
+@contextlib.contextmanager
+def _cancelled_if_gone(
+    fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None
+) -> Iterator[None]:
+    """Within the block, a callback in ``gone`` (the client's disconnect hooks) cancels
+    ``fut``; it is taken out again when the block is left."""
+
     def drop() -> None:
         fut.cancel()
 
-    return drop
+    if gone is not None:
+        gone.append(drop)
+    try:
+        yield
+    finally:
+        if gone is not None:
+            with contextlib.suppress(ValueError):
+                gone.remove(drop)
 
 
 def _warm_here() -> None:

@@ -8,7 +8,9 @@ from fastapi import APIRouter, Body, Request
 
 from ..auth import AUTH
 from ..schemas import PAPER_EXAMPLE, AnalyzeRequest, AnalyzeResult
-from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
+from .common import JsonBytes, LeanRoute, solve, solve_route
+
+_SUMMARY = "Analyze given gains: limits, checks, Llewellyn curves, impedances, transparency"
 
 router = APIRouter(tags=["analysis"], route_class=LeanRoute, dependencies=AUTH)
 
@@ -24,22 +26,11 @@ _EXAMPLES = {
 }
 
 
-@router.post(
-    "/analyze",
-    operation_id="analyze",
-    summary="Analyze given gains: limits, checks, Llewellyn curves, impedances, transparency",
-    response_model=AnalyzeResult,
-    response_class=JsonBytes,
-    responses=V1_ERRORS,
-)
+@solve_route(router, "/analyze", AnalyzeResult, _SUMMARY)
 async def analyze(
     body: Annotated[AnalyzeRequest, Body(openapi_examples=_EXAMPLES)], request: Request
 ) -> JsonBytes:
     """The necessary limits (Gn_lim, Kfp_max, Bfp_min, Bfp_max) and their checks, Llewellyn's
     C1, C2, C3 on a frequency grid with w_c, the felt and ideal impedances Zop, and the
     transparency figures of the given gains (FP) or scaling (DFF)."""
-    state = request.app.state
-    data = await state.pool.run(
-        "analyze", body.options(), timeout=state.settings.time_limit, gone=gone_hooks(request)
-    )
-    return JsonBytes(data)
+    return JsonBytes(await solve(request, "analyze", body.options()))

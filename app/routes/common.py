@@ -20,7 +20,7 @@ from typing import Annotated, Any
 
 import numpy as np
 import pydantic
-from fastapi import Depends, Request, Response
+from fastapi import APIRouter, Depends, Request, Response
 from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from starlette.requests import ClientDisconnect
@@ -67,6 +67,30 @@ def gone_hooks(request: Request) -> list[Callable[[], None]] | None:
         "bilatune.gone"
     )
     return hooks
+
+
+async def solve(request: Request, job: str, payload: Any) -> Any:
+    """``job`` on the solver pool under the service's time limit, cancelled if the client
+    leaves: its answer (the encoded response body)."""
+    state = request.app.state
+    return await state.pool.run(
+        job, payload, timeout=state.settings.time_limit, gone=gone_hooks(request)
+    )
+
+
+def solve_route(
+    router: APIRouter, path: str, model: type[Any], summary: str
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``router.post`` of a solver route: operation id its path's name, a ``model`` as JSON
+    (the schema's media type, also for a streamed body), the v1 errors."""
+    return router.post(
+        path,
+        operation_id=path.lstrip("/"),
+        summary=summary,
+        response_model=model,
+        response_class=JsonBytes,
+        responses=V1_ERRORS,
+    )
 
 
 # -- strict JSON ------------------------------------------------------------------------------

@@ -6,24 +6,15 @@ from fastapi import APIRouter, Request
 
 from ..auth import AUTH
 from ..schemas import ParetoRequest, ParetoResult
-from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
+from .common import JsonBytes, LeanRoute, solve, solve_route
+
+_SUMMARY = "The Pareto front of contact error against free-motion error (FP)"
 
 router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
 
-@router.post(
-    "/pareto",
-    operation_id="pareto",
-    summary="The Pareto front of contact error against free-motion error (FP)",
-    response_model=ParetoResult,
-    response_class=JsonBytes,
-    responses=V1_ERRORS,
-)
+@solve_route(router, "/pareto", ParetoResult, _SUMMARY)
 async def pareto(body: ParetoRequest, request: Request) -> JsonBytes:
     """Certified FP tunings for weights running from contact to free motion, with the
     slope d e_c / d e_n along the front."""
-    state = request.app.state
-    data = await state.pool.run(
-        "pareto", body.options(), timeout=state.settings.time_limit, gone=gone_hooks(request)
-    )
-    return JsonBytes(data)
+    return JsonBytes(await solve(request, "pareto", body.options()))

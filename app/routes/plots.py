@@ -26,7 +26,7 @@ from ..schemas import (
     PlotRegionRequest,
     PlotSweepRequest,
 )
-from .common import LeanRoute, errors, gone_hooks
+from .common import LeanRoute, errors, solve
 
 router = APIRouter(prefix="/plots", tags=["plots"], route_class=LeanRoute, dependencies=AUTH)
 Endpoint = TypeVar("Endpoint", bound=Callable[..., Awaitable[Response]])
@@ -97,13 +97,7 @@ _PLOT_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 async def _plot(request: Request, kind: str, options: dict[str, Any]) -> Response:
     fmt = negotiate(request.headers.get("accept"))
-    state = request.app.state
-    data = await state.pool.run(
-        "plot",
-        {"kind": kind, "fmt": fmt, "options": options},
-        timeout=state.settings.time_limit,
-        gone=gone_hooks(request),
-    )
+    data = await solve(request, "plot", {"kind": kind, "fmt": fmt, "options": options})
     media = next(m for m, f in MEDIA.items() if f == fmt)
     return Response(content=data, media_type=media)
 

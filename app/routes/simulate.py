@@ -9,7 +9,7 @@ from fastapi import APIRouter, Body, Request, Response
 
 from ..auth import AUTH
 from ..schemas import Controller, ExportRequest, SimulateRequest, SimulateResult
-from .common import V1_ERRORS, LeanRoute, errors, gone_hooks
+from .common import V1_ERRORS, LeanRoute, errors, solve
 from .plots import check_samples, negotiate
 
 router = APIRouter(tags=["simulation"], route_class=LeanRoute, dependencies=AUTH)
@@ -77,13 +77,7 @@ async def simulate(
     the same request (a 422 `infeasible-tuning` with its result when there are none)."""
     fmt = negotiate(request.headers.get("accept"), SIMULATE_MEDIA)
     check_samples(body)
-    state = request.app.state
-    data = await state.pool.run(
-        "simulate",
-        {"fmt": fmt, "options": body.options()},
-        timeout=state.settings.time_limit,
-        gone=gone_hooks(request),
-    )
+    data = await solve(request, "simulate", {"fmt": fmt, "options": body.options()})
     return Response(content=data, media_type=_media(SIMULATE_MEDIA, fmt))
 
 
@@ -99,11 +93,5 @@ async def export(body: ExportRequest, request: Request) -> Response:
     /v1/simulate runs it: its difference equations at Te and their coefficients (JSON), or
     a self-contained C99 header with a state struct, `reset` and `step` (text/x-c)."""
     fmt = negotiate(request.headers.get("accept"), EXPORT_MEDIA)
-    state = request.app.state
-    data = await state.pool.run(
-        "export",
-        {"fmt": fmt, "options": body.options()},
-        timeout=state.settings.time_limit,
-        gone=gone_hooks(request),
-    )
+    data = await solve(request, "export", {"fmt": fmt, "options": body.options()})
     return Response(content=data, media_type=_media(EXPORT_MEDIA, fmt))

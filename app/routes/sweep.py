@@ -22,19 +22,14 @@ from ..auth import AUTH
 from ..errors import ApiError, invalid_input
 from ..jobs import Chunk, LocalChunks, ordered_chunks
 from ..schemas import SweepRequest, SweepResult
-from .common import V1_ERRORS, JsonBytes, LeanRoute, client_of, gone_hooks
+from .common import LeanRoute, client_of, gone_hooks, solve_route
+
+_SUMMARY = "Tune many cantilevers at once (a list of kc or a grid), streamed"
 
 router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
 
-@router.post(
-    "/sweep",
-    operation_id="sweep",
-    summary="Tune many cantilevers at once (a list of kc or a grid), streamed",
-    response_model=SweepResult,
-    response_class=JsonBytes,  # the schema's media type; the body is streamed
-    responses=V1_ERRORS,
-)
+@solve_route(router, "/sweep", SweepResult, _SUMMARY)
 async def sweep(body: SweepRequest, request: Request) -> Response:
     """One result per kc, in input order; a rejected item has status "error" and a
     message, the others are as from /v1/tune. At most `BILATUNE_SYNC_SWEEP_MAX` kc (2,000 by

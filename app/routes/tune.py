@@ -8,7 +8,9 @@ from fastapi import APIRouter, Body, Request
 
 from ..auth import AUTH
 from ..schemas import PAPER_EXAMPLE, TuneRequest, TuneResult
-from .common import V1_ERRORS, JsonBytes, LeanRoute, gone_hooks
+from .common import JsonBytes, LeanRoute, solve, solve_route
+
+_SUMMARY = "Tune and certify the coupling gains for one cantilever"
 
 router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
@@ -22,22 +24,11 @@ _EXAMPLES = {
 }
 
 
-@router.post(
-    "/tune",
-    operation_id="tune",
-    summary="Tune and certify the coupling gains for one cantilever",
-    response_model=TuneResult,
-    response_class=JsonBytes,
-    responses=V1_ERRORS,
-)
+@solve_route(router, "/tune", TuneResult, _SUMMARY)
 async def tune(
     body: Annotated[TuneRequest, Body(openapi_examples=_EXAMPLES)], request: Request
 ) -> JsonBytes:
     """Recommend gains (FP: Kfp, Bfp, Gn) certified by Llewellyn's conditions on the band,
     or the Routh-Hurwitz verdict (DFF). An infeasible tuning is a 200 with
     `status: "infeasible"` and a `diagnosis`."""
-    state = request.app.state
-    data = await state.pool.run(
-        "tune", body.options(), timeout=state.settings.time_limit, gone=gone_hooks(request)
-    )
-    return JsonBytes(data)
+    return JsonBytes(await solve(request, "tune", body.options()))
