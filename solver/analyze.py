@@ -83,16 +83,7 @@ def analyze(
     """
     ANALYZE.check("scheme", scheme)
     n = int(ANALYZE.check("points", points))  # type: ignore[call-overload]
-    opts = TuneOptions.build(
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-    )
+    opts = TuneOptions.pick(locals())
     if scheme == "dff" and gains is not None:
         raise ValidationError("gains", "DFF has no gains; leave them out or use scheme fp")
     case = resolve(kc, opts)

@@ -8,6 +8,7 @@ starts with the field's path, e.g. ``"scaling.af: must be > 0, got -1.0"``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
@@ -413,6 +414,15 @@ class TuneOptions:
                 raise ValidationError(key, f"unknown option (allowed: {', '.join(known)})")
         given = {k: v for k, v in options.items() if v is not None or known[k].nullable}
         return cls(**given)
+
+    @classmethod
+    def pick(cls, arguments: Mapping[str, Any]) -> TuneOptions:
+        """``build`` from the options among ``arguments`` (an engine function's ``locals()``
+        on entry: its own arguments, such as ``gains`` or ``points``, are left aside), so that
+        each function's signature is spelled out once and the options are forwarded by the
+        one list of fields."""
+        known = specs(cls)
+        return cls.build(**{k: v for k, v in arguments.items() if k in known})
 
     def keq(self, kc: float) -> float:
         """Environment stiffness for cantilever ``kc`` (N/m): kc, or kc in series with Hertz ks."""

@@ -61,15 +61,7 @@ def pareto(
         the JSON of /v1/pareto.
     """
     n = int(PARETO.check("points", points))  # type: ignore[call-overload]
-    opts = TuneOptions.build(
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-    )
+    opts = TuneOptions.pick(locals())
     case = resolve(kc, opts)
     k, keq, af, ad, s = case.kc, case.keq, case.af, case.ad, case.s
     base = context(opts)

@@ -81,18 +81,13 @@ def resolve_controller(
         ``kc``, ``keq`` (N/m), ``gains_source`` ("given", "tune" or None for DFF), ``tune``
         (status, certified, w_c of the tuning, when one ran), ``dff`` (the DFF report).
     """
-    opts = TuneOptions.build(
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-    )
+    return controller_of(kc, TuneOptions.pick(locals()), gains)
+
+
+def controller_of(
+    kc: float, opts: TuneOptions, gains: Any = None
+) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
+    """``resolve_controller`` of validated options."""
     case = resolve(kc, opts)
     k, keq, af, ad = case.kc, case.keq, case.af, case.ad
     te, delay = opts.plant.te, opts.plant.delay
@@ -179,20 +174,7 @@ def simulate(
         ``tune`` finds none.
     """
     exp = coerce_experiment(experiment)
-    ctrl, opts, info = resolve_controller(
-        kc,
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-        gains=gains,
-    )
+    ctrl, opts, info = controller_of(kc, TuneOptions.pick(locals()), gains)
     run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
     return typed(run, info)
 
@@ -249,20 +231,7 @@ def export_controller(
         raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     # The rule of the request's option, here as in the service.
     EXPORT.fields["prefix"].check("prefix", prefix)
-    ctrl, _, info = resolve_controller(
-        kc,
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-        gains=gains,
-    )
+    ctrl, _, info = controller_of(kc, TuneOptions.pick(locals()), gains)
     if fmt == "c":
         return to_c_header(ctrl, saturation=saturation, prefix=prefix)
     out = to_json(ctrl, saturation=saturation)
