@@ -10,7 +10,7 @@ import pytest
 
 from tests.live import free_port
 
-__all__ = ["fig8", "free_port", "timeless", "wait_for"]
+__all__ = ["fig8", "free_port", "random_plant", "timeless", "wait_for"]
 
 
 def wait_for(condition: Callable[[], Any], timeout: float = 60.0, what: str = "it") -> Any:
@@ -42,3 +42,15 @@ def fig8(duration: float) -> dict[str, Any]:
         "scaling": {"af": 1.2e5, "ad": 5e4},
         "experiment": {"duration": duration, "interaction": {"pull_off": 1.08e-6}},
     }
+
+
+def random_plant(rng: Any) -> Any:
+    """A ``models.Plant`` of random mass (0.1-1 kg), friction (0.02-0.5 N·s/m) and sampling
+    period (1-10 ms), drawn from the numpy Generator ``rng`` in that order."""
+    from bilatune import models
+
+    return models.Plant(
+        mv=float(rng.uniform(0.1, 1.0)),
+        bv=float(rng.uniform(0.02, 0.5)),
+        te=float(rng.uniform(1e-3, 1e-2)),
+    )

@@ -10,17 +10,14 @@ from bilatune import models, solver
 from bilatune.models.robust import general_certificate
 from bilatune.models.twoport_stability import schur_stable, twoport_poly, twoport_stable
 from bilatune.solver.sip import spectral_radius
+from tests.helpers import random_plant
 
 SCALING = {"af": 6e6, "ad": 5e4}
 
 
 def _rand(seed: int) -> tuple[float, float, float, models.Plant, int, float]:
     rng = np.random.default_rng(seed)
-    p = models.Plant(
-        mv=float(rng.uniform(0.1, 1.0)),
-        bv=float(rng.uniform(0.02, 0.5)),
-        te=float(rng.uniform(1e-3, 1e-2)),
-    )
+    p = random_plant(rng)
     k, b = float(10 ** rng.uniform(0, 4)), float(10 ** rng.uniform(-1, 2))
     g = float(10 ** rng.uniform(-3, 1))
     return k, b, g, p, int(rng.integers(0, 6)), float(rng.choice([0.0, 0.5, 3.0]))

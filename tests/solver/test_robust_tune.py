@@ -19,6 +19,7 @@ from bilatune.solver.robust_tune import (
     worst_corner,
 )
 from bilatune.solver.tune import context
+from tests.helpers import random_plant
 
 PAPER = models.Plant()
 
@@ -45,11 +46,7 @@ def _reference_conditions(
 @pytest.mark.parametrize("seed", range(6))
 def test_normalized_conditions_are_the_two_port_of_models(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    plant = models.Plant(
-        mv=float(rng.uniform(0.1, 1.0)),
-        bv=float(rng.uniform(0.02, 0.5)),
-        te=float(rng.uniform(1e-3, 1e-2)),
-    )
+    plant = random_plant(rng)
     kfp, bfp = float(10 ** rng.uniform(0, 3)), float(10 ** rng.uniform(-1, 1))
     g = float(10 ** rng.uniform(-3, 0))
     d, b = int(rng.integers(0, 4)), float(rng.choice([0.0, 0.5, 2.0]))
