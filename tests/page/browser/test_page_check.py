@@ -18,7 +18,8 @@ PAPER = {
 }
 
 
-def _check_paper_gains(page: Any) -> None:
+def _fill_paper_gains(page: Any) -> None:
+    """The paper's case in the check form (Advanced unfolded), not yet sent."""
     page.fill(f'{FORM} [name="kc"]', "2.4")
     page.fill(f'{FORM} [name="gains.kfp"]', "100")
     page.fill(f'{FORM} [name="gains.bfp"]', "2")
@@ -26,6 +27,10 @@ def _check_paper_gains(page: Any) -> None:
     page.click(f"{FORM} details.section > summary")
     page.fill(f'{FORM} [name="scaling.af"]', "6e6")
     page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+
+
+def _check_paper_gains(page: Any) -> None:
+    _fill_paper_gains(page)
     page.click(f'{FORM} button[type="submit"]')
 
 
@@ -90,13 +95,7 @@ def test_tuned_gains_go_to_the_check_with_one_click(page: Any, service: Service)
 def test_the_papers_gains_on_a_box_show_the_counterexample(page: Any, service: Service) -> None:
     """Uncertainty under Advanced: the robust verdict names the failing plant and ω."""
     open_page(page, "?view=check")
-    page.fill(f'{FORM} [name="kc"]', "2.4")
-    page.fill(f'{FORM} [name="gains.kfp"]', "100")
-    page.fill(f'{FORM} [name="gains.bfp"]', "2")
-    page.fill(f'{FORM} [name="gains.gn"]', "48")
-    page.click(f"{FORM} details.section > summary")
-    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
-    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+    _fill_paper_gains(page)
     page.fill(f'{FORM} [name="band.w_max"]', "32")
     page.check(f'{FORM} [name="uncertainty"]')
     page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")
