@@ -78,19 +78,32 @@ async def solve(request: Request, job: str, payload: Any) -> Any:
     )
 
 
-def solve_route(
-    router: APIRouter, path: str, model: type[Any], summary: str
+def json_route(
+    register: Callable[..., Any],
+    path: str,
+    operation_id: str,
+    model: type[Any],
+    summary: str,
+    responses: dict[int | str, dict[str, Any]],
 ) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """``router.post`` of a solver route: operation id its path's name, a ``model`` as JSON
-    (the schema's media type, also for a streamed body), the v1 errors."""
-    return router.post(
+    """A route (``register``: ``router.get``, ``router.post``, ...) that answers ``model`` as
+    JSON (the schema's media type, also for a streamed body), with ``responses``."""
+    decorator: Callable[[Callable[..., Any]], Callable[..., Any]] = register(
         path,
-        operation_id=path.lstrip("/"),
+        operation_id=operation_id,
         summary=summary,
         response_model=model,
         response_class=JsonBytes,
-        responses=V1_ERRORS,
+        responses=responses,
     )
+    return decorator
+
+
+def solve_route(
+    router: APIRouter, path: str, model: type[Any], summary: str
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``router.post`` of a solver route: operation id its path's name, the v1 errors."""
+    return json_route(router.post, path, path.lstrip("/"), model, summary, V1_ERRORS)
 
 
 # -- strict JSON ------------------------------------------------------------------------------

@@ -8,19 +8,17 @@ from ..auth import AUTH
 from ..errors import ApiError
 from ..metrics import CONTENT_TYPE
 from ..schemas import Health, TuneRequest
-from .common import JsonBytes, PoolDep, SettingsDep, errors
+from .common import JsonBytes, PoolDep, SettingsDep, errors, json_route
 
 router = APIRouter(tags=["meta"], dependencies=AUTH)
 probes = APIRouter(tags=["meta"])
 
 
-@router.get(
-    "/defaults",
-    operation_id="getDefaults",
-    summary="The default request: the paper's plant, scaling, band, margin and weights",
-    response_model=TuneRequest,
-    response_class=JsonBytes,
-    responses=errors(401, 500, 503, 504),
+_DEFAULTS = "The default request: the paper's plant, scaling, band, margin and weights"
+
+
+@json_route(
+    router.get, "/defaults", "getDefaults", TuneRequest, _DEFAULTS, errors(401, 500, 503, 504)
 )
 async def defaults(request: Request, pool: PoolDep, settings: SettingsDep) -> JsonBytes:
     """Every option of /v1/tune with the value used when it is left out (SI units)."""

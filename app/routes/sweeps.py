@@ -27,7 +27,7 @@ from ..errors import ApiError
 from ..jobs import JobManager
 from ..schemas import Job, SweepRequest
 from ..store import JobRow, JobStore
-from .common import JsonBytes, LeanRoute, errors
+from .common import JsonBytes, LeanRoute, errors, json_route
 from .plots import negotiate
 
 
@@ -75,6 +75,10 @@ async def _row(request: Request, job_id: str) -> JobRow:
     return row
 
 
+#: The errors of a route of one job.
+_JOB_ERRORS = errors(401, 404, 500, 503)
+
+
 def _json(body: Any, status: int = 200, headers: dict[str, str] | None = None) -> JsonBytes:
     return JsonBytes(body, status_code=status, headers=headers)
 
@@ -111,13 +115,8 @@ async def create(body: SweepRequest, request: Request) -> JsonBytes:
     return _json(jobs.describe(row), 202, {"Location": location})
 
 
-@reads.get(
-    "/{job_id}",
-    operation_id="getSweepJob",
-    summary="A sweep job's status and progress",
-    response_model=Job,
-    response_class=JsonBytes,
-    responses=errors(401, 404, 500, 503),
+@json_route(
+    reads.get, "/{job_id}", "getSweepJob", Job, "A sweep job's status and progress", _JOB_ERRORS
 )
 async def status(job_id: str, request: Request) -> JsonBytes:
     """queued, running, done, cancelled, failed or interrupted; done/total, elapsed and the
@@ -175,13 +174,13 @@ async def stream_results(
             yield b"\n".join(items) + b"\n"
 
 
-@reads.post(
+@json_route(
+    reads.post,
     "/{job_id}/cancel",
-    operation_id="cancelSweepJob",
-    summary="Cancel a queued or running job; its record and finished results are kept",
-    response_model=Job,
-    response_class=JsonBytes,
-    responses=errors(401, 404, 500, 503),
+    "cancelSweepJob",
+    Job,
+    "Cancel a queued or running job; its record and finished results are kept",
+    _JOB_ERRORS,
 )
 async def cancel(job_id: str, request: Request) -> JsonBytes:
     """A queued or running job is cancelled at once (its chunks stop on the workers): status
