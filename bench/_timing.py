@@ -8,16 +8,25 @@ from collections.abc import Callable
 from typing import Any
 
 
-def median_s(fn: Callable[[], Any], *, repeat: int = 200, warmup: int = 5) -> float:
-    """Median wall time of ``fn()`` in seconds over ``repeat`` calls, after ``warmup`` calls."""
+def once_s(fn: Callable[[], Any], clock: Callable[[], float] = time.perf_counter) -> float:
+    """The time of one call of ``fn()`` in seconds on ``clock`` (wall time by default)."""
+    t0 = clock()
+    fn()
+    return clock() - t0
+
+
+def median_s(
+    fn: Callable[[], Any],
+    *,
+    repeat: int = 200,
+    warmup: int = 5,
+    clock: Callable[[], float] = time.perf_counter,
+) -> float:
+    """Median time of ``fn()`` in seconds over ``repeat`` calls, after ``warmup`` calls, on
+    ``clock`` (wall time by default; ``time.process_time`` for this process's CPU)."""
     for _ in range(warmup):
         fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(once_s(fn, clock) for _ in range(repeat))
 
 
 def verdict(value: float, target: float, unit: str, *, higher_is_better: bool = False) -> str:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from bench._timing import verdict
+from bench._timing import once_s, verdict
 from bilatune import models, solver
 from bilatune.solver import fp, robust_tune
 
@@ -82,7 +82,7 @@ def main() -> int:
         return 1
     g = r.gains.gn * SCALING["ad"] / SCALING["af"]
     t_mc = statistics.median(
-        [_once(lambda: monte_carlo(r.gains.kfp, r.gains.bfp, g)) for _ in range(3)]
+        [once_s(lambda: monte_carlo(r.gains.kfp, r.gains.bfp, g)) for _ in range(3)]
     )
     ok_mc = monte_carlo(r.gains.kfp, r.gains.bfp, g)
     tr = r.transparency
@@ -127,12 +127,6 @@ def main() -> int:
         "items equal to their single tunes bit for bit"
     )
     return 0
-
-
-def _once(fn: Any) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

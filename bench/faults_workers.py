@@ -21,6 +21,8 @@ import tempfile
 import time
 from typing import Any
 
+from bench._timing import median_s
+
 
 def _tunes(c: Any, n: int, kc0: float) -> tuple[list[float], list[int]]:
     lat, codes = [], []
@@ -85,12 +87,7 @@ def deep_json() -> None:
     }
 
     def cpu(fn: Any, n: int = 15) -> float:
-        times = []
-        for _ in range(n):
-            t = time.process_time()
-            fn()
-            times.append(time.process_time() - t)
-        return statistics.median(times)
+        return median_s(fn, repeat=n, warmup=0, clock=time.process_time)
 
     reference = cpu(lambda: parse_json(legit, 32))
     print("nesting check before the parse (CPU, medians, this process):")

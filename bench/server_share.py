@@ -33,14 +33,9 @@ HERE = Path(__file__).resolve().parent
 
 
 def _median_cpu(fn: Any, n: int = 2000) -> float:
-    times = []
-    for _ in range(50):
-        fn()
-    for _ in range(n):
-        t = time.process_time()
-        fn()
-        times.append(time.process_time() - t)
-    return statistics.median(times)
+    from bench._timing import median_s  # the root is on the path once main runs
+
+    return median_s(fn, repeat=n, warmup=50, clock=time.process_time)
 
 
 def _batch_cpu(fn: Any, n: int = 2000) -> float:
@@ -131,6 +126,7 @@ async def _ipc(n: int) -> tuple[float, float]:
 
 
 def main() -> int:
+    from bench._timing import once_s
     from bilatune import solver
     from bilatune.app.main import create_app
     from bilatune.app.routes.common import parse_json
@@ -153,7 +149,7 @@ def main() -> int:
 
     rng = random.Random(3)
     kcs = [10 ** rng.uniform(-2, 1.7) for _ in range(300)]
-    engine = statistics.median(_time(lambda k=k: solver.tune(k, scaling={"af": 6e6})) for k in kcs)
+    engine = statistics.median(once_s(lambda k=k: solver.tune(k, scaling={"af": 6e6})) for k in kcs)
     us = 1e6
     print("server CPU per POST /v1/tune, by piece (this process, medians):")
     print(f"  strict JSON parse            {parse * us:8.1f} µs")
@@ -168,12 +164,6 @@ def main() -> int:
     )
     print(f"  engine alone (solver.tune)   {engine * us:8.1f} µs  (new case, af = 6e6)")
     return 0
-
-
-def _time(fn: Any) -> float:
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
 
 
 if __name__ == "__main__":
