@@ -31,12 +31,21 @@ from collections.abc import Callable, Mapping
 
 from flint import arb, ctx
 
+from ._doc import fill
 from .plant import Plant
 
 __all__ = ["schur_stable", "twoport_poly", "twoport_stable"]
 
 #: Working precisions (bits) tried in turn: rounding only widens the balls.
 PRECISIONS = (106, 424)
+#: The parameter blocks of this module's functions (``_doc.fill``).
+_DOC = {
+    "twoport_gains": "kfp, bfp, g : float\n    Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).",
+    "delay_damping": "delay : int\n    Samples in each direction.\n"
+    "damping : float\n    Operator damping (N·s/m).",
+    "max_boxes": "max_boxes : int\n    Budget of boxes (count).",
+}
+
 #: Budget of boxes of ``schur_stable`` and ``twoport_stable`` (count).
 MAX_BOXES = 64
 
@@ -62,6 +71,7 @@ def _scale(a: arb, p: list[arb]) -> list[arb]:
     return [a * x for x in p]
 
 
+@fill(**_DOC)
 def twoport_poly(
     kfp: float, bfp: float, g: float, mv: arb, bv: arb, te: arb, delay: int, damping: float
 ) -> list[arb]:
@@ -69,14 +79,10 @@ def twoport_poly(
 
     Parameters
     ----------
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(twoport_gains)s
     mv, bv, te : flint.arb
         Balls of Mv (kg), Bv (N·s/m) and Te (s).
-    delay : int
-        Samples in each direction.
-    damping : float
-        Operator damping (N·s/m).
+    %(delay_damping)s
 
     Returns
     -------
@@ -146,6 +152,31 @@ def _decide(p: Callable[[], list[arb]]) -> bool | None:
     return None
 
 
+def _bisect(box: Box3, holds: Callable[[Box3], bool], max_boxes: int) -> bool | None:
+    """True when ``holds`` is proven on every piece of ``box``: a piece where it is not is
+    split in halves along its widest relative side (last in, first out); None past
+    ``max_boxes`` pieces or at a piece too thin to split."""
+    queue = [box]
+    n = 0
+    while queue:
+        n += 1
+        if n > max_boxes:
+            return None
+        bx = queue.pop()
+        if holds(bx):
+            continue
+        rel = [(hi - lo) / hi for lo, hi in bx]
+        k = max(range(3), key=lambda i: rel[i])
+        if rel[k] <= 1e-12:
+            return None
+        lo, hi = bx[k]
+        m = 0.5 * (lo + hi)
+        for half in ((lo, m), (m, hi)):
+            queue.append(_box3([half if i == k else bx[i] for i in range(3)]))
+    return True
+
+
+@fill(**_DOC)
 def schur_stable(
     kfp: float,
     bfp: float,
@@ -165,16 +196,11 @@ def schur_stable(
 
     Parameters
     ----------
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(twoport_gains)s
     mv, bv, te : (float, float)
         Intervals of Mv (kg), Bv (N·s/m) and Te (s); (v, v) for a point plant.
-    delay : int
-        Samples in each direction.
-    damping : float
-        Operator damping (N·s/m).
-    max_boxes : int
-        Budget of boxes (count).
+    %(delay_damping)s
+    %(max_boxes)s
 
     Returns
     -------
@@ -194,26 +220,10 @@ def schur_stable(
     for pt in dict.fromkeys(points):
         if _decide(poly(pt)) is not True:
             return False if _decide(poly(pt)) is False else None
-    queue = [box]
-    n = 0
-    while queue:
-        n += 1
-        if n > max_boxes:
-            return None
-        bx = queue.pop()
-        if _decide(poly(bx)) is True:
-            continue
-        rel = [(hi - lo) / hi for lo, hi in bx]
-        k = max(range(3), key=lambda i: rel[i])
-        if rel[k] <= 1e-12:
-            return None
-        lo, hi = bx[k]
-        m = 0.5 * (lo + hi)
-        for half in ((lo, m), (m, hi)):
-            queue.append(_box3([half if i == k else bx[i] for i in range(3)]))
-    return True
+    return _bisect(box, lambda bx: _decide(poly(bx)) is True, max_boxes)
 
 
+@fill(**_DOC)
 def twoport_stable(
     kfp: float,
     bfp: float,
@@ -236,18 +246,13 @@ def twoport_stable(
 
     Parameters
     ----------
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(twoport_gains)s
     plant : Plant
         The nominal plant.
     box : mapping, optional
         ``{"mv": (min, max), "bv": ..., "te": ...}`` (kg, N·s/m, s); missing: nominal.
-    delay : int
-        Samples in each direction.
-    damping : float
-        Operator damping (N·s/m).
-    max_boxes : int
-        Budget of boxes (count).
+    %(delay_damping)s
+    %(max_boxes)s
 
     Returns
     -------
@@ -267,24 +272,11 @@ def twoport_stable(
         c = schur_stable(kfp, bfp, g, *corner, delay, damping)
         if c is not True:
             return c
-    queue = [ivs]
-    n = 0
-    while queue:
-        n += 1
-        if n > max_boxes:
-            return None
-        bx = queue.pop()
+
+    def excluded(bx: Box3) -> bool:  # |N(e^{jω})|² > 0 on the whole circle, for all of bx
         _, den = ball_sign_polynomials(
             kfp, bfp, g, _ball(*bx[0]), _ball(*bx[1]), _ball(*bx[2]), delay, damping
         )
-        if positive_on(den, 0.0, 1.0)[0] == _POS and positive_on(den[::-1], 0.0, 1.0)[0] == _POS:
-            continue
-        rel = [(hi - lo) / hi for lo, hi in bx]
-        k = max(range(3), key=lambda i: rel[i])
-        if rel[k] <= 1e-12:
-            return None
-        lo, hi = bx[k]
-        m = 0.5 * (lo + hi)
-        for half in ((lo, m), (m, hi)):
-            queue.append(_box3([half if i == k else bx[i] for i in range(3)]))
-    return True
+        return positive_on(den, 0.0, 1.0)[0] == _POS and positive_on(den[::-1], 0.0, 1.0)[0] == _POS
+
+    return _bisect(ivs, excluded, max_boxes)
