@@ -305,28 +305,16 @@ def solve_sip(
     iterations = 0
     status = ""
     for rnd in range(1, MAX_CUT_ROUNDS + 1):
-        mv, bv, te, w = _points(plants, cut_w)
+        pts = _points(plants, cut_w)  # (mv, bv, te, w), bound as defaults: this round's
 
-        def cons(
-            yy: FloatArray,
-            mv: FloatArray = mv,
-            bv: FloatArray = bv,
-            te: FloatArray = te,
-            w: FloatArray = w,
-        ) -> FloatArray:
+        def cons(yy: FloatArray, pts: _Points = pts) -> FloatArray:
             k, bf, gg = np.exp(yy)
-            c = normalized_conditions(k, bf, gg, mv, bv, te, w, pb.delay, pb.damping)
+            c = normalized_conditions(k, bf, gg, *pts, pb.delay, pb.damping)
             return np.concatenate(
                 (_algebraic(pb, k, bf, gg), c.ravel() - rho, _poles(pb, k, bf, gg, pole_plants))
             )
 
-        def cons_jac(
-            yy: FloatArray,
-            mv: FloatArray = mv,
-            bv: FloatArray = bv,
-            te: FloatArray = te,
-            w: FloatArray = w,
-        ) -> FloatArray:
+        def cons_jac(yy: FloatArray, pts: _Points = pts) -> FloatArray:
             k, bf, gg = np.exp(yy)
             cols = []
             for i in range(3):
@@ -334,8 +322,8 @@ def solve_sip(
                 e[i] = _FD
                 kp, bp, gp = np.exp(yy + e)
                 km, bm, gm = np.exp(yy - e)
-                cp = normalized_conditions(kp, bp, gp, mv, bv, te, w, pb.delay, pb.damping)
-                cm = normalized_conditions(km, bm, gm, mv, bv, te, w, pb.delay, pb.damping)
+                cp = normalized_conditions(kp, bp, gp, *pts, pb.delay, pb.damping)
+                cm = normalized_conditions(km, bm, gm, *pts, pb.delay, pb.damping)
                 pp = _poles(pb, kp, bp, gp, pole_plants)
                 pm = _poles(pb, km, bm, gm, pole_plants)
                 cols.append(np.concatenate(((cp - cm).ravel(), pp - pm)) / (2.0 * _FD))
@@ -418,9 +406,11 @@ def _poles(pb: SipProblem, k: float, bf: float, g: float, plants: Sequence[Plant
     )
 
 
-def _points(
-    plants: Sequence[Plant], cut_w: list[list[float]]
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+#: The points (plant, ω) of a round's constraints: mv (kg), bv (N·s/m), te (s), ω (rad/s).
+_Points = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+def _points(plants: Sequence[Plant], cut_w: list[list[float]]) -> _Points:
     mv, bv, te, w = [], [], [], []
     for p, ws in zip(plants, cut_w, strict=True):
         n = len(ws)
