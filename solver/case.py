@@ -6,9 +6,30 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..models._doc import fill
+from ..models._validate import ValidationError
 from .options import TuneOptions, check_kc
 
-__all__ = ["Case", "resolve"]
+__all__ = ["Case", "NoResultError", "resolve"]
+
+
+class NoResultError(ValidationError):
+    """A valid request whose tuning leaves nothing to work with; ``result`` holds the
+    tuning's result JSON (its diagnosis says what to relax). Subclasses name the field
+    (``FIELD``) and word the reason (``reason_of``)."""
+
+    FIELD = "kc"
+
+    def __init__(self, result: dict[str, Any]) -> None:
+        self.result = result
+        super().__init__(self.FIELD, self.reason_of(result))
+
+    @staticmethod
+    def reason_of(result: dict[str, Any]) -> str:
+        return f"the tuning of kc = {result.get('kc')!r} N/m is {result.get('status')}"
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Pickled across worker processes: rebuilt from the result alone.
+        return (type(self), (self.result,))
 
 
 @dataclass(frozen=True)

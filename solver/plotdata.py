@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import models
 from ..models._validate import ValidationError
-from .case import Case, resolve
+from .case import Case, NoResultError, resolve
 from .curves import impedance_curves, llewellyn_curves, llewellyn_envelope
 from .options import Gains, TuneOptions, coerce_gains
 from .requests import PLOT_BODE, PLOT_LLEWELLYN, PLOT_REGION, REQUESTS, RequestDef
@@ -43,7 +43,7 @@ BODE_W_RANGE = (1e-2, 1e3)
 LLEWELLYN_SPAN = 2.0
 
 
-class InfeasiblePlotError(ValidationError):
+class InfeasiblePlotError(NoResultError):
     """The plot needs tuned gains but the tuning is infeasible; ``result`` holds its diagnosis.
 
     Attributes
@@ -52,16 +52,9 @@ class InfeasiblePlotError(ValidationError):
         The infeasible tuning's result JSON (``TuneResult.to_dict()``).
     """
 
-    def __init__(self, result: dict[str, Any]) -> None:
-        self.result = result
-        super().__init__(
-            "kc",
-            f"no gains to plot, the tuning of kc = {result.get('kc')!r} N/m is "
-            f"{result.get('status')}",
-        )
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (self.result,))
+    @staticmethod
+    def reason_of(result: dict[str, Any]) -> str:
+        return f"no gains to plot, {NoResultError.reason_of(result)}"
 
 
 # -- shared helpers ---------------------------------------------------------------------------

@@ -21,7 +21,7 @@ from ..sim import (
     to_c_header,
     to_json,
 )
-from .case import resolve
+from .case import NoResultError, resolve
 from .dff import dff_report
 from .options import MARGIN, OPERATOR_DAMPING, SCHEME, TuneOptions, coerce_gains
 from .requests import EXPORT
@@ -33,7 +33,7 @@ __all__ = ["EXPORT_FORMATS", "NoGainsError", "export_controller", "resolve_contr
 EXPORT_FORMATS = ("json", "c")
 
 
-class NoGainsError(ValidationError):
+class NoGainsError(NoResultError):
     """FP without given gains, and ``tune`` finds none: nothing to run.
 
     Attributes
@@ -42,16 +42,14 @@ class NoGainsError(ValidationError):
         The infeasible tuning's result JSON (its diagnosis says what to relax).
     """
 
-    def __init__(self, result: dict[str, Any]) -> None:
-        self.result = result
-        super().__init__(
-            "gains",
-            f"tune found no certified FP gains for kc = {result.get('kc')!r} N/m "
-            f"({result.get('status')}): give gains {{kfp, bfp, gn}} to run",
-        )
+    FIELD = "gains"
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (self.result,))
+    @staticmethod
+    def reason_of(result: dict[str, Any]) -> str:
+        return (
+            f"tune found no certified FP gains for kc = {result.get('kc')!r} N/m "
+            f"({result.get('status')}): give gains {{kfp, bfp, gn}} to run"
+        )
 
 
 def resolve_controller(
