@@ -50,6 +50,7 @@ _LAZY: dict[str, str] = {
     "SimulateResult": "bilatune.solver",
 }
 
+# Not factored: the package's lazy re-exports; importing app.client here would defeat them.
 __all__ = [
     "AsyncClient",
     "AuthenticationError",

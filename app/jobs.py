@@ -178,6 +178,7 @@ class DaskChunks:
     def slots(self) -> int:
         return self._slots
 
+    # Not factored: the same interface as LocalChunks.run (the two back ends are swappable).
     async def run(
         self,
         kcs: list[float],

@@ -569,6 +569,7 @@ def response_model(cls: type) -> type[BaseModel]:
 
 if TYPE_CHECKING:
     TuneResult = Out
+    # Not factored: one schema class per request and result, derived from the engine's specs.
     AnalyzeResult = Out
     ParetoResult = Out
     SimulateResult = Out

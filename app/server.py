@@ -255,6 +255,7 @@ class Linked:
     """The outermost ASGI layer of ``bilatune serve``: links each request to its connection's
     ``Guard``, and times the request's body (see the module's docstring)."""
 
+    # Not factored: ASGI middleware constructors, alike in shape only.
     def __init__(self, app: ASGIApp, connections: Connections) -> None:
         self.app = app
         self.connections = connections

@@ -157,6 +157,7 @@ class Settings(BaseSettings):
         description="Size cap of the job store (MB, 2^20 bytes): a new job that would take it "
         "beyond (with what the running jobs will add) is refused with 507; none when unset.",
     )
+    # Not factored: settings alike in shape only; each Field states its own bound and unit.
     dask_scheduler: str | None = Field(
         None,
         description="Address of a Dask scheduler: job chunks then run on that cluster instead "

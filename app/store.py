@@ -393,6 +393,7 @@ class JobStore:
 
         return await self._read(run)
 
+    # Not factored: alike in shape only (a keyword list).
     async def set_status(
         self,
         job_id: str,

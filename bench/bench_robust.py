@@ -24,6 +24,7 @@ from bilatune.models.dff_robust import dff_gamma_sampled_robust
 from bilatune.models.robust import robust_certificate
 
 PLANT = models.PAPER_PLANT
+# Not factored: the bench's own box, alike to test_robust.PAPER_BOX (robust-core's tests).
 BOX = {
     "mv": (0.32, 0.48),
     "bv": (0.08, 0.12),

@@ -63,6 +63,7 @@ from .transparency import (
 )
 from .uncertainty import Uncertainty
 
+# Not factored: the package's explicit re-exports (mypy and the docs read this list).
 __all__ = [
     "MAX_DELAY",
     "PAPER_CONTACT",

@@ -118,6 +118,7 @@ def _real(name: str, value: Any) -> float:
     return v
 
 
+# Not factored: each check's own docstring (_doc imports _validate: no fragments here).
 def check_fraction(name: str, value: float, *, closed_low: bool = False) -> float:
     """Return ``value`` if it lies in (0, 1) ([0, 1) with ``closed_low``), else raise.
 

@@ -181,6 +181,7 @@ def _plant(nominal: Plant, values: dict[str, float]) -> Plant:
     return Plant(**{**{n: getattr(nominal, n) for n in _NAMES}, **values})
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def dff_gamma_sampled_robust(
     plant: Plant | None,
     box: dict[str, tuple[float, float]],

@@ -20,6 +20,7 @@ class Contact:
 
     tip_radius: float = quantity(10e-9, unit="m", help="Tip radius Rt", gt=0)
     tip_young: float = quantity(150e9, unit="Pa", help="Young's modulus of the tip E1", gt=0)
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     tip_poisson: float = quantity(
         0.17,
         unit="",
@@ -27,6 +28,7 @@ class Contact:
         ge=0,
         lt=0.5,
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     sample_young: float = quantity(69e9, unit="Pa", help="Young's modulus of the sample E2", gt=0)
     sample_poisson: float = quantity(
         0.25,

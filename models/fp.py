@@ -326,6 +326,7 @@ def llewellyn_normalized(
     return _llewellyn_g(z, p.v_z(z), k, b, gg, p.te)
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 @fill()
 def llewellyn(
     af: float,
@@ -365,6 +366,7 @@ def llewellyn(
     return c1, gn_ * c2n, gn_ * c3n
 
 
+# Not factored: normalized twin of first_failure; both signatures are public.
 def first_failure_normalized(
     kfp: float,
     bfp: float,

@@ -1107,6 +1107,7 @@ def _quadratic_roots_b(c: FloatArray) -> FloatArray:
     return np.where(bad[:, None], np.nan, np.stack([r1, r2], axis=1))
 
 
+# Not factored: the batched path mirrors the scalar one; its step is the scalar's.
 def _quartic_roots_b(c: FloatArray) -> FloatArray:
     """Real roots of a quartic (n, 4), NaN where complex: stacked companion eigenvalues."""
     n = c.shape[0]

@@ -68,6 +68,7 @@ class Plant:
         help="Sampling period of the coupling Te; the band must stay below π/Te",
         gt=0,
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     delay: int = quantity(
         0,
         unit="",

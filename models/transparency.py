@@ -47,6 +47,7 @@ def z_ideal(af: float, ad: float, keq: float, w: ArrayLike) -> ComplexArray:
     return r * z_env(keq, w)
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 @fill()
 def zop_dff(
     af: float,
@@ -72,6 +73,7 @@ def zop_dff(
     return np.asarray(z_ideal(af, ad, keq, ww) * p.n_s(s) + master)
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 @fill()
 def zop_fp(
     af: float,

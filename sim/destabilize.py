@@ -94,6 +94,7 @@ class Termination(Section):
         return complex(self.damping, self.mass * w - self.stiffness / w)
 
 
+# Not factored: alike in shape only; each field declares its own unit, help and bounds.
 @dataclass(frozen=True)
 class PlantUsed(Section):
     """The devices, the sampling period and the delay a result is about."""
@@ -332,6 +333,7 @@ def _assemble(
     return a
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def loop_poles(
     controller: FPController | DFFController,
     kc: float,
@@ -524,6 +526,7 @@ def _port2_pair(
     return hand, cut, complex(out[np.argmax(np.abs(out))])
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def destabilizing_pair(
     controller: FPController,
     kc: float,

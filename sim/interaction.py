@@ -100,6 +100,7 @@ class Interaction:
         choices=LAWS,
     )
     hamaker: float = quantity(1e-19, unit="J", help="Hamaker constant of the tip-sample pair", gt=0)
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     intermolecular_distance: float = quantity(
         0.165e-9,
         unit="m",

@@ -20,6 +20,7 @@ from .operator import Hand
 __all__ = ["linear_loop"]
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def linear_loop(
     controller: Controller,
     kc: float,

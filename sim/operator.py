@@ -116,6 +116,7 @@ class Operator:
         choices=MODES,
         flag="--operator",
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     speed: float = quantity(
         0.01,
         unit="m/s",
@@ -123,6 +124,7 @@ class Operator:
         "slave with ad 0.05e6)",
         gt=0,
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     press_force: float = quantity(
         0.3,
         unit="N",

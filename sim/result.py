@@ -54,6 +54,7 @@ class SimSeries(Section):
         return {f.name: f.metadata["spec"].unit for f in dataclasses.fields(cls)}
 
 
+# Not factored: alike in shape only; each field declares its own unit, help and bounds.
 @dataclass(frozen=True)
 class SimEvent(Section):
     """A discontinuity of the tip-sample interaction."""

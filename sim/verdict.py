@@ -70,6 +70,7 @@ class Oscillation(Section):
 class Verdict(Section):
     """Bounded or not, and why: divergence, chatter, a limit cycle, the oscillation."""
 
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     bounded: bool = out(
         "bool",
         help="Nothing diverged, the tip does not chatter, and the oscillation after contact, "

@@ -13,6 +13,7 @@ from typing import Any
 __all__ = ["JETS", "jet_1", "jet_2", "jet_3"]
 
 
+# Not factored: generated straight-line derivative code (common subexpressions).
 def jet_1(a0: Any, r: Any, b: Any, h: Any, g: Any, u: Any, eps: Any) -> tuple[Any, ...]:
     """ψ_1 (C1) and its first and second derivatives in (b, h, g, u)."""
     t0 = h * h

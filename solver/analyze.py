@@ -40,6 +40,7 @@ _SCHEME: str = ANALYZE.fields["scheme"].default
 _POINTS: int = ANALYZE.fields["points"].default
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def analyze(
     kc: float,
     *,

@@ -387,6 +387,7 @@ def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[floa
     return step
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def newton(
     z: list[Any],
     active: tuple[int, ...],

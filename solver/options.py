@@ -93,6 +93,7 @@ class ContactSpec:
         return hertz_stiffness(self.force, self.contact())
 
 
+# Not factored: option classes alike in shape only; each states its fields' specs.
 @documented
 @dataclass(frozen=True)
 class Scaling:
@@ -372,6 +373,7 @@ class TuneOptions:
         "whole box; null: the nominal plant only",
         nullable=True,
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     operator_damping: float = quantity(
         0.0,
         unit="N·s/m",

@@ -25,6 +25,7 @@ LIGHT_END = 1e-3
 _POINTS: int = PARETO.fields["points"].default
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def pareto(
     kc: float,
     *,

@@ -154,6 +154,7 @@ def bode_data(
     }
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def llewellyn_data(
     kc: float,
     *,

@@ -267,6 +267,7 @@ PLOT_REGION = RequestDef(
     ("ad_range and af_range: low < high", _RULE_TE, _RULE_UNCERTAINTY),
 )
 
+# Not factored: each request's definition states its own fields (the contract, once).
 PLOT_SWEEP = RequestDef(
     "PlotSweepRequest",
     "Tuned gains and transparency against kc (a sweep, plotted)",

@@ -492,6 +492,7 @@ class TuneResult(Section):
         help="Cantilever stiffness kc; null for a sweep item whose kc is not a number",
         required=True,
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     keq: float | None = out(
         unit="N/m",
         help="Environment stiffness keq; null for a rejected sweep item",

@@ -614,6 +614,7 @@ def box_of(uncertainty: Any) -> Box:
     return tuple(out)
 
 
+# Not factored: the general case's diagnosis, alike in shape to tune's (perf owns tune.py).
 def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str, Any]:
     """Why a case with delay, operator damping or a box has no certified gains, what to relax.
 

@@ -52,6 +52,7 @@ class NoGainsError(NoResultError):
         )
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def resolve_controller(
     kc: float,
     *,

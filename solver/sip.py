@@ -55,6 +55,7 @@ SLSQP_FTOL = 1e-12
 _FD = 1e-6
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def normalized_conditions(
     kfp: float,
     bfp: float,

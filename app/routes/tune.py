@@ -14,6 +14,7 @@ _SUMMARY = "Tune and certify the coupling gains for one cantilever"
 
 router = APIRouter(tags=["tuning"], route_class=LeanRoute, dependencies=AUTH)
 
+# Not factored: each route's OpenAPI examples, alike in shape only.
 _EXAMPLES = {
     "worst case": {"summary": "The paper's defaults at kc = 2.4 N/m", "value": {"kc": 2.4}},
     "paper": {"summary": "The paper's FP case (Af = 6e6, Ad = 5e4)", "value": PAPER_EXAMPLE},

@@ -118,6 +118,7 @@ def test_a_solve_past_its_time_limit_is_a_504_and_its_worker_is_replaced(problem
         c.__exit__(None, None, None)
 
 
+# Not factored: each fault test starts and holds its own app (the settings differ).
 def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
     """The synchronous sweep's overall limit: a 504, and its chunk is stopped (the worker
     is told, and freed), not killed. The worker is held (SIGSTOP) so the chunk cannot end

@@ -164,6 +164,7 @@ def test_scaling_gn_alone_changes_the_conditions() -> None:
     assert np.max(np.abs(c1 - d1) / np.abs(c1)) > 1e-3
 
 
+# Not factored: hypothesis property tests share their decorators and arguments.
 @settings(max_examples=MAX_EXAMPLES, deadline=None)
 @given(**CASES)
 def test_llewellyn_normalized_consistency(

@@ -41,6 +41,7 @@ W_CONTACT_LOW = (0.01, 0.1)  # rad/s
 W_FP_FREE_LOW = (1e-3, 1e-2)  # rad/s
 W_DFF_FREE_LOW = (1e-5, 1e-4)  # rad/s
 W_HIGH = (1e3, 1e4)  # rad/s
+# Not factored: this test's own tolerances, alike in shape to solver/fp.py's constants.
 RTOL_CONTACT_LOW = 2.5e-3
 RTOL_FP_FREE_LOW = 2.5e-3
 RTOL_DFF_FREE_LOW = 5e-4
