@@ -567,9 +567,9 @@ def response_model(cls: type) -> type[BaseModel]:
     return model
 
 
+# Not factored: one name per result (for mypy and the imports), each derived from its spec.
 if TYPE_CHECKING:
     TuneResult = Out
-    # Not factored: one schema class per request and result, derived from the engine's specs.
     AnalyzeResult = Out
     ParetoResult = Out
     SimulateResult = Out

@@ -1107,7 +1107,6 @@ def _quadratic_roots_b(c: FloatArray) -> FloatArray:
     return np.where(bad[:, None], np.nan, np.stack([r1, r2], axis=1))
 
 
-# Not factored: the batched path mirrors the scalar one; its step is the scalar's.
 def _quartic_roots_b(c: FloatArray) -> FloatArray:
     """Real roots of a quartic (n, 4), NaN where complex: stacked companion eigenvalues."""
     n = c.shape[0]
@@ -1130,7 +1129,7 @@ def _quartic_roots_b(c: FloatArray) -> FloatArray:
     return out
 
 
-# llewellyn_minima's parameters with arrays of gains: its vectorized twin.
+# Not factored: llewellyn_minima's parameters with arrays of gains (its vectorized twin).
 def llewellyn_minima_batch(
     kfp: ArrayLike,
     bfp: ArrayLike,

@@ -175,7 +175,7 @@ def relax(
     )
 
 
-# relax's parameters, one for one: the cross-check states the very same problem.
+# Not factored: relax's parameters, one for one (the cross-check states the same problem).
 def relax_cvxpy(
     cs: float,
     wn: float,

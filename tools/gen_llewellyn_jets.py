@@ -90,6 +90,10 @@ def main() -> int:
         outs += [sp.diff(psi, xs[p], xs[q]) for p in range(4) for q in range(p, 4)]
         repl, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
         lines.append("")
+        if i == 1:  # the three jets are alike in shape: the tree's duplicates check says why
+            lines.append(
+                "# Not factored: generated straight-line derivative code (common subexpressions)."
+            )
         lines.append(
             f"def jet_{i}(a0: Any, r: Any, b: Any, h: Any, g: Any, u: Any, eps: Any)"
             " -> tuple[Any, ...]:"

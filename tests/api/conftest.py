@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from collections.abc import Callable, Iterator
@@ -40,6 +41,16 @@ def started(**settings: Any) -> TestClient:
     c.__enter__()
     wait_ready(c)
     return c
+
+
+@contextlib.contextmanager
+def running(**settings: Any) -> Iterator[TestClient]:
+    """``started`` as a context: the app is shut down when the block is left."""
+    c = started(**settings)
+    try:
+        yield c
+    finally:
+        c.__exit__(None, None, None)
 
 
 @pytest.fixture(scope="session")

@@ -18,7 +18,7 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from .conftest import started, wait_for
+from .conftest import running, started, wait_for
 
 # A sweep that keeps a worker busy for seconds: with af fixed every kc is a new case (with the
 # paper's scaling s = af·kc/ad is the same for every kc and the worker reuses one solve).
@@ -29,11 +29,8 @@ HOLD = {"heartbeat_timeout": 3600.0}
 
 @pytest.fixture
 def one_worker() -> Iterator[TestClient]:
-    c = started(workers=1, **HOLD)
-    try:
+    with running(workers=1, **HOLD) as c:
         yield c
-    finally:
-        c.__exit__(None, None, None)
 
 
 def _in_background(fn: Any) -> tuple[threading.Thread, dict[str, Any]]:
@@ -82,8 +79,7 @@ def test_a_worker_killed_mid_request_is_resubmitted(one_worker: TestClient) -> N
 
 
 def test_a_job_lost_twice_gives_a_problem(problem) -> None:
-    c = started(workers=2, **HOLD)
-    try:
+    with running(workers=2, **HOLD) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         first, second = pool.pids()
         _stopped([first, second])
@@ -99,13 +95,10 @@ def test_a_job_lost_twice_gives_a_problem(problem) -> None:
         assert int(out["response"].headers["retry-after"]) >= 1
         _replaced(pool, [first, second])
         assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_solve_past_its_time_limit_is_a_504_and_its_worker_is_replaced(problem) -> None:
-    c = started(workers=1, time_limit=0.5, **HOLD)
-    try:
+    with running(workers=1, time_limit=0.5, **HOLD) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
         _stopped(old)  # it cannot answer: the limit is passed whatever the machine's speed
@@ -114,17 +107,13 @@ def test_a_solve_past_its_time_limit_is_a_504_and_its_worker_is_replaced(problem
         new = _replaced(pool, old)
         assert new != old  # the stuck worker was killed, a fresh one took its place
         assert c.post("/v1/tune", json={"kc": 2.4}).json()["status"] == "optimal"
-    finally:
-        c.__exit__(None, None, None)
 
 
-# Not factored: each fault test starts and holds its own app (the settings differ).
 def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
     """The synchronous sweep's overall limit: a 504, and its chunk is stopped (the worker
     is told, and freed), not killed. The worker is held (SIGSTOP) so the chunk cannot end
     before the limit, whatever the engine's speed."""
-    c = started(workers=1, sweep_time_limit=0.2, sync_chunk_size=1000, **HOLD)
-    try:
+    with running(workers=1, sweep_time_limit=0.2, sync_chunk_size=1000, **HOLD) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
         _stopped(old)
@@ -136,13 +125,10 @@ def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
         wait_for(lambda: not pool.in_flight(), what="the chunk's stop")
         assert pool.pids() == old and pool.restarts == 0
         assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_full_queue_is_a_503_whose_retry_after_is_the_wait(problem) -> None:
-    c = started(workers=1, queue_size=1, **HOLD)
-    try:
+    with running(workers=1, queue_size=1, **HOLD) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         pids = pool.pids()
         _stopped(pids)
@@ -157,16 +143,13 @@ def test_a_full_queue_is_a_503_whose_retry_after_is_the_wait(problem) -> None:
         thread.join(120)
         assert out["response"].status_code == 200
         assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_worker_that_misses_its_heartbeat_gets_no_work_and_is_replaced(problem) -> None:
     """A hung worker (stopped) is replaced as soon as it misses its heartbeat: requests go
     to the other worker and never wait for the time limit (60 s here), and /readyz, 503
     while it is missing, turns 200 again once its replacement is warm."""
-    c = started(workers=2, heartbeat_interval=0.1, heartbeat_timeout=0.5, time_limit=60)
-    try:
+    with running(workers=2, heartbeat_interval=0.1, heartbeat_timeout=0.5, time_limit=60) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         hung = pool.pids()[0]
         os.kill(hung, signal.SIGSTOP)  # no heartbeat, no answer
@@ -181,15 +164,12 @@ def test_a_worker_that_misses_its_heartbeat_gets_no_work_and_is_replaced(problem
         assert hung not in pool.pids() and pool.restarts >= 1
         wait_for(lambda: c.get("/readyz").status_code == 200, 120, "readyz turning 200")
         assert hung not in pool.pids() and len(pool.pids()) == 2
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_job_on_a_worker_that_hangs_is_resubmitted_at_once() -> None:
     """A tune in flight on a worker that stops answering is resubmitted to its replacement
     when the heartbeat is missed, not when the (60 s) time limit passes."""
-    c = started(workers=1, heartbeat_interval=0.1, heartbeat_timeout=0.5, time_limit=60)
-    try:
+    with running(workers=1, heartbeat_interval=0.1, heartbeat_timeout=0.5, time_limit=60) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         old = pool.pids()
         _stopped(old)
@@ -199,8 +179,6 @@ def test_a_job_on_a_worker_that_hangs_is_resubmitted_at_once() -> None:
         r: httpx.Response = out["response"]
         assert r.status_code == 200, r.text[:300]
         assert _replaced(pool, old) != old
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_shutdown_finishes_in_flight_requests_and_stops_the_workers() -> None:

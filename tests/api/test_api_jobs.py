@@ -15,7 +15,7 @@ from fastapi.testclient import TestClient
 
 from bilatune.app.workers import FairQueue
 
-from .conftest import started, wait_for
+from .conftest import running, started, wait_for
 
 #: New cases (af fixed): the engine solves each (no memo hits), seconds of work in all.
 LONG = {"kc": {"min": 0.01, "max": 50, "num": 10000}, "scaling": {"af": 6e6}}
@@ -150,8 +150,7 @@ def test_a_job_survives_a_restart(resume: bool) -> None:
         before = _ndjson(c, job["id"])  # what was finished before the restart
     finally:
         c.__exit__(None, None, None)  # shutdown while it runs
-    c = started(workers=1, data_dir=data, resume_jobs=resume)
-    try:
+    with running(workers=1, data_dir=data, resume_jobs=resume) as c:
         if resume:
             status = _until(c, job["id"], "done", timeout=240)
             assert status["progress"]["done"] == 10000
@@ -165,22 +164,16 @@ def test_a_job_survives_a_restart(resume: bool) -> None:
         assert items[: len(before)] == before  # still readable, unchanged
         kc = [it["kc"] for it in items]
         assert kc == sorted(kc) and kc[0] == 0.01
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_finished_jobs_expire_after_the_retention_time() -> None:
-    c = started(workers=1, job_retention=0.3)
-    try:
+    with running(workers=1, job_retention=0.3) as c:
         job = _job(c, {"kc": [2.4]})
         wait_for(lambda: c.get(f"/v1/sweeps/{job['id']}").status_code == 404, what="expiry")
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_short_requests_are_served_while_a_job_holds_its_share() -> None:
-    c = started(workers=2)
-    try:
+    with running(workers=2) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         assert pool.bulk_slots == 1
         job = _job(c, LONG)
@@ -191,8 +184,6 @@ def test_short_requests_are_served_while_a_job_holds_its_share() -> None:
             assert pool.busy["bulk"] <= pool.bulk_slots
         assert _status(c, job["id"])["status"] == "running"
         c.post(f"/v1/sweeps/{job['id']}/cancel")
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_round_robin_among_clients() -> None:
@@ -212,8 +203,7 @@ def test_round_robin_among_clients() -> None:
 def test_two_clients_jobs_share_the_bulk_worker() -> None:
     """With one bulk worker, a second client's job runs beside the first one's (its chunks
     alternate with the other's), instead of waiting for it to finish."""
-    c = started(workers=1)
-    try:
+    with running(workers=1) as c:
         a, b = {"X-Client-ID": "lab-a"}, {"X-Client-ID": "lab-b"}
         first = _job(c, LONG, **a)
         wait_for(lambda: _status(c, first["id"], **a)["progress"]["done"] > 0, what="first")
@@ -221,5 +211,3 @@ def test_two_clients_jobs_share_the_bulk_worker() -> None:
         _until(c, second["id"], "done", **b)
         assert _status(c, first["id"], **a)["status"] == "running"  # overtaken, not finished
         c.post(f"/v1/sweeps/{first['id']}/cancel", headers=a)
-    finally:
-        c.__exit__(None, None, None)

@@ -26,7 +26,7 @@ from bilatune.app.store import FILE_NAME, STATES, JobStore, StoreBusyError
 from bilatune.solver.options import kc_values
 
 from ._locks import locked
-from .conftest import started, wait_for
+from .conftest import running, started, wait_for
 
 #: A job of new cases (af fixed), a second or so of solving.
 JOB = {"kc": {"min": 0.02, "max": 45, "num": 2000}, "scaling": {"af": 6e6}}
@@ -59,8 +59,7 @@ def _files(data: Path) -> int:
 
 def test_a_locked_store_gives_503_and_never_holds_up_a_tune(problem) -> None:
     data = Path(tempfile.mkdtemp(prefix="bilatune-lock-"))
-    c = started(workers=1, data_dir=str(data), store_busy_timeout=3.0)
-    try:
+    with running(workers=1, data_dir=str(data), store_busy_timeout=3.0) as c:
         before = _job(c, {"kc": [2.4]})
         _done(c, before["id"])
         with locked(data / FILE_NAME):
@@ -85,14 +84,11 @@ def test_a_locked_store_gives_503_and_never_holds_up_a_tune(problem) -> None:
             assert "locked" in body["detail"]
         # the lock gone, the store serves again
         _done(c, _job(c, {"kc": [2.4]})["id"])
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_running_job_waits_out_a_lock_and_finishes() -> None:
     data = Path(tempfile.mkdtemp(prefix="bilatune-lockjob-"))
-    c = started(workers=1, data_dir=str(data), store_busy_timeout=0.2)
-    try:
+    with running(workers=1, data_dir=str(data), store_busy_timeout=0.2) as c:
         job = _job(c, {**JOB, "kc": {**JOB["kc"], "num": 4000}})
         wait_for(lambda: c.get(f"/v1/sweeps/{job['id']}").json()["progress"]["done"] > 0)
         jobs = c.app.state.jobs  # type: ignore[attr-defined]
@@ -105,16 +101,13 @@ def test_a_running_job_waits_out_a_lock_and_finishes() -> None:
         assert status["progress"]["done"] == 4000 and status["message"] is None
         items = c.get(f"/v1/sweeps/{job['id']}/results").text.splitlines()
         assert len(items) == 4000
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_corrupt_store_is_moved_aside_and_a_fresh_one_started() -> None:
     data = Path(tempfile.mkdtemp(prefix="bilatune-corrupt-"))
     garbage = b"this is not an SQLite header" + os.urandom(4000)
     (data / FILE_NAME).write_bytes(garbage)
-    c = started(workers=1, data_dir=str(data))
-    try:
+    with running(workers=1, data_dir=str(data)) as c:
         ready = c.get("/readyz").json()
         assert ready["jobs"] == "ok"
         aside = list(data.glob(FILE_NAME + ".corrupt-*"))
@@ -122,15 +115,12 @@ def test_a_corrupt_store_is_moved_aside_and_a_fresh_one_started() -> None:
         job = _job(c, {"kc": [0.5, 2.4]})
         assert _done(c, job["id"])["summary"]["optimal"] == 2
         assert c.post("/v1/tune", json={"kc": 2.4}).status_code == 200
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_without_a_store_only_the_jobs_routes_are_down(problem) -> None:
     blocker = Path(tempfile.mkdtemp(prefix="bilatune-nostore-")) / "a-file"
     blocker.write_text("a file where the data directory's parent should be")
-    c = started(workers=1, data_dir=str(blocker / "data"))
-    try:
+    with running(workers=1, data_dir=str(blocker / "data")) as c:
         assert c.post("/v1/tune", json={"kc": 2.4}).json()["status"] == "optimal"
         assert (
             c.post(
@@ -154,14 +144,11 @@ def test_without_a_store_only_the_jobs_routes_are_down(problem) -> None:
             assert "cannot create the data directory" in body["detail"]
             assert int(r.headers["retry-after"]) >= 1
         assert "bilatune_job_store_up 0.0" in c.get("/metrics").text
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_delete_hands_the_space_back() -> None:
     data = Path(tempfile.mkdtemp(prefix="bilatune-space-"))
-    c = started(workers=1, data_dir=str(data))
-    try:
+    with running(workers=1, data_dir=str(data)) as c:
         ids = []
         for lo in (0.02, 0.03, 0.04):  # distinct cases: each job is solved
             job = _job(c, {**JOB, "kc": {**JOB["kc"], "min": lo}})
@@ -173,18 +160,13 @@ def test_delete_hands_the_space_back() -> None:
         for job_id in ids:
             assert c.delete(f"/v1/sweeps/{job_id}").status_code == 204
         assert _files(data) < full / 4, (full, _files(data))
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_a_job_beyond_the_size_cap_is_a_507(problem) -> None:
-    c = started(workers=1, max_store_mb=1.0)
-    try:
+    with running(workers=1, max_store_mb=1.0) as c:
         body = problem(c.post("/v1/sweeps", json=JOB), 507)  # 2,000 items: ~9 MB
         assert body["type"] == "urn:bilatune:store-full" and "MAX_STORE_MB" in body["detail"]
         assert _done(c, _job(c, {"kc": [2.4, 4.8]})["id"])  # a small one fits
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_results_are_read_a_page_at_a_time_off_the_event_loop(tmp_path: Path) -> None:
@@ -321,8 +303,7 @@ def test_a_store_of_an_earlier_version_is_converted_in_place(tmp_path: Path) -> 
 
 def test_a_cancel_under_a_lock_is_a_503_and_holds_once_the_lock_is_gone(problem) -> None:
     data = Path(tempfile.mkdtemp(prefix="bilatune-lockcancel-"))
-    c = started(workers=1, data_dir=str(data), store_busy_timeout=0.2)
-    try:
+    with running(workers=1, data_dir=str(data), store_busy_timeout=0.2) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
         job = _job(c, {**JOB, "kc": {**JOB["kc"], "num": 10000}})
         wait_for(lambda: c.get(f"/v1/sweeps/{job['id']}").json()["progress"]["done"] > 0)
@@ -333,8 +314,6 @@ def test_a_cancel_under_a_lock_is_a_503_and_holds_once_the_lock_is_gone(problem)
         r = c.post(f"/v1/sweeps/{job['id']}/cancel")
         assert r.status_code == 200 and r.json()["status"] == "cancelled"
         assert c.get(f"/v1/sweeps/{job['id']}").json()["status"] == "cancelled"
-    finally:
-        c.__exit__(None, None, None)
 
 
 def test_retention_hands_the_space_back(tmp_path: Path) -> None:
