@@ -567,6 +567,7 @@ def response_model(cls: type) -> type[BaseModel]:
     return model
 
 
+# Not factored: one name per result (for mypy and the imports), each derived from its spec.
 if TYPE_CHECKING:
     TuneResult = Out
     AnalyzeResult = Out

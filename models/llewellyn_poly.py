@@ -1129,7 +1129,7 @@ def _quartic_roots_b(c: FloatArray) -> FloatArray:
     return out
 
 
-# llewellyn_minima's parameters with arrays of gains: its vectorized twin.
+# Not factored: llewellyn_minima's parameters with arrays of gains (its vectorized twin).
 def llewellyn_minima_batch(
     kfp: ArrayLike,
     bfp: ArrayLike,

@@ -47,6 +47,7 @@ def z_ideal(af: float, ad: float, keq: float, w: ArrayLike) -> ComplexArray:
     return r * z_env(keq, w)
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 @fill()
 def zop_dff(
     af: float,
@@ -58,14 +59,9 @@ def zop_dff(
 ) -> ComplexArray:
     """Impedance felt through Direct Force Feedback, Zop = (Af/Ad)·Ze·N(s) + 1/V(s), Eq. 9.
 
-    %(Parameters: scaling, keq, w, devices)s
-    contact : bool
-        False for free motion (Ze = 0).
+    %(Parameters: scaling, keq, w, devices, contact)s
 
-    Returns
-    -------
-    numpy.ndarray
-        Zop (N·s/m), complex, same shape as ``w``.
+    %(zop_returns)s
     """
     p = resolve_plant(plant)
     ww = as_frequencies(w)
@@ -77,6 +73,7 @@ def zop_dff(
     return np.asarray(z_ideal(af, ad, keq, ww) * p.n_s(s) + master)
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 @fill()
 def zop_fp(
     af: float,
@@ -94,14 +91,9 @@ def zop_fp(
     Zop = [nze·Ze + Af·C·V + Af + Ad·Gn·C] / [dze·Ze + Af·V + Ad·Gn·C·V] with
     nze = Af·Gn·C·V·N + Af·Gn·N and dze = Af·Gn·V·N.
 
-    %(Parameters: scaling, gains, keq, w, devices)s
-    contact : bool
-        False for free motion (Ze = 0).
+    %(Parameters: scaling, gains, keq, w, devices, contact)s
 
-    Returns
-    -------
-    numpy.ndarray
-        Zop (N·s/m), complex, same shape as ``w``.
+    %(zop_returns)s
     """
     p = resolve_plant(plant)
     a, d, k, b, g = check_positives(af=af, ad=ad, kfp=kfp, bfp=bfp, gn=gn)

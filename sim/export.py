@@ -189,27 +189,26 @@ def to_c_header(
     lines.append("")
     if isinstance(controller, DFFController):
         d, m = controller.delay, controller.motion_delay
+        # The delay lines (force: d samples, motion: m samples), each only when it is there.
+        delays = (
+            ("line", d, "forces read, oldest first (N)"),
+            ("vm_line", m, "velocities read, oldest first (m/s)"),
+        )
         lines += [
             "typedef struct {",
             "    double xs;  /* reference sent at the previous sample (m) */",
             "    double vm;  /* handle velocity read at the previous sample (m/s) */",
-        ]
-        if d:
-            lines.append(f"    double line[{d}];  /* forces read, oldest first (N) */")
-        if m:
-            lines.append(f"    double vm_line[{m}];  /* velocities read, oldest first (m/s) */")
-        lines += [
+            *(f"    double {name}[{n}];  /* {what} */" for name, n, what in delays if n),
             f"}} {prefix}_state;",
             "",
             f"static inline void {prefix}_reset({prefix}_state *s) {{",
             "    s->xs = 0.0;",
             "    s->vm = 0.0;",
-        ]
-        if d:
-            lines.append(f"    for (int i = 0; i < {d}; ++i) s->line[i] = 0.0;")
-        if m:
-            lines.append(f"    for (int i = 0; i < {m}; ++i) s->vm_line[i] = 0.0;")
-        lines += [
+            *(
+                f"    for (int i = 0; i < {n}; ++i) s->{name}[i] = 0.0;"
+                for name, n, _ in delays
+                if n
+            ),
             "}",
             "",
             f"static inline void {prefix}_step({prefix}_state *s, double vm, double fe,",

@@ -40,6 +40,7 @@ _SCHEME: str = ANALYZE.fields["scheme"].default
 _POINTS: int = ANALYZE.fields["points"].default
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def analyze(
     kc: float,
     *,
@@ -83,16 +84,7 @@ def analyze(
     """
     ANALYZE.check("scheme", scheme)
     n = int(ANALYZE.check("points", points))  # type: ignore[call-overload]
-    opts = TuneOptions.build(
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-    )
+    opts = TuneOptions.pick(locals())
     if scheme == "dff" and gains is not None:
         raise ValidationError("gains", "DFF has no gains; leave them out or use scheme fp")
     case = resolve(kc, opts)

@@ -21,7 +21,7 @@ from ..sim import (
     to_c_header,
     to_json,
 )
-from .case import resolve
+from .case import NoResultError, resolve
 from .dff import dff_report
 from .options import MARGIN, OPERATOR_DAMPING, SCHEME, TuneOptions, coerce_gains
 from .requests import EXPORT
@@ -33,7 +33,7 @@ __all__ = ["EXPORT_FORMATS", "NoGainsError", "export_controller", "resolve_contr
 EXPORT_FORMATS = ("json", "c")
 
 
-class NoGainsError(ValidationError):
+class NoGainsError(NoResultError):
     """FP without given gains, and ``tune`` finds none: nothing to run.
 
     Attributes
@@ -42,18 +42,17 @@ class NoGainsError(ValidationError):
         The infeasible tuning's result JSON (its diagnosis says what to relax).
     """
 
-    def __init__(self, result: dict[str, Any]) -> None:
-        self.result = result
-        super().__init__(
-            "gains",
+    FIELD = "gains"
+
+    @staticmethod
+    def reason_of(result: dict[str, Any]) -> str:
+        return (
             f"tune found no certified FP gains for kc = {result.get('kc')!r} N/m "
-            f"({result.get('status')}): give gains {{kfp, bfp, gn}} to run",
+            f"({result.get('status')}): give gains {{kfp, bfp, gn}} to run"
         )
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (self.result,))
 
-
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def resolve_controller(
     kc: float,
     *,
@@ -81,18 +80,13 @@ def resolve_controller(
         ``kc``, ``keq`` (N/m), ``gains_source`` ("given", "tune" or None for DFF), ``tune``
         (status, certified, w_c of the tuning, when one ran), ``dff`` (the DFF report).
     """
-    opts = TuneOptions.build(
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-    )
+    return controller_of(kc, TuneOptions.pick(locals()), gains)
+
+
+def controller_of(
+    kc: float, opts: TuneOptions, gains: Any = None
+) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
+    """``resolve_controller`` of validated options."""
     case = resolve(kc, opts)
     k, keq, af, ad = case.kc, case.keq, case.af, case.ad
     te, delay = opts.plant.te, opts.plant.delay
@@ -179,20 +173,7 @@ def simulate(
         ``tune`` finds none.
     """
     exp = coerce_experiment(experiment)
-    ctrl, opts, info = resolve_controller(
-        kc,
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-        gains=gains,
-    )
+    ctrl, opts, info = controller_of(kc, TuneOptions.pick(locals()), gains)
     run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
     return typed(run, info)
 
@@ -249,20 +230,7 @@ def export_controller(
         raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     # The rule of the request's option, here as in the service.
     EXPORT.fields["prefix"].check("prefix", prefix)
-    ctrl, _, info = resolve_controller(
-        kc,
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-        gains=gains,
-    )
+    ctrl, _, info = controller_of(kc, TuneOptions.pick(locals()), gains)
     if fmt == "c":
         return to_c_header(ctrl, saturation=saturation, prefix=prefix)
     out = to_json(ctrl, saturation=saturation)
