@@ -28,6 +28,7 @@ the band. Solved cases are memoized per thread, keyed on the request (context an
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections import OrderedDict
@@ -785,11 +786,39 @@ def _sqp(
             y0 = y
             continue
         kinds, vs = _sqp_kinds(r, y, lbx, ubx, slots, k, c)
-        att = active_set_newton(x, kinds, vs, c, d)
+        att = _polish(x, kinds, vs, c, d)
         if att is not None:
             att.iterations += iterations
         return att, engine, status, iterations
     return None, engine, status, iterations
+
+
+def _polish(
+    x: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+) -> _Attempt | None:
+    """Newton from the NLP's point on its active set, else on its subsets (largest first).
+
+    The multipliers' threshold can call active a constraint that is only satisfied with
+    equality: on a band close to Nyquist, ψ_1, ψ_2 and ψ_3 all vanish at the top with Bfp at
+    Bfp_max, four constraints on three gains, and Newton on all four diverges. The first
+    subset whose KKT point passes ``active_set_newton``'s checks (multipliers' signs, every
+    constraint on the whole band) is the answer; the order is fixed, so it depends on the case.
+    """
+    att = active_set_newton(x, kinds, vs, c, d)
+    if att is not None or len(kinds) < 2:
+        return att
+    for n in range(min(len(kinds) - 1, 3), 0, -1):
+        for sub in itertools.combinations(range(len(kinds)), n):
+            sk = tuple(kinds[j] for j in sub)
+            svs = {i: vs[j] for i, j in enumerate(sub) if j in vs}
+            att = active_set_newton(x, sk, svs, c, d)
+            if att is not None:
+                return att
+    return None
 
 
 def _sqp_kinds(
