@@ -637,9 +637,19 @@ def _certify_exact(
     first = math.inf
     which: int | None = None
     certified = True
-    for i, (name, c) in enumerate((("q1", co["q1"]), ("q2", co["q2"]), ("r3", co["r3"])), 1):
-        ca = co[name + "_abs"]
-        status, u = polynomial_first_crossing(c, ca, u_lo, u_lim, u_hi)
+    found = {
+        name: polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, u_lim, u_hi)
+        for name in _NAMES
+    }
+    # A sign undecided beyond the others' first failure does not matter (near Nyquist, say,
+    # with a leading coefficient within rounding of 0): decide it up to that failure only.
+    stop = min((u for status, u in found.values() if status == _CROSS), default=math.inf)
+    for name, (status, _) in found.items():
+        if status == _UNDECIDED and u_hi < stop < u_lim:
+            found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, stop, u_hi)
+    for i, name in enumerate(_NAMES, 1):
+        c, ca = co[name], co[name + "_abs"]
+        status, u = found[name]
         if status == _UNDECIDED:
             return None
         if status == _NONE:

@@ -679,6 +679,37 @@ def _reduced_newton(
     return [k, b, g, mu_gn, mu_psi], it
 
 
+def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None:
+    """Newton on {Bfp at Bfp_max, ψ_3 = 0 at the band's top}: bands close to Nyquist.
+
+    There C1 and C3 fail at the top unless Bfp is at its bound and g is small; the optimum
+    then has Bfp_max and ψ_3 at u_hi active (Gn_lim is slack), a set the relaxation does not
+    predict. The start: the relaxation's Kfp, Bfp_max, and the g where ψ_3(u_hi) vanishes
+    (Newton in ln g from Gn's limit). None where that g does not exist (ψ_3 already holds
+    at Gn's limit, or nowhere).
+    """
+    k = min(max(k0, d.k_lo), c.kfp_max)
+    b = c.bfp_max
+    h = 0.5 * c.te * k
+    g_hi = min(c.margin / (h + b), d.g_hi)
+    if g_hi <= d.g_lo or not (JETS[2](c.a0, c.r, b, h, g_hi, c.u_hi, c.eps)[0] < 0.0):
+        return None
+    lg, lo = math.log(g_hi), math.log(d.g_lo)
+    for _ in range(60):
+        g = math.exp(lg)
+        o = JETS[2](c.a0, c.r, b, h, g, c.u_hi, c.eps)
+        slope = o[3] * g
+        if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
+            return None
+        step = max(min(-o[0] / slope, 2.0), -2.0)
+        lg = max(lg + step, lo)
+        if abs(step) < 1e-10:
+            break
+    else:
+        return None
+    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d)
+
+
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
     """Solve a 3×3 system given as rows [A | rhs] by elimination with partial pivoting."""
     rows = [list(r) for r in a]
@@ -1067,6 +1098,8 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)
+    if att is None and not ok:
+        att = _damped_newton(c, d, x0[0])
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:
