@@ -404,16 +404,19 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     base = _best(ctx, s, ctx.weights, none) if req.any else sol
     if base.status != "optimal":
         band = ctx.band
+        # The engine's search failed: that is no proof that no gains exist, so say "found".
         return {
             "reason": sol.reason or "llewellyn",
             "conflicts": ["llewellyn", "gn_limit", "bfp_min", "bfp_max"],
             "best": {},
             "relax": [
-                f"lower band.w_max (now {band.w_max:g} rad/s): no gains meet Llewellyn's "
-                f"conditions on [{band.w_min:g}, {band.w_max:g}] rad/s with this plant",
+                f"lower band.w_max (now {band.w_max:g} rad/s): the engine found no gains that "
+                f"meet Llewellyn's conditions on [{band.w_min:g}, {band.w_max:g}] rad/s with "
+                "this plant",
                 "raise the sampling rate (smaller plant.te) or the master's damping plant.bv",
             ],
-            "message": "no FP gains are absolutely stable on the band, whatever the objective",
+            "message": "the engine found no absolutely stable FP gains on the band (its search "
+            "failed; that does not prove that none exist)",
         }
     best: dict[str, Any] = {}
     conflicts: list[str] = []

@@ -70,3 +70,18 @@ def test_a_sign_undecided_beyond_the_first_failure_leaves_the_certificate_exact(
     assert abs(exact.w_c - grid.w_c) <= 1e-9 * grid.w_c
     r = solver.tune(2.4, scaling=SCALING, band=BAND)
     assert r.stability is not None and r.stability.method == "exact"
+
+
+def test_a_failed_search_does_not_claim_that_no_gains_exist() -> None:
+    # On 0.01-450 rad/s the witness above (certified up to 600 rad/s) holds too, yet Newton
+    # on the optimum's active set stalls (Kfp ~ 3.5e4 N/m, ill-conditioned) and the engine
+    # may say infeasible: the diagnosis then reports a failed search, not an impossibility.
+    p = models.Plant()
+    kfp, bfp, g = 100.0, 0.999 * models.bfp_max(p), 1e-6
+    assert models.llewellyn_certificate(kfp, bfp, g, p, w_min=0.01, w_max=450.0).certified
+    r = solver.tune(2.4, scaling=SCALING, band={"w_min": 0.01, "w_max": 450.0})
+    if r.status == "infeasible":
+        assert r.diagnosis is not None
+        assert "found no" in r.diagnosis.message and "does not prove" in r.diagnosis.message
+    else:
+        assert r.stability is not None and r.stability.certified
