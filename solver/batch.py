@@ -198,6 +198,9 @@ def _finish(
     )
     if not np.all(alg):
         return None  # pragma: no cover - the projection makes this unreachable
+    gains = zip(kfp.tolist(), bfp.tolist(), g.tolist(), strict=True)
+    if not all(fp.pole_free(c, a, b, x) for a, b, x in gains):
+        return None  # the single path rejects the case whose loop has a pole on the band
     out = []
     for i in range(s.size):
         active = fp.contract_active(ctxs[i], kinds)

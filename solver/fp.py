@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 from .. import models
 from ..models import Plant
 from ..models.llewellyn_poly import (
+    DECIDE_KAPPA,
     llewellyn_coefficients,
     polynomial_min_ratio,
 )
@@ -950,6 +951,37 @@ def algebraic_ok(c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: floa
     )
 
 
+def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
+    """Whether den = |NQ|² = u·E² + (a0·h·G + K·u)² is proven > 0 on the band, and by more
+    than the rounding of its expanded coefficients (which the minima divide by).
+
+    Llewellyn's polynomials carry the sign of C_i only where den > 0; den nearly vanishes
+    where the loop has a pole next to the unit circle (Bfp = Kfp·Te/2 − Bv with g at its floor
+    makes E ≈ 0, say), and there neither the signs nor the minima are decided. With
+    ℓ(u) = a0·h·G + K·u: if ℓ keeps one decided sign on the band, den ≥ min ℓ² at its ends;
+    if ℓ > 0 at 0 and vanishes at u* > 0, den ≥ min((a0·h·G/2)², (u*/2)·E²) (ℓ ≥ a0·h·G/2
+    below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
+    """
+    h = 0.5 * kfp * c.te
+    big_g = g + c.r
+    ll = 1.0 + bfp * big_g
+    tol = DECIDE_KAPPA * 2.0**-52
+    e = c.a0 * ll - c.a0 * h * big_g + 2.0 * g * h
+    e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
+    abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
+    k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
+    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
+    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
+        low = min(v * v for v, _ in ends)
+    elif ahg > 0.0 and k < 0.0:
+        low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
+    else:
+        return False
+    u = c.u_hi
+    den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
+    return low > 4.0 * tol * den_abs
+
+
 def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
     """The contract's names of the binding constraints."""
     req = ctx.requirements
@@ -1008,7 +1040,8 @@ def certify(
         kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
     )
     s_data = case_data(ctx, s, 1.0)
-    if not cert.certified or not algebraic_ok(ctx.consts(), s_data, kfp, bfp, g):
+    c = ctx.consts()
+    if not cert.certified or not algebraic_ok(c, s_data, kfp, bfp, g) or not pole_free(c, *x):
         return FPSolution(
             status="infeasible",
             relaxed_bound=relaxed,

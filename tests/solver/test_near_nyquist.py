@@ -85,3 +85,23 @@ def test_a_failed_search_does_not_claim_that_no_gains_exist() -> None:
         assert "found no" in r.diagnosis.message and "does not prove" in r.diagnosis.message
     else:
         assert r.stability is not None and r.stability.certified
+
+
+def test_gains_with_a_loop_pole_next_to_the_band_are_not_certified() -> None:
+    # On 0.001-300 rad/s the subsets' Newton reached Bfp = Kfp·Te/2 − Bv with g at its floor:
+    # den = |NQ|² has a near double root 4e-9 (relative) above u_hi, its expanded value
+    # rounds to 0 there, and the minima divided by it (ZeroDivisionError, an "internal
+    # error" item in a sweep). Such gains are not decided: the case is not certified.
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    ctx = context(solver.TuneOptions.build(scaling=SCALING, band={"w_min": 0.001, "w_max": 300.0}))
+    assert not fp.pole_free(ctx.consts(), 29754.99873365828, 74.28749683422011, 1.000000000001e-12)
+    paper = context(solver.TuneOptions.build()).consts()
+    assert fp.pole_free(paper, 37.53, 1.164, 85.88 / 6e6)
+    r = solver.tune(1.8960726123870408, scaling=SCALING, band={"w_min": 0.001, "w_max": 300.0})
+    assert r.status in ("optimal", "infeasible")
+    if r.status == "optimal":
+        g, sc = r.gains, r.scaling
+        assert g is not None
+        assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.001, 300.0)
