@@ -711,6 +711,32 @@ def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None
     return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d)
 
 
+def _high_damping_newton(
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    x0: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+) -> _Attempt | None:
+    """The predicted {Gn_lim, ψ at an end} again, from the curve's root at high Bfp.
+
+    On bands up to half Nyquist ψ = 0 with Gn at its limit has two roots in Bfp at the
+    relaxation's Kfp; the start from the relaxation's Bfp finds the low one, from which Newton
+    does not converge, and the optimum lies near the high one (Bfp ≈ 0.9·Bfp_max).
+    """
+    kind = kinds[1]
+    u = c.u_hi if kind in kkt.TOP else (c.u_lo if kind in kkt.BOTTOM else None)
+    if u is None:
+        return None
+    first = _on_manifold(c, x0[0], 0.5 * c.bfp_max, kind, u)
+    if first is None or not b_ok(c, x0[0], first[0]):
+        return None
+    red = _reduced_newton(c, d, kind, u, x0[0], first[0])
+    if red is None:
+        return None
+    return active_set_newton(x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1])
+
+
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
     """Solve a 3×3 system given as rows [A | rhs] by elimination with partial pivoting."""
     rows = [list(r) for r in a]
@@ -1133,6 +1159,8 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         att = active_set_newton(x0, kinds, vs, c, d)
     if att is None and not ok:
         att = _damped_newton(c, d, x0[0])
+    if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
+        att = _high_damping_newton(c, d, x0, kinds, vs)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:

@@ -71,7 +71,7 @@ def test_another_process_gives_the_same_bits() -> None:
 
 def test_a_hard_band_gives_the_same_answers_whatever_the_chunks() -> None:
     """A band up to 300 rad/s (half the Nyquist frequency) with the paper's plant: many
-    cases need the single path's SQP/IPOPT fallback. The path in s
+    cases needed the single path's SQP/IPOPT fallback. The path in s
     once reached certified gains from two neighbours where the single tuning of the case
     finds none (kc = 0.0782 N/m: "optimal" in a sweep, "infeasible" alone, and "optimal"
     alone after that sweep, from the memo): it now only interpolates between anchors solved
@@ -89,15 +89,15 @@ def test_a_hard_band_gives_the_same_answers_whatever_the_chunks() -> None:
         return d
 
     solver.clear_cache()
-    fallback = [solver.tune(k, scaling={"af": 6e6}, band=band).to_dict() for k in kcs]
-    single = [{k: v for k, v in d.items() if k != "solver"} for d in fallback]
+    single = [strip(solver.tune(k, scaling={"af": 6e6}, band=band)) for k in kcs]
     solver.clear_cache()
     whole = [strip(r) for r in run_chunk(kcs, opts)]
     solver.clear_cache()
     parts = [strip(r) for i in range(0, len(kcs), 23) for r in run_chunk(kcs[i : i + 23], opts)]
     assert whole == single and parts == single
-    # A hard region: some cases need the SQP/IPOPT fallback (they were "infeasible" before
-    # the fallback's active set was polished on its subsets: certified gains exist there).
-    assert {d["solver"]["nlp"] for d in fallback} & {"sqpmethod", "ipopt"}
+    # It was a hard region: about half "infeasible" (a failed SQP/IPOPT search; certified
+    # gains exist there) and the rest by the fallback. Newton now reaches every case from the
+    # predicted active set's high-damping root; the equalities above must hold all the same.
+    assert all(d["status"] == "optimal" and d["stability"]["certified"] for d in single)
     # and alone after the sweep, from the memo: the same answer
     assert strip(solver.tune(kcs[47], scaling={"af": 6e6}, band=band)) == single[47]

@@ -105,3 +105,17 @@ def test_gains_with_a_loop_pole_next_to_the_band_are_not_certified() -> None:
         g, sc = r.gains, r.scaling
         assert g is not None
         assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.001, 300.0)
+
+
+@pytest.mark.parametrize("kc", [0.01, 1.0, 50.0])
+def test_half_nyquist_band_is_tuned_by_newton_and_certified(kc: float) -> None:
+    # 0.001-300 rad/s: the optimum has Gn_lim and ψ_3 at the top active with Bfp ~ 141 N·s/m;
+    # it was reached by the SQP/IPOPT fallback (or not at all: "infeasible"), now by Newton
+    # from the curve's high root.
+    band = {"w_min": 0.001, "w_max": 300.0}
+    r = solver.tune(kc, scaling=SCALING, band=band)
+    assert r.status == "optimal" and r.solver.nlp == "newton"
+    assert r.stability is not None and r.stability.certified and r.stability.method == "exact"
+    g, sc = r.gains, r.scaling
+    assert g is not None
+    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.001, 300.0)
