@@ -28,7 +28,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import models
-from ..models.llewellyn_poly import llewellyn_coefficients, polynomial_min_ratio_batch
+from ..models.llewellyn_poly import (
+    DECIDE_KAPPA,
+    llewellyn_coefficients,
+    polynomial_min_ratio_batch,
+)
 from . import fp, kkt
 from .fp import CHECK_TOL, Context, FPSolution
 
@@ -163,6 +167,31 @@ def _project(
     return kfp, bfp, g
 
 
+def _pole_free(c: kkt.Consts, kfp: FloatArray, bfp: FloatArray, g: FloatArray) -> Any:
+    """``fp.pole_free`` of each case (the same operations, element by element)."""
+    h = 0.5 * kfp * c.te
+    big_g = g + c.r
+    ll = 1.0 + bfp * big_g
+    tol = DECIDE_KAPPA * 2.0**-52
+    e = c.a0 * ll - c.a0 * h * big_g + 2.0 * g * h
+    e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
+    abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
+    k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
+    v0, b0 = ahg + k * c.u_lo, tol * (ahg + ka * c.u_lo)
+    v1, b1 = ahg + k * c.u_hi, tol * (ahg + ka * c.u_hi)
+    same = ((v0 > b0) & (v1 > b1)) | ((v0 < -b0) & (v1 < -b1))
+    cross = ~same & (ahg > 0.0) & (k < 0.0)
+    with np.errstate(all="ignore"):
+        low = np.where(
+            same,
+            np.minimum(v0 * v0, v1 * v1),
+            np.minimum(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e),
+        )
+    u = c.u_hi
+    den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
+    return (same | cross) & (low > 4.0 * tol * den_abs)
+
+
 def _finish(
     ctxs: list[Context],
     s: FloatArray,
@@ -198,8 +227,7 @@ def _finish(
     )
     if not np.all(alg):
         return None  # pragma: no cover - the projection makes this unreachable
-    gains = zip(kfp.tolist(), bfp.tolist(), g.tolist(), strict=True)
-    if not all(fp.pole_free(c, a, b, x) for a, b, x in gains):
+    if not np.all(_pole_free(c, kfp, bfp, g)):
         return None  # the single path rejects the case whose loop has a pole on the band
     out = []
     for i in range(s.size):

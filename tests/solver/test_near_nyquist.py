@@ -119,3 +119,21 @@ def test_half_nyquist_band_is_tuned_by_newton_and_certified(kc: float) -> None:
     g, sc = r.gains, r.scaling
     assert g is not None
     assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.001, 300.0)
+
+
+def test_the_batched_pole_test_is_the_single_one() -> None:
+    import numpy as np
+
+    from bilatune.solver import batch, fp
+    from bilatune.solver.tune import context
+
+    c = context(solver.TuneOptions.build(band={"w_min": 0.001, "w_max": 300.0})).consts()
+    rng = np.random.default_rng(3)
+    k = np.exp(rng.uniform(np.log(1e-3), np.log(6e4), 400))
+    b = np.maximum(0.5 * c.te * k - c.bv, 1e-6) * np.exp(rng.uniform(0.0, 1e-8, 400))
+    b[::2] = np.exp(rng.uniform(np.log(1e-3), np.log(c.bfp_max), 200))
+    g = np.exp(rng.uniform(np.log(1e-12), np.log(1.0), 400))
+    k[0], b[0], g[0] = 29754.99873365828, 74.28749683422011, 1.000000000001e-12
+    got = batch._pole_free(c, k, b, g)
+    want = [fp.pole_free(c, float(x), float(y), float(z)) for x, y, z in zip(k, b, g, strict=True)]
+    assert got.tolist() == want and not want[0] and any(want)
