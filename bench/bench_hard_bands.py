@@ -57,7 +57,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=10_000, help="cases of each sweep")
     ap.add_argument("--singles", type=int, default=60, help="single tunes per band")
-    ap.add_argument("--mixed", action="store_true", help="also the mixed band (minutes)")
+    ap.add_argument("--mixed", action="store_true", help="also the mixed band")
     a = ap.parse_args()
     solver.warmup()
     base, _, _ = singles(DEFAULT, a.singles)
