@@ -28,6 +28,7 @@ the band. Solved cases are memoized per thread, keyed on the request (context an
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections import OrderedDict
@@ -41,6 +42,7 @@ from numpy.typing import NDArray
 from .. import models
 from ..models import Plant
 from ..models.llewellyn_poly import (
+    DECIDE_KAPPA,
     llewellyn_coefficients,
     polynomial_min_ratio,
 )
@@ -678,6 +680,63 @@ def _reduced_newton(
     return [k, b, g, mu_gn, mu_psi], it
 
 
+def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None:
+    """Newton on {Bfp at Bfp_max, ψ_3 = 0 at the band's top}: bands close to Nyquist.
+
+    There C1 and C3 fail at the top unless Bfp is at its bound and g is small; the optimum
+    then has Bfp_max and ψ_3 at u_hi active (Gn_lim is slack), a set the relaxation does not
+    predict. The start: the relaxation's Kfp, Bfp_max, and the g where ψ_3(u_hi) vanishes
+    (Newton in ln g from Gn's limit). None where that g does not exist (ψ_3 already holds
+    at Gn's limit, or nowhere).
+    """
+    k = min(max(k0, d.k_lo), c.kfp_max)
+    b = c.bfp_max
+    h = 0.5 * c.te * k
+    g_hi = min(c.margin / (h + b), d.g_hi)
+    if g_hi <= d.g_lo or not (JETS[2](c.a0, c.r, b, h, g_hi, c.u_hi, c.eps)[0] < 0.0):
+        return None
+    lg, lo = math.log(g_hi), math.log(d.g_lo)
+    for _ in range(60):
+        g = math.exp(lg)
+        o = JETS[2](c.a0, c.r, b, h, g, c.u_hi, c.eps)
+        slope = o[3] * g
+        if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
+            return None
+        step = max(min(-o[0] / slope, 2.0), -2.0)
+        lg = max(lg + step, lo)
+        if abs(step) < 1e-10:
+            break
+    else:
+        return None
+    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d)
+
+
+def _high_damping_newton(
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    x0: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+) -> _Attempt | None:
+    """The predicted {Gn_lim, ψ at an end} again, from the curve's root at high Bfp.
+
+    On bands up to half Nyquist ψ = 0 with Gn at its limit has two roots in Bfp at the
+    relaxation's Kfp; the start from the relaxation's Bfp finds the low one, from which Newton
+    does not converge, and the optimum lies near the high one (Bfp ≈ 0.9·Bfp_max).
+    """
+    kind = kinds[1]
+    u = c.u_hi if kind in kkt.TOP else (c.u_lo if kind in kkt.BOTTOM else None)
+    if u is None:
+        return None
+    first = _on_manifold(c, x0[0], 0.5 * c.bfp_max, kind, u)
+    if first is None or not b_ok(c, x0[0], first[0]):
+        return None
+    red = _reduced_newton(c, d, kind, u, x0[0], first[0])
+    if red is None:
+        return None
+    return active_set_newton(x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1])
+
+
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
     """Solve a 3×3 system given as rows [A | rhs] by elimination with partial pivoting."""
     rows = [list(r) for r in a]
@@ -785,11 +844,39 @@ def _sqp(
             y0 = y
             continue
         kinds, vs = _sqp_kinds(r, y, lbx, ubx, slots, k, c)
-        att = active_set_newton(x, kinds, vs, c, d)
+        att = _polish(x, kinds, vs, c, d)
         if att is not None:
             att.iterations += iterations
         return att, engine, status, iterations
     return None, engine, status, iterations
+
+
+def _polish(
+    x: tuple[float, float, float],
+    kinds: tuple[int, ...],
+    vs: dict[int, float],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+) -> _Attempt | None:
+    """Newton from the NLP's point on its active set, else on its subsets (largest first).
+
+    The multipliers' threshold can call active a constraint that is only satisfied with
+    equality: on a band close to Nyquist, ψ_1, ψ_2 and ψ_3 all vanish at the top with Bfp at
+    Bfp_max, four constraints on three gains, and Newton on all four diverges. The first
+    subset whose KKT point passes ``active_set_newton``'s checks (multipliers' signs, every
+    constraint on the whole band) is the answer; the order is fixed, so it depends on the case.
+    """
+    att = active_set_newton(x, kinds, vs, c, d)
+    if att is not None or len(kinds) < 2:
+        return att
+    for n in range(min(len(kinds) - 1, 3), 0, -1):
+        for sub in itertools.combinations(range(len(kinds)), n):
+            sk = tuple(kinds[j] for j in sub)
+            svs = {i: vs[j] for i, j in enumerate(sub) if j in vs}
+            att = active_set_newton(x, sk, svs, c, d)
+            if att is not None:
+                return att
+    return None
 
 
 def _sqp_kinds(
@@ -890,6 +977,37 @@ def algebraic_ok(c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: floa
     )
 
 
+def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
+    """Whether den = |NQ|² = u·E² + (a0·h·G + K·u)² is proven > 0 on the band, and by more
+    than the rounding of its expanded coefficients (which the minima divide by).
+
+    Llewellyn's polynomials carry the sign of C_i only where den > 0; den nearly vanishes
+    where the loop has a pole next to the unit circle (Bfp = Kfp·Te/2 − Bv with g at its floor
+    makes E ≈ 0, say), and there neither the signs nor the minima are decided. With
+    ℓ(u) = a0·h·G + K·u: if ℓ keeps one decided sign on the band, den ≥ min ℓ² at its ends;
+    if ℓ > 0 at 0 and vanishes at u* > 0, den ≥ min((a0·h·G/2)², (u*/2)·E²) (ℓ ≥ a0·h·G/2
+    below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
+    """
+    h = 0.5 * kfp * c.te
+    big_g = g + c.r
+    ll = 1.0 + bfp * big_g
+    tol = DECIDE_KAPPA * 2.0**-52
+    e = c.a0 * ll - c.a0 * h * big_g + 2.0 * g * h
+    e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
+    abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
+    k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
+    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
+    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
+        low = min(v * v for v, _ in ends)
+    elif ahg > 0.0 and k < 0.0:
+        low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
+    else:
+        return False
+    u = c.u_hi
+    den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
+    return low > 4.0 * tol * den_abs
+
+
 def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
     """The contract's names of the binding constraints."""
     req = ctx.requirements
@@ -948,7 +1066,8 @@ def certify(
         kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
     )
     s_data = case_data(ctx, s, 1.0)
-    if not cert.certified or not algebraic_ok(ctx.consts(), s_data, kfp, bfp, g):
+    c = ctx.consts()
+    if not cert.certified or not algebraic_ok(c, s_data, kfp, bfp, g) or not pole_free(c, *x):
         return FPSolution(
             status="infeasible",
             relaxed_bound=relaxed,
@@ -1038,6 +1157,10 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)
+    if att is None and not ok:
+        att = _damped_newton(c, d, x0[0])
+    if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
+        att = _high_damping_newton(c, d, x0, kinds, vs)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:

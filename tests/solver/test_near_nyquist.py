@@ -1,0 +1,139 @@
+"""A band close to Nyquist (0.01-600 rad/s at Te = 5 ms) is tunable: certified gains exist.
+
+The engine said "infeasible" there ("no FP gains are absolutely stable on the band, whatever
+the objective") when its SQP fallback's active set (Bfp_max and ψ_1, ψ_2, ψ_3 at the top: four
+constraints on three gains) did not converge under Newton. The witness below is certified by
+the exact certificate and by the complex formulas on a dense grid, so that claim was false.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from bilatune import models, solver
+from tests.solver.reference import certified_by_models
+
+BAND = {"w_min": 0.01, "w_max": 600.0}
+SCALING = {"af": 6e6}
+
+
+def test_the_band_has_certified_gains() -> None:
+    p = models.Plant()
+    kfp, bfp, g = 100.0, 0.999 * models.bfp_max(p), 1e-6
+    cert = models.llewellyn_certificate(kfp, bfp, g, p, w_min=0.01, w_max=600.0, w_limit=None)
+    assert cert.certified and cert.method == "exact"
+    assert bfp >= kfp * p.te / 2 - p.bv and g <= 0.9 / (kfp * p.te / 2 + bfp)
+    # Independently: C1, C2, C3 from the complex formulas (af = ad = 1, so gn = g).
+    assert certified_by_models(1.0, 1.0, kfp, bfp, g, 0.01, 600.0)
+
+
+@pytest.mark.parametrize("kc", [0.5, 2.4, 20.0])
+def test_a_tune_on_the_band_finds_certified_gains(kc: float) -> None:
+    r = solver.tune(kc, scaling=SCALING, band=BAND)
+    assert r.status == "optimal", r.diagnosis
+    assert r.stability is not None and r.stability.certified
+    assert r.gains is not None and r.limits is not None and r.limits.gn_lim is not None
+    g, sc = r.gains, r.scaling
+    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, 600.0)
+    assert g.gn <= 0.9 * r.limits.gn_lim
+    # At least as good as the witness gains of the test above.
+    s = sc.af * r.keq / sc.ad
+    witness = s / 100.0 + 1.0 / (1e-6 * models.Plant().bv)
+    assert r.transparency is not None and r.transparency.objective < witness
+
+
+def test_every_sweep_item_on_the_band_is_its_single_tune() -> None:
+    kcs = [0.3, 0.9, 2.4, 7.0, 30.0]
+    swept = solver.sweep(kcs, scaling=SCALING, band=BAND)
+    solver.clear_cache()
+    for kc, a in zip(kcs, swept, strict=True):
+        b = solver.tune(kc, scaling=SCALING, band=BAND)
+        da, db = a.to_dict(), b.to_dict()
+        da.pop("solver")
+        db.pop("solver")
+        assert da == db
+
+
+def test_a_sign_undecided_beyond_the_first_failure_leaves_the_certificate_exact() -> None:
+    # The optimum at kc = 2.4: q2's u² coefficient is within rounding of 0, so its sign near
+    # Nyquist is undecided, but C3 and C1 fail first, just above the band: the certificate is
+    # decided by the polynomials (it fell back to the grid before), and agrees with the grid.
+    from bilatune.models import llewellyn_poly as lp
+
+    p = models.Plant()
+    k, b, g = 300.48333792758893, 160.00002083317275, 3.144037187364752e-05
+    exact = models.llewellyn_certificate(k, b, g, p, w_min=0.01, w_max=600.0, w_limit=None)
+    grid = lp._certify_grid(k, b, g, p, 0.01, 600.0, p.nyquist)
+    assert exact.method == "exact" and grid.method == "grid"
+    assert exact.certified and grid.certified
+    assert exact.w_c is not None and grid.w_c is not None
+    assert abs(exact.w_c - grid.w_c) <= 1e-9 * grid.w_c
+    r = solver.tune(2.4, scaling=SCALING, band=BAND)
+    assert r.stability is not None and r.stability.method == "exact"
+
+
+def test_a_failed_search_does_not_claim_that_no_gains_exist() -> None:
+    # On 0.01-450 rad/s the witness above (certified up to 600 rad/s) holds too, yet Newton
+    # on the optimum's active set stalls (Kfp ~ 3.5e4 N/m, ill-conditioned) and the engine
+    # may say infeasible: the diagnosis then reports a failed search, not an impossibility.
+    p = models.Plant()
+    kfp, bfp, g = 100.0, 0.999 * models.bfp_max(p), 1e-6
+    assert models.llewellyn_certificate(kfp, bfp, g, p, w_min=0.01, w_max=450.0).certified
+    r = solver.tune(2.4, scaling=SCALING, band={"w_min": 0.01, "w_max": 450.0})
+    if r.status == "infeasible":
+        assert r.diagnosis is not None
+        assert "found no" in r.diagnosis.message and "does not prove" in r.diagnosis.message
+    else:
+        assert r.stability is not None and r.stability.certified
+
+
+def test_gains_with_a_loop_pole_next_to_the_band_are_not_certified() -> None:
+    # On 0.001-300 rad/s the subsets' Newton reached Bfp = Kfp·Te/2 − Bv with g at its floor:
+    # den = |NQ|² has a near double root 4e-9 (relative) above u_hi, its expanded value
+    # rounds to 0 there, and the minima divided by it (ZeroDivisionError, an "internal
+    # error" item in a sweep). Such gains are not decided: the case is not certified.
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    ctx = context(solver.TuneOptions.build(scaling=SCALING, band={"w_min": 0.001, "w_max": 300.0}))
+    assert not fp.pole_free(ctx.consts(), 29754.99873365828, 74.28749683422011, 1.000000000001e-12)
+    paper = context(solver.TuneOptions.build()).consts()
+    assert fp.pole_free(paper, 37.53, 1.164, 85.88 / 6e6)
+    r = solver.tune(1.8960726123870408, scaling=SCALING, band={"w_min": 0.001, "w_max": 300.0})
+    assert r.status in ("optimal", "infeasible")
+    if r.status == "optimal":
+        g, sc = r.gains, r.scaling
+        assert g is not None
+        assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.001, 300.0)
+
+
+@pytest.mark.parametrize("kc", [0.01, 1.0, 50.0])
+def test_half_nyquist_band_is_tuned_by_newton_and_certified(kc: float) -> None:
+    # 0.001-300 rad/s: the optimum has Gn_lim and ψ_3 at the top active with Bfp ~ 141 N·s/m;
+    # it was reached by the SQP/IPOPT fallback (or not at all: "infeasible"), now by Newton
+    # from the curve's high root.
+    band = {"w_min": 0.001, "w_max": 300.0}
+    r = solver.tune(kc, scaling=SCALING, band=band)
+    assert r.status == "optimal" and r.solver.nlp == "newton"
+    assert r.stability is not None and r.stability.certified and r.stability.method == "exact"
+    g, sc = r.gains, r.scaling
+    assert g is not None
+    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.001, 300.0)
+
+
+def test_the_batched_pole_test_is_the_single_one() -> None:
+    import numpy as np
+
+    from bilatune.solver import batch, fp
+    from bilatune.solver.tune import context
+
+    c = context(solver.TuneOptions.build(band={"w_min": 0.001, "w_max": 300.0})).consts()
+    rng = np.random.default_rng(3)
+    k = np.exp(rng.uniform(np.log(1e-3), np.log(6e4), 400))
+    b = np.maximum(0.5 * c.te * k - c.bv, 1e-6) * np.exp(rng.uniform(0.0, 1e-8, 400))
+    b[::2] = np.exp(rng.uniform(np.log(1e-3), np.log(c.bfp_max), 200))
+    g = np.exp(rng.uniform(np.log(1e-12), np.log(1.0), 400))
+    k[0], b[0], g[0] = 29754.99873365828, 74.28749683422011, 1.000000000001e-12
+    got = batch._pole_free(c, k, b, g)
+    want = [fp.pole_free(c, float(x), float(y), float(z)) for x, y, z in zip(k, b, g, strict=True)]
+    assert got.tolist() == want and not want[0] and any(want)
