@@ -191,6 +191,19 @@ def _eval(factors: list[tuple[float, float]], w: NDArray[np.complex128]) -> NDAr
     return out
 
 
+def _ratio(
+    num: list[tuple[float, float]], den: list[tuple[float, float]], w: NDArray[np.complex128]
+) -> NDArray[np.complex128]:
+    """Π num / Π den, factor by factor: each product alone overflows with a long delay."""
+    out = np.ones_like(w)
+    for i in range(max(len(num), len(den))):
+        if i < len(num):
+            out = out * (num[i][0] * w + num[i][1])
+        if i < len(den):
+            out = out / (den[i][0] * w + den[i][1])
+    return out
+
+
 @fill()
 def dff_characteristic_sampled(
     af: float, ad: float, keq: float, plant: Plant | None = None, delay: int = 0
@@ -283,7 +296,16 @@ def _gamma_sampled(p: Plant, d: int) -> float:
         jw = np.asarray(1j * x, dtype=np.complex128)
         return np.asarray(np.imag(_eval(d_f, jw) * np.conj(_eval(m_f, jw))))
 
-    hv = h(w)
+    def h_ratio(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        # The sign of Im(D·conj M) is that of Im(D/M) (|M|² > 0), without the overflow.
+        return np.asarray(np.imag(_ratio(d_f, m_f, np.asarray(1j * x, dtype=np.complex128))))
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        hv = h(w)
+    scaled = not np.all(np.isfinite(hv))  # a long delay: the products overflow
+    if scaled:
+        h = h_ratio
+        hv = h(w)
     idx = np.flatnonzero(np.sign(hv[:-1]) * np.sign(hv[1:]) < 0)
     if idx.size == 0:
         return math.inf
@@ -299,7 +321,7 @@ def _gamma_sampled(p: Plant, d: int) -> float:
         if np.all(c - a <= 4e-16 * c):
             break
     jx = np.asarray(1j * np.sqrt(a * c), dtype=np.complex128)
-    g = -_eval(d_f, jx) / (b * _eval(m_f, jx))
+    g = -_ratio(d_f, m_f, jx) / b if scaled else -_eval(d_f, jx) / (b * _eval(m_f, jx))
     ok = (g.real > 0.0) & (np.abs(g.imag) <= 1e-6 * np.abs(g.real))
     return float(np.min(g.real[ok])) if np.any(ok) else math.inf
 

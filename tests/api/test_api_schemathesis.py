@@ -167,7 +167,7 @@ def _below_nyquist(body: dict[str, Any]) -> None:
 SMALL_SIMULATION = 2000  # samples
 
 
-def _repair_simulation(body: dict[str, Any]) -> None:
+def _repair_simulation(path: str, body: dict[str, Any]) -> None:
     """The rules of a simulation's request: gains for FP only, a short run, a tip that can hold."""
     if body.get("scheme") == "auto":
         body.pop("gains", None)
@@ -178,7 +178,7 @@ def _repair_simulation(body: dict[str, Any]) -> None:
     ):
         body["prefix"] = "lab"
     plant = body.get("plant") if isinstance(body.get("plant"), dict) else {}
-    if "experiment" not in body or body["experiment"] is None:
+    if path != "/v1/export" and body.get("experiment") is None:
         body["experiment"] = {}  # the default run's 20 s may exceed the service's samples
     exp = body.get("experiment")
     if not isinstance(exp, dict):
@@ -246,7 +246,7 @@ def map_case(context: schemathesis.HookContext, case: schemathesis.Case) -> sche
     ):
         _bound_sizes(case.body)
     if case.path in ("/v1/simulate", "/v1/export", "/v1/plots/approach"):
-        _repair_simulation(case.body)
+        _repair_simulation(case.path, case.body)
     return case
 
 

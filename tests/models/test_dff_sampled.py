@@ -115,3 +115,15 @@ def test_validation() -> None:
     with pytest.raises(models.ValidationError) as e:
         models.dff_poles_sampled(1.0, 0.0, 1.0)
     assert e.value.field == "ad"
+
+
+@pytest.mark.parametrize("delay", [40, 66, 100])
+def test_a_long_delay_has_a_finite_bound_where_the_loop_leaves_the_circle(delay: int) -> None:
+    """plant.delay up to 50 samples each way is 100 in DFF's loop: the products of the
+    w-plane factors overflowed there and the bound was NaN (a simulate answer outside its
+    schema, found by schemathesis); the factor-by-factor ratio keeps it finite."""
+    plant = models.PAPER_PLANT
+    g = models.dff_gamma_sampled(plant, delay)
+    assert np.isfinite(g) and g > 0
+    assert _max_modulus(plant, 0.999 * g, delay) < 1.0
+    assert _max_modulus(plant, 1.001 * g, delay) > 1.0
