@@ -221,21 +221,8 @@ def fp_result(
         )
 
     if sol.status != "optimal":
-        return TuneResult(
-            status="infeasible",
-            scheme="fp",
-            kc=case.kc,
-            keq=case.keq,
-            scaling=AppliedScaling(af=case.af, ad=case.ad),
-            gains=None,
-            limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
-            stability=Stability(certified=False, band=band),
-            transparency=Transparency(relaxed_bound=sol.relaxed_bound),
-            diagnosis=Diagnosis.from_dict(
-                diagnose(ctx, case.s, sol) if diagnosis is None else diagnosis
-            ),
-            solver=stats(),
-        )
+        diag = diagnose(ctx, case.s, sol) if diagnosis is None else diagnosis
+        return _infeasible(case, ctx, sol, Diagnosis.from_dict(diag), stats(), None)
     kfp, bfp, g = sol.gains
     gn = g * case.af / case.ad
     at = models.fp_bounds(kfp, p)
@@ -246,8 +233,9 @@ def fp_result(
         cert, minima = nominal_certificate(case.opts, kfp, bfp, g)
         certified, w_c, method = cert.certified, cert.w_c, cert.method
         twoport = twoport_check(case.opts, kfp, bfp, g)
-        if not certified or (twoport is not None and not twoport.ok):
-            return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, stats())
+        unstable = twoport is not None and not twoport.ok
+        if not certified or unstable:
+            return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, unstable, stats())
     return TuneResult(
         status="optimal",
         scheme="fp",
@@ -283,19 +271,15 @@ def fp_result(
     )
 
 
-def _uncertified(
+def _infeasible(
     case: Case,
     ctx: Context,
     sol: FPSolution,
-    kfp: float,
-    bfp: float,
-    gn: float,
-    w_c: float | None,
+    diagnosis: Diagnosis,
     stats: SolverStats,
+    w_c: float | None,
 ) -> TuneResult:
-    """Infeasible: the tuning's gains fail Llewellyn with the request's delay or damping."""
-    opts = case.opts
-    where = "at the band's start" if w_c is None else f"from {w_c:.6g} rad/s"
+    """The infeasible FP answer: no gains, the limits that do not depend on them, why."""
     return TuneResult(
         status="infeasible",
         scheme="fp",
@@ -306,23 +290,46 @@ def _uncertified(
         limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
         stability=Stability(certified=False, band=[ctx.band.w_min, ctx.band.w_max], w_c=w_c),
         transparency=Transparency(relaxed_bound=sol.relaxed_bound),
-        diagnosis=Diagnosis(
-            reason="certification",
-            conflicts=["plant.delay", "llewellyn"],
-            best={"kfp": kfp, "bfp": bfp, "gn": gn},
-            relax=[
-                f"lower band.w_max (now {ctx.band.w_max:g} rad/s) below the first failure",
-                "a smaller plant.delay, or a larger operator_damping if the operator's hand "
-                "is known to bring it",
-            ],
-            message=(
-                f"the gains optimal for the paper's two-port fail Llewellyn's conditions "
-                f"{where} with plant.delay = {opts.plant.delay} samples and "
-                f"operator_damping = {opts.operator_damping:g} N·s/m"
-            ),
-        ),
+        diagnosis=diagnosis,
         solver=stats,
     )
+
+
+def _uncertified(
+    case: Case,
+    ctx: Context,
+    sol: FPSolution,
+    kfp: float,
+    bfp: float,
+    gn: float,
+    w_c: float | None,
+    unstable: bool,
+    stats: SolverStats,
+) -> TuneResult:
+    """Infeasible: the tuning's gains fail Llewellyn, or leave the two-port itself unstable
+    (``unstable``), with the request's delay or damping."""
+    opts = case.opts
+    where = "at the band's start" if w_c is None else f"from {w_c:.6g} rad/s"
+    fails = (
+        "leave the two-port itself unstable (a pole on or outside the unit circle)"
+        if unstable
+        else f"fail Llewellyn's conditions {where}"
+    )
+    diagnosis = Diagnosis(
+        reason="certification",
+        conflicts=["plant.delay", "twoport" if unstable else "llewellyn"],
+        best={"kfp": kfp, "bfp": bfp, "gn": gn},
+        relax=[
+            f"lower band.w_max (now {ctx.band.w_max:g} rad/s) below the first failure",
+            "a smaller plant.delay, or a larger operator_damping if the operator's hand "
+            "is known to bring it",
+        ],
+        message=(
+            f"the gains optimal for the paper's two-port {fails} with plant.delay = "
+            f"{opts.plant.delay} samples and operator_damping = {opts.operator_damping:g} N·s/m"
+        ),
+    )
+    return _infeasible(case, ctx, sol, diagnosis, stats, w_c)
 
 
 def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
