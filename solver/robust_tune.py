@@ -433,6 +433,55 @@ def solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     return out
 
 
+def _empty(pb: SipProblem) -> bool:
+    """The requirements leave no gains within the bounds: infeasible before any search.
+
+    Free-motion damping d needs g ≥ 1/(d − Bv), none if d ≤ Bv; the contact ratio r needs
+    Kfp ≥ s·r/(1 − r), none beyond Kfp_max (the worst corner's with a box).
+    """
+    return not (math.isfinite(pb.g_lo) and pb.g_lo < pb.g_hi and pb.k_lo < pb.bounds.kfp_max)
+
+
+def _requirements_diagnosis(gc: GeneralCase, s: float) -> dict[str, Any]:
+    """Which requirement empties the bounds, the best value it can take, what to relax."""
+    ctx = gc.ctx
+    req = ctx.requirements
+    bounds = algebraic_bounds(ctx.plant, gc.fp_box)
+    pb = problem(gc, s, bounds)
+    conflicts: list[str] = []
+    best: dict[str, Any] = {}
+    relax: list[str] = []
+    if not (math.isfinite(pb.g_lo) and pb.g_lo < pb.g_hi):
+        d = req.free_motion_damping
+        # The felt viscosity 1/g + Bv, at the engine's largest g.
+        bound = ctx.plant.bv + 1.0 / G_CEIL
+        conflicts.append("free_motion_damping")
+        best["free_motion_damping"] = {"required": d, "bound": bound}
+        relax.append(
+            f"raise free_motion_damping above {bound:.6g} N*s/m (the felt viscosity "
+            f"1/g + Bv exceeds the plant's Bv = {ctx.plant.bv:g} N*s/m for every g)"
+        )
+    if pb.k_lo >= bounds.kfp_max:
+        r = req.contact_stiffness_ratio
+        # 1/(1 + s/Kfp) at Kfp = Kfp_max: the stiffest contact the bounds allow.
+        bound = bounds.kfp_max / (bounds.kfp_max + s)
+        conflicts.append("contact_stiffness_ratio")
+        best["contact_stiffness_ratio"] = {"required": r, "bound": bound}
+        relax.append(
+            f"lower contact_stiffness_ratio below {bound:.6g} (Kfp_max = "
+            f"{bounds.kfp_max:.6g} N/m), or lower s = af*keq/ad (now {s:.6g} N/m)"
+        )
+    return {
+        "reason": "requirements",
+        "conflicts": conflicts,
+        "best": best,
+        "relax": relax,
+        "message": "the requirements leave no FP gains within the engine's bounds: "
+        + ", ".join(conflicts)
+        + " cannot hold for any gains",
+    }
+
+
 def _nominal(gc: GeneralCase, s: float) -> FPSolution:
     """The nominal tuning with the case's delay and damping (the exact engine without them)."""
     ctx = gc.ctx
@@ -440,6 +489,8 @@ def _nominal(gc: GeneralCase, s: float) -> FPSolution:
         return solve_case(ctx, s)
     bounds = algebraic_bounds(ctx.plant, ())
     pb = problem(gc, s, bounds)
+    if _empty(pb):
+        return FPSolution(status="infeasible", reason="requirements")
     res = solve_sip(pb, [ctx.plant], _oracle(gc), _start(gc, s, bounds))
     if res.ok and not _stable(gc, res.x, ()):
         # Gains meeting the conditions on the band leave the two-port unstable: hold its
@@ -478,6 +529,10 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     ctx = gc.ctx
     bounds = algebraic_bounds(ctx.plant, box)
     pb = problem(gc, s, bounds)
+    if _empty(pb):
+        return GeneralSolution(
+            sol=FPSolution(status="infeasible", reason="requirements"), nominal_objective=j_nom
+        )
     oracle = _oracle(gc)
     x0 = nominal.gains if nominal.status == "optimal" else _start(gc, s, bounds)
     x0 = _clip(pb, x0)
@@ -635,6 +690,8 @@ def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str
     """
     band = gc.ctx.band
     reason = gs.sol.reason or "nlp"
+    if reason == "requirements":
+        return _requirements_diagnosis(gc, s)
     relax: list[str] = []
     conflicts = ["llewellyn", "gn_limit", "bfp_min", "bfp_max"]
     if gc.delay:

@@ -26,6 +26,7 @@ for a fresh pool to be warm (/readyz is a 503 until then, by design).
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any
 
@@ -45,6 +46,10 @@ SMALL_FRONT = 5
 SMALL_DELAY = 2  # samples: the cost of a sweep's or a front's items grows with the delay
 RANGE_MAX = 1e13  # the schema's bound on w_range, ad_range, af_range
 MAX_POLE_TE = 100.0  # Bv·Te/Mv: exp(−Bv·Te/Mv) underflows near 745
+# s: longer than the service's own time limit (60 s below), so a slow request is answered by
+# the service (a 504 the schema documents), not cut by the client (schemathesis's 10 s default;
+# a robust sweep's first case takes seconds on a loaded machine).
+CALL_TIMEOUT = 120.0
 
 app = create_app(
     Settings(
@@ -277,9 +282,16 @@ def _wait_ready() -> None:
             time.sleep(0.02)
 
 
+# `make test` draws the same examples on every run, so that a red suite means a change broke
+# something; BILATUNE_FUZZ=N draws N new examples per operation, to look for new defects.
+FUZZ = int(os.environ.get("BILATUNE_FUZZ", "0") or 0)
+
+
 def _settings(examples: int) -> Any:
     return settings(
-        max_examples=examples,
+        max_examples=FUZZ or examples,
+        derandomize=not FUZZ,
+        database=None,
         deadline=None,
         suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
     )
@@ -289,11 +301,11 @@ def _settings(examples: int) -> Any:
 @_settings(EXAMPLES_PER_OPERATION)
 def test_api(case: schemathesis.Case) -> None:
     _wait_ready()
-    case.call_and_validate(headers=AUTH)
+    case.call_and_validate(headers=AUTH, timeout=CALL_TIMEOUT)
 
 
 @schema.include(path_regex="^/v1/plots/").parametrize()
 @_settings(EXAMPLES_PER_PLOT)
 def test_plots(case: schemathesis.Case) -> None:
     _wait_ready()
-    case.call_and_validate(headers={**AUTH, "Accept": "application/json"})
+    case.call_and_validate(headers={**AUTH, "Accept": "application/json"}, timeout=CALL_TIMEOUT)
