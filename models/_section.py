@@ -75,6 +75,34 @@ class Section(Mapping[str, Any]):
             elif kind == "object" and isinstance(v, Mapping):
                 object.__setattr__(self, name, {k: _coerce(group, x) for k, x in v.items()})
 
+    @classmethod
+    def trusted(cls: type[S], **values: Any) -> S:
+        """An instance from values already in their final form, without ``__init__``.
+
+        For results the engine assembles from its own numbers: nested sections are passed as
+        sections, numbers as Python floats (checked by the caller, once for a whole batch,
+        where the class would check them per field); fields left out take their defaults.
+        ``__post_init__`` does not run, so nothing is coerced.
+
+        Raises
+        ------
+        TypeError
+            For a name that is not a field of the class.
+        """
+        plain, factories, names, needed = _defaults(cls)
+        d = plain.copy()
+        for name, factory in factories:
+            if name not in values:
+                d[name] = factory()
+        d.update(values)
+        # One field too many or too few shows in the count (the names only then).
+        if len(d) != len(names) or (needed and not needed.issubset(values)):
+            bad = sorted(set(values) - names) or sorted(needed - set(values))
+            raise TypeError(f"{cls.__name__}: unknown or missing field {bad[0]!r}")
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "__dict__", d)
+        return obj
+
     # -- mapping access (read-only) ------------------------------------------------------------
     @classmethod
     def _names(cls) -> tuple[str, ...]:
@@ -139,6 +167,23 @@ class Section(Mapping[str, Any]):
 @functools.cache
 def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@functools.cache
+def _defaults(
+    cls: type,
+) -> tuple[dict[str, Any], tuple[tuple[str, Any], ...], frozenset[str], frozenset[str]]:
+    """(plain defaults, (name, factory) of the others, every field's name, those without a
+    default) of a class."""
+    plain: dict[str, Any] = {}
+    factories: list[tuple[str, Any]] = []
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            plain[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            factories.append((f.name, f.default_factory))
+    names = frozenset(_field_names(cls))
+    return plain, tuple(factories), names, names - set(plain) - {n for n, _ in factories}
 
 
 @functools.cache

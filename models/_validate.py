@@ -90,7 +90,9 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
         The value as a Python float.
     """
     v = _real(name, value)
-    if v < 0 or (v == 0 and not allow_zero):
+    if v > 0.0:
+        return v
+    if v < 0 or not allow_zero:
         bound = ">= 0" if allow_zero else "> 0"
         raise ValidationError(name, f"must be {bound}, got {v!r}")
     return v
@@ -106,6 +108,8 @@ def check_positives(**values: float) -> tuple[float, ...]:
 
 def _real(name: str, value: Any) -> float:
     """A finite real number as a float; text, flags and non-numbers are errors."""
+    if type(value) is float and math.isfinite(value):
+        return value  # the common case first: a sweep checks tens of thousands of these
     if isinstance(value, str | bytes | bool) or value is None:
         # float("2.4") would pass: a quantity must be a number, not text or a flag.
         raise ValidationError(name, f"must be a real number, got {value!r}")

@@ -41,7 +41,7 @@ __all__ = ["ANCHOR_STEP", "solve_batch", "solve_family"]
 FloatArray = NDArray[np.float64]
 
 #: Cases between two anchors of the path (each anchor is a single-case solve).
-ANCHOR_STEP = 48
+ANCHOR_STEP = 128
 #: The single path's first methods. Between two anchors solved by them the cases are too
 #: (the same KKT point, hence the same bits after the canonical step); where an anchor needed
 #: the SQP or IPOPT fallback the region is hard, and the path could reach certified gains that
@@ -52,16 +52,25 @@ _PRIMARY = frozenset({"newton", "relaxation"})
 
 def _case_arrays(ctxs: list[Context], s: FloatArray, j0: FloatArray) -> kkt.CaseData:
     """``fp.case_data`` of many cases (arrays where the cases differ)."""
-    bv = ctxs[0].plant.bv
-    w = np.array([c.solve_weights() for c in ctxs])
+    ctx = ctxs[0]
+    bv = ctx.plant.bv
+    wc: Any
+    wn: Any
+    wb: Any
+    if all(x is ctx for x in ctxs):  # a sweep: one context, its weights and g_lo shared
+        wc, wn, wb = ctx.solve_weights()
+        g_lo: Any = ctx.g_lo()
+    else:
+        wc, wn, wb = np.array([c.solve_weights() for c in ctxs]).T
+        g_lo = np.array([c.g_lo() for c in ctxs])
     return kkt.CaseData(
-        cs=w[:, 0] * s,
-        wn=w[:, 1] / bv,
-        wb=w[:, 2] / bv,
+        cs=wc * s,
+        wn=wn / bv,
+        wb=wb / bv,
         j0=j0,
-        k_lo=np.array([c.k_lo(float(x)) for c, x in zip(ctxs, s, strict=True)]),
+        k_lo=np.array([c.k_lo(x) for c, x in zip(ctxs, s.tolist(), strict=True)]),
         b_lo=fp.BFP_FLOOR,
-        g_lo=np.array([c.g_lo() for c in ctxs]),
+        g_lo=g_lo,
         g_hi=fp.G_CEIL,
     )
 
@@ -192,6 +201,24 @@ def _pole_free(c: kkt.Consts, kfp: FloatArray, bfp: FloatArray, g: FloatArray) -
     return (same | cross) & (low > 4.0 * tol * den_abs)
 
 
+#: How close, in steps of the canonical rounding (``kkt.ROUND_BITS``), an unknown of a
+#: path's converged point may come to a rounding boundary. The single path converges to the
+#: same point from another start, within ~2e-4 of a step on the bands measured: nearer a
+#: boundary the two may round apart (and end an ulp apart), so the case takes the single path.
+ROUND_GUARD = 2.0**-10
+
+
+def _clear_of_rounding(z: list[FloatArray]) -> NDArray[np.bool_]:
+    """Per case: every unknown more than ``ROUND_GUARD`` steps from a rounding boundary."""
+    ok = np.ones(z[0].size, dtype=bool)
+    scale = 2.0**kkt.ROUND_BITS
+    with np.errstate(invalid="ignore"):
+        for x in z:
+            t = np.abs(np.frexp(x)[0]) * scale
+            ok &= np.abs(t - np.floor(t) - 0.5) > ROUND_GUARD
+    return ok
+
+
 def _finish(
     ctxs: list[Context],
     s: FloatArray,
@@ -200,24 +227,23 @@ def _finish(
     d: kkt.CaseData,
     relaxed: FloatArray,
     engine: str,
-) -> list[FPSolution] | None:
-    """``fp.finish`` of cases sharing an active set; None where any falls out of it."""
+) -> list[FPSolution | None]:
+    """``fp.finish`` of cases sharing an active set; None for a case the single path decides
+    (near a rounding boundary, a pole on the band, not certified)."""
     ctx = ctxs[0]
     c = ctx.consts()
     zc, ok = kkt.canonical(z, kinds, c, d)
-    if not np.all(ok):
-        return None
+    out: list[FPSolution | None] = [None] * s.size
+    good = np.flatnonzero(ok & _clear_of_rounding(z))
+    if not good.size:
+        return out
+    zc = [x[good] for x in zc]
+    d, s, relaxed = _take(d, good), s[good], relaxed[good]
+    ctxs = [ctxs[i] for i in good]
     kfp, bfp, g = _project(c, d, zc[0], zc[1], zc[2])
     p, band = ctx.plant, ctx.band
-    cert = models.llewellyn_certificates(
-        kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
-    )
-    mins = models.llewellyn_minima_batch(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
-    bv = p.bv
-    wt = np.array([(x.weights.contact, x.weights.free_motion, x.weights.damping) for x in ctxs])
-    obj = wt[:, 0] * s / kfp + wt[:, 1] / (g * bv) + wt[:, 2] * bfp / bv
     h = kfp * c.te / 2.0
-    alg = (
+    fine = (
         (d.k_lo <= kfp)
         & (kfp <= c.kfp_max)
         & (np.maximum(h - c.bv, d.b_lo) <= bfp)
@@ -225,37 +251,43 @@ def _finish(
         & (d.g_lo <= g)
         & (g <= np.minimum(c.margin / (h + bfp), d.g_hi))
     )
-    if not np.all(alg):
-        return None  # pragma: no cover - the projection makes this unreachable
-    if not np.all(_pole_free(c, kfp, bfp, g)):
-        return None  # the single path rejects the case whose loop has a pole on the band
-    out = []
-    for i in range(s.size):
-        active = fp.contract_active(ctxs[i], kinds)
-        if not cert.certified[i]:
-            return None  # pragma: no cover - a checked point is certified: the single path decides
-        rb = float(relaxed[i])
-        o = float(obj[i])
-        out.append(
-            FPSolution(
-                status="optimal",
-                kfp=float(kfp[i]),
-                bfp=float(bfp[i]),
-                g=float(g[i]),
-                objective=o,
-                relaxed_bound=min(rb, o) if math.isfinite(rb) else math.nan,
-                certified=True,
-                w_c=None if math.isnan(cert.w_c[i]) else float(cert.w_c[i]),
-                minima=(float(mins[0, i]), float(mins[1, i]), float(mins[2, i])),
-                method=cert.method(i),
-                active=list(active),
-                kinds=kinds,
-                z=tuple(float(x[i]) for x in zc),
-                iterations=0,
-                rounds=1,
-                nlp=engine,
-                return_status="batch",
-            )
+    # The single path rejects a case whose loop has a pole on the band.
+    fine &= _pole_free(c, kfp, bfp, g)
+    cert = models.llewellyn_certificates(
+        kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
+    )
+    fine &= np.asarray(cert.certified, dtype=bool)
+    mins = models.llewellyn_minima_batch(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
+    bv = p.bv
+    wt = np.array([(x.weights.contact, x.weights.free_motion, x.weights.damping) for x in ctxs])
+    obj = wt[:, 0] * s / kfp + wt[:, 1] / (g * bv) + wt[:, 2] * bfp / bv
+    cols = [x.tolist() for x in (kfp, bfp, g, obj, relaxed, cert.w_c)]
+    mins_l, zs = mins.T.tolist(), np.stack(zc, axis=1).tolist()
+    active: dict[int, list[str]] = {}  # by context (a sweep's cases share one)
+    for j in np.flatnonzero(fine).tolist():
+        x = ctxs[j]
+        names = active.get(id(x))
+        if names is None:
+            names = active[id(x)] = fp.contract_active(x, kinds)
+        rb, o, wc = cols[4][j], cols[3][j], cols[5][j]
+        out[int(good[j])] = FPSolution(
+            status="optimal",
+            kfp=cols[0][j],
+            bfp=cols[1][j],
+            g=cols[2][j],
+            objective=o,
+            relaxed_bound=min(rb, o) if math.isfinite(rb) else math.nan,
+            certified=True,
+            w_c=None if math.isnan(wc) else wc,
+            minima=tuple(mins_l[j]),
+            method=cert.method(j),
+            active=list(names),
+            kinds=kinds,
+            z=tuple(zs[j]),
+            iterations=0,
+            rounds=1,
+            nlp=engine,
+            return_status="batch",
         )
     return out
 
@@ -312,14 +344,18 @@ def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[
     if hit is not None:
         families.move_to_end(family)
         return list(hit)
-    sol: dict[tuple[Context, float], FPSolution] = {}
     todo: dict[tuple[Context, float], float] = {}
     for key, t in zip(cases, path, strict=True):
         todo.setdefault(key, t)
-    _solve_many(list(todo.items()), sol)
-    for key in todo:
-        fp.remember(key[0], key[1], sol[key])
-    out = [sol[key] for key in cases]
+    keys = list(todo)
+    sols = _solve_many(keys, list(todo.values()))
+    for key, x in zip(keys, sols, strict=True):
+        fp.remember(key[0], key[1], x)
+    if len(keys) == len(cases):
+        out = sols
+    else:
+        at = dict(zip(keys, sols, strict=True))
+        out = [at[key] for key in cases]
     fp.remember_family(family, tuple(out))
     return out
 
@@ -327,63 +363,72 @@ def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[
 Key = tuple[Context, float]
 
 
-def _solve_many(todo: list[tuple[Key, float]], sol: dict[Key, FPSolution]) -> None:
-    c = todo[0][0][0].consts()
-    rrs: dict[Key, Any] = {}
-    single: list[Key] = []
-    path: list[tuple[Key, float]] = []
-    relaxed_ok: dict[tuple[int, ...], list[Key]] = defaultdict(list)
-    cand: list[Key] = []
-    for key, _ in todo:
-        ctx, s = key
+def _solve_many(keys: list[Key], coord: list[float]) -> list[FPSolution]:
+    """Solve distinct cases (``coord``: their path coordinates); by index from here on."""
+    n = len(keys)
+    c = keys[0][0].consts()
+    sol: list[FPSolution | None] = [None] * n
+    single: list[int] = []
+    path: list[int] = []
+    relaxed_ok: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    ok: list[int] = []
+    for i, (ctx, s) in enumerate(keys):
         g_lo = ctx.g_lo()
         if not math.isfinite(g_lo) or g_lo >= fp.G_CEIL or ctx.k_lo(s) >= ctx.kfp_max:
-            single.append(key)
-            continue
-        rr = rrs[key] = fp.relax_case(ctx, s)
-        (cand if rr.status == "optimal" else single).append(key)
-    coord = dict(todo)
+            single.append(i)
+        else:
+            ok.append(i)
+    rrs: list[Any] = [None] * n
+    cand: list[int] = []
+    if ok:
+        for i, rr in zip(ok, fp.relax_cases([keys[i][0] for i in ok], [keys[i][1] for i in ok])):
+            rrs[i] = rr
+            (cand if rr.status == "optimal" else single).append(i)
     if cand:
-        k = np.array([rrs[x].kfp for x in cand])
-        b = np.array([rrs[x].bfp for x in cand])
-        g = np.array([rrs[x].g for x in cand])
+        k = np.array([rrs[i].kfp for i in cand])
+        b = np.array([rrs[i].bfp for i in cand])
+        g = np.array([rrs[i].g for i in cand])
         psi = _psi_min(c, k, b, g)
-        for i, key in enumerate(cand):
-            if psi[i] >= 0.0:
-                relaxed_ok[fp.relaxation_kinds(rrs[key], key[0])].append(key)
+        for j, i in enumerate(cand):
+            if psi[j] >= 0.0:
+                relaxed_ok[fp.relaxation_kinds(rrs[i], keys[i][0])].append(i)
             else:
-                path.append((key, coord[key]))
+                path.append(i)
     # 1. The relaxation's minimizers that meet Llewellyn: polish on their active sets.
     for kinds, group in relaxed_ok.items():
-        single += _batch_newton(group, kinds, rrs, sol, None, "relaxation")
+        single += _batch_newton(group, kinds, keys, rrs, sol, None, "relaxation")
     # 2. The path through the others.
     if path:
-        single += _path(sorted(path, key=lambda x: x[1]), rrs, sol)
-    for key in single:
-        sol[key] = fp._solve_case(*key)
+        single += _path(sorted(path, key=lambda i: coord[i]), coord, keys, rrs, sol)
+    for i in single:
+        sol[i] = fp._solve_case(*keys[i])
+    assert all(x is not None for x in sol)
+    return [x for x in sol if x is not None]
 
 
 def _batch_newton(
-    group: list[Key],
+    group: list[int],
     kinds: tuple[int, ...],
-    rrs: dict[Key, Any],
-    sol: dict[Key, FPSolution],
+    keys: list[Key],
+    rrs: list[Any],
+    sol: list[FPSolution | None],
     z0: list[FloatArray] | None,
     engine: str,
-) -> list[Key]:
+) -> list[int]:
     """Newton on a shared active set from z0 (or the relaxation's gains); the failures."""
-    ctxs = [ctx for ctx, _ in group]
+    ctxs = [keys[i][0] for i in group]
     c = ctxs[0].consts()
-    s = np.array([x for _, x in group])
-    relaxed = np.array([fp._relaxed_value(ctx, x, rrs[(ctx, x)]) for ctx, x in group])
-    j0 = np.array([max(float(rrs[key].value), 1e-300) for key in group])
+    s = np.array([keys[i][1] for i in group])
+    rr = [rrs[i] for i in group]
+    relaxed = np.array([fp._relaxed_value(x, v, r) for x, v, r in zip(ctxs, s.tolist(), rr)])
+    j0 = np.maximum(np.array([float(r.value) for r in rr]), 1e-300)
     d = _case_arrays(ctxs, s, j0)
     ls = z0 is None
     if z0 is None:
         z0 = [
-            np.array([rrs[key].kfp for key in group]),
-            np.array([rrs[key].bfp for key in group]),
-            np.array([rrs[key].g for key in group]),
+            np.array([r.kfp for r in rr]),
+            np.array([r.bfp for r in rr]),
+            np.array([r.g for r in rr]),
             *([np.zeros(s.size)] * len(kinds)),
         ]
     z, ok = kkt.newton(z0, kinds, c, d, iterations=30, ls_mu=ls)
@@ -394,28 +439,32 @@ def _batch_newton(
         zg = [x[good] for x in z]
         gctx = [ctxs[i] for i in good]
         res = _finish(gctx, s[good], zg, kinds, _take(d, good), relaxed[good], engine)
-        if res is None:
-            return failed + [group[i] for i in good]
-        for i, r in zip(good, res, strict=True):
-            sol[group[i]] = r
+        for i, r in zip(good.tolist(), res, strict=True):
+            if r is None:
+                failed.append(group[i])
+            else:
+                sol[group[i]] = r
     return failed
 
 
 def _path(
-    path: list[tuple[Key, float]], rrs: dict[Key, Any], sol: dict[Key, FPSolution]
-) -> list[Key]:
+    order: list[int],
+    coord: list[float],
+    keys: list[Key],
+    rrs: list[Any],
+    sol: list[FPSolution | None],
+) -> list[int]:
     """Anchors solved singly, the cases between them by interpolation and one Newton solve."""
-    n = len(path)
-    keys = [key for key, _ in path]
-    ts = np.array([t for _, t in path])
+    n = len(order)
+    ts = np.array([coord[i] for i in order])
     anchors = sorted({0, n - 1, *range(0, n, ANCHOR_STEP)})
     solved: dict[int, FPSolution] = {}
 
-    def anchor(i: int) -> FPSolution:
-        r = solved.get(i)
+    def anchor(j: int) -> FPSolution:
+        r = solved.get(j)
         if r is None:
-            r = solved[i] = fp._solve_case(*keys[i])
-            sol[keys[i]] = r
+            r = solved[j] = fp._solve_case(*keys[order[j]])
+            sol[order[j]] = r
         return r
 
     groups: dict[tuple[int, ...], list[tuple[int, int, int]]] = defaultdict(list)
@@ -440,7 +489,7 @@ def _path(
         else:
             mid = (i0 + i1) // 2
             stack += [(i0, mid), (mid, i1)]
-    failed: list[Key] = []
+    failed: list[int] = []
     for kinds, items in groups.items():
         idx = np.array([i for i, _, _ in items])
         lo = np.array([i0 for _, i0, _ in items])
@@ -450,5 +499,5 @@ def _path(
         zb = np.array([solved[i].z for i in hi])
         zi = za + (zb - za) * t[:, None]
         z0 = [zi[:, j] for j in range(zi.shape[1])]
-        failed += _batch_newton([keys[i] for i in idx], kinds, rrs, sol, z0, "path")
+        failed += _batch_newton([order[i] for i in idx], kinds, keys, rrs, sol, z0, "path")
     return failed

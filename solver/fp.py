@@ -49,7 +49,7 @@ from ..models.llewellyn_poly import (
 from . import kkt, nlp
 from ._llewellyn_jets import JETS
 from .options import Band, Requirements, Weights
-from .relaxation import RelaxationResult, relax
+from .relaxation import RelaxationResult, relax, relax_batch
 
 __all__ = [
     "BFP_FLOOR",
@@ -62,6 +62,7 @@ __all__ = [
     "clear_cache",
     "figures",
     "relax_case",
+    "relax_cases",
     "solve_case",
 ]
 
@@ -347,6 +348,36 @@ def relax_case(ctx: Context, s: float) -> RelaxationResult:
         ctx.g_lo(),
         G_CEIL,
     )
+
+
+def relax_cases(ctxs: list[Context], s: list[float]) -> list[RelaxationResult]:
+    """``relax_case`` of many cases of contexts sharing plant, band and margin, at once."""
+    ctx = ctxs[0]
+    c = ctx.consts()
+    one = all(x is ctx for x in ctxs)  # a sweep: one context
+    w = np.array([x.solve_weights() for x in ([ctx] if one else ctxs)]).reshape(-1, 3)
+    ss = np.array(s, dtype=np.float64)
+    rb = relax_batch(
+        w[:, 0] * ss,
+        w[:, 1] / c.bv,
+        w[:, 2] / c.bv,
+        c.margin,
+        c.te,
+        c.bv,
+        c.kfp_max,
+        c.bfp_max,
+        np.array([x.k_lo(v) for x, v in zip(ctxs, s, strict=True)]),
+        BFP_FLOOR,
+        ctx.g_lo() if one else np.array([x.g_lo() for x in ctxs]),
+        G_CEIL,
+    )
+    cols = (rb.value.tolist(), rb.kfp.tolist(), rb.bfp.tolist(), rb.g.tolist())
+    return [
+        RelaxationResult(st, v, k, b, g, ba, ga, ka)
+        for st, v, k, b, g, ba, ga, ka in zip(
+            rb.status, *cols, rb.bfp_at, rb.g_at, rb.kfp_at, strict=True
+        )
+    ]
 
 
 def case_data(ctx: Context, s: float, j0: float) -> kkt.CaseData:

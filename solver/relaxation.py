@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["RelaxationResult", "relax", "relax_cvxpy"]
+__all__ = ["RelaxationResult", "relax", "relax_batch", "relax_cvxpy"]
 
 FloatArray = NDArray[np.float64]
 
@@ -173,6 +173,97 @@ def relax(
         g_at,
         "k_lo" if k == k_lo else ("k_hi" if k == k_hi else "free"),
     )
+
+
+def relax_batch(
+    cs: FloatArray,
+    wn: FloatArray,
+    wb: FloatArray,
+    margin: float,
+    te: float,
+    bv: float,
+    kfp_max: float,
+    bfp_max: float,
+    k_lo: FloatArray,
+    b_lo: float,
+    g_lo: FloatArray,
+    g_hi: float,
+) -> RelaxationResult:
+    """``relax`` of many cases at once, element by element the same operations (same bits).
+
+    ``cs``, ``wn``, ``wb``, ``k_lo`` and ``g_lo`` are arrays of the cases (or scalars they
+    share), the rest is shared. The result's fields are arrays; ``status``, ``bfp_at``,
+    ``g_at`` and ``kfp_at`` are lists of str. (A twin of ``relax`` rather than one body for
+    floats and arrays: numpy on single floats would cost a single tune several times the
+    relaxation's few dozen float operations.)
+    """
+    n = max(np.size(x) for x in (cs, wn, wb, k_lo, g_lo))
+    cs, wn, wb, k_lo, g_lo = (
+        np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)) for x in (cs, wn, wb, k_lo, g_lo)
+    )
+    h2 = 0.5 * te
+    ih = 1.0 / g_hi
+    k1 = (b_lo + bv) / h2
+    k_hi = np.full(n, min(kfp_max, (bfp_max + bv) / h2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lim = margin / g_lo
+        t = (lim - b_lo) / h2
+        k_eta = np.where(t <= k1, t, (lim + bv) / (2.0 * h2))
+    k_hi = np.where(g_lo > 0.0, np.minimum(k_hi, k_eta), k_hi)
+    feasible = (k_lo <= k_hi) & (b_lo <= bfp_max)
+    k2a = (margin * ih - b_lo) / h2
+    k2b = (margin * ih + bv) / (2.0 * h2)
+    k2 = k2a if k2a <= k1 else k2b
+    x1, x2 = sorted((k1, k2))
+    v1 = (k_lo < x1) & (x1 < k_hi)
+    v2 = (k_lo < x2) & (x2 < k_hi)
+    # The breakpoints kept, in order: k_lo, [x1], [x2], k_hi (3 pieces at most).
+    q1 = np.where(v1, x1, np.where(v2, x2, k_hi))
+    q2 = np.where(v1 & v2, x2, k_hi)
+    pieces = ((k_lo, q1, np.ones(n, dtype=bool)), (q1, q2, v1 | v2), (q2, k_hi, v1 & v2))
+
+    def phi(k: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        h = h2 * k
+        b = np.maximum(b_lo, h - bv)
+        eta = np.maximum((h + b) / margin, ih)
+        return cs / k + wn * eta + wb * b, b, eta
+
+    best_f = np.full(n, math.inf)
+    best_k = k_lo.copy()
+    with np.errstate(all="ignore"):
+        for a, b, live in pieces:
+            mid = 0.5 * (a + b)
+            h = h2 * mid
+            capped = (h + np.maximum(b_lo, h - bv)) / margin < ih
+            free = np.where(capped, 0.0, wn * h2 / margin)
+            alpha = np.where(mid > k1, free + (wb * h2 + free), free)
+            cand = np.where(
+                (alpha > 0.0) & (cs > 0.0),
+                np.minimum(np.maximum(np.sqrt(cs / alpha), a), b),
+                np.where(cs > 0.0, b, a),
+            )
+            for x in (a, cand, b):
+                f = phi(x)[0]
+                better = live & (f < best_f)
+                best_f = np.where(better, f, best_f)
+                best_k = np.where(better, x, best_k)
+        _, bb, eta = phi(best_k)
+        h = h2 * best_k
+        kk = best_k
+        bfp_at = np.where(kk == k1, "both", np.where(b_lo >= h - bv, "floor", "bfp_min"))
+        g_at = np.where(kk == k2, "both", np.where(ih > (h + bb) / margin, "g_hi", "gn_limit"))
+        kfp_at = np.where(kk == k_lo, "k_lo", np.where(kk == k_hi, "k_hi", "free"))
+        nan = np.full(n, math.nan)
+        return RelaxationResult(
+            np.where(feasible, "optimal", "infeasible").tolist(),
+            np.where(feasible, best_f, math.inf),
+            np.where(feasible, kk, nan),
+            np.where(feasible, bb, nan),
+            np.where(feasible, 1.0 / eta, nan),
+            np.where(feasible, bfp_at, "").tolist(),
+            np.where(feasible, g_at, "").tolist(),
+            np.where(feasible, kfp_at, "").tolist(),
+        )
 
 
 # Not factored: relax's parameters, one for one (the cross-check states the same problem).

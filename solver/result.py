@@ -11,6 +11,7 @@ that do not apply or are not finite); ``from_dict()`` reads it back (the remote 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +58,21 @@ __all__ = [
     "TuneResult",
     "WaysOut",
     "clean",
+    "engine_gains",
 ]
+
+
+def engine_gains(kfp: float, bfp: float, gn: float) -> Gains:
+    """The ``Gains`` of an engine's result: Kfp (N/m), Bfp (N·s/m), Gn (m/(N·s)).
+
+    Checked here (finite and > 0, Python floats) and built without ``Gains``'s per-field
+    validation, which a request's gains need; anything else goes through it (and its error).
+    """
+    if type(kfp) is type(bfp) is type(gn) is float and (
+        0.0 < kfp < math.inf and 0.0 < bfp < math.inf and 0.0 < gn < math.inf
+    ):
+        return Gains.trusted(kfp=kfp, bfp=bfp, gn=gn)
+    return Gains(kfp=kfp, bfp=bfp, gn=gn)
 
 
 # -- the sections -------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from .result import (
     Stability,
     Transparency,
     TuneResult,
+    engine_gains,
 )
 from .robust import (
     dff_robust_stability,
@@ -211,7 +212,7 @@ def fp_result(
     band = [ctx.band.w_min, ctx.band.w_max]
 
     def stats() -> SolverStats:
-        return SolverStats(
+        return SolverStats.trusted(
             iterations=sol.iterations,
             rounds=sol.rounds,
             nlp=sol.nlp,
@@ -236,20 +237,22 @@ def fp_result(
         unstable = twoport is not None and not twoport.ok
         if not certified or unstable:
             return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, unstable, stats())
-    return TuneResult(
+    # The engine's own numbers (Python floats, gains checked by engine_gains): its sections
+    # are built without the per-field checks of a request's (a sweep builds tens of thousands).
+    return TuneResult.trusted(
         status="optimal",
         scheme="fp",
         kc=case.kc,
         keq=case.keq,
-        scaling=AppliedScaling(af=case.af, ad=case.ad),
-        gains=Gains(kfp=kfp, bfp=bfp, gn=gn),
-        limits=Limits(
+        scaling=AppliedScaling.trusted(af=case.af, ad=case.ad),
+        gains=engine_gains(kfp, bfp, gn),
+        limits=Limits.trusted(
             gn_lim=models.gn_limit(case.af, case.ad, kfp, bfp, p),
             kfp_max=at.kfp_max,
             bfp_min=at.bfp_min,
             bfp_max=at.bfp_max,
         ),
-        stability=Stability(
+        stability=Stability.trusted(
             certified=certified,
             band=band,
             w_c=w_c,
@@ -261,12 +264,13 @@ def fp_result(
             method=method,
             robust=robust_stability(case.opts, kfp, bfp, g, gn) if robust is None else robust,
         ),
-        transparency=Transparency(
+        transparency=Transparency.trusted(
             **figures(case.s, kfp, bfp, g, p.bv),
             objective=sol.objective,
             relaxed_bound=sol.relaxed_bound,
         ),
         active=list(sol.active),
+        diagnosis=None,
         solver=stats(),
     )
 
