@@ -208,10 +208,10 @@ def _pole_free(c: kkt.Consts, kfp: FloatArray, bfp: FloatArray, g: FloatArray) -
 ROUND_GUARD = 2.0**-10
 
 
-def _clear_of_rounding(z: list[FloatArray]) -> NDArray[np.bool_]:
+def _clear_of_rounding(z: list[FloatArray], kinds: tuple[int, ...]) -> NDArray[np.bool_]:
     """Per case: every unknown more than ``ROUND_GUARD`` steps from a rounding boundary."""
     ok = np.ones(z[0].size, dtype=bool)
-    scale = 2.0**kkt.ROUND_BITS
+    scale = 2.0 ** kkt.rounding(kinds)[0]
     with np.errstate(invalid="ignore"):
         for x in z:
             t = np.abs(np.frexp(x)[0]) * scale
@@ -234,7 +234,7 @@ def _finish(
     c = ctx.consts()
     zc, ok = kkt.canonical(z, kinds, c, d)
     out: list[FPSolution | None] = [None] * s.size
-    good = np.flatnonzero(ok & _clear_of_rounding(z))
+    good = np.flatnonzero(ok & _clear_of_rounding(z, kinds))
     if not good.size:
         return out
     zc = [x[good] for x in zc]
@@ -381,7 +381,8 @@ def _solve_many(keys: list[Key], coord: list[float]) -> list[FPSolution]:
     rrs: list[Any] = [None] * n
     cand: list[int] = []
     if ok:
-        for i, rr in zip(ok, fp.relax_cases([keys[i][0] for i in ok], [keys[i][1] for i in ok])):
+        rr_ok = fp.relax_cases([keys[i][0] for i in ok], [keys[i][1] for i in ok])
+        for i, rr in zip(ok, rr_ok, strict=True):
             rrs[i] = rr
             (cand if rr.status == "optimal" else single).append(i)
     if cand:
@@ -420,7 +421,9 @@ def _batch_newton(
     c = ctxs[0].consts()
     s = np.array([keys[i][1] for i in group])
     rr = [rrs[i] for i in group]
-    relaxed = np.array([fp._relaxed_value(x, v, r) for x, v, r in zip(ctxs, s.tolist(), rr)])
+    relaxed = np.array(
+        [fp._relaxed_value(x, v, r) for x, v, r in zip(ctxs, s.tolist(), rr, strict=True)]
+    )
     j0 = np.maximum(np.array([float(r.value) for r in rr]), 1e-300)
     d = _case_arrays(ctxs, s, j0)
     ls = z0 is None

@@ -84,6 +84,9 @@ TIE_WEIGHT = 1e-9
 CHECK_TOL = 1e-9
 #: Active-set changes tried on the Newton path before the SQP fallback.
 MAX_ROUNDS = 6
+#: Newton's relative step accepted as converged where its steps stall above 1e-12 (the
+#: SQP's point polished, when the strict polish failed).
+STALL_TOL = 1e-8
 #: Cutting-plane rounds of the SQP fallback.
 MAX_SQP_ROUNDS = 8
 #: Relative step by which returned gains are moved inside the algebraic bounds, so that
@@ -531,12 +534,13 @@ def active_set_newton(
     max_rounds: int = MAX_ROUNDS,
     converged: bool = False,
     iterations: int = 0,
+    tol: float = 1e-12,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
     With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
-    only checked. Returns the converged, checked KKT point, or None (the caller falls back to
-    the SQP).
+    only checked. ``tol`` is Newton's relative step at convergence. Returns the converged,
+    checked KKT point, or None (the caller falls back to the SQP).
     """
     z = _assemble(x0, kinds, vs, c, d) if z0 is None else list(z0)
     fresh = z0 is None
@@ -545,7 +549,7 @@ def active_set_newton(
             ok = True
         else:
             z, ok, its = kkt.newton(
-                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh
+                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh, tol=tol
             )
             iterations += its
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
@@ -711,7 +715,9 @@ def _reduced_newton(
     return [k, b, g, mu_gn, mu_psi], it
 
 
-def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None:
+def _damped_newton(
+    c: kkt.Consts, d: kkt.CaseData, k0: float, tol: float = 1e-12
+) -> _Attempt | None:
     """Newton on {Bfp at Bfp_max, ψ_3 = 0 at the band's top}: bands close to Nyquist.
 
     There C1 and C3 fail at the top unless Bfp is at its bound and g is small; the optimum
@@ -739,7 +745,7 @@ def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None
             break
     else:
         return None
-    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d)
+    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d, tol=tol)
 
 
 def _high_damping_newton(
@@ -876,6 +882,12 @@ def _sqp(
             continue
         kinds, vs = _sqp_kinds(r, y, lbx, ubx, slots, k, c)
         att = _polish(x, kinds, vs, c, d)
+        if att is None:
+            # Where the KKT point fixes a gain only to the rounding of its evaluation (Kfp
+            # of {Bfp_max, C3 at the top} near Nyquist: J is flat in it), Newton's steps stall
+            # at that level above 1e-12; accepted at STALL_TOL (the checks and the exact
+            # certificate decide as everywhere). Only a search that failed comes here.
+            att = _polish(x, kinds, vs, c, d, tol=STALL_TOL)
         if att is not None:
             att.iterations += iterations
         return att, engine, status, iterations
@@ -888,6 +900,7 @@ def _polish(
     vs: dict[int, float],
     c: kkt.Consts,
     d: kkt.CaseData,
+    tol: float = 1e-12,
 ) -> _Attempt | None:
     """Newton from the NLP's point on its active set, else on its subsets (largest first).
 
@@ -897,14 +910,14 @@ def _polish(
     subset whose KKT point passes ``active_set_newton``'s checks (multipliers' signs, every
     constraint on the whole band) is the answer; the order is fixed, so it depends on the case.
     """
-    att = active_set_newton(x, kinds, vs, c, d)
+    att = active_set_newton(x, kinds, vs, c, d, tol=tol)
     if att is not None or len(kinds) < 2:
         return att
     for n in range(min(len(kinds) - 1, 3), 0, -1):
         for sub in itertools.combinations(range(len(kinds)), n):
             sk = tuple(kinds[j] for j in sub)
             svs = {i: vs[j] for i, j in enumerate(sub) if j in vs}
-            att = active_set_newton(x, sk, svs, c, d)
+            att = active_set_newton(x, sk, svs, c, d, tol=tol)
             if att is not None:
                 return att
     return None
@@ -1192,6 +1205,9 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         att = _damped_newton(c, d, x0[0])
     if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
         att = _high_damping_newton(c, d, x0, kinds, vs)
+    if att is None and not ok:
+        # {Bfp_max, C3 at the top} again, accepted where Newton stalls (``STALL_TOL``).
+        att = _damped_newton(c, d, x0[0], tol=STALL_TOL)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:

@@ -74,8 +74,12 @@ KIND_NAMES = (
     "c2_tangent",
     "c3_tangent",
 )
-#: Bits kept by the canonical rounding (then two Newton steps restore full precision).
+#: Bits kept by the canonical rounding (then one Newton step restores full precision).
 ROUND_BITS = 36
+#: Bits kept, and Newton steps taken after, where the KKT point fixes Kfp only to far more
+#: than an ulp (``flat``): Newton's points scatter by ~5e-13 (0.01-600 rad/s at Te = 5 ms)
+#: to ~1e-9 (0.01-450 rad/s) relative there, so 36-bit roundings of two of them often differ.
+FLAT_BITS, FLAT_STEPS = 20, 2
 
 
 @dataclass(frozen=True)
@@ -539,14 +543,27 @@ def round_bits(x: Any, bits: int = ROUND_BITS) -> Any:
     return math.ldexp(round(mf * scale) / scale, ef)
 
 
+def flat(active: tuple[int, ...]) -> bool:
+    """Whether an active set leaves J flat in Kfp: Bfp at Bfp_max and a condition at the top
+    (bands close to Nyquist), so that Newton fixes Kfp only to its evaluation's rounding."""
+    return BFP_MAX in active and any(k in TOP for k in active)
+
+
+def rounding(active: tuple[int, ...]) -> tuple[int, int]:
+    """(bits, Newton steps) of the canonical end on an active set."""
+    return (FLAT_BITS, FLAT_STEPS) if flat(active) else (ROUND_BITS, 1)
+
+
 def canonical(
     z: list[Any], active: tuple[int, ...], c: Consts, d: CaseData
 ) -> tuple[list[Any], Any]:
     """The canonical end of a solve: round every unknown to 36 bits, then one Newton step.
 
     From within 2⁻³⁶ ≈ 1.5e-11 of the solution one step lands within ~1e-16 of it, and the
-    step is a function of the rounded point only.
+    step is a function of the rounded point only. On a ``flat`` active set, 20 bits and two
+    steps (2⁻²⁰ ≈ 1e-6: far above where its Newton points scatter).
     """
-    zc = [round_bits(x) for x in z]
-    z1, ok = newton(zc, active, c, d, iterations=1, fixed=True)
+    bits, steps = rounding(active)
+    zc = [round_bits(x, bits) for x in z]
+    z1, ok = newton(zc, active, c, d, iterations=steps, fixed=True)
     return z1, ok

@@ -176,17 +176,17 @@ def relax(
 
 
 def relax_batch(
-    cs: FloatArray,
-    wn: FloatArray,
-    wb: FloatArray,
+    cs: FloatArray | float,
+    wn: FloatArray | float,
+    wb: FloatArray | float,
     margin: float,
     te: float,
     bv: float,
     kfp_max: float,
     bfp_max: float,
-    k_lo: FloatArray,
+    k_lo: FloatArray | float,
     b_lo: float,
-    g_lo: FloatArray,
+    g_lo: FloatArray | float,
     g_hi: float,
 ) -> RelaxationResult:
     """``relax`` of many cases at once, element by element the same operations (same bits).

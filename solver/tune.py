@@ -10,7 +10,7 @@ from .. import models
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
-from .options import MARGIN, OPERATOR_DAMPING, SCHEME, Gains, Requirements, TuneOptions, Weights
+from .options import MARGIN, OPERATOR_DAMPING, SCHEME, Requirements, TuneOptions, Weights
 from .result import (
     AppliedScaling,
     Choice,

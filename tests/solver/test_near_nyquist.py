@@ -72,19 +72,24 @@ def test_a_sign_undecided_beyond_the_first_failure_leaves_the_certificate_exact(
     assert r.stability is not None and r.stability.method == "exact"
 
 
-def test_a_failed_search_does_not_claim_that_no_gains_exist() -> None:
-    # On 0.01-450 rad/s the witness above (certified up to 600 rad/s) holds too, yet Newton
-    # on the optimum's active set stalls (Kfp ~ 3.5e4 N/m, ill-conditioned) and the engine
-    # may say infeasible: the diagnosis then reports a failed search, not an impossibility.
-    p = models.Plant()
-    kfp, bfp, g = 100.0, 0.999 * models.bfp_max(p), 1e-6
-    assert models.llewellyn_certificate(kfp, bfp, g, p, w_min=0.01, w_max=450.0).certified
-    r = solver.tune(2.4, scaling=SCALING, band={"w_min": 0.01, "w_max": 450.0})
-    if r.status == "infeasible":
-        assert r.diagnosis is not None
-        assert "found no" in r.diagnosis.message and "does not prove" in r.diagnosis.message
-    else:
-        assert r.stability is not None and r.stability.certified
+@pytest.mark.parametrize("kc", [0.0123, 2.4, 47.0])
+def test_the_band_up_to_450_is_tuned(kc: float) -> None:
+    # On 0.01-450 rad/s the optimum has Bfp_max and ψ_3 at the top active, Kfp ~ 1e4 N/m:
+    # J is flat in Kfp there, Newton's steps stall at ~1e-9 relative (the rounding of the
+    # KKT system), above its 1e-12 test, and every attempt failed: "infeasible" (the witness
+    # above is certified up to 600 rad/s). Newton on that set is now accepted where it stalls.
+    band = {"w_min": 0.01, "w_max": 450.0}
+    r = solver.tune(kc, scaling=SCALING, band=band)
+    assert r.status == "optimal", r.diagnosis
+    assert r.solver.nlp == "newton" and "bfp_max" in r.active and "llewellyn" in r.active
+    assert r.stability is not None and r.stability.certified and r.stability.method == "exact"
+    g, sc = r.gains, r.scaling
+    assert g is not None and r.limits is not None and r.limits.gn_lim is not None
+    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, 450.0)
+    assert g.gn <= 0.9 * r.limits.gn_lim
+    s = sc.af * r.keq / sc.ad
+    witness = s / 100.0 + 1.0 / (1e-6 * models.Plant().bv)
+    assert r.transparency is not None and r.transparency.objective < witness
 
 
 def test_gains_with_a_loop_pole_next_to_the_band_are_not_certified() -> None:
