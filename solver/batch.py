@@ -29,7 +29,6 @@ from numpy.typing import NDArray
 
 from .. import models
 from ..models.llewellyn_poly import (
-    DECIDE_KAPPA,
     llewellyn_coefficients,
     polynomial_min_ratio_batch,
 )
@@ -90,17 +89,7 @@ def _psi_min(c: kkt.Consts, k: FloatArray, b: FloatArray, g: FloatArray) -> Floa
 def _algebraic_min(
     c: kkt.Consts, d: kkt.CaseData, k: FloatArray, b: FloatArray, g: FloatArray
 ) -> FloatArray:
-    h = 0.5 * c.te * k
-    vals = (
-        (c.margin - g * (h + b)) / c.margin,
-        (b + c.bv - h) / (b + c.bv + h),
-        (c.kfp_max - k) / c.kfp_max,
-        (k - d.k_lo) / k,
-        (c.bfp_max - b) / c.bfp_max,
-        (b - d.b_lo) / b,
-        (g - d.g_lo) / g,
-        (d.g_hi - g) / d.g_hi,
-    )
+    vals = fp.algebraic_margins(c, d, k, b, g)
     return np.asarray(np.min(np.stack(vals), axis=0), dtype=np.float64)
 
 
@@ -178,14 +167,7 @@ def _project(
 
 def _pole_free(c: kkt.Consts, kfp: FloatArray, bfp: FloatArray, g: FloatArray) -> Any:
     """``fp.pole_free`` of each case (the same operations, element by element)."""
-    h = 0.5 * kfp * c.te
-    big_g = g + c.r
-    ll = 1.0 + bfp * big_g
-    tol = DECIDE_KAPPA * 2.0**-52
-    e = c.a0 * ll - c.a0 * h * big_g + 2.0 * g * h
-    e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
-    abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
-    k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
+    tol, e, k, ka, ahg, den_abs = fp.den_terms(c, kfp, bfp, g)
     v0, b0 = ahg + k * c.u_lo, tol * (ahg + ka * c.u_lo)
     v1, b1 = ahg + k * c.u_hi, tol * (ahg + ka * c.u_hi)
     same = ((v0 > b0) & (v1 > b1)) | ((v0 < -b0) & (v1 < -b1))
@@ -196,8 +178,6 @@ def _pole_free(c: kkt.Consts, kfp: FloatArray, bfp: FloatArray, g: FloatArray) -
             np.minimum(v0 * v0, v1 * v1),
             np.minimum(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e),
         )
-    u = c.u_hi
-    den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
     return (same | cross) & (low > 4.0 * tol * den_abs)
 
 

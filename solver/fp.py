@@ -72,6 +72,7 @@ FloatArray = NDArray[np.float64]
 #: decades above the rounding bound of the certificate (64·2⁻⁵² ≈ 1.4e-14), so certified gains
 #: are decided, and costs at most ~1e-8 of the objective (measured against ε = 1e-11).
 LLEWELLYN_EPS = 1e-9
+# Not factored: constants alike in shape only (a test's table has the same layout).
 #: Lower bounds of the gains where no requirement sets one (N/m, N·s/m, m/(N·s)).
 KFP_FLOOR = 1e-6
 BFP_FLOOR = 1e-6
@@ -461,12 +462,13 @@ def worst_llewellyn(
     return best
 
 
-def _algebraic_worst(
-    c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float
-) -> tuple[float, int]:
-    """(relative value, kind) of the most violated algebraic constraint."""
+def algebraic_margins(
+    c: kkt.Consts, d: kkt.CaseData, kfp: Any, bfp: Any, g: Any
+) -> tuple[Any, ...]:
+    """The relative margins of the algebraic constraints, in ``kkt.ALGEBRAIC``'s order
+    (floats, or arrays of a batch: the same operations)."""
     h = 0.5 * c.te * kfp
-    vals = (
+    return (
         (c.margin - g * (h + bfp)) / c.margin,
         (bfp + c.bv - h) / (bfp + c.bv + h),
         (c.kfp_max - kfp) / c.kfp_max,
@@ -476,6 +478,13 @@ def _algebraic_worst(
         (g - d.g_lo) / g,
         (d.g_hi - g) / d.g_hi,
     )
+
+
+def _algebraic_worst(
+    c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float
+) -> tuple[float, int]:
+    """(relative value, kind) of the most violated algebraic constraint."""
+    vals = algebraic_margins(c, d, kfp, bfp, g)
     j = min(range(8), key=lambda i: vals[i])
     return vals[j], kkt.ALGEBRAIC[j]
 
@@ -508,11 +517,7 @@ class _Attempt:
 
 
 def _assemble(
-    x: tuple[float, float, float],
-    kinds: tuple[int, ...],
-    vs: dict[int, float],
-    c: kkt.Consts,
-    d: kkt.CaseData,
+    x: tuple[float, float, float], kinds: tuple[int, ...], vs: dict[int, float]
 ) -> list[float]:
     """z at gains x: zero multipliers (Newton's first step estimates them), tangency points."""
     tang = [vs[j] for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
@@ -542,7 +547,7 @@ def active_set_newton(
     only checked. ``tol`` is Newton's relative step at convergence. Returns the converged,
     checked KKT point, or None (the caller falls back to the SQP).
     """
-    z = _assemble(x0, kinds, vs, c, d) if z0 is None else list(z0)
+    z = _assemble(x0, kinds, vs) if z0 is None else list(z0)
     fresh = z0 is None
     for rounds in range(1, max_rounds + 1):
         if converged and rounds == 1:
@@ -561,7 +566,7 @@ def active_set_newton(
             j = min(range(len(mus)), key=lambda i: mus[i])
             if mus[j] < -CHECK_TOL:
                 kinds, vs, mus = _drop(kinds, vs, mus, j)
-                z = _assemble((k, b, g), kinds, vs, c, d)
+                z = _assemble((k, b, g), kinds, vs)
                 fresh = True
                 continue
         ra, ka = _algebraic_worst(c, d, k, b, g)
@@ -583,7 +588,7 @@ def active_set_newton(
         kinds = (*kinds, add)
         if add in kkt.TANGENT:
             vs[len(kinds) - 1] = v
-        z = _assemble((k, b, g), kinds, vs, c, d)
+        z = _assemble((k, b, g), kinds, vs)
         fresh = True
     return None
 
@@ -894,6 +899,7 @@ def _sqp(
     return None, engine, status, iterations
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def _polish(
     x: tuple[float, float, float],
     kinds: tuple[int, ...],
@@ -1032,6 +1038,20 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     if ℓ > 0 at 0 and vanishes at u* > 0, den ≥ min((a0·h·G/2)², (u*/2)·E²) (ℓ ≥ a0·h·G/2
     below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
     """
+    tol, e, k, ka, ahg, den_abs = den_terms(c, kfp, bfp, g)
+    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
+    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
+        low = min(v * v for v, _ in ends)
+    elif ahg > 0.0 and k < 0.0:
+        low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
+    else:
+        return False
+    return low > 4.0 * tol * den_abs
+
+
+def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
+    """(tol, E, K, |K|-bound, a0·h·G, the rounding bound of den at u_hi) of ``pole_free``
+    (floats, or arrays of a batch: the same operations)."""
     h = 0.5 * kfp * c.te
     big_g = g + c.r
     ll = 1.0 + bfp * big_g
@@ -1040,16 +1060,9 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
     abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
     k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
-    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
-    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
-        low = min(v * v for v, _ in ends)
-    elif ahg > 0.0 and k < 0.0:
-        low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
-    else:
-        return False
     u = c.u_hi
     den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
-    return low > 4.0 * tol * den_abs
+    return tol, e, k, ka, ahg, den_abs
 
 
 def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
@@ -1146,6 +1159,7 @@ def certify(
     )
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def solve_case(
     ctx: Context,
     s: float,

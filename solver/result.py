@@ -147,6 +147,7 @@ class RobustStability(Section):
         "int",
         help="Parameter boxes processed by the branch and bound (count); null: no search ran",
     )
+    # Not factored: alike in shape only; each field declares its own help.
     worst: RobustPoint | None = out(
         "group",
         group=RobustPoint,
@@ -359,6 +360,7 @@ class DffLoop(Section):
     )
 
 
+# Not factored: alike in shape only (sim's PlantUsed carries the delay, and its own help).
 @dataclass(frozen=True)
 class RobustPlant(Section):
     """A plant of the uncertainty box."""
@@ -499,6 +501,7 @@ class TuneResult(Section):
         The path of the rejected field of a sweep item ("kc").
     """
 
+    # Not factored: fields alike in shape only; each declares its own unit and help.
     status: str = out(
         "str",
         help="optimal, infeasible (with a diagnosis), or error (a sweep item whose input was "
