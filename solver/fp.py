@@ -1046,7 +1046,7 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
         low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
     else:
         return False
-    return low > 4.0 * tol * den_abs
+    return bool(low > 4.0 * tol * den_abs)
 
 
 def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
