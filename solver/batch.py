@@ -208,8 +208,9 @@ def _finish(
     relaxed: FloatArray,
     engine: str,
 ) -> list[FPSolution | None]:
-    """``fp.finish`` of cases sharing an active set; None for a case the single path decides
-    (near a rounding boundary, a pole on the band, not certified)."""
+    """``fp.finish`` of cases sharing an active set: optimal, or infeasible where the
+    certificate (or the bounds, or the pole test) fails at the canonical point, as in
+    ``fp.certify``; None for a case the single path decides (near a rounding boundary)."""
     ctx = ctxs[0]
     c = ctx.consts()
     zc, ok = kkt.canonical(z, kinds, c, d)
@@ -237,6 +238,20 @@ def _finish(
         kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
     )
     fine &= np.asarray(cert.certified, dtype=bool)
+    for j in np.flatnonzero(~fine).tolist():
+        out[int(good[j])] = FPSolution(
+            status="infeasible",
+            relaxed_bound=float(relaxed[j]),
+            reason="certification",
+            kinds=kinds,
+            z=tuple(float(x[j]) for x in zc),
+            rounds=1,
+            nlp=engine,
+            return_status="batch",
+            method=cert.method(j),
+        )
+    if not fine.any():
+        return out
     mins = models.llewellyn_minima_batch(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
     bv = p.bv
     wt = np.array([(x.weights.contact, x.weights.free_motion, x.weights.damping) for x in ctxs])
@@ -414,7 +429,9 @@ def _batch_newton(
             np.array([r.g for r in rr]),
             *([np.zeros(s.size)] * len(kinds)),
         ]
-    z, ok = kkt.newton(z0, kinds, c, d, iterations=30, ls_mu=ls)
+    # On a flat set the single path accepts Newton's stall (fp.STALL_TOL), and so does this.
+    tol = fp.STALL_TOL if kkt.flat(kinds) else 1e-12
+    z, ok = kkt.newton(z0, kinds, c, d, iterations=30, ls_mu=ls, tol=tol)
     ok &= _accept(z, kinds, c, d)
     good = np.flatnonzero(ok)
     failed = [group[i] for i in np.flatnonzero(~ok)]
@@ -428,6 +445,11 @@ def _batch_newton(
             else:
                 sol[group[i]] = r
     return failed
+
+
+def _on_path(r: FPSolution) -> bool:
+    """Whether a solved case ends at a KKT point (optimal, or failing only its certificate)."""
+    return r.status == "optimal" or (r.status == "infeasible" and r.reason == "certification")
 
 
 def _path(
@@ -460,7 +482,8 @@ def _path(
         if i1 - i0 < 2:
             continue
         if (
-            a.status == b.status == "optimal"
+            _on_path(a)
+            and _on_path(b)
             and a.nlp in _PRIMARY
             and b.nlp in _PRIMARY
             and a.kinds == b.kinds

@@ -1129,6 +1129,8 @@ def certify(
             status="infeasible",
             relaxed_bound=relaxed,
             reason="certification",
+            kinds=att.kinds,  # the KKT point that failed: a sweep's path goes through it
+            z=z,
             iterations=att.iterations,
             rounds=att.rounds,
             nlp=engine,

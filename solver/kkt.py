@@ -78,8 +78,9 @@ KIND_NAMES = (
 ROUND_BITS = 36
 #: Bits kept, and Newton steps taken after, where the KKT point fixes Kfp only to far more
 #: than an ulp (``flat``): Newton's points scatter by ~5e-13 (0.01-600 rad/s at Te = 5 ms)
-#: to ~1e-9 (0.01-450 rad/s) relative there, so 36-bit roundings of two of them often differ.
-FLAT_BITS, FLAT_STEPS = 20, 2
+#: to ~1e-9 (0.01-450 rad/s) relative there, so 36-bit roundings of two of them often differ;
+#: 2⁻¹⁶ ≈ 1.5e-5 is 15,000 times that scatter.
+FLAT_BITS, FLAT_STEPS = 16, 2
 
 
 @dataclass(frozen=True)
@@ -560,8 +561,8 @@ def canonical(
     """The canonical end of a solve: round every unknown to 36 bits, then one Newton step.
 
     From within 2⁻³⁶ ≈ 1.5e-11 of the solution one step lands within ~1e-16 of it, and the
-    step is a function of the rounded point only. On a ``flat`` active set, 20 bits and two
-    steps (2⁻²⁰ ≈ 1e-6: far above where its Newton points scatter).
+    step is a function of the rounded point only. On a ``flat`` active set, 16 bits and two
+    steps (far above where its Newton points scatter).
     """
     bits, steps = rounding(active)
     zc = [round_bits(x, bits) for x in z]

@@ -38,3 +38,21 @@ def test_every_item_of_a_dense_sweep_is_its_single_tune(band: dict | None, n: in
             differ.append(i)
     assert differ == []
     assert all(d["status"] == "optimal" for d in swept)
+
+
+def test_a_band_beyond_reach_is_swept_on_the_path_and_each_item_is_its_single_tune() -> None:
+    # 0.01-620 rad/s at Te = 5 ms: Newton reaches a KKT point whose gains fail the exact
+    # certificate, every kc (infeasible, "certification"). Those cases follow the path in s
+    # like feasible ones (they were all solved singly, ~3 ms each), with the same answers.
+    from bilatune.solver.options import TuneOptions
+    from bilatune.solver.sweep import run_chunk
+
+    band = {"w_min": 0.01, "w_max": 620.0}
+    kcs = [float(x) for x in np.geomspace(0.01, 50.0, 300)]
+    solver.clear_cache()
+    swept = run_chunk(kcs, TuneOptions.build(scaling=SCALING, band=band))
+    assert {r.status for r in swept} == {"infeasible"}
+    assert sum(r.solver.nlp == "path" for r in swept) > 250
+    for i in range(0, len(kcs), 3):
+        solver.clear_cache()
+        assert _strip(solver.tune(kcs[i], scaling=SCALING, band=band)) == _strip(swept[i]), i
