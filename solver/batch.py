@@ -12,10 +12,14 @@ one ``Context``. ``solve_batch`` solves it as one:
    points, and one batched Newton solve converges them all; anchors with different active
    sets are bisected (the middle case solved singly) until the intervals agree;
 3. every converged point is checked as the single path checks it (multipliers' signs, every
-   constraint on the whole band); a case that fails takes the single path;
+   constraint on the whole band); a case that fails takes the single path, and so does one
+   whose point lies within ``ROUND_GUARD`` of a boundary of the canonical rounding (there the
+   single tune's point, converged from another start, could round to the other side);
 4. all take the single path's last stage: the canonical Newton step, the move inside the
    algebraic bounds, the exact certificate, w_c and minima — the batched versions of the same
-   operations, so a sweep item has the bits of the single tuning of its case.
+   operations, so a sweep item has the bits of the single tuning of its case. A case whose
+   point fails the certificate is infeasible ("certification") as alone, and such anchors
+   bound the path like feasible ones (a band beyond reach is swept as fast as one within).
 """
 
 from __future__ import annotations

@@ -20,8 +20,9 @@ form (``solver.relaxation``); if its minimizer meets Llewellyn it is the answer,
 set is predicted and Newton's method solves the KKT conditions on it (``solver.kkt``); the
 multipliers' signs and an exact check of every constraint on the whole band confirm it or
 change the active set; CasADi's SQP (then IPOPT) with exact cutting planes is the fallback.
-The converged point then takes ``kkt.canonical``'s step (36-bit rounding, one Newton step):
-the bits do not depend on the start. Gains are moved inside the algebraic bounds by 1e-12
+The converged point then takes ``kkt.canonical``'s step (36-bit rounding, one Newton step;
+16 bits and two steps on the flat active sets near Nyquist, where Newton fixes Kfp only to
+~1e-9): the bits do not depend on the start. Gains are moved inside the algebraic bounds by 1e-12
 relative, certified exactly (``models.llewellyn_certificate``) and w_c is the first root above
 the band. Solved cases are memoized per thread, keyed on the request (context and s).
 """

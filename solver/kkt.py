@@ -20,7 +20,9 @@ numpy's gufunc applies to each matrix of a stack as to a single one).
 ``canonical`` makes the answer a function of the problem alone: from a converged z it rounds
 every unknown to 36 significant bits and takes one more Newton step, so two starting points
 that converged to the same solution (to ~1e-15) end on the same bits, unless the rounding falls
-between them (a chance of ~1e-5 per unknown, and then they differ by an ulp).
+between them (a chance of ~1e-5 per unknown, and then they differ by an ulp: a sweep leaves
+such a case to the single path, ``batch.ROUND_GUARD``). Where the KKT point fixes Kfp only
+to ~1e-12..1e-9 (``flat``), it rounds to 16 bits and takes two steps.
 """
 
 from __future__ import annotations
