@@ -89,18 +89,24 @@ class Section(Mapping[str, Any]):
         TypeError
             For a name that is not a field of the class.
         """
-        plain, factories, names, needed = _defaults(cls)
-        d = plain.copy()
-        for name, factory in factories:
-            if name not in values:
-                d[name] = factory()
-        d.update(values)
-        # One field too many or too few shows in the count (the names only then).
-        if len(d) != len(names) or (needed and not needed.issubset(values)):
-            bad = sorted(set(values) - names) or sorted(needed - set(values))
-            raise TypeError(f"{cls.__name__}: unknown or missing field {bad[0]!r}")
         obj = object.__new__(cls)
-        object.__setattr__(obj, "__dict__", d)
+        # Filled in field order, as __init__ does: the instances then share their keys (a
+        # dict built apart and assigned would take twice the memory of each).
+        d = obj.__dict__
+        given = 0
+        for name, default, factory in _defaults(cls):
+            if name in values:
+                d[name] = values[name]
+                given += 1
+            elif factory is not None:
+                d[name] = factory()
+            elif default is not dataclasses.MISSING:
+                d[name] = default
+            else:
+                raise TypeError(f"{cls.__name__}: missing field {name!r}")
+        if given != len(values):
+            unknown = sorted(set(values) - set(_field_names(cls)))
+            raise TypeError(f"{cls.__name__}: unknown field {unknown[0]!r}")
         return obj
 
     # -- mapping access (read-only) ------------------------------------------------------------
@@ -170,20 +176,16 @@ def _field_names(cls: type) -> tuple[str, ...]:
 
 
 @functools.cache
-def _defaults(
-    cls: type,
-) -> tuple[dict[str, Any], tuple[tuple[str, Any], ...], frozenset[str], frozenset[str]]:
-    """(plain defaults, (name, factory) of the others, every field's name, those without a
-    default) of a class."""
-    plain: dict[str, Any] = {}
-    factories: list[tuple[str, Any]] = []
-    for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
-            plain[f.name] = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            factories.append((f.name, f.default_factory))
-    names = frozenset(_field_names(cls))
-    return plain, tuple(factories), names, names - set(plain) - {n for n, _ in factories}
+def _defaults(cls: type) -> tuple[tuple[str, Any, Any], ...]:
+    """(name, default, default factory or None) of each field of a class, in order."""
+    return tuple(
+        (
+            f.name,
+            f.default,
+            None if f.default_factory is dataclasses.MISSING else f.default_factory,
+        )
+        for f in dataclasses.fields(cls)
+    )
 
 
 @functools.cache

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -46,12 +47,16 @@ def test_trusted_sections_equal_the_checked_ones() -> None:
     kw = {"certified": True, "band": [0.01, 35.0], "w_c": None, "c1_min": 1e-3, "method": "exact"}
     assert Stability.trusted(**kw) == Stability(**kw)
     assert Stability.trusted(**kw).to_dict() == Stability(**kw).to_dict()
+    # filled in field order: the instances share their keys, as __init__'s do (memory)
+    assert sys.getsizeof(Stability.trusted(**kw).__dict__) == sys.getsizeof(
+        Stability(**kw).__dict__
+    )
     a, b = (
         TuneResult.trusted(status="error", scheme="fp", kc=None, keq=None),
         TuneResult(status="error", scheme="fp", kc=None, keq=None),
     )
     assert a.active == [] and a.active is not b.active  # a fresh list each, as the factory's
-    with pytest.raises(TypeError, match="unknown or missing field 'nope'"):
+    with pytest.raises(TypeError, match="unknown field 'nope'"):
         Stability.trusted(certified=True, nope=1)
 
 
