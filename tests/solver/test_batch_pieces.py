@@ -47,10 +47,10 @@ def test_trusted_sections_equal_the_checked_ones() -> None:
     kw = {"certified": True, "band": [0.01, 35.0], "w_c": None, "c1_min": 1e-3, "method": "exact"}
     assert Stability.trusted(**kw) == Stability(**kw)
     assert Stability.trusted(**kw).to_dict() == Stability(**kw).to_dict()
-    # filled in field order: the instances share their keys, as __init__'s do (memory)
-    assert sys.getsizeof(Stability.trusted(**kw).__dict__) == sys.getsizeof(
-        Stability(**kw).__dict__
-    )
+    # filled in field order: the instances share their keys, as __init__'s do (memory): their
+    # dicts are smaller than one built apart (which a dict assigned as __dict__ would be)
+    t = Stability.trusted(**kw)
+    assert sys.getsizeof(t.__dict__) < sys.getsizeof(dict(t.__dict__))
     a, b = (
         TuneResult.trusted(status="error", scheme="fp", kc=None, keq=None),
         TuneResult(status="error", scheme="fp", kc=None, keq=None),
