@@ -108,7 +108,8 @@ def main() -> None:
     )
     t_def, _ = sweep(DEFAULT, a.n)
     print(f"solver.sweep, {a.n} distinct kc (af = 6e6), default band: {verdict(t_def, 0.3, 's')}")
-    for band, target in ((NEAR, 5.0), (B450, 5.0), (BEYOND, 5.0)):
+    bands = [(NEAR, 5.0), (B450, 5.0), (BEYOND, 5.0)] + ([(MIXED, 2.0)] if a.mixed else [])
+    for band, target in bands:
         t, res = sweep(band, a.n)
         st = Counter((r.status, str(r.solver.nlp)) for r in res)
         print(
@@ -116,15 +117,6 @@ def main() -> None:
             f"({t / t_def:.2f}x the default band); {dict(st)}"
         )
         print("  " + same_as_single(band, res))
-    if a.mixed:
-        t_mix, res = sweep(MIXED, a.n)
-        st = Counter((r.status, str(r.solver.nlp)) for r in res)
-        print(
-            f"solver.sweep, {a.n} kc on {_name(MIXED)}: {verdict(t_mix, 2.0, 's')} "
-            f"({t_mix / t_def:.2f}x the default band); {dict(st)}"
-        )
-        print("  " + same_as_single(MIXED, res))
-
 
 if __name__ == "__main__":
     main()
