@@ -118,5 +118,6 @@ def main() -> None:
         )
         print("  " + same_as_single(band, res))
 
+
 if __name__ == "__main__":
     main()
