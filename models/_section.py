@@ -75,6 +75,40 @@ class Section(Mapping[str, Any]):
             elif kind == "object" and isinstance(v, Mapping):
                 object.__setattr__(self, name, {k: _coerce(group, x) for k, x in v.items()})
 
+    @classmethod
+    def trusted(cls: type[S], **values: Any) -> S:
+        """An instance from values already in their final form, without ``__init__``.
+
+        For results the engine assembles from its own numbers: nested sections are passed as
+        sections, numbers as Python floats (checked by the caller, once for a whole batch,
+        where the class would check them per field); fields left out take their defaults.
+        ``__post_init__`` does not run, so nothing is coerced.
+
+        Raises
+        ------
+        TypeError
+            For a name that is not a field of the class.
+        """
+        obj = object.__new__(cls)
+        # Filled in field order, as __init__ does: the instances then share their keys (a
+        # dict built apart and assigned would take twice the memory of each).
+        d = obj.__dict__
+        given = 0
+        for name, default, factory in _defaults(cls):
+            if name in values:
+                d[name] = values[name]
+                given += 1
+            elif factory is not None:
+                d[name] = factory()
+            elif default is not dataclasses.MISSING:
+                d[name] = default
+            else:
+                raise TypeError(f"{cls.__name__}: missing field {name!r}")
+        if given != len(values):
+            unknown = sorted(set(values) - set(_field_names(cls)))
+            raise TypeError(f"{cls.__name__}: unknown field {unknown[0]!r}")
+        return obj
+
     # -- mapping access (read-only) ------------------------------------------------------------
     @classmethod
     def _names(cls) -> tuple[str, ...]:
@@ -139,6 +173,19 @@ class Section(Mapping[str, Any]):
 @functools.cache
 def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@functools.cache
+def _defaults(cls: type) -> tuple[tuple[str, Any, Any], ...]:
+    """(name, default, default factory or None) of each field of a class, in order."""
+    return tuple(
+        (
+            f.name,
+            f.default,
+            None if f.default_factory is dataclasses.MISSING else f.default_factory,
+        )
+        for f in dataclasses.fields(cls)
+    )
 
 
 @functools.cache

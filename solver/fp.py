@@ -20,8 +20,9 @@ form (``solver.relaxation``); if its minimizer meets Llewellyn it is the answer,
 set is predicted and Newton's method solves the KKT conditions on it (``solver.kkt``); the
 multipliers' signs and an exact check of every constraint on the whole band confirm it or
 change the active set; CasADi's SQP (then IPOPT) with exact cutting planes is the fallback.
-The converged point then takes ``kkt.canonical``'s step (36-bit rounding, one Newton step):
-the bits do not depend on the start. Gains are moved inside the algebraic bounds by 1e-12
+The converged point then takes ``kkt.canonical``'s step (36-bit rounding, one Newton step;
+16 bits and two steps on the flat active sets near Nyquist, where Newton fixes Kfp only to
+~1e-9): the bits do not depend on the start. Gains are moved inside the algebraic bounds by 1e-12
 relative, certified exactly (``models.llewellyn_certificate``) and w_c is the first root above
 the band. Solved cases are memoized per thread, keyed on the request (context and s).
 """
@@ -49,7 +50,7 @@ from ..models.llewellyn_poly import (
 from . import kkt, nlp
 from ._llewellyn_jets import JETS
 from .options import Band, Requirements, Weights
-from .relaxation import RelaxationResult, relax
+from .relaxation import RelaxationResult, relax, relax_batch
 
 __all__ = [
     "BFP_FLOOR",
@@ -62,6 +63,7 @@ __all__ = [
     "clear_cache",
     "figures",
     "relax_case",
+    "relax_cases",
     "solve_case",
 ]
 
@@ -71,6 +73,7 @@ FloatArray = NDArray[np.float64]
 #: decades above the rounding bound of the certificate (64·2⁻⁵² ≈ 1.4e-14), so certified gains
 #: are decided, and costs at most ~1e-8 of the objective (measured against ε = 1e-11).
 LLEWELLYN_EPS = 1e-9
+# Not factored: constants alike in shape only (a test's table has the same layout).
 #: Lower bounds of the gains where no requirement sets one (N/m, N·s/m, m/(N·s)).
 KFP_FLOOR = 1e-6
 BFP_FLOOR = 1e-6
@@ -83,6 +86,9 @@ TIE_WEIGHT = 1e-9
 CHECK_TOL = 1e-9
 #: Active-set changes tried on the Newton path before the SQP fallback.
 MAX_ROUNDS = 6
+#: Newton's relative step accepted as converged where its steps stall above 1e-12 (the
+#: SQP's point polished, when the strict polish failed).
+STALL_TOL = 1e-8
 #: Cutting-plane rounds of the SQP fallback.
 MAX_SQP_ROUNDS = 8
 #: Relative step by which returned gains are moved inside the algebraic bounds, so that
@@ -349,6 +355,36 @@ def relax_case(ctx: Context, s: float) -> RelaxationResult:
     )
 
 
+def relax_cases(ctxs: list[Context], s: list[float]) -> list[RelaxationResult]:
+    """``relax_case`` of many cases of contexts sharing plant, band and margin, at once."""
+    ctx = ctxs[0]
+    c = ctx.consts()
+    one = all(x is ctx for x in ctxs)  # a sweep: one context
+    w = np.array([x.solve_weights() for x in ([ctx] if one else ctxs)]).reshape(-1, 3)
+    ss = np.array(s, dtype=np.float64)
+    rb = relax_batch(
+        w[:, 0] * ss,
+        w[:, 1] / c.bv,
+        w[:, 2] / c.bv,
+        c.margin,
+        c.te,
+        c.bv,
+        c.kfp_max,
+        c.bfp_max,
+        np.array([x.k_lo(v) for x, v in zip(ctxs, s, strict=True)]),
+        BFP_FLOOR,
+        ctx.g_lo() if one else np.array([x.g_lo() for x in ctxs]),
+        G_CEIL,
+    )
+    cols = (rb.value.tolist(), rb.kfp.tolist(), rb.bfp.tolist(), rb.g.tolist())
+    return [
+        RelaxationResult(st, v, k, b, g, ba, ga, ka)
+        for st, v, k, b, g, ba, ga, ka in zip(
+            rb.status, *cols, rb.bfp_at, rb.g_at, rb.kfp_at, strict=True
+        )
+    ]
+
+
 def case_data(ctx: Context, s: float, j0: float) -> kkt.CaseData:
     """The per-case data of the KKT system (weights in the engine's units, bounds)."""
     bv = ctx.plant.bv
@@ -427,12 +463,13 @@ def worst_llewellyn(
     return best
 
 
-def _algebraic_worst(
-    c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float
-) -> tuple[float, int]:
-    """(relative value, kind) of the most violated algebraic constraint."""
+def algebraic_margins(
+    c: kkt.Consts, d: kkt.CaseData, kfp: Any, bfp: Any, g: Any
+) -> tuple[Any, ...]:
+    """The relative margins of the algebraic constraints, in ``kkt.ALGEBRAIC``'s order
+    (floats, or arrays of a batch: the same operations)."""
     h = 0.5 * c.te * kfp
-    vals = (
+    return (
         (c.margin - g * (h + bfp)) / c.margin,
         (bfp + c.bv - h) / (bfp + c.bv + h),
         (c.kfp_max - kfp) / c.kfp_max,
@@ -442,6 +479,13 @@ def _algebraic_worst(
         (g - d.g_lo) / g,
         (d.g_hi - g) / d.g_hi,
     )
+
+
+def _algebraic_worst(
+    c: kkt.Consts, d: kkt.CaseData, kfp: float, bfp: float, g: float
+) -> tuple[float, int]:
+    """(relative value, kind) of the most violated algebraic constraint."""
+    vals = algebraic_margins(c, d, kfp, bfp, g)
     j = min(range(8), key=lambda i: vals[i])
     return vals[j], kkt.ALGEBRAIC[j]
 
@@ -474,11 +518,7 @@ class _Attempt:
 
 
 def _assemble(
-    x: tuple[float, float, float],
-    kinds: tuple[int, ...],
-    vs: dict[int, float],
-    c: kkt.Consts,
-    d: kkt.CaseData,
+    x: tuple[float, float, float], kinds: tuple[int, ...], vs: dict[int, float]
 ) -> list[float]:
     """z at gains x: zero multipliers (Newton's first step estimates them), tangency points."""
     tang = [vs[j] for j, kind in enumerate(kinds) if kind in kkt.TANGENT]
@@ -500,21 +540,22 @@ def active_set_newton(
     max_rounds: int = MAX_ROUNDS,
     converged: bool = False,
     iterations: int = 0,
+    tol: float = 1e-12,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
     With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
-    only checked. Returns the converged, checked KKT point, or None (the caller falls back to
-    the SQP).
+    only checked. ``tol`` is Newton's relative step at convergence. Returns the converged,
+    checked KKT point, or None (the caller falls back to the SQP).
     """
-    z = _assemble(x0, kinds, vs, c, d) if z0 is None else list(z0)
+    z = _assemble(x0, kinds, vs) if z0 is None else list(z0)
     fresh = z0 is None
     for rounds in range(1, max_rounds + 1):
         if converged and rounds == 1:
             ok = True
         else:
             z, ok, its = kkt.newton(
-                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh
+                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh, tol=tol
             )
             iterations += its
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
@@ -526,7 +567,7 @@ def active_set_newton(
             j = min(range(len(mus)), key=lambda i: mus[i])
             if mus[j] < -CHECK_TOL:
                 kinds, vs, mus = _drop(kinds, vs, mus, j)
-                z = _assemble((k, b, g), kinds, vs, c, d)
+                z = _assemble((k, b, g), kinds, vs)
                 fresh = True
                 continue
         ra, ka = _algebraic_worst(c, d, k, b, g)
@@ -548,7 +589,7 @@ def active_set_newton(
         kinds = (*kinds, add)
         if add in kkt.TANGENT:
             vs[len(kinds) - 1] = v
-        z = _assemble((k, b, g), kinds, vs, c, d)
+        z = _assemble((k, b, g), kinds, vs)
         fresh = True
     return None
 
@@ -680,7 +721,9 @@ def _reduced_newton(
     return [k, b, g, mu_gn, mu_psi], it
 
 
-def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None:
+def _damped_newton(
+    c: kkt.Consts, d: kkt.CaseData, k0: float, tol: float = 1e-12
+) -> _Attempt | None:
     """Newton on {Bfp at Bfp_max, ψ_3 = 0 at the band's top}: bands close to Nyquist.
 
     There C1 and C3 fail at the top unless Bfp is at its bound and g is small; the optimum
@@ -708,7 +751,7 @@ def _damped_newton(c: kkt.Consts, d: kkt.CaseData, k0: float) -> _Attempt | None
             break
     else:
         return None
-    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d)
+    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d, tol=tol)
 
 
 def _high_damping_newton(
@@ -845,18 +888,26 @@ def _sqp(
             continue
         kinds, vs = _sqp_kinds(r, y, lbx, ubx, slots, k, c)
         att = _polish(x, kinds, vs, c, d)
+        if att is None:
+            # Where the KKT point fixes a gain only to the rounding of its evaluation (Kfp
+            # of {Bfp_max, C3 at the top} near Nyquist: J is flat in it), Newton's steps stall
+            # at that level above 1e-12; accepted at STALL_TOL (the checks and the exact
+            # certificate decide as everywhere). Only a search that failed comes here.
+            att = _polish(x, kinds, vs, c, d, tol=STALL_TOL)
         if att is not None:
             att.iterations += iterations
         return att, engine, status, iterations
     return None, engine, status, iterations
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def _polish(
     x: tuple[float, float, float],
     kinds: tuple[int, ...],
     vs: dict[int, float],
     c: kkt.Consts,
     d: kkt.CaseData,
+    tol: float = 1e-12,
 ) -> _Attempt | None:
     """Newton from the NLP's point on its active set, else on its subsets (largest first).
 
@@ -866,14 +917,14 @@ def _polish(
     subset whose KKT point passes ``active_set_newton``'s checks (multipliers' signs, every
     constraint on the whole band) is the answer; the order is fixed, so it depends on the case.
     """
-    att = active_set_newton(x, kinds, vs, c, d)
+    att = active_set_newton(x, kinds, vs, c, d, tol=tol)
     if att is not None or len(kinds) < 2:
         return att
     for n in range(min(len(kinds) - 1, 3), 0, -1):
         for sub in itertools.combinations(range(len(kinds)), n):
             sk = tuple(kinds[j] for j in sub)
             svs = {i: vs[j] for i, j in enumerate(sub) if j in vs}
-            att = active_set_newton(x, sk, svs, c, d)
+            att = active_set_newton(x, sk, svs, c, d, tol=tol)
             if att is not None:
                 return att
     return None
@@ -988,6 +1039,20 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     if ℓ > 0 at 0 and vanishes at u* > 0, den ≥ min((a0·h·G/2)², (u*/2)·E²) (ℓ ≥ a0·h·G/2
     below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
     """
+    tol, e, k, ka, ahg, den_abs = den_terms(c, kfp, bfp, g)
+    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
+    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
+        low = min(v * v for v, _ in ends)
+    elif ahg > 0.0 and k < 0.0:
+        low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
+    else:
+        return False
+    return bool(low > 4.0 * tol * den_abs)
+
+
+def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
+    """(tol, E, K, |K|-bound, a0·h·G, the rounding bound of den at u_hi) of ``pole_free``
+    (floats, or arrays of a batch: the same operations)."""
     h = 0.5 * kfp * c.te
     big_g = g + c.r
     ll = 1.0 + bfp * big_g
@@ -996,16 +1061,9 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
     abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
     k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
-    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
-    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
-        low = min(v * v for v, _ in ends)
-    elif ahg > 0.0 and k < 0.0:
-        low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
-    else:
-        return False
     u = c.u_hi
     den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
-    return low > 4.0 * tol * den_abs
+    return tol, e, k, ka, ahg, den_abs
 
 
 def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
@@ -1072,6 +1130,8 @@ def certify(
             status="infeasible",
             relaxed_bound=relaxed,
             reason="certification",
+            kinds=att.kinds,  # the KKT point that failed: a sweep's path goes through it
+            z=z,
             iterations=att.iterations,
             rounds=att.rounds,
             nlp=engine,
@@ -1102,6 +1162,7 @@ def certify(
     )
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def solve_case(
     ctx: Context,
     s: float,
@@ -1161,6 +1222,9 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         att = _damped_newton(c, d, x0[0])
     if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
         att = _high_damping_newton(c, d, x0, kinds, vs)
+    if att is None and not ok:
+        # {Bfp_max, C3 at the top} again, accepted where Newton stalls (``STALL_TOL``).
+        att = _damped_newton(c, d, x0[0], tol=STALL_TOL)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:
