@@ -21,13 +21,17 @@ the same operations), so a case solved alone or in a sweep gets the same bits.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
+from threadpoolctl import ThreadpoolController
 
 from ..models import Plant
 
@@ -37,6 +41,7 @@ __all__ = [
     "SipProblem",
     "SipResult",
     "normalized_conditions",
+    "one_blas_thread",
     "solve_sip",
 ]
 
@@ -53,6 +58,37 @@ SLSQP_ITER = 200
 SLSQP_FTOL = 1e-12
 #: Log-step of the central differences of the conditions.
 _FD = 1e-6
+
+
+# -- one BLAS thread --------------------------------------------------------------------------
+# SLSQP's linear algebra goes through OpenBLAS, whose kernels split their sums differently with
+# one thread and with two: the same problem gave gains ~1e-9 apart. Every solve here runs with
+# one BLAS thread, so an answer is a function of the problem alone (the service's workers and a
+# library user on any machine get the same bits). Process-wide: a count of the solves inside
+# restores the thread count only when the last one leaves.
+_blas_lock = threading.Lock()
+_blas_users = 0
+_blas_saved: list[Any] = []
+_controller: ThreadpoolController | None = None
+
+
+@contextlib.contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """Run the block with one BLAS thread (restored on leaving; re-entrant, thread-safe)."""
+    global _blas_users, _controller
+    with _blas_lock:
+        if _blas_users == 0:
+            if _controller is None:
+                _controller = ThreadpoolController()
+            _blas_saved.append(_controller.limit(limits=1, user_api="blas"))
+        _blas_users += 1
+    try:
+        yield
+    finally:
+        with _blas_lock:
+            _blas_users -= 1
+            if _blas_users == 0:
+                _blas_saved.pop().restore_original_limits()
 
 
 # Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
@@ -295,6 +331,19 @@ def solve_sip(
     -------
     SipResult
     """
+    with one_blas_thread():
+        return _solve_sip(pb, plants, oracle, x0, rho, cuts, pole_plants)
+
+
+def _solve_sip(
+    pb: SipProblem,
+    plants: Sequence[Plant],
+    oracle: Oracle,
+    x0: tuple[float, float, float],
+    rho: float,
+    cuts: list[list[float]] | None,
+    pole_plants: Sequence[Plant],
+) -> SipResult:
     cut_w = [list(c) for c in (cuts or [])][: len(plants)]
     while len(cut_w) < len(plants):
         cut_w.append(_grid(pb.w_min, pb.w_max, GRID0))
@@ -379,7 +428,15 @@ def spectral_radius(
     """The largest |pole| of the two-port (``models.twoport_stability``'s N(z)), in floats.
 
     A model for the NLP's constraint; stability is proven by ``models.twoport_stability``.
+    The roots' eigenvalue problem runs with one BLAS thread (``one_blas_thread``).
     """
+    with one_blas_thread():
+        return _spectral_radius(kfp, bfp, g, plant, delay, damping)
+
+
+def _spectral_radius(
+    kfp: float, bfp: float, g: float, plant: Plant, delay: int, damping: float
+) -> float:
     dl = math.exp(-plant.bv * plant.te / plant.mv)
     beta = -math.expm1(-plant.bv * plant.te / plant.mv) / plant.bv
     h = 0.5 * kfp * plant.te
@@ -403,7 +460,7 @@ POLE_MARGIN = 1e-3
 
 def _poles(pb: SipProblem, k: float, bf: float, g: float, plants: Sequence[Plant]) -> FloatArray:
     return np.array(
-        [1.0 - POLE_MARGIN - spectral_radius(k, bf, g, p, pb.delay, pb.damping) for p in plants]
+        [1.0 - POLE_MARGIN - _spectral_radius(k, bf, g, p, pb.delay, pb.damping) for p in plants]
     )
 
 

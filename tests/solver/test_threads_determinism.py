@@ -1,13 +1,12 @@
 """One question, one answer across BLAS thread counts: the service's workers run with one
 thread per numerical library (app/workers.py), a library user with the machine's default.
 
-The finite-plant engine (solver/sip.py: delay, operator damping, robust tuning) gives gains
-that differ in their last digits between one and two OpenBLAS threads (measured on this
-2-core machine, kc 2.4, af 6e6, ad 5e4: Kfp 197.2014193529152 against 197.20141951381993 with
-plant.delay 1; 126.08492806760655 against 126.08492840196357 with operator_damping 0.5; about
-1e-9 relative), so a remote result is not the local one. The nominal engine is invariant.
-Marked xfail (strict) until the engine is made thread-invariant: it then passes, and the
-marker must go.
+The finite-plant engine (solver/sip.py: delay, operator damping, robust tuning) gave gains
+that differed in their last digits between one and two OpenBLAS threads (kc 2.4, af 6e6,
+ad 5e4: Kfp 197.2014193529152 against 197.20141951381993 with plant.delay 1, about 1e-9
+relative: SLSQP's BLAS kernels sum in another order with two threads), so a remote result was
+not the local one. Its solves now run with one BLAS thread (``sip.one_blas_thread``); the
+robust tuning goes through the same engine and is checked too.
 """
 
 from __future__ import annotations
@@ -20,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
+from bilatune.solver import sip
 
 ROOT = Path(__file__).resolve().parents[2]
 THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -49,13 +50,27 @@ def test_the_nominal_engine_is_thread_invariant() -> None:
     assert _gains(1, {}) == _gains(2, {})
 
 
-@pytest.mark.xfail(
-    strict=True, reason="solver/sip.py's gains depend on the BLAS thread count (~1e-9)"
-)
 @pytest.mark.parametrize(
     "options",
-    [{"plant": {"delay": 1}}, {"operator_damping": 0.5}],
-    ids=["delay", "operator_damping"],
+    [
+        {"plant": {"delay": 1}},
+        {"operator_damping": 0.5},
+        {"uncertainty": {"mv": [0.32, 0.48], "bv": [0.08, 0.12]}},
+    ],
+    ids=["delay", "operator_damping", "uncertainty"],
 )
 def test_the_finite_plant_engine_is_thread_invariant(options: dict[str, Any]) -> None:
     assert _gains(1, options) == _gains(2, options)
+
+
+def test_one_blas_thread_restores_the_thread_count() -> None:
+    from threadpoolctl import threadpool_info
+
+    before = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    with sip.one_blas_thread():
+        with sip.one_blas_thread():  # re-entrant: the inner exit keeps one thread
+            pass
+        inside = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    after = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    assert inside and all(n == 1 for n in inside)
+    assert after == before
