@@ -61,6 +61,7 @@ from .llewellyn_poly import (
     llewellyn_coefficients,
 )
 from .plant import MAX_DELAY, Plant, resolve_plant
+from .robust_float import NEG, POS, box_signs
 
 __all__ = [
     "FP_PARAMETERS",
@@ -840,6 +841,10 @@ def robust_certificate(
         i, w, v, rel = _scan(k, b, gg, gn, pp, lo_w, hi_w, nd, bo)
         if rel < worst_rel:
             worst_rel, worst = rel, _point(pp, w, i, v)
+    if nd == 0 and bo == 0.0:
+        return _batched_branch_and_bound(
+            k, b, gg, full, (lo_w, hi_w), max_boxes, method, worst, cert_of, gn
+        )
     # Each box carries the conditions already proven on a box containing it (they hold on
     # every sub-box: a subset of plants and of the u-interval).
     queue: list[tuple[dict[str, tuple[float, float]], frozenset[int]]] = [
@@ -898,6 +903,80 @@ def robust_certificate(
             keep = frozenset(done)
             queue.append(({**bx, n: (m, hi)}, keep))
             queue.append(({**bx, n: (lo, m)}, keep))
+    return RobustCertificate(True, method, boxes, worst, None)
+
+
+#: How a box the batched test does not decide is split: halved along every side at least
+#: this fraction as wide (relatively) as its widest.
+SPLIT_RATIO = 0.5
+
+
+def _batched_branch_and_bound(
+    k: float,
+    b: float,
+    g: float,
+    full: dict[str, tuple[float, float]],
+    band: tuple[float, float],
+    max_boxes: int,
+    method: str,
+    worst: dict[str, Any] | None,
+    cert_of: Any,
+    gn: float,
+) -> RobustCertificate:
+    """The branch and bound without delay and damping, a generation of boxes at a time
+    (``models.robust_float``: float64 intervals, outward rounded), in a fixed order."""
+    lo_w, hi_w = band
+    names = FP_PARAMETERS
+    lo = np.array([[full[n][0]] for n in names])
+    hi = np.array([[full[n][1]] for n in names])
+    todo = np.ones((1, 3), dtype=bool)
+    boxes = 0
+    method += "; boxes decided in batches of float64 intervals rounded outward"
+    while lo.shape[1]:
+        room = max_boxes - boxes
+        if room <= 0:
+            return RobustCertificate(
+                None, method + f"; undecided after {boxes} boxes", boxes, worst, None
+            )
+        over = lo.shape[1] > room
+        if over:
+            lo, hi, todo = lo[:, :room], hi[:, :room], todo[:room]
+        boxes += lo.shape[1]
+        signs = box_signs(k, b, g, lo, hi, todo, lo_w, hi_w)
+        for j in np.flatnonzero((signs == NEG).any(axis=1)):
+            # Negative at some u for every plant of the box: its centre is a candidate.
+            pp, cc = cert_of({n: 0.5 * (lo[i, j] + hi[i, j]) for i, n in enumerate(names)})
+            if not cc.certified:
+                ce = _counterexample(k, b, g, gn, pp, cc, lo_w, hi_w, 0, 0.0)
+                if ce is not None:
+                    return RobustCertificate(False, method, boxes, ce, ce)
+        open_ = np.flatnonzero((signs != POS).any(axis=1))
+        if over or open_.size == 0:
+            if open_.size == 0 and not over:
+                break
+            return RobustCertificate(
+                None, method + f"; undecided after {boxes} boxes", boxes, worst, None
+            )
+        lo, hi = lo[:, open_], hi[:, open_]
+        todo = signs[open_] != POS
+        rel = (hi - lo) / np.maximum(np.abs(lo), 1e-300)
+        widest = rel.max(axis=0)
+        if (widest <= 1e-12).any():
+            return RobustCertificate(
+                None, method + "; undecided: a box shrank to a point", boxes, worst, None
+            )
+        cut = rel >= SPLIT_RATIO * widest  # (3, nbox): the sides each box is halved along
+        for i in range(3):
+            m = 0.5 * (lo[i] + hi[i])
+            c = cut[i]
+            lo = np.concatenate([lo, lo[:, c]], axis=1)
+            hi = np.concatenate([hi, hi[:, c]], axis=1)
+            n0 = c.size
+            idx = np.flatnonzero(c)
+            hi[i, idx] = m[idx]
+            lo[i, n0 : n0 + idx.size] = m[idx]
+            todo = np.concatenate([todo, todo[c]])
+            cut = np.concatenate([cut, cut[:, c]], axis=1)
     return RobustCertificate(True, method, boxes, worst, None)
 
 
