@@ -909,6 +909,8 @@ def robust_certificate(
 #: How a box the batched test does not decide is split: halved along every side at least
 #: this fraction as wide (relatively) as its widest.
 SPLIT_RATIO = 0.5
+#: Halvings of the next generation where a generation decided none of its boxes.
+SPLIT_TWICE = 2
 
 
 def _batched_branch_and_bound(
@@ -966,18 +968,27 @@ def _batched_branch_and_bound(
                 None, method + "; undecided: a box shrank to a point", boxes, worst, None
             )
         cut = rel >= SPLIT_RATIO * widest  # (3, nbox): the sides each box is halved along
-        for i in range(3):
-            m = 0.5 * (lo[i] + hi[i])
-            c = cut[i]
-            lo = np.concatenate([lo, lo[:, c]], axis=1)
-            hi = np.concatenate([hi, hi[:, c]], axis=1)
-            n0 = c.size
-            idx = np.flatnonzero(c)
-            hi[i, idx] = m[idx]
-            lo[i, n0 : n0 + idx.size] = m[idx]
-            todo = np.concatenate([todo, todo[c]])
-            cut = np.concatenate([cut, cut[:, c]], axis=1)
+        # Where no box of a generation was decided, the next is split twice as finely: fewer
+        # generations (each costs about the same, whatever its size).
+        for _ in range(SPLIT_TWICE if open_.size == signs.shape[0] else 1):
+            lo, hi, todo, cut = _halve(lo, hi, todo, cut)
     return RobustCertificate(True, method, boxes, worst, None)
+
+
+def _halve(lo: Any, hi: Any, todo: Any, cut: Any) -> tuple[Any, Any, Any, Any]:
+    """Each box (columns of ``lo``, ``hi``) halved along the sides ``cut`` marks."""
+    for i in range(3):
+        m = 0.5 * (lo[i] + hi[i])
+        c = cut[i]
+        idx = np.flatnonzero(c)
+        n0 = c.size
+        lo = np.concatenate([lo, lo[:, idx]], axis=1)
+        hi = np.concatenate([hi, hi[:, idx]], axis=1)
+        hi[i, idx] = m[idx]
+        lo[i, n0:] = m[idx]
+        todo = np.concatenate([todo, todo[idx]])
+        cut = np.concatenate([cut, cut[:, idx]], axis=1)
+    return lo, hi, todo, cut
 
 
 def _counterexample(

@@ -33,8 +33,9 @@ FloatArray = NDArray[np.float64]
 POS, NEG, UNKNOWN = 1, -1, 0
 #: Relative widening of a libm result (expm1, tan): 2⁻⁴⁰ ≈ 8,000 ulps.
 LIBM_WIDEN = 2.0**-40
-#: Rounds of u-interval halving per polynomial and box (1 + 2 + 4 + 8 = 15 pieces at most,
-#: the Arb path's budget of 16).
+#: Pieces of the band's u-interval one polynomial on one box may be tested on (the Arb path's
+#: budget), and the halvings of a piece (depth).
+U_PIECES = 16
 U_ROUNDS = 8
 #: Coefficients of every sign polynomial here (q1, q2 of degree 2 are elevated to r3's 3).
 _N = 4
@@ -267,9 +268,16 @@ def bernstein_bounds(
     ``polys``: (5, nbox, 3, 4) jets of the coefficients (rows, boxes, conditions, ascending).
     """
     m_lo, m_hi = _bernstein_map(a, b)
-    m = Iv(m_lo[None], m_hi[None])  # (1, npiece, i, j)
-    c = Iv(polys.lo[:, which, cond][:, :, None, :], polys.hi[:, which, cond][:, :, None, :])
-    bs = _sum_last(m * c)  # (5, npiece, i)
+    m_lo, m_hi = m_lo[None], m_hi[None]  # (1, npiece, i, j), every entry ≥ 0
+    c_lo = polys.lo[:, which, cond][:, :, None, :]
+    c_hi = polys.hi[:, which, cond][:, :, None, :]
+    # M ≥ 0: each bound of M·c takes the M bound that moves it outward.
+    bs = _sum_last(
+        Iv(
+            _dn(np.where(c_lo >= 0.0, m_lo, m_hi) * c_lo),
+            _up(np.where(c_hi >= 0.0, m_hi, m_lo) * c_hi),
+        )
+    )  # (5, npiece, i)
     naive = bs[0]
     mvf = bs[1]
     for ll, dv in enumerate(devs):
@@ -340,16 +348,19 @@ def box_signs(
         boxes_, conds = np.nonzero(todo)
         a, b = u_lo[boxes_], u_hi[boxes_]
         item = np.arange(boxes_.size)
+        used = np.ones(boxes_.size, dtype=np.int64)  # pieces tested per item
         neg = np.zeros(boxes_.size, dtype=bool)
         unknown = np.zeros(boxes_.size, dtype=bool)
-        for rnd in range(U_ROUNDS):
+        for _ in range(U_ROUNDS):
             s = _piece_signs(polys, devs, boxes_[item], conds[item], a, b)
             neg[item[s == NEG]] = True
             pend = (s == UNKNOWN) & ~neg[item]
+            # An item whose next halving would pass its budget of pieces stays undecided.
+            used += 2 * np.bincount(item[pend], minlength=boxes_.size)
+            over = used > U_PIECES
+            unknown |= over & np.isin(np.arange(boxes_.size), item[pend])
+            pend &= ~over[item]
             if not pend.any():
-                break
-            if rnd == U_ROUNDS - 1:
-                unknown[item[pend]] = True
                 break
             # Halve the undecided pieces: geometrically across decades, else linearly.
             a_u, b_u, it = a[pend], b[pend], item[pend]
@@ -358,5 +369,7 @@ def box_signs(
             a = np.concatenate([a_u, m])
             b = np.concatenate([m, b_u])
             item = np.concatenate([it, it])
+        else:
+            unknown[item] = True
         out[boxes_, conds] = np.where(neg, NEG, np.where(unknown, UNKNOWN, POS))
     return out

@@ -311,11 +311,13 @@ def _solution(
     rounds: int,
     box: Box = (),
     nlp: str = "slsqp",
+    stable: bool | None = None,
 ) -> FPSolution:
     """The engine's solution form of proven gains: certificate, w_c, minima, figures.
 
     ``box``: the plants the algebraic bounds and the two-port's stability are proven for (the
-    nominal plant only when empty).
+    nominal plant only when empty); ``stable`` True: that stability is already proven for
+    these gains (not proven again).
     """
     ctx = gc.ctx
     kfp, bfp, g = res.x
@@ -326,7 +328,7 @@ def _solution(
     # Llewellyn's conditions prove absolute stability of a stable two-port only: its poles,
     # for the nominal plant and every plant of the box (delay can move them out).
     ivs = {n: (lo, hi) for n, lo, hi in box}
-    if twoport_stable(kfp, bfp, g, ctx.plant, ivs, gc.delay, gc.damping) is not True:
+    if not stable and twoport_stable(kfp, bfp, g, ctx.plant, ivs, gc.delay, gc.damping) is not True:
         return FPSolution(status="infeasible", reason="twoport", nlp=nlp)
     active = _active(pb, res.x, plants)
     return FPSolution(
@@ -441,7 +443,8 @@ def _nominal(gc: GeneralCase, s: float) -> FPSolution:
     bounds = algebraic_bounds(ctx.plant, ())
     pb = problem(gc, s, bounds)
     res = solve_sip(pb, [ctx.plant], _oracle(gc), _start(gc, s, bounds))
-    if res.ok and not _stable(gc, res.x, ()):
+    stable = res.ok and _stable(gc, res.x, ())
+    if res.ok and not stable:
         # Gains meeting the conditions on the band leave the two-port unstable: hold its
         # poles inside the circle too.
         res = solve_sip(pb, [ctx.plant], _oracle(gc), res.x, pole_plants=[ctx.plant])
@@ -453,7 +456,7 @@ def _nominal(gc: GeneralCase, s: float) -> FPSolution:
             iterations=res.iterations,
             return_status=res.status,
         )
-    return _solution(gc, s, res, [ctx.plant], res.rounds)
+    return _solution(gc, s, res, [ctx.plant], res.rounds, stable=stable)
 
 
 def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
@@ -494,8 +497,12 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
             if not res.ok and rnd == 1 and x == x0:
                 # A local search: from the engine's generic start instead of the nominal gains.
                 res = solve_sip(pb, plist, oracle, _clip(pb, _start(gc, s, bounds)), cuts=cuts)
-            if res.ok and not _stable(gc, res.x, box):
-                res = solve_sip(pb, plist, oracle, res.x, cuts=res.cuts, pole_plants=plist)
+            stable: bool | None = None  # proven for res.x when True
+            if res.ok:
+                stable = _stable(gc, res.x, box)
+                if not stable:
+                    res = solve_sip(pb, plist, oracle, res.x, cuts=res.cuts, pole_plants=plist)
+                    stable = None
             its += res.iterations
             if not res.ok:
                 reason = "robust_nlp"
@@ -503,7 +510,7 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
             cert = robust_certificate(*res.x, gc)
             last_cert = cert
             if cert.certified is True:
-                sol = _solution(gc, s, res, plist, rnd, box)
+                sol = _solution(gc, s, res, plist, rnd, box, stable=stable)
                 if sol.status != "optimal":
                     reason = sol.reason
                     break
