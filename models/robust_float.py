@@ -99,46 +99,60 @@ def _cat(parts: list[Iv]) -> Iv:
     return Iv(np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts]))
 
 
+#: Rows of a jet's product: values and centres multiply alike; then x0·∂y and y0·∂x, the two
+#: jets' rows stacked (x: 0-4, y: 5-9).
+_ROWS_A = np.array([0, 1, 0, 0, 0, 5, 5, 5])
+_ROWS_B = np.array([5, 6, 7, 8, 9, 2, 3, 4])
+
+
+def _round(a: FloatArray) -> FloatArray:
+    """(2, ...) [lo, hi] bounds moved one ulp outward, in place."""
+    a[0] = _dn(a[0])
+    a[1] = _up(a[1])
+    return a
+
+
 class _Jet:
     """Rows: 0 the value over the box, 1 the value at its centre, 2-4 the gradient in x over
-    the box (forward differentiation: + − × only), each row an interval over the boxes."""
+    the box (forward differentiation: + − × only); ``a`` (2, 5, nbox): lower, upper bounds."""
 
-    __slots__ = ("iv",)
+    __slots__ = ("a",)
 
-    def __init__(self, iv: Iv) -> None:
-        self.iv = iv
+    def __init__(self, a: FloatArray) -> None:
+        self.a = a
 
     def __add__(self, o: Any) -> _Jet:
         if isinstance(o, _Jet):
-            return _Jet(self.iv + o.iv)
-        return _Jet(_cat([self.iv[0:2] + o, self.iv[2:]]))
+            return _Jet(_round(self.a + o.a))
+        a = self.a.copy()
+        a[:, 0:2] += o
+        a[:, 0:2] = _round(a[:, 0:2])
+        return _Jet(a)
 
     __radd__ = __add__
 
     def __sub__(self, o: Any) -> _Jet:
         if isinstance(o, _Jet):
-            return _Jet(self.iv - o.iv)
-        return _Jet(_cat([self.iv[0:2] - o, self.iv[2:]]))
+            return _Jet(_round(self.a - o.a[::-1]))
+        return self + (-o)  # a float's negation is exact
 
     def __rsub__(self, o: Any) -> _Jet:
-        return _Jet(_cat([o - self.iv[0:2], -self.iv[2:]]))
+        return _Jet(-self.a[::-1]) + o
 
     def __mul__(self, o: Any) -> _Jet:
         if not isinstance(o, _Jet):
-            return _Jet(self.iv * o)
-        x, y = self.iv, o.iv
-        x0, y0 = x[0:1], y[0:1]
-        # One product of stacked rows: values, centres, then x0·∂y and y0·∂x.
-        a = Iv(
-            np.concatenate([x.lo[0:2], np.repeat(x0.lo, 3, 0), np.repeat(y0.lo, 3, 0)]),
-            np.concatenate([x.hi[0:2], np.repeat(x0.hi, 3, 0), np.repeat(y0.hi, 3, 0)]),
-        )
-        b = Iv(
-            np.concatenate([y.lo[0:2], y.lo[2:], x.lo[2:]]),
-            np.concatenate([y.hi[0:2], y.hi[2:], x.hi[2:]]),
-        )
-        p = a * b
-        return _Jet(_cat([p[0:2], p[2:5] + p[5:8]]))
+            a = self.a * o
+            return _Jet(_round(a[::-1].copy() if o < 0 else a))
+        st = np.concatenate([self.a, o.a], axis=1)  # (2, 10, nbox)
+        x, y = st[:, _ROWS_A], st[:, _ROWS_B]
+        p = x[:, None] * y[None, :]  # (2, 2, 8, nbox): the four products of the bounds
+        lo = _dn(p.min(axis=(0, 1)))
+        hi = _up(p.max(axis=(0, 1)))
+        out = np.empty_like(self.a)
+        out[0, 0:2], out[1, 0:2] = lo[0:2], hi[0:2]
+        out[0, 2:] = _dn(lo[2:5] + lo[5:8])
+        out[1, 2:] = _up(hi[2:5] + hi[5:8])
+        return _Jet(out)
 
     __rmul__ = __mul__
 
@@ -172,11 +186,13 @@ def _x_box(
 
 def _jets(xs: list[Iv], centres: list[FloatArray]) -> list[_Jet]:
     n = xs[0].lo.shape[0]
-    zero, one = np.zeros(n), np.ones(n)
     out = []
     for i, (x, c) in enumerate(zip(xs, centres, strict=True)):
-        d = [one if j == i else zero for j in range(3)]
-        out.append(_Jet(Iv(np.stack([x.lo, c, *d]), np.stack([x.hi, c, *d]))))
+        a = np.zeros((2, 5, n))
+        a[:, 0] = x.lo, x.hi
+        a[:, 1] = c
+        a[:, 2 + i] = 1.0
+        out.append(_Jet(a))
     return out
 
 
@@ -201,17 +217,14 @@ def coefficients(kfp: float, bfp: float, g: float, lo: FloatArray, hi: FloatArra
     xs, centres, devs = _x_box(kfp, lo, hi)
     a0, r, h = _jets(xs, centres)
     co = llewellyn_coefficients(a0, r, bfp, h, g)
-    polys = []
-    for name in ("q1", "q2", "r3"):
-        cs = [c if isinstance(c, _Jet) else None for c in co[name]]
-        if any(c is None for c in cs):  # pragma: no cover - each coefficient depends on x
-            raise ArithmeticError("a sign coefficient did not depend on the plant")
-        rows = [c.iv for c in cs if c is not None]
-        zeros = np.zeros_like(rows[0].lo)
-        rows += [Iv(zeros, zeros)] * (_N - len(rows))
-        polys.append(Iv(np.stack([x.lo for x in rows], -1), np.stack([x.hi for x in rows], -1)))
+    out = np.zeros((2, 5, lo.shape[1], 3, _N))
+    for i, name in enumerate(("q1", "q2", "r3")):
+        for j, c in enumerate(co[name]):
+            if not isinstance(c, _Jet):  # pragma: no cover - each coefficient depends on x
+                raise ArithmeticError("a sign coefficient did not depend on the plant")
+            out[:, :, :, i, j] = c.a
     # (5 rows, nbox, 3 conditions, 4 coefficients)
-    both = Iv(np.stack([p.lo for p in polys], 2), np.stack([p.hi for p in polys], 2))
+    both = Iv(out[0], out[1])
     return both, devs
 
 
@@ -229,7 +242,7 @@ _W = np.array(
         for i in range(_N)
     ]
 )
-#: Roundings of one entry of the Bernstein map: W (1), a^(j−k) and w^k (≤ 3 each), their
+#: Roundings of one entry of the Bernstein map: W (2), a^(j−k) and w^k (≤ 3 each), their
 #: product (2) and the sum over k (3); γ of twice that covers it.
 _GAMMA = 24 * 2.0**-53
 

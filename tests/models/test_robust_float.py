@@ -118,3 +118,21 @@ def test_bernstein_bounds_of_a_point_are_tight_enclosures(fine_arb: object) -> N
             val = sum((cf * arb(u) ** k for k, cf in enumerate(signs[cond])), arb(0))
             assert (blo[0] <= float(val.lower())).all() and (float(val.upper()) <= bhi[0]).all()
             assert (bhi[0] - blo[0] <= 1e-9 * abs(float(val.mid())) + 1e-300).all()
+
+
+def test_coefficient_enclosures_contain_the_exact_coefficients(fine_arb: object) -> None:
+    """At point plants, each coefficient's interval (value and centre rows) holds the 200-bit
+    value: every operation's rounding is covered."""
+    rng = np.random.default_rng(17)
+    n = 100
+    p = np.array([0.4, 0.1, 0.005])[:, None] * np.exp(rng.uniform(-0.3, 0.3, (3, n)))
+    k = float(np.exp(rng.uniform(np.log(20.0), np.log(300.0))))
+    b, g = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.05, 0.8))
+    polys, _ = rf.coefficients(k, b, g, p, p)
+    for j in range(n):
+        signs, _ = robust.ball_sign_polynomials(k, b, g, arb(p[0, j]), arb(p[1, j]), arb(p[2, j]))
+        for cond in range(3):
+            for i, c in enumerate(signs[cond]):
+                for row in (0, 1):
+                    assert polys.lo[row, j, cond, i] <= float(c.lower())
+                    assert float(c.upper()) <= polys.hi[row, j, cond, i]
