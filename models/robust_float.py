@@ -134,10 +134,10 @@ class _Jet:
     def __sub__(self, o: Any) -> _Jet:
         if isinstance(o, _Jet):
             return _Jet(_round(self.a - o.a[::-1]))
-        return self + (-o)  # a float's negation is exact
+        return self.__add__(-o)  # a float's negation is exact
 
     def __rsub__(self, o: Any) -> _Jet:
-        return _Jet(-self.a[::-1]) + o
+        return _Jet(-self.a[::-1]).__add__(o)
 
     def __mul__(self, o: Any) -> _Jet:
         if not isinstance(o, _Jet):
