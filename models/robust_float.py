@@ -196,6 +196,13 @@ def _jets(xs: list[Iv], centres: list[FloatArray]) -> list[_Jet]:
     return out
 
 
+def _constant(v: Any, n: int) -> _Jet:
+    """A jet of a float (or one per box): value and centre rows, no gradient."""
+    a = np.zeros((2, 5, n))
+    a[:, 0:2] = v
+    return _Jet(a)
+
+
 def coefficients(kfp: float, bfp: float, g: float, lo: FloatArray, hi: FloatArray) -> Any:
     """Enclosures of q1, q2, r3's coefficients over boxes, and the boxes' deviations in x.
 
@@ -216,7 +223,10 @@ def coefficients(kfp: float, bfp: float, g: float, lo: FloatArray, hi: FloatArra
     """
     xs, centres, devs = _x_box(kfp, lo, hi)
     a0, r, h = _jets(xs, centres)
-    co = llewellyn_coefficients(a0, r, bfp, h, g)
+    # Bfp and g as constant jets: products of the two (1 + Bfp·g) are then rounded outward
+    # too, not in plain floats.
+    b_, g_ = _constant(bfp, lo.shape[1]), _constant(g, lo.shape[1])
+    co = llewellyn_coefficients(a0, r, b_, h, g_)
     out = np.zeros((2, 5, lo.shape[1], 3, _N))
     for i, name in enumerate(("q1", "q2", "r3")):
         for j, c in enumerate(co[name]):
