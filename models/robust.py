@@ -45,6 +45,7 @@ polynomials with them. The two enclosures are intersected.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,6 +73,7 @@ __all__ = [
     "general_ball_polynomials",
     "general_certificate",
     "robust_certificate",
+    "robust_certificates",
 ]
 
 #: The plant parameters the FP two-port depends on: τ1 and τ2 enter the nanotranslator N,
@@ -791,6 +793,70 @@ def robust_certificate(
     -------
     RobustCertificate
     """
+    out = _begin(
+        kfp,
+        bfp,
+        g,
+        plant,
+        box,
+        w_min,
+        w_max,
+        gn=gn,
+        delay=delay,
+        operator_damping=operator_damping,
+        max_boxes=max_boxes,
+    )
+    if isinstance(out, _Search):
+        _run([out])
+        assert out.result is not None
+        return out.result
+    return out
+
+
+def robust_certificates(requests: Sequence[Mapping[str, Any]]) -> list[RobustCertificate]:
+    """``robust_certificate`` of each request (its arguments by name), the branch and bounds
+    of those without delay and damping run together: the same answers, bit for bit, as one
+    by one, in less time (a sweep's cases share each generation's array operations).
+
+    Parameters
+    ----------
+    requests : sequence of mapping
+        Keyword arguments of ``robust_certificate`` (``kfp``, ``bfp``, ``g``, ``plant``,
+        ``box``, ``w_min``, ``w_max`` and the optional ones).
+
+    Returns
+    -------
+    list of RobustCertificate
+        In the requests' order.
+    """
+    started = [_begin(**r) for r in requests]
+    searches = [x for x in started if isinstance(x, _Search)]
+    _run(searches)
+    out = []
+    for x in started:
+        if isinstance(x, _Search):
+            assert x.result is not None
+            out.append(x.result)
+        else:
+            out.append(x)
+    return out
+
+
+def _begin(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None,
+    box: dict[str, tuple[float, float]],
+    w_min: float,
+    w_max: float,
+    *,
+    gn: float = 1.0,
+    delay: int | None = None,
+    operator_damping: float = 0.0,
+    max_boxes: int = MAX_BOXES,
+) -> RobustCertificate | _Search:
+    """``robust_certificate`` up to its batched branch and bound (then a ``_Search``)."""
     p0 = resolve_plant(plant)
     nd, bo = _check(p0.delay if delay is None else delay, operator_damping)
     k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)
@@ -842,9 +908,7 @@ def robust_certificate(
         if rel < worst_rel:
             worst_rel, worst = rel, _point(pp, w, i, v)
     if nd == 0 and bo == 0.0:
-        return _batched_branch_and_bound(
-            k, b, gg, full, (lo_w, hi_w), max_boxes, method, worst, cert_of, gn
-        )
+        return _Search((k, b, gg), full, (lo_w, hi_w), max_boxes, method, worst, cert_of, gn)
     # Each box carries the conditions already proven on a box containing it (they hold on
     # every sub-box: a subset of plants and of the u-interval).
     queue: list[tuple[dict[str, tuple[float, float]], frozenset[int]]] = [
@@ -913,66 +977,112 @@ SPLIT_RATIO = 0.5
 SPLIT_TWICE = 2
 
 
-def _batched_branch_and_bound(
-    k: float,
-    b: float,
-    g: float,
-    full: dict[str, tuple[float, float]],
-    band: tuple[float, float],
-    max_boxes: int,
-    method: str,
-    worst: dict[str, Any] | None,
-    cert_of: Any,
-    gn: float,
-) -> RobustCertificate:
-    """The branch and bound without delay and damping, a generation of boxes at a time
-    (``models.robust_float``: float64 intervals, outward rounded), in a fixed order."""
-    lo_w, hi_w = band
-    names = FP_PARAMETERS
-    lo = np.array([[full[n][0]] for n in names])
-    hi = np.array([[full[n][1]] for n in names])
-    todo = np.ones((1, 3), dtype=bool)
-    boxes = 0
-    method += "; boxes decided in batches of float64 intervals rounded outward"
-    while lo.shape[1]:
-        room = max_boxes - boxes
+class _Search:
+    """One branch and bound without delay and damping, a generation of boxes at a time
+    (``models.robust_float``: float64 intervals, outward rounded), in a fixed order. Several
+    run side by side in one ``box_signs`` call (``_run``): each box is decided by its own
+    elementwise operations, so a search's answer is the same alone or with others."""
+
+    def __init__(
+        self,
+        gains: tuple[float, float, float],
+        full: dict[str, tuple[float, float]],
+        band: tuple[float, float],
+        max_boxes: int,
+        method: str,
+        worst: dict[str, Any] | None,
+        cert_of: Any,
+        gn: float,
+    ) -> None:
+        self.gains, self.band, self.max_boxes, self.gn = gains, band, max_boxes, gn
+        self.method = method + "; boxes decided in batches of float64 intervals rounded outward"
+        self.worst, self.cert_of = worst, cert_of
+        self.lo = np.array([[full[n][0]] for n in FP_PARAMETERS])
+        self.hi = np.array([[full[n][1]] for n in FP_PARAMETERS])
+        self.todo = np.ones((1, 3), dtype=bool)
+        self.boxes = 0
+        self.over = False
+        self.result: RobustCertificate | None = None
+
+    def _undecided(self, why: str) -> None:
+        self.result = RobustCertificate(None, self.method + why, self.boxes, self.worst, None)
+
+    def begin(self) -> bool:
+        """This generation's boxes, cut to the budget; False when the search has ended."""
+        if self.result is not None:
+            return False
+        room = self.max_boxes - self.boxes
         if room <= 0:
-            return RobustCertificate(
-                None, method + f"; undecided after {boxes} boxes", boxes, worst, None
-            )
-        over = lo.shape[1] > room
-        if over:
-            lo, hi, todo = lo[:, :room], hi[:, :room], todo[:room]
-        boxes += lo.shape[1]
-        signs = box_signs(k, b, g, lo, hi, todo, lo_w, hi_w)
+            self._undecided(f"; undecided after {self.boxes} boxes")
+            return False
+        self.over = self.lo.shape[1] > room
+        if self.over:
+            self.lo, self.hi, self.todo = self.lo[:, :room], self.hi[:, :room], self.todo[:room]
+        self.boxes += self.lo.shape[1]
+        return True
+
+    def advance(self, signs: Any) -> None:
+        """Take this generation's verdicts (``box_signs``): end, or the next generation."""
+        lo, hi = self.lo, self.hi
+        k, b, g = self.gains
+        lo_w, hi_w = self.band
         for j in np.flatnonzero((signs == NEG).any(axis=1)):
             # Negative at some u for every plant of the box: its centre is a candidate.
-            pp, cc = cert_of({n: 0.5 * (lo[i, j] + hi[i, j]) for i, n in enumerate(names)})
+            centre = {n: 0.5 * (lo[i, j] + hi[i, j]) for i, n in enumerate(FP_PARAMETERS)}
+            pp, cc = self.cert_of(centre)
             if not cc.certified:
-                ce = _counterexample(k, b, g, gn, pp, cc, lo_w, hi_w, 0, 0.0)
+                ce = _counterexample(k, b, g, self.gn, pp, cc, lo_w, hi_w, 0, 0.0)
                 if ce is not None:
-                    return RobustCertificate(False, method, boxes, ce, ce)
+                    self.result = RobustCertificate(False, self.method, self.boxes, ce, ce)
+                    return
         open_ = np.flatnonzero((signs != POS).any(axis=1))
-        if over or open_.size == 0:
-            if open_.size == 0 and not over:
-                break
-            return RobustCertificate(
-                None, method + f"; undecided after {boxes} boxes", boxes, worst, None
-            )
+        if open_.size == 0 and not self.over:
+            self.result = RobustCertificate(True, self.method, self.boxes, self.worst, None)
+            return
+        if self.over or open_.size == 0:
+            self._undecided(f"; undecided after {self.boxes} boxes")
+            return
         lo, hi = lo[:, open_], hi[:, open_]
         todo = signs[open_] != POS
         rel = (hi - lo) / np.maximum(np.abs(lo), 1e-300)
         widest = rel.max(axis=0)
         if (widest <= 1e-12).any():
-            return RobustCertificate(
-                None, method + "; undecided: a box shrank to a point", boxes, worst, None
-            )
+            self._undecided("; undecided: a box shrank to a point")
+            return
         cut = rel >= SPLIT_RATIO * widest  # (3, nbox): the sides each box is halved along
         # Where no box of a generation was decided, the next is split twice as finely: fewer
         # generations (each costs about the same, whatever its size).
         for _ in range(SPLIT_TWICE if open_.size == signs.shape[0] else 1):
             lo, hi, todo, cut = _halve(lo, hi, todo, cut)
-    return RobustCertificate(True, method, boxes, worst, None)
+        self.lo, self.hi, self.todo = lo, hi, todo
+
+
+def _run(searches: list[_Search]) -> None:
+    """Run the searches to their ends, each generation of all of them in one batch."""
+    while True:
+        live = [x for x in searches if x.begin()]
+        if not live:
+            return
+        sizes = [x.lo.shape[1] for x in live]
+        # Each box carries its search's gains and band.
+        k, b, g, w_lo, w_hi = (
+            np.repeat(np.array(v), sizes)
+            for v in zip(*(x.gains + x.band for x in live), strict=True)
+        )
+        signs = box_signs(
+            k,
+            b,
+            g,
+            np.concatenate([x.lo for x in live], axis=1),
+            np.concatenate([x.hi for x in live], axis=1),
+            np.concatenate([x.todo for x in live]),
+            w_lo,
+            w_hi,
+        )
+        start = 0
+        for x, n in zip(live, sizes, strict=True):
+            x.advance(signs[start : start + n])
+            start += n
 
 
 def _halve(lo: Any, hi: Any, todo: Any, cut: Any) -> tuple[Any, Any, Any, Any]:

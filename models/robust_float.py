@@ -164,7 +164,7 @@ def _widen(v: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def _x_box(
-    kfp: float, lo: FloatArray, hi: FloatArray
+    kfp: float | FloatArray, lo: FloatArray, hi: FloatArray
 ) -> tuple[list[Iv], list[FloatArray], list[Iv]]:
     """x = (1 − δ, 1/Bv, Kfp·Te/2) over each box: the intervals, a centre in each, and the
     deviations x − centre. ``lo``, ``hi``: (3, nbox) bounds of (mv, bv, te)."""
@@ -203,7 +203,13 @@ def _constant(v: Any, n: int) -> _Jet:
     return _Jet(a)
 
 
-def coefficients(kfp: float, bfp: float, g: float, lo: FloatArray, hi: FloatArray) -> Any:
+def coefficients(
+    kfp: float | FloatArray,
+    bfp: float | FloatArray,
+    g: float | FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> Any:
     """Enclosures of q1, q2, r3's coefficients over boxes, and the boxes' deviations in x.
 
     Parameters
@@ -321,7 +327,7 @@ def _piece_signs(
 
 
 def _u_ranges(
-    w_min: float, w_max: float, te_lo: FloatArray, te_hi: FloatArray
+    w_min: float | FloatArray, w_max: float | FloatArray, te_lo: FloatArray, te_hi: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """[u_lo, u_hi] ⊇ tan²(ωTe/2) over the band and each box's Te (tan increases there)."""
     x_lo = _dn(_dn(w_min * te_lo) * 0.5)
@@ -333,28 +339,28 @@ def _u_ranges(
 
 
 def box_signs(
-    kfp: float,
-    bfp: float,
-    g: float,
+    kfp: float | FloatArray,
+    bfp: float | FloatArray,
+    g: float | FloatArray,
     lo: FloatArray,
     hi: FloatArray,
     todo: NDArray[np.bool_],
-    w_min: float,
-    w_max: float,
+    w_min: float | FloatArray,
+    w_max: float | FloatArray,
 ) -> NDArray[np.int_]:
     """The sign of C1, C2, C3 on each box, over the band: POS proven, NEG (negative at some
     u for every plant of the box), UNKNOWN.
 
     Parameters
     ----------
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    kfp, bfp, g : float or numpy.ndarray
+        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)), shared or one per box.
     lo, hi : numpy.ndarray
         (3, nbox): each box's (mv, bv, te) bounds (kg, N·s/m, s), 0 < lo ≤ hi.
     todo : numpy.ndarray
         (nbox, 3) booleans: the conditions to decide (the others are reported POS).
-    w_min, w_max : float
-        The band (rad/s), w_max·te < π.
+    w_min, w_max : float or numpy.ndarray
+        The band (rad/s), w_max·te < π, shared or one per box.
 
     Returns
     -------

@@ -136,3 +136,27 @@ def test_coefficient_enclosures_contain_the_exact_coefficients(fine_arb: object)
                 for row in (0, 1):
                     assert polys.lo[row, j, cond, i] <= float(c.lower())
                     assert float(c.upper()) <= polys.hi[row, j, cond, i]
+
+
+def test_certificates_together_equal_each_alone() -> None:
+    """``robust_certificates`` runs the branch and bounds side by side: every answer is the
+    one ``robust_certificate`` gives alone, bit for bit (certified, undecided, refuted)."""
+    from bilatune import models
+
+    plant = models.PAPER_PLANT
+    box = {"mv": (0.32, 0.48), "bv": (0.08, 0.12), "te": (0.0049, 0.0051)}
+    reqs = [
+        {"kfp": k, "bfp": b, "g": g, "w_max": w, "max_boxes": m}
+        for k, b, g, w, m in (
+            (132.1638994146799, 2.8259594657013034, 0.28454202551, 35.0, 1000),
+            (100.0, 2.0, G, 25.0, 1000),
+            (100.0, 2.0, G, 30.0, 3),
+            (110.49562000960867, 2.01098956916433, 0.3934893051130477, 35.0, 1000),
+            (60.0, 1.5, 0.3, 20.0, 200),
+        )
+    ]
+    common = {"plant": plant, "box": box, "w_min": 0.01}
+    together = robust.robust_certificates([{**common, **r} for r in reqs])
+    alone = [robust.robust_certificate(**{**common, **r}) for r in reqs]
+    assert [c.to_dict() for c in together] == [c.to_dict() for c in alone]
+    assert {c.certified for c in alone} >= {True, None}
