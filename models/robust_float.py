@@ -338,6 +338,14 @@ def _u_ranges(
     return np.maximum(_dn(t_lo * t_lo), 0.0), _up(t_hi * t_hi)
 
 
+#: Pieces tested in one array operation: the temporaries stay in cache.
+BLOCK = 1024
+
+
+def _blocks(n: int) -> list[slice]:
+    return [slice(i, min(n, i + BLOCK)) for i in range(0, n, BLOCK)]
+
+
 def box_signs(
     kfp: float | FloatArray,
     bfp: float | FloatArray,
@@ -381,7 +389,13 @@ def box_signs(
         neg = np.zeros(boxes_.size, dtype=bool)
         unknown = np.zeros(boxes_.size, dtype=bool)
         for _ in range(U_ROUNDS):
-            s = _piece_signs(polys, devs, boxes_[item], conds[item], a, b)
+            s = np.concatenate(
+                [
+                    _piece_signs(polys, devs, boxes_[it], conds[it], a[sl], b[sl])
+                    for sl in _blocks(item.size)
+                    for it in (item[sl],)
+                ]
+            )
             neg[item[s == NEG]] = True
             pend = (s == UNKNOWN) & ~neg[item]
             # An item whose next halving would pass its budget of pieces stays undecided.

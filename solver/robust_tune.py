@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 import threading
 from collections import OrderedDict
-from collections.abc import Mapping, Sequence
+from collections.abc import Generator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from itertools import product
 from typing import Any
@@ -58,6 +58,7 @@ from .. import models
 from ..models import Plant
 from ..models.robust import RobustCertificate, general_certificate
 from ..models.robust import robust_certificate as models_robust_certificate
+from ..models.robust import robust_certificates as models_robust_certificates
 from ..models.twoport_stability import twoport_stable
 from .fp import BFP_FLOOR, G_CEIL, Context, FPSolution, objective, solve_case
 from .result import RobustPoint, RobustStability
@@ -77,6 +78,7 @@ __all__ = [
     "algebraic_bounds",
     "box_corners",
     "solve_general",
+    "solve_general_batch",
     "worst_corner",
 ]
 
@@ -220,22 +222,27 @@ def _oracle(gc: GeneralCase) -> Any:
     return oracle
 
 
+def certificate_request(kfp: float, bfp: float, g: float, gc: GeneralCase) -> dict[str, Any]:
+    """The arguments of ``models.robust.robust_certificate`` for the gains and the case."""
+    band = gc.ctx.band
+    return {
+        "kfp": kfp,
+        "bfp": bfp,
+        "g": g,
+        "plant": gc.ctx.plant,
+        "box": {n: (lo, hi) for n, lo, hi in gc.box},
+        "w_min": band.w_min,
+        "w_max": band.w_max,
+        "delay": gc.delay,
+        "operator_damping": gc.damping,
+        "max_boxes": MAX_BOXES,
+    }
+
+
 def robust_certificate(kfp: float, bfp: float, g: float, gc: GeneralCase) -> RobustCertificate:
     """The robust certificate of the gains over the case's box (``models.robust``), in the
     normalized units (C2/gn, C3/gn: ``robust_section`` scales them)."""
-    band = gc.ctx.band
-    return models_robust_certificate(
-        kfp,
-        bfp,
-        g,
-        gc.ctx.plant,
-        {n: (lo, hi) for n, lo, hi in gc.box},
-        band.w_min,
-        band.w_max,
-        delay=gc.delay,
-        operator_damping=gc.damping,
-        max_boxes=MAX_BOXES,
-    )
+    return models_robust_certificate(**certificate_request(kfp, bfp, g, gc))
 
 
 def robust_section(rc: RobustCertificate, gn: float) -> RobustStability:
@@ -422,17 +429,64 @@ def solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     GeneralSolution
         Deterministic: a function of ``gc`` and ``s`` only.
     """
-    key = (gc, s)
-    hit = _memo().get(key)
-    if hit is not None:
-        _memo().move_to_end(key)
-        return replace(hit, sol=replace(hit.sol, iterations=0, cached=True))
-    out = _solve_general(gc, s)
+    return solve_general_batch(gc, [s])[0]
+
+
+def solve_general_batch(gc: GeneralCase, ss: Sequence[float]) -> list[GeneralSolution]:
+    """``solve_general`` of each case s of ``ss`` (N/m), in that order, the cases' robust
+    certificates of each round of cutting planes computed together
+    (``models.robust.robust_certificates``).
+
+    Returns
+    -------
+    list of GeneralSolution
+        Each what ``solve_general`` gives alone after the cases before it (a case met
+        earlier, in the batch or the memo, is a memo hit), bit for bit.
+    """
+    out: list[GeneralSolution | None] = [None] * len(ss)
+    first: dict[float, int] = {}
+    steps: dict[int, tuple[Generator[dict[str, Any], RobustCertificate, GeneralSolution], Any]]
+    steps = {}
+    for i, s in enumerate(ss):
+        key = (gc, s)
+        hit = _memo().get(key)
+        if hit is not None:
+            _memo().move_to_end(key)
+            out[i] = _hit(hit)
+        elif s not in first:
+            first[s] = i
+            gen = _solve_general(gc, s)
+            try:
+                steps[i] = (gen, next(gen))
+            except StopIteration as e:
+                out[i] = e.value
+    while steps:
+        certs = models_robust_certificates([req for _, req in steps.values()])
+        for (i, (gen, _)), cert in zip(list(steps.items()), certs, strict=True):
+            try:
+                steps[i] = (gen, gen.send(cert))
+            except StopIteration as e:
+                out[i] = e.value
+                del steps[i]
     m = _memo()
-    m[key] = out
-    if len(m) > MEMO_SIZE:
-        m.popitem(last=False)
-    return out
+    for i, s in enumerate(ss):
+        j = first.get(s)
+        if j is None:
+            continue
+        if j != i:
+            out[i] = _hit(out[j])  # as the second of two single solves finds the first
+            continue
+        got = out[i]
+        assert got is not None
+        m[(gc, s)] = got
+        if len(m) > MEMO_SIZE:
+            m.popitem(last=False)
+    return [x for x in out if x is not None]
+
+
+def _hit(gs: GeneralSolution | None) -> GeneralSolution:
+    assert gs is not None
+    return replace(gs, sol=replace(gs.sol, iterations=0, cached=True))
 
 
 def _nominal(gc: GeneralCase, s: float) -> FPSolution:
@@ -459,7 +513,11 @@ def _nominal(gc: GeneralCase, s: float) -> FPSolution:
     return _solution(gc, s, res, [ctx.plant], res.rounds, stable=stable)
 
 
-def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
+def _solve_general(
+    gc: GeneralCase, s: float
+) -> Generator[dict[str, Any], RobustCertificate, GeneralSolution]:
+    """The case's solve; it yields each robust certificate it needs (the arguments of
+    ``models.robust.robust_certificate``) and is sent the certificate."""
     nominal = _nominal(gc, s)
     box = gc.fp_box
     if not gc.box:
@@ -467,11 +525,9 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
     j_nom = nominal.objective if nominal.status == "optimal" else math.nan
     if not box:
         # Only τ1, τ2 are uncertain: the FP two-port does not contain them.
-        cert = (
-            robust_certificate(nominal.kfp, nominal.bfp, nominal.g, gc)
-            if (nominal.status == "optimal")
-            else None
-        )
+        cert = None
+        if nominal.status == "optimal":
+            cert = yield certificate_request(nominal.kfp, nominal.bfp, nominal.g, gc)
         return GeneralSolution(
             sol=nominal,
             robust=cert,
@@ -507,7 +563,7 @@ def _solve_general(gc: GeneralCase, s: float) -> GeneralSolution:
             if not res.ok:
                 reason = "robust_nlp"
                 break
-            cert = robust_certificate(*res.x, gc)
+            cert = yield certificate_request(*res.x, gc)
             last_cert = cert
             if cert.certified is True:
                 sol = _solution(gc, s, res, plist, rnd, box, stable=stable)

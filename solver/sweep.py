@@ -14,7 +14,8 @@ from .case import Case, resolve
 from .fp import Context
 from .options import TuneOptions
 from .result import TuneResult
-from .tune import context, fp_result, general_case, tune_with
+from .robust_tune import GeneralCase, solve_general_batch
+from .tune import context, fp_result, general_case, general_result, tune_with
 
 __all__ = ["iter_sweep", "run_chunk", "sweep"]
 
@@ -51,9 +52,13 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
             cases[i] = resolve(kc, opts)
         except ValueError as e:
             out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
-    # Delay, operator damping or a box: each case by the finite-plant engine (below).
-    if opts.scheme == "fp" and cases and general_case(opts, ctx) is None:
+    gc = general_case(opts, ctx)
+    if opts.scheme == "fp" and cases and gc is None:
         _fp_batch(cases, ctx, out)
+    elif opts.scheme == "fp" and cases and gc is not None and gc.box:
+        # A box: the cases' robust certificates go together, round by round.
+        _general_batch(cases, gc, out)
+    # Delay or operator damping alone: each case by the finite-plant engine (below).
     for i, kc in enumerate(kcs):
         if out[i] is not None:
             continue
@@ -84,6 +89,27 @@ def _fp_batch(cases: dict[int, Case], ctx: Context, out: list[TuneResult | None]
     for i, sol in zip(idx, sols, strict=True):
         try:
             out[i] = fp_result(cases[i], ctx, sol, time.perf_counter() - share)
+        except (KeyboardInterrupt, MemoryError):
+            raise
+        except Exception:  # pragma: no cover - the per-case path reports it
+            out[i] = None
+
+
+def _general_batch(cases: dict[int, Case], gc: GeneralCase, out: list[TuneResult | None]) -> None:
+    """The robust cases of a chunk (``robust_tune.solve_general_batch``); on an unexpected
+    error, leave them be (the caller then tunes them one by one)."""
+    t0 = time.perf_counter()
+    idx = list(cases)
+    try:
+        sols = solve_general_batch(gc, [cases[i].s for i in idx])
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception:  # the per-case path reports the crash on the case that has it
+        return
+    share = (time.perf_counter() - t0) / max(len(idx), 1)
+    for i, gs in zip(idx, sols, strict=True):
+        try:
+            out[i] = general_result(cases[i], gc, gs, time.perf_counter() - share)
         except (KeyboardInterrupt, MemoryError):
             raise
         except Exception:  # pragma: no cover - the per-case path reports it

@@ -286,15 +286,17 @@ def test_operator_damping_gains_transparency() -> None:
 def test_sweep_items_equal_their_single_tunes() -> None:
     from bilatune.solver import fp, robust_tune
 
-    kcs = [0.3, 2.4, 17.0]
+    kcs = [0.3, 2.4, 17.0, 2.4, 0.05]
     for extra in (
         {"plant": {"delay": 1}},
         {"operator_damping": 0.7},
         {"uncertainty": {"mv": [0.36, 0.44], "bv": [0.09, 0.11]}},
+        # the paper's ±20 % box: cases of a chunk certified side by side, a repeated kc
+        {"uncertainty": {"mv": [0.32, 0.48], "bv": [0.08, 0.12], "te": [0.0049, 0.0051]}},
     ):
         fp.clear_cache()
         robust_tune.clear_cache()
-        items = solver.sweep(kcs, scaling=SCALING, chunksize=2, **extra)
+        items = solver.sweep(kcs, scaling=SCALING, chunksize=4, **extra)
         for kc, item in zip(kcs, items, strict=True):
             fp.clear_cache()
             robust_tune.clear_cache()
