@@ -44,6 +44,7 @@ polynomials with them. The two enclosures are intersected.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -793,24 +794,7 @@ def robust_certificate(
     -------
     RobustCertificate
     """
-    out = _begin(
-        kfp,
-        bfp,
-        g,
-        plant,
-        box,
-        w_min,
-        w_max,
-        gn=gn,
-        delay=delay,
-        operator_damping=operator_damping,
-        max_boxes=max_boxes,
-    )
-    if isinstance(out, _Search):
-        _run([out])
-        assert out.result is not None
-        return out.result
-    return out
+    return _finish([_begin(dict(locals()))])[0]  # locals(): the arguments, by name
 
 
 def robust_certificates(requests: Sequence[Mapping[str, Any]]) -> list[RobustCertificate]:
@@ -829,9 +813,18 @@ def robust_certificates(requests: Sequence[Mapping[str, Any]]) -> list[RobustCer
     list of RobustCertificate
         In the requests' order.
     """
-    started = [_begin(**r) for r in requests]
-    searches = [x for x in started if isinstance(x, _Search)]
-    _run(searches)
+    sig = inspect.signature(robust_certificate)
+    started = []
+    for r in requests:
+        bound = sig.bind(**r)
+        bound.apply_defaults()
+        started.append(_begin(bound.arguments))
+    return _finish(started)
+
+
+def _finish(started: list[RobustCertificate | _Search]) -> list[RobustCertificate]:
+    """The answers, the searches run to their ends together."""
+    _run([x for x in started if isinstance(x, _Search)])
     out = []
     for x in started:
         if isinstance(x, _Search):
@@ -842,21 +835,12 @@ def robust_certificates(requests: Sequence[Mapping[str, Any]]) -> list[RobustCer
     return out
 
 
-def _begin(
-    kfp: float,
-    bfp: float,
-    g: float,
-    plant: Plant | None,
-    box: dict[str, tuple[float, float]],
-    w_min: float,
-    w_max: float,
-    *,
-    gn: float = 1.0,
-    delay: int | None = None,
-    operator_damping: float = 0.0,
-    max_boxes: int = MAX_BOXES,
-) -> RobustCertificate | _Search:
-    """``robust_certificate`` up to its batched branch and bound (then a ``_Search``)."""
+def _begin(a: dict[str, Any]) -> RobustCertificate | _Search:
+    """``robust_certificate`` of the arguments ``a`` up to its batched branch and bound (then a
+    ``_Search``)."""
+    kfp, bfp, g, plant, box = a["kfp"], a["bfp"], a["g"], a["plant"], a["box"]
+    w_min, w_max, gn, delay = a["w_min"], a["w_max"], a["gn"], a["delay"]
+    operator_damping, max_boxes = a["operator_damping"], a["max_boxes"]
     p0 = resolve_plant(plant)
     nd, bo = _check(p0.delay if delay is None else delay, operator_damping)
     k, b, gg = check_positive("kfp", kfp), check_positive("bfp", bfp), check_positive("g", g)

@@ -74,12 +74,38 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
 
 
 def _fp_batch(cases: dict[int, Case], ctx: Context, out: list[TuneResult | None]) -> None:
-    """Solve the FP cases of a chunk as one batch; on an unexpected error, leave them be
-    (the caller then tunes them one by one)."""
+    """Solve the FP cases of a chunk as one batch (``solver.batch``)."""
+    _batched(
+        cases,
+        out,
+        lambda ss: solve_batch(ctx, ss),
+        lambda case, sol, t0: fp_result(case, ctx, sol, t0),
+    )
+
+
+def _general_batch(cases: dict[int, Case], gc: GeneralCase, out: list[TuneResult | None]) -> None:
+    """The robust cases of a chunk (``robust_tune.solve_general_batch``: their certificates
+    of each round of cutting planes computed together)."""
+    _batched(
+        cases,
+        out,
+        lambda ss: solve_general_batch(gc, ss),
+        lambda case, gs, t0: general_result(case, gc, gs, t0),
+    )
+
+
+def _batched(
+    cases: dict[int, Case],
+    out: list[TuneResult | None],
+    solve: Callable[[list[float]], Sequence[Any]],
+    result: Callable[[Case, Any, float], TuneResult],
+) -> None:
+    """Solve a chunk's cases together (``solve`` of their s) and assemble each result; on an
+    unexpected error, leave them be (the caller then tunes them one by one)."""
     t0 = time.perf_counter()
     idx = list(cases)
     try:
-        sols = solve_batch(ctx, [cases[i].s for i in idx])
+        sols = solve([cases[i].s for i in idx])
     except (KeyboardInterrupt, MemoryError):
         raise
     except Exception:  # the per-case path reports the crash on the case that has it
@@ -88,28 +114,7 @@ def _fp_batch(cases: dict[int, Case], ctx: Context, out: list[TuneResult | None]
     share = (time.perf_counter() - t0) / max(len(idx), 1)
     for i, sol in zip(idx, sols, strict=True):
         try:
-            out[i] = fp_result(cases[i], ctx, sol, time.perf_counter() - share)
-        except (KeyboardInterrupt, MemoryError):
-            raise
-        except Exception:  # pragma: no cover - the per-case path reports it
-            out[i] = None
-
-
-def _general_batch(cases: dict[int, Case], gc: GeneralCase, out: list[TuneResult | None]) -> None:
-    """The robust cases of a chunk (``robust_tune.solve_general_batch``); on an unexpected
-    error, leave them be (the caller then tunes them one by one)."""
-    t0 = time.perf_counter()
-    idx = list(cases)
-    try:
-        sols = solve_general_batch(gc, [cases[i].s for i in idx])
-    except (KeyboardInterrupt, MemoryError):
-        raise
-    except Exception:  # the per-case path reports the crash on the case that has it
-        return
-    share = (time.perf_counter() - t0) / max(len(idx), 1)
-    for i, gs in zip(idx, sols, strict=True):
-        try:
-            out[i] = general_result(cases[i], gc, gs, time.perf_counter() - share)
+            out[i] = result(cases[i], sol, time.perf_counter() - share)
         except (KeyboardInterrupt, MemoryError):
             raise
         except Exception:  # pragma: no cover - the per-case path reports it
