@@ -123,6 +123,7 @@ def _re_even(p: acb_poly, n: int) -> list[arb]:
     return [cs[k].real if k < len(cs) else arb(0) for k in range(0, 2 * n, 2)]
 
 
+# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def ball_sign_polynomials(
     kfp: float,
     bfp: float,
@@ -540,6 +541,7 @@ def _first_failure_u(c: list[float], lo: float, hi: float) -> float | None:
     return None
 
 
+# Not factored: llewellyn_certificate's signature spelled out, with delay and damping.
 def general_certificate(
     kfp: float,
     bfp: float,

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import models
+from ..models._doc import fill
 from ..models.llewellyn_poly import LlewellynCertificate
 from ..models.robust import general_certificate, robust_certificate
 from ..models.twoport_stability import twoport_stable
@@ -30,6 +31,11 @@ __all__ = [
     "twoport_check",
 ]
 
+#: The parameter block of the request's options and FP gains (``models._doc.fill``).
+_DOC = {
+    "opts_gains": "opts : TuneOptions\nkfp, bfp, g : float\n"
+    "    Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).",
+}
 #: Grid of the reported minima with delay or damping (the certificate itself is proven).
 MINIMA_POINTS = 4001
 #: Boxes of a request's robust certificate without delay; with d samples of delay the
@@ -42,16 +48,13 @@ def is_general(opts: TuneOptions) -> bool:
     return opts.plant.delay != 0 or opts.operator_damping != 0.0
 
 
+@fill(**_DOC)
 def nominal_certificate(
     opts: TuneOptions, kfp: float, bfp: float, g: float
 ) -> tuple[LlewellynCertificate, tuple[float, float, float]]:
     """The certificate of FP gains with the request's delay and damping, and the minima.
 
-    Parameters
-    ----------
-    opts : TuneOptions
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(Parameters: opts_gains)s
 
     Returns
     -------
@@ -72,6 +75,7 @@ def nominal_certificate(
     return cert, (float(np.min(c1)), float(np.min(c2n)), float(np.min(c3n)))
 
 
+@fill(**_DOC)
 def twoport_check(opts: TuneOptions, kfp: float, bfp: float, g: float) -> Check | None:
     """``checks.twoport``: the two-port's own poles inside the unit circle; None without a
     delay or an operator damping (the paper's two-port, kept stable by the algebraic bounds).
@@ -79,11 +83,7 @@ def twoport_check(opts: TuneOptions, kfp: float, bfp: float, g: float) -> Check 
     Llewellyn's conditions prove absolute stability of a stable two-port only: with a delay,
     gains can meet them on the band while a pole of the two-port lies outside the circle.
 
-    Parameters
-    ----------
-    opts : TuneOptions
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(Parameters: opts_gains)s
 
     Returns
     -------
