@@ -115,16 +115,25 @@ def main() -> int:
     infeasible = sum(1 for x in res if x.status != "optimal")
     same = 0
     idx = list(range(0, n_sweep, max(1, n_sweep // 10)))
+    t_one = []
     for i in idx:
         _fresh()
+        t0 = time.perf_counter()
         one = solver.tune(float(kcs[i]), scaling=SCALING, uncertainty=BOX)
+        t_one.append(time.perf_counter() - t0)
         same += one.gains == res[i].gains and one.status == res[i].status
     target = 20.0 * n_sweep / N_SWEEP
+    t_single = statistics.median(t_one)
     print(
         f"{n_sweep}-kc robust sweep on 2 processes: {verdict(t_sweep, target, 's')} "
         f"({t_sweep / n_sweep * 1e3:.4g} ms a kc; the target is 20 s for {N_SWEEP}); "
         f"{certified} robust-certified, {infeasible} infeasible; {same}/{len(idx)} sampled "
         "items equal to their single tunes bit for bit"
+    )
+    print(
+        f"  single robust tunes of those kc in this process: median {t_single * 1e3:.4g} ms; "
+        f"the sweep's 2 processes x its time a kc over it: {2 * t_sweep / n_sweep / t_single:.3g}"
+        " (below 1: the batch saves work)"
     )
     return 0
 
