@@ -101,8 +101,8 @@ def _cat(parts: list[Iv]) -> Iv:
 
 #: Rows of a jet's product: values and centres multiply alike; then x0·∂y and y0·∂x, the two
 #: jets' rows stacked (x: 0-4, y: 5-9).
-_ROWS_A = np.array([0, 1, 0, 0, 0, 5, 5, 5])
-_ROWS_B = np.array([5, 6, 7, 8, 9, 2, 3, 4])
+_ROWS_A = [0, 1, 0, 0, 0, 5, 5, 5]
+_ROWS_B = [5, 6, 7, 8, 9, 2, 3, 4]
 
 
 def _round(a: FloatArray) -> FloatArray:
@@ -245,19 +245,18 @@ def coefficients(
 
 
 #: (i, j, k) weights C(i,k)/C(n,k)·C(j,k) of the Bernstein coefficients on [a, a + w]:
-#: b_i = Σ_j (Σ_k W_ijk·a^(j−k)·w^k)·c_j (n = 3; zero where k > min(i, j)).
-_W = np.array(
+#: b_i = Σ_j (Σ_k W_ijk·a^(j−k)·w^k)·c_j (n = 3; zero where k > min(i, j)). Nested lists,
+#: not an array: module constants stay comparable (``obj in (...)``).
+_W = [
     [
         [
-            [
-                math.comb(i, k) / math.comb(_N - 1, k) * math.comb(j, k) if k <= min(i, j) else 0.0
-                for k in range(_N)
-            ]
-            for j in range(_N)
+            math.comb(i, k) / math.comb(_N - 1, k) * math.comb(j, k) if k <= min(i, j) else 0.0
+            for k in range(_N)
         ]
-        for i in range(_N)
+        for j in range(_N)
     ]
-)
+    for i in range(_N)
+]
 #: Roundings of one entry of the Bernstein map: W (2), a^(j−k) and w^k (≤ 3 each), their
 #: product (2) and the sum over k (3); γ of twice that covers it.
 _GAMMA = 24 * 2.0**-53
@@ -271,8 +270,9 @@ def _bernstein_map(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray
     wh = np.stack([w_hi**0, w_hi, w_hi * w_hi, w_hi * w_hi * w_hi], -1)
     jk = np.arange(_N)[:, None] - np.arange(_N)[None, :]  # j − k
     apow = ap[:, np.clip(jk, 0, _N - 1)] * (jk >= 0)  # (npiece, j, k)
-    lo = np.sum(_W[None] * apow[:, None] * wl[:, None, None, :], axis=-1)
-    hi = np.sum(_W[None] * apow[:, None] * wh[:, None, None, :], axis=-1)
+    weights = np.asarray(_W)[None]
+    lo = np.sum(weights * apow[:, None] * wl[:, None, None, :], axis=-1)
+    hi = np.sum(weights * apow[:, None] * wh[:, None, None, :], axis=-1)
     # Every term is ≥ 0: relative bounds of the float evaluation, then one ulp each way (a
     # term that underflows is off by less than the smallest subnormal: the ulp covers it).
     return _dn(_dn(lo * (1.0 - _GAMMA)) - 5e-324), _up(_up(hi * (1.0 + _GAMMA)) + 5e-324)
