@@ -335,6 +335,8 @@ def _u_ranges(
     t_lo = _widen(np.array([math.tan(v) for v in x_lo]))[0]
     t_hi = _widen(np.array([math.tan(v) for v in x_hi]))[1]
     t_lo = np.maximum(t_lo, 0.0)
+    # ωTe/2 rounded up past the float π/2 (below the true one): no finite bound of tan there.
+    t_hi = np.where(x_hi < 0.5 * math.pi, t_hi, np.inf)
     return np.maximum(_dn(t_lo * t_lo), 0.0), _up(t_hi * t_hi)
 
 

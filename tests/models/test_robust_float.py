@@ -3,6 +3,7 @@ intervals rounded outward contain every exact value, and decide what the Arb pat
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from fractions import Fraction
 
@@ -160,3 +161,16 @@ def test_certificates_together_equal_each_alone() -> None:
     alone = [robust.robust_certificate(**{**common, **r}) for r in reqs]
     assert [c.to_dict() for c in together] == [c.to_dict() for c in alone]
     assert {c.certified for c in alone} >= {True, None}
+
+
+def test_u_range_next_to_nyquist_has_no_finite_top() -> None:
+    """A band's top a few ulps below π/Te: ωTe/2 rounded up may pass the float π/2, where tan
+    is negative; the top of the u-range is then infinite (the boxes stay undecided), never
+    a finite number below tan²."""
+    te = np.array([0.005])
+    w = math.nextafter(math.pi / 0.005, 0.0)
+    _, u_hi = rf._u_ranges(0.01, w, te, te)
+    exact = arb(w) * arb(0.005) / 2
+    assert u_hi[0] == math.inf or u_hi[0] >= float((exact.tan() ** 2).upper())
+    _, u_mid = rf._u_ranges(0.01, 35.0, te, te)
+    assert math.isfinite(u_mid[0]) and u_mid[0] >= math.tan(35.0 * 0.005 / 2) ** 2
