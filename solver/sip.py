@@ -429,7 +429,8 @@ def spectral_radius(
     """The largest |pole| of the two-port (``models.twoport_stability``'s N(z)), in floats.
 
     A model for the NLP's constraint; stability is proven by ``models.twoport_stability``.
-    The roots' eigenvalue problem runs with one BLAS thread (``one_blas_thread``).
+    The roots' eigenvalue problem runs with one BLAS thread (``one_blas_thread``); inf where
+    the polynomial's coefficients overflow floats (extreme gains).
     """
     with one_blas_thread():
         return _spectral_radius(kfp, bfp, g, plant, delay, damping)
@@ -444,14 +445,17 @@ def _spectral_radius(
     pz = np.polynomial.polynomial
     c = [h - bfp, h + bfp]
     z2d = [0.0] * (2 * delay) + [1.0]
-    n = pz.polyadd(
-        pz.polymul(z2d, pz.polymul([-1.0, 1.0], [-dl, 1.0])), g * pz.polymul(c, [-dl, 1.0])
-    )
-    n = pz.polyadd(n, beta * pz.polymul(z2d, c))
-    if damping:
+    with np.errstate(over="ignore", invalid="ignore"):
         n = pz.polyadd(
-            n, damping * beta * pz.polyadd(pz.polymul([-1.0, 1.0], z2d), g * np.asarray(c))
+            pz.polymul(z2d, pz.polymul([-1.0, 1.0], [-dl, 1.0])), g * pz.polymul(c, [-dl, 1.0])
         )
+        n = pz.polyadd(n, beta * pz.polymul(z2d, c))
+        if damping:
+            n = pz.polyadd(
+                n, damping * beta * pz.polyadd(pz.polymul([-1.0, 1.0], z2d), g * np.asarray(c))
+            )
+    if not np.isfinite(n).all():
+        return math.inf  # coefficients beyond floating point: no float radius (eigvals raises)
     return float(np.max(np.abs(pz.polyroots(n))))
 
 

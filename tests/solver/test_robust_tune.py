@@ -443,3 +443,13 @@ def test_an_infeasible_robust_tuning_reports_no_point_without_a_value() -> None:
     rob = r["stability"]["robust"]
     for key in ("worst", "counterexample"):
         assert rob[key] is None or math.isfinite(rob[key]["value"])
+
+
+def test_spectral_radius_of_overflowing_gains_is_inf_not_an_error() -> None:
+    """Gains whose two-port polynomial overflows floats: the float model says inf (reported
+    as null in checks.twoport), where numpy's eigvals raised 'Array must not contain infs or
+    NaNs' (a 422 naming the body for a valid request)."""
+    from bilatune.solver import sip
+
+    assert sip.spectral_radius(1e308, 1e308, 1e308, models.Plant(), 3, 1e300) == math.inf
+    assert sip.spectral_radius(100.0, 2.0, 0.4, models.Plant(), 1, 0.0) < 1.0
