@@ -286,15 +286,17 @@ def test_operator_damping_gains_transparency() -> None:
 def test_sweep_items_equal_their_single_tunes() -> None:
     from bilatune.solver import fp, robust_tune
 
-    kcs = [0.3, 2.4, 17.0]
+    kcs = [0.3, 2.4, 17.0, 2.4, 0.05]
     for extra in (
         {"plant": {"delay": 1}},
         {"operator_damping": 0.7},
         {"uncertainty": {"mv": [0.36, 0.44], "bv": [0.09, 0.11]}},
+        # the paper's ±20 % box: cases of a chunk certified side by side, a repeated kc
+        {"uncertainty": {"mv": [0.32, 0.48], "bv": [0.08, 0.12], "te": [0.0049, 0.0051]}},
     ):
         fp.clear_cache()
         robust_tune.clear_cache()
-        items = solver.sweep(kcs, scaling=SCALING, chunksize=2, **extra)
+        items = solver.sweep(kcs, scaling=SCALING, chunksize=4, **extra)
         for kc, item in zip(kcs, items, strict=True):
             fp.clear_cache()
             robust_tune.clear_cache()
@@ -441,3 +443,13 @@ def test_an_infeasible_robust_tuning_reports_no_point_without_a_value() -> None:
     rob = r["stability"]["robust"]
     for key in ("worst", "counterexample"):
         assert rob[key] is None or math.isfinite(rob[key]["value"])
+
+
+def test_spectral_radius_of_overflowing_gains_is_inf_not_an_error() -> None:
+    """Gains whose two-port polynomial overflows floats: the float model says inf (reported
+    as null in checks.twoport), where numpy's eigvals raised 'Array must not contain infs or
+    NaNs' (a 422 naming the body for a valid request)."""
+    from bilatune.solver import sip
+
+    assert sip.spectral_radius(1e308, 1e308, 1e308, models.Plant(), 3, 1e300) == math.inf
+    assert sip.spectral_radius(100.0, 2.0, 0.4, models.Plant(), 1, 0.0) < 1.0
