@@ -97,12 +97,10 @@ def separable_fit(
     upper: Array | None = None,
     max_iter: int = 40,
     rtol: float = 1e-10,
-    linear: tuple[Basis, Callable[[Array], Array]] | None = None,
+    se_tol: float | None = None,
+    derivative: Callable[[Array, Array], Array] | None = None,
 ) -> SeparableFit:
     """Minimize ‖w·(y − Φ(η)·β)‖² over β (linear) and η (nonlinear).
-
-    ``linear`` = (raw, T) says that ``basis`` is T(raw(η)) with T linear: the derivative
-    columns are then T(raw(η + h)·β), one transform each instead of one per column.
 
     Parameters
     ----------
@@ -122,6 +120,13 @@ def separable_fit(
         Most Levenberg-Marquardt steps.
     rtol : float
         Convergence: relative change of η, or of the residual sum of squares.
+    se_tol : float, optional
+        Convergence also when the step asked for is under ``se_tol`` standard errors of
+        every η (σ²·(JᵀJ)⁻¹ of the projected problem, σ² from the residual): nearer the
+        optimum than that, the data do not tell the difference.
+    derivative : callable, optional
+        (η, β) ↦ ∂(Φ(η)·β)/∂η on every sample (N × q); by default forward differences of
+        the basis.
 
     Returns
     -------
@@ -151,6 +156,8 @@ def separable_fit(
 
     def columns(e: Array, phi: Array, beta: Array) -> Array:
         """∂(Φβ)/∂η by forward differences (the basis is cheap to evaluate again)."""
+        if derivative is not None:
+            return rows(derivative(e, beta))
         cols = np.empty((phi.shape[0], q))
         base = phi @ beta
         for j in range(q):
@@ -158,24 +165,34 @@ def separable_fit(
             e2 = e.copy()
             e2[j] = e[j] + h if e[j] + h <= hi[j] else e[j] - h
             step = e2[j] - e[j]
-            moved = basis(e2) @ beta if linear is None else linear[1](linear[0](e2) @ beta)
-            cols[:, j] = (rows(moved) - base) / step
+            cols[:, j] = (rows(basis(e2) @ beta) - base) / step
         return cols
 
     phi_all, phi, beta, rss = evaluate(eta)
+    d = columns(eta, phi, beta)
     mu = 1e-3
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - the count is returned
-        d = columns(eta, phi, beta)
         # Kaufman's Jacobian of the projected residual: (I − P_Φ)·∂(Φβ)/∂η.
         jk = d - phi @ _gram_solve(phi, d)
         r = yw - phi @ beta
         g = jk.T @ r
         h = jk.T @ jk
-        improved = False
+        improved = converged = False
+        if se_tol is not None:
+            s2 = rss / max(yw.size - phi.shape[1] - q, 1)
+            se = np.sqrt(np.maximum(s2 * np.diag(np.linalg.pinv(h)), 0.0))
         for _ in range(12):
             step = np.linalg.solve(h + mu * np.diag(np.maximum(np.diag(h), 1e-300)), g)
             trial = np.clip(eta + step, lo, hi)
+            # The step asked for is below the tolerance: converged (trying it would only
+            # compare rounding errors, or move well within the estimate's uncertainty).
+            moved = np.abs(trial - eta)
+            if np.all(moved <= rtol * np.abs(eta)) or (
+                se_tol is not None and np.all(moved <= se_tol * se)
+            ):
+                converged = True
+                break
             t_all, t_phi, t_beta, t_rss = evaluate(trial)
             if t_rss <= rss:
                 improved = True
@@ -185,9 +202,11 @@ def separable_fit(
                 mu = max(mu / 10.0, 1e-12)
                 break
             mu *= 10.0
-        if not improved or change < rtol or drop < rtol * 1e-3:
+        if converged or not improved:
             break
-    d = columns(eta, phi, beta)
+        d = columns(eta, phi, beta)
+        if change < rtol or drop < rtol * 1e-3:
+            break
     r = yw - phi @ beta
     return SeparableFit(
         eta=eta,
@@ -246,24 +265,26 @@ class WhitenedFit:
     Attributes
     ----------
     fit : SeparableFit
-        The fit of the weighted problem in the frequency domain (its residuals are the
-        normalized ones; its parameters exclude the constant columns, see ``kept``).
+        The weighted fit in the frequency domain (its residuals are the normalized ones;
+        its linear parameters are ``beta``).
     prediction : numpy.ndarray
         The model's output on every sample (N, the unit of y).
     residual : numpy.ndarray
         y − prediction on the samples used (time domain).
     covariance : numpy.ndarray
-        Covariance of every linear and nonlinear parameter (β then η, the basis's order;
-        rows and columns of a constant column are those of its time-domain offset).
-    beta : numpy.ndarray
-        The linear parameters, in the basis's order (the constant columns' included).
+        Covariance of (``beta``, η): the input's gain first, then the transient's
+        coefficients, then the nonlinear parameters.
     """
 
     fit: SeparableFit
     prediction: Array
     residual: Array
     covariance: Array
-    beta: Array
+
+    @property
+    def beta(self) -> Array:
+        """The frequency domain's linear parameters: the input's gain first, then transients."""
+        return self.fit.beta
 
     @property
     def eta(self) -> Array:
@@ -271,98 +292,170 @@ class WhitenedFit:
         return self.fit.eta
 
 
+#: η ↦ (b, s): the model's transfer function from the input to the output,
+#: B(z⁻¹)/Π(1 − e^(−s_i)·z⁻¹) with B = b[0] + b[1]·z⁻¹ + ...; the poles as their exponents
+#: s_i (p_i = e^(−s_i), s_i = Te/τ_i), so that each factor is exact where it is small.
+Response = Callable[[Array], tuple[Array, Array]]
+
+
 def spectral_fit(
     basis: Basis,
+    response: Response,
+    u: Array,
     eta0: Array,
     y: Array,
     *,
     use: NDArray[np.bool_],
+    forced: int,
+    leak: bool,
     lower: Array | None = None,
     upper: Array | None = None,
-    taper: float = 0.1,
     head: tuple[int, Basis] | None = None,
 ) -> WhitenedFit:
     """Output-error fit, then generalized least squares weighted by the noise's spectrum.
 
-    ``head`` = (m, the basis of the first m samples): the output-error fit and the noise
-    model on that prefix of a long record (the noise model is a PSD per normalized
-    frequency, the same on the whole record), the weighted fit on all of it.
+    The model is y = B(q⁻¹)/A(q⁻¹)·u + (the free response) + an offset, with (b, a) =
+    ``response(η)``; ``basis`` is the same model's columns in time (column ``forced`` the
+    response to u, the others the free response and the offset), used for the start and
+    the prediction. ``head`` = (m, the basis of the first m samples): the output-error
+    start on that prefix of a long record.
 
     The output-error fit is unbiased whatever the noise, but with flicker (1/f) noise its
     residuals are so persistent that no time-domain HAC estimate from one record is honest.
-    So the residual's periodogram gives a white-plus-flicker noise model
-    (``noise_spectrum``), and the fit is redone in the frequency domain: the output and the
-    model's columns, tapered (Tukey, times the mask of the samples used: an exact linear map
-    of both), are Fourier transformed and weighted by 1/√S(f) (Whittle's weighted least
-    squares). The DC bin is dropped (flicker is unbounded there): a constant column's
-    coefficient (an offset) is then the mean of what the others leave. The covariance is
-    the weighted problem's σ²·(JᵀJ)⁻¹ (see ``_classical_covariance``).
+    So the fit is redone in the frequency domain, on the record's DFT (taken once): for a
+    linear recursion the DFT of a finite record obeys exactly
+    A(ζ)·Y(k) = B(ζ)·U(k) + I(ζ), ζ = e^(−2πik/N), with I a polynomial of degree below the
+    model's order (the initial and final states; Pintelon & Schoukens 2012, §6.3), so the
+    model's columns at each bin cost O(1) whatever the record's length. ``leak`` adds a
+    column 1/(1 − ζ), the leakage of the noise's own mismatch between the record's ends
+    (a model with an integrator has it among its transients). The residual's periodogram
+    gives a white-plus-flicker noise model (``noise_spectrum``), the bins are weighted by
+    1/√S(f) (Whittle's weighted least squares), the DC bin (the offset; flicker is
+    unbounded there) is dropped, and the covariance is the weighted problem's
+    σ²·(JᵀJ)⁻¹ (see ``_classical_covariance``).
     """
     n = y.size
-    # The output-error fit (a start, and the residual the noise model is fitted to) on a
-    # prefix of a long record: the noise model is a PSD per normalized frequency, the same
-    # on the whole record.
     m0, basis0 = head if head is not None and head[0] < n else (n, basis)
     fit0 = separable_fit(
-        basis0, eta0, y[:m0], use=use[:m0], lower=lower, upper=upper, max_iter=20, rtol=1e-8
+        basis0,
+        eta0,
+        y[:m0],
+        use=use[:m0],
+        lower=lower,
+        upper=upper,
+        max_iter=20,
+        rtol=1e-8,
+        se_tol=0.01,
     )
-    phi0 = basis(fit0.eta)
-    beta0 = _solve(phi0[use], y[use])
-    pred0 = phi0 @ beta0
-    const = np.ptp(phi0, axis=0) == 0.0
-    keep = ~const
-    # Left-out samples take the output-error prediction: holes in the window would spread
+    phi = basis(fit0.eta)
+    # Left-out samples take the output-error prediction: holes in the record would spread
     # the flicker's power across the spectrum.
-    y = np.where(use, y, pred0)
-    win0 = _tukey(m0, taper)
-    r = (y[:m0] - pred0[:m0]) * win0
-    pxx = np.abs(np.fft.rfft(r)[1:]) ** 2 / float(win0 @ win0)
+    filled = np.where(use, y, phi @ _solve(phi[use], y[use]))
+    del phi
+    spec_y = np.fft.rfft(filled)[1:]
+    spec_u = np.fft.rfft(u)[1:]
+    zeta = np.exp(-2j * np.pi * np.arange(1, spec_y.size + 1) / n)
+    theta = 2.0 * np.pi * np.arange(1, spec_y.size + 1) / n
+    # 1 − ζ = 2·sin²(θ/2) + i·sin θ, exact where it is small
+    one_minus = 2.0 * np.sin(theta / 2.0) ** 2 + 1j * np.sin(theta)
+    leakage = 1.0 / one_minus
+
+    b0, s0 = response(fit0.eta)
+    order = max(len(b0) - 1, len(s0))
+    width = 1 + order + int(leak)
+    powers = [np.ones_like(zeta), zeta]
+    for _ in range(2, order + 1):
+        powers.append(powers[-1] * zeta)
+
+    def poly(c: Array) -> NDArray[np.complex128]:
+        """c[0] + c[1]·ζ + c[2]·ζ² + ... at every bin."""
+        out = zeta * c[1] if len(c) > 1 else np.zeros_like(zeta)
+        out += c[0]
+        for j in range(2, len(c)):
+            out += c[j] * powers[j]
+        return out
+
+    def factors(poles: Array) -> list[NDArray[np.complex128]]:
+        """1 − p·ζ = (1 − p) + p·(1 − ζ) for each pole p = e^(−s): a sum of terms in the
+        same quadrant, so no cancellation where it is small (near DC with a slow pole,
+        where the weight of 1/f noise is)."""
+        return [-math.expm1(-float(p)) + math.exp(-float(p)) * one_minus for p in poles]
+
+    def columns(e: Array, w: Array | None = None) -> Array:
+        """The model's columns at every bin times the bins' weights ``w`` (None: 1), as a
+        real problem: a bin's real and imaginary parts are two rows (2K × m)."""
+        b, poles = response(e)
+        # Each column is written as complex into a real array's row, so that the real
+        # problem's matrix is its transpose, no copy.
+        store = np.empty((width, 2 * zeta.size))
+        out = store.view(np.complex128)
+        inv_a = out[1]
+        inv_a[:] = 1.0 if w is None else w
+        for f in factors(poles):
+            inv_a /= f
+        np.multiply(poly(b), spec_u, out=out[0])
+        out[0] *= inv_a
+        for j in range(2, order + 1):
+            np.multiply(inv_a, powers[j - 1], out=out[j])
+        if leak:
+            out[-1] = leakage if w is None else weighted_leakage
+        return np.asarray(store.T)
+
+    def derivative(e: Array, beta: Array) -> Array:
+        """∂(Φβ)/∂η at every bin (weighted): with P = β0·B·U + T (T = the transient's
+        polynomial) and A = Π f_i, Φβ = P/A + leakage and
+        ∂(Φβ)/∂η = β0·B′·U/A − (P/A)·Σ s_i′·(1 − f_i)/f_i, B′ and s′ from central
+        differences of the coefficients (exact polynomials, no cancellation of whole
+        columns)."""
+        b, poles = response(e)
+        fs = factors(poles)
+        inv_a = wk / np.prod(fs, axis=0)
+        ratio = (beta[0] * poly(b) * spec_u + poly(beta[1 : 1 + order])) * inv_a
+        store = np.empty((e.size, 2 * zeta.size))
+        out = store.view(np.complex128)
+        for j in range(e.size):
+            h = 1e-6 * max(abs(e[j]), 1e-3)
+            up, down = e.copy(), e.copy()
+            up[j] += h
+            down[j] -= h
+            (bu, su), (bd, sd) = response(up), response(down)
+            db, ds = (bu - bd) / (2 * h), (su - sd) / (2 * h)
+            out[j] = beta[0] * poly(db) * spec_u * inv_a
+            for dsi, f in zip(ds, fs, strict=True):
+                out[j] -= ratio * (dsi * (1.0 - f) / f)
+        return np.asarray(store.T)
+
+    # The noise model from the residual at the output-error estimate.
+    c0 = columns(fit0.eta)
+    real_y = spec_y.view(np.float64)
+    r0 = (real_y - c0 @ _solve(c0, real_y)).view(np.complex128)
     freq = np.asarray(np.fft.rfftfreq(n)[1:], dtype=np.float64)
-    wk = 1.0 / np.sqrt(
-        noise_spectrum(pxx, np.asarray(np.fft.rfftfreq(m0)[1:], dtype=np.float64), freq)
-    )
-    win = _tukey(n, taper)
+    wk = 1.0 / np.sqrt(noise_spectrum(np.abs(r0) ** 2 / n, freq))
+    del c0, r0
+    weighted_leakage = leakage * wk
 
-    def transform(m: Array) -> Array:
-        spec = np.fft.rfft(m * (win if m.ndim == 1 else win[:, None]), axis=0)[1:]
-        spec = spec * (wk if m.ndim == 1 else wk[:, None])
-        return np.asarray(np.concatenate([spec.real, spec.imag], axis=0))
-
-    def basis_f(e: Array) -> Array:
-        return transform(basis(e)[:, keep])
-
-    # From the output-error estimate a few steps reach the optimum to well within its
-    # standard error (1e-7 relative).
-    def raw(e: Array) -> Array:
-        return basis(e)[:, keep]
-
+    # From the output-error estimate a few steps reach the optimum to within a hundredth
+    # of its standard error.
     fit = separable_fit(
-        basis_f,
+        lambda e: columns(e, wk),
         fit0.eta,
-        transform(y),
+        (spec_y * wk).view(np.float64),
         lower=lower,
         upper=upper,
         max_iter=12,
-        rtol=1e-7,
-        linear=(raw, transform),
+        rtol=1e-9,
+        se_tol=0.01,
+        derivative=derivative,
     )
-    cov_k = _classical_covariance(fit)
+    cov = _classical_covariance(fit)
+    # The prediction in time: the input's gain from the weighted fit, the free response
+    # and the offset by least squares on what it leaves.
     phi = basis(fit.eta)
-    beta = np.zeros(phi.shape[1])
-    beta[keep] = fit.beta
-    rest = y - phi @ beta
-    if const.any():
-        cols = np.flatnonzero(const)
-        beta[cols[0]] = float(np.mean(rest[use])) / float(phi[0, cols[0]])
-    prediction = phi @ beta
-    # The full covariance in the basis's order (a constant's offset: its mean's variance).
-    m, q = phi.shape[1], fit.eta.size
-    idx = np.concatenate([np.flatnonzero(keep), m + np.arange(q)])
-    cov = np.zeros((m + q, m + q))
-    cov[np.ix_(idx, idx)] = cov_k
-    for c in np.flatnonzero(const):
-        cov[c, c] = float(np.var(rest[use])) / max(int(use.sum()), 1)
-    return WhitenedFit(fit, prediction, (y - prediction)[use], cov, beta)
+    others = np.flatnonzero(np.arange(phi.shape[1]) != forced)
+    rest = y - fit.beta[0] * phi[:, forced]
+    prediction = fit.beta[0] * phi[:, forced]
+    prediction += phi[:, others] @ _solve(phi[use][:, others], rest[use])
+    return WhitenedFit(fit, prediction, (y - prediction)[use], cov)
 
 
 def _classical_covariance(fit: SeparableFit) -> Array:
@@ -382,21 +475,10 @@ def _classical_covariance(fit: SeparableFit) -> Array:
     return np.asarray(s2 * np.linalg.pinv(js.T @ js) / np.outer(scale, scale))
 
 
-def _tukey(n: int, alpha: float) -> Array:
-    """A Tukey taper: raised-cosine ramps over alpha/2 of the record at each end, 1 between."""
-    w = np.ones(n)
-    m = int(alpha * (n - 1) / 2.0)
-    if m > 0:
-        ramp = 0.5 * (1.0 - np.cos(np.pi * np.arange(m) / m))
-        w[:m] = ramp
-        w[n - m :] = ramp[::-1]
-    return w
-
-
 def ljung_box(residual: Array, lags: int = 20) -> float:
     """Ljung-Box p-value of the hypothesis that ``residual`` is white (dimensionless).
 
-    Autocorrelations up to ``lags`` (fewer on short records) from the FFT.
+    Autocorrelations up to ``lags`` (fewer on short records).
     """
     x = np.asarray(residual, dtype=np.float64) - float(np.mean(residual))
     n = x.size
@@ -404,9 +486,16 @@ def ljung_box(residual: Array, lags: int = 20) -> float:
     v = float(x @ x)
     if n < 10 or v == 0.0:
         return float("nan")
-    size = 1 << (2 * n - 1).bit_length()
-    f = np.fft.rfft(x, size)
-    acf = np.fft.irfft(f * np.conj(f), size)[1 : h + 1] / v
+    # h lagged products, block by block (each block stays in cache for its h lags)
+    acf = np.zeros(h)
+    block = 1 << 15
+    for i in range(0, n - 1, block):
+        seg = x[i : i + block + h]
+        m = min(block, seg.size - 1)
+        for j in range(1, min(h, seg.size - 1) + 1):
+            stop = min(m, seg.size - j)
+            acf[j - 1] += float(seg[j : j + stop] @ seg[:stop])
+    acf /= v
     k = np.arange(1, h + 1)
     qstat = n * (n + 2) * float(np.sum(acf**2 / (n - k)))
     return float(stats.chi2.sf(qstat, h))

@@ -93,6 +93,23 @@ def _basis(force: Array, te: float, velocity: bool) -> Any:
     return basis
 
 
+def _response(te: float, velocity: bool) -> Any:
+    """η = (λ,) ↦ the ZOH transfer function from the force to the output over μ = 1/Mv.
+
+    v(k+1) = p·v(k) + μ·a·F(k) and x(k+1) = x(k) + a·v(k) + μ·b·F(k), so
+    V/F = μ·a·z⁻¹/(1 − p·z⁻¹) and X/F = μ·z⁻¹·(b + (a² − b·p)·z⁻¹)/((1 − z⁻¹)(1 − p·z⁻¹)).
+    """
+
+    def response(eta: Array) -> tuple[Array, Array]:
+        lam = float(eta[0])
+        p, a, b = _coefficients(lam, te)
+        if velocity:
+            return np.array([0.0, a]), np.array([lam * te])
+        return np.array([0.0, b, a * a - b * p]), np.array([0.0, lam * te])
+
+    return response
+
+
 def _force_saturated(force: Array, limit: float | None) -> float:
     """Fraction of the samples at the force's rails (dimensionless)."""
     if limit is not None:
@@ -207,16 +224,20 @@ def fit_master(
     m0 = min(n, _HEAD_SAMPLES)
     wf = spectral_fit(
         basis,
+        _response(te, velocity_out),
+        ff,
         np.array([best]),
         y,
         use=use,
+        forced=1 if velocity_out else 2,
+        leak=velocity_out,
         lower=np.array([lo]),
         upper=np.array([hi]),
         head=(m0, _basis(ff[:m0], te, velocity_out)),
     )
     cov = wf.covariance
-    mu, lam = float(wf.beta[-1]), float(wf.eta[0])
-    i_mu, i_lam = wf.beta.size - 1, wf.beta.size
+    mu, lam = float(wf.beta[0]), float(wf.eta[0])
+    i_mu, i_lam = 0, wf.beta.size
     if not mu > 0:
         raise ValidationError(
             "force",

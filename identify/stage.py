@@ -56,6 +56,17 @@ def _zoh(tau1: float, tau2: float, te: float) -> tuple[list[float], list[float]]
     return [0.0, s1, b2], [1.0, -(p1 + p2), p1 * p2]
 
 
+def _response(te: float) -> Any:
+    """η = (ln τ1, ln τ2) ↦ the ZOH transfer function's numerator and poles' exponents."""
+
+    def response(eta: Array) -> tuple[Array, Array]:
+        t1, t2 = math.exp(eta[0]), math.exp(eta[1])
+        b, _ = _zoh(t1, t2, te)
+        return np.array(b), np.array([te / t1, te / t2])
+
+    return response
+
+
 def _delayed(r: Array, d: int) -> Array:
     if d == 0:
         return r
@@ -167,16 +178,22 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
 
     wf = spectral_fit(
         _basis(r, te, d_best),
+        _response(te),
+        _delayed(r, d_best),
         etas[d_best],
         y,
         use=use,
+        forced=0,
+        leak=True,
         lower=lo,
         upper=hi,
         head=(m0, _basis(r[:m0], te, d_best)),
     )
     cov = wf.covariance
     e1, e2 = float(wf.eta[0]), float(wf.eta[1])
-    s1, s2 = math.sqrt(max(cov[4, 4], 0.0)), math.sqrt(max(cov[5, 5], 0.0))
+    i1 = wf.beta.size
+    s1 = math.sqrt(max(cov[i1, i1], 0.0))
+    s2 = math.sqrt(max(cov[i1 + 1, i1 + 1], 0.0))
     if e2 > e1:  # the slow one is τ1
         e1, e2, s1, s2 = e2, e1, s2, s1
     tau1, tau2 = log_estimate(math.exp(e1), s1), log_estimate(math.exp(e2), s2)
