@@ -173,7 +173,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(
         BodyLimit,
         limit=cfg.max_body_size,
-        streamed={identify.PREFIX: cfg.identify_max_body_size},
+        streamed={
+            identify.PREFIX: cfg.identify_max_body_size,
+            identify.PLOT_PATH: cfg.identify_max_body_size,
+        },
     )
     app.add_middleware(Observe, metrics=metrics, access_log=cfg.access_log)
     openapi.install(app, secured=keys.required)

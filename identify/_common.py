@@ -48,12 +48,12 @@ def fit_summary(y: Array, wf: WhitenedFit) -> Fit:
 
     ``y`` is the measured output on the samples used.
     """
-    p = ljung_box(wf.fit.residual)
+    p = ljung_box(wf.normalized)
     return Fit(
         nrmse=nrmse(y, wf.residual),
         whiteness_p=None if not np.isfinite(p) else p,
         samples=int(y.size),
-        iterations=wf.fit.iterations,
+        iterations=wf.iterations,
     )
 
 

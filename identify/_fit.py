@@ -49,10 +49,10 @@ class SeparableFit:
         The linear parameters (m).
     residual : numpy.ndarray
         y − ŷ on the samples used (n, in the unit of y, divided by the row weights if any).
-    prediction : numpy.ndarray
-        ŷ on every sample, including those left out of the fit (N).
-    jacobian : numpy.ndarray
-        ∂ŷ/∂(β, η) on the samples used (n × (m + q)), weighted like the residual.
+    columns : numpy.ndarray
+        Φ(η) on the samples used (n × m), weighted like the residual.
+    derivatives : numpy.ndarray
+        ∂(Φβ)/∂η on the samples used (n × q), weighted like the residual.
     iterations : int
         Levenberg-Marquardt steps taken.
     """
@@ -60,14 +60,25 @@ class SeparableFit:
     eta: Array
     beta: Array
     residual: Array
-    prediction: Array
-    jacobian: Array
+    columns: Array
+    derivatives: Array
     iterations: int
 
     @property
     def params(self) -> Array:
         """(β, η) as one vector, the order of the Jacobian's columns."""
         return np.concatenate([self.beta, self.eta])
+
+    @property
+    def jacobian(self) -> Array:
+        """∂ŷ/∂(β, η) on the samples used (n × (m + q)), weighted like the residual."""
+        return np.hstack([self.columns, self.derivatives])
+
+    def gram(self) -> Array:
+        """JᵀJ of the Jacobian, block by block (no copy of a long Jacobian)."""
+        a, d = self.columns, self.derivatives
+        ad = a.T @ d
+        return np.block([[a.T @ a, ad], [ad.T, d.T @ d]])
 
 
 def _gram_solve(phi: Array, rhs: Array) -> Array:
@@ -147,12 +158,11 @@ def separable_fit(
 
     yw = rows(y)
 
-    def evaluate(e: Array) -> tuple[Array, Array, Array, float]:
-        phi_all = basis(e)
-        phi = rows(phi_all)
+    def evaluate(e: Array) -> tuple[Array, Array, float]:
+        phi = rows(basis(e))
         beta = _solve(phi, yw)
         r = yw - phi @ beta
-        return phi_all, phi, beta, float(r @ r)
+        return phi, beta, float(r @ r)
 
     def columns(e: Array, phi: Array, beta: Array) -> Array:
         """∂(Φβ)/∂η by forward differences (the basis is cheap to evaluate again)."""
@@ -168,7 +178,7 @@ def separable_fit(
             cols[:, j] = (rows(basis(e2) @ beta) - base) / step
         return cols
 
-    phi_all, phi, beta, rss = evaluate(eta)
+    phi, beta, rss = evaluate(eta)
     d = columns(eta, phi, beta)
     mu = 1e-3
     it = 0
@@ -178,6 +188,7 @@ def separable_fit(
         r = yw - phi @ beta
         g = jk.T @ r
         h = jk.T @ jk
+        del jk, r  # long: not held through the trials
         improved = converged = False
         if se_tol is not None:
             s2 = rss / max(yw.size - phi.shape[1] - q, 1)
@@ -193,12 +204,12 @@ def separable_fit(
             ):
                 converged = True
                 break
-            t_all, t_phi, t_beta, t_rss = evaluate(trial)
+            t_phi, t_beta, t_rss = evaluate(trial)
             if t_rss <= rss:
                 improved = True
                 change = float(np.max(np.abs(trial - eta) / np.maximum(np.abs(eta), 1e-300)))
                 drop = (rss - t_rss) / max(rss, 1e-300)
-                eta, phi_all, phi, beta, rss = trial, t_all, t_phi, t_beta, t_rss
+                eta, phi, beta, rss = trial, t_phi, t_beta, t_rss
                 mu = max(mu / 10.0, 1e-12)
                 break
             mu *= 10.0
@@ -207,14 +218,8 @@ def separable_fit(
         d = columns(eta, phi, beta)
         if change < rtol or drop < rtol * 1e-3:
             break
-    r = yw - phi @ beta
     return SeparableFit(
-        eta=eta,
-        beta=beta,
-        residual=r,
-        prediction=phi_all @ beta,
-        jacobian=np.hstack([phi, d]),
-        iterations=it,
+        eta=eta, beta=beta, residual=yw - phi @ beta, columns=phi, derivatives=d, iterations=it
     )
 
 
@@ -264,32 +269,30 @@ class WhitenedFit:
 
     Attributes
     ----------
-    fit : SeparableFit
-        The weighted fit in the frequency domain (its residuals are the normalized ones;
-        its linear parameters are ``beta``).
+    eta : numpy.ndarray
+        The nonlinear parameters.
+    beta : numpy.ndarray
+        The frequency domain's linear parameters: the input's gain first, then the
+        transient's coefficients (and the leakage's).
+    covariance : numpy.ndarray
+        Covariance of (``beta``, ``eta``).
+    normalized : numpy.ndarray
+        The weighted fit's residuals (each bin's real and imaginary parts over √S(f)).
+    iterations : int
+        Levenberg-Marquardt steps of the weighted fit.
     prediction : numpy.ndarray
         The model's output on every sample (N, the unit of y).
     residual : numpy.ndarray
         y − prediction on the samples used (time domain).
-    covariance : numpy.ndarray
-        Covariance of (``beta``, η): the input's gain first, then the transient's
-        coefficients, then the nonlinear parameters.
     """
 
-    fit: SeparableFit
+    eta: Array
+    beta: Array
+    covariance: Array
+    normalized: Array
+    iterations: int
     prediction: Array
     residual: Array
-    covariance: Array
-
-    @property
-    def beta(self) -> Array:
-        """The frequency domain's linear parameters: the input's gain first, then transients."""
-        return self.fit.beta
-
-    @property
-    def eta(self) -> Array:
-        """The nonlinear parameters."""
-        return self.fit.eta
 
 
 #: η ↦ (b, s): the model's transfer function from the input to the output,
@@ -314,11 +317,11 @@ def spectral_fit(
 ) -> WhitenedFit:
     """Output-error fit, then generalized least squares weighted by the noise's spectrum.
 
-    The model is y = B(q⁻¹)/A(q⁻¹)·u + (the free response) + an offset, with (b, a) =
-    ``response(η)``; ``basis`` is the same model's columns in time (column ``forced`` the
-    response to u, the others the free response and the offset), used for the start and
-    the prediction. ``head`` = (m, the basis of the first m samples): the output-error
-    start on that prefix of a long record.
+    The model is y = B(q⁻¹)/A(q⁻¹)·u + (the free response) + an offset, with B and A from
+    ``response(η)`` (see ``Response``); ``basis`` is the same model's columns in time
+    (column ``forced`` the response to u, the others the free response and the offset),
+    used for the start and the prediction. ``head`` = (m, the basis of the first m
+    samples): the output-error start on that prefix of a long record.
 
     The output-error fit is unbiased whatever the noise, but with flicker (1/f) noise its
     residuals are so persistent that no time-domain HAC estimate from one record is honest.
@@ -352,28 +355,57 @@ def spectral_fit(
     # the flicker's power across the spectrum.
     filled = np.where(use, y, phi @ _solve(phi[use], y[use]))
     del phi
-    spec_y = np.fft.rfft(filled)[1:]
+    eta, beta, cov, normalized, iterations = _weighted_fit(
+        filled, u, response, fit0.eta, leak=leak, lower=lower, upper=upper
+    )
+    del filled
+    # The prediction in time: the input's gain from the weighted fit, the free response
+    # and the offset by least squares on what it leaves (on the samples used).
+    phi = basis(eta)
+    prediction = beta[0] * phi[:, forced]
+    rest = np.where(use, y - prediction, 0.0)
+    others = np.flatnonzero(np.arange(phi.shape[1]) != forced)
+    masked = phi[:, others]
+    masked[~use] = 0.0
+    prediction += phi[:, others] @ _solve(masked, rest)
+    return WhitenedFit(eta, beta, cov, normalized, iterations, prediction, (y - prediction)[use])
+
+
+def _weighted_fit(
+    y: Array,
+    u: Array,
+    response: Response,
+    eta0: Array,
+    *,
+    leak: bool,
+    lower: Array | None,
+    upper: Array | None,
+) -> tuple[Array, Array, Array, Array, int]:
+    """``spectral_fit``'s frequency-domain part: (η, β, covariance, normalized residuals,
+    iterations)."""
+    n = y.size
+    spec_y = np.fft.rfft(y)[1:]
     spec_u = np.fft.rfft(u)[1:]
-    zeta = np.exp(-2j * np.pi * np.arange(1, spec_y.size + 1) / n)
     theta = 2.0 * np.pi * np.arange(1, spec_y.size + 1) / n
+    zeta = np.exp(-1j * theta)
     # 1 − ζ = 2·sin²(θ/2) + i·sin θ, exact where it is small
     one_minus = 2.0 * np.sin(theta / 2.0) ** 2 + 1j * np.sin(theta)
-    leakage = 1.0 / one_minus
-
-    b0, s0 = response(fit0.eta)
+    del theta
+    b0, s0 = response(eta0)
     order = max(len(b0) - 1, len(s0))
     width = 1 + order + int(leak)
-    powers = [np.ones_like(zeta), zeta]
+    powers = [zeta]  # ζ^1, ζ^2, ...
     for _ in range(2, order + 1):
         powers.append(powers[-1] * zeta)
+    weights: Array | None = None
 
     def poly(c: Array) -> NDArray[np.complex128]:
         """c[0] + c[1]·ζ + c[2]·ζ² + ... at every bin."""
         out = zeta * c[1] if len(c) > 1 else np.zeros_like(zeta)
         out += c[0]
         for j in range(2, len(c)):
-            out += c[j] * powers[j]
-        return out
+            out += c[j] * powers[j - 1]
+        return np.asarray(out)
 
     def factors(poles: Array) -> list[NDArray[np.complex128]]:
         """1 − p·ζ = (1 − p) + p·(1 − ζ) for each pole p = e^(−s): a sum of terms in the
@@ -381,8 +413,8 @@ def spectral_fit(
         where the weight of 1/f noise is)."""
         return [-math.expm1(-float(p)) + math.exp(-float(p)) * one_minus for p in poles]
 
-    def columns(e: Array, w: Array | None = None) -> Array:
-        """The model's columns at every bin times the bins' weights ``w`` (None: 1), as a
+    def columns(e: Array) -> Array:
+        """The model's columns at every bin times the bins' weights (none yet: 1), as a
         real problem: a bin's real and imaginary parts are two rows (2K × m)."""
         b, poles = response(e)
         # Each column is written as complex into a real array's row, so that the real
@@ -390,15 +422,15 @@ def spectral_fit(
         store = np.empty((width, 2 * zeta.size))
         out = store.view(np.complex128)
         inv_a = out[1]
-        inv_a[:] = 1.0 if w is None else w
+        inv_a[:] = 1.0 if weights is None else weights
         for f in factors(poles):
             inv_a /= f
         np.multiply(poly(b), spec_u, out=out[0])
         out[0] *= inv_a
         for j in range(2, order + 1):
-            np.multiply(inv_a, powers[j - 1], out=out[j])
+            np.multiply(inv_a, powers[j - 2], out=out[j])
         if leak:
-            out[-1] = leakage if w is None else weighted_leakage
+            np.divide(1.0 if weights is None else weights, one_minus, out=out[-1])
         return np.asarray(store.T)
 
     def derivative(e: Array, beta: Array) -> Array:
@@ -409,8 +441,14 @@ def spectral_fit(
         columns)."""
         b, poles = response(e)
         fs = factors(poles)
-        inv_a = wk / np.prod(fs, axis=0)
-        ratio = (beta[0] * poly(b) * spec_u + poly(beta[1 : 1 + order])) * inv_a
+        inv_a = (1.0 if weights is None else weights) / fs[0]
+        for f in fs[1:]:
+            inv_a /= f
+        ratio = poly(b)
+        ratio *= spec_u
+        ratio *= beta[0]
+        ratio += poly(beta[1 : 1 + order])
+        ratio *= inv_a
         store = np.empty((e.size, 2 * zeta.size))
         out = store.view(np.complex128)
         for j in range(e.size):
@@ -420,26 +458,29 @@ def spectral_fit(
             down[j] -= h
             (bu, su), (bd, sd) = response(up), response(down)
             db, ds = (bu - bd) / (2 * h), (su - sd) / (2 * h)
-            out[j] = beta[0] * poly(db) * spec_u * inv_a
+            np.multiply(poly(db), spec_u, out=out[j])
+            out[j] *= beta[0]
+            out[j] *= inv_a
             for dsi, f in zip(ds, fs, strict=True):
-                out[j] -= ratio * (dsi * (1.0 - f) / f)
+                # (1 − f)/f = 1/f − 1
+                out[j] -= ratio * (dsi / f - dsi)
         return np.asarray(store.T)
 
     # The noise model from the residual at the output-error estimate.
-    c0 = columns(fit0.eta)
+    c0 = columns(eta0)
     real_y = spec_y.view(np.float64)
     r0 = (real_y - c0 @ _solve(c0, real_y)).view(np.complex128)
+    del c0
     freq = np.asarray(np.fft.rfftfreq(n)[1:], dtype=np.float64)
-    wk = 1.0 / np.sqrt(noise_spectrum(np.abs(r0) ** 2 / n, freq))
-    del c0, r0
-    weighted_leakage = leakage * wk
-
+    weights = 1.0 / np.sqrt(noise_spectrum(np.abs(r0) ** 2 / n, freq))
+    del r0, freq
+    spec_y *= weights
     # From the output-error estimate a few steps reach the optimum to within a hundredth
     # of its standard error.
     fit = separable_fit(
-        lambda e: columns(e, wk),
-        fit0.eta,
-        (spec_y * wk).view(np.float64),
+        columns,
+        eta0,
+        spec_y.view(np.float64),
         lower=lower,
         upper=upper,
         max_iter=12,
@@ -447,15 +488,7 @@ def spectral_fit(
         se_tol=0.01,
         derivative=derivative,
     )
-    cov = _classical_covariance(fit)
-    # The prediction in time: the input's gain from the weighted fit, the free response
-    # and the offset by least squares on what it leaves.
-    phi = basis(fit.eta)
-    others = np.flatnonzero(np.arange(phi.shape[1]) != forced)
-    rest = y - fit.beta[0] * phi[:, forced]
-    prediction = fit.beta[0] * phi[:, forced]
-    prediction += phi[:, others] @ _solve(phi[use][:, others], rest[use])
-    return WhitenedFit(fit, prediction, (y - prediction)[use], cov)
+    return fit.eta, fit.beta, _classical_covariance(fit), fit.residual, fit.iterations
 
 
 def _classical_covariance(fit: SeparableFit) -> Array:
@@ -466,13 +499,14 @@ def _classical_covariance(fit: SeparableFit) -> Array:
     from those residuals is then far too small, while the noise model's weights make the
     classical form the right one.
     """
-    j, r = fit.jacobian, fit.residual
-    dof = max(r.size - j.shape[1], 1)
+    r = fit.residual
+    gram = fit.gram()
+    dof = max(r.size - gram.shape[0], 1)
     s2 = float(r @ r) / dof
-    scale = np.sqrt(np.einsum("ij,ij->j", j, j))
+    scale = np.sqrt(np.diag(gram))
     scale[scale == 0.0] = 1.0
-    js = j / scale
-    return np.asarray(s2 * np.linalg.pinv(js.T @ js) / np.outer(scale, scale))
+    outer = np.outer(scale, scale)
+    return np.asarray(s2 * np.linalg.pinv(gram / outer) / outer)
 
 
 def ljung_box(residual: Array, lags: int = 20) -> float:

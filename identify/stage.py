@@ -21,13 +21,12 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from ..models._validate import ValidationError
-from ._common import Series, Warnings, estimate, log_estimate, relative_width
-from ._fit import Z95, ljung_box, nrmse, separable_fit, spectral_fit
+from ._common import Series, Warnings, estimate, fit_summary, log_estimate, relative_width
+from ._fit import Z95, separable_fit, spectral_fit
 from .options import StageOptions
 from .records import clipped, column, pick, sampling
 from .result import (
     Estimate,
-    Fit,
     IdentifiedPlant,
     IdentifiedUncertainty,
     StageEstimates,
@@ -140,13 +139,14 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
     )
     lo = np.log([te / 50.0, te / 50.0])
     hi = np.log([duration / 4.0, duration / 4.0])
-    # Start: the best pair of a log grid (τ1 ≥ τ2) on a prefix, at no delay.
+    # Start: the best pair of a log grid (τ1 > τ2: on τ1 = τ2 the fit is symmetric and
+    # would stay there) on a prefix, at no delay.
     m = min(n, _PREFIX)
     rp, yp, up = r[:m], y[:m], use[:m]
     grid = np.geomspace(te / 5.0, duration / 20.0, 7)
     pre = _basis(rp, te, 0)
     start = min(
-        ((math.log(a), math.log(b)) for i, a in enumerate(grid) for b in grid[: i + 1]),
+        ((math.log(a), math.log(b)) for i, a in enumerate(grid) for b in grid[:i]),
         key=lambda e: _rss(pre, np.array(e), yp, up),
     )
     eta = np.array(start)
@@ -232,13 +232,7 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
             "τ1 and τ2 overlap within their intervals: the record cannot tell the two poles "
             "apart; the intervals of each are then wide",
         )
-    p_white = ljung_box(wf.fit.residual)
-    fit = Fit(
-        nrmse=nrmse(y[use], wf.residual),
-        whiteness_p=None if not np.isfinite(p_white) else p_white,
-        samples=int(use.sum()),
-        iterations=wf.fit.iterations,
-    )
+    fit = fit_summary(y[use], wf)
     result = StageResult(
         kind="stage",
         estimates=est,

@@ -96,6 +96,39 @@ def test_the_plot_by_accept(client: TestClient, master_record) -> None:
     assert b"<svg" in r.content
 
 
+def test_the_identify_plot_kind(client: TestClient, master_record) -> None:
+    # /v1/plots/identify: the record with its kind, answered like every plot kind.
+    body = {"record": "master", **{k: v.tolist() for k, v in master_record.items()}}
+    png = client.post("/v1/plots/identify", json=body)
+    assert png.status_code == 200 and png.headers["content-type"] == "image/png", png.text
+    assert png.content.startswith(b"\x89PNG")
+    svg = client.post("/v1/plots/identify", json=body, headers={"accept": "image/svg+xml"})
+    assert svg.status_code == 200 and b"<svg" in svg.content
+    data = client.post("/v1/plots/identify", json=body, headers={"accept": "application/json"})
+    assert data.status_code == 200, data.text
+    d = data.json()
+    assert d["kind"] == "identify" and d["record"] == "master"
+    lib = identify.master(**master_record).estimates.mv.value
+    assert d["result"]["estimates"]["mv"]["value"] == pytest.approx(lib, rel=1e-9)
+    n = len(d["x"]["values"])
+    assert n == len(d["measured"]["values"]) == len(d["predicted"]["values"]) > 100
+    csv = client.post(
+        "/v1/plots/identify?record=master",
+        content=_csv(master_record),
+        headers={"content-type": "text/csv", "accept": "application/json"},
+    )
+    assert csv.status_code == 200 and csv.json()["record"] == "master", csv.text
+    for bad, url in (({**body, "record": "arm"}, "/v1/plots/identify"),):
+        r = client.post(url, json=bad)
+        assert r.status_code == 422 and r.json()["errors"][0]["field"] == "record", r.text
+    r = client.post(
+        "/v1/plots/identify", content=_csv(master_record), headers={"content-type": "text/csv"}
+    )
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "record", r.text
+    r = client.post("/v1/plots/identify", json={**body, "position": None})
+    assert r.status_code == 422, r.text
+
+
 @pytest.mark.parametrize(
     ("body", "field", "words"),
     [

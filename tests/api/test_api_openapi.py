@@ -38,6 +38,7 @@ ROUTES = {
     ("post", "/v1/identify/master"): "identifyMaster",
     ("post", "/v1/identify/stage"): "identifyStage",
     ("post", "/v1/identify/cantilever"): "identifyCantilever",
+    ("post", "/v1/plots/identify"): "plotIdentify",
 }
 #: A unit in parentheses, or "(count)"/"(dimensionless)"; e.g. "(N/m)", "(m/(N·s))".
 UNIT = re.compile(r"\((?:[^()]|\([^()]*\))+\)")

@@ -40,19 +40,17 @@ def test_master_intervals_cover_the_truth() -> None:
 
 
 def test_master_from_velocity_covers_the_truth() -> None:
-    # A velocity sensor with white noise, quantization and a rail (with 1/f noise on a
-    # velocity record the mass's interval covers 89 % of 100 seeds: see NOTES-identify.md).
-    n = 100
-    sensor = Sensor(white=2e-4, quantum=1e-4, clip=0.02)
+    # A velocity sensor with white noise, strong 1/f noise, quantization and a rail.
+    sensor = Sensor(white=2e-4, pink=5e-4, quantum=1e-4, clip=0.02)
     t, f, y = master_records(
-        PAPER, 2000, n, np.random.default_rng(18), sensor=sensor, velocity=True
+        PAPER, 2000, SEEDS, np.random.default_rng(18), sensor=sensor, velocity=True
     )
     hits = {"mv": 0, "bv": 0}
-    for i in range(n):
+    for i in range(SEEDS):
         r = identify.master(t, f[i], velocity=y[i])
         hits["mv"] += _covered(r.estimates.mv, PAPER.mv)
         hits["bv"] += _covered(r.estimates.bv, PAPER.bv)
-    assert min(hits.values()) >= COVERAGE * n, hits
+    assert min(hits.values()) >= COVERAGE * SEEDS, hits
 
 
 def test_stage_intervals_cover_the_truth() -> None:
