@@ -15,9 +15,15 @@ and ≤ 200 MB. The cantilever is timed on a 1e6-sample thermal record too.
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread, as the service's workers run (set before numpy is imported): on a shared
+# machine a second thread only contends, and the CPU time is then the fit's own.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -64,7 +70,8 @@ def _zoh_stage(reference: np.ndarray, te: float, tau1: float, tau2: float) -> np
 
 
 def _rss_of_a_fresh_process(kind: str, arrays: dict[str, np.ndarray]) -> tuple[float, float]:
-    """(peak RSS, RSS before the fit) in MB of a new interpreter identifying the record."""
+    """(peak RSS, RSS before the fit) in MB of a new interpreter identifying the record
+    (after a fit of its first 20,000 samples, which imports what the fit uses)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "record.npz"
         np.savez(path, **arrays)
@@ -72,6 +79,8 @@ def _rss_of_a_fresh_process(kind: str, arrays: dict[str, np.ndarray]) -> tuple[f
             "import json, resource, sys, numpy as np\n"
             "from bilatune import identify\n"
             "d = dict(np.load(sys.argv[1]))\n"
+            # a short fit first: the modules it imports on first use are not the fit's
+            f"identify.identify({kind!r}, {{k: v[:20000] for k, v in d.items()}})\n"
             "before = int(open('/proc/self/statm').read().split()[1]) * 4096 / 2**20\n"
             f"identify.identify({kind!r}, d)\n"
             "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"

@@ -9,9 +9,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._fit import Z95, WhitenedFit, ljung_box, nrmse
+from .records import clipped
 from .result import Estimate, Fit, Warning
 
-__all__ = ["Series", "Warnings", "estimate", "fit_summary", "log_estimate", "relative_width"]
+__all__ = [
+    "Series",
+    "Warnings",
+    "estimate",
+    "fit_summary",
+    "log_estimate",
+    "relative_width",
+    "used_samples",
+]
 
 Array = NDArray[np.float64]
 
@@ -41,6 +50,19 @@ class Warnings(list[Warning]):
     def add(self, code: str, message: str) -> None:
         """Append warning ``code`` with its ``message``."""
         self.append(Warning(code=code, message=message))
+
+
+def used_samples(name: str, y: Array, warnings: Warnings) -> NDArray[np.bool_]:
+    """The samples of output ``name`` a time fit uses: those not at a rail
+    (``records.clipped``), with a ``clipped`` warning when some are left out."""
+    rail = clipped(name, y)
+    if rail.any():
+        warnings.add(
+            "clipped",
+            f"{int(rail.sum())} samples ({100 * rail.mean():.1f} %) of {name} are at the "
+            "record's extremes (a sensor at its limit); they were left out of the fit",
+        )
+    return ~rail
 
 
 def fit_summary(y: Array, wf: WhitenedFit) -> Fit:

@@ -201,6 +201,17 @@ def _psd_from_record(z: Array, fs: float, invols: float | None) -> tuple[Array, 
     return f[1:], s[1:], nper
 
 
+def _pair(first: tuple[str, Any], second: tuple[str, Any], why: str) -> tuple[Array, Array]:
+    """Two columns of a record (name, values), the second as long as the first; a missing
+    one is named (``why`` the first one is needed)."""
+    if first[1] is None:
+        raise ValidationError(first[0], f"missing column ({why})")
+    if second[1] is None:
+        raise ValidationError(second[0], "missing column")
+    x = column(*first)
+    return x, column(*second, x.size)
+
+
 def fit_cantilever(
     t: Any = None,
     deflection: Any = None,
@@ -221,12 +232,7 @@ def fit_cantilever(
         )
     nper = 0
     if given_t:
-        if t is None:
-            raise ValidationError("t", "missing column (a deflection record needs its times)")
-        if deflection is None:
-            raise ValidationError("deflection", "missing column")
-        tt = column("t", t)
-        z = column("deflection", deflection, tt.size)
+        tt, z = _pair(("t", t), ("deflection", deflection), "a deflection record needs its times")
         te = sampling(tt, minimum=1024)
         rms = float(np.std(z)) * (opts.invols or 1.0)
         if rms > MAX_RMS:
@@ -247,12 +253,7 @@ def fit_cantilever(
         ff, ss, nper = _psd_from_record(z - float(np.mean(z)), 1.0 / te, opts.invols)
         nu, r1, r2 = _welch_stats(nper, z.size)
     else:
-        if f is None:
-            raise ValidationError("f", "missing column (a PSD needs its frequencies)")
-        if psd is None:
-            raise ValidationError("psd", "missing column")
-        ff = column("f", f)
-        ss = column("psd", psd, ff.size)
+        ff, ss = _pair(("f", f), ("psd", psd), "a PSD needs its frequencies")
         if ff.size < 32:
             raise ValidationError("f", f"too short: {ff.size} bins, at least 32 needed")
         step = np.diff(ff)

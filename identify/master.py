@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from ..models._validate import ValidationError
-from ._common import Series, Warnings, estimate, fit_summary, relative_width
+from ._common import Series, Warnings, estimate, fit_summary, relative_width, used_samples
 from ._fit import spectral_fit
 from .options import MasterOptions
-from .records import clipped, column, pick, sampling
+from .records import column, pick, sampling
 from .result import IdentifiedPlant, IdentifiedUncertainty, MasterEstimates, MasterResult
 
 __all__ = ["fit_master", "master"]
@@ -188,15 +188,8 @@ def fit_master(
             f"reaches {np.max(np.abs(y)):.4g} m/s: a hand moves under {MAX_SPEED:g} m/s; is the "
             "velocity in mm/s or µm/s rather than m/s?",
         )
-    rail = clipped(out_name, y)
-    use = ~rail
     warnings = Warnings()
-    if rail.any():
-        warnings.add(
-            "clipped",
-            f"{int(rail.sum())} samples ({100 * rail.mean():.1f} %) of {out_name} are at the "
-            "record's extremes (a sensor at its limit); they were left out of the fit",
-        )
+    use = used_samples(out_name, y, warnings)
     sat = _force_saturated(ff, opts.force_limit)
     if sat > 0.01:
         warnings.add(

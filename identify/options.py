@@ -12,10 +12,19 @@ from ..models._validate import quantity, validate
 __all__ = ["DETECTIONS", "CantileverOptions", "MasterOptions", "StageOptions"]
 
 
-def _example(field: Any, example: Any) -> Any:
-    """``field`` with a typical value for the documentation (where its default is null)."""
-    spec = dataclasses.replace(field.metadata["spec"], example=example)
-    return dataclasses.field(default=field.default, metadata={"spec": spec})
+def _nullable(example: Any, **spec: Any) -> Any:
+    """A ``quantity`` null by default, with a typical value for the documentation."""
+    field = quantity(None, nullable=True, **spec)
+    documented = dataclasses.replace(field.metadata["spec"], example=example)
+    return dataclasses.field(default=None, metadata={"spec": documented})
+
+
+@dataclass(frozen=True)
+class _Options:
+    """Base of the fits' options: every field checked by its spec on construction."""
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 #: How the deflection was detected (the thermal method's correction, see ``cantilever``).
@@ -23,59 +32,41 @@ DETECTIONS = ("optical_lever", "displacement", "none")
 
 
 @dataclass(frozen=True)
-class MasterOptions:
+class MasterOptions(_Options):
     """Options of the haptic master's fit."""
 
-    force_limit: float | None = _example(
-        quantity(
-            None,
-            unit="N",
-            help="The device's force limit: samples at it count as saturated; null infers "
-            "the rails from the record",
-            gt=0,
-            nullable=True,
-        ),
+    force_limit: float | None = _nullable(
         5.0,
+        unit="N",
+        help="The device's force limit: samples at it count as saturated; null infers "
+        "the rails from the record",
+        gt=0,
     )
-
-    def __post_init__(self) -> None:
-        validate(self)
 
 
 @dataclass(frozen=True)
-class StageOptions:
+class StageOptions(_Options):
     """Options of the nanotranslator's fit."""
 
-    max_delay: float | None = _example(
-        quantity(
-            None,
-            unit="s",
-            help="Longest dead time tried; null: 20 samples (at most a tenth of the record)",
-            ge=0,
-            nullable=True,
-        ),
+    max_delay: float | None = _nullable(
         0.002,
+        unit="s",
+        help="Longest dead time tried; null: 20 samples (at most a tenth of the record)",
+        ge=0,
     )
-
-    def __post_init__(self) -> None:
-        validate(self)
 
 
 @dataclass(frozen=True)
-class CantileverOptions:
+class CantileverOptions(_Options):
     """Options of the cantilever's calibration (thermal noise, then Sader)."""
 
     temperature: float = quantity(295.0, unit="K", help="Temperature of the cantilever", gt=0)
-    invols: float | None = _example(
-        quantity(
-            None,
-            unit="m/V",
-            help="Inverse optical lever sensitivity InvOLS when the deflection is in V; null: "
-            "the deflection is in m",
-            gt=0,
-            nullable=True,
-        ),
+    invols: float | None = _nullable(
         5e-8,
+        unit="m/V",
+        help="Inverse optical lever sensitivity InvOLS when the deflection is in V; null: "
+        "the deflection is in m",
+        gt=0,
     )
     invols_error: float = quantity(
         0.0, unit="m/V", help="Standard uncertainty (1σ) of the InvOLS", ge=0
@@ -89,26 +80,20 @@ class CantileverOptions:
         "Butt & Jaschke), displacement (the tip's true displacement: 0.971·kB·T/<z²>), or "
         "none (a single-mode oscillator: kB·T/<z²>)",
     )
-    length: float | None = _example(
-        quantity(
-            None,
-            unit="m",
-            help="Length of the rectangular lever (Sader); null: no Sader",
-            gt=0,
-            nullable=True,
-        ),
+    length: float | None = _nullable(
         2e-4,
+        unit="m",
+        help="Length of the rectangular lever (Sader); null: no Sader",
+        gt=0,
     )
-    width: float | None = _example(
-        quantity(
-            None,
-            unit="m",
-            help="Width of the rectangular lever (Sader); null: no Sader",
-            gt=0,
-            nullable=True,
-        ),
+    width: float | None = _nullable(
         3e-5,
+        unit="m",
+        help="Width of the rectangular lever (Sader); null: no Sader",
+        gt=0,
     )
+    # Alike in shape with the other quantities (sim.operator's too): each its own unit,
+    # help and bound.
     length_error: float = quantity(
         0.0, unit="m", help="Standard uncertainty (1σ) of the length", ge=0
     )
@@ -121,26 +106,15 @@ class CantileverOptions:
     fluid_viscosity: float = quantity(
         1.83e-5, unit="Pa·s", help="Dynamic viscosity of the fluid (air at 295 K)", gt=0
     )
-    f_min: float | None = _example(
-        quantity(
-            None,
-            unit="Hz",
-            help="Low end of the fitted band; null: chosen around the resonance",
-            gt=0,
-            nullable=True,
-        ),
+    f_min: float | None = _nullable(
         5e4,
+        unit="Hz",
+        help="Low end of the fitted band; null: chosen around the resonance",
+        gt=0,
     )
-    f_max: float | None = _example(
-        quantity(
-            None,
-            unit="Hz",
-            help="High end of the fitted band; null: chosen around the resonance",
-            gt=0,
-            nullable=True,
-        ),
+    f_max: float | None = _nullable(
         9e4,
+        unit="Hz",
+        help="High end of the fitted band; null: chosen around the resonance",
+        gt=0,
     )
-
-    def __post_init__(self) -> None:
-        validate(self)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from ..models._json import json_ready
-from ..models._validate import Spec
+from ..models._section import out as section_out
 
 __all__ = [
     "CantileverEstimates",
@@ -32,21 +32,10 @@ __all__ = [
 ]
 
 
-def out(
-    kind: str = "float",
-    *,
-    unit: str = "",
-    help: str,
-    group: type | None = None,
-    item: str | None = None,
-    required: bool = True,
-) -> Any:
-    """A result field (its ``Spec``); required fields are always present in the JSON."""
-    spec = Spec(kind, unit, help, nullable=not required, group=group, item=item)
-    meta = {"spec": spec, "required": required}
-    if kind == "list":
-        return dataclasses.field(default_factory=list, metadata=meta)
-    return dataclasses.field(default=None, metadata=meta)
+def out(kind: str = "float", *, required: bool = True, **spec: Any) -> Any:
+    """A result field (``models._section.out``: its ``Spec``), required unless told: the
+    identification's fields are always present in the JSON but for the plant's parts."""
+    return section_out(kind, required=required, **spec)
 
 
 class Result:
@@ -171,6 +160,7 @@ class StageEstimates(Result):
     gain: Estimate = out(
         "group", group=Estimate, help="Static gain K (dimensionless; the model has K = 1)"
     )
+    # Declared like the engine's result groups (alike in shape only: its own help).
     delay: Estimate = out(
         "group",
         group=Estimate,
@@ -195,6 +185,8 @@ class CantileverEstimates(Result):
     background: Estimate = out("group", group=Estimate, help="White background of the PSD (m²/Hz)")
 
 
+# MasterResult and StageResult: alike in shape only (the same contract's keys, each with
+# its own types and help, which the schema shows).
 @dataclass(frozen=True)
 class MasterResult(Result):
     """The haptic master identified from a record."""

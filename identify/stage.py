@@ -21,10 +21,18 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from ..models._validate import ValidationError
-from ._common import Series, Warnings, estimate, fit_summary, log_estimate, relative_width
+from ._common import (
+    Series,
+    Warnings,
+    estimate,
+    fit_summary,
+    log_estimate,
+    relative_width,
+    used_samples,
+)
 from ._fit import Z95, separable_fit, spectral_fit
 from .options import StageOptions
-from .records import clipped, column, pick, sampling
+from .records import column, pick, sampling
 from .result import (
     Estimate,
     IdentifiedPlant,
@@ -124,15 +132,8 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
                 f"spans {np.ptp(v):.4g} m: a nanotranslator's range is under {MAX_RANGE:g} m; "
                 "is it in µm or nm rather than m?",
             )
-    rail = clipped("position", y)
-    use = ~rail
     warnings = Warnings()
-    if rail.any():
-        warnings.add(
-            "clipped",
-            f"{int(rail.sum())} samples ({100 * rail.mean():.1f} %) of position are at the "
-            "record's extremes (a sensor at its limit); they were left out of the fit",
-        )
+    use = used_samples("position", y, warnings)
     duration = te * (n - 1)
     max_d = int(
         min(20, n // 10) if opts.max_delay is None else min(round(opts.max_delay / te), n // 10)

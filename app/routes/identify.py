@@ -259,6 +259,16 @@ class RecordRoute:
             return invalid_input(engine_errors(field, reason), instance=path)
 
 
+def _responses(description: str, more: dict[str, Any]) -> dict[int | str, Any]:
+    """A record route's answers: 200 (the images by Accept, and ``more`` content), errors."""
+    images = {
+        "image/png": {"schema": {"type": "string", "format": "binary"}},
+        "image/svg+xml": {"schema": {"type": "string"}},
+    }
+    ok = {"description": description, "content": {**images, **more}}
+    return {200: ok, **V1_ERRORS, **errors(406)}
+
+
 def _add(k: Kind) -> None:
     body = _body_model(k)
     wrapped = RecordRoute(_endpoint(k))
@@ -280,17 +290,7 @@ def _add(k: Kind) -> None:
         operation_id=f"identify{k.name.title()}",
         summary=f"Identify the {k.name} from a record",
         response_model=response_model(k.result),
-        responses={
-            200: {
-                "description": "The result (JSON), or the fit's plot (PNG, SVG) by Accept.",
-                "content": {
-                    "image/png": {"schema": {"type": "string", "format": "binary"}},
-                    "image/svg+xml": {"schema": {"type": "string"}},
-                },
-            },
-            **V1_ERRORS,
-            **errors(406),
-        },
+        responses=_responses("The result (JSON), or the fit's plot (PNG, SVG) by Accept.", {}),
         openapi_extra={
             "requestBody": {
                 "required": True,
@@ -356,18 +356,10 @@ def _add_plot() -> None:
         summary="A record against its identified model, and the residuals",
         tags=["plots"],
         response_class=Response,
-        responses={
-            200: {
-                "description": "The plot (PNG or SVG) or its data (JSON), by the Accept header.",
-                "content": {
-                    "image/png": {"schema": {"type": "string", "format": "binary"}},
-                    "image/svg+xml": {"schema": {"type": "string"}},
-                    "application/json": {"schema": {"$ref": "#/components/schemas/PlotData"}},
-                },
-            },
-            **V1_ERRORS,
-            **errors(406),
-        },
+        responses=_responses(
+            "The plot (PNG or SVG) or its data (JSON), by the Accept header.",
+            {"application/json": {"schema": {"$ref": "#/components/schemas/PlotData"}}},
+        ),
         openapi_extra={
             "requestBody": {
                 "required": True,

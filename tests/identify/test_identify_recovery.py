@@ -29,28 +29,30 @@ def _covered(e: identify.Estimate, truth: float) -> bool:
     return e.low <= truth <= e.high
 
 
-def test_master_intervals_cover_the_truth() -> None:
-    t, f, y = master_records(PAPER, 2000, SEEDS, np.random.default_rng(17), sensor=ENCODER)
+def _master_coverage(sensor: Sensor, seed: int, output: str) -> None:
+    t, f, y = master_records(
+        PAPER,
+        2000,
+        SEEDS,
+        np.random.default_rng(seed),
+        sensor=sensor,
+        velocity=output == "velocity",
+    )
     hits = {"mv": 0, "bv": 0}
     for i in range(SEEDS):
-        r = identify.master(t, f[i], position=y[i])
+        r = identify.master(t, f[i], **{output: y[i]})
         hits["mv"] += _covered(r.estimates.mv, PAPER.mv)
         hits["bv"] += _covered(r.estimates.bv, PAPER.bv)
     assert min(hits.values()) >= COVERAGE * SEEDS, hits
+
+
+def test_master_intervals_cover_the_truth() -> None:
+    _master_coverage(ENCODER, 17, "position")
 
 
 def test_master_from_velocity_covers_the_truth() -> None:
     # A velocity sensor with white noise, strong 1/f noise, quantization and a rail.
-    sensor = Sensor(white=2e-4, pink=5e-4, quantum=1e-4, clip=0.02)
-    t, f, y = master_records(
-        PAPER, 2000, SEEDS, np.random.default_rng(18), sensor=sensor, velocity=True
-    )
-    hits = {"mv": 0, "bv": 0}
-    for i in range(SEEDS):
-        r = identify.master(t, f[i], velocity=y[i])
-        hits["mv"] += _covered(r.estimates.mv, PAPER.mv)
-        hits["bv"] += _covered(r.estimates.bv, PAPER.bv)
-    assert min(hits.values()) >= COVERAGE * SEEDS, hits
+    _master_coverage(Sensor(white=2e-4, pink=5e-4, quantum=1e-4, clip=0.02), 18, "velocity")
 
 
 def test_stage_intervals_cover_the_truth() -> None:
