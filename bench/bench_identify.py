@@ -69,9 +69,12 @@ def _zoh_stage(reference: np.ndarray, te: float, tau1: float, tau2: float) -> np
     return np.asarray(signal.lfilter([0.0, s1, b2], [1.0, -(p1 + p2), p1 * p2], reference))
 
 
-def _rss_of_a_fresh_process(kind: str, arrays: dict[str, np.ndarray]) -> tuple[float, float]:
+def _rss_of_a_fresh_process(
+    kind: str, arrays: dict[str, np.ndarray], **env: str
+) -> tuple[float, float]:
     """(peak RSS, RSS before the fit) in MB of a new interpreter identifying the record
-    (after a fit of its first 20,000 samples, which imports what the fit uses)."""
+    (after a fit of its first 20,000 samples, which imports what the fit uses), with
+    these environment variables."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "record.npz"
         np.savez(path, **arrays)
@@ -86,7 +89,7 @@ def _rss_of_a_fresh_process(kind: str, arrays: dict[str, np.ndarray]) -> tuple[f
             "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
             "print(json.dumps([peak, before]))\n"
         )
-        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", **env}
         out = subprocess.run(
             [sys.executable, "-c", code, str(path)],
             capture_output=True,
@@ -116,6 +119,10 @@ def _compare(
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss, before = _rss_of_a_fresh_process(kind, arrays)
+    # glibc raises its mmap threshold to the largest block freed (up to 32 MB), so the
+    # fit's 8-40 MB temporaries then come from the heap, which keeps what was freed: with
+    # the threshold fixed they are mapped and unmapped, and the RSS is the live memory.
+    rss_m, before_m = _rss_of_a_fresh_process(kind, arrays, MALLOC_MMAP_THRESHOLD_="131072")
     print(f"median identify.{name}, 1e6 samples (wall, {repeat} runs): {verdict(ours_s, 1.0, 's')}")
     print(
         f"median curve_fit (baseline), same record: {base_s:.4g} s; "
@@ -129,6 +136,10 @@ def _compare(
     print(
         f"peak RSS of a fresh process identifying it: {rss:.4g} MB, of which {before:.4g} MB "
         f"before the fit; the fit's own: {verdict(rss - before, 200.0, 'MB')}"
+    )
+    print(
+        f"the same with MALLOC_MMAP_THRESHOLD_=131072: {rss_m:.4g} MB, {before_m:.4g} MB "
+        f"before; the fit's own: {verdict(rss_m - before_m, 200.0, 'MB')}"
     )
 
 

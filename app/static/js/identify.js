@@ -1,5 +1,6 @@
 // "From records" on the Tune view: a CSV record (the haptic master, the stage or the cantilever's
-// thermal noise) POSTed as it is to /v1/identify/{kind}; the fit drawn (SVG), the estimates with
+// thermal noise) POSTed as it is to /v1/identify/{kind}; the fit drawn (SVG, the identify plot
+// kind: /v1/plots/identify?record={kind}), the estimates with
 // their 95 % intervals and the warnings listed, and "Use in tune" fills the tune form's plant
 // fields (or kc) with what the record identified.
 
@@ -63,7 +64,11 @@ async function identify(form) {
       throw new ApiProblem(response.status, { ...problem, detail: first ? `${first.field}: ${first.reason}` : problem.detail });
     }
     const result = await response.json();
-    const plot = await fetch(path, { method: "POST", headers: headers("image/svg+xml"), body: text });
+    const plot = await fetch(`/v1/plots/identify?record=${encodeURIComponent(kind)}`, {
+      method: "POST",
+      headers: headers("image/svg+xml"),
+      body: text,
+    });
     if (plot.ok) {
       const img = document.createElement("img");
       img.alt = `The ${kind} record against its identified model`;
