@@ -8,9 +8,10 @@ p = e^(−λ·Te), a = (1 − p)/λ and b = (Te − a)/λ,
 so v = p^k·v0 + G/Mv and x = x0 + v0·(1 − p^k)/λ + S/Mv with G, S the force filtered once
 and summed: linear in (x0, v0, 1/Mv) once λ is given. The fit is an output-error fit (the
 model simulated from the force against the measured position or velocity), unbiased under
-measurement noise of any colour; λ is found by variable projection (``_fit``), and the
-intervals come from the sandwich covariance with a long-run (HAC) estimate of the scores'
-covariance, then the exact map (Mv, Bv) = (1/μ, λ/μ) by the delta method. a and b are
+measurement noise of any colour; λ is found by variable projection (``_fit``), then the
+fit is weighted by the noise's spectrum on the record's DFT (``_fit.spectral_fit``), whose
+covariance gives the intervals through the exact map (Mv, Bv) = (1/μ, λ/μ) by the delta
+method. a and b are
 written with expm1 so that λ → 0 (no friction) is a limit of the model, not a division by
 zero.
 """
@@ -309,8 +310,8 @@ def master(
     The force is taken as held between samples (zero-order hold): the exact discrete model
     is fitted to the measured position (or velocity) by output-error least squares, so the
     estimates are unbiased under measurement noise of any colour (sensor noise, encoder
-    quantization, 1/f drift), and the 95 % intervals come from a sandwich covariance with a
-    long-run (HAC) estimate that keeps them honest when the residuals are coloured. A
+    quantization, 1/f drift); the fit is then weighted by a white + flicker model of the
+    noise's spectrum, so that the 95 % intervals stay honest when the noise is coloured. A
     free-motion record (a force step or chirp with the hand off) is the usual input.
 
     Parameters
