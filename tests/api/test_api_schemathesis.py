@@ -256,11 +256,12 @@ def filter_failure(
 ) -> bool:
     """Keep every failure but a 422 'nothing to plot' or 'no gains to run' (infeasible), and
     a 422 to a record the schema admits that cannot be identified (too short, constant,
-    text in a CSV string: /v1/identify/*, whose checks name the column)."""
+    text in a CSV string: /v1/identify/* and its plot /v1/plots/identify, whose checks name
+    the column)."""
     infeasible = (b"urn:bilatune:infeasible-plot", b"urn:bilatune:infeasible-tuning")
     if response.status_code == 422 and any(t in response.content for t in infeasible):
         return False
-    record = case.path.startswith("/v1/identify/")
+    record = case.path.startswith("/v1/identify/") or case.path == "/v1/plots/identify"
     return not (
         record and response.status_code == 422 and b"urn:bilatune:invalid-input" in response.content
     )
