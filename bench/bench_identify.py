@@ -79,14 +79,16 @@ def _rss_of_a_fresh_process(
         path = Path(tmp) / "record.npz"
         np.savez(path, **arrays)
         code = (
-            "import json, resource, sys, numpy as np\n"
+            "import json, sys, numpy as np\n"
             "from bilatune import identify\n"
             "d = dict(np.load(sys.argv[1]))\n"
             # a short fit first: the modules it imports on first use are not the fit's
             f"identify.identify({kind!r}, {{k: v[:20000] for k, v in d.items()}})\n"
             "before = int(open('/proc/self/statm').read().split()[1]) * 4096 / 2**20\n"
             f"identify.identify({kind!r}, d)\n"
-            "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+            # VmHWM: this process's own peak (ru_maxrss keeps the parent's across exec)
+            "status = open('/proc/self/status').read().split('VmHWM:')[1]\n"
+            "peak = int(status.split()[0]) / 1024\n"
             "print(json.dumps([peak, before]))\n"
         )
         env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", **env}
