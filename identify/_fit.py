@@ -49,10 +49,10 @@ class SeparableFit:
         The linear parameters (m).
     residual : numpy.ndarray
         y − ŷ on the samples used (n, in the unit of y, divided by the row weights if any).
-    prediction : numpy.ndarray
-        ŷ on every sample, including those left out of the fit (N).
-    jacobian : numpy.ndarray
-        ∂ŷ/∂(β, η) on the samples used (n × (m + q)), weighted like the residual.
+    columns : numpy.ndarray
+        Φ(η) on the samples used (n × m), weighted like the residual.
+    derivatives : numpy.ndarray
+        ∂(Φβ)/∂η on the samples used (n × q), weighted like the residual.
     iterations : int
         Levenberg-Marquardt steps taken.
     """
@@ -60,14 +60,25 @@ class SeparableFit:
     eta: Array
     beta: Array
     residual: Array
-    prediction: Array
-    jacobian: Array
+    columns: Array
+    derivatives: Array
     iterations: int
 
     @property
     def params(self) -> Array:
         """(β, η) as one vector, the order of the Jacobian's columns."""
         return np.concatenate([self.beta, self.eta])
+
+    @property
+    def jacobian(self) -> Array:
+        """∂ŷ/∂(β, η) on the samples used (n × (m + q)), weighted like the residual."""
+        return np.hstack([self.columns, self.derivatives])
+
+    def gram(self) -> Array:
+        """JᵀJ of the Jacobian, block by block (no copy of a long Jacobian)."""
+        a, d = self.columns, self.derivatives
+        ad = a.T @ d
+        return np.block([[a.T @ a, ad], [ad.T, d.T @ d]])
 
 
 def _gram_solve(phi: Array, rhs: Array) -> Array:
@@ -97,12 +108,10 @@ def separable_fit(
     upper: Array | None = None,
     max_iter: int = 40,
     rtol: float = 1e-10,
-    linear: tuple[Basis, Callable[[Array], Array]] | None = None,
+    se_tol: float | None = None,
+    derivative: Callable[[Array, Array], Array] | None = None,
 ) -> SeparableFit:
     """Minimize ‖w·(y − Φ(η)·β)‖² over β (linear) and η (nonlinear).
-
-    ``linear`` = (raw, T) says that ``basis`` is T(raw(η)) with T linear: the derivative
-    columns are then T(raw(η + h)·β), one transform each instead of one per column.
 
     Parameters
     ----------
@@ -122,6 +131,13 @@ def separable_fit(
         Most Levenberg-Marquardt steps.
     rtol : float
         Convergence: relative change of η, or of the residual sum of squares.
+    se_tol : float, optional
+        Convergence also when the step asked for is under ``se_tol`` standard errors of
+        every η (σ²·(JᵀJ)⁻¹ of the projected problem, σ² from the residual): nearer the
+        optimum than that, the data do not tell the difference.
+    derivative : callable, optional
+        (η, β) ↦ ∂(Φ(η)·β)/∂η on every sample (N × q); by default forward differences of
+        the basis.
 
     Returns
     -------
@@ -142,15 +158,16 @@ def separable_fit(
 
     yw = rows(y)
 
-    def evaluate(e: Array) -> tuple[Array, Array, Array, float]:
-        phi_all = basis(e)
-        phi = rows(phi_all)
+    def evaluate(e: Array) -> tuple[Array, Array, float]:
+        phi = rows(basis(e))
         beta = _solve(phi, yw)
         r = yw - phi @ beta
-        return phi_all, phi, beta, float(r @ r)
+        return phi, beta, float(r @ r)
 
     def columns(e: Array, phi: Array, beta: Array) -> Array:
         """∂(Φβ)/∂η by forward differences (the basis is cheap to evaluate again)."""
+        if derivative is not None:
+            return rows(derivative(e, beta))
         cols = np.empty((phi.shape[0], q))
         base = phi @ beta
         for j in range(q):
@@ -158,44 +175,51 @@ def separable_fit(
             e2 = e.copy()
             e2[j] = e[j] + h if e[j] + h <= hi[j] else e[j] - h
             step = e2[j] - e[j]
-            moved = basis(e2) @ beta if linear is None else linear[1](linear[0](e2) @ beta)
-            cols[:, j] = (rows(moved) - base) / step
+            cols[:, j] = (rows(basis(e2) @ beta) - base) / step
         return cols
 
-    phi_all, phi, beta, rss = evaluate(eta)
+    phi, beta, rss = evaluate(eta)
+    d = columns(eta, phi, beta)
     mu = 1e-3
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - the count is returned
-        d = columns(eta, phi, beta)
         # Kaufman's Jacobian of the projected residual: (I − P_Φ)·∂(Φβ)/∂η.
         jk = d - phi @ _gram_solve(phi, d)
         r = yw - phi @ beta
         g = jk.T @ r
         h = jk.T @ jk
-        improved = False
+        del jk, r  # long: not held through the trials
+        improved = converged = False
+        if se_tol is not None:
+            s2 = rss / max(yw.size - phi.shape[1] - q, 1)
+            se = np.sqrt(np.maximum(s2 * np.diag(np.linalg.pinv(h)), 0.0))
         for _ in range(12):
             step = np.linalg.solve(h + mu * np.diag(np.maximum(np.diag(h), 1e-300)), g)
             trial = np.clip(eta + step, lo, hi)
-            t_all, t_phi, t_beta, t_rss = evaluate(trial)
+            # The step asked for is below the tolerance: converged (trying it would only
+            # compare rounding errors, or move well within the estimate's uncertainty).
+            moved = np.abs(trial - eta)
+            if np.all(moved <= rtol * np.abs(eta)) or (
+                se_tol is not None and np.all(moved <= se_tol * se)
+            ):
+                converged = True
+                break
+            t_phi, t_beta, t_rss = evaluate(trial)
             if t_rss <= rss:
                 improved = True
                 change = float(np.max(np.abs(trial - eta) / np.maximum(np.abs(eta), 1e-300)))
                 drop = (rss - t_rss) / max(rss, 1e-300)
-                eta, phi_all, phi, beta, rss = trial, t_all, t_phi, t_beta, t_rss
+                eta, phi, beta, rss = trial, t_phi, t_beta, t_rss
                 mu = max(mu / 10.0, 1e-12)
                 break
             mu *= 10.0
-        if not improved or change < rtol or drop < rtol * 1e-3:
+        if converged or not improved:
             break
-    d = columns(eta, phi, beta)
-    r = yw - phi @ beta
+        d = columns(eta, phi, beta)
+        if change < rtol or drop < rtol * 1e-3:
+            break
     return SeparableFit(
-        eta=eta,
-        beta=beta,
-        residual=r,
-        prediction=phi_all @ beta,
-        jacobian=np.hstack([phi, d]),
-        iterations=it,
+        eta=eta, beta=beta, residual=yw - phi @ beta, columns=phi, derivatives=d, iterations=it
     )
 
 
@@ -245,124 +269,226 @@ class WhitenedFit:
 
     Attributes
     ----------
-    fit : SeparableFit
-        The fit of the weighted problem in the frequency domain (its residuals are the
-        normalized ones; its parameters exclude the constant columns, see ``kept``).
+    eta : numpy.ndarray
+        The nonlinear parameters.
+    beta : numpy.ndarray
+        The frequency domain's linear parameters: the input's gain first, then the
+        transient's coefficients (and the leakage's).
+    covariance : numpy.ndarray
+        Covariance of (``beta``, ``eta``).
+    normalized : numpy.ndarray
+        The weighted fit's residuals (each bin's real and imaginary parts over √S(f)).
+    iterations : int
+        Levenberg-Marquardt steps of the weighted fit.
     prediction : numpy.ndarray
         The model's output on every sample (N, the unit of y).
     residual : numpy.ndarray
         y − prediction on the samples used (time domain).
-    covariance : numpy.ndarray
-        Covariance of every linear and nonlinear parameter (β then η, the basis's order;
-        rows and columns of a constant column are those of its time-domain offset).
-    beta : numpy.ndarray
-        The linear parameters, in the basis's order (the constant columns' included).
     """
 
-    fit: SeparableFit
+    eta: Array
+    beta: Array
+    covariance: Array
+    normalized: Array
+    iterations: int
     prediction: Array
     residual: Array
-    covariance: Array
-    beta: Array
 
-    @property
-    def eta(self) -> Array:
-        """The nonlinear parameters."""
-        return self.fit.eta
+
+#: η ↦ (b, s): the model's transfer function from the input to the output,
+#: B(z⁻¹)/Π(1 − e^(−s_i)·z⁻¹) with B = b[0] + b[1]·z⁻¹ + ...; the poles as their exponents
+#: s_i (p_i = e^(−s_i), s_i = Te/τ_i), so that each factor is exact where it is small.
+Response = Callable[[Array], tuple[Array, Array]]
 
 
 def spectral_fit(
     basis: Basis,
+    response: Response,
+    u: Array,
     eta0: Array,
     y: Array,
     *,
     use: NDArray[np.bool_],
+    forced: int,
+    leak: bool,
     lower: Array | None = None,
     upper: Array | None = None,
-    taper: float = 0.1,
     head: tuple[int, Basis] | None = None,
 ) -> WhitenedFit:
     """Output-error fit, then generalized least squares weighted by the noise's spectrum.
 
-    ``head`` = (m, the basis of the first m samples): the output-error fit and the noise
-    model on that prefix of a long record (the noise model is a PSD per normalized
-    frequency, the same on the whole record), the weighted fit on all of it.
+    The model is y = B(q⁻¹)/A(q⁻¹)·u + (the free response) + an offset, with B and A from
+    ``response(η)`` (see ``Response``); ``basis`` is the same model's columns in time
+    (column ``forced`` the response to u, the others the free response and the offset),
+    used for the start and the prediction. ``head`` = (m, the basis of the first m
+    samples): the output-error start on that prefix of a long record.
 
     The output-error fit is unbiased whatever the noise, but with flicker (1/f) noise its
     residuals are so persistent that no time-domain HAC estimate from one record is honest.
-    So the residual's periodogram gives a white-plus-flicker noise model
-    (``noise_spectrum``), and the fit is redone in the frequency domain: the output and the
-    model's columns, tapered (Tukey, times the mask of the samples used: an exact linear map
-    of both), are Fourier transformed and weighted by 1/√S(f) (Whittle's weighted least
-    squares). The DC bin is dropped (flicker is unbounded there): a constant column's
-    coefficient (an offset) is then the mean of what the others leave. The covariance is
-    the weighted problem's σ²·(JᵀJ)⁻¹ (see ``_classical_covariance``).
+    So the fit is redone in the frequency domain, on the record's DFT (taken once): for a
+    linear recursion the DFT of a finite record obeys exactly
+    A(ζ)·Y(k) = B(ζ)·U(k) + I(ζ), ζ = e^(−2πik/N), with I a polynomial of degree below the
+    model's order (the initial and final states; Pintelon & Schoukens 2012, §6.3), so the
+    model's columns at each bin cost O(1) whatever the record's length. ``leak`` adds a
+    column 1/(1 − ζ), the leakage of the noise's own mismatch between the record's ends
+    (a model with an integrator has it among its transients). The residual's periodogram
+    gives a white-plus-flicker noise model (``noise_spectrum``), the bins are weighted by
+    1/√S(f) (Whittle's weighted least squares), the DC bin (the offset; flicker is
+    unbounded there) is dropped, and the covariance is the weighted problem's
+    σ²·(JᵀJ)⁻¹ (see ``_classical_covariance``).
     """
     n = y.size
-    # The output-error fit (a start, and the residual the noise model is fitted to) on a
-    # prefix of a long record: the noise model is a PSD per normalized frequency, the same
-    # on the whole record.
     m0, basis0 = head if head is not None and head[0] < n else (n, basis)
     fit0 = separable_fit(
-        basis0, eta0, y[:m0], use=use[:m0], lower=lower, upper=upper, max_iter=20, rtol=1e-8
+        basis0,
+        eta0,
+        y[:m0],
+        use=use[:m0],
+        lower=lower,
+        upper=upper,
+        max_iter=20,
+        rtol=1e-8,
+        se_tol=0.01,
     )
-    phi0 = basis(fit0.eta)
-    beta0 = _solve(phi0[use], y[use])
-    pred0 = phi0 @ beta0
-    const = np.ptp(phi0, axis=0) == 0.0
-    keep = ~const
-    # Left-out samples take the output-error prediction: holes in the window would spread
+    phi = basis(fit0.eta)
+    # Left-out samples take the output-error prediction: holes in the record would spread
     # the flicker's power across the spectrum.
-    y = np.where(use, y, pred0)
-    win0 = _tukey(m0, taper)
-    r = (y[:m0] - pred0[:m0]) * win0
-    pxx = np.abs(np.fft.rfft(r)[1:]) ** 2 / float(win0 @ win0)
-    freq = np.asarray(np.fft.rfftfreq(n)[1:], dtype=np.float64)
-    wk = 1.0 / np.sqrt(
-        noise_spectrum(pxx, np.asarray(np.fft.rfftfreq(m0)[1:], dtype=np.float64), freq)
+    filled = np.where(use, y, phi @ _solve(phi[use], y[use]))
+    del phi
+    eta, beta, cov, normalized, iterations = _weighted_fit(
+        filled, u, response, fit0.eta, leak=leak, lower=lower, upper=upper
     )
-    win = _tukey(n, taper)
+    del filled
+    # The prediction in time: the input's gain from the weighted fit, the free response
+    # and the offset by least squares on what it leaves (on the samples used).
+    phi = basis(eta)
+    prediction = beta[0] * phi[:, forced]
+    rest = np.where(use, y - prediction, 0.0)
+    others = np.flatnonzero(np.arange(phi.shape[1]) != forced)
+    masked = phi[:, others]
+    masked[~use] = 0.0
+    prediction += phi[:, others] @ _solve(masked, rest)
+    return WhitenedFit(eta, beta, cov, normalized, iterations, prediction, (y - prediction)[use])
 
-    def transform(m: Array) -> Array:
-        spec = np.fft.rfft(m * (win if m.ndim == 1 else win[:, None]), axis=0)[1:]
-        spec = spec * (wk if m.ndim == 1 else wk[:, None])
-        return np.asarray(np.concatenate([spec.real, spec.imag], axis=0))
 
-    def basis_f(e: Array) -> Array:
-        return transform(basis(e)[:, keep])
+def _weighted_fit(
+    y: Array,
+    u: Array,
+    response: Response,
+    eta0: Array,
+    *,
+    leak: bool,
+    lower: Array | None,
+    upper: Array | None,
+) -> tuple[Array, Array, Array, Array, int]:
+    """``spectral_fit``'s frequency-domain part: (η, β, covariance, normalized residuals,
+    iterations)."""
+    n = y.size
+    spec_y = np.fft.rfft(y)[1:]
+    spec_u = np.fft.rfft(u)[1:]
+    theta = 2.0 * np.pi * np.arange(1, spec_y.size + 1) / n
+    zeta = np.exp(-1j * theta)
+    # 1 − ζ = 2·sin²(θ/2) + i·sin θ, exact where it is small
+    one_minus = 2.0 * np.sin(theta / 2.0) ** 2 + 1j * np.sin(theta)
+    del theta
+    b0, s0 = response(eta0)
+    order = max(len(b0) - 1, len(s0))
+    width = 1 + order + int(leak)
+    powers = [zeta]  # ζ^1, ζ^2, ...
+    for _ in range(2, order + 1):
+        powers.append(powers[-1] * zeta)
+    weights: Array | None = None
 
-    # From the output-error estimate a few steps reach the optimum to well within its
-    # standard error (1e-7 relative).
-    def raw(e: Array) -> Array:
-        return basis(e)[:, keep]
+    def poly(c: Array) -> NDArray[np.complex128]:
+        """c[0] + c[1]·ζ + c[2]·ζ² + ... at every bin."""
+        out = zeta * c[1] if len(c) > 1 else np.zeros_like(zeta)
+        out += c[0]
+        for j in range(2, len(c)):
+            out += c[j] * powers[j - 1]
+        return np.asarray(out)
 
+    def factors(poles: Array) -> list[NDArray[np.complex128]]:
+        """1 − p·ζ = (1 − p) + p·(1 − ζ) for each pole p = e^(−s): a sum of terms in the
+        same quadrant, so no cancellation where it is small (near DC with a slow pole,
+        where the weight of 1/f noise is)."""
+        return [-math.expm1(-float(p)) + math.exp(-float(p)) * one_minus for p in poles]
+
+    def columns(e: Array) -> Array:
+        """The model's columns at every bin times the bins' weights (none yet: 1), as a
+        real problem: a bin's real and imaginary parts are two rows (2K × m)."""
+        b, poles = response(e)
+        # Each column is written as complex into a real array's row, so that the real
+        # problem's matrix is its transpose, no copy.
+        store = np.empty((width, 2 * zeta.size))
+        out = store.view(np.complex128)
+        inv_a = out[1]
+        inv_a[:] = 1.0 if weights is None else weights
+        for f in factors(poles):
+            inv_a /= f
+        np.multiply(poly(b), spec_u, out=out[0])
+        out[0] *= inv_a
+        for j in range(2, order + 1):
+            np.multiply(inv_a, powers[j - 2], out=out[j])
+        if leak:
+            np.divide(1.0 if weights is None else weights, one_minus, out=out[-1])
+        return np.asarray(store.T)
+
+    def derivative(e: Array, beta: Array) -> Array:
+        """∂(Φβ)/∂η at every bin (weighted): with P = β0·B·U + T (T = the transient's
+        polynomial) and A = Π f_i, Φβ = P/A + leakage and
+        ∂(Φβ)/∂η = β0·B′·U/A − (P/A)·Σ s_i′·(1 − f_i)/f_i, B′ and s′ from central
+        differences of the coefficients (exact polynomials, no cancellation of whole
+        columns)."""
+        b, poles = response(e)
+        fs = factors(poles)
+        inv_a = (1.0 if weights is None else weights) / fs[0]
+        for f in fs[1:]:
+            inv_a /= f
+        ratio = poly(b)
+        ratio *= spec_u
+        ratio *= beta[0]
+        ratio += poly(beta[1 : 1 + order])
+        ratio *= inv_a
+        store = np.empty((e.size, 2 * zeta.size))
+        out = store.view(np.complex128)
+        for j in range(e.size):
+            h = 1e-6 * max(abs(e[j]), 1e-3)
+            up, down = e.copy(), e.copy()
+            up[j] += h
+            down[j] -= h
+            (bu, su), (bd, sd) = response(up), response(down)
+            db, ds = (bu - bd) / (2 * h), (su - sd) / (2 * h)
+            np.multiply(poly(db), spec_u, out=out[j])
+            out[j] *= beta[0]
+            out[j] *= inv_a
+            for dsi, f in zip(ds, fs, strict=True):
+                # (1 − f)/f = 1/f − 1
+                out[j] -= ratio * (dsi / f - dsi)
+        return np.asarray(store.T)
+
+    # The noise model from the residual at the output-error estimate.
+    c0 = columns(eta0)
+    real_y = spec_y.view(np.float64)
+    r0 = (real_y - c0 @ _solve(c0, real_y)).view(np.complex128)
+    del c0
+    freq = np.asarray(np.fft.rfftfreq(n)[1:], dtype=np.float64)
+    weights = 1.0 / np.sqrt(noise_spectrum(np.abs(r0) ** 2 / n, freq))
+    del r0, freq
+    spec_y *= weights
+    # From the output-error estimate a few steps reach the optimum to within a hundredth
+    # of its standard error.
     fit = separable_fit(
-        basis_f,
-        fit0.eta,
-        transform(y),
+        columns,
+        eta0,
+        spec_y.view(np.float64),
         lower=lower,
         upper=upper,
         max_iter=12,
-        rtol=1e-7,
-        linear=(raw, transform),
+        rtol=1e-9,
+        se_tol=0.01,
+        derivative=derivative,
     )
-    cov_k = _classical_covariance(fit)
-    phi = basis(fit.eta)
-    beta = np.zeros(phi.shape[1])
-    beta[keep] = fit.beta
-    rest = y - phi @ beta
-    if const.any():
-        cols = np.flatnonzero(const)
-        beta[cols[0]] = float(np.mean(rest[use])) / float(phi[0, cols[0]])
-    prediction = phi @ beta
-    # The full covariance in the basis's order (a constant's offset: its mean's variance).
-    m, q = phi.shape[1], fit.eta.size
-    idx = np.concatenate([np.flatnonzero(keep), m + np.arange(q)])
-    cov = np.zeros((m + q, m + q))
-    cov[np.ix_(idx, idx)] = cov_k
-    for c in np.flatnonzero(const):
-        cov[c, c] = float(np.var(rest[use])) / max(int(use.sum()), 1)
-    return WhitenedFit(fit, prediction, (y - prediction)[use], cov, beta)
+    return fit.eta, fit.beta, _classical_covariance(fit), fit.residual, fit.iterations
 
 
 def _classical_covariance(fit: SeparableFit) -> Array:
@@ -373,30 +499,20 @@ def _classical_covariance(fit: SeparableFit) -> Array:
     from those residuals is then far too small, while the noise model's weights make the
     classical form the right one.
     """
-    j, r = fit.jacobian, fit.residual
-    dof = max(r.size - j.shape[1], 1)
+    r = fit.residual
+    gram = fit.gram()
+    dof = max(r.size - gram.shape[0], 1)
     s2 = float(r @ r) / dof
-    scale = np.sqrt(np.einsum("ij,ij->j", j, j))
+    scale = np.sqrt(np.diag(gram))
     scale[scale == 0.0] = 1.0
-    js = j / scale
-    return np.asarray(s2 * np.linalg.pinv(js.T @ js) / np.outer(scale, scale))
-
-
-def _tukey(n: int, alpha: float) -> Array:
-    """A Tukey taper: raised-cosine ramps over alpha/2 of the record at each end, 1 between."""
-    w = np.ones(n)
-    m = int(alpha * (n - 1) / 2.0)
-    if m > 0:
-        ramp = 0.5 * (1.0 - np.cos(np.pi * np.arange(m) / m))
-        w[:m] = ramp
-        w[n - m :] = ramp[::-1]
-    return w
+    outer = np.outer(scale, scale)
+    return np.asarray(s2 * np.linalg.pinv(gram / outer) / outer)
 
 
 def ljung_box(residual: Array, lags: int = 20) -> float:
     """Ljung-Box p-value of the hypothesis that ``residual`` is white (dimensionless).
 
-    Autocorrelations up to ``lags`` (fewer on short records) from the FFT.
+    Autocorrelations up to ``lags`` (fewer on short records).
     """
     x = np.asarray(residual, dtype=np.float64) - float(np.mean(residual))
     n = x.size
@@ -404,9 +520,16 @@ def ljung_box(residual: Array, lags: int = 20) -> float:
     v = float(x @ x)
     if n < 10 or v == 0.0:
         return float("nan")
-    size = 1 << (2 * n - 1).bit_length()
-    f = np.fft.rfft(x, size)
-    acf = np.fft.irfft(f * np.conj(f), size)[1 : h + 1] / v
+    # h lagged products, block by block (each block stays in cache for its h lags)
+    acf = np.zeros(h)
+    block = 1 << 15
+    for i in range(0, n - 1, block):
+        seg = x[i : i + block + h]
+        m = min(block, seg.size - 1)
+        for j in range(1, min(h, seg.size - 1) + 1):
+            stop = min(m, seg.size - j)
+            acf[j - 1] += float(seg[j : j + stop] @ seg[:stop])
+    acf /= v
     k = np.arange(1, h + 1)
     qstat = n * (n + 2) * float(np.sum(acf**2 / (n - k)))
     return float(stats.chi2.sf(qstat, h))

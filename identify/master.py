@@ -8,9 +8,10 @@ p = e^(−λ·Te), a = (1 − p)/λ and b = (Te − a)/λ,
 so v = p^k·v0 + G/Mv and x = x0 + v0·(1 − p^k)/λ + S/Mv with G, S the force filtered once
 and summed: linear in (x0, v0, 1/Mv) once λ is given. The fit is an output-error fit (the
 model simulated from the force against the measured position or velocity), unbiased under
-measurement noise of any colour; λ is found by variable projection (``_fit``), and the
-intervals come from the sandwich covariance with a long-run (HAC) estimate of the scores'
-covariance, then the exact map (Mv, Bv) = (1/μ, λ/μ) by the delta method. a and b are
+measurement noise of any colour; λ is found by variable projection (``_fit``), then the
+fit is weighted by the noise's spectrum on the record's DFT (``_fit.spectral_fit``), whose
+covariance gives the intervals through the exact map (Mv, Bv) = (1/μ, λ/μ) by the delta
+method. a and b are
 written with expm1 so that λ → 0 (no friction) is a limit of the model, not a division by
 zero.
 """
@@ -25,10 +26,10 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from ..models._validate import ValidationError
-from ._common import Series, Warnings, estimate, fit_summary, relative_width
+from ._common import Series, Warnings, estimate, fit_summary, relative_width, used_samples
 from ._fit import spectral_fit
 from .options import MasterOptions
-from .records import clipped, column, pick, sampling
+from .records import column, pick, sampling
 from .result import IdentifiedPlant, IdentifiedUncertainty, MasterEstimates, MasterResult
 
 __all__ = ["fit_master", "master"]
@@ -91,6 +92,23 @@ def _basis(force: Array, te: float, velocity: bool) -> Any:
         return out
 
     return basis
+
+
+def _response(te: float, velocity: bool) -> Any:
+    """η = (λ,) ↦ the ZOH transfer function from the force to the output over μ = 1/Mv.
+
+    v(k+1) = p·v(k) + μ·a·F(k) and x(k+1) = x(k) + a·v(k) + μ·b·F(k), so
+    V/F = μ·a·z⁻¹/(1 − p·z⁻¹) and X/F = μ·z⁻¹·(b + (a² − b·p)·z⁻¹)/((1 − z⁻¹)(1 − p·z⁻¹)).
+    """
+
+    def response(eta: Array) -> tuple[Array, Array]:
+        lam = float(eta[0])
+        p, a, b = _coefficients(lam, te)
+        if velocity:
+            return np.array([0.0, a]), np.array([lam * te])
+        return np.array([0.0, b, a * a - b * p]), np.array([0.0, lam * te])
+
+    return response
 
 
 def _force_saturated(force: Array, limit: float | None) -> float:
@@ -171,15 +189,8 @@ def fit_master(
             f"reaches {np.max(np.abs(y)):.4g} m/s: a hand moves under {MAX_SPEED:g} m/s; is the "
             "velocity in mm/s or µm/s rather than m/s?",
         )
-    rail = clipped(out_name, y)
-    use = ~rail
     warnings = Warnings()
-    if rail.any():
-        warnings.add(
-            "clipped",
-            f"{int(rail.sum())} samples ({100 * rail.mean():.1f} %) of {out_name} are at the "
-            "record's extremes (a sensor at its limit); they were left out of the fit",
-        )
+    use = used_samples(out_name, y, warnings)
     sat = _force_saturated(ff, opts.force_limit)
     if sat > 0.01:
         warnings.add(
@@ -207,16 +218,20 @@ def fit_master(
     m0 = min(n, _HEAD_SAMPLES)
     wf = spectral_fit(
         basis,
+        _response(te, velocity_out),
+        ff,
         np.array([best]),
         y,
         use=use,
+        forced=1 if velocity_out else 2,
+        leak=velocity_out,
         lower=np.array([lo]),
         upper=np.array([hi]),
         head=(m0, _basis(ff[:m0], te, velocity_out)),
     )
     cov = wf.covariance
-    mu, lam = float(wf.beta[-1]), float(wf.eta[0])
-    i_mu, i_lam = wf.beta.size - 1, wf.beta.size
+    mu, lam = float(wf.beta[0]), float(wf.eta[0])
+    i_mu, i_lam = 0, wf.beta.size
     if not mu > 0:
         raise ValidationError(
             "force",
@@ -295,8 +310,8 @@ def master(
     The force is taken as held between samples (zero-order hold): the exact discrete model
     is fitted to the measured position (or velocity) by output-error least squares, so the
     estimates are unbiased under measurement noise of any colour (sensor noise, encoder
-    quantization, 1/f drift), and the 95 % intervals come from a sandwich covariance with a
-    long-run (HAC) estimate that keeps them honest when the residuals are coloured. A
+    quantization, 1/f drift); the fit is then weighted by a white + flicker model of the
+    noise's spectrum, so that the 95 % intervals stay honest when the noise is coloured. A
     free-motion record (a force step or chirp with the hand off) is the usual input.
 
     Parameters

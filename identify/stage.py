@@ -21,13 +21,20 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from ..models._validate import ValidationError
-from ._common import Series, Warnings, estimate, log_estimate, relative_width
-from ._fit import Z95, ljung_box, nrmse, separable_fit, spectral_fit
+from ._common import (
+    Series,
+    Warnings,
+    estimate,
+    fit_summary,
+    log_estimate,
+    relative_width,
+    used_samples,
+)
+from ._fit import Z95, separable_fit, spectral_fit
 from .options import StageOptions
-from .records import clipped, column, pick, sampling
+from .records import column, pick, sampling
 from .result import (
     Estimate,
-    Fit,
     IdentifiedPlant,
     IdentifiedUncertainty,
     StageEstimates,
@@ -54,6 +61,17 @@ def _zoh(tau1: float, tau2: float, te: float) -> tuple[list[float], list[float]]
         s1 = 1.0 - (tau1 * p1 - tau2 * p2) / (tau1 - tau2)
     b2 = (1.0 - p1) * (1.0 - p2) - s1
     return [0.0, s1, b2], [1.0, -(p1 + p2), p1 * p2]
+
+
+def _response(te: float) -> Any:
+    """η = (ln τ1, ln τ2) ↦ the ZOH transfer function's numerator and poles' exponents."""
+
+    def response(eta: Array) -> tuple[Array, Array]:
+        t1, t2 = math.exp(eta[0]), math.exp(eta[1])
+        b, _ = _zoh(t1, t2, te)
+        return np.array(b), np.array([te / t1, te / t2])
+
+    return response
 
 
 def _delayed(r: Array, d: int) -> Array:
@@ -114,28 +132,22 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
                 f"spans {np.ptp(v):.4g} m: a nanotranslator's range is under {MAX_RANGE:g} m; "
                 "is it in µm or nm rather than m?",
             )
-    rail = clipped("position", y)
-    use = ~rail
     warnings = Warnings()
-    if rail.any():
-        warnings.add(
-            "clipped",
-            f"{int(rail.sum())} samples ({100 * rail.mean():.1f} %) of position are at the "
-            "record's extremes (a sensor at its limit); they were left out of the fit",
-        )
+    use = used_samples("position", y, warnings)
     duration = te * (n - 1)
     max_d = int(
         min(20, n // 10) if opts.max_delay is None else min(round(opts.max_delay / te), n // 10)
     )
     lo = np.log([te / 50.0, te / 50.0])
     hi = np.log([duration / 4.0, duration / 4.0])
-    # Start: the best pair of a log grid (τ1 ≥ τ2) on a prefix, at no delay.
+    # Start: the best pair of a log grid (τ1 > τ2: on τ1 = τ2 the fit is symmetric and
+    # would stay there) on a prefix, at no delay.
     m = min(n, _PREFIX)
     rp, yp, up = r[:m], y[:m], use[:m]
     grid = np.geomspace(te / 5.0, duration / 20.0, 7)
     pre = _basis(rp, te, 0)
     start = min(
-        ((math.log(a), math.log(b)) for i, a in enumerate(grid) for b in grid[: i + 1]),
+        ((math.log(a), math.log(b)) for i, a in enumerate(grid) for b in grid[:i]),
         key=lambda e: _rss(pre, np.array(e), yp, up),
     )
     eta = np.array(start)
@@ -167,16 +179,22 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
 
     wf = spectral_fit(
         _basis(r, te, d_best),
+        _response(te),
+        _delayed(r, d_best),
         etas[d_best],
         y,
         use=use,
+        forced=0,
+        leak=True,
         lower=lo,
         upper=hi,
         head=(m0, _basis(r[:m0], te, d_best)),
     )
     cov = wf.covariance
     e1, e2 = float(wf.eta[0]), float(wf.eta[1])
-    s1, s2 = math.sqrt(max(cov[4, 4], 0.0)), math.sqrt(max(cov[5, 5], 0.0))
+    i1 = wf.beta.size
+    s1 = math.sqrt(max(cov[i1, i1], 0.0))
+    s2 = math.sqrt(max(cov[i1 + 1, i1 + 1], 0.0))
     if e2 > e1:  # the slow one is τ1
         e1, e2, s1, s2 = e2, e1, s2, s1
     tau1, tau2 = log_estimate(math.exp(e1), s1), log_estimate(math.exp(e2), s2)
@@ -215,13 +233,7 @@ def fit_stage(t: Any, reference: Any, position: Any, **options: Any) -> tuple[St
             "τ1 and τ2 overlap within their intervals: the record cannot tell the two poles "
             "apart; the intervals of each are then wide",
         )
-    p_white = ljung_box(wf.fit.residual)
-    fit = Fit(
-        nrmse=nrmse(y[use], wf.residual),
-        whiteness_p=None if not np.isfinite(p_white) else p_white,
-        samples=int(use.sum()),
-        iterations=wf.fit.iterations,
-    )
+    fit = fit_summary(y[use], wf)
     result = StageResult(
         kind="stage",
         estimates=est,
