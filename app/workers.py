@@ -76,6 +76,10 @@ _RESPAWN_BACKOFF = 1.0
 CANCEL_STEP = 192
 #: Starting guess of a short job's service time, before any was measured (s).
 _SHORT_GUESS = 0.005
+#: Most short jobs of one batch key sent to a worker in one message (count): with the
+#: exact engine's slowest tune (an infeasible case and its diagnosis) a batch stays well
+#: within the time limit.
+MAX_BATCH = 16
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
@@ -348,19 +352,35 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
         msg = _recv(sock)
         if msg is None:
             return
+        if msg[0] == "batch":  # short jobs sent together: each answered as it is done
+            _, seq, items = msg
+            link.seq, link.stop = seq, False
+            try:
+                for i, (job, payload) in enumerate(items):
+                    link.send(("item", seq, i, _guarded_job(job, payload, None)))
+            except OSError:
+                return
+            continue
         if msg[0] != "job":  # a cancel that came after its job was done
             continue
         _, seq, job, payload = msg
         link.seq, link.stop = seq, False
-        try:
-            reply = run_job(job, payload, link.cancelled)
-        except Exception as e:  # a fault of the solver: logged here, a 500 problem there
-            traceback.print_exc()
-            reply = ("fault", (f"{type(e).__name__} in {job}", None))
+        reply = _guarded_job(job, payload, link.cancelled)
         try:
             link.send(("reply", seq, reply))
         except OSError:  # the server is gone: so are we
             return
+
+
+def _guarded_job(
+    job: str, payload: dict[str, Any], cancelled: Callable[[], bool] | None
+) -> tuple[str, Any]:
+    """``run_job`` in a worker: a fault of the solver is logged here, a 500 problem there."""
+    try:
+        return run_job(job, payload, cancelled)
+    except Exception as e:
+        traceback.print_exc()
+        return "fault", (f"{type(e).__name__} in {job}", None)
 
 
 # -- in the server ------------------------------------------------------------------------------
@@ -444,6 +464,25 @@ class _Conn(asyncio.Protocol):
         self.on_lost()
 
 
+class _Waiter:
+    """A job waiting for a worker: ``fut`` gets ``(worker, reply future)`` once it is sent;
+    jobs of one ``batch`` key may be sent to a worker together (``MAX_BATCH`` at most)."""
+
+    __slots__ = ("batch", "fut", "job", "payload")
+
+    def __init__(
+        self,
+        fut: asyncio.Future[tuple[_Worker, asyncio.Future[Any]]],
+        job: str,
+        payload: dict[str, Any],
+        batch: Hashable,
+    ) -> None:
+        self.fut = fut
+        self.job = job
+        self.payload = payload
+        self.batch = batch
+
+
 class _Worker:
     """One worker process and its end of the socket pair."""
 
@@ -456,6 +495,9 @@ class _Worker:
         self.last_beat = time.monotonic()
         self.seq = 0
         self.job: asyncio.Future[Any] | None = None  # the reply being awaited
+        self.batch: list[asyncio.Future[Any]] | None = None  # or those of a batch
+        self.left = 0  # replies of the batch still to come
+        self.count = 1  # jobs in what it holds
         self.kind: str | None = None  # "short" or "bulk" while it holds a job
         self.started = 0.0
         self.jobs = 0
@@ -513,7 +555,7 @@ class SolverPool:
         self._closed = False
         self._slots: dict[int, _Worker] = {}
         self._idle: collections.deque[_Worker] = collections.deque()
-        self._short: collections.deque[asyncio.Future[_Worker]] = collections.deque()
+        self._short: collections.deque[_Waiter] = collections.deque()
         self._bulk = FairQueue()
         self._short_time = _SHORT_GUESS  # running mean of a short job's service time (s)
         self._tasks: set[asyncio.Task[Any]] = set()
@@ -561,7 +603,7 @@ class SolverPool:
         return {
             int(w.proc.pid): w.kind
             for w in self._slots.values()
-            if w.alive and w.kind is not None and w.job is not None
+            if w.alive and w.kind is not None and (w.job is not None or w.batch is not None)
         }
 
     def pids(self) -> list[int]:
@@ -660,7 +702,18 @@ class SolverPool:
     def _on_message(self, w: _Worker, msg: Any) -> None:
         w.last_beat = time.monotonic()
         kind = msg[0]
-        if kind == "reply":
+        if kind == "item":
+            _, seq, i, reply = msg
+            if seq != w.seq or w.batch is None:
+                return
+            fut = w.batch[i]
+            if not fut.done():
+                fut.set_result(reply)
+            w.left -= 1
+            if w.left == 0:
+                w.batch = None
+                self._release(w)
+        elif kind == "reply":
             if msg[1] != w.seq:
                 return
             fut, w.job = w.job, None
@@ -678,7 +731,8 @@ class SolverPool:
             self.bulk_busy -= 1
         elif w.kind == "short" and w.started:
             # a running mean of service times: the busy 503's Retry-After
-            self._short_time += 0.1 * (time.monotonic() - w.started - self._short_time)
+            took = (time.monotonic() - w.started) / w.count
+            self._short_time += 0.1 * (took - self._short_time)
         w.kind = None
         if w.alive:
             self._idle.append(w)
@@ -693,21 +747,57 @@ class SolverPool:
                 self._hung(self._idle[0], now)  # out of the idle ones, and replaced
                 continue
             if self._short:
-                fut = self._short.popleft()
-                if fut.done():
+                lead: _Waiter = self._short.popleft()
+                if lead.fut.done():
                     continue
                 kind = "short"
+                group = [lead, *self._riders(lead)] if lead.batch is not None else [lead]
             elif self._bulk and self.bulk_busy < self.bulk_slots:
-                fut = self._bulk.pop()
-                if fut.done():
+                lead = self._bulk.pop()
+                if lead.fut.done():
                     continue
                 kind = "bulk"
                 self.bulk_busy += 1
+                group = [lead]
             else:
                 return
             w = self._idle.popleft()
             w.kind = kind
-            fut.set_result(w)
+            self._send(w, group)
+
+    def _riders(self, lead: _Waiter) -> list[_Waiter]:
+        """The waiting short jobs that go with ``lead`` (its batch key), in their order."""
+        riders: list[_Waiter] = []
+        if not any(x.batch == lead.batch for x in self._short):
+            return riders
+        rest: collections.deque[_Waiter] = collections.deque()
+        for x in self._short:
+            if x.fut.done():
+                continue
+            if x.batch == lead.batch and len(riders) < MAX_BATCH - 1:
+                riders.append(x)
+            else:
+                rest.append(x)
+        self._short = rest
+        return riders
+
+    def _send(self, w: _Worker, group: list[_Waiter]) -> None:
+        """Send a job, or a batch of short jobs (one frame, one wake-up), to worker ``w``;
+        each waiter gets the worker and the future of its own reply."""
+        loop = asyncio.get_running_loop()
+        w.seq += 1
+        w.started = time.monotonic()
+        w.jobs += len(group)
+        w.count = len(group)
+        replies: list[asyncio.Future[Any]] = [loop.create_future() for _ in group]
+        if len(group) == 1:
+            w.job, w.batch = replies[0], None
+            w.send(("job", w.seq, group[0].job, group[0].payload))
+        else:
+            w.job, w.batch, w.left = None, replies, len(group)
+            w.send(("batch", w.seq, [(x.job, x.payload) for x in group]))
+        for x, reply in zip(group, replies, strict=True):
+            x.fut.set_result((w, reply))
 
     def _lost(self, w: _Worker, *, respawn: bool) -> None:
         if not w.alive:
@@ -722,9 +812,11 @@ class SolverPool:
         if w.kind == "bulk":
             self.bulk_busy -= 1
         w.kind = None
-        job, w.job = w.job, None
-        if job is not None and not job.done():
-            job.set_result(None)  # None: the worker was lost
+        held = [w.job] if w.job is not None else list(w.batch or ())
+        w.job, w.batch = None, None
+        for job in held:
+            if not job.done():
+                job.set_result(None)  # None: the worker was lost
         if self._slots.get(w.slot) is w and respawn and not self._closed:
             self.restarts += 1
             logger.warning("solver worker %d (pid %s) lost; replacing it", w.slot, w.proc.pid)
@@ -741,9 +833,9 @@ class SolverPool:
             task.cancel()
         if self._thread is not None:
             self._thread.shutdown(wait=False, cancel_futures=True)
-        for fut in [*self._short]:
-            if not fut.done():
-                fut.cancel()
+        for waiter in [*self._short]:
+            if not waiter.fut.done():
+                waiter.fut.cancel()
         workers = list(self._slots.values())
         for w in workers:
             if w.transport is not None:
@@ -772,6 +864,7 @@ class SolverPool:
         bulk: bool = False,
         client: Hashable = None,
         gone: list[Callable[[], None]] | None = None,
+        batch: Hashable = None,
     ) -> Any:
         """Run one job; its output, or an ``ApiError`` (422, 501, 503, 504).
 
@@ -788,11 +881,16 @@ class SolverPool:
         gone : list, optional
             Where to register a callback for the client's disconnect (the server's protocol
             calls it): the job is then dropped (``ClientGoneError``).
+        batch : hashable, optional
+            A short job's batch key: a free worker takes the waiting jobs of the same key
+            together (at most ``MAX_BATCH``, in one message; each answered as it is done).
+            None: sent alone. Only jobs of a small, bounded cost should share a key (each
+            one's time limit runs while the jobs before it in its batch are solved).
         """
         if self._closed:
             raise _busy(self.retry_after, "The service is shutting down.", "not-ready")
         if bulk:
-            return await self._run(job, payload, timeout, bulk, client, gone)
+            return await self._run(job, payload, timeout, bulk, client, gone, None)
         if self._pending >= self.queue_size:
             raise _busy(
                 self.retry_in(),
@@ -801,7 +899,7 @@ class SolverPool:
             )
         self._pending += 1
         try:
-            return await self._run(job, payload, timeout, bulk, client, gone)
+            return await self._run(job, payload, timeout, bulk, client, gone, batch)
         finally:
             self._pending -= 1
 
@@ -813,6 +911,7 @@ class SolverPool:
         bulk: bool,
         client: Hashable,
         gone: list[Callable[[], None]] | None,
+        batch: Hashable,
     ) -> Any:
         if self.workers == 0:
             return _reply(job, await self._run_here(job, payload, limit))
@@ -820,14 +919,9 @@ class SolverPool:
         deadline = loop.time() + limit
         lost = 0
         while lost < 2:
-            w = await self._take(bulk, client, deadline, gone)
-            if not w.alive:
-                continue
-            w.seq += 1
-            fut: asyncio.Future[Any] = loop.create_future()
-            w.job, w.started = fut, time.monotonic()
-            w.jobs += 1
-            w.send(("job", w.seq, job, payload))
+            w, fut = await self._take(
+                _Waiter(loop.create_future(), job, payload, batch), bulk, client, deadline, gone
+            )
             # a short job's wait counts in its limit; a chunk's wait (its turn) does not
             end = loop.time() + limit if bulk else deadline
             reply = await self._await_reply(w, fut, job, limit, end, gone)
@@ -843,17 +937,18 @@ class SolverPool:
 
     async def _take(
         self,
+        waiter: _Waiter,
         bulk: bool,
         client: Hashable,
         deadline: float,
         gone: list[Callable[[], None]] | None,
-    ) -> _Worker:
-        loop = asyncio.get_running_loop()
-        fut: asyncio.Future[_Worker] = loop.create_future()
+    ) -> tuple[_Worker, asyncio.Future[Any]]:
+        """Queue ``waiter`` until a worker is sent its job: the worker and the reply's future."""
+        fut = waiter.fut
         if bulk:
-            self._bulk.push(client, fut)
+            self._bulk.push(client, waiter)
         else:
-            self._short.append(fut)
+            self._short.append(waiter)
         self._dispatch()
         if fut.done():
             return fut.result()
@@ -864,17 +959,27 @@ class SolverPool:
                 async with asyncio.timeout_at(deadline):
                     return await fut
             except TimeoutError:
+                self._drop(waiter, bulk, client)
                 raise self._busy_error() from None
             except asyncio.CancelledError:
-                if fut.done() and not fut.cancelled():  # got a worker as we were cancelled
-                    self._release(fut.result())
-                elif bulk:
-                    self._bulk.remove(client, fut)
-                else:
-                    with contextlib.suppress(ValueError):
-                        self._short.remove(fut)
+                self._drop(waiter, bulk, client)
                 self._raise_gone()
                 raise
+
+    def _drop(self, waiter: _Waiter, bulk: bool, client: Hashable) -> None:
+        """A waiter given up: out of its queue; if its job was sent as it gave up, a chunk
+        is told to stop (a short job's reply is read and dropped, the worker then freed)."""
+        fut = waiter.fut
+        if fut.done() and not fut.cancelled():
+            w, reply = fut.result()
+            if w.alive and w.job is reply:
+                w.send(("cancel", w.seq))
+            reply.cancel()
+        elif bulk:
+            self._bulk.remove(client, waiter)
+        else:
+            with contextlib.suppress(ValueError):
+                self._short.remove(waiter)
 
     def _busy_error(self) -> ApiError:
         if not any(w.warm and w.alive for w in self._slots.values()):

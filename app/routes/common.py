@@ -69,12 +69,13 @@ def gone_hooks(request: Request) -> list[Callable[[], None]] | None:
     return hooks
 
 
-async def solve(request: Request, job: str, payload: Any) -> Any:
+async def solve(request: Request, job: str, payload: Any, batch: Any = None) -> Any:
     """``job`` on the solver pool under the service's time limit, cancelled if the client
-    leaves: its answer (the encoded response body)."""
+    leaves: its answer (the encoded response body). ``batch``: the pool's batch key (jobs
+    of one key waiting at once go to a worker together), None to go alone."""
     state = request.app.state
     return await state.pool.run(
-        job, payload, timeout=state.settings.time_limit, gone=gone_hooks(request)
+        job, payload, timeout=state.settings.time_limit, gone=gone_hooks(request), batch=batch
     )
 
 

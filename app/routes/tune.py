@@ -6,6 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Request
 
+from ...solver.batching import exact_engine
 from ..auth import AUTH
 from ..schemas import PAPER_EXAMPLE, TuneRequest, TuneResult
 from .common import JsonBytes, LeanRoute, solve, solve_route
@@ -32,4 +33,7 @@ async def tune(
     """Recommend gains (FP: Kfp, Bfp, Gn) certified by Llewellyn's conditions on the band,
     or the Routh-Hurwitz verdict (DFF). An infeasible tuning is a 200 with
     `status: "infeasible"` and a `diagnosis`."""
-    return JsonBytes(await solve(request, "tune", body.options()))
+    options = body.options()
+    # Tunes of the exact engine (milliseconds each) that wait at once share a worker's turn.
+    batch = "tune" if exact_engine(options) else None
+    return JsonBytes(await solve(request, "tune", options, batch))

@@ -1,0 +1,176 @@
+"""Concurrent tunes share a worker's turn: a free worker takes the waiting tunes of the exact
+engine together (one message), answers each as it is done, and each answer is the library's
+``bilatune.tune`` of its request, bit for bit (the solver's timing aside)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import os
+import signal
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import pytest
+
+import bilatune
+from bilatune.app.errors import ApiError
+from bilatune.app.workers import MAX_BATCH, ClientGoneError, SolverPool
+from bilatune.solver.batching import exact_engine
+from tests.api.conftest import running
+
+#: New cases (af fixed: every kc its own s), spread like a lab's cantilevers.
+KCS = [10 ** (-2 + 3.7 * i / 23.0) for i in range(24)]
+
+
+def _library(kc: float, **options: Any) -> dict[str, Any]:
+    """A fresh single tune (this process's memo cleared: its ``solver`` is not "cached")."""
+    bilatune.solver.clear_cache()
+    d = bilatune.tune(kc, **options).to_dict()
+    d["solver"].pop("time_ms")  # how long it took is never the same twice
+    return json.loads(json.dumps(d))
+
+
+def _served(body: bytes | dict[str, Any]) -> dict[str, Any]:
+    d = json.loads(body) if isinstance(body, bytes) else body
+    d["solver"].pop("time_ms")
+    return d
+
+
+async def _ready(pool: SolverPool) -> None:
+    pool.start()
+    for _ in range(2400):
+        if pool.ready:
+            return
+        await asyncio.sleep(0.05)
+    raise AssertionError("the pool was not ready")
+
+
+def _messages(pool: SolverPool) -> tuple[int, int]:
+    """Messages sent to the workers and the jobs they carried, over the live workers."""
+    ws = [w for w in pool._slots.values() if w.alive]
+    return sum(w.seq for w in ws), sum(w.jobs for w in ws)
+
+
+def test_which_requests_may_share_a_turn() -> None:
+    assert exact_engine({"kc": 2.4})
+    assert exact_engine({"kc": 2.4, "scaling": {"af": 6e6}, "plant": {"mv": 0.5}})
+    assert exact_engine({"kc": 2.4, "plant": {"delay": 0}, "operator_damping": 0.0})
+    assert not exact_engine({"kc": 2.4, "plant": {"delay": 3}})
+    assert not exact_engine({"kc": 2.4, "operator_damping": 0.1})
+    assert not exact_engine({"kc": 2.4, "uncertainty": {"mv": [0.1, 0.2]}})
+    assert not exact_engine({"kc": 2.4, "plant": "paper"})
+
+
+def test_concurrent_tunes_go_together_and_each_is_the_librarys() -> None:
+    async def main() -> tuple[list[Any], tuple[int, int]]:
+        pool = SolverPool(1, 64)
+        await _ready(pool)
+        try:
+            sent0, jobs0 = _messages(pool)
+            bad = {"kc": -1.0, "scaling": {"af": 6e6}}  # the engine's verdict: a 422
+            payloads = [{"kc": kc, "scaling": {"af": 6e6}} for kc in KCS]
+            payloads.insert(5, bad)
+            out = await asyncio.gather(
+                *(pool.run("tune", p, timeout=30, batch="tune") for p in payloads),
+                return_exceptions=True,
+            )
+            sent, jobs = _messages(pool)
+            assert pool.busy == {"short": 0, "bulk": 0} and pool.pending == 0
+            return out, (sent - sent0, jobs - jobs0)
+        finally:
+            await pool.close()
+
+    out, (sent, jobs) = asyncio.run(main())
+    bad = out.pop(5)
+    assert isinstance(bad, ApiError) and bad.status == 422, bad
+    assert jobs == len(KCS) + 1
+    # One worker: the first tune went alone, the others waited and went in batches.
+    assert sent <= 1 + math.ceil(len(KCS) / MAX_BATCH), (sent, jobs)
+    for kc, body in zip(KCS, out, strict=True):
+        assert isinstance(body, bytes), body
+        assert _served(body) == _library(kc, scaling={"af": 6e6}), kc
+
+
+def test_a_member_whose_client_left_is_dropped_the_others_answered() -> None:
+    async def main() -> None:
+        pool = SolverPool(1, 64)
+        await _ready(pool)
+        try:
+            hooks: list[list[Any]] = [[] for _ in KCS[:8]]
+            tasks = [
+                asyncio.ensure_future(
+                    pool.run("tune", {"kc": kc, "scaling": {"af": 6e6}}, timeout=30,
+                             gone=h, batch="tune")
+                )
+                for kc, h in zip(KCS[:8], hooks, strict=True)
+            ]  # fmt: skip
+            await asyncio.sleep(0)  # all queued: the first sent alone, the rest waiting
+            for _ in range(200):
+                if pool.busy["short"] and hooks[3]:
+                    break
+                await asyncio.sleep(0.001)
+            for hook in list(hooks[3]):
+                hook()
+            out = await asyncio.gather(*tasks, return_exceptions=True)
+            assert isinstance(out[3], ClientGoneError), out[3]
+            assert all(isinstance(b, bytes) for i, b in enumerate(out) if i != 3)
+            for _ in range(400):  # the worker is free once the batch's last reply is in
+                if pool.busy["short"] == 0:
+                    break
+                await asyncio.sleep(0.01)
+            assert pool.busy == {"short": 0, "bulk": 0}
+            again = await pool.run("tune", {"kc": 1.0}, timeout=30, batch="tune")
+            assert json.loads(again)["status"] == "optimal"
+        finally:
+            await pool.close()
+
+    asyncio.run(main())
+
+
+def test_a_batch_whose_worker_dies_is_resubmitted_whole() -> None:
+    async def main() -> list[Any]:
+        pool = SolverPool(1, 64)
+        await _ready(pool)
+        try:
+            payloads = [{"kc": kc, "scaling": {"af": 6e6}} for kc in KCS[:12]]
+            tasks = [
+                asyncio.ensure_future(pool.run("tune", p, timeout=120, batch="tune"))
+                for p in payloads
+            ]
+            for _ in range(2000):  # a batch in flight (the first tune went alone)
+                w = next(iter(pool._slots.values()))
+                if w.batch is not None:
+                    break
+                await asyncio.sleep(0.001)
+            else:
+                raise AssertionError("no batch was sent")
+            os.kill(w.proc.pid, signal.SIGKILL)
+            return await asyncio.gather(*tasks, return_exceptions=True)
+        finally:
+            await pool.close()
+
+    out = asyncio.run(main())
+    for kc, body in zip(KCS[:12], out, strict=True):
+        assert isinstance(body, bytes), body
+        assert _served(body) == _library(kc, scaling={"af": 6e6})
+
+
+@pytest.mark.parametrize("workers", [2])
+def test_concurrent_http_tunes_are_the_librarys_bit_for_bit(workers: int) -> None:
+    """Through the service, 16 at once: every 200 is ``bilatune.tune`` of its body."""
+    bodies = [{"kc": kc, "scaling": {"af": 6e6}} for kc in KCS]
+    bodies += [{"kc": kc, "scaling": {"af": 6e6}, "band": {"w_max": 40.0}} for kc in KCS[::3]]
+    bodies += [{"kc": 0.05 + 0.1 * i} for i in range(4)]  # the paper's scaling: one s
+    with running(workers=workers, access_log=False) as c, ThreadPoolExecutor(16) as ex:
+        responses = list(ex.map(lambda b: c.post("/v1/tune", json=b), bodies))
+    for body, r in zip(bodies, responses, strict=True):
+        assert r.status_code == 200, r.text[:300]
+        got = _served(r.json())
+        want = _library(**body)
+        if got["solver"]["cached"] or want["solver"]["cached"]:
+            # the paper's scaling: a case solved before is answered from the memo
+            got.pop("solver")
+            want.pop("solver")
+        assert got == want, body
