@@ -26,6 +26,7 @@ from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
 from .metrics import Metrics
 from .middleware import BodyLimit, Observe
 from .routes import analyze, identify, meta, pareto, plots, simulate, sweep, sweeps, tune
+from .routes.common import FastLane
 from .routes.page import install_page
 from .settings import Settings
 from .store import JobStore
@@ -163,6 +164,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(meta.ops)
     install_page(app)  # GET /: the bench page (not in the API's schema)
 
+    # innermost: the lean path of the solve routes, inside every layer added below
+    app.add_middleware(FastLane, routes=lambda: app.routes)
     if cfg.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -34,6 +34,7 @@ from ..workers import ClientGoneError, SolverPool
 
 __all__ = [
     "V1_ERRORS",
+    "FastLane",
     "JsonBytes",
     "LeanRoute",
     "PoolDep",
@@ -311,8 +312,13 @@ class LeanRoute(APIRoute):
         await response(scope, receive, send)
 
     async def _respond(self, request: Request) -> Response:
-        path = request.scope["path"]
-        ctype = request.headers.get("content-type")
+        scope = request.scope
+        path = scope["path"]
+        ctype = None
+        for name, value in scope["headers"]:  # one pass, no Headers object
+            if name == b"content-type":
+                ctype = value.decode("latin-1")
+                break
         if ctype is not None and not _is_json(ctype):
             raise ApiError(
                 415,
@@ -321,7 +327,7 @@ class LeanRoute(APIRoute):
                 headers={"Accept-Post": "application/json"},
             )
         try:
-            raw = await request.body()
+            raw = await _body(request)
         except ClientDisconnect:
             return Response(status_code=499)
         try:
@@ -346,6 +352,58 @@ class LeanRoute(APIRoute):
             return response
         except ClientGoneError:
             return Response(status_code=499)
+
+
+async def _body(request: Request) -> bytes:
+    """The request's body (Starlette's ``Request.body`` without its stream; the lean
+    routes read it once)."""
+    receive = request.receive
+    chunks: list[bytes] = []
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            raise ClientDisconnect
+        chunks.append(message.get("body", b""))
+        if not message.get("more_body", False):
+            break
+    return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
+class FastLane:
+    """The service's lean path: a POST to a ``LeanRoute``'s exact path goes straight to the
+    route, past FastAPI's exception and exit-stack layers and the router's scan of every
+    route (it sets what the router sets: ``route``, ``endpoint``, ``path_params``). Placed
+    innermost of the app's middleware, so every layer the app adds (request id, access log,
+    metrics, body limit, CORS) still runs; any other request goes the ordinary way."""
+
+    # Not factored: ASGI middleware constructors, alike in shape only.
+    def __init__(self, app: Any, routes: Any) -> None:
+        self.app = app
+        self._routes = routes
+        self._lanes: dict[str, LeanRoute] | None = None
+
+    def _table(self) -> dict[str, LeanRoute]:
+        # Built at the first request: the routes are all registered by then.
+        lanes = {}
+        for route in self._routes():
+            post = isinstance(route, LeanRoute) and "POST" in (route.methods or ())
+            if post and "{" not in route.path:
+                lanes[route.path] = route
+        return lanes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["method"] == "POST":
+            lanes = self._lanes
+            if lanes is None:
+                lanes = self._lanes = self._table()
+            route = lanes.get(scope["path"])
+            if route is not None and not scope.get("root_path"):
+                scope["route"] = route
+                scope["endpoint"] = route.endpoint
+                scope["path_params"] = {}
+                await route.serve(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
 
 
 _DESCRIPTIONS = {
