@@ -5,15 +5,17 @@ usage: python bench/load.py [--requests 2000] [--clients 16] [--workers 2] [--af
 
 Starts ``python -m bilatune serve`` on 127.0.0.1 with a free port (access log on, to a
 file), waits for /readyz, then runs ``--clients`` concurrent clients (lean keep-alive
-HTTP/1.1 on asyncio streams, one connection each, so the load generator's own CPU stays
-small) that send ``--requests`` POST /v1/tune in total, kc varied log-uniformly in 0.01..50
-N/m (with ``--af`` every request is a new case), then one client alone. In the same run, as
+HTTP/1.1 connections, one each, on asyncio protocols and uvloop: the load generator runs on
+the same machine, in this process, and its own CPU per request is measured and printed) that
+send ``--requests`` POST /v1/tune in total, kc varied log-uniformly in 0.01..50 N/m (with
+``--af`` every request is a new case), then one client alone. In the same run, as
 baselines: the same clients on GET /healthz (the HTTP ceiling: no solver), and the engine
 alone in this process on the same cases (``solver.tune``, no HTTP). The server's share is
-the server process's CPU time per request (psutil), beside the workers'. Prints medians,
-p95, throughput, errors and the targets (zero errors, >= 1,500 requests/s with 16 clients,
-1-client median <= 1.5 ms: ok or MISS). Only loopback, bounded in count and time. Exit
-status 1 on an error (a request that failed), or with --strict on a MISS too.
+the server process's CPU time per request (psutil), beside the workers' and the
+generator's. Prints medians, p95, p99, throughput, errors and the targets (zero errors,
+>= 2,500 requests/s with 16 clients, 1-client median <= 1.0 ms, p99 under load <= 30 ms: ok
+or MISS). Only loopback, bounded in count and time. Exit status 1 on an error (a request
+that failed), or with --strict on a MISS too.
 """
 
 from __future__ import annotations
@@ -32,14 +34,26 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 import psutil
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The targets: 16 clients, every request a new case, on 2 cores.
-TARGET_RPS = 1500.0
-TARGET_MEDIAN_1_MS = 1.5
+TARGET_RPS = 2500.0
+TARGET_MEDIAN_1_MS = 1.0
+TARGET_P99_MS = 30.0
+
+
+def _run(coro: Any) -> Any:
+    """``asyncio.run`` on uvloop where it is installed (the generator's loop is cheaper)."""
+    try:
+        import uvloop
+    except ImportError:  # pragma: no cover - the service's own dependency
+        return asyncio.run(coro)
+    with asyncio.Runner(loop_factory=uvloop.new_event_loop) as runner:
+        return runner.run(coro)
 
 
 def free_port() -> int:
@@ -78,6 +92,85 @@ def cases(n: int, seed: int) -> list[float]:
     return [10 ** rng.uniform(-2, 1.69897) for _ in range(n)]  # 0.01..50 N/m
 
 
+class _Client(asyncio.Protocol):
+    """One keep-alive HTTP/1.1 connection that sends its requests one after another, as wrk
+    would: the requests are encoded before the clock starts, a response is cut out of the
+    stream by its Content-Length, and checked by its status line and its JSON ``status``
+    (a byte search: no parse), so the generator's own CPU per request stays small."""
+
+    def __init__(self, todo: list[tuple[float, bytes]], out: dict[str, list], done: Any):
+        self.todo = todo
+        self.out = out
+        self.done = done
+        self.buf = bytearray()
+        self.kc = 0.0
+        self.t = 0.0
+        self.transport: Any = None
+
+    def connection_made(self, transport: Any) -> None:
+        self.transport = transport
+        self._next()
+
+    def _next(self) -> None:
+        if not self.todo:
+            self.transport.close()
+            return
+        self.kc, data = self.todo.pop()
+        self.t = time.perf_counter()
+        self.transport.write(data)
+
+    def data_received(self, data: bytes) -> None:
+        buf = self.buf
+        buf += data
+        head = buf.find(b"\r\n\r\n")
+        if head < 0:
+            return
+        at = buf.find(b"content-length:", 0, head)
+        if at < 0:
+            at = buf.lower().find(b"content-length:", 0, head)
+        eol = buf.find(b"\r\n", at)
+        length = int(buf[at + 15 : eol]) if at >= 0 else 0
+        end = head + 4 + length
+        if len(buf) < end:
+            return
+        self.out["lat"].append(time.perf_counter() - self.t)
+        body = bytes(buf[head + 4 : end])
+        ok = buf.startswith(b"HTTP/1.1 200") and any(s in body for s in _OK)
+        if not ok:
+            self.out["err"].append(f"kc={self.kc:.4g}: {bytes(buf[:12])!r} {body[:200]!r}")
+        del buf[:end]
+        self._next()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if self.todo:
+            self.out["err"].append(f"kc={self.kc:.4g}: connection lost ({exc})")
+        if not self.done.done():
+            self.done.set_result(None)
+
+
+#: The JSON statuses of a good answer (the workers' compact JSON, and /healthz's).
+_OK = (b'"status":"optimal"', b'"status":"infeasible"', b'"status":"ok"')
+
+
+def requests(host: str, kcs: list[float], af: float | None, path: str) -> list[tuple[float, bytes]]:
+    """The requests' bytes, encoded before any is timed."""
+    out = []
+    for kc in kcs:
+        if path == "/v1/tune":
+            req: dict[str, object] = {"kc": kc}
+            if af is not None:
+                req["scaling"] = {"af": af}
+            body = json.dumps(req).encode()
+            head = (
+                f"POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Type: "
+                f"application/json\r\nContent-Length: {len(body)}\r\n\r\n"
+            ).encode()
+        else:
+            body, head = b"", f"GET {path} HTTP/1.1\r\nHost: {host}\r\n\r\n".encode()
+        out.append((kc, head + body))
+    return out
+
+
 async def run_load(
     base: str,
     n_requests: int,
@@ -86,77 +179,39 @@ async def run_load(
     limit: float,
     af: float | None = None,
     path: str = "/v1/tune",
-) -> tuple[list[float], list[str], float]:
-    kcs = cases(n_requests, seed)
-    queue: asyncio.Queue[float] = asyncio.Queue()
-    for kc in kcs:
-        queue.put_nowait(kc)
-    latencies: list[float] = []
-    errors: list[str] = []
+) -> tuple[list[float], list[str], float, float]:
+    """``n_requests`` over ``n_clients`` connections: latencies (s), errors, the elapsed
+    time (s) and this process's CPU time (s) meanwhile (the generator's cost)."""
     host, port = base.removeprefix("http://").split(":")
-
-    async def client() -> None:
-        # A lean HTTP/1.1 keep-alive client on asyncio streams, as wrk would be: httpx costs
-        # more CPU per request than the server, which on 2 shared cores would measure the client.
-        reader, writer = await asyncio.open_connection(host, int(port))
-        try:
-            while True:
-                try:
-                    kc = queue.get_nowait()
-                except asyncio.QueueEmpty:
-                    return
-                if path == "/v1/tune":
-                    req: dict[str, object] = {"kc": kc}
-                    if af is not None:
-                        req["scaling"] = {"af": af}
-                    body = json.dumps(req).encode()
-                    head = (
-                        f"POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Type: "
-                        f"application/json\r\nContent-Length: {len(body)}\r\n\r\n"
-                    ).encode()
-                else:
-                    body, head = b"", f"GET {path} HTTP/1.1\r\nHost: {host}\r\n\r\n".encode()
-                t = time.perf_counter()
-                try:
-                    writer.write(head + body)
-                    status_line = await reader.readline()
-                    length = 0
-                    while (line := await reader.readline()) not in (b"\r\n", b""):
-                        name, _, value = line.partition(b":")
-                        if name.strip().lower() == b"content-length":
-                            length = int(value)
-                    payload = await reader.readexactly(length)
-                except (OSError, asyncio.IncompleteReadError, ValueError) as e:
-                    errors.append(f"kc={kc:.4g}: {type(e).__name__}")
-                    return
-                latencies.append(time.perf_counter() - t)
-                code = int(status_line.split()[1]) if status_line else 0
-                ok = code == 200 and json.loads(payload).get("status") in (
-                    "optimal",
-                    "infeasible",
-                    "ok",
-                )
-                if not ok:
-                    errors.append(f"kc={kc:.4g}: HTTP {code} {payload[:200]!r}")
-        finally:
-            writer.close()
-
+    todo = requests(host, cases(n_requests, seed), af, path)
+    todo.reverse()  # popped from the end: the cases in their order
+    shares: list[list[tuple[float, bytes]]] = [todo[i::n_clients] for i in range(n_clients)]
+    out: dict[str, list] = {"lat": [], "err": []}
     # warm the connections' code paths, not measured
     async with httpx.AsyncClient(base_url=base, timeout=30.0) as c:
         for kc in (0.05, 2.4, 48.0):
             await c.post("/v1/tune", json={"kc": kc})
-    t0 = time.perf_counter()
-    await asyncio.wait_for(asyncio.gather(*(client() for _ in range(n_clients))), limit)
-    return latencies, errors, time.perf_counter() - t0
+    loop = asyncio.get_running_loop()
+    cpu0, t0 = time.process_time(), time.perf_counter()
+    dones = []
+    for share in shares:
+        done = loop.create_future()
+        dones.append(done)
+        await loop.create_connection(
+            lambda share=share, done=done: _Client(share, out, done), host, int(port)
+        )
+    await asyncio.wait_for(asyncio.gather(*dones), limit)
+    return out["lat"], out["err"], time.perf_counter() - t0, time.process_time() - cpu0
 
 
 def _ms(lat: list[float]) -> dict[str, float | None]:
     ms = sorted(x * 1e3 for x in lat)
     if not ms:
-        return {"median_ms": None, "p95_ms": None}
+        return {"median_ms": None, "p95_ms": None, "p99_ms": None}
     return {
         "median_ms": round(statistics.median(ms), 3),
         "p95_ms": round(ms[int(0.95 * (len(ms) - 1))], 3),
+        "p99_ms": round(ms[int(0.99 * (len(ms) - 1))], 3),
     }
 
 
@@ -213,17 +268,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         startup = asyncio.run(wait_ready(base, 300.0))
         cpu_h = _cpu(proc)
-        hz, hz_err, hz_s = asyncio.run(
+        hz, hz_err, hz_s, _ = _run(
             run_load(base, args.requests, args.clients, args.seed, args.time_limit, path="/healthz")
         )
         cpu0 = _cpu(proc)
-        lat, errors, elapsed = asyncio.run(
+        lat, errors, elapsed, gen = _run(
             run_load(base, args.requests, args.clients, args.seed, args.time_limit, args.af)
         )
         cpu1 = _cpu(proc)
-        lat1, errors1, _ = asyncio.run(
-            run_load(base, n1, 1, args.seed + 7, args.time_limit, args.af)
-        )
+        lat1, errors1, _, _ = _run(run_load(base, n1, 1, args.seed + 7, args.time_limit, args.af))
     finally:
         server.send_signal(signal.SIGINT)
         try:
@@ -248,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         "errors": len(errors),
         "server_cpu_ms_per_request": round((cpu1[0] - cpu0[0]) / n * 1e3, 3),
         "workers_cpu_ms_per_request": round((cpu1[1] - cpu0[1]) / n * 1e3, 3),
+        "generator_cpu_ms_per_request": round(gen / n * 1e3, 3),
         "baseline_healthz_requests_per_s": round(n / hz_s, 1),
         "baseline_healthz_server_cpu_ms_per_request": round((cpu0[0] - cpu_h[0]) / n * 1e3, 3),
         "baseline_healthz": _ms(hz),
@@ -259,12 +313,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{n} POST /v1/tune, {args.clients} clients, {args.workers} workers"
         f"{'' if args.af is None else f', af = {args.af:g} (every request a new case)'}: "
         f"{figures['requests_per_s']} req/s, median {figures['median_ms']} ms, "
-        f"p95 {figures['p95_ms']} ms, {figures['errors']} errors (startup {startup:.1f} s)"
+        f"p95 {figures['p95_ms']} ms, p99 {figures['p99_ms']} ms, {figures['errors']} errors "
+        f"(startup {startup:.1f} s)"
     )
     print(f"  1 client: median {one['median_ms']} ms, p95 {one['p95_ms']} ms ({n1} requests)")
     print(
-        f"  server process CPU {figures['server_cpu_ms_per_request']} ms/request, workers "
-        f"{figures['workers_cpu_ms_per_request']} ms/request; access log: {log_lines} lines"
+        f"  CPU per request: server process {figures['server_cpu_ms_per_request']} ms, workers "
+        f"{figures['workers_cpu_ms_per_request']} ms, the load generator (this process, same "
+        f"machine) {figures['generator_cpu_ms_per_request']} ms; access log: {log_lines} lines"
     )
     print(
         f"  baselines in this run: GET /healthz {figures['baseline_healthz_requests_per_s']} "
@@ -277,12 +333,14 @@ def main(argv: list[str] | None = None) -> int:
         print("  error:", e)
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
-    rps, med1 = figures["requests_per_s"], one["median_ms"]
+    rps, med1, p99 = figures["requests_per_s"], one["median_ms"], figures["p99_ms"]
     checks = [
         ("errors", len(errors), "", "=", 0, not errors),
         ("throughput", rps, " req/s", "≥", TARGET_RPS, rps >= TARGET_RPS),
         ("1-client median", med1, " ms", "≤", TARGET_MEDIAN_1_MS,
          med1 is not None and med1 <= TARGET_MEDIAN_1_MS),
+        ("p99 under load", p99, " ms", "≤", TARGET_P99_MS,
+         p99 is not None and p99 <= TARGET_P99_MS),
     ]  # fmt: skip
     for name, value, unit, rel, target, ok in checks:
         print(f"  {name}: {value}{unit} (target {rel} {target:g}) {'ok' if ok else 'MISS'}")
