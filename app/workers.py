@@ -55,10 +55,13 @@ import time
 import traceback
 from collections.abc import Callable, Hashable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..models._json import json_ready
 from .errors import ApiError, engine_errors
+
+if TYPE_CHECKING:  # the engine is imported by the workers, not by the server
+    from ..solver.batching import Tuner
 
 __all__ = ["ClientGoneError", "FairQueue", "SolverPool", "run_job"]
 
@@ -251,15 +254,21 @@ _JOBS: dict[str, Callable[..., Any]] = {
 
 
 def run_job(
-    job: str, payload: dict[str, Any], cancelled: Callable[[], bool] | None = None
+    job: str,
+    payload: dict[str, Any],
+    cancelled: Callable[[], bool] | None = None,
+    tuner: Tuner | None = None,
 ) -> tuple[str, Any]:
     """Run ``job`` in this process: ``("ok", output)``, ``("invalid", (field, reason,
     result))``, ``("unavailable", (reason, None))`` or ``("cancelled", None)``.
 
     A ``ValueError`` is the engine's verdict on the input (a ``ValidationError`` carries the
-    field's path); anything else is a fault and propagates.
+    field's path); anything else is a fault and propagates. ``tuner``: a tune of a batch,
+    with the options the batch's tunes share built once (the same answer).
     """
     try:
+        if job == "tune" and tuner is not None:
+            return "ok", _encode(tuner.tune(payload).to_dict())
         if job == "chunk" and cancelled is not None:
             return "ok", _chunk(**payload, cancelled=cancelled)
         return "ok", _JOBS[job](**payload)
@@ -340,6 +349,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from .. import solver
+    from ..solver.batching import Tuner
 
     link = _Link(sock)
     threading.Thread(target=link.beat, args=(heartbeat,), daemon=True).start()
@@ -355,9 +365,10 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
         if msg[0] == "batch":  # short jobs sent together: each answered as it is done
             _, seq, items = msg
             link.seq, link.stop = seq, False
+            tuner = Tuner()
             try:
                 for i, (job, payload) in enumerate(items):
-                    link.send(("item", seq, i, _guarded_job(job, payload, None)))
+                    link.send(("item", seq, i, _guarded_job(job, payload, None, tuner)))
             except OSError:
                 return
             continue
@@ -373,11 +384,14 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
 
 
 def _guarded_job(
-    job: str, payload: dict[str, Any], cancelled: Callable[[], bool] | None
+    job: str,
+    payload: dict[str, Any],
+    cancelled: Callable[[], bool] | None,
+    tuner: Tuner | None = None,
 ) -> tuple[str, Any]:
     """``run_job`` in a worker: a fault of the solver is logged here, a 500 problem there."""
     try:
-        return run_job(job, payload, cancelled)
+        return run_job(job, payload, cancelled, tuner)
     except Exception as e:
         traceback.print_exc()
         return "fault", (f"{type(e).__name__} in {job}", None)

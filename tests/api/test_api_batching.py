@@ -174,3 +174,42 @@ def test_concurrent_http_tunes_are_the_librarys_bit_for_bit(workers: int) -> Non
             got.pop("solver")
             want.pop("solver")
         assert got == want, body
+
+
+def test_the_tuner_answers_as_solver_tune_with_options_built_once() -> None:
+    from bilatune.solver.batching import Tuner
+
+    tuner = Tuner()
+    requests = [{"kc": kc, "scaling": {"af": 6e6}, "band": {"w_max": 40.0}} for kc in KCS[:6]]
+    requests += [{"kc": kc, "margin": 0.8} for kc in KCS[:3]]
+    for request in requests:
+        bilatune.solver.clear_cache()
+        got = tuner.tune(request).to_dict()
+        bilatune.solver.clear_cache()
+        want = bilatune.tune(**request).to_dict()
+        got["solver"].pop("time_ms")
+        want["solver"].pop("time_ms")
+        assert got == want, request
+    assert len(tuner._built) == 2
+    bad = {"kc": 1.0, "margin": 1.5}
+    for _ in range(2):  # a rejected option is rejected again, as by solver.tune
+        with pytest.raises(ValueError) as ours:
+            tuner.tune(bad)
+        with pytest.raises(ValueError) as theirs:
+            bilatune.tune(**bad)
+        assert str(ours.value) == str(theirs.value)
+        assert getattr(ours.value, "field", None) == getattr(theirs.value, "field", None)
+
+
+def test_the_server_process_does_not_import_the_engine() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, bilatune.app.main, bilatune.app.routes.tune;"
+        "print('bilatune.solver.tune' in sys.modules, 'casadi' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/"
+    )
+    assert out.stdout.split() == ["False", "False"]
