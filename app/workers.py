@@ -482,7 +482,7 @@ class _Waiter:
     """A job waiting for a worker: ``fut`` gets ``(worker, reply future)`` once it is sent;
     jobs of one ``batch`` key may be sent to a worker together (``MAX_BATCH`` at most)."""
 
-    __slots__ = ("batch", "fut", "job", "payload")
+    __slots__ = ("batch", "deadline", "fut", "job", "payload")
 
     def __init__(
         self,
@@ -490,11 +490,13 @@ class _Waiter:
         job: str,
         payload: dict[str, Any],
         batch: Hashable,
+        deadline: float = math.inf,
     ) -> None:
         self.fut = fut
         self.job = job
         self.payload = payload
         self.batch = batch
+        self.deadline = deadline  # the job's time limit ends then (event loop time, s)
 
 
 class _Worker:
@@ -780,15 +782,23 @@ class SolverPool:
             self._send(w, group)
 
     def _riders(self, lead: _Waiter) -> list[_Waiter]:
-        """The waiting short jobs that go with ``lead`` (its batch key), in their order."""
+        """The waiting short jobs that go with ``lead`` (its batch key), in their order: each
+        one only if, at the mean service time, its turn in the batch comes well within its
+        time limit (a batch past one member's limit would cost every member its worker)."""
         riders: list[_Waiter] = []
         if not any(x.batch == lead.batch for x in self._short):
             return riders
+        now = asyncio.get_running_loop().time()
         rest: collections.deque[_Waiter] = collections.deque()
         for x in self._short:
             if x.fut.done():
                 continue
-            if x.batch == lead.batch and len(riders) < MAX_BATCH - 1:
+            turn = (len(riders) + 2) * self._short_time
+            if (
+                x.batch == lead.batch
+                and len(riders) < MAX_BATCH - 1
+                and 2 * turn < x.deadline - now
+            ):
                 riders.append(x)
             else:
                 rest.append(x)
@@ -933,9 +943,8 @@ class SolverPool:
         deadline = loop.time() + limit
         lost = 0
         while lost < 2:
-            w, fut = await self._take(
-                _Waiter(loop.create_future(), job, payload, batch), bulk, client, deadline, gone
-            )
+            waiter = _Waiter(loop.create_future(), job, payload, batch, deadline)
+            w, fut = await self._take(waiter, bulk, client, deadline, gone)
             # a short job's wait counts in its limit; a chunk's wait (its turn) does not
             end = loop.time() + limit if bulk else deadline
             reply = await self._await_reply(w, fut, job, limit, end, gone)

@@ -10,11 +10,19 @@ Medians of CPU time per request (``time.process_time``; this process only) of:
    pool replaced by a stub that answers at once: everything but HTTP parsing and IPC;
 4. the same for GET /healthz (FastAPI's ordinary path), for comparison;
 5. dispatch and IPC: ``SolverPool.run("ping")`` to one real worker (a job that does
-   nothing), with its wall time (the round trip, both processes);
-6. the engine alone: ``solver.tune`` of a new case, as the reference.
+   nothing), with its wall time (the round trip, both processes); then 16 pings at once
+   with a batch key (they go to the worker together): the CPU per job here;
+6. the engine alone: ``solver.tune`` of a new case, as the reference; and the engine's
+   batched path (``solver.sweep.run_chunk``) on 4 and 16 scattered new cases (what 16
+   concurrent clients send), per case, against the same cases tuned one by one (the
+   service batches a worker's turn, not the engine: the path pays for dense families);
+7. the whole server over loopback (``bilatune serve``: uvicorn, its protocol and every ASGI
+   layer, access log on) with its pool answering at once (bench/_stub_server.py), 16
+   clients of bench/load.py's generator: the server process's CPU per request (psutil) for
+   GET /healthz and POST /v1/tune, and the generator's (this process).
 
-The HTTP layer (uvicorn and httptools, the socket) is what bench/load.py's measured server
-CPU per request has beyond (3) + (5).
+What bench/load.py's measured server CPU per request has beyond (7) is the pool's share of
+a real tune (IPC, waiting, the reply), and caches the workers cool between requests.
 """
 
 from __future__ import annotations
@@ -106,7 +114,7 @@ async def _asgi_cpu(app: Any, method: str, path: str, body: bytes, n: int) -> fl
     return (time.process_time() - t) / n
 
 
-async def _ipc(n: int) -> tuple[float, float]:
+async def _ipc(n: int) -> tuple[float, float, float]:
     from bilatune.app.workers import SolverPool
 
     pool = SolverPool(1, 64)
@@ -121,8 +129,88 @@ async def _ipc(n: int) -> tuple[float, float]:
         await pool.run("ping", {}, timeout=10)
         walls.append(time.perf_counter() - t)
     cpu = (time.process_time() - t0) / n
+    t0 = time.process_time()
+    for _ in range(n // 16):
+        await asyncio.gather(*(pool.run("ping", {}, timeout=10, batch="b") for _ in range(16)))
+    batched = (time.process_time() - t0) / (n // 16 * 16)
     await pool.close()
-    return cpu, statistics.median(walls)
+    return cpu, statistics.median(walls), batched
+
+
+def _engine_batch(sizes: tuple[int, ...], repeat: int) -> dict[int, tuple[float, float]]:
+    """Per case (s): the engine's batched path on ``size`` scattered new cases, and the same
+    cases tuned one by one; medians over ``repeat`` draws (memo cleared each time)."""
+    from bilatune import solver
+    from bilatune.solver.options import TuneOptions
+    from bilatune.solver.sweep import run_chunk
+
+    opts = TuneOptions.build(scaling={"af": 6e6})
+    rng = random.Random(11)
+    out = {}
+    for size in sizes:
+        batched, single = [], []
+        for _ in range(repeat):
+            kcs = [10 ** rng.uniform(-2, 1.7) for _ in range(size)]
+            solver.clear_cache()
+            t = time.perf_counter()
+            run_chunk(kcs, opts)
+            batched.append((time.perf_counter() - t) / size)
+            solver.clear_cache()
+            t = time.perf_counter()
+            for kc in kcs:
+                solver.tune(kc, scaling={"af": 6e6})
+            single.append((time.perf_counter() - t) / size)
+        out[size] = (statistics.median(batched), statistics.median(single))
+    return out
+
+
+def _http(reply: bytes, n: int) -> dict[str, tuple[float, float]]:
+    """Server CPU and generator CPU per request (s) over loopback, the pool stubbed."""
+    import os
+    import signal
+    import subprocess
+
+    import psutil
+
+    from bench.load import _run, free_port, run_load, wait_ready
+
+    tmp = Path(tempfile.mkdtemp(prefix="bilatune-share-"))
+    (tmp / "reply.json").write_bytes(reply)
+    port = free_port()
+    env = {
+        **os.environ,
+        "BILATUNE_DATA_DIR": str(tmp / "data"),
+        "BILATUNE_LOG_LEVEL": "warning",
+        "PYTHONPATH": os.pathsep.join(
+            filter(None, [str(HERE.parent), os.environ.get("PYTHONPATH")])
+        ),
+    }
+    cmd = [sys.executable, str(HERE / "_stub_server.py"), str(port), str(tmp / "reply.json")]
+    with open(tmp / "server.log", "wb") as log:
+        server = subprocess.Popen(cmd, env=env, stderr=log)
+    proc = psutil.Process(server.pid)
+    base = f"http://127.0.0.1:{port}"
+    out: dict[str, list[tuple[float, float]]] = {"/healthz": [], "/v1/tune": []}
+    try:
+        _run(wait_ready(base, 120.0))
+        for _ in range(3):  # interleaved: drift of the machine hits both alike
+            for path in out:
+                c0 = proc.cpu_times()
+                _, errors, _, gen = _run(run_load(base, n, 16, 1, 120.0, 6e6, path=path))
+                c1 = proc.cpu_times()
+                assert not errors, errors[:3]
+                server_cpu = c1.user + c1.system - c0.user - c0.system
+                out[path].append((server_cpu / n, gen / n))
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+    return {
+        path: (statistics.median(x for x, _ in v), statistics.median(y for _, y in v))
+        for path, v in out.items()
+    }
 
 
 def main() -> int:
@@ -145,7 +233,9 @@ def main() -> int:
     n = 3000
     asgi_tune = asyncio.run(_asgi_cpu(app, "POST", "/v1/tune", body, n))
     asgi_health = asyncio.run(_asgi_cpu(app, "GET", "/healthz", b"", n))
-    ipc_cpu, ipc_wall = asyncio.run(_ipc(2000))
+    ipc_cpu, ipc_wall, ipc_batched = asyncio.run(_ipc(2000))
+    batch = _engine_batch((4, 16), 15)
+    http = _http(reply, 3000)
 
     rng = random.Random(3)
     kcs = [10 ** rng.uniform(-2, 1.7) for _ in range(300)]
@@ -160,9 +250,21 @@ def main() -> int:
     )
     print(
         f"  dispatch + IPC (ping)        {ipc_cpu * us:8.1f} µs  CPU here,"
-        f" {ipc_wall * us:.1f} µs round trip"
+        f" {ipc_wall * us:.1f} µs round trip; 16 at once, batched: {ipc_batched * us:.1f} µs"
+        f" a job (x{ipc_batched / ipc_cpu:.2f})"
     )
     print(f"  engine alone (solver.tune)   {engine * us:8.1f} µs  (new case, af = 6e6)")
+    for size, (batched, single) in batch.items():
+        print(
+            f"  engine batch of {size:2d} scattered {batched * us:8.1f} µs a case; one by one "
+            f"{single * us:.1f} µs (x{batched / single:.2f})"
+        )
+    (hz, _), (tn, tn_gen) = http["/healthz"], http["/v1/tune"]
+    print(
+        f"  the server over loopback, pool stubbed, 16 clients: POST /v1/tune {tn * us:.1f} µs,"
+        f" GET /healthz {hz * us:.1f} µs (x{tn / hz:.2f}); the generator {tn_gen * us:.1f} µs"
+        f" a request"
+    )
     return 0
 
 

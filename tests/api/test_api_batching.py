@@ -213,3 +213,29 @@ def test_the_server_process_does_not_import_the_engine() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/"
     )
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_a_batch_takes_only_riders_whose_turn_comes_well_within_their_limit() -> None:
+    from bilatune.app.workers import _Waiter
+
+    async def main() -> tuple[int, int, int]:
+        pool = SolverPool(1, 64)  # not started: the batching rule alone
+        loop = asyncio.get_running_loop()
+        pool._short_time = 0.01  # a mean service time of 10 ms
+        soon = loop.time() + 0.1  # 100 ms left
+        lead = _Waiter(loop.create_future(), "tune", {}, "tune", soon)
+        for _ in range(10):
+            pool._short.append(_Waiter(loop.create_future(), "tune", {}, "tune", soon))
+        pool._short.append(_Waiter(loop.create_future(), "analyze", {}, None, soon))
+        near = len(pool._riders(lead))
+        far = loop.time() + 100.0
+        for x in pool._short:
+            x.deadline = far
+        many = len(pool._riders(lead))
+        return near, many, len(pool._short)
+
+    near, many, left = asyncio.run(main())
+    # the riders' turns 2, 3, 4: (4 * 10 ms) * 2 < 100 ms, (5 * 10 ms) * 2 is not
+    assert near == 3
+    assert many == 7  # with time to spare: the 7 tunes left (fewer than MAX_BATCH)
+    assert left == 1  # the analyze, not of the key, waits for its own turn
