@@ -26,7 +26,7 @@ from .jobs import Chunks, DaskChunks, JobManager, LocalChunks
 from .metrics import Metrics
 from .middleware import BodyLimit, Observe
 from .routes import analyze, identify, meta, pareto, plots, simulate, sweep, sweeps, tune
-from .routes.common import FastLane
+from .routes.common import FastLane, lean_routes
 from .routes.page import install_page
 from .settings import Settings
 from .store import JobStore
@@ -156,7 +156,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     # each router declares its own security dependency (auth.AUTH): LeanRoute runs the
     # route's dependencies, not those given here
-    for module in (tune, analyze, sweep, pareto, simulate, plots, sweeps, identify):
+    routers = (tune, analyze, sweep, pareto, simulate, plots, sweeps, identify)
+    for module in routers:
         app.include_router(module.router, prefix="/v1")
     app.include_router(sweeps.reads, prefix="/v1")
     app.include_router(meta.router, prefix="/v1")
@@ -165,7 +166,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_page(app)  # GET /: the bench page (not in the API's schema)
 
     # innermost: the lean path of the solve routes, inside every layer added below
-    app.add_middleware(FastLane, routes=lambda: app.routes)
+    app.add_middleware(FastLane, routes=lean_routes("/v1", *(m.router for m in routers)))
     if cfg.cors_origins:
         app.add_middleware(
             CORSMiddleware,

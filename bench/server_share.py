@@ -227,7 +227,8 @@ def main() -> int:
     validate = _batch_cpu(lambda: TuneRequest.model_validate(data).options(), 20000)
 
     solver.warmup()
-    reply = json.dumps(solver.tune(2.4, scaling={"af": 6e6}).to_dict()).encode()
+    reply = json.dumps(solver.tune(2.4, scaling={"af": 6e6}).to_dict(), separators=(",", ":"))
+    reply = reply.encode()  # as a worker encodes it
     app = create_app(Settings(workers=0, access_log=False, data_dir=Path(tempfile.mkdtemp())))
     app.state.pool = _StubPool(reply)
     n = 3000

@@ -43,6 +43,7 @@ __all__ = [
     "client_of",
     "errors",
     "gone_hooks",
+    "lean_routes",
     "parse_json",
 ]
 
@@ -370,40 +371,41 @@ async def _body(request: Request) -> bytes:
 
 
 class FastLane:
-    """The service's lean path: a POST to a ``LeanRoute``'s exact path goes straight to the
-    route, past FastAPI's exception and exit-stack layers and the router's scan of every
-    route (it sets what the router sets: ``route``, ``endpoint``, ``path_params``). Placed
-    innermost of the app's middleware, so every layer the app adds (request id, access log,
-    metrics, body limit, CORS) still runs; any other request goes the ordinary way."""
+    """The service's lean path: a POST to the exact path of a ``LeanRoute`` in ``routes``
+    (full path -> route) goes straight to the route, past FastAPI's exception and exit-stack
+    layers and its router's matching (it sets what the router sets for the layers outside:
+    ``route``, ``endpoint``, ``path_params``). Placed innermost of the app's middleware, so
+    every layer the app adds (request id, access log, metrics, body limit, CORS) still runs;
+    any other request goes the ordinary way."""
 
     # Not factored: ASGI middleware constructors, alike in shape only.
-    def __init__(self, app: Any, routes: Any) -> None:
+    def __init__(self, app: Any, routes: dict[str, LeanRoute]) -> None:
         self.app = app
-        self._routes = routes
-        self._lanes: dict[str, LeanRoute] | None = None
-
-    def _table(self) -> dict[str, LeanRoute]:
-        # Built at the first request: the routes are all registered by then.
-        lanes = {}
-        for route in self._routes():
-            post = isinstance(route, LeanRoute) and "POST" in (route.methods or ())
-            if post and "{" not in route.path:
-                lanes[route.path] = route
-        return lanes
+        self.routes = dict(routes)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] == "http" and scope["method"] == "POST":
-            lanes = self._lanes
-            if lanes is None:
-                lanes = self._lanes = self._table()
-            route = lanes.get(scope["path"])
-            if route is not None and not scope.get("root_path"):
+        if scope["type"] == "http" and scope["method"] == "POST" and not scope.get("root_path"):
+            route = self.routes.get(scope["path"])
+            if route is not None:
                 scope["route"] = route
                 scope["endpoint"] = route.endpoint
                 scope["path_params"] = {}
                 await route.serve(scope, receive, send)
                 return
         await self.app(scope, receive, send)
+
+
+def lean_routes(prefix: str, *routers: APIRouter) -> dict[str, LeanRoute]:
+    """The POST ``LeanRoute``s of ``routers`` without path parameters, by full path (the
+    routers included under ``prefix``): the ``FastLane``'s table."""
+    return {
+        prefix + route.path: route
+        for router in routers
+        for route in router.routes
+        if isinstance(route, LeanRoute)
+        and "POST" in (route.methods or ())
+        and "{" not in route.path
+    }
 
 
 _DESCRIPTIONS = {
