@@ -76,6 +76,16 @@ def start_server(port: int, workers: int, data: Path, log: Path) -> subprocess.P
         return subprocess.Popen(cmd, cwd=ROOT, env=env, stderr=err)
 
 
+def stop_server(server: subprocess.Popen[bytes]) -> None:
+    """SIGINT (a graceful stop), then SIGKILL after 30 s."""
+    server.send_signal(signal.SIGINT)
+    try:
+        server.wait(30)
+    except subprocess.TimeoutExpired:
+        server.kill()
+        server.wait()
+
+
 async def wait_ready(base: str, timeout: float) -> float:
     t0 = time.perf_counter()
     async with httpx.AsyncClient(base_url=base, timeout=2.0) as c:
@@ -278,12 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         cpu1 = _cpu(proc)
         lat1, errors1, _, _ = _run(run_load(base, n1, 1, args.seed + 7, args.time_limit, args.af))
     finally:
-        server.send_signal(signal.SIGINT)
-        try:
-            server.wait(30)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
+        stop_server(server)
     log_lines = sum(1 for _ in (tmp / "server.log").open("rb"))
     engine = engine_baseline(min(n1, 500), args.seed, args.af)
     errors = errors + errors1 + hz_err

@@ -167,12 +167,11 @@ def _engine_batch(sizes: tuple[int, ...], repeat: int) -> dict[int, tuple[float,
 def _http(reply: bytes, n: int) -> dict[str, tuple[float, float]]:
     """Server CPU and generator CPU per request (s) over loopback, the pool stubbed."""
     import os
-    import signal
     import subprocess
 
     import psutil
 
-    from bench.load import _run, free_port, run_load, wait_ready
+    from bench.load import _run, free_port, run_load, stop_server, wait_ready
 
     tmp = Path(tempfile.mkdtemp(prefix="bilatune-share-"))
     (tmp / "reply.json").write_bytes(reply)
@@ -202,11 +201,7 @@ def _http(reply: bytes, n: int) -> dict[str, tuple[float, float]]:
                 server_cpu = c1.user + c1.system - c0.user - c0.system
                 out[path].append((server_cpu / n, gen / n))
     finally:
-        server.send_signal(signal.SIGINT)
-        try:
-            server.wait(30)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        stop_server(server)
     return {
         path: (statistics.median(x for x, _ in v), statistics.median(y for _, y in v))
         for path, v in out.items()
