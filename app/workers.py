@@ -8,6 +8,10 @@ the event loop nor in shared threads: each worker process builds its solvers onc
   always takes a waiting short job before a sweep chunk. *Bulk* jobs (sweep chunks) never
   hold more than ``sweep_share`` of the workers (at least one), so the others stay free for
   short requests; waiting chunks are served round-robin by client (``FairQueue``).
+- Batches: short jobs given one batch key (the tunes of the exact engine) that wait at once
+  go to the worker that comes free together, at most ``MAX_BATCH`` in one message, each only
+  if its turn comes well within its time limit; the worker answers each as it is done. A job
+  alone is sent at once: nothing waits to fill a batch.
 - Admission: at most ``queue_size`` short requests in the pool at once (running or waiting);
   beyond, 503 with a Retry-After that is the queue's expected wait. A request that waits past
   its time limit for a free worker is a 503 too (busy), never a 504.
