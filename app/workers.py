@@ -786,23 +786,22 @@ class SolverPool:
             self._send(w, group)
 
     def _riders(self, lead: _Waiter) -> list[_Waiter]:
-        """The waiting short jobs that go with ``lead`` (its batch key), in their order: each
-        one only if, at the mean service time, its turn in the batch comes well within its
-        time limit (a batch past one member's limit would cost every member its worker)."""
+        """The waiting short jobs that go with ``lead`` (its batch key), in their order: at
+        most a worker's share of those waiting (the other workers, free soon, take the rest:
+        a batch must not leave them idle), and each one only if, at the mean service time,
+        its turn comes well within its time limit (a batch past one member's limit would
+        cost every member its worker)."""
         riders: list[_Waiter] = []
         if not any(x.batch == lead.batch for x in self._short):
             return riders
+        share = min(MAX_BATCH, math.ceil((len(self._short) + 1) / max(1, self.workers)))
         now = asyncio.get_running_loop().time()
         rest: collections.deque[_Waiter] = collections.deque()
         for x in self._short:
             if x.fut.done():
                 continue
             turn = (len(riders) + 2) * self._short_time
-            if (
-                x.batch == lead.batch
-                and len(riders) < MAX_BATCH - 1
-                and 2 * turn < x.deadline - now
-            ):
+            if x.batch == lead.batch and len(riders) < share - 1 and 2 * turn < x.deadline - now:
                 riders.append(x)
             else:
                 rest.append(x)

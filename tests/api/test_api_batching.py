@@ -234,6 +234,17 @@ def test_a_batch_takes_only_riders_whose_turn_comes_well_within_their_limit() ->
         many = len(pool._riders(lead))
         return near, many, len(pool._short)
 
+    async def shared() -> list[int]:
+        pool = SolverPool(2, 64)  # two workers: each batch takes half of those waiting
+        loop = asyncio.get_running_loop()
+        far = loop.time() + 100.0
+        lead = _Waiter(loop.create_future(), "tune", {}, "tune", far)
+        for _ in range(11):
+            pool._short.append(_Waiter(loop.create_future(), "tune", {}, "tune", far))
+        return [len(pool._riders(lead)), len(pool._riders(lead)), len(pool._short)]
+
+    # 12 waiting (the lead too): the lead and 5 go; with 6 + the lead waiting, 3 ride
+    assert asyncio.run(shared()) == [5, 3, 3]
     near, many, left = asyncio.run(main())
     # the riders' turns 2, 3, 4: (4 * 10 ms) * 2 < 100 ms, (5 * 10 ms) * 2 is not
     assert near == 3
