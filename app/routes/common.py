@@ -34,6 +34,7 @@ from ..workers import ClientGoneError, SolverPool
 
 __all__ = [
     "V1_ERRORS",
+    "FastLane",
     "JsonBytes",
     "LeanRoute",
     "PoolDep",
@@ -42,6 +43,7 @@ __all__ = [
     "client_of",
     "errors",
     "gone_hooks",
+    "lean_routes",
     "parse_json",
 ]
 
@@ -69,12 +71,13 @@ def gone_hooks(request: Request) -> list[Callable[[], None]] | None:
     return hooks
 
 
-async def solve(request: Request, job: str, payload: Any) -> Any:
+async def solve(request: Request, job: str, payload: Any, batch: Any = None) -> Any:
     """``job`` on the solver pool under the service's time limit, cancelled if the client
-    leaves: its answer (the encoded response body)."""
+    leaves: its answer (the encoded response body). ``batch``: the pool's batch key (jobs
+    of one key waiting at once go to a worker together), None to go alone."""
     state = request.app.state
     return await state.pool.run(
-        job, payload, timeout=state.settings.time_limit, gone=gone_hooks(request)
+        job, payload, timeout=state.settings.time_limit, gone=gone_hooks(request), batch=batch
     )
 
 
@@ -310,8 +313,13 @@ class LeanRoute(APIRoute):
         await response(scope, receive, send)
 
     async def _respond(self, request: Request) -> Response:
-        path = request.scope["path"]
-        ctype = request.headers.get("content-type")
+        scope = request.scope
+        path = scope["path"]
+        ctype = None
+        for name, value in scope["headers"]:  # one pass, no Headers object
+            if name == b"content-type":
+                ctype = value.decode("latin-1")
+                break
         if ctype is not None and not _is_json(ctype):
             raise ApiError(
                 415,
@@ -320,7 +328,7 @@ class LeanRoute(APIRoute):
                 headers={"Accept-Post": "application/json"},
             )
         try:
-            raw = await request.body()
+            raw = await _body(request)
         except ClientDisconnect:
             return Response(status_code=499)
         try:
@@ -345,6 +353,59 @@ class LeanRoute(APIRoute):
             return response
         except ClientGoneError:
             return Response(status_code=499)
+
+
+async def _body(request: Request) -> bytes:
+    """The request's body (Starlette's ``Request.body`` without its stream; the lean
+    routes read it once)."""
+    receive = request.receive
+    chunks: list[bytes] = []
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            raise ClientDisconnect
+        chunks.append(message.get("body", b""))
+        if not message.get("more_body", False):
+            break
+    return chunks[0] if len(chunks) == 1 else b"".join(chunks)
+
+
+class FastLane:
+    """The service's lean path: a POST to the exact path of a ``LeanRoute`` in ``routes``
+    (full path -> route) goes straight to the route, past FastAPI's exception and exit-stack
+    layers and its router's matching (it sets what the router sets for the layers outside:
+    ``route``, ``endpoint``, ``path_params``). Placed innermost of the app's middleware, so
+    every layer the app adds (request id, access log, metrics, body limit, CORS) still runs;
+    any other request goes the ordinary way."""
+
+    # Not factored: ASGI middleware constructors, alike in shape only.
+    def __init__(self, app: Any, routes: dict[str, LeanRoute]) -> None:
+        self.app = app
+        self.routes = dict(routes)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["method"] == "POST" and not scope.get("root_path"):
+            route = self.routes.get(scope["path"])
+            if route is not None:
+                scope["route"] = route
+                scope["endpoint"] = route.endpoint
+                scope["path_params"] = {}
+                await route.serve(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
+def lean_routes(prefix: str, *routers: APIRouter) -> dict[str, LeanRoute]:
+    """The POST ``LeanRoute``s of ``routers`` without path parameters, by full path (the
+    routers included under ``prefix``): the ``FastLane``'s table."""
+    return {
+        prefix + route.path: route
+        for router in routers
+        for route in router.routes
+        if isinstance(route, LeanRoute)
+        and "POST" in (route.methods or ())
+        and "{" not in route.path
+    }
 
 
 _DESCRIPTIONS = {
