@@ -245,8 +245,38 @@ def dff_poles_sampled(
     numpy.ndarray
         The ``4 + delay`` poles; the sampled loop is stable iff all have |z| < 1.
     """
-    coeffs = dff_characteristic_sampled(af, ad, keq, plant, delay)
-    return np.asarray(np.roots(coeffs), dtype=np.complex128)
+    p = resolve_plant(plant)
+    d = _check_delay(delay)
+    g = check_positive("af", af) / check_positive("ad", ad) * check_positive("keq", keq)
+    z = np.roots(dff_characteristic_sampled(af, ad, keq, p, d))
+    # δ, 1, e1 and e2 crowd near z = 1 when Te ≪ Mv/Bv or τ: there the coefficients in z lose
+    # their digits (moduli off by 2.5e-6 against mpmath) and those in x = z − 1 keep them. The
+    # delay's roots crowd near z = 0, where x's (1 + x)^delay loses them instead. Each root is
+    # taken from the form that keeps it; if the two forms disagree on how many lie near z = 1,
+    # the form in z alone.
+    den, num = _shifted_parts(p, d)
+    x = np.roots(npoly.polyadd(den, g * num)[::-1])
+    near = x[np.abs(x) <= 0.5]
+    far = z[np.abs(z - 1.0) > 0.5]
+    if near.size + far.size == z.size:
+        z = np.concatenate((far, 1.0 + near))
+    return np.asarray(z, dtype=np.complex128)
+
+
+def _shifted_parts(plant: Plant, delay: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """D and M of ``_sampled_parts`` in x = z − 1, ascending powers.
+
+    Each factor z − r is x + (1 − r), with 1 − r from expm1 (``_zoh_slave``): no cancellation.
+    """
+    _, _, c1, c2, n1 = _zoh_slave(plant)
+    n0 = c1 * c2 - n1
+    one_minus_delta = -math.expm1(-plant.bv * plant.te / plant.mv)
+    den = npoly.polyfromroots([-one_minus_delta, 0.0, -c1, -c2])
+    den = npoly.polymul(den, npoly.polypow([1.0, 1.0], delay))  # z^delay = (1 + x)^delay
+    b = one_minus_delta / plant.bv
+    # (z + 1)(n1·z + n0) = (x + 2)(n1·x + n1 + n0)
+    num = b * (plant.te / 2.0) * npoly.polymul([2.0, 1.0], [n1 + n0, n1])
+    return np.asarray(den, dtype=np.float64), np.asarray(num, dtype=np.float64)
 
 
 @fill()

@@ -8,8 +8,10 @@ Eq. 6 as Te → 0.
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import control
+import mpmath
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -127,3 +129,57 @@ def test_a_long_delay_has_a_finite_bound_where_the_loop_leaves_the_circle(delay:
     assert np.isfinite(g) and g > 0
     assert _max_modulus(plant, 0.999 * g, delay) < 1.0
     assert _max_modulus(plant, 1.001 * g, delay) > 1.0
+
+
+def _max_modulus_mp(g: float, plant: models.Plant, delay: int) -> float:
+    """max |z| of the closed loop's poles, the polynomial built and solved at 60 digits."""
+    mp = mpmath.mp.clone()
+    mp.dps = 60
+    te, mv, bv, t1, t2 = (mp.mpf(v) for v in (plant.te, plant.mv, plant.bv, plant.tau1, plant.tau2))
+    delta = mp.exp(-bv * te / mv)
+    if plant.tau_equal:
+        x = 2 * te / (t1 + t2)
+        e1 = e2 = mp.exp(-x)
+        n1 = 1 - (1 + x) * mp.exp(-x)
+    else:
+        e1, e2 = mp.exp(-te / t1), mp.exp(-te / t2)
+        n1 = 1 - (t1 * e1 - t2 * e2) / (t1 - t2)
+    n0 = (1 - e1) * (1 - e2) - n1
+
+    def mul(a: list[Any], c: list[Any]) -> list[Any]:
+        out = [mp.mpf(0)] * (len(a) + len(c) - 1)
+        for i, u in enumerate(a):
+            for j, v in enumerate(c):
+                out[i + j] += u * v
+        return out
+
+    den: list[Any] = [mp.mpf(1)]
+    for r in (delta, mp.mpf(1), e1, e2):
+        den = mul(den, [-r, mp.mpf(1)])  # ascending powers of z
+    den = [mp.mpf(0)] * delay + den
+    num = [c * (1 - delta) / bv * te / 2 for c in mul([mp.mpf(1), mp.mpf(1)], [n0, n1])]
+    num += [mp.mpf(0)] * (len(den) - len(num))
+    poly = [d + mp.mpf(g) * m for d, m in zip(den, num, strict=True)]
+    roots = mp.polyroots(poly[::-1], maxsteps=400, extraprec=400)
+    return float(max(abs(z) for z in roots))
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+@pytest.mark.parametrize(
+    ("mv", "bv", "tau1", "tau2", "te"),
+    [
+        (10.0, 0.01, 1e-2, 1e-2, 1e-4),  # δ, 1, e1 = e2 all within 1e-2 of z = 1
+        (10.0, 0.01, 1e-2, 1e-4, 1e-4),
+        (0.4, 0.1, 1.35e-3, 0.57e-3, 5e-3),  # the paper's
+        (0.03, 10.0, 1e-4, 1e-4, 0.02),
+    ],
+)
+def test_poles_moduli_equal_a_60_digit_reference(
+    mv: float, bv: float, tau1: float, tau2: float, te: float, delay: int
+) -> None:
+    # Where δ, e1 and e2 crowd near z = 1 the roots of the polynomial in z were off by 2.5e-6.
+    plant = models.Plant(mv=mv, bv=bv, tau1=tau1, tau2=tau2, te=te)
+    gamma = models.dff_gamma_sampled(plant, delay)
+    for f in (1e-3, 0.5, 0.999, 1.001):
+        got = _max_modulus(plant, f * gamma, delay)
+        assert abs(got - _max_modulus_mp(f * gamma, plant, delay)) <= 1e-14

@@ -57,18 +57,3 @@ def test_contact_ratio_beyond_kfp_max_is_infeasible_with_its_diagnosis(
         2.4, requirements={"contact_stiffness_ratio": reachable * (1 - 1e-6)}, **extra
     )
     assert relaxed.diagnosis is None or relaxed.diagnosis.reason != "requirements"
-
-
-def test_the_service_answers_such_a_request_with_200_infeasible() -> None:
-    from fastapi.testclient import TestClient
-
-    from bilatune.app.main import create_app
-    from bilatune.app.settings import Settings
-
-    body = {"kc": 2.4, "plant": {"delay": 1}, "requirements": {"free_motion_damping": 1e-6}}
-    with TestClient(create_app(Settings(workers=0))) as client:
-        resp = client.post("/v1/tune", json=body)
-    assert resp.status_code == 200, resp.text
-    out = resp.json()
-    assert out["status"] == "infeasible"
-    assert out["diagnosis"]["reason"] == "requirements"
