@@ -14,8 +14,8 @@ from .curves import impedance_curves, llewellyn_curves
 from .destabilize import destabilizing
 from .dff import dff_report
 from .fp import figures
-from .options import MARGIN, OPERATOR_DAMPING, TuneOptions, coerce_gains
-from .requests import ANALYZE
+from .options import TuneOptions, coerce_gains
+from .requests import ANALYZE, takes
 from .result import (
     AnalyzeResult,
     Check,
@@ -36,31 +36,12 @@ from .robust import (
 
 __all__ = ["analyze"]
 
-_SCHEME: str = ANALYZE.fields["scheme"].default
-_POINTS: int = ANALYZE.fields["points"].default
 
-
-# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
-def analyze(
-    kc: float,
-    *,
-    scheme: str = _SCHEME,
-    gains: Any = None,
-    scaling: Any = None,
-    plant: Any = None,
-    contact: Any = None,
-    band: Any = None,
-    margin: float = MARGIN,
-    points: int = _POINTS,
-    uncertainty: Any = None,
-    operator_damping: float = OPERATOR_DAMPING,
-) -> AnalyzeResult:
+@takes(ANALYZE)
+def analyze(kc: float, **options: Any) -> AnalyzeResult:
     """Full stability and transparency report for given gains (FP) or scaling (DFF).
 
-    Parameters
-    ----------
-    kc : float
-        Cantilever stiffness (N/m).
+    %(Parameters: kc)s
     scheme : {"fp", "dff"}
     gains : dict or Gains
         ``kfp`` (N/m), ``bfp`` (N·s/m), ``gn`` (m/(N·s)); required for FP.
@@ -82,9 +63,9 @@ def analyze(
     ValidationError
         Naming the field at fault.
     """
-    ANALYZE.check("scheme", scheme)
-    n = int(ANALYZE.check("points", points))  # type: ignore[call-overload]
-    opts = TuneOptions.pick(locals())
+    scheme, gains = ANALYZE.check("scheme", options["scheme"]), options["gains"]
+    n = int(ANALYZE.check("points", options["points"]))  # type: ignore[call-overload]
+    opts = TuneOptions.pick(options)
     if scheme == "dff" and gains is not None:
         raise ValidationError("gains", "DFF has no gains; leave them out or use scheme fp")
     case = resolve(kc, opts)

@@ -419,10 +419,9 @@ class TuneOptions:
 
     @classmethod
     def pick(cls, arguments: Mapping[str, Any]) -> TuneOptions:
-        """``build`` from the options among ``arguments`` (an engine function's ``locals()``
-        on entry: its own arguments, such as ``gains`` or ``points``, are left aside), so that
-        each function's signature is spelled out once and the options are forwarded by the
-        one list of fields."""
+        """``build`` from the options among ``arguments`` (an engine function's keywords, as
+        ``requests.takes`` passes them: its other fields, such as ``gains`` or ``points``,
+        are left aside), so the options are forwarded by the one list of fields."""
         known = specs(cls)
         return cls.build(**{k: v for k, v in arguments.items() if k in known})
 

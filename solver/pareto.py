@@ -10,8 +10,8 @@ import numpy as np
 from .batch import solve_family
 from .case import resolve
 from .fp import Context, FPSolution, figures, solve_case
-from .options import MARGIN, OPERATOR_DAMPING, Requirements, TuneOptions, Weights
-from .requests import PARETO
+from .options import Requirements, TuneOptions, Weights
+from .requests import PARETO, takes
 from .result import AppliedScaling, ParetoPoint, ParetoResult
 from .robust import is_general, nominal_certificate, twoport_check
 from .robust_tune import GeneralCase, box_of, solve_general
@@ -22,22 +22,10 @@ __all__ = ["ParetoResult", "pareto"]
 #: Contact weight at the light end of the front (relative to free motion): with none, Kfp
 #: would go to 0 and the front would stretch to an infinite contact error.
 LIGHT_END = 1e-3
-_POINTS: int = PARETO.fields["points"].default
 
 
-# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
-def pareto(
-    kc: float,
-    *,
-    points: int = _POINTS,
-    plant: Any = None,
-    contact: Any = None,
-    scaling: Any = None,
-    band: Any = None,
-    margin: float = MARGIN,
-    uncertainty: Any = None,
-    operator_damping: float = OPERATOR_DAMPING,
-) -> ParetoResult:
+@takes(PARETO)
+def pareto(kc: float, **options: Any) -> ParetoResult:
     """The front of contact_error against free_motion_error for cantilever ``kc``.
 
     Each point minimizes the free-motion error under a bound on the contact error (the
@@ -46,10 +34,7 @@ def pareto(
     lightest free motion with a token weight of 1e-3 on contact (none would drive Kfp to 0).
     Every point is certified like a tuning.
 
-    Parameters
-    ----------
-    kc : float
-        Cantilever stiffness (N/m).
+    %(Parameters: kc)s
     points : int
         Number of points, 2 to 200.
     plant, contact, scaling, band, margin, uncertainty, operator_damping
@@ -61,8 +46,8 @@ def pareto(
         ``status``, ``kc``, ``keq`` (N/m), ``scaling`` and the ``points``; its ``to_dict()`` is
         the JSON of /v1/pareto.
     """
-    n = int(PARETO.check("points", points))  # type: ignore[call-overload]
-    opts = TuneOptions.pick(locals())
+    n = int(PARETO.check("points", options["points"]))  # type: ignore[call-overload]
+    opts = TuneOptions.pick(options)
     case = resolve(kc, opts)
     k, keq, af, ad, s = case.kc, case.keq, case.af, case.ad, case.s
     base = context(opts)

@@ -8,8 +8,13 @@ is theirs (tighter bounds and examples for a shared service, flag spellings).
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
+from ..models._doc import fill
 from ..models._validate import Spec, specs
 from ..sim.experiment import MAX_SAMPLES, Experiment, duration_steps
 from .options import KC, MAX_SWEEP, Gains, KcRange, TuneOptions
@@ -33,7 +38,10 @@ __all__ = [
     "TUNE",
     "RequestDef",
     "duration_steps",
+    "takes",
 ]
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 #: Most points of a Pareto front, of analyze's curves and of a plot's axis.
 MAX_PARETO_POINTS = 200
@@ -71,6 +79,62 @@ class RequestDef:
         return self.fields[name].check(name, value)
 
 
+#: The annotation a parameter of each kind of field shows (the others: any option form), as
+#: the source would write it (annotations stay unevaluated, ``from __future__ import
+#: annotations``).
+_ANNOTATIONS = {"float": "float", "int": "int", "str": "str", "bool": "bool"}
+
+
+def _parameter(name: str, spec: Spec) -> inspect.Parameter:
+    """The keyword parameter of a request field: its spec's default (None for an option group:
+    its class's defaults), annotated with the field's type."""
+    kind = _ANNOTATIONS.get(spec.kind)
+    annotation = "Any" if kind is None else f"{kind} | None" if spec.nullable else kind
+    default = None if spec.kind == "group" else spec.default
+    return inspect.Parameter(
+        name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=annotation
+    )
+
+
+def takes(request: RequestDef) -> Callable[[F], F]:
+    """A decorator giving an engine function the keyword parameters of ``request``'s fields.
+
+    The function is written ``fn(kc, *, <its own keywords>, **options)``; its signature (what
+    ``help()`` and ``inspect.signature`` show) becomes ``kc``, then every field of the request
+    other than ``kc`` as a keyword with its spec's default, then its own keywords. A call is
+    bound to that signature (an unknown keyword or a missing ``kc`` is a ``TypeError``, as it
+    would be for a spelled-out one) and ``options`` receives every field, defaults filled in,
+    so no signature restates an option or its default. The docstring's ``%(name)s`` lines are
+    filled (``models._doc.fill``).
+    """
+
+    def decorate(fn: F) -> F:
+        fill()(fn)
+        declared = inspect.signature(fn)
+        head, *rest = declared.parameters.values()
+        own = [p for p in rest if p.kind is inspect.Parameter.KEYWORD_ONLY]
+        fields = [_parameter(n, s) for n, s in request.fields.items() if n != head.name]
+        signature = declared.replace(parameters=[head, *fields, *own])
+        names = frozenset(signature.parameters) - {head.name}
+        defaults = {p.name: p.default for p in fields}
+
+        @functools.wraps(fn)
+        def call(*args: Any, **kwargs: Any) -> Any:
+            if len(args) == 1 and kwargs.keys() <= names:  # the usual call: kc and keywords
+                return fn(args[0], **{**defaults, **kwargs})
+            try:
+                bound = signature.bind(*args, **kwargs)
+            except TypeError as e:
+                raise TypeError(f"{fn.__qualname__}() {e}") from None
+            bound.apply_defaults()
+            return fn(*bound.args, **bound.kwargs)
+
+        call.__signature__ = signature  # type: ignore[attr-defined]
+        return call  # type: ignore[return-value]
+
+    return decorate
+
+
 _TUNE_OPTIONS = specs(TuneOptions)
 
 _RULE_WEIGHTS = (
@@ -83,6 +147,9 @@ _RULE_UNCERTAINTY = (
     "each uncertainty interval [min, max] has min <= max and holds the nominal plant value; "
     "band.w_max < π/te_max; Bv·Te/Mv over the box gives exp(−Bv·Te/Mv) strictly between 0 and 1"
 )
+
+
+_TUNE_RULES = (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY)
 
 
 def _options(*names: str) -> dict[str, Spec]:
@@ -115,6 +182,11 @@ _W_RANGE = Spec(
 )
 
 
+def _scheme(help: str, *choices: str) -> Spec:
+    """A request's own ``scheme``: fewer choices than a tuning's, FP by default."""
+    return Spec("str", "", help, choices=choices, default="fp")
+
+
 def _kcs(limit: int) -> Spec:
     return Spec(
         "kcs",
@@ -125,20 +197,23 @@ def _kcs(limit: int) -> Spec:
     )
 
 
+def _sweep(name: str, summary: str, limit: int) -> RequestDef:
+    """A request of tunings over many kc (at most ``limit``), one problem: ``tune``'s rules."""
+    return RequestDef(name, summary, {"kc": _kcs(limit), **_TUNE_OPTIONS}, ("kc",), _TUNE_RULES)
+
+
 TUNE = RequestDef(
     "TuneRequest",
     "A tuning: the cantilever and the problem (missing fields: the paper's)",
     {"kc": KC, **_TUNE_OPTIONS},
     ("kc",),
-    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
+    _TUNE_RULES,
 )
 
-SWEEP = RequestDef(
+SWEEP = _sweep(
     "SweepRequest",
     "Many cantilevers, one problem: a list of kc or a grid {min, max, num, spacing}",
-    {"kc": _kcs(MAX_SWEEP), **_TUNE_OPTIONS},
-    ("kc",),
-    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
+    MAX_SWEEP,
 )
 
 ANALYZE = RequestDef(
@@ -147,13 +222,7 @@ ANALYZE = RequestDef(
     "impedances, transparency",
     {
         "kc": KC,
-        "scheme": Spec(
-            "str",
-            "",
-            "Coupling scheme: fp (Force-Position) or dff",
-            choices=("fp", "dff"),
-            default="fp",
-        ),
+        "scheme": _scheme("Coupling scheme: fp (Force-Position) or dff", "fp", "dff"),
         "gains": _GAINS_GIVEN,
         **_options(*_PROBLEM),
         "points": Spec(
@@ -201,7 +270,7 @@ PLOT_BODE = RequestDef(
         ),
     },
     ("kc",),
-    ("scheme dff takes no gains", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
+    ("scheme dff takes no gains", *_TUNE_RULES),
 )
 
 PLOT_LLEWELLYN = RequestDef(
@@ -210,13 +279,7 @@ PLOT_LLEWELLYN = RequestDef(
     {
         "kc": KC,
         **_TUNE_OPTIONS,
-        "scheme": Spec(
-            "str",
-            "",
-            "Coupling scheme: fp, or auto (FP here)",
-            choices=("fp", "auto"),
-            default="fp",
-        ),
+        "scheme": _scheme("Coupling scheme: fp, or auto (FP here)", "fp", "auto"),
         "gains": _GAINS_OR_TUNED,
         "w_range": Spec(
             "list",
@@ -233,7 +296,7 @@ PLOT_LLEWELLYN = RequestDef(
         ),
     },
     ("kc",),
-    ("w_range stays below π/plant.te", _RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
+    ("w_range stays below π/plant.te", *_TUNE_RULES),
 )
 
 
@@ -267,13 +330,8 @@ PLOT_REGION = RequestDef(
     ("ad_range and af_range: low < high", _RULE_TE, _RULE_UNCERTAINTY),
 )
 
-# Not factored: each request's definition states its own fields (the contract, once).
-PLOT_SWEEP = RequestDef(
-    "PlotSweepRequest",
-    "Tuned gains and transparency against kc (a sweep, plotted)",
-    {"kc": _kcs(MAX_SWEEP_PLOT), **_TUNE_OPTIONS},
-    ("kc",),
-    (_RULE_WEIGHTS, _RULE_BAND, _RULE_TE, _RULE_UNCERTAINTY),
+PLOT_SWEEP = _sweep(
+    "PlotSweepRequest", "Tuned gains and transparency against kc (a sweep, plotted)", MAX_SWEEP_PLOT
 )
 
 PLOT_PARETO = RequestDef(
@@ -309,10 +367,7 @@ _SIMULATE_RULES = (
     "experiment.operator in force mode: push_force or pull_force > 0",
     "experiment.interaction.pull_off holds the tip after pull-in: at least kc times the "
     "snap height above contact",
-    _RULE_WEIGHTS,
-    _RULE_BAND,
-    _RULE_TE,
-    _RULE_UNCERTAINTY,
+    *_TUNE_RULES,
 )
 
 SIMULATE = RequestDef(
@@ -360,10 +415,7 @@ EXPORT = RequestDef(
     (
         "gains only with scheme fp",
         f"prefix is a C identifier ({C_IDENTIFIER}) of at most 64 characters",
-        _RULE_WEIGHTS,
-        _RULE_BAND,
-        _RULE_TE,
-        _RULE_UNCERTAINTY,
+        *_TUNE_RULES,
     ),
 )
 

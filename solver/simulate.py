@@ -23,8 +23,8 @@ from ..sim import (
 )
 from .case import NoResultError, resolve
 from .dff import dff_report
-from .options import MARGIN, OPERATOR_DAMPING, SCHEME, TuneOptions, coerce_gains
-from .requests import EXPORT
+from .options import TuneOptions, coerce_gains
+from .requests import EXPORT, SIMULATE, TUNE, takes
 from .result import DffReport, SimulateResult
 from .tune import tune_with
 
@@ -52,21 +52,9 @@ class NoGainsError(NoResultError):
         )
 
 
-# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
+@takes(TUNE)
 def resolve_controller(
-    kc: float,
-    *,
-    scheme: str = SCHEME,
-    plant: Any = None,
-    contact: Any = None,
-    scaling: Any = None,
-    band: Any = None,
-    margin: float = MARGIN,
-    weights: Any = None,
-    requirements: Any = None,
-    uncertainty: Any = None,
-    operator_damping: float = OPERATOR_DAMPING,
-    gains: Any = None,
+    kc: float, *, gains: Any = None, **options: Any
 ) -> tuple[DFFController | FPController, TuneOptions, dict[str, Any]]:
     """The controller a request describes, its options, and where its gains came from.
 
@@ -80,7 +68,7 @@ def resolve_controller(
         ``kc``, ``keq`` (N/m), ``gains_source`` ("given", "tune" or None for DFF), ``tune``
         (status, certified, w_c of the tuning, when one ran), ``dff`` (the DFF report).
     """
-    return controller_of(kc, TuneOptions.pick(locals()), gains)
+    return controller_of(kc, TuneOptions.pick(options), gains)
 
 
 def controller_of(
@@ -122,29 +110,13 @@ def controller_of(
     return DFFController(af, ad, te, delay, delay), opts, info
 
 
+@takes(SIMULATE)
 def simulate(
-    kc: float,
-    *,
-    scheme: str = SCHEME,
-    plant: Any = None,
-    contact: Any = None,
-    scaling: Any = None,
-    band: Any = None,
-    margin: float = MARGIN,
-    weights: Any = None,
-    requirements: Any = None,
-    uncertainty: Any = None,
-    operator_damping: float = OPERATOR_DAMPING,
-    gains: Any = None,
-    experiment: Any = None,
-    progress: Callable[[float], None] | None = None,
+    kc: float, *, progress: Callable[[float], None] | None = None, **options: Any
 ) -> SimulateResult:
     """Simulate the approach-retract of a tuning request in time.
 
-    Parameters
-    ----------
-    kc : float
-        Cantilever stiffness (N/m).
+    %(Parameters: kc)s
     scheme : {"fp", "dff", "auto"}
         The coupling; "auto" simulates the one ``tune`` chooses.
     plant, contact, scaling, band, margin, weights, requirements
@@ -172,8 +144,8 @@ def simulate(
         For input that makes no sense (the field is named), or FP without gains when
         ``tune`` finds none.
     """
-    exp = coerce_experiment(experiment)
-    ctrl, opts, info = controller_of(kc, TuneOptions.pick(locals()), gains)
+    exp = coerce_experiment(options["experiment"])
+    ctrl, opts, info = controller_of(kc, TuneOptions.pick(options), options["gains"])
     run = approach_retract(ctrl, info["kc"], plant=opts.plant, experiment=exp, progress=progress)
     return typed(run, info)
 
@@ -189,30 +161,11 @@ def typed(run: SimulationResult, info: dict[str, Any]) -> SimulateResult:
     )
 
 
-def export_controller(
-    kc: float,
-    *,
-    fmt: str = "json",
-    saturation: float | None = EXPORT.fields["saturation"].default,
-    prefix: str = EXPORT.fields["prefix"].default,
-    scheme: str = SCHEME,
-    plant: Any = None,
-    contact: Any = None,
-    scaling: Any = None,
-    band: Any = None,
-    margin: float = MARGIN,
-    weights: Any = None,
-    requirements: Any = None,
-    uncertainty: Any = None,
-    operator_damping: float = OPERATOR_DAMPING,
-    gains: Any = None,
-) -> dict[str, Any] | str:
+@takes(EXPORT)
+def export_controller(kc: float, *, fmt: str = "json", **options: Any) -> dict[str, Any] | str:
     """The controller of a request, as JSON coefficients or a C header (what a lab embeds).
 
-    Parameters
-    ----------
-    kc : float
-        Cantilever stiffness (N/m).
+    %(Parameters: kc)s
     fmt : {"json", "c"}
         JSON dict (``sim.to_json``) or C99 header text (``sim.to_c_header``).
     saturation : float or None
@@ -229,8 +182,9 @@ def export_controller(
     if fmt not in EXPORT_FORMATS:
         raise ValidationError("fmt", f"must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     # The rule of the request's option, here as in the service.
+    saturation, prefix = options["saturation"], options["prefix"]
     EXPORT.fields["prefix"].check("prefix", prefix)
-    ctrl, _, info = controller_of(kc, TuneOptions.pick(locals()), gains)
+    ctrl, _, info = controller_of(kc, TuneOptions.pick(options), options["gains"])
     if fmt == "c":
         return to_c_header(ctrl, saturation=saturation, prefix=prefix)
     out = to_json(ctrl, saturation=saturation)

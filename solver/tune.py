@@ -10,7 +10,8 @@ from .. import models
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
-from .options import MARGIN, OPERATOR_DAMPING, SCHEME, Gains, Requirements, TuneOptions, Weights
+from .options import Gains, Requirements, TuneOptions, Weights
+from .requests import TUNE, takes
 from .result import (
     AppliedScaling,
     Choice,
@@ -50,26 +51,11 @@ def context(opts: TuneOptions) -> Context:
     return Context(opts.plant, opts.band, opts.margin, opts.weights, opts.requirements)
 
 
-def tune(
-    kc: float,
-    *,
-    scheme: str = SCHEME,
-    plant: Any = None,
-    contact: Any = None,
-    scaling: Any = None,
-    band: Any = None,
-    margin: float = MARGIN,
-    weights: Any = None,
-    requirements: Any = None,
-    uncertainty: Any = None,
-    operator_damping: float = OPERATOR_DAMPING,
-) -> TuneResult:
+@takes(TUNE)
+def tune(kc: float, **options: Any) -> TuneResult:
     """Tune the bilateral coupling for a cantilever of stiffness ``kc``.
 
-    Parameters
-    ----------
-    kc : float
-        Cantilever stiffness (N/m).
+    %(Parameters: kc)s
     scheme : {"fp", "dff", "auto"}
         Force-Position, Direct Force Feedback, or DFF when the requested scaling is
         DFF-stable within the margin (it is the more transparent), else FP.
@@ -105,19 +91,17 @@ def tune(
     ValidationError
         (a ValueError) For input that makes no sense; ``err.field`` names the field.
     """
-    opts = TuneOptions.build(
-        scheme=scheme,
-        plant=plant,
-        contact=contact,
-        scaling=scaling,
-        band=band,
-        margin=margin,
-        weights=weights,
-        requirements=requirements,
-        uncertainty=uncertainty,
-        operator_damping=operator_damping,
-    )
-    return tune_with(kc, opts)
+    return tune_with(kc, TuneOptions.build(**options))
+
+
+def _head(case: Case, scheme: str) -> dict[str, Any]:
+    """The fields every tuning answer of ``case`` begins with: the scheme, kc, keq, scaling."""
+    return {
+        "scheme": scheme,
+        "kc": case.kc,
+        "keq": case.keq,
+        "scaling": AppliedScaling(af=case.af, ad=case.ad),
+    }
 
 
 def tune_with(kc: float, opts: TuneOptions, ctx: Context | None = None) -> TuneResult:
@@ -238,10 +222,7 @@ def fp_result(
             return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, unstable, stats())
     return TuneResult(
         status="optimal",
-        scheme="fp",
-        kc=case.kc,
-        keq=case.keq,
-        scaling=AppliedScaling(af=case.af, ad=case.ad),
+        **_head(case, "fp"),
         gains=Gains(kfp=kfp, bfp=bfp, gn=gn),
         limits=Limits(
             gn_lim=models.gn_limit(case.af, case.ad, kfp, bfp, p),
@@ -282,10 +263,7 @@ def _infeasible(
     """The infeasible FP answer: no gains, the limits that do not depend on them, why."""
     return TuneResult(
         status="infeasible",
-        scheme="fp",
-        kc=case.kc,
-        keq=case.keq,
-        scaling=AppliedScaling(af=case.af, ad=case.ad),
+        **_head(case, "fp"),
         gains=None,
         limits=Limits(kfp_max=ctx.kfp_max, bfp_max=ctx.bfp_max),
         stability=Stability(certified=False, band=[ctx.band.w_min, ctx.band.w_max], w_c=w_c),
@@ -351,10 +329,7 @@ def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
         )
     return TuneResult(
         status="optimal" if stable else "infeasible",
-        scheme="dff",
-        kc=case.kc,
-        keq=case.keq,
-        scaling=AppliedScaling(af=case.af, ad=case.ad),
+        **_head(case, "dff"),
         gains=None,
         # The contract's keys, null where they belong to FP, plus DFF's own bound.
         limits=Limits(

@@ -66,3 +66,37 @@ def test_margin_is_restated_nowhere() -> None:
     margin = specs(requests.TuneOptions)["margin"].default
     for fn in (tune.tune, analyze.analyze, pareto.pareto, simulate.simulate):
         assert inspect.signature(fn).parameters["margin"].default is margin
+
+
+@requests.takes(requests.PARETO)
+def _echo(kc: float, *, extra: int = 1, **options: Any) -> tuple[float, int, dict[str, Any]]:
+    """What the decorated function receives."""
+    return kc, extra, options
+
+
+def test_takes_passes_every_field_with_its_default() -> None:
+    fields = {n: s for n, s in requests.PARETO.fields.items() if n != "kc"}
+    kc, extra, options = _echo(2.4)
+    assert (kc, extra) == (2.4, 1)
+    assert options.keys() == fields.keys()
+    assert options["points"] == fields["points"].default
+    assert options["margin"] is fields["margin"].default
+    assert options["plant"] is None  # a group: its class's defaults, as before
+    assert _echo(kc=3.0, points=5, extra=2) == (3.0, 2, {**options, "points": 5})
+    assert list(inspect.signature(_echo).parameters) == ["kc", *fields, "extra"]
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "match"),
+    [
+        ((2.4,), {"marginn": 0.5}, "unexpected keyword argument 'marginn'"),
+        ((2.4, "fp"), {}, "too many positional arguments"),
+        ((), {"margin": 0.5}, "missing a required argument: 'kc'"),
+    ],
+)
+def test_takes_rejects_what_a_spelled_out_signature_rejects(
+    args: tuple[Any, ...], kwargs: dict[str, Any], match: str
+) -> None:
+    for fn in (tune.tune, _echo):
+        with pytest.raises(TypeError, match=match):
+            fn(*args, **kwargs)

@@ -4,8 +4,7 @@
 // fields (or kc) with what the record identified.
 
 import { ApiProblem, apiKey } from "./api.js";
-
-const $ = (sel, root = document) => root.querySelector(sel);
+import { $ } from "./dom.js";
 
 function headers(accept) {
   const h = { "Content-Type": "text/csv", Accept: accept };

@@ -4,6 +4,7 @@
 // a link reproduces what it shows.
 
 import { ApiProblem, apiKey, call, schema as loadSchema, setApiKey } from "./api.js";
+import { $, el } from "./dom.js";
 import { fmt, seconds } from "./format.js";
 import { mount } from "./plot.js";
 import { buildForm, clearErrors, deref, helpOf, pick, requestOf, resolve, showErrors, unitOf } from "./schema.js";
@@ -34,20 +35,6 @@ let view = "tune";
 let jobId = null;
 let pairShown = false; // the Approach–retract view shows the Check view's destabilizing pair
 let syncing = false;
-
-const $ = (sel, root = document) => root.querySelector(sel);
-
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === undefined || v === null || v === false) continue;
-    if (k === "class") e.className = v;
-    else if (k === "text") e.textContent = v;
-    else e.setAttribute(k, v === true ? "" : String(v));
-  }
-  for (const c of children) if (c !== null && c !== undefined && c !== false) e.append(c);
-  return e;
-}
 
 // -- schema helpers ------------------------------------------------------------------------------
 function requestSchema(route) {

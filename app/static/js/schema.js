@@ -4,6 +4,7 @@
 // `band.w_max`), the very name the API's errors use; labels, units, help and defaults come
 // from the schema's descriptions and the service's defaults, never from this file.
 
+import { el } from "./dom.js";
 import { fmt } from "./format.js";
 
 /** The schema node behind `$ref`s, with what the referring node says about it. */
@@ -72,18 +73,6 @@ export function helpOf(description) {
 
 function at(obj, path) {
   return path.split(".").reduce((o, k) => (o == null ? undefined : o[k]), obj);
-}
-
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === undefined || v === null || v === false) continue;
-    if (k === "class") e.className = v;
-    else if (k === "text") e.textContent = v;
-    else e.setAttribute(k, v === true ? "" : String(v));
-  }
-  for (const c of children) if (c) e.append(c);
-  return e;
 }
 
 function valueText(v) {

@@ -1,4 +1,5 @@
-"""What the page's browser tests share: the browser's path and flags, loading, screenshots."""
+"""What the page's browser tests share: the browser's path and flags, loading, screenshots,
+and the paper's case in the check form."""
 
 from __future__ import annotations
 
@@ -49,6 +50,28 @@ class Service:
         """Whether the service's schema has these routes."""
         paths = self.client.get("/openapi.json").json()["paths"]
         return all(r in paths for r in routes)
+
+
+#: The check form and its output.
+CHECK_FORM, CHECK_OUT = "#analyze", "#check-output"
+#: The paper's FP experiment (Bolopion et al. 2009, Sec. 5): kc 2.4 N/m, Af 6e6, Ad 5e4.
+PAPER = {
+    "kc": 2.4,
+    "scaling": {"af": 6e6, "ad": 5e4},
+    "gains": {"kfp": 100.0, "bfp": 2.0, "gn": 48.0},
+}
+
+
+def fill_paper_gains(page: Any) -> None:
+    """The paper's case (``PAPER``) in the check form, Advanced unfolded, not yet sent."""
+    form = CHECK_FORM
+    page.fill(f'{form} [name="kc"]', "2.4")
+    page.fill(f'{form} [name="gains.kfp"]', "100")
+    page.fill(f'{form} [name="gains.bfp"]', "2")
+    page.fill(f'{form} [name="gains.gn"]', "48")
+    page.click(f"{form} details.section > summary")
+    page.fill(f'{form} [name="scaling.af"]', "6e6")
+    page.fill(f'{form} [name="scaling.ad"]', "5e4")
 
 
 def open_page(page: Any, query: str = "") -> None:

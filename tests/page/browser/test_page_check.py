@@ -6,31 +6,13 @@ import json
 from typing import Any
 from urllib.parse import urlsplit
 
-from tests.page.browser.helpers import Service, open_page, shoot
-
-FORM = "#analyze"
-OUT = "#check-output"
-#: The paper's FP experiment (Bolopion et al. 2009, Sec. 5): kc 2.4 N/m, Af 6e6, Ad 5e4.
-PAPER = {
-    "kc": 2.4,
-    "scaling": {"af": 6e6, "ad": 5e4},
-    "gains": {"kfp": 100.0, "bfp": 2.0, "gn": 48.0},
-}
-
-
-def _fill_paper_gains(page: Any) -> None:
-    """The paper's case in the check form (Advanced unfolded), not yet sent."""
-    page.fill(f'{FORM} [name="kc"]', "2.4")
-    page.fill(f'{FORM} [name="gains.kfp"]', "100")
-    page.fill(f'{FORM} [name="gains.bfp"]', "2")
-    page.fill(f'{FORM} [name="gains.gn"]', "48")
-    page.click(f"{FORM} details.section > summary")
-    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
-    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+from tests.page.browser.helpers import CHECK_FORM as FORM
+from tests.page.browser.helpers import CHECK_OUT as OUT
+from tests.page.browser.helpers import PAPER, Service, fill_paper_gains, open_page, shoot
 
 
 def _check_paper_gains(page: Any) -> None:
-    _fill_paper_gains(page)
+    fill_paper_gains(page)
     page.click(f'{FORM} button[type="submit"]')
 
 
@@ -95,7 +77,7 @@ def test_tuned_gains_go_to_the_check_with_one_click(page: Any, service: Service)
 def test_the_papers_gains_on_a_box_show_the_counterexample(page: Any, service: Service) -> None:
     """Uncertainty under Advanced: the robust verdict names the failing plant and ω."""
     open_page(page, "?view=check")
-    _fill_paper_gains(page)
+    fill_paper_gains(page)
     page.fill(f'{FORM} [name="band.w_max"]', "32")
     page.check(f'{FORM} [name="uncertainty"]')
     page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")

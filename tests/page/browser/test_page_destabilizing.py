@@ -8,17 +8,11 @@ import math
 from typing import Any
 
 from bilatune.sim.destabilize import pair_experiment
-from tests.page.browser.helpers import Service, open_page, shoot
+from tests.page.browser.helpers import CHECK_FORM as FORM
+from tests.page.browser.helpers import CHECK_OUT as OUT
+from tests.page.browser.helpers import PAPER, Service, fill_paper_gains, open_page, shoot
 
-FORM = "#analyze"
-OUT = "#check-output"
 APPROACH = "#approach-output"
-#: The paper's FP experiment (Bolopion et al. 2009, Sec. 5): kc 2.4 N/m, Af 6e6, Ad 5e4.
-PAPER = {
-    "kc": 2.4,
-    "scaling": {"af": 6e6, "ad": 5e4},
-    "gains": {"kfp": 100.0, "bfp": 2.0, "gn": 48.0},
-}
 PAIR = '[data-field="stability.destabilizing"]'
 
 
@@ -35,13 +29,7 @@ def test_the_papers_gains_show_a_pair_that_grows_and_simulate_it(
     page: Any, service: Service
 ) -> None:
     open_page(page, "?view=check")
-    page.fill(f'{FORM} [name="kc"]', "2.4")
-    page.fill(f'{FORM} [name="gains.kfp"]', "100")
-    page.fill(f'{FORM} [name="gains.bfp"]', "2")
-    page.fill(f'{FORM} [name="gains.gn"]', "48")
-    page.click(f"{FORM} details.section > summary")
-    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
-    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+    fill_paper_gains(page)
     page.click(f"{FORM} details.section > summary")
     page.click(f'{FORM} button[type="submit"]')
     page.locator(f"{OUT} {PAIR}").wait_for()
@@ -144,13 +132,7 @@ def test_the_pair_of_a_box_runs_on_the_boxs_plant(page: Any, service: Service) -
     nominal plant only: the pair is built on the box's failing plant, and "Simulate it" runs
     that plant (with its delay), not the nominal one, and no box."""
     open_page(page, "?view=check")
-    page.fill(f'{FORM} [name="kc"]', "2.4")
-    page.fill(f'{FORM} [name="gains.kfp"]', "100")
-    page.fill(f'{FORM} [name="gains.bfp"]', "2")
-    page.fill(f'{FORM} [name="gains.gn"]', "48")
-    page.click(f"{FORM} details.section > summary")
-    page.fill(f'{FORM} [name="scaling.af"]', "6e6")
-    page.fill(f'{FORM} [name="scaling.ad"]', "5e4")
+    fill_paper_gains(page)
     page.fill(f'{FORM} [name="plant.delay"]', "1")
     page.check(f'{FORM} [name="uncertainty"]')
     page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")
