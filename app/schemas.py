@@ -449,50 +449,6 @@ def request_model(req: rq.RequestDef) -> type[BaseModel]:
     return model
 
 
-if TYPE_CHECKING:  # generated at run time; for the type checker they are Strict models
-    TuneRequest = Strict
-    SweepRequest = Strict
-    AnalyzeRequest = Strict
-    ParetoRequest = Strict
-    PlotBodeRequest = Strict
-    PlotLlewellynRequest = Strict
-    PlotRegionRequest = Strict
-    PlotSweepRequest = Strict
-    PlotParetoRequest = Strict
-    SimulateRequest = Strict
-    ExportRequest = Strict
-    PlotApproachRequest = Strict
-else:
-    TuneRequest = request_model(rq.TUNE)
-    SweepRequest = request_model(rq.SWEEP)
-    AnalyzeRequest = request_model(rq.ANALYZE)
-    ParetoRequest = request_model(rq.PARETO)
-    PlotBodeRequest = request_model(rq.PLOT_BODE)
-    PlotLlewellynRequest = request_model(rq.PLOT_LLEWELLYN)
-    PlotRegionRequest = request_model(rq.PLOT_REGION)
-    PlotSweepRequest = request_model(rq.PLOT_SWEEP)
-    PlotParetoRequest = request_model(rq.PLOT_PARETO)
-    SimulateRequest = request_model(rq.SIMULATE)
-    ExportRequest = request_model(rq.EXPORT)
-    PlotApproachRequest = request_model(rq.PLOT_APPROACH)
-
-#: Request model by engine request name ("tune", "plot.bode", ...).
-REQUEST_MODELS: dict[str, type[BaseModel]] = {
-    "tune": TuneRequest,
-    "sweep": SweepRequest,
-    "analyze": AnalyzeRequest,
-    "pareto": ParetoRequest,
-    "plot.bode": PlotBodeRequest,
-    "plot.llewellyn": PlotLlewellynRequest,
-    "plot.region": PlotRegionRequest,
-    "plot.sweep": PlotSweepRequest,
-    "plot.pareto": PlotParetoRequest,
-    "simulate": SimulateRequest,
-    "export": ExportRequest,
-    "plot.approach": PlotApproachRequest,
-}
-
-
 # -- response models from the engine's result classes --------------------------------------------
 _OUT: dict[str, type[BaseModel]] = {}
 
@@ -567,17 +523,58 @@ def response_model(cls: type) -> type[BaseModel]:
     return model
 
 
-# Not factored: one name per result (for mypy and the imports), each derived from its spec.
+# One name per request and result (for mypy and the imports), generated at run time from its
+# definition; for the type checker they are Strict and Out models.
 if TYPE_CHECKING:
+    TuneRequest = Strict
+    SweepRequest = Strict
+    AnalyzeRequest = Strict
+    ParetoRequest = Strict
+    PlotBodeRequest = Strict
+    PlotLlewellynRequest = Strict
+    PlotRegionRequest = Strict
+    PlotSweepRequest = Strict
+    PlotParetoRequest = Strict
+    SimulateRequest = Strict
+    ExportRequest = Strict
+    PlotApproachRequest = Strict
     TuneResult = Out
     AnalyzeResult = Out
     ParetoResult = Out
     SimulateResult = Out
 else:
+    TuneRequest = request_model(rq.TUNE)
+    SweepRequest = request_model(rq.SWEEP)
+    AnalyzeRequest = request_model(rq.ANALYZE)
+    ParetoRequest = request_model(rq.PARETO)
+    PlotBodeRequest = request_model(rq.PLOT_BODE)
+    PlotLlewellynRequest = request_model(rq.PLOT_LLEWELLYN)
+    PlotRegionRequest = request_model(rq.PLOT_REGION)
+    PlotSweepRequest = request_model(rq.PLOT_SWEEP)
+    PlotParetoRequest = request_model(rq.PLOT_PARETO)
+    SimulateRequest = request_model(rq.SIMULATE)
+    ExportRequest = request_model(rq.EXPORT)
+    PlotApproachRequest = request_model(rq.PLOT_APPROACH)
     TuneResult = response_model(res.TuneResult)
     AnalyzeResult = response_model(res.AnalyzeResult)
     ParetoResult = response_model(res.ParetoResult)
     SimulateResult = response_model(res.SimulateResult)
+
+#: Request model by engine request name ("tune", "plot.bode", ...).
+REQUEST_MODELS: dict[str, type[BaseModel]] = {
+    "tune": TuneRequest,
+    "sweep": SweepRequest,
+    "analyze": AnalyzeRequest,
+    "pareto": ParetoRequest,
+    "plot.bode": PlotBodeRequest,
+    "plot.llewellyn": PlotLlewellynRequest,
+    "plot.region": PlotRegionRequest,
+    "plot.sweep": PlotSweepRequest,
+    "plot.pareto": PlotParetoRequest,
+    "simulate": SimulateRequest,
+    "export": ExportRequest,
+    "plot.approach": PlotApproachRequest,
+}
 
 
 class SweepSummary(Out):

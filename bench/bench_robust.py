@@ -22,22 +22,15 @@ from bench._timing import median_s, verdict
 from bilatune import models, solver
 from bilatune.models.dff_robust import dff_gamma_sampled_robust
 from bilatune.models.robust import robust_certificate
+from tests.helpers import PAPER_BOX
 
 PLANT = models.PAPER_PLANT
-# Not factored: the bench's own box, alike to test_robust.PAPER_BOX (robust-core's tests).
-BOX = {
-    "mv": (0.32, 0.48),
-    "bv": (0.08, 0.12),
-    "tau1": (1.35e-3 * 0.8, 1.35e-3 * 1.2),
-    "tau2": (0.57e-3 * 0.8, 0.57e-3 * 1.2),
-    "te": (0.005 * 0.98, 0.005 * 1.02),
-}
 NAMES = ("mv", "bv", "tau1", "tau2", "te")
 
 
 def _plants(n: int, rng: np.random.Generator) -> list[models.Plant]:
-    lo = np.array([BOX[x][0] for x in NAMES])
-    hi = np.array([BOX[x][1] for x in NAMES])
+    lo = np.array([PAPER_BOX[x][0] for x in NAMES])
+    hi = np.array([PAPER_BOX[x][1] for x in NAMES])
     corners = [[(lo, hi)[(i >> j) & 1][j] for j in range(5)] for i in range(32)]
     pts = np.vstack([corners, lo + (hi - lo) * rng.random((n - 32, 5))])
     return [models.Plant(**dict(zip(NAMES, map(float, p), strict=True))) for p in pts]
@@ -60,9 +53,9 @@ def case(
     repeat: int,
     target: bool = False,
 ) -> None:
-    rc = robust_certificate(k, b, g, PLANT, BOX, 0.01, w_max, gn=gn)
+    rc = robust_certificate(k, b, g, PLANT, PAPER_BOX, 0.01, w_max, gn=gn)
     t_r = median_s(
-        lambda: robust_certificate(k, b, g, PLANT, BOX, 0.01, w_max, gn=gn), repeat=repeat
+        lambda: robust_certificate(k, b, g, PLANT, PAPER_BOX, 0.01, w_max, gn=gn), repeat=repeat
     )
     plants = _plants(1000, np.random.default_rng(16))
     fails = _monte_carlo(k, b, g, w_max, plants)
@@ -101,13 +94,13 @@ def main() -> None:
     case("paper's gains on 0.01-25 rad/s", 100.0, 2.0, 48.0 * 5e4 / 6e6, 48.0, 25.0, 5)
     for kw in ({"delay": 1}, {"operator_damping": 0.5}):
         t0 = time.perf_counter()
-        rc = robust_certificate(100.0, 2.0, 48.0 * 5e4 / 6e6, PLANT, BOX, 0.01, 25.0, **kw)
+        rc = robust_certificate(100.0, 2.0, 48.0 * 5e4 / 6e6, PLANT, PAPER_BOX, 0.01, 25.0, **kw)
         print(
             f"paper's gains on 0.01-25 rad/s with {kw}: certified {rc.certified}, "
             f"boxes {rc.boxes}, {(time.perf_counter() - t0) * 1e3:.3g} ms (one run)"
         )
     t0 = time.perf_counter()
-    d = dff_gamma_sampled_robust(PLANT, BOX, 0)
+    d = dff_gamma_sampled_robust(PLANT, PAPER_BOX, 0)
     t_d = time.perf_counter() - t0
     gap = (d.gamma_attained - d.gamma_lower) / d.gamma_attained
     print(

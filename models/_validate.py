@@ -29,7 +29,6 @@ __all__ = [
     "Spec",
     "ValidationError",
     "as_frequencies",
-    "check_fraction",
     "check_positive",
     "check_positives",
     "from_mapping",
@@ -115,30 +114,6 @@ def _real(name: str, value: Any) -> float:
         raise ValidationError(name, f"must be a real number, got {value!r}") from None
     if not math.isfinite(v):
         raise ValidationError(name, f"must be finite, got {v!r}")
-    return v
-
-
-# Not factored: each check's own docstring (_doc imports _validate: no fragments here).
-def check_fraction(name: str, value: float, *, closed_low: bool = False) -> float:
-    """Return ``value`` if it lies in (0, 1) ([0, 1) with ``closed_low``), else raise.
-
-    Parameters
-    ----------
-    name : str
-        Field name used in the error.
-    value : float
-        The value to check (dimensionless).
-    closed_low : bool
-        Accept 0.
-
-    Returns
-    -------
-    float
-        The value as a Python float.
-    """
-    v = check_positive(name, value, allow_zero=closed_low)
-    if v >= 1.0:
-        raise ValidationError(name, f"must be < 1, got {v!r}")
     return v
 
 

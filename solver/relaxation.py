@@ -22,6 +22,7 @@ neither.)
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 import warnings
@@ -175,26 +176,15 @@ def relax(
     )
 
 
-# Not factored: relax's parameters, one for one (the cross-check states the same problem).
-def relax_cvxpy(
-    cs: float,
-    wn: float,
-    wb: float,
-    margin: float,
-    te: float,
-    bv: float,
-    kfp_max: float,
-    bfp_max: float,
-    k_lo: float,
-    b_lo: float,
-    g_lo: float,
-    g_hi: float,
-) -> tuple[str, float, float, float, float]:
+def relax_cvxpy(*args: float, **kwargs: float) -> tuple[str, float, float, float, float]:
     """The same relaxation modelled in cvxpy and solved by Clarabel (the tests' cross-check).
 
-    Variables are scaled to O(1) (Kfp by its natural scale √(cs·margin/(wn·Te/2))) so that
-    Clarabel meets its tolerances whatever s. Returns (status, value, Kfp, Bfp, g).
+    It takes ``relax``'s arguments, bound by ``relax``'s own signature (one problem, stated
+    once). Variables are scaled to O(1) (Kfp by its natural scale √(cs·margin/(wn·Te/2))) so
+    that Clarabel meets its tolerances whatever s. Returns (status, value, Kfp, Bfp, g).
     """
+    bound = inspect.signature(relax).bind(*args, **kwargs)
+    cs, wn, wb, margin, te, bv, kfp_max, bfp_max, k_lo, b_lo, g_lo, g_hi = bound.args
     import cvxpy as cp
 
     h2 = 0.5 * te

@@ -170,15 +170,17 @@ _GAINS_GIVEN = Spec(
     "group", "", "FP gains to analyze; required for scheme fp, none for dff", group=Gains
 )
 _GAINS_OR_TUNED = Spec("group", "", "FP gains; absent: tuned (scheme dff takes none)", group=Gains)
-_W_RANGE = Spec(
-    "list",
-    "rad/s",
-    "Frequency axis [low, high], low < high; absent: 0.01 to 1000 rad/s",
-    item="float",
-    gt=0,
-    min_items=2,
-    max_items=2,
-    example=[0.01, 1000.0],
+
+
+def _w_range(help: str, example: list[float]) -> Spec:
+    """A plot's frequency axis [low, high] (rad/s)."""
+    return Spec(
+        "list", "rad/s", help, item="float", gt=0, min_items=2, max_items=2, example=example
+    )
+
+
+_W_RANGE = _w_range(
+    "Frequency axis [low, high], low < high; absent: 0.01 to 1000 rad/s", [0.01, 1000.0]
 )
 
 
@@ -281,15 +283,9 @@ PLOT_LLEWELLYN = RequestDef(
         **_TUNE_OPTIONS,
         "scheme": _scheme("Coupling scheme: fp, or auto (FP here)", "fp", "auto"),
         "gains": _GAINS_OR_TUNED,
-        "w_range": Spec(
-            "list",
-            "rad/s",
+        "w_range": _w_range(
             "Frequency axis [low, high], low < high < π/Te; absent: the band to twice its w_max",
-            item="float",
-            gt=0,
-            min_items=2,
-            max_items=2,
-            example=[0.01, 70.0],
+            [0.01, 70.0],
         ),
         "points": Spec(
             "int", "", "Frequencies on the axis (count)", ge=2, le=MAX_CURVE_POINTS, default=800

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import models
+from ..models._doc import fill
 from ..models.llewellyn_poly import LlewellynCertificate
 from ..models.robust import general_certificate, robust_certificate
 from ..models.twoport_stability import twoport_stable
@@ -36,22 +37,25 @@ MINIMA_POINTS = 4001
 #: polynomials have degree 2 + 2d and each box costs ~(1 + d)² more: the budget shrinks so.
 ROBUST_BOXES = 4000
 
+#: The Parameters section of the functions of a request's FP gains.
+_GAINS_OF_A_REQUEST = fill(
+    request_gains="Parameters\n----------\nopts : TuneOptions\n"
+    "kfp, bfp, g : float\n    Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s))."
+)
+
 
 def is_general(opts: TuneOptions) -> bool:
     """Whether the request has a delay or an operator damping (not the paper's two-port)."""
     return opts.plant.delay != 0 or opts.operator_damping != 0.0
 
 
+@_GAINS_OF_A_REQUEST
 def nominal_certificate(
     opts: TuneOptions, kfp: float, bfp: float, g: float
 ) -> tuple[LlewellynCertificate, tuple[float, float, float]]:
     """The certificate of FP gains with the request's delay and damping, and the minima.
 
-    Parameters
-    ----------
-    opts : TuneOptions
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(request_gains)s
 
     Returns
     -------
@@ -72,6 +76,7 @@ def nominal_certificate(
     return cert, (float(np.min(c1)), float(np.min(c2n)), float(np.min(c3n)))
 
 
+@_GAINS_OF_A_REQUEST
 def twoport_check(opts: TuneOptions, kfp: float, bfp: float, g: float) -> Check | None:
     """``checks.twoport``: the two-port's own poles inside the unit circle; None without a
     delay or an operator damping (the paper's two-port, kept stable by the algebraic bounds).
@@ -79,11 +84,7 @@ def twoport_check(opts: TuneOptions, kfp: float, bfp: float, g: float) -> Check 
     Llewellyn's conditions prove absolute stability of a stable two-port only: with a delay,
     gains can meet them on the band while a pole of the two-port lies outside the circle.
 
-    Parameters
-    ----------
-    opts : TuneOptions
-    kfp, bfp, g : float
-        Gains (N/m, N·s/m) and g = Gn·Ad/Af (m/(N·s)).
+    %(request_gains)s
 
     Returns
     -------

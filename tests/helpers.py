@@ -10,7 +10,17 @@ import pytest
 
 from tests.live import free_port
 
-__all__ = ["fig8", "free_port", "random_plant", "timeless", "wait_for"]
+__all__ = ["PAPER_BOX", "fig8", "free_port", "random_plant", "timeless", "wait_for"]
+
+#: ±20 % on mv, bv, τ1, τ2 and ±2 % on te around the paper's plant (the robust tests' and
+#: bench's box).
+PAPER_BOX = {
+    "mv": (0.32, 0.48),
+    "bv": (0.08, 0.12),
+    "tau1": (1.35e-3 * 0.8, 1.35e-3 * 1.2),
+    "tau2": (0.57e-3 * 0.8, 0.57e-3 * 1.2),
+    "te": (0.005 * 0.98, 0.005 * 1.02),
+}
 
 
 def wait_for(condition: Callable[[], Any], timeout: float = 60.0, what: str = "it") -> Any:

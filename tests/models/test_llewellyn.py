@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -84,6 +85,11 @@ CASES = {
 }
 
 
+def on_cases(test: Callable[..., None]) -> Callable[..., None]:
+    """A property test over ``CASES``: its Hypothesis settings and draws, stated once."""
+    return settings(max_examples=MAX_EXAMPLES, deadline=None)(given(**CASES)(test))
+
+
 def _both(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> tuple[float, np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
@@ -95,8 +101,7 @@ def _both(
 
 
 # -- llewellyn vs admittance ------------------------------------------------------------------
-@settings(max_examples=MAX_EXAMPLES, deadline=None)
-@given(**CASES)
+@on_cases
 def test_llewellyn_matches_admittance(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:
@@ -164,9 +169,7 @@ def test_scaling_gn_alone_changes_the_conditions() -> None:
     assert np.max(np.abs(c1 - d1) / np.abs(c1)) > 1e-3
 
 
-# Not factored: hypothesis property tests share their decorators and arguments.
-@settings(max_examples=MAX_EXAMPLES, deadline=None)
-@given(**CASES)
+@on_cases
 def test_llewellyn_normalized_consistency(
     plant: models.Plant, af: float, ad: float, kfp: float, bfp: float, g: float
 ) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import mpmath as mp
 import numpy as np
@@ -12,18 +13,11 @@ from flint import arb
 from bilatune import models
 from bilatune.models import robust
 from bilatune.models.llewellyn_poly import DECIDE_KAPPA, polynomial_min_ratio_batch
+from tests.helpers import PAPER_BOX
 
 PLANT = models.Plant()
 AF, AD = 6e6, 5e4
 PAPER_GAINS = (100.0, 2.0, 48.0)
-#: ±20 % on mv, bv, τ1, τ2 and ±2 % on te around the paper's plant.
-PAPER_BOX = {
-    "mv": (0.32, 0.48),
-    "bv": (0.08, 0.12),
-    "tau1": (1.35e-3 * 0.8, 1.35e-3 * 1.2),
-    "tau2": (0.57e-3 * 0.8, 0.57e-3 * 1.2),
-    "te": (0.005 * 0.98, 0.005 * 1.02),
-}
 
 
 def _g(gn: float, af: float = AF, ad: float = AD) -> float:
@@ -242,20 +236,32 @@ def _plants(box: dict[str, tuple[float, float]], n: int, rng: np.random.Generato
     return np.vstack([corners, lo + (hi - lo) * rng.random((n - 8, 3))])
 
 
+def _random_gains(rng: np.random.Generator, k_max: float, g_max: float) -> tuple[float, ...]:
+    """Kfp log-uniform in [20, k_max] N/m, Bfp uniform in [0.8, 3] N·s/m, g log-uniform in
+    [0.05, g_max] m/(N·s), drawn in that order."""
+    k = float(np.exp(rng.uniform(np.log(20.0), np.log(k_max))))
+    b = float(rng.uniform(0.8, 3.0))
+    g = float(np.exp(rng.uniform(np.log(0.05), np.log(g_max))))
+    return k, b, g
+
+
+def _box(rel: Any) -> dict[str, tuple[float, float]]:
+    """The box of relative half-widths ``rel`` on mv, bv and (a tenth of it) te."""
+    return {
+        "mv": (0.4 * (1 - rel[0]), 0.4 * (1 + rel[0])),
+        "bv": (0.1 * (1 - rel[1]), 0.1 * (1 + rel[1])),
+        "te": (0.005 * (1 - rel[2] / 10), 0.005 * (1 + rel[2] / 10)),
+    }
+
+
 def test_no_false_robust_certificate() -> None:
     rng = np.random.default_rng(16)
     certified = 0
     for _ in range(50):
-        k = float(np.exp(rng.uniform(np.log(20.0), np.log(300.0))))
-        b = float(rng.uniform(0.8, 3.0))
-        g = float(np.exp(rng.uniform(np.log(0.05), np.log(0.8))))
+        k, b, g = _random_gains(rng, 300.0, 0.8)
         w_max = float(rng.uniform(15.0, 34.0))
         rel = rng.uniform(0.01, 0.25, size=3)
-        box = {
-            "mv": (0.4 * (1 - rel[0]), 0.4 * (1 + rel[0])),
-            "bv": (0.1 * (1 - rel[1]), 0.1 * (1 + rel[1])),
-            "te": (0.005 * (1 - rel[2] / 10), 0.005 * (1 + rel[2] / 10)),
-        }
+        box = _box(rel)
         rc = robust.robust_certificate(k, b, g, PLANT, box, 0.01, w_max, max_boxes=300)
         if rc.certified is not True:
             if rc.certified is False:
@@ -412,19 +418,13 @@ def test_no_false_robust_certificate_with_delay_and_damping() -> None:
     rng = np.random.default_rng(17)
     certified = 0
     for _ in range(8):
-        k = float(np.exp(rng.uniform(np.log(20.0), np.log(200.0))))
-        b = float(rng.uniform(0.8, 3.0))
-        g = float(np.exp(rng.uniform(np.log(0.05), np.log(0.6))))
+        k, b, g = _random_gains(rng, 200.0, 0.6)
         d, bo = int(rng.integers(0, 3)), float(rng.choice([0.0, 0.5]))
         if d == 0 and bo == 0.0:
             d = 1
         w_max = float(rng.uniform(15.0, 30.0))
         rel = rng.uniform(0.02, 0.2, size=3)
-        box = {
-            "mv": (0.4 * (1 - rel[0]), 0.4 * (1 + rel[0])),
-            "bv": (0.1 * (1 - rel[1]), 0.1 * (1 + rel[1])),
-            "te": (0.005 * (1 - rel[2] / 10), 0.005 * (1 + rel[2] / 10)),
-        }
+        box = _box(rel)
         rc = robust.robust_certificate(
             k, b, g, PLANT, box, 0.01, w_max, delay=d, operator_damping=bo, max_boxes=400
         )

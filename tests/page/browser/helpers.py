@@ -74,6 +74,14 @@ def fill_paper_gains(page: Any) -> None:
     page.fill(f'{form} [name="scaling.ad"]', "5e4")
 
 
+def fill_box(page: Any, mv: str, bv: str) -> None:
+    """An uncertainty box on mv and bv in the check form, as typed (``"0.32, 0.48"``)."""
+    form = CHECK_FORM
+    page.check(f'{form} [name="uncertainty"]')
+    page.fill(f'{form} [name="uncertainty.mv"]', mv)
+    page.fill(f'{form} [name="uncertainty.bv"]', bv)
+
+
 def open_page(page: Any, query: str = "") -> None:
     """Load the page (with a query string, as a shared link) and wait until it is built."""
     page.goto(f"/{query}")

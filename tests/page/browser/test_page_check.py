@@ -8,7 +8,7 @@ from urllib.parse import urlsplit
 
 from tests.page.browser.helpers import CHECK_FORM as FORM
 from tests.page.browser.helpers import CHECK_OUT as OUT
-from tests.page.browser.helpers import PAPER, Service, fill_paper_gains, open_page, shoot
+from tests.page.browser.helpers import PAPER, Service, fill_box, fill_paper_gains, open_page, shoot
 
 
 def _check_paper_gains(page: Any) -> None:
@@ -79,9 +79,7 @@ def test_the_papers_gains_on_a_box_show_the_counterexample(page: Any, service: S
     open_page(page, "?view=check")
     fill_paper_gains(page)
     page.fill(f'{FORM} [name="band.w_max"]', "32")
-    page.check(f'{FORM} [name="uncertainty"]')
-    page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")
-    page.fill(f'{FORM} [name="uncertainty.bv"]', "0.08 0.12")
+    fill_box(page, "0.32, 0.48", "0.08 0.12")
     page.fill(f'{FORM} [name="operator_damping"]', "0")
     page.click(f'{FORM} button[type="submit"]')
     robust = page.locator(f'{OUT} [data-field="verdict.robust"]')

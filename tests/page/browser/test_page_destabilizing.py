@@ -10,7 +10,7 @@ from typing import Any
 from bilatune.sim.destabilize import pair_experiment
 from tests.page.browser.helpers import CHECK_FORM as FORM
 from tests.page.browser.helpers import CHECK_OUT as OUT
-from tests.page.browser.helpers import PAPER, Service, fill_paper_gains, open_page, shoot
+from tests.page.browser.helpers import PAPER, Service, fill_box, fill_paper_gains, open_page, shoot
 
 APPROACH = "#approach-output"
 PAIR = '[data-field="stability.destabilizing"]'
@@ -134,9 +134,7 @@ def test_the_pair_of_a_box_runs_on_the_boxs_plant(page: Any, service: Service) -
     open_page(page, "?view=check")
     fill_paper_gains(page)
     page.fill(f'{FORM} [name="plant.delay"]', "1")
-    page.check(f'{FORM} [name="uncertainty"]')
-    page.fill(f'{FORM} [name="uncertainty.mv"]', "0.32, 0.48")
-    page.fill(f'{FORM} [name="uncertainty.bv"]', "0.08, 0.12")
+    fill_box(page, "0.32, 0.48", "0.08, 0.12")
     page.click(f'{FORM} button[type="submit"]')
     page.locator(f"{OUT} {PAIR}").wait_for()
     box = {"mv": [0.32, 0.48], "bv": [0.08, 0.12]}
