@@ -3,11 +3,27 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from ._doc import documented
 from ._validate import ValidationError, check_positive, quantity, validate
 
 __all__ = ["PAPER_CONTACT", "Contact", "equivalent_stiffness", "hertz_stiffness"]
+
+
+# The tip and the sample are each an elastic solid: the same two properties, the same bounds.
+def _young(default: float, of: str) -> Any:
+    return quantity(default, unit="Pa", help=f"Young's modulus of {of}", gt=0)
+
+
+def _poisson(default: float, of: str) -> Any:
+    return quantity(
+        default,
+        unit="",
+        help=f"Poisson ratio of {of}, in [0, 0.5) for an elastic solid",
+        ge=0,
+        lt=0.5,
+    )
 
 
 @documented
@@ -19,24 +35,10 @@ class Contact:
     """
 
     tip_radius: float = quantity(10e-9, unit="m", help="Tip radius Rt", gt=0)
-    tip_young: float = quantity(150e9, unit="Pa", help="Young's modulus of the tip E1", gt=0)
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
-    tip_poisson: float = quantity(
-        0.17,
-        unit="",
-        help="Poisson ratio of the tip ν1, in [0, 0.5) for an elastic solid",
-        ge=0,
-        lt=0.5,
-    )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
-    sample_young: float = quantity(69e9, unit="Pa", help="Young's modulus of the sample E2", gt=0)
-    sample_poisson: float = quantity(
-        0.25,
-        unit="",
-        help="Poisson ratio of the sample ν2, in [0, 0.5) for an elastic solid",
-        ge=0,
-        lt=0.5,
-    )
+    tip_young: float = _young(150e9, "the tip E1")
+    tip_poisson: float = _poisson(0.17, "the tip ν1")
+    sample_young: float = _young(69e9, "the sample E2")
+    sample_poisson: float = _poisson(0.25, "the sample ν2")
 
     def __post_init__(self) -> None:
         validate(self)

@@ -6,6 +6,8 @@ pole of the simulated loop); this builds the controller a result describes and c
 
 from __future__ import annotations
 
+from typing import Any
+
 from ..models import Plant
 from ..sim import FPController
 from ..sim.destabilize import Destabilizing, destabilizing_pair
@@ -21,9 +23,7 @@ def destabilizing(
     gains: Gains,
     plant: Plant,
     w_c: float | None,
-    *,
-    operator_damping: float = 0.0,
-    band_top: float | None = None,
+    **search: Any,
 ) -> Destabilizing:
     """The destabilizing hand and sample of FP ``gains`` (or why none).
 
@@ -40,17 +40,14 @@ def destabilizing(
         its transmission delay.
     w_c : float or None
         The certificate's first failure (rad/s); None: none below π/Te.
-    operator_damping : float
-        The certificate's lower bound on the hand's damping (N·s/m): the hand built has at
-        least this much.
-    band_top : float, optional
-        Top of the certificate's band (rad/s): the pair is sought inside it first.
+    **search
+        ``operator_damping`` (N·s/m: the certificate's lower bound on the hand's damping)
+        and ``band_top`` (rad/s: the top of its band), as for
+        ``sim.destabilize.destabilizing_pair``.
     """
     if w_c is None:
         return Destabilizing(
             found=False, reason="every Llewellyn condition holds up to π/Te: nothing to build"
         )
     ctrl = FPController(gains.kfp, gains.bfp, gains.gn, af, ad, plant.te, plant.delay)
-    return destabilizing_pair(
-        ctrl, kc, plant, w_c, operator_damping=operator_damping, band_top=band_top
-    )
+    return destabilizing_pair(ctrl, kc, plant, w_c, **search)
