@@ -39,7 +39,7 @@ from collections.abc import (
     Iterator,
     Sequence,
 )
-from typing import Any, Protocol
+from typing import Any
 
 from ..solver.io import CSV_COLUMNS, CSV_DFF_COLUMNS
 from ..solver.options import TuneOptions, kc_values
@@ -82,41 +82,15 @@ def columns_for(options: dict[str, Any]) -> list[str]:
     return [*CSV_COLUMNS, *extra]
 
 
-class Chunks(Protocol):
-    """Where sweep chunks run."""
+class Chunks:
+    """Where sweep chunks run: ``run`` states a chunk once, each back end sends it."""
 
     name: str
 
     @property
     def slots(self) -> int:
         """Chunks that can run at once."""
-        ...
-
-    async def run(
-        self,
-        kcs: list[float],
-        options: dict[str, Any],
-        columns: list[str] | None,
-        client: Hashable,
-        gone: list[Any] | None = None,
-        *,
-        joined: bool = False,
-        batch: int | None = None,
-    ) -> Chunk: ...
-
-
-class LocalChunks:
-    """Chunks on the local pool, as bulk jobs (see ``SolverPool``)."""
-
-    name = "local"
-
-    def __init__(self, pool: SolverPool, time_limit: float) -> None:
-        self.pool = pool
-        self.time_limit = time_limit
-
-    @property
-    def slots(self) -> int:
-        return self.pool.bulk_slots
+        raise NotImplementedError
 
     async def run(
         self,
@@ -129,19 +103,47 @@ class LocalChunks:
         joined: bool = False,
         batch: int | None = None,
     ) -> Chunk:
-        payload = {"kcs": kcs, "options": options, "columns": columns, "joined": joined}
+        """Solve the sweep chunk ``kcs`` with ``options`` for ``client``: its status counts,
+        items' JSON and, with ``columns``, CSV lines (``joined``: one JSON array)."""
+        payload = {
+            "kcs": kcs,
+            "options": options,
+            "columns": columns,
+            "joined": joined,
+            "batch": batch,
+        }
+        return await self._send(payload, client, gone)
+
+    async def _send(
+        self, payload: dict[str, Any], client: Hashable, gone: list[Any] | None
+    ) -> Chunk:
+        """Run the chunk job ``payload`` where this back end runs them."""
+        raise NotImplementedError
+
+
+class LocalChunks(Chunks):
+    """Chunks on the local pool, as bulk jobs (see ``SolverPool``)."""
+
+    name = "local"
+
+    def __init__(self, pool: SolverPool, time_limit: float) -> None:
+        self.pool = pool
+        self.time_limit = time_limit
+
+    @property
+    def slots(self) -> int:
+        return self.pool.bulk_slots
+
+    async def _send(
+        self, payload: dict[str, Any], client: Hashable, gone: list[Any] | None
+    ) -> Chunk:
         out: Chunk = await self.pool.run(
-            "chunk",
-            {**payload, "batch": batch},
-            timeout=self.time_limit,
-            bulk=True,
-            client=client,
-            gone=gone,
+            "chunk", payload, timeout=self.time_limit, bulk=True, client=client, gone=gone
         )
         return out
 
 
-class DaskChunks:
+class DaskChunks(Chunks):
     """Chunks on a Dask cluster: as many at once as it has worker threads, round-robin by
     client among the waiting ones."""
 
@@ -178,17 +180,8 @@ class DaskChunks:
     def slots(self) -> int:
         return self._slots
 
-    # Not factored: the same interface as LocalChunks.run (the two back ends are swappable).
-    async def run(
-        self,
-        kcs: list[float],
-        options: dict[str, Any],
-        columns: list[str] | None,
-        client: Hashable,
-        gone: list[Any] | None = None,
-        *,
-        joined: bool = False,
-        batch: int | None = None,
+    async def _send(
+        self, payload: dict[str, Any], client: Hashable, gone: list[Any] | None
     ) -> Chunk:
         loop = asyncio.get_running_loop()
         turn: asyncio.Future[None] = loop.create_future()
@@ -205,13 +198,6 @@ class DaskChunks:
                     self._waiting.remove(client, turn)
                 raise
         try:
-            payload = {
-                "kcs": kcs,
-                "options": options,
-                "columns": columns,
-                "joined": joined,
-                "batch": batch,
-            }
             fut = self.client.submit(run_job, "chunk", payload, pure=False)
             try:
                 reply = await fut

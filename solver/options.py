@@ -93,7 +93,11 @@ class ContactSpec:
         return hertz_stiffness(self.force, self.contact())
 
 
-# Not factored: option classes alike in shape only; each states its fields' specs.
+def _factor(help: str) -> Any:
+    """A scaling factor (dimensionless, > 0); null: derived from the operator's needs."""
+    return quantity(None, unit="", help=help, gt=0, nullable=True)
+
+
 @documented
 @dataclass(frozen=True)
 class Scaling:
@@ -102,19 +106,11 @@ class Scaling:
     %(parameters)s
     """
 
-    af: float | None = quantity(
-        None,
-        unit="",
-        help="Force amplification Af; when not given (null): felt_force/(kc·deflection)",
-        gt=0,
-        nullable=True,
+    af: float | None = _factor(
+        "Force amplification Af; when not given (null): felt_force/(kc·deflection)"
     )
-    ad: float | None = quantity(
-        None,
-        unit="",
-        help="Motion reduction Ad; when not given (null): master_range/slave_range",
-        gt=0,
-        nullable=True,
+    ad: float | None = _factor(
+        "Motion reduction Ad; when not given (null): master_range/slave_range"
     )
     felt_force: float = same_as(OperatorNeeds, "felt_force")
     deflection: float = same_as(OperatorNeeds, "deflection")
@@ -195,6 +191,11 @@ class Band:
 MIN_WEIGHT = 1e-9
 
 
+def _weight(default: float, help: str, flag: str) -> Any:
+    """A weight of the objective: dimensionless, >= 0, 0 (off) or at least ``MIN_WEIGHT``."""
+    return quantity(default, unit="", help=help, ge=0, flag=flag, off_below=MIN_WEIGHT)
+
+
 @documented
 @dataclass(frozen=True)
 class Weights:
@@ -203,31 +204,16 @@ class Weights:
     %(parameters)s
     """
 
-    contact: float = quantity(
+    contact: float = _weight(
         1.0,
-        unit="",
-        help="Weight of the contact error e_c = s/Kfp; 0 only with "
+        "Weight of the contact error e_c = s/Kfp; 0 only with "
         "requirements.contact_stiffness_ratio set",
-        ge=0,
-        flag="--weight-contact",
-        off_below=MIN_WEIGHT,
+        "--weight-contact",
     )
-    free_motion: float = quantity(
-        1.0,
-        unit="",
-        help="Weight of the free-motion error e_n = Af/(Ad·Gn·Bv)",
-        ge=0,
-        flag="--weight-free-motion",
-        off_below=MIN_WEIGHT,
+    free_motion: float = _weight(
+        1.0, "Weight of the free-motion error e_n = Af/(Ad·Gn·Bv)", "--weight-free-motion"
     )
-    damping: float = quantity(
-        0.0,
-        unit="",
-        help="Weight of the damping error e_b = Bfp/Bv",
-        ge=0,
-        flag="--weight-damping",
-        off_below=MIN_WEIGHT,
-    )
+    damping: float = _weight(0.0, "Weight of the damping error e_b = Bfp/Bv", "--weight-damping")
 
     def __post_init__(self) -> None:
         validate(self)
