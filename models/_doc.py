@@ -5,7 +5,8 @@ there, indented as the placeholder is (as matplotlib's ``_docstring.interpd`` do
 ``%(Parameters: scaling, gains, w)s`` is the section's header and those blocks in turn. The
 rendered docstrings (``help()``, the API pages) are complete; the source says where each
 block comes from. ``documented`` writes an option class's Parameters from its fields' specs
-(type, help and unit), so an option's docstring and its schema say the same.
+(type, help and unit), so an option's docstring and its schema say the same; ``option`` makes
+a class a frozen dataclass so documented.
 """
 
 from __future__ import annotations
@@ -13,11 +14,12 @@ from __future__ import annotations
 import re
 import textwrap
 from collections.abc import Callable
-from typing import Any, TypeVar
+from dataclasses import dataclass
+from typing import Any, TypeVar, dataclass_transform
 
-from ._validate import specs
+from ._validate import specs, validate
 
-__all__ = ["FRAGMENTS", "documented", "fill", "option_params"]
+__all__ = ["FRAGMENTS", "documented", "fill", "option", "option_params"]
 
 T = TypeVar("T")
 
@@ -89,6 +91,20 @@ def fill(**extra: str) -> Callable[[T], T]:
         return obj
 
     return decorate
+
+
+@dataclass_transform(frozen_default=True)
+def option(cls: type[T]) -> type[T]:
+    """A class decorator for option classes: a frozen dataclass (of ``quantity`` and ``group``
+    fields) whose docstring ends with the Parameters section of its fields (``documented``),
+    validated on construction (``validate``; a class with rules of its own calls it from its
+    ``__post_init__``)."""
+    doc = cls.__doc__
+    if doc and "%(parameters)s" not in doc:
+        cls.__doc__ = f"{doc.rstrip()}\n\n    %(parameters)s\n    "
+    if "__post_init__" not in vars(cls):
+        setattr(cls, "__post_init__", validate)  # noqa: B010 (a method set on the class)
+    return documented(dataclass(frozen=True)(cls))
 
 
 def documented(cls: type[T]) -> type[T]:

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
-from ._doc import documented
-from ._validate import ValidationError, check_positive, quantity, validate
+from ._doc import option
+from ._validate import ValidationError, check_positive, quantity
 
 __all__ = ["PAPER_CONTACT", "Contact", "equivalent_stiffness", "hertz_stiffness"]
 
@@ -26,22 +25,15 @@ def _poisson(default: float, of: str) -> Any:
     )
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Contact:
-    """Sphere-plane Hertz contact between the tip and the sample.
-
-    %(parameters)s
-    """
+    """Sphere-plane Hertz contact between the tip and the sample."""
 
     tip_radius: float = quantity(10e-9, unit="m", help="Tip radius Rt", gt=0)
     tip_young: float = _young(150e9, "the tip E1")
     tip_poisson: float = _poisson(0.17, "the tip ν1")
     sample_young: float = _young(69e9, "the sample E2")
     sample_poisson: float = _poisson(0.25, "the sample ν2")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     @property
     def reduced_modulus(self) -> float:

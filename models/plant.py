@@ -8,15 +8,14 @@ NaN, and composed transfer functions lose precision).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._doc import documented
-from ._validate import ValidationError, check_positive, quantity, validate
+from ._doc import option
+from ._validate import ValidationError, check_positive, quantity
 
 __all__ = [
     "MAX_DELAY",
@@ -46,13 +45,9 @@ TRANSMISSION_DELAY = (
 _TAU_EQUAL_RTOL = 1e-5
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Plant:
-    """Master and slave devices and the sampling period.
-
-    %(parameters)s
-    """
+    """Master and slave devices and the sampling period."""
 
     mv: float = quantity(0.4, unit="kg", help="Mass of the haptic master Mv", gt=0)
     bv: float = quantity(0.1, unit="N·s/m", help="Viscous friction of the haptic master Bv", gt=0)
@@ -79,9 +74,6 @@ class Plant:
         ge=0,
         le=MAX_DELAY,
     )
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     # -- derived constants -------------------------------------------------------------
     @cached_property

@@ -5,19 +5,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._doc import documented, fill, option_params
-from ._validate import ValidationError, check_positives, quantity, specs, validate
+from ._doc import fill, option, option_params
+from ._validate import ValidationError, check_positives, quantity, specs
 
 __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class OperatorNeeds:
-    """What the operator needs of the scaling: the options ``scale_factors`` derives it from.
-
-    %(parameters)s
-    """
+    """What the operator needs of the scaling: the options ``scale_factors`` derives it from."""
 
     felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
     deflection: float = quantity(
@@ -25,9 +21,6 @@ class OperatorNeeds:
     )
     master_range: float = quantity(0.25, unit="m", help="Motion range of the haptic handle", gt=0)
     slave_range: float = quantity(5e-6, unit="m", help="Motion range of the nanotranslator", gt=0)
-
-    def __post_init__(self) -> None:
-        validate(self)
 
 
 _NEEDS = specs(OperatorNeeds)

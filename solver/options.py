@@ -20,7 +20,7 @@ from ..models import (
     hertz_stiffness,
     scale_factors,
 )
-from ..models._doc import documented
+from ..models._doc import option
 from ..models._validate import (
     Spec,
     ValidationError,
@@ -62,13 +62,9 @@ MAX_BAND_POINTS = 5000
 T = TypeVar("T")
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class ContactSpec:
-    """Hertz tip-sample contact in series with the cantilever.
-
-    %(parameters)s
-    """
+    """Hertz tip-sample contact in series with the cantilever."""
 
     force: float = quantity(
         10e-9, unit="N", help="Normal load on the contact Fe", gt=0, flag="--contact-force"
@@ -78,9 +74,6 @@ class ContactSpec:
     tip_poisson: float = same_as(Contact, "tip_poisson")
     sample_young: float = same_as(Contact, "sample_young")
     sample_poisson: float = same_as(Contact, "sample_poisson")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     def contact(self) -> Contact:
         """The material description as a ``models.Contact``."""
@@ -98,13 +91,9 @@ def _factor(help: str) -> Any:
     return quantity(None, unit="", help=help, gt=0, nullable=True)
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Scaling:
-    """Force and motion scaling, given or derived from the operator's needs.
-
-    %(parameters)s
-    """
+    """Force and motion scaling, given or derived from the operator's needs."""
 
     af: float | None = _factor(
         "Force amplification Af; when not given (null): felt_force/(kc·deflection)"
@@ -116,9 +105,6 @@ class Scaling:
     deflection: float = same_as(OperatorNeeds, "deflection")
     master_range: float = same_as(OperatorNeeds, "master_range")
     slave_range: float = same_as(OperatorNeeds, "slave_range")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     def resolve(self, kc: float) -> tuple[float, float]:
         """Return (af, ad) for the cantilever stiffness ``kc`` (N/m)."""
@@ -140,13 +126,9 @@ class Scaling:
         return af, ad
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Band:
-    """Frequency band on which Llewellyn's conditions must hold.
-
-    %(parameters)s
-    """
+    """Frequency band on which Llewellyn's conditions must hold."""
 
     w_min: float = quantity(
         0.01,
@@ -196,13 +178,9 @@ def _weight(default: float, help: str, flag: str) -> Any:
     return quantity(default, unit="", help=help, ge=0, flag=flag, off_below=MIN_WEIGHT)
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Weights:
-    """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0).
-
-    %(parameters)s
-    """
+    """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0)."""
 
     contact: float = _weight(
         1.0,
@@ -222,13 +200,9 @@ class Weights:
             raise ValidationError("contact", "contact and free_motion weights cannot both be 0")
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Requirements:
-    """Hard limits on the transparency of the tuned coupling (None: no limit).
-
-    %(parameters)s
-    """
+    """Hard limits on the transparency of the tuned coupling (None: no limit)."""
 
     contact_stiffness_ratio: float | None = quantity(
         None,
@@ -246,9 +220,6 @@ class Requirements:
         gt=0,
         nullable=True,
     )
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     @property
     def any(self) -> bool:
@@ -270,13 +241,9 @@ def coerce_plant(value: Any) -> Plant:
 KC = Spec("float", "N/m", "Cantilever stiffness kc (the paper's range: 0.01 to 50)", gt=0)
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Gains(Section):
-    """Gains of the Force-Position PI coupling (given to analyze, plots and simulate).
-
-    %(parameters)s
-    """
+    """Gains of the Force-Position PI coupling (given to analyze, plots and simulate)."""
 
     kfp: float = quantity(None, unit="N/m", help="Integral (stiffness) gain Kfp", gt=0)
     bfp: float = quantity(None, unit="N·s/m", help="Proportional (damping) gain Bfp", gt=0)
@@ -434,13 +401,9 @@ def check_kc(kc: Any) -> float:
 MAX_SWEEP = 10_000
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class KcRange:
-    """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``.
-
-    %(parameters)s
-    """
+    """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``."""
 
     min: float = quantity(None, unit="N/m", help="Smallest kc", gt=0)
     max: float = quantity(None, unit="N/m", help="Largest kc", gt=0)

@@ -104,8 +104,8 @@ def takes(request: RequestDef) -> Callable[[F], F]:
     other than ``kc`` as a keyword with its spec's default, then its own keywords. A call is
     bound to that signature (an unknown keyword or a missing ``kc`` is a ``TypeError``, as it
     would be for a spelled-out one) and ``options`` receives every field, defaults filled in,
-    so no signature restates an option or its default. The docstring's ``%(name)s`` lines are
-    filled (``models._doc.fill``).
+    so no signature restates an option or its default. The docstring's fragment placeholders
+    are filled (``models._doc.fill``).
     """
 
     def decorate(fn: F) -> F:

@@ -80,3 +80,24 @@ def test_a_parameters_placeholder_is_the_section_with_its_blocks() -> None:
         "            Force and motion scaling factors (dimensionless).",
     ]
     assert lines[6:8] == ["        keq : float", "            Environment stiffness (N/m)."]
+
+
+def test_an_option_class_is_frozen_documented_and_validated() -> None:
+    import dataclasses
+
+    from bilatune.models._doc import option
+    from bilatune.models._validate import ValidationError, quantity
+
+    @option
+    class Probe:
+        """A probe."""
+
+        length: float = quantity(1.0, unit="m", help="Length of the probe", gt=0)
+
+    assert Probe.__doc__ is not None
+    assert "length : float\n        Length of the probe (m)." in Probe.__doc__
+    assert "Raises\n    ------\n    ValidationError" in Probe.__doc__
+    with pytest.raises(ValidationError, match="length: must be > 0"):
+        Probe(length=-1.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Probe().length = 2.0  # type: ignore[misc]
