@@ -118,10 +118,16 @@ def takes(request: RequestDef) -> Callable[[F], F]:
         names = frozenset(signature.parameters) - {head.name}
         defaults = {p.name: p.default for p in fields}
 
+        first = head.name
+
         @functools.wraps(fn)
         def call(*args: Any, **kwargs: Any) -> Any:
-            if len(args) == 1 and kwargs.keys() <= names:  # the usual call: kc and keywords
+            # The usual calls, kc and keywords, without binding (it costs more than a memo hit).
+            if len(args) == 1 and kwargs.keys() <= names:
                 return fn(args[0], **{**defaults, **kwargs})
+            if not args and first in kwargs and kwargs.keys() - {first} <= names:
+                kw = dict(kwargs)
+                return fn(kw.pop(first), **{**defaults, **kw})
             try:
                 bound = signature.bind(*args, **kwargs)
             except TypeError as e:
