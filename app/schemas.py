@@ -80,6 +80,7 @@ MAX_SIMULATE_SAMPLES = 50_000
 #: The service's bounds, tighter than the library's (which accepts any positive value):
 #: physically plausible ranges that keep one request's work bounded. Keyed by the option
 #: class's name and field; top-level fields by the request's name, "" for every request.
+# Not factored: a table, one row a field (rows alike in shape only).
 SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("", "kc"): {"ge": 1e-4, "le": 1000},
     ("", "margin"): {"ge": 0.01, "lt": 1},

@@ -366,7 +366,7 @@ def llewellyn(
     return c1, gn_ * c2n, gn_ * c3n
 
 
-# Not factored: normalized twin of first_failure; both signatures are public.
+# Not factored: the certificates' public signature (gains, plant, band), spelled out in each.
 def first_failure_normalized(
     kfp: float,
     bfp: float,

@@ -526,7 +526,6 @@ def _port2_pair(
     return hand, cut, complex(out[np.argmax(np.abs(out))])
 
 
-# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def destabilizing_pair(
     controller: FPController,
     kc: float,
