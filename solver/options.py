@@ -384,11 +384,10 @@ class TuneOptions:
         return equivalent_stiffness(k, None if self.contact is None else self.contact.stiffness())
 
 
-#: The defaults of the engine's keyword arguments (``tune``, ``analyze``, ``simulate``, ...),
-#: read from the option specs above so that a signature never restates a number.
+#: The default scheme and margin, read from the option specs above (the engine functions'
+#: signatures take every default from the specs: ``requests.takes``).
 SCHEME: str = specs(TuneOptions)["scheme"].default
 MARGIN: float = specs(TuneOptions)["margin"].default
-OPERATOR_DAMPING: float = specs(TuneOptions)["operator_damping"].default
 
 
 def check_kc(kc: Any) -> float:
