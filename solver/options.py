@@ -20,7 +20,7 @@ from ..models import (
     hertz_stiffness,
     scale_factors,
 )
-from ..models._doc import documented
+from ..models._doc import option
 from ..models._validate import (
     Spec,
     ValidationError,
@@ -62,13 +62,9 @@ MAX_BAND_POINTS = 5000
 T = TypeVar("T")
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class ContactSpec:
-    """Hertz tip-sample contact in series with the cantilever.
-
-    %(parameters)s
-    """
+    """Hertz tip-sample contact in series with the cantilever."""
 
     force: float = quantity(
         10e-9, unit="N", help="Normal load on the contact Fe", gt=0, flag="--contact-force"
@@ -78,9 +74,6 @@ class ContactSpec:
     tip_poisson: float = same_as(Contact, "tip_poisson")
     sample_young: float = same_as(Contact, "sample_young")
     sample_poisson: float = same_as(Contact, "sample_poisson")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     def contact(self) -> Contact:
         """The material description as a ``models.Contact``."""
@@ -93,36 +86,25 @@ class ContactSpec:
         return hertz_stiffness(self.force, self.contact())
 
 
-# Not factored: option classes alike in shape only; each states its fields' specs.
-@documented
-@dataclass(frozen=True)
+def _factor(help: str) -> Any:
+    """A scaling factor (dimensionless, > 0); null: derived from the operator's needs."""
+    return quantity(None, unit="", help=help, gt=0, nullable=True)
+
+
+@option
 class Scaling:
-    """Force and motion scaling, given or derived from the operator's needs.
+    """Force and motion scaling, given or derived from the operator's needs."""
 
-    %(parameters)s
-    """
-
-    af: float | None = quantity(
-        None,
-        unit="",
-        help="Force amplification Af; when not given (null): felt_force/(kc·deflection)",
-        gt=0,
-        nullable=True,
+    af: float | None = _factor(
+        "Force amplification Af; when not given (null): felt_force/(kc·deflection)"
     )
-    ad: float | None = quantity(
-        None,
-        unit="",
-        help="Motion reduction Ad; when not given (null): master_range/slave_range",
-        gt=0,
-        nullable=True,
+    ad: float | None = _factor(
+        "Motion reduction Ad; when not given (null): master_range/slave_range"
     )
     felt_force: float = same_as(OperatorNeeds, "felt_force")
     deflection: float = same_as(OperatorNeeds, "deflection")
     master_range: float = same_as(OperatorNeeds, "master_range")
     slave_range: float = same_as(OperatorNeeds, "slave_range")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     def resolve(self, kc: float) -> tuple[float, float]:
         """Return (af, ad) for the cantilever stiffness ``kc`` (N/m)."""
@@ -144,13 +126,9 @@ class Scaling:
         return af, ad
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Band:
-    """Frequency band on which Llewellyn's conditions must hold.
-
-    %(parameters)s
-    """
+    """Frequency band on which Llewellyn's conditions must hold."""
 
     w_min: float = quantity(
         0.01,
@@ -195,39 +173,25 @@ class Band:
 MIN_WEIGHT = 1e-9
 
 
-@documented
-@dataclass(frozen=True)
+def _weight(default: float, help: str, flag: str) -> Any:
+    """A weight of the objective: dimensionless, >= 0, 0 (off) or at least ``MIN_WEIGHT``."""
+    return quantity(default, unit="", help=help, ge=0, flag=flag, off_below=MIN_WEIGHT)
+
+
+@option
 class Weights:
-    """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0).
+    """Weights of the FP objective J = w_c·e_c + w_n·e_n + w_b·e_b (dimensionless, >= 0)."""
 
-    %(parameters)s
-    """
-
-    contact: float = quantity(
+    contact: float = _weight(
         1.0,
-        unit="",
-        help="Weight of the contact error e_c = s/Kfp; 0 only with "
+        "Weight of the contact error e_c = s/Kfp; 0 only with "
         "requirements.contact_stiffness_ratio set",
-        ge=0,
-        flag="--weight-contact",
-        off_below=MIN_WEIGHT,
+        "--weight-contact",
     )
-    free_motion: float = quantity(
-        1.0,
-        unit="",
-        help="Weight of the free-motion error e_n = Af/(Ad·Gn·Bv)",
-        ge=0,
-        flag="--weight-free-motion",
-        off_below=MIN_WEIGHT,
+    free_motion: float = _weight(
+        1.0, "Weight of the free-motion error e_n = Af/(Ad·Gn·Bv)", "--weight-free-motion"
     )
-    damping: float = quantity(
-        0.0,
-        unit="",
-        help="Weight of the damping error e_b = Bfp/Bv",
-        ge=0,
-        flag="--weight-damping",
-        off_below=MIN_WEIGHT,
-    )
+    damping: float = _weight(0.0, "Weight of the damping error e_b = Bfp/Bv", "--weight-damping")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -236,13 +200,9 @@ class Weights:
             raise ValidationError("contact", "contact and free_motion weights cannot both be 0")
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Requirements:
-    """Hard limits on the transparency of the tuned coupling (None: no limit).
-
-    %(parameters)s
-    """
+    """Hard limits on the transparency of the tuned coupling (None: no limit)."""
 
     contact_stiffness_ratio: float | None = quantity(
         None,
@@ -260,9 +220,6 @@ class Requirements:
         gt=0,
         nullable=True,
     )
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     @property
     def any(self) -> bool:
@@ -284,13 +241,9 @@ def coerce_plant(value: Any) -> Plant:
 KC = Spec("float", "N/m", "Cantilever stiffness kc (the paper's range: 0.01 to 50)", gt=0)
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class Gains(Section):
-    """Gains of the Force-Position PI coupling (given to analyze, plots and simulate).
-
-    %(parameters)s
-    """
+    """Gains of the Force-Position PI coupling (given to analyze, plots and simulate)."""
 
     kfp: float = quantity(None, unit="N/m", help="Integral (stiffness) gain Kfp", gt=0)
     bfp: float = quantity(None, unit="N·s/m", help="Proportional (damping) gain Bfp", gt=0)
@@ -419,10 +372,9 @@ class TuneOptions:
 
     @classmethod
     def pick(cls, arguments: Mapping[str, Any]) -> TuneOptions:
-        """``build`` from the options among ``arguments`` (an engine function's ``locals()``
-        on entry: its own arguments, such as ``gains`` or ``points``, are left aside), so that
-        each function's signature is spelled out once and the options are forwarded by the
-        one list of fields."""
+        """``build`` from the options among ``arguments`` (an engine function's keywords, as
+        ``requests.takes`` passes them: its other fields, such as ``gains`` or ``points``,
+        are left aside), so the options are forwarded by the one list of fields."""
         known = specs(cls)
         return cls.build(**{k: v for k, v in arguments.items() if k in known})
 
@@ -432,11 +384,10 @@ class TuneOptions:
         return equivalent_stiffness(k, None if self.contact is None else self.contact.stiffness())
 
 
-#: The defaults of the engine's keyword arguments (``tune``, ``analyze``, ``simulate``, ...),
-#: read from the option specs above so that a signature never restates a number.
+#: The default scheme and margin, read from the option specs above (the engine functions'
+#: signatures take every default from the specs: ``requests.takes``).
 SCHEME: str = specs(TuneOptions)["scheme"].default
 MARGIN: float = specs(TuneOptions)["margin"].default
-OPERATOR_DAMPING: float = specs(TuneOptions)["operator_damping"].default
 
 
 def check_kc(kc: Any) -> float:
@@ -449,13 +400,9 @@ def check_kc(kc: Any) -> float:
 MAX_SWEEP = 10_000
 
 
-@documented
-@dataclass(frozen=True)
+@option
 class KcRange:
-    """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``.
-
-    %(parameters)s
-    """
+    """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``."""
 
     min: float = quantity(None, unit="N/m", help="Smallest kc", gt=0)
     max: float = quantity(None, unit="N/m", help="Largest kc", gt=0)
