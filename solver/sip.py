@@ -162,7 +162,7 @@ def normalized_conditions(
         w12 = w12 / (den * den)
     a11, a22, a12 = np.abs(p11), np.abs(r22), np.abs(w12)
     c3 = 2.0 * p11.real * r22.real - a12 - w12.real
-    out = np.empty((3, w.shape[0]))
+    out = np.empty((3, *c3.shape))
     out[0] = p11.real / a11
     out[1] = r22.real / a22
     out[2] = c3 / (2.0 * a11 * a22 + 2.0 * a12) * ((1.0 + u) / u)
@@ -367,17 +367,25 @@ def _solve_sip(
 
         def cons_jac(yy: FloatArray, pts: _Points = pts) -> FloatArray:
             k, bf, gg = np.exp(yy)
-            cols = []
+            # The 6 perturbed gains (+e0, −e0, +e1, …), each exp'd alone as before, through one
+            # call: the conditions are elementwise in the points, so a leading axis of 6 gives
+            # the same numbers as 6 calls.
+            steps = []
             for i in range(3):
                 e = np.zeros(3)
                 e[i] = _FD
-                kp, bp, gp = np.exp(yy + e)
-                km, bm, gm = np.exp(yy - e)
-                cp = normalized_conditions(kp, bp, gp, *pts, pb.delay, pb.damping)
-                cm = normalized_conditions(km, bm, gm, *pts, pb.delay, pb.damping)
+                steps += [np.exp(yy + e), np.exp(yy - e)]
+            gains = np.array(steps)[:, :, None]  # (6, 3, 1)
+            c6 = normalized_conditions(
+                gains[:, 0], gains[:, 1], gains[:, 2], *pts, pb.delay, pb.damping
+            )
+            cols = []
+            for i in range(3):
+                (kp, bp, gp), (km, bm, gm) = steps[2 * i], steps[2 * i + 1]
                 pp = _poles(pb, kp, bp, gp, pole_plants)
                 pm = _poles(pb, km, bm, gm, pole_plants)
-                cols.append(np.concatenate(((cp - cm).ravel(), pp - pm)) / (2.0 * _FD))
+                dc = c6[:, 2 * i] - c6[:, 2 * i + 1]
+                cols.append(np.concatenate((dc.ravel(), pp - pm)) / (2.0 * _FD))
             return np.vstack((_algebraic_jac(pb, k, bf, gg), np.column_stack(cols)))
 
         def fun(yy: FloatArray) -> float:
