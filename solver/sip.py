@@ -93,9 +93,9 @@ def one_blas_thread() -> Iterator[None]:
 
 # Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def normalized_conditions(
-    kfp: float,
-    bfp: float,
-    g: float,
+    kfp: float | FloatArray,
+    bfp: float | FloatArray,
+    g: float | FloatArray,
     mv: FloatArray,
     bv: FloatArray,
     te: FloatArray,
@@ -118,8 +118,9 @@ def normalized_conditions(
 
     Parameters
     ----------
-    kfp, bfp, g : float
-        Gains: N/m, N·s/m, m/(N·s) (g = Gn·Ad/Af).
+    kfp, bfp, g : float or numpy.ndarray
+        Gains: N/m, N·s/m, m/(N·s) (g = Gn·Ad/Af); or arrays of shape (m, 1), m gain triples
+        at once (elementwise: the same numbers as m calls).
     mv, bv, te : numpy.ndarray
         The plant at each point: kg, N·s/m, s.
     w : numpy.ndarray
@@ -132,7 +133,7 @@ def normalized_conditions(
     Returns
     -------
     numpy.ndarray
-        Shape (3, n), dimensionless.
+        Shape (3, n), or (3, m, n) for m gain triples; dimensionless.
     """
     wte = w * te
     half = 0.5 * wte

@@ -64,6 +64,26 @@ def test_normalized_conditions_are_the_two_port_of_models(seed: int) -> None:
         assert np.array_equal(np.sign(mine[i][decided]), np.sign(c[i][decided]))
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_normalized_conditions_of_stacked_gains_are_bit_equal_to_one_call_each(
+    seed: int,
+) -> None:
+    # The SIP's constraint Jacobian stacks its 6 perturbed gain triples in one call: the
+    # numbers must be those of 6 calls, bit for bit (else the tuned gains move).
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    mv, bv = 10 ** rng.uniform(-4, -2, n), 10 ** rng.uniform(-3, -1, n)
+    te = 10 ** rng.uniform(-3.5, -2.5, n)
+    w = rng.uniform(0.01, 0.99, n) * np.pi / te
+    d, b = int(rng.integers(0, 4)), float(rng.choice([0.0, 0.5, 2.0]))
+    gains = np.exp(np.log([1e2, 0.3, 0.05]) + rng.uniform(-3, 3, (6, 3)))
+    one = [sip.normalized_conditions(*row, mv, bv, te, w, d, b) for row in gains]
+    stacked = sip.normalized_conditions(*gains.T[:, :, None], mv, bv, te, w, d, b)
+    assert stacked.shape == (3, 6, n)
+    for i, c in enumerate(one):
+        assert np.array_equal(stacked[:, i].view(np.uint64), c.view(np.uint64))
+
+
 def _limits(p: models.Plant, kfp: float, bfp: float) -> tuple[float, ...]:
     """(Gn_lim·Ad/Af, −Bfp_min, Kfp_max, Bfp_max): each larger is looser."""
     return (
