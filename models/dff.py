@@ -252,14 +252,17 @@ def dff_poles_sampled(
     # δ, 1, e1 and e2 crowd near z = 1 when Te ≪ Mv/Bv or τ: there the coefficients in z lose
     # their digits (moduli off by 2.5e-6 against mpmath) and those in x = z − 1 keep them. The
     # delay's roots crowd near z = 0, where x's (1 + x)^delay loses them instead. Each root is
-    # taken from the form that keeps it; if the two forms disagree on how many lie near z = 1,
-    # the form in z alone.
+    # taken from the form that keeps it, in the order np.roots gives in z; if the two forms
+    # disagree on how many lie near z = 1, the form in z alone.
     den, num = _shifted_parts(p, d)
     x = np.roots(npoly.polyadd(den, g * num)[::-1])
-    near = x[np.abs(x) <= 0.5]
-    far = z[np.abs(z - 1.0) > 0.5]
-    if near.size + far.size == z.size:
-        z = np.concatenate((far, 1.0 + near))
+    near = list(1.0 + x[np.abs(x) <= 0.5])
+    at = np.flatnonzero(np.abs(z - 1.0) <= 0.5)
+    if at.size == len(near):
+        z = z.copy()
+        for i in at:  # each by its nearest: the two forms differ by far less than the roots
+            j = int(np.argmin(np.abs(np.asarray(near) - z[i])))
+            z[i] = near.pop(j)
     return np.asarray(z, dtype=np.complex128)
 
 

@@ -3,6 +3,12 @@
 ``DIGESTS`` were generated from main before these fields existed (commit f3c39bc), by this
 module's ``digest`` run against that tree; the digest is SHA-256 of the canonical JSON of the
 answer (``solver`` statistics aside: timings), so any changed bit of any float shows.
+
+The three DFF digests (analyze_dff, tune_auto, tune_dff) were generated again at the commit
+that computes the sampled loop's poles near z = 1 in x = z − 1: their ``poles_z`` and
+``max_pole_modulus`` moved by 1–2 ulps to the 60-digit reference's values
+(tests/models/test_dff_sampled.py), every other field of those answers compared equal to
+f3c39bc's first.
 """
 
 from __future__ import annotations
@@ -65,16 +71,16 @@ def digest(name: str) -> str:
 
 
 DIGESTS: dict[str, str] = {
-    "analyze_dff": "bc154a25a6c23db476ef1e0f1e7cd30aecec1d8ab8d42c0c4cae203eb1d054ca",
+    "analyze_dff": "0f077eeec7b8ae34331af7b4b4cf4bff80cb3a0fe041d541399572bedda840a9",
     "analyze_paper": "889f07a44817068dad64bec97063684c2ac4504531c36ee294bf40013b5cbf82",
     "sweep": "613b8d9d1d285247b9a6dd27d270d98ce9f35c3bf577989696ff060c9e1c5915",
     "sweep_band": "a98f839a8bc2e2ceba1d3a967eb890a1022b0cb0982e5dd16fddfcfb3b2e3bbb",
     "tune_0.05": "6ee4940e1312d440dddb696aae860692a521b70f31e7b521f69803108d0d7020",
     "tune_2.4": "e488f7f9519824ee750a3e365b8fdf429329f22fcde5fde291ed1d7ab29b5adb",
     "tune_48": "c58730265c1d3690a7ddd29e0805ae949b37f4a461e2a53c3b9c00b3c80d5b4c",
-    "tune_auto": "cf5ce12ec9399e9c94162b37d7e47b4340f8d5c4d895845bbf22598d196da036",
+    "tune_auto": "d01ba44b2a4e1eab2e5e2adfa5d6f3d18e4973914c4ec93ac03ecff99f351879",
     "tune_band_20": "faa8459f62721c420b8358dda34d99c03bfebd6949b38b96afaeee1a2d7bab73",
-    "tune_dff": "e183d96fdd6f117beb11fa26e840bd6912397f53585b29110f1f95893f30e4bb",
+    "tune_dff": "e14feb31b729a4d53ac771ff71c685f2ba2c8d34ae36c21e789547cd8526bc64",
     "tune_infeasible": "976b1e4dd73ed87b7da767111afa0e8da7f2d457fe5f20e854f9e2e7c2a9838b",
     "tune_paper_scaling": "06cd29d068cb5b456c500747246b682a6efedc1a2b11e9cc342ceb905d9dff8f",
     "tune_plant": "84910e64092c49a4e72333dfa59c0652427deabf6868402e2a740b3449e47ea4",
