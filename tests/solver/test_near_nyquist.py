@@ -11,10 +11,23 @@ from __future__ import annotations
 import pytest
 
 from bilatune import models, solver
+from bilatune.solver import TuneResult
 from tests.solver.reference import certified_by_models
 
 BAND = {"w_min": 0.01, "w_max": 600.0}
 SCALING = {"af": 6e6}
+
+
+def _check_certified_and_better_than_witness(r: TuneResult, w_max: float) -> None:
+    """Gains certified by the complex formulas on 0.01..w_max, within 0.9·Gn_lim, and at
+    least as good as the witness gains of ``test_the_band_has_certified_gains``."""
+    g, sc = r.gains, r.scaling
+    assert g is not None and r.limits is not None and r.limits.gn_lim is not None
+    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, w_max)
+    assert g.gn <= 0.9 * r.limits.gn_lim
+    s = sc.af * r.keq / sc.ad
+    witness = s / 100.0 + 1.0 / (1e-6 * models.Plant().bv)
+    assert r.transparency is not None and r.transparency.objective < witness
 
 
 def test_the_band_has_certified_gains() -> None:
@@ -32,14 +45,7 @@ def test_a_tune_on_the_band_finds_certified_gains(kc: float) -> None:
     r = solver.tune(kc, scaling=SCALING, band=BAND)
     assert r.status == "optimal", r.diagnosis
     assert r.stability is not None and r.stability.certified
-    assert r.gains is not None and r.limits is not None and r.limits.gn_lim is not None
-    g, sc = r.gains, r.scaling
-    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, 600.0)
-    assert g.gn <= 0.9 * r.limits.gn_lim
-    # At least as good as the witness gains of the test above.
-    s = sc.af * r.keq / sc.ad
-    witness = s / 100.0 + 1.0 / (1e-6 * models.Plant().bv)
-    assert r.transparency is not None and r.transparency.objective < witness
+    _check_certified_and_better_than_witness(r, 600.0)
 
 
 def test_every_sweep_item_on_the_band_is_its_single_tune() -> None:
@@ -83,13 +89,7 @@ def test_the_band_up_to_450_is_tuned(kc: float) -> None:
     assert r.status == "optimal", r.diagnosis
     assert r.solver.nlp == "newton" and "bfp_max" in r.active and "llewellyn" in r.active
     assert r.stability is not None and r.stability.certified and r.stability.method == "exact"
-    g, sc = r.gains, r.scaling
-    assert g is not None and r.limits is not None and r.limits.gn_lim is not None
-    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, 450.0)
-    assert g.gn <= 0.9 * r.limits.gn_lim
-    s = sc.af * r.keq / sc.ad
-    witness = s / 100.0 + 1.0 / (1e-6 * models.Plant().bv)
-    assert r.transparency is not None and r.transparency.objective < witness
+    _check_certified_and_better_than_witness(r, 450.0)
 
 
 def test_gains_with_a_loop_pole_next_to_the_band_are_not_certified() -> None:
