@@ -4,18 +4,9 @@ Bolopion, Cagneau, Haliyo, Régnier, "Analysis of stability and transparency for
 feedback in bilateral coupling", J. Micro-Nano Mech. 4:145-158 (2009). No solver, no HTTP.
 """
 
+from . import dff
 from ._validate import ValidationError
-from .dff import (
-    SAMPLED_LOOP,
-    dff_characteristic,
-    dff_characteristic_sampled,
-    dff_gamma,
-    dff_gamma_sampled,
-    dff_poles,
-    dff_poles_sampled,
-    dff_r_max,
-    dff_r_max_sampled,
-)
+from .dff import *  # noqa: F403  (its public names are dff.__all__, listed once there)
 from .environment import PAPER_CONTACT, Contact, equivalent_stiffness, hertz_stiffness
 from .fp import (
     FPBounds,
@@ -63,12 +54,11 @@ from .transparency import (
 )
 from .uncertainty import Uncertainty
 
-# Not factored: the package's explicit re-exports (mypy and the docs read this list).
+# The package's explicit re-exports (mypy and the docs read this list); dff's are its own.
 __all__ = [
     "MAX_DELAY",
     "PAPER_CONTACT",
     "PAPER_PLANT",
-    "SAMPLED_LOOP",
     "TRANSMISSION_DELAY",
     "Contact",
     "FPBounds",
@@ -85,14 +75,6 @@ __all__ = [
     "approx_fp",
     "bfp_max",
     "bfp_min",
-    "dff_characteristic",
-    "dff_characteristic_sampled",
-    "dff_gamma",
-    "dff_gamma_sampled",
-    "dff_poles",
-    "dff_poles_sampled",
-    "dff_r_max",
-    "dff_r_max_sampled",
     "equivalent_stiffness",
     "first_failure",
     "first_failure_normalized",
@@ -119,3 +101,4 @@ __all__ = [
     "zop_dff",
     "zop_fp",
 ]
+__all__ += dff.__all__
