@@ -42,10 +42,11 @@ damper of the operator damping, or none).
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -333,16 +334,29 @@ def _assemble(
     return a
 
 
-# Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
-def loop_poles(
-    controller: FPController | DFFController,
-    kc: float,
-    plant: Plant,
-    hand: Termination | None = None,
-    sample: Termination | None = None,
-) -> NDArray[np.complex128]:
-    """The poles of ``loop_matrix`` (its eigenvalues), largest modulus first."""
-    z = np.linalg.eigvals(loop_matrix(controller, kc, plant, hand, sample))
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _arguments_of(of: Callable[_P, object]) -> Callable[[Callable[..., _R]], Callable[_P, _R]]:
+    """Give a function that passes its arguments on to ``of`` the signature of ``of``.
+
+    Its own return annotation is kept; mypy, ``help()`` and ``inspect.signature`` see ``of``'s
+    parameters.
+    """
+
+    def decorate(f: Callable[..., _R]) -> Callable[_P, _R]:
+        own = inspect.signature(f).return_annotation
+        f.__signature__ = inspect.signature(of).replace(return_annotation=own)  # type: ignore[attr-defined]
+        return f
+
+    return decorate
+
+
+@_arguments_of(loop_matrix)
+def loop_poles(*args: Any, **kwargs: Any) -> NDArray[np.complex128]:
+    """The poles of ``loop_matrix`` (its eigenvalues, same arguments), largest modulus first."""
+    z = np.linalg.eigvals(loop_matrix(*args, **kwargs))
     return np.asarray(z[np.argsort(-np.abs(z))], dtype=np.complex128)
 
 
