@@ -51,16 +51,9 @@ _LAZY: dict[str, str] = {
     "SimulateResult": "bilatune.solver",
 }
 
-# Not factored: the package's lazy re-exports; importing app.client here would defeat them.
+# The package's lazy re-exports (the client's are added from _LAZY below).
 __all__ = [
-    "AsyncClient",
-    "AuthenticationError",
-    "BusyError",
-    "Client",
-    "JobError",
     "ParetoResult",
-    "RemoteValidationError",
-    "ServiceError",
     "SimulateResult",
     "SimulationResult",
     "TuneResult",
@@ -69,7 +62,6 @@ __all__ = [
     "analyze",
     "app",
     "clear_cache",
-    "connect",
     "defaults",
     "identify",
     "iter_sweep",
@@ -83,19 +75,12 @@ __all__ = [
     "tune",
     "warmup",
 ]
+#: The service client's names, lazy like the others (``app.client`` imports httpx).
+__all__ += [name for name, module in _LAZY.items() if module == "bilatune.app.client"]
 
 if TYPE_CHECKING:  # what the lazy names resolve to, for type checkers and editors
     from . import app, identify, models, sim, solver
-    from .app.client import (
-        AsyncClient,
-        AuthenticationError,
-        BusyError,
-        Client,
-        JobError,
-        RemoteValidationError,
-        ServiceError,
-        connect,
-    )
+    from .app.client import *  # noqa: F403  (the client's names are its __all__)
     from .models._validate import ValidationError
     from .sim.result import SimulationResult
     from .solver.analyze import analyze
