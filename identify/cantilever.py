@@ -464,6 +464,7 @@ def cantilever(
     ValidationError
         A bad record or PSD: the column and the reason.
     """
+    # Not factored: the spelled-out options passed on by name (help() and mypy read them).
     result, _ = fit_cantilever(
         t,
         deflection,

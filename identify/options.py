@@ -106,6 +106,7 @@ class CantileverOptions(_Options):
     fluid_viscosity: float = quantity(
         1.83e-5, unit="Pa·s", help="Dynamic viscosity of the fluid (air at 295 K)", gt=0
     )
+    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     f_min: float | None = _nullable(
         5e4,
         unit="Hz",

@@ -160,7 +160,7 @@ class StageEstimates(Result):
     gain: Estimate = out(
         "group", group=Estimate, help="Static gain K (dimensionless; the model has K = 1)"
     )
-    # Declared like the engine's result groups (alike in shape only: its own help).
+    # Not factored: declared like the engine's result groups (alike in shape only: its own help).
     delay: Estimate = out(
         "group",
         group=Estimate,
@@ -185,8 +185,8 @@ class CantileverEstimates(Result):
     background: Estimate = out("group", group=Estimate, help="White background of the PSD (m²/Hz)")
 
 
-# MasterResult and StageResult: alike in shape only (the same contract's keys, each with
-# its own types and help, which the schema shows).
+# Not factored: MasterResult and StageResult are alike in shape only (the same contract's
+# keys, each with its own types and help, which the schema shows).
 @dataclass(frozen=True)
 class MasterResult(Result):
     """The haptic master identified from a record."""
