@@ -248,14 +248,13 @@ def dff_poles_sampled(
     p = resolve_plant(plant)
     d = _check_delay(delay)
     g = check_positive("af", af) / check_positive("ad", ad) * check_positive("keq", keq)
-    z = np.roots(dff_characteristic_sampled(af, ad, keq, p, d))
+    z = _closed_loop_roots(_sampled_parts(p, d), g)
     # δ, 1, e1 and e2 crowd near z = 1 when Te ≪ Mv/Bv or τ: there the coefficients in z lose
     # their digits (moduli off by 2.5e-6 against mpmath) and those in x = z − 1 keep them. The
     # delay's roots crowd near z = 0, where x's (1 + x)^delay loses them instead. Each root is
     # taken from the form that keeps it, in the order np.roots gives in z; if the two forms
     # disagree on how many lie near z = 1, the form in z alone.
-    den, num = _shifted_parts(p, d)
-    x = np.roots(npoly.polyadd(den, g * num)[::-1])
+    x = _closed_loop_roots(_shifted_parts(p, d), g)
     near = list(1.0 + x[np.abs(x) <= 0.5])
     at = np.flatnonzero(np.abs(z - 1.0) <= 0.5)
     if at.size == len(near):
@@ -264,6 +263,14 @@ def dff_poles_sampled(
             j = int(np.argmin(np.abs(np.asarray(near) - z[i])))
             z[i] = near.pop(j)
     return np.asarray(z, dtype=np.complex128)
+
+
+def _closed_loop_roots(
+    parts: tuple[NDArray[np.float64], NDArray[np.float64]], g: float
+) -> NDArray[np.complex128]:
+    """The roots of D + g·M (both in ascending powers), as ``dff_characteristic_sampled``."""
+    den, num = parts
+    return np.asarray(np.roots(npoly.polyadd(den, g * num)[::-1]), dtype=np.complex128)
 
 
 def _shifted_parts(plant: Plant, delay: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

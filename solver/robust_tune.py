@@ -495,7 +495,17 @@ def _empty(pb: SipProblem) -> bool:
     Free-motion damping d needs g ≥ 1/(d − Bv), none if d ≤ Bv; the contact ratio r needs
     Kfp ≥ s·r/(1 − r), none beyond Kfp_max (the worst corner's with a box).
     """
-    return not (math.isfinite(pb.g_lo) and pb.g_lo < pb.g_hi and pb.k_lo < pb.bounds.kfp_max)
+    return _no_g(pb) or _no_kfp(pb)
+
+
+def _no_g(pb: SipProblem) -> bool:
+    """The free-motion damping requirement leaves no g below the engine's ceiling."""
+    return not (math.isfinite(pb.g_lo) and pb.g_lo < pb.g_hi)
+
+
+def _no_kfp(pb: SipProblem) -> bool:
+    """The contact ratio requirement leaves no Kfp below Kfp_max."""
+    return pb.k_lo >= pb.bounds.kfp_max
 
 
 def _requirements_diagnosis(gc: GeneralCase, s: float) -> dict[str, Any]:
@@ -507,7 +517,7 @@ def _requirements_diagnosis(gc: GeneralCase, s: float) -> dict[str, Any]:
     conflicts: list[str] = []
     best: dict[str, Any] = {}
     relax: list[str] = []
-    if not (math.isfinite(pb.g_lo) and pb.g_lo < pb.g_hi):
+    if _no_g(pb):
         d = req.free_motion_damping
         # The felt viscosity 1/g + Bv, at the engine's largest g.
         bound = ctx.plant.bv + 1.0 / G_CEIL
@@ -517,7 +527,7 @@ def _requirements_diagnosis(gc: GeneralCase, s: float) -> dict[str, Any]:
             f"raise free_motion_damping above {bound:.6g} N*s/m (the felt viscosity "
             f"1/g + Bv exceeds the plant's Bv = {ctx.plant.bv:g} N*s/m for every g)"
         )
-    if pb.k_lo >= bounds.kfp_max:
+    if _no_kfp(pb):
         r = req.contact_stiffness_ratio
         # 1/(1 + s/Kfp) at Kfp = Kfp_max: the stiffest contact the bounds allow.
         bound = bounds.kfp_max / (bounds.kfp_max + s)
