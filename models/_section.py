@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, ClassVar, TypeVar
 
 from ._json import json_ready
@@ -87,27 +87,15 @@ class Section(Mapping[str, Any]):
         Raises
         ------
         TypeError
-            For a name that is not a field of the class.
+            For a name that is not a field of the class, or a field without a default left out.
         """
-        obj = object.__new__(cls)
-        # Filled in field order, as __init__ does: the instances then share their keys (a
-        # dict built apart and assigned would take twice the memory of each).
-        d = obj.__dict__
-        given = 0
-        for name, default, factory in _defaults(cls):
-            if name in values:
-                d[name] = values[name]
-                given += 1
-            elif factory is not None:
-                d[name] = factory()
-            elif default is not dataclasses.MISSING:
-                d[name] = default
-            else:
-                raise TypeError(f"{cls.__name__}: missing field {name!r}")
-        if given != len(values):
-            unknown = sorted(set(values) - set(_field_names(cls)))
-            raise TypeError(f"{cls.__name__}: unknown field {unknown[0]!r}")
-        return obj
+        return _install(cls)(**values)  # type: ignore[no-any-return]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # Each class its own ``trusted``, replaced at its first call by the constructor
+        # generated for the class (a subclass must not find its parent's in the MRO).
+        cls.trusted = classmethod(_first_trusted)  # type: ignore[assignment]
 
     # -- mapping access (read-only) ------------------------------------------------------------
     @classmethod
@@ -175,17 +163,76 @@ def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
 
 
+class _Unset:
+    """A keyword not given to a generated constructor (None is a value)."""
+
+    def __repr__(self) -> str:
+        return "<unset>"
+
+
+_UNSET = _Unset()
+
+
 @functools.cache
-def _defaults(cls: type) -> tuple[tuple[str, Any, Any], ...]:
-    """(name, default, default factory or None) of each field of a class, in order."""
-    return tuple(
-        (
-            f.name,
-            f.default,
-            None if f.default_factory is dataclasses.MISSING else f.default_factory,
-        )
-        for f in dataclasses.fields(cls)
+def _maker(cls: type) -> Callable[..., Any]:
+    """``cls.trusted``'s constructor: code generated for the class that assigns its fields in
+    order into a new instance's ``__dict__``.
+
+    In field order, as ``__init__`` does: the instances then share their keys (a dict built
+    apart and assigned would take twice the memory of each). One generated function instead
+    of a loop over the fields: a sweep builds seven sections per item.
+    """
+    env: dict[str, Any] = {"_new": object.__new__, "_cls": cls, "_UNSET": _UNSET}
+    params, body = [], []
+    for i, f in enumerate(dataclasses.fields(cls)):  # type: ignore[arg-type]
+        # The generated code's own names begin with "_": a field's must not.
+        if f.name.startswith("_") or not f.name.isidentifier():
+            raise TypeError(f"{cls.__name__}: field {f.name!r} cannot be a keyword")
+        if f.default_factory is not dataclasses.MISSING:
+            env[f"_f{i}"] = f.default_factory
+            params.append(f"{f.name}=_UNSET")
+            body.append(f"_d[{f.name!r}] = _f{i}() if {f.name} is _UNSET else {f.name}")
+        elif f.default is not dataclasses.MISSING:
+            env[f"_d{i}"] = f.default
+            params.append(f"{f.name}=_d{i}")
+            body.append(f"_d[{f.name!r}] = {f.name}")
+        else:
+            params.append(f"{f.name}=_UNSET")
+            body.append(f"if {f.name} is _UNSET: _missing({f.name!r})")
+            body.append(f"_d[{f.name!r}] = {f.name}")
+    env["_missing"] = functools.partial(_no_field, cls, "missing")
+    env["_unknown"] = functools.partial(_no_field, cls, "unknown")
+    src = "\n    ".join(
+        [
+            f"def trusted(*, {', '.join(params)}, **_extra):",
+            "if _extra: _unknown(min(_extra))",
+            "_obj = _new(_cls)",
+            "_d = _obj.__dict__",
+            *body,
+            "return _obj",
+        ]
     )
+    exec(src, env)  # noqa: S102 - code from the class's own field names, nothing external
+    fn: Callable[..., Any] = env["trusted"]
+    fn.__qualname__ = f"{cls.__qualname__}.trusted"
+    fn.__doc__ = Section.trusted.__doc__
+    return fn
+
+
+def _first_trusted(cls: type, **values: Any) -> Any:
+    return _install(cls)(**values)
+
+
+def _install(cls: type) -> Callable[..., Any]:
+    """Generate ``cls.trusted`` and put it on the class: later calls go to it directly."""
+    fn = _maker(cls)
+    if cls is not Section:
+        type.__setattr__(cls, "trusted", staticmethod(fn))
+    return fn
+
+
+def _no_field(cls: type, what: str, name: str) -> None:
+    raise TypeError(f"{cls.__name__}: {what} field {name!r}")
 
 
 @functools.cache
