@@ -212,7 +212,7 @@ def _maker(cls: type) -> Callable[..., Any]:
             "return _obj",
         ]
     )
-    exec(src, env)  # noqa: S102 - code from the class's own field names, nothing external
+    exec(src, env)  # code from the class's own field names, nothing external
     fn: Callable[..., Any] = env["trusted"]
     fn.__qualname__ = f"{cls.__qualname__}.trusted"
     fn.__doc__ = Section.trusted.__doc__

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,7 +55,13 @@ def bfp_max(plant: Plant | None = None) -> float:
 def bfp_min(kfp: float, plant: Plant | None = None) -> float:
     """Bfp > Kfp·Te/2 − Bv (N·s/m), Eq. 42; negative means any Bfp > 0 meets it."""
     p = resolve_plant(plant)
-    return check_positive("kfp", kfp) * p.te / 2.0 - p.bv
+    return bfp_min_of(check_positive("kfp", kfp), p.te, p.bv)
+
+
+def bfp_min_of(kfp: Any, te: float, bv: float) -> Any:
+    """``bfp_min`` of checked gains, floats or arrays (the same operations element by element:
+    a batch of results has the bits of single ones)."""
+    return kfp * te / 2.0 - bv
 
 
 def gn_limit_normalized(kfp: float, bfp: float, plant: Plant | None = None) -> float:
@@ -62,7 +69,12 @@ def gn_limit_normalized(kfp: float, bfp: float, plant: Plant | None = None) -> f
     p = resolve_plant(plant)
     k = check_positive("kfp", kfp)
     b = check_positive("bfp", bfp)
-    return 1.0 / (k * p.te / 2.0 + b)
+    return g_limit_of(k, b, p.te)
+
+
+def g_limit_of(kfp: Any, bfp: Any, te: float) -> Any:
+    """``gn_limit_normalized`` of checked gains, floats or arrays (the same operations)."""
+    return 1.0 / (kfp * te / 2.0 + bfp)
 
 
 @fill()
@@ -84,7 +96,12 @@ def gn_limit(af: float, ad: float, kfp: float, bfp: float, plant: Plant | None =
     """
     a = check_positive("af", af)
     d = check_positive("ad", ad)
-    return a / d * gn_limit_normalized(kfp, bfp, plant)
+    return gn_limit_of(a, d, gn_limit_normalized(kfp, bfp, plant))
+
+
+def gn_limit_of(af: Any, ad: Any, g_lim: Any) -> Any:
+    """``gn_limit`` from checked factors and ``g_limit_of``, floats or arrays."""
+    return af / ad * g_lim
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import os
 import time
@@ -15,7 +17,7 @@ from .fp import Context
 from .options import TuneOptions
 from .result import TuneResult
 from .robust_tune import GeneralCase, solve_general_batch
-from .tune import context, fp_result, general_case, general_result, tune_with
+from .tune import context, fp_results, general_case, general_result, tune_with
 
 __all__ = ["iter_sweep", "run_chunk", "sweep"]
 
@@ -44,6 +46,28 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     -------
     list of TuneResult
     """
+    with _collector_paused():
+        return _run_chunk(kcs, opts)
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector while a chunk is solved, then restore it.
+
+    A chunk allocates tens of thousands of small objects (its results), none in a cycle: the
+    collector would scan them and everything else in the process over and over, for nothing.
+    The pause ends with the chunk; a collector already paused by the caller stays so.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def _run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     ctx = context(opts)
     out: list[TuneResult | None] = [None] * len(kcs)
     cases: dict[int, Case] = {}
@@ -79,7 +103,7 @@ def _fp_batch(cases: dict[int, Case], ctx: Context, out: list[TuneResult | None]
         cases,
         out,
         lambda ss: solve_batch(ctx, ss),
-        lambda case, sol, t0: fp_result(case, ctx, sol, t0),
+        lambda cs, sols, share: fp_results(cs, ctx, sols, share),
     )
 
 
@@ -90,7 +114,10 @@ def _general_batch(cases: dict[int, Case], gc: GeneralCase, out: list[TuneResult
         cases,
         out,
         lambda ss: solve_general_batch(gc, ss),
-        lambda case, gs, t0: general_result(case, gc, gs, t0),
+        lambda cs, gss, share: [
+            general_result(c, gc, x, time.perf_counter() - share)
+            for c, x in zip(cs, gss, strict=True)
+        ],
     )
 
 
@@ -98,27 +125,25 @@ def _batched(
     cases: dict[int, Case],
     out: list[TuneResult | None],
     solve: Callable[[list[float]], Sequence[Any]],
-    result: Callable[[Case, Any, float], TuneResult],
+    results: Callable[[list[Case], Sequence[Any], float], list[TuneResult]],
 ) -> None:
-    """Solve a chunk's cases together (``solve`` of their s) and assemble each result; on an
+    """Solve a chunk's cases together (``solve`` of their s) and assemble their results
+    (``results`` of the cases, their solutions and each one's share of the time, s); on an
     unexpected error, leave them be (the caller then tunes them one by one)."""
     t0 = time.perf_counter()
     idx = list(cases)
+    chunk = [cases[i] for i in idx]
     try:
-        sols = solve([cases[i].s for i in idx])
+        sols = solve([c.s for c in chunk])
+        # Each result's time is its share of the batch.
+        share = (time.perf_counter() - t0) / max(len(idx), 1)
+        res = results(chunk, sols, share)
     except (KeyboardInterrupt, MemoryError):
         raise
     except Exception:  # the per-case path reports the crash on the case that has it
         return
-    # Each result's time is its share of the batch.
-    share = (time.perf_counter() - t0) / max(len(idx), 1)
-    for i, sol in zip(idx, sols, strict=True):
-        try:
-            out[i] = result(cases[i], sol, time.perf_counter() - share)
-        except (KeyboardInterrupt, MemoryError):
-            raise
-        except Exception:  # pragma: no cover - the per-case path reports it
-            out[i] = None
+    for i, r in zip(idx, res, strict=True):
+        out[i] = r
 
 
 def _chunks(n: int, chunksize: int | None, workers: int) -> list[tuple[int, int]]:

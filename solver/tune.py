@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from .. import models
+from ..models.fp import FPBounds, bfp_min_of, g_limit_of, gn_limit_of
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
@@ -41,7 +45,7 @@ from .robust_tune import (
     solve_general,
 )
 
-__all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "tune", "tune_with"]
+__all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "fp_results", "tune", "tune_with"]
 
 #: Contact weight of the "lightest free motion" problems (diagnosis, Pareto's light end).
 LIGHT_CONTACT_WEIGHT = 1e-6
@@ -161,7 +165,7 @@ def general_case(opts: TuneOptions, ctx: Context) -> GeneralCase | None:
 def general_result(case: Case, gc: GeneralCase, gs: GeneralSolution, t0: float) -> TuneResult:
     """The contract's result of a case with delay, operator damping or uncertainty."""
     diag = None if gs.sol.status == "optimal" else diagnose_general(gc, case.s, gs)
-    gn = gs.sol.g * case.af / case.ad
+    gn = _gn(gs.sol.g, case.af, case.ad)
     robust = None if gs.robust is None else robust_section(gs.robust, gn)
     res = fp_result(case, gc.ctx, gs.sol, t0, diagnosis=diag, robust=robust)
     if res.stability is not None and robust is not None and res.stability.robust is None:
@@ -193,23 +197,11 @@ def fp_result(
     ``robust``, the robust certificate the robust tuning already proved for these gains.
     """
     p = ctx.plant
-    band = [ctx.band.w_min, ctx.band.w_max]
-
-    def stats() -> SolverStats:
-        return SolverStats.trusted(
-            iterations=sol.iterations,
-            rounds=sol.rounds,
-            nlp=sol.nlp,
-            return_status=sol.return_status,
-            cached=sol.cached,
-            time_ms=(time.perf_counter() - t0) * 1e3,
-        )
-
     if sol.status != "optimal":
         diag = diagnose(ctx, case.s, sol) if diagnosis is None else diagnosis
-        return _infeasible(case, ctx, sol, Diagnosis.from_dict(diag), stats(), None)
+        return _infeasible(case, ctx, sol, Diagnosis.from_dict(diag), _stats(sol, t0), None)
     kfp, bfp, g = sol.gains
-    gn = g * case.af / case.ad
+    gn = _gn(g, case.af, case.ad)
     at = models.fp_bounds(kfp, p)
     certified, w_c, minima, method = sol.certified, sol.w_c, sol.minima, sol.method
     if is_general(case.opts):
@@ -220,7 +212,114 @@ def fp_result(
         twoport = twoport_check(case.opts, kfp, bfp, g)
         unstable = twoport is not None and not twoport.ok
         if not certified or unstable:
-            return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, unstable, stats())
+            return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, unstable, _stats(sol, t0))
+    return _optimal(
+        case,
+        ctx,
+        sol,
+        gn,
+        models.gn_limit(case.af, case.ad, kfp, bfp, p),
+        at,
+        (certified, w_c, minima[0], gn * minima[1], gn * minima[2], method),
+        robust_stability(case.opts, kfp, bfp, g, gn) if robust is None else robust,
+        figures(case.s, kfp, bfp, g, p.bv),
+        _stats(sol, t0),
+    )
+
+
+def fp_results(
+    cases: Sequence[Case], ctx: Context, sols: Sequence[FPSolution], share: float
+) -> list[TuneResult]:
+    """``fp_result`` of many cases of one context (a sweep's chunk), each the same result.
+
+    The closed forms (bounds, Gn_lim, the figures) of the optimal cases are computed for all
+    of them at once, with the operations of the single path element by element (IEEE + − × /:
+    the same bits); the others go through ``fp_result``. ``share`` (s) is each case's share
+    of the batch's solving time.
+    """
+    opts = cases[0].opts if cases else None
+    if opts is None or is_general(opts) or opts.uncertainty is not None:
+        return [
+            fp_result(c, ctx, x, time.perf_counter() - share)
+            for c, x in zip(cases, sols, strict=True)
+        ]
+    p = ctx.plant
+    te, bv = p.te, p.bv
+    out: list[TuneResult | None] = [None] * len(cases)
+    idx = [j for j, x in enumerate(sols) if x.status == "optimal"]
+    for j, x in enumerate(sols):
+        if x.status != "optimal":
+            out[j] = fp_result(cases[j], ctx, x, time.perf_counter() - share)
+    if idx:
+        k, b, g, m1, m2 = np.array(
+            [(x.kfp, x.bfp, x.g, x.minima[1], x.minima[2]) for x in (sols[j] for j in idx)]
+        ).T
+        af, ad, s = np.array([(c.af, c.ad, c.s) for c in (cases[j] for j in idx)]).T
+        gn = _gn(g, af, ad)
+        kfp_max, bfp_max = models.kfp_max(p), models.bfp_max(p)
+        fig = figures(s, k, b, g, bv)
+        names = list(fig)
+        cols = [
+            x.tolist()
+            for x in (
+                gn,
+                gn_limit_of(af, ad, g_limit_of(k, b, te)),
+                bfp_min_of(k, te, bv),
+                gn * m1,
+                gn * m2,
+                *fig.values(),
+            )
+        ]
+        for j, gn_j, lim, bmin, c2, c3, *fv in zip(idx, *cols, strict=True):
+            t0 = time.perf_counter()
+            x = sols[j]
+            out[j] = _optimal(
+                cases[j],
+                ctx,
+                x,
+                gn_j,
+                lim,
+                FPBounds(kfp_max, bmin, bfp_max),
+                (x.certified, x.w_c, x.minima[0], c2, c3, x.method),
+                None,
+                dict(zip(names, fv, strict=True)),
+                _stats(x, t0 - share),
+            )
+    return [r for r in out if r is not None]
+
+
+def _gn(g: Any, af: Any, ad: Any) -> Any:
+    """Gn = g·Af/Ad (m/(N·s)), floats or arrays."""
+    return g * af / ad
+
+
+def _stats(sol: FPSolution, t0: float) -> SolverStats:
+    return SolverStats.trusted(
+        iterations=sol.iterations,
+        rounds=sol.rounds,
+        nlp=sol.nlp,
+        return_status=sol.return_status,
+        cached=sol.cached,
+        time_ms=(time.perf_counter() - t0) * 1e3,
+    )
+
+
+def _optimal(
+    case: Case,
+    ctx: Context,
+    sol: FPSolution,
+    gn: float,
+    gn_lim: float,
+    at: FPBounds,
+    cert: tuple[bool, float | None, float, float, float, str],
+    robust: RobustStability | None,
+    fig: dict[str, float],
+    stats: SolverStats,
+) -> TuneResult:
+    """The optimal FP result from its numbers: ``cert`` is (certified, w_c, C1, C2 and C3
+    minima, method)."""
+    certified, w_c, c1, c2, c3, method = cert
+    band = ctx.band
     # The engine's own numbers (Python floats, gains checked by engine_gains): its sections
     # are built without the per-field checks of a request's (a sweep builds tens of thousands).
     return TuneResult.trusted(
@@ -229,33 +328,28 @@ def fp_result(
         kc=case.kc,
         keq=case.keq,
         scaling=AppliedScaling.trusted(af=case.af, ad=case.ad),
-        gains=engine_gains(kfp, bfp, gn),
+        gains=engine_gains(sol.kfp, sol.bfp, gn),
         limits=Limits.trusted(
-            gn_lim=models.gn_limit(case.af, case.ad, kfp, bfp, p),
-            kfp_max=at.kfp_max,
-            bfp_min=at.bfp_min,
-            bfp_max=at.bfp_max,
+            gn_lim=gn_lim, kfp_max=at.kfp_max, bfp_min=at.bfp_min, bfp_max=at.bfp_max
         ),
         stability=Stability.trusted(
             certified=certified,
-            band=band,
+            band=[band.w_min, band.w_max],
             w_c=w_c,
-            c1_min=minima[0],
-            c2_min=gn * minima[1],
-            c3_min=gn * minima[2],
+            c1_min=c1,
+            c2_min=c2,
+            c3_min=c3,
             # Proven on the whole band, not sampled: no grid (its size on the grid fallback).
             certified_points=None,
             method=method,
-            robust=robust_stability(case.opts, kfp, bfp, g, gn) if robust is None else robust,
+            robust=robust,
         ),
         transparency=Transparency.trusted(
-            **figures(case.s, kfp, bfp, g, p.bv),
-            objective=sol.objective,
-            relaxed_bound=sol.relaxed_bound,
+            **fig, objective=sol.objective, relaxed_bound=sol.relaxed_bound
         ),
         active=list(sol.active),
         diagnosis=None,
-        solver=stats(),
+        solver=stats,
     )
 
 
