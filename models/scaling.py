@@ -8,7 +8,13 @@ from dataclasses import dataclass
 from ._doc import fill, option, option_params
 from ._validate import ValidationError, check_positives, quantity, specs
 
-__all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
+__all__ = [
+    "OperatorNeeds",
+    "ScalingIndicators",
+    "factors_of",
+    "scale_factors",
+    "scaling_indicators",
+]
 
 
 @option
@@ -59,6 +65,12 @@ def scale_factors(
         master_range=master_range,
         slave_range=slave_range,
     )
+    return factors_of(k, f, d, m, s)
+
+
+def factors_of(k: float, f: float, d: float, m: float, s: float) -> tuple[float, float]:
+    """``scale_factors`` of values already checked positive (kc, the needs, in its order):
+    its per-kc part, for many kc with the same needs."""
     kd = k * d
     if not 0.0 < kd < math.inf:
         raise ValidationError("kc", f"kc·deflection = {kd!r} N is out of the floating-point range")

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from ..models._doc import fill
 from ..models._validate import ValidationError
+from ..models.environment import equivalent_stiffness
 from .options import TuneOptions, check_kc
 
-__all__ = ["Case", "NoResultError", "resolve"]
+__all__ = ["Case", "NoResultError", "Resolver", "resolve"]
 
 
 class NoResultError(ValidationError):
@@ -61,6 +64,47 @@ class Case:
     def scaling(self) -> dict[str, float]:
         """``{"af", "ad"}`` as a result reports them."""
         return {"af": self.af, "ad": self.ad}
+
+
+class Resolver:
+    """``resolve`` of many kc under one set of options (a sweep's chunk): what they share
+    (the contact's stiffness, the scaling's needs) is worked out once; each Case, and each
+    error, is ``resolve``'s.
+
+    Parameters
+    ----------
+    opts : TuneOptions
+    """
+
+    def __init__(self, opts: TuneOptions) -> None:
+        self.opts = opts
+        self._scale = opts.scaling.resolver()
+        self._keq: Callable[[float], float] = opts.keq
+        if opts.contact is None:
+            self._keq = _rigid
+        else:
+            try:
+                ks = opts.contact.stiffness()
+            except ValueError:
+                pass  # each kc then fails as opts.keq says
+            else:
+                self._keq = functools.partial(_in_series, ks=ks)
+
+    def __call__(self, kc: Any) -> Case:
+        """The Case of ``kc`` (N/m), as ``resolve(kc, opts)``."""
+        k = check_kc(kc)
+        keq = self._keq(k)
+        af, ad = self._scale(k)
+        return Case(k, keq, af, ad, self.opts)
+
+
+def _rigid(k: float) -> float:
+    # ``TuneOptions.keq`` of a checked kc without contact: kc itself.
+    return k
+
+
+def _in_series(k: float, ks: float) -> float:
+    return equivalent_stiffness(k, ks)
 
 
 def resolve(kc: Any, opts: TuneOptions) -> Case:

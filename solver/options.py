@@ -8,7 +8,7 @@ starts with the field's path, e.g. ``"scaling.af: must be > 0, got -1.0"``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
@@ -24,6 +24,7 @@ from ..models._doc import option
 from ..models._validate import (
     Spec,
     ValidationError,
+    check_positives,
     from_mapping,
     group,
     quantity,
@@ -31,7 +32,7 @@ from ..models._validate import (
     specs,
     validate,
 )
-from ..models.scaling import OperatorNeeds
+from ..models.scaling import OperatorNeeds, factors_of
 from ._section import Section
 
 __all__ = [
@@ -114,6 +115,32 @@ class Scaling:
             )
         except ValidationError as e:
             raise (e if e.field == "kc" else e.within("scaling")) from None
+        return self._pick(af0, ad0)
+
+    def resolver(self) -> Callable[[float], tuple[float, float]]:
+        """``resolve`` for many kc (each already checked by ``check_kc``): the operator's
+        needs are checked once, not per kc; the answers and errors are ``resolve``'s."""
+        try:
+            needs = check_positives(
+                felt_force=self.felt_force,
+                deflection=self.deflection,
+                master_range=self.master_range,
+                slave_range=self.slave_range,
+            )
+        except ValidationError:
+            return self.resolve  # each kc then fails as resolve says
+
+        def one(kc: float) -> tuple[float, float]:
+            try:
+                af0, ad0 = factors_of(kc, *needs)
+            except ValidationError as e:
+                raise (e if e.field == "kc" else e.within("scaling")) from None
+            return self._pick(af0, ad0)
+
+        return one
+
+    def _pick(self, af0: float, ad0: float) -> tuple[float, float]:
+        """(af, ad): the given factors, else those derived from the needs (af0, ad0)."""
         af = af0 if self.af is None else self.af
         ad = ad0 if self.ad is None else self.ad
         if not math.isfinite(af) or not math.isfinite(ad) or af <= 0 or ad <= 0:

@@ -12,7 +12,7 @@ from concurrent.futures import Executor
 from typing import Any
 
 from .batch import solve_batch
-from .case import Case, resolve
+from .case import Case, Resolver
 from .fp import Context
 from .options import TuneOptions
 from .result import TuneResult
@@ -71,9 +71,10 @@ def _run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     ctx = context(opts)
     out: list[TuneResult | None] = [None] * len(kcs)
     cases: dict[int, Case] = {}
+    case_of = Resolver(opts)
     for i, kc in enumerate(kcs):
         try:
-            cases[i] = resolve(kc, opts)
+            cases[i] = case_of(kc)
         except ValueError as e:
             out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
     gc = general_case(opts, ctx)

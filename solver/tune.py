@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .. import models
-from ..models.fp import FPBounds, bfp_min_of, g_limit_of, gn_limit_of
+from ..models.fp import bfp_min_of, g_limit_of, gn_limit_of
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
@@ -213,16 +213,16 @@ def fp_result(
         unstable = twoport is not None and not twoport.ok
         if not certified or unstable:
             return _uncertified(case, ctx, sol, kfp, bfp, gn, w_c, unstable, _stats(sol, t0))
+    fig = figures(case.s, kfp, bfp, g, p.bv)
     return _optimal(
         case,
         ctx,
         sol,
         gn,
-        models.gn_limit(case.af, case.ad, kfp, bfp, p),
-        at,
+        (models.gn_limit(case.af, case.ad, kfp, bfp, p), at.kfp_max, at.bfp_min, at.bfp_max),
         (certified, w_c, minima[0], gn * minima[1], gn * minima[2], method),
         robust_stability(case.opts, kfp, bfp, g, gn) if robust is None else robust,
-        figures(case.s, kfp, bfp, g, p.bv),
+        tuple(fig[name] for name in _FIGURES),
         _stats(sol, t0),
     )
 
@@ -258,7 +258,6 @@ def fp_results(
         gn = _gn(g, af, ad)
         kfp_max, bfp_max = models.kfp_max(p), models.bfp_max(p)
         fig = figures(s, k, b, g, bv)
-        names = list(fig)
         cols = [
             x.tolist()
             for x in (
@@ -267,7 +266,7 @@ def fp_results(
                 bfp_min_of(k, te, bv),
                 gn * m1,
                 gn * m2,
-                *fig.values(),
+                *(fig[name] for name in _FIGURES),
             )
         ]
         for j, gn_j, lim, bmin, c2, c3, *fv in zip(idx, *cols, strict=True):
@@ -278,14 +277,23 @@ def fp_results(
                 ctx,
                 x,
                 gn_j,
-                lim,
-                FPBounds(kfp_max, bmin, bfp_max),
+                (lim, kfp_max, bmin, bfp_max),
                 (x.certified, x.w_c, x.minima[0], c2, c3, x.method),
                 None,
-                dict(zip(names, fv, strict=True)),
+                fv,
                 _stats(x, t0 - share),
             )
     return [r for r in out if r is not None]
+
+
+#: ``fp.figures``'s names, in the order ``_optimal`` takes them.
+_FIGURES = (
+    "contact_error",
+    "free_motion_error",
+    "damping_error",
+    "contact_stiffness_ratio",
+    "free_motion_damping",
+)
 
 
 def _gn(g: Any, af: Any, ad: Any) -> Any:
@@ -309,16 +317,18 @@ def _optimal(
     ctx: Context,
     sol: FPSolution,
     gn: float,
-    gn_lim: float,
-    at: FPBounds,
+    limits: tuple[float, float, float, float],
     cert: tuple[bool, float | None, float, float, float, str],
     robust: RobustStability | None,
-    fig: dict[str, float],
+    fig: Sequence[float],
     stats: SolverStats,
 ) -> TuneResult:
-    """The optimal FP result from its numbers: ``cert`` is (certified, w_c, C1, C2 and C3
-    minima, method)."""
+    """The optimal FP result from its numbers: ``limits`` (Gn_lim, Kfp_max, Bfp_min,
+    Bfp_max), ``cert`` (certified, w_c, the C1, C2 and C3 minima, method) and ``fig`` (the
+    figures, in the order of ``_FIGURES``)."""
+    gn_lim, kfp_max, bfp_min, bfp_max = limits
     certified, w_c, c1, c2, c3, method = cert
+    e_c, e_f, e_d, ratio, damping = fig
     band = ctx.band
     # The engine's own numbers (Python floats, gains checked by engine_gains): its sections
     # are built without the per-field checks of a request's (a sweep builds tens of thousands).
@@ -329,9 +339,7 @@ def _optimal(
         keq=case.keq,
         scaling=AppliedScaling.trusted(af=case.af, ad=case.ad),
         gains=engine_gains(sol.kfp, sol.bfp, gn),
-        limits=Limits.trusted(
-            gn_lim=gn_lim, kfp_max=at.kfp_max, bfp_min=at.bfp_min, bfp_max=at.bfp_max
-        ),
+        limits=Limits.trusted(gn_lim=gn_lim, kfp_max=kfp_max, bfp_min=bfp_min, bfp_max=bfp_max),
         stability=Stability.trusted(
             certified=certified,
             band=[band.w_min, band.w_max],
@@ -345,7 +353,13 @@ def _optimal(
             robust=robust,
         ),
         transparency=Transparency.trusted(
-            **fig, objective=sol.objective, relaxed_bound=sol.relaxed_bound
+            contact_error=e_c,
+            free_motion_error=e_f,
+            damping_error=e_d,
+            objective=sol.objective,
+            relaxed_bound=sol.relaxed_bound,
+            contact_stiffness_ratio=ratio,
+            free_motion_damping=damping,
         ),
         active=list(sol.active),
         diagnosis=None,
