@@ -39,12 +39,15 @@ from ..models.llewellyn_poly import (
 from . import fp, kkt
 from .fp import CHECK_TOL, Context, FPSolution
 
-__all__ = ["ANCHOR_STEP", "solve_batch", "solve_family"]
+__all__ = ["ANCHOR_SPAN", "ANCHOR_STEP", "solve_batch", "solve_family"]
 
 FloatArray = NDArray[np.float64]
 
-#: Cases between two anchors of the path (each anchor is a single-case solve).
-ANCHOR_STEP = 128
+#: Cases between two anchors of the path at most (each anchor is a single-case solve)...
+ANCHOR_STEP = 512
+#: ... and their distance in the path's coordinate (ln s in a sweep) at most: Newton from
+#: the interpolation between anchors further apart fails more often.
+ANCHOR_SPAN = 1.0
 #: The single path's first methods. Between two anchors solved by them the cases are too
 #: (the same KKT point, hence the same bits after the canonical step); where an anchor needed
 #: the SQP or IPOPT fallback the region is hard, and the path could reach certified gains that
@@ -451,6 +454,20 @@ def _batch_newton(
     return failed
 
 
+def _anchors(ts: FloatArray) -> list[int]:
+    """The anchors of a path through the sorted coordinates ``ts``: its ends, and a case
+    wherever the last anchor is ``ANCHOR_STEP`` cases or ``ANCHOR_SPAN`` behind."""
+    t = ts.tolist()
+    n = len(t)
+    out = [0]
+    for j in range(1, n):
+        if j - out[-1] >= ANCHOR_STEP or t[j] - t[out[-1]] > ANCHOR_SPAN:
+            out.append(j)
+    if out[-1] != n - 1:
+        out.append(n - 1)
+    return out
+
+
 def _on_path(r: FPSolution) -> bool:
     """Whether a solved case ends at a KKT point (optimal, or failing only its certificate)."""
     return r.status == "optimal" or (r.status == "infeasible" and r.reason == "certification")
@@ -466,7 +483,7 @@ def _path(
     """Anchors solved singly, the cases between them by interpolation and one Newton solve."""
     n = len(order)
     ts = np.array([coord[i] for i in order])
-    anchors = sorted({0, n - 1, *range(0, n, ANCHOR_STEP)})
+    anchors = _anchors(ts)
     solved: dict[int, FPSolution] = {}
 
     def anchor(j: int) -> FPSolution:
@@ -501,13 +518,74 @@ def _path(
             stack += [(i0, mid), (mid, i1)]
     failed: list[int] = []
     for kinds, items in groups.items():
-        idx = np.array([i for i, _, _ in items])
-        lo = np.array([i0 for _, i0, _ in items])
-        hi = np.array([i1 for _, _, i1 in items])
-        t = (ts[idx] - ts[lo]) / (ts[hi] - ts[lo])
-        za = np.array([solved[i].z for i in lo])
-        zb = np.array([solved[i].z for i in hi])
-        zi = za + (zb - za) * t[:, None]
-        z0 = [zi[:, j] for j in range(zi.shape[1])]
-        failed += _batch_newton([order[i] for i in idx], kinds, keys, rrs, sol, z0, "path")
+        # Every REFINE-th case from the anchors first; the others start from the cubic
+        # through the points nearest them (anchors and those cases): closer starts, fewer
+        # Newton steps. The start changes no bits: each point is converged, then rounded.
+        first = [x for x in items if (x[0] - x[1]) % REFINE == 0]
+        rest = [x for x in items if (x[0] - x[1]) % REFINE != 0]
+        for part in (first, rest):
+            if not part:
+                continue
+            nodes = _nodes(part, kinds, order, solved, sol)
+            idx = [i for i, _, _ in part]
+            z0 = _starts(ts, idx, [nodes[(i0, i1)] for _, i0, i1 in part])
+            failed += _batch_newton([order[i] for i in idx], kinds, keys, rrs, sol, z0, "path")
     return failed
+
+
+#: Cases between two starts of the path's second stage (``_path``).
+REFINE = 16
+
+
+def _nodes(
+    part: list[tuple[int, int, int]],
+    kinds: tuple[int, ...],
+    order: list[int],
+    solved: dict[int, FPSolution],
+    sol: list[FPSolution | None],
+) -> dict[tuple[int, int], tuple[list[int], FloatArray]]:
+    """Per interval of anchors (i0, i1): the positions and KKT points of its cases solved so
+    far on the path with ``kinds`` (the anchors, and the cases of a first stage)."""
+    out: dict[tuple[int, int], tuple[list[int], FloatArray]] = {}
+    for _, i0, i1 in part:
+        if (i0, i1) in out:
+            continue
+        pos, zs = [i0], [solved[i0].z]
+        for i in range(i0 + REFINE, i1, REFINE):
+            r = sol[order[i]]
+            if r is not None and _on_path(r) and r.kinds == kinds and len(r.z) == len(zs[0]):
+                pos.append(i)
+                zs.append(r.z)
+        pos.append(i1)
+        zs.append(solved[i1].z)
+        out[(i0, i1)] = (pos, np.array(zs))
+    return out
+
+
+def _starts(
+    ts: FloatArray, idx: list[int], nodes: list[tuple[list[int], FloatArray]]
+) -> list[FloatArray]:
+    """Newton's start of each case ``idx``: the polynomial in ts through the (at most four)
+    nodes of its interval nearest it."""
+    z0 = np.empty((len(idx), nodes[0][1].shape[1]))
+    rows: dict[int, list[int]] = defaultdict(list)  # by interval (its nodes' identity)
+    for row, nd in enumerate(nodes):
+        rows[id(nd)].append(row)
+    where = np.array(idx)
+    for members in rows.values():
+        pos, zs = nodes[members[0]]
+        r = np.array(members)
+        q = ts[where[r]]
+        m = min(4, len(pos))
+        # The m consecutive nodes around each case (pos[k-1] < case < pos[k]).
+        k = np.searchsorted(np.array(pos), where[r])
+        lo = np.clip(k - m // 2, 0, len(pos) - m)
+        sel = lo[:, None] + np.arange(m)
+        t = ts[np.array(pos)][sel]
+        w = np.ones((r.size, m))
+        for a in range(m):
+            for b in range(m):
+                if a != b:
+                    w[:, a] *= (q - t[:, b]) / (t[:, a] - t[:, b])
+        z0[r] = np.einsum("ij,ijk->ik", w, zs[sel])
+    return [z0[:, j] for j in range(z0.shape[1])]
