@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Hashable
 from typing import Any
 
 import numpy as np
@@ -263,29 +264,35 @@ def _finish(
     bv = p.bv
     wt = np.array([(x.weights.contact, x.weights.free_motion, x.weights.damping) for x in ctxs])
     obj = wt[:, 0] * s / kfp + wt[:, 1] / (g * bv) + wt[:, 2] * bfp / bv
-    cols = [x.tolist() for x in (kfp, bfp, g, obj, relaxed, cert.w_c)]
-    mins_l, zs = mins.T.tolist(), np.stack(zc, axis=1).tolist()
+    sel = np.flatnonzero(fine)
+    cols = [x[sel].tolist() for x in (kfp, bfp, g, obj, relaxed, cert.w_c)]
+    rows = (
+        sel.tolist(),
+        good[sel].tolist(),
+        *cols,
+        [tuple(m) for m in mins[:, sel].T.tolist()],
+        [tuple(z) for z in np.stack(zc, axis=1)[sel].tolist()],
+    )
     active: dict[int, list[str]] = {}  # by context (a sweep's cases share one)
-    for j in np.flatnonzero(fine).tolist():
+    for j, at, k, b, gj, o, rb, wc, mj, zj in zip(*rows, strict=True):
         x = ctxs[j]
         names = active.get(id(x))
         if names is None:
             names = active[id(x)] = fp.contract_active(x, kinds)
-        rb, o, wc = cols[4][j], cols[3][j], cols[5][j]
-        out[int(good[j])] = FPSolution(
+        out[at] = FPSolution(
             status="optimal",
-            kfp=cols[0][j],
-            bfp=cols[1][j],
-            g=cols[2][j],
+            kfp=k,
+            bfp=b,
+            g=gj,
             objective=o,
             relaxed_bound=min(rb, o) if math.isfinite(rb) else math.nan,
             certified=True,
             w_c=None if math.isnan(wc) else wc,
-            minima=tuple(mins_l[j]),
+            minima=mj,
             method=cert.method(j),
             active=list(names),
             kinds=kinds,
-            z=tuple(zs[j]),
+            z=zj,
             iterations=0,
             rounds=1,
             nlp=engine,
@@ -310,7 +317,11 @@ def solve_batch(ctx: Context, s_values: Any) -> list[FPSolution]:
         tunes), and the batch as a whole.
     """
     ss = [float(x) for x in s_values]
-    return solve_family([(ctx, s) for s in ss], [math.log(s) for s in ss])
+    cases = [(ctx, s) for s in ss]
+    # One context: the family's key and its distinct cases from the floats alone (hashing
+    # the contexts, a Python __hash__ each, showed in the profile).
+    distinct = len(set(ss)) == len(ss)
+    return _family((ctx, tuple(ss)), cases, [math.log(s) for s in ss], distinct)
 
 
 def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[FPSolution]:
@@ -337,22 +348,32 @@ def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[
     key0 = (base.plant, base.band, base.margin)
     if any((c.plant, c.band, c.margin) != key0 for c, _ in cases):
         raise ValueError("cases: a family shares plant, band and margin")
+    return _family((tuple(cases), tuple(path)), cases, path, False)
+
+
+def _family(
+    family: Hashable, cases: list[tuple[Context, float]], path: list[float], distinct: bool
+) -> list[FPSolution]:
+    """``solve_family`` under the memo's key ``family``; ``distinct``: no case is repeated."""
+    if not cases:
+        return []
     # The path's anchors depend on which cases it solves: cases solved before (the memo) would
     # change them, and so how the others are reached (`solver`). A family is answered from
     # the memo whole, or solved whole; its cases then serve later single tunes.
-    family = (tuple(cases), tuple(path))
     families = fp._families()
     hit = families.get(family)
     if hit is not None:
         families.move_to_end(family)
         return list(hit)
-    todo: dict[tuple[Context, float], float] = {}
-    for key, t in zip(cases, path, strict=True):
-        todo.setdefault(key, t)
-    keys = list(todo)
-    sols = _solve_many(keys, list(todo.values()))
-    for key, x in zip(keys, sols, strict=True):
-        fp.remember(key[0], key[1], x)
+    if distinct:
+        keys, coord = cases, path
+    else:
+        todo: dict[tuple[Context, float], float] = {}
+        for key, t in zip(cases, path, strict=True):
+            todo.setdefault(key, t)
+        keys, coord = list(todo), list(todo.values())
+    sols = _solve_many(keys, coord)
+    _remember(keys, sols)
     if len(keys) == len(cases):
         out = sols
     else:
@@ -360,6 +381,19 @@ def solve_family(cases: list[tuple[Context, float]], path: list[float]) -> list[
         out = [at[key] for key in cases]
     fp.remember_family(family, tuple(out))
     return out
+
+
+def _remember(keys: list[tuple[Context, float]], sols: list[FPSolution]) -> None:
+    """``fp.remember`` of each case, in order: of the optimal ones only the last
+    ``fp.MEMO_SIZE`` would stay in the memo, so only those are put in."""
+    last: list[int] = []
+    for i in range(len(sols) - 1, -1, -1):
+        if len(last) >= fp.MEMO_SIZE:
+            break
+        if sols[i].status == "optimal":
+            last.append(i)
+    for i in reversed(last):
+        fp.remember(keys[i][0], keys[i][1], sols[i])
 
 
 Key = tuple[Context, float]
@@ -374,9 +408,13 @@ def _solve_many(keys: list[Key], coord: list[float]) -> list[FPSolution]:
     path: list[int] = []
     relaxed_ok: dict[tuple[int, ...], list[int]] = defaultdict(list)
     ok: list[int] = []
+    bounds: dict[int, tuple[bool, float]] = {}  # by context: g_lo within reach, kfp_max
     for i, (ctx, s) in enumerate(keys):
-        g_lo = ctx.g_lo()
-        if not math.isfinite(g_lo) or g_lo >= fp.G_CEIL or ctx.k_lo(s) >= ctx.kfp_max:
+        at = bounds.get(id(ctx))
+        if at is None:
+            g_lo = ctx.g_lo()
+            at = bounds[id(ctx)] = (math.isfinite(g_lo) and g_lo < fp.G_CEIL, ctx.kfp_max)
+        if not at[0] or ctx.k_lo(s) >= at[1]:
             single.append(i)
         else:
             ok.append(i)
@@ -391,7 +429,7 @@ def _solve_many(keys: list[Key], coord: list[float]) -> list[FPSolution]:
         k = np.array([rrs[i].kfp for i in cand])
         b = np.array([rrs[i].bfp for i in cand])
         g = np.array([rrs[i].g for i in cand])
-        psi = _psi_min(c, k, b, g)
+        psi = _psi_min(c, k, b, g).tolist()
         for j, i in enumerate(cand):
             if psi[j] >= 0.0:
                 relaxed_ok[fp.relaxation_kinds(rrs[i], keys[i][0])].append(i)
