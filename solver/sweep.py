@@ -11,6 +11,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
+import numpy as np
+
 from .batch import solve_batch
 from .case import Case, Resolver
 from .fp import Context
@@ -186,7 +188,7 @@ def iter_sweep(
     """
     # Validate now, not at the first next(): a bad option fails before any file is opened.
     opts = TuneOptions.build(**options)
-    items = list(kcs)
+    items = _items(kcs)
     n = len(items)
     if executor is None:
         # Serially, chunks of SERIAL_CHUNK: solved together (batched), streamed chunk by chunk.
@@ -195,6 +197,14 @@ def iter_sweep(
         workers = getattr(executor, "_max_workers", None) or os.cpu_count() or 2
         bounds = _chunks(n, chunksize, int(workers))
     return _stream(items, opts, bounds, executor, progress)
+
+
+def _items(kcs: Iterable[Any]) -> list[Any]:
+    """The kc of a sweep as a list: a float array's as Python floats (the same values; each
+    then takes the float fast path of the checks), anything else as given."""
+    if isinstance(kcs, np.ndarray) and kcs.ndim == 1 and kcs.dtype.kind == "f":
+        return list(kcs.astype(np.float64).tolist())
+    return list(kcs)
 
 
 def _stream(
