@@ -218,6 +218,7 @@ def fp_result(
         case,
         ctx,
         sol,
+        AppliedScaling.trusted(af=case.af, ad=case.ad),
         gn,
         (models.gn_limit(case.af, case.ad, kfp, bfp, p), at.kfp_max, at.bfp_min, at.bfp_max),
         (certified, w_c, minima[0], gn * minima[1], gn * minima[2], method),
@@ -269,19 +270,31 @@ def fp_results(
                 *(fig[name] for name in _FIGURES),
             )
         ]
+        # Sections equal from case to case are one object (frozen, numbers and text only):
+        # the scaling where it does not depend on kc, and the solver's figures (the time of
+        # each case is its share of the batch).
+        scalings: dict[tuple[float, float], AppliedScaling] = {}
+        stats: dict[tuple[Any, ...], SolverStats] = {}
         for j, gn_j, lim, bmin, c2, c3, *fv in zip(idx, *cols, strict=True):
-            t0 = time.perf_counter()
-            x = sols[j]
+            x, c = sols[j], cases[j]
+            sc = scalings.get((c.af, c.ad))
+            if sc is None:
+                sc = scalings[(c.af, c.ad)] = AppliedScaling.trusted(af=c.af, ad=c.ad)
+            how = (x.iterations, x.rounds, x.nlp, x.return_status, x.cached)
+            st = stats.get(how)
+            if st is None:
+                st = stats[how] = _stats(x, time.perf_counter() - share)
             out[j] = _optimal(
-                cases[j],
+                c,
                 ctx,
                 x,
+                sc,
                 gn_j,
                 (lim, kfp_max, bmin, bfp_max),
                 (x.certified, x.w_c, x.minima[0], c2, c3, x.method),
                 None,
                 fv,
-                _stats(x, t0 - share),
+                st,
             )
     return [r for r in out if r is not None]
 
@@ -316,6 +329,7 @@ def _optimal(
     case: Case,
     ctx: Context,
     sol: FPSolution,
+    scaling: AppliedScaling,
     gn: float,
     limits: tuple[float, float, float, float],
     cert: tuple[bool, float | None, float, float, float, str],
@@ -337,7 +351,7 @@ def _optimal(
         scheme="fp",
         kc=case.kc,
         keq=case.keq,
-        scaling=AppliedScaling.trusted(af=case.af, ad=case.ad),
+        scaling=scaling,
         gains=engine_gains(sol.kfp, sol.bfp, gn),
         limits=Limits.trusted(gn_lim=gn_lim, kfp_max=kfp_max, bfp_min=bfp_min, bfp_max=bfp_max),
         stability=Stability.trusted(
