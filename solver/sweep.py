@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import gc
 import math
 import os
 import time
@@ -48,28 +46,6 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     -------
     list of TuneResult
     """
-    with _collector_paused():
-        return _run_chunk(kcs, opts)
-
-
-@contextlib.contextmanager
-def _collector_paused() -> Iterator[None]:
-    """Pause Python's cyclic garbage collector while a chunk is solved, then restore it.
-
-    A chunk allocates tens of thousands of small objects (its results), none in a cycle: the
-    collector would scan them and everything else in the process over and over, for nothing.
-    The pause ends with the chunk; a collector already paused by the caller stays so.
-    """
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
-
-
-def _run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     ctx = context(opts)
     out: list[TuneResult | None] = [None] * len(kcs)
     cases: dict[int, Case] = {}
