@@ -290,7 +290,7 @@ def _finish(
             w_c=None if math.isnan(wc) else wc,
             minima=mj,
             method=cert.method(j),
-            active=list(names),
+            active=names,  # read only (results copy it), as a memo hit shares it
             kinds=kinds,
             z=zj,
             iterations=0,
