@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
+from typing import Any
 
 import numpy as np
 import pytest
 
 from bilatune import solver
+from bilatune.models._section import Section
 from bilatune.models._validate import ValidationError
 from bilatune.solver.relaxation import relax, relax_batch
 from bilatune.solver.result import Gains, Stability, TuneResult, engine_gains
@@ -80,3 +83,95 @@ def test_a_sweep_gives_the_results_of_single_tunes_as_objects() -> None:
         assert r.transparency == one.transparency and r.limits == one.limits
         assert type(r.gains) is Gains and r.gains["kfp"] == r.gains.kfp
         assert TuneResult.from_dict(r.to_dict()).to_dict() == r.to_dict()
+
+
+def test_each_class_builds_its_own_trusted_instances() -> None:
+    # The constructor is generated per class: a subclass (SimulateResult extends
+    # SimulationResult) must not build its parent's, whichever is called first.
+    from bilatune.sim.result import SimulationResult
+    from bilatune.solver.result import SimulateResult
+
+    kw = {"scheme": "fp", "kc": 1.0}
+    parent, child = SimulationResult.trusted(**kw), SimulateResult.trusted(**kw, keq=1.0)
+    assert type(parent) is SimulationResult and type(child) is SimulateResult
+    assert type(SimulationResult.trusted(**kw)) is SimulationResult
+    assert child.keq == 1.0 and child.tune is None  # its own fields, their defaults
+
+    @dataclasses.dataclass(frozen=True)
+    class Two(Section):
+        a: float
+        b: list[float] = dataclasses.field(default_factory=list)
+
+    assert Two.trusted(a=1.0) == Two(a=1.0) and Two.trusted(a=1.0).b is not Two.trusted(a=1.0).b
+    with pytest.raises(TypeError, match="Two: missing field 'a'"):
+        Two.trusted(b=[])
+
+
+def _cases(kcs: list[Any], **options: Any) -> tuple[list[Any], list[Any]]:
+    from bilatune.solver.case import Resolver, resolve
+    from bilatune.solver.options import TuneOptions
+
+    def outcome(f: Any, kc: Any) -> Any:
+        try:
+            return f(kc)
+        except ValueError as e:
+            return (type(e), str(e), getattr(e, "field", None))
+
+    opts = TuneOptions.build(**options)
+    one = Resolver(opts)
+    return [outcome(one, k) for k in kcs], [outcome(lambda k: resolve(k, opts), k) for k in kcs]
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"scaling": {"af": 6e6}},
+        {},  # af derived from the operator's needs, per kc
+        {"scaling": {"af": 6e6, "ad": 2e4}, "contact": {"force": 1e-8}},
+        {"scaling": {"felt_force": 1e300}},  # af out of range for small kc: an error each
+    ],
+)
+def test_a_chunks_resolver_gives_the_cases_and_errors_of_resolve(options: dict) -> None:
+    kcs: list[Any] = [0.01, 2.4, 50.0, 1e-300, 1e300, -1.0, 0.0, math.nan, "2.4", None, True]
+    kcs += [np.float64(3.1), 7]
+    got, want = _cases(kcs, **options)
+    assert got == want
+    assert any(isinstance(x, tuple) for x in got) and any(not isinstance(x, tuple) for x in got)
+
+
+def test_a_chunks_results_are_those_of_fp_result_one_by_one() -> None:
+    import importlib
+    import pickle
+
+    from bilatune.solver.batch import solve_batch
+    from bilatune.solver.case import Resolver
+    from bilatune.solver.options import TuneOptions
+
+    tune = importlib.import_module("bilatune.solver.tune")
+    # the default band and one beyond reach near Nyquist (infeasible items among them)
+    for band in ({"w_min": 0.01, "w_max": 35.0}, {"w_min": 0.01, "w_max": 620.0}):
+        opts = TuneOptions.build(scaling={"af": 6e6}, band=band)
+        ctx = tune.context(opts)
+        cases = [Resolver(opts)(k) for k in np.geomspace(0.01, 50.0, 60).tolist()]
+        sols = solve_batch(ctx, [c.s for c in cases])
+        many = tune.fp_results(cases, ctx, sols, 0.0)
+        one = [tune.fp_result(c, ctx, x, 0.0) for c, x in zip(cases, sols, strict=True)]
+        for a, b in zip(many, one, strict=True):
+            da, db = a.to_dict(), b.to_dict()
+            da.pop("solver"), db.pop("solver")
+            assert repr(da) == repr(db)
+            assert type(a.scaling) is type(b.scaling) and a.gains == b.gains
+        again = pickle.loads(pickle.dumps(many))
+        assert [r.to_dict() for r in again] == [r.to_dict() for r in many]
+        assert again == many
+
+
+def test_a_float_array_is_swept_as_its_floats() -> None:
+    from bilatune.solver.sweep import _items
+
+    a = np.geomspace(0.01, 50.0, 7)
+    assert _items(a) == a.tolist() and all(type(x) is float for x in _items(a))
+    assert _items(a.astype(np.float32)) == [float(x) for x in a.astype(np.float32)]
+    flags = np.array([True, False])  # not numbers: left as given, each then an error item
+    assert [type(x) for x in _items(flags)] == [np.bool_, np.bool_]
+    assert _items([1, "x"]) == [1, "x"]
