@@ -95,7 +95,7 @@ class Section(Mapping[str, Any]):
         super().__init_subclass__(**kwargs)
         # Each class its own ``trusted``, replaced at its first call by the constructor
         # generated for the class (a subclass must not find its parent's in the MRO).
-        cls.trusted = classmethod(_first_trusted)  # type: ignore[assignment]
+        type.__setattr__(cls, "trusted", classmethod(_first_trusted))
 
     # -- mapping access (read-only) ------------------------------------------------------------
     @classmethod
@@ -184,7 +184,7 @@ def _maker(cls: type) -> Callable[..., Any]:
     """
     env: dict[str, Any] = {"_new": object.__new__, "_cls": cls, "_UNSET": _UNSET}
     params, body = [], []
-    for i, f in enumerate(dataclasses.fields(cls)):  # type: ignore[arg-type]
+    for i, f in enumerate(dataclasses.fields(cls)):
         # The generated code's own names begin with "_": a field's must not.
         if f.name.startswith("_") or not f.name.isidentifier():
             raise TypeError(f"{cls.__name__}: field {f.name!r} cannot be a keyword")
@@ -219,7 +219,7 @@ def _maker(cls: type) -> Callable[..., Any]:
     return fn
 
 
-def _first_trusted(cls: type, **values: Any) -> Any:
+def _first_trusted(cls: Any, /, **values: Any) -> Any:
     return _install(cls)(**values)
 
 

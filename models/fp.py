@@ -55,7 +55,8 @@ def bfp_max(plant: Plant | None = None) -> float:
 def bfp_min(kfp: float, plant: Plant | None = None) -> float:
     """Bfp > Kfp·Te/2 − Bv (N·s/m), Eq. 42; negative means any Bfp > 0 meets it."""
     p = resolve_plant(plant)
-    return bfp_min_of(check_positive("kfp", kfp), p.te, p.bv)
+    v: float = bfp_min_of(check_positive("kfp", kfp), p.te, p.bv)
+    return v
 
 
 def bfp_min_of(kfp: Any, te: float, bv: float) -> Any:
@@ -69,7 +70,8 @@ def gn_limit_normalized(kfp: float, bfp: float, plant: Plant | None = None) -> f
     p = resolve_plant(plant)
     k = check_positive("kfp", kfp)
     b = check_positive("bfp", bfp)
-    return g_limit_of(k, b, p.te)
+    v: float = g_limit_of(k, b, p.te)
+    return v
 
 
 def g_limit_of(kfp: Any, bfp: Any, te: float) -> Any:
@@ -96,7 +98,8 @@ def gn_limit(af: float, ad: float, kfp: float, bfp: float, plant: Plant | None =
     """
     a = check_positive("af", af)
     d = check_positive("ad", ad)
-    return gn_limit_of(a, d, gn_limit_normalized(kfp, bfp, plant))
+    v: float = gn_limit_of(a, d, gn_limit_normalized(kfp, bfp, plant))
+    return v
 
 
 def gn_limit_of(af: Any, ad: Any, g_lim: Any) -> Any:
