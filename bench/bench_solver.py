@@ -11,17 +11,21 @@ the same-process ratio is the figure to trust):
 - one request answered after 100 different histories (single tunes, sweeps, other contexts):
   the number of distinct answers (1 is right);
 - 10,000 distinct cases (af = 6e6 fixed, kc log-spaced 0.01-50 N/m) through ``solver.sweep``,
-  batched in this process and over 2 worker processes: wall time, peak memory, every item
+  batched in this process and over 2 worker processes: wall time (one process: its CPU time
+  too, and the part of it the cyclic garbage collector takes), peak memory, every item
   certified, and a sample compared bit for bit with single tunes in a fresh memo.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import resource
 import statistics
 import sys
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -171,12 +175,15 @@ def bench_sweep() -> None:
         if rep == 0:  # memory of the first run (later workers inherit a bigger parent)
             peak_parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             peak_kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    one = []
+    one, one_cpu, one_gc = [], [], []
     for _ in range(REPEAT):
         fp.clear_cache()
-        t0 = time.perf_counter()
-        res = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
-        one.append(time.perf_counter() - t0)
+        with _collector_time() as collected:
+            c0, t0 = time.process_time(), time.perf_counter()
+            res = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
+            one.append(time.perf_counter() - t0)
+            one_cpu.append(time.process_time() - c0)
+        one_gc.append(collected[0])
     peak_one = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     certified = sum(bool(r.ok and r.stability.certified) for r in res)
     certified2 = sum(bool(r.ok and r.stability.certified) for r in res2)
@@ -192,9 +199,14 @@ def bench_sweep() -> None:
     print(
         f"solver.sweep, 10,000 distinct kc in 0.01-50 N/m (af = 6e6), batched, one process "
         f"(median of {REPEAT}):",
-        verdict(t_one, 1, "s"),
+        verdict(t_one, 0.3, "s"),
         f"(peak RSS {peak_one:.0f} MB); {per_single * kcs.size / t_one:.1f}x the same cases "
         "tuned one by one here",
+    )
+    print(
+        f"  CPU {statistics.median(one_cpu):.3f} s, of which Python's cyclic garbage collector "
+        f"{statistics.median(one_gc):.3f} s (the process holds the earlier sweeps' results; "
+        "the library leaves the collector as it finds it)"
     )
     print(
         f"  over 2 worker processes, chunks of 500, start-up included (median of {REPEAT}):",
@@ -210,6 +222,26 @@ def bench_sweep() -> None:
         f"(bit for bit, every 10th): {same}/{len(sample)}; one process = two workers: "
         f"{same2}/{kcs.size}"
     )
+
+
+@contextlib.contextmanager
+def _collector_time() -> Iterator[list[float]]:
+    """The time (s) the cyclic garbage collector spends inside the block, observed through
+    ``gc.callbacks`` (the collector itself left as it is)."""
+    total = [0.0]
+    start: list[float] = []
+
+    def watch(phase: str, info: dict[str, Any]) -> None:
+        if phase == "start":
+            start.append(time.perf_counter())
+        elif start:
+            total[0] += time.perf_counter() - start.pop()
+
+    gc.callbacks.append(watch)
+    try:
+        yield total
+    finally:
+        gc.callbacks.remove(watch)
 
 
 def main() -> None:
