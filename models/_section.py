@@ -176,14 +176,21 @@ _UNSET = _Unset()
 @functools.cache
 def _maker(cls: type) -> Callable[..., Any]:
     """``cls.trusted``'s constructor: code generated for the class that assigns its fields in
-    order into a new instance's ``__dict__``.
+    order to a new instance, as attributes (a mutable class) or into its ``__dict__`` (a
+    frozen one, whose ``__setattr__`` refuses).
 
     In field order, as ``__init__`` does: the instances then share their keys (a dict built
     apart and assigned would take twice the memory of each). One generated function instead
-    of a loop over the fields: a sweep builds seven sections per item.
+    of a loop over the fields: a sweep builds seven sections per item. Attributes set one by
+    one stay in the instance, without a dict object of their own for the collector to track.
     """
     env: dict[str, Any] = {"_new": object.__new__, "_cls": cls, "_UNSET": _UNSET}
     params, body = [], []
+    mutable = getattr(cls, "__setattr__", None) is object.__setattr__
+
+    def into(name: str) -> str:
+        return f"_obj.{name}" if mutable else f"_d[{name!r}]"
+
     for i, f in enumerate(dataclasses.fields(cls)):
         # The generated code's own names begin with "_": a field's must not.
         if f.name.startswith("_") or not f.name.isidentifier():
@@ -191,15 +198,15 @@ def _maker(cls: type) -> Callable[..., Any]:
         if f.default_factory is not dataclasses.MISSING:
             env[f"_f{i}"] = f.default_factory
             params.append(f"{f.name}=_UNSET")
-            body.append(f"_d[{f.name!r}] = _f{i}() if {f.name} is _UNSET else {f.name}")
+            body.append(f"{into(f.name)} = _f{i}() if {f.name} is _UNSET else {f.name}")
         elif f.default is not dataclasses.MISSING:
             env[f"_d{i}"] = f.default
             params.append(f"{f.name}=_d{i}")
-            body.append(f"_d[{f.name!r}] = {f.name}")
+            body.append(f"{into(f.name)} = {f.name}")
         else:
             params.append(f"{f.name}=_UNSET")
             body.append(f"if {f.name} is _UNSET: _missing({f.name!r})")
-            body.append(f"_d[{f.name!r}] = {f.name}")
+            body.append(f"{into(f.name)} = {f.name}")
     env["_missing"] = functools.partial(_no_field, cls, "missing")
     env["_unknown"] = functools.partial(_no_field, cls, "unknown")
     src = "\n    ".join(
@@ -207,7 +214,7 @@ def _maker(cls: type) -> Callable[..., Any]:
             f"def trusted(*, {', '.join(params)}, **_extra):",
             "if _extra: _unknown(min(_extra))",
             "_obj = _new(_cls)",
-            "_d = _obj.__dict__",
+            "" if mutable else "_d = _obj.__dict__",
             *body,
             "return _obj",
         ]

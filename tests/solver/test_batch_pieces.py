@@ -14,7 +14,7 @@ from bilatune import solver
 from bilatune.models._section import Section
 from bilatune.models._validate import ValidationError
 from bilatune.solver.relaxation import relax, relax_batch
-from bilatune.solver.result import Gains, Stability, TuneResult, engine_gains
+from bilatune.solver.result import Gains, SolverStats, Stability, TuneResult, engine_gains
 
 
 def test_the_batched_relaxation_is_the_single_one() -> None:
@@ -59,6 +59,11 @@ def test_trusted_sections_equal_the_checked_ones() -> None:
         TuneResult(status="error", scheme="fp", kc=None, keq=None),
     )
     assert a.active == [] and a.active is not b.active  # a fresh list each, as the factory's
+    # a mutable class's (TuneResult) fields set as attributes: equal, and the same dict
+    full = {"status": "error", "scheme": "fp", "kc": None, "keq": None, "solver": SolverStats()}
+    a, b = TuneResult.trusted(**full), TuneResult(**full)
+    assert a == b and a.to_dict() == b.to_dict()
+    assert sys.getsizeof(a.__dict__) == sys.getsizeof(b.__dict__)
     with pytest.raises(TypeError, match="unknown field 'nope'"):
         Stability.trusted(certified=True, nope=1)
 
