@@ -226,16 +226,16 @@ def bench_sweep() -> None:
 
 @contextlib.contextmanager
 def _collector_time() -> Iterator[list[float]]:
-    """The time (s) the cyclic garbage collector spends inside the block, observed through
+    """The CPU time (s) the cyclic garbage collector spends inside the block, observed through
     ``gc.callbacks`` (the collector itself left as it is)."""
     total = [0.0]
     start: list[float] = []
 
     def watch(phase: str, info: dict[str, Any]) -> None:
         if phase == "start":
-            start.append(time.perf_counter())
+            start.append(time.process_time())
         elif start:
-            total[0] += time.perf_counter() - start.pop()
+            total[0] += time.process_time() - start.pop()
 
     gc.callbacks.append(watch)
     try:
