@@ -1,5 +1,5 @@
-"""No import of a private name of uvicorn, Starlette, cvxpy or CasADi anywhere in the tree:
-their internals change without notice (uvicorn's protocols, ``_``-prefixed modules and
+"""No import of a private name of uvicorn, Starlette, cvxpy, CasADi, numpy or scipy anywhere in
+the tree: their internals change without notice (uvicorn's protocols, ``_``-prefixed modules and
 names). uvicorn, which the server relies on most, is pinned to one version and checked."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-LIBRARIES = ("uvicorn", "starlette", "cvxpy", "casadi")
+LIBRARIES = ("uvicorn", "starlette", "cvxpy", "casadi", "numpy", "scipy")
 #: Modules of those libraries that are internals even without a leading underscore.
 INTERNAL = ("uvicorn.protocols", "uvicorn.lifespan", "uvicorn.loops", "uvicorn.middleware")
 
@@ -57,8 +57,10 @@ def test_the_check_finds_private_imports() -> None:
         "import starlette._utils\n"
         "from cvxpy.reductions import _private_thing\n"
         "from casadi import _casadi\n"
+        "from numpy.linalg import _umath_linalg\n"
+        "import scipy.optimize._slsqp\n"
     )
-    assert len(private_imports(bad)) == 4
+    assert len(private_imports(bad)) == 6
     ok = "import uvicorn\nfrom starlette.types import Scope\nimport cvxpy as cp\nimport casadi\n"
     assert private_imports(ok) == []
 
