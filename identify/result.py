@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 from ..models._json import json_ready
 from ..models._section import out as section_out
+from ..models._section import section, values
 
 __all__ = [
     "CantileverEstimates",
@@ -130,10 +131,10 @@ class IdentifiedPlant(Result):
 class IdentifiedUncertainty(Result):
     """[min, max] of each identified plant field: its 95 % interval (absent: not identified)."""
 
-    mv: list[float] | None = out("list", item="float", unit="kg", help="[min, max] of Mv")
-    bv: list[float] | None = out("list", item="float", unit="N·s/m", help="[min, max] of Bv")
-    tau1: list[float] | None = out("list", item="float", unit="s", help="[min, max] of τ1")
-    tau2: list[float] | None = out("list", item="float", unit="s", help="[min, max] of τ2")
+    mv: list[float] | None = values("float", "[min, max] of Mv", unit="kg")
+    bv: list[float] | None = values("float", "[min, max] of Bv", unit="N·s/m")
+    tau1: list[float] | None = values("float", "[min, max] of τ1", unit="s")
+    tau2: list[float] | None = values("float", "[min, max] of τ2", unit="s")
 
     _OMIT_NONE = frozenset({"mv", "bv", "tau1", "tau2"})
 
@@ -147,24 +148,21 @@ class IdentifiedUncertainty(Result):
 class MasterEstimates(Result):
     """The haptic master V(s) = 1/(Mv·s + Bv)."""
 
-    mv: Estimate = out("group", group=Estimate, help="Mass Mv (kg)")
-    bv: Estimate = out("group", group=Estimate, help="Viscous friction Bv (N·s/m)")
+    mv: Estimate = section(Estimate, "Mass Mv (kg)")
+    bv: Estimate = section(Estimate, "Viscous friction Bv (N·s/m)")
 
 
 @dataclass(frozen=True)
 class StageEstimates(Result):
     """The nanotranslator K·e^(−s·d)/((τ1·s + 1)(τ2·s + 1)), τ1 ≥ τ2."""
 
-    tau1: Estimate = out("group", group=Estimate, help="Slow time constant τ1 (s)")
-    tau2: Estimate = out("group", group=Estimate, help="Fast time constant τ2 (s)")
-    gain: Estimate = out(
-        "group", group=Estimate, help="Static gain K (dimensionless; the model has K = 1)"
-    )
+    tau1: Estimate = section(Estimate, "Slow time constant τ1 (s)")
+    tau2: Estimate = section(Estimate, "Fast time constant τ2 (s)")
+    gain: Estimate = section(Estimate, "Static gain K (dimensionless; the model has K = 1)")
     # Not factored: declared like the engine's result groups (alike in shape only: its own help).
-    delay: Estimate = out(
-        "group",
-        group=Estimate,
-        help="Dead time d (s), a whole number of samples: the interval is the delays the "
+    delay: Estimate = section(
+        Estimate,
+        "Dead time d (s), a whole number of samples: the interval is the delays the "
         "record cannot tell apart",
     )
 
@@ -173,16 +171,15 @@ class StageEstimates(Result):
 class CantileverEstimates(Result):
     """The cantilever's first flexural mode."""
 
-    kc: Estimate = out("group", group=Estimate, help="Stiffness kc by the thermal method (N/m)")
-    f0: Estimate = out("group", group=Estimate, help="Resonance frequency f0 (Hz)")
-    q: Estimate = out("group", group=Estimate, help="Quality factor Q (dimensionless)")
-    kc_sader: Estimate | None = out(
-        "group",
-        group=Estimate,
+    kc: Estimate = section(Estimate, "Stiffness kc by the thermal method (N/m)")
+    f0: Estimate = section(Estimate, "Resonance frequency f0 (Hz)")
+    q: Estimate = section(Estimate, "Quality factor Q (dimensionless)")
+    kc_sader: Estimate | None = section(
+        Estimate,
+        "Stiffness by the Sader method (N/m); null without the plan dimensions",
         required=False,
-        help="Stiffness by the Sader method (N/m); null without the plan dimensions",
     )
-    background: Estimate = out("group", group=Estimate, help="White background of the PSD (m²/Hz)")
+    background: Estimate = section(Estimate, "White background of the PSD (m²/Hz)")
 
 
 # Not factored: MasterResult and StageResult are alike in shape only (the same contract's
@@ -192,16 +189,15 @@ class MasterResult(Result):
     """The haptic master identified from a record."""
 
     kind: str = out("str", help="master")
-    estimates: MasterEstimates = out("group", group=MasterEstimates, help="Mv and Bv")
-    fit: Fit = out("group", group=Fit, help="Fit quality")
-    warnings: list[Warning] = out("list", group=Warning, help="What to look at")
-    plant: IdentifiedPlant = out(
-        "group", group=IdentifiedPlant, help="mv, bv and te, as a tuning's plant takes them"
+    estimates: MasterEstimates = section(MasterEstimates, "Mv and Bv")
+    fit: Fit = section(Fit, "Fit quality")
+    warnings: list[Warning] = values(Warning, "What to look at")
+    plant: IdentifiedPlant = section(
+        IdentifiedPlant, "mv, bv and te, as a tuning's plant takes them"
     )
-    uncertainty: IdentifiedUncertainty = out(
-        "group",
-        group=IdentifiedUncertainty,
-        help="[min, max] of mv and bv, as a robust tuning's uncertainty takes them",
+    uncertainty: IdentifiedUncertainty = section(
+        IdentifiedUncertainty,
+        "[min, max] of mv and bv, as a robust tuning's uncertainty takes them",
     )
 
 
@@ -210,16 +206,15 @@ class StageResult(Result):
     """The nanotranslator identified from a record."""
 
     kind: str = out("str", help="stage")
-    estimates: StageEstimates = out("group", group=StageEstimates, help="τ1, τ2, gain, delay")
-    fit: Fit = out("group", group=Fit, help="Fit quality")
-    warnings: list[Warning] = out("list", group=Warning, help="What to look at")
-    plant: IdentifiedPlant = out(
-        "group", group=IdentifiedPlant, help="tau1 and tau2, as a tuning's plant takes them"
+    estimates: StageEstimates = section(StageEstimates, "τ1, τ2, gain, delay")
+    fit: Fit = section(Fit, "Fit quality")
+    warnings: list[Warning] = values(Warning, "What to look at")
+    plant: IdentifiedPlant = section(
+        IdentifiedPlant, "tau1 and tau2, as a tuning's plant takes them"
     )
-    uncertainty: IdentifiedUncertainty = out(
-        "group",
-        group=IdentifiedUncertainty,
-        help="[min, max] of tau1 and tau2, as a robust tuning's uncertainty takes them",
+    uncertainty: IdentifiedUncertainty = section(
+        IdentifiedUncertainty,
+        "[min, max] of tau1 and tau2, as a robust tuning's uncertainty takes them",
     )
 
 
@@ -228,9 +223,9 @@ class CantileverResult(Result):
     """The cantilever calibrated from its thermal noise (and Sader's method)."""
 
     kind: str = out("str", help="cantilever")
-    estimates: CantileverEstimates = out(
-        "group", group=CantileverEstimates, help="kc, f0, Q, the background and Sader's kc"
+    estimates: CantileverEstimates = section(
+        CantileverEstimates, "kc, f0, Q, the background and Sader's kc"
     )
-    fit: Fit = out("group", group=Fit, help="Fit quality of the PSD")
-    warnings: list[Warning] = out("list", group=Warning, help="What to look at")
-    kc: Estimate = out("group", group=Estimate, help="kc and its 95 % interval (N/m)")
+    fit: Fit = section(Fit, "Fit quality of the PSD")
+    warnings: list[Warning] = values(Warning, "What to look at")
+    kc: Estimate = section(Estimate, "kc and its 95 % interval (N/m)")

@@ -16,7 +16,7 @@ from typing import Any, ClassVar, TypeVar
 from ._json import json_ready
 from ._validate import Spec
 
-__all__ = ["Section", "clean", "out"]
+__all__ = ["Section", "clean", "out", "section", "values"]
 
 S = TypeVar("S", bound="Section")
 
@@ -50,6 +50,23 @@ def out(
         factory = list if kind == "list" else dict
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
+
+
+def section(group: type, help: str, *, required: bool = True) -> Any:
+    """A result field holding one section of class ``group`` (``out("group", ...)``).
+
+    Required unless told: every result of the class carries it, null where it does not apply.
+    """
+    return out("group", group=group, help=help, required=required)
+
+
+def values(item: str | type, help: str, *, unit: str = "", required: bool = True) -> Any:
+    """A result field holding a list: of values of kind ``item`` ("float", "str", "pair"), in
+    ``unit``, or of sections of class ``item`` (``out("list", ...)``); required unless told.
+    """
+    if isinstance(item, str):
+        return out("list", item=item, unit=unit, help=help, required=required)
+    return out("list", group=item, item="group", unit=unit, help=help, required=required)
 
 
 class Section(Mapping[str, Any]):

@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..models import Plant, admittance, llewellyn
-from ..models._section import Section, out
+from ..models._section import Section, out, section
 from .controllers import DFFController, FPController, StateSpace
 from .devices import master_block, sample_block, stage_block
 
@@ -143,21 +143,21 @@ class Destabilizing(Section):
 
     found: bool = out("bool", help="A pair was built and its pole verified |z| > 1", required=True)
     reason: str = out("str", help="How it was built, or why none could be", required=True)
-    plant: PlantUsed | None = out(
-        "group", group=PlantUsed, help="The plant of the loop; null when none was found"
+    plant: PlantUsed | None = section(
+        PlantUsed, "The plant of the loop; null when none was found", required=False
     )
-    hand: Termination | None = out(
-        "group",
-        group=Termination,
-        help="The operator's hand on the handle, under the device's zero-order hold (simulate: "
+    hand: Termination | None = section(
+        Termination,
+        "The operator's hand on the handle, under the device's zero-order hold (simulate: "
         "experiment.hand); null when none was found",
+        required=False,
     )
-    environment: Termination | None = out(
-        "group",
-        group=Termination,
-        help="The sample behind the cantilever, bonded to the tip (simulate: "
+    environment: Termination | None = section(
+        Termination,
+        "The sample behind the cantilever, bonded to the tip (simulate: "
         "experiment.interaction law linear, sample_mass, sample_damping, sample_stiffness); "
         "null when none was found",
+        required=False,
     )
     w: float | None = out(
         unit="rad/s",
@@ -172,11 +172,11 @@ class Destabilizing(Section):
     condition: str | None = out(
         "str", help="The failing condition used: c1, c2 or c3; null when none was found"
     )
-    pole: LoopPole | None = out(
-        "group",
-        group=LoopPole,
-        help="The loop's pole of largest modulus with these terminations (force-driven, in "
+    pole: LoopPole | None = section(
+        LoopPole,
+        "The loop's pole of largest modulus with these terminations (force-driven, in "
         "contact, no saturation); null when none was found",
+        required=False,
     )
 
     _OMIT_NONE = frozenset({"plant", "hand", "environment", "w", "in_band", "condition", "pole"})

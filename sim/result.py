@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..models._section import Section, out
+from ..models._section import Section, out, section, values
 from .loop import SERIES
 from .verdict import Verdict
 
@@ -25,7 +25,7 @@ R = TypeVar("R", bound="SimulationResult")
 
 
 def _series(unit: str, help: str) -> Any:
-    return out("list", item="float", unit=unit, help=help, required=True)
+    return values("float", help, unit=unit)
 
 
 @dataclass(frozen=True)
@@ -164,12 +164,10 @@ class SimulationResult(Section):
         help="The tuning that gave the gains, when one ran; null otherwise",
         required=True,
     )
-    series: SimSeries = out("group", group=SimSeries, help="The time series", required=True)
-    events: list[SimEvent] = out(
-        "list", group=SimEvent, item="group", help="The events, in time order", required=True
-    )
-    verdict: Verdict = out("group", group=Verdict, help="The verdict", required=True)
-    summary: SimSummary = out("group", group=SimSummary, help="Key figures", required=True)
+    series: SimSeries = section(SimSeries, "The time series")
+    events: list[SimEvent] = values(SimEvent, "The events, in time order")
+    verdict: Verdict = section(Verdict, "The verdict")
+    summary: SimSummary = section(SimSummary, "Key figures")
     reversed_at: float | None = out(
         unit="s",
         help="When the operator stopped pressing (motion mode); null in force mode or when "

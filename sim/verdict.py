@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..models._section import Section, out
+from ..models._section import Section, out, section
 from .loop import Trace
 
 __all__ = ["AR_ORDER", "CHATTER_MIN", "Oscillation", "Verdict", "chatter", "judge", "oscillation"]
@@ -77,11 +77,8 @@ class Verdict(Section):
         "if any, decays (not held by the saturation)",
         required=True,
     )
-    oscillation: Oscillation | None = out(
-        "group",
-        group=Oscillation,
-        help="The oscillation after contact; null without contact or without one",
-        required=True,
+    oscillation: Oscillation | None = section(
+        Oscillation, "The oscillation after contact; null without contact or without one"
     )
     diverged_at: float | None = out(
         unit="s", help="When the run stopped as diverged; null if it did not", required=True

@@ -18,7 +18,7 @@ from typing import Any
 from ..sim.destabilize import Destabilizing, LoopPole, PlantUsed, Termination
 from ..sim.result import SimEvent, SimSeries, SimSummary, SimTuning, SimulationResult
 from ..sim.verdict import Oscillation, Verdict
-from ._section import Section, clean, out
+from ._section import Section, clean, out, section, values
 from .options import Gains
 
 __all__ = [
@@ -148,17 +148,17 @@ class RobustStability(Section):
         help="Parameter boxes processed by the branch and bound (count); null: no search ran",
     )
     # Not factored: alike in shape only; each field declares its own help.
-    worst: RobustPoint | None = out(
-        "group",
-        group=RobustPoint,
-        help="The smallest margin found (relative to its condition); null where the "
+    worst: RobustPoint | None = section(
+        RobustPoint,
+        "The smallest margin found (relative to its condition); null where the "
         "conditions are not FP's (DFF) or where no gains were found (infeasible)",
+        required=False,
     )
-    counterexample: RobustPoint | None = out(
-        "group",
-        group=RobustPoint,
-        help="A plant of the box and an ω of the band where a condition is negative; null "
+    counterexample: RobustPoint | None = section(
+        RobustPoint,
+        "A plant of the box and an ω of the band where a condition is negative; null "
         "when certified, undecided or no gains were found (infeasible)",
+        required=False,
     )
 
 
@@ -171,8 +171,8 @@ class Stability(Section):
         help="Llewellyn's C1, C2, C3 >= 0 on the whole band (FP); DFF stable (DFF)",
         required=True,
     )
-    band: list[float] | None = out(
-        "list", item="float", unit="rad/s", help="[w_min, w_max]; null for DFF"
+    band: list[float] | None = values(
+        "float", "[w_min, w_max]; null for DFF", unit="rad/s", required=False
     )
     w_c: float | None = out(
         unit="rad/s",
@@ -204,17 +204,17 @@ class Stability(Section):
     llewellyn_on_band: bool | None = out(
         "bool", help="Analyze: Llewellyn's conditions alone hold on the band"
     )
-    robust: RobustStability | None = out(
-        "group",
-        group=RobustStability,
-        help="With uncertainty: the certificate on the whole box (FP: Llewellyn; DFF: the "
+    robust: RobustStability | None = section(
+        RobustStability,
+        "With uncertainty: the certificate on the whole box (FP: Llewellyn; DFF: the "
         "sampled bound's minimum over the box); absent (never null) without uncertainty",
+        required=False,
     )
-    destabilizing: Destabilizing | None = out(
-        "group",
-        group=Destabilizing,
-        help="Analyze (FP), where Llewellyn's conditions fail on the band: a passive hand and "
+    destabilizing: Destabilizing | None = section(
+        Destabilizing,
+        "Analyze (FP), where Llewellyn's conditions fail on the band: a passive hand and "
         "sample that make the sampled loop grow, or why none was built",
+        required=False,
     )
 
     _OMIT_NONE = frozenset({"method", "criterion", "llewellyn_on_band", "robust", "destabilizing"})
@@ -273,17 +273,13 @@ class Diagnosis(Section):
     """Why a request is infeasible and what to relax."""
 
     reason: str = out("str", help="Kind of conflict", required=True)
-    conflicts: list[str] = out(
-        "list", item="str", help="The conflicting requirements and constraints", required=True
-    )
+    conflicts: list[str] = values("str", "The conflicting requirements and constraints")
     best: dict[str, Any] = out(
         "object",
         help="The best values reachable for each requirement, alone and together",
         required=True,
     )
-    relax: list[str] = out(
-        "list", item="str", help="What to relax, each a sentence with its value", required=True
-    )
+    relax: list[str] = values("str", "What to relax, each a sentence with its value")
     message: str = out("str", help="The diagnosis in one sentence", required=True)
 
 
@@ -343,8 +339,8 @@ class LowerAf(Section):
 class WaysOut(Section):
     """The two ways to make an unstable DFF scaling stable."""
 
-    raise_ad: RaiseAd = out("group", group=RaiseAd, help="Raise Ad", required=True)
-    lower_af: LowerAf = out("group", group=LowerAf, help="Lower Af", required=True)
+    raise_ad: RaiseAd = section(RaiseAd, "Raise Ad")
+    lower_af: LowerAf = section(LowerAf, "Lower Af")
 
 
 @dataclass(frozen=True)
@@ -398,29 +394,19 @@ class DffReport(Section):
     stable_continuous: bool = out(
         "bool", help="R < r_max: the paper's continuous verdict", required=True
     )
-    loop: DffLoop = out("group", group=DffLoop, help="The sampled loop bounded", required=True)
-    poles: list[list[float]] = out(
-        "list",
-        item="pair",
-        unit="rad/s",
-        help="Closed-loop poles of the continuous loop as [re, im]",
-        required=True,
+    loop: DffLoop = section(DffLoop, "The sampled loop bounded")
+    poles: list[list[float]] = values(
+        "pair", "Closed-loop poles of the continuous loop as [re, im]", unit="rad/s"
     )
     max_real_pole: float = out(unit="rad/s", help="Largest real part of the poles", required=True)
-    poles_z: list[list[float]] = out(
-        "list",
-        item="pair",
-        help="Closed-loop poles of the sampled loop in the z-plane as [re, im] (dimensionless)",
-        required=True,
+    poles_z: list[list[float]] = values(
+        "pair", "Closed-loop poles of the sampled loop in the z-plane as [re, im] (dimensionless)"
     )
     max_pole_modulus: float = out(
         unit="", help="Largest |z| of the sampled poles: stable iff < 1", required=True
     )
-    ways_out: WaysOut | None = out(
-        "group",
-        group=WaysOut,
-        help="When unstable: raise Ad or lower Af; null when stable",
-        required=True,
+    ways_out: WaysOut | None = section(
+        WaysOut, "When unstable: raise Ad or lower Af; null when stable"
     )
     r_max_sampled_robust: float | None = out(
         unit="",
@@ -432,11 +418,11 @@ class DffReport(Section):
         help="With uncertainty: γs/keq of robust_plant, the smallest found; the minimum over "
         "the box lies between r_max_sampled_robust and this; absent (never null) without",
     )
-    robust_plant: RobustPlant | None = out(
-        "group",
-        group=RobustPlant,
-        help="With uncertainty: the plant of the box attaining r_max_sampled_attained; "
+    robust_plant: RobustPlant | None = section(
+        RobustPlant,
+        "With uncertainty: the plant of the box attaining r_max_sampled_attained; "
         "absent (never null) without",
+        required=False,
     )
     robust_boxes: int | None = out(
         "int", help="With uncertainty: plant boxes searched (count); absent (never null) without"
@@ -520,49 +506,29 @@ class TuneResult(Section):
         help="Environment stiffness keq; null for a rejected sweep item",
         required=True,
     )
-    scaling: AppliedScaling | None = out(
-        "group",
-        group=AppliedScaling,
-        help="Scaling factors used; null for a rejected sweep item",
-        required=True,
+    scaling: AppliedScaling | None = section(
+        AppliedScaling, "Scaling factors used; null for a rejected sweep item"
     )
-    gains: Gains | None = out(
-        "group",
-        group=Gains,
-        help="Certified gains; null for DFF, infeasible, or a rejected sweep item",
-        required=True,
+    gains: Gains | None = section(
+        Gains, "Certified gains; null for DFF, infeasible, or a rejected sweep item"
     )
-    limits: Limits | None = out(
-        "group",
-        group=Limits,
-        help="Necessary bounds at these gains; null for a rejected sweep item",
-        required=True,
+    limits: Limits | None = section(
+        Limits, "Necessary bounds at these gains; null for a rejected sweep item"
     )
-    stability: Stability | None = out(
-        "group",
-        group=Stability,
-        help="The stability certificate; null for a rejected sweep item",
-        required=True,
+    stability: Stability | None = section(
+        Stability, "The stability certificate; null for a rejected sweep item"
     )
-    transparency: Transparency | None = out(
-        "group",
-        group=Transparency,
-        help="Transparency figures; null for a rejected sweep item",
-        required=True,
+    transparency: Transparency | None = section(
+        Transparency, "Transparency figures; null for a rejected sweep item"
     )
-    active: list[str] = out(
-        "list", item="str", help="Constraints binding at the optimum", required=True
-    )
-    diagnosis: Diagnosis | None = out(
-        "group",
-        group=Diagnosis,
-        help="For infeasible: what conflicts, what to relax; null otherwise",
-        required=True,
+    active: list[str] = values("str", "Constraints binding at the optimum")
+    diagnosis: Diagnosis | None = section(
+        Diagnosis, "For infeasible: what conflicts, what to relax; null otherwise"
     )
     # never None once built (__post_init__ fills it in): not nullable in the schema
-    solver: SolverStats = out("group", group=SolverStats, help="How it was computed", required=True)
-    dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict and ways out")
-    choice: Choice | None = out("group", group=Choice, help="What auto chose and why")
+    solver: SolverStats = section(SolverStats, "How it was computed")
+    dff: DffReport | None = section(DffReport, "DFF's verdict and ways out", required=False)
+    choice: Choice | None = section(Choice, "What auto chose and why", required=False)
     message: str | None = out("str", help="Why a sweep item was rejected (status error)")
     field: str | None = out("str", help="The rejected field of a sweep item (status error)")
 
@@ -608,24 +574,24 @@ class Check(Section):
 class Checks(Section):
     """The necessary conditions at given gains (FP) or scaling (DFF)."""
 
-    gn_limit: Check | None = out("group", group=Check, help="Gn < Gn_lim (m/(N·s))")
-    gn_margin: Check | None = out("group", group=Check, help="Gn <= margin·Gn_lim (m/(N·s))")
-    bfp_min: Check | None = out("group", group=Check, help="Bfp > Kfp·Te/2 − Bv (N·s/m)")
-    bfp_max: Check | None = out("group", group=Check, help="Bfp < Bv(1+δ)/(1−δ) (N·s/m)")
-    kfp_max: Check | None = out("group", group=Check, help="Kfp < 4Mv/Te² (N/m)")
-    llewellyn: Check | None = out(
-        "group", group=Check, help="Llewellyn on the band: value w_c, bound w_max (rad/s)"
+    gn_limit: Check | None = section(Check, "Gn < Gn_lim (m/(N·s))", required=False)
+    gn_margin: Check | None = section(Check, "Gn <= margin·Gn_lim (m/(N·s))", required=False)
+    bfp_min: Check | None = section(Check, "Bfp > Kfp·Te/2 − Bv (N·s/m)", required=False)
+    bfp_max: Check | None = section(Check, "Bfp < Bv(1+δ)/(1−δ) (N·s/m)", required=False)
+    kfp_max: Check | None = section(Check, "Kfp < 4Mv/Te² (N/m)", required=False)
+    llewellyn: Check | None = section(
+        Check, "Llewellyn on the band: value w_c, bound w_max (rad/s)", required=False
     )
-    twoport: Check | None = out(
-        "group",
-        group=Check,
-        help="FP with a delay or an operator damping: the two-port's own poles inside the unit "
+    twoport: Check | None = section(
+        Check,
+        "FP with a delay or an operator damping: the two-port's own poles inside the unit "
         "circle, which Llewellyn's conditions presuppose; value its spectral radius, bound 1 "
         "(dimensionless); ok only where proven (Schur-Cohn in ball arithmetic)",
+        required=False,
     )
-    routh_hurwitz: Check | None = out("group", group=Check, help="DFF: R < Rmax (dimensionless)")
-    routh_hurwitz_margin: Check | None = out(
-        "group", group=Check, help="DFF: R <= margin·Rmax (dimensionless)"
+    routh_hurwitz: Check | None = section(Check, "DFF: R < Rmax (dimensionless)", required=False)
+    routh_hurwitz_margin: Check | None = section(
+        Check, "DFF: R <= margin·Rmax (dimensionless)", required=False
     )
 
     _OMIT_NONE = frozenset(
@@ -647,65 +613,39 @@ class Checks(Section):
 class ComplexCurve(Section):
     """A complex curve on a frequency grid (an impedance, N·s/m)."""
 
-    re: list[float | None] = out(
-        "list", item="float", unit="N·s/m", help="Real part; null where not finite", required=True
-    )
-    im: list[float | None] = out(
-        "list",
-        item="float",
-        unit="N·s/m",
-        help="Imaginary part; null where not finite",
-        required=True,
-    )
-    mag: list[float | None] = out(
-        "list", item="float", unit="N·s/m", help="Magnitude; null where not finite", required=True
-    )
-    phase_deg: list[float | None] = out(
-        "list", item="float", unit="°", help="Phase, unwrapped along the grid", required=True
-    )
+    re: list[float | None] = values("float", "Real part; null where not finite", unit="N·s/m")
+    im: list[float | None] = values("float", "Imaginary part; null where not finite", unit="N·s/m")
+    mag: list[float | None] = values("float", "Magnitude; null where not finite", unit="N·s/m")
+    phase_deg: list[float | None] = values("float", "Phase, unwrapped along the grid", unit="°")
 
 
 @dataclass(frozen=True)
 class CurveApprox(Section):
     """Table 1's asymptotes of the felt impedance."""
 
-    contact_low: ComplexCurve = out(
-        "group", group=ComplexCurve, help="In contact, low frequency", required=True
-    )
-    free_low: ComplexCurve = out(
-        "group", group=ComplexCurve, help="Free motion, low frequency", required=True
-    )
-    high: ComplexCurve = out(
-        "group", group=ComplexCurve, help="High frequency, Mv·jω", required=True
-    )
+    contact_low: ComplexCurve = section(ComplexCurve, "In contact, low frequency")
+    free_low: ComplexCurve = section(ComplexCurve, "Free motion, low frequency")
+    high: ComplexCurve = section(ComplexCurve, "High frequency, Mv·jω")
 
 
 @dataclass(frozen=True)
 class Curves(Section):
     """The curves of an analysis on its frequency grid."""
 
-    w: list[float] = out("list", item="float", unit="rad/s", help="Frequencies", required=True)
-    c1: list[float | None] | None = out(
-        "list", item="float", unit="m/(N·s)", help="Llewellyn's C1 (FP)"
+    w: list[float] = values("float", "Frequencies", unit="rad/s")
+    c1: list[float | None] | None = values(
+        "float", "Llewellyn's C1 (FP)", unit="m/(N·s)", required=False
     )
-    c2: list[float | None] | None = out(
-        "list", item="float", unit="m/(N·s)", help="Llewellyn's C2 (FP)"
+    c2: list[float | None] | None = values(
+        "float", "Llewellyn's C2 (FP)", unit="m/(N·s)", required=False
     )
-    c3: list[float | None] | None = out(
-        "list", item="float", unit="m²/(N·s)²", help="Llewellyn's C3 (FP)"
+    c3: list[float | None] | None = values(
+        "float", "Llewellyn's C3 (FP)", unit="m²/(N·s)²", required=False
     )
-    zop_contact: ComplexCurve = out(
-        "group", group=ComplexCurve, help="Felt impedance in contact", required=True
-    )
-    zop_free: ComplexCurve = out(
-        "group", group=ComplexCurve, help="Felt impedance in free motion", required=True
-    )
-    ideal: ComplexCurve = out(
-        "group", group=ComplexCurve, help="The ideal (Af/Ad)·Ze", required=True
-    )
-    approx: CurveApprox = out(
-        "group", group=CurveApprox, help="Table 1's asymptotes", required=True
-    )
+    zop_contact: ComplexCurve = section(ComplexCurve, "Felt impedance in contact")
+    zop_free: ComplexCurve = section(ComplexCurve, "Felt impedance in free motion")
+    ideal: ComplexCurve = section(ComplexCurve, "The ideal (Af/Ad)·Ze")
+    approx: CurveApprox = section(CurveApprox, "Table 1's asymptotes")
 
     _OMIT_NONE = frozenset({"c1", "c2", "c3"})
 
@@ -717,25 +657,15 @@ class AnalyzeResult(Section):
     scheme: str = out("str", help="fp or dff", required=True)
     kc: float = out(unit="N/m", help="Cantilever stiffness kc", required=True)
     keq: float = out(unit="N/m", help="Environment stiffness keq", required=True)
-    scaling: AppliedScaling = out(
-        "group", group=AppliedScaling, help="Scaling factors used", required=True
-    )
-    band: list[float] = out(
-        "list", item="float", unit="rad/s", help="[w_min, w_max]", required=True
-    )
-    gains: Gains | None = out(
-        "group", group=Gains, help="The gains analyzed (null for DFF)", required=True
-    )
-    limits: Limits = out("group", group=Limits, help="Necessary bounds", required=True)
-    checks: Checks = out("group", group=Checks, help="Each condition checked", required=True)
-    stability: Stability = out(
-        "group", group=Stability, help="The stability certificate", required=True
-    )
-    transparency: Transparency = out(
-        "group", group=Transparency, help="Transparency figures", required=True
-    )
-    curves: Curves = out("group", group=Curves, help="Curves on a frequency grid", required=True)
-    dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict (scheme dff)")
+    scaling: AppliedScaling = section(AppliedScaling, "Scaling factors used")
+    band: list[float] = values("float", "[w_min, w_max]", unit="rad/s")
+    gains: Gains | None = section(Gains, "The gains analyzed (null for DFF)")
+    limits: Limits = section(Limits, "Necessary bounds")
+    checks: Checks = section(Checks, "Each condition checked")
+    stability: Stability = section(Stability, "The stability certificate")
+    transparency: Transparency = section(Transparency, "Transparency figures")
+    curves: Curves = section(Curves, "Curves on a frequency grid")
+    dff: DffReport | None = section(DffReport, "DFF's verdict (scheme dff)", required=False)
 
     _OMIT_NONE = frozenset({"dff"})
 
@@ -753,7 +683,7 @@ class ParetoPoint(Section):
     free_motion_damping: float = out(
         unit="N·s/m", help="Viscosity felt in free motion", required=True
     )
-    gains: Gains = out("group", group=Gains, help="The gains of the point", required=True)
+    gains: Gains = section(Gains, "The gains of the point")
     certified: bool = out("bool", help="Llewellyn certificate on the band", required=True)
     w_c: float | None = out(
         unit="rad/s", help="First Llewellyn failure; null if none below π/Te", required=True
@@ -774,12 +704,8 @@ class ParetoResult(Section):
     )
     kc: float = out(unit="N/m", help="Cantilever stiffness kc", required=True)
     keq: float = out(unit="N/m", help="Environment stiffness keq", required=True)
-    scaling: AppliedScaling = out(
-        "group", group=AppliedScaling, help="Scaling factors used", required=True
-    )
-    points: list[ParetoPoint] = out(
-        "list", group=ParetoPoint, item="group", help="The front's points", required=True
-    )
+    scaling: AppliedScaling = section(AppliedScaling, "Scaling factors used")
+    points: list[ParetoPoint] = values(ParetoPoint, "The front's points")
     message: str | None = out(
         "str", help="Why there is no front (infeasible); null when there is one", required=True
     )
@@ -799,16 +725,9 @@ class SimulateResult(SimulationResult):
     """
 
     keq: float = out(unit="N/m", help="Environment stiffness keq of the tuning", required=True)
-    scaling: AppliedScaling = out(
-        "group", group=AppliedScaling, help="The scaling factors that ran", required=True
+    scaling: AppliedScaling = section(AppliedScaling, "The scaling factors that ran")
+    gains: Gains | None = section(Gains, "The FP gains that ran; null for DFF")
+    tune: SimTuning | None = section(
+        SimTuning, "The tuning that gave the gains, when one ran; null for given gains and for dff"
     )
-    gains: Gains | None = out(
-        "group", group=Gains, help="The FP gains that ran; null for DFF", required=True
-    )
-    tune: SimTuning | None = out(
-        "group",
-        group=SimTuning,
-        help="The tuning that gave the gains, when one ran; null for given gains and for dff",
-        required=True,
-    )
-    dff: DffReport | None = out("group", group=DffReport, help="DFF's verdict (scheme dff)")
+    dff: DffReport | None = section(DffReport, "DFF's verdict (scheme dff)", required=False)
