@@ -7,7 +7,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..models._validate import quantity, validate
+from ..models._validate import nonnegative, positive, quantity, validate
 
 __all__ = ["DETECTIONS", "CantileverOptions", "MasterOptions", "StageOptions"]
 
@@ -60,7 +60,7 @@ class StageOptions(_Options):
 class CantileverOptions(_Options):
     """Options of the cantilever's calibration (thermal noise, then Sader)."""
 
-    temperature: float = quantity(295.0, unit="K", help="Temperature of the cantilever", gt=0)
+    temperature: float = positive(295.0, "K", "Temperature of the cantilever")
     invols: float | None = _nullable(
         5e-8,
         unit="m/V",
@@ -68,9 +68,7 @@ class CantileverOptions(_Options):
         "the deflection is in m",
         gt=0,
     )
-    invols_error: float = quantity(
-        0.0, unit="m/V", help="Standard uncertainty (1σ) of the InvOLS", ge=0
-    )
+    invols_error: float = nonnegative(0.0, "m/V", "Standard uncertainty (1σ) of the InvOLS")
     detection: str = quantity(
         "optical_lever",
         unit="",
@@ -94,17 +92,13 @@ class CantileverOptions(_Options):
     )
     # Alike in shape with the other quantities (sim.operator's too): each its own unit,
     # help and bound.
-    length_error: float = quantity(
-        0.0, unit="m", help="Standard uncertainty (1σ) of the length", ge=0
+    length_error: float = nonnegative(0.0, "m", "Standard uncertainty (1σ) of the length")
+    width_error: float = nonnegative(0.0, "m", "Standard uncertainty (1σ) of the width")
+    fluid_density: float = positive(
+        1.18, "kg/m³", "Density of the surrounding fluid (air at 295 K, 1 atm)"
     )
-    width_error: float = quantity(
-        0.0, unit="m", help="Standard uncertainty (1σ) of the width", ge=0
-    )
-    fluid_density: float = quantity(
-        1.18, unit="kg/m³", help="Density of the surrounding fluid (air at 295 K, 1 atm)", gt=0
-    )
-    fluid_viscosity: float = quantity(
-        1.83e-5, unit="Pa·s", help="Dynamic viscosity of the fluid (air at 295 K)", gt=0
+    fluid_viscosity: float = positive(
+        1.83e-5, "Pa·s", "Dynamic viscosity of the fluid (air at 295 K)"
     )
     # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     f_min: float | None = _nullable(

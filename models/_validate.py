@@ -6,7 +6,8 @@ Two things live here because every package builds on them (models/ is the lowest
   data (``err.field == "scaling.af"``) and the reason (``err.reason``); its message is
   ``"scaling.af: must be > 0, got -1.0"``. Callers never parse messages.
 - ``quantity`` and ``group``: dataclass fields that declare a request option once, with its
-  unit, default, bounds and one-line help (``Spec``). ``validate`` checks an instance against
+  unit, default, bounds and one-line help (``Spec``); ``positive`` and ``nonnegative`` are
+  ``quantity`` with the two common bounds. ``validate`` checks an instance against
   its specs, ``from_mapping`` builds one from the contract's dict; the service's schemas and
   the command line's options are generated from the same specs.
 """
@@ -33,6 +34,8 @@ __all__ = [
     "check_positives",
     "from_mapping",
     "group",
+    "nonnegative",
+    "positive",
     "quantity",
     "same_as",
     "specs",
@@ -342,6 +345,20 @@ def quantity(
         off_below=off_below,
     )
     return dataclasses.field(default=default, metadata={"spec": spec})
+
+
+def positive(
+    default: Any, unit: str, help: str, *, nullable: bool = False, flag: str | None = None
+) -> Any:
+    """A ``quantity`` that must be > 0, in ``unit``; ``nullable``: None is allowed too."""
+    return quantity(default, unit=unit, help=help, gt=0, nullable=nullable, flag=flag)
+
+
+def nonnegative(
+    default: Any, unit: str, help: str, *, nullable: bool = False, flag: str | None = None
+) -> Any:
+    """A ``quantity`` that must be >= 0, in ``unit``; ``nullable``: None is allowed too."""
+    return quantity(default, unit=unit, help=help, ge=0, nullable=nullable, flag=flag)
 
 
 def same_as(cls: Any, name: str) -> Any:

@@ -5,14 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 from ._doc import option
-from ._validate import ValidationError, check_positive, quantity
+from ._validate import ValidationError, check_positive, positive, quantity
 
 __all__ = ["PAPER_CONTACT", "Contact", "equivalent_stiffness", "hertz_stiffness"]
 
 
 # The tip and the sample are each an elastic solid: the same two properties, the same bounds.
 def _young(default: float, of: str) -> Any:
-    return quantity(default, unit="Pa", help=f"Young's modulus of {of}", gt=0)
+    return positive(default, "Pa", f"Young's modulus of {of}")
 
 
 def _poisson(default: float, of: str) -> Any:
@@ -29,7 +29,7 @@ def _poisson(default: float, of: str) -> Any:
 class Contact:
     """Sphere-plane Hertz contact between the tip and the sample."""
 
-    tip_radius: float = quantity(10e-9, unit="m", help="Tip radius Rt", gt=0)
+    tip_radius: float = positive(10e-9, "m", "Tip radius Rt")
     tip_young: float = _young(150e9, "the tip E1")
     tip_poisson: float = _poisson(0.17, "the tip ν1")
     sample_young: float = _young(69e9, "the sample E2")

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._doc import option
-from ._validate import ValidationError, check_positive, quantity
+from ._validate import ValidationError, check_positive, positive, quantity
 
 __all__ = [
     "MAX_DELAY",
@@ -49,19 +49,12 @@ _TAU_EQUAL_RTOL = 1e-5
 class Plant:
     """Master and slave devices and the sampling period."""
 
-    mv: float = quantity(0.4, unit="kg", help="Mass of the haptic master Mv", gt=0)
-    bv: float = quantity(0.1, unit="N·s/m", help="Viscous friction of the haptic master Bv", gt=0)
-    tau1: float = quantity(
-        1.35e-3, unit="s", help="First time constant of the nanotranslator τ1", gt=0
-    )
-    tau2: float = quantity(
-        0.57e-3, unit="s", help="Second time constant of the nanotranslator τ2", gt=0
-    )
-    te: float = quantity(
-        0.005,
-        unit="s",
-        help="Sampling period of the coupling Te; the band must stay below π/Te",
-        gt=0,
+    mv: float = positive(0.4, "kg", "Mass of the haptic master Mv")
+    bv: float = positive(0.1, "N·s/m", "Viscous friction of the haptic master Bv")
+    tau1: float = positive(1.35e-3, "s", "First time constant of the nanotranslator τ1")
+    tau2: float = positive(0.57e-3, "s", "Second time constant of the nanotranslator τ2")
+    te: float = positive(
+        0.005, "s", "Sampling period of the coupling Te; the band must stay below π/Te"
     )
     # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     delay: int = quantity(

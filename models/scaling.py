@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ._doc import fill, option, option_params
-from ._validate import ValidationError, check_positives, quantity, specs
+from ._validate import ValidationError, check_positives, positive, specs
 
 __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indicators"]
 
@@ -15,12 +15,10 @@ __all__ = ["OperatorNeeds", "ScalingIndicators", "scale_factors", "scaling_indic
 class OperatorNeeds:
     """What the operator needs of the scaling: the options ``scale_factors`` derives it from."""
 
-    felt_force: float = quantity(5.0, unit="N", help="Force the operator should feel", gt=0)
-    deflection: float = quantity(
-        5e-7, unit="m", help="Cantilever deflection that should produce felt_force", gt=0
-    )
-    master_range: float = quantity(0.25, unit="m", help="Motion range of the haptic handle", gt=0)
-    slave_range: float = quantity(5e-6, unit="m", help="Motion range of the nanotranslator", gt=0)
+    felt_force: float = positive(5.0, "N", "Force the operator should feel")
+    deflection: float = positive(5e-7, "m", "Cantilever deflection that should produce felt_force")
+    master_range: float = positive(0.25, "m", "Motion range of the haptic handle")
+    slave_range: float = positive(5e-6, "m", "Motion range of the nanotranslator")
 
 
 _NEEDS = specs(OperatorNeeds)

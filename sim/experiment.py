@@ -6,7 +6,14 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..models._validate import ValidationError, from_mapping, group, quantity, validate
+from ..models._validate import (
+    ValidationError,
+    from_mapping,
+    group,
+    nonnegative,
+    positive,
+    validate,
+)
 from .interaction import Interaction
 from .operator import Hand, Operator
 
@@ -66,18 +73,14 @@ class Experiment:
         The tip-sample interaction.
     """
 
-    duration: float = quantity(20.0, unit="s", help="Simulated time", gt=0)
-    gap: float = quantity(
-        0.2e-6,
-        unit="m",
-        help="Initial distance between the tip and the sample, the cantilever undeflected",
-        ge=0,
+    duration: float = positive(20.0, "s", "Simulated time")
+    gap: float = nonnegative(
+        0.2e-6, "m", "Initial distance between the tip and the sample, the cantilever undeflected"
     )
-    saturation: float | None = quantity(
+    saturation: float | None = positive(
         5.0,
-        unit="N",
-        help="Largest force sent to the operator |Fm| (5 N in Fig. 10); null: none",
-        gt=0,
+        "N",
+        "Largest force sent to the operator |Fm| (5 N in Fig. 10); null: none",
         nullable=True,
     )
     operator: Operator = group(Operator, help="The operator's motion or force profile")

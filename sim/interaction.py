@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..models import Contact
-from ..models._validate import ValidationError, quantity, validate
+from ..models._validate import ValidationError, nonnegative, positive, quantity, validate
 
 __all__ = ["LAWS", "Interaction", "TipSample", "vdw_force", "vdw_gradient"]
 
@@ -99,20 +99,16 @@ class Interaction:
         "pull-off) or linear (a bonded spring-damper sample, the paper's linear environment)",
         choices=LAWS,
     )
-    hamaker: float = quantity(1e-19, unit="J", help="Hamaker constant of the tip-sample pair", gt=0)
+    hamaker: float = positive(1e-19, "J", "Hamaker constant of the tip-sample pair")
     # Not factored: alike in shape only; each field declares its own unit, help and bounds.
-    intermolecular_distance: float = quantity(
-        0.165e-9,
-        unit="m",
-        help="Contact distance a0: the gap at which tip and sample touch",
-        gt=0,
+    intermolecular_distance: float = positive(
+        0.165e-9, "m", "Contact distance a0: the gap at which tip and sample touch"
     )
-    pull_off: float | None = quantity(
+    pull_off: float | None = positive(
         None,
-        unit="N",
-        help="Adhesion force in contact, felt as the pull-off (humidity dominates it on the "
+        "N",
+        "Adhesion force in contact, felt as the pull-off (humidity dominates it on the "
         "rig: 1.08e-6 at kc 2.4, 1e-8 at kc 0.05); null: DMT's, the attraction at contact",
-        gt=0,
         nullable=True,
     )
     tip_radius: float = _material("tip_radius")
@@ -120,23 +116,18 @@ class Interaction:
     tip_poisson: float = _material("tip_poisson")
     sample_young: float = _material("sample_young")
     sample_poisson: float = _material("sample_poisson")
-    sample_stiffness: float | None = quantity(
+    sample_stiffness: float | None = positive(
         None,
-        unit="N/m",
-        help="Law linear: stiffness of the sample in series with the cantilever; null: rigid "
-        "(keq = kc)",
-        gt=0,
+        "N/m",
+        "Law linear: stiffness of the sample in series with the cantilever; null: rigid (keq = kc)",
         nullable=True,
     )
-    sample_damping: float = quantity(
-        0.0, unit="N·s/m", help="Law linear: damping of the sample", ge=0
-    )
-    sample_mass: float = quantity(
+    sample_damping: float = nonnegative(0.0, "N·s/m", "Law linear: damping of the sample")
+    sample_mass: float = nonnegative(
         0.0,
-        unit="kg",
-        help="Law linear: mass of the sample moving behind the cantilever (needs "
+        "kg",
+        "Law linear: mass of the sample moving behind the cantilever (needs "
         "sample_stiffness); 0: massless",
-        ge=0,
     )
 
     def __post_init__(self) -> None:

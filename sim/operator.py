@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..models._validate import ValidationError, quantity, validate
+from ..models._validate import ValidationError, nonnegative, positive, quantity, validate
 
 __all__ = ["MODES", "Hand", "Operator", "OperatorModel"]
 
@@ -66,17 +66,14 @@ class Hand:
         "handle follows the intended motion exactly, in force mode the force acts alone",
         flag="--hand",
     )
-    mass: float = quantity(
-        0.2, unit="kg", help="Mass of the hand, moving with the handle", ge=0, flag="--hand-mass"
+    mass: float = nonnegative(
+        0.2, "kg", "Mass of the hand, moving with the handle", flag="--hand-mass"
     )
-    damping: float = quantity(
-        1.0, unit="N·s/m", help="Damping of the grip", ge=0, flag="--hand-damping"
-    )
-    stiffness: float = quantity(
+    damping: float = nonnegative(1.0, "N·s/m", "Damping of the grip", flag="--hand-damping")
+    stiffness: float = nonnegative(
         100.0,
-        unit="N/m",
-        help="Stiffness of the grip, pulling the handle toward the intended position",
-        ge=0,
+        "N/m",
+        "Stiffness of the grip, pulling the handle toward the intended position",
         flag="--hand-stiffness",
     )
 
@@ -117,38 +114,28 @@ class Operator:
         flag="--operator",
     )
     # Not factored: alike in shape only; each field declares its own unit, help and bounds.
-    speed: float = quantity(
+    speed: float = positive(
         0.01,
-        unit="m/s",
-        help="Handle speed of the approach and the retraction (1 cm/s: 0.2 µm/s at the "
+        "m/s",
+        "Handle speed of the approach and the retraction (1 cm/s: 0.2 µm/s at the "
         "slave with ad 0.05e6)",
-        gt=0,
     )
     # Not factored: alike in shape only; each field declares its own unit, help and bounds.
-    press_force: float = quantity(
-        0.3,
-        unit="N",
-        help="Force felt at which the operator stops pressing and retracts (0.30 in Fig. 8)",
-        gt=0,
+    press_force: float = positive(
+        0.3, "N", "Force felt at which the operator stops pressing and retracts (0.30 in Fig. 8)"
     )
-    dwell: float = quantity(
-        0.0, unit="s", help="Time held at the deepest point before retracting", ge=0
+    dwell: float = nonnegative(0.0, "s", "Time held at the deepest point before retracting")
+    push_force: float = nonnegative(
+        0.1, "N", "Force mode: force pushing the handle toward the sample"
     )
-    push_force: float = quantity(
-        0.1, unit="N", help="Force mode: force pushing the handle toward the sample", ge=0
+    pull_force: float = nonnegative(
+        0.0, "N", "Force mode: force pulling the handle away after release_time"
     )
-    pull_force: float = quantity(
-        0.0, unit="N", help="Force mode: force pulling the handle away after release_time", ge=0
+    release_time: float | None = nonnegative(
+        None, "s", "Force mode: when the push turns into the pull; null: never", nullable=True
     )
-    release_time: float | None = quantity(
-        None,
-        unit="s",
-        help="Force mode: when the push turns into the pull; null: never",
-        ge=0,
-        nullable=True,
-    )
-    ramp_time: float = quantity(
-        0.0, unit="s", help="Force mode: duration of each change of force; 0: steps", ge=0
+    ramp_time: float = nonnegative(
+        0.0, "s", "Force mode: duration of each change of force; 0: steps"
     )
 
     def __post_init__(self) -> None:

@@ -26,6 +26,8 @@ from ..models._validate import (
     ValidationError,
     from_mapping,
     group,
+    nonnegative,
+    positive,
     quantity,
     same_as,
     specs,
@@ -66,9 +68,7 @@ T = TypeVar("T")
 class ContactSpec:
     """Hertz tip-sample contact in series with the cantilever."""
 
-    force: float = quantity(
-        10e-9, unit="N", help="Normal load on the contact Fe", gt=0, flag="--contact-force"
-    )
+    force: float = positive(10e-9, "N", "Normal load on the contact Fe", flag="--contact-force")
     tip_radius: float = same_as(Contact, "tip_radius")
     tip_young: float = same_as(Contact, "tip_young")
     tip_poisson: float = same_as(Contact, "tip_poisson")
@@ -88,7 +88,7 @@ class ContactSpec:
 
 def _factor(help: str) -> Any:
     """A scaling factor (dimensionless, > 0); null: derived from the operator's needs."""
-    return quantity(None, unit="", help=help, gt=0, nullable=True)
+    return positive(None, "", help, nullable=True)
 
 
 @option
@@ -130,17 +130,11 @@ class Scaling:
 class Band:
     """Frequency band on which Llewellyn's conditions must hold."""
 
-    w_min: float = quantity(
-        0.01,
-        unit="rad/s",
-        help="Lowest frequency of the band, > 0 (C(z) has a pole at 0) and < w_max",
-        gt=0,
+    w_min: float = positive(
+        0.01, "rad/s", "Lowest frequency of the band, > 0 (C(z) has a pole at 0) and < w_max"
     )
-    w_max: float = quantity(
-        35.0,
-        unit="rad/s",
-        help="Highest frequency of the band, below the Nyquist frequency π/Te",
-        gt=0,
+    w_max: float = positive(
+        35.0, "rad/s", "Highest frequency of the band, below the Nyquist frequency π/Te"
     )
     points: int = quantity(
         400,
@@ -213,11 +207,10 @@ class Requirements:
         lt=1,
         nullable=True,
     )
-    free_motion_damping: float | None = quantity(
+    free_motion_damping: float | None = positive(
         None,
-        unit="N·s/m",
-        help="Viscosity felt in free motion Af/(Ad·Gn) + Bv must be at most this; null: no limit",
-        gt=0,
+        "N·s/m",
+        "Viscosity felt in free motion Af/(Ad·Gn) + Bv must be at most this; null: no limit",
         nullable=True,
     )
 
@@ -245,9 +238,9 @@ KC = Spec("float", "N/m", "Cantilever stiffness kc (the paper's range: 0.01 to 5
 class Gains(Section):
     """Gains of the Force-Position PI coupling (given to analyze, plots and simulate)."""
 
-    kfp: float = quantity(None, unit="N/m", help="Integral (stiffness) gain Kfp", gt=0)
-    bfp: float = quantity(None, unit="N·s/m", help="Proportional (damping) gain Bfp", gt=0)
-    gn: float = quantity(None, unit="m/(N·s)", help="Slave velocity gain Gn", gt=0)
+    kfp: float = positive(None, "N/m", "Integral (stiffness) gain Kfp")
+    bfp: float = positive(None, "N·s/m", "Proportional (damping) gain Bfp")
+    gn: float = positive(None, "m/(N·s)", "Slave velocity gain Gn")
 
     def __post_init__(self) -> None:
         for name in ("kfp", "bfp", "gn"):
@@ -327,12 +320,11 @@ class TuneOptions:
         nullable=True,
     )
     # Not factored: alike in shape only; each field declares its own unit, help and bounds.
-    operator_damping: float = quantity(
+    operator_damping: float = nonnegative(
         0.0,
-        unit="N·s/m",
-        help="Certify for every operator whose impedance has Re Zh >= this at every frequency "
+        "N·s/m",
+        "Certify for every operator whose impedance has Re Zh >= this at every frequency "
         "(and every passive environment); 0: any passive operator (Llewellyn's criterion)",
-        ge=0,
     )
 
     def __post_init__(self) -> None:
@@ -404,8 +396,8 @@ MAX_SWEEP = 10_000
 class KcRange:
     """A grid of cantilever stiffnesses: ``num`` values from ``min`` to ``max``."""
 
-    min: float = quantity(None, unit="N/m", help="Smallest kc", gt=0)
-    max: float = quantity(None, unit="N/m", help="Largest kc", gt=0)
+    min: float = positive(None, "N/m", "Smallest kc")
+    max: float = positive(None, "N/m", "Largest kc")
     num: int = quantity(None, unit="", kind="int", help="Number of kc values (count)", ge=1)
     spacing: str = quantity(
         "log", unit="", kind="str", help="Spacing of the grid", choices=("log", "linear")
