@@ -8,7 +8,7 @@ is never logged nor shown in ``repr``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
@@ -17,6 +17,21 @@ __all__ = ["Settings"]
 
 #: 1 MiB, the default bound on a request body (bytes).
 MIB = 1024 * 1024
+
+
+def _seconds(default: float, description: str, *, most: float | None = 3600) -> Any:
+    """A duration setting (s): > 0 and at most ``most`` (an hour unless told; None: no cap)."""
+    return Field(default, gt=0, le=most, description=description)
+
+
+def _count(default: int, description: str, *, most: int | None = None) -> Any:
+    """A count setting: at least 1 and at most ``most`` (None: no cap)."""
+    return Field(default, ge=1, le=most, description=description)
+
+
+def _bytes(default: int, description: str, *, least: int = 1024, most: int | None = None) -> Any:
+    """A size setting (bytes): at least ``least`` (1 KiB unless told) and at most ``most``."""
+    return Field(default, ge=least, le=most, description=description)
 
 
 def default_data_dir() -> Path:
@@ -44,32 +59,25 @@ class Settings(BaseSettings):
             "(tests only: a hung solve cannot be killed there)."
         ),
     )
-    queue_size: int = Field(
+    queue_size: int = _count(
         64,
-        ge=1,
-        le=100_000,
-        description="Requests admitted to the solver pool at once (running or waiting); "
+        "Requests admitted to the solver pool at once (running or waiting); "
         "beyond it the service answers 503 with Retry-After.",
+        most=100_000,
     )
-    time_limit: float = Field(
-        10.0,
-        gt=0,
-        le=3600,
-        description="Time limit of one solve: tune, analyze, pareto, plot (s); past it, 504.",
+    time_limit: float = _seconds(
+        10.0, "Time limit of one solve: tune, analyze, pareto, plot (s); past it, 504."
     )
-    sweep_time_limit: float = Field(
-        120.0, gt=0, le=86400, description="Time limit of a whole sweep (s); past it, 504."
+    sweep_time_limit: float = _seconds(
+        120.0, "Time limit of a whole sweep (s); past it, 504.", most=86400
     )
-    startup_timeout: float = Field(
-        300.0, gt=0, description="Time a worker may take to build and warm its solvers (s)."
+    startup_timeout: float = _seconds(
+        300.0, "Time a worker may take to build and warm its solvers (s).", most=None
     )
-    max_body_size: int = Field(
-        MIB, ge=1024, description="Largest request body accepted (bytes); larger is a 413."
-    )
-    identify_max_body_size: int = Field(
+    max_body_size: int = _bytes(MIB, "Largest request body accepted (bytes); larger is a 413.")
+    identify_max_body_size: int = _bytes(
         256 * MIB,
-        ge=1024,
-        description="Largest body of a record POSTed to /v1/identify/* (bytes; a record of "
+        "Largest body of a record POSTed to /v1/identify/* (bytes; a record of "
         "1e6 rows fits); larger is a 413.",
     )
     api_key: SecretStr | None = Field(
@@ -94,10 +102,8 @@ class Settings(BaseSettings):
         description="Origins allowed by CORS (comma-separated in the environment); none by "
         "default.",
     )
-    retry_after: int = Field(
-        1,
-        ge=1,
-        description="Least Retry-After (s); a busy service suggests the queue's expected wait.",
+    retry_after: int = _count(
+        1, "Least Retry-After (s); a busy service suggests the queue's expected wait."
     )
     # -- fair scheduling of sweeps --------------------------------------------------------------
     sweep_share: float = Field(
@@ -107,55 +113,46 @@ class Settings(BaseSettings):
         description="Largest share of the workers that sweep chunks may hold at once (at least "
         "one worker); the rest always serve short requests (tune, analyze, pareto, plots).",
     )
-    chunk_size: int = Field(
+    chunk_size: int = _count(
         192,
-        ge=1,
-        le=1000,
-        description="Stiffnesses per sweep chunk sent to a worker (count); the engine solves a "
+        "Stiffnesses per sweep chunk sent to a worker (count); the engine solves a "
         "chunk as one batch, so larger chunks are cheaper per case and hold a worker longer.",
+        most=1000,
     )
-    sync_chunk_size: int = Field(
+    sync_chunk_size: int = _count(
         64,
-        ge=1,
-        le=1000,
-        description="Stiffnesses per chunk of a synchronous sweep (count): it streams to the "
+        "Stiffnesses per chunk of a synchronous sweep (count): it streams to the "
         "client, and a reader that stalls holds a few chunks, so they are smaller than jobs'.",
+        most=1000,
     )
-    chunk_time_limit: float = Field(
-        120.0, gt=0, le=3600, description="Time limit of one sweep chunk on a worker (s)."
-    )
-    sync_sweep_max: int = Field(
+    chunk_time_limit: float = _seconds(120.0, "Time limit of one sweep chunk on a worker (s).")
+    sync_sweep_max: int = _count(
         2000,
-        ge=1,
-        le=10_000,
-        description="Most kc of a synchronous POST /v1/sweep; larger sweeps are jobs "
-        "(POST /v1/sweeps).",
+        "Most kc of a synchronous POST /v1/sweep; larger sweeps are jobs (POST /v1/sweeps).",
+        most=10_000,
     )
     # -- jobs -------------------------------------------------------------------------------------
     data_dir: Path = Field(
         default_factory=default_data_dir,
         description="Directory of the job store (SQLite); default: the user's data directory.",
     )
-    job_retention: float = Field(
+    job_retention: float = _seconds(
         7 * 86400.0,
-        gt=0,
-        description="Time finished jobs and their results are kept (s); then they are removed.",
+        "Time finished jobs and their results are kept (s); then they are removed.",
+        most=None,
     )
-    max_jobs: int = Field(
-        100, ge=1, le=100_000, description="Jobs queued or running at once; beyond, 503."
-    )
+    max_jobs: int = _count(100, "Jobs queued or running at once; beyond, 503.", most=100_000)
     resume_jobs: bool = Field(
         True,
         description="Resume, at start-up, the jobs a shutdown or a crash interrupted (their "
         "finished items are kept); false marks them interrupted.",
     )
-    store_busy_timeout: float = Field(
+    store_busy_timeout: float = _seconds(
         2.0,
-        gt=0,
-        le=600,
-        description="Longest wait of the job store for a lock another process holds (s); "
+        "Longest wait of the job store for a lock another process holds (s); "
         "past it the jobs routes answer 503 with Retry-After (the other routes never wait on "
         "the store).",
+        most=600,
     )
     max_store_mb: float | None = Field(
         2048.0,
@@ -163,39 +160,27 @@ class Settings(BaseSettings):
         description="Size cap of the job store (MB, 2^20 bytes): a new job that would take it "
         "beyond (with what the running jobs will add) is refused with 507; none when unset.",
     )
-    # Not factored: settings alike in shape only; each Field states its own bound and unit.
     dask_scheduler: str | None = Field(
         None,
         description="Address of a Dask scheduler: job chunks then run on that cluster instead "
         "of the local workers (needs bilatune[dask]).",
     )
     # -- connections ------------------------------------------------------------------------------
-    header_timeout: float = Field(
-        10.0, gt=0, le=3600, description="Time a request's headers may take to arrive (s); 408."
-    )
-    body_timeout: float = Field(
-        30.0, gt=0, le=3600, description="Time a request's body may take to arrive (s); 408."
-    )
-    write_timeout: float = Field(
+    header_timeout: float = _seconds(10.0, "Time a request's headers may take to arrive (s); 408.")
+    body_timeout: float = _seconds(30.0, "Time a request's body may take to arrive (s); 408.")
+    write_timeout: float = _seconds(
         30.0,
-        gt=0,
-        le=3600,
-        description="Time a client may leave a response unread (a full send buffer) before the "
+        "Time a client may leave a response unread (a full send buffer) before the "
         "connection is cut (s).",
     )
-    write_buffer: int = Field(
+    write_buffer: int = _bytes(
         64 * 1024,
-        ge=4096,
-        le=64 * MIB,
-        description="Bytes of response buffered per connection before the server waits for "
-        "the client to read.",
+        "Bytes of response buffered per connection before the server waits for the client to read.",
+        least=4096,
+        most=64 * MIB,
     )
-    max_connections: int = Field(
-        1000, ge=1, le=1_000_000, description="Open connections at most; beyond, 503."
-    )
-    keep_alive: float = Field(
-        5.0, gt=0, le=3600, description="Idle time before a keep-alive connection is closed (s)."
-    )
+    max_connections: int = _count(1000, "Open connections at most; beyond, 503.", most=1_000_000)
+    keep_alive: float = _seconds(5.0, "Idle time before a keep-alive connection is closed (s).")
     shutdown_grace: float = Field(
         30.0,
         ge=0,
@@ -203,14 +188,9 @@ class Settings(BaseSettings):
         description="Time requests in flight may take to finish after SIGTERM (s); jobs are "
         "stopped at once.",
     )
-    heartbeat_interval: float = Field(
-        1.0, gt=0, le=60, description="Period of each worker's heartbeat (s)."
-    )
-    heartbeat_timeout: float = Field(
-        5.0,
-        gt=0,
-        le=3600,
-        description="A worker silent this long (s) is not ready: /readyz answers 503.",
+    heartbeat_interval: float = _seconds(1.0, "Period of each worker's heartbeat (s).", most=60)
+    heartbeat_timeout: float = _seconds(
+        5.0, "A worker silent this long (s) is not ready: /readyz answers 503."
     )
     access_log: bool = Field(True, description="One JSON line per request on stderr.")
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
