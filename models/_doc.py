@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar, dataclass_transform
 
-from ._validate import specs, validate
+from ._validate import Spec, specs, validate
 
 __all__ = ["FRAGMENTS", "documented", "fill", "option", "option_params"]
 
@@ -53,13 +53,20 @@ _PLACEHOLDER = re.compile(r"^(?P<indent>[ \t]*)%\((?P<name>[\w:, ]+)\)s[ \t]*$",
 _KINDS = {"float": "float", "int": "int", "str": "str", "bool": "bool"}
 
 
+def _kind(spec: Spec) -> str:
+    """The numpydoc type of a field: its kind, or the class of a nested option group."""
+    if spec.kind == "group" and spec.group is not None:
+        return spec.group.__name__
+    return _KINDS.get(spec.kind, "object")
+
+
 def option_params(cls: type) -> str:
     """The numpydoc entries of an option class's fields, from their specs."""
     return _entries(
         *(
             (
                 name,
-                _KINDS.get(s.kind, "object") + (", optional" if s.nullable else ""),
+                _kind(s) + (", optional" if s.nullable else ""),
                 s.describe(),
             )
             for name, s in specs(cls).items()

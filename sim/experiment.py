@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from typing import Any
 
+from ..models._doc import option
 from ..models._validate import (
     ValidationError,
     from_mapping,
     group,
     nonnegative,
     positive,
-    validate,
 )
 from .interaction import Interaction
 from .operator import Hand, Operator
@@ -53,25 +52,9 @@ def duration_steps(duration: float, te: float, limit: int = MAX_SAMPLES, whose: 
     return n
 
 
-@dataclass(frozen=True)
+@option
 class Experiment:
-    """An approach-retract experiment (every field defaulted to the paper's protocol).
-
-    Parameters
-    ----------
-    duration : float
-        Simulated time (s).
-    gap : float
-        Initial distance between the tip and the sample, the cantilever undeflected (m).
-    saturation : float or None
-        Largest force sent to the operator, |Fm| (N); the paper's 5 N (Fig. 10); None: none.
-    operator : Operator
-        The operator's motion or force profile.
-    hand : Hand
-        The operator's hand impedance (``held=False``: no hand).
-    interaction : Interaction
-        The tip-sample interaction.
-    """
+    """An approach-retract experiment (every field defaulted to the paper's protocol)."""
 
     duration: float = positive(20.0, "s", "Simulated time")
     gap: float = nonnegative(
@@ -89,9 +72,6 @@ class Experiment:
         help="The operator's hand holding the handle (a light grip by default; held false: none)",
     )
     interaction: Interaction = group(Interaction, help="The tip-sample interaction")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     def samples(self, te: float) -> int:
         """Number of samples for period ``te`` (s): ``duration_steps`` + 1 (the start)."""
