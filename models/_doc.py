@@ -44,6 +44,7 @@ FRAGMENTS: dict[str, str] = {
     "devices": _entries(("plant", _PLANT, "Devices; None means the paper's.")),
     "keq": _entries(("keq", "float", "Environment stiffness (N/m).")),
     "kc": _entries(("kc", "float", "Cantilever stiffness (N/m).")),
+    "s": _entries(("s", "float", "Af·keq/Ad (N/m).")),
     "contact": _entries(("contact", "bool", "False for free motion (Ze = 0).")),
     "zop_returns": "Returns\n-------\nnumpy.ndarray\n"
     "    Zop (N·s/m), complex, same shape as ``w``.",

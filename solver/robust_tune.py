@@ -56,6 +56,7 @@ import numpy as np
 
 from .. import models
 from ..models import Plant
+from ..models._doc import fill
 from ..models.robust import RobustCertificate, general_certificate
 from ..models.robust import robust_certificate as models_robust_certificate
 from ..models.robust import robust_certificates as models_robust_certificates
@@ -744,15 +745,14 @@ def box_of(uncertainty: Any) -> Box:
     return tuple(out)
 
 
-# Not factored: the general case's diagnosis, alike in shape to tune's (perf owns tune.py).
+@fill()
 def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str, Any]:
     """Why a case with delay, operator damping or a box has no certified gains, what to relax.
 
     Parameters
     ----------
     gc : GeneralCase
-    s : float
-        Af·keq/Ad (N/m).
+    %(s)s
     gs : GeneralSolution
         The infeasible outcome.
 

@@ -34,6 +34,7 @@ from scipy.optimize import minimize
 from threadpoolctl import ThreadpoolController
 
 from ..models import Plant
+from ..models._doc import fill
 
 __all__ = [
     "AlgebraicBounds",
@@ -193,14 +194,14 @@ class AlgebraicBounds:
     bfp_max: float
 
 
+@fill()
 @dataclass(frozen=True)
 class SipProblem:
     """One case of the finite-plant problem (scale-free).
 
     Attributes
     ----------
-    s : float
-        Af·keq/Ad (N/m).
+    %(s)s
     wc, wn, wb : float
         Weights of J in the engine's units: w_c·s is ``wc``·s; ``wn`` = w_n/Bv, ``wb`` = w_b/Bv.
     margin : float
