@@ -31,6 +31,7 @@ function of a rectangular beam (the circular cylinder's, corrected by their rati
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -401,6 +402,10 @@ def fit_cantilever(
     return result, series
 
 
+#: The options ``cantilever`` takes as keywords, in order: CantileverOptions' fields.
+_OPTIONS = tuple(f.name for f in dataclasses.fields(CantileverOptions))
+
+
 def cantilever(
     t: Any = None,
     deflection: Any = None,
@@ -464,23 +469,8 @@ def cantilever(
     ValidationError
         A bad record or PSD: the column and the reason.
     """
-    # Not factored: the spelled-out options passed on by name (help() and mypy read them).
-    result, _ = fit_cantilever(
-        t,
-        deflection,
-        f,
-        psd,
-        temperature=temperature,
-        invols=invols,
-        invols_error=invols_error,
-        detection=detection,
-        length=length,
-        width=width,
-        length_error=length_error,
-        width_error=width_error,
-        fluid_density=fluid_density,
-        fluid_viscosity=fluid_viscosity,
-        f_min=f_min,
-        f_max=f_max,
-    )
+    # The keywords are CantileverOptions' fields (a test holds them equal), passed on by name.
+    given = locals()
+    options = {name: given[name] for name in _OPTIONS}
+    result, _ = fit_cantilever(t, deflection, f, psd, **options)
     return result

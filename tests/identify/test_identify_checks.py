@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 
 import control
@@ -9,7 +11,8 @@ import numpy as np
 import pytest
 
 from bilatune import identify
-from bilatune.identify.cantilever import _omega, hydrodynamic_rect
+from bilatune.identify.cantilever import _omega, fit_cantilever, hydrodynamic_rect
+from bilatune.identify.options import CantileverOptions, MasterOptions, StageOptions
 from bilatune.identify.stage import _zoh
 from bilatune.models import Plant, ValidationError
 from bilatune.sim.records import Sensor, master_records, stage_records, thermal_psd
@@ -164,3 +167,30 @@ def test_sader_agrees_and_disagrees() -> None:
     assert "methods_disagree" not in [w.code for w in ok.warnings]
     bad = identify.cantilever(f=f, psd=s, detection="none", length=2 * length, width=width)
     assert "methods_disagree" in [w.code for w in bad.warnings]
+
+
+@pytest.mark.parametrize(
+    ("fn", "options"),
+    [
+        (identify.master, MasterOptions),
+        (identify.stage, StageOptions),
+        (identify.cantilever, CantileverOptions),
+    ],
+)
+def test_a_fits_keywords_are_its_options_fields_with_their_defaults(fn, options) -> None:
+    # cantilever passes its keywords on by the options' field names: they must stay equal.
+    keywords = [
+        (p.name, p.default)
+        for p in inspect.signature(fn).parameters.values()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    ]
+    assert keywords == [(f.name, f.default) for f in dataclasses.fields(options)]
+
+
+def test_cantilever_passes_every_option_on() -> None:
+    f = np.linspace(5e4, 9e4, 400)
+    psd = thermal_psd(f, 2.4, 7e4, 200.0, 300.0) + 1e-30
+    given = {"temperature": 300.0, "detection": "none", "f_min": 5.5e4, "f_max": 8.5e4}
+    r, _ = fit_cantilever(f=f, psd=psd, **given)
+    assert identify.cantilever(f=f, psd=psd, **given).to_dict() == r.to_dict()
+    assert identify.cantilever(f=f, psd=psd).to_dict() != r.to_dict()
