@@ -80,7 +80,15 @@ MAX_SIMULATE_SAMPLES = 50_000
 #: The service's bounds, tighter than the library's (which accepts any positive value):
 #: physically plausible ranges that keep one request's work bounded. Keyed by the option
 #: class's name and field; top-level fields by the request's name, "" for every request.
-# Not factored: a table, one row a field (rows alike in shape only).
+#: The tip's and the sample's materials (``models.Contact``'s fields, in a tuning's contact
+#: and a simulation's interaction alike).
+_MATERIALS: dict[str, dict[str, float]] = {
+    "tip_radius": {"ge": 1e-10, "le": 1e-3},
+    "tip_young": {"ge": 1e6, "le": 1e13},
+    "sample_young": {"ge": 1e6, "le": 1e13},
+}
+#: The force sent to the operator (N): a simulation's top-level saturation and its experiment's.
+_SATURATION: dict[str, float] = {"ge": 1e-6, "le": 1e3}
 SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("", "kc"): {"ge": 1e-4, "le": 1000},
     ("", "margin"): {"ge": 0.01, "lt": 1},
@@ -95,9 +103,7 @@ SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("Plant", "tau2"): {"ge": 1e-7, "le": 10},
     ("Plant", "te"): {"ge": 1e-6, "le": 1},
     ("ContactSpec", "force"): {"ge": 1e-15, "le": 1e-3},
-    ("ContactSpec", "tip_radius"): {"ge": 1e-10, "le": 1e-3},
-    ("ContactSpec", "tip_young"): {"ge": 1e6, "le": 1e13},
-    ("ContactSpec", "sample_young"): {"ge": 1e6, "le": 1e13},
+    **{("ContactSpec", name): bounds for name, bounds in _MATERIALS.items()},
     ("Scaling", "af"): {"ge": 1, "le": 1e13},
     ("Scaling", "ad"): {"ge": 1, "le": 1e10},
     ("Scaling", "felt_force"): {"ge": 1e-3, "le": 100},
@@ -116,10 +122,10 @@ SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("Gains", "gn"): {"ge": 1e-9, "le": 1e12},
     ("KcRange", "min"): {"ge": 1e-4, "le": 1000},
     ("KcRange", "max"): {"ge": 1e-4, "le": 1000},
-    ("", "saturation"): {"ge": 1e-6, "le": 1e3},
+    ("", "saturation"): _SATURATION,
     ("Experiment", "duration"): {"le": 3600},
     ("Experiment", "gap"): {"le": 1e-3},
-    ("Experiment", "saturation"): {"ge": 1e-6, "le": 1e3},
+    ("Experiment", "saturation"): _SATURATION,
     ("Operator", "speed"): {"ge": 1e-6, "le": 10},
     ("Operator", "press_force"): {"ge": 1e-9, "le": 1e3},
     ("Operator", "dwell"): {"le": 3600},
@@ -133,9 +139,7 @@ SERVICE_BOUNDS: dict[tuple[str, str], dict[str, float]] = {
     ("Interaction", "hamaker"): {"ge": 1e-25, "le": 1e-15},
     ("Interaction", "intermolecular_distance"): {"ge": 1e-12, "le": 1e-8},
     ("Interaction", "pull_off"): {"ge": 1e-15, "le": 1e-3},
-    ("Interaction", "tip_radius"): {"ge": 1e-10, "le": 1e-3},
-    ("Interaction", "tip_young"): {"ge": 1e6, "le": 1e13},
-    ("Interaction", "sample_young"): {"ge": 1e6, "le": 1e13},
+    **{("Interaction", name): bounds for name, bounds in _MATERIALS.items()},
     ("Interaction", "sample_stiffness"): {"ge": 1e-6, "le": 1e9},
     ("Interaction", "sample_damping"): {"le": 1e3},
     ("Interaction", "sample_mass"): {"le": 1e3},
