@@ -90,8 +90,6 @@ class CantileverOptions(_Options):
         help="Width of the rectangular lever (Sader); null: no Sader",
         gt=0,
     )
-    # Alike in shape with the other quantities (sim.operator's too): each its own unit,
-    # help and bound.
     length_error: float = nonnegative(0.0, "m", "Standard uncertainty (1σ) of the length")
     width_error: float = nonnegative(0.0, "m", "Standard uncertainty (1σ) of the width")
     fluid_density: float = positive(
@@ -100,7 +98,6 @@ class CantileverOptions(_Options):
     fluid_viscosity: float = positive(
         1.83e-5, "Pa·s", "Dynamic viscosity of the fluid (air at 295 K)"
     )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     f_min: float | None = _nullable(
         5e4,
         unit="Hz",

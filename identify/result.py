@@ -144,6 +144,7 @@ class IdentifiedUncertainty(Result):
                 object.__setattr__(self, f.name, None)
 
 
+# Not factored: small classes of sections alike in shape only (the engine's WaysOut too).
 @dataclass(frozen=True)
 class MasterEstimates(Result):
     """The haptic master V(s) = 1/(Mv·s + Bv)."""
@@ -159,7 +160,6 @@ class StageEstimates(Result):
     tau1: Estimate = section(Estimate, "Slow time constant τ1 (s)")
     tau2: Estimate = section(Estimate, "Fast time constant τ2 (s)")
     gain: Estimate = section(Estimate, "Static gain K (dimensionless; the model has K = 1)")
-    # Not factored: declared like the engine's result groups (alike in shape only: its own help).
     delay: Estimate = section(
         Estimate,
         "Dead time d (s), a whole number of samples: the interval is the delays the "

@@ -56,7 +56,6 @@ class Plant:
     te: float = positive(
         0.005, "s", "Sampling period of the coupling Te; the band must stay below π/Te"
     )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     delay: int = quantity(
         0,
         unit="",

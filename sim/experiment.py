@@ -22,7 +22,6 @@ __all__ = ["MAX_SAMPLES", "Experiment", "coerce_experiment", "duration_steps"]
 MAX_SAMPLES = 1_000_000
 
 
-# Not factored: a short validation, alike in shape only.
 def duration_steps(duration: float, te: float, limit: int = MAX_SAMPLES, whose: str = "") -> int:
     """Periods simulated, round(duration/te), at most ``limit`` (inclusive).
 

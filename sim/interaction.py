@@ -100,7 +100,6 @@ class Interaction:
         choices=LAWS,
     )
     hamaker: float = positive(1e-19, "J", "Hamaker constant of the tip-sample pair")
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     intermolecular_distance: float = positive(
         0.165e-9, "m", "Contact distance a0: the gap at which tip and sample touch"
     )

@@ -113,14 +113,12 @@ class Operator:
         choices=MODES,
         flag="--operator",
     )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     speed: float = positive(
         0.01,
         "m/s",
         "Handle speed of the approach and the retraction (1 cm/s: 0.2 µm/s at the "
         "slave with ad 0.05e6)",
     )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     press_force: float = positive(
         0.3, "N", "Force felt at which the operator stops pressing and retracts (0.30 in Fig. 8)"
     )

@@ -319,7 +319,6 @@ class TuneOptions:
         "whole box; null: the nominal plant only",
         nullable=True,
     )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     operator_damping: float = nonnegative(
         0.0,
         "N·s/m",

@@ -487,7 +487,6 @@ class TuneResult(Section):
         The path of the rejected field of a sweep item ("kc").
     """
 
-    # Not factored: fields alike in shape only; each declares its own unit and help.
     status: str = out(
         "str",
         help="optimal, infeasible (with a diagnosis), or error (a sweep item whose input was "
@@ -500,7 +499,6 @@ class TuneResult(Section):
         help="Cantilever stiffness kc; null for a sweep item whose kc is not a number",
         required=True,
     )
-    # Not factored: alike in shape only; each field declares its own unit, help and bounds.
     keq: float | None = out(
         unit="N/m",
         help="Environment stiffness keq; null for a rejected sweep item",

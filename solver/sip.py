@@ -171,7 +171,6 @@ def normalized_conditions(
     return out
 
 
-# Not factored: a frozen dataclass documented field by field (numpydoc), like others.
 @dataclass(frozen=True)
 class AlgebraicBounds:
     """Table 2's bounds and Gn_lim at their worst plants (of a set or a box).
