@@ -289,3 +289,28 @@ def test_hertz_rejects_a_contact_that_is_not_a_contact() -> None:
     # Like plant= (resolve_plant), a wrong contact= is a ValueError naming the field.
     with pytest.raises(ValueError, match=_names("contact")):
         models.hertz_stiffness(10e-9, "glass")  # type: ignore[arg-type]
+
+
+def test_the_field_helpers_declare_what_their_spelled_out_calls_do() -> None:
+    # Each helper states one repeated declaration once; its Spec (what the schemas, the
+    # command line and the docstrings are generated from) is the one spelled out.
+    from bilatune.models._section import out, section, values
+    from bilatune.models._validate import nonnegative, positive, quantity
+
+    def spec(field: Any) -> Any:
+        return field.metadata["spec"], field.metadata.get("required"), field.default
+
+    group = models.Plant  # the class of the nested section: any class serves here
+    assert spec(section(group, "h")) == spec(out("group", group=group, help="h", required=True))
+    assert spec(section(group, "h", required=False)) == spec(out("group", group=group, help="h"))
+    assert spec(values("float", "h", unit="s")) == spec(
+        out("list", item="float", unit="s", help="h", required=True)
+    )
+    assert spec(values(group, "h")) == spec(
+        out("list", group=group, item="group", help="h", required=True)
+    )
+    assert spec(positive(1.0, "m", "h")) == spec(quantity(1.0, unit="m", help="h", gt=0))
+    assert spec(nonnegative(None, "s", "h", nullable=True, flag="--x")) == spec(
+        quantity(None, unit="s", help="h", ge=0, nullable=True, flag="--x")
+    )
+    assert spec(positive(1.0, "m", "h")) != spec(nonnegative(1.0, "m", "h"))
