@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar, dataclass_transform
 
-from ._validate import specs, validate
+from ._validate import Spec, specs, validate
 
 __all__ = ["FRAGMENTS", "documented", "fill", "option", "option_params"]
 
@@ -44,6 +44,7 @@ FRAGMENTS: dict[str, str] = {
     "devices": _entries(("plant", _PLANT, "Devices; None means the paper's.")),
     "keq": _entries(("keq", "float", "Environment stiffness (N/m).")),
     "kc": _entries(("kc", "float", "Cantilever stiffness (N/m).")),
+    "s": _entries(("s", "float", "Af·keq/Ad (N/m).")),
     "contact": _entries(("contact", "bool", "False for free motion (Ze = 0).")),
     "zop_returns": "Returns\n-------\nnumpy.ndarray\n"
     "    Zop (N·s/m), complex, same shape as ``w``.",
@@ -53,13 +54,20 @@ _PLACEHOLDER = re.compile(r"^(?P<indent>[ \t]*)%\((?P<name>[\w:, ]+)\)s[ \t]*$",
 _KINDS = {"float": "float", "int": "int", "str": "str", "bool": "bool"}
 
 
+def _kind(spec: Spec) -> str:
+    """The numpydoc type of a field: its kind, or the class of a nested option group."""
+    if spec.kind == "group" and spec.group is not None:
+        return spec.group.__name__
+    return _KINDS.get(spec.kind, "object")
+
+
 def option_params(cls: type) -> str:
     """The numpydoc entries of an option class's fields, from their specs."""
     return _entries(
         *(
             (
                 name,
-                _KINDS.get(s.kind, "object") + (", optional" if s.nullable else ""),
+                _kind(s) + (", optional" if s.nullable else ""),
                 s.describe(),
             )
             for name, s in specs(cls).items()
