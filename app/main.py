@@ -132,6 +132,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         summary="Certified gains for bilateral haptic coupling in AFM nanomanipulation.",
         description=DESCRIPTION,
         lifespan=lifespan,
+        # The service's observability is its own (metrics, access log, request ids): FastAPI's
+        # native OpenTelemetry would look up the global providers on every request.
+        telemetry={"tracing": False, "metrics": False, "logs": False},
         openapi_tags=[
             {"name": "tuning", "description": "Gains from the solver: tune, sweep, Pareto."},
             {"name": "jobs", "description": "Large sweeps as jobs: status, results, cancel."},

@@ -64,7 +64,9 @@ def _raw(status: int, slug: str, detail: str, extra_headers: bytes = b"") -> byt
 
 class _Corked:
     """A transport whose writes of one loop iteration leave in one ``send``: uvicorn writes a
-    response's head and body apart, which would cost the client two wake-ups."""
+    response's head and body apart, which would cost the client two wake-ups. ``flush``
+    sends what is held at once (a response is complete: its bytes need not wait for the
+    access log and the layers' unwinding)."""
 
     __slots__ = ("_buf", "_loop", "_t")
 
@@ -75,10 +77,11 @@ class _Corked:
 
     def write(self, data: bytes) -> None:
         if not self._buf:
-            self._loop.call_soon(self._flush)
+            self._loop.call_soon(self.flush)
         self._buf.append(data)
 
-    def _flush(self) -> None:
+    def flush(self) -> None:
+        """Send the writes held so far (one ``send``)."""
         if self._buf:
             data = b"".join(self._buf)
             self._buf.clear()
@@ -86,7 +89,7 @@ class _Corked:
                 self._t.write(data)
 
     def close(self) -> None:
-        self._flush()
+        self.flush()
         self._t.close()
 
     def abort(self) -> None:
@@ -128,6 +131,7 @@ class Guard(asyncio.Protocol):
         self.over_limit = False
         self.active = False  # a request's app is running
         self.gone: list[Callable[[], None]] | None = None
+        self.corked: _Corked | None = None
         self._timer: asyncio.TimerHandle | None = None
         self._write_timer: asyncio.TimerHandle | None = None
 
@@ -150,7 +154,8 @@ class Guard(asyncio.Protocol):
         if sock is not None:
             with contextlib.suppress(OSError):
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, cfg.write_buffer)
-        self.inner.connection_made(_Corked(transport, self.loop))
+        self.corked = _Corked(transport, self.loop)
+        self.inner.connection_made(self.corked)
 
     def data_received(self, data: bytes) -> None:
         if self.over_limit:
@@ -218,6 +223,11 @@ class Guard(asyncio.Protocol):
     def abort(self) -> None:
         if self.transport is not None:
             self.transport.abort()
+
+    def flush(self) -> None:
+        """A response is complete: its bytes leave now, not at the next loop iteration."""
+        if self.corked is not None:
+            self.corked.flush()
 
     # -- timers -------------------------------------------------------------------------------
     def _arm(self, delay: float, callback: Callable[[], None]) -> None:
@@ -310,7 +320,11 @@ class Linked:
                 return  # answered already (408): the app's own response goes nowhere
             if message["type"] == "http.response.start":
                 state["started"] = True
+                await send(message)
+                return
             await send(message)
+            if message["type"] == "http.response.body" and not message.get("more_body", False):
+                conn.flush()
 
         await self.app(scope, timed_receive, tracked_send)
 
@@ -442,6 +456,13 @@ def serve(settings: Settings) -> None:
 
     app = create_app(settings)
     connections = Connections(settings)
+    # The access log makes a record per request: in this process (the service's own) a
+    # record skips what no format of ``log_config`` shows: its caller's frame, thread and
+    # process (the logging HOWTO's "Optimization").
+    logging._srcfile = None
+    logging.logThreads = False
+    logging.logProcesses = False
+    logging.logMultiprocessing = False
     config = uvicorn.Config(
         Linked(app, connections),
         host=settings.host,

@@ -87,14 +87,20 @@ _SHORT_GUESS = 0.005
 #: exact engine's slowest tune (an infeasible case and its diagnosis) a batch stays well
 #: within the time limit.
 MAX_BATCH = 16
+#: Tunes a worker answers with one ``Tuner`` (count) before it starts a new one: the option
+#: sets it keeps built are at most this many (bounded memory).
+TUNER_SPAN = 256
+#: The jobs' JSON: compact, NaN and infinities refused (``json.dumps`` with these arguments
+#: builds this encoder on every call).
+_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
 def _encode(value: Any) -> bytes:
     try:
-        text = json.dumps(value, separators=(",", ":"), allow_nan=False)
+        text = _JSON.encode(value)
     except ValueError:
-        text = json.dumps(json_ready(value), separators=(",", ":"), allow_nan=False)
+        text = _JSON.encode(json_ready(value))
     return text.encode()
 
 
@@ -353,7 +359,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from .. import solver
-    from ..solver.batching import Tuner
+    from ..solver.batching import Tuner, exact_engine
 
     link = _Link(sock)
     threading.Thread(target=link.beat, args=(heartbeat,), daemon=True).start()
@@ -362,14 +368,19 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     # (the worker's own choice; the library never freezes a user's process).
     gc.freeze()
     link.send(("ready", os.getpid()))
+    # The exact engine's tunes (those that may share a turn) are answered by one Tuner: the
+    # options that requests share apart from kc are built once, not for every request.
+    tuner, tuned = Tuner(), 0
     while True:
         msg = _recv(sock)
         if msg is None:
             return
+        if tuned >= TUNER_SPAN:
+            tuner, tuned = Tuner(), 0
         if msg[0] == "batch":  # short jobs sent together: each answered as it is done
             _, seq, items = msg
             link.seq, link.stop = seq, False
-            tuner = Tuner()
+            tuned += len(items)
             try:
                 for i, (job, payload) in enumerate(items):
                     link.send(("item", seq, i, _guarded_job(job, payload, None, tuner)))
@@ -380,7 +391,10 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
             continue
         _, seq, job, payload = msg
         link.seq, link.stop = seq, False
-        reply = _guarded_job(job, payload, link.cancelled)
+        alone = None
+        if job == "tune" and exact_engine(payload):
+            alone, tuned = tuner, tuned + 1
+        reply = _guarded_job(job, payload, link.cancelled, alone)
         try:
             link.send(("reply", seq, reply))
         except OSError:  # the server is gone: so are we
