@@ -18,7 +18,7 @@ import threading
 import time
 from typing import IO
 
-__all__ = ["BatchingStreamHandler"]
+__all__ = ["BatchingStreamHandler", "direct_handler"]
 
 
 class BatchingStreamHandler(logging.Handler):
@@ -53,11 +53,16 @@ class BatchingStreamHandler(logging.Handler):
         except Exception:
             self.handleError(record)
             return
+        self.write_line(line, record.levelno >= logging.WARNING)
+
+    def write_line(self, line: str, now: bool = False) -> None:
+        """Write ``line`` (a formatted record, or a message to write as it is) in the next
+        batch; ``now``: at once, with the lines waiting."""
         with self.lock:  # type: ignore[union-attr]
             self._lines.append(line)
             due = (
-                len(self._lines) >= self.capacity
-                or record.levelno >= logging.WARNING
+                now
+                or len(self._lines) >= self.capacity
                 or time.monotonic() - self._last >= self.interval
             )
         if due:
@@ -90,3 +95,21 @@ class BatchingStreamHandler(logging.Handler):
         self._closed = True
         self._wake.set()
         super().close()
+
+
+def direct_handler(logger: logging.Logger) -> BatchingStreamHandler | None:
+    """The handler a message of ``logger`` at INFO may be written to directly, without a
+    record: its one handler, a ``BatchingStreamHandler`` that writes messages as they are (no
+    formatter), when nothing else would see the record (no filter, no propagation). None
+    otherwise (the message then goes through ``logger``)."""
+    if logger.propagate or logger.filters or len(logger.handlers) != 1:
+        return None
+    handler = logger.handlers[0]
+    if (
+        type(handler) is not BatchingStreamHandler
+        or handler.filters
+        or handler.formatter is not None
+        or handler.level > logging.INFO
+    ):
+        return None
+    return handler

@@ -2,7 +2,9 @@
 
 - ``Observe`` (outermost): gives each request an id (``X-Request-ID``: the client's, if it
   is a short token, else a new one), echoes it on the response, writes one JSON line per
-  request to the ``bilatune.access`` logger and counts the request in ``metrics``.
+  request to the ``bilatune.access`` logger (straight to its handler when that is its one
+  ``BatchingStreamHandler``, as ``bilatune serve`` configures it: ``logs.direct_handler``)
+  and counts the request in ``metrics``.
 - ``BodyLimit``: a body over the limit is a 413 before it is read.
 """
 
@@ -19,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from . import errors
+from .logs import direct_handler
 
 if TYPE_CHECKING:
     from .metrics import Metrics
@@ -26,6 +29,9 @@ if TYPE_CHECKING:
 __all__ = ["BodyLimit", "Observe"]
 
 access_logger = logging.getLogger("bilatune.access")
+#: The access log's lines: compact JSON (``json.dumps`` with these arguments builds this
+#: encoder on every call).
+_LINE = json.JSONEncoder(separators=(",", ":"))
 _TOKEN = re.compile(rb"^[A-Za-z0-9._:-]{1,64}$")
 
 
@@ -82,7 +88,12 @@ class Observe:
                     "bytes": out["bytes"],
                     "client": client[0] if client else None,
                 }
-                access_logger.info(json.dumps(line, separators=(",", ":")))
+                text = _LINE.encode(line)
+                handler = direct_handler(access_logger)
+                if handler is not None:  # bilatune serve's access log: no record to make
+                    handler.write_line(text)
+                else:
+                    access_logger.info(text)
 
 
 def _template(scope: Scope) -> str:

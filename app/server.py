@@ -428,7 +428,6 @@ def log_config(level: str) -> dict[str, Any]:
         "disable_existing_loggers": False,
         "formatters": {
             "plain": {"format": "%(asctime)s %(levelname)s %(name)s: %(message)s"},
-            "raw": {"format": "%(message)s"},
         },
         "handlers": {
             "plain": {
@@ -436,10 +435,8 @@ def log_config(level: str) -> dict[str, Any]:
                 "formatter": "plain",
                 "stream": "ext://sys.stderr",
             },
-            "raw": {  # the access log: a line per request, written in batches
-                "()": "bilatune.app.logs.BatchingStreamHandler",
-                "formatter": "raw",
-            },
+            # the access log: a line per request (its message, no formatter), in batches
+            "raw": {"()": "bilatune.app.logs.BatchingStreamHandler"},
         },
         "loggers": {
             "uvicorn": {"handlers": ["plain"], "level": lvl, "propagate": False},

@@ -57,7 +57,7 @@ import struct
 import threading
 import time
 import traceback
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
@@ -961,10 +961,24 @@ class SolverPool:
         lost = 0
         while lost < 2:
             waiter = _Waiter(loop.create_future(), job, payload, batch, deadline)
-            w, fut = await self._take(waiter, bulk, client, deadline, gone)
-            # a short job's wait counts in its limit; a chunk's wait (its turn) does not
-            end = loop.time() + limit if bulk else deadline
-            reply = await self._await_reply(w, fut, job, limit, end, gone)
+            w: _Worker | None = None
+            try:
+                # One timer for the wait and the run: a short job's wait counts in its
+                # limit; a chunk's wait (its turn) does not.
+                async with asyncio.timeout_at(None if bulk else deadline) as timer:
+                    w, fut = await self._take(waiter, bulk, client, gone)
+                    if bulk:
+                        timer.reschedule(loop.time() + limit)
+                    reply = await self._await_reply(w, fut, gone)
+            except TimeoutError:
+                if w is None:  # still waiting for a worker: busy
+                    raise self._busy_error() from None
+                logger.warning(
+                    "%s passed its %g s limit on worker %d; killing it", job, limit, w.slot
+                )
+                w.kill()  # hung or slow: its socket closes and it is replaced
+                detail = f"The {job} did not finish within {limit:g} s."
+                raise ApiError(504, "time-limit", detail) from None
             if reply is None:
                 lost += 1
                 continue
@@ -980,10 +994,10 @@ class SolverPool:
         waiter: _Waiter,
         bulk: bool,
         client: Hashable,
-        deadline: float,
         gone: list[Callable[[], None]] | None,
     ) -> tuple[_Worker, asyncio.Future[Any]]:
-        """Queue ``waiter`` until a worker is sent its job: the worker and the reply's future."""
+        """Queue ``waiter`` until a worker is sent its job: the worker and the reply's future
+        (given up, by a time limit too: out of the queue)."""
         fut = waiter.fut
         if bulk:
             self._bulk.push(client, waiter)
@@ -992,15 +1006,9 @@ class SolverPool:
         self._dispatch()
         if fut.done():
             return fut.result()
-        with _cancelled_if_gone(fut, gone):
+        with _CancelledIfGone(fut, gone):
             try:
-                if bulk:
-                    return await fut
-                async with asyncio.timeout_at(deadline):
-                    return await fut
-            except TimeoutError:
-                self._drop(waiter, bulk, client)
-                raise self._busy_error() from None
+                return await fut
             except asyncio.CancelledError:
                 self._drop(waiter, bulk, client)
                 self._raise_gone()
@@ -1038,28 +1046,14 @@ class SolverPool:
             raise ClientGoneError
 
     async def _await_reply(
-        self,
-        w: _Worker,
-        fut: asyncio.Future[Any],
-        job: str,
-        limit: float,
-        deadline: float,
-        gone: list[Callable[[], None]] | None,
+        self, w: _Worker, fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None
     ) -> Any:
-        with _cancelled_if_gone(fut, gone):
+        with _CancelledIfGone(fut, gone):
             try:
-                async with asyncio.timeout_at(deadline):
-                    return await fut
-            except TimeoutError:
-                logger.warning(
-                    "%s passed its %g s limit on worker %d; killing it", job, limit, w.slot
-                )
-                w.kill()  # hung or slow: its socket closes and it is replaced
-                detail = f"The {job} did not finish within {limit:g} s."
-                raise ApiError(504, "time-limit", detail) from None
+                return await fut
             except asyncio.CancelledError:
-                # Given up (a cancelled job, a client gone): the worker stops the chunk at its
-                # next step and is free when it replies.
+                # Given up (a cancelled job, a client gone, the time limit): the worker stops
+                # the chunk at its next step and is free when it replies.
                 if w.alive and w.job is fut:
                     w.send(("cancel", w.seq))
                 self._raise_gone()
@@ -1082,24 +1076,27 @@ class SolverPool:
             raise ApiError(504, "time-limit", detail) from None
 
 
-@contextlib.contextmanager
-def _cancelled_if_gone(
-    fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None
-) -> Iterator[None]:
-    """Within the block, a callback in ``gone`` (the client's disconnect hooks) cancels
+class _CancelledIfGone:
+    """Within the block, this hook in ``gone`` (the client's disconnect hooks) cancels
     ``fut``; it is taken out again when the block is left."""
 
-    def drop() -> None:
-        fut.cancel()
+    __slots__ = ("fut", "gone")
 
-    if gone is not None:
-        gone.append(drop)
-    try:
-        yield
-    finally:
-        if gone is not None:
+    def __init__(self, fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None) -> None:
+        self.fut = fut
+        self.gone = gone
+
+    def __call__(self) -> None:
+        self.fut.cancel()
+
+    def __enter__(self) -> None:
+        if self.gone is not None:
+            self.gone.append(self)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.gone is not None:
             with contextlib.suppress(ValueError):
-                gone.remove(drop)
+                self.gone.remove(self)
 
 
 def _warm_here() -> None:
