@@ -367,7 +367,9 @@ class Server(uvicorn.Server):
 
     When many connections have closed since it last looked (slow readers cut, a burst
     over), it hands the memory they used back to the system (``malloc_trim``): the
-    allocator keeps freed pages otherwise, and the process would stay at its peak.
+    allocator keeps freed pages otherwise, and the process would stay at its peak. Once
+    started, it freezes what start-up built (``gc.freeze``: the app, its models, the pool):
+    the collector's older-generation passes then scan only what requests made.
 
     Parameters
     ----------
@@ -394,6 +396,7 @@ class Server(uvicorn.Server):
 
     async def startup(self, sockets: Any = None) -> None:
         await super().startup(sockets)
+        gc.freeze()  # start-up's objects live as long as the process (the workers do the same)
         trim = _malloc_trim()
         if trim is not None and self.connections is not None:
             self._trim_task = asyncio.get_running_loop().create_task(
