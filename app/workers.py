@@ -67,7 +67,7 @@ from .errors import ApiError, engine_errors
 if TYPE_CHECKING:  # the engine is imported by the workers, not by the server
     from ..solver.batching import Tuner
 
-__all__ = ["ClientGoneError", "FairQueue", "SolverPool", "run_job"]
+__all__ = ["ClientGoneError", "FairQueue", "SolverPool", "Tunes", "run_job"]
 
 logger = logging.getLogger("bilatune.workers")
 
@@ -87,8 +87,8 @@ _SHORT_GUESS = 0.005
 #: exact engine's slowest tune (an infeasible case and its diagnosis) a batch stays well
 #: within the time limit.
 MAX_BATCH = 16
-#: Tunes a worker answers with one ``Tuner`` (count) before it starts a new one: the option
-#: sets it keeps built are at most this many (bounded memory).
+#: Tunes a worker answers with one ``Tuner`` (count, ``Tunes``) before it starts a new one:
+#: the option sets it keeps built are at most this many (bounded memory).
 TUNER_SPAN = 256
 #: The jobs' JSON: compact, NaN and infinities refused (``json.dumps`` with these arguments
 #: builds this encoder on every call).
@@ -368,19 +368,15 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     # (the worker's own choice; the library never freezes a user's process).
     gc.freeze()
     link.send(("ready", os.getpid()))
-    # The exact engine's tunes (those that may share a turn) are answered by one Tuner: the
-    # options that requests share apart from kc are built once, not for every request.
-    tuner, tuned = Tuner(), 0
+    tunes = Tunes(Tuner)
     while True:
         msg = _recv(sock)
         if msg is None:
             return
-        if tuned >= TUNER_SPAN:
-            tuner, tuned = Tuner(), 0
         if msg[0] == "batch":  # short jobs sent together: each answered as it is done
             _, seq, items = msg
             link.seq, link.stop = seq, False
-            tuned += len(items)
+            tuner = tunes.take(len(items))
             try:
                 for i, (job, payload) in enumerate(items):
                     link.send(("item", seq, i, _guarded_job(job, payload, None, tuner)))
@@ -391,14 +387,31 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
             continue
         _, seq, job, payload = msg
         link.seq, link.stop = seq, False
-        alone = None
-        if job == "tune" and exact_engine(payload):
-            alone, tuned = tuner, tuned + 1
+        alone = tunes.take() if job == "tune" and exact_engine(payload) else None
         reply = _guarded_job(job, payload, link.cancelled, alone)
         try:
             link.send(("reply", seq, reply))
         except OSError:  # the server is gone: so are we
             return
+
+
+class Tunes:
+    """A worker's ``Tuner`` for the exact engine's tunes (those that may share a turn): the
+    options that requests share apart from kc are built once, not for every request. A new
+    one is started every ``span`` tunes, so the option sets kept are bounded."""
+
+    def __init__(self, factory: Callable[[], Tuner], span: int = TUNER_SPAN) -> None:
+        self.factory = factory
+        self.span = span
+        self.tuner = factory()
+        self.count = 0
+
+    def take(self, n: int = 1) -> Tuner:
+        """The tuner for the next ``n`` tunes."""
+        if self.count >= self.span:
+            self.tuner, self.count = self.factory(), 0
+        self.count += n
+        return self.tuner
 
 
 def _guarded_job(

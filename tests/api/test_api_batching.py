@@ -250,3 +250,44 @@ def test_a_batch_takes_only_riders_whose_turn_comes_well_within_their_limit() ->
     assert near == 3
     assert many == 7  # with time to spare: the 7 tunes left (fewer than MAX_BATCH)
     assert left == 1  # the analyze, not of the key, waits for its own turn
+
+
+def test_a_workers_tuner_is_renewed_every_span_tunes() -> None:
+    """A worker's options built once are bounded: a new ``Tuner`` every ``span`` tunes (a
+    batch counts each of its tunes)."""
+    from bilatune.app.workers import TUNER_SPAN, Tunes
+
+    made: list[object] = []
+
+    def factory() -> Any:
+        made.append(object())
+        return made[-1]
+
+    tunes = Tunes(factory, span=3)
+    got = [tunes.take(), tunes.take(2), tunes.take(), tunes.take(), tunes.take(5), tunes.take()]
+    assert got == [made[0], made[0], made[1], made[1], made[1], made[2]]
+    assert Tunes(factory).span == TUNER_SPAN >= MAX_BATCH
+
+
+def test_single_tunes_through_one_worker_are_the_librarys_one_after_another() -> None:
+    """Tunes sent one at a time to one worker (its Tuner keeps their options built), options
+    changing and a rejected one between: each is ``bilatune.tune`` of its body."""
+    bodies: list[dict[str, Any]] = []
+    for i, kc in enumerate(KCS[:9]):
+        bodies.append({"kc": kc, "scaling": {"af": 6e6}, "band": {"w_max": 30.0 + i % 3}})
+    bad = {"kc": 1.0, "scaling": {"af": 6e6}, "band": {"w_min": 50.0, "w_max": 10.0}}
+    bodies[4:4] = [bad, {"kc": 2.0, "scaling": {"af": 6e6}, "margin": 0.5}, bad]
+    with running(workers=1, access_log=False) as c:
+        for body in bodies:
+            r = c.post("/v1/tune", json=body)
+            want_error = None
+            try:
+                want = _library(**body)
+            except ValueError as e:
+                want_error = e
+            if want_error is not None:  # the engine's verdict, in the worker: a 422 naming it
+                assert r.status_code == 422, r.text[:300]
+                assert str(want_error) in r.json()["detail"]
+                continue
+            assert r.status_code == 200, r.text[:300]
+            assert _served(r.json()) == want, body

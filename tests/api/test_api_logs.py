@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import logging
+import logging.config
 import time
 
 from bilatune.app.logs import BatchingStreamHandler
@@ -46,4 +47,38 @@ def test_an_idle_line_appears_within_the_interval_and_warnings_at_once() -> None
     while "soon" not in out.getvalue():  # the flush thread writes it after ~0.05 s
         assert time.monotonic() < deadline, "an idle line was never written"
         time.sleep(0.01)
+    h.close()
+
+
+def test_the_access_log_goes_straight_to_its_handler_only_where_nothing_else_sees_it() -> None:
+    """``bilatune serve``'s access log (one batching handler, no formatter, no propagation)
+    takes lines directly; anything that would see a record (a formatter, a filter, another
+    handler, propagation) gets it through logging."""
+    from bilatune.app.logs import direct_handler
+    from bilatune.app.server import log_config
+
+    cfg = log_config("warning")  # as bilatune serve configures it (not applied here)
+    spec, access = cfg["handlers"]["raw"], cfg["loggers"]["bilatune.access"]
+    assert access["handlers"] == ["raw"] and access["propagate"] is False
+    served = logging.config._resolve(spec["()"])()  # type: ignore[attr-defined]
+    assert "formatter" not in spec and direct_handler(_logger(served)) is served
+    served.close()
+
+    out = io.StringIO()
+    h = BatchingStreamHandler(out, capacity=1000, interval=60.0)
+    lg = _logger(h)
+    assert direct_handler(lg) is h
+    h.write_line('{"a":1}')
+    lg.info('{"b":2}')  # the same bytes through logging (no formatter: the message)
+    h.flush()
+    assert out.getvalue() == '{"a":1}\n{"b":2}\n'
+
+    h.setFormatter(logging.Formatter("%(levelname)s %(message)s"))
+    assert direct_handler(lg) is None
+    h.setFormatter(None)  # type: ignore[arg-type]
+    lg.propagate = True
+    assert direct_handler(lg) is None
+    lg.propagate = False
+    lg.addFilter(lambda r: True)
+    assert direct_handler(lg) is None
     h.close()

@@ -310,3 +310,71 @@ def _gone(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split(") ")[1].split()[0] == "Z"
     except (FileNotFoundError, IndexError):
         return True
+
+
+def test_a_finished_response_leaves_at_once_not_after_the_layers_unwind() -> None:
+    """A response's writes are held for one loop iteration (its head and body leave in one
+    send), but its last body message sends them at once: the bytes do not wait for what
+    the layers do after it (the access log, the metrics)."""
+    import asyncio
+
+    from bilatune.app.server import Connections, Linked, guarded
+    from bilatune.app.settings import Settings
+
+    class Transport:  # the event loop's, as the protocol sees it
+        def __init__(self) -> None:
+            self.data = b""
+
+        def write(self, data: bytes) -> None:
+            self.data += data
+
+        def is_closing(self) -> bool:
+            return False
+
+        def get_extra_info(self, name: str, default: Any = None) -> Any:
+            return ("127.0.0.1", 5) if name == "peername" else default
+
+        def set_write_buffer_limits(self, high: int | None = None) -> None:
+            pass
+
+    class Inner(asyncio.Protocol):  # uvicorn's protocol: it writes a head, then a body
+        def __init__(self, **_: Any) -> None:
+            self.transport: Any = None
+
+        def connection_made(self, transport: Any) -> None:
+            self.transport = transport
+
+    seen: dict[str, bytes] = {}
+
+    async def main() -> None:
+        conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
+        guard = guarded(Inner, conns)()
+        t = Transport()
+        guard.connection_made(t)  # type: ignore[arg-type]
+
+        async def send(message: dict[str, Any]) -> None:
+            head = message["type"] == "http.response.start"
+            guard.inner.transport.write(b"head;" if head else message["body"])
+
+        async def receive() -> dict[str, Any]:
+            return {"type": "http.request", "body": b"{}", "more_body": False}
+
+        async def app(scope: Any, receive: Any, send: Any) -> None:
+            await receive()
+            await send({"type": "http.response.start", "status": 200, "headers": []})
+            seen["head"] = t.data
+            await send({"type": "http.response.body", "body": b"body"})
+            seen["done"] = t.data  # what the layers after this line run behind
+
+        scope = {
+            "type": "http",
+            "method": "POST",
+            "path": "/v1/tune",
+            "client": ("127.0.0.1", 5),
+            "headers": [(b"content-length", b"2")],
+        }
+        await Linked(app, conns)(scope, receive, send)
+        guard.connection_lost(None)
+
+    asyncio.run(main())
+    assert seen == {"head": b"", "done": b"head;body"}
