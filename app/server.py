@@ -114,6 +114,7 @@ class Connections:
         self.settings = settings
         self.open: dict[tuple[str, int] | None, Guard] = {}
         self.count = 0  # open connections, those answered 503 included
+        self.active = 0  # requests whose app is running
 
 
 class Guard(asyncio.Protocol):
@@ -212,12 +213,14 @@ class Guard(asyncio.Protocol):
         """The app was called: the headers came in time."""
         self._disarm()
         self.active = True
+        self.connections.active += 1
         self.gone = gone
 
     def end(self) -> None:
         """The app returned: the next request's headers are timed from its first byte (an
         idle kept-alive connection is uvicorn's to close, after ``timeout_keep_alive``)."""
         self.active = False
+        self.connections.active -= 1
         self.gone = None
 
     def abort(self) -> None:
@@ -225,8 +228,10 @@ class Guard(asyncio.Protocol):
             self.transport.abort()
 
     def flush(self) -> None:
-        """A response is complete: its bytes leave now, not at the next loop iteration."""
-        if self.corked is not None:
+        """A response is complete: alone in the server, its bytes leave now (they wait for
+        nothing but the layers' unwinding); with other requests in flight they leave with
+        the loop iteration's other writes (fewer wake-ups of the clients)."""
+        if self.corked is not None and self.connections.active <= 1:
             self.corked.flush()
 
     # -- timers -------------------------------------------------------------------------------

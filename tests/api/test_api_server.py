@@ -312,10 +312,14 @@ def _gone(pid: int) -> bool:
         return True
 
 
-def test_a_finished_response_leaves_at_once_not_after_the_layers_unwind() -> None:
+@pytest.mark.parametrize("others", [0, 1])
+def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
+    others: int,
+) -> None:
     """A response's writes are held for one loop iteration (its head and body leave in one
-    send), but its last body message sends them at once: the bytes do not wait for what
-    the layers do after it (the access log, the metrics)."""
+    send), but alone in the server its last body message sends them at once: the bytes do
+    not wait for what the layers do after it (the access log, the metrics). With other
+    requests in flight they leave with the iteration's other writes."""
     import asyncio
 
     from bilatune.app.server import Connections, Linked, guarded
@@ -351,6 +355,7 @@ def test_a_finished_response_leaves_at_once_not_after_the_layers_unwind() -> Non
         guard = guarded(Inner, conns)()
         t = Transport()
         guard.connection_made(t)  # type: ignore[arg-type]
+        conns.active += others  # requests of other connections in flight
 
         async def send(message: dict[str, Any]) -> None:
             head = message["type"] == "http.response.start"
@@ -365,6 +370,8 @@ def test_a_finished_response_leaves_at_once_not_after_the_layers_unwind() -> Non
             seen["head"] = t.data
             await send({"type": "http.response.body", "body": b"body"})
             seen["done"] = t.data  # what the layers after this line run behind
+            await asyncio.sleep(0)
+            seen["next"] = t.data
 
         scope = {
             "type": "http",
@@ -377,4 +384,5 @@ def test_a_finished_response_leaves_at_once_not_after_the_layers_unwind() -> Non
         guard.connection_lost(None)
 
     asyncio.run(main())
-    assert seen == {"head": b"", "done": b"head;body"}
+    done = b"" if others else b"head;body"
+    assert seen == {"head": b"", "done": done, "next": b"head;body"}
