@@ -207,6 +207,10 @@ def json_depth(body: bytes, limit: int) -> int:
     return int(np.cumsum(steps, dtype=np.int32).max(initial=0))
 
 
+#: The strict parser (``json.loads`` with these hooks builds this decoder on every call).
+_STRICT = json.JSONDecoder(object_pairs_hook=_pairs, parse_int=_int)
+
+
 def parse_json(body: bytes, max_depth: int = 32) -> Any:
     """Strict JSON: a duplicate key is an error (``DuplicateKeyError``), nesting deeper than
     ``max_depth`` levels too (``TooDeepError``, found before the parser recurses), NaN and
@@ -215,7 +219,8 @@ def parse_json(body: bytes, max_depth: int = 32) -> Any:
     if json_depth(body, max_depth) > max_depth:
         raise TooDeepError(max_depth)
     try:
-        return json.loads(body, object_pairs_hook=_pairs, parse_int=_int)
+        # what json.loads does with bytes: their encoding found (UTF-8, -16 or -32), then parsed
+        return _STRICT.decode(body.decode(json.detect_encoding(body), "surrogatepass"))
     except DuplicateKeyError:
         raise DuplicateKeyError(_duplicate_path(body)) from None
     except RecursionError:  # not reached within the limit; a 422 all the same
