@@ -64,7 +64,9 @@ def _raw(status: int, slug: str, detail: str, extra_headers: bytes = b"") -> byt
 
 class _Corked:
     """A transport whose writes of one loop iteration leave in one ``send``: uvicorn writes a
-    response's head and body apart, which would cost the client two wake-ups."""
+    response's head and body apart, which would cost the client two wake-ups. ``flush``
+    sends what is held at once (a response is complete: its bytes need not wait for the
+    access log and the layers' unwinding)."""
 
     __slots__ = ("_buf", "_loop", "_t")
 
@@ -75,10 +77,11 @@ class _Corked:
 
     def write(self, data: bytes) -> None:
         if not self._buf:
-            self._loop.call_soon(self._flush)
+            self._loop.call_soon(self.flush)
         self._buf.append(data)
 
-    def _flush(self) -> None:
+    def flush(self) -> None:
+        """Send the writes held so far (one ``send``)."""
         if self._buf:
             data = b"".join(self._buf)
             self._buf.clear()
@@ -86,7 +89,7 @@ class _Corked:
                 self._t.write(data)
 
     def close(self) -> None:
-        self._flush()
+        self.flush()
         self._t.close()
 
     def abort(self) -> None:
@@ -111,6 +114,7 @@ class Connections:
         self.settings = settings
         self.open: dict[tuple[str, int] | None, Guard] = {}
         self.count = 0  # open connections, those answered 503 included
+        self.active = 0  # requests whose app is running
 
 
 class Guard(asyncio.Protocol):
@@ -128,6 +132,7 @@ class Guard(asyncio.Protocol):
         self.over_limit = False
         self.active = False  # a request's app is running
         self.gone: list[Callable[[], None]] | None = None
+        self.corked: _Corked | None = None
         self._timer: asyncio.TimerHandle | None = None
         self._write_timer: asyncio.TimerHandle | None = None
 
@@ -150,7 +155,8 @@ class Guard(asyncio.Protocol):
         if sock is not None:
             with contextlib.suppress(OSError):
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, cfg.write_buffer)
-        self.inner.connection_made(_Corked(transport, self.loop))
+        self.corked = _Corked(transport, self.loop)
+        self.inner.connection_made(self.corked)
 
     def data_received(self, data: bytes) -> None:
         if self.over_limit:
@@ -207,17 +213,26 @@ class Guard(asyncio.Protocol):
         """The app was called: the headers came in time."""
         self._disarm()
         self.active = True
+        self.connections.active += 1
         self.gone = gone
 
     def end(self) -> None:
         """The app returned: the next request's headers are timed from its first byte (an
         idle kept-alive connection is uvicorn's to close, after ``timeout_keep_alive``)."""
         self.active = False
+        self.connections.active -= 1
         self.gone = None
 
     def abort(self) -> None:
         if self.transport is not None:
             self.transport.abort()
+
+    def flush(self) -> None:
+        """A response is complete: alone in the server, its bytes leave now (they wait for
+        nothing but the layers' unwinding); with other requests in flight they leave with
+        the loop iteration's other writes (fewer wake-ups of the clients)."""
+        if self.corked is not None and self.connections.active <= 1:
+            self.corked.flush()
 
     # -- timers -------------------------------------------------------------------------------
     def _arm(self, delay: float, callback: Callable[[], None]) -> None:
@@ -310,7 +325,11 @@ class Linked:
                 return  # answered already (408): the app's own response goes nowhere
             if message["type"] == "http.response.start":
                 state["started"] = True
+                await send(message)
+                return
             await send(message)
+            if message["type"] == "http.response.body" and not message.get("more_body", False):
+                conn.flush()
 
         await self.app(scope, timed_receive, tracked_send)
 
@@ -353,7 +372,9 @@ class Server(uvicorn.Server):
 
     When many connections have closed since it last looked (slow readers cut, a burst
     over), it hands the memory they used back to the system (``malloc_trim``): the
-    allocator keeps freed pages otherwise, and the process would stay at its peak.
+    allocator keeps freed pages otherwise, and the process would stay at its peak. Once
+    started, it freezes what start-up built (``gc.freeze``: the app, its models, the pool):
+    the collector's older-generation passes then scan only what requests made.
 
     Parameters
     ----------
@@ -380,6 +401,7 @@ class Server(uvicorn.Server):
 
     async def startup(self, sockets: Any = None) -> None:
         await super().startup(sockets)
+        gc.freeze()  # start-up's objects live as long as the process (the workers do the same)
         trim = _malloc_trim()
         if trim is not None and self.connections is not None:
             self._trim_task = asyncio.get_running_loop().create_task(
@@ -414,7 +436,6 @@ def log_config(level: str) -> dict[str, Any]:
         "disable_existing_loggers": False,
         "formatters": {
             "plain": {"format": "%(asctime)s %(levelname)s %(name)s: %(message)s"},
-            "raw": {"format": "%(message)s"},
         },
         "handlers": {
             "plain": {
@@ -422,10 +443,8 @@ def log_config(level: str) -> dict[str, Any]:
                 "formatter": "plain",
                 "stream": "ext://sys.stderr",
             },
-            "raw": {  # the access log: a line per request, written in batches
-                "()": "bilatune.app.logs.BatchingStreamHandler",
-                "formatter": "raw",
-            },
+            # the access log: a line per request (its message, no formatter), in batches
+            "raw": {"()": "bilatune.app.logs.BatchingStreamHandler"},
         },
         "loggers": {
             "uvicorn": {"handlers": ["plain"], "level": lvl, "propagate": False},
@@ -442,6 +461,13 @@ def serve(settings: Settings) -> None:
 
     app = create_app(settings)
     connections = Connections(settings)
+    # The access log makes a record per request: in this process (the service's own) a
+    # record skips what no format of ``log_config`` shows: its caller's frame, thread and
+    # process (the logging HOWTO's "Optimization").
+    logging._srcfile = None
+    logging.logThreads = False
+    logging.logProcesses = False
+    logging.logMultiprocessing = False
     config = uvicorn.Config(
         Linked(app, connections),
         host=settings.host,

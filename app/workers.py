@@ -57,7 +57,7 @@ import struct
 import threading
 import time
 import traceback
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
@@ -67,7 +67,7 @@ from .errors import ApiError, engine_errors
 if TYPE_CHECKING:  # the engine is imported by the workers, not by the server
     from ..solver.batching import Tuner
 
-__all__ = ["ClientGoneError", "FairQueue", "SolverPool", "run_job"]
+__all__ = ["ClientGoneError", "FairQueue", "SolverPool", "Tunes", "run_job"]
 
 logger = logging.getLogger("bilatune.workers")
 
@@ -87,14 +87,20 @@ _SHORT_GUESS = 0.005
 #: exact engine's slowest tune (an infeasible case and its diagnosis) a batch stays well
 #: within the time limit.
 MAX_BATCH = 16
+#: Tunes a worker answers with one ``Tuner`` (count, ``Tunes``) before it starts a new one:
+#: the option sets it keeps built are at most this many (bounded memory).
+TUNER_SPAN = 256
+#: The jobs' JSON: compact, NaN and infinities refused (``json.dumps`` with these arguments
+#: builds this encoder on every call).
+_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
 def _encode(value: Any) -> bytes:
     try:
-        text = json.dumps(value, separators=(",", ":"), allow_nan=False)
+        text = _JSON.encode(value)
     except ValueError:
-        text = json.dumps(json_ready(value), separators=(",", ":"), allow_nan=False)
+        text = _JSON.encode(json_ready(value))
     return text.encode()
 
 
@@ -353,7 +359,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from .. import solver
-    from ..solver.batching import Tuner
+    from ..solver.batching import Tuner, exact_engine
 
     link = _Link(sock)
     threading.Thread(target=link.beat, args=(heartbeat,), daemon=True).start()
@@ -362,6 +368,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
     # (the worker's own choice; the library never freezes a user's process).
     gc.freeze()
     link.send(("ready", os.getpid()))
+    tunes = Tunes(Tuner)
     while True:
         msg = _recv(sock)
         if msg is None:
@@ -369,7 +376,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
         if msg[0] == "batch":  # short jobs sent together: each answered as it is done
             _, seq, items = msg
             link.seq, link.stop = seq, False
-            tuner = Tuner()
+            tuner = tunes.take(len(items))
             try:
                 for i, (job, payload) in enumerate(items):
                     link.send(("item", seq, i, _guarded_job(job, payload, None, tuner)))
@@ -380,11 +387,31 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
             continue
         _, seq, job, payload = msg
         link.seq, link.stop = seq, False
-        reply = _guarded_job(job, payload, link.cancelled)
+        alone = tunes.take() if job == "tune" and exact_engine(payload) else None
+        reply = _guarded_job(job, payload, link.cancelled, alone)
         try:
             link.send(("reply", seq, reply))
         except OSError:  # the server is gone: so are we
             return
+
+
+class Tunes:
+    """A worker's ``Tuner`` for the exact engine's tunes (those that may share a turn): the
+    options that requests share apart from kc are built once, not for every request. A new
+    one is started every ``span`` tunes, so the option sets kept are bounded."""
+
+    def __init__(self, factory: Callable[[], Tuner], span: int = TUNER_SPAN) -> None:
+        self.factory = factory
+        self.span = span
+        self.tuner = factory()
+        self.count = 0
+
+    def take(self, n: int = 1) -> Tuner:
+        """The tuner for the next ``n`` tunes."""
+        if self.count >= self.span:
+            self.tuner, self.count = self.factory(), 0
+        self.count += n
+        return self.tuner
 
 
 def _guarded_job(
@@ -947,10 +974,24 @@ class SolverPool:
         lost = 0
         while lost < 2:
             waiter = _Waiter(loop.create_future(), job, payload, batch, deadline)
-            w, fut = await self._take(waiter, bulk, client, deadline, gone)
-            # a short job's wait counts in its limit; a chunk's wait (its turn) does not
-            end = loop.time() + limit if bulk else deadline
-            reply = await self._await_reply(w, fut, job, limit, end, gone)
+            w: _Worker | None = None
+            try:
+                # One timer for the wait and the run: a short job's wait counts in its
+                # limit; a chunk's wait (its turn) does not.
+                async with asyncio.timeout_at(None if bulk else deadline) as timer:
+                    w, fut = await self._take(waiter, bulk, client, gone)
+                    if bulk:
+                        timer.reschedule(loop.time() + limit)
+                    reply = await self._await_reply(w, fut, gone)
+            except TimeoutError:
+                if w is None:  # still waiting for a worker: busy
+                    raise self._busy_error() from None
+                logger.warning(
+                    "%s passed its %g s limit on worker %d; killing it", job, limit, w.slot
+                )
+                w.kill()  # hung or slow: its socket closes and it is replaced
+                detail = f"The {job} did not finish within {limit:g} s."
+                raise ApiError(504, "time-limit", detail) from None
             if reply is None:
                 lost += 1
                 continue
@@ -966,10 +1007,10 @@ class SolverPool:
         waiter: _Waiter,
         bulk: bool,
         client: Hashable,
-        deadline: float,
         gone: list[Callable[[], None]] | None,
     ) -> tuple[_Worker, asyncio.Future[Any]]:
-        """Queue ``waiter`` until a worker is sent its job: the worker and the reply's future."""
+        """Queue ``waiter`` until a worker is sent its job: the worker and the reply's future
+        (given up, by a time limit too: out of the queue)."""
         fut = waiter.fut
         if bulk:
             self._bulk.push(client, waiter)
@@ -978,15 +1019,9 @@ class SolverPool:
         self._dispatch()
         if fut.done():
             return fut.result()
-        with _cancelled_if_gone(fut, gone):
+        with _CancelledIfGone(fut, gone):
             try:
-                if bulk:
-                    return await fut
-                async with asyncio.timeout_at(deadline):
-                    return await fut
-            except TimeoutError:
-                self._drop(waiter, bulk, client)
-                raise self._busy_error() from None
+                return await fut
             except asyncio.CancelledError:
                 self._drop(waiter, bulk, client)
                 self._raise_gone()
@@ -1024,28 +1059,14 @@ class SolverPool:
             raise ClientGoneError
 
     async def _await_reply(
-        self,
-        w: _Worker,
-        fut: asyncio.Future[Any],
-        job: str,
-        limit: float,
-        deadline: float,
-        gone: list[Callable[[], None]] | None,
+        self, w: _Worker, fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None
     ) -> Any:
-        with _cancelled_if_gone(fut, gone):
+        with _CancelledIfGone(fut, gone):
             try:
-                async with asyncio.timeout_at(deadline):
-                    return await fut
-            except TimeoutError:
-                logger.warning(
-                    "%s passed its %g s limit on worker %d; killing it", job, limit, w.slot
-                )
-                w.kill()  # hung or slow: its socket closes and it is replaced
-                detail = f"The {job} did not finish within {limit:g} s."
-                raise ApiError(504, "time-limit", detail) from None
+                return await fut
             except asyncio.CancelledError:
-                # Given up (a cancelled job, a client gone): the worker stops the chunk at its
-                # next step and is free when it replies.
+                # Given up (a cancelled job, a client gone, the time limit): the worker stops
+                # the chunk at its next step and is free when it replies.
                 if w.alive and w.job is fut:
                     w.send(("cancel", w.seq))
                 self._raise_gone()
@@ -1068,24 +1089,27 @@ class SolverPool:
             raise ApiError(504, "time-limit", detail) from None
 
 
-@contextlib.contextmanager
-def _cancelled_if_gone(
-    fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None
-) -> Iterator[None]:
-    """Within the block, a callback in ``gone`` (the client's disconnect hooks) cancels
+class _CancelledIfGone:
+    """Within the block, this hook in ``gone`` (the client's disconnect hooks) cancels
     ``fut``; it is taken out again when the block is left."""
 
-    def drop() -> None:
-        fut.cancel()
+    __slots__ = ("fut", "gone")
 
-    if gone is not None:
-        gone.append(drop)
-    try:
-        yield
-    finally:
-        if gone is not None:
+    def __init__(self, fut: asyncio.Future[Any], gone: list[Callable[[], None]] | None) -> None:
+        self.fut = fut
+        self.gone = gone
+
+    def __call__(self) -> None:
+        self.fut.cancel()
+
+    def __enter__(self) -> None:
+        if self.gone is not None:
+            self.gone.append(self)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.gone is not None:
             with contextlib.suppress(ValueError):
-                gone.remove(drop)
+                self.gone.remove(self)
 
 
 def _warm_here() -> None:
