@@ -8,6 +8,7 @@ schemas are generated.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 from collections.abc import Callable, Iterator, Mapping
@@ -16,7 +17,7 @@ from typing import Any, ClassVar, TypeVar
 from ._json import json_ready
 from ._validate import Spec
 
-__all__ = ["Section", "clean", "out", "section", "values"]
+__all__ = ["Section", "clean", "deferrable", "out", "section", "values"]
 
 S = TypeVar("S", bound="Section")
 
@@ -108,6 +109,27 @@ class Section(Mapping[str, Any]):
         """
         return _install(cls)(**values)  # type: ignore[no-any-return]
 
+    @classmethod
+    def deferred(cls: type[S], build: Callable[[Any], S], key: Any, /, **values: Any) -> S:
+        """An instance whose deferrable fields (``deferrable``) are built on first read.
+
+        ``values`` are the other fields, as for ``trusted`` (defaults where left out);
+        ``build(key)`` returns the whole instance, whose deferrable fields this one then
+        takes, once, when any of them is first read (or the instance is pickled). A sweep's
+        items hold their numbers this way until they are read: each is then one object for
+        the cyclic collector, not eight.
+
+        Raises
+        ------
+        TypeError
+            For a class without deferrable fields, or a name that is not one of its other
+            fields.
+        """
+        names = _DEFERRABLE.get(cls)
+        if names is None:
+            raise TypeError(f"{cls.__name__}: no deferrable fields")
+        return _maker(cls, names)(build, key, **values)  # type: ignore[no-any-return]
+
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         # Each class its own ``trusted``, replaced at its first call by the constructor
@@ -191,7 +213,7 @@ _UNSET = _Unset()
 
 
 @functools.cache
-def _maker(cls: type) -> Callable[..., Any]:
+def _maker(cls: type, deferred: tuple[str, ...] = ()) -> Callable[..., Any]:
     """``cls.trusted``'s constructor: code generated for the class that assigns its fields in
     order to a new instance, as attributes (a mutable class) or into its ``__dict__`` (a
     frozen one, whose ``__setattr__`` refuses).
@@ -200,6 +222,8 @@ def _maker(cls: type) -> Callable[..., Any]:
     apart and assigned would take twice the memory of each). One generated function instead
     of a loop over the fields: a sweep builds seven sections per item. Attributes set one by
     one stay in the instance, without a dict object of their own for the collector to track.
+    With ``deferred`` (``Section.deferred``): those fields are left out, and the builder and
+    its key are kept instead.
     """
     env: dict[str, Any] = {"_new": object.__new__, "_cls": cls, "_UNSET": _UNSET}
     params, body = [], []
@@ -212,6 +236,8 @@ def _maker(cls: type) -> Callable[..., Any]:
         # The generated code's own names begin with "_": a field's must not.
         if f.name.startswith("_") or not f.name.isidentifier():
             raise TypeError(f"{cls.__name__}: field {f.name!r} cannot be a keyword")
+        if f.name in deferred:
+            continue
         if f.default_factory is not dataclasses.MISSING:
             env[f"_f{i}"] = f.default_factory
             params.append(f"{f.name}=_UNSET")
@@ -226,9 +252,12 @@ def _maker(cls: type) -> Callable[..., Any]:
             body.append(f"{into(f.name)} = {f.name}")
     env["_missing"] = functools.partial(_no_field, cls, "missing")
     env["_unknown"] = functools.partial(_no_field, cls, "unknown")
+    head = "_build, _key, /, *" if deferred else "*"
+    if deferred:
+        body += [f"{into('_defer_build')} = _build", f"{into('_defer_key')} = _key"]
     src = "\n    ".join(
         [
-            f"def trusted(*, {', '.join(params)}, **_extra):",
+            f"def trusted({head}, {', '.join(params)}, **_extra):",
             "if _extra: _unknown(min(_extra))",
             "_obj = _new(_cls)",
             "" if mutable else "_d = _obj.__dict__",
@@ -241,6 +270,81 @@ def _maker(cls: type) -> Callable[..., Any]:
     fn.__qualname__ = f"{cls.__qualname__}.trusted"
     fn.__doc__ = Section.trusted.__doc__
     return fn
+
+
+#: The deferrable fields of each class that has some (``deferrable``).
+_DEFERRABLE: dict[type, tuple[str, ...]] = {}
+
+
+def deferrable(*names: str) -> Callable[[type[S]], type[S]]:
+    """Let a dataclass's fields ``names`` be built on first read (``Section.deferred``).
+
+    Applied above ``@dataclass``. Each field gets a descriptor that only an instance lacking
+    the field reaches (a non-data descriptor: every other read is the plain attribute's);
+    the class reads as before (``Cls.field`` is its default). Pickling builds them first.
+    """
+
+    def decorate(cls: type[S]) -> type[S]:
+        fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        unknown = [n for n in names if n not in fields]
+        if unknown:
+            raise TypeError(f"{cls.__name__}: {unknown[0]!r} is not a field")
+        for n in names:
+            setattr(cls, n, _Deferred(n, fields[n].default, names))
+        _DEFERRABLE[cls] = tuple(names)
+        cls.__getstate__ = _getstate  # type: ignore[method-assign]
+        return cls
+
+    return decorate
+
+
+class _Deferred:
+    """A deferrable field (``deferrable``): reached only from an instance lacking it."""
+
+    __slots__ = ("default", "name", "names")
+
+    def __init__(self, name: str, default: Any, names: tuple[str, ...]) -> None:
+        self.name, self.default, self.names = name, default, names
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            if self.default is dataclasses.MISSING:
+                raise AttributeError(self.name)
+            return self.default
+        built = _build_deferred(obj, self.names)
+        if built is not None:
+            return built[self.name]
+        try:  # built by another thread meanwhile, or a field never set
+            return obj.__dict__[self.name]
+        except KeyError:
+            raise AttributeError(
+                f"{type(obj).__name__!r} object has no attribute {self.name!r}"
+            ) from None
+
+
+def _build_deferred(obj: Any, names: tuple[str, ...]) -> dict[str, Any] | None:
+    """Give ``obj`` its deferred fields from its builder; their values, or None if it had
+    no builder (built already, maybe by another thread, or never deferred)."""
+    try:
+        build = object.__getattribute__(obj, "_defer_build")
+        key = object.__getattribute__(obj, "_defer_key")
+    except AttributeError:
+        return None
+    whole = vars(build(key))
+    built = {n: whole[n] for n in names}
+    for n, v in built.items():
+        object.__setattr__(obj, n, v)
+    for n in ("_defer_build", "_defer_key"):
+        # Another thread may have built the same fields at the same moment.
+        with contextlib.suppress(AttributeError):
+            object.__delattr__(obj, n)
+    return built
+
+
+def _getstate(self: Any) -> dict[str, Any]:
+    """Pickling: the deferred fields built first (a pickle holds values, not builders)."""
+    _build_deferred(self, _DEFERRABLE[type(self)])
+    return dict(self.__dict__)
 
 
 def _first_trusted(cls: Any, /, **values: Any) -> Any:

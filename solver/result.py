@@ -18,7 +18,7 @@ from typing import Any
 from ..sim.destabilize import Destabilizing, LoopPole, PlantUsed, Termination
 from ..sim.result import SimEvent, SimSeries, SimSummary, SimTuning, SimulationResult
 from ..sim.verdict import Oscillation, Verdict
-from ._section import Section, clean, out, section, values
+from ._section import Section, clean, deferrable, out, section, values
 from .options import Gains
 
 __all__ = [
@@ -453,6 +453,11 @@ class Choice(Section):
 
 
 # -- tune ---------------------------------------------------------------------------------------
+#: The fields of a sweep item built when first read (``Section.deferred``).
+DEFERRED = ("scaling", "gains", "limits", "stability", "transparency", "active", "solver")
+
+
+@deferrable(*DEFERRED)
 @dataclass
 class TuneResult(Section):
     """Outcome of one tuning (and of a sweep item); ``to_dict()`` is the contract's JSON.

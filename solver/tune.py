@@ -275,7 +275,9 @@ def fp_results(
         # each case is its share of the batch).
         scalings: dict[tuple[float, float], AppliedScaling] = {}
         stats: dict[tuple[Any, ...], SolverStats] = {}
-        for j, gn_j, lim, bmin, c2, c3, *fv in zip(idx, *cols, strict=True):
+        chunk = _Chunk(ctx, (kfp_max, bfp_max), cols)
+        build = chunk.build
+        for n, j in enumerate(idx):
             x, c = sols[j], cases[j]
             sc = scalings.get((c.af, c.ad))
             if sc is None:
@@ -284,19 +286,48 @@ def fp_results(
             st = stats.get(how)
             if st is None:
                 st = stats[how] = _stats(x, time.perf_counter() - share)
-            out[j] = _optimal(
-                c,
-                ctx,
-                x,
-                sc,
-                gn_j,
-                (lim, kfp_max, bmin, bfp_max),
-                (x.certified, x.w_c, x.minima[0], c2, c3, x.method),
-                None,
-                fv,
-                st,
+            chunk.cases.append(c)
+            chunk.sols.append(x)
+            chunk.scalings.append(sc)
+            chunk.stats.append(st)
+            # Its sections are built when first read, from the chunk's numbers (the call a
+            # single tune makes): until then an item is one object for the cyclic collector,
+            # whose passes over a sweep's eight objects an item took a third of the sweep.
+            out[j] = TuneResult.deferred(
+                build, n, status="optimal", scheme="fp", kc=c.kc, keq=c.keq, diagnosis=None
             )
     return [r for r in out if r is not None]
+
+
+class _Chunk:
+    """A chunk's optimal results by columns (``fp_results``), each built on first read."""
+
+    __slots__ = ("bounds", "cases", "cols", "ctx", "scalings", "sols", "stats")
+
+    def __init__(self, ctx: Context, bounds: tuple[float, float], cols: list[list[float]]) -> None:
+        self.ctx, self.bounds, self.cols = ctx, bounds, cols
+        self.cases: list[Case] = []
+        self.sols: list[FPSolution] = []
+        self.scalings: list[AppliedScaling] = []
+        self.stats: list[SolverStats] = []
+
+    def build(self, n: int) -> TuneResult:
+        """The whole result of the chunk's ``n``-th optimal case: ``_optimal`` of its numbers."""
+        gn, lim, bmin, c2, c3, *fv = (col[n] for col in self.cols)
+        x = self.sols[n]
+        kfp_max, bfp_max = self.bounds
+        return _optimal(
+            self.cases[n],
+            self.ctx,
+            x,
+            self.scalings[n],
+            gn,
+            (lim, kfp_max, bmin, bfp_max),
+            (x.certified, x.w_c, x.minima[0], c2, c3, x.method),
+            None,
+            fv,
+            self.stats[n],
+        )
 
 
 #: ``fp.figures``'s names, in the order ``_optimal`` takes them.
