@@ -541,12 +541,14 @@ def active_set_newton(
     converged: bool = False,
     iterations: int = 0,
     tol: float = 1e-12,
+    seen: tuple[float, list[Any]] | None = None,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
     With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
-    only checked. ``tol`` is Newton's relative step at convergence. Returns the converged,
-    checked KKT point, or None (the caller falls back to the SQP).
+    only checked. ``tol`` is Newton's relative step at convergence. ``seen`` goes to the first
+    round's ``kkt.newton``. Returns the converged, checked KKT point, or None (the caller
+    falls back to the SQP).
     """
     z = _assemble(x0, kinds, vs) if z0 is None else list(z0)
     fresh = z0 is None
@@ -555,7 +557,16 @@ def active_set_newton(
             ok = True
         else:
             z, ok, its = kkt.newton(
-                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh, tol=tol
+                z,
+                kinds,
+                c,
+                d,
+                iterations=40,
+                damp=0.5,
+                count=True,
+                ls_mu=fresh,
+                tol=tol,
+                seen=seen if rounds == 1 else None,
             )
             iterations += its
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
@@ -722,7 +733,12 @@ def _reduced_newton(
 
 
 def _damped_newton(
-    c: kkt.Consts, d: kkt.CaseData, k0: float, tol: float = 1e-12
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    k0: float,
+    tol: float = 1e-12,
+    record: list[Any] | None = None,
+    replay: list[Any] | None = None,
 ) -> _Attempt | None:
     """Newton on {Bfp at Bfp_max, ψ_3 = 0 at the band's top}: bands close to Nyquist.
 
@@ -731,6 +747,11 @@ def _damped_newton(
     predict. The start: the relaxation's Kfp, Bfp_max, and the g where ψ_3(u_hi) vanishes
     (Newton in ln g from Gn's limit). None where that g does not exist (ψ_3 already holds
     at Gn's limit, or nowhere).
+
+    The retry at ``tol = STALL_TOL`` takes the strict run's first Newton steps again up to
+    where they fell within STALL_TOL: the strict run (1e-12) fills ``record`` with that point
+    (``kkt.newton``'s ``seen``), and the retry given it as ``replay`` starts there (an empty
+    ``replay``: the steps never did, so the retry's first Newton fails as well).
     """
     k = min(max(k0, d.k_lo), c.kfp_max)
     b = c.bfp_max
@@ -751,7 +772,15 @@ def _damped_newton(
             break
     else:
         return None
-    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d, tol=tol)
+    x = (k, b, math.exp(lg))
+    kinds = (kkt.BFP_MAX, kkt.TOP[2])
+    if replay is not None:
+        if not replay:
+            return None
+        z0, its = replay[0]
+        return active_set_newton(x, kinds, {}, c, d, z0=z0, converged=True, iterations=its, tol=tol)
+    seen = None if record is None else (STALL_TOL, record)
+    return active_set_newton(x, kinds, {}, c, d, tol=tol, seen=seen)
 
 
 def _high_damping_newton(
@@ -1218,13 +1247,14 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)
+    stalled: list[Any] = []
     if att is None and not ok:
-        att = _damped_newton(c, d, x0[0])
+        att = _damped_newton(c, d, x0[0], record=stalled)
     if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
         att = _high_damping_newton(c, d, x0, kinds, vs)
     if att is None and not ok:
         # {Bfp_max, C3 at the top} again, accepted where Newton stalls (``STALL_TOL``).
-        att = _damped_newton(c, d, x0[0], tol=STALL_TOL)
+        att = _damped_newton(c, d, x0[0], tol=STALL_TOL, replay=stalled)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:

@@ -32,9 +32,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 from numpy.typing import NDArray
 
 from ._llewellyn_jets import JETS
+
+# LAPACK's gesv on a stack of systems: what np.linalg.solve runs for (k, n, n) and (k, n, 1).
+_gesv = _umath_linalg.solve
 
 __all__ = [
     "ALGEBRAIC",
@@ -266,6 +270,83 @@ def _system(
     return stat + rows_c + rows_t, jac
 
 
+def _system_scalar(
+    z: list[float], active: tuple[int, ...], c: Consts, d: CaseData
+) -> tuple[list[float], list[list[float]]]:
+    """``_system(z, active, _pieces(z, active, c, d))`` of one case, fused.
+
+    The same floating-point operations in the same order (zeros included: ``k·0``, so a NaN
+    gain spreads as there), without the generic code's tuples and loops over zero blocks:
+    the searches take tens of Newton steps per case. tests/solver/test_kkt.py compares the
+    two bit for bit.
+    """
+    k, b, g = z[0], z[1], z[2]
+    m = len(active)
+    zero = k * 0.0
+    inv = 1.0 / d.j0
+    h2 = 0.5 * c.te
+    stat = [-(d.cs / (k * k)) * inv, d.wb * inv + zero, -(d.wn / (g * g)) * inv]
+    hl = [2.0 * d.cs / (k * k * k) * inv, zero, zero, zero, zero, zero, zero, zero, 0.0]
+    hl[8] = 2.0 * d.wn / (g * g * g) * inv
+    n = 3 + m + sum(1 for kind in active if kind in TANGENT)
+    jac = [[zero] * n for _ in range(n)]
+    rows_c: list[float] = []
+    rows_t: list[float] = []
+    col = 3 + m
+    for j, kind in enumerate(active):
+        mu = z[3 + j]
+        if kind >= TOP[0]:
+            tangent = kind in TANGENT
+            if tangent:
+                u = z[col]
+            elif kind in TOP:
+                u = c.u_hi + zero
+            else:
+                u = c.u_lo + zero
+            o = JETS[(kind - TOP[0]) % 3](c.a0, c.r, b, h2 * k, g, u, c.eps)
+            val = o[0]
+            g0, g1, g2 = h2 * o[2], o[1], o[3]
+            hk, hkb, hkg = h2 * h2 * o[9], h2 * o[6], h2 * o[10]
+            hb, hbg, hg = o[5], o[7], o[12]
+            if tangent:
+                du, dxu, duu = o[4], (h2 * o[11], o[8], o[13]), o[14]
+        else:
+            tangent = False
+            val, grad, hess = constraint(kind, k, b, g, zero, c, d)[:3]
+            g0, g1, g2 = grad
+            hk, hkb, hkg, hb, hbg, hg = hess
+        stat[0] = stat[0] - mu * g0
+        stat[1] = stat[1] - mu * g1
+        stat[2] = stat[2] - mu * g2
+        r = jac[3 + j]
+        jac[0][3 + j] = zero - g0
+        jac[1][3 + j] = zero - g1
+        jac[2][3 + j] = zero - g2
+        r[0], r[1], r[2] = g0, g1, g2
+        hl[0] = hl[0] - mu * hk
+        hl[1] = hl[1] - mu * hkb
+        hl[2] = hl[2] - mu * hkg
+        hl[3] = hl[3] - mu * hkb
+        hl[4] = hl[4] - mu * hb
+        hl[5] = hl[5] - mu * hbg
+        hl[6] = hl[6] - mu * hkg
+        hl[7] = hl[7] - mu * hbg
+        hl[8] = hl[8] - mu * hg
+        rows_c.append(val)
+        if tangent:
+            for a in range(3):
+                jac[a][col] = zero - mu * dxu[a]
+                jac[col][a] = dxu[a]
+            r[col] = du
+            jac[col][col] = duu
+            rows_t.append(du)
+            col += 1
+    jac[0][0], jac[0][1], jac[0][2] = hl[0], hl[1], hl[2]
+    jac[1][0], jac[1][1], jac[1][2] = hl[3], hl[4], hl[5]
+    jac[2][0], jac[2][1], jac[2][2] = hl[6], hl[7], hl[8]
+    return stat + rows_c + rows_t, jac
+
+
 def _ls_multipliers(z: list[float], pieces: Any) -> list[float]:
     """Least-squares multipliers: min ‖∇J − Σ μ_j ∇c_j‖ in variables scaled by the gains."""
     grad_j, _, cons = pieces
@@ -334,11 +415,12 @@ def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
     for row, fi in zip(jac, f, strict=True):
         r = _pow2_inv(max(map(abs, row)))
         a.append([x * r for x in row])
-        b.append(-fi * r)
-    try:
-        x = np.linalg.solve(np.array([a]), np.array([b])[:, :, None])
-    except np.linalg.LinAlgError:
-        return None
+        b.append([-fi * r])
+    # The gufunc behind np.linalg.solve, called directly: its wrapper's checks and type
+    # dispatch cost twice the solve on these 3×3 to 7×7 systems. A singular system gives NaN
+    # (the wrapper's LinAlgError), rejected below like a non-finite step.
+    with np.errstate(all="ignore"):
+        x = _gesv(np.array([a]), np.array([b]), signature="dd->d")
     out: list[float] = x.ravel().tolist()
     for v in out:
         if not -math.inf < v < math.inf:
@@ -407,6 +489,7 @@ def newton(
     damp: float = 0.0,
     count: bool = False,
     ls_mu: bool = False,
+    seen: tuple[float, list[Any]] | None = None,
 ) -> Any:
     """Newton's method on the KKT system from z; returns (z, converged[, steps]).
 
@@ -431,6 +514,10 @@ def newton(
         Also return the number of steps taken.
     ls_mu : bool
         Replace the multipliers of z by least-squares estimates at its gains first (one case).
+    seen : (float, list), optional
+        (loose, out), one case: the first point whose step is within ``loose`` relative is
+        appended to ``out`` as (z, steps), what the same call with ``tol=loose`` returns
+        when converged, so that a search retried at that tolerance need not run again.
 
     Returns
     -------
@@ -444,10 +531,12 @@ def newton(
     steps = 0
     for it in range(iterations):
         steps += 1
-        pieces = _pieces(zz, active, c, d)
         if ls_mu and it == 0:
+            pieces = _pieces(zz, active, c, d)
             zz[3 : 3 + m] = _ls_multipliers(zz, pieces)
-        f, jac = _system(zz, active, pieces)
+            f, jac = _system(zz, active, pieces)
+        else:
+            f, jac = _system_scalar(zz, active, c, d)
         step = _solve_scalar(f, jac)
         if step is None:
             ok = False
@@ -459,6 +548,10 @@ def newton(
         if fixed:
             ok = True
             continue
+        if seen is not None and not seen[1]:
+            loose = seen[0]
+            if all(abs(s) <= loose * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
+                seen[1].append((list(new), steps))
         if all(abs(s) <= tol * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
             ok = True
             break

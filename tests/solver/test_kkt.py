@@ -113,3 +113,69 @@ def test_a_batch_takes_the_scalar_steps_bit_for_bit() -> None:
         assert zs == [float(x[n]) for x in zb]  # every step, the same bits
         cs, _ = kkt.canonical(zs, kinds, c, dn)
         assert cs == [float(x[n]) for x in cb]
+
+
+@pytest.mark.parametrize("w_max", [35.0, 600.0])
+def test_the_fused_scalar_system_equals_the_generic_one_bit_for_bit(w_max: float) -> None:
+    req = Requirements(contact_stiffness_ratio=0.2, free_motion_damping=5.0)
+    ctx = fp.Context(models.PAPER_PLANT, Band(w_max=w_max), 0.9, Weights(), req)
+    c = ctx.consts()
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        d = fp.case_data(ctx, float(rng.uniform(0.1, 100.0)), float(rng.uniform(0.1, 10.0)))
+        kinds = tuple(int(k) for k in rng.choice(17, size=int(rng.integers(0, 5)), replace=False))
+        tang = sum(1 for k in kinds if k in kkt.TANGENT)
+        z = [float(rng.uniform(1.0, 200.0)), float(rng.uniform(1e-3, 3.0))]
+        z += [float(rng.uniform(0.01, 20.0)), *rng.uniform(-2.0, 2.0, len(kinds)).tolist()]
+        z += rng.uniform(c.u_lo, c.u_hi, tang).tolist()
+        if trial % 30 == 0:  # a NaN spreads as in the generic code
+            z[int(rng.integers(len(z)))] = float("nan")
+        generic = kkt._system(z, kinds, kkt._pieces(z, kinds, c, d))
+        # repr: the same bits, NaN and the sign of zero included.
+        assert repr(kkt._system_scalar(z, kinds, c, d)) == repr(generic)
+
+
+def test_the_scalar_solve_is_the_batch_routine() -> None:
+    rng = np.random.default_rng(2)
+    for n in (3, 4, 5, 7):
+        jac = (rng.standard_normal((n, n)) * 10.0 ** rng.integers(-6, 6, (n, 1))).tolist()
+        f = rng.standard_normal(n).tolist()
+        batch = kkt._solve_batch(
+            [np.array([x]) for x in f], [[np.array([x]) for x in r] for r in jac], 1
+        )
+        assert kkt._solve_scalar(f, jac) == batch[0].tolist()
+    assert kkt._solve_scalar([1.0, 1.0], [[1.0, 2.0], [2.0, 4.0]]) is None  # singular
+
+
+def test_newton_reports_where_a_looser_tolerance_would_have_stopped() -> None:
+    c = CTX.consts()
+    for s in (30.0, 300.0, 3000.0):
+        sol, d = _case(s)
+        z0 = [x * (1.0 + 1e-3 * (-1) ** i) for i, x in enumerate(sol.z)]
+        seen: list = []
+        kkt.newton(z0, sol.kinds, c, d, damp=0.5, count=True, seen=(1e-6, seen))
+        assert kkt.newton(z0, sol.kinds, c, d, damp=0.5, count=True, tol=1e-6) == (
+            seen[0][0],
+            True,
+            seen[0][1],
+        )
+
+
+def test_the_stall_retry_replayed_equals_the_retry_run_again() -> None:
+    # 0.01-450 rad/s at Te = 5 ms: the strict run stalls, the STALL_TOL retry answers.
+    ctx = fp.Context(
+        models.PAPER_PLANT, Band(w_min=0.01, w_max=450.0), 0.9, Weights(), Requirements()
+    )
+    c = ctx.consts()
+    replayed = 0
+    for s in np.geomspace(0.5, 3000.0, 12):
+        rr = fp.relax_case(ctx, float(s))
+        d = fp.case_data(ctx, float(s), max(float(rr.value), 1e-300))
+        k0 = float(rr.kfp)
+        record: list = []
+        strict = fp._damped_newton(c, d, k0, record=record)
+        again = fp._damped_newton(c, d, k0, tol=fp.STALL_TOL)
+        replay = fp._damped_newton(c, d, k0, tol=fp.STALL_TOL, replay=record)
+        assert again == replay
+        replayed += strict is None and again is not None
+    assert replayed > 0
