@@ -48,7 +48,7 @@ from ..models.llewellyn_poly import (
     polynomial_min_ratio,
 )
 from . import kkt, nlp
-from ._llewellyn_jets import JETS
+from ._llewellyn_jets_lean import JETS_1, JETS_G, JETS_X
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax, relax_batch
 
@@ -646,7 +646,7 @@ def _on_manifold(
         b = math.exp(lb)
         hb = h + b
         gb = -c.margin / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
-        o = JETS[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
+        o = JETS_1[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
         db = o[1] + o[3] * gb
         slope = db * b
         if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
@@ -677,7 +677,7 @@ def _reduced_newton(
         h = h2 * k
         hb = h + b
         g = m / hb
-        o = JETS[i](c.a0, c.r, b, h, g, u, c.eps)
+        o = JETS_X[i](c.a0, c.r, b, h, g, u, c.eps)
         gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
         gbb = 2.0 * m / (hb * hb * hb)  # ∂²g/∂Bfp²; ∂²g/∂Bfp∂Kfp = h2·gbb, ∂²/∂Kfp² = h2²·gbb
         gk = h2 * gb
@@ -720,7 +720,7 @@ def _reduced_newton(
     h = h2 * k
     g = m / (h + b)
     # The full system's multipliers: its ∂/∂g and ∂/∂Bfp rows (the ∂/∂Kfp row then holds).
-    o = JETS[i](c.a0, c.r, b, h, g, u, c.eps)
+    o = JETS_1[i](c.a0, c.r, b, h, g, u, c.eps)
     # −wn/g²/j0 + μ_gn·(h + b) − μ_ψ·ψ_g = 0,  wb/j0 + μ_gn·g − μ_ψ·ψ_b = 0
     a11, a12, r1 = h + b, -o[3], d.wn / (g * g) * inv
     a21, a22, r2 = g, -o[1], -d.wb * inv
@@ -757,12 +757,12 @@ def _damped_newton(
     b = c.bfp_max
     h = 0.5 * c.te * k
     g_hi = min(c.margin / (h + b), d.g_hi)
-    if g_hi <= d.g_lo or not (JETS[2](c.a0, c.r, b, h, g_hi, c.u_hi, c.eps)[0] < 0.0):
+    if g_hi <= d.g_lo or not (JETS_G[2](c.a0, c.r, b, h, g_hi, c.u_hi, c.eps)[0] < 0.0):
         return None
     lg, lo = math.log(g_hi), math.log(d.g_lo)
     for _ in range(60):
         g = math.exp(lg)
-        o = JETS[2](c.a0, c.r, b, h, g, c.u_hi, c.eps)
+        o = JETS_G[2](c.a0, c.r, b, h, g, c.u_hi, c.eps)
         slope = o[3] * g
         if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
             return None
@@ -811,21 +811,38 @@ def _high_damping_newton(
 
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
     """Solve a 3×3 system given as rows [A | rhs] by elimination with partial pivoting."""
-    rows = [list(r) for r in a]
-    for col in range(3):
-        p = max(range(col, 3), key=lambda r: abs(rows[r][col]))
-        if rows[p][col] == 0.0:
-            return None
-        rows[col], rows[p] = rows[p], rows[col]
-        piv = rows[col]
-        for r in range(col + 1, 3):
-            f = rows[r][col] / piv[col]
-            rr = rows[r]
-            for j in range(col, 4):
-                rr[j] -= f * piv[j]
-    x3 = rows[2][3] / rows[2][2]
-    x2 = (rows[1][3] - rows[1][2] * x3) / rows[1][1]
-    x1 = (rows[0][3] - rows[0][1] * x2 - rows[0][2] * x3) / rows[0][0]
+    # Unrolled (the reduced Newton solves one per step): the pivot is the first row of the
+    # largest |entry| (NaN never wins), then the same eliminations in the same order.
+    r0, r1, r2 = a
+    p, best = 0, abs(r0[0])
+    if abs(r1[0]) > best:
+        p, best = 1, abs(r1[0])
+    if abs(r2[0]) > best:
+        p = 2
+    if p == 1:
+        r0, r1 = r1, r0
+    elif p == 2:
+        r0, r2 = r2, r0
+    if r0[0] == 0.0:
+        return None
+    a00, a01, a02, a03 = r0
+    b0, b1, b2, b3 = r1
+    f = b0 / a00
+    b1, b2, b3 = b1 - f * a01, b2 - f * a02, b3 - f * a03
+    c0, c1, c2, c3 = r2
+    f = c0 / a00
+    c1, c2, c3 = c1 - f * a01, c2 - f * a02, c3 - f * a03
+    if abs(c1) > abs(b1):
+        b1, b2, b3, c1, c2, c3 = c1, c2, c3, b1, b2, b3
+    if b1 == 0.0:
+        return None
+    f = c1 / b1
+    c2, c3 = c2 - f * b2, c3 - f * b3
+    if c2 == 0.0:
+        return None
+    x3 = c3 / c2
+    x2 = (b3 - b2 * x3) / b1
+    x1 = (a03 - a01 * x2 - a02 * x3) / a00
     return x1, x2, x3
 
 

@@ -36,6 +36,7 @@ from numpy.linalg import _umath_linalg
 from numpy.typing import NDArray
 
 from ._llewellyn_jets import JETS
+from ._llewellyn_jets_lean import JETS_X
 
 # LAPACK's gesv on a stack of systems: what np.linalg.solve runs for (k, n, n) and (k, n, 1).
 _gesv = _umath_linalg.solve
@@ -303,7 +304,9 @@ def _system_scalar(
                 u = c.u_hi + zero
             else:
                 u = c.u_lo + zero
-            o = JETS[(kind - TOP[0]) % 3](c.a0, c.r, b, h2 * k, g, u, c.eps)
+            # The lean jet at an end of the band (its u-derivatives are not used there).
+            jets = JETS if tangent else JETS_X
+            o = jets[(kind - TOP[0]) % 3](c.a0, c.r, b, h2 * k, g, u, c.eps)
             val = o[0]
             g0, g1, g2 = h2 * o[2], o[1], o[3]
             hk, hkb, hkg = h2 * h2 * o[9], h2 * o[6], h2 * o[10]

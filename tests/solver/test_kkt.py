@@ -179,3 +179,35 @@ def test_the_stall_retry_replayed_equals_the_retry_run_again() -> None:
         assert again == replay
         replayed += strict is None and again is not None
     assert replayed > 0
+
+
+def _solve3_reference(a: tuple) -> tuple | None:
+    """Elimination with partial pivoting, loops as written first (``fp._solve3`` unrolls it)."""
+    rows = [list(r) for r in a]
+    for col in range(3):
+        p = max(range(col, 3), key=lambda r: abs(rows[r][col]))
+        if rows[p][col] == 0.0:
+            return None
+        rows[col], rows[p] = rows[p], rows[col]
+        piv = rows[col]
+        for r in range(col + 1, 3):
+            f = rows[r][col] / piv[col]
+            for j in range(col, 4):
+                rows[r][j] -= f * piv[j]
+    x3 = rows[2][3] / rows[2][2]
+    x2 = (rows[1][3] - rows[1][2] * x3) / rows[1][1]
+    return (rows[0][3] - rows[0][1] * x2 - rows[0][2] * x3) / rows[0][0], x2, x3
+
+
+def test_the_unrolled_3x3_solve_takes_the_loops_steps() -> None:
+    rng = np.random.default_rng(4)
+    special = [0.0, -0.0, 1.0, -2.0, float("nan"), float("inf")]
+    for t in range(20_000):
+        m = rng.uniform(-1.0, 1.0, (3, 4)) * 10.0 ** rng.integers(-8, 9, (3, 4))
+        a = tuple(tuple(float(x) for x in row) for row in m)
+        if t % 3 == 0:  # ties, zeros and non-finite entries
+            a = tuple(
+                tuple(special[int(rng.integers(6))] if rng.random() < 0.3 else x for x in row)
+                for row in a
+            )
+        assert repr(fp._solve3(a)) == repr(_solve3_reference(a))
