@@ -413,17 +413,19 @@ def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
     stack: numpy's gufunc solves each matrix of a stack as it solves a single one, so a case
     gets the same bits alone or in a batch (tests/solver/test_kkt.py checks it).
     """
-    a = []
-    b = []
+    n = len(f)
+    rows: list[float] = []  # [A | b], row after row, in one array
     for row, fi in zip(jac, f, strict=True):
-        r = _pow2_inv(max(map(abs, row)))
-        a.append([x * r for x in row])
-        b.append([-fi * r])
+        mx = max(map(abs, row))
+        r = math.ldexp(1.0, -math.frexp(mx)[1]) if 0.0 < mx < math.inf else 1.0  # _pow2_inv
+        rows += [x * r for x in row]
+        rows.append(-fi * r)
+    ab = np.array(rows).reshape(1, n, n + 1)
     # The gufunc behind np.linalg.solve, called directly: its wrapper's checks and type
     # dispatch cost twice the solve on these 3×3 to 7×7 systems. A singular system gives NaN
     # (the wrapper's LinAlgError), rejected below like a non-finite step.
     with np.errstate(all="ignore"):
-        x = _gesv(np.array([a]), np.array([b]), signature="dd->d")
+        x = _gesv(ab[:, :, :n], ab[:, :, n:], signature="dd->d")
     out: list[float] = x.ravel().tolist()
     for v in out:
         if not -math.inf < v < math.inf:
@@ -468,10 +470,9 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
 
 def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
     worst = 0.0
-    idx = [0, 1, 2, *range(3 + m, len(z))]
-    for i in idx:
+    for i in (0, 1, 2, *range(3 + m, len(z))):
         r = abs(step[i]) / abs(z[i])
-        if math.isfinite(r) and r > worst:
+        if r > worst and r < math.inf:  # NaN and ∞ skipped (math.isfinite)
             worst = r
     if worst > damp:
         alpha = damp / worst
