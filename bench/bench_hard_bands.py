@@ -13,14 +13,22 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
 - a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): infeasible after
   the SQP/IPOPT fallback, with the diagnosis's best values;
 - the mixed band 0.001-300 rad/s (``--mixed``).
+
+``--against DIR`` times the single tunes of another tree too (DIR holds a ``bilatune``
+package, e.g. ``git archive main`` unpacked), interleaved with this one's in the same process,
+and prints both medians and their ratio; ``--singles-only`` skips the sweeps.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import statistics
+import sys
+import tempfile
 import time
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,20 +56,67 @@ def _name(band: dict[str, float]) -> str:
     return f"{band['w_min']:g}-{band['w_max']:g} rad/s"
 
 
+def _times(
+    tree: Any, band: dict[str, float], n: int, requirements: Any = None
+) -> tuple[list[float], Counter[tuple[str, str]]]:
+    """Times (s) of n single tunes of distinct kc by ``tree`` (a package with ``solver`` and
+    ``solver.fp``), cold (memo cleared); an infeasible one includes its diagnosis."""
+    times: list[float] = []
+    paths: Counter[tuple[str, str]] = Counter()
+    for kc in np.geomspace(0.0123, 47.0, n):
+        tree.fp.clear_cache()
+        t0 = time.perf_counter()
+        r = tree.tune(float(kc), scaling=SCALING, band=band, requirements=requirements)
+        times.append(time.perf_counter() - t0)
+        assert r.status == "optimal" or r.diagnosis is not None
+        paths[(r.status, str(r.solver.nlp))] += 1
+    return times, paths
+
+
+class _Tree:
+    """``solver.tune`` and ``solver.fp`` of one source tree."""
+
+    def __init__(self, solver_mod: Any, fp_mod: Any) -> None:
+        self.tune, self.fp = solver_mod.tune, fp_mod
+
+
+HERE = _Tree(solver, fp)
+
+
 def singles(
     band: dict[str, float], n: int, requirements: Any = None
 ) -> tuple[float, float, Counter[tuple[str, str]]]:
     """Median and max time (s) of n single tunes of distinct kc, cold (memo cleared); an
     infeasible one includes its diagnosis."""
-    times, paths = [], Counter()
-    for kc in np.geomspace(0.0123, 47.0, n):
-        fp.clear_cache()
-        t0 = time.perf_counter()
-        r = solver.tune(float(kc), scaling=SCALING, band=band, requirements=requirements)
-        times.append(time.perf_counter() - t0)
-        assert r.status == "optimal" or r.diagnosis is not None
-        paths[(r.status, str(r.solver.nlp))] += 1
+    times, paths = _times(HERE, band, n, requirements)
     return statistics.median(times), max(times), paths
+
+
+def against(path: str) -> _Tree:
+    """The ``bilatune`` package under ``path``, imported as ``bilatune_against`` (its imports
+    are relative, so it runs beside this one in the same process)."""
+    tmp = Path(tempfile.mkdtemp())
+    (tmp / "bilatune_against").symlink_to(Path(path).resolve() / "bilatune")
+    sys.path.insert(0, str(tmp))
+    other = importlib.import_module("bilatune_against.solver")
+    other.warmup()
+    return _Tree(other, importlib.import_module("bilatune_against.solver.fp"))
+
+
+def ab(other: _Tree, n: int, rounds: int) -> None:
+    """Single tunes of this tree and ``other`` interleaved (alternating which goes first),
+    ``rounds`` times n distinct kc per case: medians, and the ratio this/other."""
+    cases = [("default", DEFAULT, None), ("0.01-600", NEAR, None), ("0.01-450", B450, None)]
+    cases += [("0.01-620", BEYOND, None), ("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
+    print(f"A/B in one process: {rounds} rounds x {n} distinct kc, interleaved; medians")
+    for name, band, req in cases:
+        t: dict[str, list[float]] = {"this": [], "other": []}
+        for i in range(rounds):
+            order = (("this", HERE), ("other", other))
+            for key, tree in order if i % 2 == 0 else order[::-1]:
+                t[key] += _times(tree, band, n, req)[0]
+        a, b = statistics.median(t["other"]), statistics.median(t["this"])
+        print(f"  {name:12s} other {a * 1e3:7.3f} ms  this {b * 1e3:7.3f} ms  ratio {b / a:.3f}")
 
 
 def sweep(band: dict[str, float], n: int) -> tuple[float, list[Any]]:
@@ -89,8 +144,13 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=10_000, help="cases of each sweep")
     ap.add_argument("--singles", type=int, default=60, help="single tunes per band")
     ap.add_argument("--mixed", action="store_true", help="also the mixed band")
+    ap.add_argument("--singles-only", action="store_true", help="no sweeps")
+    ap.add_argument("--against", metavar="DIR", help="A/B the single tunes with DIR/bilatune")
+    ap.add_argument("--rounds", type=int, default=4, help="rounds of the A/B")
     a = ap.parse_args()
     solver.warmup()
+    if a.against:
+        ab(against(a.against), a.singles, a.rounds)
     base, _, _ = singles(DEFAULT, a.singles)
     print(f"solver.tune, default band {_name(DEFAULT)} (baseline, median): {base * 1e3:.3g} ms")
     for band, target in ((NEAR, 2.0), (B450, 2.0), (BEYOND, 2.0)):
@@ -106,6 +166,8 @@ def main() -> None:
         f"diagnosis): {verdict(med * 1e3, 2.0, 'ms')}, max {worst * 1e3:.3g} ms (ratio "
         f"{med / base:.2f}x); {dict(paths)}"
     )
+    if a.singles_only:
+        return
     t_def, _ = sweep(DEFAULT, a.n)
     print(f"solver.sweep, {a.n} distinct kc (af = 6e6), default band: {verdict(t_def, 0.3, 's')}")
     bands = [(NEAR, 5.0), (B450, 5.0), (BEYOND, 5.0)] + ([(MIXED, 2.0)] if a.mixed else [])
