@@ -63,16 +63,17 @@ def prune(fn: ast.FunctionDef, keep: tuple[int, ...]) -> ast.FunctionDef:
     return out
 
 
-def _build(*keeps: tuple[int, ...]) -> list[tuple[Jet, Jet, Jet]]:
-    """The lean jets of C1, C2, C3 for each of ``keeps`` (one parse, one compile)."""
+def _build(**keeps: tuple[int, ...]) -> list[tuple[Jet, Jet, Jet]]:
+    """The lean jets of C1, C2, C3 for each of ``keeps`` (jet_i_<name>; one parse, one
+    compile)."""
     path = Path(_llewellyn_jets.__file__)
     tree = ast.parse(path.read_text(encoding="utf-8"))
     full = [f for f in tree.body if isinstance(f, ast.FunctionDef)]
     fns = []
-    for n, keep in enumerate(keeps):
+    for suffix, keep in keeps.items():
         for f in full:
             lean = prune(f, keep)
-            lean.name = f"{f.name}_{n}"
+            lean.name = f"{f.name}_{suffix}"
             fns.append(lean)
     # Compiled under the full jets' file name and line numbers: tracebacks point there.
     code = compile(ast.Module(body=list(fns), type_ignores=[]), str(path), "exec")
@@ -83,4 +84,4 @@ def _build(*keeps: tuple[int, ...]) -> list[tuple[Jet, Jet, Jet]]:
 
 
 #: The lean jets of C1, C2, C3 in order, by kept outputs.
-JETS_X, JETS_1, JETS_G = _build(KEEP_X, KEEP_1, KEEP_G)
+JETS_X, JETS_1, JETS_G = _build(x=KEEP_X, grad=KEEP_1, g=KEEP_G)
