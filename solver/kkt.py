@@ -32,14 +32,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.linalg import _umath_linalg
 from numpy.typing import NDArray
 
 from ._llewellyn_jets import JETS
 from ._llewellyn_jets_lean import JETS_X
-
-# LAPACK's gesv on a stack of systems: what np.linalg.solve runs for (k, n, n) and (k, n, 1).
-_gesv = _umath_linalg.solve
 
 __all__ = [
     "ALGEBRAIC",
@@ -421,11 +417,10 @@ def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
         rows += [x * r for x in row]
         rows.append(-fi * r)
     ab = np.array(rows).reshape(1, n, n + 1)
-    # The gufunc behind np.linalg.solve, called directly: its wrapper's checks and type
-    # dispatch cost twice the solve on these 3×3 to 7×7 systems. A singular system gives NaN
-    # (the wrapper's LinAlgError), rejected below like a non-finite step.
-    with np.errstate(all="ignore"):
-        x = _gesv(ab[:, :, :n], ab[:, :, n:], signature="dd->d")
+    try:
+        x = np.linalg.solve(ab[:, :, :n], ab[:, :, n:])
+    except np.linalg.LinAlgError:
+        return None
     out: list[float] = x.ravel().tolist()
     for v in out:
         if not -math.inf < v < math.inf:
