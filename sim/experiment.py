@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from typing import Any
 
-from ..models._validate import ValidationError, from_mapping, group, quantity, validate
+from ..models._doc import option
+from ..models._validate import (
+    ValidationError,
+    from_mapping,
+    group,
+    nonnegative,
+    positive,
+)
 from .interaction import Interaction
 from .operator import Hand, Operator
 
@@ -16,7 +22,6 @@ __all__ = ["MAX_SAMPLES", "Experiment", "coerce_experiment", "duration_steps"]
 MAX_SAMPLES = 1_000_000
 
 
-# Not factored: a short validation, alike in shape only.
 def duration_steps(duration: float, te: float, limit: int = MAX_SAMPLES, whose: str = "") -> int:
     """Periods simulated, round(duration/te), at most ``limit`` (inclusive).
 
@@ -46,38 +51,18 @@ def duration_steps(duration: float, te: float, limit: int = MAX_SAMPLES, whose: 
     return n
 
 
-@dataclass(frozen=True)
+@option
 class Experiment:
-    """An approach-retract experiment (every field defaulted to the paper's protocol).
+    """An approach-retract experiment (every field defaulted to the paper's protocol)."""
 
-    Parameters
-    ----------
-    duration : float
-        Simulated time (s).
-    gap : float
-        Initial distance between the tip and the sample, the cantilever undeflected (m).
-    saturation : float or None
-        Largest force sent to the operator, |Fm| (N); the paper's 5 N (Fig. 10); None: none.
-    operator : Operator
-        The operator's motion or force profile.
-    hand : Hand
-        The operator's hand impedance (``held=False``: no hand).
-    interaction : Interaction
-        The tip-sample interaction.
-    """
-
-    duration: float = quantity(20.0, unit="s", help="Simulated time", gt=0)
-    gap: float = quantity(
-        0.2e-6,
-        unit="m",
-        help="Initial distance between the tip and the sample, the cantilever undeflected",
-        ge=0,
+    duration: float = positive(20.0, "s", "Simulated time")
+    gap: float = nonnegative(
+        0.2e-6, "m", "Initial distance between the tip and the sample, the cantilever undeflected"
     )
-    saturation: float | None = quantity(
+    saturation: float | None = positive(
         5.0,
-        unit="N",
-        help="Largest force sent to the operator |Fm| (5 N in Fig. 10); null: none",
-        gt=0,
+        "N",
+        "Largest force sent to the operator |Fm| (5 N in Fig. 10); null: none",
         nullable=True,
     )
     operator: Operator = group(Operator, help="The operator's motion or force profile")
@@ -86,9 +71,6 @@ class Experiment:
         help="The operator's hand holding the handle (a light grip by default; held false: none)",
     )
     interaction: Interaction = group(Interaction, help="The tip-sample interaction")
-
-    def __post_init__(self) -> None:
-        validate(self)
 
     def samples(self, te: float) -> int:
         """Number of samples for period ``te`` (s): ``duration_steps`` + 1 (the start)."""
