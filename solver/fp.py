@@ -48,7 +48,7 @@ from ..models.llewellyn_poly import (
     polynomial_min_ratio,
 )
 from . import kkt, nlp
-from ._llewellyn_jets import JETS
+from ._llewellyn_jets_lean import JETS_1, JETS_G, JETS_X
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax, relax_batch
 
@@ -541,12 +541,14 @@ def active_set_newton(
     converged: bool = False,
     iterations: int = 0,
     tol: float = 1e-12,
+    seen: tuple[float, list[Any]] | None = None,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
     With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
-    only checked. ``tol`` is Newton's relative step at convergence. Returns the converged,
-    checked KKT point, or None (the caller falls back to the SQP).
+    only checked. ``tol`` is Newton's relative step at convergence. ``seen`` goes to the first
+    round's ``kkt.newton``. Returns the converged, checked KKT point, or None (the caller
+    falls back to the SQP).
     """
     z = _assemble(x0, kinds, vs) if z0 is None else list(z0)
     fresh = z0 is None
@@ -555,7 +557,16 @@ def active_set_newton(
             ok = True
         else:
             z, ok, its = kkt.newton(
-                z, kinds, c, d, iterations=40, damp=0.5, count=True, ls_mu=fresh, tol=tol
+                z,
+                kinds,
+                c,
+                d,
+                iterations=40,
+                damp=0.5,
+                count=True,
+                ls_mu=fresh,
+                tol=tol,
+                seen=seen if rounds == 1 else None,
             )
             iterations += its
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
@@ -635,7 +646,7 @@ def _on_manifold(
         b = math.exp(lb)
         hb = h + b
         gb = -c.margin / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
-        o = JETS[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
+        o = JETS_1[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
         db = o[1] + o[3] * gb
         slope = db * b
         if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
@@ -666,7 +677,7 @@ def _reduced_newton(
         h = h2 * k
         hb = h + b
         g = m / hb
-        o = JETS[i](c.a0, c.r, b, h, g, u, c.eps)
+        o = JETS_X[i](c.a0, c.r, b, h, g, u, c.eps)
         gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
         gbb = 2.0 * m / (hb * hb * hb)  # ∂²g/∂Bfp²; ∂²g/∂Bfp∂Kfp = h2·gbb, ∂²/∂Kfp² = h2²·gbb
         gk = h2 * gb
@@ -709,7 +720,7 @@ def _reduced_newton(
     h = h2 * k
     g = m / (h + b)
     # The full system's multipliers: its ∂/∂g and ∂/∂Bfp rows (the ∂/∂Kfp row then holds).
-    o = JETS[i](c.a0, c.r, b, h, g, u, c.eps)
+    o = JETS_1[i](c.a0, c.r, b, h, g, u, c.eps)
     # −wn/g²/j0 + μ_gn·(h + b) − μ_ψ·ψ_g = 0,  wb/j0 + μ_gn·g − μ_ψ·ψ_b = 0
     a11, a12, r1 = h + b, -o[3], d.wn / (g * g) * inv
     a21, a22, r2 = g, -o[1], -d.wb * inv
@@ -722,7 +733,12 @@ def _reduced_newton(
 
 
 def _damped_newton(
-    c: kkt.Consts, d: kkt.CaseData, k0: float, tol: float = 1e-12
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    k0: float,
+    tol: float = 1e-12,
+    record: list[Any] | None = None,
+    replay: list[Any] | None = None,
 ) -> _Attempt | None:
     """Newton on {Bfp at Bfp_max, ψ_3 = 0 at the band's top}: bands close to Nyquist.
 
@@ -731,17 +747,22 @@ def _damped_newton(
     predict. The start: the relaxation's Kfp, Bfp_max, and the g where ψ_3(u_hi) vanishes
     (Newton in ln g from Gn's limit). None where that g does not exist (ψ_3 already holds
     at Gn's limit, or nowhere).
+
+    The retry at ``tol = STALL_TOL`` takes the strict run's first Newton steps again up to
+    where they fell within STALL_TOL: the strict run (1e-12) fills ``record`` with that point
+    (``kkt.newton``'s ``seen``), and the retry given it as ``replay`` starts there (an empty
+    ``replay``: the steps never did, so the retry's first Newton fails as well).
     """
     k = min(max(k0, d.k_lo), c.kfp_max)
     b = c.bfp_max
     h = 0.5 * c.te * k
     g_hi = min(c.margin / (h + b), d.g_hi)
-    if g_hi <= d.g_lo or not (JETS[2](c.a0, c.r, b, h, g_hi, c.u_hi, c.eps)[0] < 0.0):
+    if g_hi <= d.g_lo or not (JETS_G[2](c.a0, c.r, b, h, g_hi, c.u_hi, c.eps)[0] < 0.0):
         return None
     lg, lo = math.log(g_hi), math.log(d.g_lo)
     for _ in range(60):
         g = math.exp(lg)
-        o = JETS[2](c.a0, c.r, b, h, g, c.u_hi, c.eps)
+        o = JETS_G[2](c.a0, c.r, b, h, g, c.u_hi, c.eps)
         slope = o[3] * g
         if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
             return None
@@ -751,7 +772,15 @@ def _damped_newton(
             break
     else:
         return None
-    return active_set_newton((k, b, math.exp(lg)), (kkt.BFP_MAX, kkt.TOP[2]), {}, c, d, tol=tol)
+    x = (k, b, math.exp(lg))
+    kinds = (kkt.BFP_MAX, kkt.TOP[2])
+    if replay is not None:
+        if not replay:
+            return None
+        z0, its = replay[0]
+        return active_set_newton(x, kinds, {}, c, d, z0=z0, converged=True, iterations=its, tol=tol)
+    seen = None if record is None else (STALL_TOL, record)
+    return active_set_newton(x, kinds, {}, c, d, tol=tol, seen=seen)
 
 
 def _high_damping_newton(
@@ -782,21 +811,38 @@ def _high_damping_newton(
 
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
     """Solve a 3×3 system given as rows [A | rhs] by elimination with partial pivoting."""
-    rows = [list(r) for r in a]
-    for col in range(3):
-        p = max(range(col, 3), key=lambda r: abs(rows[r][col]))
-        if rows[p][col] == 0.0:
-            return None
-        rows[col], rows[p] = rows[p], rows[col]
-        piv = rows[col]
-        for r in range(col + 1, 3):
-            f = rows[r][col] / piv[col]
-            rr = rows[r]
-            for j in range(col, 4):
-                rr[j] -= f * piv[j]
-    x3 = rows[2][3] / rows[2][2]
-    x2 = (rows[1][3] - rows[1][2] * x3) / rows[1][1]
-    x1 = (rows[0][3] - rows[0][1] * x2 - rows[0][2] * x3) / rows[0][0]
+    # Unrolled (the reduced Newton solves one per step): the pivot is the first row of the
+    # largest |entry| (NaN never wins), then the same eliminations in the same order.
+    r0, r1, r2 = a
+    p, best = 0, abs(r0[0])
+    if abs(r1[0]) > best:
+        p, best = 1, abs(r1[0])
+    if abs(r2[0]) > best:
+        p = 2
+    if p == 1:
+        r0, r1 = r1, r0
+    elif p == 2:
+        r0, r2 = r2, r0
+    if r0[0] == 0.0:
+        return None
+    a00, a01, a02, a03 = r0
+    b0, b1, b2, b3 = r1
+    f = b0 / a00
+    b1, b2, b3 = b1 - f * a01, b2 - f * a02, b3 - f * a03
+    c0, c1, c2, c3 = r2
+    f = c0 / a00
+    c1, c2, c3 = c1 - f * a01, c2 - f * a02, c3 - f * a03
+    if abs(c1) > abs(b1):
+        b1, b2, b3, c1, c2, c3 = c1, c2, c3, b1, b2, b3
+    if b1 == 0.0:
+        return None
+    f = c1 / b1
+    c2, c3 = c2 - f * b2, c3 - f * b3
+    if c2 == 0.0:
+        return None
+    x3 = c3 / c2
+    x2 = (b3 - b2 * x3) / b1
+    x1 = (a03 - a01 * x2 - a02 * x3) / a00
     return x1, x2, x3
 
 
@@ -1218,13 +1264,14 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)
+    stalled: list[Any] = []
     if att is None and not ok:
-        att = _damped_newton(c, d, x0[0])
+        att = _damped_newton(c, d, x0[0], record=stalled)
     if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
         att = _high_damping_newton(c, d, x0, kinds, vs)
     if att is None and not ok:
         # {Bfp_max, C3 at the top} again, accepted where Newton stalls (``STALL_TOL``).
-        att = _damped_newton(c, d, x0[0], tol=STALL_TOL)
+        att = _damped_newton(c, d, x0[0], tol=STALL_TOL, replay=stalled)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     if att is None:

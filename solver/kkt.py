@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._llewellyn_jets import JETS
+from ._llewellyn_jets_lean import JETS_X
 
 __all__ = [
     "ALGEBRAIC",
@@ -266,6 +267,85 @@ def _system(
     return stat + rows_c + rows_t, jac
 
 
+def _system_scalar(
+    z: list[float], active: tuple[int, ...], c: Consts, d: CaseData
+) -> tuple[list[float], list[list[float]]]:
+    """``_system(z, active, _pieces(z, active, c, d))`` of one case, fused.
+
+    The same floating-point operations in the same order (zeros included: ``k·0``, so a NaN
+    gain spreads as there), without the generic code's tuples and loops over zero blocks:
+    the searches take tens of Newton steps per case. tests/solver/test_kkt.py compares the
+    two bit for bit.
+    """
+    k, b, g = z[0], z[1], z[2]
+    m = len(active)
+    zero = k * 0.0
+    inv = 1.0 / d.j0
+    h2 = 0.5 * c.te
+    stat = [-(d.cs / (k * k)) * inv, d.wb * inv + zero, -(d.wn / (g * g)) * inv]
+    hl = [2.0 * d.cs / (k * k * k) * inv, zero, zero, zero, zero, zero, zero, zero, 0.0]
+    hl[8] = 2.0 * d.wn / (g * g * g) * inv
+    n = 3 + m + sum(1 for kind in active if kind in TANGENT)
+    jac = [[zero] * n for _ in range(n)]
+    rows_c: list[float] = []
+    rows_t: list[float] = []
+    col = 3 + m
+    for j, kind in enumerate(active):
+        mu = z[3 + j]
+        if kind >= TOP[0]:
+            tangent = kind in TANGENT
+            if tangent:
+                u = z[col]
+            elif kind in TOP:
+                u = c.u_hi + zero
+            else:
+                u = c.u_lo + zero
+            # The lean jet at an end of the band (its u-derivatives are not used there).
+            jets = JETS if tangent else JETS_X
+            o = jets[(kind - TOP[0]) % 3](c.a0, c.r, b, h2 * k, g, u, c.eps)
+            val = o[0]
+            g0, g1, g2 = h2 * o[2], o[1], o[3]
+            hk, hkb, hkg = h2 * h2 * o[9], h2 * o[6], h2 * o[10]
+            hb, hbg, hg = o[5], o[7], o[12]
+            if tangent:
+                du, dxu, duu = o[4], (h2 * o[11], o[8], o[13]), o[14]
+        else:
+            tangent = False
+            val, grad, hess = constraint(kind, k, b, g, zero, c, d)[:3]
+            g0, g1, g2 = grad
+            hk, hkb, hkg, hb, hbg, hg = hess
+        stat[0] = stat[0] - mu * g0
+        stat[1] = stat[1] - mu * g1
+        stat[2] = stat[2] - mu * g2
+        r = jac[3 + j]
+        jac[0][3 + j] = zero - g0
+        jac[1][3 + j] = zero - g1
+        jac[2][3 + j] = zero - g2
+        r[0], r[1], r[2] = g0, g1, g2
+        hl[0] = hl[0] - mu * hk
+        hl[1] = hl[1] - mu * hkb
+        hl[2] = hl[2] - mu * hkg
+        hl[3] = hl[3] - mu * hkb
+        hl[4] = hl[4] - mu * hb
+        hl[5] = hl[5] - mu * hbg
+        hl[6] = hl[6] - mu * hkg
+        hl[7] = hl[7] - mu * hbg
+        hl[8] = hl[8] - mu * hg
+        rows_c.append(val)
+        if tangent:
+            for a in range(3):
+                jac[a][col] = zero - mu * dxu[a]
+                jac[col][a] = dxu[a]
+            r[col] = du
+            jac[col][col] = duu
+            rows_t.append(du)
+            col += 1
+    jac[0][0], jac[0][1], jac[0][2] = hl[0], hl[1], hl[2]
+    jac[1][0], jac[1][1], jac[1][2] = hl[3], hl[4], hl[5]
+    jac[2][0], jac[2][1], jac[2][2] = hl[6], hl[7], hl[8]
+    return stat + rows_c + rows_t, jac
+
+
 def _ls_multipliers(z: list[float], pieces: Any) -> list[float]:
     """Least-squares multipliers: min ‖∇J − Σ μ_j ∇c_j‖ in variables scaled by the gains."""
     grad_j, _, cons = pieces
@@ -329,14 +409,16 @@ def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
     stack: numpy's gufunc solves each matrix of a stack as it solves a single one, so a case
     gets the same bits alone or in a batch (tests/solver/test_kkt.py checks it).
     """
-    a = []
-    b = []
+    n = len(f)
+    rows: list[float] = []  # [A | b], row after row, in one array
     for row, fi in zip(jac, f, strict=True):
-        r = _pow2_inv(max(map(abs, row)))
-        a.append([x * r for x in row])
-        b.append(-fi * r)
+        mx = max(map(abs, row))
+        r = math.ldexp(1.0, -math.frexp(mx)[1]) if 0.0 < mx < math.inf else 1.0  # _pow2_inv
+        rows += [x * r for x in row]
+        rows.append(-fi * r)
+    ab = np.array(rows).reshape(1, n, n + 1)
     try:
-        x = np.linalg.solve(np.array([a]), np.array([b])[:, :, None])
+        x = np.linalg.solve(ab[:, :, :n], ab[:, :, n:])
     except np.linalg.LinAlgError:
         return None
     out: list[float] = x.ravel().tolist()
@@ -383,10 +465,9 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
 
 def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
     worst = 0.0
-    idx = [0, 1, 2, *range(3 + m, len(z))]
-    for i in idx:
+    for i in (0, 1, 2, *range(3 + m, len(z))):
         r = abs(step[i]) / abs(z[i])
-        if math.isfinite(r) and r > worst:
+        if r > worst and r < math.inf:  # NaN and ∞ skipped (math.isfinite)
             worst = r
     if worst > damp:
         alpha = damp / worst
@@ -407,6 +488,7 @@ def newton(
     damp: float = 0.0,
     count: bool = False,
     ls_mu: bool = False,
+    seen: tuple[float, list[Any]] | None = None,
 ) -> Any:
     """Newton's method on the KKT system from z; returns (z, converged[, steps]).
 
@@ -431,6 +513,10 @@ def newton(
         Also return the number of steps taken.
     ls_mu : bool
         Replace the multipliers of z by least-squares estimates at its gains first (one case).
+    seen : (float, list), optional
+        (loose, out), one case: the first point whose step is within ``loose`` relative is
+        appended to ``out`` as (z, steps), what the same call with ``tol=loose`` returns
+        when converged, so that a search retried at that tolerance need not run again.
 
     Returns
     -------
@@ -444,10 +530,12 @@ def newton(
     steps = 0
     for it in range(iterations):
         steps += 1
-        pieces = _pieces(zz, active, c, d)
         if ls_mu and it == 0:
+            pieces = _pieces(zz, active, c, d)
             zz[3 : 3 + m] = _ls_multipliers(zz, pieces)
-        f, jac = _system(zz, active, pieces)
+            f, jac = _system(zz, active, pieces)
+        else:
+            f, jac = _system_scalar(zz, active, c, d)
         step = _solve_scalar(f, jac)
         if step is None:
             ok = False
@@ -459,6 +547,10 @@ def newton(
         if fixed:
             ok = True
             continue
+        if seen is not None and not seen[1]:
+            loose = seen[0]
+            if all(abs(s) <= loose * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
+                seen[1].append((list(new), steps))
         if all(abs(s) <= tol * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
             ok = True
             break

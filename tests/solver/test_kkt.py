@@ -113,3 +113,101 @@ def test_a_batch_takes_the_scalar_steps_bit_for_bit() -> None:
         assert zs == [float(x[n]) for x in zb]  # every step, the same bits
         cs, _ = kkt.canonical(zs, kinds, c, dn)
         assert cs == [float(x[n]) for x in cb]
+
+
+@pytest.mark.parametrize("w_max", [35.0, 600.0])
+def test_the_fused_scalar_system_equals_the_generic_one_bit_for_bit(w_max: float) -> None:
+    req = Requirements(contact_stiffness_ratio=0.2, free_motion_damping=5.0)
+    ctx = fp.Context(models.PAPER_PLANT, Band(w_max=w_max), 0.9, Weights(), req)
+    c = ctx.consts()
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        d = fp.case_data(ctx, float(rng.uniform(0.1, 100.0)), float(rng.uniform(0.1, 10.0)))
+        kinds = tuple(int(k) for k in rng.choice(17, size=int(rng.integers(0, 5)), replace=False))
+        tang = sum(1 for k in kinds if k in kkt.TANGENT)
+        z = [float(rng.uniform(1.0, 200.0)), float(rng.uniform(1e-3, 3.0))]
+        z += [float(rng.uniform(0.01, 20.0)), *rng.uniform(-2.0, 2.0, len(kinds)).tolist()]
+        z += rng.uniform(c.u_lo, c.u_hi, tang).tolist()
+        if trial % 30 == 0:  # a NaN spreads as in the generic code
+            z[int(rng.integers(len(z)))] = float("nan")
+        generic = kkt._system(z, kinds, kkt._pieces(z, kinds, c, d))
+        # repr: the same bits, NaN and the sign of zero included.
+        assert repr(kkt._system_scalar(z, kinds, c, d)) == repr(generic)
+
+
+def test_the_scalar_solve_is_the_batch_routine() -> None:
+    rng = np.random.default_rng(2)
+    for n in (3, 4, 5, 7):
+        jac = (rng.standard_normal((n, n)) * 10.0 ** rng.integers(-6, 6, (n, 1))).tolist()
+        f = rng.standard_normal(n).tolist()
+        batch = kkt._solve_batch(
+            [np.array([x]) for x in f], [[np.array([x]) for x in r] for r in jac], 1
+        )
+        assert kkt._solve_scalar(f, jac) == batch[0].tolist()
+    assert kkt._solve_scalar([1.0, 1.0], [[1.0, 2.0], [2.0, 4.0]]) is None  # singular
+
+
+def test_newton_reports_where_a_looser_tolerance_would_have_stopped() -> None:
+    c = CTX.consts()
+    for s in (30.0, 300.0, 3000.0):
+        sol, d = _case(s)
+        z0 = [x * (1.0 + 1e-3 * (-1) ** i) for i, x in enumerate(sol.z)]
+        seen: list = []
+        kkt.newton(z0, sol.kinds, c, d, damp=0.5, count=True, seen=(1e-6, seen))
+        assert kkt.newton(z0, sol.kinds, c, d, damp=0.5, count=True, tol=1e-6) == (
+            seen[0][0],
+            True,
+            seen[0][1],
+        )
+
+
+def test_the_stall_retry_replayed_equals_the_retry_run_again() -> None:
+    # 0.01-450 rad/s at Te = 5 ms: the strict run stalls, the STALL_TOL retry answers.
+    ctx = fp.Context(
+        models.PAPER_PLANT, Band(w_min=0.01, w_max=450.0), 0.9, Weights(), Requirements()
+    )
+    c = ctx.consts()
+    replayed = 0
+    for s in np.geomspace(0.5, 3000.0, 12):
+        rr = fp.relax_case(ctx, float(s))
+        d = fp.case_data(ctx, float(s), max(float(rr.value), 1e-300))
+        k0 = float(rr.kfp)
+        record: list = []
+        strict = fp._damped_newton(c, d, k0, record=record)
+        again = fp._damped_newton(c, d, k0, tol=fp.STALL_TOL)
+        replay = fp._damped_newton(c, d, k0, tol=fp.STALL_TOL, replay=record)
+        assert again == replay
+        replayed += strict is None and again is not None
+    assert replayed > 0
+
+
+def _solve3_reference(a: tuple) -> tuple | None:
+    """Elimination with partial pivoting, loops as written first (``fp._solve3`` unrolls it)."""
+    rows = [list(r) for r in a]
+    for col in range(3):
+        p = max(range(col, 3), key=lambda r: abs(rows[r][col]))
+        if rows[p][col] == 0.0:
+            return None
+        rows[col], rows[p] = rows[p], rows[col]
+        piv = rows[col]
+        for r in range(col + 1, 3):
+            f = rows[r][col] / piv[col]
+            for j in range(col, 4):
+                rows[r][j] -= f * piv[j]
+    x3 = rows[2][3] / rows[2][2]
+    x2 = (rows[1][3] - rows[1][2] * x3) / rows[1][1]
+    return (rows[0][3] - rows[0][1] * x2 - rows[0][2] * x3) / rows[0][0], x2, x3
+
+
+def test_the_unrolled_3x3_solve_takes_the_loops_steps() -> None:
+    rng = np.random.default_rng(4)
+    special = [0.0, -0.0, 1.0, -2.0, float("nan"), float("inf")]
+    for t in range(20_000):
+        m = rng.uniform(-1.0, 1.0, (3, 4)) * 10.0 ** rng.integers(-8, 9, (3, 4))
+        a = tuple(tuple(float(x) for x in row) for row in m)
+        if t % 3 == 0:  # ties, zeros and non-finite entries
+            a = tuple(
+                tuple(special[int(rng.integers(6))] if rng.random() < 0.3 else x for x in row)
+                for row in a
+            )
+        assert repr(fp._solve3(a)) == repr(_solve3_reference(a))
