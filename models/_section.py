@@ -8,7 +8,6 @@ schemas are generated.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 from collections.abc import Callable, Iterator, Mapping
@@ -325,26 +324,35 @@ class _Deferred:
 def _build_deferred(obj: Any, names: tuple[str, ...]) -> dict[str, Any] | None:
     """Give ``obj`` its deferred fields from its builder; their values, or None if it had
     no builder (built already, maybe by another thread, or never deferred)."""
+    whole = _whole(obj)
+    if whole is None:
+        return None
+    built = {n: getattr(whole, n) for n in names}
+    for n, v in built.items():
+        object.__setattr__(obj, n, v)
+    try:
+        object.__delattr__(obj, "_defer_build")
+        object.__delattr__(obj, "_defer_key")
+    except AttributeError:  # another thread built the same fields at the same moment
+        pass
+    return built
+
+
+def _whole(obj: Any) -> Any:
+    """The whole instance a deferred ``obj`` stands for (None: it has no builder)."""
     try:
         build = object.__getattribute__(obj, "_defer_build")
         key = object.__getattribute__(obj, "_defer_key")
     except AttributeError:
         return None
-    whole = vars(build(key))
-    built = {n: whole[n] for n in names}
-    for n, v in built.items():
-        object.__setattr__(obj, n, v)
-    for n in ("_defer_build", "_defer_key"):
-        # Another thread may have built the same fields at the same moment.
-        with contextlib.suppress(AttributeError):
-            object.__delattr__(obj, n)
-    return built
+    return build(key)
 
 
 def _getstate(self: Any) -> dict[str, Any]:
-    """Pickling: the deferred fields built first (a pickle holds values, not builders)."""
-    _build_deferred(self, _DEFERRABLE[type(self)])
-    return dict(self.__dict__)
+    """Pickling: the values of every field, never a builder (an unread item's are those of
+    the whole instance it stands for, built for the pickle and not kept)."""
+    whole = _whole(self)
+    return dict(vars(self if whole is None else whole))
 
 
 def _first_trusted(cls: Any, /, **values: Any) -> Any:
