@@ -279,6 +279,8 @@ def _finish(
         names = active.get(id(x))
         if names is None:
             names = active[id(x)] = fp.contract_active(x, kinds)
+        # Not factored: the batched twin of fp.finish's optimal FPSolution (the same fields,
+        # each from its column); a helper would take the 16 fields as 16 arguments again.
         out[at] = FPSolution(
             status="optimal",
             kfp=k,

@@ -111,6 +111,7 @@ class Limits(Section):
 class RobustPoint(Section):
     """A plant of the box and a frequency, with the value of one Llewellyn condition there."""
 
+    # Not factored: field declarations alike in shape only (each its own unit and help).
     mv: float = out(unit="kg", help="Mass of the haptic master Mv", required=True)
     bv: float = out(unit="N·s/m", help="Viscous friction of the haptic master Bv", required=True)
     tau1: float = out(

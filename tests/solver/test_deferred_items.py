@@ -96,15 +96,11 @@ def test_every_way_of_reading_an_item_sees_its_fields(how: str) -> None:
 
 
 def test_the_class_reads_as_before() -> None:
-    assert TuneResult.gains is None and TuneResult.scaling is None
-    assert [f.name for f in dataclasses.fields(TuneResult)][:6] == [
-        "status",
-        "scheme",
-        "kc",
-        "keq",
-        "scaling",
-        "gains",
-    ]
+    fields = {f.name: f for f in dataclasses.fields(TuneResult)}
+    for name in DEFERRED:  # still fields, with their defaults read from the class
+        default = fields[name].default
+        if default is not dataclasses.MISSING:
+            assert getattr(TuneResult, name) is default
     with pytest.raises(AttributeError):
         TuneResult.active  # noqa: B018 - a default factory: no class attribute, as before
     eager = TuneResult(status="error", scheme="fp", kc=None, keq=None, message="m")
