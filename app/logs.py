@@ -100,9 +100,12 @@ class BatchingStreamHandler(logging.Handler):
 def direct_handler(logger: logging.Logger) -> BatchingStreamHandler | None:
     """The handler a message of ``logger`` at INFO may be written to directly, without a
     record: its one handler, a ``BatchingStreamHandler`` that writes messages as they are (no
-    formatter), when nothing else would see the record (no filter, no propagation). None
-    otherwise (the message then goes through ``logger``)."""
+    formatter), when nothing else would see the record (no filter, no propagation) and the
+    logger writes INFO at all (not disabled, its level and ``logging.disable`` allow it).
+    None otherwise (the message then goes through ``logger``, which decides)."""
     if logger.propagate or logger.filters or len(logger.handlers) != 1:
+        return None
+    if logger.disabled or not logger.isEnabledFor(logging.INFO):
         return None
     handler = logger.handlers[0]
     if (

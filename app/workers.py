@@ -175,7 +175,7 @@ def _chunk(
     for lo in range(0, len(kcs), step):
         if cancelled():
             raise CancelledChunkError
-        for r in run_chunk(kcs[lo : lo + step], opts):
+        for r in run_chunk(kcs[lo : lo + step], opts, defer=False):  # each item read at once
             d = r.to_dict()
             status = d.get("status", "error")
             counts[status] = counts.get(status, 0) + 1

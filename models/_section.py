@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import threading
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any, ClassVar, TypeVar
 
@@ -321,21 +322,28 @@ class _Deferred:
             ) from None
 
 
+#: One build at a time: the first wins, and every reader then sees the objects it built.
+_BUILD_LOCK = threading.RLock()
+
+
 def _build_deferred(obj: Any, names: tuple[str, ...]) -> dict[str, Any] | None:
     """Give ``obj`` its deferred fields from its builder; their values, or None if it had
-    no builder (built already, maybe by another thread, or never deferred)."""
-    whole = _whole(obj)
-    if whole is None:
-        return None
-    built = {n: getattr(whole, n) for n in names}
-    for n, v in built.items():
-        object.__setattr__(obj, n, v)
-    try:
+    no builder (built already, maybe by another thread, or never deferred).
+
+    A field the instance was given meanwhile (a write before the first read) keeps that
+    value.
+    """
+    with _BUILD_LOCK:
+        whole = _whole(obj)
+        if whole is None:
+            return None
+        own = obj.__dict__
+        for n in names:
+            if n not in own:
+                object.__setattr__(obj, n, getattr(whole, n))
         object.__delattr__(obj, "_defer_build")
         object.__delattr__(obj, "_defer_key")
-    except AttributeError:  # another thread built the same fields at the same moment
-        pass
-    return built
+        return {n: own[n] for n in names}
 
 
 def _whole(obj: Any) -> Any:
@@ -349,10 +357,19 @@ def _whole(obj: Any) -> Any:
 
 
 def _getstate(self: Any) -> dict[str, Any]:
-    """Pickling: the values of every field, never a builder (an unread item's are those of
-    the whole instance it stands for, built for the pickle and not kept)."""
-    whole = _whole(self)
-    return dict(vars(self if whole is None else whole))
+    """Pickling: the values of every field, never a builder. An unread item's are its own
+    (what it was given, or written since) over those of the whole instance it stands for,
+    built for the pickle and not kept."""
+    own = self.__dict__
+    if "_defer_build" not in own:
+        return dict(own)
+    with _BUILD_LOCK:
+        whole = _whole(self)
+        if whole is None:  # built meanwhile by another thread
+            return dict(own)
+        state = {n: getattr(whole, n) for n in _DEFERRABLE[type(self)]}
+        state.update((k, v) for k, v in own.items() if not k.startswith("_defer_"))
+        return state
 
 
 def _first_trusted(cls: Any, /, **values: Any) -> Any:

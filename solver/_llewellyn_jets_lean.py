@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import ast
 import copy
+import inspect
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from . import _llewellyn_jets
@@ -56,7 +56,7 @@ def prune(fn: ast.FunctionDef, keep: tuple[int, ...]) -> ast.FunctionDef:
             need |= _names(st.value)
             kept.append(st)
     # A new tree sharing the unchanged nodes (compile does not alter them; a deep copy of
-    # every jet cost ten times the parse).
+    # every jet would cost more than the parse).
     tup = ast.copy_location(ast.Tuple(elts, ast.Load()), ret.value)
     out = copy.copy(fn)  # shallow: name, arguments and annotations shared
     out.body = [fn.body[0], *reversed(kept), ast.copy_location(ast.Return(tup), ret)]
@@ -66,8 +66,13 @@ def prune(fn: ast.FunctionDef, keep: tuple[int, ...]) -> ast.FunctionDef:
 def _build(**keeps: tuple[int, ...]) -> list[tuple[Jet, Jet, Jet]]:
     """The lean jets of C1, C2, C3 for each of ``keeps`` (jet_i_<name>; one parse, one
     compile)."""
-    path = Path(_llewellyn_jets.__file__)
-    tree = ast.parse(path.read_text(encoding="utf-8"))
+    try:  # through the module's loader: a zip import has the source too
+        source = inspect.getsource(_llewellyn_jets)
+    except (OSError, TypeError):
+        # Installed without sources: the full jets, whose outputs are the same values.
+        return [_llewellyn_jets.JETS] * len(keeps)
+    path = _llewellyn_jets.__file__ or "_llewellyn_jets.py"
+    tree = ast.parse(source)
     full = [f for f in tree.body if isinstance(f, ast.FunctionDef)]
     fns = []
     for suffix, keep in keeps.items():
@@ -76,7 +81,7 @@ def _build(**keeps: tuple[int, ...]) -> list[tuple[Jet, Jet, Jet]]:
             lean.name = f"{f.name}_{suffix}"
             fns.append(lean)
     # Compiled under the full jets' file name and line numbers: tracebacks point there.
-    code = compile(ast.Module(body=list(fns), type_ignores=[]), str(path), "exec")
+    code = compile(ast.Module(body=list(fns), type_ignores=[]), path, "exec")
     ns: dict[str, Any] = {"Any": Any}
     exec(code, ns)
     jets = [ns[f.name] for f in fns]

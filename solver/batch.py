@@ -623,9 +623,17 @@ def _starts(
         sel = lo[:, None] + np.arange(m)
         t = ts[np.array(pos)][sel]
         w = np.ones((r.size, m))
-        for a in range(m):
-            for b in range(m):
-                if a != b:
-                    w[:, a] *= (q - t[:, b]) / (t[:, a] - t[:, b])
-        z0[r] = np.einsum("ij,ijk->ik", w, zs[sel])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for a in range(m):
+                for b in range(m):
+                    if a != b:
+                        w[:, a] *= (q - t[:, b]) / (t[:, a] - t[:, b])
+            start = np.einsum("ij,ijk->ik", w, zs[sel])
+        # Nodes at one coordinate (kc a few ulps apart) have no polynomial through them:
+        # such a case starts from the node next to it (a start changes no bits: the point is
+        # converged, then rounded; one that does not converge goes to the single path).
+        bad = ~np.isfinite(start).all(axis=1)
+        if bad.any():
+            start[bad] = zs[sel[bad, m // 2]]
+        z0[r] = start
     return [z0[:, j] for j in range(z0.shape[1])]

@@ -10,6 +10,7 @@ delay, an operator damping, a box: ``solver.robust_tune``) can take seconds.
 
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -92,5 +93,7 @@ class Tuner:
             except ValueError as e:
                 ready = self._built[key] = e
         if isinstance(ready, ValueError):
-            raise ready
+            # A copy each time: the cached one would gather every raise's traceback (and
+            # keep their frames) for as long as this Tuner lives.
+            raise copy.copy(ready).with_traceback(None)
         return tune_with(request["kc"], *ready)

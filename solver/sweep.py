@@ -28,7 +28,7 @@ MAX_CHUNK = 500
 SERIAL_CHUNK = 250
 
 
-def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
+def run_chunk(kcs: Sequence[Any], opts: TuneOptions, *, defer: bool = True) -> list[TuneResult]:
     """Tune every kc of a chunk in one process; a bad item becomes a status "error" result.
 
     FP cases are solved together (``solver.batch``: the solution path in s, vectorized); each
@@ -41,6 +41,10 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
         Cantilever stiffnesses (N/m); anything else yields an error item.
     opts : TuneOptions
         The options every case shares.
+    defer : bool
+        The optimal items' sections built when first read (``TuneResult.deferred``: the
+        same values); False builds them at once, for results that are serialized or sent
+        to another process anyway.
 
     Returns
     -------
@@ -57,7 +61,7 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
             out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
     gc = general_case(opts, ctx)
     if opts.scheme == "fp" and cases and gc is None:
-        _fp_batch(cases, ctx, out)
+        _fp_batch(cases, ctx, out, defer)
     elif opts.scheme == "fp" and cases and gc is not None and gc.box:
         # A box: the cases' robust certificates go together, round by round.
         _general_batch(cases, gc, out)
@@ -76,13 +80,15 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions) -> list[TuneResult]:
     return [r for r in out if r is not None]
 
 
-def _fp_batch(cases: dict[int, Case], ctx: Context, out: list[TuneResult | None]) -> None:
+def _fp_batch(
+    cases: dict[int, Case], ctx: Context, out: list[TuneResult | None], defer: bool
+) -> None:
     """Solve the FP cases of a chunk as one batch (``solver.batch``)."""
     _batched(
         cases,
         out,
         lambda ss: solve_batch(ctx, ss),
-        lambda cs, sols, share: fp_results(cs, ctx, sols, share),
+        lambda cs, sols, share: fp_results(cs, ctx, sols, share, defer=defer),
     )
 
 
@@ -200,7 +206,8 @@ def _stream(
                 progress(done, n)
             yield from chunk
         return
-    futures = [executor.submit(run_chunk, items[lo:hi], opts) for lo, hi in bounds]
+    # Sent back pickled: built at once (a pickle builds a deferred item anyway).
+    futures = [executor.submit(run_chunk, items[lo:hi], opts, defer=False) for lo, hi in bounds]
     try:
         for fut in futures:
             chunk = fut.result()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -229,14 +230,20 @@ def fp_result(
 
 
 def fp_results(
-    cases: Sequence[Case], ctx: Context, sols: Sequence[FPSolution], share: float
+    cases: Sequence[Case],
+    ctx: Context,
+    sols: Sequence[FPSolution],
+    share: float,
+    *,
+    defer: bool = True,
 ) -> list[TuneResult]:
     """``fp_result`` of many cases of one context (a sweep's chunk), each the same result.
 
     The closed forms (bounds, Gn_lim, the figures) of the optimal cases are computed for all
     of them at once, with the operations of the single path element by element (IEEE + − × /:
     the same bits); the others go through ``fp_result``. ``share`` (s) is each case's share
-    of the batch's solving time.
+    of the batch's solving time. ``defer``: the optimal ones build their sections when
+    first read (``TuneResult.deferred``); False builds them here.
     """
     opts = cases[0].opts if cases else None
     if opts is None or is_general(opts) or opts.uncertainty is not None:
@@ -256,20 +263,23 @@ def fp_results(
             [(x.kfp, x.bfp, x.g, x.minima[1], x.minima[2]) for x in (sols[j] for j in idx)]
         ).T
         af, ad, s = np.array([(c.af, c.ad, c.s) for c in (cases[j] for j in idx)]).T
-        gn = _gn(g, af, ad)
         kfp_max, bfp_max = models.kfp_max(p), models.bfp_max(p)
-        fig = figures(s, k, b, g, bv)
-        cols = [
-            x.tolist()
-            for x in (
-                gn,
-                gn_limit_of(af, ad, g_limit_of(k, b, te)),
-                bfp_min_of(k, te, bv),
-                gn * m1,
-                gn * m2,
-                *(fig[name] for name in _FIGURES),
-            )
-        ]
+        # An extreme scaling may overflow Gn: that case's result is rejected below, as the
+        # single path's Python floats reject it, without numpy's warnings.
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            gn = _gn(g, af, ad)
+            fig = figures(s, k, b, g, bv)
+            cols = [
+                x.tolist()
+                for x in (
+                    gn,
+                    gn_limit_of(af, ad, g_limit_of(k, b, te)),
+                    bfp_min_of(k, te, bv),
+                    gn * m1,
+                    gn * m2,
+                    *(fig[name] for name in _FIGURES),
+                )
+            ]
         # Sections equal from case to case are one object (frozen, numbers and text only):
         # the scaling where it does not depend on kc, and the solver's figures (the time of
         # each case is its share of the batch).
@@ -290,12 +300,22 @@ def fp_results(
             chunk.sols.append(x)
             chunk.scalings.append(sc)
             chunk.stats.append(st)
+            gn_n = cols[0][n]
+            if not (0.0 < x.kfp < math.inf and 0.0 < x.bfp < math.inf and 0.0 < gn_n < math.inf):
+                # engine_gains' test, made here so that a deferred build cannot fail: the
+                # build raises its error now, and the chunk goes case by case (each such
+                # case an "error" item, as its single tune is an error).
+                build(n)
             # Its sections are built when first read, from the chunk's numbers (the call a
             # single tune makes): until then an item is one object for the cyclic collector,
-            # whose passes over a sweep's eight objects an item took a third of the sweep.
-            out[j] = TuneResult.deferred(
-                build, n, status="optimal", scheme="fp", kc=c.kc, keq=c.keq, diagnosis=None
-            )
+            # not eight.
+            if defer:
+                out[j] = TuneResult.deferred(
+                    build, n, status="optimal", scheme="fp", kc=c.kc, keq=c.keq, diagnosis=None
+                )
+        if not defer:
+            for n, j in enumerate(idx):
+                out[j] = build(n)
     return [r for r in out if r is not None]
 
 

@@ -199,6 +199,16 @@ def test_the_tuner_answers_as_solver_tune_with_options_built_once() -> None:
             bilatune.tune(**bad)
         assert str(ours.value) == str(theirs.value)
         assert getattr(ours.value, "field", None) == getattr(theirs.value, "field", None)
+    raised = []
+    for _ in range(50):  # each raise its own error: a cached one would gather tracebacks
+        try:
+            tuner.tune(bad)
+        except ValueError as e:
+            raised.append(e)
+    depth, tb = 0, raised[-1].__traceback__
+    while tb is not None:
+        depth, tb = depth + 1, tb.tb_next
+    assert depth <= 3 and len({id(e) for e in raised}) == len(raised)
 
 
 def test_the_server_process_does_not_import_the_engine() -> None:

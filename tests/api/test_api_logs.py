@@ -82,3 +82,28 @@ def test_the_access_log_goes_straight_to_its_handler_only_where_nothing_else_see
     lg.addFilter(lambda r: True)
     assert direct_handler(lg) is None
     h.close()
+
+
+def test_a_silenced_access_log_is_not_written_directly() -> None:
+    """The direct path honours what silences a logger: its level, ``disabled`` and
+    ``logging.disable`` (an operator cutting the access log must cut it)."""
+    from bilatune.app.logs import direct_handler
+
+    out = io.StringIO()
+    h = BatchingStreamHandler(out, capacity=1000, interval=60.0)
+    lg = _logger(h)
+    assert direct_handler(lg) is h
+    level = lg.level
+    lg.setLevel(logging.WARNING)
+    assert direct_handler(lg) is None
+    lg.setLevel(level)
+    lg.disabled = True
+    assert direct_handler(lg) is None
+    lg.disabled = False
+    logging.disable(logging.INFO)
+    try:
+        assert direct_handler(lg) is None
+    finally:
+        logging.disable(logging.NOTSET)
+    assert direct_handler(lg) is h
+    h.close()

@@ -137,3 +137,95 @@ def test_only_a_class_with_deferrable_fields_defers() -> None:
             lambda k: k, 0, status="optimal", scheme="fp", kc=1.0, keq=1.0, gains=None
         )
     assert issubclass(TuneResult, Section)
+
+
+def test_a_chunk_for_another_process_is_built_at_once_with_the_same_values() -> None:
+    from bilatune.solver.options import TuneOptions
+    from bilatune.solver.sweep import run_chunk
+
+    opts = TuneOptions.build(scaling=SCALING)
+    fp.clear_cache()
+    now = run_chunk(KCS, opts, defer=False)
+    fp.clear_cache()
+    later = run_chunk(KCS, opts)
+    assert not any(map(_deferred, now)) and all(map(_deferred, later))
+    assert [_timeless(r) for r in now] == [_timeless(r) for r in later]
+
+
+#: Gn = g·Af/Ad overflows: the single tune rejects it ("gn: must be finite").
+HUGE = {"af": 1e300, "ad": 1e-12}
+
+
+def test_a_sweep_item_whose_single_tune_is_rejected_is_an_error_item() -> None:
+    with pytest.raises(ValueError, match="gn"):
+        solver.tune(1e-6, scaling=HUGE)
+    fp.clear_cache()
+    (r,) = solver.sweep([1e-6], scaling=HUGE)
+    assert r.status == "error" and "gn" in (r.message or "")
+    r.to_dict()
+
+
+def test_a_process_pool_sweep_with_such_an_item_returns_its_other_items() -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1) as ex:
+        res = solver.sweep([0.5, 1e-6], executor=ex, chunksize=2, scaling=HUGE)
+    assert [r.status for r in res][1] == "error"
+
+
+@pytest.mark.parametrize("how", [pickle.dumps, copy.copy, copy.deepcopy])
+def test_a_change_to_an_unread_item_is_in_its_copies(how: object) -> None:
+    r = _sweep()[0]
+    r.message = "note"
+    r.gains = None
+    got = pickle.loads(how(r)) if how is pickle.dumps else how(r)  # type: ignore[operator]
+    assert got.message == "note" and got.gains is None and got.stability is not None
+    assert _deferred(r)  # the copy has its fields; the item itself is still unread
+
+
+def test_a_deferrable_field_set_before_the_first_read_stays_set() -> None:
+    r = _sweep()[1]
+    r.gains = None
+    assert r.stability is not None
+    assert r.gains is None
+
+
+def test_every_thread_gets_the_objects_the_item_keeps() -> None:
+    import sys
+
+    items = _sweep()
+    seen: list[list[object]] = [[], []]
+    barrier = threading.Barrier(2)
+
+    def read(i: int) -> None:
+        barrier.wait()
+        seen[i] = [r.active for r in items]
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=read, args=(i,)) for i in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    for got in seen:
+        assert all(a is r.active for a, r in zip(got, items, strict=True))
+
+
+def test_kc_a_few_ulps_apart_warn_nothing() -> None:
+    import warnings
+
+    kcs = [1.7]
+    for _ in range(700):
+        kcs.append(float(np.nextafter(kcs[-1], 2.0)))
+    fp.clear_cache()
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        res = solver.sweep(kcs, scaling=SCALING)
+    assert not seen, {str(w.message) for w in seen}
+    for i in range(0, len(kcs), 50):  # and each its single tune
+        fp.clear_cache()
+        assert _timeless(res[i]) == _timeless(solver.tune(kcs[i], scaling=SCALING))
