@@ -129,20 +129,21 @@ def test_a_sweep_past_its_time_limit_stops_its_chunks(problem) -> None:
 
 def test_a_tune_whose_limit_passes_in_the_queue_is_a_503_and_leaves_the_queue(problem) -> None:
     """A tune still waiting for a worker when its time limit passes: 503 busy (it never
-    ran), and it leaves the queue; the one stuck on the held worker: 504."""
-    with running(workers=1, time_limit=1.0, queue_size=4, **HOLD) as c:
+    ran), and it leaves the queue. The worker is held (SIGSTOP) by a sweep's chunk, whose own
+    limits are far off, so nothing else ends the wait."""
+    with running(workers=1, time_limit=1.0, sweep_time_limit=600, **HOLD) as c:
         pool = c.app.state.pool  # type: ignore[attr-defined]
-        _stopped(pool.pids())
-        ta, a = _in_background(lambda: c.post("/v1/tune", json={"kc": 2.4}))
-        wait_for(lambda: pool.in_flight(), what="the first tune on the worker")
-        # Not batchable with the first (an operator damping): it waits in the queue.
-        body = {"kc": 3.0, "operator_damping": 0.5}
-        tb, b = _in_background(lambda: c.post("/v1/tune", json=body))
-        ta.join(120)
-        tb.join(120)
-        assert problem(b["response"], 503)["type"] == "urn:bilatune:busy"
-        assert problem(a["response"], 504)["type"] == "urn:bilatune:time-limit"
-        assert pool.queued["short"] == 0
+        pids = pool.pids()
+        _stopped(pids)
+        ts, sweep = _in_background(lambda: c.post("/v1/sweep", json=BIG_SWEEP))
+        wait_for(lambda: pool.in_flight(), what="the sweep's chunk on the worker")
+        r = c.post("/v1/tune", json={"kc": 3.0})
+        body = problem(r, 503)
+        assert body["type"] == "urn:bilatune:busy" and "waiting for" in body["detail"]
+        assert pool.queued["short"] == 0 and pool.pids() == pids
+        os.kill(pids[0], signal.SIGCONT)
+        ts.join(300)
+        assert sweep["response"].status_code == 200
 
 
 def test_a_full_queue_is_a_503_whose_retry_after_is_the_wait(problem) -> None:
