@@ -59,6 +59,7 @@ __all__ = [
     "WaysOut",
     "clean",
     "engine_gains",
+    "trusted_gains",
 ]
 
 
@@ -68,11 +69,16 @@ def engine_gains(kfp: float, bfp: float, gn: float) -> Gains:
     Checked here (finite and > 0, Python floats) and built without ``Gains``'s per-field
     validation, which a request's gains need; anything else goes through it (and its error).
     """
-    if type(kfp) is type(bfp) is type(gn) is float and (
-        0.0 < kfp < math.inf and 0.0 < bfp < math.inf and 0.0 < gn < math.inf
-    ):
+    if trusted_gains(kfp, bfp, gn):
         return Gains.trusted(kfp=kfp, bfp=bfp, gn=gn)
     return Gains(kfp=kfp, bfp=bfp, gn=gn)
+
+
+def trusted_gains(kfp: Any, bfp: Any, gn: Any) -> bool:
+    """Whether ``engine_gains`` takes these as they are: Python floats, finite and > 0."""
+    return type(kfp) is type(bfp) is type(gn) is float and (
+        0.0 < kfp < math.inf and 0.0 < bfp < math.inf and 0.0 < gn < math.inf
+    )
 
 
 # -- the sections -------------------------------------------------------------------------------

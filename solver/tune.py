@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -29,6 +28,7 @@ from .result import (
     Transparency,
     TuneResult,
     engine_gains,
+    trusted_gains,
 )
 from .robust import (
     dff_robust_stability,
@@ -300,21 +300,16 @@ def fp_results(
             chunk.sols.append(x)
             chunk.scalings.append(sc)
             chunk.stats.append(st)
-            gn_n = cols[0][n]
-            if not (0.0 < x.kfp < math.inf and 0.0 < x.bfp < math.inf and 0.0 < gn_n < math.inf):
-                # engine_gains' test, made here so that a deferred build cannot fail: the
-                # build raises its error now, and the chunk goes case by case (each such
-                # case an "error" item, as its single tune is an error).
-                build(n)
             # Its sections are built when first read, from the chunk's numbers (the call a
             # single tune makes): until then an item is one object for the cyclic collector,
-            # not eight.
-            if defer:
+            # not eight. Only gains engine_gains takes as they are: a deferred build must not
+            # fail (others are built now, and a rejected one raises here, so the chunk goes
+            # case by case, each such case an "error" item as its single tune is).
+            if defer and trusted_gains(x.kfp, x.bfp, cols[0][n]):
                 out[j] = TuneResult.deferred(
                     build, n, status="optimal", scheme="fp", kc=c.kc, keq=c.keq, diagnosis=None
                 )
-        if not defer:
-            for n, j in enumerate(idx):
+            else:
                 out[j] = build(n)
     return [r for r in out if r is not None]
 
