@@ -175,18 +175,34 @@ def bench_sweep() -> None:
         if rep == 0:  # memory of the first run (later workers inherit a bigger parent)
             peak_parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             peak_kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    certified2 = sum(bool(r.ok and r.stability.certified) for r in res2)
+    # The workers' answers as text (not tracked by the collector): the timed sweeps below run
+    # in a process that holds no earlier sweep's objects, as a lab's process that sweeps once.
+    answers2 = [_answer(r) for r in res2]
+    del res2
     one, one_cpu, one_gc = [], [], []
+    res: list[Any] = []
     for _ in range(REPEAT):
         fp.clear_cache()
+        res = []
         with _collector_time() as collected:
             c0, t0 = time.process_time(), time.perf_counter()
             res = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
             one.append(time.perf_counter() - t0)
             one_cpu.append(time.process_time() - c0)
         one_gc.append(collected[0])
+    # The same sweep while the process holds the earlier sweep's 10,000 results.
+    held, held_gc = [], []
+    for _ in range(REPEAT):
+        fp.clear_cache()
+        with _collector_time() as collected:
+            t0 = time.perf_counter()
+            again = solver.sweep(kcs, scaling={"af": 6e6}, chunksize=kcs.size)
+            held.append(time.perf_counter() - t0)
+        held_gc.append(collected[0])
+        del again
     peak_one = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     certified = sum(bool(r.ok and r.stability.certified) for r in res)
-    certified2 = sum(bool(r.ok and r.stability.certified) for r in res2)
     fp.clear_cache()
     sample = range(0, kcs.size, 10)
     t0 = time.perf_counter()
@@ -194,7 +210,7 @@ def bench_sweep() -> None:
         _answer(res[i]) == _answer(solver.tune(float(kcs[i]), scaling={"af": 6e6})) for i in sample
     )
     per_single = (time.perf_counter() - t0) / len(sample)
-    same2 = sum(_answer(a) == _answer(b) for a, b in zip(res, res2, strict=True))
+    same2 = sum(_answer(a) == b for a, b in zip(res, answers2, strict=True))
     t_one, t_two = statistics.median(one), statistics.median(two)
     print(
         f"solver.sweep, 10,000 distinct kc in 0.01-50 N/m (af = 6e6), batched, one process "
@@ -205,8 +221,11 @@ def bench_sweep() -> None:
     )
     print(
         f"  CPU {statistics.median(one_cpu):.3f} s, of which Python's cyclic garbage collector "
-        f"{statistics.median(one_gc):.3f} s (the process holds the earlier sweeps' results; "
-        "the library leaves the collector as it finds it)"
+        f"{statistics.median(one_gc):.3f} s (the library leaves the collector as it finds it)"
+    )
+    print(
+        f"  the same while the process holds an earlier sweep's 10,000 results: "
+        f"{statistics.median(held):.3f} s, the collector {statistics.median(held_gc):.3f} s"
     )
     print(
         f"  over 2 worker processes, chunks of 500, start-up included (median of {REPEAT}):",

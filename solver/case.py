@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -96,6 +97,32 @@ class Resolver:
         keq = self._keq(k)
         af, ad = self._scale(k)
         return Case(k, keq, af, ad, self.opts)
+
+    def many(self, kcs: Sequence[Any]) -> list[Case] | None:
+        """The Cases of ``kcs`` (N/m), as ``__call__`` of each, when every kc is a finite
+        float > 0 that resolves without error; None otherwise (``__call__`` of each then
+        gives each one's Case or error)."""
+        ks = list(kcs)
+        if not all(type(k) is float and 0.0 < k < math.inf for k in ks):
+            return None
+        factors = self.opts.scaling.resolve_many(ks)
+        if factors is None:
+            return None
+        if self._keq is _rigid:
+            keqs = ks
+        else:
+            try:
+                keqs = [self._keq(k) for k in ks]
+            except ValueError:
+                return None
+        opts, new = self.opts, object.__new__
+        out = []
+        for k, keq, af, ad in zip(ks, keqs, *factors, strict=True):
+            # A frozen dataclass's __init__ sets each field through object.__setattr__.
+            case = new(Case)
+            case.__dict__.update(kc=k, keq=keq, af=af, ad=ad, opts=opts)
+            out.append(case)
+        return out
 
 
 def _rigid(k: float) -> float:

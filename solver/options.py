@@ -12,6 +12,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, TypeVar
 
+import numpy as np
+
 from ..models import (
     Contact,
     Plant,
@@ -138,6 +140,35 @@ class Scaling:
             return self._pick(af0, ad0)
 
         return one
+
+    def resolve_many(self, kcs: list[float]) -> tuple[list[float], list[float]] | None:
+        """``resolve`` of many kc, each a float already checked by ``check_kc``: the same
+        (af, ad) element by element (IEEE × and /, as ``factors_of``), or None where any kc
+        would raise (resolve those one by one for their errors)."""
+        try:
+            f, d, m, s = check_positives(
+                felt_force=self.felt_force,
+                deflection=self.deflection,
+                master_range=self.master_range,
+                slave_range=self.slave_range,
+            )
+        except ValidationError:
+            return None
+        kd = np.asarray(kcs, dtype=np.float64) * d
+        ad0 = m / s
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            af0 = f / kd
+        # factors_of's and _pick's checks, all at once.
+        if not (
+            math.isfinite(ad0)
+            and ad0 > 0
+            and bool(((kd > 0.0) & (kd < math.inf) & np.isfinite(af0) & (af0 > 0)).all())
+        ):
+            return None
+        n = len(kcs)
+        af = af0.tolist() if self.af is None else [self.af] * n
+        ad = [ad0 if self.ad is None else self.ad] * n
+        return af, ad
 
     def _pick(self, af0: float, ad0: float) -> tuple[float, float]:
         """(af, ad): the given factors, else those derived from the needs (af0, ad0)."""

@@ -134,8 +134,28 @@ def normalized_conditions(
     Returns
     -------
     numpy.ndarray
-        Shape (3, n), or (3, m, n) for m gain triples; dimensionless.
+        Shape (3, n), or (3, m, n) for m gain triples; dimensionless. A point whose
+        arithmetic overflows (gains or a damping beyond any device) is -1: failed.
     """
+    with np.errstate(all="ignore"):
+        out = _normalized(kfp, bfp, g, mv, bv, te, w, delay, damping)
+    # Gains or a damping so extreme that the two-port's arithmetic overflows (inf/inf, 0·inf)
+    # leave no number to hold above the margin: such a point counts as failed (the cautious
+    # side), never as a NaN for the NLP to read.
+    return np.where(np.isfinite(out), out, -1.0)
+
+
+def _normalized(
+    kfp: float | FloatArray,
+    bfp: float | FloatArray,
+    g: float | FloatArray,
+    mv: FloatArray,
+    bv: FloatArray,
+    te: FloatArray,
+    w: FloatArray,
+    delay: int,
+    damping: float,
+) -> FloatArray:
     wte = w * te
     half = 0.5 * wte
     t = np.tan(half)

@@ -54,11 +54,15 @@ def run_chunk(kcs: Sequence[Any], opts: TuneOptions, *, defer: bool = True) -> l
     out: list[TuneResult | None] = [None] * len(kcs)
     cases: dict[int, Case] = {}
     case_of = Resolver(opts)
-    for i, kc in enumerate(kcs):
-        try:
-            cases[i] = case_of(kc)
-        except ValueError as e:
-            out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
+    every = case_of.many(kcs)
+    if every is not None:
+        cases = dict(enumerate(every))
+    else:
+        for i, kc in enumerate(kcs):
+            try:
+                cases[i] = case_of(kc)
+            except ValueError as e:
+                out[i] = TuneResult.error(kc, opts.scheme, str(e), getattr(e, "field", None))
     gc = general_case(opts, ctx)
     if opts.scheme == "fp" and cases and gc is None:
         _fp_batch(cases, ctx, out, defer)

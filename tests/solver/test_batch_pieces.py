@@ -144,6 +144,59 @@ def test_a_chunks_resolver_gives_the_cases_and_errors_of_resolve(options: dict) 
     assert any(isinstance(x, tuple) for x in got) and any(not isinstance(x, tuple) for x in got)
 
 
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"scaling": {"af": 6e6}},
+        {},  # af derived from the operator's needs, per kc
+        {"scaling": {"ad": 3e4}},
+        {"scaling": {"af": 6e6, "ad": 2e4}, "contact": {"force": 1e-8}},
+        {"contact": {"force": 2e-8}},
+    ],
+)
+def test_a_chunks_cases_resolved_at_once_are_those_of_resolve(options: dict) -> None:
+    from bilatune.solver.case import Resolver, resolve
+    from bilatune.solver.options import TuneOptions
+
+    opts = TuneOptions.build(**options)
+    rng = np.random.default_rng(7)
+    kcs = np.exp(rng.uniform(math.log(1e-200), math.log(1e200), 3000)).tolist()
+    kcs += np.geomspace(0.01, 50.0, 500).tolist() + [5e-324, 1.7e308]
+    kcs = [k for k in kcs if _resolves(k, opts)]
+    assert len(kcs) > 2500
+    many = Resolver(opts).many(kcs)
+    assert many is not None
+    one = [resolve(k, opts) for k in kcs]
+    assert many == one
+    assert all(repr(vars(a)) == repr(vars(b)) for a, b in zip(many, one, strict=True))
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [-1.0, 0.0, math.inf, math.nan, np.float64(2.0), 7, "2.4", None, True, 1e-300, 1e300],
+)
+def test_a_chunk_with_a_kc_that_fails_is_resolved_one_by_one(bad: Any) -> None:
+    """Any kc that is not a float or would raise sends the chunk to ``__call__`` of each
+    (its error is ``resolve``'s); 1e-300 and 1e300 fail only through the derived scaling."""
+    from bilatune.solver.case import Resolver
+    from bilatune.solver.options import TuneOptions
+
+    for options in ({}, {"scaling": {"felt_force": 1e300}}):
+        opts = TuneOptions.build(**options)
+        fails = not _resolves(bad, opts)
+        assert (Resolver(opts).many([0.5, bad, 2.0]) is None) == (fails or type(bad) is not float)
+
+
+def _resolves(kc: Any, opts: Any) -> bool:
+    from bilatune.solver.case import resolve
+
+    try:
+        resolve(kc, opts)
+    except ValueError:
+        return False
+    return True
+
+
 def test_a_chunks_results_are_those_of_fp_result_one_by_one() -> None:
     import importlib
     import pickle

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -82,6 +83,40 @@ def test_normalized_conditions_of_stacked_gains_are_bit_equal_to_one_call_each(
     assert stacked.shape == (3, 6, n)
     for i, c in enumerate(one):
         assert np.array_equal(stacked[:, i].view(np.uint64), c.view(np.uint64))
+
+
+def test_normalized_conditions_that_overflow_count_as_failed_without_warnings() -> None:
+    # Gains and a damping far beyond any device (an extreme generated request): the
+    # two-port's arithmetic overflows (inf/inf); the SIP must read a failed point, not NaN.
+    rng = np.random.default_rng(0)
+    seen = 0
+    for _ in range(3000):
+        kfp, bfp, g = 10 ** rng.uniform(-200, 200, 3)
+        mv, bv = 10 ** rng.uniform(-3, 3, 1), 10 ** rng.uniform(-4, 3, 1)
+        te = 10 ** rng.uniform(-5, -1, 1)
+        w = np.pi / te * rng.uniform(1e-6, 0.999, 1)
+        b = float(10 ** rng.uniform(-6, 300)) if rng.uniform() < 0.7 else 0.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            c = sip.normalized_conditions(kfp, bfp, g, mv, bv, te, w, int(rng.integers(0, 3)), b)
+        assert np.isfinite(c).all()
+        with np.errstate(all="ignore"):
+            raw = sip._normalized(kfp, bfp, g, mv, bv, te, w, 0, b)
+        seen += int((~np.isfinite(raw)).any())
+    assert seen > 100  # the overflowing points were reached
+    # One where w12/den² overflowed: a damping of 2e159 on tiny gains.
+    c = sip.normalized_conditions(
+        8e-55,
+        1.3e-158,
+        4.9e-96,
+        np.array([4.9]),
+        np.array([0.023]),
+        np.array([5.6e-5]),
+        np.array([43271.6]),
+        0,
+        2.08e159,
+    )
+    assert np.isfinite(c).all() and (c >= -1.0).all()
 
 
 def _limits(p: models.Plant, kfp: float, bfp: float) -> tuple[float, ...]:
