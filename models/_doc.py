@@ -61,14 +61,24 @@ def _kind(spec: Spec) -> str:
     return _KINDS.get(spec.kind, "object")
 
 
+#: The JSON literals a field's help uses (the schemas' and the CLI's words), as Python says them.
+_PYTHON_WORDS = {"null": "None", "true": "True", "false": "False"}
+_JSON_WORD = re.compile(r"\b(null|true|false)\b")
+
+
+def _python_words(text: str) -> str:
+    return _JSON_WORD.sub(lambda m: _PYTHON_WORDS[m[1]], text)
+
+
 def option_params(cls: type) -> str:
-    """The numpydoc entries of an option class's fields, from their specs."""
+    """The numpydoc entries of an option class's fields, from their specs (in Python's words:
+    None, True and False where the help says null, true and false)."""
     return _entries(
         *(
             (
                 name,
                 _kind(s) + (", optional" if s.nullable else ""),
-                s.describe(),
+                _python_words(s.describe()),
             )
             for name, s in specs(cls).items()
         )

@@ -5,11 +5,13 @@ from __future__ import annotations
 import importlib
 import inspect
 import pkgutil
+import re
 
 import pytest
 
 import bilatune
 from bilatune.models._doc import FRAGMENTS, documented, fill, option_params
+from bilatune.models._validate import specs
 from bilatune.models.scaling import OperatorNeeds
 
 
@@ -62,6 +64,21 @@ def test_option_blocks_come_from_the_specs_with_units() -> None:
     assert "felt_force : float\n    Force the operator should feel (N)." in text
     assert "slave_range : float\n    Motion range of the nanotranslator (m)." in text
     assert "felt_force : float" in (bilatune.models.scale_factors.__doc__ or "")
+
+
+def test_option_docstrings_say_none_true_false_where_the_schemas_say_null_true_false() -> None:
+    from bilatune.sim.experiment import Experiment
+    from bilatune.models.uncertainty import Uncertainty
+    from bilatune.solver.options import Requirements, Scaling
+
+    doc = Experiment.__doc__ or ""
+    assert "(5 N in Fig. 10); None: none (N)." in doc
+    assert "held False: none" in doc
+    for cls in (Experiment, Requirements, Scaling, Uncertainty):
+        params = re.split(r"Parameters\n\s*----------\n", cls.__doc__ or "", maxsplit=1)[1]
+        assert not re.search(r"\b(null|true|false)\b", params), cls.__name__
+    # The schemas keep JSON's words.
+    assert "null: none" in specs(Experiment)["saturation"].describe()
 
 
 def test_a_parameters_placeholder_is_the_section_with_its_blocks() -> None:
