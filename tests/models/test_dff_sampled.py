@@ -160,7 +160,7 @@ def _max_modulus_mp(g: float, plant: models.Plant, delay: int) -> float:
     num = [c * (1 - delta) / bv * te / 2 for c in mul([mp.mpf(1), mp.mpf(1)], [n0, n1])]
     num += [mp.mpf(0)] * (len(den) - len(num))
     poly = [d + mp.mpf(g) * m for d, m in zip(den, num, strict=True)]
-    roots = mp.polyroots(poly[::-1], maxsteps=400, extraprec=400)
+    roots = mp.polyroots(poly, maxsteps=400, extraprec=400, asc=True)
     return float(max(abs(z) for z in roots))
 
 
