@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 from threadpoolctl import ThreadpoolController
 
 from ..models import Plant
@@ -366,6 +365,10 @@ def _solve_sip(
     cuts: list[list[float]] | None,
     pole_plants: Sequence[Plant],
 ) -> SipResult:
+    # Late: scipy.optimize is a large import (~0.4 s, tens of thousands of objects the cyclic
+    # collector then walks), and only the finite-plant engine uses it.
+    from scipy.optimize import minimize
+
     cut_w = [list(c) for c in (cuts or [])][: len(plants)]
     while len(cut_w) < len(plants):
         cut_w.append(_grid(pb.w_min, pb.w_max, GRID0))

@@ -37,3 +37,6 @@ def warmup() -> None:
     # The Newton path needs no CasADi object. Its SQP fallback is built on first use (rarely
     # needed, and slow to build): building it here would cost every sweep worker that
     # start-up for nothing.
+    # The finite-plant engine's optimizer (scipy.optimize, imported late by solver.sip): a
+    # worker that may serve such requests loads it now, not on the first one.
+    import scipy.optimize  # noqa: F401

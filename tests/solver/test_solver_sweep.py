@@ -161,3 +161,20 @@ def test_a_repeated_case_is_reused_and_equal() -> None:
     assert d["solver"]["cached"] is True
     assert_allclose(c["gains"]["kfp"], d["gains"]["kfp"], rtol=1e-12)
     assert_allclose(c["gains"]["gn"] * 0.7, d["gains"]["gn"] * 7.0, rtol=1e-12)  # gn ~ af ~ 1/kc
+
+
+def test_the_exact_engine_does_not_import_the_finite_plant_optimizer() -> None:
+    """scipy.optimize (~0.4 s to import, tens of thousands of objects for the collector) is
+    loaded by the finite-plant engine when it first runs, or by ``warmup``."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, bilatune; "
+        "bilatune.tune(2.4, scaling={'af': 6e6}); "
+        "bilatune.sweep([0.1, 1.0, 10.0], scaling={'af': 6e6}); "
+        "assert 'scipy.optimize' not in sys.modules, 'scipy.optimize imported'; "
+        "bilatune.tune(2.4, plant={'delay': 1}); "
+        "assert 'scipy.optimize' in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
