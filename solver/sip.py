@@ -79,6 +79,10 @@ def one_blas_thread() -> Iterator[None]:
     with _blas_lock:
         if _blas_users == 0:
             if _controller is None:
+                # The controller sees the BLAS libraries loaded when it is made: scipy's own
+                # OpenBLAS (SLSQP's) comes with scipy.optimize, imported late.
+                import scipy.optimize  # noqa: F401
+
                 _controller = ThreadpoolController()
             _blas_saved.append(_controller.limit(limits=1, user_api="blas"))
         _blas_users += 1

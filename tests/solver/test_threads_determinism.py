@@ -66,11 +66,19 @@ def test_the_finite_plant_engine_is_thread_invariant(options: dict[str, Any]) ->
 def test_one_blas_thread_restores_the_thread_count() -> None:
     from threadpoolctl import threadpool_info
 
-    before = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    def threads() -> dict[str, int]:
+        return {
+            i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"
+        }
+
+    # By library: the first use may load scipy's own OpenBLAS (scipy.optimize is imported
+    # late), which is then limited too and restored to the count it came with.
+    before = threads()
     with sip.one_blas_thread():
         with sip.one_blas_thread():  # re-entrant: the inner exit keeps one thread
             pass
-        inside = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
-    after = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
-    assert inside and all(n == 1 for n in inside)
-    assert after == before
+        inside = threads()
+    after = threads()
+    assert inside and all(n == 1 for n in inside.values())
+    assert set(after) == set(inside) >= set(before)
+    assert {k: after[k] for k in before} == before
