@@ -67,8 +67,8 @@ def test_option_blocks_come_from_the_specs_with_units() -> None:
 
 
 def test_option_docstrings_say_none_true_false_where_the_schemas_say_null_true_false() -> None:
-    from bilatune.sim.experiment import Experiment
     from bilatune.models.uncertainty import Uncertainty
+    from bilatune.sim.experiment import Experiment
     from bilatune.solver.options import Requirements, Scaling
 
     doc = Experiment.__doc__ or ""

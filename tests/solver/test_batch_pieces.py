@@ -161,7 +161,7 @@ def test_a_chunks_cases_resolved_at_once_are_those_of_resolve(options: dict) -> 
     opts = TuneOptions.build(**options)
     rng = np.random.default_rng(7)
     kcs = np.exp(rng.uniform(math.log(1e-200), math.log(1e200), 3000)).tolist()
-    kcs += np.geomspace(0.01, 50.0, 500).tolist() + [5e-324, 1.7e308]
+    kcs += [*np.geomspace(0.01, 50.0, 500).tolist(), 5e-324, 1.7e308]
     kcs = [k for k in kcs if _resolves(k, opts)]
     assert len(kcs) > 2500
     many = Resolver(opts).many(kcs)
