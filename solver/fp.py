@@ -49,6 +49,7 @@ from ..models.llewellyn_poly import (
 )
 from . import kkt, nlp
 from ._llewellyn_jets_lean import JETS_1, JETS_G, JETS_X
+from .infeasible import prove_c1
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax, relax_batch
 
@@ -1252,6 +1253,11 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
         return FPSolution(status="infeasible", reason="relaxation")
     relaxed = float(rr.value)
+    if prove_c1(ctx) is not None:
+        # No gains meet C1 at the band's top with the damping required: proved, no search.
+        return FPSolution(
+            status="infeasible", relaxed_bound=relaxed, reason="requirements", nlp="proof"
+        )
     d = case_data(ctx, s, max(relaxed, 1e-300))
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
     att = None

@@ -1,0 +1,147 @@
+"""A closed-form proof that no FP gains exist: C1 at the band's top against the damping required.
+
+At u = tan²(ωTe/2), with a0 = 1 − δ, r = 1/Bv, h = Kfp·Te/2, b = Bfp and g = Gn·Ad/Af, the
+sign polynomial of C1 (``models.llewellyn_poly``: C1 = q1/den, den = |NQ|² > 0) regroups as
+
+    q1/(a0·r) = (β − α·g)·(g·h² + b·u·(1 + b·g)) − α·u·(1 + b·g),
+    α = 2u − a0·(1 + u),   β = a0·r·(1 + u)
+
+(expand q1's coefficients: the h² terms are g·h²·(β − α·g), the others (1 + b·g)·u·(a0·L + K·u)
+with a0·L + K·u = b·(β − α·g) − α, since a1·u − a0 = α). So where α > 0 and g ≥ g* = β/α, both
+terms are ≤ 0 and the last one < 0: **C1 < 0 at ω for every Kfp > 0 and Bfp > 0**. In terms of
+the damping the operator feels in free motion, 1/g + Bv (Eq. 30), g ≥ g* is
+
+    free_motion_damping ≤ D1(ω) = 2·Bv·sin²(ωTe/2)/(1 − δ),
+
+so a requirement ``free_motion_damping`` ≤ D1(w_max) (the band's top, where D1 is largest) can
+be met by no absolutely stable gains, whatever kc, scaling, margin, weights or contact
+requirement: the engine's search may stop before it starts. D1 is a necessary bound only; a
+requirement above it may still be out of reach (the engine then decides as before).
+
+The decision is taken twice: in floats with a relative slack ``SLACK`` (the gate, a few
+operations that every case with a damping requirement pays), then, where the gate holds, in
+outward-rounded ball arithmetic (python-flint's arb) with the slack ``SLACK``/10 on enclosures
+of a0, u = tan²(w_max·Te/2) and g_lo from the request's floats. The ball check at ≥ 53 bits
+cannot fail where the gate holds (their rounding is ~1e-14), so the answer is a function of the
+request alone; a failing ball check would only mean no proof (never a false one).
+
+This concerns the model the exact engine tunes (``solver.fp``: the paper's two-port, Llewellyn's
+conditions of ``models.llewellyn_poly``); it imports nothing above ``solver.fp``'s own layer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # only for the annotations: fp imports this module
+    from .fp import Context
+
+__all__ = ["SLACK", "C1Proof", "c1_damping_bound", "prove_c1"]
+
+#: Relative slack of the gate: g_lo·α ≥ β·(1 + SLACK). A request within it of the bound is
+#: left to the engine; it also covers the engine's acceptance of bounds to ~1e-9.
+SLACK = 1e-6
+
+
+@dataclass(frozen=True)
+class C1Proof:
+    """That C1 < 0 at the band's top for every gain meeting the damping requirement.
+
+    Attributes
+    ----------
+    w : float
+        The frequency where C1 fails (rad/s): the band's top.
+    bound : float
+        D1(w) = 2·Bv·sin²(w·Te/2)/(1 − δ) (N·s/m): a free-motion damping at or below it
+        leaves C1 < 0 at w for every Kfp > 0 and Bfp > 0.
+    required : float
+        The requirement's free_motion_damping (N·s/m), ≤ ``bound``.
+    """
+
+    w: float
+    bound: float
+    required: float
+
+    def message(self) -> str:
+        """One sentence: what is proved, and what to relax."""
+        return (
+            f"proved: with free_motion_damping <= {self.required:g} N*s/m, C1 = Re p11 < 0 at "
+            f"{self.w:g} rad/s (the band's top) for every Kfp > 0 and Bfp > 0, since "
+            f"2*Bv*sin^2(w*Te/2)/(1 - delta) = {self.bound:.6g} N*s/m there; raise "
+            "free_motion_damping above it, or lower band.w_max, or raise the sampling rate"
+        )
+
+
+def c1_damping_bound(w: float, mv: float, bv: float, te: float) -> float:
+    """D1(w) = 2·Bv·sin²(w·Te/2)/(1 − δ) (N·s/m), δ = exp(−Bv·Te/Mv).
+
+    Parameters
+    ----------
+    w : float
+        Frequency (rad/s), below π/Te.
+    mv, bv, te : float
+        Master mass (kg), viscosity (N·s/m) and sampling period (s).
+
+    Returns
+    -------
+    float
+        The free-motion damping (1/g + Bv) at or below which C1 < 0 at w for every gain
+        (a float estimate; ``prove_c1`` decides with enclosures).
+    """
+    s = math.sin(0.5 * w * te)
+    return 2.0 * bv * s * s / -math.expm1(-bv * te / mv)
+
+
+def prove_c1(ctx: Context) -> C1Proof | None:
+    """The proof that no gains of ``ctx`` meet C1 at the band's top, or None.
+
+    Parameters
+    ----------
+    ctx : solver.fp.Context
+        The case's context (plant, band, requirements); kc and the scaling do not enter.
+
+    Returns
+    -------
+    C1Proof or None
+        None where the damping requirement is absent or above the bound (no proof: the
+        engine decides).
+    """
+    d = ctx.requirements.free_motion_damping
+    if d is None:
+        return None
+    c = ctx.consts()
+    g_lo = ctx.g_lo()
+    u, a0 = c.u_hi, c.a0
+    alpha = 2.0 * u - a0 * (1.0 + u)
+    beta = a0 * c.r * (1.0 + u)
+    if not (alpha > 0.0 and g_lo * alpha >= beta * (1.0 + SLACK)):
+        return None
+    if not _holds_in_balls(ctx, d, g_lo):
+        return None
+    p = ctx.plant
+    return C1Proof(
+        w=ctx.band.w_max, bound=c1_damping_bound(ctx.band.w_max, p.mv, p.bv, p.te), required=d
+    )
+
+
+def _holds_in_balls(ctx: Context, d: float, g_lo: float) -> bool:
+    """g·α ≥ β·(1 + SLACK/10) and α > 0 for every g ≥ g_lo, in arb enclosures.
+
+    g_lo covers both the engine's float bound and the exact 1/(d − Bv); a0 and u are
+    enclosed from the plant's and the band's floats (the true tan² at w_max, not its float).
+    """
+    from flint import arb  # imported where a proof is in sight: the gate is pure float
+
+    p = ctx.plant
+    bv, te = arb(p.bv), arb(p.te)
+    a0 = -(-(bv * te / arb(p.mv))).expm1()
+    t = (arb(ctx.band.w_max) * te / 2).tan()
+    u = t * t
+    # Every g the engine or the requirement admits is ≥ some value of this ball.
+    g = arb(g_lo).union(1 / (arb(d) - bv))
+    alpha = 2 * u - a0 * (1 + u)
+    beta = a0 / bv * (1 + u)
+    ok: bool = (u > 0) and (alpha > 0) and (g * alpha >= beta * (1 + arb(SLACK) / 10))
+    return ok
