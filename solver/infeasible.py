@@ -65,12 +65,12 @@ class C1Proof:
     required: float
 
     def message(self) -> str:
-        """One sentence: what is proved, and what to relax."""
+        """One sentence: what is proved, where, and the bound it rests on."""
         return (
-            f"proved: with free_motion_damping <= {self.required:g} N*s/m, C1 = Re p11 < 0 at "
-            f"{self.w:g} rad/s (the band's top) for every Kfp > 0 and Bfp > 0, since "
-            f"2*Bv*sin^2(w*Te/2)/(1 - delta) = {self.bound:.6g} N*s/m there; raise "
-            "free_motion_damping above it, or lower band.w_max, or raise the sampling rate"
+            f"proved: C1 = Re p11 < 0 at {self.w:g} rad/s (the band's top) for every Kfp and "
+            f"Bfp with free_motion_damping <= {self.required:g} N*s/m; C1 there needs more "
+            f"than 2*Bv*sin^2(w*Te/2)/(1 - delta) = {self.bound:.6g} N*s/m (a necessary "
+            "bound: lower band.w_max or raise the sampling rate to lower it)"
         )
 
 

@@ -14,6 +14,7 @@ from ..models.fp import bfp_min_of, g_limit_of, gn_limit_of
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
+from .infeasible import prove_c1
 from .options import Requirements, TuneOptions, Weights
 from .requests import TUNE, takes
 from .result import (
@@ -624,10 +625,12 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         conflicts = ["requirements", "llewellyn"]
         advice.append("relax the requirements")
     names = list(dict.fromkeys(conflicts))
+    proof = prove_c1(ctx) if sol.nlp == "proof" else None
     return {
         "reason": "requirements",
         "conflicts": names,
         "best": best,
         "relax": advice,
-        "message": "the requirements cannot all hold with certified gains: " + "; ".join(advice),
+        "message": "the requirements cannot all hold with certified gains: "
+        + "; ".join(advice + ([proof.message()] if proof else [])),
     }
