@@ -560,12 +560,14 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     # problem well posed and changes the reachable damping by ~1e-6 of the objective.
     ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
     base = _best(ctx, s, ctx.weights, none) if req.any else sol
+    proof = prove_c1(ctx) if sol.nlp == "proof" else None
     if base.status != "optimal":
         band = ctx.band
         # The engine's search failed: that is no proof that no gains exist, so say "found".
         return {
             "reason": sol.reason or "llewellyn",
-            "conflicts": ["llewellyn", "gn_limit", "bfp_min", "bfp_max"],
+            "conflicts": ["free_motion_damping"] * (proof is not None)
+            + ["llewellyn", "gn_limit", "bfp_min", "bfp_max"],
             "best": {},
             "relax": [
                 f"lower band.w_max (now {band.w_max:g} rad/s): the engine found no gains that "
@@ -573,7 +575,9 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
                 "this plant",
                 "raise the sampling rate (smaller plant.te) or the master's damping plant.bv",
             ],
-            "message": "the engine found no absolutely stable FP gains on the band (its search "
+            "message": proof.message()
+            if proof
+            else "the engine found no absolutely stable FP gains on the band (its search "
             "failed; that does not prove that none exist)",
         }
     best: dict[str, Any] = {}
@@ -625,7 +629,6 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         conflicts = ["requirements", "llewellyn"]
         advice.append("relax the requirements")
     names = list(dict.fromkeys(conflicts))
-    proof = prove_c1(ctx) if sol.nlp == "proof" else None
     return {
         "reason": "requirements",
         "conflicts": names,

@@ -253,3 +253,17 @@ def test_the_gate_costs_nothing_without_the_requirement() -> None:
     assert infeasible.prove_c1(ctx) is None
     assert "_consts" not in ctx.__dict__
     assert math.isfinite(_d1(35.0))
+
+
+def test_the_message_says_proved_where_the_engine_finds_nothing_without_it() -> None:
+    # 0.01-620 rad/s: the requirement-free tune fails too; the proof still says what holds.
+    d = _d1(620.0) * 0.5
+    fp.clear_cache()
+    r = solver.tune(
+        0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": 620.0},
+        requirements={"free_motion_damping": d},
+    )  # fmt: skip
+    proof = infeasible.prove_c1(_ctx(620.0, d))
+    assert proof is not None and r.diagnosis is not None
+    assert r.diagnosis["message"] == proof.message() and r.diagnosis["reason"] == "requirements"
+    assert r.diagnosis["conflicts"][0] == "free_motion_damping"
