@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # only for the annotations: fp imports this module
     from .fp import Context
@@ -72,6 +72,21 @@ class C1Proof:
             f"than 2*Bv*sin^2(w*Te/2)/(1 - delta) = {self.bound:.6g} N*s/m (a necessary "
             "bound: lower band.w_max or raise the sampling rate to lower it)"
         )
+
+    def diagnosis(self) -> dict[str, Any]:
+        """The contract's diagnosis of a case this proves infeasible (``Diagnosis`` fields)."""
+        return {
+            "reason": "requirements",
+            "conflicts": ["free_motion_damping", "llewellyn"],
+            "best": {"free_motion_damping": {"required": self.required, "bound": self.bound}},
+            "relax": [
+                f"raise free_motion_damping above {self.bound:.6g} N*s/m (necessary for C1 at "
+                f"{self.w:g} rad/s)",
+                f"lower band.w_max (now {self.w:g} rad/s) or raise the sampling rate (smaller "
+                "plant.te): both lower that bound",
+            ],
+            "message": self.message(),
+        }
 
 
 def c1_damping_bound(w: float, mv: float, bv: float, te: float) -> float:

@@ -562,12 +562,13 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     base = _best(ctx, s, ctx.weights, none) if req.any else sol
     proof = prove_c1(ctx) if sol.nlp == "proof" else None
     if base.status != "optimal":
+        if proof is not None:
+            return proof.diagnosis()
         band = ctx.band
         # The engine's search failed: that is no proof that no gains exist, so say "found".
         return {
             "reason": sol.reason or "llewellyn",
-            "conflicts": ["free_motion_damping"] * (proof is not None)
-            + ["llewellyn", "gn_limit", "bfp_min", "bfp_max"],
+            "conflicts": ["llewellyn", "gn_limit", "bfp_min", "bfp_max"],
             "best": {},
             "relax": [
                 f"lower band.w_max (now {band.w_max:g} rad/s): the engine found no gains that "
@@ -575,9 +576,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
                 "this plant",
                 "raise the sampling rate (smaller plant.te) or the master's damping plant.bv",
             ],
-            "message": proof.message()
-            if proof
-            else "the engine found no absolutely stable FP gains on the band (its search "
+            "message": "the engine found no absolutely stable FP gains on the band (its search "
             "failed; that does not prove that none exist)",
         }
     best: dict[str, Any] = {}

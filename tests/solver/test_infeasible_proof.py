@@ -264,6 +264,17 @@ def test_the_message_says_proved_where_the_engine_finds_nothing_without_it() -> 
         requirements={"free_motion_damping": d},
     )  # fmt: skip
     proof = infeasible.prove_c1(_ctx(620.0, d))
-    assert proof is not None and r.diagnosis is not None
-    assert r.diagnosis["message"] == proof.message() and r.diagnosis["reason"] == "requirements"
-    assert r.diagnosis["conflicts"][0] == "free_motion_damping"
+    assert proof is not None
+    assert r.to_dict()["diagnosis"] == proof.diagnosis()
+
+
+def test_the_proof_holds_over_a_box_of_the_slave_s_time_constants() -> None:
+    # tau1, tau2 do not enter the FP two-port: the nominal proof is the box's, and says so.
+    tau = PLANT.tau1
+    r = solver.tune(
+        0.8, scaling=SCALING, requirements={"free_motion_damping": 0.5},
+        uncertainty={"tau1": [0.9 * tau, 1.1 * tau]},
+    )  # fmt: skip
+    proof = infeasible.prove_c1(_ctx(35.0, 0.5))
+    assert r.status == "infeasible" and proof is not None
+    assert r.to_dict()["diagnosis"] == proof.diagnosis()
