@@ -214,7 +214,8 @@ class FPSolution:
     iterations, rounds : int
         Newton (or SQP) iterations and active-set rounds spent.
     nlp : str
-        What found the active set: "relaxation", "newton", "sqpmethod" or "ipopt".
+        What found the active set: "relaxation", "newton", "sqpmethod" or "ipopt"; "proof"
+        for an infeasible case decided before any search (``solver.infeasible``).
     return_status : str
     reason : str
         Why a case is infeasible ("relaxation", "nlp", "certification", "requirements").
