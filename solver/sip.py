@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 from threadpoolctl import ThreadpoolController
 
 from ..models import Plant
@@ -134,8 +133,28 @@ def normalized_conditions(
     Returns
     -------
     numpy.ndarray
-        Shape (3, n), or (3, m, n) for m gain triples; dimensionless.
+        Shape (3, n), or (3, m, n) for m gain triples; dimensionless. A point whose
+        arithmetic overflows (gains or a damping beyond any device) is -1: failed.
     """
+    with np.errstate(all="ignore"):
+        out = _normalized(kfp, bfp, g, mv, bv, te, w, delay, damping)
+    # Gains or a damping so extreme that the two-port's arithmetic overflows (inf/inf, 0·inf)
+    # leave no number to hold above the margin: such a point counts as failed (the cautious
+    # side), never as a NaN for the NLP to read.
+    return np.where(np.isfinite(out), out, -1.0)
+
+
+def _normalized(
+    kfp: float | FloatArray,
+    bfp: float | FloatArray,
+    g: float | FloatArray,
+    mv: FloatArray,
+    bv: FloatArray,
+    te: FloatArray,
+    w: FloatArray,
+    delay: int,
+    damping: float,
+) -> FloatArray:
     wte = w * te
     half = 0.5 * wte
     t = np.tan(half)
@@ -346,6 +365,10 @@ def _solve_sip(
     cuts: list[list[float]] | None,
     pole_plants: Sequence[Plant],
 ) -> SipResult:
+    # Late: scipy.optimize is a large import (~0.4 s, tens of thousands of objects the cyclic
+    # collector then walks), and only the finite-plant engine uses it.
+    from scipy.optimize import minimize
+
     cut_w = [list(c) for c in (cuts or [])][: len(plants)]
     while len(cut_w) < len(plants):
         cut_w.append(_grid(pb.w_min, pb.w_max, GRID0))
