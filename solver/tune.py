@@ -14,6 +14,7 @@ from ..models.fp import bfp_min_of, g_limit_of, gn_limit_of
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
+from .infeasible import prove_c1
 from .options import Requirements, TuneOptions, Weights
 from .requests import TUNE, takes
 from .result import (
@@ -559,7 +560,10 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     # problem well posed and changes the reachable damping by ~1e-6 of the objective.
     ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
     base = _best(ctx, s, ctx.weights, none) if req.any else sol
+    proof = prove_c1(ctx) if sol.nlp == "proof" else None
     if base.status != "optimal":
+        if proof is not None:
+            return proof.diagnosis()
         band = ctx.band
         # The engine's search failed: that is no proof that no gains exist, so say "found".
         return {
@@ -629,5 +633,6 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         "conflicts": names,
         "best": best,
         "relax": advice,
-        "message": "the requirements cannot all hold with certified gains: " + "; ".join(advice),
+        "message": "the requirements cannot all hold with certified gains: "
+        + "; ".join(advice + ([proof.message()] if proof else [])),
     }
