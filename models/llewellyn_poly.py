@@ -91,6 +91,7 @@ __all__ = [
     "LlewellynCertificates",
     "LlewellynPolynomials",
     "llewellyn_certificate",
+    "llewellyn_certificate_minima",
     "llewellyn_certificates",
     "llewellyn_coefficients",
     "llewellyn_minima",
@@ -256,7 +257,18 @@ def _cols(c: FloatArray) -> list[FloatArray]:
     return [c[:, j] for j in range(c.shape[1])]
 
 
+# Horner's rule is written out for the degrees the conditions have (2 to 4): the same
+# operations in the same order as the loop (``0.0·x`` included, so ±0, ∞ and NaN propagate
+# alike), without its slice and iteration; it runs ~100 times per tuning.
 def _horner(c: Any, u: Any) -> Any:
+    """p(u), coefficients ascending (floats or columns)."""
+    n = len(c)
+    if n == 3:
+        return (c[2] * u + c[1]) * u + c[0]
+    if n == 4:
+        return ((c[3] * u + c[2]) * u + c[1]) * u + c[0]
+    if n == 5:
+        return (((c[4] * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0]
     acc = c[-1]
     for ck in c[-2::-1]:
         acc = acc * u + ck
@@ -265,6 +277,22 @@ def _horner(c: Any, u: Any) -> Any:
 
 def _horner2(c: Any, x: Any) -> tuple[Any, Any]:
     """p(x) and p′(x) in one pass."""
+    n = len(c)
+    if n == 3:
+        p = c[2] * x + c[1]
+        dp = (0.0 * x + c[2]) * x + p
+        return p * x + c[0], dp
+    if n == 4:
+        p1 = c[3] * x + c[2]
+        p2 = p1 * x + c[1]
+        dp = ((0.0 * x + c[3]) * x + p1) * x + p2
+        return p2 * x + c[0], dp
+    if n == 5:
+        p1 = c[4] * x + c[3]
+        p2 = p1 * x + c[2]
+        p3 = p2 * x + c[1]
+        dp = (((0.0 * x + c[4]) * x + p1) * x + p2) * x + p3
+        return p3 * x + c[0], dp
     p = c[-1]
     dp = 0.0
     for ck in c[-2::-1]:
@@ -396,7 +424,7 @@ def polynomial_first_crossing(
         u and < 0 just above (``lo`` if already negative there); (2, nan): a sign the rounding
         bound cannot decide (the caller falls back to a grid).
     """
-    if not all(math.isfinite(x) for x in c) or not all(math.isfinite(x) for x in c_abs):
+    if not all(map(math.isfinite, c)) or not all(map(math.isfinite, c_abs)):
         return _UNDECIDED, math.nan
     tol = DECIDE_KAPPA * _EPS
     pts = [lo] + [x for x in _critical_points(c) if lo < x < hi]
@@ -694,14 +722,62 @@ def llewellyn_certificate(
     ValueError
         On a non-positive or non-finite input, ``w_min >= w_max`` or ``w_limit < w_max``.
     """
+    return _certificate(kfp, bfp, g, plant, w_min, w_max, w_limit, minima=False)[0]
+
+
+def llewellyn_certificate_minima(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None = None,
+    w_min: float = W_MIN,
+    w_max: float | None = None,
+) -> tuple[LlewellynCertificate, tuple[float, float, float] | None]:
+    """``llewellyn_certificate`` (w_limit None) and, where it certifies, ``llewellyn_minima``.
+
+    The same two results as the two calls, from one validation and one set of coefficients
+    (both functions evaluate the same polynomials of the same gains).
+
+    Parameters
+    ----------
+    kfp, bfp, g, plant, w_min, w_max
+        As for ``llewellyn_certificate``.
+
+    Returns
+    -------
+    certificate : LlewellynCertificate
+    minima : (float, float, float) or None
+        C1 (m/(N·s)), C2/gn (dimensionless) and C3/gn (m/(N·s)) minima on the band; None
+        where the gains are not certified.
+    """
+    return _certificate(kfp, bfp, g, plant, w_min, w_max, None, minima=True)
+
+
+def _certificate(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None,
+    w_min: float,
+    w_max: float | None,
+    w_limit: float | None,
+    minima: bool,
+) -> tuple[LlewellynCertificate, tuple[float, float, float] | None]:
     p = resolve_plant(plant)
     k, b, gg = check_positives(kfp=kfp, bfp=bfp, g=g)
     lo, hi, lim, u_lo, u_hi, u_lim = _band(p, w_min, w_max, w_limit)
     co = _coefficients(k, b, gg, p)
     exact = _certify_exact(co, p.te, lo, u_lo, u_hi, u_lim)
-    if exact is not None:
-        return LlewellynCertificate(*exact, "exact")
-    return _certify_grid(k, b, gg, p, lo, hi, lim)
+    cert = (
+        LlewellynCertificate(*exact, "exact")
+        if exact is not None
+        else _certify_grid(k, b, gg, p, lo, hi, lim)
+    )
+    if not (minima and cert.certified):
+        return cert, None
+    # The minima's band is the certificate's unless its top is Nyquist (C(z)'s pole).
+    bounds = (u_lo, u_hi) if w_max is not None else _minima_band(p, w_min, w_max)
+    return cert, _minima(co, *bounds)
 
 
 # -- the grid fallback --------------------------------------------------------------------------
@@ -1096,7 +1172,7 @@ def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float
     for num, m, scale, deg in _ratios(co, 0.0):
         crit = _crit_poly(num, den, m, deg)
         best = min(_ratio(num, den, m, u_lo), _ratio(num, den, m, u_hi))
-        if all(math.isfinite(x) for x in crit):
+        if all(map(math.isfinite, crit)):
             for x in _real_roots(crit, u_lo, u_hi, 1e-13):
                 best = min(best, _ratio(num, den, m, _polish(crit, x)))
         out.append(scale * best)

@@ -44,6 +44,7 @@ from .. import models
 from ..models import Plant
 from ..models.llewellyn_poly import (
     DECIDE_KAPPA,
+    llewellyn_certificate_minima,
     llewellyn_coefficients,
     polynomial_min_ratio,
 )
@@ -445,13 +446,14 @@ def worst_llewellyn(
     """
     best = (math.inf, kkt.TOP[2], c.u_hi)
     psis = _psi(c, kfp, bfp, g)
+    c3 = None
     if prefer_c3:
-        r, u = polynomial_min_ratio(psis[2][0], psis[2][1], c.u_lo, c.u_hi)
+        c3 = r, u = polynomial_min_ratio(psis[2][0], psis[2][1], c.u_lo, c.u_hi)
         if r < 0.0:
             kind = kkt.TOP[2] if u >= c.u_hi else (kkt.BOTTOM[2] if u <= c.u_lo else kkt.TANGENT[2])
             return r, kind, u
     for i, (psi, pa) in enumerate(psis):
-        r, u = polynomial_min_ratio(psi, pa, c.u_lo, c.u_hi)
+        r, u = c3 if i == 2 and c3 is not None else polynomial_min_ratio(psi, pa, c.u_lo, c.u_hi)
         if r < best[0]:
             if u >= c.u_hi:
                 kind = kkt.TOP[i]
@@ -502,7 +504,7 @@ def _multipliers(
     out = []
     for j, kind in enumerate(kinds):
         v = z[pos[j]] if j in pos else 0.0
-        grad = kkt.constraint(kind, k, b, g, v, c, d)[1]
+        grad = kkt.constraint_gradient(kind, k, b, g, v, c, d)
         ng = math.sqrt(sum(x * x * y * y for x, y in zip(grad, (k, b, g), strict=True)))
         out.append(z[3 + j] * ng / nj)
     return out
@@ -1166,12 +1168,11 @@ def certify(
     """The exact certificate, w_c and minima of final gains."""
     p, band = ctx.plant, ctx.band
     kfp, bfp, g = x
-    cert = models.llewellyn_certificate(
-        kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
-    )
+    cert, minima = llewellyn_certificate_minima(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
     s_data = case_data(ctx, s, 1.0)
     c = ctx.consts()
-    if not cert.certified or not algebraic_ok(c, s_data, kfp, bfp, g) or not pole_free(c, *x):
+    # minima is None exactly where the certificate fails.
+    if minima is None or not algebraic_ok(c, s_data, kfp, bfp, g) or not pole_free(c, *x):
         return FPSolution(
             status="infeasible",
             relaxed_bound=relaxed,
@@ -1184,7 +1185,6 @@ def certify(
             return_status=status_text,
             method=cert.method,
         )
-    minima = models.llewellyn_minima(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
     obj = objective(ctx, s, kfp, bfp, g)
     return FPSolution(
         status="optimal",

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._llewellyn_jets import JETS
-from ._llewellyn_jets_lean import JETS_X
+from ._llewellyn_jets_lean import JETS_1, JETS_X
 
 __all__ = [
     "ALGEBRAIC",
@@ -45,6 +45,7 @@ __all__ = [
     "TOP",
     "Consts",
     "canonical",
+    "constraint_gradient",
     "constraint_value",
     "newton",
     "round_bits",
@@ -197,6 +198,24 @@ def constraint(
     if kind == G_HI:
         return d.g_hi - g, (z, z, z - 1.0), zz6, z, zz3, z
     raise ValueError(f"unknown constraint kind {kind}")
+
+
+def constraint_gradient(
+    kind: int, k: float, b: float, g: float, v: float, c: Consts, d: CaseData
+) -> tuple[float, float, float]:
+    """∇_x c of one case (``constraint``'s second output, the same bits), from the gradient jet.
+
+    ``constraint`` evaluates the full jet (Hessian and u-derivatives too); the multipliers'
+    checks need the gradient alone.
+    """
+    if kind < TOP[0]:
+        grad: tuple[float, float, float] = constraint(kind, k, b, g, v, c, d)[1]
+        return grad
+    z = k * 0.0
+    h2 = 0.5 * c.te
+    u = c.u_hi + z if kind in TOP else (c.u_lo + z if kind in BOTTOM else v)
+    o = JETS_1[(kind - TOP[0]) % 3](c.a0, c.r, b, h2 * k, g, u, c.eps)
+    return (h2 * o[2], o[1], o[3])
 
 
 def constraint_value(kind: int, k: Any, b: Any, g: Any, v: Any, c: Consts, d: CaseData) -> Any:

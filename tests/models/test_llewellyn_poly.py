@@ -276,3 +276,57 @@ def test_batched_certificates_and_minima_have_the_scalar_bits() -> None:
             assert batch.method(i) == one.method
             assert (math.isnan(batch.w_c[i]) and one.w_c is None) or batch.w_c[i] == one.w_c
             assert tuple(mins[:, i]) == lp.llewellyn_minima(k[i], b[i], g[i], p, 0.01, w_max)
+
+
+# -- the fast paths of one case ------------------------------------------------------------------
+def _horner_loop(c: list, u: object) -> object:
+    acc = c[-1]
+    for ck in c[-2::-1]:
+        acc = acc * u + ck
+    return acc
+
+
+def _horner2_loop(c: list, x: object) -> tuple:
+    p, dp = c[-1], 0.0
+    for ck in c[-2::-1]:
+        dp = dp * x + p
+        p = p * x + ck
+    return p, dp
+
+
+def test_the_written_out_horner_rules_are_the_loops_bits() -> None:
+    rng = np.random.default_rng(8)
+    special = [0.0, -0.0, math.inf, -math.inf, math.nan, 1e308, -5e-324]
+    for n in range(1, 7):
+        for trial in range(400):
+            c = (rng.standard_normal(n) * 10.0 ** rng.uniform(-20, 20, n)).tolist()
+            x = float(rng.standard_normal() * 10.0 ** rng.uniform(-10, 10))
+            if trial % 4 == 0:
+                c[int(rng.integers(n))] = special[int(rng.integers(len(special)))]
+            if trial % 5 == 0:
+                x = special[int(rng.integers(len(special)))]
+            # repr: the same bits, NaN and the sign of zero included.
+            assert repr(lp._horner(c, x)) == repr(_horner_loop(c, x))
+            assert repr(lp._horner2(c, x)) == repr(_horner2_loop(c, x))
+        cols = [rng.standard_normal(50) for _ in range(n)]
+        xs = rng.standard_normal(50)
+        np.testing.assert_array_equal(lp._horner(cols, xs), _horner_loop(cols, xs))
+        for got, want in zip(lp._horner2(cols, xs), _horner2_loop(cols, xs), strict=True):
+            np.testing.assert_array_equal(got, want)
+
+
+def test_certificate_and_minima_at_once_equal_the_two_calls() -> None:
+    rng = np.random.default_rng(9)
+    certified = 0
+    for trial in range(400):
+        p, *_ = _random_case(rng, wide=False)
+        k, b, g = 10 ** rng.uniform(-1, 4), 10 ** rng.uniform(-2, 2), 10 ** rng.uniform(-4, 2)
+        w_max = None if trial % 10 == 0 else 0.5 * p.nyquist * rng.uniform(0.01, 1)
+        cert, minima = lp.llewellyn_certificate_minima(k, b, g, p, 0.01, w_max)
+        assert repr(cert) == repr(lp.llewellyn_certificate(k, b, g, p, 0.01, w_max))
+        if cert.certified:
+            certified += 1
+            assert repr(minima) == repr(lp.llewellyn_minima(k, b, g, p, 0.01, w_max))
+        else:
+            assert minima is None
+    assert 20 < certified < 380  # both branches

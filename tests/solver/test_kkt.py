@@ -211,3 +211,17 @@ def test_the_unrolled_3x3_solve_takes_the_loops_steps() -> None:
                 for row in a
             )
         assert repr(fp._solve3(a)) == repr(_solve3_reference(a))
+
+
+@pytest.mark.parametrize("w_max", [35.0, 600.0])
+def test_the_gradient_of_a_constraint_is_the_full_constraints(w_max: float) -> None:
+    ctx = fp.Context(models.PAPER_PLANT, Band(w_max=w_max), 0.9, Weights(), Requirements())
+    c = ctx.consts()
+    rng = np.random.default_rng(6)
+    for trial in range(600):
+        d = fp.case_data(ctx, float(rng.uniform(0.1, 100.0)), float(rng.uniform(0.1, 10.0)))
+        kind = trial % 17
+        k, b = float(rng.uniform(1.0, 2000.0)), float(rng.uniform(1e-3, 3.0))
+        g, v = float(rng.uniform(1e-3, 20.0)), float(rng.uniform(c.u_lo, c.u_hi))
+        want = kkt.constraint(kind, k, b, g, v, c, d)[1]
+        assert repr(kkt.constraint_gradient(kind, k, b, g, v, c, d)) == repr(want)
