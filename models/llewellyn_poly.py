@@ -376,6 +376,13 @@ def _polish(c: Any, x: Any, ops: _Ops = _FLOATS) -> Any:
     whatever their iterations; the step restores the precision the rounding took.
     """
     scale = float(2**_ROOT_BITS)
+    if ops is _FLOATS:  # one case: the same operations without the ops' indirection
+        mant, e = math.frexp(x)
+        xc = math.ldexp(float(round(mant * scale)) / scale, e)
+        f, fp = _horner2(c, xc)
+        q = _div(f, fp)
+        xn = xc - q
+        return xn if fp != 0.0 and math.isfinite(q) and abs(xn - x) <= 1e-9 * abs(x) else x
     mant, e = ops.frexp(x)
     xc = ops.ldexp(ops.rint(mant * scale) / scale, e)
     f, fp = _horner2(c, xc)
@@ -1103,7 +1110,35 @@ def _ratios(co: dict[str, list[Any]], zero: Any) -> tuple[tuple[list[Any], int, 
 
 def _crit_poly(num: list[Any], den: list[Any], m: int, deg: int) -> list[Any]:
     """(num/den^m)′ has the sign of num′·den − m·num·den′, whose top coefficient cancels."""
+    if len(den) == 3 and len(num) == deg + 1 and deg in (2, 4):
+        return _crit_poly_23(num, den, m) if deg == 2 else _crit_poly_43(num, den, m)
     return _psub(_pmul(_deriv(num), den), [m * x for x in _pmul(num, _deriv(den))])[: deg + 1]
+
+
+# The two shapes of the minima (a quadratic over den, C3's quartic over den²) written out:
+# ``_crit_poly``'s products, differences and truncation term by term, in the same order
+# (each product sum starts from 0.0 and adds a_i·b_j by ascending i, as ``_pmul``).
+def _crit_poly_23(q: list[Any], d: list[Any], m: int) -> list[Any]:
+    n1, n2 = q[1] * 1.0, q[2] * 2.0  # num′
+    e1, e2 = d[1] * 1.0, d[2] * 2.0  # den′
+    return [
+        (0.0 + n1 * d[0]) - m * (0.0 + q[0] * e1),
+        ((0.0 + n1 * d[1]) + n2 * d[0]) - m * ((0.0 + q[0] * e2) + q[1] * e1),
+        ((0.0 + n1 * d[2]) + n2 * d[1]) - m * ((0.0 + q[1] * e2) + q[2] * e1),
+    ]
+
+
+def _crit_poly_43(q: list[Any], d: list[Any], m: int) -> list[Any]:
+    n1, n2, n3, n4 = q[1] * 1.0, q[2] * 2.0, q[3] * 3.0, q[4] * 4.0  # num′
+    e1, e2 = d[1] * 1.0, d[2] * 2.0  # den′
+    d0, d1, d2 = d
+    return [
+        (0.0 + n1 * d0) - m * (0.0 + q[0] * e1),
+        ((0.0 + n1 * d1) + n2 * d0) - m * ((0.0 + q[0] * e2) + q[1] * e1),
+        (((0.0 + n1 * d2) + n2 * d1) + n3 * d0) - m * ((0.0 + q[1] * e2) + q[2] * e1),
+        (((0.0 + n2 * d2) + n3 * d1) + n4 * d0) - m * ((0.0 + q[2] * e2) + q[3] * e1),
+        ((0.0 + n3 * d2) + n4 * d1) - m * ((0.0 + q[3] * e2) + q[4] * e1),
+    ]
 
 
 def _ratio(num: list[Any], den: list[Any], m: int, x: Any) -> Any:

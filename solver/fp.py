@@ -493,9 +493,16 @@ def _algebraic_worst(
 
 
 def _multipliers(
-    z: list[float], kinds: tuple[int, ...], c: kkt.Consts, d: kkt.CaseData
+    z: list[float],
+    kinds: tuple[int, ...],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    known: tuple[int, tuple[float, float, float]] | None = None,
 ) -> list[float]:
-    """Each active constraint's multiplier times |∇c|/|∇J| (sign-meaningful, scale-free)."""
+    """Each active constraint's multiplier times |∇c|/|∇J| (sign-meaningful, scale-free).
+
+    ``known``: (j, ∇c_j at z) where the caller already has that gradient (the same bits).
+    """
     k, b, g = z[0], z[1], z[2]
     gj = (d.cs / (k * k) / d.j0, d.wb / d.j0, d.wn / (g * g) / d.j0)
     nj = math.sqrt(sum(x * x for x in gj)) or 1.0
@@ -504,7 +511,10 @@ def _multipliers(
     out = []
     for j, kind in enumerate(kinds):
         v = z[pos[j]] if j in pos else 0.0
-        grad = kkt.constraint_gradient(kind, k, b, g, v, c, d)
+        if known is not None and known[0] == j:
+            grad = known[1]
+        else:
+            grad = kkt.constraint_gradient(kind, k, b, g, v, c, d)
         ng = math.sqrt(sum(x * x * y * y for x, y in zip(grad, (k, b, g), strict=True)))
         out.append(z[3 + j] * ng / nj)
     return out
@@ -544,13 +554,14 @@ def active_set_newton(
     iterations: int = 0,
     tol: float = 1e-12,
     seen: tuple[float, list[Any]] | None = None,
+    known: tuple[int, tuple[float, float, float]] | None = None,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
     With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
     only checked. ``tol`` is Newton's relative step at convergence. ``seen`` goes to the first
-    round's ``kkt.newton``. Returns the converged, checked KKT point, or None (the caller
-    falls back to the SQP).
+    round's ``kkt.newton``; ``known`` to the first round's multipliers (a gradient at z0).
+    Returns the converged, checked KKT point, or None (the caller falls back to the SQP).
     """
     z = _assemble(x0, kinds, vs) if z0 is None else list(z0)
     fresh = z0 is None
@@ -574,7 +585,7 @@ def active_set_newton(
         if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
             return None
         k, b, g = z[0], z[1], z[2]
-        mus = _multipliers(z, kinds, c, d)
+        mus = _multipliers(z, kinds, c, d, known if converged and rounds == 1 else None)
         vs = _split(z, kinds)
         if mus:
             j = min(range(len(mus)), key=lambda i: mus[i])
@@ -663,12 +674,13 @@ def _on_manifold(
 
 def _reduced_newton(
     c: kkt.Consts, d: kkt.CaseData, kind: int, u: float, k: float, b: float
-) -> tuple[list[float], int] | None:
+) -> tuple[list[float], int, tuple[float, float, float]] | None:
     """Newton on {Gn at its limit, ψ of ``kind`` = 0 at u}, with g = margin/(h + Bfp) eliminated.
 
     Two unknowns (Kfp, Bfp) and one multiplier: a 3×3 KKT system per step, from one jet of
     ψ (chain rule through g). The same KKT point as ``kkt.newton`` on the full system, at a
-    quarter of the cost; returns the full z = (Kfp, Bfp, g, μ_gn, μ_ψ) and the steps taken.
+    quarter of the cost; returns the full z = (Kfp, Bfp, g, μ_gn, μ_ψ), the steps taken, and
+    ∇ψ at z (``kkt.constraint_gradient``'s bits: the multipliers' check needs it next).
     """
     i = (kind - kkt.TOP[0]) % 3
     h2 = 0.5 * c.te
@@ -731,7 +743,7 @@ def _reduced_newton(
         return None
     mu_gn = (r1 * a22 - a12 * r2) / det
     mu_psi = (a11 * r2 - a21 * r1) / det
-    return [k, b, g, mu_gn, mu_psi], it
+    return [k, b, g, mu_gn, mu_psi], it, (h2 * o[2], o[1], o[3])
 
 
 def _damped_newton(
@@ -808,7 +820,9 @@ def _high_damping_newton(
     red = _reduced_newton(c, d, kind, u, x0[0], first[0])
     if red is None:
         return None
-    return active_set_newton(x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1])
+    return active_set_newton(
+        x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1], known=(1, red[2])
+    )
 
 
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
@@ -1152,7 +1166,7 @@ def finish(
     if not ok or min(zc[0], zc[1], zc[2]) <= 0.0:
         zc = att.z  # pragma: no cover - a converged point takes a finite step
     kfp, bfp, g = project(c, d, zc[0], zc[1], zc[2])
-    return certify(ctx, s, (kfp, bfp, g), relaxed, att, engine, status_text, tuple(zc))
+    return certify(ctx, s, (kfp, bfp, g), relaxed, att, engine, status_text, tuple(zc), d)
 
 
 def certify(
@@ -1164,15 +1178,15 @@ def certify(
     engine: str,
     status_text: str,
     z: tuple[float, ...],
+    d: kkt.CaseData,
 ) -> FPSolution:
-    """The exact certificate, w_c and minima of final gains."""
+    """The exact certificate, w_c and minima of final gains (``d``: the case's bounds)."""
     p, band = ctx.plant, ctx.band
     kfp, bfp, g = x
     cert, minima = llewellyn_certificate_minima(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
-    s_data = case_data(ctx, s, 1.0)
     c = ctx.consts()
     # minima is None exactly where the certificate fails.
-    if minima is None or not algebraic_ok(c, s_data, kfp, bfp, g) or not pole_free(c, *x):
+    if minima is None or not algebraic_ok(c, d, kfp, bfp, g) or not pole_free(c, *x):
         return FPSolution(
             status="infeasible",
             relaxed_bound=relaxed,
@@ -1260,7 +1274,7 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         red = None if u is None else _reduced_newton(c, d, kinds[1], u, x0[0], x0[1])
         if red is not None:
             att = active_set_newton(
-                x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1]
+                x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1], known=(1, red[2])
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)

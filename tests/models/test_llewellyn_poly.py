@@ -330,3 +330,20 @@ def test_certificate_and_minima_at_once_equal_the_two_calls() -> None:
         else:
             assert minima is None
     assert 20 < certified < 380  # both branches
+
+
+@pytest.mark.parametrize(("deg", "m"), [(2, 1), (4, 2)])
+def test_the_written_out_critical_polynomials_are_the_generic_ones(deg: int, m: int) -> None:
+    rng = np.random.default_rng(10 + deg)
+    special = [0.0, -0.0, math.inf, math.nan, 1e300]
+    for trial in range(600):
+        num = (rng.standard_normal(deg + 1) * 10.0 ** rng.uniform(-30, 30, deg + 1)).tolist()
+        den = (rng.standard_normal(3) * 10.0 ** rng.uniform(-30, 30, 3)).tolist()
+        if deg == 4:
+            num[0] = 0.0  # C3's numerator u·r3
+        if trial % 5 == 0:
+            (num if trial % 2 else den)[int(rng.integers(3))] = special[trial % len(special)]
+        generic = lp._psub(
+            lp._pmul(lp._deriv(num), den), [m * x for x in lp._pmul(num, lp._deriv(den))]
+        )[: deg + 1]
+        assert repr(lp._crit_poly(num, den, m, deg)) == repr(generic)
