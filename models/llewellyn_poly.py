@@ -481,7 +481,12 @@ def polynomial_min_ratio(
         The smallest ratio and where (``lo``, ``hi`` or an interior critical point).
     """
     best, where = math.inf, lo
-    for x in (lo, *(x for x in _critical_points(c) if lo < x < hi), hi):
+    pts = [lo]
+    for x in _critical_points(c):
+        if lo < x < hi:
+            pts.append(x)
+    pts.append(hi)
+    for x in pts:
         den = _horner(c_abs, x)
         r = _horner(c, x) / den if den > 0.0 else 0.0
         if r < best:

@@ -423,16 +423,17 @@ def relaxation_kinds(rr: RelaxationResult, ctx: Context) -> tuple[int, ...]:
 
 
 # -- checks of a candidate -------------------------------------------------------------------
-_PSI_NAMES = ("q1", "q2", "r3")
+_PSI_NAMES = (("q1", "q1_abs"), ("q2", "q2_abs"), ("r3", "r3_abs"))
 
 
 def _psi(c: kkt.Consts, kfp: float, bfp: float, g: float) -> list[tuple[list[float], list[float]]]:
     """(coefficients, magnitudes) of ψ_i = p_i − ε·p_i,abs for i = 1, 2, 3."""
     co = llewellyn_coefficients(c.a0, c.r, bfp, 0.5 * kfp * c.te, g)
+    eps = c.eps
     out = []
-    for name in _PSI_NAMES:
-        p, pa = co[name], co[name + "_abs"]
-        out.append(([x - c.eps * y for x, y in zip(p, pa, strict=True)], pa))
+    for name, name_abs in _PSI_NAMES:
+        p, pa = co[name], co[name_abs]
+        out.append(([x - eps * y for x, y in zip(p, pa, strict=True)], pa))
     return out
 
 

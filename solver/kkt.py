@@ -328,6 +328,17 @@ def _system_scalar(
             hb, hbg, hg = o[5], o[7], o[12]
             if tangent:
                 du, dxu, duu = o[4], (h2 * o[11], o[8], o[13]), o[14]
+        elif kind == GN_LIMIT:  # ``constraint``'s expressions, written out (the common kinds)
+            tangent = False
+            hk_ = h2 * k
+            val = c.margin - g * (hk_ + b)
+            g0, g1, g2 = -(g * h2), -g, -(hk_ + b)
+            hk, hkb, hkg, hb, hbg, hg = zero, zero, zero - h2, zero, zero - 1.0, zero
+        elif kind == BFP_MAX:
+            tangent = False
+            val = c.bfp_max - b
+            g0, g1, g2 = zero, zero - 1.0, zero
+            hk = hkb = hkg = hb = hbg = hg = zero
         else:
             tangent = False
             val, grad, hess = constraint(kind, k, b, g, zero, c, d)[:3]
