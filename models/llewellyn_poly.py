@@ -344,6 +344,10 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
     else:
         x = _mid(a, b)
     dx_old = dx = b - a
+    # The loop runs ~10 times per root and ~50 times per tuning: ``_horner2`` and ``_mid``
+    # are written out in it for a quadratic (the same operations).
+    quad = len(c) == 3
+    c0, c1, c2 = c if quad else (0.0, 0.0, 0.0)
     f, fp = _horner2(c, x)
     for _ in range(_MAX_IT):
         if f > 0.0:
@@ -353,7 +357,7 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
         else:
             return x
         if ((x - b) * fp - f) * ((x - a) * fp - f) > 0.0 or abs(2.0 * f) > abs(dx_old * fp):
-            xn = _mid(a, b)
+            xn = math.sqrt(a) * math.sqrt(b) if a > 0.0 and b > 4.0 * a else 0.5 * (a + b)
             dx_old, dx = dx, xn - x
         else:
             dx_old, dx = dx, -f / fp
@@ -361,7 +365,12 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
         if abs(dx) <= tol * abs(xn) or not a < xn < b:
             return xn if a < xn < b else x
         x = xn
-        f, fp = _horner2(c, x)
+        if quad:
+            p = c2 * x + c1
+            fp = (0.0 * x + c2) * x + p
+            f = p * x + c0
+        else:
+            f, fp = _horner2(c, x)
     return x  # pragma: no cover - the bracket shrinks to an ulp long before
 
 
