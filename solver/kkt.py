@@ -444,7 +444,7 @@ def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
     for row, fi in zip(jac, f, strict=True):
         mx = max(map(abs, row))
         r = math.ldexp(1.0, -math.frexp(mx)[1]) if 0.0 < mx < math.inf else 1.0  # _pow2_inv
-        rows += [x * r for x in row]
+        rows += map(r.__mul__, row)  # r·x = x·r (a power of 2 times each entry)
         rows.append(-fi * r)
     ab = np.array(rows).reshape(1, n, n + 1)
     try:
@@ -495,7 +495,7 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
 
 def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
     worst = 0.0
-    for i in (0, 1, 2, *range(3 + m, len(z))):
+    for i in (0, 1, 2) if len(z) == 3 + m else (0, 1, 2, *range(3 + m, len(z))):
         r = abs(step[i]) / abs(z[i])
         if r > worst and r < math.inf:  # NaN and ∞ skipped (math.isfinite)
             worst = r
