@@ -746,6 +746,7 @@ def llewellyn_certificate(
     return _certificate(kfp, bfp, g, plant, w_min, w_max, w_limit, minima=False)[0]
 
 
+# Not factored: the certificates' public signature (gains, plant, band), spelled out in each.
 def llewellyn_certificate_minima(
     kfp: float,
     bfp: float,

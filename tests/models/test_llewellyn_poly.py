@@ -349,46 +349,16 @@ def test_the_written_out_critical_polynomials_are_the_generic_ones(deg: int, m: 
         assert repr(lp._crit_poly(num, den, m, deg)) == repr(generic)
 
 
-def _refine_loop(c: list, a: float, b: float, tol: float) -> float:
-    """``_refine`` as first written (``_horner2`` and ``_mid`` called at each step)."""
-    if b <= 10.0 * a:
-        d2 = 0.0
-        for k in range(len(c) - 1, 1, -1):
-            d2 = d2 * a + k * (k - 1) * c[k]
-        x = a if d2 > 0.0 else b
-    else:
-        x = lp._mid(a, b)
-    dx_old = dx = b - a
-    f, fp = lp._horner2(c, x)
-    for _ in range(lp._MAX_IT):
-        if f > 0.0:
-            a = x
-        elif f < 0.0:
-            b = x
-        else:
-            return x
-        if ((x - b) * fp - f) * ((x - a) * fp - f) > 0.0 or abs(2.0 * f) > abs(dx_old * fp):
-            xn = lp._mid(a, b)
-            dx_old, dx = dx, xn - x
-        else:
-            dx_old, dx = dx, -f / fp
-            xn = x + dx
-        if abs(dx) <= tol * abs(xn) or not a < xn < b:
-            return xn if a < xn < b else x
-        x = xn
-        f, fp = lp._horner2(c, x)
-    return x
-
-
 def test_the_written_out_refinement_takes_the_loops_steps() -> None:
+    # A quadratic takes _refine's written-out evaluation; the same one with a zero cubic term
+    # the loop through _horner2 (whose terms in 0·x add exact zeros): the same steps.
     rng = np.random.default_rng(12)
     checked = 0
     while checked < 6000:
-        n = int(rng.integers(3, 6))
-        c = (rng.uniform(-1, 1, n) * 10.0 ** rng.uniform(-8, 8, n)).tolist()
+        c = (rng.uniform(-1, 1, 3) * 10.0 ** rng.uniform(-8, 8, 3)).tolist()
         a, b = sorted(10.0 ** rng.uniform(-8, 4, 2))
         if not lp._horner(c, a) > 0.0 > lp._horner(c, b):
             continue
         tol = (4.0 * 2.0**-52, 1e-13, 1e-6)[checked % 3]
-        assert repr(lp._refine(c, a, b, tol)) == repr(_refine_loop(c, a, b, tol))
+        assert repr(lp._refine(c, a, b, tol)) == repr(lp._refine([*c, 0.0], a, b, tol))
         checked += 1
