@@ -403,7 +403,9 @@ def _polish(c: Any, x: Any, ops: _Ops = _FLOATS) -> Any:
 
 
 # -- one polynomial on an interval ------------------------------------------------------------
-def _cls(v: float, bound: float) -> int:
+def _cls_at(c: list[float], c_abs: list[float], x: float, tol: float) -> int:
+    """The decided sign of p(x) (0: within the rounding bound tol·p_abs(x))."""
+    v, bound = _horner(c, x), tol * _horner(c_abs, x)
     if v > bound:
         return 1
     if v < -bound:
@@ -447,13 +449,13 @@ def polynomial_first_crossing(
     if at is not None and lo < at < hi:
         pts = sorted([*pts, at])
     prev_u = lo
-    prev_cls = _cls(_horner(c, lo), tol * _horner(c_abs, lo))
+    prev_cls = _cls_at(c, c_abs, lo, tol)
     if prev_cls < 0:
         return _CROSS, lo
     if prev_cls == 0:
         return _UNDECIDED, math.nan
     for x in pts[1:]:
-        k = _cls(_horner(c, x), tol * _horner(c_abs, x))
+        k = _cls_at(c, c_abs, x, tol)
         if k < 0:
             return _CROSS, _polish(c, _refine(c, prev_u, x))
         # k == 0 at a critical point coming from above: a touching root, the condition holds.
@@ -468,7 +470,7 @@ def polynomial_first_crossing(
                 return _UNDECIDED, math.nan
             return _CROSS, _polish(c, _refine(c, prev_u, top))
         return _UNDECIDED, math.nan
-    k = _cls(_horner(c, hi), tol * _horner(c_abs, hi))
+    k = _cls_at(c, c_abs, hi, tol)
     if k > 0:
         return _NONE, math.nan
     if k < 0:
@@ -707,7 +709,7 @@ def _certify_exact(
             first, which = u, i
         if u <= u_hi:
             certified = False
-        elif not math.isinf(u_hi) and _cls(_horner(c, u_hi), tol * _horner(ca, u_hi)) <= 0:
+        elif not math.isinf(u_hi) and _cls_at(c, ca, u_hi, tol) <= 0:
             return None  # the root is within rounding of the band's top
     if which is None:
         return certified, None, None
@@ -1172,7 +1174,11 @@ def _real_roots(c: list[float], lo: float, hi: float, tol: float = 4.0 * _EPS) -
         x = -c[0] / c[1]
         return [x] if lo < x < hi else []
     crit = _critical_points(c) if len(c) <= 4 else _real_roots(_deriv(c), lo, hi, 1e-6)
-    pts = [lo, *(x for x in crit if lo < x < hi), hi]
+    pts = [lo]
+    for x in crit:
+        if lo < x < hi:
+            pts.append(x)
+    pts.append(hi)
     out = []
     for a, b in itertools.pairwise(pts):
         fa, fb = _horner(c, a), _horner(c, b)
@@ -1218,10 +1224,12 @@ def llewellyn_minima(
 
 def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float, float, float]:
     den = co["den"]
+    d_lo, d_hi = _horner(den, u_lo), _horner(den, u_hi)  # ``_ratio``'s den at the ends
     out = []
     for num, m, scale, deg in _ratios(co, 0.0):
         crit = _crit_poly(num, den, m, deg)
-        best = min(_ratio(num, den, m, u_lo), _ratio(num, den, m, u_hi))
+        at_lo = _horner(num, u_lo) / (d_lo * d_lo if m == 2 else d_lo)
+        best = min(at_lo, _horner(num, u_hi) / (d_hi * d_hi if m == 2 else d_hi))
         if all(map(math.isfinite, crit)):
             for x in _real_roots(crit, u_lo, u_hi, 1e-13):
                 best = min(best, _ratio(num, den, m, _polish(crit, x)))

@@ -426,15 +426,12 @@ def relaxation_kinds(rr: RelaxationResult, ctx: Context) -> tuple[int, ...]:
 _PSI_NAMES = (("q1", "q1_abs"), ("q2", "q2_abs"), ("r3", "r3_abs"))
 
 
-def _psi(c: kkt.Consts, kfp: float, bfp: float, g: float) -> list[tuple[list[float], list[float]]]:
-    """(coefficients, magnitudes) of ψ_i = p_i − ε·p_i,abs for i = 1, 2, 3."""
-    co = llewellyn_coefficients(c.a0, c.r, bfp, 0.5 * kfp * c.te, g)
-    eps = c.eps
-    out = []
-    for name, name_abs in _PSI_NAMES:
-        p, pa = co[name], co[name_abs]
-        out.append(([x - eps * y for x, y in zip(p, pa, strict=True)], pa))
-    return out
+def _psi(co: dict[str, list[float]], eps: float, i: int) -> tuple[list[float], list[float]]:
+    """(coefficients, magnitudes) of ψ_i = p_i − ε·p_i,abs (i = 0, 1, 2 for C1, C2, C3) from
+    ``llewellyn_coefficients``' output."""
+    name, name_abs = _PSI_NAMES[i]
+    pa = co[name_abs]
+    return [x - eps * y for x, y in zip(co[name], pa, strict=True)], pa
 
 
 def worst_llewellyn(
@@ -446,15 +443,19 @@ def worst_llewellyn(
     vanishes C3 is negative, so C3 is the one that binds at an optimum (generically).
     """
     best = (math.inf, kkt.TOP[2], c.u_hi)
-    psis = _psi(c, kfp, bfp, g)
+    co = llewellyn_coefficients(c.a0, c.r, bfp, 0.5 * kfp * c.te, g)
     c3 = None
     if prefer_c3:
-        c3 = r, u = polynomial_min_ratio(psis[2][0], psis[2][1], c.u_lo, c.u_hi)
+        c3 = r, u = polynomial_min_ratio(*_psi(co, c.eps, 2), c.u_lo, c.u_hi)
         if r < 0.0:
             kind = kkt.TOP[2] if u >= c.u_hi else (kkt.BOTTOM[2] if u <= c.u_lo else kkt.TANGENT[2])
             return r, kind, u
-    for i, (psi, pa) in enumerate(psis):
-        r, u = c3 if i == 2 and c3 is not None else polynomial_min_ratio(psi, pa, c.u_lo, c.u_hi)
+    for i in range(3):
+        r, u = (
+            c3
+            if i == 2 and c3 is not None
+            else polynomial_min_ratio(*_psi(co, c.eps, i), c.u_lo, c.u_hi)
+        )
         if r < best[0]:
             if u >= c.u_hi:
                 kind = kkt.TOP[i]
@@ -489,7 +490,10 @@ def _algebraic_worst(
 ) -> tuple[float, int]:
     """(relative value, kind) of the most violated algebraic constraint."""
     vals = algebraic_margins(c, d, kfp, bfp, g)
-    j = min(range(8), key=lambda i: vals[i])
+    j = 0
+    for i in range(1, 8):  # min(range(8), key=vals.__getitem__): the first smallest
+        if vals[i] < vals[j]:
+            j = i
     return vals[j], kkt.ALGEBRAIC[j]
 
 
@@ -652,15 +656,16 @@ def _on_manifold(
     Newton's method in ln Bfp from ``b0`` (steps at most a factor e²); the slope along the
     curve ψ = 0 comes from implicit differentiation at the root.
     """
-    i = (kind - kkt.TOP[0]) % 3
+    jet = JETS_1[(kind - kkt.TOP[0]) % 3]
+    a0, r, eps, m = c.a0, c.r, c.eps, c.margin
     h2 = 0.5 * c.te
     h = h2 * kfp
     lb = math.log(b0)
     for _ in range(30):
         b = math.exp(lb)
         hb = h + b
-        gb = -c.margin / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
-        o = JETS_1[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
+        gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
+        o = jet(a0, r, b, h, m / hb, v, eps)
         db = o[1] + o[3] * gb
         slope = db * b
         if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
@@ -684,6 +689,9 @@ def _reduced_newton(
     ∇ψ at z (``kkt.constraint_gradient``'s bits: the multipliers' check needs it next).
     """
     i = (kind - kkt.TOP[0]) % 3
+    jet = JETS_X[i]
+    a0, r, eps = c.a0, c.r, c.eps
+    cs, wn, wb = d.cs, d.wn, d.wb
     h2 = 0.5 * c.te
     m = c.margin
     inv = 1.0 / d.j0
@@ -692,7 +700,7 @@ def _reduced_newton(
         h = h2 * k
         hb = h + b
         g = m / hb
-        o = JETS_X[i](c.a0, c.r, b, h, g, u, c.eps)
+        o = jet(a0, r, b, h, g, u, eps)
         gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
         gbb = 2.0 * m / (hb * hb * hb)  # ∂²g/∂Bfp²; ∂²g/∂Bfp∂Kfp = h2·gbb, ∂²/∂Kfp² = h2²·gbb
         gk = h2 * gb
@@ -702,9 +710,9 @@ def _reduced_newton(
         pbb = o[5] + 2.0 * o[7] * gb + o[12] * gb * gb + o[3] * gbb
         pbk = h2 * o[6] + o[7] * gk + h2 * o[10] * gb + o[12] * gb * gk + o[3] * h2 * gbb
         pkk = h2 * h2 * o[9] + 2.0 * h2 * o[10] * gk + o[12] * gk * gk + o[3] * h2 * h2 * gbb
-        jk = (-d.cs / (k * k) + d.wn * h2 / m) * inv
-        jb = (d.wn / m + d.wb) * inv
-        jkk = 2.0 * d.cs / (k * k * k) * inv
+        jk = (-cs / (k * k) + wn * h2 / m) * inv
+        jb = (wn / m + wb) * inv
+        jkk = 2.0 * cs / (k * k * k) * inv
         if it == 1:
             mu = jb / pb if pb != 0.0 else 0.0
         # [[Lkk, Lkb, −pk], [Lkb, Lbb, −pb], [pk, pb, 0]]·(dk, db, dμ) = −(rk, rb, ψ)
