@@ -587,7 +587,7 @@ def active_set_newton(
                 seen=seen if rounds == 1 else None,
             )
             iterations += its
-        if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
+        if not ok or not all(map(math.isfinite, z)) or min(z[0], z[1], z[2]) <= 0.0:
             return None
         k, b, g = z[0], z[1], z[2]
         mus = _multipliers(z, kinds, c, d, known if converged and rounds == 1 else None)
@@ -1111,9 +1111,10 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
     """
     tol, e, k, ka, ahg, den_abs = den_terms(c, kfp, bfp, g)
-    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
-    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
-        low = min(v * v for v, _ in ends)
+    v0, b0 = ahg + k * c.u_lo, tol * (ahg + ka * c.u_lo)  # ℓ and its rounding bound at the ends
+    v1, b1 = ahg + k * c.u_hi, tol * (ahg + ka * c.u_hi)
+    if (v0 > b0 and v1 > b1) or (v0 < -b0 and v1 < -b1):
+        low = min(v0 * v0, v1 * v1)
     elif ahg > 0.0 and k < 0.0:
         low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
     else:
@@ -1279,7 +1280,7 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
     att = None
     if not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT and kinds[1] >= kkt.TOP[0]:
-        u = {**dict.fromkeys(kkt.TOP, c.u_hi), **dict.fromkeys(kkt.BOTTOM, c.u_lo)}.get(kinds[1])
+        u = c.u_hi if kinds[1] in kkt.TOP else (c.u_lo if kinds[1] in kkt.BOTTOM else None)
         red = None if u is None else _reduced_newton(c, d, kinds[1], u, x0[0], x0[1])
         if red is not None:
             att = active_set_newton(

@@ -581,10 +581,13 @@ def newton(
             loose = seen[0]
             if all(abs(s) <= loose * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
                 seen[1].append((list(new), steps))
-        if all(abs(s) <= tol * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
+        for s, x in zip(step, new, strict=True):
+            if not abs(s) <= tol * max(abs(x), 1e-300):
+                break
+        else:  # every unknown within tol
             ok = True
             break
-    ok = ok and all(math.isfinite(x) for x in zz)
+    ok = ok and all(map(math.isfinite, zz))
     return (zz, ok, steps) if count else (zz, ok)
 
 
