@@ -689,8 +689,8 @@ def _certify_exact(
     which: int | None = None
     certified = True
     found = {
-        name: polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, u_lim, u_hi)
-        for name in _NAMES
+        name: polynomial_first_crossing(co[name], co[name_abs], u_lo, u_lim, u_hi)
+        for name, name_abs in _NAMES_ABS
     }
     # A sign undecided beyond the others' first failure does not matter (near Nyquist, say,
     # with a leading coefficient within rounding of 0): decide it up to that failure only.
@@ -698,8 +698,8 @@ def _certify_exact(
     for name, (status, _) in found.items():
         if status == _UNDECIDED and u_hi < stop < u_lim:
             found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, stop, u_hi)
-    for i, name in enumerate(_NAMES, 1):
-        c, ca = co[name], co[name + "_abs"]
+    for i, (name, name_abs) in enumerate(_NAMES_ABS, 1):
+        c, ca = co[name], co[name_abs]
         status, u = found[name]
         if status == _UNDECIDED:
             return None
@@ -930,6 +930,7 @@ def llewellyn_certificates(
 
 
 _NAMES = ("q1", "q2", "r3")
+_NAMES_ABS = (("q1", "q1_abs"), ("q2", "q2_abs"), ("r3", "r3_abs"))
 
 
 def _gains_arrays(kfp: ArrayLike, bfp: ArrayLike, g: ArrayLike) -> tuple[FloatArray, ...]:

@@ -1138,16 +1138,20 @@ def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
     return tol, e, k, ka, ahg, den_abs
 
 
+_CONTRACT_NAMES = {
+    kkt.GN_LIMIT: "gn_limit",
+    kkt.BFP_MIN: "bfp_min",
+    kkt.KFP_MAX: "kfp_max",
+    kkt.BFP_MAX: "bfp_max",
+}
+_CONTRACT_ORDER = ("gn_limit", "llewellyn", "bfp_min", "kfp_max", "bfp_max", "requirements")
+
+
 def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
     """The contract's names of the binding constraints."""
     req = ctx.requirements
     out: list[str] = []
-    names = {
-        kkt.GN_LIMIT: "gn_limit",
-        kkt.BFP_MIN: "bfp_min",
-        kkt.KFP_MAX: "kfp_max",
-        kkt.BFP_MAX: "bfp_max",
-    }
+    names = _CONTRACT_NAMES
     for kind in kinds:
         if kind in names:
             out.append(names[kind])
@@ -1157,8 +1161,7 @@ def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
             kind == kkt.G_LO and req.free_motion_damping is not None
         ):
             out.append("requirements")
-    order = ["gn_limit", "llewellyn", "bfp_min", "kfp_max", "bfp_max", "requirements"]
-    return [n for n in order if n in out]
+    return [n for n in _CONTRACT_ORDER if n in out]
 
 
 def finish(

@@ -692,6 +692,13 @@ def canonical(
     steps (far above where its Newton points scatter).
     """
     bits, steps = rounding(active)
-    zc = [round_bits(x, bits) for x in z]
+    if isinstance(z[0], np.ndarray):
+        zc = [round_bits(x, bits) for x in z]
+    else:  # ``round_bits`` of each float, without its per-call type test and scale
+        scale = float(2**bits)
+        zc = []
+        for x in z:
+            mf, ef = math.frexp(x)
+            zc.append(math.ldexp(round(mf * scale) / scale, ef))
     z1, ok = newton(zc, active, c, d, iterations=steps, fixed=True)
     return z1, ok
