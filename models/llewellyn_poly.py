@@ -91,6 +91,7 @@ __all__ = [
     "LlewellynCertificates",
     "LlewellynPolynomials",
     "llewellyn_certificate",
+    "llewellyn_certificate_minima",
     "llewellyn_certificates",
     "llewellyn_coefficients",
     "llewellyn_minima",
@@ -256,7 +257,18 @@ def _cols(c: FloatArray) -> list[FloatArray]:
     return [c[:, j] for j in range(c.shape[1])]
 
 
+# Horner's rule is written out for the degrees the conditions have (2 to 4): the same
+# operations in the same order as the loop (``0.0·x`` included, so ±0, ∞ and NaN propagate
+# alike), without its slice and iteration; it runs ~100 times per tuning.
 def _horner(c: Any, u: Any) -> Any:
+    """p(u), coefficients ascending (floats or columns)."""
+    n = len(c)
+    if n == 3:
+        return (c[2] * u + c[1]) * u + c[0]
+    if n == 4:
+        return ((c[3] * u + c[2]) * u + c[1]) * u + c[0]
+    if n == 5:
+        return (((c[4] * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0]
     acc = c[-1]
     for ck in c[-2::-1]:
         acc = acc * u + ck
@@ -265,6 +277,22 @@ def _horner(c: Any, u: Any) -> Any:
 
 def _horner2(c: Any, x: Any) -> tuple[Any, Any]:
     """p(x) and p′(x) in one pass."""
+    n = len(c)
+    if n == 3:
+        p = c[2] * x + c[1]
+        dp = (0.0 * x + c[2]) * x + p
+        return p * x + c[0], dp
+    if n == 4:
+        p1 = c[3] * x + c[2]
+        p2 = p1 * x + c[1]
+        dp = ((0.0 * x + c[3]) * x + p1) * x + p2
+        return p2 * x + c[0], dp
+    if n == 5:
+        p1 = c[4] * x + c[3]
+        p2 = p1 * x + c[2]
+        p3 = p2 * x + c[1]
+        dp = (((0.0 * x + c[4]) * x + p1) * x + p2) * x + p3
+        return p3 * x + c[0], dp
     p = c[-1]
     dp = 0.0
     for ck in c[-2::-1]:
@@ -316,6 +344,10 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
     else:
         x = _mid(a, b)
     dx_old = dx = b - a
+    # The loop runs ~10 times per root and ~50 times per tuning: ``_horner2`` and ``_mid``
+    # are written out in it for a quadratic (the same operations).
+    quad = len(c) == 3
+    c0, c1, c2 = c if quad else (0.0, 0.0, 0.0)
     f, fp = _horner2(c, x)
     for _ in range(_MAX_IT):
         if f > 0.0:
@@ -325,7 +357,7 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
         else:
             return x
         if ((x - b) * fp - f) * ((x - a) * fp - f) > 0.0 or abs(2.0 * f) > abs(dx_old * fp):
-            xn = _mid(a, b)
+            xn = math.sqrt(a) * math.sqrt(b) if a > 0.0 and b > 4.0 * a else 0.5 * (a + b)
             dx_old, dx = dx, xn - x
         else:
             dx_old, dx = dx, -f / fp
@@ -333,7 +365,12 @@ def _refine(c: list[float], a: float, b: float, tol: float = 4.0 * _EPS) -> floa
         if abs(dx) <= tol * abs(xn) or not a < xn < b:
             return xn if a < xn < b else x
         x = xn
-        f, fp = _horner2(c, x)
+        if quad:
+            p = c2 * x + c1
+            fp = (0.0 * x + c2) * x + p
+            f = p * x + c0
+        else:
+            f, fp = _horner2(c, x)
     return x  # pragma: no cover - the bracket shrinks to an ulp long before
 
 
@@ -348,6 +385,13 @@ def _polish(c: Any, x: Any, ops: _Ops = _FLOATS) -> Any:
     whatever their iterations; the step restores the precision the rounding took.
     """
     scale = float(2**_ROOT_BITS)
+    if ops is _FLOATS:  # one case: the same operations without the ops' indirection
+        mant, e = math.frexp(x)
+        xc = math.ldexp(float(round(mant * scale)) / scale, e)
+        f, fp = _horner2(c, xc)
+        q = _div(f, fp)
+        xn = xc - q
+        return xn if fp != 0.0 and math.isfinite(q) and abs(xn - x) <= 1e-9 * abs(x) else x
     mant, e = ops.frexp(x)
     xc = ops.ldexp(ops.rint(mant * scale) / scale, e)
     f, fp = _horner2(c, xc)
@@ -359,7 +403,9 @@ def _polish(c: Any, x: Any, ops: _Ops = _FLOATS) -> Any:
 
 
 # -- one polynomial on an interval ------------------------------------------------------------
-def _cls(v: float, bound: float) -> int:
+def _cls_at(c: list[float], c_abs: list[float], x: float, tol: float) -> int:
+    """The decided sign of p(x) (0: within the rounding bound tol·p_abs(x))."""
+    v, bound = _horner(c, x), tol * _horner(c_abs, x)
     if v > bound:
         return 1
     if v < -bound:
@@ -396,20 +442,20 @@ def polynomial_first_crossing(
         u and < 0 just above (``lo`` if already negative there); (2, nan): a sign the rounding
         bound cannot decide (the caller falls back to a grid).
     """
-    if not all(math.isfinite(x) for x in c) or not all(math.isfinite(x) for x in c_abs):
+    if not all(map(math.isfinite, c)) or not all(map(math.isfinite, c_abs)):
         return _UNDECIDED, math.nan
     tol = DECIDE_KAPPA * _EPS
     pts = [lo] + [x for x in _critical_points(c) if lo < x < hi]
     if at is not None and lo < at < hi:
         pts = sorted([*pts, at])
     prev_u = lo
-    prev_cls = _cls(_horner(c, lo), tol * _horner(c_abs, lo))
+    prev_cls = _cls_at(c, c_abs, lo, tol)
     if prev_cls < 0:
         return _CROSS, lo
     if prev_cls == 0:
         return _UNDECIDED, math.nan
     for x in pts[1:]:
-        k = _cls(_horner(c, x), tol * _horner(c_abs, x))
+        k = _cls_at(c, c_abs, x, tol)
         if k < 0:
             return _CROSS, _polish(c, _refine(c, prev_u, x))
         # k == 0 at a critical point coming from above: a touching root, the condition holds.
@@ -424,7 +470,7 @@ def polynomial_first_crossing(
                 return _UNDECIDED, math.nan
             return _CROSS, _polish(c, _refine(c, prev_u, top))
         return _UNDECIDED, math.nan
-    k = _cls(_horner(c, hi), tol * _horner(c_abs, hi))
+    k = _cls_at(c, c_abs, hi, tol)
     if k > 0:
         return _NONE, math.nan
     if k < 0:
@@ -446,7 +492,12 @@ def polynomial_min_ratio(
         The smallest ratio and where (``lo``, ``hi`` or an interior critical point).
     """
     best, where = math.inf, lo
-    for x in (lo, *(x for x in _critical_points(c) if lo < x < hi), hi):
+    pts = [lo]
+    for x in _critical_points(c):
+        if lo < x < hi:
+            pts.append(x)
+    pts.append(hi)
+    for x in pts:
         den = _horner(c_abs, x)
         r = _horner(c, x) / den if den > 0.0 else 0.0
         if r < best:
@@ -638,8 +689,8 @@ def _certify_exact(
     which: int | None = None
     certified = True
     found = {
-        name: polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, u_lim, u_hi)
-        for name in _NAMES
+        name: polynomial_first_crossing(co[name], co[name_abs], u_lo, u_lim, u_hi)
+        for name, name_abs in _NAMES_ABS
     }
     # A sign undecided beyond the others' first failure does not matter (near Nyquist, say,
     # with a leading coefficient within rounding of 0): decide it up to that failure only.
@@ -647,8 +698,8 @@ def _certify_exact(
     for name, (status, _) in found.items():
         if status == _UNDECIDED and u_hi < stop < u_lim:
             found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, stop, u_hi)
-    for i, name in enumerate(_NAMES, 1):
-        c, ca = co[name], co[name + "_abs"]
+    for i, (name, name_abs) in enumerate(_NAMES_ABS, 1):
+        c, ca = co[name], co[name_abs]
         status, u = found[name]
         if status == _UNDECIDED:
             return None
@@ -658,7 +709,7 @@ def _certify_exact(
             first, which = u, i
         if u <= u_hi:
             certified = False
-        elif not math.isinf(u_hi) and _cls(_horner(c, u_hi), tol * _horner(ca, u_hi)) <= 0:
+        elif not math.isinf(u_hi) and _cls_at(c, ca, u_hi, tol) <= 0:
             return None  # the root is within rounding of the band's top
     if which is None:
         return certified, None, None
@@ -694,14 +745,63 @@ def llewellyn_certificate(
     ValueError
         On a non-positive or non-finite input, ``w_min >= w_max`` or ``w_limit < w_max``.
     """
+    return _certificate(kfp, bfp, g, plant, w_min, w_max, w_limit, minima=False)[0]
+
+
+# Not factored: the certificates' public signature (gains, plant, band), spelled out in each.
+def llewellyn_certificate_minima(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None = None,
+    w_min: float = W_MIN,
+    w_max: float | None = None,
+) -> tuple[LlewellynCertificate, tuple[float, float, float] | None]:
+    """``llewellyn_certificate`` (w_limit None) and, where it certifies, ``llewellyn_minima``.
+
+    The same two results as the two calls, from one validation and one set of coefficients
+    (both functions evaluate the same polynomials of the same gains).
+
+    Parameters
+    ----------
+    kfp, bfp, g, plant, w_min, w_max
+        As for ``llewellyn_certificate``.
+
+    Returns
+    -------
+    certificate : LlewellynCertificate
+    minima : (float, float, float) or None
+        C1 (m/(N·s)), C2/gn (dimensionless) and C3/gn (m/(N·s)) minima on the band; None
+        where the gains are not certified.
+    """
+    return _certificate(kfp, bfp, g, plant, w_min, w_max, None, minima=True)
+
+
+def _certificate(
+    kfp: float,
+    bfp: float,
+    g: float,
+    plant: Plant | None,
+    w_min: float,
+    w_max: float | None,
+    w_limit: float | None,
+    minima: bool,
+) -> tuple[LlewellynCertificate, tuple[float, float, float] | None]:
     p = resolve_plant(plant)
     k, b, gg = check_positives(kfp=kfp, bfp=bfp, g=g)
     lo, hi, lim, u_lo, u_hi, u_lim = _band(p, w_min, w_max, w_limit)
     co = _coefficients(k, b, gg, p)
     exact = _certify_exact(co, p.te, lo, u_lo, u_hi, u_lim)
-    if exact is not None:
-        return LlewellynCertificate(*exact, "exact")
-    return _certify_grid(k, b, gg, p, lo, hi, lim)
+    cert = (
+        LlewellynCertificate(*exact, "exact")
+        if exact is not None
+        else _certify_grid(k, b, gg, p, lo, hi, lim)
+    )
+    if not (minima and cert.certified):
+        return cert, None
+    # The minima's band is the certificate's unless its top is Nyquist (C(z)'s pole).
+    bounds = (u_lo, u_hi) if w_max is not None else _minima_band(p, w_min, w_max)
+    return cert, _minima(co, *bounds)
 
 
 # -- the grid fallback --------------------------------------------------------------------------
@@ -830,6 +930,7 @@ def llewellyn_certificates(
 
 
 _NAMES = ("q1", "q2", "r3")
+_NAMES_ABS = (("q1", "q1_abs"), ("q2", "q2_abs"), ("r3", "r3_abs"))
 
 
 def _gains_arrays(kfp: ArrayLike, bfp: ArrayLike, g: ArrayLike) -> tuple[FloatArray, ...]:
@@ -1027,7 +1128,35 @@ def _ratios(co: dict[str, list[Any]], zero: Any) -> tuple[tuple[list[Any], int, 
 
 def _crit_poly(num: list[Any], den: list[Any], m: int, deg: int) -> list[Any]:
     """(num/den^m)′ has the sign of num′·den − m·num·den′, whose top coefficient cancels."""
+    if len(den) == 3 and len(num) == deg + 1 and deg in (2, 4):
+        return _crit_poly_23(num, den, m) if deg == 2 else _crit_poly_43(num, den, m)
     return _psub(_pmul(_deriv(num), den), [m * x for x in _pmul(num, _deriv(den))])[: deg + 1]
+
+
+# The two shapes of the minima (a quadratic over den, C3's quartic over den²) written out:
+# ``_crit_poly``'s products, differences and truncation term by term, in the same order
+# (each product sum starts from 0.0 and adds a_i·b_j by ascending i, as ``_pmul``).
+def _crit_poly_23(q: list[Any], d: list[Any], m: int) -> list[Any]:
+    n1, n2 = q[1] * 1.0, q[2] * 2.0  # num′
+    e1, e2 = d[1] * 1.0, d[2] * 2.0  # den′
+    return [
+        (0.0 + n1 * d[0]) - m * (0.0 + q[0] * e1),
+        ((0.0 + n1 * d[1]) + n2 * d[0]) - m * ((0.0 + q[0] * e2) + q[1] * e1),
+        ((0.0 + n1 * d[2]) + n2 * d[1]) - m * ((0.0 + q[1] * e2) + q[2] * e1),
+    ]
+
+
+def _crit_poly_43(q: list[Any], d: list[Any], m: int) -> list[Any]:
+    n1, n2, n3, n4 = q[1] * 1.0, q[2] * 2.0, q[3] * 3.0, q[4] * 4.0  # num′
+    e1, e2 = d[1] * 1.0, d[2] * 2.0  # den′
+    d0, d1, d2 = d
+    return [
+        (0.0 + n1 * d0) - m * (0.0 + q[0] * e1),
+        ((0.0 + n1 * d1) + n2 * d0) - m * ((0.0 + q[0] * e2) + q[1] * e1),
+        (((0.0 + n1 * d2) + n2 * d1) + n3 * d0) - m * ((0.0 + q[1] * e2) + q[2] * e1),
+        (((0.0 + n2 * d2) + n3 * d1) + n4 * d0) - m * ((0.0 + q[2] * e2) + q[3] * e1),
+        ((0.0 + n3 * d2) + n4 * d1) - m * ((0.0 + q[3] * e2) + q[4] * e1),
+    ]
 
 
 def _ratio(num: list[Any], den: list[Any], m: int, x: Any) -> Any:
@@ -1046,7 +1175,11 @@ def _real_roots(c: list[float], lo: float, hi: float, tol: float = 4.0 * _EPS) -
         x = -c[0] / c[1]
         return [x] if lo < x < hi else []
     crit = _critical_points(c) if len(c) <= 4 else _real_roots(_deriv(c), lo, hi, 1e-6)
-    pts = [lo, *(x for x in crit if lo < x < hi), hi]
+    pts = [lo]
+    for x in crit:
+        if lo < x < hi:
+            pts.append(x)
+    pts.append(hi)
     out = []
     for a, b in itertools.pairwise(pts):
         fa, fb = _horner(c, a), _horner(c, b)
@@ -1092,11 +1225,13 @@ def llewellyn_minima(
 
 def _minima(co: dict[str, list[float]], u_lo: float, u_hi: float) -> tuple[float, float, float]:
     den = co["den"]
+    d_lo, d_hi = _horner(den, u_lo), _horner(den, u_hi)  # ``_ratio``'s den at the ends
     out = []
     for num, m, scale, deg in _ratios(co, 0.0):
         crit = _crit_poly(num, den, m, deg)
-        best = min(_ratio(num, den, m, u_lo), _ratio(num, den, m, u_hi))
-        if all(math.isfinite(x) for x in crit):
+        at_lo = _horner(num, u_lo) / (d_lo * d_lo if m == 2 else d_lo)
+        best = min(at_lo, _horner(num, u_hi) / (d_hi * d_hi if m == 2 else d_hi))
+        if all(map(math.isfinite, crit)):
             for x in _real_roots(crit, u_lo, u_hi, 1e-13):
                 best = min(best, _ratio(num, den, m, _polish(crit, x)))
         out.append(scale * best)

@@ -44,6 +44,7 @@ from .. import models
 from ..models import Plant
 from ..models.llewellyn_poly import (
     DECIDE_KAPPA,
+    llewellyn_certificate_minima,
     llewellyn_coefficients,
     polynomial_min_ratio,
 )
@@ -424,17 +425,15 @@ def relaxation_kinds(rr: RelaxationResult, ctx: Context) -> tuple[int, ...]:
 
 
 # -- checks of a candidate -------------------------------------------------------------------
-_PSI_NAMES = ("q1", "q2", "r3")
+_PSI_NAMES = (("q1", "q1_abs"), ("q2", "q2_abs"), ("r3", "r3_abs"))
 
 
-def _psi(c: kkt.Consts, kfp: float, bfp: float, g: float) -> list[tuple[list[float], list[float]]]:
-    """(coefficients, magnitudes) of ψ_i = p_i − ε·p_i,abs for i = 1, 2, 3."""
-    co = llewellyn_coefficients(c.a0, c.r, bfp, 0.5 * kfp * c.te, g)
-    out = []
-    for name in _PSI_NAMES:
-        p, pa = co[name], co[name + "_abs"]
-        out.append(([x - c.eps * y for x, y in zip(p, pa, strict=True)], pa))
-    return out
+def _psi(co: dict[str, list[float]], eps: float, i: int) -> tuple[list[float], list[float]]:
+    """(coefficients, magnitudes) of ψ_i = p_i − ε·p_i,abs (i = 0, 1, 2 for C1, C2, C3) from
+    ``llewellyn_coefficients``' output."""
+    name, name_abs = _PSI_NAMES[i]
+    pa = co[name_abs]
+    return [x - eps * y for x, y in zip(co[name], pa, strict=True)], pa
 
 
 def worst_llewellyn(
@@ -446,14 +445,19 @@ def worst_llewellyn(
     vanishes C3 is negative, so C3 is the one that binds at an optimum (generically).
     """
     best = (math.inf, kkt.TOP[2], c.u_hi)
-    psis = _psi(c, kfp, bfp, g)
+    co = llewellyn_coefficients(c.a0, c.r, bfp, 0.5 * kfp * c.te, g)
+    c3 = None
     if prefer_c3:
-        r, u = polynomial_min_ratio(psis[2][0], psis[2][1], c.u_lo, c.u_hi)
+        c3 = r, u = polynomial_min_ratio(*_psi(co, c.eps, 2), c.u_lo, c.u_hi)
         if r < 0.0:
             kind = kkt.TOP[2] if u >= c.u_hi else (kkt.BOTTOM[2] if u <= c.u_lo else kkt.TANGENT[2])
             return r, kind, u
-    for i, (psi, pa) in enumerate(psis):
-        r, u = polynomial_min_ratio(psi, pa, c.u_lo, c.u_hi)
+    for i in range(3):
+        r, u = (
+            c3
+            if i == 2 and c3 is not None
+            else polynomial_min_ratio(*_psi(co, c.eps, i), c.u_lo, c.u_hi)
+        )
         if r < best[0]:
             if u >= c.u_hi:
                 kind = kkt.TOP[i]
@@ -488,14 +492,24 @@ def _algebraic_worst(
 ) -> tuple[float, int]:
     """(relative value, kind) of the most violated algebraic constraint."""
     vals = algebraic_margins(c, d, kfp, bfp, g)
-    j = min(range(8), key=lambda i: vals[i])
+    j = 0
+    for i in range(1, 8):  # min(range(8), key=vals.__getitem__): the first smallest
+        if vals[i] < vals[j]:
+            j = i
     return vals[j], kkt.ALGEBRAIC[j]
 
 
 def _multipliers(
-    z: list[float], kinds: tuple[int, ...], c: kkt.Consts, d: kkt.CaseData
+    z: list[float],
+    kinds: tuple[int, ...],
+    c: kkt.Consts,
+    d: kkt.CaseData,
+    known: tuple[int, tuple[float, float, float]] | None = None,
 ) -> list[float]:
-    """Each active constraint's multiplier times |∇c|/|∇J| (sign-meaningful, scale-free)."""
+    """Each active constraint's multiplier times |∇c|/|∇J| (sign-meaningful, scale-free).
+
+    ``known``: (j, ∇c_j at z) where the caller already has that gradient (the same bits).
+    """
     k, b, g = z[0], z[1], z[2]
     gj = (d.cs / (k * k) / d.j0, d.wb / d.j0, d.wn / (g * g) / d.j0)
     nj = math.sqrt(sum(x * x for x in gj)) or 1.0
@@ -504,7 +518,10 @@ def _multipliers(
     out = []
     for j, kind in enumerate(kinds):
         v = z[pos[j]] if j in pos else 0.0
-        grad = kkt.constraint(kind, k, b, g, v, c, d)[1]
+        if known is not None and known[0] == j:
+            grad = known[1]
+        else:
+            grad = kkt.constraint_gradient(kind, k, b, g, v, c, d)
         ng = math.sqrt(sum(x * x * y * y for x, y in zip(grad, (k, b, g), strict=True)))
         out.append(z[3 + j] * ng / nj)
     return out
@@ -544,13 +561,14 @@ def active_set_newton(
     iterations: int = 0,
     tol: float = 1e-12,
     seen: tuple[float, list[Any]] | None = None,
+    known: tuple[int, tuple[float, float, float]] | None = None,
 ) -> _Attempt | None:
     """Newton on an active set, then fix it: drop a negative multiplier, add a violation.
 
     With ``converged``, z0 is already a KKT point of ``kinds`` (``_reduced_newton``'s): it is
     only checked. ``tol`` is Newton's relative step at convergence. ``seen`` goes to the first
-    round's ``kkt.newton``. Returns the converged, checked KKT point, or None (the caller
-    falls back to the SQP).
+    round's ``kkt.newton``; ``known`` to the first round's multipliers (a gradient at z0).
+    Returns the converged, checked KKT point, or None (the caller falls back to the SQP).
     """
     z = _assemble(x0, kinds, vs) if z0 is None else list(z0)
     fresh = z0 is None
@@ -571,10 +589,10 @@ def active_set_newton(
                 seen=seen if rounds == 1 else None,
             )
             iterations += its
-        if not ok or not all(math.isfinite(v) for v in z) or min(z[0], z[1], z[2]) <= 0.0:
+        if not ok or not all(map(math.isfinite, z)) or min(z[0], z[1], z[2]) <= 0.0:
             return None
         k, b, g = z[0], z[1], z[2]
-        mus = _multipliers(z, kinds, c, d)
+        mus = _multipliers(z, kinds, c, d, known if converged and rounds == 1 else None)
         vs = _split(z, kinds)
         if mus:
             j = min(range(len(mus)), key=lambda i: mus[i])
@@ -640,15 +658,16 @@ def _on_manifold(
     Newton's method in ln Bfp from ``b0`` (steps at most a factor e²); the slope along the
     curve ψ = 0 comes from implicit differentiation at the root.
     """
-    i = (kind - kkt.TOP[0]) % 3
+    jet = JETS_1[(kind - kkt.TOP[0]) % 3]
+    a0, r, eps, m = c.a0, c.r, c.eps, c.margin
     h2 = 0.5 * c.te
     h = h2 * kfp
     lb = math.log(b0)
     for _ in range(30):
         b = math.exp(lb)
         hb = h + b
-        gb = -c.margin / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
-        o = JETS_1[i](c.a0, c.r, b, h, c.margin / hb, v, c.eps)
+        gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
+        o = jet(a0, r, b, h, m / hb, v, eps)
         db = o[1] + o[3] * gb
         slope = db * b
         if not (slope != 0.0 and math.isfinite(slope) and math.isfinite(o[0])):
@@ -663,14 +682,18 @@ def _on_manifold(
 
 def _reduced_newton(
     c: kkt.Consts, d: kkt.CaseData, kind: int, u: float, k: float, b: float
-) -> tuple[list[float], int] | None:
+) -> tuple[list[float], int, tuple[float, float, float]] | None:
     """Newton on {Gn at its limit, ψ of ``kind`` = 0 at u}, with g = margin/(h + Bfp) eliminated.
 
     Two unknowns (Kfp, Bfp) and one multiplier: a 3×3 KKT system per step, from one jet of
     ψ (chain rule through g). The same KKT point as ``kkt.newton`` on the full system, at a
-    quarter of the cost; returns the full z = (Kfp, Bfp, g, μ_gn, μ_ψ) and the steps taken.
+    quarter of the cost; returns the full z = (Kfp, Bfp, g, μ_gn, μ_ψ), the steps taken, and
+    ∇ψ at z (``kkt.constraint_gradient``'s bits: the multipliers' check needs it next).
     """
     i = (kind - kkt.TOP[0]) % 3
+    jet = JETS_X[i]
+    a0, r, eps = c.a0, c.r, c.eps
+    cs, wn, wb = d.cs, d.wn, d.wb
     h2 = 0.5 * c.te
     m = c.margin
     inv = 1.0 / d.j0
@@ -679,7 +702,7 @@ def _reduced_newton(
         h = h2 * k
         hb = h + b
         g = m / hb
-        o = JETS_X[i](c.a0, c.r, b, h, g, u, c.eps)
+        o = jet(a0, r, b, h, g, u, eps)
         gb = -m / (hb * hb)  # ∂g/∂Bfp; ∂g/∂Kfp = h2·gb
         gbb = 2.0 * m / (hb * hb * hb)  # ∂²g/∂Bfp²; ∂²g/∂Bfp∂Kfp = h2·gbb, ∂²/∂Kfp² = h2²·gbb
         gk = h2 * gb
@@ -689,9 +712,9 @@ def _reduced_newton(
         pbb = o[5] + 2.0 * o[7] * gb + o[12] * gb * gb + o[3] * gbb
         pbk = h2 * o[6] + o[7] * gk + h2 * o[10] * gb + o[12] * gb * gk + o[3] * h2 * gbb
         pkk = h2 * h2 * o[9] + 2.0 * h2 * o[10] * gk + o[12] * gk * gk + o[3] * h2 * h2 * gbb
-        jk = (-d.cs / (k * k) + d.wn * h2 / m) * inv
-        jb = (d.wn / m + d.wb) * inv
-        jkk = 2.0 * d.cs / (k * k * k) * inv
+        jk = (-cs / (k * k) + wn * h2 / m) * inv
+        jb = (wn / m + wb) * inv
+        jkk = 2.0 * cs / (k * k * k) * inv
         if it == 1:
             mu = jb / pb if pb != 0.0 else 0.0
         # [[Lkk, Lkb, −pk], [Lkb, Lbb, −pb], [pk, pb, 0]]·(dk, db, dμ) = −(rk, rb, ψ)
@@ -731,7 +754,7 @@ def _reduced_newton(
         return None
     mu_gn = (r1 * a22 - a12 * r2) / det
     mu_psi = (a11 * r2 - a21 * r1) / det
-    return [k, b, g, mu_gn, mu_psi], it
+    return [k, b, g, mu_gn, mu_psi], it, (h2 * o[2], o[1], o[3])
 
 
 def _damped_newton(
@@ -808,7 +831,9 @@ def _high_damping_newton(
     red = _reduced_newton(c, d, kind, u, x0[0], first[0])
     if red is None:
         return None
-    return active_set_newton(x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1])
+    return active_set_newton(
+        x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1], known=(1, red[2])
+    )
 
 
 def _solve3(a: tuple[tuple[float, ...], ...]) -> tuple[float, float, float] | None:
@@ -1088,9 +1113,10 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
     """
     tol, e, k, ka, ahg, den_abs = den_terms(c, kfp, bfp, g)
-    ends = [(ahg + k * u, tol * (ahg + ka * u)) for u in (c.u_lo, c.u_hi)]
-    if all(v > b for v, b in ends) or all(v < -b for v, b in ends):
-        low = min(v * v for v, _ in ends)
+    v0, b0 = ahg + k * c.u_lo, tol * (ahg + ka * c.u_lo)  # ℓ and its rounding bound at the ends
+    v1, b1 = ahg + k * c.u_hi, tol * (ahg + ka * c.u_hi)
+    if (v0 > b0 and v1 > b1) or (v0 < -b0 and v1 < -b1):
+        low = min(v0 * v0, v1 * v1)
     elif ahg > 0.0 and k < 0.0:
         low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
     else:
@@ -1114,16 +1140,20 @@ def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
     return tol, e, k, ka, ahg, den_abs
 
 
+_CONTRACT_NAMES = {
+    kkt.GN_LIMIT: "gn_limit",
+    kkt.BFP_MIN: "bfp_min",
+    kkt.KFP_MAX: "kfp_max",
+    kkt.BFP_MAX: "bfp_max",
+}
+_CONTRACT_ORDER = ("gn_limit", "llewellyn", "bfp_min", "kfp_max", "bfp_max", "requirements")
+
+
 def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
     """The contract's names of the binding constraints."""
     req = ctx.requirements
     out: list[str] = []
-    names = {
-        kkt.GN_LIMIT: "gn_limit",
-        kkt.BFP_MIN: "bfp_min",
-        kkt.KFP_MAX: "kfp_max",
-        kkt.BFP_MAX: "bfp_max",
-    }
+    names = _CONTRACT_NAMES
     for kind in kinds:
         if kind in names:
             out.append(names[kind])
@@ -1133,8 +1163,7 @@ def contract_active(ctx: Context, kinds: tuple[int, ...]) -> list[str]:
             kind == kkt.G_LO and req.free_motion_damping is not None
         ):
             out.append("requirements")
-    order = ["gn_limit", "llewellyn", "bfp_min", "kfp_max", "bfp_max", "requirements"]
-    return [n for n in order if n in out]
+    return [n for n in _CONTRACT_ORDER if n in out]
 
 
 def finish(
@@ -1152,7 +1181,7 @@ def finish(
     if not ok or min(zc[0], zc[1], zc[2]) <= 0.0:
         zc = att.z  # pragma: no cover - a converged point takes a finite step
     kfp, bfp, g = project(c, d, zc[0], zc[1], zc[2])
-    return certify(ctx, s, (kfp, bfp, g), relaxed, att, engine, status_text, tuple(zc))
+    return certify(ctx, s, (kfp, bfp, g), relaxed, att, engine, status_text, tuple(zc), d)
 
 
 def certify(
@@ -1164,16 +1193,15 @@ def certify(
     engine: str,
     status_text: str,
     z: tuple[float, ...],
+    d: kkt.CaseData,
 ) -> FPSolution:
-    """The exact certificate, w_c and minima of final gains."""
+    """The exact certificate, w_c and minima of final gains (``d``: the case's bounds)."""
     p, band = ctx.plant, ctx.band
     kfp, bfp, g = x
-    cert = models.llewellyn_certificate(
-        kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max, w_limit=None
-    )
-    s_data = case_data(ctx, s, 1.0)
+    cert, minima = llewellyn_certificate_minima(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
     c = ctx.consts()
-    if not cert.certified or not algebraic_ok(c, s_data, kfp, bfp, g) or not pole_free(c, *x):
+    # minima is None exactly where the certificate fails.
+    if minima is None or not algebraic_ok(c, d, kfp, bfp, g) or not pole_free(c, *x):
         return FPSolution(
             status="infeasible",
             relaxed_bound=relaxed,
@@ -1186,7 +1214,6 @@ def certify(
             return_status=status_text,
             method=cert.method,
         )
-    minima = models.llewellyn_minima(kfp, bfp, g, p, w_min=band.w_min, w_max=band.w_max)
     obj = objective(ctx, s, kfp, bfp, g)
     return FPSolution(
         status="optimal",
@@ -1263,11 +1290,11 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
     att = None
     if not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT and kinds[1] >= kkt.TOP[0]:
-        u = {**dict.fromkeys(kkt.TOP, c.u_hi), **dict.fromkeys(kkt.BOTTOM, c.u_lo)}.get(kinds[1])
+        u = c.u_hi if kinds[1] in kkt.TOP else (c.u_lo if kinds[1] in kkt.BOTTOM else None)
         red = None if u is None else _reduced_newton(c, d, kinds[1], u, x0[0], x0[1])
         if red is not None:
             att = active_set_newton(
-                x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1]
+                x0, kinds, vs, c, d, z0=red[0], converged=True, iterations=red[1], known=(1, red[2])
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._llewellyn_jets import JETS
-from ._llewellyn_jets_lean import JETS_X
+from ._llewellyn_jets_lean import JETS_1, JETS_X
 
 __all__ = [
     "ALGEBRAIC",
@@ -45,6 +45,7 @@ __all__ = [
     "TOP",
     "Consts",
     "canonical",
+    "constraint_gradient",
     "constraint_value",
     "newton",
     "round_bits",
@@ -199,6 +200,24 @@ def constraint(
     raise ValueError(f"unknown constraint kind {kind}")
 
 
+def constraint_gradient(
+    kind: int, k: float, b: float, g: float, v: float, c: Consts, d: CaseData
+) -> tuple[float, float, float]:
+    """∇_x c of one case (``constraint``'s second output, the same bits), from the gradient jet.
+
+    ``constraint`` evaluates the full jet (Hessian and u-derivatives too); the multipliers'
+    checks need the gradient alone.
+    """
+    if kind < TOP[0]:
+        grad: tuple[float, float, float] = constraint(kind, k, b, g, v, c, d)[1]
+        return grad
+    z = k * 0.0
+    h2 = 0.5 * c.te
+    u = c.u_hi + z if kind in TOP else (c.u_lo + z if kind in BOTTOM else v)
+    o = JETS_1[(kind - TOP[0]) % 3](c.a0, c.r, b, h2 * k, g, u, c.eps)
+    return (h2 * o[2], o[1], o[3])
+
+
 def constraint_value(kind: int, k: Any, b: Any, g: Any, v: Any, c: Consts, d: CaseData) -> Any:
     """c(x, v) alone (see ``constraint``)."""
     return constraint(kind, k, b, g, v, c, d)[0]
@@ -309,6 +328,17 @@ def _system_scalar(
             hb, hbg, hg = o[5], o[7], o[12]
             if tangent:
                 du, dxu, duu = o[4], (h2 * o[11], o[8], o[13]), o[14]
+        elif kind == GN_LIMIT:  # ``constraint``'s expressions, written out (the common kinds)
+            tangent = False
+            hk_ = h2 * k
+            val = c.margin - g * (hk_ + b)
+            g0, g1, g2 = -(g * h2), -g, -(hk_ + b)
+            hk, hkb, hkg, hb, hbg, hg = zero, zero, zero - h2, zero, zero - 1.0, zero
+        elif kind == BFP_MAX:
+            tangent = False
+            val = c.bfp_max - b
+            g0, g1, g2 = zero, zero - 1.0, zero
+            hk = hkb = hkg = hb = hbg = hg = zero
         else:
             tangent = False
             val, grad, hess = constraint(kind, k, b, g, zero, c, d)[:3]
@@ -414,7 +444,7 @@ def _solve_scalar(f: list[float], jac: list[list[float]]) -> list[float] | None:
     for row, fi in zip(jac, f, strict=True):
         mx = max(map(abs, row))
         r = math.ldexp(1.0, -math.frexp(mx)[1]) if 0.0 < mx < math.inf else 1.0  # _pow2_inv
-        rows += [x * r for x in row]
+        rows += map(r.__mul__, row)  # r·x = x·r (a power of 2 times each entry)
         rows.append(-fi * r)
     ab = np.array(rows).reshape(1, n, n + 1)
     try:
@@ -465,7 +495,7 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
 
 def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
     worst = 0.0
-    for i in (0, 1, 2, *range(3 + m, len(z))):
+    for i in (0, 1, 2) if len(z) == 3 + m else (0, 1, 2, *range(3 + m, len(z))):
         r = abs(step[i]) / abs(z[i])
         if r > worst and r < math.inf:  # NaN and ∞ skipped (math.isfinite)
             worst = r
@@ -551,10 +581,13 @@ def newton(
             loose = seen[0]
             if all(abs(s) <= loose * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
                 seen[1].append((list(new), steps))
-        if all(abs(s) <= tol * max(abs(x), 1e-300) for s, x in zip(step, new, strict=True)):
+        for s, x in zip(step, new, strict=True):
+            if not abs(s) <= tol * max(abs(x), 1e-300):
+                break
+        else:  # every unknown within tol
             ok = True
             break
-    ok = ok and all(math.isfinite(x) for x in zz)
+    ok = ok and all(map(math.isfinite, zz))
     return (zz, ok, steps) if count else (zz, ok)
 
 
@@ -659,6 +692,13 @@ def canonical(
     steps (far above where its Newton points scatter).
     """
     bits, steps = rounding(active)
-    zc = [round_bits(x, bits) for x in z]
+    if isinstance(z[0], np.ndarray):
+        zc = [round_bits(x, bits) for x in z]
+    else:  # ``round_bits`` of each float, without its per-call type test and scale
+        scale = float(2**bits)
+        zc = []
+        for x in z:
+            mf, ef = math.frexp(x)
+            zc.append(math.ldexp(round(mf * scale) / scale, ef))
     z1, ok = newton(zc, active, c, d, iterations=steps, fixed=True)
     return z1, ok
