@@ -186,7 +186,10 @@ def _pole_free(c: kkt.Consts, kfp: FloatArray, bfp: FloatArray, g: FloatArray) -
             np.minimum(v0 * v0, v1 * v1),
             np.minimum(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e),
         )
-    return (same | cross) & (low > 4.0 * tol * den_abs)
+    ok = (same | cross) & (low > 4.0 * tol * den_abs)
+    for j in np.flatnonzero(~ok).tolist():  # where the float bound is too crude: as fp's
+        ok[j] = fp.den_clear(c, float(kfp[j]), float(bfp[j]), float(g[j]))
+    return ok
 
 
 #: How close, in steps of the canonical rounding (``kkt.ROUND_BITS``), an unknown of a

@@ -1111,6 +1111,9 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     ℓ(u) = a0·h·G + K·u: if ℓ keeps one decided sign on the band, den ≥ min ℓ² at its ends;
     if ℓ > 0 at 0 and vanishes at u* > 0, den ≥ min((a0·h·G/2)², (u*/2)·E²) (ℓ ≥ a0·h·G/2
     below u*/2, u·E² above). That bound must exceed 4× the rounding bound of den at u_hi.
+    Where it does not (a bound from den's smallest value near u = 0 against its rounding at
+    the band's top is crude near Nyquist, where den grows by orders of magnitude),
+    ``den_clear`` decides the same margin point by point, in ball arithmetic.
     """
     tol, e, k, ka, ahg, den_abs = den_terms(c, kfp, bfp, g)
     v0, b0 = ahg + k * c.u_lo, tol * (ahg + ka * c.u_lo)  # ℓ and its rounding bound at the ends
@@ -1120,8 +1123,49 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     elif ahg > 0.0 and k < 0.0:
         low = min(0.25 * ahg * ahg, 0.5 * (-ahg / k) * e * e)
     else:
+        return den_clear(c, kfp, bfp, g)
+    return bool(low > 4.0 * tol * den_abs) or den_clear(c, kfp, bfp, g)
+
+
+def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
+    """Whether den(u) > 4·tol·den_abs(u) at every u of the band, proved in outward-rounded
+    ball arithmetic (python-flint's arb) from the floats the certificate's polynomials use.
+
+    den and den_abs (its rounding bound: every term's magnitude) are quadratics in u, so is
+    q = den − 4·tol·den_abs = c0 + c1·u + c2·u²; q > 0 on [u_lo, u_hi] (widened by 2⁻⁴⁰) holds
+    if it does at both ends and, when q is convex with its vertex inside, at the vertex
+    (c0 − c1²/(4·c2)). An undecided ball is no proof: False. ``pole_free``'s first test
+    implies this one (den_abs grows with u), which accepts what that bound is too crude for.
+    """
+    from flint import arb  # imported where the float bound did not decide
+
+    if not all(math.isfinite(x) and x > 0.0 for x in (kfp, bfp, g)):
         return False
-    return bool(low > 4.0 * tol * den_abs)
+    te, r, a0 = arb(c.te), arb(c.r), arb(c.a0)
+    k, b, gg = arb(kfp), arb(bfp), arb(g)
+    h = k * te / 2
+    big_g = gg + r
+    ll = 1 + b * big_g
+    e = a0 * ll - a0 * h * big_g + 2 * gg * h
+    e_abs = a0 * ll + a0 * h * big_g + 2 * gg * h
+    abr, a1bg = a0 * b * r, (2 - a0) * (1 + b * gg)
+    kk, ka, ahg = abr - a1bg, abr + a1bg, a0 * h * big_g
+    t = 4 * DECIDE_KAPPA * arb(2) ** -52
+    c0 = ahg * ahg * (1 - t)
+    c1 = e * e + 2 * ahg * kk - t * (e_abs * e_abs + 2 * ahg * ka)
+    c2 = kk * kk - t * ka * ka
+    widen = arb(2) ** -40
+    lo, hi = arb(c.u_lo) * (1 - widen), arb(c.u_hi) * (1 + widen)
+    if not (c0 + (c1 + c2 * lo) * lo > 0 and c0 + (c1 + c2 * hi) * hi > 0):
+        return False
+    if c2 <= 0:  # concave (or linear): least at an end
+        return True
+    if not c2 > 0:
+        return False
+    v = -c1 / (2 * c2)
+    if v < lo or v > hi:
+        return True
+    return bool(c0 - c1 * c1 / (4 * c2) > 0)
 
 
 def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:

@@ -256,14 +256,18 @@ def test_the_gate_costs_nothing_without_the_requirement() -> None:
 
 
 def test_the_message_says_proved_where_the_engine_finds_nothing_without_it() -> None:
-    # 0.01-620 rad/s: the requirement-free tune fails too; the proof still says what holds.
-    d = _d1(620.0) * 0.5
+    # 0.01-625 rad/s: the requirement-free tune fails too (no gains found); the proof still
+    # says what holds.
+    d = _d1(625.0) * 0.5
     fp.clear_cache()
     r = solver.tune(
-        0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": 620.0},
+        0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": 625.0},
         requirements={"free_motion_damping": d},
     )  # fmt: skip
-    proof = infeasible.prove_c1(_ctx(620.0, d))
+    assert solver.tune(0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": 625.0}).status == (
+        "infeasible"
+    )
+    proof = infeasible.prove_c1(_ctx(625.0, d))
     assert proof is not None
     assert r.to_dict()["diagnosis"] == proof.diagnosis()
 

@@ -142,3 +142,80 @@ def test_the_batched_pole_test_is_the_single_one() -> None:
     got = batch._pole_free(c, k, b, g)
     want = [fp.pole_free(c, float(x), float(y), float(z)) for x, y, z in zip(k, b, g, strict=True)]
     assert got.tolist() == want and not want[0] and any(want)
+
+
+def _den_margin_mp(c: object, kfp: float, bfp: float, g: float, u: object) -> object:
+    """den(u) − 4·tol·den_abs(u) at 60 digits, from the same floats (the quadratic in u)."""
+    import mpmath as mp
+
+    from bilatune.models.llewellyn_poly import DECIDE_KAPPA
+
+    te, r, a0 = mp.mpf(c.te), mp.mpf(c.r), mp.mpf(c.a0)  # type: ignore[attr-defined]
+    k, b, gg = mp.mpf(kfp), mp.mpf(bfp), mp.mpf(g)
+    h = k * te / 2
+    big_g = gg + r
+    ll = 1 + b * big_g
+    e = a0 * ll - a0 * h * big_g + 2 * gg * h
+    e_abs = a0 * ll + a0 * h * big_g + 2 * gg * h
+    abr, a1bg = a0 * b * r, (2 - a0) * (1 + b * gg)
+    kk, ka, ahg = abr - a1bg, abr + a1bg, a0 * h * big_g
+    den = u * e * e + (ahg + kk * u) ** 2
+    den_abs = ahg * ahg + (e_abs * e_abs + 2 * ahg * ka) * u + ka * ka * u * u
+    return den - 4 * mp.mpf(DECIDE_KAPPA) * mp.mpf(2) ** -52 * den_abs
+
+
+def test_a_loop_proven_pole_free_point_by_point_is_so_at_60_digits() -> None:
+    """``fp.den_clear`` (the pointwise, ball-arithmetic test pole_free falls back to) never
+    says clear where den comes within 4x its rounding bound somewhere on the band."""
+    import mpmath as mp
+    import numpy as np
+
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    mp.mp.dps = 60
+    rng = np.random.default_rng(11)
+    clear = refused = 0
+    for w_max in (35.0, 300.0, 600.0, 620.0, 627.0):
+        c = context(solver.TuneOptions.build(band={"w_min": 0.01, "w_max": w_max})).consts()
+        us = [
+            mp.mpf(c.u_lo) * (mp.mpf(c.u_hi) / mp.mpf(c.u_lo)) ** (mp.mpf(i) / 400)
+            for i in range(401)
+        ]
+        for _ in range(60):
+            k = float(np.exp(rng.uniform(np.log(1e-3), np.log(c.kfp_max))))
+            # Bfp near Kfp·Te/2 − Bv half the time: where E ≈ 0 and den nearly vanishes.
+            near = max(0.5 * c.te * k - c.bv, 1e-6) * float(np.exp(rng.uniform(-1e-6, 1e-6)))
+            b = (
+                near
+                if rng.uniform() < 0.5
+                else float(np.exp(rng.uniform(np.log(1e-3), np.log(c.bfp_max))))
+            )
+            g = float(np.exp(rng.uniform(np.log(1e-12), np.log(1.0))))
+            if fp.den_clear(c, k, b, g):
+                clear += 1
+                assert min(_den_margin_mp(c, k, b, g, u) for u in us) > 0, (w_max, k, b, g)
+            else:
+                refused += 1
+    assert clear > 100 and refused > 10  # both answers were exercised
+
+
+def test_the_620_band_s_engine_point_is_proven_pole_free_point_by_point_only() -> None:
+    # 0.01-620 rad/s: den's smallest value near u = 0 against its rounding at the band's top
+    # (pole_free's first bound) refuses the engine's point; den exceeds its rounding bound by
+    # ~1e10 at every u, which den_clear proves. The engine then answers certified gains.
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    band = {"w_min": 0.01, "w_max": 620.0}
+    ctx = context(solver.TuneOptions.build(scaling=SCALING, band=band))
+    c = ctx.consts()
+    x = (4.225527823325494, 160.00002083317275, 2.590e-6)
+    tol, _, _, _, ahg, den_abs = fp.den_terms(c, *x)
+    assert 0.25 * ahg * ahg <= 4.0 * tol * den_abs  # the first bound alone would refuse it
+    assert fp.den_clear(c, *x) and fp.pole_free(c, *x)
+    r = solver.tune(0.8, scaling=SCALING, band=band)
+    assert r.status == "optimal" and r.stability.certified and r.stability.method == "exact"
+    g, sc = r.gains, r.scaling
+    assert g is not None
+    assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, 620.0)

@@ -40,10 +40,12 @@ def test_every_item_of_a_dense_sweep_is_its_single_tune(band: dict | None, n: in
     assert all(d["status"] == "optimal" for d in swept)
 
 
-def test_a_band_beyond_reach_is_swept_on_the_path_and_each_item_is_its_single_tune() -> None:
-    # 0.01-620 rad/s at Te = 5 ms: Newton reaches a KKT point whose gains fail the exact
-    # certificate, every kc (infeasible, "certification"). Those cases follow the path in s
-    # like feasible ones (they were all solved singly, ~3 ms each), with the same answers.
+def test_a_band_at_the_edge_of_reach_is_swept_on_the_path_and_each_item_is_its_single_tune() -> (
+    None
+):
+    # 0.01-620 rad/s at Te = 5 ms (0.987 Nyquist): Newton's KKT point has Bfp at Bfp_max and C3
+    # binding at the top; its loop is proven pole-free only point by point (fp.den_clear), every
+    # kc. Those cases follow the path in s, with the single tunes' answers.
     from bilatune.solver.options import TuneOptions
     from bilatune.solver.sweep import run_chunk
 
@@ -51,7 +53,8 @@ def test_a_band_beyond_reach_is_swept_on_the_path_and_each_item_is_its_single_tu
     kcs = [float(x) for x in np.geomspace(0.01, 50.0, 300)]
     solver.clear_cache()
     swept = run_chunk(kcs, TuneOptions.build(scaling=SCALING, band=band))
-    assert {r.status for r in swept} == {"infeasible"}
+    assert {r.status for r in swept} == {"optimal"}
+    assert all(r.stability.certified and r.stability.method == "exact" for r in swept)
     assert sum(r.solver.nlp == "path" for r in swept) > 250
     for i in range(0, len(kcs), 3):
         solver.clear_cache()
