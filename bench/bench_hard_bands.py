@@ -8,8 +8,12 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
   finds them;
 - 0.01-450 rad/s has the same active set with J flat in Kfp: Newton stalls at ~1e-9 and
   every attempt failed ("infeasible"); tuned by Newton since that stall is accepted;
-- 0.01-620 rad/s is beyond reach for the engine: Newton reaches a KKT point whose gains fail
-  the exact certificate, every kc infeasible (with its diagnosis);
+- 0.01-620 rad/s (0.987 Nyquist) is at the edge of reach: Newton's KKT point (Bfp at Bfp_max,
+  C3 binding at the top) is certified, its loop proven pole-free point by point
+  (``fp.den_clear``); it was answered infeasible while a cruder bound refused that point;
+- 0.01-625 rad/s is beyond the engine's reach: every attempt fails, then the SQP/IPOPT fallback
+  (no proof that no gains exist: the diagnosis says "found none"); ``--beyond`` kc only, each
+  takes ~100-300 ms;
 - a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): infeasible after
   the SQP/IPOPT fallback, with the diagnosis's best values;
 - the mixed band 0.001-300 rad/s (``--mixed``).
@@ -39,7 +43,8 @@ from bilatune.solver import fp
 
 NEAR = {"w_min": 0.01, "w_max": 600.0}
 B450 = {"w_min": 0.01, "w_max": 450.0}
-BEYOND = {"w_min": 0.01, "w_max": 620.0}
+EDGE = {"w_min": 0.01, "w_max": 620.0}
+BEYOND = {"w_min": 0.01, "w_max": 625.0}
 MIXED = {"w_min": 0.001, "w_max": 300.0}
 DEFAULT = {"w_min": 0.01, "w_max": 35.0}
 SCALING = {"af": 6e6}
@@ -107,7 +112,7 @@ def ab(other: _Tree, n: int, rounds: int) -> None:
     """Single tunes of this tree and ``other`` interleaved (alternating which goes first),
     ``rounds`` times n distinct kc per case: medians, and the ratio this/other."""
     cases = [("default", DEFAULT, None), ("0.01-600", NEAR, None), ("0.01-450", B450, None)]
-    cases += [("0.01-620", BEYOND, None), ("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
+    cases += [("0.01-620", EDGE, None), ("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
     print(f"A/B in one process: {rounds} rounds x {n} distinct kc, interleaved; medians")
     for name, band, req in cases:
         t: dict[str, list[float]] = {"this": [], "other": []}
@@ -143,6 +148,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=10_000, help="cases of each sweep")
     ap.add_argument("--singles", type=int, default=60, help="single tunes per band")
+    ap.add_argument(
+        "--beyond", type=int, default=12, help="single tunes and sweep items beyond reach"
+    )
     ap.add_argument("--mixed", action="store_true", help="also the mixed band")
     ap.add_argument("--singles-only", action="store_true", help="no sweeps")
     ap.add_argument("--against", metavar="DIR", help="A/B the single tunes with DIR/bilatune")
@@ -153,13 +161,19 @@ def main() -> None:
         ab(against(a.against), a.singles, a.rounds)
     base, _, _ = singles(DEFAULT, a.singles)
     print(f"solver.tune, default band {_name(DEFAULT)} (baseline, median): {base * 1e3:.3g} ms")
-    for band, target in ((NEAR, 2.0), (B450, 2.0), (BEYOND, 2.0)):
-        med, worst, paths = singles(band, a.singles)
+    for band, target, n in ((NEAR, 2.0, a.singles), (B450, 2.0, a.singles), (EDGE, 2.0, a.singles)):
+        med, worst, paths = singles(band, n)
         print(
-            f"solver.tune on {_name(band)}, {a.singles} distinct kc, cold (median, with the "
+            f"solver.tune on {_name(band)}, {n} distinct kc, cold (median, with the "
             f"diagnosis when infeasible): {verdict(med * 1e3, target, 'ms')}, max "
             f"{worst * 1e3:.3g} ms (ratio {med / base:.2f}x the default band); {dict(paths)}"
         )
+    med, worst, paths = singles(BEYOND, a.beyond)
+    print(
+        f"solver.tune beyond reach, {_name(BEYOND)}, {a.beyond} distinct kc, cold (median, with "
+        f"the diagnosis): {verdict(med * 1e3, 2.0, 'ms')}, max {worst * 1e3:.3g} ms (ratio "
+        f"{med / base:.0f}x the default band); {dict(paths)}"
+    )
     med, worst, paths = singles(DEFAULT, a.singles, DAMPING_OUT_OF_REACH)
     print(
         f"solver.tune, requirement out of reach {DAMPING_OUT_OF_REACH} (median, with the "
@@ -170,7 +184,14 @@ def main() -> None:
         return
     t_def, _ = sweep(DEFAULT, a.n)
     print(f"solver.sweep, {a.n} distinct kc (af = 6e6), default band: {verdict(t_def, 0.3, 's')}")
-    bands = [(NEAR, 5.0), (B450, 5.0), (BEYOND, 5.0)] + ([(MIXED, 2.0)] if a.mixed else [])
+    bands = [(NEAR, 5.0), (B450, 5.0), (EDGE, 5.0)] + ([(MIXED, 2.0)] if a.mixed else [])
+    t, res = sweep(BEYOND, a.beyond)
+    st = Counter((r.status, str(r.solver.nlp)) for r in res)
+    print(
+        f"solver.sweep, {a.beyond} kc beyond reach on {_name(BEYOND)}: {t:.3g} s, "
+        f"{t / a.beyond * 1e3:.3g} ms a case (10,000 kc in 5 s needs 0.5 ms); {dict(st)}"
+    )
+    print("  " + same_as_single(BEYOND, res, a.beyond))
     for band, target in bands:
         t, res = sweep(band, a.n)
         st = Counter((r.status, str(r.solver.nlp)) for r in res)
