@@ -44,7 +44,6 @@ import collections
 import contextlib
 import gc
 import io
-import json
 import logging
 import math
 import multiprocessing as mp
@@ -61,7 +60,7 @@ from collections.abc import Callable, Hashable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
-from ..models._json import json_ready
+from ..models._json import JSON, json_ready
 from .errors import ApiError, engine_errors
 
 if TYPE_CHECKING:  # the engine is imported by the workers, not by the server
@@ -90,36 +89,40 @@ MAX_BATCH = 16
 #: Tunes a worker answers with one ``Tuner`` (count, ``Tunes``) before it starts a new one:
 #: the option sets it keeps built are at most this many (bounded memory).
 TUNER_SPAN = 256
-#: The jobs' JSON: compact, NaN and infinities refused (``json.dumps`` with these arguments
-#: builds this encoder on every call).
-_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
 
 # -- the jobs (run in a worker) -----------------------------------------------------------------
 def _encode(value: Any) -> bytes:
     try:
-        text = _JSON.encode(value)
+        text = JSON.encode(value)
     except ValueError:
-        text = _JSON.encode(json_ready(value))
+        text = JSON.encode(json_ready(value))
+    return text.encode()
+
+
+def _result(r: Any) -> bytes:
+    """An engine's result as the response's JSON (``Section.to_json``: the same text as
+    ``_encode(r.to_dict())``, written without the dicts in between)."""
+    text: str = r.to_json()
     return text.encode()
 
 
 def _tune(kc: float, **options: Any) -> bytes:
     from .. import solver
 
-    return _encode(solver.tune(kc, **options).to_dict())
+    return _result(solver.tune(kc, **options))
 
 
 def _analyze(kc: float, **options: Any) -> bytes:
     from .. import solver
 
-    return _encode(solver.analyze(kc, **options).to_dict())
+    return _result(solver.analyze(kc, **options))
 
 
 def _pareto(**options: Any) -> bytes:
     from .. import solver
 
-    return _encode(solver.pareto(**options).to_dict())
+    return _result(solver.pareto(**options))
 
 
 def _simulate(fmt: str, options: dict[str, Any]) -> bytes:
@@ -278,7 +281,7 @@ def run_job(
     """
     try:
         if job == "tune" and tuner is not None:
-            return "ok", _encode(tuner.tune(payload).to_dict())
+            return "ok", _result(tuner.tune(payload))
         if job == "chunk" and cancelled is not None:
             return "ok", _chunk(**payload, cancelled=cancelled)
         return "ok", _JOBS[job](**payload)

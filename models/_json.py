@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["json_ready"]
+__all__ = ["JSON", "json_ready"]
+
+#: The contract's compact JSON: no spaces, NaN and infinities refused (every face sends it).
+JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
 
 def json_ready(value: Any, to_dict: Callable[[Any], Any] | None = None) -> Any:

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
+import math
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any, ClassVar, TypeVar
 
-from ._json import json_ready
+from ._json import JSON, json_ready
 from ._validate import Spec
 
 __all__ = ["Section", "clean", "deferrable", "out", "section", "values"]
@@ -164,6 +166,18 @@ class Section(Mapping[str, Any]):
             out[name] = clean(v)
         return out
 
+    def to_json(self) -> str:
+        """``to_dict()`` as compact JSON (no spaces, NaN and infinities as null): the same
+        text as ``models._json.JSON.encode(self.to_dict())``, written by code generated for
+        the class, without the dicts in between.
+
+        Raises
+        ------
+        ValueError
+            Where that encoding raises (a value JSON cannot hold).
+        """
+        return _json_writer(type(self))(self)
+
     @classmethod
     def from_dict(cls: type[S], data: Mapping[str, Any], *, strict: bool = True) -> S:
         """Rebuild a result from its JSON (``to_dict()`` or a service's response).
@@ -200,6 +214,66 @@ class Section(Mapping[str, Any]):
 @functools.cache
 def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
+
+
+_STR = json.encoder.encode_basestring_ascii  # the encoder's own (``ensure_ascii``)
+_FLOAT = float.__repr__
+_INT = int.__repr__
+
+
+def _value_json(v: Any) -> str:
+    """``JSON.encode(clean(v))`` for a field's value: the usual types written here, any
+    other (numpy values, dicts, a subclass of a builtin) by that encoding itself."""
+    t = type(v)
+    if t is float:
+        return _FLOAT(v) if math.isfinite(v) else "null"
+    if t is str:
+        return _STR(v)
+    if v is None:
+        return "null"
+    if t is bool:
+        return "true" if v else "false"
+    if t is int:
+        return _INT(v)
+    if t is list or t is tuple:
+        return "[" + ",".join([_value_json(x) for x in v]) + "]"
+    if isinstance(v, Section):
+        return v.to_json()
+    return JSON.encode(clean(v))
+
+
+@functools.cache
+def _json_writer(cls: type) -> Callable[[Any], str]:
+    """``to_json`` of ``cls``: code generated from its fields (in ``to_dict``'s order, its
+    ``_OMIT_NONE`` left out when None) that writes each value with ``_value_json``. A class
+    with a ``to_dict`` of its own is written from that one."""
+    own = getattr(cls, "to_dict", None) is not Section.to_dict
+    if own or cls._names.__func__ is not Section._names.__func__:  # type: ignore[attr-defined]
+        return lambda obj: JSON.encode(obj.to_dict())
+    omit = cls._OMIT_NONE  # type: ignore[attr-defined]
+    lines = []
+    for name in _field_names(cls):
+        if not name.isidentifier():
+            raise TypeError(f"{cls.__name__}: field {name!r} cannot be an attribute")
+        key = JSON.encode(name) + ":"
+        lines.append(f"_v = _obj.{name}")
+        if name in omit:
+            lines.append(f"if _v is not None: _out.append({',' + key!r} + _j(_v))")
+        else:
+            lines.append(f"_out.append({',' + key!r} + _j(_v))")
+    src = "\n    ".join(
+        [
+            "def to_json(_obj):",
+            "_out = []",
+            *lines,
+            "return '{' + ''.join(_out)[1:] + '}'",
+        ]
+    )
+    env: dict[str, Any] = {"_j": _value_json}
+    exec(src, env)  # code from the class's own field names, nothing external
+    fn: Callable[[Any], str] = env["to_json"]
+    fn.__qualname__ = f"{cls.__qualname__}.to_json"
+    return fn
 
 
 class _Unset:
