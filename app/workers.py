@@ -179,11 +179,15 @@ def _chunk(
         if cancelled():
             raise CancelledChunkError
         for r in run_chunk(kcs[lo : lo + step], opts, defer=False):  # each item read at once
+            if writer is None:
+                counts[r.status] = counts.get(r.status, 0) + 1
+                items.append(_result(r))
+                continue
             d = r.to_dict()
             status = d.get("status", "error")
             counts[status] = counts.get(status, 0) + 1
             items.append(_encode(d))
-            if writer is not None and buf is not None and lines is not None:
+            if buf is not None and lines is not None:
                 buf.seek(0)
                 buf.truncate()
                 writer.write(json_ready(d))

@@ -148,3 +148,24 @@ def test_a_value_json_cannot_hold_fails_as_the_dicts_encoding_does() -> None:
         JSON.encode(bad_key.to_dict())
     with pytest.raises(ValueError):
         bad_key.to_json()
+
+
+def _timeless(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in d.items() if k != "solver"}  # its time differs between solves
+
+
+def test_a_chunks_items_are_its_sweeps_results_with_their_statuses_counted() -> None:
+    import json
+
+    from bilatune.solver.options import TuneOptions
+    from bilatune.solver.sweep import run_chunk
+
+    kcs = np.geomspace(0.02, 40.0, 9).tolist()
+    for options in ({"scaling": {"af": 6e6}}, {"scaling": {"af": 1e300, "ad": 1e-12}}):
+        counts, items, lines = workers._chunk(kcs, options)
+        expected = [r.to_dict() for r in run_chunk(kcs, TuneOptions.build(**options))]
+        assert lines is None
+        assert [_timeless(json.loads(x)) for x in items] == [_timeless(d) for d in expected]
+        statuses = [d["status"] for d in expected]
+        assert counts == {s: statuses.count(s) for s in ("optimal", "infeasible", "error")}
+        assert sum(counts.values()) == len(kcs)
