@@ -67,7 +67,7 @@ class BatchingStreamHandler(logging.Handler):
             )
         if due:
             self.flush()
-        else:
+        elif not self._wake.is_set():  # set: the timer is up already and will flush this line
             self._wake.set()
 
     def flush(self) -> None:

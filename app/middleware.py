@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import json
 import logging
+import math
 import os
 import re
 import time
@@ -32,6 +33,12 @@ access_logger = logging.getLogger("bilatune.access")
 #: The access log's lines: compact JSON (``json.dumps`` with these arguments builds this
 #: encoder on every call).
 _LINE = json.JSONEncoder(separators=(",", ":"))
+_STR = json.encoder.encode_basestring_ascii  # the encoder's own strings (``ensure_ascii``)
+#: The line's fields, in their order (the template below writes them in this order).
+_FIELDS = ("ts", "id", "method", "path", "route", "status", "ms", "bytes", "client")
+_TEMPLATE = (
+    '{"ts":%r,"id":%s,"method":%s,"path":%s,"route":%s,"status":%d,"ms":%r,"bytes":%d,"client":%s}'
+)
 _TOKEN = re.compile(rb"^[A-Za-z0-9._:-]{1,64}$")
 
 
@@ -77,23 +84,46 @@ class Observe:
                 self.metrics.observe(template, scope["method"], status, seconds)
             if self.access_log and access_logger.isEnabledFor(logging.INFO):
                 client = scope.get("client")
-                line: dict[str, Any] = {
-                    "ts": round(time.time(), 3),
-                    "id": rid.decode(),
-                    "method": scope["method"],
-                    "path": scope["path"],
-                    "route": template,
-                    "status": status,
-                    "ms": round(seconds * 1e3, 3),
-                    "bytes": out["bytes"],
-                    "client": client[0] if client else None,
-                }
-                text = _LINE.encode(line)
+                text = _access_line(
+                    round(time.time(), 3),
+                    rid.decode(),
+                    scope["method"],
+                    scope["path"],
+                    template,
+                    status,
+                    round(seconds * 1e3, 3),
+                    out["bytes"],
+                    client[0] if client else None,
+                )
                 handler = direct_handler(access_logger)
                 if handler is not None:  # bilatune serve's access log: no record to make
                     handler.write_line(text)
                 else:
                     access_logger.info(text)
+
+
+def _access_line(*values: Any) -> str:
+    """The access log's line for ``values`` (``_FIELDS``, in order): the compact JSON of the
+    object of those fields, written by one template where every value is of the usual type
+    (the same text as ``_LINE.encode``, which writes any other)."""
+    ts, rid, method, path, route, status, ms, size, client = values
+    if (
+        type(ts) is float
+        and type(ms) is float
+        and math.isfinite(ts)
+        and math.isfinite(ms)
+        and type(status) is int
+        and type(size) is int
+        and type(rid) is str
+        and type(method) is str
+        and type(path) is str
+        and type(route) is str
+        and (client is None or type(client) is str)
+    ):
+        who = "null" if client is None else _STR(client)
+        strings = _STR(rid), _STR(method), _STR(path), _STR(route)
+        return _TEMPLATE % (ts, *strings, status, ms, size, who)
+    return _LINE.encode(dict(zip(_FIELDS, values, strict=True)))
 
 
 def _template(scope: Scope) -> str:

@@ -12,16 +12,19 @@ Medians of CPU time per request (``time.process_time``; this process only) of:
 5. dispatch and IPC: ``SolverPool.run("ping")`` to one real worker (a job that does
    nothing), with its wall time (the round trip, both processes); then 16 pings at once
    with a batch key (they go to the worker together): the CPU per job here;
-6. the engine alone: ``solver.tune`` of a new case, as the reference; and the engine's
+6. a worker's reply JSON for a tune result: ``Section.to_json`` (what the workers send)
+   against the compact JSON of ``to_dict()`` (what they sent before: the same bytes,
+   checked), interleaved rounds in this process, on new cases and on a sweep's items;
+7. the engine alone: ``solver.tune`` of a new case, as the reference; and the engine's
    batched path (``solver.sweep.run_chunk``) on 4 and 16 scattered new cases (what 16
    concurrent clients send), per case, against the same cases tuned one by one (the
    service batches a worker's turn, not the engine: the path pays for dense families);
-7. the whole server over loopback (``bilatune serve``: uvicorn, its protocol and every ASGI
+8. the whole server over loopback (``bilatune serve``: uvicorn, its protocol and every ASGI
    layer, access log on) with its pool answering at once (bench/_stub_server.py), 16
    clients of bench/load.py's generator: the server process's CPU per request (psutil) for
    GET /healthz and POST /v1/tune, and the generator's (this process).
 
-What bench/load.py's measured server CPU per request has beyond (7) is the pool's share of
+What bench/load.py's measured server CPU per request has beyond (8) is the pool's share of
 a real tune (IPC, waiting, the reply), and caches the workers cool between requests.
 """
 
@@ -164,6 +167,31 @@ def _engine_batch(sizes: tuple[int, ...], repeat: int) -> dict[int, tuple[float,
     return out
 
 
+def _reply_json(rounds: int = 7) -> dict[str, tuple[float, float]]:
+    """CPU per result (s) of the reply's JSON, ``to_json`` and ``JSON.encode(to_dict())``
+    (the same bytes), medians of interleaved rounds: new tunes, and a sweep's items."""
+    from bilatune import solver
+    from bilatune.models._json import JSON
+
+    rng = random.Random(11)
+    kcs = [10 ** rng.uniform(-2, 1.7) for _ in range(200)]
+    sets = {
+        "tune": [solver.tune(kc, scaling={"af": 6e6}) for kc in kcs],
+        "sweep item": solver.sweep(sorted(kcs), scaling={"af": 6e6}),
+    }
+    out = {}
+    for name, results in sets.items():
+        for r in results:
+            assert r.to_json() == JSON.encode(r.to_dict())
+        new: list[float] = []
+        old: list[float] = []
+        for _ in range(rounds):
+            new.append(_batch_cpu(lambda: [r.to_json().encode() for r in results], 20))
+            old.append(_batch_cpu(lambda: [JSON.encode(r.to_dict()).encode() for r in results], 20))
+        out[name] = (statistics.median(new) / len(results), statistics.median(old) / len(results))
+    return out
+
+
 def _http(reply: bytes, n: int) -> dict[str, tuple[float, float]]:
     """Server CPU and generator CPU per request (s) over loopback, the pool stubbed."""
     import os
@@ -231,6 +259,7 @@ def main() -> int:
     asgi_health = asyncio.run(_asgi_cpu(app, "GET", "/healthz", b"", n))
     ipc_cpu, ipc_wall, ipc_batched = asyncio.run(_ipc(2000))
     batch = _engine_batch((4, 16), 15)
+    reply_json = _reply_json()
     http = _http(reply, 3000)
 
     rng = random.Random(3)
@@ -249,6 +278,11 @@ def main() -> int:
         f" {ipc_wall * us:.1f} µs round trip; 16 at once, batched: {ipc_batched * us:.1f} µs"
         f" a job (x{ipc_batched / ipc_cpu:.2f})"
     )
+    for name, (new, old) in reply_json.items():
+        print(
+            f"  reply JSON, {name:10s}     {new * us:8.1f} µs  (to_json; the JSON of to_dict: "
+            f"{old * us:.1f} µs, x{new / old:.2f})"
+        )
     print(f"  engine alone (solver.tune)   {engine * us:8.1f} µs  (new case, af = 6e6)")
     for size, (batched, single) in batch.items():
         print(

@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import http
 import io
+import json
 import logging
 import logging.config
+import math
 import time
+from typing import Any
 
+import numpy as np
+import pytest
+
+from bilatune.app import middleware
 from bilatune.app.logs import BatchingStreamHandler
 
 
@@ -107,3 +115,22 @@ def test_a_silenced_access_log_is_not_written_directly() -> None:
         logging.disable(logging.NOTSET)
     assert direct_handler(lg) is h
     h.close()
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        (1765990000.123, "ab12-1", "POST", "/v1/tune", "/v1/tune", 200, 0.731, 986, "127.0.0.1"),
+        (1.0, "x", "GET", '/a"b\\c/µ/\u2028\x00', "unmatched", 404, 0.0, 0, None),
+        (1e22, "x", "GET", "/", "/", 200, 1e-7, 10**20, "::1"),
+        (math.nan, "x", "GET", "/", "/", 200, math.inf, 0, None),  # not the template's
+        (1.5, "x", "GET", "/", "/", http.HTTPStatus.OK, 2.0, 0, None),
+        (1.5, "x", "GET", "/", "/", True, 2.0, 0, None),
+        (1.5, "x", "GET", "/", "/", 200, np.float64(2.0), 3, None),
+    ],
+)
+def test_the_access_lines_template_writes_what_its_json_would(values: tuple[Any, ...]) -> None:
+    fields = ("ts", "id", "method", "path", "route", "status", "ms", "bytes", "client")
+    expected = json.dumps(dict(zip(fields, values, strict=True)), separators=(",", ":"))
+    assert middleware._access_line(*values) == expected
+    assert json.loads(expected)["path"] == values[3]
