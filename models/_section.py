@@ -255,12 +255,15 @@ def _json_writer(cls: type) -> Callable[[Any], str]:
     for name in _field_names(cls):
         if not name.isidentifier():
             raise TypeError(f"{cls.__name__}: field {name!r} cannot be an attribute")
-        key = JSON.encode(name) + ":"
+        key = "," + JSON.encode(name) + ":"
+        # the usual values written inline (a call of ``_value_json`` costs more than them)
+        value = "(_f(_v) if _t is float and _fin(_v) else _s(_v) if _t is str else _j(_v))"
         lines.append(f"_v = _obj.{name}")
         if name in omit:
-            lines.append(f"if _v is not None: _out.append({',' + key!r} + _j(_v))")
+            lines.append("if _v is not None:")
+            lines.append(f"    _t = type(_v); _out.append({key!r} + {value})")
         else:
-            lines.append(f"_out.append({',' + key!r} + _j(_v))")
+            lines.append(f"_t = type(_v); _out.append({key!r} + {value})")
     src = "\n    ".join(
         [
             "def to_json(_obj):",
@@ -269,7 +272,7 @@ def _json_writer(cls: type) -> Callable[[Any], str]:
             "return '{' + ''.join(_out)[1:] + '}'",
         ]
     )
-    env: dict[str, Any] = {"_j": _value_json}
+    env: dict[str, Any] = {"_j": _value_json, "_f": _FLOAT, "_fin": math.isfinite, "_s": _STR}
     exec(src, env)  # code from the class's own field names, nothing external
     fn: Callable[[Any], str] = env["to_json"]
     fn.__qualname__ = f"{cls.__qualname__}.to_json"
