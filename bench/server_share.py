@@ -186,8 +186,10 @@ def _reply_json(rounds: int = 7) -> dict[str, tuple[float, float]]:
         new: list[float] = []
         old: list[float] = []
         for _ in range(rounds):
-            new.append(_batch_cpu(lambda: [r.to_json().encode() for r in results], 20))
-            old.append(_batch_cpu(lambda: [JSON.encode(r.to_dict()).encode() for r in results], 20))
+            new.append(_batch_cpu(lambda rs=results: [r.to_json().encode() for r in rs], 20))
+            old.append(
+                _batch_cpu(lambda rs=results: [JSON.encode(r.to_dict()).encode() for r in rs], 20)
+            )
         out[name] = (statistics.median(new) / len(results), statistics.median(old) / len(results))
     return out
 
