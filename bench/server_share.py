@@ -282,7 +282,7 @@ def main() -> int:
     )
     for name, (new, old) in reply_json.items():
         print(
-            f"  reply JSON, {name:10s}     {new * us:8.1f} µs  (to_json; the JSON of to_dict: "
+            f"  reply JSON, {name:10s}       {new * us:8.1f} µs  (to_json; the JSON of to_dict: "
             f"{old * us:.1f} µs, x{new / old:.2f})"
         )
     print(f"  engine alone (solver.tune)   {engine * us:8.1f} µs  (new case, af = 6e6)")
