@@ -181,6 +181,8 @@ def bench_sweep() -> None:
     answers2 = [_answer(r) for r in res2]
     del res2
     one, one_cpu, one_gc = [], [], []
+    # Warm this process (its first in-process sweep pays the first calls of every piece).
+    solver.sweep(kcs[:200], scaling={"af": 6e6})
     res: list[Any] = []
     for _ in range(REPEAT):
         fp.clear_cache()
