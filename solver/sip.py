@@ -140,58 +140,43 @@ def normalized_conditions(
         Shape (3, n), or (3, m, n) for m gain triples; dimensionless. A point whose
         arithmetic overflows (gains or a damping beyond any device) is -1: failed.
     """
-    with np.errstate(all="ignore"):
-        out = _normalized(kfp, bfp, g, mv, bv, te, w, delay, damping)
     # Gains or a damping so extreme that the two-port's arithmetic overflows (inf/inf, 0·inf)
     # leave no number to hold above the margin: such a point counts as failed (the cautious
     # side), never as a NaN for the NLP to read.
+    with np.errstate(all="ignore"):
+        wte = w * te
+        half = 0.5 * wte
+        t = np.tan(half)
+        u = t * t
+        sh = np.sin(half)
+        # z − δ = (z − 1) + (1 − δ), both without cancellation.
+        zm1 = -2.0 * sh * sh + 1j * np.sin(wte)
+        a0 = -np.expm1(-bv * te / mv)
+        v = (a0 / bv) / (zm1 + a0)
+        c = bfp - 1j * (0.5 * kfp * te) / t
+        x = c * v
+        if delay:
+            q = np.exp(-1j * delay * wte)
+            q2 = q * q
+        else:
+            q = q2 = np.ones_like(zm1)
+        inv_q = 1.0 / (1.0 + g * c * q2 + x)
+        p11 = v * (1.0 + g * c * q2) * inv_q
+        r22 = (1.0 + x) * inv_q
+        xq = x * q * inv_q
+        w12 = g * xq * xq
+        if damping:
+            den = 1.0 + damping * p11
+            p11 = p11 / den
+            r22 = r22 - damping * w12 / den
+            w12 = w12 / (den * den)
+        a11, a22, a12 = np.abs(p11), np.abs(r22), np.abs(w12)
+        c3 = 2.0 * p11.real * r22.real - a12 - w12.real
+        out = np.empty((3, *c3.shape))
+        out[0] = p11.real / a11
+        out[1] = r22.real / a22
+        out[2] = c3 / (2.0 * a11 * a22 + 2.0 * a12) * ((1.0 + u) / u)
     return np.where(np.isfinite(out), out, -1.0)
-
-
-def _normalized(
-    kfp: float | FloatArray,
-    bfp: float | FloatArray,
-    g: float | FloatArray,
-    mv: FloatArray,
-    bv: FloatArray,
-    te: FloatArray,
-    w: FloatArray,
-    delay: int,
-    damping: float,
-) -> FloatArray:
-    wte = w * te
-    half = 0.5 * wte
-    t = np.tan(half)
-    u = t * t
-    sh = np.sin(half)
-    # z − δ = (z − 1) + (1 − δ), both without cancellation.
-    zm1 = -2.0 * sh * sh + 1j * np.sin(wte)
-    a0 = -np.expm1(-bv * te / mv)
-    v = (a0 / bv) / (zm1 + a0)
-    c = bfp - 1j * (0.5 * kfp * te) / t
-    x = c * v
-    if delay:
-        q = np.exp(-1j * delay * wte)
-        q2 = q * q
-    else:
-        q = q2 = np.ones_like(zm1)
-    inv_q = 1.0 / (1.0 + g * c * q2 + x)
-    p11 = v * (1.0 + g * c * q2) * inv_q
-    r22 = (1.0 + x) * inv_q
-    xq = x * q * inv_q
-    w12 = g * xq * xq
-    if damping:
-        den = 1.0 + damping * p11
-        p11 = p11 / den
-        r22 = r22 - damping * w12 / den
-        w12 = w12 / (den * den)
-    a11, a22, a12 = np.abs(p11), np.abs(r22), np.abs(w12)
-    c3 = 2.0 * p11.real * r22.real - a12 - w12.real
-    out = np.empty((3, *c3.shape))
-    out[0] = p11.real / a11
-    out[1] = r22.real / a22
-    out[2] = c3 / (2.0 * a11 * a22 + 2.0 * a12) * ((1.0 + u) / u)
-    return out
 
 
 @dataclass(frozen=True)

@@ -144,6 +144,8 @@ def test_the_batched_pole_test_is_the_single_one() -> None:
     assert got.tolist() == want and not want[0] and any(want)
 
 
+# Not factored: the oracle restates fp.den_clear's terms in mpmath on purpose (an independent
+# check of the ball arithmetic, at 60 digits).
 def _den_margin_mp(c: object, kfp: float, bfp: float, g: float, u: object) -> object:
     """den(u) − 4·tol·den_abs(u) at 60 digits, from the same floats (the quadratic in u)."""
     import mpmath as mp

@@ -100,9 +100,7 @@ def test_normalized_conditions_that_overflow_count_as_failed_without_warnings() 
             warnings.simplefilter("error")
             c = sip.normalized_conditions(kfp, bfp, g, mv, bv, te, w, int(rng.integers(0, 3)), b)
         assert np.isfinite(c).all()
-        with np.errstate(all="ignore"):
-            raw = sip._normalized(kfp, bfp, g, mv, bv, te, w, 0, b)
-        seen += int((~np.isfinite(raw)).any())
+        seen += int((c == -1.0).any())  # a failed point (where the arithmetic overflowed)
     assert seen > 100  # the overflowing points were reached
     # One where w12/den² overflowed: a damping of 2e159 on tiny gains.
     c = sip.normalized_conditions(
