@@ -1127,6 +1127,13 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     return bool(low > 4.0 * tol * den_abs) or den_clear(c, kfp, bfp, g)
 
 
+#: Relative margin, of its terms' magnitudes, by which ``den_clear``'s float gate must hold:
+#: far above the floats' rounding (~1e-15), so the ball check (at flint's default precision or
+#: more) confirms what the gate passes, and the answer does not depend on ``flint.ctx.prec``,
+#: which other code (``models.twoport_stability``) raises process-wide while it decides.
+DEN_SLACK = 1e-9
+
+
 def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     """Whether den(u) > 4·tol·den_abs(u) at every u of the band, proved in outward-rounded
     ball arithmetic (python-flint's arb) from the floats the certificate's polynomials use.
@@ -1134,28 +1141,52 @@ def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     den and den_abs (its rounding bound: every term's magnitude) are quadratics in u, so is
     q = den − 4·tol·den_abs = c0 + c1·u + c2·u²; q > 0 on [u_lo, u_hi] (widened by 2⁻⁴⁰) holds
     if it does at both ends and, when q is convex with its vertex inside, at the vertex
-    (c0 − c1²/(4·c2)). An undecided ball is no proof: False. ``pole_free``'s first test
+    (c0 − c1²/(4·c2)). A float gate first asks the same with the margin ``DEN_SLACK``; the
+    balls then prove it (an undecided ball is no proof: False). ``pole_free``'s first test
     implies this one (den_abs grows with u), which accepts what that bound is too crude for.
     """
-    from flint import arb  # imported where the float bound did not decide
-
     if not all(math.isfinite(x) and x > 0.0 for x in (kfp, bfp, g)):
         return False
-    te, r, a0 = arb(c.te), arb(c.r), arb(c.a0)
-    k, b, gg = arb(kfp), arb(bfp), arb(g)
+    widen = 2.0**-40
+    lo, hi = c.u_lo * (1.0 - widen), c.u_hi * (1.0 + widen)
+    c0, c1, c2, m0, m1, m2 = _den_quadratic(c, kfp, bfp, g, float)
+    pts = [lo, hi]
+    if c2 > DEN_SLACK * m2:  # convex: its vertex too, where inside
+        v = -c1 / (2.0 * c2)
+        if lo < v < hi:
+            pts.append(v)
+    elif c2 > -DEN_SLACK * m2:  # neither clearly convex nor concave
+        return False
+    if not all(c0 + (c1 + c2 * u) * u > DEN_SLACK * (m0 + (m1 + m2 * u) * u) for u in pts):
+        return False
+    return _den_clear_balls(c, kfp, bfp, g, widen)
+
+
+def _den_quadratic(c: kkt.Consts, kfp: Any, bfp: Any, g: Any, num: Any) -> tuple[Any, ...]:
+    """(c0, c1, c2, m0, m1, m2): q = den − 4·tol·den_abs = c0 + c1·u + c2·u², and bounds on the
+    magnitudes of its terms, in the number type ``num`` (float or arb) from the floats."""
+    te, r, a0 = num(c.te), num(c.r), num(c.a0)
+    k, b, gg = num(kfp), num(bfp), num(g)
     h = k * te / 2
     big_g = gg + r
     ll = 1 + b * big_g
     e = a0 * ll - a0 * h * big_g + 2 * gg * h
-    e_abs = a0 * ll + a0 * h * big_g + 2 * gg * h
+    e_abs = a0 * ll + a0 * h * big_g + 2 * gg * h  # ≥ |e|: every term > 0
     abr, a1bg = a0 * b * r, (2 - a0) * (1 + b * gg)
-    kk, ka, ahg = abr - a1bg, abr + a1bg, a0 * h * big_g
-    t = 4 * DECIDE_KAPPA * arb(2) ** -52
+    kk, ka, ahg = abr - a1bg, abr + a1bg, a0 * h * big_g  # ka ≥ |kk|
+    t = 4 * DECIDE_KAPPA * num(2) ** -52
     c0 = ahg * ahg * (1 - t)
     c1 = e * e + 2 * ahg * kk - t * (e_abs * e_abs + 2 * ahg * ka)
     c2 = kk * kk - t * ka * ka
-    widen = arb(2) ** -40
-    lo, hi = arb(c.u_lo) * (1 - widen), arb(c.u_hi) * (1 + widen)
+    m1 = (e_abs * e_abs + 2 * ahg * ka) * (1 + t)
+    return c0, c1, c2, ahg * ahg, m1, ka * ka * (1 + t)
+
+
+def _den_clear_balls(c: kkt.Consts, kfp: float, bfp: float, g: float, widen: float) -> bool:
+    from flint import arb  # imported where the float bounds did not decide
+
+    c0, c1, c2, *_ = _den_quadratic(c, kfp, bfp, g, arb)
+    lo, hi = arb(c.u_lo) * (1 - arb(widen)), arb(c.u_hi) * (1 + arb(widen))
     if not (c0 + (c1 + c2 * lo) * lo > 0 and c0 + (c1 + c2 * hi) * hi > 0):
         return False
     if c2 <= 0:  # concave (or linear): least at an end

@@ -154,9 +154,10 @@ class Scaling:
             )
         except ValidationError:
             return None
-        kd = np.asarray(kcs, dtype=np.float64) * d
         ad0 = m / s
+        # An overflowing kc·deflection is an error of that kc (factors_of's): no warning here.
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            kd = np.asarray(kcs, dtype=np.float64) * d
             af0 = f / kd
         # factors_of's and _pick's checks, all at once.
         if not (

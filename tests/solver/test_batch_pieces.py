@@ -187,6 +187,18 @@ def test_a_chunk_with_a_kc_that_fails_is_resolved_one_by_one(bad: Any) -> None:
         assert (Resolver(opts).many([0.5, bad, 2.0]) is None) == (fails or type(bad) is not float)
 
 
+def test_a_kc_whose_scaling_overflows_is_an_error_item_without_warnings() -> None:
+    # kc·deflection overflows for kc = 1e308: that item is resolve's error, and the chunk's
+    # resolution at once must not warn (with warnings as errors, the sweep answered nothing).
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        items = solver.sweep([2.0, 1e308], scaling={"deflection": 10.0})
+    assert [r.status for r in items] == ["optimal", "error"]
+    assert "kc" in (items[1].message or "")
+
+
 def _resolves(kc: Any, opts: Any) -> bool:
     from bilatune.solver.case import resolve
 

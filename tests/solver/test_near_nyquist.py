@@ -221,3 +221,49 @@ def test_the_620_band_s_engine_point_is_proven_pole_free_point_by_point_only() -
     g, sc = r.gains, r.scaling
     assert g is not None
     assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, 620.0)
+
+
+def test_the_pointwise_pole_test_does_not_depend_on_the_ball_precision() -> None:
+    """flint's ctx.prec is process-wide (models.twoport_stability raises it while it decides,
+    visible to every thread): den_clear must answer the same at any precision, even at gains
+    where den's margin crosses 0 (found by bisection in Bfp)."""
+    import math
+
+    from flint import ctx as flint_ctx
+
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    def margin(c: object, k: float, b: float, g: float) -> float:
+        lo, hi = c.u_lo, c.u_hi  # type: ignore[attr-defined]
+        c0, c1, c2, *_ = fp._den_quadratic(c, k, b, g, float)  # type: ignore[arg-type]
+        us = [lo, hi] + ([-c1 / (2 * c2)] if c2 > 0 and lo < -c1 / (2 * c2) < hi else [])
+        return min(c0 + (c1 + c2 * u) * u for u in us)
+
+    edges = 0
+    saved = flint_ctx.prec
+    try:
+        for w_max in (35.0, 300.0, 620.0):
+            c = context(solver.TuneOptions.build(band={"w_min": 0.01, "w_max": w_max})).consts()
+            for i in range(40):
+                k = math.exp(math.log(1e-3) + i / 40 * (math.log(c.kfp_max) - math.log(1e-3)))
+                b1 = max(0.5 * c.te * k - c.bv, 1e-9)
+                b0, g = b1 * (1 - 1e-3), 1e-12 * 10.0 ** (i % 12)
+                if (margin(c, k, b0, g) > 0) == (margin(c, k, b1, g) > 0):
+                    continue
+                for _ in range(80):  # to the edge, in Bfp
+                    m = 0.5 * (b0 + b1)
+                    if (margin(c, k, m, g) > 0) == (margin(c, k, b0, g) > 0):
+                        b0 = m
+                    else:
+                        b1 = m
+                edges += 1
+                for b in (b0, b1, math.nextafter(b0, 0.0), math.nextafter(b1, math.inf)):
+                    answers = set()
+                    for prec in (53, 106, 424):
+                        flint_ctx.prec = prec
+                        answers.add(fp.den_clear(c, k, b, g))
+                    assert len(answers) == 1, (w_max, k, b, g)
+    finally:
+        flint_ctx.prec = saved
+    assert edges >= 5
