@@ -1141,8 +1141,9 @@ def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     den and den_abs (its rounding bound: every term's magnitude) are quadratics in u, so is
     q = den − 4·tol·den_abs = c0 + c1·u + c2·u²; q > 0 on [u_lo, u_hi] (widened by 2⁻⁴⁰) holds
     if it does at both ends and, when q is convex with its vertex inside, at the vertex
-    (c0 − c1²/(4·c2)). A float gate first asks the same with the margin ``DEN_SLACK``; the
-    balls then prove it (an undecided ball is no proof: False). ``pole_free``'s first test
+    (c0 − c1²/(4·c2)); where c2 is ~0, a vertex inside the band would need c1 ~ 0 too. A float
+    gate first asks the same with the margin ``DEN_SLACK``; the balls then prove it (an
+    undecided ball is no proof: False). ``pole_free``'s first test
     implies this one (den_abs grows with u), which accepts what that bound is too crude for.
     """
     if not all(math.isfinite(x) and x > 0.0 for x in (kfp, bfp, g)):
@@ -1155,7 +1156,8 @@ def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
         v = -c1 / (2.0 * c2)
         if lo < v < hi:
             pts.append(v)
-    elif c2 > -DEN_SLACK * m2:  # neither clearly convex nor concave
+    elif c2 > -DEN_SLACK * m2 and abs(c1) <= 4.0 * DEN_SLACK * m2 * hi:
+        # c2 ~ 0 within its rounding: a vertex inside the band needs |c1| <= 2·|c2|·u_hi.
         return False
     if not all(c0 + (c1 + c2 * u) * u > DEN_SLACK * (m0 + (m1 + m2 * u) * u) for u in pts):
         return False
@@ -1191,8 +1193,8 @@ def _den_clear_balls(c: kkt.Consts, kfp: float, bfp: float, g: float, widen: flo
         return False
     if c2 <= 0:  # concave (or linear): least at an end
         return True
-    if not c2 > 0:
-        return False
+    if not c2 > 0:  # c2's ball holds 0: a vertex inside needs |c1| <= 2·|c2|·u_hi
+        return bool(abs(c1) > 2 * abs(c2) * hi)
     v = -c1 / (2 * c2)
     if v < lo or v > hi:
         return True

@@ -186,14 +186,17 @@ def test_a_loop_proven_pole_free_point_by_point_is_so_at_60_digits() -> None:
         ]
         for _ in range(60):
             k = float(np.exp(rng.uniform(np.log(1e-3), np.log(c.kfp_max))))
-            # Bfp near Kfp·Te/2 − Bv half the time: where E ≈ 0 and den nearly vanishes.
-            near = max(0.5 * c.te * k - c.bv, 1e-6) * float(np.exp(rng.uniform(-1e-6, 1e-6)))
-            b = (
-                near
-                if rng.uniform() < 0.5
-                else float(np.exp(rng.uniform(np.log(1e-3), np.log(c.bfp_max))))
-            )
+            # Bfp near Kfp·Te/2 − Bv (E ≈ 0: den nearly vanishes), or at Bfp_max with g small
+            # (K ≈ 0: den's u² term nearly vanishes), or anywhere.
+            pick = rng.uniform()
             g = float(np.exp(rng.uniform(np.log(1e-12), np.log(1.0))))
+            if pick < 0.4:
+                b = max(0.5 * c.te * k - c.bv, 1e-6) * float(np.exp(rng.uniform(-1e-6, 1e-6)))
+            elif pick < 0.7:
+                b = c.bfp_max * float(np.exp(rng.uniform(-1e-9, 0.0)))
+                g = float(np.exp(rng.uniform(np.log(1e-12), np.log(1e-5))))
+            else:
+                b = float(np.exp(rng.uniform(np.log(1e-3), np.log(c.bfp_max))))
             if fp.den_clear(c, k, b, g):
                 clear += 1
                 assert min(_den_margin_mp(c, k, b, g, u) for u in us) > 0, (w_max, k, b, g)
@@ -264,6 +267,26 @@ def test_the_pointwise_pole_test_does_not_depend_on_the_ball_precision() -> None
                         flint_ctx.prec = prec
                         answers.add(fp.den_clear(c, k, b, g))
                     assert len(answers) == 1, (w_max, k, b, g)
+            # Bfp at Bfp_max: den's u² coefficient c2 changes sign with g (K ≈ 0).
+            b = c.bfp_max * (1.0 - 1e-12)
+            for k in (1.0, 30.0, 1e3):
+                g0, g1 = 1e-12, 1e-3
+                if (fp._den_quadratic(c, k, b, g0, float)[2] > 0) == (
+                    fp._den_quadratic(c, k, b, g1, float)[2] > 0
+                ):
+                    continue
+                for _ in range(120):
+                    m = math.sqrt(g0 * g1)
+                    c2m = fp._den_quadratic(c, k, b, m, float)[2]
+                    c20 = fp._den_quadratic(c, k, b, g0, float)[2]
+                    g0, g1 = (m, g1) if (c2m > 0) == (c20 > 0) else (g0, m)
+                edges += 1
+                for g in (g0, g1, math.nextafter(g0, 0.0), math.nextafter(g1, 1.0)):
+                    answers = set()
+                    for prec in (53, 106, 424):
+                        flint_ctx.prec = prec
+                        answers.add(fp.den_clear(c, k, b, g))
+                    assert len(answers) == 1, (w_max, k, b, g)
     finally:
         flint_ctx.prec = saved
-    assert edges >= 5
+    assert edges >= 8
