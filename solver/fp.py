@@ -1132,11 +1132,16 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
 #: more) confirms what the gate passes, and the answer does not depend on ``flint.ctx.prec``,
 #: which other code (``models.twoport_stability``) raises process-wide while it decides.
 DEN_SLACK = 1e-9
+#: Largest u_hi = tan²(w_max·Te/2) whose float value ``den_clear``'s 2⁻⁴⁰ widening covers:
+#: tan²'s relative error grows as 1/cos(w_max·Te/2), ~4e-13 here; beyond (w_max within ~0.2 %
+#: of Nyquist) the float band may miss the true one, and no claim is made.
+U_TRUSTED = 1e5
 
 
 def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     """Whether den(u) > 4·tol·den_abs(u) at every u of the band, proved in outward-rounded
-    ball arithmetic (python-flint's arb) from the floats the certificate's polynomials use.
+    ball arithmetic (python-flint's arb) from the gains and the plant's floats (the
+    certificate's own rounding of h, G and the coefficients lies far within the 4·tol).
 
     den and den_abs (its rounding bound: every term's magnitude) are quadratics in u, so is
     q = den − 4·tol·den_abs = c0 + c1·u + c2·u²; q > 0 on [u_lo, u_hi] (widened by 2⁻⁴⁰) holds
@@ -1145,8 +1150,9 @@ def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
     gate first asks the same with the margin ``DEN_SLACK``; the balls then prove it (an
     undecided ball is no proof: False). ``pole_free``'s first test
     implies this one (den_abs grows with u), which accepts what that bound is too crude for.
+    Within ~0.2 % of Nyquist (u_hi > ``U_TRUSTED``) it makes no claim: False.
     """
-    if not all(math.isfinite(x) and x > 0.0 for x in (kfp, bfp, g)):
+    if not all(math.isfinite(x) and x > 0.0 for x in (kfp, bfp, g)) or not c.u_hi <= U_TRUSTED:
         return False
     widen = 2.0**-40
     lo, hi = c.u_lo * (1.0 - widen), c.u_hi * (1.0 + widen)

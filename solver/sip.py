@@ -138,11 +138,12 @@ def normalized_conditions(
     -------
     numpy.ndarray
         Shape (3, n), or (3, m, n) for m gain triples; dimensionless. A point whose
-        arithmetic overflows (gains or a damping beyond any device) is -1: failed.
+        arithmetic gives no number (gains or a damping beyond any device: inf/inf) is -1:
+        failed.
     """
     # Gains or a damping so extreme that the two-port's arithmetic overflows (inf/inf, 0·inf)
     # leave no number to hold above the margin: such a point counts as failed (the cautious
-    # side), never as a NaN for the NLP to read.
+    # side), never as a NaN for the NLP to read. An infinity keeps its sign (as before).
     with np.errstate(all="ignore"):
         wte = w * te
         half = 0.5 * wte
@@ -176,7 +177,7 @@ def normalized_conditions(
         out[0] = p11.real / a11
         out[1] = r22.real / a22
         out[2] = c3 / (2.0 * a11 * a22 + 2.0 * a12) * ((1.0 + u) / u)
-    return np.where(np.isfinite(out), out, -1.0)
+    return np.where(np.isnan(out), -1.0, out)
 
 
 @dataclass(frozen=True)

@@ -106,3 +106,40 @@ def test_the_robust_certificate_needs_the_two_port_stable_on_the_box() -> None:
     assert a.stability.robust is not None
     assert a.stability.robust.certified is False
     assert "two-port itself is unstable" in a.stability.robust.method
+
+
+def test_decisions_in_two_threads_do_not_leave_the_process_at_a_raised_precision() -> None:
+    # flint's ctx.prec is process-wide: _decide raises it and restores it. Two threads deciding
+    # at once restored each other's value (and left 106 bits for every later computation).
+    import threading
+
+    from flint import ctx
+
+    from bilatune.models import twoport_stability as ts
+
+    inside, go, second_in = threading.Event(), threading.Event(), threading.Event()
+    seen: list[int] = []
+
+    def first() -> list[arb]:
+        seen.append(ctx.prec)
+        inside.set()
+        go.wait(10)
+        return [arb(1), arb(0.1)]
+
+    def second() -> list[arb]:
+        second_in.set()
+        seen.append(ctx.prec)
+        return [arb(1), arb(0.1)]
+
+    start = ctx.prec
+    a = threading.Thread(target=ts._decide, args=(first,))
+    b = threading.Thread(target=ts._decide, args=(second,))
+    a.start()
+    assert inside.wait(10)
+    b.start()
+    assert not second_in.wait(0.2)  # one decision at a time
+    go.set()
+    a.join(10)
+    b.join(10)
+    assert second_in.is_set() and seen == [ts.PRECISIONS[0], ts.PRECISIONS[0]]
+    assert ctx.prec == start

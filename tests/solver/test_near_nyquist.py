@@ -290,3 +290,19 @@ def test_the_pointwise_pole_test_does_not_depend_on_the_ball_precision() -> None
     finally:
         flint_ctx.prec = saved
     assert edges >= 8
+
+
+def test_the_pointwise_pole_test_makes_no_claim_within_rounding_of_nyquist() -> None:
+    # tan²(w_max·Te/2) in floats is off by more than den_clear's 2⁻⁴⁰ widening once w_max is
+    # within ~5e-5 of Nyquist: from u_hi > U_TRUSTED (~0.2 %) it answers False.
+    import math
+
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    nyquist = math.pi / 0.005
+    x = (4.225527823325494, 160.00002083317275, 2.590e-6)
+    near = context(solver.TuneOptions.build(band={"w_min": 0.01, "w_max": 0.99 * nyquist}))
+    assert near.consts().u_hi <= fp.U_TRUSTED and fp.den_clear(near.consts(), *x)
+    edge = context(solver.TuneOptions.build(band={"w_min": 0.01, "w_max": 0.9999 * nyquist}))
+    assert edge.consts().u_hi > fp.U_TRUSTED and not fp.den_clear(edge.consts(), *x)
