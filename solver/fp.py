@@ -50,7 +50,7 @@ from ..models.llewellyn_poly import (
 )
 from . import kkt, nlp
 from ._llewellyn_jets_lean import JETS_1, JETS_G, JETS_X
-from .infeasible import prove_c1
+from .infeasible import C1Proof, prove_c1
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax, relax_batch
 
@@ -163,6 +163,16 @@ class Context:
             object.__setattr__(self, "_consts", c)
         return c
 
+    def c1_proof(self) -> C1Proof | None:
+        """``infeasible.prove_c1`` of this context (cached on the instance: it depends on the
+        context alone, and the search and the diagnosis both ask)."""
+        if self.requirements.free_motion_damping is None:
+            return None  # the proof's own first answer, without a cache entry
+        if "_c1_proof" not in self.__dict__:
+            object.__setattr__(self, "_c1_proof", prove_c1(self))
+        proof: C1Proof | None = self.__dict__["_c1_proof"]
+        return proof
+
     def solve_weights(self) -> tuple[float, float, float]:
         """(w_c, w_n, w_b) the engine solves with (w_n tie-broken when 0)."""
         w = self.weights
@@ -179,7 +189,9 @@ class Context:
 
     def __getstate__(self) -> dict[str, Any]:
         # The cached hash is per process (hash(None) is by address): never pickle it.
-        return {k: v for k, v in self.__dict__.items() if k not in ("_hash", "_consts")}
+        return {
+            k: v for k, v in self.__dict__.items() if k not in ("_hash", "_consts", "_c1_proof")
+        }
 
     def with_weights(self, weights: Weights, requirements: Requirements) -> Context:
         """The same context with other weights and requirements (for the diagnosis)."""
@@ -1173,15 +1185,8 @@ def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
 def _den_quadratic(c: kkt.Consts, kfp: Any, bfp: Any, g: Any, num: Any) -> tuple[Any, ...]:
     """(c0, c1, c2, m0, m1, m2): q = den − 4·tol·den_abs = c0 + c1·u + c2·u², and bounds on the
     magnitudes of its terms, in the number type ``num`` (float or arb) from the floats."""
-    te, r, a0 = num(c.te), num(c.r), num(c.a0)
-    k, b, gg = num(kfp), num(bfp), num(g)
-    h = k * te / 2
-    big_g = gg + r
-    ll = 1 + b * big_g
-    e = a0 * ll - a0 * h * big_g + 2 * gg * h
-    e_abs = a0 * ll + a0 * h * big_g + 2 * gg * h  # ≥ |e|: every term > 0
-    abr, a1bg = a0 * b * r, (2 - a0) * (1 + b * gg)
-    kk, ka, ahg = abr - a1bg, abr + a1bg, a0 * h * big_g  # ka ≥ |kk|
+    # e_abs ≥ |e| and ka ≥ |kk|: every term is > 0.
+    e, e_abs, kk, ka, ahg = _den_parts(num(c.te), num(c.r), num(c.a0), num(kfp), num(bfp), num(g))
     t = 4 * DECIDE_KAPPA * num(2) ** -52
     c0 = ahg * ahg * (1 - t)
     c1 = e * e + 2 * ahg * kk - t * (e_abs * e_abs + 2 * ahg * ka)
@@ -1210,17 +1215,23 @@ def _den_clear_balls(c: kkt.Consts, kfp: float, bfp: float, g: float, widen: flo
 def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
     """(tol, E, K, |K|-bound, a0·h·G, the rounding bound of den at u_hi) of ``pole_free``
     (floats, or arrays of a batch: the same operations)."""
-    h = 0.5 * kfp * c.te
-    big_g = g + c.r
-    ll = 1.0 + bfp * big_g
     tol = DECIDE_KAPPA * 2.0**-52
-    e = c.a0 * ll - c.a0 * h * big_g + 2.0 * g * h
-    e_abs = c.a0 * ll + c.a0 * h * big_g + 2.0 * g * h
-    abr, a1bg = c.a0 * bfp * c.r, (2.0 - c.a0) * (1.0 + bfp * g)
-    k, ka, ahg = abr - a1bg, abr + a1bg, c.a0 * h * big_g
+    e, e_abs, k, ka, ahg = _den_parts(c.te, c.r, c.a0, kfp, bfp, g)
     u = c.u_hi
     den_abs = ahg * ahg + (e_abs * e_abs + 2.0 * ahg * ka) * u + ka * ka * u * u
     return tol, e, k, ka, ahg, den_abs
+
+
+def _den_parts(te: Any, r: Any, a0: Any, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
+    """(E, E_abs, K, |K|-bound, a0·h·G) of den = u·E² + (a0·h·G + K·u)², in the numbers given
+    (floats, arrays or arb balls: the same operations)."""
+    h = 0.5 * kfp * te
+    big_g = g + r
+    ll = 1.0 + bfp * big_g
+    e = a0 * ll - a0 * h * big_g + 2.0 * g * h
+    e_abs = a0 * ll + a0 * h * big_g + 2.0 * g * h
+    abr, a1bg = a0 * bfp * r, (2.0 - a0) * (1.0 + bfp * g)
+    return e, e_abs, abr - a1bg, abr + a1bg, a0 * h * big_g
 
 
 _CONTRACT_NAMES = {
@@ -1364,7 +1375,7 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
         return FPSolution(status="infeasible", reason="relaxation")
     relaxed = float(rr.value)
-    if prove_c1(ctx) is not None:
+    if ctx.c1_proof() is not None:
         # No gains meet C1 at the band's top with the damping required: proved, no search.
         return FPSolution(
             status="infeasible", relaxed_bound=relaxed, reason="requirements", nlp="proof"

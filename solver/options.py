@@ -122,14 +122,8 @@ class Scaling:
     def resolver(self) -> Callable[[float], tuple[float, float]]:
         """``resolve`` for many kc (each already checked by ``check_kc``): the operator's
         needs are checked once, not per kc; the answers and errors are ``resolve``'s."""
-        try:
-            needs = check_positives(
-                felt_force=self.felt_force,
-                deflection=self.deflection,
-                master_range=self.master_range,
-                slave_range=self.slave_range,
-            )
-        except ValidationError:
+        needs = self._needs()
+        if needs is None:
             return self.resolve  # each kc then fails as resolve says
 
         def one(kc: float) -> tuple[float, float]:
@@ -145,15 +139,10 @@ class Scaling:
         """``resolve`` of many kc, each a float already checked by ``check_kc``: the same
         (af, ad) element by element (IEEE × and /, as ``factors_of``), or None where any kc
         would raise (resolve those one by one for their errors)."""
-        try:
-            f, d, m, s = check_positives(
-                felt_force=self.felt_force,
-                deflection=self.deflection,
-                master_range=self.master_range,
-                slave_range=self.slave_range,
-            )
-        except ValidationError:
+        needs = self._needs()
+        if needs is None:
             return None
+        f, d, m, s = needs
         ad0 = m / s
         # An overflowing kc·deflection is an error of that kc (factors_of's): no warning here.
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
@@ -170,6 +159,18 @@ class Scaling:
         af = af0.tolist() if self.af is None else [self.af] * n
         ad = [ad0 if self.ad is None else self.ad] * n
         return af, ad
+
+    def _needs(self) -> tuple[float, ...] | None:
+        """The operator's needs checked > 0 (``factors_of``'s order), None if one is not."""
+        try:
+            return check_positives(
+                felt_force=self.felt_force,
+                deflection=self.deflection,
+                master_range=self.master_range,
+                slave_range=self.slave_range,
+            )
+        except ValidationError:
+            return None
 
     def _pick(self, af0: float, ad0: float) -> tuple[float, float]:
         """(af, ad): the given factors, else those derived from the needs (af0, ad0)."""

@@ -62,7 +62,6 @@ from ..models.robust import robust_certificate as models_robust_certificate
 from ..models.robust import robust_certificates as models_robust_certificates
 from ..models.twoport_stability import twoport_stable
 from .fp import BFP_FLOOR, G_CEIL, Context, FPSolution, objective, solve_case
-from .infeasible import prove_c1
 from .result import RobustPoint, RobustStability
 from .sip import (
     GRID0,
@@ -764,7 +763,7 @@ def diagnose_general(gc: GeneralCase, s: float, gs: GeneralSolution) -> dict[str
     """
     band = gc.ctx.band
     reason = gs.sol.reason or "nlp"
-    proof = prove_c1(gc.ctx) if gs.sol.nlp == "proof" else None
+    proof = gc.ctx.c1_proof() if gs.sol.nlp == "proof" else None
     if proof is not None:
         return proof.diagnosis()
     if reason == "requirements":

@@ -14,7 +14,6 @@ from ..models.fp import bfp_min_of, g_limit_of, gn_limit_of
 from .case import Case, resolve
 from .dff import dff_report
 from .fp import Context, FPSolution, figures, solve_case
-from .infeasible import prove_c1
 from .options import Requirements, TuneOptions, Weights
 from .requests import TUNE, takes
 from .result import (
@@ -560,7 +559,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     # problem well posed and changes the reachable damping by ~1e-6 of the objective.
     ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
     base = _best(ctx, s, ctx.weights, none) if req.any else sol
-    proof = prove_c1(ctx) if sol.nlp == "proof" else None
+    proof = ctx.c1_proof() if sol.nlp == "proof" else None
     if base.status != "optimal":
         if proof is not None:
             return proof.diagnosis()

@@ -282,3 +282,29 @@ def test_the_proof_holds_over_a_box_of_the_slave_s_time_constants() -> None:
     proof = infeasible.prove_c1(_ctx(35.0, 0.5))
     assert r.status == "infeasible" and proof is not None
     assert r.to_dict()["diagnosis"] == proof.diagnosis()
+
+
+def test_a_context_s_proof_is_decided_once_for_the_search_and_the_diagnosis(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The proof depends on the context alone: the search's and the diagnosis's ask share it
+    # (the balls' 12 µs once), and a pickled context carries no cached answer.
+    import pickle
+
+    calls: list[object] = []
+    real = fp.prove_c1
+
+    def counted(ctx: fp.Context) -> object:
+        calls.append(ctx)
+        return real(ctx)
+
+    monkeypatch.setattr(fp, "prove_c1", counted)
+    fp.clear_cache()
+    r = solver.tune(0.8, scaling=SCALING, requirements={"free_motion_damping": 0.5})
+    assert r.status == "infeasible" and r.solver.nlp == "proof"
+    assert "proved" in (r.diagnosis.message if r.diagnosis else "")
+    assert len(calls) == 1
+    ctx = _ctx(35.0, 0.5)
+    assert ctx.c1_proof() is not None and "_c1_proof" in ctx.__dict__
+    assert "_c1_proof" not in pickle.loads(pickle.dumps(ctx)).__dict__
+    assert _ctx(35.0, None).c1_proof() is None
