@@ -11,7 +11,9 @@ one s. The answer to a case is defined without reference to any algorithm:
          ψ_i(u) = p_i(u) − ε·p_i,abs(u) ≥ 0 for i = 1, 2, 3 and every u of the band,
 
 with p_i Llewellyn's sign polynomials in u = tan²(ωTe/2) and ε = LLEWELLYN_EPS
-(``models.llewellyn_poly``): ψ_i ≥ 0 proves C_i > 0 on the band with a relative margin ε.
+(``models.llewellyn_poly``): ψ_i ≥ 0 proves C_i > 0 on the band with a relative margin ε. On a
+band whose top is so near Nyquist that no gains reach that margin there, ε is smaller
+(``infeasible.band_margin``).
 When w_n = 0, g is not determined by J; a tie-break weight ``TIE_WEIGHT``·w_c on the free
 motion picks the lightest (reported figures use the true weights).
 
@@ -50,7 +52,7 @@ from ..models.llewellyn_poly import (
 )
 from . import kkt, nlp
 from ._llewellyn_jets_lean import JETS_1, JETS_G, JETS_X
-from .infeasible import C1Proof, prove_c1
+from .infeasible import C1Proof, band_margin, prove_c1
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax, relax_batch
 
@@ -148,8 +150,9 @@ class Context:
             p = self.plant
             t_lo = math.tan(0.5 * self.band.w_min * p.te)
             t_hi = math.tan(0.5 * self.band.w_max * p.te)
+            a0 = -math.expm1(-p.bv * p.te / p.mv)
             c = kkt.Consts(
-                a0=-math.expm1(-p.bv * p.te / p.mv),
+                a0=a0,
                 r=1.0 / p.bv,
                 te=p.te,
                 bv=p.bv,
@@ -158,7 +161,7 @@ class Context:
                 bfp_max=self.bfp_max,
                 u_lo=t_lo * t_lo,
                 u_hi=t_hi * t_hi,
-                eps=LLEWELLYN_EPS,
+                eps=band_margin(a0, t_hi * t_hi, LLEWELLYN_EPS),
             )
             object.__setattr__(self, "_consts", c)
         return c

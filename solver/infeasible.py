@@ -25,6 +25,19 @@ of a0, u = tan²(w_max·Te/2) and g_lo from the request's floats. The ball check
 cannot fail where the gate holds (their rounding is ~1e-14), so the answer is a function of the
 request alone; a failing ball check would only mean no proof (never a false one).
 
+**The engine's margin near Nyquist.** At Kfp → 0, g → 0 and Bfp → Bfp_max (where K = 0 and
+a0·L = a0 + a1 = 2) C3's sign polynomial and its magnitudes at u are exactly
+
+    r3 = 8·a0·r·u,   r3_abs = 8·a0·r·u·(1 + 3·a1·u + a1³·u²),
+
+so there r3/r3_abs = ρ(u) = 1/(1 + 3·a1·u + a1³·u²), and C1, C2 and C3 all hold on any band
+below Nyquist (q1 = 2·a0·r·u, q2 = 4·u and den = 4·u there): gains exist, for every plant. In
+the engine's domain (Bfp ≥ Kfp·Te/2 − Bv) no sampled gains exceed ρ(u) (tests), so past the u
+where ρ falls below the engine's margin ε (0.01–624.53 rad/s at Te = 5 ms and ε = 1e-9) no
+gains meet ψ_3 = r3 − ε·r3_abs ≥ 0 at the band's top although certified gains exist:
+``band_margin`` lowers ε for such bands to ρ(u_hi)/``MARGIN_FRACTION`` (not below
+``EPS_FLOOR``), and leaves it unchanged on every other band.
+
 This concerns the model the exact engine tunes (``solver.fp``: the paper's two-port, Llewellyn's
 conditions of ``models.llewellyn_poly``); it imports nothing above ``solver.fp``'s own layer.
 """
@@ -38,11 +51,26 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # only for the annotations: fp imports this module
     from .fp import Context
 
-__all__ = ["SLACK", "C1Proof", "c1_damping_bound", "prove_c1"]
+__all__ = [
+    "EPS_FLOOR",
+    "MARGIN_FRACTION",
+    "SLACK",
+    "C1Proof",
+    "band_margin",
+    "c1_damping_bound",
+    "c3_corner_ratio",
+    "prove_c1",
+]
 
 #: Relative slack of the gate: g_lo·α ≥ β·(1 + SLACK). A request within it of the bound is
 #: left to the engine; it also covers the engine's acceptance of bounds to ~1e-9.
 SLACK = 1e-6
+#: Where no gains reach the engine's margin at the band's top, its margin is this fraction's
+#: inverse of the corner's ratio ρ(u_hi): room for the search, as ε = 1e-9 leaves elsewhere.
+MARGIN_FRACTION = 10.0
+#: The least margin the engine's constraints take: 70× the certificate's rounding bound
+#: (``models.llewellyn_poly.DECIDE_KAPPA``·2⁻⁵²), so the gains they admit stay decided.
+EPS_FLOOR = 1e-12
 
 
 @dataclass(frozen=True)
@@ -160,3 +188,50 @@ def _holds_in_balls(ctx: Context, d: float, g_lo: float) -> bool:
     beta = a0 / bv * (1 + u)
     ok: bool = (u > 0) and (alpha > 0) and (g * alpha >= beta * (1 + arb(SLACK) / 10))
     return ok
+
+
+def c3_corner_ratio(a0: float, u: float) -> float:
+    """ρ(u) = 1/(1 + 3·a1·u + a1³·u²), a1 = 2 − a0: r3/r3_abs at Kfp, g → 0, Bfp → Bfp_max.
+
+    Parameters
+    ----------
+    a0 : float
+        1 − δ = −expm1(−Bv·Te/Mv) (dimensionless).
+    u : float
+        tan²(ωTe/2) (dimensionless).
+
+    Returns
+    -------
+    float
+        The relative margin of C3 at u at that corner (dimensionless): the largest that gains
+        of the engine's domain approach there (sampled, never exceeded: tests).
+    """
+    a1 = 2.0 - a0
+    return 1.0 / (1.0 + 3.0 * a1 * u + a1 * a1 * a1 * u * u)
+
+
+def band_margin(a0: float, u_hi: float, eps: float) -> float:
+    """The engine's relative Llewellyn margin on a band whose top is at u_hi.
+
+    ``eps`` wherever the corner's ratio ρ(u_hi) reaches it (every band but those within a
+    few rad/s of Nyquist: unchanged), else max(ρ(u_hi)/``MARGIN_FRACTION``, ``EPS_FLOOR``):
+    there no gains meet ψ_3 ≥ 0 at the top with ``eps``, while gains with a margin near ρ exist.
+
+    Parameters
+    ----------
+    a0 : float
+        1 − δ (dimensionless).
+    u_hi : float
+        tan²(w_max·Te/2) (dimensionless).
+    eps : float
+        The engine's margin elsewhere (``fp.LLEWELLYN_EPS``).
+
+    Returns
+    -------
+    float
+        ε of the constraints ψ_i = p_i − ε·p_i,abs ≥ 0 (dimensionless).
+    """
+    rho = c3_corner_ratio(a0, u_hi)
+    if rho >= eps:
+        return eps
+    return max(rho / MARGIN_FRACTION, EPS_FLOOR)
