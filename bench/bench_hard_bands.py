@@ -11,9 +11,12 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
 - 0.01-620 rad/s (0.987 Nyquist) is at the edge of reach: Newton's KKT point (Bfp at Bfp_max,
   C3 binding at the top) is certified, its loop proven pole-free point by point
   (``fp.den_clear``); it was answered infeasible while a cruder bound refused that point;
-- 0.01-625 rad/s is beyond the engine's reach: every attempt fails, then the SQP/IPOPT fallback
-  (no proof that no gains exist: the diagnosis says "found none"); ``--beyond`` kc only, each
-  takes ~100-300 ms;
+- 0.01-625 rad/s was beyond the engine's reach (every attempt failed, then the SQP/IPOPT
+  fallback): its margin ε = 1e-9 could not be met at the band's top by any gains from 624.53
+  rad/s on, while certified gains exist; the margin is lowered there
+  (``solver.infeasible.band_margin``) and Newton finds them: single tunes and a sweep;
+- 0.01-627.5 rad/s (within 0.13 % of Nyquist) is beyond reach: the loop's pole test makes no
+  claim there, so nothing is certified ("found none"); ``--beyond`` kc only;
 - a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): infeasible after
   the SQP/IPOPT fallback, with the diagnosis's best values;
 - the mixed band 0.001-300 rad/s (``--mixed``).
@@ -45,6 +48,7 @@ NEAR = {"w_min": 0.01, "w_max": 600.0}
 B450 = {"w_min": 0.01, "w_max": 450.0}
 EDGE = {"w_min": 0.01, "w_max": 620.0}
 BEYOND = {"w_min": 0.01, "w_max": 625.0}
+FAR = {"w_min": 0.01, "w_max": 627.5}
 MIXED = {"w_min": 0.001, "w_max": 300.0}
 DEFAULT = {"w_min": 0.01, "w_max": 35.0}
 SCALING = {"af": 6e6}
@@ -112,7 +116,8 @@ def ab(other: _Tree, n: int, rounds: int) -> None:
     """Single tunes of this tree and ``other`` interleaved (alternating which goes first),
     ``rounds`` times n distinct kc per case: medians, and the ratio this/other."""
     cases = [("default", DEFAULT, None), ("0.01-600", NEAR, None), ("0.01-450", B450, None)]
-    cases += [("0.01-620", EDGE, None), ("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
+    cases += [("0.01-620", EDGE, None), ("0.01-625", BEYOND, None)]
+    cases += [("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
     print(f"A/B in one process: {rounds} rounds x {n} distinct kc, interleaved; medians")
     for name, band, req in cases:
         t: dict[str, list[float]] = {"this": [], "other": []}
@@ -161,16 +166,17 @@ def main() -> None:
         ab(against(a.against), a.singles, a.rounds)
     base, _, _ = singles(DEFAULT, a.singles)
     print(f"solver.tune, default band {_name(DEFAULT)} (baseline, median): {base * 1e3:.3g} ms")
-    for band, target, n in ((NEAR, 2.0, a.singles), (B450, 2.0, a.singles), (EDGE, 2.0, a.singles)):
+    hard = [(NEAR, 2.0, a.singles), (B450, 2.0, a.singles), (EDGE, 2.0, a.singles)]
+    for band, target, n in [*hard, (BEYOND, 2.0, a.singles)]:
         med, worst, paths = singles(band, n)
         print(
             f"solver.tune on {_name(band)}, {n} distinct kc, cold (median, with the "
             f"diagnosis when infeasible): {verdict(med * 1e3, target, 'ms')}, max "
             f"{worst * 1e3:.3g} ms (ratio {med / base:.2f}x the default band); {dict(paths)}"
         )
-    med, worst, paths = singles(BEYOND, a.beyond)
+    med, worst, paths = singles(FAR, a.beyond)
     print(
-        f"solver.tune beyond reach, {_name(BEYOND)}, {a.beyond} distinct kc, cold (median, with "
+        f"solver.tune beyond reach, {_name(FAR)}, {a.beyond} distinct kc, cold (median, with "
         f"the diagnosis): {verdict(med * 1e3, 2.0, 'ms')}, max {worst * 1e3:.3g} ms (ratio "
         f"{med / base:.0f}x the default band); {dict(paths)}"
     )
@@ -184,14 +190,15 @@ def main() -> None:
         return
     t_def, _ = sweep(DEFAULT, a.n)
     print(f"solver.sweep, {a.n} distinct kc (af = 6e6), default band: {verdict(t_def, 0.3, 's')}")
-    bands = [(NEAR, 5.0), (B450, 5.0), (EDGE, 5.0)] + ([(MIXED, 2.0)] if a.mixed else [])
-    t, res = sweep(BEYOND, a.beyond)
+    bands = [(NEAR, 5.0), (B450, 5.0), (EDGE, 5.0), (BEYOND, 5.0)]
+    bands += [(MIXED, 2.0)] if a.mixed else []
+    t, res = sweep(FAR, a.beyond)
     st = Counter((r.status, str(r.solver.nlp)) for r in res)
     print(
-        f"solver.sweep, {a.beyond} kc beyond reach on {_name(BEYOND)}: {t:.3g} s, "
+        f"solver.sweep, {a.beyond} kc beyond reach on {_name(FAR)}: {t:.3g} s, "
         f"{t / a.beyond * 1e3:.3g} ms a case (10,000 kc in 5 s needs 0.5 ms); {dict(st)}"
     )
-    print("  " + same_as_single(BEYOND, res, a.beyond))
+    print("  " + same_as_single(FAR, res, a.beyond))
     for band, target in bands:
         t, res = sweep(band, a.n)
         st = Counter((r.status, str(r.solver.nlp)) for r in res)

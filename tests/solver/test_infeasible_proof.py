@@ -256,18 +256,19 @@ def test_the_gate_costs_nothing_without_the_requirement() -> None:
 
 
 def test_the_message_says_proved_where_the_engine_finds_nothing_without_it() -> None:
-    # 0.01-625 rad/s: the requirement-free tune fails too (no gains found); the proof still
-    # says what holds.
-    d = _d1(625.0) * 0.5
+    # 0.01-627.5 rad/s (within 0.13 % of Nyquist, where the loop's pole test makes no claim):
+    # the requirement-free tune fails too (no gains found); the proof still says what holds.
+    w = 627.5
+    d = _d1(w) * 0.5
     fp.clear_cache()
     r = solver.tune(
-        0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": 625.0},
+        0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": w},
         requirements={"free_motion_damping": d},
     )  # fmt: skip
-    assert solver.tune(0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": 625.0}).status == (
+    assert solver.tune(0.8, scaling=SCALING, band={"w_min": 0.01, "w_max": w}).status == (
         "infeasible"
     )
-    proof = infeasible.prove_c1(_ctx(625.0, d))
+    proof = infeasible.prove_c1(_ctx(w, d))
     assert proof is not None
     assert r.to_dict()["diagnosis"] == proof.diagnosis()
 
