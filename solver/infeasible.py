@@ -1,4 +1,4 @@
-"""A closed-form proof that no FP gains exist: C1 at the band's top against the damping required.
+"""Where FP gains cannot exist (C1 at the band's top against the damping required), and the margin.
 
 At u = tan²(ωTe/2), with a0 = 1 − δ, r = 1/Bv, h = Kfp·Te/2, b = Bfp and g = Gn·Ad/Af, the
 sign polynomial of C1 (``models.llewellyn_poly``: C1 = q1/den, den = |NQ|² > 0) regroups as
@@ -30,11 +30,13 @@ a0·L = a0 + a1 = 2) C3's sign polynomial and its magnitudes at u are exactly
 
     r3 = 8·a0·r·u,   r3_abs = 8·a0·r·u·(1 + 3·a1·u + a1³·u²),
 
-so there r3/r3_abs = ρ(u) = 1/(1 + 3·a1·u + a1³·u²), and C1, C2 and C3 all hold on any band
-below Nyquist (q1 = 2·a0·r·u, q2 = 4·u and den = 4·u there): gains exist, for every plant. In
-the engine's domain (Bfp ≥ Kfp·Te/2 − Bv) no sampled gains exceed ρ(u) (tests), so past the u
-where ρ falls below the engine's margin ε (0.01–624.53 rad/s at Te = 5 ms and ε = 1e-9) no
-gains meet ψ_3 = r3 − ε·r3_abs ≥ 0 at the band's top although certified gains exist:
+so there r3/r3_abs = ρ(u) = 1/(1 + 3·a1·u + a1³·u²); with q1 = 2·a0·r·u, q2 = 4·u and
+den = 4·u there, gains near that corner with g > 0 meet C1, C2 and C3 on any band below
+Nyquist, for every plant (no proof of infeasibility without a requirement exists). In
+the engine's domain (Bfp ≥ Kfp·Te/2 − Bv) no gains exceed ρ(u) where sampled (tests; a bound
+not proved), so where ρ(u_hi) is below the engine's margin ε (from 0.01–624.53 rad/s at
+Te = 5 ms and ε = 1e-9) the search met no gains with ψ_3 = r3 − ε·r3_abs ≥ 0 at the band's
+top, although certified gains exist:
 ``band_margin`` lowers ε for such bands to ρ(u_hi)/``MARGIN_FRACTION`` (not below
 ``EPS_FLOOR``), and leaves it unchanged on every other band.
 
