@@ -12,8 +12,8 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
   C3 binding at the top) is certified, its loop proven pole-free point by point
   (``fp.den_clear``); it was answered infeasible while a cruder bound refused that point;
 - 0.01-625 rad/s was beyond the engine's reach (every attempt failed, then the SQP/IPOPT
-  fallback): its margin ε = 1e-9 could not be met at the band's top by any gains from 624.53
-  rad/s on, while certified gains exist; the margin is lowered there
+  fallback): from 624.53 rad/s on, C3's margin at the band's top stays below the engine's
+  ε = 1e-9 for every gain sampled, while certified gains exist; the margin is lowered there
   (``solver.infeasible.band_margin``) and Newton finds them: single tunes and a sweep;
 - 0.01-627.5 rad/s (within 0.13 % of Nyquist) is beyond reach: the loop's pole test makes no
   claim there, so nothing is certified ("found none"); ``--beyond`` kc only;
@@ -116,8 +116,8 @@ def ab(other: _Tree, n: int, rounds: int) -> None:
     """Single tunes of this tree and ``other`` interleaved (alternating which goes first),
     ``rounds`` times n distinct kc per case: medians, and the ratio this/other."""
     cases = [("default", DEFAULT, None), ("0.01-600", NEAR, None), ("0.01-450", B450, None)]
-    cases += [("0.01-620", EDGE, None), ("0.01-625", BEYOND, None)]
-    cases += [("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
+    cases += [("0.01-625", BEYOND, None)]
+    cases += [("0.01-620", EDGE, None), ("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
     print(f"A/B in one process: {rounds} rounds x {n} distinct kc, interleaved; medians")
     for name, band, req in cases:
         t: dict[str, list[float]] = {"this": [], "other": []}
@@ -166,14 +166,19 @@ def main() -> None:
         ab(against(a.against), a.singles, a.rounds)
     base, _, _ = singles(DEFAULT, a.singles)
     print(f"solver.tune, default band {_name(DEFAULT)} (baseline, median): {base * 1e3:.3g} ms")
-    hard = [(NEAR, 2.0, a.singles), (B450, 2.0, a.singles), (EDGE, 2.0, a.singles)]
-    for band, target, n in [*hard, (BEYOND, 2.0, a.singles)]:
+    for band, target, n in ((NEAR, 2.0, a.singles), (B450, 2.0, a.singles), (EDGE, 2.0, a.singles)):
         med, worst, paths = singles(band, n)
         print(
             f"solver.tune on {_name(band)}, {n} distinct kc, cold (median, with the "
             f"diagnosis when infeasible): {verdict(med * 1e3, target, 'ms')}, max "
             f"{worst * 1e3:.3g} ms (ratio {med / base:.2f}x the default band); {dict(paths)}"
         )
+    med, worst, paths = singles(BEYOND, a.singles)
+    print(
+        f"solver.tune beyond the old edge, {_name(BEYOND)}, {a.singles} distinct kc, cold "
+        f"(median): {verdict(med * 1e3, 2.0, 'ms')}, max {worst * 1e3:.3g} ms (ratio "
+        f"{med / base:.2f}x the default band); {dict(paths)}"
+    )
     med, worst, paths = singles(FAR, a.beyond)
     print(
         f"solver.tune beyond reach, {_name(FAR)}, {a.beyond} distinct kc, cold (median, with "
