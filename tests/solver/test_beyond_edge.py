@@ -138,6 +138,29 @@ def test_a_tune_beyond_the_old_edge_is_certified(w_max: float, kc: float) -> Non
     assert cert.certified and cert.method == "exact"
 
 
+@pytest.mark.parametrize(
+    ("plant", "frac"),
+    [({"mv": 1.0, "bv": 0.5, "te": 0.002}, 0.996), ({"mv": 0.05, "bv": 2.0, "te": 0.001}, 0.997),
+     ({"mv": 0.2, "bv": 0.05, "te": 0.005}, 0.995)],
+)  # fmt: skip
+def test_other_plants_beyond_their_old_edge_are_tuned(plant: dict[str, float], frac: float) -> None:
+    # The same mechanism for other plants and Te (ρ(u_hi) < 1e-9 < ρ's value at u = 1e4):
+    # answered infeasible before, certified now.
+    w_max = frac * math.pi / plant["te"]
+    p = models.Plant(**plant)
+    assert _ctx(w_max, p).consts().eps < fp.LLEWELLYN_EPS
+    for kc in (0.1, 5.0):
+        r = solver.tune(kc, scaling=SCALING, plant=plant, band={"w_min": 0.01, "w_max": w_max})
+        assert r.status == "optimal", r.diagnosis
+        g, sc = r.gains, r.scaling
+        assert g is not None
+        assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, w_max, 100_000, p)
+        cert = llewellyn_certificate(
+            g.kfp, g.bfp, g.gn * sc.ad / sc.af, p, w_min=0.01, w_max=w_max, w_limit=w_max
+        )
+        assert cert.certified and cert.method == "exact"
+
+
 def test_every_sweep_item_beyond_the_old_edge_is_its_single_tune() -> None:
     band = {"w_min": 0.01, "w_max": 625.0}
     kcs = [float(k) for k in np.geomspace(0.02, 40.0, 24)]
