@@ -67,8 +67,8 @@ __all__ = [
 #: Relative slack of the gate: g_lo·α ≥ β·(1 + SLACK). A request within it of the bound is
 #: left to the engine; it also covers the engine's acceptance of bounds to ~1e-9.
 SLACK = 1e-6
-#: Where no gains reach the engine's margin at the band's top, its margin is this fraction's
-#: inverse of the corner's ratio ρ(u_hi): room for the search, as ε = 1e-9 leaves elsewhere.
+#: Where no gains reach the engine's margin at the band's top, the margin is the corner's
+#: ratio ρ(u_hi) divided by this: room between it and the largest margin gains approach.
 MARGIN_FRACTION = 10.0
 #: The least margin the engine's constraints take: 70× the certificate's rounding bound
 #: (``models.llewellyn_poly.DECIDE_KAPPA``·2⁻⁵²), so the gains they admit stay decided.
