@@ -132,6 +132,9 @@ def test_a_tune_beyond_the_old_edge_is_certified(w_max: float, kc: float) -> Non
     assert g is not None and r.limits is not None and r.limits.gn_lim is not None
     assert g.gn <= 0.9 * r.limits.gn_lim and g.bfp <= models.bfp_max(PLANT)
     assert certified_by_models(sc.af, sc.ad, g.kfp, g.bfp, g.gn, 0.01, w_max, n=100_000)
+    with mp.workdps(40):
+        for w in np.linspace(w_max - 1.0, w_max, 21):
+            assert min(mp_conditions(mp.mpf(w), sc.af, sc.ad, g.kfp, g.bfp, g.gn, PLANT)) > 0
     cert = llewellyn_certificate(
         g.kfp, g.bfp, g.gn * sc.ad / sc.af, PLANT, w_min=0.01, w_max=w_max, w_limit=w_max
     )
