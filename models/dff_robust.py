@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 from flint import acb, arb
 
+from ._precision import fixed_precision
 from ._validate import ValidationError, check_positive
 from .dff import dff_gamma_sampled
 from .plant import Plant, resolve_plant
@@ -183,6 +184,7 @@ def _plant(nominal: Plant, values: dict[str, float]) -> Plant:
 
 
 # Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
+@fixed_precision
 def dff_gamma_sampled_robust(
     plant: Plant | None,
     box: dict[str, tuple[float, float]],

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from flint import acb, acb_poly, arb, arb_mat, arb_poly
 
+from ._precision import fixed_precision
 from ._validate import ValidationError, check_positive
 from .llewellyn_poly import (
     LlewellynCertificate,
@@ -124,6 +125,7 @@ def _re_even(p: acb_poly, n: int) -> list[arb]:
 
 
 # Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
+@fixed_precision
 def ball_sign_polynomials(
     kfp: float,
     bfp: float,
@@ -254,6 +256,7 @@ def _general_numerators(
     return [p1, p2, rr[1:]], den  # R = u·R′: its constant term is 0 identically
 
 
+@fixed_precision
 def general_ball_polynomials(
     kfp: float, bfp: float, g: float, mv: arb, bv: arb, te: arb, delay: int, bo: float
 ) -> list[BallPolynomial]:
@@ -326,6 +329,7 @@ class _Dual:
     __rmul__ = __mul__
 
 
+@fixed_precision
 def fp_ball_polynomials(
     kfp: float, bfp: float, g: float, mv: arb, bv: arb, te: arb
 ) -> list[BallPolynomial]:
@@ -478,6 +482,7 @@ def _bernstein(poly: BallPolynomial, a: float, b: float) -> tuple[int, float]:
     return _UNKNOWN, math.nan
 
 
+@fixed_precision
 def positive_on(
     c: list[arb] | BallPolynomial, a: float, b: float, pieces: int = U_PIECES
 ) -> tuple[int, float]:
@@ -542,6 +547,7 @@ def _first_failure_u(c: list[float], lo: float, hi: float) -> float | None:
 
 
 # Not factored: llewellyn_certificate's signature spelled out, with delay and damping.
+@fixed_precision
 def general_certificate(
     kfp: float,
     bfp: float,
@@ -748,6 +754,7 @@ def _scan(
     return int(i) + 1, float(w[j]), float(c[i, j]), float(rel[i, j])
 
 
+@fixed_precision
 def robust_certificate(
     kfp: float,
     bfp: float,
@@ -799,6 +806,7 @@ def robust_certificate(
     return _finish([_begin(dict(locals()))])[0]  # locals(): the arguments, by name
 
 
+@fixed_precision
 def robust_certificates(requests: Sequence[Mapping[str, Any]]) -> list[RobustCertificate]:
     """``robust_certificate`` of each request (its arguments by name), the branch and bounds
     of those without delay and damping run together: the same answers, bit for bit, as one

@@ -27,12 +27,12 @@ balls cannot decide, the answer is None (undecided), never True.
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Callable, Mapping
 
-from flint import arb, ctx
+from flint import arb
 
 from ._doc import fill
+from ._precision import ball_precision
 from .plant import Plant
 
 __all__ = ["schur_stable", "twoport_poly", "twoport_stable"]
@@ -140,22 +140,12 @@ def _ball(lo: float, hi: float) -> arb:
     return arb(0.5 * (lo + hi), 0.5 * (hi - lo) + math.ulp(max(abs(lo), abs(hi))))
 
 
-#: flint's working precision is one process-wide setting: two threads deciding at once would
-#: restore each other's (and leave the process at 106 bits). One decision at a time.
-_PREC_LOCK = threading.RLock()
-
-
 def _decide(p: Callable[[], list[arb]]) -> bool | None:
-    with _PREC_LOCK:
-        old = ctx.prec
-        try:
-            for prec in PRECISIONS:
-                ctx.prec = prec
-                out = _schur(p())
-                if out is not None:
-                    return out
-        finally:
-            ctx.prec = old
+    for prec in PRECISIONS:
+        with ball_precision(prec):
+            out = _schur(p())
+        if out is not None:
+            return out
     return None
 
 

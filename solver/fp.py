@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from .. import models
 from ..models import Plant
+from ..models._precision import fixed_precision
 from ..models.llewellyn_poly import (
     DECIDE_KAPPA,
     llewellyn_certificate_minima,
@@ -1195,6 +1196,7 @@ def _den_quadratic(c: kkt.Consts, kfp: Any, bfp: Any, g: Any, num: Any) -> tuple
     return c0, c1, c2, ahg * ahg, m1, ka * ka * (1 + t)
 
 
+@fixed_precision
 def _den_clear_balls(c: kkt.Consts, kfp: float, bfp: float, g: float, widen: float) -> bool:
     from flint import arb  # imported where the float bounds did not decide
 

@@ -35,6 +35,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from ..models._precision import fixed_precision
+
 if TYPE_CHECKING:  # only for the annotations: fp imports this module
     from .fp import Context
 
@@ -141,6 +143,7 @@ def prove_c1(ctx: Context) -> C1Proof | None:
     )
 
 
+@fixed_precision
 def _holds_in_balls(ctx: Context, d: float, g_lo: float) -> bool:
     """g·α ≥ β·(1 + SLACK/10) and α > 0 for every g ≥ g_lo, in arb enclosures.
 

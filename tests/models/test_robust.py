@@ -436,3 +436,47 @@ def test_no_false_robust_certificate_with_delay_and_damping() -> None:
             cert = robust.general_certificate(k, b, g, p, 0.01, w_max, delay=d, operator_damping=bo)
             assert cert.certified, (k, b, g, d, bo, w_max, box, mv, bv, te)
     assert certified >= 3
+
+
+# Gains on the edge of the robust certificate (g scaled up until 53 bits no longer decide): at
+# more bits the balls are narrower and decide it. flint's precision is process-wide, so a
+# caller's (or another thread's) setting changed the answer. (kc 5 / 9 N/m, af 6e6, the robust
+# tunes' gains; operator damping 0.5 N·s/m, delay 0 / 1 sample.)
+_EDGE_BOX = {"mv": (0.32, 0.48), "bv": (0.08, 0.12), "te": (0.0049, 0.0051)}
+_EDGE_CASES = [
+    (182.47197333806824, 1.8317564954466248, 0.3918051723684361 * 1.389421108547026, 0),
+    (266.75697447878383, 1.5435235409152122, 0.40472105749417125 * 1.6775589715130437, 1),
+]
+
+
+@pytest.mark.parametrize(("kfp", "bfp", "g", "delay"), _EDGE_CASES)
+def test_the_robust_answer_does_not_depend_on_the_callers_flint_precision(
+    kfp: float, bfp: float, g: float, delay: int
+) -> None:
+    from flint import ctx
+
+    def cert() -> Any:
+        c = robust.robust_certificate(
+            kfp,
+            bfp,
+            g,
+            models.Plant(delay=delay),
+            _EDGE_BOX,
+            0.01,
+            35.0,
+            delay=delay,
+            operator_damping=0.5,
+        )
+        return c.certified, c.method
+
+    saved = ctx.prec
+    try:
+        ctx.prec = 53
+        at53 = cert()
+        for prec in (106, 424):
+            ctx.prec = prec
+            assert cert() == at53
+            assert ctx.prec == prec  # the caller's setting is given back
+    finally:
+        ctx.prec = saved
+    assert at53[0] is None  # the edge: undecided at double precision

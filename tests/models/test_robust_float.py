@@ -9,10 +9,11 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from flint import arb, ctx
+from flint import arb
 
 from bilatune.models import robust
 from bilatune.models import robust_float as rf
+from bilatune.models._precision import ball_precision
 
 K, B, G = 100.0, 2.0, 48.0 * 5e4 / 6e6
 
@@ -20,10 +21,8 @@ K, B, G = 100.0, 2.0, 48.0 * 5e4 / 6e6
 @pytest.fixture
 def fine_arb() -> Iterator[None]:
     """Reference values in 200-bit balls: far narrower than the float enclosures tested."""
-    old = ctx.prec
-    ctx.prec = 200
-    yield
-    ctx.prec = old
+    with ball_precision(200):  # the library's entry points inside compute at 200 bits too
+        yield
 
 
 def _random_ivs(rng: np.random.Generator, n: int) -> tuple[rf.Iv, np.ndarray]:
