@@ -394,7 +394,7 @@ def _active(pb: SipProblem, x: tuple[float, float, float], plants: Sequence[Plan
 
 def dense_margin(pb: SipProblem, x: tuple[float, float, float], p: Plant) -> list[float]:
     """The least normalized condition of each kind on the dense grid (dimensionless)."""
-    w = np.geomspace(pb.w_min, pb.w_max, 400)
+    w = np.geomspace(pb.w_guide, pb.w_max, 400)
     n = w.shape[0]
     c = normalized_conditions(
         *x, np.full(n, p.mv), np.full(n, p.bv), np.full(n, p.te), w, pb.delay, pb.damping
@@ -653,7 +653,7 @@ def _solve_general(
                 break
             # The counterexample plant, widened like the others about the nominal.
             p_ce = _widen(ctx.plant, {"mv": ce["mv"], "bv": ce["bv"], "te": ce["te"]}, f, wide)
-            cuts = [*res.cuts, sorted({*_grid(pb), float(ce["w"])})]
+            cuts = [*res.cuts, sorted({*_grid(pb), max(float(ce["w"]), pb.w_guide)})]
             plist.append(p_ce)
             x = res.x
             reason = "robust_budget"
@@ -699,7 +699,7 @@ def _widen(plant: Plant, values: dict[str, float], f: float, wide: Box) -> Plant
 
 
 def _grid(pb: SipProblem) -> list[float]:
-    return [float(v) for v in np.geomspace(pb.w_min, pb.w_max, GRID0)]
+    return [float(v) for v in np.geomspace(pb.w_guide, pb.w_max, GRID0)]
 
 
 def _clip(pb: SipProblem, x: tuple[float, float, float]) -> tuple[float, float, float]:

@@ -51,6 +51,8 @@ FloatArray = NDArray[np.float64]
 GRID0 = 12
 #: Points of the dense grid that places new cuts where the oracle reports a failure.
 GRID_DENSE = 400
+#: Least u = tan²(ωTe/2) at which the search samples the conditions (``SipProblem.w_guide``).
+U_GUIDE = 1e-10
 #: Cutting-plane rounds in ω before giving up.
 MAX_CUT_ROUNDS = 12
 #: SLSQP's iterations per solve and its tolerance on the (scaled) objective.
@@ -240,6 +242,18 @@ class SipProblem:
     delay: int = 0
     damping: float = 0.0
 
+    @property
+    def w_guide(self) -> float:
+        """Lowest frequency of the search's grids and cuts (rad/s): ``w_min``, or where
+        u = tan²(ωTe/2) reaches ``U_GUIDE`` if that is higher.
+
+        C3 touches 0 like u as ω → 0, and its float value has a relative error of ~eps/u:
+        below ~1e-5 rad/s (Te = 5 ms) the normalized C3 is noise, and cuts placed there sent
+        the search to much worse gains, or none, than it finds from 0.01 rad/s (gains that are
+        certified on the wider band too). Only guidance: the certificate covers the band.
+        """
+        return max(self.w_min, 2.0 / self.bounds.te * math.atan(math.sqrt(U_GUIDE)))
+
     def objective(self, kfp: float, bfp: float, g: float) -> float:
         """J in the engine's weights (dimensionless)."""
         return self.wc * self.s / kfp + self.wn / g + self.wb * bfp
@@ -361,7 +375,7 @@ def _solve_sip(
 
     cut_w = [list(c) for c in (cuts or [])][: len(plants)]
     while len(cut_w) < len(plants):
-        cut_w.append(_grid(pb.w_min, pb.w_max, GRID0))
+        cut_w.append(_grid(pb.w_guide, pb.w_max, GRID0))
     b = pb.bounds
     lb = np.log([max(pb.k_lo, 1e-300), max(pb.b_lo, 1e-300), max(pb.g_lo, 1e-300)])
     ub = np.log([b.kfp_max, b.bfp_max, pb.g_hi])
@@ -433,7 +447,8 @@ def _solve_sip(
                 continue
             failed = True
             # The oracle's frequencies, and the dense grid's worst points of that plant.
-            for wf in [*fails, *dense_failures(pb, *x, p)]:
+            for w_at in [*fails, *dense_failures(pb, *x, p)]:
+                wf = max(w_at, pb.w_guide)
                 if all(abs(wf - wk) > 1e-12 * wf for wk in cut_w[i]):
                     cut_w[i].append(wf)
                     new += 1
@@ -529,7 +544,7 @@ def dense_failures(
     Places cuts where an oracle reports a failure without saying where (its first failure
     alone may sit far from the violation's worst point).
     """
-    w = np.geomspace(pb.w_min, pb.w_max, GRID_DENSE)
+    w = np.geomspace(pb.w_guide, pb.w_max, GRID_DENSE)
     n = w.shape[0]
     c = normalized_conditions(
         kfp,

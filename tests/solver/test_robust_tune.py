@@ -506,3 +506,24 @@ def test_spectral_radius_of_overflowing_gains_is_inf_not_an_error() -> None:
 
     assert sip.spectral_radius(1e308, 1e308, 1e308, models.Plant(), 3, 1e300) == math.inf
     assert sip.spectral_radius(100.0, 2.0, 0.4, models.Plant(), 1, 0.0) < 1.0
+
+
+_MV_BV_TE_BOX = {"mv": [0.32, 0.48], "bv": [0.08, 0.12], "te": [0.0049, 0.0051]}
+
+
+@pytest.mark.parametrize("w_min", [1e-4, 1e-6, 1e-9])
+def test_a_band_reaching_far_below_the_corners_finds_the_robust_gains_of_a_shorter_one(
+    w_min: float,
+) -> None:
+    # C3 touches 0 like u = tan²(ωTe/2) and its float value is noise where u ~ eps: the
+    # search's grids and cuts reached down to w_min, and its answers wandered (an objective of
+    # 39.7 at 1e-4 rad/s, none at 1e-6 and 1e-9) where gains certified on the whole wider band
+    # exist (those found from 0.01 rad/s, objective 37.3).
+    def tune(w: float) -> solver.TuneResult:
+        return solver.tune(2.4, scaling={"af": 6e6}, band={"w_min": w}, uncertainty=_MV_BV_TE_BOX)
+
+    low, short = tune(w_min), tune(0.01)
+    assert low.status == "optimal" and short.status == "optimal"
+    assert low.stability.robust is not None and low.stability.robust.certified is True
+    assert low.gains == tune(1e-3).gains  # below where u reaches U_GUIDE (4e-3 rad/s): one search
+    assert low.transparency.objective == pytest.approx(short.transparency.objective, rel=1e-9)
