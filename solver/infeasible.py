@@ -37,8 +37,8 @@ the engine's domain (Bfp ≥ Kfp·Te/2 − Bv) no gains exceed ρ(u) where sampl
 not proved), so where ρ(u_hi) is below the engine's margin ε (from 0.01–624.53 rad/s at
 Te = 5 ms and ε = 1e-9) the search met no gains with ψ_3 = r3 − ε·r3_abs ≥ 0 at the band's
 top, although certified gains exist:
-``band_margin`` lowers ε for such bands to ρ(u_hi)/``MARGIN_FRACTION`` (not below
-``EPS_FLOOR``), and leaves it unchanged on every other band.
+``band_margin`` lowers ε to ρ(u_hi)/``MARGIN_FRACTION`` (not below ``EPS_FLOOR``) where that is
+less than ε, and leaves it unchanged on every other band.
 
 This concerns the model the exact engine tunes (``solver.fp``: the paper's two-port, Llewellyn's
 conditions of ``models.llewellyn_poly``); it imports nothing above ``solver.fp``'s own layer.
@@ -218,9 +218,13 @@ def c3_corner_ratio(a0: float, u: float) -> float:
 def band_margin(a0: float, u_hi: float, eps: float) -> float:
     """The engine's relative Llewellyn margin on a band whose top is at u_hi.
 
-    ``eps`` wherever the corner's ratio ρ(u_hi) reaches it (every band but those within a
-    few rad/s of Nyquist: unchanged), else max(ρ(u_hi)/``MARGIN_FRACTION``, ``EPS_FLOOR``):
-    there no gains meet ψ_3 ≥ 0 at the top with ``eps``, while gains with a margin near ρ exist.
+    min(``eps``, ρ(u_hi)/``MARGIN_FRACTION``), not below ``EPS_FLOOR``: ``eps`` wherever the
+    corner's ratio ρ(u_hi) is at least ``MARGIN_FRACTION``·``eps`` (every band but those
+    within ~1 % of Nyquist: unchanged). Nearer Nyquist no gains meet ψ_3 ≥ 0 at the top with
+    ``eps`` (from ρ(u_hi) < ``eps``), while gains with a margin near ρ exist. The margin is
+    continuous in w_max, so a wider band does not get better gains from a smaller margin than
+    a slightly narrower one (with a threshold at ρ = ``eps``, 0.01–624.5 rad/s at Te = 5 ms
+    had an objective 22 times that of 0.01–624.6).
 
     Parameters
     ----------
@@ -237,6 +241,6 @@ def band_margin(a0: float, u_hi: float, eps: float) -> float:
         ε of the constraints ψ_i = p_i − ε·p_i,abs ≥ 0 (dimensionless).
     """
     rho = c3_corner_ratio(a0, u_hi)
-    if rho >= eps:
+    if rho >= MARGIN_FRACTION * eps:
         return eps
     return max(rho / MARGIN_FRACTION, EPS_FLOOR)

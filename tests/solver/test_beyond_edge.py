@@ -34,6 +34,8 @@ PLANT = models.PAPER_PLANT
 SCALING = {"af": 6e6}
 #: Where ρ(u_hi) = LLEWELLYN_EPS at Te = 5 ms (rad/s): the old edge of reach.
 OLD_EDGE = 624.53
+#: Where ρ(u_hi) = MARGIN_FRACTION·LLEWELLYN_EPS at Te = 5 ms (rad/s): below, ε is unchanged.
+MARGIN_EDGE = 621.59
 
 
 def _ctx(w_max: float, plant: models.Plant = PLANT) -> fp.Context:
@@ -109,15 +111,32 @@ def test_gains_beyond_the_old_edge_are_certified(w_max: float, g: float) -> None
     assert DECIDE_KAPPA * 2.0**-52 < ratio < infeasible.c3_corner_ratio(c.a0, c.u_hi) < 1e-9
 
 
-def test_the_margin_changes_only_beyond_the_old_edge() -> None:
-    for w in (35.0, 300.0, 600.0, 620.0, 624.0, OLD_EDGE - 0.01):
+def test_the_margin_changes_only_where_the_corner_ratio_nears_it() -> None:
+    # ρ(u_hi) = MARGIN_FRACTION·LLEWELLYN_EPS at 621.59 rad/s (Te = 5 ms): ~1 % of Nyquist.
+    for w in (35.0, 300.0, 600.0, 620.0, MARGIN_EDGE - 0.01):
         assert _ctx(w).consts().eps == fp.LLEWELLYN_EPS
-    for w in (OLD_EDGE + 0.01, 625.0, 626.0, 628.0):
+    for w in (MARGIN_EDGE + 0.01, 623.0, 624.0, OLD_EDGE + 0.01, 625.0, 626.0, 628.0):
         c = _ctx(w).consts()
         rho = infeasible.c3_corner_ratio(c.a0, c.u_hi)
-        assert rho < fp.LLEWELLYN_EPS
+        assert rho < infeasible.MARGIN_FRACTION * fp.LLEWELLYN_EPS
         assert c.eps == max(rho / infeasible.MARGIN_FRACTION, infeasible.EPS_FLOOR)
+        assert c.eps < fp.LLEWELLYN_EPS
         assert c.eps < rho or w == 628.0  # there ρ(u_hi) ≈ 5e-14, below the floor
+
+
+def test_a_wider_band_near_nyquist_never_gets_a_better_objective() -> None:
+    # A margin that jumped from 1e-9 to ρ/10 at ρ(u_hi) = 1e-9 gave 0.01–624.5 rad/s an
+    # objective 22 times that of 0.01–624.6 (kc 0.8 N/m): the wider band looked better.
+    ws = [620.0, 621.0, MARGIN_EDGE, 622.0, 623.0, 624.0, 624.5, OLD_EDGE, 624.6, 625.0, 626.0]
+    js = []
+    for w in ws:
+        r = solver.tune(0.8, scaling={"af": 6e6}, band={"w_min": 0.01, "w_max": w})
+        assert r.status == "optimal", w
+        assert r.transparency is not None
+        js.append(r.transparency.objective)
+    for w, a, b in zip(ws[1:], js, js[1:], strict=False):
+        assert a <= b, (w, a, b)
+
     assert infeasible.EPS_FLOOR > 10 * DECIDE_KAPPA * 2.0**-52
 
 
