@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -255,9 +255,11 @@ def fp_results(
     te, bv = p.te, p.bv
     out: list[TuneResult | None] = [None] * len(cases)
     idx = [j for j, x in enumerate(sols) if x.status == "optimal"]
-    for j, x in enumerate(sols):
-        if x.status != "optimal":
-            out[j] = fp_result(cases[j], ctx, x, time.perf_counter() - share)
+    bad = [j for j, x in enumerate(sols) if x.status != "optimal"]
+    if bad:
+        diags = diagnose_many(ctx, [cases[j].s for j in bad], [sols[j] for j in bad])
+        for j, diag in zip(bad, diags, strict=True):
+            out[j] = fp_result(cases[j], ctx, sols[j], time.perf_counter() - share, diag)
     if idx:
         k, b, g, m1, m2 = np.array(
             [(x.kfp, x.bfp, x.g, x.minima[1], x.minima[2]) for x in (sols[j] for j in idx)]
@@ -531,11 +533,21 @@ def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
 
 
 # -- infeasibility ------------------------------------------------------------------------
-def _best(ctx: Context, s: float, weights: Weights, req: Requirements) -> FPSolution:
-    return solve_case(ctx.with_weights(weights, req), s)
+#: The weights of the diagnosis's "best alone" problems: the stiffest contact, and the lightest
+#: free motion (which alone drives Kfp to 0; a token weight on contact keeps the problem well
+#: posed and changes the reachable damping by ~1e-6 of the objective).
+_RATIO_W = Weights(1.0, 0.0, 0.0)
+_DAMP_W = Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
+
+#: The diagnosis's solver of a problem of the case: (weights, requirements) -> its solution.
+Inner = Callable[[Weights, Requirements], FPSolution]
 
 
-def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
+def _inner(ctx: Context, s: float) -> Inner:
+    return lambda weights, req: solve_case(ctx.with_weights(weights, req), s)
+
+
+def diagnose(ctx: Context, s: float, sol: FPSolution, inner: Inner | None = None) -> dict[str, Any]:
     """Explain an infeasible FP case: what conflicts, the best reachable values, what to relax.
 
     Parameters
@@ -545,6 +557,9 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         Af·keq/Ad (N/m).
     sol : FPSolution
         The infeasible outcome.
+    inner : callable, optional
+        Solves the case's problem with other weights and requirements (default: ``solve_case``
+        of the case; a sweep passes the solutions it has batched, the same ones).
 
     Returns
     -------
@@ -552,13 +567,12 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         ``reason``, ``conflicts`` (names), ``best`` (reachable values), ``relax`` (advice),
         ``message``.
     """
+    best_of = _inner(ctx, s) if inner is None else inner
     req = ctx.requirements
     bv = ctx.plant.bv
     none = Requirements()
-    # The lightest free motion alone drives Kfp to 0; a token weight on contact keeps the
-    # problem well posed and changes the reachable damping by ~1e-6 of the objective.
-    ratio_w, damp_w = Weights(1.0, 0.0, 0.0), Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
-    base = _best(ctx, s, ctx.weights, none) if req.any else sol
+    ratio_w, damp_w = _RATIO_W, _DAMP_W
+    base = best_of(ctx.weights, none) if req.any else sol
     proof = ctx.c1_proof() if sol.nlp == "proof" else None
     if base.status != "optimal":
         if proof is not None:
@@ -584,7 +598,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
     r, d = req.contact_stiffness_ratio, req.free_motion_damping
     ratio_alone = damp_alone = None
     if r is not None:
-        b1 = _best(ctx, s, ratio_w, none)
+        b1 = best_of(ratio_w, none)
         ratio_alone = 1.0 / (1.0 + s / b1.kfp) if b1.status == "optimal" else None
         best["contact_stiffness_ratio"] = {"required": r, "best_alone": ratio_alone}
         if ratio_alone is not None and r > ratio_alone:
@@ -595,7 +609,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
                 f"s = af*keq/ad from {s:.4g} to <= {s_max:.4g} N/m (smaller af or larger ad)"
             )
     if d is not None:
-        b2 = _best(ctx, s, damp_w, none)
+        b2 = best_of(damp_w, none)
         damp_alone = 1.0 / b2.g + bv if b2.status == "optimal" else None
         best["free_motion_damping"] = {"required": d, "best_alone": damp_alone}
         if damp_alone is not None and d < damp_alone:
@@ -606,8 +620,8 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
             )
     if r is not None and d is not None and not conflicts:
         # Each requirement alone is reachable: they conflict with each other.
-        b3 = _best(ctx, s, ratio_w, Requirements(free_motion_damping=d))
-        b4 = _best(ctx, s, damp_w, Requirements(contact_stiffness_ratio=r))
+        b3 = best_of(ratio_w, Requirements(free_motion_damping=d))
+        b4 = best_of(damp_w, Requirements(contact_stiffness_ratio=r))
         ratio_with = 1.0 / (1.0 + s / b3.kfp) if b3.status == "optimal" else None
         damp_with = 1.0 / b4.g + bv if b4.status == "optimal" else None
         best["contact_stiffness_ratio"]["best_with_other_requirements"] = ratio_with
@@ -635,3 +649,40 @@ def diagnose(ctx: Context, s: float, sol: FPSolution) -> dict[str, Any]:
         "message": "the requirements cannot all hold with certified gains: "
         + "; ".join(advice + ([proof.message()] if proof else [])),
     }
+
+
+def diagnose_many(
+    ctx: Context, ss: Sequence[float], sols: Sequence[FPSolution]
+) -> list[dict[str, Any]]:
+    """``diagnose`` of many infeasible cases of one context (a sweep's), each the same dict.
+
+    The problems every diagnosis of the context solves (without the requirements, and each
+    requirement's best alone) are solved for all the cases at once by the batched path
+    (``solver.batch``: each solution that of ``solve_case``); the rest (requirements that
+    conflict only with each other) case by case.
+    """
+    from .batch import solve_batch  # batch imports fp, as this module does: imported here
+
+    req, none = ctx.requirements, Requirements()
+    problems: list[tuple[Weights, Requirements]] = []
+    if req.any:
+        problems.append((ctx.weights, none))
+        if req.contact_stiffness_ratio is not None:
+            problems.append((_RATIO_W, none))
+        if req.free_motion_damping is not None:
+            problems.append((_DAMP_W, none))
+    values = list(ss)
+    solved = {p: solve_batch(ctx.with_weights(*p), values) for p in problems} if values else {}
+
+    def inner(j: int) -> Inner:
+        def best_of(weights: Weights, r: Requirements) -> FPSolution:
+            got = solved.get((weights, r))
+            return (
+                got[j] if got is not None else solve_case(ctx.with_weights(weights, r), values[j])
+            )
+
+        return best_of
+
+    return [
+        diagnose(ctx, s, x, inner(j)) for j, (s, x) in enumerate(zip(values, sols, strict=True))
+    ]
