@@ -17,8 +17,8 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
   (``solver.infeasible.band_margin``) and Newton finds them: single tunes and a sweep;
 - 0.01-627.5 rad/s (within 0.13 % of Nyquist) is beyond reach: the loop's pole test makes no
   claim there, so nothing is certified ("found none"); ``--beyond`` kc only;
-- a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): infeasible after
-  the SQP/IPOPT fallback, with the diagnosis's best values;
+- a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): proved infeasible
+  (``solver.infeasible``), with the diagnosis's best values: single tunes and a sweep;
 - the mixed band 0.001-300 rad/s (``--mixed``).
 
 ``--against DIR`` times the single tunes of another tree too (DIR holds a ``bilatune``
@@ -129,15 +129,19 @@ def ab(other: _Tree, n: int, rounds: int) -> None:
         print(f"  {name:12s} other {a * 1e3:7.3f} ms  this {b * 1e3:7.3f} ms  ratio {b / a:.3f}")
 
 
-def sweep(band: dict[str, float], n: int) -> tuple[float, list[Any]]:
+def sweep(
+    band: dict[str, float], n: int, req: dict[str, float] | None = None
+) -> tuple[float, list[Any]]:
     kcs = np.geomspace(0.01, 50.0, n)
     fp.clear_cache()
     t0 = time.perf_counter()
-    res = solver.sweep(kcs, scaling=SCALING, band=band, chunksize=n)
+    res = solver.sweep(kcs, scaling=SCALING, band=band, chunksize=n, requirements=req)
     return time.perf_counter() - t0, res
 
 
-def same_as_single(band: dict[str, float], res: list[Any], samples: int = 50) -> str:
+def same_as_single(
+    band: dict[str, float], res: list[Any], samples: int = 50, req: dict[str, float] | None = None
+) -> str:
     """Sampled items compared bit for bit with their single tunes (fresh memo each)."""
     n = len(res)
     kcs = np.geomspace(0.01, 50.0, n)
@@ -145,7 +149,8 @@ def same_as_single(band: dict[str, float], res: list[Any], samples: int = 50) ->
     same = 0
     for i in idx:
         fp.clear_cache()
-        same += _strip(res[i]) == _strip(solver.tune(float(kcs[i]), scaling=SCALING, band=band))
+        alone = solver.tune(float(kcs[i]), scaling=SCALING, band=band, requirements=req)
+        same += _strip(res[i]) == _strip(alone)
     return f"equal to the single tune (bit for bit, sampled): {same}/{len(idx)}"
 
 
@@ -204,6 +209,13 @@ def main() -> None:
         f"{t / a.beyond * 1e3:.3g} ms a case (10,000 kc in 5 s needs 0.5 ms); {dict(st)}"
     )
     print("  " + same_as_single(FAR, res, a.beyond))
+    t, res = sweep(DEFAULT, a.n, DAMPING_OUT_OF_REACH)
+    st = Counter((r.status, str(r.solver.nlp)) for r in res)
+    print(
+        f"solver.sweep, {a.n} kc with {DAMPING_OUT_OF_REACH} (proved infeasible, with the "
+        f"diagnoses): {verdict(t, 5.0, 's')} ({t / t_def:.2f}x the default band); {dict(st)}"
+    )
+    print("  " + same_as_single(DEFAULT, res, req=DAMPING_OUT_OF_REACH))
     for band, target in bands:
         t, res = sweep(band, a.n)
         st = Counter((r.status, str(r.solver.nlp)) for r in res)
