@@ -19,6 +19,8 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
   claim there, so nothing is certified ("found none"); ``--beyond`` kc only;
 - a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): proved infeasible
   (``solver.infeasible``), with the diagnosis's best values: single tunes and a sweep;
+- a requirement beyond the lightest free motion the engine reaches (2.0 N·s/m): infeasible by
+  that optimum, before the search;
 - the mixed band 0.001-300 rad/s (``--mixed``).
 
 ``--against DIR`` times the single tunes of another tree too (DIR holds a ``bilatune``
@@ -53,6 +55,8 @@ MIXED = {"w_min": 0.001, "w_max": 300.0}
 DEFAULT = {"w_min": 0.01, "w_max": 35.0}
 SCALING = {"af": 6e6}
 DAMPING_OUT_OF_REACH = {"free_motion_damping": 0.5}
+#: Above the C1 bound (1.22 N·s/m), below the lightest free motion (2.47 N·s/m): not proved.
+DAMPING_BEYOND_LIGHTEST = {"free_motion_damping": 2.0}
 
 
 def _strip(r: Any) -> dict[str, Any]:
@@ -195,6 +199,12 @@ def main() -> None:
         f"solver.tune, requirement out of reach {DAMPING_OUT_OF_REACH} (median, with the "
         f"diagnosis): {verdict(med * 1e3, 2.0, 'ms')}, max {worst * 1e3:.3g} ms (ratio "
         f"{med / base:.2f}x); {dict(paths)}"
+    )
+    med, worst, paths = singles(DEFAULT, a.singles, DAMPING_BEYOND_LIGHTEST)
+    print(
+        f"solver.tune, requirement beyond the lightest free motion {DAMPING_BEYOND_LIGHTEST} "
+        f"(median, with the diagnosis): {verdict(med * 1e3, 2.0, 'ms')}, max "
+        f"{worst * 1e3:.3g} ms (ratio {med / base:.2f}x); {dict(paths)}"
     )
     if a.singles_only:
         return
