@@ -54,7 +54,10 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.sb": "yes",
     "ipopt.max_iter": 300,
     "ipopt.mu_strategy": "adaptive",
-    "ipopt.max_wall_time": 2.0,
+    # A safety net only, far above what max_iter takes: at 2 s a loaded machine stopped IPOPT
+    # by the clock (234 iterations, "Maximum_WallTime_Exceeded") where a quiet one ran to
+    # max_iter (326): the answer's solver section depended on the machine's speed.
+    "ipopt.max_wall_time": 60.0,
     "ipopt.tol": 1e-10,
     "ipopt.constr_viol_tol": 1e-12,
 }
