@@ -829,13 +829,35 @@ def _certify_grid(
     if i == 0:
         return LlewellynCertificate(False, lo, which, "grid")
     a_, b_ = float(grid[i - 1]), float(grid[i])
+    fails = _fails_at(k, b, g, p)
     while b_ - a_ > 1e-12 * a_:
         m = math.sqrt(a_ * b_)
-        if bool(_grid_signs(k, b, g, p, np.array([m])).any()):
+        if fails(m):
             b_ = m
         else:
             a_ = m
     return LlewellynCertificate(b_ > hi, b_, which, "grid")
+
+
+def _fails_at(k: float, b: float, g: float, p: Plant) -> Callable[[float], bool]:
+    """Whether a condition fails at one w: ``_grid_signs(k, b, g, p, np.array([w])).any()``.
+
+    The same arithmetic (``llewellyn_normalized``'s, on a one-element array) without its
+    validation, which the gains and plant passed already: the bisection takes ~35 points.
+    """
+    from .fp import _llewellyn_g, _llewellyn_general  # late: models.fp uses this module
+
+    te, nd = p.te, p.delay
+
+    def fails(w: float) -> bool:
+        z = p.z(np.array([w]))
+        v = p.v_z(z)
+        c1, c2, c3 = (
+            _llewellyn_general(z, v, k, b, g, te, nd, 0.0) if nd else _llewellyn_g(z, v, k, b, g, te)
+        )
+        return bool(c1[0] < 0.0) or bool(c2[0] < 0.0) or bool(c3[0] < 0.0)
+
+    return fails
 
 
 # -- many gains at once -------------------------------------------------------------------------

@@ -362,3 +362,36 @@ def test_the_written_out_refinement_takes_the_loops_steps() -> None:
         tol = (4.0 * 2.0**-52, 1e-13, 1e-6)[checked % 3]
         assert repr(lp._refine(c, a, b, tol)) == repr(lp._refine([*c, 0.0], a, b, tol))
         checked += 1
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_the_grid_bisections_sign_is_grid_signs_at_one_point(delay: int) -> None:
+    # ``_fails_at`` skips ``llewellyn_normalized``'s validation (the gains and plant passed it
+    # already): it must decide as ``_grid_signs`` on a one-element array, the delayed
+    # two-port's formulas included, near the roots where the sign changes too.
+    rng = np.random.default_rng(19)
+    crossed = 0
+    for _ in range(60):
+        p = models.Plant(
+            mv=float(rng.uniform(0.1, 1.0)),
+            bv=float(rng.uniform(0.02, 0.5)),
+            te=float(rng.choice([0.001, 0.005])),
+            delay=delay,
+        )
+        k, b, g = (float(10 ** rng.uniform(*r)) for r in ((0, 3), (-0.3, 2.2), (-7, -1)))
+        fails = lp._fails_at(k, b, g, p)
+        ws = np.geomspace(0.01, p.nyquist * (1 - 1e-12), 200)
+        bad = lp._grid_signs(k, b, g, p, ws).any(axis=0)
+        for w, want in zip(ws.tolist(), bad.tolist(), strict=True):
+            assert fails(w) is want
+            assert fails(w) is bool(lp._grid_signs(k, b, g, p, np.array([w])).any())
+        edges = np.flatnonzero(np.diff(bad.astype(int)))  # bisect onto each sign change
+        crossed += edges.size > 0
+        for i in edges[:2].tolist():
+            a_, b_ = float(ws[i]), float(ws[i + 1])
+            for _ in range(45):
+                m = math.sqrt(a_ * b_)
+                want = bool(lp._grid_signs(k, b, g, p, np.array([m])).any())
+                assert fails(m) is want
+                a_, b_ = (a_, m) if want == bool(bad[i + 1]) else (m, b_)
+    assert crossed >= 50  # most gains cross on the band: the bisection's points are tested
