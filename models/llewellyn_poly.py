@@ -852,9 +852,10 @@ def _fails_at(k: float, b: float, g: float, p: Plant) -> Callable[[float], bool]
     def fails(w: float) -> bool:
         z = p.z(np.array([w]))
         v = p.v_z(z)
-        c1, c2, c3 = (
-            _llewellyn_general(z, v, k, b, g, te, nd, 0.0) if nd else _llewellyn_g(z, v, k, b, g, te)
-        )
+        if nd:
+            c1, c2, c3 = _llewellyn_general(z, v, k, b, g, te, nd, 0.0)
+        else:
+            c1, c2, c3 = _llewellyn_g(z, v, k, b, g, te)
         return bool(c1[0] < 0.0) or bool(c2[0] < 0.0) or bool(c3[0] < 0.0)
 
     return fails
