@@ -16,7 +16,11 @@ At Te = 5 ms (Nyquist 628 rad/s), printed with a baseline from the same run (the
   takes ~100-300 ms;
 - a requirement out of reach (free_motion_damping 0.5 N·s/m, default band): infeasible after
   the SQP/IPOPT fallback, with the diagnosis's best values;
-- the mixed band 0.001-300 rad/s (``--mixed``).
+- the mixed band 0.001-300 rad/s (``--mixed``);
+- the hard bands' tail, 0.01-623 and 0.01-624 rad/s (``--tail``): feasible, the same attempts as
+  on 0.01-620 rad/s, but {Bfp_max, C3 at the top} stalls (as on 0.01-450 rad/s) for most kc
+  before its retry answers, and at 624 rad/s the certificate needs the grid (its roots are
+  within rounding of the band's top).
 
 ``--against DIR`` times the single tunes of another tree too (DIR holds a ``bilatune``
 package, e.g. ``git archive main`` unpacked), interleaved with this one's in the same process,
@@ -46,6 +50,7 @@ B450 = {"w_min": 0.01, "w_max": 450.0}
 EDGE = {"w_min": 0.01, "w_max": 620.0}
 BEYOND = {"w_min": 0.01, "w_max": 625.0}
 MIXED = {"w_min": 0.001, "w_max": 300.0}
+TAIL = ({"w_min": 0.01, "w_max": 623.0}, {"w_min": 0.01, "w_max": 624.0})
 DEFAULT = {"w_min": 0.01, "w_max": 35.0}
 SCALING = {"af": 6e6}
 DAMPING_OUT_OF_REACH = {"free_motion_damping": 0.5}
@@ -108,11 +113,12 @@ def against(path: str) -> _Tree:
     return _Tree(other, importlib.import_module("bilatune_against.solver.fp"))
 
 
-def ab(other: _Tree, n: int, rounds: int) -> None:
+def ab(other: _Tree, n: int, rounds: int, tail: bool = False) -> None:
     """Single tunes of this tree and ``other`` interleaved (alternating which goes first),
     ``rounds`` times n distinct kc per case: medians, and the ratio this/other."""
     cases = [("default", DEFAULT, None), ("0.01-600", NEAR, None), ("0.01-450", B450, None)]
     cases += [("0.01-620", EDGE, None), ("damping 0.5", DEFAULT, DAMPING_OUT_OF_REACH)]
+    cases += [(f"0.01-{b['w_max']:g}", b, None) for b in TAIL] if tail else []
     print(f"A/B in one process: {rounds} rounds x {n} distinct kc, interleaved; medians")
     for name, band, req in cases:
         t: dict[str, list[float]] = {"this": [], "other": []}
@@ -152,16 +158,18 @@ def main() -> None:
         "--beyond", type=int, default=12, help="single tunes and sweep items beyond reach"
     )
     ap.add_argument("--mixed", action="store_true", help="also the mixed band")
+    ap.add_argument("--tail", action="store_true", help="also 0.01-623 and 0.01-624 rad/s")
     ap.add_argument("--singles-only", action="store_true", help="no sweeps")
     ap.add_argument("--against", metavar="DIR", help="A/B the single tunes with DIR/bilatune")
     ap.add_argument("--rounds", type=int, default=4, help="rounds of the A/B")
     a = ap.parse_args()
     solver.warmup()
     if a.against:
-        ab(against(a.against), a.singles, a.rounds)
+        ab(against(a.against), a.singles, a.rounds, a.tail)
     base, _, _ = singles(DEFAULT, a.singles)
     print(f"solver.tune, default band {_name(DEFAULT)} (baseline, median): {base * 1e3:.3g} ms")
-    for band, target, n in ((NEAR, 2.0, a.singles), (B450, 2.0, a.singles), (EDGE, 2.0, a.singles)):
+    hard = [NEAR, B450, EDGE] + (list(TAIL) if a.tail else [])
+    for band, target, n in ((b, 2.0, a.singles) for b in hard):
         med, worst, paths = singles(band, n)
         print(
             f"solver.tune on {_name(band)}, {n} distinct kc, cold (median, with the "
