@@ -20,7 +20,10 @@ requests). They are added without touching uvicorn's internals, in two public pl
   disconnect callbacks (``scope["extensions"]["bilatune.gone"]``, see
   ``routes.common.gone_hooks``: run when the connection is lost mid-request), and times the
   body (past ``body_timeout``: 408 problem+json if no response has started, the app then
-  reads a disconnect; else the connection is aborted).
+  reads a disconnect; else the connection is aborted). A body that was all in when the
+  app was called has nothing left to time: uvicorn's httptools protocol, as ``BodyTold``,
+  says so in the scope (``scope["extensions"]["bilatune.body_in"]``), and the request then
+  runs without the timer.
 
 ``serve(settings)`` runs it, with ``Server``: on SIGTERM the jobs stop at once (marked
 interrupted, resumed at the next start), requests in flight get ``shutdown_grace`` seconds.
@@ -41,13 +44,16 @@ from typing import Any
 
 import uvicorn
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .errors import problem_body
 from .settings import Settings
 
-__all__ = ["Connections", "Guard", "Linked", "Server", "log_config", "serve"]
+__all__ = ["BodyTold", "Connections", "Guard", "Linked", "Server", "log_config", "serve"]
 
 logger = logging.getLogger("bilatune.server")
+#: The scope's extension present when the request's body was complete as it was parsed.
+BODY_IN = "bilatune.body_in"
 
 
 def _raw(status: int, slug: str, detail: str, extra_headers: bytes = b"") -> bytes:
@@ -260,6 +266,24 @@ class Guard(asyncio.Protocol):
         self.transport.abort()
 
 
+class BodyTold(HttpToolsProtocol):
+    """uvicorn's httptools protocol, telling the app (``scope["extensions"][BODY_IN]``) that
+    the request's body is complete. uvicorn starts the app's task once the headers are
+    parsed and the task runs at the loop's next turn; a body that came in the same read has
+    been parsed by then, so ``Linked`` sees the mark when it is called and has no body to
+    wait for."""
+
+    def on_message_complete(self) -> None:
+        super().on_message_complete()
+        self.scope.setdefault("extensions", {})[BODY_IN] = {}
+
+
+def told(inner: Callable[..., asyncio.Protocol]) -> Callable[..., asyncio.Protocol]:
+    """``BodyTold`` for uvicorn's httptools protocol; any other protocol as it is (its
+    requests' bodies are timed)."""
+    return BodyTold if inner is HttpToolsProtocol else inner
+
+
 def guarded(inner: Callable[..., asyncio.Protocol], connections: Connections) -> type[Guard]:
     """``Guard`` in front of uvicorn's protocol ``inner``, for one server's connections."""
     attrs = {"inner_class": staticmethod(inner), "connections": connections}
@@ -289,6 +313,8 @@ class Linked:
         try:
             if _no_body(scope):  # nothing to time
                 await self.app(scope, receive, send)
+            elif BODY_IN in scope["extensions"]:  # all in already: nothing left to time
+                await self.app(scope, receive, _flushing(conn, send))
             else:
                 await self._timed(conn, scope, receive, send)
         finally:
@@ -332,6 +358,17 @@ class Linked:
                 conn.flush()
 
         await self.app(scope, timed_receive, tracked_send)
+
+
+def _flushing(conn: Guard, send: Send) -> Send:
+    """``send`` that flushes the connection (``Guard.flush``) after a response's last body."""
+
+    async def flushing_send(message: Message) -> None:
+        await send(message)
+        if message["type"] == "http.response.body" and not message.get("more_body", False):
+            conn.flush()
+
+    return flushing_send
 
 
 def _no_body(scope: Scope) -> bool:
@@ -483,5 +520,5 @@ def serve(settings: Settings) -> None:
     )
     config.load()
     # the protocol uvicorn chose, behind the connection's guard
-    config.http_protocol_class = guarded(config.http_protocol_class, connections)
+    config.http_protocol_class = guarded(told(config.http_protocol_class), connections)
     Server(config, app, connections).run()
