@@ -83,14 +83,15 @@ def server() -> Iterator[Server]:
 
 def test_the_pinned_uvicorn_has_what_the_server_relies_on() -> None:
     """What app/server.py uses of uvicorn, on the pinned version: the protocol it picks is an
-    asyncio protocol readable after ``Config.load()``, built with keyword arguments only, and
-    ``Server.startup``/``shutdown`` take the sockets."""
+    asyncio protocol readable after ``Config.load()`` (the httptools one, which ``BodyTold``
+    extends), built with keyword arguments only, and ``Server.startup``/``shutdown`` take
+    the sockets."""
     import asyncio
     import inspect
 
     import uvicorn
 
-    from bilatune.app.server import Server
+    from bilatune.app.server import BodyTold, Server, told
 
     async def app(scope: Any, receive: Any, send: Any) -> None:
         pass
@@ -98,6 +99,7 @@ def test_the_pinned_uvicorn_has_what_the_server_relies_on() -> None:
     config = uvicorn.Config(app, http="httptools", log_config=None)
     config.load()
     assert issubclass(config.http_protocol_class, asyncio.Protocol)
+    assert told(config.http_protocol_class) is BodyTold  # the protocol BodyTold extends
     params = inspect.signature(config.http_protocol_class).parameters
     assert {"config", "server_state"} <= set(params)
     for name in ("startup", "shutdown"):
@@ -386,3 +388,84 @@ def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
     asyncio.run(main())
     done = b"" if others else b"head;body"
     assert seen == {"head": b"", "done": done, "next": b"head;body"}
+
+
+@pytest.mark.parametrize("split", [False, True])
+def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: bool) -> None:
+    """uvicorn's httptools protocol as ``BodyTold`` (``told``), behind the connection's
+    guard: a request whose body came in the read of its headers reaches the app marked
+    complete (``BODY_IN``), and ``Linked`` gives the app uvicorn's own ``receive`` (no body
+    timer); a body still to come is not marked and its reads are timed. Either way the app
+    reads the same body and the response leaves."""
+    import asyncio
+
+    import uvicorn
+    from uvicorn.server import ServerState
+
+    from bilatune.app.server import BODY_IN, Connections, Linked, guarded, told
+    from bilatune.app.settings import Settings
+
+    class Transport:  # the event loop's, as the protocols see it
+        def __init__(self) -> None:
+            self.data = b""
+
+        def write(self, data: bytes) -> None:
+            self.data += data
+
+        def is_closing(self) -> bool:
+            return False
+
+        def get_extra_info(self, name: str, default: Any = None) -> Any:
+            return {"peername": ("127.0.0.1", 5), "sockname": ("127.0.0.1", 80)}.get(name)
+
+        def set_write_buffer_limits(self, high: int | None = None) -> None:
+            pass
+
+        def pause_reading(self) -> None:
+            pass
+
+        def resume_reading(self) -> None:
+            pass
+
+        def close(self) -> None:
+            pass
+
+    head = b"POST /v1/tune HTTP/1.1\r\nHost: x\r\nContent-Length: 11\r\n\r\n"
+    body = b'{"kc": 2.4}'
+    seen: dict[str, Any] = {}
+
+    async def main() -> None:
+        conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
+        done = asyncio.Event()
+
+        async def app(scope: Any, receive: Any, send: Any) -> None:
+            seen["told"] = BODY_IN in scope["extensions"]
+            seen["own"] = getattr(receive, "__name__", "") == "receive"  # not Linked's
+            seen["body"] = (await receive())["body"]
+            headers = [(b"content-length", b"2")]
+            await send({"type": "http.response.start", "status": 200, "headers": headers})
+            await send({"type": "http.response.body", "body": b"ok"})
+            done.set()
+
+        config = uvicorn.Config(Linked(app, conns), http="httptools", log_config=None)
+        config.load()
+        guard = guarded(told(config.http_protocol_class), conns)(
+            config=config, server_state=ServerState(), app_state={}
+        )
+        t = Transport()
+        guard.connection_made(t)  # type: ignore[arg-type]
+        guard.data_received(head if split else head + body)
+        if split:
+            await asyncio.sleep(0)  # the app has started, and waits for its body
+            guard.data_received(body)
+        await asyncio.wait_for(done.wait(), 5)
+        await asyncio.sleep(0)
+        seen["wire"] = t.data
+        guard.connection_lost(None)
+
+    asyncio.run(main())
+    assert seen["told"] is (not split)
+    assert seen["own"] is (not split)
+    assert seen["body"] == body
+    assert seen["wire"].startswith(b"HTTP/1.1 200 OK\r\n")
+    assert seen["wire"].endswith(b"\r\n\r\nok")
