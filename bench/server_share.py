@@ -22,7 +22,12 @@ Medians of CPU time per request (``time.process_time``; this process only) of:
 8. the whole server over loopback (``bilatune serve``: uvicorn, its protocol and every ASGI
    layer, access log on) with its pool answering at once (bench/_stub_server.py), 16
    clients of bench/load.py's generator: the server process's CPU per request (psutil) for
-   GET /healthz and POST /v1/tune, and the generator's (this process).
+   GET /healthz and POST /v1/tune, and the generator's (this process);
+9. the engine as a worker runs it between requests: ``solver.tune`` of a new case right
+   after the last one, after sleeping 0.1 ms and 1 ms (the process idles, as a worker does
+   while it waits for its next job), and after spinning 1 ms (busy, no sleep); interleaved
+   rounds in this process, each case new, median wall times and ratios against back to
+   back.
 
 What bench/load.py's measured server CPU per request has beyond (8) is the pool's share of
 a real tune (IPC, waiting, the reply), and caches the workers cool between requests.
@@ -167,6 +172,37 @@ def _engine_batch(sizes: tuple[int, ...], repeat: int) -> dict[int, tuple[float,
     return out
 
 
+def _engine_after(rounds: int = 5, n: int = 60) -> dict[str, float]:
+    """Median time of a new case's ``solver.tune`` (s) right after the previous one, after a
+    sleep (``sleep 0.1 ms``, ``sleep 1 ms``) and after 1 ms of spinning; interleaved rounds,
+    every case distinct (nothing the memo could answer)."""
+    from bilatune import solver
+
+    def spin() -> None:
+        end = time.perf_counter() + 1e-3
+        while time.perf_counter() < end:
+            pass
+
+    gaps: dict[str, Any] = {
+        "back to back": None,
+        "sleep 0.1 ms": lambda: time.sleep(1e-4),
+        "sleep 1 ms": lambda: time.sleep(1e-3),
+        "spin 1 ms": spin,
+    }
+    rng = random.Random(29)
+    times: dict[str, list[float]] = {name: [] for name in gaps}
+    for _ in range(rounds):
+        for name, gap in gaps.items():
+            for _ in range(n):
+                kc = 10 ** rng.uniform(-2, 1.7)
+                if gap is not None:
+                    gap()
+                t = time.perf_counter()
+                solver.tune(kc, scaling={"af": 6e6})
+                times[name].append(time.perf_counter() - t)
+    return {name: statistics.median(v) for name, v in times.items()}
+
+
 def _reply_json(rounds: int = 7) -> dict[str, tuple[float, float]]:
     """CPU per result (s) of the reply's JSON, ``to_json`` and ``JSON.encode(to_dict())``
     (the same bytes), medians of interleaved rounds: new tunes, and a sweep's items."""
@@ -262,6 +298,7 @@ def main() -> int:
     ipc_cpu, ipc_wall, ipc_batched = asyncio.run(_ipc(2000))
     batch = _engine_batch((4, 16), 15)
     reply_json = _reply_json()
+    after = _engine_after()
     http = _http(reply, 3000)
 
     rng = random.Random(3)
@@ -291,6 +328,11 @@ def main() -> int:
             f"  engine batch of {size:2d} scattered {batched * us:8.1f} µs a case; one by one "
             f"{single * us:.1f} µs (x{batched / single:.2f})"
         )
+    b2b = after["back to back"]
+    print(
+        "  engine between requests      "
+        + ", ".join(f"{name} {v * us:.1f} µs (x{v / b2b:.2f})" for name, v in after.items())
+    )
     (hz, _), (tn, tn_gen) = http["/healthz"], http["/v1/tune"]
     print(
         f"  the server over loopback, pool stubbed, 16 clients: POST /v1/tune {tn * us:.1f} µs,"
