@@ -314,6 +314,34 @@ def _gone(pid: int) -> bool:
         return True
 
 
+class _Transport:
+    """The event loop's transport as the protocols see it, keeping what is written."""
+
+    def __init__(self) -> None:
+        self.data = b""
+
+    def write(self, data: bytes) -> None:
+        self.data += data
+
+    def is_closing(self) -> bool:
+        return False
+
+    def get_extra_info(self, name: str, default: Any = None) -> Any:
+        return {"peername": ("127.0.0.1", 5), "sockname": ("127.0.0.1", 80)}.get(name, default)
+
+    def set_write_buffer_limits(self, high: int | None = None) -> None:
+        pass
+
+    def pause_reading(self) -> None:
+        pass
+
+    def resume_reading(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 @pytest.mark.parametrize("others", [0, 1])
 def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
     others: int,
@@ -327,22 +355,6 @@ def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
     from bilatune.app.server import Connections, Linked, guarded
     from bilatune.app.settings import Settings
 
-    class Transport:  # the event loop's, as the protocol sees it
-        def __init__(self) -> None:
-            self.data = b""
-
-        def write(self, data: bytes) -> None:
-            self.data += data
-
-        def is_closing(self) -> bool:
-            return False
-
-        def get_extra_info(self, name: str, default: Any = None) -> Any:
-            return ("127.0.0.1", 5) if name == "peername" else default
-
-        def set_write_buffer_limits(self, high: int | None = None) -> None:
-            pass
-
     class Inner(asyncio.Protocol):  # uvicorn's protocol: it writes a head, then a body
         def __init__(self, **_: Any) -> None:
             self.transport: Any = None
@@ -355,7 +367,7 @@ def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
     async def main() -> None:
         conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
         guard = guarded(Inner, conns)()
-        t = Transport()
+        t = _Transport()
         guard.connection_made(t)  # type: ignore[arg-type]
         conns.active += others  # requests of other connections in flight
 
@@ -405,31 +417,6 @@ def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: 
     from bilatune.app.server import BODY_IN, Connections, Linked, guarded, told
     from bilatune.app.settings import Settings
 
-    class Transport:  # the event loop's, as the protocols see it
-        def __init__(self) -> None:
-            self.data = b""
-
-        def write(self, data: bytes) -> None:
-            self.data += data
-
-        def is_closing(self) -> bool:
-            return False
-
-        def get_extra_info(self, name: str, default: Any = None) -> Any:
-            return {"peername": ("127.0.0.1", 5), "sockname": ("127.0.0.1", 80)}.get(name)
-
-        def set_write_buffer_limits(self, high: int | None = None) -> None:
-            pass
-
-        def pause_reading(self) -> None:
-            pass
-
-        def resume_reading(self) -> None:
-            pass
-
-        def close(self) -> None:
-            pass
-
     head = b"POST /v1/tune HTTP/1.1\r\nHost: x\r\nContent-Length: 11\r\n\r\n"
     body = b'{"kc": 2.4}'
     seen: dict[str, Any] = {}
@@ -452,7 +439,7 @@ def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: 
         guard = guarded(told(config.http_protocol_class), conns)(
             config=config, server_state=ServerState(), app_state={}
         )
-        t = Transport()
+        t = _Transport()
         guard.connection_made(t)  # type: ignore[arg-type]
         guard.data_received(head if split else head + body)
         if split:
