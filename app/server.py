@@ -21,9 +21,11 @@ requests). They are added without touching uvicorn's internals, in two public pl
   ``routes.common.gone_hooks``: run when the connection is lost mid-request), and times the
   body (past ``body_timeout``: 408 problem+json if no response has started, the app then
   reads a disconnect; else the connection is aborted). A body that was all in when the
-  app was called has nothing left to time: uvicorn's httptools protocol, as ``BodyTold``,
-  says so in the scope (``scope["extensions"]["bilatune.body_in"]``), and the request then
-  runs without the timer.
+  app was called has nothing left to time: uvicorn's httptools protocol, extended by
+  ``told`` (the one place that relies on more than uvicorn's public API: the protocol's
+  per-request ``scope`` and httptools' ``on_message_complete`` callback, both checked on
+  the pinned version), says so in the scope (``scope["extensions"]["bilatune.body_in"]``),
+  and the request then runs without the timer.
 
 ``serve(settings)`` runs it, with ``Server``: on SIGTERM the jobs stop at once (marked
 interrupted, resumed at the next start), requests in flight get ``shutdown_grace`` seconds.
@@ -44,12 +46,11 @@ from typing import Any
 
 import uvicorn
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
-from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .errors import problem_body
 from .settings import Settings
 
-__all__ = ["BodyTold", "Connections", "Guard", "Linked", "Server", "log_config", "serve"]
+__all__ = ["Connections", "Guard", "Linked", "Server", "log_config", "serve", "told"]
 
 logger = logging.getLogger("bilatune.server")
 #: The scope's extension present when the request's body was complete as it was parsed.
@@ -266,22 +267,25 @@ class Guard(asyncio.Protocol):
         self.transport.abort()
 
 
-class BodyTold(HttpToolsProtocol):
-    """uvicorn's httptools protocol, telling the app (``scope["extensions"][BODY_IN]``) that
-    the request's body is complete. uvicorn starts the app's task once the headers are
+def told(inner: Callable[..., asyncio.Protocol]) -> Callable[..., asyncio.Protocol]:
+    """uvicorn's httptools protocol ``inner`` (the class ``Config.load()`` picked), telling
+    the app that a request's body is complete: at the end of each message (httptools'
+    ``on_message_complete`` callback) the request's scope, the protocol's ``scope``, gets
+    ``scope["extensions"][BODY_IN]``. uvicorn starts the app's task once the headers are
     parsed and the task runs at the loop's next turn; a body that came in the same read has
     been parsed by then, so ``Linked`` sees the mark when it is called and has no body to
-    wait for."""
+    wait for. A protocol without that callback (h11's) is returned as it is: its requests'
+    bodies are timed."""
+    complete = getattr(inner, "on_message_complete", None)
+    if not isinstance(inner, type) or complete is None:
+        return inner
 
-    def on_message_complete(self) -> None:
-        super().on_message_complete()
+    def on_message_complete(self: Any) -> None:
+        complete(self)
         self.scope.setdefault("extensions", {})[BODY_IN] = {}
 
-
-def told(inner: Callable[..., asyncio.Protocol]) -> Callable[..., asyncio.Protocol]:
-    """``BodyTold`` for uvicorn's httptools protocol; any other protocol as it is (its
-    requests' bodies are timed)."""
-    return BodyTold if inner is HttpToolsProtocol else inner
+    doc = f"{inner.__name__}, marking a request whose body is complete (``told``)."
+    return type("BodyTold", (inner,), {"on_message_complete": on_message_complete, "__doc__": doc})
 
 
 def guarded(inner: Callable[..., asyncio.Protocol], connections: Connections) -> type[Guard]:

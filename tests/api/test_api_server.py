@@ -83,23 +83,29 @@ def server() -> Iterator[Server]:
 
 def test_the_pinned_uvicorn_has_what_the_server_relies_on() -> None:
     """What app/server.py uses of uvicorn, on the pinned version: the protocol it picks is an
-    asyncio protocol readable after ``Config.load()`` (the httptools one, which ``BodyTold``
-    extends), built with keyword arguments only, and ``Server.startup``/``shutdown`` take
-    the sockets."""
+    asyncio protocol readable after ``Config.load()`` (the httptools one, which ``told``
+    extends; h11's it leaves alone), built with keyword arguments only, and
+    ``Server.startup``/``shutdown`` take the sockets."""
     import asyncio
     import inspect
 
     import uvicorn
 
-    from bilatune.app.server import BodyTold, Server, told
+    from bilatune.app.server import Server, told
 
     async def app(scope: Any, receive: Any, send: Any) -> None:
         pass
 
     config = uvicorn.Config(app, http="httptools", log_config=None)
     config.load()
-    assert issubclass(config.http_protocol_class, asyncio.Protocol)
-    assert told(config.http_protocol_class) is BodyTold  # the protocol BodyTold extends
+    cls = config.http_protocol_class
+    assert issubclass(cls, asyncio.Protocol)
+    # ``told`` extends it: httptools' end-of-message callback, a scope per request
+    assert callable(getattr(cls, "on_message_complete", None))
+    assert cls is not told(cls) and issubclass(told(cls), cls)  # type: ignore[arg-type]
+    h11 = uvicorn.Config(app, http="h11", log_config=None)
+    h11.load()
+    assert told(h11.http_protocol_class) is h11.http_protocol_class  # timed as before
     params = inspect.signature(config.http_protocol_class).parameters
     assert {"config", "server_state"} <= set(params)
     for name in ("startup", "shutdown"):
@@ -404,7 +410,7 @@ def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
 
 @pytest.mark.parametrize("split", [False, True])
 def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: bool) -> None:
-    """uvicorn's httptools protocol as ``BodyTold`` (``told``), behind the connection's
+    """uvicorn's httptools protocol extended by ``told``, behind the connection's
     guard: a request whose body came in the read of its headers reaches the app marked
     complete (``BODY_IN``), and ``Linked`` gives the app uvicorn's own ``receive`` (no body
     timer); a body still to come is not marked and its reads are timed. Either way the app
