@@ -20,7 +20,12 @@ requests). They are added without touching uvicorn's internals, in two public pl
   disconnect callbacks (``scope["extensions"]["bilatune.gone"]``, see
   ``routes.common.gone_hooks``: run when the connection is lost mid-request), and times the
   body (past ``body_timeout``: 408 problem+json if no response has started, the app then
-  reads a disconnect; else the connection is aborted).
+  reads a disconnect; else the connection is aborted). A body that was all in when the
+  app was called has nothing left to time: uvicorn's httptools protocol, extended by
+  ``told`` (the one place that relies on more than uvicorn's public API: the protocol's
+  per-request ``scope`` and httptools' ``on_message_complete`` callback, both checked on
+  the pinned version), says so in the scope (``scope["extensions"]["bilatune.body_in"]``),
+  and the request then runs without the timer.
 
 ``serve(settings)`` runs it, with ``Server``: on SIGTERM the jobs stop at once (marked
 interrupted, resumed at the next start), requests in flight get ``shutdown_grace`` seconds.
@@ -45,9 +50,11 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from .errors import problem_body
 from .settings import Settings
 
-__all__ = ["Connections", "Guard", "Linked", "Server", "log_config", "serve"]
+__all__ = ["Connections", "Guard", "Linked", "Server", "log_config", "serve", "told"]
 
 logger = logging.getLogger("bilatune.server")
+#: The scope's extension present when the request's body was complete as it was parsed.
+BODY_IN = "bilatune.body_in"
 
 
 def _raw(status: int, slug: str, detail: str, extra_headers: bytes = b"") -> bytes:
@@ -260,6 +267,27 @@ class Guard(asyncio.Protocol):
         self.transport.abort()
 
 
+def told(inner: Callable[..., asyncio.Protocol]) -> Callable[..., asyncio.Protocol]:
+    """uvicorn's httptools protocol ``inner`` (the class ``Config.load()`` picked), telling
+    the app that a request's body is complete: at the end of each message (httptools'
+    ``on_message_complete`` callback) the request's scope, the protocol's ``scope``, gets
+    ``scope["extensions"][BODY_IN]``. uvicorn starts the app's task once the headers are
+    parsed and the task runs at the loop's next turn; a body that came in the same read has
+    been parsed by then, so ``Linked`` sees the mark when it is called and has no body to
+    wait for. A protocol without that callback (h11's) is returned as it is: its requests'
+    bodies are timed."""
+    complete = getattr(inner, "on_message_complete", None)
+    if not isinstance(inner, type) or complete is None:
+        return inner
+
+    def on_message_complete(self: Any) -> None:
+        complete(self)
+        self.scope.setdefault("extensions", {})[BODY_IN] = {}
+
+    doc = f"{inner.__name__}, marking a request whose body is complete (``told``)."
+    return type("BodyTold", (inner,), {"on_message_complete": on_message_complete, "__doc__": doc})
+
+
 def guarded(inner: Callable[..., asyncio.Protocol], connections: Connections) -> type[Guard]:
     """``Guard`` in front of uvicorn's protocol ``inner``, for one server's connections."""
     attrs = {"inner_class": staticmethod(inner), "connections": connections}
@@ -289,6 +317,8 @@ class Linked:
         try:
             if _no_body(scope):  # nothing to time
                 await self.app(scope, receive, send)
+            elif BODY_IN in scope["extensions"]:  # all in already: nothing left to time
+                await self.app(scope, receive, _flushing(conn, send))
             else:
                 await self._timed(conn, scope, receive, send)
         finally:
@@ -332,6 +362,17 @@ class Linked:
                 conn.flush()
 
         await self.app(scope, timed_receive, tracked_send)
+
+
+def _flushing(conn: Guard, send: Send) -> Send:
+    """``send`` that flushes the connection (``Guard.flush``) after a response's last body."""
+
+    async def flushing_send(message: Message) -> None:
+        await send(message)
+        if message["type"] == "http.response.body" and not message.get("more_body", False):
+            conn.flush()
+
+    return flushing_send
 
 
 def _no_body(scope: Scope) -> bool:
@@ -483,5 +524,5 @@ def serve(settings: Settings) -> None:
     )
     config.load()
     # the protocol uvicorn chose, behind the connection's guard
-    config.http_protocol_class = guarded(config.http_protocol_class, connections)
+    config.http_protocol_class = guarded(told(config.http_protocol_class), connections)
     Server(config, app, connections).run()
