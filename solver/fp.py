@@ -19,8 +19,7 @@ motion picks the lightest (reported figures use the true weights).
 
 How it is found (only the time depends on this): the relaxation without Llewellyn, in closed
 form (``solver.relaxation``); if its minimizer meets Llewellyn it is the answer, else an active
-set is tried first where bands near Nyquist put the optimum ({Bfp_max, ψ_3 at the top}), then
-the predicted one, and Newton's method solves the KKT conditions on each (``solver.kkt``); the
+set is predicted and Newton's method solves the KKT conditions on it (``solver.kkt``); the
 multipliers' signs and an exact check of every constraint on the whole band confirm it or
 change the active set; CasADi's SQP (then IPOPT) with exact cutting planes is the fallback.
 The converged point then takes ``kkt.canonical``'s step (36-bit rounding, one Newton step;
@@ -1407,16 +1406,7 @@ def _solve_case(ctx: Context, s: float, light: FPSolution | None = None) -> FPSo
             return _beyond_solution(relaxed, beyond)
     d = case_data(ctx, s, max(relaxed, 1e-300))
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
-    stalled: list[Any] = []
-    # {Bfp_max, C3 at the top} first, then its STALL_TOL retry: near Nyquist they answer,
-    # after the predicted set's ~80 Newton steps that do not converge there. Elsewhere the
-    # gate of ``_damped_newton`` (ψ_3 at Gn's limit with Bfp_max) returns at once. An empty
-    # record: the retry would fail as well (``_damped_newton``), so it is not called.
-    att = None if ok else _damped_newton(c, d, x0[0], record=stalled)
-    if att is None and stalled:
-        att = _damped_newton(c, d, x0[0], tol=STALL_TOL, replay=stalled)
-    if att is not None:
-        return finish(ctx, s, att, d, _relaxed_value(ctx, s, rr), "newton", "converged")
+    att = None
     if not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT and kinds[1] >= kkt.TOP[0]:
         u = c.u_hi if kinds[1] in kkt.TOP else (c.u_lo if kinds[1] in kkt.BOTTOM else None)
         red = None if u is None else _reduced_newton(c, d, kinds[1], u, x0[0], x0[1])
@@ -1426,8 +1416,14 @@ def _solve_case(ctx: Context, s: float, light: FPSolution | None = None) -> FPSo
             )
     if att is None:
         att = active_set_newton(x0, kinds, vs, c, d)
+    stalled: list[Any] = []
+    if att is None and not ok:
+        att = _damped_newton(c, d, x0[0], record=stalled)
     if att is None and not ok and len(kinds) == 2 and kinds[0] == kkt.GN_LIMIT:
         att = _high_damping_newton(c, d, x0, kinds, vs)
+    if att is None and not ok:
+        # {Bfp_max, C3 at the top} again, accepted where Newton stalls (``STALL_TOL``).
+        att = _damped_newton(c, d, x0[0], tol=STALL_TOL, replay=stalled)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
     beyond = _beyond_reach(ctx, s, light) if att is None else None

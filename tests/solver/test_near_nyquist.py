@@ -306,20 +306,3 @@ def test_the_pointwise_pole_test_makes_no_claim_within_rounding_of_nyquist() -> 
     assert near.consts().u_hi <= fp.U_TRUSTED and fp.den_clear(near.consts(), *x)
     edge = context(solver.TuneOptions.build(band={"w_min": 0.01, "w_max": 0.9999 * nyquist}))
     assert edge.consts().u_hi > fp.U_TRUSTED and not fp.den_clear(edge.consts(), *x)
-
-
-def test_near_nyquist_the_damped_set_answers_before_the_predicted_one(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    # {Bfp_max, C3 at the top} is tried first: on 0.01-600 rad/s it answers, and the predicted
-    # set's reduced Newton (40 steps that do not converge there) is not run at all.
-    from bilatune.solver import fp
-
-    def never(*a: object, **k: object) -> None:
-        raise AssertionError("the predicted set was tried first")
-
-    monkeypatch.setattr(fp, "_reduced_newton", never)
-    fp.clear_cache()
-    r = solver.tune(0.8, scaling=SCALING, band=BAND)
-    assert r.status == "optimal" and r.solver.nlp == "newton"
-    assert "bfp_max" in r.active and "llewellyn" in r.active
