@@ -39,8 +39,6 @@ from ..models.llewellyn_poly import (
 )
 from . import fp, kkt
 from .fp import CHECK_TOL, Context, FPSolution
-from .infeasible import near_lightest
-from .options import Requirements
 
 __all__ = ["ANCHOR_SPAN", "ANCHOR_STEP", "solve_batch", "solve_family"]
 
@@ -415,29 +413,16 @@ def _solve_many(keys: list[Key], coord: list[float]) -> list[FPSolution]:
     path: list[int] = []
     relaxed_ok: dict[tuple[int, ...], list[int]] = defaultdict(list)
     ok: list[int] = []
-    # By context: g_lo within reach, kfp_max, the damping required near the lightest free motion.
-    bounds: dict[int, tuple[bool, float, bool]] = {}
-    near: dict[int, list[int]] = defaultdict(list)  # by context: near the lightest free motion
+    bounds: dict[int, tuple[bool, float]] = {}  # by context: g_lo within reach, kfp_max
     for i, (ctx, s) in enumerate(keys):
         at = bounds.get(id(ctx))
         if at is None:
             g_lo = ctx.g_lo()
-            reach = math.isfinite(g_lo) and g_lo < fp.G_CEIL
-            at = bounds[id(ctx)] = (reach, ctx.kfp_max, reach and near_lightest(ctx))
+            at = bounds[id(ctx)] = (math.isfinite(g_lo) and g_lo < fp.G_CEIL, ctx.kfp_max)
         if not at[0] or ctx.k_lo(s) >= at[1]:
             single.append(i)
-        elif at[2]:
-            near[id(ctx)].append(i)
         else:
             ok.append(i)
-    for group in near.values():
-        # The single path compares the requirement with the lightest free motion before any
-        # attempt: so here, with those solved together (the same solutions).
-        ctx = keys[group[0]][0]
-        light = ctx.with_weights(fp.DAMP_WEIGHTS, Requirements())
-        lights = solve_batch(light, [keys[i][1] for i in group])
-        for i, x in zip(group, lights, strict=True):
-            sol[i] = fp._solve_case(*keys[i], light=x)
     rrs: list[Any] = [None] * n
     cand: list[int] = []
     if ok:

@@ -1383,8 +1383,7 @@ def solve_case(
     return sol
 
 
-def _solve_case(ctx: Context, s: float, light: FPSolution | None = None) -> FPSolution:
-    """One case, solved; ``light``: its lightest free motion, if a batch has solved it."""
+def _solve_case(ctx: Context, s: float) -> FPSolution:
     c = ctx.consts()
     k_lo, g_lo = ctx.k_lo(s), ctx.g_lo()
     if not math.isfinite(g_lo) or k_lo >= ctx.kfp_max or g_lo >= G_CEIL:
@@ -1401,7 +1400,7 @@ def _solve_case(ctx: Context, s: float, light: FPSolution | None = None) -> FPSo
         )
     if near_lightest(ctx):
         # The damping required is near or beyond the lightest free motion: compare them first.
-        beyond = _beyond_reach(ctx, s, light)
+        beyond = _beyond_reach(ctx, s)
         if beyond is not None:
             return _beyond_solution(relaxed, beyond)
     d = case_data(ctx, s, max(relaxed, 1e-300))
@@ -1426,7 +1425,7 @@ def _solve_case(ctx: Context, s: float, light: FPSolution | None = None) -> FPSo
         att = _damped_newton(c, d, x0[0], tol=STALL_TOL, replay=stalled)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
-    beyond = _beyond_reach(ctx, s, light) if att is None else None
+    beyond = _beyond_reach(ctx, s) if att is None else None
     if beyond is not None:
         return _beyond_solution(relaxed, beyond)
     if att is None:
@@ -1453,7 +1452,7 @@ def _beyond_solution(relaxed: float, why: str) -> FPSolution:
     )
 
 
-def _beyond_reach(ctx: Context, s: float, light: FPSolution | None = None) -> str | None:
+def _beyond_reach(ctx: Context, s: float) -> str | None:
     """Why a requirement is beyond what the engine reaches with it alone, if it is.
 
     Asked where every Newton attempt failed, before the SQP/IPOPT fallback: the best value
@@ -1461,13 +1460,11 @@ def _beyond_reach(ctx: Context, s: float, light: FPSolution | None = None) -> st
     diagnosis's, certified KKT points) is what any gains that met the requirement would
     beat. A requirement beyond it by more than ``REACH_SLACK`` ends the search (infeasible;
     the diagnosis says what to relax). That is the engine's own optimum, not a proof.
-    ``light``: the lightest free motion of the case, solved (a batch's: ``solve_case``'s).
     """
     req, none = ctx.requirements, Requirements()
     d = req.free_motion_damping
     if d is not None:
-        if light is None:
-            light = solve_case(ctx.with_weights(DAMP_WEIGHTS, none), s)
+        light = solve_case(ctx.with_weights(DAMP_WEIGHTS, none), s)
         if light.status == "optimal":
             best = 1.0 / light.g + ctx.plant.bv
             if d < best * (1.0 - REACH_SLACK):

@@ -40,7 +40,7 @@ def test_a_requirement_beyond_the_lightest_free_motion_gets_the_whole_searchs_an
     early = _tune(kc, d, **kw)
     assert early.status == "infeasible" and early.solver.nlp == "best_alone"
     assert early.diagnosis is not None and "raise free_motion_damping" in early.diagnosis.message
-    monkeypatch.setattr(fp, "_beyond_reach", lambda ctx, s, light=None: None)
+    monkeypatch.setattr(fp, "_beyond_reach", lambda ctx, s: None)
     fp.clear_cache()
     searched = _tune(kc, d, **kw)
     assert searched.status == "infeasible" and searched.solver.nlp in ("ipopt", "sqpmethod")
