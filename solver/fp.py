@@ -53,20 +53,16 @@ from ..models.llewellyn_poly import (
 )
 from . import kkt, nlp
 from ._llewellyn_jets_lean import JETS_1, JETS_G, JETS_X
-from .infeasible import C1Proof, band_margin, near_lightest, prove_c1
+from .infeasible import C1Proof, band_margin, prove_c1
 from .options import Band, Requirements, Weights
 from .relaxation import RelaxationResult, relax, relax_batch
 
 __all__ = [
     "BFP_FLOOR",
-    "DAMP_WEIGHTS",
     "G_CEIL",
     "G_FLOOR",
     "KFP_FLOOR",
-    "LIGHT_CONTACT_WEIGHT",
     "LLEWELLYN_EPS",
-    "RATIO_WEIGHTS",
-    "REACH_SLACK",
     "Context",
     "FPSolution",
     "clear_cache",
@@ -82,15 +78,6 @@ FloatArray = NDArray[np.float64]
 #: decades above the rounding bound of the certificate (64·2⁻⁵² ≈ 1.4e-14), so certified gains
 #: are decided, and costs at most ~1e-8 of the objective (measured against ε = 1e-11).
 LLEWELLYN_EPS = 1e-9
-#: Contact weight of the "lightest free motion" problem (the diagnosis's, Pareto's light end):
-#: that objective alone drives Kfp to 0; a token weight on contact keeps the problem well posed
-#: and changes the reachable damping by ~1e-6 of the objective.
-LIGHT_CONTACT_WEIGHT = 1e-6
-#: Weights of each requirement's best alone: the stiffest contact, the lightest free motion.
-RATIO_WEIGHTS = Weights(1.0, 0.0, 0.0)
-DAMP_WEIGHTS = Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
-#: A requirement this far (relative) beyond its best alone ends a search whose attempts failed.
-REACH_SLACK = 1e-6
 # Not factored: constants alike in shape only (a test's table has the same layout).
 #: Lower bounds of the gains where no requirement sets one (N/m, N·s/m, m/(N·s)).
 KFP_FLOOR = 1e-6
@@ -1398,11 +1385,6 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         return FPSolution(
             status="infeasible", relaxed_bound=relaxed, reason="requirements", nlp="proof"
         )
-    if near_lightest(ctx):
-        # The damping required is near or beyond the lightest free motion: compare them first.
-        beyond = _beyond_reach(ctx, s)
-        if beyond is not None:
-            return _beyond_solution(relaxed, beyond)
     d = case_data(ctx, s, max(relaxed, 1e-300))
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
     att = None
@@ -1425,9 +1407,6 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         att = _damped_newton(c, d, x0[0], tol=STALL_TOL, replay=stalled)
     engine = "relaxation" if ok else "newton"
     status_text = "converged" if att is not None else ""
-    beyond = _beyond_reach(ctx, s) if att is None else None
-    if beyond is not None:
-        return _beyond_solution(relaxed, beyond)
     if att is None:
         att, engine, status_text, its = _sqp(ctx, s, d, c)
         if att is None:
@@ -1440,49 +1419,6 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
                 return_status=status_text,
             )
     return finish(ctx, s, att, d, _relaxed_value(ctx, s, rr), engine, status_text)
-
-
-def _beyond_solution(relaxed: float, why: str) -> FPSolution:
-    return FPSolution(
-        status="infeasible",
-        relaxed_bound=relaxed,
-        reason="requirements",
-        nlp="best_alone",
-        return_status=why,
-    )
-
-
-def _beyond_reach(ctx: Context, s: float) -> str | None:
-    """Why a requirement is beyond what the engine reaches with it alone, if it is.
-
-    Asked where every Newton attempt failed, before the SQP/IPOPT fallback: the best value
-    of each requirement alone (the lightest free motion, the stiffest contact: the
-    diagnosis's, certified KKT points) is what any gains that met the requirement would
-    beat. A requirement beyond it by more than ``REACH_SLACK`` ends the search (infeasible;
-    the diagnosis says what to relax). That is the engine's own optimum, not a proof.
-    """
-    req, none = ctx.requirements, Requirements()
-    d = req.free_motion_damping
-    if d is not None:
-        light = solve_case(ctx.with_weights(DAMP_WEIGHTS, none), s)
-        if light.status == "optimal":
-            best = 1.0 / light.g + ctx.plant.bv
-            if d < best * (1.0 - REACH_SLACK):
-                return (
-                    f"free_motion_damping {d:.6g} N*s/m is below the lightest free motion the "
-                    f"engine reaches, {best:.6g} N*s/m"
-                )
-    r = req.contact_stiffness_ratio
-    if r is not None:
-        stiff = solve_case(ctx.with_weights(RATIO_WEIGHTS, none), s)
-        if stiff.status == "optimal":
-            best = 1.0 / (1.0 + s / stiff.kfp)
-            if r > best * (1.0 + REACH_SLACK):
-                return (
-                    f"contact_stiffness_ratio {r:.6g} is above the stiffest contact the engine "
-                    f"reaches, {best:.6g}"
-                )
-    return None
 
 
 def _relaxed_value(ctx: Context, s: float, rr: RelaxationResult) -> float:

@@ -58,21 +58,17 @@ if TYPE_CHECKING:  # only for the annotations: fp imports this module
 __all__ = [
     "EPS_FLOOR",
     "MARGIN_FRACTION",
-    "NEAR_LIGHTEST",
     "SLACK",
     "C1Proof",
     "band_margin",
     "c1_damping_bound",
     "c3_corner_ratio",
-    "near_lightest",
     "prove_c1",
 ]
 
 #: Relative slack of the gate: g_lo·α ≥ β·(1 + SLACK). A request within it of the bound is
 #: left to the engine; it also covers the engine's acceptance of bounds to ~1e-9.
 SLACK = 1e-6
-#: ``near_lightest``'s fraction of g* from which the lightest free motion is solved first.
-NEAR_LIGHTEST = 0.99
 #: Where no gains reach the engine's margin at the band's top, the margin is the corner's
 #: ratio ρ(u_hi) divided by this: room between it and the largest margin gains approach.
 MARGIN_FRACTION = 10.0
@@ -197,26 +193,6 @@ def _holds_in_balls(ctx: Context, d: float, g_lo: float) -> bool:
     beta = a0 / bv * (1 + u)
     ok: bool = (u > 0) and (alpha > 0) and (g * alpha >= beta * (1 + arb(SLACK) / 10))
     return ok
-
-
-def near_lightest(ctx: Context) -> bool:
-    """Whether the damping required may be beyond the lightest free motion: a float gate.
-
-    At Kfp → 0, C1 at the band's top holds only for g < β/α − 1/Bfp, and Gn ≤ margin·Gn_lim
-    there is g·Bfp ≤ margin, so g < g* = margin/(1 + margin)·β/α: where the lightest free
-    motion sits on the bands the engine was checked on (to ~1e-4). True when the required
-    g = 1/(d − Bv) is at least 0.99·g* (``NEAR_LIGHTEST``); only speed depends on it (the
-    engine compares the requirement with its own lightest free motion first), no answer.
-    """
-    if ctx.requirements.free_motion_damping is None:
-        return False
-    c = ctx.consts()
-    u, a0 = c.u_hi, c.a0
-    alpha = 2.0 * u - a0 * (1.0 + u)
-    if not alpha > 0.0:
-        return False
-    m = ctx.margin
-    return bool(ctx.g_lo() >= NEAR_LIGHTEST * m / (1.0 + m) * a0 * c.r * (1.0 + u) / alpha)
 
 
 def c3_corner_ratio(a0: float, u: float) -> float:

@@ -13,15 +13,7 @@ from .. import models
 from ..models.fp import bfp_min_of, g_limit_of, gn_limit_of
 from .case import Case, resolve
 from .dff import dff_report
-from .fp import (
-    DAMP_WEIGHTS,
-    LIGHT_CONTACT_WEIGHT,
-    RATIO_WEIGHTS,
-    Context,
-    FPSolution,
-    figures,
-    solve_case,
-)
+from .fp import Context, FPSolution, figures, solve_case
 from .options import Requirements, TuneOptions, Weights
 from .requests import TUNE, takes
 from .result import (
@@ -55,6 +47,9 @@ from .robust_tune import (
 )
 
 __all__ = ["LIGHT_CONTACT_WEIGHT", "context", "fp_result", "fp_results", "tune", "tune_with"]
+
+#: Contact weight of the "lightest free motion" problems (diagnosis, Pareto's light end).
+LIGHT_CONTACT_WEIGHT = 1e-6
 
 
 def context(opts: TuneOptions) -> Context:
@@ -538,7 +533,11 @@ def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
 
 
 # -- infeasibility ------------------------------------------------------------------------
-_RATIO_W, _DAMP_W = RATIO_WEIGHTS, DAMP_WEIGHTS
+#: The weights of the diagnosis's "best alone" problems: the stiffest contact, and the lightest
+#: free motion (which alone drives Kfp to 0; a token weight on contact keeps the problem well
+#: posed and changes the reachable damping by ~1e-6 of the objective).
+_RATIO_W = Weights(1.0, 0.0, 0.0)
+_DAMP_W = Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
 
 #: The diagnosis's solver of a problem of the case: (weights, requirements) -> its solution.
 Inner = Callable[[Weights, Requirements], FPSolution]

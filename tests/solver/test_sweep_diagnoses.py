@@ -25,7 +25,6 @@ def _strip(d: dict[str, Any]) -> dict[str, Any]:
     "req",
     [
         {"free_motion_damping": 0.5},  # proved by C1: every item infeasible
-        {"free_motion_damping": 2.0},  # beyond the lightest free motion (2.47 N·s/m)
         {"contact_stiffness_ratio": 0.95},  # out of reach for the stiffer cantilevers
         # each reachable alone, not together (the diagnosis's per-case problems)
         {"contact_stiffness_ratio": 0.6, "free_motion_damping": 3.0},
