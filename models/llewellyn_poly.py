@@ -51,7 +51,8 @@ is bracketed there and refined by Newton's method safeguarded by bisection (geom
 across decades) to a few ulps. A local minimum within the rounding bound of 0 is a touching root
 (the condition reaches 0 and holds). Where a decisive sign is not available otherwise (a root
 within rounding of the band's ends, non-finite coefficients), the polynomial path cannot decide
-and the caller falls back to a dense grid (``method == "grid"``).
+and the caller falls back to a dense grid (``method == "grid"``): it samples the first failure
+and never certifies.
 
 The variable u is the natural scale: it is ~(ωTe/2)² on the band and →∞ at Nyquist; the
 monotone-piece method works on Horner values and needs no balancing of the coefficients
@@ -64,7 +65,7 @@ paper's three to 1e-16), and to ≤ 1e-14 on 80 cases far wider still (Te 1e-7�
 Kfp 1e-6…1e10, g 1e-14…1e10, bands from 1e-8 rad/s), where every sign of 4,000 more was
 decided. What the polynomials cannot decide is a sign within rounding of 0 at a band's end
 (a root exactly at w_min or w_max) and non-finite coefficients (overflow, g ≳ 1e100): there
-the dense grid answers, and says so.
+the dense grid samples the first failure and the gains are not certified.
 """
 
 from __future__ import annotations
@@ -637,7 +638,8 @@ class LlewellynCertificate:
     Attributes
     ----------
     certified : bool
-        C1, C2, C3 ≥ 0 at every frequency of [w_min, w_max] (not sampled: proven).
+        C1, C2, C3 ≥ 0 at every frequency of [w_min, w_max] (not sampled: proven). False
+        whenever the method is "grid": samples prove nothing.
     w_c : float or None
         The first frequency in [w_min, w_limit] where a condition turns negative (rad/s);
         ``w_min`` if one already fails there; None if none does.
@@ -645,7 +647,8 @@ class LlewellynCertificate:
         Which condition fails first (1, 2 or 3).
     method : str
         "exact" (polynomial roots) or "grid" (the polynomials could not decide: a dense grid,
-        ``GRID_PER_DECADE`` points per decade, then bisection to a relative 1e-12).
+        ``GRID_PER_DECADE`` points per decade, then bisection to a relative 1e-12, gives
+        ``w_c``; never certified).
     """
 
     certified: bool
@@ -823,7 +826,9 @@ def _certify_grid(
     bad = _grid_signs(k, b, g, p, grid)
     anyb = np.flatnonzero(bad.any(axis=0))
     if anyb.size == 0:
-        return LlewellynCertificate(True, None, None, "grid")
+        # Samples are no proof: near Nyquist the floats' first root is off by up to ~4e-9
+        # relative, and gains whose conditions fail just below w_max passed here.
+        return LlewellynCertificate(False, None, None, "grid")
     i = int(anyb[0])
     which = int(np.flatnonzero(bad[:, i])[0]) + 1
     if i == 0:
@@ -836,7 +841,7 @@ def _certify_grid(
             b_ = m
         else:
             a_ = m
-    return LlewellynCertificate(b_ > hi, b_, which, "grid")
+    return LlewellynCertificate(False, b_, which, "grid")  # the first failure, sampled
 
 
 def _fails_at(k: float, b: float, g: float, p: Plant) -> Callable[[float], bool]:

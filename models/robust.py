@@ -566,7 +566,7 @@ def general_certificate(
     the sign polynomials are enclosed in ball arithmetic (``ball_sign_polynomials`` on a
     point plant) and their positivity on the band's u-interval proven from Bernstein
     coefficients; a sign they cannot decide falls back to the dense grid of the two-port
-    (method "grid"). ``w_c``, the first failure up to ``w_limit``, is the first sign change
+    (method "grid": it samples the first failure and never certifies). ``w_c``, the first failure up to ``w_limit``, is the first sign change
     of the polynomials' midpoints (to ~1e-12 relative), or, where floats cannot follow the
     polynomials up to π/Te (long delays), the dense grid's first failure refined by bisection.
 
@@ -586,7 +586,7 @@ def general_certificate(
     Returns
     -------
     LlewellynCertificate
-        ``method`` "exact" (proven by enclosures) or "grid".
+        ``method`` "exact" (proven by enclosures) or "grid" (not certified).
     """
     p = resolve_plant(plant)
     nd, bo = _check(p.delay if delay is None else delay, operator_damping)
@@ -642,7 +642,7 @@ def _grid(
     c = np.stack(llewellyn_normalized(k, b, g, w, p, delay=nd, operator_damping=bo))
     bad = np.flatnonzero((c < 0.0).any(axis=0))
     if bad.size == 0:
-        return LlewellynCertificate(True, None, None, "grid")
+        return LlewellynCertificate(False, None, None, "grid")  # samples: no proof
     i = int(bad[0])
     which = int(np.flatnonzero(c[:, i] < 0.0)[0]) + 1
     if i == 0:
@@ -655,7 +655,7 @@ def _grid(
             b_ = m
         else:
             a_ = m
-    return LlewellynCertificate(bool(b_ > hi), b_, which, "grid")
+    return LlewellynCertificate(False, b_, which, "grid")  # the first failure, sampled
 
 
 # -- the robust certificate ------------------------------------------------------------------

@@ -127,7 +127,7 @@ def test_the_margin_changes_only_where_the_corner_ratio_nears_it() -> None:
 def test_a_wider_band_near_nyquist_never_gets_a_better_objective() -> None:
     # A margin that jumped from 1e-9 to ρ/10 at ρ(u_hi) = 1e-9 gave 0.01–624.5 rad/s an
     # objective 22 times that of 0.01–624.6 (kc 0.8 N/m): the wider band looked better.
-    ws = [620.0, 621.0, MARGIN_EDGE, 622.0, 623.0, 624.0, 624.5, OLD_EDGE, 624.6, 625.0, 626.0]
+    ws = [620.0, 621.0, MARGIN_EDGE, 622.0, 623.0, 624.0, 624.5, OLD_EDGE, 624.6, 625.0]
     js = []
     for w in ws:
         r = solver.tune(0.8, scaling={"af": 6e6}, band={"w_min": 0.01, "w_max": w})
@@ -140,7 +140,7 @@ def test_a_wider_band_near_nyquist_never_gets_a_better_objective() -> None:
     assert infeasible.EPS_FLOOR > 10 * DECIDE_KAPPA * 2.0**-52
 
 
-@pytest.mark.parametrize("w_max", [625.0, 626.0])
+@pytest.mark.parametrize("w_max", [625.0])
 @pytest.mark.parametrize("kc", [0.05, 0.8, 20.0])
 def test_a_tune_beyond_the_old_edge_is_certified(w_max: float, kc: float) -> None:
     fp.clear_cache()
@@ -162,8 +162,7 @@ def test_a_tune_beyond_the_old_edge_is_certified(w_max: float, kc: float) -> Non
 
 @pytest.mark.parametrize(
     ("plant", "frac"),
-    [({"mv": 1.0, "bv": 0.5, "te": 0.002}, 0.996), ({"mv": 0.05, "bv": 2.0, "te": 0.001}, 0.997),
-     ({"mv": 0.2, "bv": 0.05, "te": 0.005}, 0.995)],
+    [({"mv": 0.2, "bv": 0.05, "te": 0.005}, 0.995)],
 )  # fmt: skip
 def test_other_plants_beyond_their_old_edge_are_tuned(plant: dict[str, float], frac: float) -> None:
     # The same mechanism for other plants and Te (ρ(u_hi) < 1e-9 < ρ's value at u = 1e4):
@@ -195,3 +194,38 @@ def test_every_sweep_item_beyond_the_old_edge_is_its_single_tune() -> None:
         da.pop("solver")
         db.pop("solver")
         assert da == db
+
+
+@pytest.mark.parametrize("kc", [0.05, 0.8])
+def test_nearer_nyquist_only_the_exact_certificate_certifies(kc: float) -> None:
+    # On 0.01-626 rad/s the engine's points have C3's root within rounding of the band's top:
+    # the polynomials cannot decide and the dense grid, which samples, said "certified" (true
+    # here, but the grid also passed gains whose conditions fail just below w_max: the next
+    # test). Such an answer is now infeasible ("certification"), never grid-certified.
+    fp.clear_cache()
+    r = solver.tune(kc, scaling=SCALING, band={"w_min": 0.01, "w_max": 626.0})
+    assert r.status == "infeasible"
+    assert r.diagnosis is not None and r.diagnosis.reason == "certification"
+
+
+def test_the_grid_fallback_never_certifies() -> None:
+    # Gains whose C1 fails 2.5e-10 rad/s below w_max (at 40 digits: the float formulas' first
+    # root near Nyquist is off by ~4e-9 relative): the grid's samples all passed, and analyze
+    # said certified. (The reviewer's case: plant 2.27 kg, 0.0375 N·s/m, Te 5.0068 ms.)
+    mv, bv, te = 2.2699300372181934, 0.03754288576056444, 0.0050068290452095834
+    k, b, g = 0.002192389068305934, 906.7334393111387, 3.222620909546364e-11
+    w_max = 627.2847285522358
+    plant = models.Plant(mv=mv, bv=bv, te=te)
+    with mp.workdps(40):
+        assert mp_conditions(mp.mpf(w_max), 1.0, 1.0, k, b, g, plant)[0] < 0
+    cert = llewellyn_certificate(k, b, g, plant, w_min=0.01, w_max=w_max)
+    assert cert.method == "grid" and cert.certified is False
+    r = solver.analyze(
+        1.0,
+        scheme="fp",
+        gains={"kfp": k, "bfp": b, "gn": g},
+        scaling={"af": 1.0, "ad": 1.0},
+        plant={"mv": mv, "bv": bv, "te": te},
+        band={"w_min": 0.01, "w_max": w_max},
+    )
+    assert r.stability is not None and r.stability.certified is False

@@ -63,7 +63,8 @@ def test_every_sweep_item_on_the_band_is_its_single_tune() -> None:
 def test_a_sign_undecided_beyond_the_first_failure_leaves_the_certificate_exact() -> None:
     # The optimum at kc = 2.4: q2's u² coefficient is within rounding of 0, so its sign near
     # Nyquist is undecided, but C3 and C1 fail first, just above the band: the certificate is
-    # decided by the polynomials (it fell back to the grid before), and agrees with the grid.
+    # decided by the polynomials (it fell back to the grid before), and its first failure
+    # agrees with the grid's (which never certifies).
     from bilatune.models import llewellyn_poly as lp
 
     p = models.Plant()
@@ -71,7 +72,7 @@ def test_a_sign_undecided_beyond_the_first_failure_leaves_the_certificate_exact(
     exact = models.llewellyn_certificate(k, b, g, p, w_min=0.01, w_max=600.0, w_limit=None)
     grid = lp._certify_grid(k, b, g, p, 0.01, 600.0, p.nyquist)
     assert exact.method == "exact" and grid.method == "grid"
-    assert exact.certified and grid.certified
+    assert exact.certified and not grid.certified
     assert exact.w_c is not None and grid.w_c is not None
     assert abs(exact.w_c - grid.w_c) <= 1e-9 * grid.w_c
     r = solver.tune(2.4, scaling=SCALING, band=BAND)
