@@ -566,9 +566,10 @@ def general_certificate(
     the sign polynomials are enclosed in ball arithmetic (``ball_sign_polynomials`` on a
     point plant) and their positivity on the band's u-interval proven from Bernstein
     coefficients; a sign they cannot decide falls back to the dense grid of the two-port
-    (method "grid": it samples the first failure and never certifies). ``w_c``, the first failure up to ``w_limit``, is the first sign change
-    of the polynomials' midpoints (to ~1e-12 relative), or, where floats cannot follow the
-    polynomials up to π/Te (long delays), the dense grid's first failure refined by bisection.
+    (method "grid": it samples the first failure and never certifies). ``w_c``, the first
+    failure up to ``w_limit``, is the first sign change of the polynomials' midpoints (to
+    ~1e-12 relative), or, where floats cannot follow the polynomials up to π/Te (long
+    delays), the dense grid's first failure refined by bisection.
 
     Parameters
     ----------
