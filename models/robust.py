@@ -380,14 +380,19 @@ def fp_ball_polynomials(
 _POS, _NEG, _UNKNOWN = 1, -1, 0
 
 
-_RATIO_MATS: dict[int, arb_mat] = {}
+#: By (degree, working precision): a ball's radius depends on the precision it was made at,
+#: and a matrix made at 424 bits would narrow every later 53-bit certificate (history).
+_RATIO_MATS: dict[tuple[int, int], arb_mat] = {}
 
 
 def _ratio_mat(n: int) -> arb_mat:
     """R with b = R·q: R_ik = C(i,k)/C(n,k) for k ≤ i (exact rationals as balls)."""
-    m = _RATIO_MATS.get(n)
+    from flint import ctx
+
+    key = (n, ctx.prec)
+    m = _RATIO_MATS.get(key)
     if m is None:
-        m = _RATIO_MATS[n] = arb_mat(
+        m = _RATIO_MATS[key] = arb_mat(
             [
                 [arb(math.comb(i, k)) / math.comb(n, k) if k <= i else 0 for k in range(n + 1)]
                 for i in range(n + 1)

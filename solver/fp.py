@@ -1144,9 +1144,8 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
 
 
 #: Relative margin, of its terms' magnitudes, by which ``den_clear``'s float gate must hold:
-#: far above the floats' rounding (~1e-15), so the ball check (at flint's default precision or
-#: more) confirms what the gate passes, and the answer does not depend on ``flint.ctx.prec``,
-#: which other code (``models.twoport_stability``) raises process-wide while it decides.
+#: far above the floats' rounding (~1e-15), so the ball check (at 53 bits, under
+#: ``models._precision``'s lock) confirms what the gate passes.
 DEN_SLACK = 1e-9
 #: Largest u_hi = tan²(w_max·Te/2) whose float value ``den_clear``'s 2⁻⁴⁰ widening covers:
 #: tan²'s relative error grows as 1/cos(w_max·Te/2), ~4e-13 here; beyond (w_max within ~0.2 %

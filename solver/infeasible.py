@@ -73,7 +73,9 @@ SLACK = 1e-6
 #: ratio ρ(u_hi) divided by this: room between it and the largest margin gains approach.
 MARGIN_FRACTION = 10.0
 #: The least margin the engine's constraints take: 70× the certificate's rounding bound
-#: (``models.llewellyn_poly.DECIDE_KAPPA``·2⁻⁵²), so the gains they admit stay decided.
+#: (``models.llewellyn_poly.DECIDE_KAPPA``·2⁻⁵²). Where ρ(u_hi) is below it no gains meet
+#: the margin; what IPOPT returns there is then decided by the exact certificate alone (the
+#: grid, which cannot prove, never certifies).
 EPS_FLOOR = 1e-12
 
 

@@ -480,3 +480,20 @@ def test_the_robust_answer_does_not_depend_on_the_callers_flint_precision(
     finally:
         ctx.prec = saved
     assert at53[0] is None  # the edge: undecided at double precision
+
+
+def test_the_bernstein_ratio_matrices_do_not_keep_an_earlier_precision() -> None:
+    # The cache of R (b = R·q) kept the balls of its first use: after a 424-bit call every
+    # later 53-bit certificate computed with 424-bit matrices (an answer of the history).
+    from bilatune.models._precision import ball_precision
+
+    n = 7
+    robust._RATIO_MATS.clear()
+    with ball_precision():
+        fresh = [str(robust._ratio_mat(n)[i, k]) for i in range(n + 1) for k in range(n + 1)]
+    robust._RATIO_MATS.clear()
+    with ball_precision(424):
+        robust._ratio_mat(n)
+    with ball_precision():
+        after = [str(robust._ratio_mat(n)[i, k]) for i in range(n + 1) for k in range(n + 1)]
+    assert after == fresh
