@@ -51,8 +51,9 @@ def fixed_precision(f: Callable[P, R]) -> Callable[P, R]:
 
     @functools.wraps(f)
     def run(*args: P.args, **kwargs: P.kwargs) -> R:
-        bits = getattr(_asked, "bits", None)
-        with ball_precision(BALL_BITS if bits is None else bits):
+        if getattr(_asked, "bits", None) is not None:  # inside a block: lock held, set
+            return f(*args, **kwargs)
+        with ball_precision():
             return f(*args, **kwargs)
 
     return run
