@@ -535,7 +535,8 @@ def _dff_result(case: Case, dff: dict[str, Any], t0: float) -> TuneResult:
 # -- infeasibility ------------------------------------------------------------------------
 #: The weights of the diagnosis's "best alone" problems: the stiffest contact, and the lightest
 #: free motion (which alone drives Kfp to 0; a token weight on contact keeps the problem well
-#: posed and changes the reachable damping by ~1e-6 of the objective).
+#: posed, and keeps Kfp off its floor: the damping it reports is reachable, and 5e-6 to 1.6e-3
+#: (relative, growing with kc) above the least that gains reach, so it is advice, not a bound).
 _RATIO_W = Weights(1.0, 0.0, 0.0)
 _DAMP_W = Weights(LIGHT_CONTACT_WEIGHT, 1.0, 0.0)
 
