@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from flint import acb, acb_poly, arb, arb_mat, arb_poly
+from flint import acb, acb_poly, arb, arb_mat, arb_poly, ctx
 
 from ._precision import fixed_precision
 from ._validate import ValidationError, check_positive
@@ -387,8 +387,6 @@ _RATIO_MATS: dict[tuple[int, int], arb_mat] = {}
 
 def _ratio_mat(n: int) -> arb_mat:
     """R with b = R·q: R_ik = C(i,k)/C(n,k) for k ≤ i (exact rationals as balls)."""
-    from flint import ctx
-
     key = (n, ctx.prec)
     m = _RATIO_MATS.get(key)
     if m is None:

@@ -221,7 +221,8 @@ class FPSolution:
     minima : tuple of float
         C1, C2/gn, C3/gn minima on the band.
     method : str
-        How the certificate was decided: "exact" (polynomial roots) or "grid".
+        How the certificate was decided: "exact" (polynomial roots) or "grid" (not
+        certified: the grid samples the first failure only).
     active : list of str
         Binding constraints, by their contract names.
     kinds : tuple of int

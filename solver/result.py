@@ -205,7 +205,8 @@ class Stability(Section):
     method: str | None = out(
         "str",
         help="How the certificate was obtained: exact (the conditions' polynomials in "
-        "tan(ωTe/2) have no sign change on the band) or grid (the dense-grid fallback)",
+        "tan(ωTe/2) have no sign change on the band) or grid (the polynomials could not "
+        "decide: a dense grid samples the first failure, and the gains are not certified)",
     )
     criterion: str | None = out("str", help="DFF: the stability criterion")
     llewellyn_on_band: bool | None = out(

@@ -572,7 +572,6 @@ def diagnose(ctx: Context, s: float, sol: FPSolution, inner: Inner | None = None
     req = ctx.requirements
     bv = ctx.plant.bv
     none = Requirements()
-    ratio_w, damp_w = _RATIO_W, _DAMP_W
     base = best_of(ctx.weights, none) if req.any else sol
     proof = ctx.c1_proof() if sol.nlp == "proof" else None
     if base.status != "optimal":
@@ -599,7 +598,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution, inner: Inner | None = None
     r, d = req.contact_stiffness_ratio, req.free_motion_damping
     ratio_alone = damp_alone = None
     if r is not None:
-        b1 = best_of(ratio_w, none)
+        b1 = best_of(_RATIO_W, none)
         ratio_alone = 1.0 / (1.0 + s / b1.kfp) if b1.status == "optimal" else None
         best["contact_stiffness_ratio"] = {"required": r, "best_alone": ratio_alone}
         if ratio_alone is not None and r > ratio_alone:
@@ -610,7 +609,7 @@ def diagnose(ctx: Context, s: float, sol: FPSolution, inner: Inner | None = None
                 f"s = af*keq/ad from {s:.4g} to <= {s_max:.4g} N/m (smaller af or larger ad)"
             )
     if d is not None:
-        b2 = best_of(damp_w, none)
+        b2 = best_of(_DAMP_W, none)
         damp_alone = 1.0 / b2.g + bv if b2.status == "optimal" else None
         best["free_motion_damping"] = {"required": d, "best_alone": damp_alone}
         if damp_alone is not None and d < damp_alone:
@@ -621,8 +620,8 @@ def diagnose(ctx: Context, s: float, sol: FPSolution, inner: Inner | None = None
             )
     if r is not None and d is not None and not conflicts:
         # Each requirement alone is reachable: they conflict with each other.
-        b3 = best_of(ratio_w, Requirements(free_motion_damping=d))
-        b4 = best_of(damp_w, Requirements(contact_stiffness_ratio=r))
+        b3 = best_of(_RATIO_W, Requirements(free_motion_damping=d))
+        b4 = best_of(_DAMP_W, Requirements(contact_stiffness_ratio=r))
         ratio_with = 1.0 / (1.0 + s / b3.kfp) if b3.status == "optimal" else None
         damp_with = 1.0 / b4.g + bv if b4.status == "optimal" else None
         best["contact_stiffness_ratio"]["best_with_other_requirements"] = ratio_with
