@@ -493,6 +493,37 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
     return out
 
 
+#: Damped steps in a row that drive one gain through zero with an unchanged Newton step
+#: (``_collapsing``) after which the scalar ``newton`` gives up (not converged). Measured on
+#: random requests (2,991 failed and 1,923 converged damped runs): no converged run had even
+#: one such step after another; a failed one has four by its 5th to 16th step of 40.
+COLLAPSE_STEPS = 4
+#: The Newton step of the collapsing gain counts as unchanged within this relative change.
+COLLAPSE_SAME = 1e-3
+
+
+def _collapsing(
+    raw: list[float], z: list[float], m: int, prev: tuple[int, float] | None
+) -> tuple[int, float] | None:
+    """(i, s_i) when this damped step collapses gain i, else None.
+
+    A step collapses gain i when i limits the damping (of the gains and tangency points,
+    as ``_damped`` weighs them) and Newton's step s_i would take it through zero
+    (s_i < -z_i). Several in a row with the same s_i (within COLLAPSE_SAME of the step
+    before; ``prev``: that step's) mean the point has frozen: the damping halves z_i and
+    shrinks every other move by as much, so Newton's step stays what it is and no later step
+    can meet the convergence test (it needs |s_i| <= tol·z_i).
+    """
+    worst, wi = 0.0, -1
+    for i in (0, 1, 2) if len(z) == 3 + m else (0, 1, 2, *range(3 + m, len(z))):
+        r = abs(raw[i]) / abs(z[i])
+        if r > worst and r < math.inf:
+            worst, wi = r, i
+    if not (0 <= wi < 3 and raw[wi] < -z[wi]):
+        return None
+    return wi, raw[wi]
+
+
 def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
     worst = 0.0
     for i in (0, 1, 2) if len(z) == 3 + m else (0, 1, 2, *range(3 + m, len(z))):
@@ -539,6 +570,8 @@ def newton(
     damp : float
         If > 0, shorten a step so that no gain (and no tangency point) changes by more than
         this fraction of itself: Newton far from the solution stays where the gains are > 0.
+        A run damped this way that has frozen while a gain collapses to zero stops there,
+        not converged (``_collapsing``).
     count : bool
         Also return the number of steps taken.
     ls_mu : bool
@@ -558,6 +591,7 @@ def newton(
     zz = [float(x) for x in z]
     ok = False
     steps = 0
+    stuck, prev = 0, None
     for it in range(iterations):
         steps += 1
         if ls_mu and it == 0:
@@ -571,7 +605,21 @@ def newton(
             ok = False
             break
         if damp > 0.0:
+            raw = step
             step = _damped(step, zz, m, damp)
+            now = _collapsing(raw, zz, m, prev) if step is not raw else None
+            if (
+                now is not None
+                and prev is not None
+                and now[0] == prev[0]
+                and abs(now[1] - prev[1]) <= COLLAPSE_SAME * abs(prev[1])
+            ):
+                stuck += 1
+                if stuck >= COLLAPSE_STEPS:
+                    break  # frozen (``_collapsing``): not converged, whatever the steps left
+            else:
+                stuck = 0
+            prev = now
         new = [a + b for a, b in zip(zz, step, strict=True)]
         zz = new
         if fixed:

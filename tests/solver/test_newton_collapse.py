@@ -1,0 +1,118 @@
+"""The damped Newton gives up once it has frozen while a gain collapses (``kkt._collapsing``).
+
+On bands near Nyquist (0.01-600 rad/s at Te = 5 ms) the relaxation's active set {Gn_lim, ψ at
+the top} has no root with Bfp > 0: Newton's step would take Bfp through zero, the damping
+halves Bfp at every step and shrinks every other move by as much, and the run used to take
+all 40 of its steps (0.55 → 5e-13 N·s/m) before failing. It now stops after
+``COLLAPSE_STEPS`` such steps with the same Newton step. The answers must not move: every
+result here equals the one of the engine without the rule.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Any
+
+import pytest
+
+from bilatune import solver
+from bilatune.solver import fp, kkt
+
+SCALING = {"af": 6e6}
+NEAR = {"w_min": 0.01, "w_max": 600.0}
+
+
+def _strip(r: Any) -> dict[str, Any]:
+    d = dict(r.to_dict())
+    d.pop("solver")
+    return d
+
+
+def _predicted_run(kc: float, band: dict[str, float]) -> tuple[bool, int]:
+    """(converged, steps) of the first damped Newton run of the predicted active set."""
+    runs: list[tuple[bool, int]] = []
+    newton = kkt.newton
+
+    def spy(*a: Any, **k: Any) -> Any:
+        out = newton(*a, **k)
+        if k.get("damp", 0.0) > 0.0:
+            runs.append((bool(out[1]), int(out[2])))
+        return out
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(fp.kkt, "newton", spy)
+    try:
+        solver.clear_cache()
+        solver.tune(kc, scaling=SCALING, band=band)
+    finally:
+        mp.undo()
+    assert runs, "no damped Newton run"
+    return runs[0]
+
+
+@pytest.mark.parametrize("kc", [0.7, 2.4, 31.149])
+def test_the_frozen_run_stops_early_and_fails(kc: float) -> None:
+    ok, steps = _predicted_run(kc, NEAR)
+    assert not ok
+    assert steps < 20  # it took all 40 before
+
+
+def test_without_the_rule_the_run_takes_all_its_steps(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(kkt, "COLLAPSE_STEPS", 10**9)
+    ok, steps = _predicted_run(2.4, NEAR)
+    assert (ok, steps) == (False, 40)
+
+
+def _requests(seed: int, n: int) -> list[tuple[float, dict[str, Any]]]:
+    """Random requests where damped Newton runs: bands up to Nyquist, plants, requirements."""
+    rng = random.Random(seed)
+    out = []
+    for _ in range(n):
+        te = rng.choice([0.005, 0.002, 0.001])
+        ny = math.pi / te
+        w = ny * rng.choice([0.3, 0.5, 0.7, 0.9, 0.95, 0.97, 0.98, 0.99])
+        req: dict[str, float] = {}
+        if rng.random() < 0.3:
+            req["free_motion_damping"] = 10 ** rng.uniform(-0.5, 2.0)
+        if rng.random() < 0.3:
+            req["contact_stiffness_ratio"] = rng.uniform(0.05, 0.95)
+        kw = {
+            "scaling": {"af": 10 ** rng.uniform(5, 7)},
+            "band": {"w_min": rng.choice([0.01, 0.001, 0.1]), "w_max": w},
+            "plant": {
+                "mv": 0.4 * 10 ** rng.uniform(-0.5, 0.5),
+                "bv": 0.1 * 10 ** rng.uniform(-0.5, 0.5),
+                "te": te,
+            },
+            "requirements": req,
+            "margin": rng.choice([0.9, 0.5, 0.99]),
+        }
+        out.append((10 ** rng.uniform(-1.5, 1.7), kw))
+    return out
+
+
+def test_answers_are_those_of_the_engine_without_the_rule(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    cases = _requests(19, 60)
+    stopped = []
+    newton = kkt.newton
+
+    def spy(*a: Any, **k: Any) -> Any:
+        out = newton(*a, **k)
+        if k.get("damp", 0.0) > 0.0 and not out[1] and out[2] < k["iterations"]:
+            stopped.append(out[2])
+        return out
+
+    with_rule = []
+    with monkeypatch.context() as m:
+        m.setattr(fp.kkt, "newton", spy)
+        for kc, kw in cases:
+            solver.clear_cache()
+            with_rule.append(_strip(solver.tune(kc, **kw)))
+    assert len(stopped) >= 10  # the rule fired, on many of these requests
+    monkeypatch.setattr(kkt, "COLLAPSE_STEPS", 10**9)
+    for (kc, kw), a in zip(cases, with_rule, strict=True):
+        solver.clear_cache()
+        assert _strip(solver.tune(kc, **kw)) == a, (kc, kw)
