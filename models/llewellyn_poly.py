@@ -65,13 +65,17 @@ paper's three to 1e-16), and to ≤ 1e-14 on 80 cases far wider still (Te 1e-7�
 Kfp 1e-6…1e10, g 1e-14…1e10, bands from 1e-8 rad/s), where every sign of 4,000 more was
 decided. What the polynomials cannot decide is a sign within rounding of 0 at a band's end
 (a root exactly at w_min or w_max) and non-finite coefficients (overflow, g ≳ 1e100): there
-the dense grid samples the first failure and the gains are not certified.
+the dense grid samples the first failure and the gains are not certified. The band's ends are
+checked in u from outward-rounded enclosures of tan²(ωTe/2) (``u_enclosure``): near Nyquist
+the float u of w_max is off by more than a decided sign's bound, and a root in that sliver is
+undecided, not certified.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -79,6 +83,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+from mpmath import libmp
 from numpy.typing import ArrayLike, NDArray
 
 from ._doc import fill
@@ -102,6 +107,7 @@ __all__ = [
     "polynomial_first_crossing",
     "polynomial_min_ratio",
     "polynomial_min_ratio_batch",
+    "u_enclosure",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -676,6 +682,48 @@ def _band(
     return lo, hi, lim, _u_of_w(lo, p.te), _u_of_w(hi, p.te), _u_of_w(lim, p.te)
 
 
+#: Bits of the enclosure's arithmetic, and the relative widening (2^-_U_SLACK) of its tan²:
+#: mpmath rounds each operation to within an ulp at _U_BITS, so 2^-100 leaves 60 bits spare.
+_U_BITS = 160
+_U_SLACK = 100
+
+
+@functools.lru_cache(maxsize=1024)
+def u_enclosure(w: float, te: float) -> tuple[float, float]:
+    """Floats (u_dn, u_up) around the real u = tan²(w·Te/2) of the floats ``w`` and ``te``.
+
+    ``_u_of_w`` rounds w·Te, then tan, then the square, and tan's condition number
+    2x/sin 2x grows like 1/cos x near Nyquist: at 624 rad/s (Te = 5 ms) its u is off by
+    ~4e-15 relative, at 627.5 rad/s by ~1e-13, more than a decided sign's bound there. A root
+    in that sliver would lie inside the band the request names while the float band's check
+    passes; the certificate therefore checks the band [u_dn(w_min), u_up(w_max)].
+
+    Parameters
+    ----------
+    w : float
+        Angular frequency (rad/s), > 0.
+    te : float
+        Sampling period (s), > 0.
+
+    Returns
+    -------
+    (float, float)
+        u_dn ≤ tan²(w·Te/2) ≤ u_up (dimensionless), rounded outward; (∞, ∞) where ``_u_of_w``
+        is ∞ (at Nyquist, within the rounding of π/Te·Te/2).
+    """
+    if math.isinf(_u_of_w(w, te)):
+        return math.inf, math.inf
+    x = libmp.mpf_shift(libmp.mpf_mul(libmp.from_float(w), libmp.from_float(te)), -1)  # exact
+    t = libmp.mpf_tan(x, _U_BITS, libmp.round_nearest)
+    u = libmp.mpf_mul(t, t, _U_BITS, libmp.round_nearest)
+    slack = libmp.mpf_shift(u, -_U_SLACK)
+    up = libmp.to_float(
+        libmp.mpf_add(u, slack, _U_BITS, libmp.round_ceiling), rnd=libmp.round_ceiling
+    )
+    dn = libmp.to_float(libmp.mpf_sub(u, slack, _U_BITS, libmp.round_floor), rnd=libmp.round_floor)
+    return dn, up
+
+
 def _minima_band(p: Plant, w_min: float, w_max: float | None) -> tuple[float, float]:
     """u at the ends of the minima's band (w_max None: just below π/Te, C(z)'s pole)."""
     top = p.nyquist * (1.0 - 1e-9) if w_max is None else w_max
@@ -683,24 +731,41 @@ def _minima_band(p: Plant, w_min: float, w_max: float | None) -> tuple[float, fl
     return _u_of_w(lo, p.te), _u_of_w(hi, p.te)
 
 
+def _enclosed(p: Plant, lo: float, hi: float, u_lo: float, u_hi: float) -> tuple[float, float]:
+    """The u-band the certificate checks: [u_lo, u_hi] widened to ``u_enclosure``'s ends."""
+    return min(u_lo, u_enclosure(lo, p.te)[0]), max(u_hi, u_enclosure(hi, p.te)[1])
+
+
 def _certify_exact(
-    co: dict[str, list[float]], te: float, lo: float, u_lo: float, u_hi: float, u_lim: float
+    co: dict[str, list[float]],
+    te: float,
+    lo: float,
+    u_lo: float,
+    u_hi: float,
+    u_lim: float,
+    wide: tuple[float, float],
 ) -> tuple[bool, float | None, int | None] | None:
-    """(certified, w_c, condition) from the roots, or None where they cannot decide."""
+    """(certified, w_c, condition) from the roots, or None where they cannot decide.
+
+    ``wide`` = (start, top) holds the real band (``_enclosed``): a condition is checked from
+    start, and a root between u_hi and top, inside the band or not, leaves it undecided.
+    """
     tol = DECIDE_KAPPA * _EPS
+    start, top = wide
+    u_lim = max(u_lim, top)  # a root in the top's sliver is looked for even at w_limit = w_max
     first = math.inf
     which: int | None = None
     certified = True
     found = {
-        name: polynomial_first_crossing(co[name], co[name_abs], u_lo, u_lim, u_hi)
+        name: polynomial_first_crossing(co[name], co[name_abs], start, u_lim, u_hi)
         for name, name_abs in _NAMES_ABS
     }
     # A sign undecided beyond the others' first failure does not matter (near Nyquist, say,
     # with a leading coefficient within rounding of 0): decide it up to that failure only.
     stop = min((u for status, u in found.values() if status == _CROSS), default=math.inf)
     for name, (status, _) in found.items():
-        if status == _UNDECIDED and u_hi < stop < u_lim:
-            found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], u_lo, stop, u_hi)
+        if status == _UNDECIDED and top < stop < u_lim:
+            found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], start, stop, u_hi)
     for i, (name, name_abs) in enumerate(_NAMES_ABS, 1):
         c, ca = co[name], co[name_abs]
         status, u = found[name]
@@ -712,7 +777,11 @@ def _certify_exact(
             first, which = u, i
         if u <= u_hi:
             certified = False
-        elif not math.isinf(u_hi) and _cls_at(c, ca, u_hi, tol) <= 0:
+        elif u <= top:
+            return None  # the root is within the rounding of u at the band's top
+        elif not math.isinf(u_hi) and (
+            _cls_at(c, ca, u_hi, tol) <= 0 or _cls_at(c, ca, top, tol) <= 0
+        ):
             return None  # the root is within rounding of the band's top
     if which is None:
         return certified, None, None
@@ -794,7 +863,7 @@ def _certificate(
     k, b, gg = check_positives(kfp=kfp, bfp=bfp, g=g)
     lo, hi, lim, u_lo, u_hi, u_lim = _band(p, w_min, w_max, w_limit)
     co = _coefficients(k, b, gg, p)
-    exact = _certify_exact(co, p.te, lo, u_lo, u_hi, u_lim)
+    exact = _certify_exact(co, p.te, lo, u_lo, u_hi, u_lim, _enclosed(p, lo, hi, u_lo, u_hi))
     cert = (
         LlewellynCertificate(*exact, "exact")
         if exact is not None
@@ -922,6 +991,8 @@ def llewellyn_certificates(
     p = resolve_plant(plant)
     k, b, gg = _gains_arrays(kfp, bfp, g)
     lo, hi, lim, u_lo, u_hi, u_lim = _band(p, w_min, w_max, w_limit)
+    start, top = _enclosed(p, lo, hi, u_lo, u_hi)
+    u_lim = max(u_lim, top)
     co = llewellyn_coefficients(_a0(p), 1.0 / p.bv, b, 0.5 * k * p.te, gg)
     n = k.size
     tol = DECIDE_KAPPA * _EPS
@@ -932,7 +1003,7 @@ def llewellyn_certificates(
     for i, name in enumerate(_NAMES, 1):
         c = np.stack(co[name], axis=1)
         ca = np.stack(co[name + "_abs"], axis=1)
-        status, u = _first_crossing_b(c, ca, u_lo, u_lim, u_hi)
+        status, u = _first_crossing_b(c, ca, start, u_lim, u_hi)
         undecided |= status == _UNDECIDED
         cross = status == _CROSS
         better = cross & (u < first)
@@ -940,9 +1011,13 @@ def llewellyn_certificates(
         which = np.where(better, i, which)
         certified &= ~(cross & (u <= u_hi))
         if math.isfinite(u_hi):
-            vh = _horner_b(c, np.full(n, u_hi))
-            bh = tol * _horner_b(ca, np.full(n, u_hi))
-            undecided |= cross & (u > u_hi) & ~(vh > bh)
+            # as ``_certify_exact``: a root up to top, or a sign at u_hi or top within
+            # rounding, is undecided
+            decided = np.ones(n, dtype=bool)
+            for x in (u_hi, top):
+                vh = _horner_b(c, np.full(n, x))
+                decided &= vh > tol * _horner_b(ca, np.full(n, x))
+            undecided |= cross & (u > u_hi) & ((u <= top) | ~decided)
     w_c = np.full(n, np.nan)
     has = which > 0
     w_c[has & (first <= u_lo)] = lo
