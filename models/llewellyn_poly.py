@@ -80,6 +80,7 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -96,6 +97,7 @@ __all__ = [
     "LlewellynCertificate",
     "LlewellynCertificates",
     "LlewellynPolynomials",
+    "a0_enclosure",
     "llewellyn_certificate",
     "llewellyn_certificate_minima",
     "llewellyn_certificates",
@@ -686,6 +688,46 @@ def _band(
 #: mpmath rounds each operation to within an ulp at _U_BITS, so 2^-100 leaves 60 bits spare.
 _U_BITS = 160
 _U_SLACK = 100
+
+
+def _rational(x: Any) -> Fraction:
+    """An mpf (mpmath's libmp) as the exact rational it is."""
+    man, exp = libmp.to_man_exp(x, signed=True)
+    return Fraction(int(man)) * Fraction(2) ** int(exp)
+
+
+@functools.lru_cache(maxsize=256)
+def a0_enclosure(bv: float, te: float, mv: float) -> tuple[Fraction, Fraction]:
+    """Rationals (lo, hi) around the real a0 = 1 − exp(−Bv·Te/Mv) of the floats given.
+
+    Parameters
+    ----------
+    bv : float
+        Viscous damping of the master (N·s/m), > 0.
+    te : float
+        Sampling period (s), > 0.
+    mv : float
+        Mass of the master (kg), > 0.
+
+    Returns
+    -------
+    (Fraction, Fraction)
+        lo ≤ a0 ≤ hi (dimensionless): mpmath's libmp at 160 bits beyond the cancellation of
+        1 − exp(−x), widened by 2^-100 relative. No process-wide state (flint's precision)
+        is read or set, so threads need no lock.
+    """
+    x = libmp.mpf_div(
+        libmp.mpf_mul(libmp.from_float(bv), libmp.from_float(te)),
+        libmp.from_float(mv),
+        _U_BITS,
+        libmp.round_nearest,
+    )
+    # 1 − e^−x loses the bits of x's magnitude below 1: take as many more.
+    wp = _U_BITS + max(0, -(x[2] + x[3]))
+    a0 = libmp.mpf_sub(libmp.fone, libmp.mpf_exp(libmp.mpf_neg(x), wp), wp)
+    mid = _rational(a0)
+    slack = abs(mid) / 2**_U_SLACK
+    return mid - slack, mid + slack
 
 
 @functools.lru_cache(maxsize=1024)

@@ -44,7 +44,6 @@ from numpy.typing import NDArray
 
 from .. import models
 from ..models import Plant
-from ..models._precision import fixed_precision
 from ..models.llewellyn_poly import (
     DECIDE_KAPPA,
     llewellyn_certificate_minima,
@@ -1145,8 +1144,7 @@ def pole_free(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
 
 
 #: Relative margin, of its terms' magnitudes, by which ``den_clear``'s float gate must hold:
-#: far above the floats' rounding (~1e-15), so the ball check (at 53 bits, under
-#: ``models._precision``'s lock) confirms what the gate passes.
+#: far above the floats' rounding (~1e-15), so the exact check confirms what the gate passes.
 DEN_SLACK = 1e-9
 #: Largest u_hi = tan²(w_max·Te/2) whose float value ``den_clear``'s 2⁻⁴⁰ widening covers:
 #: tan²'s relative error grows as 1/cos(w_max·Te/2), ~4e-13 here; beyond (w_max within ~0.2 %
@@ -1155,16 +1153,16 @@ U_TRUSTED = 1e5
 
 
 def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
-    """Whether den(u) > 4·tol·den_abs(u) at every u of the band, proved in outward-rounded
-    ball arithmetic (python-flint's arb) from the gains and the plant's floats (the
-    certificate's own rounding of h, G and the coefficients lies far within the 4·tol).
+    """Whether den(u) > 4·tol·den_abs(u) at every u of the band, proved in exact rational
+    arithmetic from the gains and the plant's floats (the certificate's own rounding of h, G
+    and the coefficients lies far within the 4·tol).
 
     den and den_abs (its rounding bound: every term's magnitude) are quadratics in u, so is
     q = den − 4·tol·den_abs = c0 + c1·u + c2·u²; q > 0 on [u_lo, u_hi] (widened by 2⁻⁴⁰) holds
     if it does at both ends and, when q is convex with its vertex inside, at the vertex
     (c0 − c1²/(4·c2)); where c2 is ~0, a vertex inside the band would need c1 ~ 0 too. A float
-    gate first asks the same with the margin ``DEN_SLACK``; the balls then prove it (an
-    undecided ball is no proof: False). ``pole_free``'s first test
+    gate first asks the same with the margin ``DEN_SLACK``; exact rationals then prove it (no
+    ball, hence no lock on flint's precision). ``pole_free``'s first test
     implies this one (den_abs grows with u), which accepts what that bound is too crude for.
     Within ~0.2 % of Nyquist (u_hi > ``U_TRUSTED``) it makes no claim: False.
     """
@@ -1183,15 +1181,16 @@ def den_clear(c: kkt.Consts, kfp: float, bfp: float, g: float) -> bool:
         return False
     if not all(c0 + (c1 + c2 * u) * u > DEN_SLACK * (m0 + (m1 + m2 * u) * u) for u in pts):
         return False
-    return _den_clear_balls(c, kfp, bfp, g, widen)
+    return _den_clear_exact(c, kfp, bfp, g, widen)
 
 
 def _den_quadratic(c: kkt.Consts, kfp: Any, bfp: Any, g: Any, num: Any) -> tuple[Any, ...]:
     """(c0, c1, c2, m0, m1, m2): q = den − 4·tol·den_abs = c0 + c1·u + c2·u², and bounds on the
-    magnitudes of its terms, in the number type ``num`` (float or arb) from the floats."""
+    magnitudes of its terms, in the number type ``num`` (float, or fmpq from a float) from
+    the floats."""
     # e_abs ≥ |e| and ka ≥ |kk|: every term is > 0.
     e, e_abs, kk, ka, ahg = _den_parts(num(c.te), num(c.r), num(c.a0), num(kfp), num(bfp), num(g))
-    t = 4 * DECIDE_KAPPA * num(2) ** -52
+    t = 4 * num(DECIDE_KAPPA) * num(2) ** -52
     c0 = ahg * ahg * (1 - t)
     c1 = e * e + 2 * ahg * kk - t * (e_abs * e_abs + 2 * ahg * ka)
     c2 = kk * kk - t * ka * ka
@@ -1199,18 +1198,20 @@ def _den_quadratic(c: kkt.Consts, kfp: Any, bfp: Any, g: Any, num: Any) -> tuple
     return c0, c1, c2, ahg * ahg, m1, ka * ka * (1 + t)
 
 
-@fixed_precision
-def _den_clear_balls(c: kkt.Consts, kfp: float, bfp: float, g: float, widen: float) -> bool:
-    from flint import arb  # imported where the float bounds did not decide
+def _den_clear_exact(c: kkt.Consts, kfp: float, bfp: float, g: float, widen: float) -> bool:
+    """``den_clear``'s claim in exact rational arithmetic from the floats (python-flint's
+    fmpq: no ball, so no precision to fix and no lock)."""
+    from flint import fmpq  # imported where the float gate held
 
-    c0, c1, c2, *_ = _den_quadratic(c, kfp, bfp, g, arb)
-    lo, hi = arb(c.u_lo) * (1 - arb(widen)), arb(c.u_hi) * (1 + arb(widen))
+    def num(x: float) -> Any:
+        return fmpq(*float(x).as_integer_ratio())
+
+    c0, c1, c2, *_ = _den_quadratic(c, kfp, bfp, g, num)
+    lo, hi = num(c.u_lo) * (1 - num(widen)), num(c.u_hi) * (1 + num(widen))
     if not (c0 + (c1 + c2 * lo) * lo > 0 and c0 + (c1 + c2 * hi) * hi > 0):
         return False
     if c2 <= 0:  # concave (or linear): least at an end
         return True
-    if not c2 > 0:  # c2's ball holds 0: a vertex inside needs |c1| <= 2·|c2|·u_hi
-        return bool(abs(c1) > 2 * abs(c2) * hi)
     v = -c1 / (2 * c2)
     if v < lo or v > hi:
         return True
@@ -1229,13 +1230,14 @@ def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
 
 def _den_parts(te: Any, r: Any, a0: Any, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
     """(E, E_abs, K, |K|-bound, a0·h·G) of den = u·E² + (a0·h·G + K·u)², in the numbers given
-    (floats, arrays or arb balls: the same operations)."""
-    h = 0.5 * kfp * te
+    (floats, arrays or exact rationals: the same operations)."""
+    # Integer literals: the same floats as 0.5·x, 1.0 + x, ... and exact with Fractions.
+    h = kfp * te / 2
     big_g = g + r
-    ll = 1.0 + bfp * big_g
-    e = a0 * ll - a0 * h * big_g + 2.0 * g * h
-    e_abs = a0 * ll + a0 * h * big_g + 2.0 * g * h
-    abr, a1bg = a0 * bfp * r, (2.0 - a0) * (1.0 + bfp * g)
+    ll = 1 + bfp * big_g
+    e = a0 * ll - a0 * h * big_g + 2 * g * h
+    e_abs = a0 * ll + a0 * h * big_g + 2 * g * h
+    abr, a1bg = a0 * bfp * r, (2 - a0) * (1 + bfp * g)
     return e, e_abs, abr - a1bg, abr + a1bg, a0 * h * big_g
 
 

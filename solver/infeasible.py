@@ -20,10 +20,12 @@ requirement above it may still be out of reach (the engine then decides as befor
 
 The decision is taken twice: in floats with a relative slack ``SLACK`` (the gate, a few
 operations that every case with a damping requirement pays), then, where the gate holds, in
-outward-rounded ball arithmetic (python-flint's arb) with the slack ``SLACK``/10 on enclosures
-of a0, u = tan²(w_max·Te/2) and g_lo from the request's floats. The ball check at ≥ 53 bits
-cannot fail where the gate holds (their rounding is ~1e-14), so the answer is a function of the
-request alone; a failing ball check would only mean no proof (never a false one).
+exact rational arithmetic with the slack ``SLACK``/10 on outward-rounded enclosures of a0 and
+u = tan²(w_max·Te/2) (``models.llewellyn_poly.a0_enclosure``, ``u_enclosure``) and on g_lo from
+the request's floats (python-flint's fmpq: no ball, no precision, no lock). The exact check
+cannot fail where the gate holds (the enclosures are ~1e-30 wide, the floats' rounding
+~1e-14), so the answer is a function of the request alone; a failing check would only mean no
+proof (never a false one).
 
 **The engine's margin near Nyquist.** At Kfp → 0, g → 0 and Bfp → Bfp_max (where K = 0 and
 a0·L = a0 + a1 = 2) C3's sign polynomial and its magnitudes at u are exactly
@@ -48,9 +50,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
-from ..models._precision import fixed_precision
+from ..models.llewellyn_poly import a0_enclosure, u_enclosure
 
 if TYPE_CHECKING:  # only for the annotations: fp imports this module
     from .fp import Context
@@ -167,7 +170,7 @@ def prove_c1(ctx: Context) -> C1Proof | None:
     beta = a0 * c.r * (1.0 + u)
     if not (alpha > 0.0 and g_lo * alpha >= beta * (1.0 + SLACK)):
         return None
-    if not _holds_in_balls(ctx, d, g_lo):
+    if not _holds_exactly(ctx, d, g_lo):
         return None
     p = ctx.plant
     return C1Proof(
@@ -175,26 +178,32 @@ def prove_c1(ctx: Context) -> C1Proof | None:
     )
 
 
-@fixed_precision
-def _holds_in_balls(ctx: Context, d: float, g_lo: float) -> bool:
-    """g·α ≥ β·(1 + SLACK/10) and α > 0 for every g ≥ g_lo, in arb enclosures.
+def _holds_exactly(ctx: Context, d: float, g_lo: float) -> bool:
+    """g·α ≥ β·(1 + SLACK/10) and α > 0 for every g ≥ g_lo, in exact rationals on enclosures.
 
     g_lo covers both the engine's float bound and the exact 1/(d − Bv); a0 and u are
     enclosed from the plant's and the band's floats (the true tan² at w_max, not its float).
+    With α = 2u − a0(1 + u) and β = a0(1 + u)/Bv, g·α − (1 + s)·β falls with a0 and is linear
+    in u, and α rises with u (a0 < 2): the worst of the box is at a0's top and one of u's
+    ends, so a few exact evaluations decide it (python-flint's fmpq). No ball arithmetic: no
+    lock on flint's precision, which another thread's robust certificate may hold for seconds.
     """
-    from flint import arb  # imported where a proof is in sight: the gate is pure float
+    from flint import fmpq  # imported where a proof is in sight: the gate is pure float
+
+    def num(x: float | Fraction) -> Any:
+        return fmpq(*x.as_integer_ratio())
 
     p = ctx.plant
-    bv, te = arb(p.bv), arb(p.te)
-    a0 = -(-(bv * te / arb(p.mv))).expm1()
-    t = (arb(ctx.band.w_max) * te / 2).tan()
-    u = t * t
-    # Every g the engine or the requirement admits is ≥ some value of this ball.
-    g = arb(g_lo).union(1 / (arb(d) - bv))
-    alpha = 2 * u - a0 * (1 + u)
-    beta = a0 / bv * (1 + u)
-    ok: bool = (u > 0) and (alpha > 0) and (g * alpha >= beta * (1 + arb(SLACK) / 10))
-    return ok
+    bv, dd = num(p.bv), num(d)
+    if not dd > bv:
+        return False
+    a0 = num(a0_enclosure(p.bv, p.te, p.mv)[1])
+    u_lo, u_hi = (num(x) for x in u_enclosure(ctx.band.w_max, p.te))
+    g = min(num(g_lo), 1 / (dd - bv))
+    k = 1 + num(SLACK) / 10
+    if not (u_lo > 0 and 2 * u_lo - a0 * (1 + u_lo) > 0):
+        return False
+    return all(g * (2 * u - a0 * (1 + u)) >= k * a0 * (1 + u) / bv for u in (u_lo, u_hi))
 
 
 def c3_corner_ratio(a0: float, u: float) -> float:

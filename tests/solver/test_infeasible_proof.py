@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import math
 import random
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 
+import mpmath as mp
 import numpy as np
 import pytest
 from flint import ctx as flint_ctx
 
 from bilatune import models, solver
+from bilatune.models._precision import ball_precision
 from bilatune.models.llewellyn_poly import (
+    a0_enclosure,
     llewellyn_certificate,
     llewellyn_certificates,
     llewellyn_coefficients,
@@ -309,3 +314,44 @@ def test_a_context_s_proof_is_decided_once_for_the_search_and_the_diagnosis(
     assert ctx.c1_proof() is not None and "_c1_proof" in ctx.__dict__
     assert "_c1_proof" not in pickle.loads(pickle.dumps(ctx)).__dict__
     assert _ctx(35.0, None).c1_proof() is None
+
+
+def test_a0_s_enclosure_holds_the_real_a0() -> None:
+    rng = random.Random(5)
+    for _ in range(300):
+        bv, te, mv = (10 ** rng.uniform(-12, 3) for _ in range(3))
+        lo, hi = a0_enclosure(bv, te, mv)
+        with mp.workdps(80):
+            x = mp.mpf(bv) * mp.mpf(te) / mp.mpf(mv)
+            real = -mp.expm1(-x)
+            assert mp.mpf(lo.numerator) / lo.denominator <= real
+            assert real <= mp.mpf(hi.numerator) / hi.denominator
+        assert hi - lo <= Fraction(1, 2**90) * hi
+
+
+def test_a_proved_tune_does_not_wait_for_the_ball_precision_lock() -> None:
+    # Another thread's robust certificate holds flint's precision lock for seconds: a tune
+    # that the C1 proof answers must not wait behind it (it computes in exact rationals).
+    holding, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with ball_precision(53):
+            holding.set()
+            release.wait(120)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    try:
+        assert holding.wait(60)
+        with ThreadPoolExecutor(1) as pool:
+            job = pool.submit(
+                solver.tune, 2.4, scaling={"af": 6e6}, requirements={"free_motion_damping": 0.5}
+            )
+            try:
+                r = job.result(timeout=60)
+            finally:
+                release.set()
+        assert r.status == "infeasible" and r.solver.nlp == "proof"
+    finally:
+        release.set()
+        holder.join()
