@@ -1382,10 +1382,12 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         # Proved infeasible without Llewellyn: the requirements conflict with the bounds.
         return FPSolution(status="infeasible", reason="relaxation")
     relaxed = float(rr.value)
+    # Every answer's bound is the relaxation's optimum with the true weights.
+    bound = _relaxed_value(ctx, s, rr)
     if ctx.c1_proof() is not None:
         # No gains meet C1 at the band's top with the damping required: proved, no search.
         return FPSolution(
-            status="infeasible", relaxed_bound=relaxed, reason="requirements", nlp="proof"
+            status="infeasible", relaxed_bound=bound, reason="requirements", nlp="proof"
         )
     d = case_data(ctx, s, max(relaxed, 1e-300))
     x0, kinds, vs, ok = predicted(rr, ctx, c, d)
@@ -1414,13 +1416,13 @@ def _solve_case(ctx: Context, s: float) -> FPSolution:
         if att is None:
             return FPSolution(
                 status="infeasible",
-                relaxed_bound=relaxed,
+                relaxed_bound=bound,
                 reason="nlp",
                 iterations=its,
                 nlp=engine,
                 return_status=status_text,
             )
-    return finish(ctx, s, att, d, _relaxed_value(ctx, s, rr), engine, status_text)
+    return finish(ctx, s, att, d, bound, engine, status_text)
 
 
 def _relaxed_value(ctx: Context, s: float, rr: RelaxationResult) -> float:

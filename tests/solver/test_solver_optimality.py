@@ -8,6 +8,7 @@ grid, cvxpy/Clarabel for the relaxation, CasADi's IPOPT on the engine's own NLP.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -200,3 +201,30 @@ def test_the_sqp_fallback_finds_the_newton_answer(monkeypatch: pytest.MonkeyPatc
     sol = solve_case(CTX, s)
     assert sol.nlp in ("sqpmethod", "ipopt")
     assert (sol.kfp, sol.bfp, sol.g, sol.w_c) == (ref.kfp, ref.bfp, ref.g, ref.w_c)
+
+
+@pytest.mark.parametrize(
+    ("requirements", "nlp"),
+    [({"free_motion_damping": 0.5}, "proof"), ({"free_motion_damping": 2.0}, "ipopt")],
+)
+def test_an_infeasible_answer_s_bound_is_the_relaxation_s_true_objective(
+    requirements: dict[str, float], nlp: str
+) -> None:
+    # With no free-motion weight the relaxation carries a tie-break weight; every answer's
+    # relaxed_bound is its optimum with the true weights (the optimal and "certification"
+    # paths said so already; "proof" and "nlp" gave the value with the tie-break).
+    from bilatune.solver import fp
+    from bilatune.solver.tune import context
+
+    kw: dict[str, Any] = {
+        "scaling": {"af": 6e6},
+        "requirements": requirements,
+        "weights": {"free_motion": 0.0},
+    }
+    r = solver.tune(2.4, **kw)
+    assert r.status == "infeasible" and r.solver.nlp == nlp
+    ctx = context(solver.TuneOptions.build(**kw))
+    s = r.scaling.af * r.keq / r.scaling.ad
+    rr = fp.relax_case(ctx, s)
+    assert r.transparency.relaxed_bound == fp.objective(ctx, s, rr.kfp, rr.bfp, rr.g)
+    assert r.transparency.relaxed_bound < float(rr.value)  # the tie-break's value is above
