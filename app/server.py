@@ -11,8 +11,10 @@ requests). They are added without touching uvicorn's internals, in two public pl
   (``uvicorn.Config.http_protocol_class``, after ``Config.load()``): it passes every call
   through and owns the connection: its count (beyond ``max_connections``: 503 problem+json
   with Retry-After, closed), the header timer (from the connection's start, or the first
-  byte of the next request on a kept-alive connection, to the app's call: past it, 408
-  problem+json, closed), the write buffer's high-water mark (``write_buffer``) and the
+  byte of the next request on a kept-alive connection, or the end of the request ahead of
+  one pipelined behind it, to the app's call: past it, 408 problem+json, closed; bytes
+  after a response that begin no request are closed without a 408), the write buffer's
+  high-water mark (``write_buffer``) and the
   write timer (a client that leaves the buffer full for ``write_timeout`` is aborted); the
   socket's kernel send buffer (``SO_SNDBUF``) is ``write_buffer`` too.
 - ``Linked``, the outermost ASGI layer: it tells the connection's ``Guard`` (found by the
@@ -23,9 +25,10 @@ requests). They are added without touching uvicorn's internals, in two public pl
   reads a disconnect; else the connection is aborted). A body that was all in when the
   app was called has nothing left to time: uvicorn's httptools protocol, extended by
   ``told`` (the one place that relies on more than uvicorn's public API: the protocol's
-  per-request ``scope`` and httptools' ``on_message_complete`` callback, both checked on
-  the pinned version), says so in the scope (``scope["extensions"]["bilatune.body_in"]``),
-  and the request then runs without the timer.
+  per-request ``scope`` and httptools' ``on_message_begin``, ``on_headers_complete`` and
+  ``on_message_complete`` callbacks, checked on the pinned version), says so in the scope
+  (``scope["extensions"]["bilatune.body_in"]``), and the request then runs without the
+  timer; it also tells the ``Guard`` where each request begins and its headers end.
 
 ``serve(settings)`` runs it, with ``Server``: on SIGTERM the jobs stop at once (marked
 interrupted, resumed at the next start), requests in flight get ``shutdown_grace`` seconds.
@@ -132,7 +135,15 @@ class Guard(asyncio.Protocol):
     connections: Connections
 
     def __init__(self, **kwargs: Any) -> None:
-        self.inner: Any = self.inner_class(**kwargs)
+        inner: Any = self.inner_class(**kwargs)
+        self.inner = inner
+        # ``told``'s protocol tells where a message begins and its headers end; another
+        # (h11's) is timed from any byte of a kept-alive connection.
+        self.told = hasattr(inner, "bilatune_guard")
+        if self.told:
+            inner.bilatune_guard = self
+        self.heading = False  # a message has begun whose headers are not complete
+        self.served = False  # a request's app was called
         self.loop = asyncio.get_running_loop()
         self.transport: Any = None
         self.key: tuple[str, int] | None = None
@@ -220,15 +231,30 @@ class Guard(asyncio.Protocol):
         """The app was called: the headers came in time."""
         self._disarm()
         self.active = True
+        self.served = True
         self.connections.active += 1
         self.gone = gone
 
     def end(self) -> None:
         """The app returned: the next request's headers are timed from its first byte (an
-        idle kept-alive connection is uvicorn's to close, after ``timeout_keep_alive``)."""
+        idle kept-alive connection is uvicorn's to close, after ``timeout_keep_alive``), or
+        from now if its first bytes came already (pipelined behind the one that ended)."""
         self.active = False
         self.connections.active -= 1
         self.gone = None
+        if self.heading and self._timer is None:
+            self._arm(self.connections.settings.header_timeout, self._headers_late)
+
+    def message_begun(self) -> None:
+        """A request's first byte was parsed (``told``): its headers are timed (from its
+        read's arrival, or from the ``end`` of the request whose app is running)."""
+        self.heading = True
+        if self._timer is None and not self.active:
+            self._arm(self.connections.settings.header_timeout, self._headers_late)
+
+    def headers_done(self) -> None:
+        """A request's headers are complete (``told``); its app is called next."""
+        self.heading = False
 
     def abort(self) -> None:
         if self.transport is not None:
@@ -255,6 +281,11 @@ class Guard(asyncio.Protocol):
         self._timer = None
         if self.active or self.transport.is_closing():
             return
+        if self.told and self.served and not self.heading:
+            # Bytes after a response that begin no request (the late body of a request
+            # answered without reading it): idle, closed as keep-alive would, without a 408.
+            self.transport.close()
+            return
         delay = self.connections.settings.header_timeout
         detail = f"The request's headers took over {delay:g} s."
         self.transport.write(_raw(408, "request-timeout", detail))
@@ -274,18 +305,41 @@ def told(inner: Callable[..., asyncio.Protocol]) -> Callable[..., asyncio.Protoc
     ``scope["extensions"][BODY_IN]``. uvicorn starts the app's task once the headers are
     parsed and the task runs at the loop's next turn; a body that came in the same read has
     been parsed by then, so ``Linked`` sees the mark when it is called and has no body to
-    wait for. A protocol without that callback (h11's) is returned as it is: its requests'
-    bodies are timed."""
+    wait for. Its ``on_message_begin`` and ``on_headers_complete`` tell the connection's
+    ``Guard`` (``bilatune_guard``) where a request begins and its headers end. A protocol
+    without these callbacks (h11's) is returned as it is: its requests' bodies are timed,
+    and its headers from any byte."""
     complete = getattr(inner, "on_message_complete", None)
-    if not isinstance(inner, type) or complete is None:
+    begin = getattr(inner, "on_message_begin", None)
+    heads = getattr(inner, "on_headers_complete", None)
+    if not isinstance(inner, type) or complete is None or begin is None or heads is None:
         return inner
 
     def on_message_complete(self: Any) -> None:
         complete(self)
         self.scope.setdefault("extensions", {})[BODY_IN] = {}
 
+    # A message's first byte and the end of its headers, told to the connection's ``Guard``
+    # (which times the headers between them, not bytes that begin no request).
+    def on_message_begin(self: Any) -> None:
+        begin(self)
+        if self.bilatune_guard is not None:
+            self.bilatune_guard.message_begun()
+
+    def on_headers_complete(self: Any) -> None:
+        if self.bilatune_guard is not None:
+            self.bilatune_guard.headers_done()
+        heads(self)
+
     doc = f"{inner.__name__}, marking a request whose body is complete (``told``)."
-    return type("BodyTold", (inner,), {"on_message_complete": on_message_complete, "__doc__": doc})
+    attrs = {
+        "on_message_complete": on_message_complete,
+        "on_message_begin": on_message_begin,
+        "on_headers_complete": on_headers_complete,
+        "bilatune_guard": None,
+        "__doc__": doc,
+    }
+    return type("BodyTold", (inner,), attrs)
 
 
 def guarded(inner: Callable[..., asyncio.Protocol], connections: Connections) -> type[Guard]:

@@ -100,8 +100,9 @@ def test_the_pinned_uvicorn_has_what_the_server_relies_on() -> None:
     config.load()
     cls = config.http_protocol_class
     assert issubclass(cls, asyncio.Protocol)
-    # ``told`` extends it: httptools' end-of-message callback, a scope per request
-    assert callable(getattr(cls, "on_message_complete", None))
+    # ``told`` extends it: httptools' message callbacks, a scope per request
+    for name in ("on_message_begin", "on_headers_complete", "on_message_complete"):
+        assert callable(getattr(cls, name, None)), name
     assert cls is not told(cls) and issubclass(told(cls), cls)  # type: ignore[arg-type]
     h11 = uvicorn.Config(app, http="h11", log_config=None)
     h11.load()
@@ -176,6 +177,32 @@ def test_a_kept_alive_connection_times_its_next_headers_not_its_idleness(server:
     with server.connect() as sock:  # idle after its response: closed by keep-alive, silently
         sock.sendall(request)
         assert _response(sock)[0] == 200
+        assert sock.recv(65536) == b""
+
+
+def test_a_partial_request_pipelined_behind_a_complete_one_has_its_headers_timed(
+    server: Server,
+) -> None:
+    # Both in one read: the first request's app call disarmed the header timer, and no later
+    # byte came to arm it for the second, whose headers never end: it waited for keep-alive
+    # and was closed without an answer.
+    with server.connect() as sock:
+        sock.sendall(
+            b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\nGET /healthz HTTP/1.1\r\nHost: x\r\n"
+        )
+        assert _response(sock)[0] == 200
+        status, _, body = _response(sock)
+        assert status == 408 and json.loads(body)["type"] == "urn:bilatune:request-timeout"
+
+
+def test_a_late_body_of_an_answered_request_is_no_request_to_time(server: Server) -> None:
+    # /healthz answers without reading its declared body; the body's bytes, when they come,
+    # begin no request: no 408 "headers took over" on the kept-alive connection, closed
+    # without a word after the header timeout, as an idle one is after keep-alive.
+    with server.connect() as sock:
+        sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nContent-Length: 10\r\n\r\n")
+        assert _response(sock)[0] == 200
+        sock.sendall(b"0123456789")
         assert sock.recv(65536) == b""
 
 
