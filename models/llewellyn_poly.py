@@ -78,6 +78,7 @@ import dataclasses
 import functools
 import itertools
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
@@ -467,6 +468,10 @@ def polynomial_first_crossing(
         k = _cls_at(c, c_abs, x, tol)
         if k < 0:
             return _CROSS, _polish(c, _refine(c, prev_u, x))
+        if k == 0 and x == at:
+            # Within rounding of 0 at the band's top, no critical point: undecided (a root
+            # just below it would fail the band, one just above would not).
+            return _UNDECIDED, math.nan
         # k == 0 at a critical point coming from above: a touching root, the condition holds.
         prev_u = x
     if math.isinf(hi):
@@ -730,6 +735,32 @@ def a0_enclosure(bv: float, te: float, mv: float) -> tuple[Fraction, Fraction]:
     return mid - slack, mid + slack
 
 
+#: Where w·Te/2 ≤ this, tan's condition number 2x/sin 2x is ≤ 2.2: the float u is trusted to
+#: U_FAST_SLACK relative (libm's tan is within an ulp; a few roundings more), no mpmath.
+U_FAST_X = 1.0
+#: The float u's relative widening on that fast path: 2^-40, thousands of ulps.
+U_FAST_SLACK = 2.0**-40
+#: Below this u the fast path's relative widening would be lost in gradual underflow.
+_U_FAST_MIN = 2.0**-900
+
+
+def _float_dn(x: Any) -> float:
+    """The largest float ≤ the mpf ``x`` (``to_float``'s rounding is not directed through
+    gradual underflow: checked back exactly)."""
+    f: float = libmp.to_float(x, rnd=libmp.round_floor)
+    while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) > 0:
+        f = math.nextafter(f, -math.inf)
+    return sys.float_info.max if f == math.inf else f
+
+
+def _float_up(x: Any) -> float:
+    """The least float ≥ the mpf ``x`` (∞ beyond the largest float)."""
+    f: float = libmp.to_float(x, rnd=libmp.round_ceiling)
+    while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) < 0:
+        f = math.nextafter(f, math.inf)
+    return f
+
+
 @functools.lru_cache(maxsize=1024)
 def u_enclosure(w: float, te: float) -> tuple[float, float]:
     """Floats (u_dn, u_up) around the real u = tan²(w·Te/2) of the floats ``w`` and ``te``.
@@ -738,7 +769,10 @@ def u_enclosure(w: float, te: float) -> tuple[float, float]:
     2x/sin 2x grows like 1/cos x near Nyquist: at 624 rad/s (Te = 5 ms) its u is off by
     ~4e-15 relative, at 627.5 rad/s by ~1e-13, more than a decided sign's bound there. A root
     in that sliver would lie inside the band the request names while the float band's check
-    passes; the certificate therefore checks the band [u_dn(w_min), u_up(w_max)].
+    passes; the certificate therefore checks the band [u_dn(w_min), u_up(w_max)]. Where
+    w·Te/2 ≤ ``U_FAST_X`` the float u widened by ``U_FAST_SLACK`` is the enclosure (libm's
+    tan trusted to within 2^-40 there); elsewhere mpmath's libmp computes tan at 160 bits,
+    widened by 2^-100 and rounded outward, checked back exactly.
 
     Parameters
     ----------
@@ -750,19 +784,32 @@ def u_enclosure(w: float, te: float) -> tuple[float, float]:
     Returns
     -------
     (float, float)
-        u_dn ≤ tan²(w·Te/2) ≤ u_up (dimensionless), rounded outward; (∞, ∞) where ``_u_of_w``
-        is ∞ (at Nyquist, within the rounding of π/Te·Te/2).
+        u_dn ≤ tan²(w·Te/2) ≤ u_up (dimensionless); u_up = ∞ where ``_u_of_w`` is ∞ (at
+        Nyquist, within the rounding of π/Te·Te/2), and u_dn = ∞ too at or beyond π/Te.
+
+    Raises
+    ------
+    ValidationError
+        (a ValueError) ``w`` or ``te`` not a finite number > 0.
     """
-    if math.isinf(_u_of_w(w, te)):
-        return math.inf, math.inf
+    w, te = check_positive("w", w), check_positive("te", te)
+    uf = _u_of_w(w, te)
+    if 0.5 * w * te <= U_FAST_X and uf >= _U_FAST_MIN:
+        return uf * (1.0 - U_FAST_SLACK), uf * (1.0 + U_FAST_SLACK)
     x = libmp.mpf_shift(libmp.mpf_mul(libmp.from_float(w), libmp.from_float(te)), -1)  # exact
+    if libmp.mpf_cmp(x, libmp.mpf_shift(libmp.mpf_pi(_U_BITS, libmp.round_ceiling), -1)) >= 0:
+        return math.inf, math.inf  # at or past π/2: the pole
     t = libmp.mpf_tan(x, _U_BITS, libmp.round_nearest)
+    if libmp.mpf_sign(t) <= 0:  # within 2^-160 of π/2, on its far side
+        return math.inf, math.inf
     u = libmp.mpf_mul(t, t, _U_BITS, libmp.round_nearest)
     slack = libmp.mpf_shift(u, -_U_SLACK)
-    up = libmp.to_float(
-        libmp.mpf_add(u, slack, _U_BITS, libmp.round_ceiling), rnd=libmp.round_ceiling
+    dn = _float_dn(libmp.mpf_sub(u, slack, _U_BITS, libmp.round_floor))
+    up = (
+        math.inf
+        if math.isinf(uf)
+        else _float_up(libmp.mpf_add(u, slack, _U_BITS, libmp.round_ceiling))
     )
-    dn = libmp.to_float(libmp.mpf_sub(u, slack, _U_BITS, libmp.round_floor), rnd=libmp.round_floor)
     return dn, up
 
 
@@ -1220,6 +1267,10 @@ def _first_crossing_b(
         a_br[neg], b_br[neg] = prev[neg], x[neg]
         status[neg] = _CROSS
         todo &= ~neg
+        if at is not None:  # as the scalar: within rounding of 0 at ``at``, undecided
+            undecided = valid & (x == at) & ~neg & ~(v > bd)
+            status[undecided] = _UNDECIDED
+            todo &= ~undecided
         prev = np.where(valid, x, prev)
     if math.isinf(hi):
         lead, leada = c[:, -1], tol * ca[:, -1]

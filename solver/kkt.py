@@ -493,47 +493,38 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
     return out
 
 
-#: Damped steps in a row that drive one gain through zero with an unchanged Newton step
-#: (``_collapsing``) after which the scalar ``newton`` gives up (not converged). Measured on
-#: random requests (2,991 failed and 1,923 converged damped runs): no converged run had even
-#: one such step after another; a failed one has four by its 5th to 16th step of 40.
+#: Repeats of a collapsing step (``_collapse``: one gain, below its floor, driven through zero,
+#: with the same Newton step within COLLAPSE_SAME as the step before) after which the scalar
+#: ``newton`` gives up, not converged: it stops at the (COLLAPSE_STEPS + 1)-th in a row. A
+#: heuristic, measured: a run frozen so towards a point below the gain's floor converged in
+#: none of the random requests sampled (the predicted set on 0.01-600 rad/s at Te = 5 ms: Bfp
+#: 0.55 → 5e-13 N·s/m in 40 steps); above the floor a frozen run may still converge (a
+#: reviewer's: Kfp 6e8 → 0.88 N/m in 36 steps), and is left to run.
 COLLAPSE_STEPS = 4
 #: The Newton step of the collapsing gain counts as unchanged within this relative change.
 COLLAPSE_SAME = 1e-3
 
 
-def _collapsing(
-    raw: list[float], z: list[float], m: int, prev: tuple[int, float] | None
-) -> tuple[int, float] | None:
-    """(i, s_i) when this damped step collapses gain i, else None.
-
-    A step collapses gain i when i limits the damping (of the gains and tangency points,
-    as ``_damped`` weighs them) and Newton's step s_i would take it through zero
-    (s_i < -z_i). Several in a row with the same s_i (within COLLAPSE_SAME of the step
-    before; ``prev``: that step's) mean the point has frozen: the damping halves z_i and
-    shrinks every other move by as much, so Newton's step stays what it is and no later step
-    can meet the convergence test (it needs |s_i| <= tol·z_i).
-    """
+def _damped(step: list[float], z: list[float], m: int, damp: float) -> tuple[list[float], int]:
+    """The step shortened so that no gain (nor tangency point) moves by more than ``damp`` of
+    itself, and the index of the unknown that limits it (-1: the step is taken whole)."""
     worst, wi = 0.0, -1
-    for i in (0, 1, 2) if len(z) == 3 + m else (0, 1, 2, *range(3 + m, len(z))):
-        r = abs(raw[i]) / abs(z[i])
-        if r > worst and r < math.inf:
-            worst, wi = r, i
-    if not (0 <= wi < 3 and raw[wi] < -z[wi]):
-        return None
-    return wi, raw[wi]
-
-
-def _damped(step: list[float], z: list[float], m: int, damp: float) -> list[float]:
-    worst = 0.0
     for i in (0, 1, 2) if len(z) == 3 + m else (0, 1, 2, *range(3 + m, len(z))):
         r = abs(step[i]) / abs(z[i])
         if r > worst and r < math.inf:  # NaN and ∞ skipped (math.isfinite)
-            worst = r
+            worst, wi = r, i
     if worst > damp:
         alpha = damp / worst
-        return [s * alpha for s in step]
-    return step
+        return [s * alpha for s in step], wi
+    return step, -1
+
+
+def _collapse(raw: list[float], z: list[float], wi: int, floors: tuple[float, ...]) -> bool:
+    """Whether a damped step, limited by unknown ``wi``, collapses a gain: ``wi`` is a gain,
+    already below its floor, and Newton's step would take it through zero (s_i < -z_i).
+    Several in a row with an unchanged s_i mean the point has frozen there: the damping
+    halves z_i and shrinks every other move by as much."""
+    return 0 <= wi < 3 and raw[wi] < -z[wi] and z[wi] < floors[wi]
 
 
 # Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
@@ -570,8 +561,8 @@ def newton(
     damp : float
         If > 0, shorten a step so that no gain (and no tangency point) changes by more than
         this fraction of itself: Newton far from the solution stays where the gains are > 0.
-        A run damped this way that has frozen while a gain collapses to zero stops there,
-        not converged (``_collapsing``).
+        A run damped this way that has frozen while a gain below its floor collapses to zero
+        stops there, not converged (``COLLAPSE_STEPS``; ``steps`` counts the systems solved).
     count : bool
         Also return the number of steps taken.
     ls_mu : bool
@@ -591,7 +582,9 @@ def newton(
     zz = [float(x) for x in z]
     ok = False
     steps = 0
-    stuck, prev = 0, None
+    # collapsing steps repeated in a row; the last one's gain and Newton step for it
+    stuck, prev_i, prev_s = 0, -1, 0.0
+    floors = (d.k_lo, d.b_lo, d.g_lo)
     for it in range(iterations):
         steps += 1
         if ls_mu and it == 0:
@@ -606,20 +599,15 @@ def newton(
             break
         if damp > 0.0:
             raw = step
-            step = _damped(step, zz, m, damp)
-            now = _collapsing(raw, zz, m, prev) if step is not raw else None
-            if (
-                now is not None
-                and prev is not None
-                and now[0] == prev[0]
-                and abs(now[1] - prev[1]) <= COLLAPSE_SAME * abs(prev[1])
-            ):
-                stuck += 1
+            step, wi = _damped(step, zz, m, damp)
+            if not fixed and _collapse(raw, zz, wi, floors):
+                same = wi == prev_i and abs(raw[wi] - prev_s) <= COLLAPSE_SAME * abs(prev_s)
+                stuck = stuck + 1 if same else 0
+                prev_i, prev_s = wi, raw[wi]
                 if stuck >= COLLAPSE_STEPS:
-                    break  # frozen (``_collapsing``): not converged, whatever the steps left
+                    break  # frozen below the floor (``COLLAPSE_STEPS``): not converged
             else:
-                stuck = 0
-            prev = now
+                stuck, prev_i = 0, -1
         new = [a + b for a, b in zip(zz, step, strict=True)]
         zz = new
         if fixed:
@@ -651,8 +639,11 @@ def _newton_batch(
     count: bool,
     ls_mu: bool = False,
 ) -> Any:
-    """``newton`` on a batch: each case takes the scalar path's steps, then is frozen."""
-    m = len(active)
+    """``newton`` on a batch: each case takes the scalar path's steps, then is frozen
+    (undamped: the scalar path's stop of a collapsing damped run is not mirrored here, so a
+    damped batch is refused)."""
+    if damp > 0.0:
+        raise ValueError("damp: the batched Newton takes no damping (the scalar one does)")
     nb = int(np.asarray(z[0]).size)
     zz = np.stack([np.asarray(x, dtype=np.float64).reshape(nb) for x in z], -1)
     done = np.zeros(nb, dtype=bool)
@@ -672,14 +663,6 @@ def _newton_batch(
         f, jac = _system(cols, active, pieces)
         step = _solve_batch(f, jac, live.size)
         bad = ~np.all(np.isfinite(step), axis=1)
-        if damp > 0.0:
-            ix = [0, 1, 2, *range(3 + m, sub.shape[1])]
-            with np.errstate(all="ignore"):
-                rel = np.abs(step[:, ix]) / np.abs(sub[:, ix])
-            worst = np.max(np.where(np.isfinite(rel), rel, 0.0), axis=1)
-            alpha = np.where(worst > damp, damp / np.maximum(worst, 1e-300), 1.0)
-            scale = np.where(worst > damp, alpha, 1.0)
-            step = np.where((worst > damp)[:, None], step * scale[:, None], step)
         new = sub + step
         if fixed:
             zz[live] = np.where(bad[:, None], sub, new)

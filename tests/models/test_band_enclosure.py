@@ -20,6 +20,7 @@ import pytest
 
 from bilatune import models
 from bilatune.models import llewellyn_poly as lp
+from tests.mp_reference import mp_conditions
 
 PLANT = models.Plant()
 #: A band top where the float u is far below the real one (found by a scan, checked below).
@@ -29,6 +30,16 @@ W_TOP = 627.497831301249
 def _true_u(w: float, te: float) -> mp.mpf:
     with mp.workdps(60):
         return mp.tan(mp.mpf(w) * mp.mpf(te) / 2) ** 2
+
+
+def _arb_u(w: float, te: float) -> Any:
+    """tan²(w·Te/2) as a 400-bit arb ball: a reference independent of mpmath's libmp."""
+    from flint import arb
+
+    from bilatune.models._precision import ball_precision
+
+    with ball_precision(400):
+        return (arb(w) * arb(te) / 2).tan() ** 2
 
 
 def test_the_float_u_at_that_top_is_below_the_real_one_by_more_than_a_decided_bound() -> None:
@@ -46,11 +57,58 @@ def test_the_enclosure_holds_the_real_u(seed: int) -> None:
         w = ny * (1 - 10 ** rng.uniform(-9, 0)) if rng.random() < 0.7 else ny * rng.random()
         dn, up = lp.u_enclosure(w, te)
         if math.isinf(lp._u_of_w(w, te)):
-            assert (dn, up) == (math.inf, math.inf)
+            assert up == math.inf
             continue
-        t = _true_u(w, te)
-        assert dn <= t <= up, (w, te)
-        assert (up - dn) <= 4e-16 * float(t)  # outward by an ulp or two, no more
+        ball = _arb_u(w, te)
+        assert dn <= ball.lower() and ball.upper() <= up, (w, te)
+        mid = float(ball.mid())
+        if 0.5 * w * te <= lp.U_FAST_X:
+            assert (up - dn) <= 2.5 * lp.U_FAST_SLACK * mid  # libm's float, widened
+        else:
+            assert (up - dn) <= 4e-16 * mid  # outward by an ulp or two, no more
+
+
+@pytest.mark.parametrize(
+    ("w", "te"), [(1e-155, 1e-3), (3e-160, 1e-2), (2e-162, 1e-3), (1e-150, 1e-5)]
+)
+def test_the_enclosure_is_outward_through_gradual_underflow(w: float, te: float) -> None:
+    # mpmath's to_float does not round in the direction asked for below 2^-1022.
+    dn, up = lp.u_enclosure(w, te)
+    ball = _arb_u(w, te)
+    assert dn <= ball.lower() and ball.upper() <= up
+    assert up > 0.0
+
+
+def test_at_nyquist_the_top_is_the_pole_and_just_below_it_the_bottom_is_finite() -> None:
+    te = PLANT.te
+    w = PLANT.nyquist * (1 - 1e-15)  # float u is ∞ there (within the rounding of π/2)
+    assert math.isinf(lp._u_of_w(w, te))
+    dn, up = lp.u_enclosure(w, te)
+    if 0.5 * w * te < math.pi / 2:
+        assert math.isfinite(dn) and dn <= _arb_u(w, te).lower()
+    assert up == math.inf
+    assert lp.u_enclosure(PLANT.nyquist * (1 + 1e-12), te) == (math.inf, math.inf)
+
+
+@pytest.mark.parametrize(("w", "te"), [(math.nan, 5e-3), (-1.0, 5e-3), (35.0, 0.0)])
+def test_the_enclosure_refuses_what_is_no_frequency_or_period(w: float, te: float) -> None:
+    with pytest.raises(ValueError, match="must be"):
+        lp.u_enclosure(w, te)
+
+
+def test_an_undecided_sign_at_the_top_is_no_exact_refutation() -> None:
+    # A reviewer's: a root within rounding just above w_max, where every condition holds at
+    # 50 digits; its float root lay just below the float top, and the certificate reported
+    # an exact failure inside the band. Undecided: the grid samples, and nothing is claimed.
+    p = models.Plant(mv=0.27223536525103187, bv=0.0246569084676646, te=0.00021858093476138465)
+    k, b, g = 0.1662604637809494, 2490.920406717752, 4.483935519095196e-08
+    lo, hi = 7186.337310295004, 14273.606817428372
+    with mp.workdps(50):
+        assert min(mp_conditions(mp.mpf(hi), 1.0, 1.0, k, b, g, p)) > 0
+    cert = lp.llewellyn_certificate(k, b, g, p, w_min=lo, w_max=hi)
+    assert not cert.certified and cert.method == "grid"
+    many = lp.llewellyn_certificates([k], [b], [g], p, lo, hi)
+    assert not many.certified[0] and not many.exact[0]
 
 
 def _sliver_root() -> dict[str, list[float]]:

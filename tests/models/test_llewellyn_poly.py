@@ -245,15 +245,23 @@ def test_a_tangency_of_c2_inside_the_band_is_a_touch_and_splits_into_a_crossing(
 
 
 # -- the fallback --------------------------------------------------------------------------------
-def test_a_band_starting_on_a_root_falls_back_to_the_grid() -> None:
-    # w_min exactly at C3's root: its sign there is within rounding, the polynomials cannot
-    # decide, the grid answers and says so.
+def test_a_band_starting_on_a_root_is_refuted_from_below_its_float_start() -> None:
+    # w_min exactly at C3's root: its sign at the float u of w_min is within rounding, but the
+    # check starts at the enclosure's lower end (``u_enclosure``), where C3 is decidedly
+    # positive, and C3 < 0 just above the root, inside the band: an exact refutation, at
+    # w_min (it was undecided: the grid).
     g = 48.0 * AD / 6e6
     wc = lp.llewellyn_certificate(100.0, 2.0, g, w_min=0.01).w_c
     assert wc is not None
     cert = lp.llewellyn_certificate(100.0, 2.0, g, w_min=wc, w_max=40.0)
-    assert cert.method == "grid"
-    assert cert.w_c is not None and abs(cert.w_c - wc) <= 1e-9 * wc
+    assert (cert.certified, cert.method, cert.condition, cert.w_c) == (False, "exact", 3, wc)
+
+
+def test_coefficients_that_overflow_fall_back_to_the_grid() -> None:
+    # g ≳ 1e100: non-finite coefficients, the polynomials cannot decide, the grid samples the
+    # first failure and certifies nothing.
+    cert = lp.llewellyn_certificate(100.0, 2.0, 1e200, w_min=0.01, w_max=40.0)
+    assert cert.method == "grid" and not cert.certified and cert.w_c is not None
 
 
 # -- batches ---------------------------------------------------------------------------------------

@@ -1,10 +1,12 @@
-"""The damped Newton gives up once it has frozen while a gain collapses (``kkt._collapsing``).
+"""The damped Newton gives up once it has frozen while a gain below its floor collapses
+(``kkt.COLLAPSE_STEPS``).
 
 On bands near Nyquist (0.01-600 rad/s at Te = 5 ms) the relaxation's active set {Gn_lim, ψ at
 the top} has no root with Bfp > 0: Newton's step would take Bfp through zero, the damping
 halves Bfp at every step and shrinks every other move by as much, and the run used to take
-all 40 of its steps (0.55 → 5e-13 N·s/m) before failing. It now stops after
-``COLLAPSE_STEPS`` such steps with the same Newton step. The answers must not move: every
+all 40 of its steps (0.55 → 5e-13 N·s/m) before failing. Once Bfp is below its floor and
+Newton's step repeats, it now stops. A heuristic: above the floor a frozen run may still
+converge (a reviewer's request below), and is left to run. The answers must not move: every
 result here equals the one of the engine without the rule.
 """
 
@@ -55,7 +57,7 @@ def _predicted_run(kc: float, band: dict[str, float]) -> tuple[bool, int]:
 def test_the_frozen_run_stops_early_and_fails(kc: float) -> None:
     ok, steps = _predicted_run(kc, NEAR)
     assert not ok
-    assert steps < 20  # it took all 40 before
+    assert steps <= 30  # it took all 40 before
 
 
 def test_without_the_rule_the_run_takes_all_its_steps(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -96,23 +98,75 @@ def test_answers_are_those_of_the_engine_without_the_rule(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     cases = _requests(19, 60)
-    stopped = []
-    newton = kkt.newton
+    fired = []
+    collapse = kkt._collapse
+    repeats = kkt.COLLAPSE_STEPS
 
-    def spy(*a: Any, **k: Any) -> Any:
-        out = newton(*a, **k)
-        if k.get("damp", 0.0) > 0.0 and not out[1] and out[2] < k["iterations"]:
-            stopped.append(out[2])
+    def spy(raw: Any, z: Any, wi: int, floors: Any) -> bool:
+        out = collapse(raw, z, wi, floors)
+        fired.append(out)
         return out
 
     with_rule = []
     with monkeypatch.context() as m:
-        m.setattr(fp.kkt, "newton", spy)
+        m.setattr(kkt, "_collapse", spy)
         for kc, kw in cases:
             solver.clear_cache()
             with_rule.append(_strip(solver.tune(kc, **kw)))
-    assert len(stopped) >= 10  # the rule fired, on many of these requests
+    # the rule fired (a run of more than COLLAPSE_STEPS collapsing steps), on many requests
+    runs = "".join("x" if f else "." for f in fired).split(".")
+    assert sum(len(r) > repeats for r in runs) >= 10
     monkeypatch.setattr(kkt, "COLLAPSE_STEPS", 10**9)
     for (kc, kw), a in zip(cases, with_rule, strict=True):
         solver.clear_cache()
         assert _strip(solver.tune(kc, **kw)) == a, (kc, kw)
+
+
+#: A reviewer's request (Te = 0.1 ms, both requirements): one of its damped runs freezes with
+#: Kfp far above its floor (6e8 → 0.88 N/m, Newton's step ~ -1.55e9 for 10+ steps) and then
+#: converges at step 36.
+_FROZEN_ABOVE_FLOOR: tuple[float, dict[str, Any]] = (
+    0.05966351406044111,
+    {
+        "scaling": {"af": 318878.2956399126},
+        "band": {"w_min": 0.1, "w_max": 31398.253435115377},
+        "plant": {"mv": 2.745169527763433, "bv": 0.030439353369859697, "te": 0.0001},
+        "requirements": {
+            "free_motion_damping": 17.833514655601096,
+            "contact_stiffness_ratio": 0.35256917454870956,
+        },
+        "margin": 0.99,
+        "weights": {
+            "contact": 0.08603390157697774,
+            "free_motion": 25.391809618166327,
+            "damping": 74.56569645246539,
+        },
+    },
+)
+
+
+def test_a_frozen_run_above_the_floor_is_left_to_converge(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[tuple[Any, ...]] = []
+    newton = kkt.newton
+
+    def spy(z: Any, active: Any, c: Any, d: Any, **k: Any) -> Any:
+        if k.get("damp", 0.0) > 0.0:
+            calls.append((list(z), active, c, d, {n: v for n, v in k.items() if n != "seen"}))
+        return newton(z, active, c, d, **k)
+
+    kc, kw = _FROZEN_ABOVE_FLOOR
+    with monkeypatch.context() as m:
+        m.setattr(fp.kkt, "newton", spy)
+        solver.clear_cache()
+        solver.tune(kc, **kw)
+    assert calls
+
+    def outcomes() -> list[tuple[bool, Any]]:  # a run that fails gives nothing: its z is not used
+        out = [newton(z, a, c, d, **k) for z, a, c, d, k in calls]
+        return [(ok, z if ok else None, steps if ok else None) for z, ok, steps in out]
+
+    with_rule = outcomes()
+    monkeypatch.setattr(kkt, "COLLAPSE_STEPS", 10**9)
+    without = outcomes()
+    assert with_rule == without
+    assert any(ok and steps > 30 for ok, _, steps in without)  # the long run converges
