@@ -704,7 +704,9 @@ def _reduced_newton(
     Two unknowns (Kfp, Bfp) and one multiplier: a 3×3 KKT system per step, from one jet of
     ψ (chain rule through g). The same KKT point as ``kkt.newton`` on the full system, at a
     quarter of the cost; returns the full z = (Kfp, Bfp, g, μ_gn, μ_ψ), the steps taken, and
-    ∇ψ at z (``kkt.constraint_gradient``'s bits: the multipliers' check needs it next).
+    ∇ψ at z (``kkt.constraint_gradient``'s bits: the multipliers' check needs it next). None
+    where it does not converge in 40 steps, or freezes as ``kkt.COLLAPSE_STEPS`` says (a gain
+    below its floor halved by the damping, Newton's step for it unchanged).
     """
     i = (kind - kkt.TOP[0]) % 3
     jet = JETS_X[i]
@@ -714,6 +716,7 @@ def _reduced_newton(
     m = c.margin
     inv = 1.0 / d.j0
     mu = 0.0
+    stuck, prev_i, prev_s = 0, -1, 0.0  # kkt.newton's stop of a frozen collapse, the same
     for it in range(1, 41):
         h = h2 * k
         hb = h + b
@@ -749,8 +752,19 @@ def _reduced_newton(
         if not math.isfinite(worst):
             return None
         if worst > 0.5:
+            wi, raw, x = (0, dk, k) if abs(dk) / k >= abs(db) / b else (1, db, b)
+            if raw < -x and x < (d.k_lo, d.b_lo)[wi]:
+                same = wi == prev_i and abs(raw - prev_s) <= kkt.COLLAPSE_SAME * abs(prev_s)
+                stuck = stuck + 1 if same else 0
+                prev_i, prev_s = wi, raw
+                if stuck >= kkt.COLLAPSE_STEPS:
+                    return None  # frozen below the gain's floor: no KKT point here
+            else:
+                stuck, prev_i = 0, -1
             f = 0.5 / worst
             dk, db, dmu = dk * f, db * f, dmu * f
+        else:
+            stuck, prev_i = 0, -1
         k, b, mu = k + dk, b + db, mu + dmu
         if k <= 0.0 or b <= 0.0:
             return None

@@ -60,6 +60,34 @@ def test_the_frozen_run_stops_early_and_fails(kc: float) -> None:
     assert steps <= 30  # it took all 40 before
 
 
+@pytest.mark.parametrize("kc", [0.7, 2.4, 31.149])
+def test_the_reduced_newton_stops_early_too(kc: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    # {Gn_lim, ψ_3 at the top} with g eliminated: the same frozen collapse of Bfp (0.08 N·s/m
+    # halved at each of its 40 steps); it stops once Bfp is below its floor.
+    solves: list[int] = []
+    solve3 = fp._solve3
+
+    def spy(a: Any) -> Any:
+        solves.append(1)
+        return solve3(a)
+
+    monkeypatch.setattr(fp, "_solve3", spy)
+    reduced = fp._reduced_newton
+    results: list[Any] = []
+
+    def once(*a: Any) -> Any:
+        solves.clear()
+        out = reduced(*a)
+        results.append((out, len(solves)))
+        return out
+
+    monkeypatch.setattr(fp, "_reduced_newton", once)
+    solver.clear_cache()
+    solver.tune(kc, scaling=SCALING, band=NEAR)
+    (out, steps), *_ = results
+    assert out is None and steps < 30  # 40 before
+
+
 def test_without_the_rule_the_run_takes_all_its_steps(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(kkt, "COLLAPSE_STEPS", 10**9)
     ok, steps = _predicted_run(2.4, NEAR)
