@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import pytest
 
 from tests.live import free_port
 
-__all__ = ["PAPER_BOX", "fig8", "free_port", "random_plant", "timeless", "wait_for"]
+__all__ = [
+    "PAPER_BOX",
+    "fig8",
+    "free_port",
+    "random_plant",
+    "timeless",
+    "wait_for",
+    "while_the_ball_lock_is_held",
+]
 
 #: ±20 % on mv, bv, τ1, τ2 and ±2 % on te around the paper's plant (the robust tests' and
 #: bench's box).
@@ -64,3 +74,31 @@ def random_plant(rng: Any) -> Any:
         bv=float(rng.uniform(0.02, 0.5)),
         te=float(rng.uniform(1e-3, 1e-2)),
     )
+
+
+def while_the_ball_lock_is_held(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)`` in a thread while another thread holds the ball precision's
+    lock (``models._precision``, as a long robust certificate would); its result, or a
+    TimeoutError after 60 s (it waited for the lock)."""
+    from bilatune.models._precision import ball_precision
+
+    holding, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with ball_precision(53):
+            holding.set()
+            release.wait(120)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    try:
+        assert holding.wait(60)
+        with ThreadPoolExecutor(1) as pool:
+            job = pool.submit(fn, *args, **kwargs)
+            try:
+                return job.result(timeout=60)
+            finally:
+                release.set()
+    finally:
+        release.set()
+        holder.join()

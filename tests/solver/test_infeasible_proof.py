@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 import random
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 
 import mpmath as mp
@@ -14,7 +12,6 @@ import pytest
 from flint import ctx as flint_ctx
 
 from bilatune import models, solver
-from bilatune.models._precision import ball_precision
 from bilatune.models.llewellyn_poly import (
     a0_enclosure,
     llewellyn_certificate,
@@ -23,6 +20,7 @@ from bilatune.models.llewellyn_poly import (
 )
 from bilatune.solver import fp, infeasible
 from bilatune.solver.options import Band, Requirements, Weights
+from tests.helpers import while_the_ball_lock_is_held
 
 PLANT = models.PAPER_PLANT
 SCALING = {"af": 6e6}
@@ -332,26 +330,7 @@ def test_a0_s_enclosure_holds_the_real_a0() -> None:
 def test_a_proved_tune_does_not_wait_for_the_ball_precision_lock() -> None:
     # Another thread's robust certificate holds flint's precision lock for seconds: a tune
     # that the C1 proof answers must not wait behind it (it computes in exact rationals).
-    holding, release = threading.Event(), threading.Event()
-
-    def hold() -> None:
-        with ball_precision(53):
-            holding.set()
-            release.wait(120)
-
-    holder = threading.Thread(target=hold)
-    holder.start()
-    try:
-        assert holding.wait(60)
-        with ThreadPoolExecutor(1) as pool:
-            job = pool.submit(
-                solver.tune, 2.4, scaling={"af": 6e6}, requirements={"free_motion_damping": 0.5}
-            )
-            try:
-                r = job.result(timeout=60)
-            finally:
-                release.set()
-        assert r.status == "infeasible" and r.solver.nlp == "proof"
-    finally:
-        release.set()
-        holder.join()
+    r = while_the_ball_lock_is_held(
+        solver.tune, 2.4, scaling={"af": 6e6}, requirements={"free_motion_damping": 0.5}
+    )
+    assert r.status == "infeasible" and r.solver.nlp == "proof"

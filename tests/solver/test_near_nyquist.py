@@ -312,35 +312,13 @@ def test_the_pointwise_pole_test_makes_no_claim_within_rounding_of_nyquist() -> 
 def test_the_pointwise_pole_test_does_not_wait_for_the_ball_precision_lock() -> None:
     # Another thread's robust certificate holds flint's precision lock for seconds: the
     # near-Nyquist pole test proves in exact rationals and must not wait behind it.
-    import threading
-    from concurrent.futures import ThreadPoolExecutor
-
-    from bilatune.models._precision import ball_precision
     from bilatune.solver import fp
     from bilatune.solver.tune import context
+    from tests.helpers import while_the_ball_lock_is_held
 
     band = {"w_min": 0.01, "w_max": 620.0}
     r = solver.tune(2.4, scaling=SCALING, band=band)
     assert r.gains is not None
     g = r.gains.gn * r.scaling.ad / r.scaling.af
     c = context(solver.TuneOptions.build(scaling=SCALING, band=band)).consts()
-    holding, release = threading.Event(), threading.Event()
-
-    def hold() -> None:
-        with ball_precision(53):
-            holding.set()
-            release.wait(120)
-
-    holder = threading.Thread(target=hold)
-    holder.start()
-    try:
-        assert holding.wait(60)
-        with ThreadPoolExecutor(1) as pool:
-            job = pool.submit(fp.den_clear, c, r.gains.kfp, r.gains.bfp, g)
-            try:
-                assert job.result(timeout=60) is True
-            finally:
-                release.set()
-    finally:
-        release.set()
-        holder.join()
+    assert while_the_ball_lock_is_held(fp.den_clear, c, r.gains.kfp, r.gains.bfp, g) is True
