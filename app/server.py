@@ -246,10 +246,13 @@ class Guard(asyncio.Protocol):
             self._arm(self.connections.settings.header_timeout, self._headers_late)
 
     def message_begun(self) -> None:
-        """A request's first byte was parsed (``told``): its headers are timed (from its
-        read's arrival, or from the ``end`` of the request whose app is running)."""
+        """A request's first byte was parsed (``told``): its headers are timed from here (or
+        from the ``end`` of the request whose app is running). A timer that bytes beginning
+        no request started (a CRLF, a late body after a response) starts again: at most once
+        a request, as ``heading`` holds until its headers are complete."""
+        idle = self.served and not self.heading
         self.heading = True
-        if self._timer is None and not self.active:
+        if not self.active and (self._timer is None or idle):
             self._arm(self.connections.settings.header_timeout, self._headers_late)
 
     def headers_done(self) -> None:

@@ -720,7 +720,13 @@ def a0_enclosure(bv: float, te: float, mv: float) -> tuple[Fraction, Fraction]:
         lo ≤ a0 ≤ hi (dimensionless): mpmath's libmp at 160 bits beyond the cancellation of
         1 − exp(−x), widened by 2^-100 relative. No process-wide state (flint's precision)
         is read or set, so threads need no lock.
+
+    Raises
+    ------
+    ValidationError
+        (a ValueError) ``bv``, ``te`` or ``mv`` not a finite number > 0.
     """
+    bv, te, mv = check_positive("bv", bv), check_positive("te", te), check_positive("mv", mv)
     x = libmp.mpf_div(
         libmp.mpf_mul(libmp.from_float(bv), libmp.from_float(te)),
         libmp.from_float(mv),

@@ -1245,7 +1245,8 @@ def den_terms(c: kkt.Consts, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
 def _den_parts(te: Any, r: Any, a0: Any, kfp: Any, bfp: Any, g: Any) -> tuple[Any, ...]:
     """(E, E_abs, K, |K|-bound, a0·h·G) of den = u·E² + (a0·h·G + K·u)², in the numbers given
     (floats, arrays or exact rationals: the same operations)."""
-    # Integer literals: the same floats as 0.5·x, 1.0 + x, ... and exact with Fractions.
+    # Integer literals: exact with rationals, and the same floats as 0.5·x, 1.0 + x, ... where
+    # kfp·te neither overflows nor underflows (validated plants and gains keep it so).
     h = kfp * te / 2
     big_g = g + r
     ll = 1 + bfp * big_g

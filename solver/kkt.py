@@ -499,7 +499,9 @@ def _solve_batch(f: list[Any], jac: list[list[Any]], nb: int) -> FloatArray:
 #: heuristic, measured: a run frozen so towards a point below the gain's floor converged in
 #: none of the random requests sampled (the predicted set on 0.01-600 rad/s at Te = 5 ms: Bfp
 #: 0.55 → 5e-13 N·s/m in 40 steps); above the floor a frozen run may still converge (a
-#: reviewer's: Kfp 6e8 → 0.88 N/m in 36 steps), and is left to run.
+#: reviewer's: Kfp 6e8 → 0.88 N/m in 36 steps), and is left to run, and so is a run given
+#: ``seen`` (its record is what the STALL_TOL retry accepts: reviewers' requests changed
+#: answer when it was cut).
 COLLAPSE_STEPS = 4
 #: The Newton step of the collapsing gain counts as unchanged within this relative change.
 COLLAPSE_SAME = 1e-3
@@ -562,7 +564,8 @@ def newton(
         If > 0, shorten a step so that no gain (and no tangency point) changes by more than
         this fraction of itself: Newton far from the solution stays where the gains are > 0.
         A run damped this way that has frozen while a gain below its floor collapses to zero
-        stops there, not converged (``COLLAPSE_STEPS``; ``steps`` counts the systems solved).
+        stops there, not converged (``COLLAPSE_STEPS``; ``steps`` counts the systems solved),
+        unless it is given ``seen``.
     count : bool
         Also return the number of steps taken.
     ls_mu : bool
@@ -600,7 +603,7 @@ def newton(
         if damp > 0.0:
             raw = step
             step, wi = _damped(step, zz, m, damp)
-            if not fixed and _collapse(raw, zz, wi, floors):
+            if not fixed and seen is None and _collapse(raw, zz, wi, floors):
                 same = wi == prev_i and abs(raw[wi] - prev_s) <= COLLAPSE_SAME * abs(prev_s)
                 stuck = stuck + 1 if same else 0
                 prev_i, prev_s = wi, raw[wi]

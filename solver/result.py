@@ -247,9 +247,10 @@ class Transparency(Section):
         "of an FP analysis (no objective was minimized)"
     )
     relaxed_bound: float | None = out(
-        help="Lower bound on J from the convex relaxation (its optimum with the true "
-        "weights); also given when infeasible, as what no gains could beat; null for DFF, "
-        "for given gains, and where the relaxation itself is infeasible"
+        help="Lower bound on J from the convex relaxation of the nominal case (its optimum "
+        "with the true weights); also given when infeasible, as what no gains could beat; "
+        "null for DFF, for given gains, for the optimal answers of the finite-plant engine "
+        "(delay, operator damping, uncertainty), and where the relaxation is infeasible"
     )
     contact_stiffness_ratio: float | None = out(
         help="Felt/ideal contact stiffness at low frequency, 1/(1+e_c); null without gains"

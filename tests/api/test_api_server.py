@@ -489,3 +489,49 @@ def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: 
     assert seen["body"] == body
     assert seen["wire"].startswith(b"HTTP/1.1 200 OK\r\n")
     assert seen["wire"].endswith(b"\r\n\r\nok")
+
+
+def test_a_request_after_bytes_that_began_none_is_timed_from_its_own_first_byte() -> None:
+    """After a response, a CRLF (or a late body) begins no request but starts the header
+    timer, as any byte does; a request that then begins restarts it, so that its headers
+    are timed from its own first byte (a reviewer's live run: CRLF, the next GET 1.0 s
+    later, its headers in 0.6 s: a 408 against a 1.5 s timeout)."""
+    import asyncio
+
+    import uvicorn
+    from uvicorn.server import ServerState
+
+    from bilatune.app.server import Connections, Linked, guarded, told
+    from bilatune.app.settings import Settings
+
+    timers: dict[str, Any] = {}
+
+    async def main() -> None:
+        conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
+        done = asyncio.Event()
+
+        async def app(scope: Any, receive: Any, send: Any) -> None:
+            headers = [(b"content-length", b"2")]
+            await send({"type": "http.response.start", "status": 200, "headers": headers})
+            await send({"type": "http.response.body", "body": b"ok"})
+            done.set()
+
+        config = uvicorn.Config(Linked(app, conns), http="httptools", log_config=None)
+        config.load()
+        guard = guarded(told(config.http_protocol_class), conns)(
+            config=config, server_state=ServerState(), app_state={}
+        )
+        guard.connection_made(_Transport())  # type: ignore[arg-type]
+        guard.data_received(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        await asyncio.wait_for(done.wait(), 5)
+        await asyncio.sleep(0)  # the app's end
+        guard.data_received(b"\r\n")
+        timers["crlf"] = guard._timer
+        guard.data_received(b"GET /hea")
+        timers["request"] = guard._timer
+        guard.connection_lost(None)
+
+    asyncio.run(main())
+    assert timers["crlf"] is not None and timers["request"] is not None
+    assert timers["request"] is not timers["crlf"]  # armed again at the request's first byte
+    assert timers["request"].when() >= timers["crlf"].when()

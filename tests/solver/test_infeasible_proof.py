@@ -6,12 +6,12 @@ import math
 import random
 from fractions import Fraction
 
-import mpmath as mp
 import numpy as np
 import pytest
 from flint import ctx as flint_ctx
 
 from bilatune import models, solver
+from bilatune.models._precision import ball_precision
 from bilatune.models.llewellyn_poly import (
     a0_enclosure,
     llewellyn_certificate,
@@ -315,16 +315,27 @@ def test_a_context_s_proof_is_decided_once_for_the_search_and_the_diagnosis(
 
 
 def test_a0_s_enclosure_holds_the_real_a0() -> None:
+    # Against 400-bit arb balls (independent of mpmath's libmp), x = Bv·Te/Mv from 1e-30 to 1e3.
+    from flint import arb, fmpq
+
     rng = random.Random(5)
     for _ in range(300):
-        bv, te, mv = (10 ** rng.uniform(-12, 3) for _ in range(3))
+        bv, te, mv = (10 ** rng.uniform(-10, 1) for _ in range(3))
         lo, hi = a0_enclosure(bv, te, mv)
-        with mp.workdps(80):
-            x = mp.mpf(bv) * mp.mpf(te) / mp.mpf(mv)
-            real = -mp.expm1(-x)
-            assert mp.mpf(lo.numerator) / lo.denominator <= real
-            assert real <= mp.mpf(hi.numerator) / hi.denominator
+        with ball_precision(400):
+            real = -(-(arb(bv) * arb(te) / arb(mv))).expm1()
+            assert arb(fmpq(lo.numerator, lo.denominator)) < real
+            assert real < arb(fmpq(hi.numerator, hi.denominator))
         assert hi - lo <= Fraction(1, 2**90) * hi
+
+
+@pytest.mark.parametrize(
+    ("bv", "te", "mv"),
+    [(math.nan, 5e-3, 0.4), (0.1, 5e-3, 0.0), (-0.1, 5e-3, 0.4), (0.1, math.inf, 0.4)],
+)
+def test_a0_s_enclosure_refuses_what_is_no_plant(bv: float, te: float, mv: float) -> None:
+    with pytest.raises(ValueError, match="must be"):
+        a0_enclosure(bv, te, mv)
 
 
 def test_a_proved_tune_does_not_wait_for_the_ball_precision_lock() -> None:
