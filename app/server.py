@@ -144,6 +144,8 @@ class Guard(asyncio.Protocol):
             inner.bilatune_guard = self
         self.heading = False  # a message has begun whose headers are not complete
         self.served = False  # a request's app was called
+        self.reads = 0  # data_received calls
+        self.armed_at = 0  # the read whose bytes started the header timer (0: not a read)
         self.loop = asyncio.get_running_loop()
         self.transport: Any = None
         self.key: tuple[str, int] | None = None
@@ -185,8 +187,10 @@ class Guard(asyncio.Protocol):
                 self.transport.write(_raw(503, "too-many-connections", detail, header))
                 self.transport.close()
             return
+        self.reads += 1
         if self._timer is None and not self.active:  # a kept-alive connection's next request
             self._arm(self.connections.settings.header_timeout, self._headers_late)
+            self.armed_at = self.reads
         self.inner.data_received(data)
 
     def eof_received(self) -> bool | None:
@@ -250,10 +254,12 @@ class Guard(asyncio.Protocol):
         from the ``end`` of the request whose app is running). A timer that bytes beginning
         no request started (a CRLF, a late body after a response) starts again: at most once
         a request, as ``heading`` holds until its headers are complete."""
-        idle = self.served and not self.heading
+        # the timer came with an earlier read, whose bytes began no request
+        idle = self.served and not self.heading and self.armed_at != self.reads
         self.heading = True
         if not self.active and (self._timer is None or idle):
             self._arm(self.connections.settings.header_timeout, self._headers_late)
+            self.armed_at = 0
 
     def headers_done(self) -> None:
         """A request's headers are complete (``told``); its app is called next."""
