@@ -435,6 +435,23 @@ def test_a_lone_finished_response_leaves_at_once_not_after_the_layers_unwind(
     assert seen == {"head": b"", "done": done, "next": b"head;body"}
 
 
+def _guard_on(app: Any) -> Any:
+    """uvicorn's httptools protocol extended by ``told`` behind a ``Guard``, serving the ASGI
+    ``app`` (inside ``Linked``) in this process (call inside a running loop)."""
+    import uvicorn
+    from uvicorn.server import ServerState
+
+    from bilatune.app.server import Connections, Linked, guarded, told
+    from bilatune.app.settings import Settings
+
+    conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
+    config = uvicorn.Config(Linked(app, conns), http="httptools", log_config=None)
+    config.load()
+    return guarded(told(config.http_protocol_class), conns)(
+        config=config, server_state=ServerState(), app_state={}
+    )
+
+
 @pytest.mark.parametrize("split", [False, True])
 def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: bool) -> None:
     """uvicorn's httptools protocol extended by ``told``, behind the connection's
@@ -444,18 +461,13 @@ def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: 
     reads the same body and the response leaves."""
     import asyncio
 
-    import uvicorn
-    from uvicorn.server import ServerState
-
-    from bilatune.app.server import BODY_IN, Connections, Linked, guarded, told
-    from bilatune.app.settings import Settings
+    from bilatune.app.server import BODY_IN
 
     head = b"POST /v1/tune HTTP/1.1\r\nHost: x\r\nContent-Length: 11\r\n\r\n"
     body = b'{"kc": 2.4}'
     seen: dict[str, Any] = {}
 
     async def main() -> None:
-        conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
         done = asyncio.Event()
 
         async def app(scope: Any, receive: Any, send: Any) -> None:
@@ -467,11 +479,7 @@ def test_a_body_parsed_with_its_headers_is_told_to_the_app_and_not_timed(split: 
             await send({"type": "http.response.body", "body": b"ok"})
             done.set()
 
-        config = uvicorn.Config(Linked(app, conns), http="httptools", log_config=None)
-        config.load()
-        guard = guarded(told(config.http_protocol_class), conns)(
-            config=config, server_state=ServerState(), app_state={}
-        )
+        guard = _guard_on(app)
         t = _Transport()
         guard.connection_made(t)  # type: ignore[arg-type]
         guard.data_received(head if split else head + body)
@@ -498,16 +506,9 @@ def test_a_request_after_bytes_that_began_none_is_timed_from_its_own_first_byte(
     later, its headers in 0.6 s: a 408 against a 1.5 s timeout)."""
     import asyncio
 
-    import uvicorn
-    from uvicorn.server import ServerState
-
-    from bilatune.app.server import Connections, Linked, guarded, told
-    from bilatune.app.settings import Settings
-
     timers: dict[str, Any] = {}
 
     async def main() -> None:
-        conns = Connections(Settings(data_dir=Path(tempfile.mkdtemp())))
         done = asyncio.Event()
 
         async def app(scope: Any, receive: Any, send: Any) -> None:
@@ -516,11 +517,7 @@ def test_a_request_after_bytes_that_began_none_is_timed_from_its_own_first_byte(
             await send({"type": "http.response.body", "body": b"ok"})
             done.set()
 
-        config = uvicorn.Config(Linked(app, conns), http="httptools", log_config=None)
-        config.load()
-        guard = guarded(told(config.http_protocol_class), conns)(
-            config=config, server_state=ServerState(), app_state={}
-        )
+        guard = _guard_on(app)
         guard.connection_made(_Transport())  # type: ignore[arg-type]
         guard.data_received(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
         await asyncio.wait_for(done.wait(), 5)

@@ -205,6 +205,7 @@ def test_a_frozen_run_above_the_floor_is_left_to_converge(monkeypatch: pytest.Mo
 #: converges after a frozen stretch): the rule, applied there, turned an optimal answer into
 #: "infeasible" (the first) and "certification" into "nlp" after IPOPT (the others). A run
 #: given ``seen`` is left to run.
+# Not factored: requests as data, alike in shape only.
 _REVIEWED: list[tuple[float, dict[str, Any]]] = [
     (
         4.556157878270159,
