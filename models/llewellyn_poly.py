@@ -85,7 +85,6 @@ from fractions import Fraction
 from typing import Any, NamedTuple
 
 import numpy as np
-from mpmath import libmp
 from numpy.typing import ArrayLike, NDArray
 
 from ._doc import fill
@@ -697,6 +696,8 @@ _U_SLACK = 100
 
 def _rational(x: Any) -> Fraction:
     """An mpf (mpmath's libmp) as the exact rational it is."""
+    from mpmath import libmp  # here: the fast paths never import mpmath
+
     man, exp = libmp.to_man_exp(x, signed=True)
     return Fraction(int(man)) * Fraction(2) ** int(exp)
 
@@ -727,6 +728,8 @@ def a0_enclosure(bv: float, te: float, mv: float) -> tuple[Fraction, Fraction]:
         (a ValueError) ``bv``, ``te`` or ``mv`` not a finite number > 0.
     """
     bv, te, mv = check_positive("bv", bv), check_positive("te", te), check_positive("mv", mv)
+    from mpmath import libmp  # here: the fast paths never import mpmath
+
     x = libmp.mpf_div(
         libmp.mpf_mul(libmp.from_float(bv), libmp.from_float(te)),
         libmp.from_float(mv),
@@ -753,6 +756,8 @@ _U_FAST_MIN = 2.0**-900
 def _float_dn(x: Any) -> float:
     """The largest float ≤ the mpf ``x`` (``to_float``'s rounding is not directed through
     gradual underflow: checked back exactly)."""
+    from mpmath import libmp  # here: the fast paths never import mpmath
+
     f: float = libmp.to_float(x, rnd=libmp.round_floor)
     while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) > 0:
         f = math.nextafter(f, -math.inf)
@@ -761,6 +766,8 @@ def _float_dn(x: Any) -> float:
 
 def _float_up(x: Any) -> float:
     """The least float ≥ the mpf ``x`` (∞ beyond the largest float)."""
+    from mpmath import libmp  # here: the fast paths never import mpmath
+
     f: float = libmp.to_float(x, rnd=libmp.round_ceiling)
     while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) < 0:
         f = math.nextafter(f, math.inf)
@@ -802,6 +809,8 @@ def u_enclosure(w: float, te: float) -> tuple[float, float]:
     uf = _u_of_w(w, te)
     if 0.5 * w * te <= U_FAST_X and uf >= _U_FAST_MIN:
         return uf * (1.0 - U_FAST_SLACK), uf * (1.0 + U_FAST_SLACK)
+    from mpmath import libmp  # here: the fast path never imports mpmath
+
     x = libmp.mpf_shift(libmp.mpf_mul(libmp.from_float(w), libmp.from_float(te)), -1)  # exact
     if libmp.mpf_cmp(x, libmp.mpf_shift(libmp.mpf_pi(_U_BITS, libmp.round_ceiling), -1)) >= 0:
         return math.inf, math.inf  # at or past π/2: the pole

@@ -646,7 +646,8 @@ def _newton_batch(
     (undamped: the scalar path's stop of a collapsing damped run is not mirrored here, so a
     damped batch is refused)."""
     if damp > 0.0:
-        raise ValueError("damp: the batched Newton takes no damping (the scalar one does)")
+        # a caller's mistake, not the request's: no ValueError (that reads as bad input)
+        raise NotImplementedError("the batched Newton takes no damping (the scalar one does)")
     nb = int(np.asarray(z[0]).size)
     zz = np.stack([np.asarray(x, dtype=np.float64).reshape(nb) for x in z], -1)
     done = np.zeros(nb, dtype=bool)
