@@ -753,25 +753,17 @@ U_FAST_SLACK = 2.0**-40
 _U_FAST_MIN = 2.0**-900
 
 
-def _float_dn(x: Any) -> float:
-    """The largest float ≤ the mpf ``x`` (``to_float``'s rounding is not directed through
-    gradual underflow: checked back exactly)."""
+def _float_out(x: Any, up: bool) -> float:
+    """The least float ≥ the mpf ``x`` (``up``; ∞ beyond the largest float), or the largest
+    float ≤ it. ``to_float``'s rounding is not directed through gradual underflow: the float
+    is checked back exactly and stepped outward."""
     from mpmath import libmp  # here: the fast paths never import mpmath
 
-    f: float = libmp.to_float(x, rnd=libmp.round_floor)
-    while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) > 0:
-        f = math.nextafter(f, -math.inf)
-    return sys.float_info.max if f == math.inf else f
-
-
-def _float_up(x: Any) -> float:
-    """The least float ≥ the mpf ``x`` (∞ beyond the largest float)."""
-    from mpmath import libmp  # here: the fast paths never import mpmath
-
-    f: float = libmp.to_float(x, rnd=libmp.round_ceiling)
-    while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) < 0:
-        f = math.nextafter(f, math.inf)
-    return f
+    f: float = libmp.to_float(x, rnd=libmp.round_ceiling if up else libmp.round_floor)
+    away, wrong = (math.inf, -1) if up else (-math.inf, 1)
+    while math.isfinite(f) and libmp.mpf_cmp(libmp.from_float(f), x) == wrong:
+        f = math.nextafter(f, away)
+    return sys.float_info.max if not up and f == math.inf else f
 
 
 @functools.lru_cache(maxsize=1024)
@@ -819,11 +811,11 @@ def u_enclosure(w: float, te: float) -> tuple[float, float]:
         return math.inf, math.inf
     u = libmp.mpf_mul(t, t, _U_BITS, libmp.round_nearest)
     slack = libmp.mpf_shift(u, -_U_SLACK)
-    dn = _float_dn(libmp.mpf_sub(u, slack, _U_BITS, libmp.round_floor))
+    dn = _float_out(libmp.mpf_sub(u, slack, _U_BITS, libmp.round_floor), up=False)
     up = (
         math.inf
         if math.isinf(uf)
-        else _float_up(libmp.mpf_add(u, slack, _U_BITS, libmp.round_ceiling))
+        else _float_out(libmp.mpf_add(u, slack, _U_BITS, libmp.round_ceiling), up=True)
     )
     return dn, up
 
@@ -883,10 +875,10 @@ def _certify_exact(
             certified = False
         elif u <= top:
             return None  # the root is within the rounding of u at the band's top
-        elif not math.isinf(u_hi) and (
-            _cls_at(c, ca, u_hi, tol) <= 0 or _cls_at(c, ca, top, tol) <= 0
-        ):
-            return None  # the root is within rounding of the band's top
+        elif not math.isinf(u_hi) and _cls_at(c, ca, top, tol) <= 0:
+            # The root is within rounding of the band's top (at u_hi itself the crossing's
+            # search decided the sign already: ``polynomial_first_crossing``'s ``at``).
+            return None
     if which is None:
         return certified, None, None
     return certified, (lo if first <= u_lo else _w_of_u(first, te)), which
@@ -1115,12 +1107,10 @@ def llewellyn_certificates(
         which = np.where(better, i, which)
         certified &= ~(cross & (u <= u_hi))
         if math.isfinite(u_hi):
-            # as ``_certify_exact``: a root up to top, or a sign at u_hi or top within
-            # rounding, is undecided
-            decided = np.ones(n, dtype=bool)
-            for x in (u_hi, top):
-                vh = _horner_b(c, np.full(n, x))
-                decided &= vh > tol * _horner_b(ca, np.full(n, x))
+            # as ``_certify_exact``: a root up to top, or a sign at top within rounding, is
+            # undecided (at u_hi the crossing's search decided it)
+            vt = _horner_b(c, np.full(n, top))
+            decided = vt > tol * _horner_b(ca, np.full(n, top))
             undecided |= cross & (u > u_hi) & ((u <= top) | ~decided)
     w_c = np.full(n, np.nan)
     has = which > 0

@@ -716,7 +716,7 @@ def _reduced_newton(
     m = c.margin
     inv = 1.0 / d.j0
     mu = 0.0
-    stuck, prev_i, prev_s = 0, -1, 0.0  # kkt.newton's stop of a frozen collapse, the same
+    frozen = kkt.Frozen()  # kkt.newton's stop of a frozen collapse, the same
     for it in range(1, 41):
         h = h2 * k
         hb = h + b
@@ -753,18 +753,12 @@ def _reduced_newton(
             return None
         if worst > 0.5:
             wi, raw, x = (0, dk, k) if abs(dk) / k >= abs(db) / b else (1, db, b)
-            if raw < -x and x < (d.k_lo, d.b_lo)[wi]:
-                same = wi == prev_i and abs(raw - prev_s) <= kkt.COLLAPSE_SAME * abs(prev_s)
-                stuck = stuck + 1 if same else 0
-                prev_i, prev_s = wi, raw
-                if stuck >= kkt.COLLAPSE_STEPS:
-                    return None  # frozen below the gain's floor: no KKT point here
-            else:
-                stuck, prev_i = 0, -1
+            if frozen.step(raw < -x and x < (d.k_lo, d.b_lo)[wi], wi, raw):
+                return None  # frozen below the gain's floor: no KKT point here
             f = 0.5 / worst
             dk, db, dmu = dk * f, db * f, dmu * f
         else:
-            stuck, prev_i = 0, -1
+            frozen.step(False)
         k, b, mu = k + dk, b + db, mu + dmu
         if k <= 0.0 or b <= 0.0:
             return None

@@ -529,6 +529,26 @@ def _collapse(raw: list[float], z: list[float], wi: int, floors: tuple[float, ..
     return 0 <= wi < 3 and raw[wi] < -z[wi] and z[wi] < floors[wi]
 
 
+class Frozen:
+    """A damped run's count of collapsing steps repeated in a row (``COLLAPSE_STEPS``)."""
+
+    __slots__ = ("i", "s", "stuck")
+
+    def __init__(self) -> None:
+        self.stuck, self.i, self.s = 0, -1, 0.0
+
+    def step(self, collapsing: bool, i: int = -1, s_i: float = 0.0) -> bool:
+        """Whether the run has frozen, after a step that collapses unknown ``i`` (Newton's
+        step for it ``s_i``) or not: a repeat has the same i and s_i within COLLAPSE_SAME."""
+        if not collapsing:
+            self.stuck, self.i = 0, -1
+            return False
+        same = i == self.i and abs(s_i - self.s) <= COLLAPSE_SAME * abs(self.s)
+        self.stuck = self.stuck + 1 if same else 0
+        self.i, self.s = i, s_i
+        return self.stuck >= COLLAPSE_STEPS
+
+
 # Not factored: a spelled-out signature (help(), IDEs and mypy read each argument).
 def newton(
     z: list[Any],
@@ -585,9 +605,9 @@ def newton(
     zz = [float(x) for x in z]
     ok = False
     steps = 0
-    # collapsing steps repeated in a row; the last one's gain and Newton step for it
-    stuck, prev_i, prev_s = 0, -1, 0.0
-    floors = (d.k_lo, d.b_lo, d.g_lo)
+    # a collapse is watched in damped runs not replayed by a retry (``seen``)
+    frozen = Frozen() if damp > 0.0 and not fixed and seen is None else None
+    floors = (d.k_lo, d.b_lo, d.g_lo) if frozen is not None else ()
     for it in range(iterations):
         steps += 1
         if ls_mu and it == 0:
@@ -603,14 +623,10 @@ def newton(
         if damp > 0.0:
             raw = step
             step, wi = _damped(step, zz, m, damp)
-            if not fixed and seen is None and _collapse(raw, zz, wi, floors):
-                same = wi == prev_i and abs(raw[wi] - prev_s) <= COLLAPSE_SAME * abs(prev_s)
-                stuck = stuck + 1 if same else 0
-                prev_i, prev_s = wi, raw[wi]
-                if stuck >= COLLAPSE_STEPS:
-                    break  # frozen below the floor (``COLLAPSE_STEPS``): not converged
-            else:
-                stuck, prev_i = 0, -1
+            if frozen is not None and frozen.step(
+                _collapse(raw, zz, wi, floors), wi, raw[wi] if wi >= 0 else 0.0
+            ):
+                break  # frozen below the floor (``COLLAPSE_STEPS``): not converged
         new = [a + b for a, b in zip(zz, step, strict=True)]
         zz = new
         if fixed:
