@@ -419,8 +419,8 @@ def first_failure(
 
     Exact: the first root where one of the sign polynomials of C1, C2, C3 in tan²(ωTe/2)
     turns negative (``models.llewellyn_certificate``), to ~1e-15 relative; a dense grid only
-    where the polynomials cannot decide. A condition that touches 0 and stays ≥ 0 (C3 as
-    ω → 0, a tangency) does not fail.
+    where the polynomials cannot decide (a tangency within rounding of 0, say). C3's touch
+    of 0 as ω → 0 (factored out exactly) does not fail.
 
     %(Parameters: scaling, gains, plant)s
     w_min : float

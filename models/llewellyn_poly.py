@@ -48,11 +48,11 @@ magnitude of the terms. A sign is *decided* where |p(u)| > κ·ε·p_abs(u) (κ 
 that covers the rounding of the coefficients and of Horner's rule. On an interval the polynomial
 is split at the real roots of p′ (a quadratic, solved stably) into monotone pieces; a sign change
 is bracketed there and refined by Newton's method safeguarded by bisection (geometric bisection
-across decades) to a few ulps. A local minimum within the rounding bound of 0 is a touching root
-(the condition reaches 0 and holds). Where a decisive sign is not available otherwise (a root
-within rounding of the band's ends, non-finite coefficients), the polynomial path cannot decide
-and the caller falls back to a dense grid (``method == "grid"``): it samples the first failure
-and never certifies.
+across decades) to a few ulps. Where a sign is within the rounding bound of 0 (a local minimum
+that touches 0 or dips below it between two close roots, a root within rounding of the band's
+ends) or the coefficients are not finite, the polynomial path cannot decide and the caller
+falls back to a dense grid (``method == "grid"``): it samples the first failure and never
+certifies. (C3's touching root at ω = 0 is factored out exactly and decides nothing.)
 
 The variable u is the natural scale: it is ~(ωTe/2)² on the band and →∞ at Nyquist; the
 monotone-piece method works on Horner values and needs no balancing of the coefficients
@@ -447,9 +447,10 @@ def polynomial_first_crossing(
     Returns
     -------
     status, u : int, float
-        (0, nan): p ≥ 0 on [lo, hi] (a touching root counts as ≥ 0); (1, u): p > 0 just below
-        u and < 0 just above (``lo`` if already negative there); (2, nan): a sign the rounding
-        bound cannot decide (the caller falls back to a grid).
+        (0, nan): p > 0 on [lo, hi], decided at every point checked; (1, u): p > 0 just below
+        u and < 0 just above (``lo`` if already negative there); (2, u): a sign the rounding
+        bound cannot decide at u, p decided > 0 on [lo, u) (u nan where it is not one point:
+        coefficients not finite, the sign as u → ∞).
     """
     if not all(map(math.isfinite, c)) or not all(map(math.isfinite, c_abs)):
         return _UNDECIDED, math.nan
@@ -462,16 +463,17 @@ def polynomial_first_crossing(
     if prev_cls < 0:
         return _CROSS, lo
     if prev_cls == 0:
-        return _UNDECIDED, math.nan
+        return _UNDECIDED, lo
     for x in pts[1:]:
         k = _cls_at(c, c_abs, x, tol)
         if k < 0:
             return _CROSS, _polish(c, _refine(c, prev_u, x))
-        if k == 0 and x == at:
-            # Within rounding of 0 at the band's top, no critical point: undecided (a root
-            # just below it would fail the band, one just above would not).
-            return _UNDECIDED, math.nan
-        # k == 0 at a critical point coming from above: a touching root, the condition holds.
+        if k == 0:
+            # Within rounding of 0 at a critical point or at the band's top: undecided. A
+            # local minimum there may touch 0 (p ≥ 0 holds) or dip just below it (two close
+            # roots: p < 0 between them); at the top a root may lie just below (a failure
+            # inside the band) or just above.
+            return _UNDECIDED, x
         prev_u = x
     if math.isinf(hi):
         lead = c[-1]
@@ -488,7 +490,7 @@ def polynomial_first_crossing(
         return _NONE, math.nan
     if k < 0:
         return _CROSS, _polish(c, _refine(c, prev_u, hi))
-    return _UNDECIDED, math.nan
+    return _UNDECIDED, hi
 
 
 def polynomial_min_ratio(
@@ -857,15 +859,18 @@ def _certify_exact(
         for name, name_abs in _NAMES_ABS
     }
     # A sign undecided beyond the others' first failure does not matter (near Nyquist, say,
-    # with a leading coefficient within rounding of 0): decide it up to that failure only.
+    # with a leading coefficient within rounding of 0, or a tangency above a failure in the
+    # band): decide it up to that failure only.
     stop = min((u for status, u in found.values() if status == _CROSS), default=math.inf)
     for name, (status, _) in found.items():
-        if status == _UNDECIDED and top < stop < u_lim:
+        if status == _UNDECIDED and start < stop < u_lim:
             found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], start, stop, u_hi)
     for i, (name, name_abs) in enumerate(_NAMES_ABS, 1):
         c, ca = co[name], co[name_abs]
         status, u = found[name]
         if status == _UNDECIDED:
+            # Above the band too: the first failure (the certificate's w_c) is not located,
+            # and a dip near a touch may reach below the band's top.
             return None
         if status == _NONE:
             continue
@@ -1272,10 +1277,10 @@ def _first_crossing_b(
         a_br[neg], b_br[neg] = prev[neg], x[neg]
         status[neg] = _CROSS
         todo &= ~neg
-        if at is not None:  # as the scalar: within rounding of 0 at ``at``, undecided
-            undecided = valid & (x == at) & ~neg & ~(v > bd)
-            status[undecided] = _UNDECIDED
-            todo &= ~undecided
+        # as the scalar: within rounding of 0 at a critical point or at ``at``, undecided
+        undecided = valid & ~neg & ~(v > bd)
+        status[undecided] = _UNDECIDED
+        todo &= ~undecided
         prev = np.where(valid, x, prev)
     if math.isinf(hi):
         lead, leada = c[:, -1], tol * ca[:, -1]

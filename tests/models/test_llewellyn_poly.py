@@ -10,6 +10,7 @@ exercised; the batched functions give the scalar ones' bits.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -189,23 +190,39 @@ def test_c3_touches_zero_at_zero_frequency_without_failing() -> None:
     assert m3 > 0 and m3 < 1e-15  # C3/gn at 1e-8 rad/s: tiny, positive, decided
 
 
-def test_a_double_root_is_a_touching_root_not_a_failure() -> None:
+def _exact_value(c: list[float], x: float) -> Fraction:
+    """p(x) in exact rationals (the float coefficients and x taken as they are)."""
+    return sum((Fraction(ck) * Fraction(x) ** k for k, ck in enumerate(c)), Fraction(0))
+
+
+def test_a_double_root_within_rounding_is_undecided_not_a_touch() -> None:
     r = 3e-3
     c = npp.polymul(npp.polymul([-r, 1.0], [-r, 1.0]), [2.0, 1.0]).tolist()  # (u − r)²(u + 2)
     ca = [abs(x) for x in c]
-    assert lp.polynomial_first_crossing(c, ca, 1e-6, 1.0)[0] == 0  # touches, holds
-    # Pushed down by less than the rounding bound: still a touch; by more: a crossing.
+    # Pushed down by less than the rounding bound: exactly negative at r (two close roots,
+    # the condition fails between them), yet within rounding of 0 there. It was taken for a
+    # touching root (status 0: the condition holds): a false certificate. Undecided now,
+    # the double root itself too (its float coefficients may dip either way).
     tiny = 10 * 2.0**-52 * lp._horner(ca, r)
-    assert lp.polynomial_first_crossing([c[0] - tiny, *c[1:]], ca, 1e-6, 1.0)[0] == 0
+    down = [c[0] - tiny, *c[1:]]
+    assert _exact_value(down, r) < 0
+    assert lp._cls_at(down, ca, r, lp.DECIDE_KAPPA * 2.0**-52) == 0
+    for poly in (c, down):
+        status_one, u_one = lp.polynomial_first_crossing(poly, ca, 1e-6, 1.0)
+        assert status_one == 2 and u_one == pytest.approx(r, rel=1e-6)  # where: the minimum
+        status, _ = lp._first_crossing_b(np.array([poly]), np.array([ca]), 1e-6, 1.0, None)
+        assert status.tolist() == [2]
+    # By more than the bound: decided either way.
     big = 1e-10
+    assert lp.polynomial_first_crossing([c[0] + big, *c[1:]], ca, 1e-6, 1.0)[0] == 0
     status, u = lp.polynomial_first_crossing([c[0] - big, *c[1:]], ca, 1e-6, 1.0)
     assert status == 1
     assert_allclose(u, r - math.sqrt(big / (r + 2.0)), rtol=1e-6)
 
 
-def test_a_tangency_of_c2_inside_the_band_is_a_touch_and_splits_into_a_crossing() -> None:
+def test_a_tangency_of_c2_inside_the_band_is_undecided_between_holding_and_crossing() -> None:
     # C2's quadratic opens upward for these gains; at the g where its discriminant vanishes
-    # its minimum touches 0 inside the band: the condition holds there (C2 >= 0, reaching 0).
+    # its minimum touches 0 inside the band, within the rounding of its float value.
     # A little more g and it dips below: a crossing, at the tangency.
     p = models.PAPER_PLANT
     kfp, bfp = 1000.0, 8.0
@@ -230,10 +247,18 @@ def test_a_tangency_of_c2_inside_the_band_is_a_touch_and_splits_into_a_crossing(
     u_star = -q[1] / (2 * q[2])
     band = (u_star / 100, u_star * 100)
     assert q[2] > 0 and band[0] < u_star < band[1]
-    # At the tangency: the minimum is 0 within rounding, a touch, no failure.
+    # At the tangency: the minimum is 0 within rounding: undecided (touch or dip).
     assert abs(lp._horner(q, u_star)) <= lp.DECIDE_KAPPA * 2.0**-52 * lp._horner(qa, u_star)
-    assert lp.polynomial_first_crossing(q, qa, *band)[0] == 0
+    assert lp.polynomial_first_crossing(q, qa, *band)[0] == 2
     # Just below: decidedly positive; just above: two roots around u*, the first reported.
+    # The band's certificate: C2 undecided at the tangency, but C3 fails below it, inside the
+    # band; C2 decided up to there, that failure is exact (it was the grid's, sampled) and the
+    # same as on the band that stops short of the tangency.
+    w_star = 2.0 / p.te * math.atan(math.sqrt(u_star))
+    cert = lp.llewellyn_certificate(kfp, bfp, lo, w_min=w_star / 10, w_max=w_star * 10)
+    short = lp.llewellyn_certificate(kfp, bfp, lo, w_min=w_star / 10, w_max=w_star * 0.9)
+    assert (cert.certified, cert.method, cert.condition) == (False, "exact", 3)
+    assert short.method == "exact" and cert.w_c == short.w_c and cert.w_c < w_star
     qb, qba = q2(lo * (1 - 1e-6))
     assert lp.polynomial_first_crossing(qb, qba, *band)[0] == 0
     qc, qca = q2(lo * (1 + 1e-6))
@@ -403,3 +428,45 @@ def test_the_grid_bisections_sign_is_grid_signs_at_one_point(delay: int) -> None
                 assert fails(m) is want
                 a_, b_ = (a_, m) if want == bool(bad[i + 1]) else (m, b_)
     assert crossed >= 50  # most gains cross on the band: the bisection's points are tested
+
+
+def _touching_c1(r: float) -> dict[str, list[float]]:
+    """C1 = (u − r)²(u + 2), its minimum within rounding of 0 at r; C2 = C3 = 1 + u³."""
+    c = npp.polymul(npp.polymul([-r, 1.0], [-r, 1.0]), [2.0, 1.0]).tolist()
+    one = [1.0, 0.0, 0.0, 1.0]
+    return {
+        "q1": c,
+        "q1_abs": [abs(x) for x in c],
+        "q2": one,
+        "q2_abs": one,
+        "r3": one,
+        "r3_abs": one,
+    }
+
+
+def test_a_touch_within_rounding_is_undecided_in_the_band_and_above_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    p = models.PAPER_PLANT
+    r = 0.01  # u = tan²(ωTe/2) = 0.01 at ω ≈ 39.9 rad/s
+    co = _touching_c1(r)
+    monkeypatch.setattr(lp, "_coefficients", lambda *a: co)
+
+    def batch(*args: object) -> dict[str, list[object]]:
+        n = np.size(args[2])
+        return {k: [np.full(n, x) for x in v] for k, v in co.items()}
+
+    monkeypatch.setattr(lp, "llewellyn_coefficients", batch)
+    # Inside the band: undecided (the old code took it for a touch and certified the band).
+    # Above it: the first failure (w_c) cannot be located, and a dip below a touch reaches
+    # below it by ~sqrt(rounding): undecided too. The grid samples and never certifies.
+    for w_max in (20.0, 60.0):
+        cert = lp.llewellyn_certificate(100.0, 2.0, 1.0, p, w_min=0.01, w_max=w_max)
+        assert (cert.certified, cert.method) == (False, "grid")
+        many = lp.llewellyn_certificates([100.0], [2.0], [1.0], p, 0.01, w_max)
+        assert many.certified.tolist() == [False] and many.exact.tolist() == [False]
+    # Lifted clear of 0, it is decided: certified exactly, no failure.
+    lifted = {**co, "q1": [co["q1"][0] + 1e-3, *co["q1"][1:]]}
+    monkeypatch.setattr(lp, "_coefficients", lambda *a: lifted)
+    cert = lp.llewellyn_certificate(100.0, 2.0, 1.0, p, w_min=0.01, w_max=60.0)
+    assert (cert.certified, cert.method, cert.w_c) == (True, "exact", None)
