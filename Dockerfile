@@ -21,8 +21,16 @@ print('\n'.join(d['project']['dependencies']))" > /tmp/requirements.txt \
 # The repository root is the package `bilatune` (pyproject.toml maps it and lists its
 # subpackages: the one list). The sources are the build context, less what .dockerignore
 # leaves out (tests, benchmarks, docs); `pip install .` installs what pyproject.toml lists.
+# The C jets (solver/_jets_c.c, optional: without them the Python jets, the same bits) need a
+# compiler for the build only: it leaves in the same layer. Debian's versions are not pinned
+# (the slim image's mirror moves them).
 COPY . ./
-RUN pip install --no-cache-dir --no-deps . \
+# hadolint ignore=DL3008
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends gcc libc6-dev \
+ && pip install --no-cache-dir --no-deps . \
+ && apt-get purge -y --auto-remove gcc libc6-dev \
+ && rm -rf /var/lib/apt/lists/* \
  && groupadd --gid 10001 bilatune \
  && useradd --create-home --uid 10001 --gid 10001 --shell /usr/sbin/nologin bilatune
 

@@ -13,7 +13,8 @@ PACKAGES = $(shell $(BIN)/python tools/subpackages.py)
 
 .PHONY: run test lint typecheck pytest bench openapi clean
 
-$(STAMP): pyproject.toml
+# The C jets (solver/_jets_c.c) are built by the install: a changed source builds again.
+$(STAMP): pyproject.toml solver/_jets_c.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
@@ -42,4 +43,4 @@ openapi: $(STAMP)
 	$(BIN)/python -m bilatune.app.openapi openapi.json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache build *.egg-info solver/_jets_c*.so

@@ -14,6 +14,7 @@ BENCHES = [
     ("bench_models.py",),
     ("bench_robust.py",),
     ("bench_solver.py",),
+    ("bench_jets.py",),
     ("bench_takes.py",),
     ("bench_hard_bands.py", "--mixed"),
     ("bench_gc.py",),

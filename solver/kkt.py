@@ -34,8 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._llewellyn_jets import JETS
-from ._llewellyn_jets_lean import JETS_1, JETS_X
+from ._llewellyn_jets_lean import JETS, JETS_1, JETS_X
 
 __all__ = [
     "ALGEBRAIC",
