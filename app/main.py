@@ -82,6 +82,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             sweep_share=cfg.sweep_share,
             heartbeat_interval=cfg.heartbeat_interval,
             heartbeat_timeout=cfg.heartbeat_timeout,
+            affinity=cfg.worker_affinity,
         )
         pool.start()
         app.state.pool = pool

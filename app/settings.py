@@ -192,6 +192,13 @@ class Settings(BaseSettings):
     heartbeat_timeout: float = _seconds(
         5.0, "A worker silent this long (s) is not ready: /readyz answers 503."
     )
+    worker_affinity: bool = Field(
+        True,
+        description="Pin solver worker i to the i-th CPU this process may use (modulo their "
+        "number) and give a job that finds several workers idle to the one on the server's "
+        "CPU: a wake-up across CPUs costs tens of microseconds (~80 µs each way on a VM's idle "
+        "vCPU), a request's reply waits for two. Off: the kernel places the workers.",
+    )
     access_log: bool = Field(True, description="One JSON line per request on stderr.")
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
 

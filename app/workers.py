@@ -361,10 +361,14 @@ class _Link:
                 return
 
 
-def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
-    """A worker: build the solvers, say ready, then serve jobs until the socket closes."""
+def _worker_main(sock: socket.socket, heartbeat: float = 1.0, cpu: int | None = None) -> None:
+    """A worker: build the solvers, say ready, then serve jobs until the socket closes;
+    pinned to ``cpu`` first (threads started after inherit it), if given."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if cpu is not None:
+        with contextlib.suppress(OSError):  # a CPU taken away since: the kernel's choice
+            os.sched_setaffinity(0, {cpu})
     from .. import solver
     from ..solver.batching import Tuner, exact_engine
 
@@ -400,6 +404,23 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0) -> None:
             link.send(("reply", seq, reply))
         except OSError:  # the server is gone: so are we
             return
+
+
+def _getcpu() -> Callable[[], int]:
+    """libc's ``sched_getcpu`` (the CPU this thread runs on), or a function answering -1."""
+    try:
+        import ctypes
+
+        fn = ctypes.CDLL(None, use_errno=True).sched_getcpu
+    except (OSError, AttributeError):  # not glibc, or not Linux
+        return lambda: -1
+    fn.restype = ctypes.c_int
+    fn.argtypes = []
+    return fn
+
+
+#: The CPU the calling thread runs on (-1 where the kernel does not tell).
+_here = _getcpu()
 
 
 class Tunes:
@@ -540,9 +561,10 @@ class _Waiter:
 class _Worker:
     """One worker process and its end of the socket pair."""
 
-    def __init__(self, slot: int, proc: Any) -> None:
+    def __init__(self, slot: int, proc: Any, cpu: int | None = None) -> None:
         self.slot = slot
         self.proc = proc
+        self.cpu = cpu  # the CPU it is pinned to (None: the kernel's choice)
         self.transport: asyncio.Transport | None = None
         self.warm = False
         self.alive = True
@@ -583,6 +605,11 @@ class SolverPool:
     heartbeat_interval, heartbeat_timeout : float
         Period of the workers' heartbeats, and the silence after which a worker is not
         ready (s).
+    affinity : bool
+        Pin worker i to the i-th CPU this process may use (modulo their number), and give a
+        job that finds several workers idle to the one on the server's current CPU (its
+        wake-up and its reply's then stay on one CPU). Only with two workers or more and
+        two CPUs or more, where the kernel tells the current CPU (``sched_getcpu``).
     """
 
     def __init__(
@@ -595,8 +622,12 @@ class SolverPool:
         sweep_share: float = 0.5,
         heartbeat_interval: float = 1.0,
         heartbeat_timeout: float = 5.0,
+        affinity: bool = False,
     ) -> None:
         self.workers = workers
+        cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        #: The CPU of each worker slot (slot i: cpus[i % len(cpus)]); empty: not pinned.
+        self._cpus = cpus if affinity and workers >= 2 and len(cpus) >= 2 and _here() >= 0 else []
         self.queue_size = queue_size
         self.retry_after = retry_after
         self.startup_timeout = startup_timeout
@@ -716,9 +747,10 @@ class SolverPool:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["bilatune.solver", "bilatune.app.workers"])
         parent, child = socket.socketpair()
+        cpu = self._cpus[slot % len(self._cpus)] if self._cpus else None
         proc = ctx.Process(
             target=_worker_main,
-            args=(child, self.heartbeat_interval),
+            args=(child, self.heartbeat_interval, cpu),
             name=f"bilatune-solver-{slot}",
             daemon=True,
         )
@@ -732,7 +764,7 @@ class SolverPool:
             return
         finally:
             child.close()  # the worker has its own copy
-        w = _Worker(slot, proc)
+        w = _Worker(slot, proc, cpu)
         self._slots[slot] = w
         loop = asyncio.get_running_loop()
         transport, _ = await loop.create_unix_connection(
@@ -797,6 +829,8 @@ class SolverPool:
         worker that went silent while idle is replaced, never given work."""
         now = time.monotonic()
         while self._idle:
+            if self._cpus and len(self._idle) > 1:
+                self._near_first()
             if self._silent(self._idle[0], now):
                 self._hung(self._idle[0], now)  # out of the idle ones, and replaced
                 continue
@@ -818,6 +852,17 @@ class SolverPool:
             w = self._idle.popleft()
             w.kind = kind
             self._send(w, group)
+
+    def _near_first(self) -> None:
+        """The idle worker pinned to this process's current CPU first in line, if one is:
+        the job's wake-up and its reply's then stay on one CPU (no inter-CPU wake-up)."""
+        here = _here()
+        for i, w in enumerate(self._idle):
+            if w.cpu == here:
+                if i:
+                    del self._idle[i]
+                    self._idle.appendleft(w)
+                return
 
     def _riders(self, lead: _Waiter) -> list[_Waiter]:
         """The waiting short jobs that go with ``lead`` (its batch key), in their order: at
