@@ -7,9 +7,9 @@ py-spy) are compiled from the same code (tools/gen_jets_c.py, ``solver/_jets_c.c
 package is built with its C extension. This swaps the engine's jets (the names ``solver.fp``
 and ``solver.kkt`` bound at import) between the two sets round by round and prints, per
 workload, the median time of a new-case single tune (af = 6e6, a new kc each: no memo), of a
-hard band's (0.01-600 rad/s, every kc infeasible) and of the jets alone, with the ratio C /
-Python; every answer is compared bit for bit between the two (its JSON, solver timings
-aside).
+hard band's (0.01-600 rad/s: Bfp at its bound, C3 binding at the top) and of the jets alone,
+with the ratio C / Python; every answer is compared bit for bit between the two (its JSON,
+solver timings aside).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def _round(kcs: list[float], **kw: Any) -> tuple[float, list[Any]]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=8)
+    ap.add_argument("--rounds", type=int, default=12)
     ap.add_argument("--cases", type=int, default=200)
     args = ap.parse_args()
     if not _llewellyn_jets_lean.COMPILED:
@@ -80,7 +80,7 @@ def main() -> int:
     rng = random.Random(7)
     workloads = {
         "new case, default band": {"scaling": {"af": 6e6}},
-        "0.01-600 rad/s (infeasible)": {
+        "0.01-600 rad/s (hard band)": {
             "scaling": {"af": 6e6},
             "band": {"w_min": 0.01, "w_max": 600.0},
         },
