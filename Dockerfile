@@ -29,6 +29,7 @@ COPY . ./
 RUN apt-get update \
  && apt-get install -y --no-install-recommends gcc libc6-dev \
  && pip install --no-cache-dir --no-deps . \
+ && python -c "from bilatune.solver import _llewellyn_jets_lean as L; assert L.COMPILED, 'C jets'" \
  && apt-get purge -y --auto-remove gcc libc6-dev \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --gid 10001 bilatune \

@@ -194,10 +194,12 @@ class Settings(BaseSettings):
     )
     worker_affinity: bool = Field(
         True,
-        description="Pin solver worker i to the i-th CPU this process may use (modulo their "
-        "number) and give a job that finds several workers idle to the one on the server's "
-        "CPU: a wake-up across CPUs costs tens of microseconds (~80 µs each way on a VM's idle "
-        "vCPU), a request's reply waits for two. Off: the kernel places the workers.",
+        description="Pin solver worker i to the i-th CPU this process may use (with at least "
+        "as many CPUs as workers) and give a job that finds several workers idle to the one on "
+        "the server's CPU: a wake-up across CPUs, of an idle CPU above all, costs more than "
+        "one on the same CPU, and a request's reply waits for two. Several servers on one "
+        "host without a cpuset each: turn it off (each would pin to the same first CPUs). "
+        "Off: the kernel places the workers.",
     )
     access_log: bool = Field(True, description="One JSON line per request on stderr.")
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"

@@ -367,8 +367,10 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0, cpu: int | None = 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the server's; it stops us
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if cpu is not None:
-        with contextlib.suppress(OSError):  # a CPU taken away since: the kernel's choice
+        try:
             os.sched_setaffinity(0, {cpu})
+        except OSError:  # a CPU taken away since: the kernel's choice
+            cpu = None
     from .. import solver
     from ..solver.batching import Tuner, exact_engine
 
@@ -378,7 +380,7 @@ def _worker_main(sock: socket.socket, heartbeat: float = 1.0, cpu: int | None = 
     # What start-up built lives as long as the worker: keep the collector from rescanning it
     # (the worker's own choice; the library never freezes a user's process).
     gc.freeze()
-    link.send(("ready", os.getpid()))
+    link.send(("ready", os.getpid(), cpu))
     tunes = Tunes(Tuner)
     while True:
         msg = _recv(sock)
@@ -606,10 +608,11 @@ class SolverPool:
         Period of the workers' heartbeats, and the silence after which a worker is not
         ready (s).
     affinity : bool
-        Pin worker i to the i-th CPU this process may use (modulo their number), and give a
-        job that finds several workers idle to the one on the server's current CPU (its
-        wake-up and its reply's then stay on one CPU). Only with two workers or more and
-        two CPUs or more, where the kernel tells the current CPU (``sched_getcpu``).
+        Pin worker i to the i-th CPU this process may use, and give a job that finds several
+        workers idle to the one on the server's current CPU (its wake-up and its reply's then
+        stay on one CPU). Only with two workers or more and at least as many CPUs as workers,
+        where the kernel tells the current CPU (``sched_getcpu``); a worker that cannot be
+        pinned (a CPU taken away) says so when it is ready and is not preferred.
     """
 
     def __init__(
@@ -627,7 +630,9 @@ class SolverPool:
         self.workers = workers
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
         #: The CPU of each worker slot (slot i: cpus[i % len(cpus)]); empty: not pinned.
-        self._cpus = cpus if affinity and workers >= 2 and len(cpus) >= 2 and _here() >= 0 else []
+        # Not with more workers than CPUs: two pinned to one CPU could not be balanced.
+        pin = affinity and 2 <= workers <= len(cpus) and _here() >= 0
+        self._cpus = cpus if pin else []
         self.queue_size = queue_size
         self.retry_after = retry_after
         self.startup_timeout = startup_timeout
@@ -808,6 +813,7 @@ class SolverPool:
             self._release(w)
         elif kind == "ready":
             w.warm = True
+            w.cpu = msg[2]  # the CPU it is pinned to (None: not pinned after all)
             logger.info("solver worker %d ready (pid %s)", w.slot, w.proc.pid)
             self._idle.append(w)
             self._dispatch()

@@ -863,7 +863,10 @@ def _certify_exact(
     # band): decide it up to that failure only.
     stop = min((u for status, u in found.values() if status == _CROSS), default=math.inf)
     for name, (status, _) in found.items():
-        if status == _UNDECIDED and start < stop < u_lim:
+        if status == _UNDECIDED and stop <= start:
+            # another fails at the band's start, decided: nothing fails before it
+            found[name] = (_NONE, math.nan)
+        elif status == _UNDECIDED and stop < u_lim:
             found[name] = polynomial_first_crossing(co[name], co[name + "_abs"], start, stop, u_hi)
     for i, (name, name_abs) in enumerate(_NAMES_ABS, 1):
         c, ca = co[name], co[name_abs]

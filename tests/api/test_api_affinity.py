@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import os
 import signal
+import types
 from typing import Any
 
 import pytest
@@ -110,3 +111,30 @@ def test_without_a_worker_on_the_servers_cpu_the_order_stands(
     monkeypatch.setattr(workers, "_here", lambda: 1)
     pool._dispatch()  # nothing waits: no worker taken
     assert list(pool._idle) == ws
+
+
+def test_no_pinning_with_more_workers_than_cpus_or_one_worker() -> None:
+    n = len(CPUS)
+    assert SolverPool(n + 1, 64, affinity=True)._cpus == []
+    assert SolverPool(1, 64, affinity=True)._cpus == []
+    assert SolverPool(2, 64, affinity=False)._cpus == []
+    if n >= 2 and workers._here() >= 0:
+        assert SolverPool(2, 64, affinity=True)._cpus == CPUS
+
+
+def test_a_worker_that_could_not_be_pinned_is_not_preferred(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(workers, "_here", lambda: 1)
+
+    async def main() -> list[int | None]:
+        pool, ws = _idle_pool([0, 1])
+        pool._idle.clear()
+        for w in ws:
+            w.warm, w.proc = False, types.SimpleNamespace(pid=100 + w.slot)
+        pool._on_message(ws[0], ("ready", 100, 0))
+        pool._on_message(ws[1], ("ready", 101, None))  # its CPU was taken away
+        pool._near_first()
+        return [w.cpu for w in pool._idle]
+
+    assert asyncio.run(main()) == [0, None]

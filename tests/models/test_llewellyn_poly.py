@@ -470,3 +470,17 @@ def test_a_touch_within_rounding_is_undecided_in_the_band_and_above_it(
     monkeypatch.setattr(lp, "_coefficients", lambda *a: lifted)
     cert = lp.llewellyn_certificate(100.0, 2.0, 1.0, p, w_min=0.01, w_max=60.0)
     assert (cert.certified, cert.method, cert.w_c) == (True, "exact", None)
+
+
+def test_a_failure_at_the_band_s_start_stays_exact_beside_an_undecided_tangency() -> None:
+    # A reviewer's: C2 touches 0 within rounding at ~98.2 rad/s (undecided), and another
+    # condition already fails at w_min, decided: the first failure is w_min, exactly (it went
+    # to the grid when only failures above the start re-decided the others).
+    p = models.PAPER_PLANT
+    k, b, g = 4014.2273632029314, 0.24901234393131086, 0.006032525150700126
+    w_star = 98.21088033479504
+    for w_max in (w_star * 3, w_star * 0.99, w_star / 2):
+        cert = lp.llewellyn_certificate(k, b, g, p, w_min=w_star / 3, w_max=w_max)
+        assert (cert.certified, cert.method, cert.w_c) == (False, "exact", w_star / 3)
+        many = lp.llewellyn_certificates([k], [b], [g], p, w_star / 3, w_max)
+        assert many.exact.tolist() == [True] and many.w_c[0] == cert.w_c

@@ -31,14 +31,7 @@ def _chosen() -> list[Any]:
     return [*lean.JETS, *lean.JETS_X, *lean.JETS_1, *lean.JETS_G]
 
 
-def _same(x: Any, y: Any) -> bool:
-    if x is None or y is None:
-        return x is y
-    if type(x) is not type(y):
-        return False
-    if math.isnan(x):
-        return math.isnan(y)
-    return x == y and math.copysign(1.0, x) == math.copysign(1.0, y)
+_same = lean._same  # the same value: bits, a zero's sign; a NaN for a NaN (its sign may differ)
 
 
 def test_the_committed_source_is_the_generator_s() -> None:
@@ -52,6 +45,32 @@ def test_the_generator_refuses_what_c_would_round_otherwise() -> None:
         gen_jets_c._expr(ast.parse("a / b", mode="eval").body)
     with pytest.raises(ValueError, match="unexpected syntax"):
         gen_jets_c._expr(ast.parse("a ** 2", mode="eval").body)
+    with pytest.raises(ValueError, match="not exact as a double"):
+        gen_jets_c._expr(ast.Constant(2**53 + 1))
+    with pytest.raises(ValueError, match="not finite"):
+        gen_jets_c._expr(ast.Constant(math.inf))
+    # an exact one: C reads the round-trip form back to the same double
+    assert gen_jets_c._expr(ast.parse("(-eps) * 0.1", mode="eval").body) == "((-eps) * 0.1)"
+    assert gen_jets_c.FORMAT == lean.C_FORMAT
+
+
+def test_compiled_jets_that_disagree_on_the_probes_are_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    python = tuple(_python())
+
+    def off(*args: Any) -> tuple[Any, ...]:
+        out = list(python[2](*args))
+        out[0] = out[0] + 1.0  # one value rounded otherwise
+        return tuple(out)
+
+    assert lean.agree(python, python)
+    assert not lean.agree(python, (*python[:2], off, *python[3:]))
+    # a NaN for a NaN, whatever its sign; a zero's sign counts
+    assert lean._same(math.nan, -math.nan) and not lean._same(0.0, -0.0)
+    if lean.COMPILED:
+        monkeypatch.setattr(lean, "agree", lambda *a: False)
+        assert lean._compiled(python) is None
 
 
 @needs_c
