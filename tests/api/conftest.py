@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import os
 import tempfile
@@ -14,6 +15,7 @@ from fastapi.testclient import TestClient
 
 from bilatune.app.main import create_app
 from bilatune.app.settings import Settings
+from bilatune.app.workers import SolverPool
 from tests.helpers import wait_for
 
 # Every app of the tests keeps its jobs in a fresh directory, never in the user's data dir.
@@ -79,3 +81,13 @@ def problem() -> ProblemCheck:
         return body
 
     return check
+
+
+async def ready_pool(pool: SolverPool) -> None:
+    """Start ``pool`` and wait until every worker is warm (at most 120 s)."""
+    pool.start()
+    for _ in range(2400):
+        if pool.ready:
+            return
+        await asyncio.sleep(0.05)
+    raise AssertionError("the pool was not ready")

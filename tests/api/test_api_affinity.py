@@ -14,20 +14,12 @@ import pytest
 from bilatune.app import workers
 from bilatune.app.settings import Settings
 from bilatune.app.workers import SolverPool, _Waiter, _Worker
+from tests.api.conftest import ready_pool
 
 CPUS = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
 needs_two = pytest.mark.skipif(
     len(CPUS) < 2 or workers._here() < 0, reason="needs two CPUs and sched_getcpu"
 )
-
-
-async def _ready(pool: SolverPool) -> None:
-    pool.start()
-    for _ in range(2400):
-        if pool.ready:
-            return
-        await asyncio.sleep(0.05)
-    raise AssertionError("the pool was not ready")
 
 
 def test_the_setting_is_on_by_default_and_can_be_turned_off(
@@ -42,7 +34,7 @@ def test_the_setting_is_on_by_default_and_can_be_turned_off(
 def test_workers_are_pinned_one_per_cpu_and_a_replacement_too() -> None:
     async def main() -> tuple[list[set[int]], set[int], list[set[int]]]:
         pool = SolverPool(2, 64, affinity=True)
-        await _ready(pool)
+        await ready_pool(pool)
         try:
             masks = [os.sched_getaffinity(pool._slots[i].proc.pid) for i in (0, 1)]
             old = pool._slots[0].proc.pid
@@ -57,7 +49,7 @@ def test_workers_are_pinned_one_per_cpu_and_a_replacement_too() -> None:
         finally:
             await pool.close()
         plain = SolverPool(2, 64)
-        await _ready(plain)
+        await ready_pool(plain)
         try:
             free = [os.sched_getaffinity(plain._slots[i].proc.pid) for i in (0, 1)]
         finally:

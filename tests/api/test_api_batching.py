@@ -18,7 +18,7 @@ import bilatune
 from bilatune.app.errors import ApiError
 from bilatune.app.workers import MAX_BATCH, ClientGoneError, SolverPool
 from bilatune.solver.batching import exact_engine
-from tests.api.conftest import running
+from tests.api.conftest import ready_pool, running
 
 #: New cases (af fixed: every kc its own s), spread like a lab's cantilevers.
 KCS = [10 ** (-2 + 3.7 * i / 23.0) for i in range(24)]
@@ -36,15 +36,6 @@ def _served(body: bytes | dict[str, Any]) -> dict[str, Any]:
     d = json.loads(body) if isinstance(body, bytes) else body
     d["solver"].pop("time_ms")
     return d
-
-
-async def _ready(pool: SolverPool) -> None:
-    pool.start()
-    for _ in range(2400):
-        if pool.ready:
-            return
-        await asyncio.sleep(0.05)
-    raise AssertionError("the pool was not ready")
 
 
 def _messages(pool: SolverPool) -> tuple[int, int]:
@@ -66,7 +57,7 @@ def test_which_requests_may_share_a_turn() -> None:
 def test_concurrent_tunes_go_together_and_each_is_the_librarys() -> None:
     async def main() -> tuple[list[Any], tuple[int, int]]:
         pool = SolverPool(1, 64)
-        await _ready(pool)
+        await ready_pool(pool)
         try:
             sent0, jobs0 = _messages(pool)
             bad = {"kc": -1.0, "scaling": {"af": 6e6}}  # the engine's verdict: a 422
@@ -96,7 +87,7 @@ def test_concurrent_tunes_go_together_and_each_is_the_librarys() -> None:
 def test_a_member_whose_client_left_is_dropped_the_others_answered() -> None:
     async def main() -> None:
         pool = SolverPool(1, 64)
-        await _ready(pool)
+        await ready_pool(pool)
         try:
             hooks: list[list[Any]] = [[] for _ in KCS[:8]]
             tasks = [
@@ -132,7 +123,7 @@ def test_a_member_whose_client_left_is_dropped_the_others_answered() -> None:
 def test_a_batch_whose_worker_dies_is_resubmitted_whole() -> None:
     async def main() -> list[Any]:
         pool = SolverPool(1, 64)
-        await _ready(pool)
+        await ready_pool(pool)
         try:
             payloads = [{"kc": kc, "scaling": {"af": 6e6}} for kc in KCS[:12]]
             tasks = [
