@@ -629,7 +629,7 @@ class SolverPool:
     ) -> None:
         self.workers = workers
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-        #: The CPU of each worker slot (slot i: cpus[i % len(cpus)]); empty: not pinned.
+        #: The CPUs of the worker slots (slot i: cpus[i]); empty: not pinned.
         # Not with more workers than CPUs: two pinned to one CPU could not be balanced.
         pin = affinity and 2 <= workers <= len(cpus) and _here() >= 0
         self._cpus = cpus if pin else []
@@ -752,7 +752,7 @@ class SolverPool:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["bilatune.solver", "bilatune.app.workers"])
         parent, child = socket.socketpair()
-        cpu = self._cpus[slot % len(self._cpus)] if self._cpus else None
+        cpu = self._cpus[slot % len(self._cpus)] if self._cpus else None  # slot < workers <= CPUs
         proc = ctx.Process(
             target=_worker_main,
             args=(child, self.heartbeat_interval, cpu),

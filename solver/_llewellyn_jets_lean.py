@@ -189,7 +189,7 @@ def _select() -> tuple[bool, list[tuple[Jet, Jet, Jet]]]:
     return True, [(fast[i], fast[i + 1], fast[i + 2]) for i in range(0, len(fast), 3)]
 
 
-#: Whether the jets are the C extension's (else the Python ones: the same bits).
+#: Whether the jets are the C extension's (else the Python ones: the same values).
 COMPILED: bool
 _chosen: list[tuple[Jet, Jet, Jet]]
 COMPILED, _chosen = _select()
