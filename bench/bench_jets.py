@@ -22,24 +22,15 @@ import time
 from typing import Any
 
 from bilatune import solver
-from bilatune.solver import _llewellyn_jets, _llewellyn_jets_lean, fp, kkt
+from bilatune.solver import _llewellyn_jets_lean, fp, kkt
 
 _NAMES_FP = ("JETS_1", "JETS_G", "JETS_X")
 _NAMES_KKT = ("JETS", "JETS_1", "JETS_X")
 
 
 def _python_jets() -> dict[str, Any]:
-    lean = _llewellyn_jets_lean._build(
-        x=_llewellyn_jets_lean.KEEP_X,
-        grad=_llewellyn_jets_lean.KEEP_1,
-        g=_llewellyn_jets_lean.KEEP_G,
-    )
-    return {
-        "JETS": tuple(_llewellyn_jets.JETS),
-        "JETS_X": lean[0],
-        "JETS_1": lean[1],
-        "JETS_G": lean[2],
-    }
+    full, x, grad, g = _llewellyn_jets_lean.PYTHON
+    return {"JETS": full, "JETS_X": x, "JETS_1": grad, "JETS_G": g}
 
 
 def _use(jets: dict[str, Any]) -> None:

@@ -448,9 +448,8 @@ def polynomial_first_crossing(
     -------
     status, u : int, float
         (0, nan): p > 0 on [lo, hi], decided at every point checked; (1, u): p > 0 just below
-        u and < 0 just above (``lo`` if already negative there); (2, u): a sign the rounding
-        bound cannot decide at u, p decided > 0 on [lo, u) (u nan where it is not one point:
-        coefficients not finite, the sign as u → ∞).
+        u and < 0 just above (``lo`` if already negative there); (2, nan): a sign the rounding
+        bound cannot decide (the caller falls back to a grid).
     """
     if not all(map(math.isfinite, c)) or not all(map(math.isfinite, c_abs)):
         return _UNDECIDED, math.nan
@@ -463,7 +462,7 @@ def polynomial_first_crossing(
     if prev_cls < 0:
         return _CROSS, lo
     if prev_cls == 0:
-        return _UNDECIDED, lo
+        return _UNDECIDED, math.nan
     for x in pts[1:]:
         k = _cls_at(c, c_abs, x, tol)
         if k < 0:
@@ -473,7 +472,7 @@ def polynomial_first_crossing(
             # local minimum there may touch 0 (p ≥ 0 holds) or dip just below it (two close
             # roots: p < 0 between them); at the top a root may lie just below (a failure
             # inside the band) or just above.
-            return _UNDECIDED, x
+            return _UNDECIDED, math.nan
         prev_u = x
     if math.isinf(hi):
         lead = c[-1]
@@ -490,7 +489,7 @@ def polynomial_first_crossing(
         return _NONE, math.nan
     if k < 0:
         return _CROSS, _polish(c, _refine(c, prev_u, hi))
-    return _UNDECIDED, hi
+    return _UNDECIDED, math.nan
 
 
 def polynomial_min_ratio(

@@ -209,7 +209,7 @@ def test_a_double_root_within_rounding_is_undecided_not_a_touch() -> None:
     assert lp._cls_at(down, ca, r, lp.DECIDE_KAPPA * 2.0**-52) == 0
     for poly in (c, down):
         status_one, u_one = lp.polynomial_first_crossing(poly, ca, 1e-6, 1.0)
-        assert status_one == 2 and u_one == pytest.approx(r, rel=1e-6)  # where: the minimum
+        assert status_one == 2 and math.isnan(u_one)
         status, _ = lp._first_crossing_b(np.array([poly]), np.array([ca]), 1e-6, 1.0, None)
         assert status.tolist() == [2]
     # By more than the bound: decided either way.

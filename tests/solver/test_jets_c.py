@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bilatune.solver import _llewellyn_jets
 from bilatune.solver import _llewellyn_jets_lean as lean
 from tools import gen_jets_c
 
@@ -23,8 +22,7 @@ needs_c = pytest.mark.skipif(
 
 
 def _python() -> list[Any]:
-    built = lean._build(x=lean.KEEP_X, grad=lean.KEEP_1, g=lean.KEEP_G)
-    return [*_llewellyn_jets.JETS, *(j for triple in built for j in triple)]
+    return [j for triple in lean.PYTHON for j in triple]
 
 
 def _chosen() -> list[Any]:

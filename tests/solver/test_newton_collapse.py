@@ -12,14 +12,18 @@ result here equals the one of the engine without the rule.
 
 from __future__ import annotations
 
+import json
 import math
 import random
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 from bilatune import solver
 from bilatune.solver import fp, kkt
+
+DATA = Path(__file__).resolve().parent / "data"
 
 SCALING = {"af": 6e6}
 NEAR = {"w_min": 0.01, "w_max": 600.0}
@@ -205,65 +209,8 @@ def test_a_frozen_run_above_the_floor_is_left_to_converge(monkeypatch: pytest.Mo
 #: converges after a frozen stretch): the rule, applied there, turned an optimal answer into
 #: "infeasible" (the first) and "certification" into "nlp" after IPOPT (the others). A run
 #: given ``seen`` is left to run.
-# Not factored: requests as data, alike in shape only.
 _REVIEWED: list[tuple[float, dict[str, Any]]] = [
-    (
-        4.556157878270159,
-        {
-            "scaling": {"af": 753630.0327231565, "ad": 395.9733870663816},
-            "band": {"w_min": 0.01, "w_max": 14829.215287325751},
-            "plant": {
-                "mv": 0.47152662816155433,
-                "bv": 0.013055405615348459,
-                "te": 0.00020995220602416448,
-            },
-            "requirements": {"contact_stiffness_ratio": 0.6307610187098994},
-            "margin": 0.99,
-            "weights": {
-                "contact": 0.001368734501696663,
-                "free_motion": 490.4453162615655,
-                "damping": 0.002350031590054588,
-            },
-        },
-    ),
-    (
-        27.57716766562571,
-        {
-            "scaling": {"af": 12197257.240297008},
-            "band": {"w_min": 1.0, "w_max": 8172.064659899829},
-            "plant": {
-                "mv": 0.10796912193826513,
-                "bv": 0.03581702038884609,
-                "te": 0.00038269201092972296,
-            },
-            "requirements": {"contact_stiffness_ratio": 0.8016885103023598},
-            "margin": 0.24089744002194685,
-            "weights": {
-                "contact": 0.002060002404348971,
-                "free_motion": 738.0058663765825,
-                "damping": 2.896972960259522,
-            },
-        },
-    ),
-    (
-        0.7699109206786384,
-        {
-            "scaling": {"felt_force": 8.456690453113676, "deflection": 6.538699169576853e-08},
-            "band": {"w_min": 100.0, "w_max": 2184.6125543661383},
-            "plant": {
-                "mv": 2.191771879707468,
-                "bv": 0.02850262318262725,
-                "te": 0.001434343921696864,
-            },
-            "requirements": {"contact_stiffness_ratio": 0.8243808502069437},
-            "margin": 0.99,
-            "weights": {
-                "contact": 0.0426609015591585,
-                "free_motion": 253.0851620698536,
-                "damping": 1.5383501063376177,
-            },
-        },
-    ),
+    (kc, kw) for kc, kw in json.loads((DATA / "reviewed_collapse_requests.json").read_text())
 ]
 
 
